@@ -1,0 +1,143 @@
+// Status, error codes and Expected<T>: how every gbcam library reports bad input.
+//
+// Contract: library functions never exit and never throw across their API. A function that can
+// fail on input returns Status (or Expected<T>); on failure it returns no partial result. Codes
+// are stable numbers: never renumber one, only add. `gbcam errors` prints this table.
+#pragma once
+
+#include <cassert>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <variant>
+
+#include "gbuf/base/source_loc.h"
+
+namespace gbuf {
+
+// Stable error codes. The number is part of the interface (scripts match on it).
+#define GBUF_ERROR_CODES(X)                                                        \
+  X(kOk, 0, "no error")                                                            \
+  X(kFileOpen, 1, "file cannot be opened")                                         \
+  X(kFileRead, 2, "file cannot be read")                                           \
+  X(kFileWrite, 3, "file cannot be written")                                       \
+  X(kEmptyFile, 4, "file is empty")                                                \
+  X(kUnknownFormat, 5, "file format not recognised from its extension or content") \
+  X(kSyntax, 6, "text file does not follow the format's grammar")                  \
+  X(kTruncated, 7, "binary file is shorter or longer than its header says")        \
+  X(kNonFinite, 8, "a coordinate or value is NaN or infinite")                     \
+  X(kNoTriangles, 9, "the mesh has no triangle")                                   \
+  X(kAmbiguousHeader, 10, "STL starts with 'solid' but is neither valid ASCII nor binary") \
+  X(kBadIndex, 11, "a face refers to a vertex that does not exist")                \
+  X(kBadFace, 12, "a face has fewer than 3 vertices, or an STL facet not exactly 3") \
+  X(kInvalidArgument, 13, "a parameter is out of its valid range")                 \
+  X(kUnknownTool, 14, "a tool specification cannot be parsed")                     \
+  X(kEmptyRegion, 15, "the requested region or grid holds no sample")              \
+  X(kTooLarge, 16, "the request needs more memory or samples than allowed")        \
+  X(kUnsupported, 17, "the input uses a feature this version does not support")    \
+  X(kMachineLimit, 18, "a move leaves the machine's travel or exceeds its limits")
+
+enum class ErrorCode : int {
+#define GBUF_X(name, num, text) name = num,
+  GBUF_ERROR_CODES(GBUF_X)
+#undef GBUF_X
+};
+
+// Short symbolic name ("kTruncated" -> "truncated") for messages and JSON.
+constexpr std::string_view ErrorCodeName(ErrorCode c) {
+  switch (c) {
+#define GBUF_X(name, num, text) \
+  case ErrorCode::name:         \
+    return std::string_view(#name).substr(1);
+    GBUF_ERROR_CODES(GBUF_X)
+#undef GBUF_X
+  }
+  return "unknown";
+}
+
+constexpr std::string_view ErrorCodeText(ErrorCode c) {
+  switch (c) {
+#define GBUF_X(name, num, text) \
+  case ErrorCode::name:         \
+    return text;
+    GBUF_ERROR_CODES(GBUF_X)
+#undef GBUF_X
+  }
+  return "unknown error";
+}
+
+class Status {
+ public:
+  Status() = default;  // OK
+  Status(ErrorCode code, std::string message, SourceLoc loc = {})
+      : code_(code), message_(std::move(message)), loc_(std::move(loc)) {}
+
+  static Status Ok() { return {}; }
+
+  bool ok() const { return code_ == ErrorCode::kOk; }
+  ErrorCode code() const { return code_; }
+  const std::string& message() const { return message_; }
+  const SourceLoc& loc() const { return loc_; }
+
+  // "file:line:col: error E7 (truncated): message" — one line, for terminals and logs.
+  std::string ToString() const {
+    if (ok()) return "ok";
+    std::string s;
+    if (!loc_.empty()) s += loc_.ToString() + ": ";
+    s += "error E" + std::to_string(static_cast<int>(code_)) + " (";
+    s += ErrorCodeName(code_);
+    s += "): " + message_;
+    return s;
+  }
+
+ private:
+  ErrorCode code_ = ErrorCode::kOk;
+  std::string message_;
+  SourceLoc loc_;
+};
+
+// A value or the Status that explains why there is none. Never both.
+template <class T>
+class Expected {
+ public:
+  Expected(T value) : v_(std::move(value)) {}  // NOLINT: implicit by design
+  Expected(Status status) : v_(std::move(status)) {  // NOLINT
+    assert(!std::get<Status>(v_).ok() && "Expected built from an OK status holds no value");
+  }
+
+  bool ok() const { return std::holds_alternative<T>(v_); }
+  explicit operator bool() const { return ok(); }
+
+  const Status& status() const {
+    static const Status kOk;
+    return ok() ? kOk : std::get<Status>(v_);
+  }
+  T& value() & {
+    assert(ok());
+    return std::get<T>(v_);
+  }
+  const T& value() const& {
+    assert(ok());
+    return std::get<T>(v_);
+  }
+  T&& value() && {
+    assert(ok());
+    return std::get<T>(std::move(v_));
+  }
+  T* operator->() { return &value(); }
+  const T* operator->() const { return &value(); }
+  T& operator*() & { return value(); }
+  const T& operator*() const& { return value(); }
+
+ private:
+  std::variant<T, Status> v_;
+};
+
+// The one propagation macro: return the Status of `expr` if it is not OK.
+#define GBUF_RETURN_IF_ERROR(expr)            \
+  do {                                        \
+    ::gbuf::Status gbuf_status_ = (expr);     \
+    if (!gbuf_status_.ok()) return gbuf_status_; \
+  } while (0)
+
+}  // namespace gbuf

@@ -1,0 +1,33 @@
+// Image operations on planes: pictures of height fields and colour maps of signed values.
+// (The preview renderers of render/ will build on these; the NC operations live in cam/.)
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "gbuf/raster.h"
+
+namespace gbuf {
+
+using Rgb8 = std::array<uint8_t, 3>;
+
+struct ShadeOptions {
+  double azimuthDeg = 315;   // light from the upper left of the picture, as cartographers do
+  double elevationDeg = 45;
+  Rgb8 base{205, 210, 220};  // surface colour
+  Rgb8 background{40, 44, 52};
+};
+
+// Lambert shading of z over its grid (normals from central differences in mm, so the picture
+// shows the true slopes). Cells equal to `empty` get the background.
+Raster<Rgb8> ShadeHeightfield(const Raster<double>& z, double empty, const ShadeOptions& opt = {});
+
+// Diverging map for deviations: −range → red (gouge), 0 → white, +range → blue (leftover);
+// values beyond ±range saturate. Non-finite values map to `none`.
+Rgb8 DivergingColor(double v, double range, Rgb8 none = {40, 44, 52});
+
+// Colours a signed plane with DivergingColor, shading it lightly by `shadeZ` when given.
+Raster<Rgb8> ColorizeDeviation(const Raster<double>& dev, double range,
+                               const Raster<double>* shadeZ = nullptr, double empty = 0);
+
+}  // namespace gbuf

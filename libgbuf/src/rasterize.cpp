@@ -1,0 +1,157 @@
+#include "gbuf/rasterize.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include "gbuf/predicates.h"
+
+namespace gbuf {
+
+namespace {
+
+// Sign of the edge function of a→b at p + (ε, ε²) for infinitesimal ε, when p is exactly on
+// the line: sign of (b − a) × (1, ε) = −(by − ay) + ε (bx − ax). Antisymmetric in (a, b), so
+// the two triangles sharing an edge always disagree, and p + (ε, ε²) lies on no edge line at all.
+inline int TieSign(double ax, double ay, double bx, double by) {
+  if (by != ay) return by < ay ? 1 : -1;
+  return bx > ax ? 1 : -1;
+}
+
+inline bool EdgeCovers(double ax, double ay, double bx, double by, double px, double py) {
+  int s = Orient2dSign(ax, ay, bx, by, px, py);
+  if (s == 0) s = TieSign(ax, ay, bx, by);
+  return s > 0;
+}
+
+// floor/ceil of a pixel coordinate, clamped in double before the cast (no UB for huge values).
+inline int ClampedFloor(double v, int lo, int hi) {
+  return static_cast<int>(std::clamp(std::floor(v), static_cast<double>(lo), static_cast<double>(hi)));
+}
+inline int ClampedCeil(double v, int lo, int hi) {
+  return static_cast<int>(std::clamp(std::ceil(v), static_cast<double>(lo), static_cast<double>(hi)));
+}
+
+struct Tri {
+  double ax, ay, az, bx, by, bz, cx, cy, cz;  // counter-clockwise seen from above
+  Normal3f n;                                  // as the file winds it
+  int32_t face;
+  double ymin, ymax, xmin, xmax;
+};
+
+void DrawTri(const Tri& t, const Grid& g, int j0, int j1, int32_t object, GBuffer& buf) {
+  // Candidate pixel ranges, widened by one: the exact test decides, rounding here cannot drop one.
+  const int i0 = ClampedFloor((t.xmin - g.x0) / g.h - 0.5, 0, g.nx - 1);
+  const int i1 = ClampedCeil((t.xmax - g.x0) / g.h - 0.5, -1, g.nx - 1);
+  const int ja = ClampedFloor((t.ymin - g.y0) / g.h - 0.5, j0, j1 - 1);
+  const int jb = ClampedCeil((t.ymax - g.y0) / g.h - 0.5, j0 - 1, j1 - 1);
+  for (int j = ja; j <= jb; ++j) {
+    const double py = g.cy(j);
+    double* drow = buf.depth.row(j);
+    for (int i = i0; i <= i1; ++i) {
+      const double px = g.cx(i);
+      if (!EdgeCovers(t.ax, t.ay, t.bx, t.by, px, py) ||
+          !EdgeCovers(t.bx, t.by, t.cx, t.cy, px, py) ||
+          !EdgeCovers(t.cx, t.cy, t.ax, t.ay, px, py))
+        continue;
+      // Barycentric weights: edge functions opposite each vertex, clamped at 0.
+      const double wa = std::max(0.0, (t.cx - t.bx) * (py - t.by) - (t.cy - t.by) * (px - t.bx));
+      const double wb = std::max(0.0, (t.ax - t.cx) * (py - t.cy) - (t.ay - t.cy) * (px - t.cx));
+      const double wc = std::max(0.0, (t.bx - t.ax) * (py - t.ay) - (t.by - t.ay) * (px - t.ax));
+      const double ws = wa + wb + wc;
+      const double z = ws > 0 ? (wa * t.az + wb * t.bz + wc * t.cz) / ws
+                              : std::max({t.az, t.bz, t.cz});
+      if (z > drow[i]) {
+        drow[i] = z;
+        buf.normal.at(i, j) = t.n;
+        buf.face.at(i, j) = t.face;
+        buf.object.at(i, j) = object;
+      }
+    }
+  }
+}
+
+}  // namespace
+
+bool CoversPoint(double ax, double ay, double bx, double by, double cx, double cy, double px,
+                 double py) {
+  const int o = Orient2dSign(ax, ay, bx, by, cx, cy);
+  if (o == 0) return false;
+  if (o < 0) {
+    std::swap(bx, cx);
+    std::swap(by, cy);
+  }
+  return EdgeCovers(ax, ay, bx, by, px, py) && EdgeCovers(bx, by, cx, cy, px, py) &&
+         EdgeCovers(cx, cy, ax, ay, px, py);
+}
+
+void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt, RenderStats* stats) {
+  const Grid& g = buf.grid;
+  std::vector<Tri> tris;
+  tris.reserve(mesh.triangles.size());
+  int64_t edgeOn = 0;
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const Eigen::Vector3d& a = mesh.v(static_cast<int>(f), 0);
+    Eigen::Vector3d b = mesh.v(static_cast<int>(f), 1);
+    Eigen::Vector3d c = mesh.v(static_cast<int>(f), 2);
+    const int o = Orient2dSign(a.x(), a.y(), b.x(), b.y(), c.x(), c.y());
+    if (o == 0) {
+      ++edgeOn;
+      continue;
+    }
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    const double len = n.norm();
+    if (len > 0) n /= len;
+    if (o < 0) std::swap(b, c);
+    Tri t{a.x(), a.y(), a.z(), b.x(), b.y(), b.z(), c.x(), c.y(), c.z(),
+          Normal3f{static_cast<float>(n.x()), static_cast<float>(n.y()), static_cast<float>(n.z())},
+          static_cast<int32_t>(f),
+          std::min({a.y(), b.y(), c.y()}), std::max({a.y(), b.y(), c.y()}),
+          std::min({a.x(), b.x(), c.x()}), std::max({a.x(), b.x(), c.x()})};
+    if (t.xmax < g.x0 || t.xmin > g.x1() || t.ymax < g.y0 || t.ymin > g.y1()) continue;
+    tris.push_back(t);
+  }
+
+  // Bin triangles into bands of rows; bands are independent, so they run in parallel.
+  constexpr int kBand = 32;
+  const int nb = (g.ny + kBand - 1) / kBand;
+  std::vector<std::vector<int32_t>> bins(static_cast<size_t>(nb));
+  for (size_t k = 0; k < tris.size(); ++k) {
+    const int b0 = ClampedFloor((tris[k].ymin - g.y0) / g.h - 0.5, 0, g.ny - 1) / kBand;
+    const int b1 = ClampedCeil((tris[k].ymax - g.y0) / g.h - 0.5, 0, g.ny - 1) / kBand;
+    for (int b = b0; b <= b1; ++b) bins[static_cast<size_t>(b)].push_back(static_cast<int32_t>(k));
+  }
+  tbb::parallel_for(0, nb, [&](int b) {
+    const int j0 = b * kBand, j1 = std::min(g.ny, j0 + kBand);
+    for (int32_t k : bins[static_cast<size_t>(b)])
+      DrawTri(tris[static_cast<size_t>(k)], g, j0, j1, opt.objectId, buf);
+  });
+
+  RenderStats s;
+  s.pixels = g.size();
+  s.trianglesDrawn = static_cast<int64_t>(tris.size());
+  s.trianglesEdgeOn = edgeOn;
+  bool first = true;
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const double z = buf.depth.at(i, j);
+      if (z == kNoHit) continue;
+      ++s.pixelsHit;
+      if (buf.normal.at(i, j).z < 0) ++s.backFacingPixels;
+      s.zMin = first ? z : std::min(s.zMin, z);
+      s.zMax = first ? z : std::max(s.zMax, z);
+      first = false;
+    }
+  if (stats) *stats = s;
+}
+
+GBuffer RenderMesh(const Mesh& mesh, const Grid& grid, const RenderOptions& opt,
+                   RenderStats* stats) {
+  GBuffer buf = GBuffer::Empty(grid);
+  RenderMeshInto(mesh, buf, opt, stats);
+  return buf;
+}
+
+}  // namespace gbuf
