@@ -1,0 +1,19 @@
+# cam::toolpath — the Toolpath value type; depends on gbuf::base only, so postproc can use it
+# without pulling in geometry.
+gbcam_add_module(NAME cam_toolpath ALIAS cam::toolpath
+  SOURCES toolpath/src/toolpath.cpp
+  PUBLIC_DEPS gbuf::base)
+target_include_directories(cam_toolpath PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/toolpath/include>)
+
+# cam::cam — cutters, drop-cutter oracle, inverse offset, strategies, verification.
+gbcam_add_module(NAME cam ALIAS cam::cam
+  SOURCES
+    src/cutter.cpp
+    src/drop_cutter.cpp
+    src/envelope.cpp
+    src/inverse_offset.cpp
+    src/pass_sampling.cpp
+    src/raster_finish.cpp
+    src/verify.cpp
+  PUBLIC_DEPS gbuf::gbuf cam::toolpath
+  PRIVATE_DEPS TBB::tbb)

@@ -14,9 +14,14 @@ struct SourceLoc {
 
   std::string ToString() const {
     std::string s = file.empty() ? std::string("<input>") : file;
+    // Appended piecewise: GCC 12 warns falsely (-Wrestrict, PR105329) on ":" + std::to_string().
     if (line > 0) {
-      s += ":" + std::to_string(line);
-      if (column > 0) s += ":" + std::to_string(column);
+      s += ':';
+      s += std::to_string(line);
+      if (column > 0) {
+        s += ':';
+        s += std::to_string(column);
+      }
     }
     return s;
   }

@@ -1,0 +1,297 @@
+#include "commands.h"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "cam/drop_cutter.h"
+#include "cam/inverse_offset.h"
+#include "demo_part.h"
+#include "gbuf/base/number_format.h"
+#include "gbuf/file_io.h"
+#include "gbuf/image_io.h"
+#include "gbuf/mesh_io.h"
+#include "gbuf/rasterize.h"
+#include "pipeline.h"
+#include "postproc/dialect.h"
+
+namespace app {
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "gbcam: %s\n", message.c_str());
+  return 1;
+}
+
+namespace {
+
+int Fail(const gbuf::Status& s) { return app::Fail(s.ToString()); }
+
+bool ParseNum(std::string_view s, double& v) {
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  return ec == std::errc() && p == s.data() + s.size() && std::isfinite(v);
+}
+
+// Pitch checks shared by the commands: > 0 and not absurdly fine.
+std::string CheckPitch(double pitch, const char* name) {
+  if (!std::isfinite(pitch) || pitch <= 0)
+    return std::string(name) + " must be > 0 mm, got " + gbuf::FormatFixed(pitch, 6);
+  if (pitch < 1e-4) return std::string(name) + " below 0.1 µm is not supported";
+  return "";
+}
+
+gbuf::Expected<Part> Load(const PartArgs& a) {
+  if (a.up != "z" && a.up != "y")
+    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "--up must be 'z' or 'y', got '" + a.up + "'");
+  if (!std::isfinite(a.scale) || a.scale <= 0)
+    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "--scale must be > 0");
+  if (!std::isfinite(a.fitMm) || a.fitMm < 0)
+    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "--fit must be >= 0 mm");
+  auto p = LoadPart(a.path, a.Placement());
+  if (!p) return p;
+  for (const auto& w : p->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.path.c_str(), w.c_str());
+  return p;
+}
+
+// The grid of samples for gbuffer/cl: --grid, or the part's XY bounding box at the pitch.
+gbuf::Grid SampleGrid(const GridArg& g, const gbuf::Bbox3& bb, double pitch) {
+  if (g.given) return gbuf::Grid::FromSampleOrigin(g.x0, g.y0, pitch, g.nx, g.ny);
+  return gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), pitch);
+}
+
+}  // namespace
+
+gbuf::Placement PartArgs::Placement() const {
+  gbuf::Placement p;
+  p.up = up == "y" ? gbuf::UpAxis::kY : gbuf::UpAxis::kZ;
+  p.scale = scale;
+  p.fitMm = fitMm;
+  return p;
+}
+
+std::string ParseGridArg(const std::string& s, GridArg& out) {
+  std::vector<std::string> parts;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) parts.push_back(item);
+  double v[4];
+  if (parts.size() != 4 || !ParseNum(parts[0], v[0]) || !ParseNum(parts[1], v[1]) ||
+      !ParseNum(parts[2], v[2]) || !ParseNum(parts[3], v[3]))
+    return "--grid expects X0,Y0,NX,NY (mm, mm, count, count), got '" + s + "'";
+  if (v[2] < 1 || v[3] < 1 || v[2] != std::floor(v[2]) || v[3] != std::floor(v[3]) || v[2] > 1e6 || v[3] > 1e6)
+    return "--grid counts NX, NY must be whole numbers in [1, 1e6], got '" + s + "'";
+  out = {true, v[0], v[1], static_cast<int>(v[2]), static_cast<int>(v[3])};
+  return "";
+}
+
+int RunGbuffer(const GbufferArgs& a) {
+  if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
+  auto part = Load(a.part);
+  if (!part) return Fail(part.status());
+  const gbuf::Grid g = SampleGrid(a.grid, part->stats.bounds, a.pitchMm);
+  if (auto s = g.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
+  gbuf::RenderStats st;
+  const gbuf::GBuffer buf = gbuf::RenderMesh(part->mesh, g, {}, &st);
+  const std::string ext = a.out.size() >= 4 ? a.out.substr(a.out.size() - 4) : "";
+  const gbuf::Status w = ext == ".png"
+                             ? gbuf::WriteDepthPng16(buf.depth, st.zMin, st.zMax, gbuf::kNoHit, a.out)
+                             : gbuf::WriteGBufferExr(buf, a.out);
+  if (!w.ok()) return Fail(w);
+  std::printf("gbuffer %d x %d at %s mm: %lld of %lld pixels hit, z %s .. %s mm -> %s\n", g.nx, g.ny,
+              gbuf::FormatFixed(g.h, 6).c_str(), static_cast<long long>(st.pixelsHit),
+              static_cast<long long>(st.pixels), gbuf::FormatFixed(st.zMin, 4).c_str(),
+              gbuf::FormatFixed(st.zMax, 4).c_str(), a.out.c_str());
+  return 0;
+}
+
+int RunCl(const ClArgs& a) {
+  if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
+  const double hd = a.depthPitchMm > 0 ? a.depthPitchMm : a.pitchMm;
+  if (auto e = CheckPitch(hd, "--depth-pitch"); !e.empty()) return Fail(e);
+  if (a.out.empty() == a.csv.empty()) return Fail("give exactly one of --out FILE.exr or --csv FILE.csv");
+  if (a.method != "brute" && a.method != "exact")
+    return Fail("--method must be 'brute' or 'exact', got '" + a.method + "'");
+  auto tool = cam::ParseToolSpec(a.tool);
+  if (!tool) return Fail(tool.status());
+  if (a.floorZ && !std::isfinite(*a.floorZ)) return Fail("--floor must be a finite height in mm");
+  auto part = Load(a.part);
+  if (!part) return Fail(part.status());
+  const gbuf::Bbox3& bb = part->stats.bounds;
+  const double floorZ = a.floorZ ? *a.floorZ : bb.min.z();
+  const gbuf::Grid g = SampleGrid(a.grid, bb, a.pitchMm);
+  if (auto s = g.Validate(int64_t{64} << 20); !s.ok()) return Fail(s);
+
+  gbuf::Raster<double> cl;
+  if (a.method == "exact") {
+    const cam::DropCutterOracle oracle(part->mesh, tool->profile);
+    cl = cam::DropCutterGrid(oracle, g, floorZ);
+  } else {
+    // Depth buffer over the CL grid plus the tool radius, aligned so that CL samples fall on
+    // depth pixel centres whenever the depth pitch divides the CL pitch.
+    const double R = tool->radius();
+    const int halo = static_cast<int>(std::ceil(R / hd)) + 1;
+    auto count = [&](int n) {
+      return static_cast<int>(std::ceil((n - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1;
+    };
+    const gbuf::Grid dg = gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd,
+                                                       count(g.nx), count(g.ny));
+    if (auto s = dg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
+    const gbuf::GBuffer buf = gbuf::RenderMesh(part->mesh, dg);
+    if (hd == a.pitchMm) {
+      auto r = cam::InverseOffsetBruteForce(buf.depth, tool->profile, g, floorZ);
+      if (!r) return Fail(r.status());
+      cl = std::move(r).value();
+    } else {
+      cl = cam::InverseOffsetBruteForceAnyGrid(buf.depth, tool->profile, g, floorZ);
+    }
+  }
+
+  gbuf::Status w;
+  if (!a.csv.empty()) {
+    std::string text = "x,y,z\n";
+    text.reserve(static_cast<size_t>(g.size()) * 40);
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        text += gbuf::FormatFixed(g.cx(i), 9, false);
+        text += ',';
+        text += gbuf::FormatFixed(g.cy(j), 9, false);
+        text += ',';
+        text += gbuf::FormatFixed(cl.at(i, j), 9, false);
+        text += '\n';
+      }
+    w = gbuf::WriteFileAtomic(a.csv, text);
+  } else {
+    w = gbuf::WritePlaneExr(cl, "cl", a.out);
+  }
+  if (!w.ok()) return Fail(w);
+  double lo = cl.values().front(), hi = lo;
+  for (double v : cl.values()) {
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  std::printf("cl %s %d x %d samples at %s mm (%s, depth pitch %s mm): tip z %s .. %s mm -> %s\n",
+              tool->Spec().c_str(), g.nx, g.ny, gbuf::FormatFixed(a.pitchMm, 6).c_str(),
+              a.method.c_str(), gbuf::FormatFixed(hd, 6).c_str(), gbuf::FormatFixed(lo, 4).c_str(),
+              gbuf::FormatFixed(hi, 4).c_str(), (a.csv.empty() ? a.out : a.csv).c_str());
+  return 0;
+}
+
+namespace {
+
+void PrintSummary(const MillJob& job, const MillOutcome& o) {
+  std::printf("part      %s: %lld triangles, %lld boundary edges, bbox %s x %s x %s mm\n",
+              job.part.source.c_str(), static_cast<long long>(job.part.stats.triangles),
+              static_cast<long long>(job.part.stats.boundaryEdges),
+              gbuf::FormatFixed(job.part.stats.bounds.size().x(), 2).c_str(),
+              gbuf::FormatFixed(job.part.stats.bounds.size().y(), 2).c_str(),
+              gbuf::FormatFixed(job.part.stats.bounds.size().z(), 2).c_str());
+  std::printf("tool      %s, step-over %s mm (%d passes), pitch %s mm\n", job.tool.Spec().c_str(),
+              gbuf::FormatFixed(o.raster.stepoverUsedMm, 4).c_str(), o.raster.passes,
+              gbuf::FormatFixed(job.pitchMm, 4).c_str());
+  std::printf("toolpath  %lld moves, %s mm cutting, %s mm rapid, %s s at programmed feed\n",
+              static_cast<long long>(o.toolpath.moves), gbuf::FormatFixed(o.toolpath.feedLengthMm, 1).c_str(),
+              gbuf::FormatFixed(o.toolpath.rapidLengthMm, 1).c_str(),
+              gbuf::FormatFixed(o.toolpath.naiveTimeS, 1).c_str());
+  std::printf("verify    max gouge %s mm (tolerance %s), leftover max %s / p95 %s mm, %lld rapids into stock\n",
+              gbuf::FormatFixed(o.deviation.maxGougeMm, 5).c_str(), gbuf::FormatFixed(o.gougeTolMm, 5).c_str(),
+              gbuf::FormatFixed(o.deviation.maxLeftoverMm, 4).c_str(),
+              gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(),
+              static_cast<long long>(o.sweep.rapidsIntoStock.size()));
+  std::printf("accuracy  CL sampling vs exact drop-cutter (%d points): max %s mm, p99 %s mm\n",
+              o.oracleSamples, gbuf::FormatFixed(o.clErrMaxMm, 5).c_str(),
+              gbuf::FormatFixed(o.clErrP99Mm, 5).c_str());
+  for (const auto& [role, path] : o.outputs.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
+}
+
+int Mill(MillJob job) {
+  Progress pr = Progress::ForTerminal();
+  auto r = app::RunMill(job, pr);
+  if (!r) return Fail(r.status());
+  PrintSummary(job, *r);
+  return 0;
+}
+
+}  // namespace
+
+int RunMill(const MillArgs& a) {
+  if (a.out.empty()) return Fail("--out DIR is required");
+  auto tool = cam::ParseToolSpec(a.tool);
+  if (!tool) return Fail(tool.status());
+  if (!postproc::FindDialect(a.dialect)) return Fail("unknown --dialect '" + a.dialect + "' (grbl, linuxcnc)");
+  if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
+  if (!std::isfinite(a.stepoverMm) || a.stepoverMm <= 0)
+    return Fail("--stepover must be > 0 mm, got " + gbuf::FormatFixed(a.stepoverMm, 6));
+  auto part = Load(a.part);
+  if (!part) return Fail(part.status());
+  MillJob job;
+  job.part = std::move(part).value();
+  job.tool = *tool;
+  job.pitchMm = a.pitchMm;
+  job.stepoverMm = a.stepoverMm;
+  job.stockToLeaveMm = a.stockToLeaveMm;
+  job.feedMmPerMin = a.feed;
+  job.plungeMmPerMin = a.plunge;
+  job.spindleRpm = a.rpm;
+  job.clearanceMm = a.clearance;
+  job.stockAboveMm = a.stockAbove;
+  job.chordTolMm = a.chordTol;
+  job.simplifyTolMm = a.simplifyTol;
+  job.zigzag = !a.oneWay;
+  job.dialect = a.dialect;
+  job.outDir = a.out;
+  return Mill(std::move(job));
+}
+
+int RunDemo(const DemoArgs& a) {
+  if (!postproc::FindDialect(a.dialect)) return Fail("unknown --dialect '" + a.dialect + "' (grbl, linuxcnc)");
+  if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
+  std::error_code ec;
+  std::filesystem::create_directories(a.out, ec);
+  if (ec) return Fail(a.out + ": cannot create the output folder: " + ec.message());
+  MillJob job;
+  job.part = MakePart(DemoPart(0.5), "built-in demo relief (90 x 60 mm plate)");
+  const std::string stl = a.out + "/part.stl";
+  if (auto s = gbuf::WriteStlBinary(job.part.mesh, stl); !s.ok()) return Fail(s);
+  job.tool = cam::MakeBall(6);
+  job.pitchMm = a.pitchMm;
+  job.stepoverMm = 0.6;
+  job.dialect = a.dialect;
+  job.outDir = a.out;
+  std::printf("gbcam demo: ball-end raster finish of a sculpted relief -> %s\n", a.out.c_str());
+  const int rc = Mill(std::move(job));
+  if (rc == 0) std::printf("wrote     %-13s %s\n", "part_stl", stl.c_str());
+  return rc;
+}
+
+int RunInfo(const PartArgs& a) {
+  auto f = gbuf::ReadMesh(a.path);
+  if (!f) return Fail(f.status());
+  const gbuf::Mesh m = gbuf::Place(f->mesh, a.Placement());
+  const gbuf::MeshStats s = gbuf::AnalyzeMesh(m);
+  std::printf("file               %s (%s)\n", a.path.c_str(), f->format.c_str());
+  std::printf("triangles          %lld\n", static_cast<long long>(s.triangles));
+  std::printf("vertices           %lld (exactly equal coordinates welded)\n", static_cast<long long>(s.vertices));
+  std::printf("boundary edges     %lld%s\n", static_cast<long long>(s.boundaryEdges),
+              s.boundaryEdges ? " (open mesh)" : "");
+  std::printf("non-manifold edges %lld\n", static_cast<long long>(s.nonManifoldEdges));
+  std::printf("inconsistent edges %lld (neighbours wound the same way)\n", static_cast<long long>(s.inconsistentEdges));
+  std::printf("degenerate         %lld\n", static_cast<long long>(s.degenerateTriangles));
+  std::printf("bbox               [%s, %s] x [%s, %s] x [%s, %s] mm\n", gbuf::FormatFixed(s.bounds.min.x(), 4).c_str(),
+              gbuf::FormatFixed(s.bounds.max.x(), 4).c_str(), gbuf::FormatFixed(s.bounds.min.y(), 4).c_str(),
+              gbuf::FormatFixed(s.bounds.max.y(), 4).c_str(), gbuf::FormatFixed(s.bounds.min.z(), 4).c_str(),
+              gbuf::FormatFixed(s.bounds.max.z(), 4).c_str());
+  for (const auto& w : f->warnings) std::printf("warning            %s\n", w.c_str());
+  return 0;
+}
+
+int RunErrors() {
+  std::printf("code  name               meaning\n");
+#define GBUF_X(name, num, text) \
+  std::printf("E%-4d %-18s %s\n", num, std::string(gbuf::ErrorCodeName(gbuf::ErrorCode::name)).c_str(), text);
+  GBUF_ERROR_CODES(GBUF_X)
+#undef GBUF_X
+  return 0;
+}
+
+}  // namespace app

@@ -1,0 +1,74 @@
+// The subcommands of gbcam, behind the command-line parser (main.cpp). Each returns the process
+// exit status: 0 success, 1 bad input or failure (message on stderr, one line).
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "gbuf/mesh.h"
+
+namespace app {
+
+struct GridArg {
+  bool given = false;
+  double x0 = 0, y0 = 0;
+  int nx = 0, ny = 0;
+};
+
+// Parses "X0,Y0,NX,NY"; returns an error message or "".
+std::string ParseGridArg(const std::string& s, GridArg& out);
+
+struct PartArgs {
+  std::string path;
+  std::string up = "z";
+  double scale = 1;
+  double fitMm = 0;
+  gbuf::Placement Placement() const;
+};
+
+struct GbufferArgs {
+  PartArgs part;
+  double pitchMm = 0;
+  GridArg grid;
+  std::string out;
+};
+int RunGbuffer(const GbufferArgs& a);
+
+struct ClArgs {
+  PartArgs part;
+  std::string tool;
+  double pitchMm = 0;
+  double depthPitchMm = 0;  // 0: same as pitch
+  GridArg grid;
+  std::optional<double> floorZ;
+  std::string method = "brute";
+  std::string out, csv;
+};
+int RunCl(const ClArgs& a);
+
+struct MillArgs {
+  PartArgs part;
+  std::string tool = "ball:6";
+  double stepoverMm = 0.5, pitchMm = 0.2, stockToLeaveMm = 0;
+  double feed = 1200, plunge = 300, rpm = 12000, clearance = 5, stockAbove = 1;
+  double chordTol = 0.002, simplifyTol = 0.002;
+  bool oneWay = false;
+  std::string dialect = "linuxcnc";
+  std::string out;
+};
+int RunMill(const MillArgs& a);
+
+struct DemoArgs {
+  std::string out = "gbcam-demo";
+  std::string dialect = "linuxcnc";
+  double pitchMm = 0.2;
+};
+int RunDemo(const DemoArgs& a);
+
+int RunInfo(const PartArgs& a);
+int RunErrors();
+
+// "gbcam: <message>" on stderr; returns 1.
+int Fail(const std::string& message);
+
+}  // namespace app

@@ -1,0 +1,90 @@
+// gbcam: the command line. The only translation unit that includes CLI11 (~12 CPU-s to compile).
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+
+#include "commands.h"
+
+namespace {
+
+void AddPart(CLI::App* sub, app::PartArgs& p) {
+  sub->add_option("part", p.path, "Part file: STL (ASCII or binary), OBJ, OFF or PLY, in mm")->required();
+  sub->add_option("--up", p.up, "Axis that points up in the file: z (default) or y (e.g. the Stanford bunny)");
+  sub->add_option("--scale", p.scale, "Scale factor applied after --up (default 1)");
+  sub->add_option("--fit", p.fitMm, "Scale uniformly so the largest bounding-box extent is this many mm");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App cli{"gbcam " GBCAM_VERSION " - CAM/NC machining on G-buffers (all lengths in mm, feeds in mm/min)"};
+  cli.set_version_flag("--version", std::string("gbcam ") + GBCAM_VERSION);
+  cli.require_subcommand(1);
+  std::string gridArg;
+
+  app::GbufferArgs gb;
+  auto* g = cli.add_subcommand("gbuffer", "Render the part's G-buffer (depth, normal, ids) along -Z");
+  AddPart(g, gb.part);
+  g->add_option("--pitch", gb.pitchMm, "Pixel pitch in mm")->required();
+  g->add_option("--grid", gridArg, "X0,Y0,NX,NY: pixel (i,j) centred at (X0+i*pitch, Y0+j*pitch); default: the part's XY bounding box");
+  g->add_option("--out", gb.out, "Output: FILE.exr (float channels Z, N.X/Y/Z, object, face) or FILE.png (16-bit depth)")->required();
+
+  app::ClArgs cl;
+  auto* c = cli.add_subcommand("cl", "Cutter-location heights (tool-tip z) on a grid: the inverse offset of the part");
+  AddPart(c, cl.part);
+  c->add_option("--tool", cl.tool, "Tool: flat:D or ball:D (diameter in mm)")->required();
+  c->add_option("--pitch", cl.pitchMm, "CL sample pitch in mm")->required();
+  c->add_option("--grid", gridArg, "X0,Y0,NX,NY: sample (i,j) at (X0+i*pitch, Y0+j*pitch); default: the part's XY bounding box");
+  c->add_option("--floor", cl.floorZ, "Height where the tool touches nothing (default: the part's lowest z)");
+  c->add_option("--depth-pitch", cl.depthPitchMm, "Pitch of the depth buffer the brute-force offset samples (default: --pitch)");
+  c->add_option("--method", cl.method, "brute: dilation of the point-sampled depth buffer (default); exact: drop-cutter against every triangle (slow, the reference)");
+  c->add_option("--out", cl.out, "Output FILE.exr (float channel 'cl')");
+  c->add_option("--csv", cl.csv, "Output FILE.csv: header x,y,z then one row per sample, y outer, x inner, 9 decimals");
+
+  app::MillArgs mill;
+  auto* m = cli.add_subcommand("mill", "Raster-finish a part: G-buffer, CL, path, verified G-code, pictures, report.json");
+  AddPart(m, mill.part);
+  m->add_option("--tool", mill.tool, "Tool: flat:D or ball:D (default ball:6)");
+  m->add_option("--stepover", mill.stepoverMm, "Distance between passes, mm (default 0.5; never exceeded)");
+  m->add_option("--pitch", mill.pitchMm, "G-buffer, CL sampling and verification pitch, mm (default 0.2)");
+  m->add_option("--dialect", mill.dialect, "G-code dialect: linuxcnc (default) or grbl");
+  m->add_option("--out", mill.out, "Output folder (created if missing)")->required();
+  m->add_option("--stock-to-leave", mill.stockToLeaveMm, "Material left on the part surface, mm (default 0)");
+  m->add_option("--feed", mill.feed, "Cutting feed, mm/min (default 1200)");
+  m->add_option("--plunge-feed", mill.plunge, "Entry and downward feed, mm/min (default 300)");
+  m->add_option("--rpm", mill.rpm, "Spindle speed, rpm (default 12000)");
+  m->add_option("--clearance", mill.clearance, "Safe Z above the stock top, mm (default 5)");
+  m->add_option("--stock-above", mill.stockAbove, "Box stock top above the part's top, mm (default 1)");
+  m->add_option("--chord-tol", mill.chordTol, "Largest rise of the CL above a chord before it is refined, mm (default 0.002)");
+  m->add_option("--simplify-tol", mill.simplifyTol, "One-sided simplification tolerance, mm (default 0.002)");
+  m->add_flag("--one-way", mill.oneWay, "Cut every pass in +X with a retract between (default: zig-zag)");
+
+  app::DemoArgs demo;
+  auto* d = cli.add_subcommand("demo", "The whole chain on a built-in sample part (no input needed)");
+  d->add_option("--out", demo.out, "Output folder (default gbcam-demo)");
+  d->add_option("--dialect", demo.dialect, "G-code dialect: linuxcnc (default) or grbl");
+  d->add_option("--pitch", demo.pitchMm, "Pitch, mm (default 0.2)");
+
+  app::PartArgs info;
+  auto* i = cli.add_subcommand("info", "Read a mesh and report its topology (triangles, holes, defects)");
+  AddPart(i, info);
+
+  cli.add_subcommand("errors", "List gbcam's error codes");
+
+  try {
+    cli.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = cli.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  if (!gridArg.empty()) {
+    app::GridArg& target = g->parsed() ? gb.grid : cl.grid;
+    if (std::string err = app::ParseGridArg(gridArg, target); !err.empty()) return app::Fail(err);
+  }
+  if (g->parsed()) return app::RunGbuffer(gb);
+  if (c->parsed()) return app::RunCl(cl);
+  if (m->parsed()) return app::RunMill(mill);
+  if (d->parsed()) return app::RunDemo(demo);
+  if (i->parsed()) return app::RunInfo(info);
+  return app::RunErrors();
+}

@@ -1,0 +1,86 @@
+// The chains behind the gbcam subcommands, as library calls (the CLI parses, these compute and
+// write). Every output goes through a temporary file and a rename.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "cam/cutter.h"
+#include "cam/raster_finish.h"
+#include "cam/verify.h"
+#include "gbuf/gbuffer.h"
+#include "gbuf/mesh.h"
+#include "gbuf/mesh_io.h"
+
+namespace app {
+
+// Stage lines on stderr ("[gbcam] rendering G-buffer ... 0.12 s") when it is a terminal or when
+// forced; silent otherwise so scripts read clean stdout.
+class Progress {
+ public:
+  explicit Progress(bool enabled) : enabled_(enabled) {}
+  static Progress ForTerminal();
+  void Stage(const std::string& what);
+  void Done(double seconds);
+  bool enabled() const { return enabled_; }
+
+ private:
+  bool enabled_;
+};
+
+struct Part {
+  std::string source;  // file path or "built-in demo relief"
+  std::string format;
+  gbuf::Mesh mesh;
+  gbuf::MeshStats stats;
+  std::vector<std::string> warnings;
+};
+
+gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement);
+Part MakePart(gbuf::Mesh mesh, std::string source);
+
+struct MillJob {
+  Part part;
+  cam::Cutter tool;
+  double pitchMm = 0.2;          // depth, CL sampling and verification pitch
+  double stepoverMm = 0.5;
+  double stockToLeaveMm = 0;
+  double feedMmPerMin = 1200, plungeMmPerMin = 300, spindleRpm = 12000;
+  double clearanceMm = 5;        // safe Z above the stock top
+  double stockAboveMm = 1;       // box stock top above the part's top
+  double chordTolMm = 0.002, simplifyTolMm = 0.002;
+  bool zigzag = true;
+  std::string dialect = "linuxcnc";
+  std::string outDir;
+  int oracleSamples = 400;       // exact drop-cutter checks of the CL sampling error
+};
+
+struct Outputs {
+  std::map<std::string, std::string> files;  // role -> path
+};
+
+struct MillOutcome {
+  gbuf::Grid grid;
+  gbuf::RenderStats render;
+  cam::RasterFinishReport raster;
+  cam::ToolpathStats toolpath;
+  int64_t programLines = 0;
+  int64_t programBytes = 0;
+  cam::SweepStats sweep;
+  cam::DeviationStats deviation;
+  double gougeTolMm = 0;
+  double deviationRangeMm = 0;  // ± range of the deviation picture's colour map
+  // CL sampling error of the depth-buffer inverse offset against exact drop-cutter on the mesh.
+  int oracleSamples = 0;
+  double clErrMaxMm = 0, clErrP99Mm = 0;
+  std::vector<std::pair<std::string, double>> timings;
+  Outputs outputs;
+};
+
+gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& progress);
+
+// report.json of a mill run (see README for the fields scripts rely on).
+std::string MillReportJson(const MillJob& job, const MillOutcome& out);
+
+}  // namespace app

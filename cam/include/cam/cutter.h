@@ -1,0 +1,90 @@
+// Cutters as solids of revolution, given by their profile t(ρ): the height of the cutting
+// surface above the tool tip at radius ρ from the axis (mm). The tool occupies
+// { (ρ, z) : ρ ≤ R, z ≥ tip + t(ρ) } — a convex solid whose side is vertical above ρ = R.
+//
+// A Profile is a chain of line and circular-arc segments in the (ρ, t) half-plane: convex and
+// non-decreasing in ρ, from ρ = 0 to its radius R. That covers flat, ball, bull (torus), V and
+// tapered-ball tools, and their offsets by a sphere (stock to leave), which are again profiles of
+// the same kind.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "gbuf/base/status.h"
+
+namespace cam {
+
+struct ProfileSegment {
+  enum class Kind { kLine, kArc };
+  Kind kind = Kind::kLine;
+  double rho0 = 0, rho1 = 0;  // radial range covered, rho0 < rho1
+  // Line: t(ρ) = t0 + slope·(ρ − rho0).
+  double t0 = 0, slope = 0;
+  // Arc (lower half of a circle): t(ρ) = tc − √(r² − (ρ − rc)²).
+  double rc = 0, tc = 0, r = 0;
+
+  double Height(double rho) const;
+  double Slope(double rho) const;  // derivative at an interior ρ
+};
+
+class Profile {
+ public:
+  Profile() = default;
+
+  static Profile Flat(double radius);
+  static Profile Ball(double radius);
+  // Bull nose (torus): flat bottom to radius − corner, then a quarter circle of `corner`.
+  static Profile Bull(double radius, double corner);
+  // Cone of included angle `angleDeg` (90 for a 90° V-bit) from a flat tip of radius `tipRadius`.
+  static Profile Vee(double radius, double angleDeg, double tipRadius);
+  // Ball tip of `tipRadius` tangent to a cone of half-angle `halfAngleDeg` (taper per side).
+  static Profile TaperBall(double radius, double halfAngleDeg, double tipRadius);
+
+  double radius() const { return radius_; }
+  // t(ρ) for 0 ≤ ρ ≤ radius; +∞ beyond (the tool does not reach there).
+  double Height(double rho) const;
+  // t(0): 0 for a tool, −s for a tool offset by s.
+  double TipHeight() const { return Height(0); }
+  // A radius ρ* where `slope` (≥ 0) is a subgradient of t: where the tool touches a plane whose
+  // steepest slope is `slope` (facet contact). Returns radius() for slopes beyond the last segment.
+  double RhoAtSlope(double slope) const;
+
+  // The profile of this tool grown by a sphere of radius s ≥ 0 (Minkowski sum), with the tip
+  // reference unchanged: a tool driven with it stays s away from the part (stock to leave).
+  Profile Offset(double s) const;
+
+  const std::vector<ProfileSegment>& segments() const { return segs_; }
+
+  // True when the profile is one arc centred on the axis (ball, or a ball offset by a sphere),
+  // or one horizontal line (flat): the cases with closed-form contacts.
+  bool IsAxisArc(double* rOut = nullptr, double* tcOut = nullptr) const;
+  bool IsFlat() const;
+
+ private:
+  std::vector<ProfileSegment> segs_;
+  double radius_ = 0;
+};
+
+enum class CutterKind { kFlat, kBall, kBull, kVee, kTaperBall };
+
+struct Cutter {
+  CutterKind kind = CutterKind::kBall;
+  double diameterMm = 6;
+  double cornerRadiusMm = 0;  // bull
+  double angleDeg = 0;        // vee: included angle; taperball: half-angle per side
+  double tipDiameterMm = 0;   // vee: flat tip; taperball: ball diameter
+  Profile profile;
+
+  double radius() const { return 0.5 * diameterMm; }
+  std::string Spec() const;  // "ball:6", the form ParseToolSpec reads
+};
+
+// Tool specs on the command line: `flat:D`, `ball:D` (D = diameter in mm).
+gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec);
+
+Cutter MakeFlat(double diameterMm);
+Cutter MakeBall(double diameterMm);
+
+}  // namespace cam

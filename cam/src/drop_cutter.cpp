@@ -1,0 +1,132 @@
+#include "cam/drop_cutter.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "cam/envelope.h"
+
+#include <tbb/parallel_for.h>
+
+namespace cam {
+
+namespace {
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+
+// Point (x, y) inside or on the projection of triangle abc (either winding).
+bool InsideXY(double x, double y, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+              const Eigen::Vector3d& c) {
+  const double d1 = (b.x() - a.x()) * (y - a.y()) - (b.y() - a.y()) * (x - a.x());
+  const double d2 = (c.x() - b.x()) * (y - b.y()) - (c.y() - b.y()) * (x - b.x());
+  const double d3 = (a.x() - c.x()) * (y - c.y()) - (a.y() - c.y()) * (x - c.x());
+  return (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
+}
+}  // namespace
+
+DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen::Vector3d& a,
+                          const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  DropResult best{kNegInf, ContactKind::kNone, -1};
+  // Facet: the plane's upward normal n; the tool touches it at radius ρ* = RhoAtSlope(|n_xy|/n_z),
+  // on the uphill side of p, i.e. at p − ρ*·n_xy/|n_xy|.
+  Eigen::Vector3d n = (b - a).cross(c - a);
+  if (n.z() != 0) {
+    if (n.z() < 0) n = -n;
+    const double nxy = std::hypot(n.x(), n.y());
+    const double slope = nxy / n.z();
+    const double rho = prof.RhoAtSlope(slope);
+    const double cx = nxy > 0 ? px - rho * n.x() / nxy : px;
+    const double cy = nxy > 0 ? py - rho * n.y() / nxy : py;
+    if (InsideXY(cx, cy, a, b, c)) {
+      const double zc = a.z() - (n.x() * (cx - a.x()) + n.y() * (cy - a.y())) / n.z();
+      best = {zc - prof.Height(rho), ContactKind::kFacet, -1};
+    }
+  }
+  // Edges, with z negated: the highest touching tip is minus the lower envelope.
+  const Eigen::Vector3d na(a.x(), a.y(), -a.z()), nb(b.x(), b.y(), -b.z()), nc(c.x(), c.y(), -c.z());
+  const Eigen::Vector3d* v[3] = {&na, &nb, &nc};
+  for (int k = 0; k < 3; ++k) {
+    const EnvelopeHit h = SegmentLowerEnvelope(prof, px, py, *v[k], *v[(k + 1) % 3]);
+    if (-h.value > best.z) {
+      const bool atVertex = h.s == 0.0 || h.s == 1.0;
+      best = {-h.value, atVertex ? ContactKind::kVertex : ContactKind::kEdge, -1};
+    }
+  }
+  return best;
+}
+
+DropCutterOracle::DropCutterOracle(const gbuf::Mesh& mesh, Profile profile)
+    : mesh_(mesh), prof_(std::move(profile)) {
+  const gbuf::Bbox3 bb = mesh.Bounds();
+  if (bb.empty) return;
+  // Cells about the tool's size, capped so the table stays small.
+  const double ext = std::max(bb.size().x(), bb.size().y());
+  cell_ = std::max({prof_.radius(), ext / 512.0, 1e-9});
+  bx0_ = bb.min.x();
+  by0_ = bb.min.y();
+  nbx_ = std::max(1, static_cast<int>(std::ceil(bb.size().x() / cell_)) + 1);
+  nby_ = std::max(1, static_cast<int>(std::ceil(bb.size().y() / cell_)) + 1);
+  std::vector<int32_t> count(static_cast<size_t>(nbx_) * nby_ + 1, 0);
+  auto range = [&](int t, int& i0, int& i1, int& j0, int& j1) {
+    double xmin = mesh.v(t, 0).x(), xmax = xmin, ymin = mesh.v(t, 0).y(), ymax = ymin;
+    for (int k = 1; k < 3; ++k) {
+      xmin = std::min(xmin, mesh.v(t, k).x());
+      xmax = std::max(xmax, mesh.v(t, k).x());
+      ymin = std::min(ymin, mesh.v(t, k).y());
+      ymax = std::max(ymax, mesh.v(t, k).y());
+    }
+    i0 = std::clamp(static_cast<int>((xmin - bx0_) / cell_), 0, nbx_ - 1);
+    i1 = std::clamp(static_cast<int>((xmax - bx0_) / cell_), 0, nbx_ - 1);
+    j0 = std::clamp(static_cast<int>((ymin - by0_) / cell_), 0, nby_ - 1);
+    j1 = std::clamp(static_cast<int>((ymax - by0_) / cell_), 0, nby_ - 1);
+  };
+  const int nt = static_cast<int>(mesh.triangles.size());
+  for (int t = 0; t < nt; ++t) {
+    int i0, i1, j0, j1;
+    range(t, i0, i1, j0, j1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) ++count[static_cast<size_t>(j) * nbx_ + i + 1];
+  }
+  for (size_t k = 1; k < count.size(); ++k) count[k] += count[k - 1];
+  start_ = count;
+  items_.resize(static_cast<size_t>(count.back()));
+  for (int t = 0; t < nt; ++t) {
+    int i0, i1, j0, j1;
+    range(t, i0, i1, j0, j1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) items_[static_cast<size_t>(count[static_cast<size_t>(j) * nbx_ + i]++)] = t;
+  }
+}
+
+DropResult DropCutterOracle::At(double x, double y, double floorZ) const {
+  DropResult best{floorZ, ContactKind::kNone, -1};
+  if (nbx_ == 0) return best;
+  const double R = prof_.radius();
+  const int i0 = std::clamp(static_cast<int>(std::floor((x - R - bx0_) / cell_)), 0, nbx_ - 1);
+  const int i1 = std::clamp(static_cast<int>(std::floor((x + R - bx0_) / cell_)), 0, nbx_ - 1);
+  const int j0 = std::clamp(static_cast<int>(std::floor((y - R - by0_) / cell_)), 0, nby_ - 1);
+  const int j1 = std::clamp(static_cast<int>(std::floor((y + R - by0_) / cell_)), 0, nby_ - 1);
+  // A point beyond the bins by more than R touches nothing.
+  if (x + R < bx0_ || y + R < by0_ || x - R > bx0_ + nbx_ * cell_ || y - R > by0_ + nby_ * cell_)
+    return best;
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const size_t cell = static_cast<size_t>(j) * nbx_ + i;
+      for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
+        const int t = items_[static_cast<size_t>(k)];
+        const DropResult r = DropOnTriangle(prof_, x, y, mesh_.v(t, 0), mesh_.v(t, 1), mesh_.v(t, 2));
+        if (r.z > best.z) best = {r.z, r.contact, t};
+      }
+    }
+  return best;
+}
+
+gbuf::Raster<double> DropCutterGrid(const DropCutterOracle& oracle, const gbuf::Grid& grid,
+                                    double floorZ) {
+  gbuf::Raster<double> out(grid, floorZ);
+  tbb::parallel_for(0, grid.ny, [&](int j) {
+    for (int i = 0; i < grid.nx; ++i) out.at(i, j) = oracle.At(grid.cx(i), grid.cy(j), floorZ).z;
+  });
+  return out;
+}
+
+}  // namespace cam

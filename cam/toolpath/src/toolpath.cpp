@@ -1,0 +1,104 @@
+#include "cam/toolpath.h"
+
+#include <numbers>
+
+namespace cam {
+
+PlaneCoords ToPlane(const Point3& p, Plane plane) {
+  switch (plane) {
+    case Plane::kXY: return {p.x, p.y, p.z};
+    case Plane::kXZ: return {p.z, p.x, p.y};
+    case Plane::kYZ: return {p.y, p.z, p.x};
+  }
+  return {p.x, p.y, p.z};
+}
+
+Point3 FromPlane(double u, double v, double w, Plane plane) {
+  switch (plane) {
+    case Plane::kXY: return {u, v, w};
+    case Plane::kXZ: return {v, w, u};
+    case Plane::kYZ: return {w, u, v};
+  }
+  return {u, v, w};
+}
+
+bool IsMotion(const Move& m) {
+  return std::holds_alternative<Rapid>(m) || std::holds_alternative<Feed>(m) ||
+         std::holds_alternative<Arc>(m);
+}
+
+Point3 EndOf(const Move& m, const Point3& current) {
+  if (auto* r = std::get_if<Rapid>(&m)) return r->to;
+  if (auto* f = std::get_if<Feed>(&m)) return f->to;
+  if (auto* a = std::get_if<Arc>(&m)) return a->to;
+  return current;
+}
+
+double ArcSweep(const Point3& from, const Arc& a) {
+  const PlaneCoords s = ToPlane(from, a.plane), e = ToPlane(a.to, a.plane), c = ToPlane(a.center, a.plane);
+  const double a0 = std::atan2(s.v - c.v, s.u - c.u), a1 = std::atan2(e.v - c.v, e.u - c.u);
+  constexpr double kTwoPi = 2 * std::numbers::pi;
+  double d = a.clockwise ? a0 - a1 : a1 - a0;
+  while (d <= 0) d += kTwoPi;  // start == end is a full circle
+  while (d > kTwoPi) d -= kTwoPi;
+  return d + kTwoPi * (a.turns > 1 ? a.turns - 1 : 0);
+}
+
+double ArcLength(const Point3& from, const Arc& a) {
+  const PlaneCoords s = ToPlane(from, a.plane), e = ToPlane(a.to, a.plane), c = ToPlane(a.center, a.plane);
+  const double r = std::hypot(s.u - c.u, s.v - c.v);
+  return std::hypot(r * ArcSweep(from, a), e.w - s.w);
+}
+
+void Toolpath::Add(Move m, int32_t line) {
+  if (line >= 0 || !lines_.empty()) {
+    lines_.resize(moves_.size(), -1);
+    lines_.push_back(line);
+  }
+  moves_.push_back(std::move(m));
+}
+
+std::vector<Point3> Toolpath::Positions() const {
+  std::vector<Point3> out;
+  out.reserve(moves_.size());
+  Point3 p = start_;
+  for (const Move& m : moves_) {
+    p = EndOf(m, p);
+    out.push_back(p);
+  }
+  return out;
+}
+
+ToolpathStats Toolpath::Stats(double rapidMmPerMin) const {
+  ToolpathStats s;
+  s.moves = static_cast<int64_t>(moves_.size());
+  Point3 p = start_;
+  for (const Move& m : moves_) {
+    if (auto* r = std::get_if<Rapid>(&m)) {
+      const double l = Distance(p, r->to);
+      ++s.rapids;
+      s.rapidLengthMm += l;
+      if (rapidMmPerMin > 0) s.naiveTimeS += l / rapidMmPerMin * 60.0;
+    } else if (auto* f = std::get_if<Feed>(&m)) {
+      const double l = Distance(p, f->to);
+      ++s.feeds;
+      s.feedLengthMm += l;
+      if (f->feedMmPerMin > 0) s.naiveTimeS += l / f->feedMmPerMin * 60.0;
+    } else if (auto* a = std::get_if<Arc>(&m)) {
+      const double l = ArcLength(p, *a);
+      ++s.arcs;
+      s.feedLengthMm += l;
+      if (a->feedMmPerMin > 0) s.naiveTimeS += l / a->feedMmPerMin * 60.0;
+    } else if (auto* d = std::get_if<Dwell>(&m)) {
+      s.naiveTimeS += d->seconds;
+    }
+    p = EndOf(m, p);
+  }
+  return s;
+}
+
+void Toolpath::Append(const Toolpath& other) {
+  for (size_t k = 0; k < other.moves_.size(); ++k) Add(other.moves_[k], other.line(k));
+}
+
+}  // namespace cam

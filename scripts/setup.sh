@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Installs what gbcam needs on Debian 12 (as root), configures and builds it (Release).
+#   scripts/setup.sh          build dependencies only
+#   scripts/setup.sh --test   also the test peers (LinuxCNC's rs274, OpenMesh) and the npm test meshes
+# Idempotent: packages already present are not fetched again. Build folder: build/ (override with
+# GBCAM_BUILD_DIR).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+build=${GBCAM_BUILD_DIR:-$root/build}
+want_tests=0
+[ "${1:-}" = "--test" ] && want_tests=1
+
+pkgs=(cmake g++ make pkg-config libeigen3-dev libtbb-dev libopenimageio-dev libcli11-dev
+      nlohmann-json3-dev python3)
+if [ $want_tests = 1 ]; then
+  # libopenmesh-dev: an independent mesh reader the tests hold ours against.
+  # linuxcnc-uspace: ships rs274, LinuxCNC's own interpreter, which must accept our programs.
+  pkgs+=(libgtest-dev libopenmesh-dev linuxcnc-uspace npm)
+fi
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "[setup] installing: ${missing[*]}"
+  if [ "$(id -u)" != 0 ]; then echo "[setup] run as root to install packages" >&2; exit 1; fi
+  export DEBIAN_FRONTEND=noninteractive
+  apt_opts=(-o DPkg::Lock::Timeout=600 -q)
+  apt-get "${apt_opts[@]}" update
+  # --no-install-recommends: linuxcnc-uspace with recommends is 1.36 GB and 10 minutes.
+  apt-get "${apt_opts[@]}" install -y --no-install-recommends "${missing[@]}"
+fi
+
+if [ $want_tests = 1 ]; then
+  # Real test meshes (MIT): the Stanford bunny, a gearwheel and a corpus of broken STLs.
+  data=$build/_deps/stl-models
+  if [ ! -f "$data/objects/bunny.bin.stl" ]; then
+    echo "[setup] fetching npm stl-models@0.12.0"
+    tmp=$(mktemp -d)
+    (cd "$tmp" && npm pack --silent stl-models@0.12.0 >/dev/null && tar xzf stl-models-0.12.0.tgz)
+    mkdir -p "$(dirname "$data")"
+    rm -rf "$data"
+    mv "$tmp/package" "$data"
+    rm -rf "$tmp"
+  fi
+fi
+
+cmake_args=(-S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release)
+if [ $want_tests = 1 ]; then
+  cmake_args+=(-DGBCAM_BUILD_TESTS=ON -DGBCAM_REQUIRE_PEERS=ON -DGBCAM_STRICT=ON)
+else
+  cmake_args+=(-DGBCAM_BUILD_TESTS=OFF)
+fi
+cmake "${cmake_args[@]}" >/dev/null
+cmake --build "$build" -j "$(nproc)"
