@@ -1,0 +1,53 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+option(GBCAM_REQUIRE_PEERS "Fail when a test peer (rs274, OpenMesh, npm test meshes) is missing" OFF)
+set(GBCAM_STL_MODELS_DIR "${CMAKE_BINARY_DIR}/_deps/stl-models" CACHE PATH "npm stl-models package folder")
+find_program(GBCAM_RS274 rs274)
+find_package(OpenMesh CONFIG QUIET)
+if(GBCAM_REQUIRE_PEERS)
+  if(NOT GBCAM_RS274)
+    message(FATAL_ERROR "rs274 not found: install linuxcnc-uspace (scripts/setup.sh --test)")
+  endif()
+  if(NOT TARGET OpenMeshCore)
+    message(FATAL_ERROR "OpenMesh not found: install libopenmesh-dev (scripts/setup.sh --test)")
+  endif()
+  if(NOT EXISTS "${GBCAM_STL_MODELS_DIR}/objects/bunny.bin.stl")
+    message(FATAL_ERROR "npm stl-models missing in ${GBCAM_STL_MODELS_DIR} (scripts/setup.sh --test)")
+  endif()
+endif()
+
+# gbcam_test(NAME <exe> SOURCES ... LIBS ...): one executable per module, tests discovered one by one.
+function(gbcam_test)
+  cmake_parse_arguments(T "" "NAME" "SOURCES;LIBS" ${ARGN})
+  add_executable(${T_NAME} ${T_SOURCES})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest_main gbcam_flags)
+  target_compile_definitions(${T_NAME} PRIVATE
+    GBCAM_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    GBCAM_STL_MODELS_DIR="${GBCAM_STL_MODELS_DIR}"
+    $<$<BOOL:${GBCAM_REQUIRE_PEERS}>:GBCAM_PEERS_REQUIRED=1>)
+  gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+endfunction()
+
+gbcam_test(NAME gbuf_tests
+  SOURCES gbuf/number_format_test.cpp gbuf/predicates_test.cpp gbuf/mesh_io_test.cpp
+          gbuf/mesh_test.cpp gbuf/rasterize_test.cpp gbuf/image_io_test.cpp
+  LIBS gbuf::gbuf OpenImageIO::OpenImageIO)
+if(TARGET OpenMeshCore)
+  target_link_libraries(gbuf_tests PRIVATE OpenMeshCore)
+  target_compile_definitions(gbuf_tests PRIVATE GBCAM_HAVE_OPENMESH=1)
+endif()
+
+gbcam_test(NAME cam_tests
+  SOURCES cam/cutter_test.cpp cam/drop_cutter_test.cpp cam/inverse_offset_test.cpp
+          cam/pass_sampling_test.cpp cam/verify_test.cpp
+  LIBS cam::cam)
+
+gbcam_test(NAME postproc_tests SOURCES postproc/gcode_writer_test.cpp LIBS postproc::postproc)
+
+gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp
+  LIBS gbcam::app nlohmann_json::nlohmann_json)
+add_dependencies(app_tests gbcam)
+target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}")
+
+add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)

@@ -218,14 +218,7 @@ int RunMill(const MillArgs& a) {
   if (a.out.empty()) return Fail("--out DIR is required");
   auto tool = cam::ParseToolSpec(a.tool);
   if (!tool) return Fail(tool.status());
-  if (!postproc::FindDialect(a.dialect)) return Fail("unknown --dialect '" + a.dialect + "' (grbl, linuxcnc)");
-  if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
-  if (!std::isfinite(a.stepoverMm) || a.stepoverMm <= 0)
-    return Fail("--stepover must be > 0 mm, got " + gbuf::FormatFixed(a.stepoverMm, 6));
-  auto part = Load(a.part);
-  if (!part) return Fail(part.status());
   MillJob job;
-  job.part = std::move(part).value();
   job.tool = *tool;
   job.pitchMm = a.pitchMm;
   job.stepoverMm = a.stepoverMm;
@@ -240,6 +233,11 @@ int RunMill(const MillArgs& a) {
   job.zigzag = !a.oneWay;
   job.dialect = a.dialect;
   job.outDir = a.out;
+  // Parameters first: a bad --stepover should not wait for a large mesh to load.
+  if (auto s = ValidateMillJob(job); !s.ok()) return Fail(s);
+  auto part = Load(a.part);
+  if (!part) return Fail(part.status());
+  job.part = std::move(part).value();
   return Mill(std::move(job));
 }
 
@@ -288,7 +286,7 @@ int RunInfo(const PartArgs& a) {
 int RunErrors() {
   std::printf("code  name               meaning\n");
 #define GBUF_X(name, num, text) \
-  std::printf("E%-4d %-18s %s\n", num, std::string(gbuf::ErrorCodeName(gbuf::ErrorCode::name)).c_str(), text);
+  std::printf("E%-4d %-18s %s\n", num, gbuf::ErrorCodeName(gbuf::ErrorCode::name).c_str(), text);
   GBUF_ERROR_CODES(GBUF_X)
 #undef GBUF_X
   return 0;

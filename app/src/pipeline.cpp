@@ -65,7 +65,9 @@ Status EnsureDir(const std::string& dir) {
   return {};
 }
 
-Status ValidateJob(const MillJob& j) {
+}  // namespace
+
+Status ValidateMillJob(const MillJob& j) {
   auto positive = [](double v, const char* what) -> Status {
     if (!std::isfinite(v) || v <= 0)
       return {ErrorCode::kInvalidArgument, std::string(what) + " must be > 0, got " + std::to_string(v)};
@@ -96,8 +98,6 @@ Status ValidateJob(const MillJob& j) {
   return {};
 }
 
-}  // namespace
-
 Part MakePart(gbuf::Mesh mesh, std::string source) {
   Part p;
   p.source = std::move(source);
@@ -125,15 +125,20 @@ gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& pl
 }
 
 gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
-  GBUF_RETURN_IF_ERROR(ValidateJob(job));
+  GBUF_RETURN_IF_ERROR(ValidateMillJob(job));
   GBUF_RETURN_IF_ERROR(EnsureDir(job.outDir));
   MillOutcome out;
   const gbuf::Mesh& mesh = job.part.mesh;
   const gbuf::Bbox3 bb = job.part.stats.bounds;
   const double h = job.pitchMm, R = job.tool.radius();
   // The grid covers the part plus the tool radius, so CL samples at the region's border see
-  // everything the tool can touch there.
-  out.grid = gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), h, R + 2 * h);
+  // everything the tool can touch there. Its pixel centres fall on the region's corner, so the
+  // samples of a pass (pitch h from the corner) sit on pixel centres, and so do the passes when
+  // the step-over is a multiple of h: there the point-sampled CL is exact against the samples.
+  const int halo = static_cast<int>(std::ceil(R / h)) + 2;
+  out.grid = gbuf::Grid::FromSampleOrigin(bb.min.x() - halo * h, bb.min.y() - halo * h, h,
+                                          static_cast<int>(std::ceil(bb.size().x() / h)) + 2 * halo + 1,
+                                          static_cast<int>(std::ceil(bb.size().y() / h)) + 2 * halo + 1);
   GBUF_RETURN_IF_ERROR(out.grid.Validate(int64_t{64} << 20));
   const std::string dir = job.outDir + "/";
   auto file = [&](const std::string& role, const std::string& name) {

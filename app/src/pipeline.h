@@ -78,6 +78,9 @@ struct MillOutcome {
   Outputs outputs;
 };
 
+// Checks the job's parameters (not its part): positive pitch, step-over within the tool, etc.
+gbuf::Status ValidateMillJob(const MillJob& job);
+
 gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& progress);
 
 // report.json of a mill run (see README for the fields scripts rely on).

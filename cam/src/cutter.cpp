@@ -206,7 +206,8 @@ gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec) {
                   "tool '" + std::string(spec) + "': diameter must be in (0, 1000] mm");
   if (kind == "flat") return MakeFlat(d);
   if (kind == "ball") return MakeBall(d);
-  return Status(ErrorCode::kUnknownTool, "unknown tool kind '" + std::string(kind) + "'" + usage);
+  return Status(ErrorCode::kUnknownTool,
+                "tool '" + std::string(spec) + "': unknown tool kind '" + std::string(kind) + "'" + usage);
 }
 
 }  // namespace cam

@@ -237,7 +237,8 @@ bool LooksLikeText(std::string_view data) {
 }
 
 Expected<MeshFile> ParseStl(std::string_view data, const std::string& name) {
-  const bool solid = StartsWithWord(data, "solid");
+  // "solid" at the very start, whatever follows (wrongHeader.bin.stl has "solid\0\0...").
+  const bool solid = data.size() >= 5 && IEquals(data.substr(0, 5), "solid");
   const bool sized = data.size() >= 84;
   const uint64_t declared = sized ? ReadU32(data.data() + 80) : 0;
   const uint64_t want = 84 + 50 * declared;
@@ -265,11 +266,18 @@ Expected<MeshFile> ParseStl(std::string_view data, const std::string& name) {
                   "binary STL needs at least 84 bytes (header and count), the file has " +
                       std::to_string(data.size()),
                   {name});
+  // A common way to break a binary STL: opening it as text and saving it as UTF-8, which turns
+  // every byte ≥ 0x80 into the 3-byte replacement character EF BF BD (npm stl-models'
+  // misc/multiWordName.bin.stl is such a file).
+  const bool mangled = data.find("\xEF\xBF\xBD") != std::string_view::npos;
   return Status(ErrorCode::kTruncated,
                 "binary STL header says " + std::to_string(declared) +
                     " triangles, which take 84 + 50·" + std::to_string(declared) + " = " +
                     std::to_string(want) + " bytes, but the file has " +
-                    std::to_string(data.size()) + " bytes",
+                    std::to_string(data.size()) + " bytes" +
+                    (mangled ? " (it holds UTF-8 replacement characters: it was probably opened "
+                               "and saved as text)"
+                             : ""),
                 {name});
 }
 
@@ -554,7 +562,7 @@ Expected<MeshFile> ParsePly(std::string_view data, const std::string& name) {
     if (kw.text.empty())
       return c.Error(ErrorCode::kSyntax, kw, "end of file inside the PLY header (no 'end_header')");
     if (kw.text == "end_header") {
-      c.SkipLine();
+      c.NextLine();  // binary data starts right after this newline
       break;
     }
     if (kw.text == "comment" || kw.text == "obj_info") {

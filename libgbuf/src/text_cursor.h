@@ -68,8 +68,19 @@ class TextCursor {
     return s;
   }
 
+  // Moves to the end of the current line (the newline stays next).
   void SkipLine() {
     while (pos_ < data_.size() && data_[pos_] != '\n') ++pos_;
+  }
+
+  // Moves past the end of the current line, newline included.
+  void NextLine() {
+    SkipLine();
+    if (pos_ < data_.size()) {
+      ++pos_;
+      ++line_;
+      lineStart_ = pos_;
+    }
   }
 
   int line() const { return line_; }

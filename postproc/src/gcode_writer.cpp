@@ -28,12 +28,16 @@ class Writer {
  public:
   Writer(const Dialect& d, Program& p) : d_(d), p_(p) {}
 
+  // A comment in the dialect's style; nested parentheses become brackets, and a text too long
+  // for the controller's line buffer is shortened (comments carry no motion).
   std::string Comment(std::string text) const {
     for (char& c : text) {
       if (c == '(') c = '[';
       if (c == ')') c = ']';
       if (c == '\n' || c == '\r') c = ' ';
     }
+    const size_t room = static_cast<size_t>(d_.maxLineLength) - (d_.lineNumbers ? 8 : 0) - 3;
+    if (text.size() > room) text = text.substr(0, room - 3) + "...";
     return d_.comments == CommentStyle::kParens ? "(" + text + ")" : "; " + text;
   }
 

@@ -43,16 +43,28 @@ enum class ErrorCode : int {
 #undef GBUF_X
 };
 
-// Short symbolic name ("kTruncated" -> "truncated") for messages and JSON.
-constexpr std::string_view ErrorCodeName(ErrorCode c) {
+// Symbolic name in snake case ("kNoTriangles" -> "no_triangles") for messages and JSON.
+inline std::string ErrorCodeName(ErrorCode c) {
+  std::string_view camel = "kUnknown";
   switch (c) {
 #define GBUF_X(name, num, text) \
   case ErrorCode::name:         \
-    return std::string_view(#name).substr(1);
+    camel = #name;              \
+    break;
     GBUF_ERROR_CODES(GBUF_X)
 #undef GBUF_X
   }
-  return "unknown";
+  std::string out;
+  for (size_t i = 1; i < camel.size(); ++i) {
+    const char ch = camel[i];
+    if (ch >= 'A' && ch <= 'Z') {
+      if (i > 1) out += '_';
+      out += static_cast<char>(ch - 'A' + 'a');
+    } else {
+      out += ch;
+    }
+  }
+  return out;
 }
 
 constexpr std::string_view ErrorCodeText(ErrorCode c) {

@@ -1,0 +1,239 @@
+// The gbcam command line, run as a user runs it: --help everywhere, one-line errors with a
+// non-zero exit for bad input, the outputs of mill and demo, and LinuxCNC's own interpreter
+// accepting the programs we write.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+
+#include "../peers.h"
+#include "../test_meshes.h"
+#include "gbuf/mesh_io.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int rc;
+  std::string out, err;
+};
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+fs::path TempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("gbcam-cli-test-" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+Result RunCmd(const std::string& args, const std::string& program = GBCAM_BIN) {
+  const fs::path errFile = fs::temp_directory_path() / ("gbcam-cli-err-" + std::to_string(::getpid()));
+  const std::string cmd = program + " " + args + " 2>" + errFile.string() + " </dev/null";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
+  const int status = ::pclose(p);
+  Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, Slurp(errFile.string())};
+  fs::remove(errFile);
+  return r;
+}
+
+int Lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+const std::string kData = GBCAM_TEST_DATA "/stl-models/";
+
+// A small closed part: a plate with a dome, written as binary STL.
+std::string SmallPart(const fs::path& dir) {
+  gbuf::Mesh m = testmesh::Box({0, 0, 0}, {20, 16, 4});
+  m = testmesh::Concat(m, testmesh::HeightField(4, 4, 16, 12, 24, [](double x, double y) {
+    return 4 + 3 * std::exp(-((x - 10) * (x - 10) + (y - 8) * (y - 8)) / 8);
+  }));
+  const std::string path = (dir / "small.stl").string();
+  EXPECT_TRUE(gbuf::WriteStlBinary(m, path).ok());
+  return path;
+}
+
+// rs274 prints one canonical call per line ("   12 N..... STRAIGHT_FEED(...)") and "executing";
+// anything else is an error message.
+std::string Rs274Errors(const std::string& program, int* rc) {
+  const fs::path dir = TempDir("rs274-home");
+  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\n";
+  std::ofstream(dir / "empty.var") << "";
+  const std::string cmd = "HOME=" + dir.string() + " " GBCAM_RS274 " -g -t " + (dir / "tool.tbl").string() +
+                          " -v " + (dir / "empty.var").string() + " " + program;
+  Result r = RunCmd("", cmd);
+  *rc = r.rc;
+  std::string errors;
+  std::istringstream in(r.out + r.err);
+  std::string line;
+  const std::regex canon(R"(^\s*\d+ N\.\.\.\.\. .*)");
+  while (std::getline(in, line))
+    if (line != "executing" && !std::regex_match(line, canon)) errors += line + "\n";
+  return errors;
+}
+
+bool HaveRs274() { return std::string(GBCAM_RS274).find("NOTFOUND") == std::string::npos; }
+
+}  // namespace
+
+TEST(Cli, VersionAndHelpOnEverySubcommand) {
+  const Result v = RunCmd("--version");
+  EXPECT_EQ(v.rc, 0);
+  EXPECT_NE(v.out.find("gbcam 0.1.0"), std::string::npos);
+  for (const char* sub : {"", "gbuffer", "cl", "mill", "demo", "info", "errors"}) {
+    const Result h = RunCmd(std::string(sub) + " --help");
+    EXPECT_EQ(h.rc, 0) << sub;
+    EXPECT_NE(h.out.find("Usage"), std::string::npos) << sub;
+  }
+}
+
+TEST(Cli, BadInputGivesOneLineErrorAndNonZeroExit) {
+  const fs::path dir = TempDir("bad");
+  const std::string part = SmallPart(dir);
+  struct Case {
+    std::string args, needle;
+  };
+  const std::vector<Case> cases = {
+      {"mill /nonexistent/part.stl --out " + dir.string(), "/nonexistent/part.stl"},
+      {"mill " + kData + "broken/incorrectFaceCounter.bin.stl --out " + dir.string(), "truncated"},
+      {"mill " + kData + "broken/empty.stl --out " + dir.string(), "empty"},
+      {"mill " + kData + "broken/quad.ascii.stl --out " + dir.string(), "quad.ascii.stl:"},
+      {"mill " + kData + "broken/twoVertices.ascii.stl --out " + dir.string(), "bad_face"},
+      {"cl " + kData + "broken/missingEndsolid.ascii.stl --tool ball:6 --pitch 1 --csv x.csv", "endsolid"},
+      {"gbuffer " + kData + "misc/faceless.ascii.stl --pitch 1 --out x.exr", "no_triangles"},
+      {"mill " + part + " --stepover -0.5 --out " + dir.string(), "--stepover"},
+      {"mill " + part + " --stepover 7 --out " + dir.string(), "exceeds the tool diameter"},
+      {"mill " + part + " --tool cone:6 --out " + dir.string(), "unknown tool kind 'cone'"},
+      {"mill " + part + " --tool ball:-3 --out " + dir.string(), "diameter"},
+      {"mill " + part + " --dialect fanuc --out " + dir.string(), "fanuc"},
+      {"cl " + part + " --tool ball:6 --pitch 0 --csv x.csv", "--pitch"},
+      {"cl " + part + " --tool ball:6 --pitch 1 --grid 1,2,3 --csv x.csv", "--grid"},
+      {"cl " + part + " --tool ball:6 --pitch 1", "--out FILE.exr or --csv"},
+  };
+  for (const Case& c : cases) {
+    const Result r = RunCmd(c.args);
+    EXPECT_NE(r.rc, 0) << c.args;
+    EXPECT_EQ(Lines(r.err), 1) << c.args << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
+  }
+  // Nothing half-written was left in the output folder by the failed runs.
+  for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().filename(), "small.stl") << e.path();
+}
+
+TEST(Cli, MillWritesProgramReportAndPicturesThatRs274Accepts) {
+  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
+  const fs::path dir = TempDir("mill");
+  const std::string part = SmallPart(dir);
+  const Result r = RunCmd("mill " + part + " --tool ball:4 --stepover 0.8 --pitch 0.2 --dialect linuxcnc --out " +
+                       (dir / "out").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto report = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
+  EXPECT_EQ(report["part"]["triangles"].get<int>(), 12 + 24 * 24 * 2);
+  EXPECT_EQ(report["part"]["boundary_edges"].get<int>(), 96);  // the dome sheet's rim
+  EXPECT_GT(report["toolpath"]["moves"].get<int>(), 20);
+  EXPECT_GT(report["toolpath"]["length_mm"].get<double>(), 16 * 20 / 0.8);
+  EXPECT_GE(report["toolpath"]["rapid_length_mm"].get<double>(), 0);
+  const double gouge = report["verification"]["max_gouge_mm"].get<double>();
+  EXPECT_LE(gouge, 0);
+  EXPECT_GE(gouge, -report["verification"]["gouge_tolerance_mm"].get<double>());
+  EXPECT_GT(report["verification"]["max_leftover_mm"].get<double>(), 0);
+  EXPECT_GE(report["verification"]["max_leftover_mm"].get<double>(),
+            report["verification"]["p95_leftover_mm"].get<double>());
+  for (const char* k : {"gbuffer", "toolpath", "post", "verify"}) EXPECT_TRUE(report["timings_s"].contains(k)) << k;
+  for (const char* k : {"program", "report", "depth_png", "part_png", "machined_png", "deviation_png"}) {
+    ASSERT_TRUE(report["outputs"].contains(k)) << k;
+    EXPECT_GT(fs::file_size(report["outputs"][k].get<std::string>()), 100u) << k;
+  }
+  int rc = -1;
+  const std::string errors = Rs274Errors((dir / "out" / "program.ngc").string(), &rc);
+  EXPECT_EQ(rc, 0);
+  EXPECT_EQ(errors, "");
+}
+
+TEST(Cli, DemoAloneWritesAVerifiedProgramThatRs274Accepts) {
+  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
+  const fs::path dir = TempDir("demo");
+  const Result r = RunCmd("demo --out " + dir.string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("program.ngc"), std::string::npos);
+  EXPECT_NE(r.out.find("report.json"), std::string::npos);
+  int rc = -1;
+  EXPECT_EQ(Rs274Errors((dir / "program.ngc").string(), &rc), "");
+  EXPECT_EQ(rc, 0);
+  // A gouge is reported as what it is: rs274 must reject a broken program (the check can fail).
+  std::ofstream(dir / "broken.ngc") << "G21 G90\nG1 X10 Y10\nM30\n";
+  EXPECT_NE(Rs274Errors((dir / "broken.ngc").string(), &rc), "");
+  EXPECT_NE(rc, 0);
+}
+
+TEST(Cli, ClCsvFollowsTheContractAndBruteForceNeverExceedsExact) {
+  const fs::path dir = TempDir("cl");
+  const std::string part = SmallPart(dir);
+  const std::string grid = " --grid 2.5,1.25,9,7 --pitch 1.5 --floor -1 --tool ball:3";
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --csv " + (dir / "b.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --method exact --csv " + (dir / "e.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --depth-pitch 0.25 --csv " + (dir / "f.csv").string()).rc, 0);
+  auto rows = [](const std::string& text) {
+    std::vector<std::array<double, 3>> v;
+    std::istringstream in(text);
+    std::string line;
+    std::getline(in, line);
+    EXPECT_EQ(line, "x,y,z");
+    while (std::getline(in, line)) {
+      std::array<double, 3> r{};
+      EXPECT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf", &r[0], &r[1], &r[2]), 3) << line;
+      EXPECT_EQ(line.find('e'), std::string::npos) << "no exponent notation: " << line;
+      v.push_back(r);
+    }
+    return v;
+  };
+  const auto b = rows(Slurp((dir / "b.csv").string()));
+  const auto e = rows(Slurp((dir / "e.csv").string()));
+  const auto f = rows(Slurp((dir / "f.csv").string()));
+  ASSERT_EQ(b.size(), 63u);
+  ASSERT_EQ(e.size(), 63u);
+  double errCoarse = 0, errFine = 0;
+  for (size_t k = 0; k < b.size(); ++k) {
+    const int i = static_cast<int>(k % 9), j = static_cast<int>(k / 9);  // y outer, x inner
+    EXPECT_NEAR(b[k][0], 2.5 + 1.5 * i, 1e-9);
+    EXPECT_NEAR(b[k][1], 1.25 + 1.5 * j, 1e-9);
+    EXPECT_EQ(b[k][0], e[k][0]);
+    EXPECT_LE(b[k][2], e[k][2] + 2e-9) << "point sampling errs only toward a gouge";
+    EXPECT_LE(f[k][2], e[k][2] + 2e-9);
+    EXPECT_GE(e[k][2], -1.0);  // never below --floor
+    errCoarse = std::max(errCoarse, e[k][2] - b[k][2]);
+    errFine = std::max(errFine, e[k][2] - f[k][2]);
+  }
+  EXPECT_LT(errFine, errCoarse) << "a finer depth pitch must bring brute force closer to exact";
+}
+
+TEST(Cli, BunnyScaledTo100MmRunsThroughCl) {
+  const std::string bunny = GBCAM_STL_MODELS_DIR "/objects/bunny.bin.stl";
+  GBCAM_NEED_PEER(fs::exists(bunny), "npm stl-models (scripts/setup.sh --test fetches it)");
+  const fs::path dir = TempDir("bunny");
+  const Result r = RunCmd("cl " + bunny + " --up y --fit 100 --tool ball:6 --pitch 0.5 --out " + (dir / "cl.exr").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("boundary edges"), std::string::npos) << "the open bunny is reported: " << r.err;
+  const Result info = RunCmd("info " + bunny);
+  EXPECT_NE(info.out.find("boundary edges     223"), std::string::npos) << info.out;
+}
