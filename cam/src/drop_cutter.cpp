@@ -37,8 +37,11 @@ DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen
     const double cx = nxy > 0 ? px - rho * n.x() / nxy : px;
     const double cy = nxy > 0 ? py - rho * n.y() / nxy : py;
     if (InsideXY(cx, cy, a, b, c)) {
+      // The plane at the contact, kept within the triangle's own z range: on a nearly vertical
+      // facet a contact that rounding put a hair outside would otherwise extrapolate far away.
       const double zc = a.z() - (n.x() * (cx - a.x()) + n.y() * (cy - a.y())) / n.z();
-      best = {zc - prof.Height(rho), ContactKind::kFacet, -1};
+      const double lo = std::min({a.z(), b.z(), c.z()}), hi = std::max({a.z(), b.z(), c.z()});
+      best = {std::clamp(zc, lo, hi) - prof.Height(rho), ContactKind::kFacet, -1};
     }
   }
   // Edges, with z negated: the highest touching tip is minus the lower envelope.

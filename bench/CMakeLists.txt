@@ -1,0 +1,6 @@
+# Benchmarks (off by default, never a CI gate): -DGBCAM_BUILD_BENCH=ON, then bench/run.sh.
+find_package(benchmark CONFIG REQUIRED)
+add_executable(inverse_offset_bench inverse_offset_bench.cpp)
+target_link_libraries(inverse_offset_bench PRIVATE cam::cam benchmark::benchmark gbcam_flags)
+target_compile_definitions(inverse_offset_bench PRIVATE
+  GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
