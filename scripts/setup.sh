@@ -52,8 +52,8 @@ fi
 cmake_args=(-S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release)
 if [ $want_tests = 1 ]; then
   cmake_args+=(-DGBCAM_BUILD_TESTS=ON -DGBCAM_REQUIRE_PEERS=ON -DGBCAM_STRICT=ON)
-else
-  cmake_args+=(-DGBCAM_BUILD_TESTS=OFF)
+elif [ ! -f "$build/CMakeCache.txt" ]; then
+  cmake_args+=(-DGBCAM_BUILD_TESTS=OFF)  # the demo alone needs no test build (kept if configured)
 fi
 cmake "${cmake_args[@]}" >/dev/null
 cmake --build "$build" -j "$(nproc)"

@@ -1,6 +1,7 @@
 #include "commands.h"
 
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -123,6 +124,10 @@ int RunCl(const ClArgs& a) {
   if (auto s = g.Validate(int64_t{64} << 20); !s.ok()) return Fail(s);
 
   gbuf::Raster<double> cl;
+  Progress pr = Progress::ForTerminal();
+  const auto t0 = std::chrono::steady_clock::now();
+  pr.Stage(std::string(a.method == "exact" ? "exact drop-cutter" : "brute-force inverse offset") + " on " +
+           std::to_string(g.nx) + " x " + std::to_string(g.ny) + " samples");
   if (a.method == "exact") {
     const cam::DropCutterOracle oracle(part->mesh, tool->profile);
     cl = cam::DropCutterGrid(oracle, g, floorZ);
@@ -146,6 +151,7 @@ int RunCl(const ClArgs& a) {
       cl = cam::InverseOffsetBruteForceAnyGrid(buf.depth, tool->profile, g, floorZ);
     }
   }
+  pr.Done(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 
   gbuf::Status w;
   if (!a.csv.empty()) {

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets with clang (Debian clang 14) into build-fuzz/.
+#   tests/fuzz/build.sh && build-fuzz/mesh_fuzz -max_total_time=600 tests/fuzz/corpus/mesh
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+out=build-fuzz
+mkdir -p "$out"
+flags=(-std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-omit-frame-pointer
+       -Ilibgbuf/include -Ilibgbuf/base/include -Ilibgbuf/src -I/usr/include/eigen3)
+clang++ "${flags[@]}" tests/fuzz/mesh_fuzz.cpp libgbuf/src/mesh_io.cpp libgbuf/src/mesh.cpp \
+  libgbuf/src/file_io.cpp -o "$out/mesh_fuzz"
+echo "built $out/mesh_fuzz"
