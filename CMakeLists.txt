@@ -25,6 +25,7 @@ find_package(OpenImageIO CONFIG REQUIRED)
 gbcam_fix_openimageio_includes()
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3.11 CONFIG REQUIRED)
+find_package(tomlplusplus CONFIG REQUIRED)
 
 add_subdirectory(libgbuf)
 add_subdirectory(cam)

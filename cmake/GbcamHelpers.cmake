@@ -4,6 +4,12 @@
 # predicates and the error bounds assume each operation rounds once (FMA only where written).
 add_library(gbcam_flags INTERFACE)
 target_compile_options(gbcam_flags INTERFACE -Wall -Wextra -ffp-contract=off)
+# GCC 12 reports -Wrestrict on "literal" + std::string at -O2 (GCC PR105329, a false positive in
+# libstdc++'s own code): off for that compiler only, so STRICT builds stay meaningful.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12
+   AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(gbcam_flags INTERFACE -Wno-restrict)
+endif()
 if(GBCAM_STRICT AND PROJECT_IS_TOP_LEVEL)
   target_compile_options(gbcam_flags INTERFACE -Werror)
 endif()

@@ -1,4 +1,5 @@
-# postproc — dialects and the G-code writer. Depends on cam::toolpath only (never geometry).
+# postproc — dialects, machine profiles, the G-code writer and reader. Depends on cam::toolpath
+# only (never geometry).
 gbcam_add_module(NAME postproc ALIAS postproc::postproc
-  SOURCES src/dialect.cpp src/gcode_writer.cpp
+  SOURCES src/dialect.cpp src/machine.cpp src/gcode_writer.cpp src/gcode_reader.cpp
   PUBLIC_DEPS cam::toolpath)

@@ -12,7 +12,7 @@ want_tests=0
 [ "${1:-}" = "--test" ] && want_tests=1
 
 pkgs=(cmake g++ make pkg-config libeigen3-dev libtbb-dev libopenimageio-dev libcli11-dev
-      nlohmann-json3-dev python3)
+      nlohmann-json3-dev libtomlplusplus-dev python3)
 if [ $want_tests = 1 ]; then
   # libopenmesh-dev: an independent mesh reader the tests hold ours against.
   # linuxcnc-uspace: ships rs274, LinuxCNC's own interpreter, which must accept our programs.

@@ -43,11 +43,16 @@ gbcam_test(NAME cam_tests
           cam/pass_sampling_test.cpp cam/verify_test.cpp
   LIBS cam::cam)
 
-gbcam_test(NAME postproc_tests SOURCES postproc/gcode_writer_test.cpp LIBS postproc::postproc)
+gbcam_test(NAME postproc_tests
+  SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp
+          postproc/rs274_test.cpp postproc/machine_test.cpp
+  LIBS postproc::postproc)
+target_compile_definitions(postproc_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 
 gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)
-target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}")
+target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)

@@ -16,7 +16,10 @@
 #include "gbuf/mesh_io.h"
 #include "gbuf/rasterize.h"
 #include "pipeline.h"
+#include "machine_file.h"
 #include "postproc/dialect.h"
+#include "postproc/gcode_reader.h"
+#include "postproc/gcode_writer.h"
 
 namespace app {
 
@@ -42,13 +45,16 @@ std::string CheckPitch(double pitch, const char* name) {
   return "";
 }
 
-gbuf::Expected<Part> Load(const PartArgs& a) {
+gbuf::Status CheckPlacement(const PartArgs& a) {
   if (a.up != "z" && a.up != "y")
-    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "--up must be 'z' or 'y', got '" + a.up + "'");
-  if (!std::isfinite(a.scale) || a.scale <= 0)
-    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "--scale must be > 0");
-  if (!std::isfinite(a.fitMm) || a.fitMm < 0)
-    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "--fit must be >= 0 mm");
+    return {gbuf::ErrorCode::kInvalidArgument, "--up must be 'z' or 'y', got '" + a.up + "'"};
+  if (!std::isfinite(a.scale) || a.scale <= 0) return {gbuf::ErrorCode::kInvalidArgument, "--scale must be > 0"};
+  if (!std::isfinite(a.fitMm) || a.fitMm < 0) return {gbuf::ErrorCode::kInvalidArgument, "--fit must be >= 0 mm"};
+  return {};
+}
+
+gbuf::Expected<Part> Load(const PartArgs& a) {
+  if (auto e = CheckPlacement(a); !e.ok()) return e;
   auto p = LoadPart(a.path, a.Placement());
   if (!p) return p;
   for (const auto& w : p->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.path.c_str(), w.c_str());
@@ -108,7 +114,8 @@ int RunGbuffer(const GbufferArgs& a) {
 
 int RunCl(const ClArgs& a) {
   if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
-  const double hd = a.depthPitchMm > 0 ? a.depthPitchMm : a.pitchMm;
+  if (a.depthPitchMm && !(*a.depthPitchMm > 0)) return Fail("--depth-pitch must be > 0 mm");
+  const double hd = a.depthPitchMm ? *a.depthPitchMm : a.pitchMm;
   if (auto e = CheckPitch(hd, "--depth-pitch"); !e.empty()) return Fail(e);
   if (a.out.empty() == a.csv.empty()) return Fail("give exactly one of --out FILE.exr or --csv FILE.csv");
   if (a.method != "brute" && a.method != "exact")
@@ -185,6 +192,21 @@ int RunCl(const ClArgs& a) {
 
 namespace {
 
+// The dialect to write and the machine to check against: --machine gives both, --dialect wins.
+gbuf::Status ResolveTarget(const std::string& dialectArg, const std::string& machineArg, std::string& dialect,
+                           std::optional<postproc::Machine>& machine) {
+  machine.reset();
+  if (!machineArg.empty()) {
+    auto m = LoadMachine(machineArg);
+    if (!m) return m.status();
+    machine = *m;
+  }
+  dialect = !dialectArg.empty() ? dialectArg : machine ? machine->dialect : "linuxcnc";
+  if (!postproc::FindDialect(dialect))
+    return {gbuf::ErrorCode::kInvalidArgument, "unknown --dialect '" + dialect + "' (" + postproc::DialectList() + ")"};
+  return {};
+}
+
 void PrintSummary(const MillJob& job, const MillOutcome& o) {
   std::printf("part      %s: %lld triangles, %lld boundary edges, bbox %s x %s x %s mm\n",
               job.part.source.c_str(), static_cast<long long>(job.part.stats.triangles),
@@ -196,25 +218,35 @@ void PrintSummary(const MillJob& job, const MillOutcome& o) {
               gbuf::FormatFixed(o.raster.stepoverUsedMm, 4).c_str(), o.raster.passes,
               gbuf::FormatFixed(job.pitchMm, 4).c_str());
   std::printf("toolpath  %lld moves, %s mm cutting, %s mm rapid, %s s at programmed feed\n",
-              static_cast<long long>(o.toolpath.moves), gbuf::FormatFixed(o.toolpath.feedLengthMm, 1).c_str(),
-              gbuf::FormatFixed(o.toolpath.rapidLengthMm, 1).c_str(),
-              gbuf::FormatFixed(o.toolpath.naiveTimeS, 1).c_str());
+              static_cast<long long>(o.stats.moves), gbuf::FormatFixed(o.stats.feedLengthMm, 1).c_str(),
+              gbuf::FormatFixed(o.stats.rapidLengthMm, 1).c_str(),
+              gbuf::FormatFixed(o.stats.naiveTimeS, 1).c_str());
   std::printf("verify    max gouge %s mm (tolerance %s), leftover max %s / p95 %s mm, %lld rapids into stock\n",
               gbuf::FormatFixed(o.deviation.maxGougeMm, 5).c_str(), gbuf::FormatFixed(o.gougeTolMm, 5).c_str(),
               gbuf::FormatFixed(o.deviation.maxLeftoverMm, 4).c_str(),
               gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(),
               static_cast<long long>(o.sweep.rapidsIntoStock.size()));
-  std::printf("accuracy  CL sampling vs exact drop-cutter (%d points): max %s mm, p99 %s mm\n",
-              o.oracleSamples, gbuf::FormatFixed(o.clErrMaxMm, 5).c_str(),
-              gbuf::FormatFixed(o.clErrP99Mm, 5).c_str());
+  std::printf("accuracy  %s CL vs exact drop-cutter (%d points): above by max %s / p99 %s mm, below by max %s mm\n",
+              job.clMode == ClMode::kCertified ? "certified" : "sampled", o.oracleSamples,
+              gbuf::FormatFixed(o.clAboveMaxMm, 4).c_str(), gbuf::FormatFixed(o.clAboveP99Mm, 4).c_str(),
+              gbuf::FormatFixed(o.clBelowMaxMm, 5).c_str());
   for (const auto& [role, path] : o.outputs.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
 }
 
+// Exit status 3: the program was written, but its own verification found a gouge beyond the
+// tolerance or a rapid through material — it should not be run as it is.
 int Mill(MillJob job) {
   Progress pr = Progress::ForTerminal();
   auto r = app::RunMill(job, pr);
   if (!r) return Fail(r.status());
   PrintSummary(job, *r);
+  if (r->VerificationFailed()) {
+    std::fprintf(stderr, "gbcam: verification failed: max gouge %s mm at (%s, %s) beyond the %s mm tolerance on %lld pixels, %zu rapids through material; the program was written but should not be run\n",
+                 gbuf::FormatFixed(r->deviation.maxGougeMm, 4).c_str(), gbuf::FormatFixed(r->deviation.gougeX, 3).c_str(),
+                 gbuf::FormatFixed(r->deviation.gougeY, 3).c_str(), gbuf::FormatFixed(r->gougeTolMm, 4).c_str(),
+                 static_cast<long long>(r->deviation.gougePixels), r->sweep.rapidsIntoStock.size());
+    return 3;
+  }
   return 0;
 }
 
@@ -237,8 +269,12 @@ int RunMill(const MillArgs& a) {
   job.chordTolMm = a.chordTol;
   job.simplifyTolMm = a.simplifyTol;
   job.zigzag = !a.oneWay;
-  job.dialect = a.dialect;
+  if (auto s = ResolveTarget(a.dialect, a.machine, job.dialect, job.machine); !s.ok()) return Fail(s);
   job.outDir = a.out;
+  job.verifyPitchMm = a.verifyPitch;
+  if (a.clMode != "certified" && a.clMode != "sampled")
+    return Fail("--cl must be 'certified' or 'sampled', got '" + a.clMode + "'");
+  job.clMode = a.clMode == "sampled" ? ClMode::kSampled : ClMode::kCertified;
   // Parameters first: a bad --stepover should not wait for a large mesh to load.
   if (auto s = ValidateMillJob(job); !s.ok()) return Fail(s);
   auto part = Load(a.part);
@@ -248,7 +284,9 @@ int RunMill(const MillArgs& a) {
 }
 
 int RunDemo(const DemoArgs& a) {
-  if (!postproc::FindDialect(a.dialect)) return Fail("unknown --dialect '" + a.dialect + "' (grbl, linuxcnc)");
+  std::string dialect;
+  std::optional<postproc::Machine> machine;
+  if (auto s = ResolveTarget(a.dialect, a.machine, dialect, machine); !s.ok()) return Fail(s);
   if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
   std::error_code ec;
   std::filesystem::create_directories(a.out, ec);
@@ -260,7 +298,8 @@ int RunDemo(const DemoArgs& a) {
   job.tool = cam::MakeBall(6);
   job.pitchMm = a.pitchMm;
   job.stepoverMm = 0.6;
-  job.dialect = a.dialect;
+  job.dialect = dialect;
+  job.machine = machine;
   job.outDir = a.out;
   std::printf("gbcam demo: ball-end raster finish of a sculpted relief -> %s\n", a.out.c_str());
   const int rc = Mill(std::move(job));
@@ -268,7 +307,45 @@ int RunDemo(const DemoArgs& a) {
   return rc;
 }
 
+int RunPost(const PostArgs& a) {
+  const postproc::Dialect* from = postproc::FindDialect(a.from);
+  if (!from) return Fail("unknown --from dialect '" + a.from + "' (" + postproc::DialectList() + ")");
+  std::string dialect;
+  std::optional<postproc::Machine> machine;
+  if (auto s = ResolveTarget(a.dialect, a.machine, dialect, machine); !s.ok()) return Fail(s);
+  if (a.out.empty()) return Fail("--out FILE is required");
+  auto text = gbuf::ReadFileBytes(a.program);
+  if (!text) return Fail(text.status());
+  postproc::ReaderOptions ro;
+  ro.dialect = from;
+  auto read = postproc::ReadGcode(*text, a.program, ro);
+  if (!read) return Fail(read.status());
+  for (const auto& w : read->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.program.c_str(), w.c_str());
+  postproc::PostOptions po;
+  po.inch = a.inch;
+  po.machine = machine ? &*machine : nullptr;
+  po.headerComments = {"gbcam " GBCAM_VERSION " post: " + a.program + " (" + from->name + ") for " + dialect};
+  auto prog = postproc::WriteProgram(read->toolpath, *postproc::FindDialect(dialect), po);
+  if (!prog) {
+    // Name the program line the refused move came from.
+    gbuf::Status s = prog.status();
+    const std::string& msg = s.message();
+    if (msg.rfind("move ", 0) == 0) {
+      const size_t k = std::strtoul(msg.c_str() + 5, nullptr, 10);
+      if (k < read->toolpath.size() && read->toolpath.line(k) > 0)
+        s = gbuf::Status(s.code(), msg, gbuf::SourceLoc{a.program, read->toolpath.line(k), 0});
+    }
+    return Fail(s);
+  }
+  if (auto s = gbuf::WriteFileAtomic(a.out, prog->Text()); !s.ok()) return Fail(s);
+  std::printf("post      read %d lines (%zu moves) of %s as %s; wrote %zu lines as %s%s -> %s\n", read->lines,
+              read->toolpath.size(), a.program.c_str(), from->name.c_str(), prog->lines.size(), dialect.c_str(),
+              machine ? (" for " + machine->name).c_str() : "", a.out.c_str());
+  return 0;
+}
+
 int RunInfo(const PartArgs& a) {
+  if (auto e = CheckPlacement(a); !e.ok()) return Fail(e);
   auto f = gbuf::ReadMesh(a.path);
   if (!f) return Fail(f.status());
   const gbuf::Mesh m = gbuf::Place(f->mesh, a.Placement());

@@ -38,7 +38,7 @@ struct ClArgs {
   PartArgs part;
   std::string tool;
   double pitchMm = 0;
-  double depthPitchMm = 0;  // 0: same as pitch
+  std::optional<double> depthPitchMm;  // unset: same as pitch
   GridArg grid;
   std::optional<double> floorZ;
   std::string method = "brute";
@@ -52,18 +52,32 @@ struct MillArgs {
   double stepoverMm = 0.5, pitchMm = 0.2, stockToLeaveMm = 0;
   double feed = 1200, plunge = 300, rpm = 12000, clearance = 5, stockAbove = 1;
   double chordTol = 0.002, simplifyTol = 0.002;
+  double verifyPitch = 0;
+  std::string clMode = "certified";
   bool oneWay = false;
-  std::string dialect = "linuxcnc";
+  std::string dialect;  // empty: the machine's, else linuxcnc
+  std::string machine;  // built-in name or TOML file; empty: no limits
   std::string out;
 };
 int RunMill(const MillArgs& a);
 
 struct DemoArgs {
   std::string out = "gbcam-demo";
-  std::string dialect = "linuxcnc";
-  double pitchMm = 0.2;
+  std::string dialect;
+  std::string machine;
+  double pitchMm = 0.1;
 };
 int RunDemo(const DemoArgs& a);
+
+struct PostArgs {
+  std::string program;
+  std::string from = "linuxcnc";  // dialect the program was written for (word meanings)
+  std::string dialect;            // dialect to write; empty: the machine's, else linuxcnc
+  std::string machine;
+  std::string out;
+  bool inch = false;
+};
+int RunPost(const PostArgs& a);
 
 int RunInfo(const PartArgs& a);
 int RunErrors();

@@ -7,6 +7,11 @@
 
 namespace {
 
+const char* kDialectHelp =
+    "G-code dialect: linuxcnc (default), grbl, fanuc, haas, mach3, marlin (default with --machine: the machine's)";
+const char* kMachineHelp =
+    "Machine to check travel, feed and spindle limits against: haas-vf2, cnc3018, generic, or a TOML file (samples/machines/)";
+
 void AddPart(CLI::App* sub, app::PartArgs& p) {
   sub->add_option("part", p.path, "Part file: STL (ASCII or binary), OBJ, OFF or PLY, in mm")->required();
   sub->add_option("--up", p.up, "Axis that points up in the file: z (default) or y (e.g. the Stanford bunny)");
@@ -46,8 +51,11 @@ int main(int argc, char** argv) {
   AddPart(m, mill.part);
   m->add_option("--tool", mill.tool, "Tool: flat:D or ball:D (default ball:6)");
   m->add_option("--stepover", mill.stepoverMm, "Distance between passes, mm (default 0.5; never exceeded)");
-  m->add_option("--pitch", mill.pitchMm, "G-buffer, CL sampling and verification pitch, mm (default 0.2)");
-  m->add_option("--dialect", mill.dialect, "G-code dialect: linuxcnc (default) or grbl");
+  m->add_option("--pitch", mill.pitchMm, "G-buffer and CL sampling pitch, mm (default 0.2)");
+  m->add_option("--cl", mill.clMode, "certified (default): CL never below exact drop-cutter, a gouge-free path; sampled: point-sampled CL, faster and tighter, may gouge between samples");
+  m->add_option("--verify-pitch", mill.verifyPitch, "Pitch of the independent verification grid, mm (default: --pitch, centres offset from the CL samples)");
+  m->add_option("--dialect", mill.dialect, kDialectHelp);
+  m->add_option("--machine", mill.machine, kMachineHelp);
   m->add_option("--out", mill.out, "Output folder (created if missing)")->required();
   m->add_option("--stock-to-leave", mill.stockToLeaveMm, "Material left on the part surface, mm (default 0)");
   m->add_option("--feed", mill.feed, "Cutting feed, mm/min (default 1200)");
@@ -62,8 +70,18 @@ int main(int argc, char** argv) {
   app::DemoArgs demo;
   auto* d = cli.add_subcommand("demo", "The whole chain on a built-in sample part (no input needed)");
   d->add_option("--out", demo.out, "Output folder (default gbcam-demo)");
-  d->add_option("--dialect", demo.dialect, "G-code dialect: linuxcnc (default) or grbl");
-  d->add_option("--pitch", demo.pitchMm, "Pitch, mm (default 0.2)");
+  d->add_option("--dialect", demo.dialect, kDialectHelp);
+  d->add_option("--machine", demo.machine, kMachineHelp);
+  d->add_option("--pitch", demo.pitchMm, "Pitch, mm (default 0.1)");
+
+  app::PostArgs post;
+  auto* pp = cli.add_subcommand("post", "Read a G-code program strictly and write it for another controller (or check it against a machine)");
+  pp->add_option("program", post.program, "G-code program to read")->required();
+  pp->add_option("--from", post.from, "Dialect the program was written for: how its words read (default linuxcnc)");
+  pp->add_option("--dialect", post.dialect, kDialectHelp);
+  pp->add_option("--machine", post.machine, kMachineHelp);
+  pp->add_option("--out", post.out, "Program to write (replaced atomically)")->required();
+  pp->add_flag("--inch", post.inch, "Write G20 (inch) instead of G21 (mm)");
 
   app::PartArgs info;
   auto* i = cli.add_subcommand("info", "Read a mesh and report its topology (triangles, holes, defects)");
@@ -86,5 +104,6 @@ int main(int argc, char** argv) {
   if (m->parsed()) return app::RunMill(mill);
   if (d->parsed()) return app::RunDemo(demo);
   if (i->parsed()) return app::RunInfo(info);
+  if (pp->parsed()) return app::RunPost(post);
   return app::RunErrors();
 }

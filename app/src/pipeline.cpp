@@ -16,6 +16,7 @@
 #include "gbuf/image_io.h"
 #include "gbuf/image_ops.h"
 #include "gbuf/rasterize.h"
+#include "postproc/dialect.h"
 #include "postproc/gcode_writer.h"
 
 namespace app {
@@ -87,15 +88,23 @@ Status ValidateMillJob(const MillJob& j) {
     return {ErrorCode::kInvalidArgument, "--pitch " + std::to_string(j.pitchMm) +
                                              " mm is coarser than the tool radius; the tool would "
                                              "miss features between samples"};
-  if (!std::isfinite(j.stockToLeaveMm) || j.stockToLeaveMm < 0)
-    return {ErrorCode::kInvalidArgument, "--stock-to-leave must be >= 0 mm"};
+  if (!std::isfinite(j.stockToLeaveMm) || j.stockToLeaveMm < 0 || j.stockToLeaveMm > 100)
+    return {ErrorCode::kInvalidArgument, "--stock-to-leave must be in [0, 100] mm, got " + std::to_string(j.stockToLeaveMm)};
+  if (!std::isfinite(j.verifyPitchMm) || j.verifyPitchMm < 0 || (j.verifyPitchMm > 0 && j.verifyPitchMm < 1e-4))
+    return {ErrorCode::kInvalidArgument, "--verify-pitch must be >= 0.0001 mm (0: pitch / 2)"};
   if (!std::isfinite(j.stockAboveMm) || j.stockAboveMm < 0)
     return {ErrorCode::kInvalidArgument, "--stock-above must be >= 0 mm"};
   if (!(j.chordTolMm >= 0) || !(j.simplifyTolMm >= 0))
     return {ErrorCode::kInvalidArgument, "tolerances must be >= 0 mm"};
   if (!postproc::FindDialect(j.dialect))
-    return {ErrorCode::kInvalidArgument, "unknown dialect '" + j.dialect + "' (grbl, linuxcnc)"};
+    return {ErrorCode::kInvalidArgument, "unknown dialect '" + j.dialect + "' (" + postproc::DialectList() + ")"};
   return {};
+}
+
+std::string ProgramFileName(const std::string& dialect) {
+  if (dialect == "linuxcnc") return "program.ngc";
+  if (dialect == "marlin") return "program.gcode";
+  return "program.nc";
 }
 
 Part MakePart(gbuf::Mesh mesh, std::string source) {
@@ -130,30 +139,43 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   MillOutcome out;
   const gbuf::Mesh& mesh = job.part.mesh;
   const gbuf::Bbox3 bb = job.part.stats.bounds;
-  const double h = job.pitchMm, R = job.tool.radius();
-  // The grid covers the part plus the tool radius, so CL samples at the region's border see
-  // everything the tool can touch there. Its pixel centres fall on the region's corner, so the
-  // samples of a pass (pitch h from the corner) sit on pixel centres, and so do the passes when
-  // the step-over is a multiple of h: there the point-sampled CL is exact against the samples.
-  const int halo = static_cast<int>(std::ceil(R / h)) + 2;
-  out.grid = gbuf::Grid::FromSampleOrigin(bb.min.x() - halo * h, bb.min.y() - halo * h, h,
-                                          static_cast<int>(std::ceil(bb.size().x() / h)) + 2 * halo + 1,
-                                          static_cast<int>(std::ceil(bb.size().y() / h)) + 2 * halo + 1);
+  const double h = job.pitchMm, R = job.tool.radius() + job.stockToLeaveMm;
+  // The CL grid covers the part plus the tool, so samples at the region's border see everything
+  // the tool can touch there; pixel corners sit on multiples of h.
+  out.grid = gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), h, R + 2 * h);
   GBUF_RETURN_IF_ERROR(out.grid.Validate(int64_t{64} << 20));
+  // The verification grid is independent of it: another pitch, and centres offset from every CL
+  // sample, so a gouge between the samples the path was built on cannot hide.
+  const double hv = job.verifyPitchMm > 0 ? job.verifyPitchMm : h;
+  out.verifyGrid = gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), hv, hv);
+  out.verifyGrid.x0 += 0.37 * hv;
+  out.verifyGrid.y0 += 0.37 * hv;
+  GBUF_RETURN_IF_ERROR(out.verifyGrid.Validate(int64_t{64} << 20));
   const std::string dir = job.outDir + "/";
   auto file = [&](const std::string& role, const std::string& name) {
     out.outputs.files[role] = dir + name;
     return dir + name;
   };
 
+  const bool certified = job.clMode == ClMode::kCertified;
   gbuf::GBuffer gb = Timed(out, pr, "gbuffer", "rendering G-buffer " + std::to_string(out.grid.nx) +
-                                                   " x " + std::to_string(out.grid.ny),
-                           [&] { return gbuf::RenderMesh(mesh, out.grid, {}, &out.render); });
+                                                   " x " + std::to_string(out.grid.ny) +
+                                                   (certified ? " with its conservative max plane" : ""),
+                           [&] {
+                             gbuf::GBuffer b = gbuf::RenderMesh(mesh, out.grid, {}, &out.render);
+                             if (certified) gbuf::RenderConservativeMaxInto(mesh, b);
+                             return b;
+                           });
 
   const double floorZ = bb.min.z();
   const double stockTop = bb.max.z() + job.stockAboveMm;
   const cam::Profile cutProfile = job.tool.profile.Offset(job.stockToLeaveMm);
-  const cam::DepthBufferSampler sampler(gb.depth, cutProfile, floorZ);
+  // Certified: every cell is a column as high as the surface anywhere above it, and the tool
+  // is widened by the cell's half diagonal; the CL of that model is never below exact
+  // drop-cutter, and neither is any chord accepted against it. Sampled: the point samples.
+  const double delta = out.grid.h * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm;
+  const cam::DepthBufferSampler sampler(certified ? gb.depthHi : gb.depth,
+                                        certified ? cutProfile.Dilate(delta) : cutProfile, floorZ);
 
   cam::RasterFinishParams rp;
   rp.xMin = bb.min.x();
@@ -174,50 +196,62 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   auto tp = Timed(out, pr, "toolpath", "raster finishing (CL by inverse offset)",
                   [&] { return cam::RasterFinishX(sampler, rp, &out.raster); });
   if (!tp) return tp.status();
-  out.toolpath = tp->Stats();
+  out.stats = tp->Stats(job.machine ? job.machine->rapidMmPerMin : 5000.0);
 
   const postproc::Dialect& dialect = *postproc::FindDialect(job.dialect);
   postproc::PostOptions po;
+  if (job.machine) po.machine = &*job.machine;
   po.headerComments = {"gbcam " GBCAM_VERSION " raster finish, " + job.tool.Spec() + ", step-over " +
                            gbuf::FormatFixed(job.stepoverMm, 4) + " mm, stock to leave " +
                            gbuf::FormatFixed(job.stockToLeaveMm, 4) + " mm",
                        "part: " + job.part.source};
-  auto prog = Timed(out, pr, "post", "writing " + dialect.name + " G-code",
+  auto prog = Timed(out, pr, "post", "writing " + dialect.name + " G-code" + (job.machine ? " for " + job.machine->name : ""),
                     [&] { return postproc::WriteProgram(*tp, dialect, po); });
   if (!prog) return prog.status();
   const std::string text = prog->Text();
   out.programLines = static_cast<int64_t>(prog->lines.size());
   out.programBytes = static_cast<int64_t>(text.size());
-  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(file("program", dialect.name == "grbl" ? "program.nc" : "program.ngc"), text));
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(file("program", ProgramFileName(dialect.name)), text));
 
-  gbuf::Raster<double> stock = Timed(out, pr, "verify", "verifying (exact sweep on the stock)", [&] {
-    gbuf::Raster<double> s = cam::BoxStock(out.grid, bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), stockTop);
+  gbuf::Raster<double> partV;
+  gbuf::Raster<double> stock = Timed(out, pr, "verify", "verifying on an independent " + gbuf::FormatFixed(hv, 4) +
+                                                        " mm grid (exact sweep)", [&] {
+    partV = std::move(gbuf::RenderMesh(mesh, out.verifyGrid).depth);
+    gbuf::Raster<double> s = cam::BoxStock(out.verifyGrid, bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), stockTop);
     cam::SweepToolpath(s, *tp, job.tool.profile, {}, &out.sweep);
     return s;
   });
-  // Numeric tolerance of "no gouge": the chord tolerance the path was sampled to, plus 1 nm of
-  // rounding (values of a few hundred mm carry ~1e-13 mm of error per operation).
+  // Numeric tolerance of "no gouge": the chord tolerance the path was certified to, plus 1 nm of
+  // rounding (values of a few hundred mm carry ~1e-13 mm of error per operation). It is a bound
+  // in certified mode; in sampled mode the point sampling may gouge more, and the figure says so.
   out.gougeTolMm = job.chordTolMm + 1e-6;
   gbuf::Raster<double> dev;
   const cam::Region region{bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y()};
-  out.deviation = cam::MeasureDeviation(stock, gb.depth, region, out.gougeTolMm, &dev);
+  out.deviation = cam::MeasureDeviation(stock, partV, region, out.gougeTolMm, &dev);
 
-  // The accuracy term the verification above cannot see: the depth buffer's point sampling.
-  Timed(out, pr, "oracle", "checking CL sampling against exact drop-cutter", [&] {
+  // CL against exact drop-cutter at random points: the term verification sees only as a whole.
+  // Certified: how far above exact the model keeps the tool (never below: checked). Sampled:
+  // how far below exact point sampling puts it (the gouge side).
+  Timed(out, pr, "oracle", "checking CL against exact drop-cutter", [&] {
     const cam::DropCutterOracle oracle(mesh, cutProfile);
     std::mt19937_64 rng(12345);
     std::uniform_real_distribution<double> ux(bb.min.x(), bb.max.x()), uy(bb.min.y(), bb.max.y());
-    std::vector<double> err;
+    std::vector<double> above, below;
     for (int k = 0; k < job.oracleSamples; ++k) {
       const double x = ux(rng), y = uy(rng);
-      err.push_back(std::fabs(oracle.At(x, y, floorZ).z - sampler.At(x, y)));
+      const double d = sampler.At(x, y) - oracle.At(x, y, floorZ).z;
+      above.push_back(std::max(0.0, d));
+      below.push_back(std::max(0.0, -d));
     }
-    std::sort(err.begin(), err.end());
-    out.oracleSamples = static_cast<int>(err.size());
-    if (!err.empty()) {
-      out.clErrMaxMm = err.back();
-      out.clErrP99Mm = err[static_cast<size_t>(std::ceil(0.99 * static_cast<double>(err.size()))) - 1];
-    }
+    out.oracleSamples = static_cast<int>(above.size());
+    auto stat = [](std::vector<double>& v, double& mx, double& p99) {
+      if (v.empty()) return;
+      std::sort(v.begin(), v.end());
+      mx = v.back();
+      p99 = v[static_cast<size_t>(std::ceil(0.99 * static_cast<double>(v.size()))) - 1];
+    };
+    stat(above, out.clAboveMaxMm, out.clAboveP99Mm);
+    stat(below, out.clBelowMaxMm, out.clBelowP99Mm);
     return 0;
   });
 
@@ -237,6 +271,7 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
     return {};
   });
   GBUF_RETURN_IF_ERROR(written);
+  out.toolpath = std::move(tp).value();
   file("report", "report.json");
   GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["report"], MillReportJson(job, out)));
   return out;

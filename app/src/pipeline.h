@@ -3,6 +3,7 @@
 #pragma once
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,7 @@
 #include "gbuf/gbuffer.h"
 #include "gbuf/mesh.h"
 #include "gbuf/mesh_io.h"
+#include "postproc/machine.h"
 
 namespace app {
 
@@ -40,10 +42,18 @@ struct Part {
 gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement);
 Part MakePart(gbuf::Mesh mesh, std::string source);
 
+// How CL heights are computed from the G-buffer.
+enum class ClMode {
+  kCertified,  // conservative max plane + widened tool: never below exact drop-cutter (default)
+  kSampled,    // point samples only: faster, tighter, errs toward a gouge between samples
+};
+
 struct MillJob {
   Part part;
   cam::Cutter tool;
-  double pitchMm = 0.2;          // depth, CL sampling and verification pitch
+  double pitchMm = 0.2;          // G-buffer and CL sampling pitch
+  double verifyPitchMm = 0;      // verification grid pitch; 0: the pitch (its centres offset from the CL grid's)
+  ClMode clMode = ClMode::kCertified;
   double stepoverMm = 0.5;
   double stockToLeaveMm = 0;
   double feedMmPerMin = 1200, plungeMmPerMin = 300, spindleRpm = 12000;
@@ -52,6 +62,7 @@ struct MillJob {
   double chordTolMm = 0.002, simplifyTolMm = 0.002;
   bool zigzag = true;
   std::string dialect = "linuxcnc";
+  std::optional<postproc::Machine> machine;  // refuse programs that leave it
   std::string outDir;
   int oracleSamples = 400;       // exact drop-cutter checks of the CL sampling error
 };
@@ -61,22 +72,28 @@ struct Outputs {
 };
 
 struct MillOutcome {
+  cam::Toolpath toolpath;  // the path the program was written from
   gbuf::Grid grid;
+  gbuf::Grid verifyGrid;
   gbuf::RenderStats render;
   cam::RasterFinishReport raster;
-  cam::ToolpathStats toolpath;
+  cam::ToolpathStats stats;
   int64_t programLines = 0;
   int64_t programBytes = 0;
   cam::SweepStats sweep;
   cam::DeviationStats deviation;
   double gougeTolMm = 0;
   double deviationRangeMm = 0;  // ± range of the deviation picture's colour map
-  // CL sampling error of the depth-buffer inverse offset against exact drop-cutter on the mesh.
+  // CL against exact drop-cutter on the mesh at random points: how far above, how far below.
   int oracleSamples = 0;
-  double clErrMaxMm = 0, clErrP99Mm = 0;
+  double clAboveMaxMm = 0, clAboveP99Mm = 0, clBelowMaxMm = 0, clBelowP99Mm = 0;
+  bool VerificationFailed() const { return deviation.gougePixels > 0 || !sweep.rapidsIntoStock.empty(); }
   std::vector<std::pair<std::string, double>> timings;
   Outputs outputs;
 };
+
+// program.ngc (LinuxCNC), program.gcode (Marlin), program.nc (the others).
+std::string ProgramFileName(const std::string& dialect);
 
 // Checks the job's parameters (not its part): positive pitch, step-over within the tool, etc.
 gbuf::Status ValidateMillJob(const MillJob& job);

@@ -47,7 +47,9 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
                    {"stepover_requested_mm", job.stepoverMm},
                    {"stepover_used_mm", out.raster.stepoverUsedMm},
                    {"passes", out.raster.passes},
-                   {"cl_method", "inverse offset of the point-sampled depth buffer (brute force)"},
+                   {"cl_method", job.clMode == ClMode::kCertified
+                                     ? "certified: brute-force inverse offset of the conservative max plane, tool widened by the cell half diagonal"
+                                     : "sampled: brute-force inverse offset of the point-sampled depth"},
                    {"cl_evaluations", out.raster.sampling.evaluations},
                    {"refined_intervals", out.raster.sampling.refinements},
                    {"steps", out.raster.sampling.steps},
@@ -55,17 +57,22 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
                    {"points_after_simplification", out.raster.sampling.pointsAfter},
                    {"chord_tol_mm", job.chordTolMm},
                    {"simplify_tol_mm", job.simplifyTolMm}};
-  j["toolpath"] = {{"moves", out.toolpath.moves},
-                   {"feed_moves", out.toolpath.feeds},
-                   {"rapid_moves", out.toolpath.rapids},
-                   {"length_mm", out.toolpath.feedLengthMm},
-                   {"rapid_length_mm", out.toolpath.rapidLengthMm},
-                   {"naive_time_s", out.toolpath.naiveTimeS}};
-  j["program"] = {{"dialect", job.dialect}, {"lines", out.programLines}, {"bytes", out.programBytes}};
+  j["toolpath"] = {{"moves", out.stats.moves},
+                   {"feed_moves", out.stats.feeds},
+                   {"rapid_moves", out.stats.rapids},
+                   {"length_mm", out.stats.feedLengthMm},
+                   {"rapid_length_mm", out.stats.rapidLengthMm},
+                   {"naive_time_s", out.stats.naiveTimeS}};
+  j["program"] = {{"dialect", job.dialect},
+                  {"machine", job.machine ? job.machine->name : "generic"},
+                  {"lines", out.programLines},
+                  {"bytes", out.programBytes}};
   Json rapids = Json::array();
   for (int64_t m : out.sweep.rapidsIntoStock) rapids.push_back(m);
   j["verification"] = {
-      {"pitch_mm", out.grid.h},
+      {"pitch_mm", out.verifyGrid.h},
+      {"grid", {{"x0", out.verifyGrid.x0}, {"y0", out.verifyGrid.y0}, {"nx", out.verifyGrid.nx}, {"ny", out.verifyGrid.ny}}},
+      {"passed", !out.VerificationFailed()},
       {"stock", {{"kind", "box"}, {"top_mm", ms.bounds.max.z() + job.stockAboveMm}}},
       {"pixels_compared", out.deviation.pixels},
       {"max_gouge_mm", out.deviation.maxGougeMm},
@@ -80,10 +87,15 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
       {"envelope_evaluations", out.sweep.pixelUpdates},
       {"deviation_picture_range_mm", out.deviationRangeMm}};
   j["accuracy"] = {
-      {"note", "verification compares against the same point-sampled depth buffer; the CL "
-               "sampling term below is what point sampling costs against the exact mesh"},
-      {"cl_sampling_vs_exact_drop_cutter",
-       {{"samples", out.oracleSamples}, {"max_mm", out.clErrMaxMm}, {"p99_mm", out.clErrP99Mm}}},
+      {"note", "verification runs on its own grid, offset from the CL samples; cl_vs_exact_drop_cutter "
+               "compares the path's CL model with exact drop-cutter on the mesh at random points"},
+      {"cl_mode", job.clMode == ClMode::kCertified ? "certified" : "sampled"},
+      {"cl_vs_exact_drop_cutter",
+       {{"samples", out.oracleSamples},
+        {"above_max_mm", out.clAboveMaxMm},
+        {"above_p99_mm", out.clAboveP99Mm},
+        {"below_max_mm", out.clBelowMaxMm},
+        {"below_p99_mm", out.clBelowP99Mm}}},
       {"path_chord_tolerance_mm", job.chordTolMm},
       {"simplification_tolerance_mm", job.simplifyTolMm}};
   Json t = Json::object();

@@ -148,6 +148,26 @@ Profile Profile::Offset(double s) const {
   return p;
 }
 
+Profile Profile::Dilate(double delta) const {
+  if (!(delta > 0)) return *this;
+  if (IsFlat()) {
+    Profile f = Flat(radius_ + delta);
+    f.segs_[0].t0 = segs_[0].t0;
+    return f;
+  }
+  Profile p;
+  p.radius_ = radius_ + delta;
+  p.segs_.push_back(Line(0, delta, Height(0), 0));
+  for (ProfileSegment g : segs_) {
+    g.rho0 += delta;
+    g.rho1 += delta;
+    if (g.kind == ProfileSegment::Kind::kArc) g.rc += delta;
+    p.segs_.push_back(g);
+  }
+  p.segs_.back().rho1 = p.radius_;
+  return p;
+}
+
 bool Profile::IsAxisArc(double* rOut, double* tcOut) const {
   if (segs_.size() != 1 || segs_[0].kind != ProfileSegment::Kind::kArc || segs_[0].rc != 0)
     return false;

@@ -21,6 +21,13 @@ bool InsideXY(double x, double y, const Eigen::Vector3d& a, const Eigen::Vector3
   const double d3 = (a.x() - c.x()) * (y - c.y()) - (a.y() - c.y()) * (x - c.x());
   return (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
 }
+// The bin of a coordinate (in cells), clamped in double before the cast.
+int Bin(double v, int n) {
+  if (!(v >= 0)) return 0;
+  if (v >= n - 1) return n - 1;
+  return static_cast<int>(v);
+}
+
 }  // namespace
 
 DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen::Vector3d& a,
@@ -66,8 +73,8 @@ DropCutterOracle::DropCutterOracle(const gbuf::Mesh& mesh, Profile profile)
   cell_ = std::max({prof_.radius(), ext / 512.0, 1e-9});
   bx0_ = bb.min.x();
   by0_ = bb.min.y();
-  nbx_ = std::max(1, static_cast<int>(std::ceil(bb.size().x() / cell_)) + 1);
-  nby_ = std::max(1, static_cast<int>(std::ceil(bb.size().y() / cell_)) + 1);
+  nbx_ = static_cast<int>(std::min(513.0, std::ceil(bb.size().x() / cell_) + 1));
+  nby_ = static_cast<int>(std::min(513.0, std::ceil(bb.size().y() / cell_) + 1));
   std::vector<int32_t> count(static_cast<size_t>(nbx_) * nby_ + 1, 0);
   auto range = [&](int t, int& i0, int& i1, int& j0, int& j1) {
     double xmin = mesh.v(t, 0).x(), xmax = xmin, ymin = mesh.v(t, 0).y(), ymax = ymin;
@@ -77,10 +84,10 @@ DropCutterOracle::DropCutterOracle(const gbuf::Mesh& mesh, Profile profile)
       ymin = std::min(ymin, mesh.v(t, k).y());
       ymax = std::max(ymax, mesh.v(t, k).y());
     }
-    i0 = std::clamp(static_cast<int>((xmin - bx0_) / cell_), 0, nbx_ - 1);
-    i1 = std::clamp(static_cast<int>((xmax - bx0_) / cell_), 0, nbx_ - 1);
-    j0 = std::clamp(static_cast<int>((ymin - by0_) / cell_), 0, nby_ - 1);
-    j1 = std::clamp(static_cast<int>((ymax - by0_) / cell_), 0, nby_ - 1);
+    i0 = Bin((xmin - bx0_) / cell_, nbx_);
+    i1 = Bin((xmax - bx0_) / cell_, nbx_);
+    j0 = Bin((ymin - by0_) / cell_, nby_);
+    j1 = Bin((ymax - by0_) / cell_, nby_);
   };
   const int nt = static_cast<int>(mesh.triangles.size());
   for (int t = 0; t < nt; ++t) {
@@ -104,13 +111,11 @@ DropResult DropCutterOracle::At(double x, double y, double floorZ) const {
   DropResult best{floorZ, ContactKind::kNone, -1};
   if (nbx_ == 0) return best;
   const double R = prof_.radius();
-  const int i0 = std::clamp(static_cast<int>(std::floor((x - R - bx0_) / cell_)), 0, nbx_ - 1);
-  const int i1 = std::clamp(static_cast<int>(std::floor((x + R - bx0_) / cell_)), 0, nbx_ - 1);
-  const int j0 = std::clamp(static_cast<int>(std::floor((y - R - by0_) / cell_)), 0, nby_ - 1);
-  const int j1 = std::clamp(static_cast<int>(std::floor((y + R - by0_) / cell_)), 0, nby_ - 1);
-  // A point beyond the bins by more than R touches nothing.
-  if (x + R < bx0_ || y + R < by0_ || x - R > bx0_ + nbx_ * cell_ || y - R > by0_ + nby_ * cell_)
+  // A point beyond the bins by more than R (or NaN) touches nothing.
+  if (!(x + R >= bx0_ && y + R >= by0_ && x - R <= bx0_ + nbx_ * cell_ && y - R <= by0_ + nby_ * cell_))
     return best;
+  const int i0 = Bin((x - R - bx0_) / cell_, nbx_), i1 = Bin((x + R - bx0_) / cell_, nbx_);
+  const int j0 = Bin((y - R - by0_) / cell_, nby_), j1 = Bin((y + R - by0_) / cell_, nby_);
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) {
       const size_t cell = static_cast<size_t>(j) * nbx_ + i;

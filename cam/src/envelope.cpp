@@ -73,7 +73,8 @@ EnvelopeHit Golden(const Profile& prof, const Setup& u, double az) {
   double lo = u.s0, hi = u.s1;
   double x1 = hi - kPhi * (hi - lo), x2 = lo + kPhi * (hi - lo);
   double f1 = Eval(prof, u, az, x1), f2 = Eval(prof, u, az, x2);
-  for (int it = 0; it < 200 && hi - lo > 1e-13 * std::max(1.0, std::fabs(hi)); ++it) {
+  // 1e-10 of the segment: the value then errs by at most 1e-10·|ab|·(slope + t'), nanometres.
+  for (int it = 0; it < 200 && hi - lo > 1e-10; ++it) {
     if (f1 <= f2) {
       hi = x2;
       x2 = x1;

@@ -13,14 +13,26 @@ using gbuf::Grid;
 using gbuf::kNoHit;
 using gbuf::Raster;
 
+namespace {
+
+// An index from a double, clamped before the cast: coordinates far outside the grid (or NaN)
+// give an empty range instead of undefined behaviour.
+int ClampIndex(double v, int lo, int hi) {
+  if (!(v >= lo)) return lo;  // also NaN
+  if (v > hi) return hi;
+  return static_cast<int>(v);
+}
+
+}  // namespace
+
 double ClBruteForceAt(const Raster<double>& depth, const Profile& prof, double x, double y,
                       double floorZ) {
   const Grid& g = depth.grid();
   const double R = prof.radius();
-  const int i0 = std::max(0, static_cast<int>(std::floor((x - R - g.x0) / g.h - 0.5)));
-  const int i1 = std::min(g.nx - 1, static_cast<int>(std::ceil((x + R - g.x0) / g.h - 0.5)));
-  const int j0 = std::max(0, static_cast<int>(std::floor((y - R - g.y0) / g.h - 0.5)));
-  const int j1 = std::min(g.ny - 1, static_cast<int>(std::ceil((y + R - g.y0) / g.h - 0.5)));
+  const int i0 = ClampIndex(std::floor((x - R - g.x0) / g.h - 0.5), 0, g.nx - 1);
+  const int i1 = ClampIndex(std::ceil((x + R - g.x0) / g.h - 0.5), -1, g.nx - 1);
+  const int j0 = ClampIndex(std::floor((y - R - g.y0) / g.h - 0.5), 0, g.ny - 1);
+  const int j1 = ClampIndex(std::ceil((y + R - g.y0) / g.h - 0.5), -1, g.ny - 1);
   double best = floorZ;
   const double R2 = R * R;
   for (int j = j0; j <= j1; ++j) {
@@ -94,18 +106,26 @@ double ChordGougeOnDepth(const Raster<double>& depth, const Profile& prof,
                          const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const Grid& g = depth.grid();
   const double R = prof.radius();
-  const double zLow = std::min(a.z(), b.z()) + prof.TipHeight();  // no tool point is lower
-  const int i0 = std::max(0, static_cast<int>(std::floor((std::min(a.x(), b.x()) - R - g.x0) / g.h - 0.5)));
-  const int i1 = std::min(g.nx - 1, static_cast<int>(std::ceil((std::max(a.x(), b.x()) + R - g.x0) / g.h - 0.5)));
-  const int j0 = std::max(0, static_cast<int>(std::floor((std::min(a.y(), b.y()) - R - g.y0) / g.h - 0.5)));
-  const int j1 = std::min(g.ny - 1, static_cast<int>(std::ceil((std::max(a.y(), b.y()) + R - g.y0) / g.h - 0.5)));
+  const double zLow = std::min(a.z(), b.z());
+  const double dx = b.x() - a.x(), dy = b.y() - a.y(), L2 = dx * dx + dy * dy;
+  const int i0 = ClampIndex(std::floor((std::min(a.x(), b.x()) - R - g.x0) / g.h - 0.5), 0, g.nx - 1);
+  const int i1 = ClampIndex(std::ceil((std::max(a.x(), b.x()) + R - g.x0) / g.h - 0.5), -1, g.nx - 1);
+  const int j0 = ClampIndex(std::floor((std::min(a.y(), b.y()) - R - g.y0) / g.h - 0.5), 0, g.ny - 1);
+  const int j1 = ClampIndex(std::ceil((std::max(a.y(), b.y()) + R - g.y0) / g.h - 0.5), -1, g.ny - 1);
   double worst = 0;
   for (int j = j0; j <= j1; ++j) {
     const double* row = depth.row(j);
+    const double qy = g.cy(j);
     for (int i = i0; i <= i1; ++i) {
       const double z = row[i];
-      if (z == kNoHit || z - zLow <= worst) continue;  // cannot beat the worst found so far
-      const double env = SegmentLowerEnvelope(prof, g.cx(i), g.cy(j), a, b).value;
+      if (z == kNoHit) continue;
+      // Cheap bound first: no point of the swept tool above q is lower than the chord's low end
+      // plus the profile at q's distance from the chord.
+      const double qx = g.cx(i);
+      const double t = L2 > 0 ? std::clamp(((qx - a.x()) * dx + (qy - a.y()) * dy) / L2, 0.0, 1.0) : 0.0;
+      const double rho = std::hypot(qx - a.x() - t * dx, qy - a.y() - t * dy);
+      if (rho > R || z - (zLow + prof.Height(rho)) <= worst) continue;
+      const double env = SegmentLowerEnvelope(prof, qx, qy, a, b).value;
       worst = std::max(worst, z - env);
     }
   }

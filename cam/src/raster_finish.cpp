@@ -94,6 +94,9 @@ gbuf::Expected<Toolpath> RasterFinishX(const ClSampler& cl, const RasterFinishPa
   const Eigen::Vector3d& first = runs.front().front();
   Toolpath tp(Point3{first.x(), first.y(), p.safeZ});
   tp.Add(ToolChange{p.toolNumber, p.toolDescription});
+  // Up to safe Z first, commanding Z alone: where the machine stands in X and Y is not known,
+  // so nothing may move diagonally before the tool is clear.
+  tp.Add(Rapid{{first.x(), first.y(), p.safeZ}, kAxisZ});
   tp.Add(Spindle{SpindleDir::kCw, p.spindleRpm});
   for (const auto& run : runs) {
     tp.Add(Rapid{{run.front().x(), run.front().y(), p.safeZ}});

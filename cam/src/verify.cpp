@@ -35,6 +35,13 @@ struct Seg {
 
 Eigen::Vector3d ToEigen(const Point3& p) { return {p.x, p.y, p.z}; }
 
+// An index from a double, clamped before the cast (far-away moves and NaN give an empty range).
+int ClampIndex(double v, int lo, int hi) {
+  if (!(v >= lo)) return lo;
+  if (v > hi) return hi;
+  return static_cast<int>(v);
+}
+
 // Chords of an arc with sagitta ≤ tol: the chord of angle θ on radius r sags r(1 − cos(θ/2)).
 void SplitArc(const Point3& from, const Arc& arc, double tol, int64_t move,
               std::vector<Seg>& out) {
@@ -60,21 +67,30 @@ void SplitArc(const Point3& from, const Arc& arc, double tol, int64_t move,
 
 }  // namespace
 
-void SweepToolpath(Raster<double>& stock, const Toolpath& tp, const Profile& prof,
+void SweepToolpath(Raster<double>& stock, const Toolpath& program, const Profile& prof,
                    const SweepOptions& opt, SweepStats* stats) {
   const Grid& g = stock.grid();
+  // Segments of every motion; a drilling cycle contributes its expanded moves under its own
+  // move index, so a crash inside a cycle names the cycle.
   std::vector<Seg> segs;
-  Point3 cur = tp.start();
-  for (size_t k = 0; k < tp.moves().size(); ++k) {
-    const Move& m = tp.moves()[k];
+  Point3 cur = program.start();
+  auto add = [&](const Move& m, int64_t k) {
     if (auto* r = std::get_if<Rapid>(&m)) {
-      segs.push_back({{cur.x, cur.y, cur.z}, {r->to.x, r->to.y, r->to.z}, static_cast<int64_t>(k), true});
+      segs.push_back({{cur.x, cur.y, cur.z}, {r->to.x, r->to.y, r->to.z}, k, true});
     } else if (auto* f = std::get_if<Feed>(&m)) {
-      segs.push_back({{cur.x, cur.y, cur.z}, {f->to.x, f->to.y, f->to.z}, static_cast<int64_t>(k), false});
+      segs.push_back({{cur.x, cur.y, cur.z}, {f->to.x, f->to.y, f->to.z}, k, false});
     } else if (auto* a = std::get_if<Arc>(&m)) {
-      SplitArc(cur, *a, opt.arcChordTolMm, static_cast<int64_t>(k), segs);
+      SplitArc(cur, *a, opt.arcChordTolMm, k, segs);
     }
     cur = EndOf(m, cur);
+  };
+  for (size_t k = 0; k < program.moves().size(); ++k) {
+    const Move& m = program.moves()[k];
+    if (auto* d = std::get_if<Drill>(&m)) {
+      for (const Move& e : ExpandDrill(cur, *d)) add(e, static_cast<int64_t>(k));
+    } else {
+      add(m, static_cast<int64_t>(k));
+    }
   }
 
   constexpr int kBand = 16;
@@ -84,9 +100,9 @@ void SweepToolpath(Raster<double>& stock, const Toolpath& tp, const Profile& pro
   for (size_t k = 0; k < segs.size(); ++k) {
     const double ylo = std::min(segs[k].a.y(), segs[k].b.y()) - R, yhi = std::max(segs[k].a.y(), segs[k].b.y()) + R;
     const double jlo = std::floor((ylo - g.y0) / g.h - 0.5), jhi = std::ceil((yhi - g.y0) / g.h - 0.5);
-    if (jhi < 0 || jlo > g.ny - 1) continue;
-    const int b0 = static_cast<int>(std::max(0.0, jlo)) / kBand;
-    const int b1 = static_cast<int>(std::min<double>(g.ny - 1, jhi)) / kBand;
+    if (!(jhi >= 0) || !(jlo <= g.ny - 1)) continue;  // outside the grid, or NaN
+    const int b0 = ClampIndex(jlo, 0, g.ny - 1) / kBand;
+    const int b1 = ClampIndex(jhi, 0, g.ny - 1) / kBand;
     for (int b = b0; b <= b1; ++b) bins[static_cast<size_t>(b)].push_back(static_cast<int32_t>(k));
   }
   std::atomic<int64_t> updates{0};
@@ -99,18 +115,26 @@ void SweepToolpath(Raster<double>& stock, const Toolpath& tp, const Profile& pro
     for (int32_t k : bins[static_cast<size_t>(b)]) {
       const Seg& s = segs[static_cast<size_t>(k)];
       const double xlo = std::min(s.a.x(), s.b.x()) - R, xhi = std::max(s.a.x(), s.b.x()) + R;
-      const int i0 = static_cast<int>(std::max(0.0, std::floor((xlo - g.x0) / g.h - 0.5)));
-      const int i1 = static_cast<int>(std::min<double>(g.nx - 1, std::ceil((xhi - g.x0) / g.h - 0.5)));
       const double ylo = std::min(s.a.y(), s.b.y()) - R, yhi = std::max(s.a.y(), s.b.y()) + R;
-      const int ja = std::max(j0, static_cast<int>(std::floor((ylo - g.y0) / g.h - 0.5)));
-      const int jb = std::min(j1 - 1, static_cast<int>(std::ceil((yhi - g.y0) / g.h - 0.5)));
+      const int i0 = ClampIndex(std::floor((xlo - g.x0) / g.h - 0.5), 0, g.nx - 1);
+      const int i1 = ClampIndex(std::ceil((xhi - g.x0) / g.h - 0.5), -1, g.nx - 1);
+      const int ja = ClampIndex(std::floor((ylo - g.y0) / g.h - 0.5), j0, j1 - 1);
+      const int jb = ClampIndex(std::ceil((yhi - g.y0) / g.h - 0.5), j0 - 1, j1 - 1);
       bool crashed = false;
+      const double zLow = std::min(s.a.z(), s.b.z());
+      const double dx = s.b.x() - s.a.x(), dy = s.b.y() - s.a.y(), L2 = dx * dx + dy * dy;
       for (int j = ja; j <= jb; ++j) {
         double* row = stock.row(j);
         const double py = g.cy(j);
         for (int i = i0; i <= i1; ++i) {
           if (row[i] == kNoHit) continue;
-          const double env = SegmentLowerEnvelope(prof, g.cx(i), py, s.a, s.b).value;
+          // The swept tool is nowhere above this pixel lower than the move's low end plus the
+          // profile at the pixel's distance from the move: material already below that stays.
+          const double px = g.cx(i);
+          const double t = L2 > 0 ? std::clamp(((px - s.a.x()) * dx + (py - s.a.y()) * dy) / L2, 0.0, 1.0) : 0.0;
+          const double rho = std::hypot(px - s.a.x() - t * dx, py - s.a.y() - t * dy);
+          if (rho > R || row[i] <= zLow + prof.Height(rho)) continue;
+          const double env = SegmentLowerEnvelope(prof, px, py, s.a, s.b).value;
           ++local;
           if (env < row[i]) {
             row[i] = env;

@@ -5,12 +5,16 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
 namespace gbuf {
 
 Expected<std::string> ReadFileBytes(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    return Status(ErrorCode::kFileOpen, "not a regular file (a folder?)", SourceLoc{path});
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status(ErrorCode::kFileOpen, std::string("cannot open: ") + std::strerror(errno),
                          SourceLoc{path});

@@ -37,6 +37,19 @@ MeshFormat FormatFromExtension(const std::string& path) {
   return MeshFormat::kAuto;
 }
 
+uint32_t ReadU32(const char* p) {
+  uint32_t v;
+  std::memcpy(&v, p, 4);
+  if constexpr (std::endian::native == std::endian::big) v = __builtin_bswap32(v);
+  return v;
+}
+
+// Text with a UTF-8 byte-order mark: the mark is not part of the content.
+std::string_view StripBom(std::string_view data) {
+  if (data.substr(0, 3) == "\xEF\xBB\xBF") data.remove_prefix(3);
+  return data;
+}
+
 bool StartsWithWord(std::string_view data, std::string_view word) {
   size_t i = 0;
   while (i < data.size() && (data[i] == ' ' || data[i] == '\t' || data[i] == '\r' || data[i] == '\n'))
@@ -47,15 +60,51 @@ bool StartsWithWord(std::string_view data, std::string_view word) {
          data[i] == '\n';
 }
 
+// The format from the content: PLY and OFF by their magic, OBJ by its statements, STL by
+// "solid" or by a size that matches its binary header.
 MeshFormat Sniff(std::string_view data) {
   if (data.substr(0, 4) == "ply\n" || data.substr(0, 5) == "ply\r\n") return MeshFormat::kPly;
   size_t i = 0;
-  while (i < data.size() && (data[i] == ' ' || data[i] == '\n' || data[i] == '\r')) ++i;
+  while (i < data.size() && (data[i] == ' ' || data[i] == '\n' || data[i] == '\r' || data[i] == '\t')) ++i;
   const std::string_view head = data.substr(i, 8);
   if (head.find("OFF") != std::string_view::npos && head.find("OFF") < 5) return MeshFormat::kOff;
-  if (StartsWithWord(data, "solid") || data.size() >= 84) return MeshFormat::kStl;
-  if (data.substr(i, 2) == "v " || data.substr(i, 1) == "#") return MeshFormat::kObj;
+  if (data.size() >= 84 && 84 + 50 * static_cast<uint64_t>(ReadU32(data.data() + 80)) == data.size())
+    return MeshFormat::kStl;
+  if (StartsWithWord(StripBom(data), "solid")) return MeshFormat::kStl;
+  // OBJ: the first statement of a line that is not a comment.
+  for (size_t at = 0; at < data.size() && at < 65536;) {
+    const size_t nl = data.find('\n', at);
+    std::string_view line = data.substr(at, nl == std::string_view::npos ? std::string_view::npos : nl - at);
+    at = nl == std::string_view::npos ? data.size() : nl + 1;
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+    if (line.empty() || line.front() == '#' || line == "\r") continue;
+    for (std::string_view kw : {"v ", "vt ", "vn ", "f ", "o ", "g ", "s ", "mtllib ", "usemtl "})
+      if (line.substr(0, kw.size()) == kw) return MeshFormat::kObj;
+    break;
+  }
   return MeshFormat::kAuto;
+}
+
+// Largest coordinate magnitude read: beyond it products in the exact predicates would overflow
+// and G-code could not print the value (gbuf::kMaxFixedMagnitude).
+constexpr double kMaxCoordMm = 1e12;
+// Magnitudes below this are read as 0: far below any length a machine knows, and their products
+// would underflow in the exact predicates.
+constexpr double kFlushMm = 1e-100;
+
+// Checks every vertex: finite, within range; flushes the tiny ones.
+Status CheckCoordinates(Mesh& m, const std::string& name) {
+  for (size_t k = 0; k < m.vertices.size(); ++k) {
+    Eigen::Vector3d& v = m.vertices[k];
+    for (int a = 0; a < 3; ++a) {
+      if (std::fabs(v[a]) > kMaxCoordMm)
+        return Status(ErrorCode::kOutOfRange,
+                      "vertex " + std::to_string(k) + " has a coordinate beyond ±1e12 mm (" + std::to_string(v[a]) + ")",
+                      {name});
+      if (std::fabs(v[a]) < kFlushMm) v[a] = 0;
+    }
+  }
+  return {};
 }
 
 // Checks a triangle list and appends the common warnings; `what` names a triangle in messages.
@@ -75,13 +124,6 @@ Status Finish(MeshFile& f, const std::string& name) {
 }
 
 // ---------------------------------------------------------------- STL
-
-uint32_t ReadU32(const char* p) {
-  uint32_t v;
-  std::memcpy(&v, p, 4);
-  if constexpr (std::endian::native == std::endian::big) v = __builtin_bswap32(v);
-  return v;
-}
 
 float ReadF32(const char* p) { return std::bit_cast<float>(ReadU32(p)); }
 
@@ -237,8 +279,10 @@ bool LooksLikeText(std::string_view data) {
 }
 
 Expected<MeshFile> ParseStl(std::string_view data, const std::string& name) {
-  // "solid" at the very start, whatever follows (wrongHeader.bin.stl has "solid\0\0...").
-  const bool solid = data.size() >= 5 && IEquals(data.substr(0, 5), "solid");
+  // "solid" at the very start, whatever follows (wrongHeader.bin.stl has "solid\0\0..."), or
+  // after a byte-order mark and blanks (text editors add both).
+  const bool solid = (data.size() >= 5 && IEquals(data.substr(0, 5), "solid")) ||
+                     StartsWithWord(StripBom(data), "solid");
   const bool sized = data.size() >= 84;
   const uint64_t declared = sized ? ReadU32(data.data() + 80) : 0;
   const uint64_t want = 84 + 50 * declared;
@@ -252,7 +296,7 @@ Expected<MeshFile> ParseStl(std::string_view data, const std::string& name) {
     return r;
   }
   if (solid) {
-    auto r = ParseStlAscii(data, name);
+    auto r = ParseStlAscii(StripBom(data), name);
     if (r || LooksLikeText(data)) return r;
     return Status(ErrorCode::kAmbiguousHeader,
                   "starts with 'solid' but is not ASCII STL (" + r.status().ToString() +
@@ -406,23 +450,26 @@ Expected<MeshFile> ParseOff(std::string_view data, const std::string& name) {
                   "header declares " + std::to_string(counts[0]) + " vertices and " +
                       std::to_string(counts[1]) + " faces, more than the file can hold",
                   {name, head.line});
-  f.mesh.vertices.reserve(static_cast<size_t>(counts[0]));
+  // Never reserve more than the file could hold (at least 6 bytes a vertex: "0 0 0\n").
+  f.mesh.vertices.reserve(static_cast<size_t>(std::min<int64_t>(counts[0], limit / 6)));
   c.SkipLine();
   for (int64_t v = 0; v < counts[0]; ++v) {
+    // One vertex a line: its first three numbers (colours, normals may follow).
+    const Token first = c.Next(true, '#');
+    if (first.text.empty())
+      return c.Error(ErrorCode::kTruncated, first,
+                     "file ends after " + std::to_string(v) + " of " + std::to_string(counts[0]) + " vertices");
     double x[3];
-    for (double& xi : x) {
-      const Token t = c.Next(true, '#');
+    Token t = first;
+    for (int k = 0; k < 3; ++k) {
+      if (k > 0) t = c.Next(false, '#');
       if (t.text.empty())
-        return c.Error(ErrorCode::kTruncated, t,
-                       "file ends after " + std::to_string(v) + " of " + std::to_string(counts[0]) +
-                           " vertices");
-      if (!ParseDouble(t.text, xi))
+        return c.Error(ErrorCode::kSyntax, t, "vertex line has fewer than 3 coordinates");
+      if (!ParseDouble(t.text, x[k]))
         return c.Error(ErrorCode::kSyntax, t, "expected a vertex coordinate, found " + Quote(t.text));
     }
     Eigen::Vector3d p(x[0], x[1], x[2]);
-    if (!p.allFinite())
-      return Status(ErrorCode::kNonFinite, "vertex has a NaN or infinite coordinate",
-                    c.Here());
+    if (!p.allFinite()) return c.Error(ErrorCode::kNonFinite, first, "vertex has a NaN or infinite coordinate");
     f.mesh.vertices.push_back(p);
     c.SkipLine();  // colours, normals, texture coordinates
   }
@@ -651,12 +698,16 @@ Expected<MeshFile> ParsePly(std::string_view data, const std::string& name) {
         };
         if (p.list) {
           double n = 0;
-          if (!rd.Read(p.countType, n) || n < 0) return fail("bad or missing list count");
+          if (!rd.Read(p.countType, n) || n < 0 || n != std::floor(n)) return fail("bad or missing list count");
           if (n > static_cast<double>(data.size())) return fail("list count larger than the file");
           for (int64_t i = 0; i < static_cast<int64_t>(n); ++i) {
             double v = 0;
             if (!rd.Read(p.type, v)) return fail("bad or missing list value");
-            if (static_cast<int>(k) == pf) idx.push_back(static_cast<int64_t>(v));
+            if (static_cast<int>(k) == pf) {
+              // Indices stored as floats must still be whole numbers in range.
+              if (!(v >= 0 && v < 2147483647.0) || v != std::floor(v)) return fail("vertex index that is not a whole number >= 0");
+              idx.push_back(static_cast<int64_t>(v));
+            }
           }
         } else {
           double v = 0;
@@ -700,6 +751,7 @@ Expected<MeshFile> ParseMesh(std::string_view data, const std::string& name, Mes
   }
   if (!r) return r;
   MeshFile f = std::move(r).value();
+  GBUF_RETURN_IF_ERROR(CheckCoordinates(f.mesh, name));
   if (f.format.rfind("stl", 0) == 0) f.mesh = WeldExact(f.mesh);
   GBUF_RETURN_IF_ERROR(Finish(f, name));
   return f;

@@ -147,6 +147,73 @@ void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt, Re
   if (stats) *stats = s;
 }
 
+namespace {
+
+// Sutherland–Hodgman in 3-D against the half-space where s·(coord − c) ≤ 0 along axis 0 (x) or
+// 1 (y); the clipped polygon keeps exact z interpolation along the cut edges.
+int ClipAxis(const Eigen::Vector3d* in, int n, int axis, double c, double s, Eigen::Vector3d* out) {
+  int m = 0;
+  for (int k = 0; k < n; ++k) {
+    const Eigen::Vector3d& p = in[k];
+    const Eigen::Vector3d& q = in[(k + 1) % n];
+    const double dp = s * (p[axis] - c), dq = s * (q[axis] - c);
+    if (dp <= 0) out[m++] = p;
+    if ((dp < 0 && dq > 0) || (dp > 0 && dq < 0)) {
+      const double t = dp / (dp - dq);
+      out[m++] = p + t * (q - p);
+    }
+  }
+  return m;
+}
+
+}  // namespace
+
+void RenderConservativeMaxInto(const Mesh& mesh, GBuffer& buf) {
+  const Grid& g = buf.grid;
+  if (buf.depthHi.empty()) buf.depthHi = Raster<double>(g, kNoHit);
+  constexpr int kBand = 32;
+  const int nb = (g.ny + kBand - 1) / kBand;
+  std::vector<std::vector<int32_t>> bins(static_cast<size_t>(nb));
+  const int nt = static_cast<int>(mesh.triangles.size());
+  for (int t = 0; t < nt; ++t) {
+    const double ylo = std::min({mesh.v(t, 0).y(), mesh.v(t, 1).y(), mesh.v(t, 2).y()});
+    const double yhi = std::max({mesh.v(t, 0).y(), mesh.v(t, 1).y(), mesh.v(t, 2).y()});
+    if (yhi < g.y0 - 1 || ylo > g.y1() + 1) continue;
+    const int b0 = ClampedFloor((ylo - g.y0) / g.h - 1, 0, g.ny - 1) / kBand;
+    const int b1 = ClampedCeil((yhi - g.y0) / g.h + 1, 0, g.ny - 1) / kBand;
+    for (int b = b0; b <= b1; ++b) bins[static_cast<size_t>(b)].push_back(t);
+  }
+  tbb::parallel_for(0, nb, [&](int b) {
+    const int j0 = b * kBand, j1 = std::min(g.ny, j0 + kBand);
+    for (int32_t t : bins[static_cast<size_t>(b)]) {
+      const Eigen::Vector3d tri[3] = {mesh.v(t, 0), mesh.v(t, 1), mesh.v(t, 2)};
+      const double xlo = std::min({tri[0].x(), tri[1].x(), tri[2].x()}), xhi = std::max({tri[0].x(), tri[1].x(), tri[2].x()});
+      const double ylo = std::min({tri[0].y(), tri[1].y(), tri[2].y()}), yhi = std::max({tri[0].y(), tri[1].y(), tri[2].y()});
+      // Cells whose closed square (grown by the slack) meets the triangle's bounding box.
+      const int i0 = ClampedFloor((xlo - kConservativeSlackMm - g.x0) / g.h, 0, g.nx - 1);
+      const int i1 = ClampedFloor((xhi + kConservativeSlackMm - g.x0) / g.h, -1, g.nx - 1);
+      const int ja = ClampedFloor((ylo - kConservativeSlackMm - g.y0) / g.h, j0, j1 - 1);
+      const int jb = ClampedFloor((yhi + kConservativeSlackMm - g.y0) / g.h, j0 - 1, j1 - 1);
+      for (int j = ja; j <= jb; ++j) {
+        const double cy0 = g.y0 + j * g.h - kConservativeSlackMm, cy1 = g.y0 + (j + 1) * g.h + kConservativeSlackMm;
+        Eigen::Vector3d a[8], c[8];
+        int n = ClipAxis(tri, 3, 1, cy0, -1, a);
+        n = ClipAxis(a, n, 1, cy1, 1, c);
+        if (n == 0) continue;
+        double* row = buf.depthHi.row(j);
+        for (int i = i0; i <= i1; ++i) {
+          const double cx0 = g.x0 + i * g.h - kConservativeSlackMm, cx1 = g.x0 + (i + 1) * g.h + kConservativeSlackMm;
+          Eigen::Vector3d d[8], e[8];
+          int m = ClipAxis(c, n, 0, cx0, -1, d);
+          m = ClipAxis(d, m, 0, cx1, 1, e);
+          // Raised by the slack too: the point-sampled plane may round an ulp above a clipped vertex.
+          for (int k = 0; k < m; ++k) row[i] = std::max(row[i], e[k].z() + kConservativeSlackMm);
+        }
+      }
+    }
+  });
+}
+
 GBuffer RenderMesh(const Mesh& mesh, const Grid& grid, const RenderOptions& opt,
                    RenderStats* stats) {
   GBuffer buf = GBuffer::Empty(grid);

@@ -8,24 +8,78 @@ std::vector<Dialect> Make() {
   std::vector<Dialect> v;
   {
     Dialect d;
+    d.name = "linuxcnc";
+    d.description = "LinuxCNC 2.9: T M6 with G43, G64 path blending, canned drilling, helical arcs";
+    // G40 cutter compensation off, G49 tool length offset off, G80 canned cycles off; then a
+    // blending tolerance far below the path's own, so the controller rounds no corner by more
+    // than the path was computed to.
+    d.preamble = {"G21 G90 G17 G94 G40 G49 G80", "G64 P0.002"};
+    d.multiTurnArcs = true;
+    v.push_back(d);
+  }
+  {
+    Dialect d;
     d.name = "grbl";
-    d.description = "grbl 1.1 (hobby mills and routers): no M6, 80-character lines";
+    d.description = "grbl 1.1 (hobby mills and routers): no M6, no canned cycles, 79-character lines";
     d.preamble = {"G21 G90 G17 G94"};
     d.toolChange = ToolChangeStyle::kCommentOnly;
-    d.decimalsMm = 4;
+    d.cannedDrilling = false;
     // grbl 1.1 LINE_BUFFER_SIZE is 80 bytes including the terminator.
     d.maxLineLength = 79;
     v.push_back(d);
   }
   {
     Dialect d;
-    d.name = "linuxcnc";
-    d.description = "LinuxCNC 2.9: T M6 with G43, G64 path blending";
-    // G40 cutter compensation off, G49 tool length offset off, G80 canned cycles off, then a
-    // blending tolerance far below the path's own tolerance so the controller does not round
-    // corners by more than the path was computed to.
-    d.preamble = {"G21 G90 G17 G94 G40 G49 G80", "G64 P0.002"};
-    d.toolChange = ToolChangeStyle::kM6WithG43;
+    d.name = "fanuc";
+    d.description = "Fanuc 0i/30i style: % and O number, N blocks, R arcs, 3 decimals with a point, G4 P in ms";
+    d.percentMarkers = true;
+    d.programNumber = "O1000";
+    d.preamble = {"G21 G90 G17 G94 G40 G49 G80"};
+    d.lineNumbers = true;
+    d.upperCaseComments = true;
+    // IS-B least input increment 0.001 mm.
+    d.decimalsMm = 3;
+    d.decimalsInch = 4;
+    d.forceDecimalPoint = true;
+    d.arcs = ArcFormat::kR;
+    d.dwell = DwellWord::kPMillis;
+    d.maxLineLength = 128;
+    v.push_back(d);
+  }
+  {
+    Dialect d;
+    d.name = "haas";
+    d.description = "Haas NGC: % and O number, IJK arcs, 3 decimals with a point, G4 P in seconds";
+    d.percentMarkers = true;
+    d.programNumber = "O01000";
+    d.preamble = {"G21 G90 G17 G94 G40 G49 G80"};
+    d.upperCaseComments = true;
+    d.decimalsMm = 3;
+    d.decimalsInch = 4;
+    d.forceDecimalPoint = true;
+    v.push_back(d);
+  }
+  {
+    Dialect d;
+    d.name = "mach3";
+    d.description = "Mach3/Mach4: T M6 with G43, IJK arcs, canned drilling";
+    d.preamble = {"G21 G90 G17 G94 G40 G49 G80", "G91.1"};
+    v.push_back(d);
+  }
+  {
+    Dialect d;
+    d.name = "marlin";
+    d.description = "Marlin 2 (CNC builds): ; comments, XY arcs only, no M30 (it deletes a file), G4 S";
+    d.preamble = {"G21", "G90"};
+    // Marlin's M30 deletes a file on the SD card: end with the spindle stopped and moves done.
+    d.programEnd = "M400";
+    d.comments = CommentStyle::kSemicolon;
+    d.arcsInAllPlanes = false;
+    d.toolChange = ToolChangeStyle::kPause;
+    d.dwell = DwellWord::kSSeconds;
+    d.cannedDrilling = false;
+    d.mistCoolant = true;
+    d.maxLineLength = 96;  // Marlin MAX_CMD_SIZE
     v.push_back(d);
   }
   return v;
@@ -48,6 +102,12 @@ std::vector<std::string> DialectNames() {
   std::vector<std::string> n;
   for (const Dialect& d : All()) n.push_back(d.name);
   return n;
+}
+
+std::string DialectList() {
+  std::string s;
+  for (const Dialect& d : All()) s += (s.empty() ? "" : ", ") + d.name;
+  return s;
 }
 
 }  // namespace postproc

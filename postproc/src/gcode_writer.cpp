@@ -1,8 +1,13 @@
 #include "postproc/gcode_writer.h"
 
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <numbers>
 #include <optional>
 
 #include "gbuf/base/number_format.h"
+#include "gbuf/base/units.h"
 
 namespace postproc {
 
@@ -24,74 +29,170 @@ std::string Program::Text() const {
 
 namespace {
 
+constexpr double kPi = std::numbers::pi;
+// More moves than this in one program is a mistake (an arc of a kilometre's radius as chords).
+constexpr size_t kMaxPostedMoves = 10'000'000;
+
+// n equal pieces of an arc (the helix axis moves linearly with the angle).
+std::vector<cam::Arc> SplitArc(const Point3& from, const cam::Arc& a, int64_t n) {
+  const cam::PlaneCoords s = cam::ToPlane(from, a.plane), c = cam::ToPlane(a.center, a.plane),
+                         e = cam::ToPlane(a.to, a.plane);
+  const double r = std::hypot(s.u - c.u, s.v - c.v);
+  const double a0 = std::atan2(s.v - c.v, s.u - c.u);
+  const double sweep = cam::ArcSweep(from, a), dir = a.clockwise ? -1 : 1;
+  std::vector<cam::Arc> out;
+  for (int64_t k = 1; k <= n; ++k) {
+    cam::Arc p = a;
+    p.turns = 1;
+    if (k < n) {
+      const double ang = a0 + dir * sweep * k / n;
+      p.to = cam::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), s.w + (e.w - s.w) * k / n, a.plane);
+    }
+    out.push_back(p);
+  }
+  return out;
+}
+
+// How many chords of sagitta at most tol an arc needs.
+int64_t ChordCount(const Point3& from, const cam::Arc& a, double tol) {
+  const cam::PlaneCoords s = cam::ToPlane(from, a.plane), c = cam::ToPlane(a.center, a.plane);
+  const double r = std::hypot(s.u - c.u, s.v - c.v);
+  const double sweep = cam::ArcSweep(from, a);
+  const double step = r > tol ? 2 * std::acos(1 - tol / r) : sweep;
+  return std::max<int64_t>(1, static_cast<int64_t>(std::min(1e15, std::ceil(sweep / std::max(step, 1e-15)))));
+}
+
+// End points of those chords.
+std::vector<Point3> Chords(const Point3& from, const cam::Arc& a, int64_t n) {
+  std::vector<Point3> pts;
+  for (const cam::Arc& piece : SplitArc(from, a, n)) pts.push_back(piece.to);
+  return pts;
+}
+
+double Resolution(const Dialect& d, bool inch) {
+  return inch ? 0.5 * std::pow(10.0, -d.decimalsInch) * gbuf::kMmPerInch : 0.5 * std::pow(10.0, -d.decimalsMm);
+}
+
+}  // namespace
+
+PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& d, const PostOptions& opt) {
+  PostedPath out{cam::Toolpath(tp.start()), {}, {}};
+  auto add = [&](cam::Move m, size_t k) {
+    out.path.Add(std::move(m), tp.line(k));
+    out.origin.push_back(static_cast<int32_t>(k));
+  };
+  const double res = Resolution(d, opt.inch);
+  Point3 cur = tp.start();
+  for (size_t k = 0; k < tp.moves().size(); ++k) {
+    const cam::Move& m = tp.moves()[k];
+    if (auto* dr = std::get_if<cam::Drill>(&m); dr && !d.cannedDrilling) {
+      for (cam::Move& e : cam::ExpandDrill(cur, *dr)) add(std::move(e), k);
+    } else if (auto* a = std::get_if<cam::Arc>(&m)) {
+      const cam::PlaneCoords s = cam::ToPlane(cur, a->plane), c = cam::ToPlane(a->center, a->plane),
+                             e = cam::ToPlane(a->to, a->plane);
+      const double r = std::hypot(s.u - c.u, s.v - c.v);
+      const double sweep = cam::ArcSweep(cur, *a);
+      const double sagitta = sweep >= kPi ? r : r * (1 - std::cos(sweep / 2));
+      const bool expressible = d.arcs != ArcFormat::kNone && (d.arcsInAllPlanes || a->plane == cam::Plane::kXY) &&
+                               (d.helicalArcs || e.w == s.w) && r <= d.maxArcRadiusMm;
+      if (!expressible) {
+        const int64_t n = ChordCount(cur, *a, opt.arcChordTolMm);
+        if (static_cast<double>(n) + static_cast<double>(out.path.size()) > kMaxPostedMoves) {
+          out.tooLarge = "move " + std::to_string(k) + ": an arc of radius " + gbuf::FormatFixed(r, 3) +
+                         " mm needs " + std::to_string(n) + " chords, more than a program can hold";
+          return out;
+        }
+        for (const Point3& p : Chords(cur, *a, n)) add(cam::Feed{p, a->feedMmPerMin}, k);
+      } else if (sagitta < res) {
+        // So flat that the controller could not tell it from a line, and its I/J would be huge
+        // and ill-conditioned: a line is within the output resolution.
+        add(cam::Feed{a->to, a->feedMmPerMin}, k);
+      } else {
+        int n = 1;
+        if (d.arcs == ArcFormat::kR) n = static_cast<int>(std::ceil(sweep / (kPi / 2) - 1e-9));
+        if (a->turns > 1 && !d.multiTurnArcs) n = std::max(n, static_cast<int>(std::ceil(sweep / kPi - 1e-9)));
+        if (n <= 1) {
+          add(*a, k);
+        } else {
+          for (cam::Arc& p : SplitArc(cur, *a, n)) add(p, k);
+        }
+      }
+    } else {
+      add(m, k);
+    }
+    cur = cam::EndOf(m, cur);
+  }
+  return out;
+}
+
+namespace {
+
 class Writer {
  public:
-  Writer(const Dialect& d, Program& p) : d_(d), p_(p) {}
+  Writer(const Dialect& d, const PostOptions& o, Program& p) : d_(d), o_(o), p_(p) {}
 
-  // A comment in the dialect's style; nested parentheses become brackets, and a text too long
+  // A comment in the dialect's style; parentheses inside become brackets, and a text too long
   // for the controller's line buffer is shortened (comments carry no motion).
   std::string Comment(std::string text) const {
     for (char& c : text) {
       if (c == '(') c = '[';
       if (c == ')') c = ']';
-      if (c == '\n' || c == '\r') c = ' ';
+      if (c == '\n' || c == '\r' || c == ';') c = ' ';
+      if (d_.upperCaseComments && c >= 'a' && c <= 'z') c = static_cast<char>(c - 'a' + 'A');
     }
     const size_t room = static_cast<size_t>(d_.maxLineLength) - (d_.lineNumbers ? 8 : 0) - 3;
     if (text.size() > room) text = text.substr(0, room - 3) + "...";
     return d_.comments == CommentStyle::kParens ? "(" + text + ")" : "; " + text;
   }
 
-  Status Emit(std::string line, int32_t move) {
-    if (d_.lineNumbers) {
+  Status Emit(std::string line, int32_t move, bool numbered = true) {
+    if (d_.lineNumbers && numbered) {
       // Built by appending: GCC 12 warns falsely (-Wrestrict, PR105329) on "N" + ... + line.
-      std::string numbered = "N";
-      numbered += std::to_string(lineNo_);
-      numbered += ' ';
-      numbered += line;
-      line = std::move(numbered);
+      std::string n = "N";
+      n += std::to_string(lineNo_);
+      n += ' ';
+      n += line;
+      line = std::move(n);
       lineNo_ += d_.lineNumberStep;
+      if (lineNo_ > d_.lineNumberMax) lineNo_ = d_.lineNumberStart;
     }
     if (static_cast<int>(line.size()) > d_.maxLineLength)
-      return {ErrorCode::kUnsupported,
-              "line of " + std::to_string(line.size()) + " characters exceeds the " + d_.name +
-                  " limit of " + std::to_string(d_.maxLineLength) + ": " + line.substr(0, 40) + "..."};
+      return {ErrorCode::kUnsupported, "line of " + std::to_string(line.size()) + " characters exceeds the " +
+                                           d_.name + " limit of " + std::to_string(d_.maxLineLength) + ": " +
+                                           line.substr(0, 40) + "..."};
     p_.lines.push_back(std::move(line));
     p_.moveOfLine.push_back(move);
     return {};
   }
 
-  // Formats a number or fails naming the move: NaN, inf or beyond ±1e12 never reach a controller.
-  Status Num(double v, int decimals, int32_t move, const char* word, std::string& out) const {
+  // A length in the output units, or an error naming the move: NaN, inf or beyond ±1e12 never
+  // reach a controller.
+  Status Length(double mm, int32_t move, const char* word, std::string& out) const {
+    return Fixed(o_.inch ? mm / gbuf::kMmPerInch : mm, o_.inch ? d_.decimalsInch : d_.decimalsMm,
+                 d_.forceDecimalPoint, move, word, out);
+  }
+
+  Status Fixed(double v, int decimals, bool point, int32_t move, const char* word, std::string& out) const {
     if (!gbuf::FormatFixed(v, gbuf::FixedFormat{decimals, true, true}, out))
-      return {ErrorCode::kNonFinite, std::string("move ") + std::to_string(move) + ": " + word +
-                                         " value " + std::to_string(v) + " cannot be written"};
+      return {ErrorCode::kNonFinite,
+              "move " + std::to_string(move) + ": " + word + " value " + std::to_string(v) + " cannot be written"};
+    if (point && out.find('.') == std::string::npos) out += '.';
     return {};
   }
 
-  // Appends the axis words that changed since the last motion; returns whether any did.
-  Status Axes(const Point3& to, int32_t move, std::string& line, bool& changed) {
-    const double v[3] = {to.x, to.y, to.z};
-    const char* names[3] = {"X", "Y", "Z"};
-    changed = false;
-    for (int k = 0; k < 3; ++k) {
-      std::string s;
-      GBUF_RETURN_IF_ERROR(Num(v[k], d_.decimalsMm, move, names[k], s));
-      if (!axis_[k] || *axis_[k] != s) {
-        line += std::string(" ") + names[k] + s;
-        axis_[k] = s;
-        changed = true;
-      }
-    }
-    return {};
+  // Value the controller will hold after reading `s` (output units converted back to mm).
+  double Held(const std::string& s) const {
+    double v = 0;
+    std::from_chars(s.data(), s.data() + s.size(), v);
+    return o_.inch ? v * gbuf::kMmPerInch : v;
   }
 
   Status Feed(double f, int32_t move, std::string& line) {
     if (!(f > 0))
-      return {ErrorCode::kInvalidArgument,
-              "move " + std::to_string(move) + " is a feed move with feed " + std::to_string(f) +
-                  " mm/min; a feed must be > 0"};
+      return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + " feeds at " + std::to_string(f) +
+                                               " mm/min; a feed must be > 0"};
     std::string s;
-    GBUF_RETURN_IF_ERROR(Num(f, d_.decimalsFeed, move, "F", s));
+    GBUF_RETURN_IF_ERROR(Fixed(o_.inch ? f / gbuf::kMmPerInch : f, d_.decimalsFeed, d_.forceDecimalPoint, move, "F", s));
     if (feed_ != s) {
       line += " F" + s;
       feed_ = s;
@@ -99,46 +200,56 @@ class Writer {
     return {};
   }
 
-  std::string Motion(const char* g) {
+  std::string Motion(const std::string& g) {
     if (motion_ == g) return "";
     motion_ = g;
     return g;
   }
 
-  Status Rapid(const cam::Rapid& r, int32_t move) {
-    if (!axis_[2]) {
-      // First motion of the program: the position is unknown, so go up (or down) to the
-      // requested height first and only then across, as a careful operator would.
-      std::string z;
-      GBUF_RETURN_IF_ERROR(Num(r.to.z, d_.decimalsMm, move, "Z", z));
-      GBUF_RETURN_IF_ERROR(Emit(Motion("G0") + " Z" + z, move));
-      axis_[2] = z;
-    }
-    std::string axes;
-    bool changed = false;
-    GBUF_RETURN_IF_ERROR(Axes(r.to, move, axes, changed));
-    if (!changed) return {};  // nothing moves after rounding
-    return Emit(Trim(Motion("G0") + axes), move);
+  // Leaves a canned cycle before any other motion.
+  Status EndCycle(int32_t move) {
+    if (motion_.rfind("G8", 0) != 0) return {};
+    motion_.clear();
+    drillKey_.clear();
+    return Emit("G80", move);
   }
 
-  Status Linear(const cam::Feed& f, int32_t move) {
-    if (!axis_[0])
-      return {ErrorCode::kInvalidArgument,
-              "move " + std::to_string(move) + " is a feed move before any rapid: the start "
-              "position would be unknown"};
-    std::string axes;
-    bool changed = false;
-    GBUF_RETURN_IF_ERROR(Axes(f.to, move, axes, changed));
-    if (!changed) return {};  // nothing moves after rounding
-    std::string line = Motion("G1") + axes;
-    GBUF_RETURN_IF_ERROR(Feed(f.feedMmPerMin, move, line));
+  // The axis words of a straight move: commanded axes whose value changed or is not known yet.
+  // An axis not commanded must not move.
+  Status StraightAxes(const Point3& to, uint8_t mask, int32_t move, std::string& words) {
+    const double v[3] = {to.x, to.y, to.z};
+    const char* names[3] = {"X", "Y", "Z"};
+    for (int k = 0; k < 3; ++k) {
+      std::string s;
+      GBUF_RETURN_IF_ERROR(Length(v[k], move, names[k], s));
+      if (!(mask & (1 << k))) {
+        if (axis_[k] && *axis_[k] != s)
+          return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + " changes " + names[k] +
+                                                   " without commanding it"};
+        continue;
+      }
+      if (!axis_[k] || *axis_[k] != s) {
+        words += std::string(" ") + names[k] + s;
+        axis_[k] = s;
+      }
+    }
+    return {};
+  }
+
+  Status Straight(const Point3& to, uint8_t mask, bool rapid, double feed, int32_t move) {
+    std::string words;
+    GBUF_RETURN_IF_ERROR(StraightAxes(to, mask, move, words));
+    if (words.empty()) return {};  // nothing moves after rounding
+    GBUF_RETURN_IF_ERROR(EndCycle(move));
+    std::string line = Motion(rapid ? "G0" : "G1") + words;
+    if (!rapid) GBUF_RETURN_IF_ERROR(Feed(feed, move, line));
     return Emit(Trim(line), move);
   }
 
-  Status ArcMove(const cam::Arc& a, const Point3& from, int32_t move) {
-    if (!axis_[0])
-      return {ErrorCode::kInvalidArgument,
-              "move " + std::to_string(move) + " is an arc before any rapid"};
+  Status ArcMove(const cam::Arc& a, double sweep, int32_t move) {
+    for (const auto& ax : axis_)
+      if (!ax) return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + " is an arc from a position not known yet"};
+    GBUF_RETURN_IF_ERROR(EndCycle(move));
     std::string line;
     const char* plane = a.plane == cam::Plane::kXY ? "G17" : a.plane == cam::Plane::kXZ ? "G18" : "G19";
     if (plane_ != plane) {
@@ -146,23 +257,106 @@ class Writer {
       plane_ = plane;
     }
     const std::string g = Motion(a.clockwise ? "G2" : "G3");
-    line += (line.empty() || g.empty() ? "" : " ") + g;
-    bool changed = false;
-    GBUF_RETURN_IF_ERROR(Axes(a.to, move, line, changed));
-    // Centre offsets from the start (incremental, G91.1: the default of both controllers).
-    const double off[3] = {a.center.x - from.x, a.center.y - from.y, a.center.z - from.z};
-    const char* names[3] = {"I", "J", "K"};
+    if (!g.empty()) line += (line.empty() ? "" : " ") + g;
+    // The start as the controller holds it (rounded), so the centre it computes is within one
+    // output unit of ours.
+    const Point3 start{Held(*axis_[0]), Held(*axis_[1]), Held(*axis_[2])};
+    const double v[3] = {a.to.x, a.to.y, a.to.z};
+    const char* names[3] = {"X", "Y", "Z"};
+    const int axisOf = a.plane == cam::Plane::kXY ? 2 : a.plane == cam::Plane::kXZ ? 1 : 0;
     for (int k = 0; k < 3; ++k) {
-      const bool used = (a.plane == cam::Plane::kXY && k != 2) || (a.plane == cam::Plane::kXZ && k != 1) ||
-                        (a.plane == cam::Plane::kYZ && k != 0);
-      if (!used) continue;
       std::string s;
-      GBUF_RETURN_IF_ERROR(Num(off[k], d_.decimalsMm, move, names[k], s));
-      line += std::string(" ") + names[k] + s;
+      GBUF_RETURN_IF_ERROR(Length(v[k], move, names[k], s));
+      // Both in-plane end coordinates always (grbl refuses an arc without axis words; a full
+      // circle has none that change); the helix axis when it changes.
+      if (k != axisOf || *axis_[k] != s) line += std::string(" ") + names[k] + s;
+      axis_[k] = s;
+    }
+    if (d_.arcs == ArcFormat::kR && sweep >= d_.minRSweepDeg * kPi / 180) {
+      const cam::PlaneCoords s = cam::ToPlane(start, a.plane), c = cam::ToPlane(a.center, a.plane);
+      std::string r;
+      GBUF_RETURN_IF_ERROR(Length(std::hypot(s.u - c.u, s.v - c.v), move, "R", r));
+      line += " R" + r;
+    } else {
+      const double off[3] = {a.center.x - start.x, a.center.y - start.y, a.center.z - start.z};
+      const char* ijk[3] = {"I", "J", "K"};
+      for (int k = 0; k < 3; ++k) {
+        if (k == axisOf) continue;
+        std::string s;
+        GBUF_RETURN_IF_ERROR(Length(off[k], move, ijk[k], s));
+        line += std::string(" ") + ijk[k] + s;
+      }
     }
     if (a.turns > 1) line += " P" + std::to_string(a.turns);
     GBUF_RETURN_IF_ERROR(Feed(a.feedMmPerMin, move, line));
     return Emit(Trim(line), move);
+  }
+
+  Status DrillMove(const cam::Drill& dr, const Point3& end, int32_t move) {
+    std::string x, y, z, r, q, p;
+    GBUF_RETURN_IF_ERROR(Length(dr.x, move, "X", x));
+    GBUF_RETURN_IF_ERROR(Length(dr.y, move, "Y", y));
+    GBUF_RETURN_IF_ERROR(Length(dr.bottomZ, move, "Z", z));
+    GBUF_RETURN_IF_ERROR(Length(dr.retractZ, move, "R", r));
+    const char* g = dr.cycle == cam::DrillCycle::kDrill ? "G81" : dr.cycle == cam::DrillCycle::kDwell ? "G82" : "G83";
+    std::string key = std::string(g) + z + r + (dr.returnToInitial ? "98" : "99");
+    if (dr.cycle == cam::DrillCycle::kPeck) {
+      if (!(dr.peckMm > 0))
+        return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + ": a peck cycle needs a peck > 0 mm"};
+      GBUF_RETURN_IF_ERROR(Length(dr.peckMm, move, "Q", q));
+      key += "Q" + q;
+    }
+    if (dr.cycle == cam::DrillCycle::kDwell) {
+      GBUF_RETURN_IF_ERROR(DwellValue(dr.dwellS, move, p));
+      key += "P" + p;
+    }
+    std::string line;
+    // A series continues while the cycle's words stay the same and the hole belongs to the same
+    // initial level; anything else ends it (G80) and starts a new one from where the tool is.
+    const double held = Held(*axis_[2]);
+    const bool same = key == drillKey_ && motion_ == g && (std::isnan(dr.initialZ) || dr.initialZ == seriesIl_);
+    if (same) {
+      if (*axis_[0] != x) line += " X" + x;
+      if (*axis_[1] != y) line += " Y" + y;
+      GBUF_RETURN_IF_ERROR(Feed(dr.feedMmPerMin, move, line));
+      if (line.empty()) line = " X" + x;  // the same hole again: say so
+    } else {
+      GBUF_RETURN_IF_ERROR(EndCycle(move));
+      seriesIl_ = held;
+      const std::string ret = dr.returnToInitial ? "G98" : "G99";
+      if (retract_ != ret) {
+        line += " " + ret;
+        retract_ = ret;
+      }
+      motion_ = g;
+      line += std::string(" ") + g + " X" + x + " Y" + y + " Z" + z + " R" + r;
+      if (!q.empty()) line += " Q" + q;
+      if (!p.empty()) line += " P" + p;
+      feed_.clear();  // F is part of the cycle's definition: always written
+      GBUF_RETURN_IF_ERROR(Feed(dr.feedMmPerMin, move, line));
+      drillKey_ = key;
+    }
+    GBUF_RETURN_IF_ERROR(Length(end.x, move, "X", x));
+    GBUF_RETURN_IF_ERROR(Length(end.y, move, "Y", y));
+    GBUF_RETURN_IF_ERROR(Length(end.z, move, "Z", z));
+    axis_[0] = x;
+    axis_[1] = y;
+    axis_[2] = z;
+    return Emit(Trim(line), move);
+  }
+
+  // A dwell's value in the dialect's word and unit (Fanuc: whole milliseconds, no point).
+  Status DwellValue(double seconds, int32_t move, std::string& out) const {
+    if (!(seconds >= 0)) return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + ": negative dwell"};
+    if (d_.dwell == DwellWord::kPMillis) return Fixed(std::round(seconds * 1000), 0, false, move, "P", out);
+    return Fixed(seconds, d_.decimalsSeconds, false, move, "P", out);
+  }
+
+  Status Dwell(double seconds, int32_t move) {
+    GBUF_RETURN_IF_ERROR(EndCycle(move));
+    std::string v;
+    GBUF_RETURN_IF_ERROR(DwellValue(seconds, move, v));
+    return Emit(std::string("G4 ") + (d_.dwell == DwellWord::kSSeconds ? "S" : "P") + v, move);
   }
 
   static std::string Trim(std::string s) {
@@ -171,65 +365,94 @@ class Writer {
   }
 
   const Dialect& d_;
+  const PostOptions& o_;
   Program& p_;
   int lineNo_ = 10;
   std::optional<std::string> axis_[3];
-  std::string feed_, motion_, plane_ = "G17";
+  std::string feed_, motion_, plane_ = "G17", retract_, drillKey_;  // retract mode: always said once
+  double seriesIl_ = 0;  // initial level of the canned-cycle series in progress
 };
 
 }  // namespace
 
-gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& d,
-                                     const PostOptions& opt) {
+gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& d, const PostOptions& opt) {
+  if (opt.machine) GBUF_RETURN_IF_ERROR(CheckMachine(tp, *opt.machine));
+  const PostedPath posted = PrepareForDialect(tp, d, opt);
+  if (!posted.tooLarge.empty()) return Status(ErrorCode::kTooLarge, posted.tooLarge);
   Program prog;
-  Writer w(d, prog);
-  if (d.percentMarkers) GBUF_RETURN_IF_ERROR(w.Emit("%", -1));
+  Writer w(d, opt, prog);
+  w.lineNo_ = d.lineNumberStart;
+  if (d.percentMarkers) GBUF_RETURN_IF_ERROR(w.Emit("%", -1, false));
+  if (!d.programNumber.empty()) GBUF_RETURN_IF_ERROR(w.Emit(d.programNumber, -1, false));
   for (const auto& c : opt.headerComments) GBUF_RETURN_IF_ERROR(w.Emit(w.Comment(c), -1));
-  for (const auto& l : d.preamble) GBUF_RETURN_IF_ERROR(w.Emit(l, -1));
-  Point3 cur = tp.start();
-  for (size_t k = 0; k < tp.moves().size(); ++k) {
-    const cam::Move& m = tp.moves()[k];
-    const int32_t mi = static_cast<int32_t>(k);
+  for (std::string l : d.preamble) {
+    if (opt.inch) {
+      const size_t at = l.find("G21");
+      if (at != std::string::npos) l.replace(at, 3, "G20");
+    }
+    GBUF_RETURN_IF_ERROR(w.Emit(l, -1));
+  }
+  const cam::Toolpath& path = posted.path;
+  prog.said.path = cam::Toolpath(path.start());
+  Point3 cur = path.start();
+  for (size_t k = 0; k < path.moves().size(); ++k) {
+    const cam::Move& m = path.moves()[k];
+    const int32_t mi = posted.origin[k];
+    const size_t linesBefore = prog.lines.size();
     if (auto* r = std::get_if<cam::Rapid>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.Rapid(*r, mi));
+      GBUF_RETURN_IF_ERROR(w.Straight(r->to, r->axes, true, 0, mi));
     } else if (auto* f = std::get_if<cam::Feed>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.Linear(*f, mi));
+      GBUF_RETURN_IF_ERROR(w.Straight(f->to, f->axes, false, f->feedMmPerMin, mi));
     } else if (auto* a = std::get_if<cam::Arc>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.ArcMove(*a, cur, mi));
+      GBUF_RETURN_IF_ERROR(w.ArcMove(*a, cam::ArcSweep(cur, *a), mi));
+    } else if (auto* dr = std::get_if<cam::Drill>(&m)) {
+      for (int ax = 0; ax < 3; ++ax)
+        if (!w.axis_[ax]) return Status(ErrorCode::kInvalidArgument, "move " + std::to_string(mi) + " is a drilling cycle from a position not known yet");
+      GBUF_RETURN_IF_ERROR(w.DrillMove(*dr, cam::EndOf(m, cur), mi));
     } else if (auto* dw = std::get_if<cam::Dwell>(&m)) {
-      std::string s;
-      GBUF_RETURN_IF_ERROR(w.Num(dw->seconds, d.decimalsSeconds, mi, "P", s));
-      GBUF_RETURN_IF_ERROR(w.Emit("G4 P" + s, mi));
+      GBUF_RETURN_IF_ERROR(w.Dwell(dw->seconds, mi));
     } else if (auto* sp = std::get_if<cam::Spindle>(&m)) {
       if (sp->dir == cam::SpindleDir::kOff) {
         GBUF_RETURN_IF_ERROR(w.Emit("M5", mi));
       } else {
         std::string s;
-        GBUF_RETURN_IF_ERROR(w.Num(sp->rpm, d.decimalsRpm, mi, "S", s));
+        GBUF_RETURN_IF_ERROR(w.Fixed(sp->rpm, d.decimalsRpm, false, mi, "S", s));
         GBUF_RETURN_IF_ERROR(w.Emit("S" + s + (sp->dir == cam::SpindleDir::kCw ? " M3" : " M4"), mi));
       }
     } else if (auto* c = std::get_if<cam::Coolant>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.Emit(c->mode == cam::CoolantMode::kOff    ? "M9"
-                                  : c->mode == cam::CoolantMode::kMist ? "M7"
-                                                                       : "M8",
-                                  mi));
+      const char* code = c->mode == cam::CoolantMode::kOff ? "M9"
+                         : c->mode == cam::CoolantMode::kMist && d.mistCoolant ? "M7"
+                                                                              : "M8";
+      GBUF_RETURN_IF_ERROR(w.Emit(code, mi));
     } else if (auto* t = std::get_if<cam::ToolChange>(&m)) {
+      GBUF_RETURN_IF_ERROR(w.EndCycle(mi));
       const std::string n = std::to_string(t->number);
       const std::string desc = t->description.empty() ? "" : " " + t->description;
-      if (d.toolChange == ToolChangeStyle::kM6WithG43) {
-        if (!desc.empty()) GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("tool " + n + ":" + desc), mi));
-        GBUF_RETURN_IF_ERROR(w.Emit("T" + n + " M6", mi));
-        GBUF_RETURN_IF_ERROR(w.Emit("G43 H" + n, mi));
-      } else {
-        GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("tool " + n + desc + " - change tools by hand, then zero Z"), mi));
+      switch (d.toolChange) {
+        case ToolChangeStyle::kM6WithG43:
+          if (!desc.empty()) GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("tool " + n + ":" + desc), mi));
+          GBUF_RETURN_IF_ERROR(w.Emit("T" + n + " M6", mi));
+          GBUF_RETURN_IF_ERROR(w.Emit("G43 H" + n, mi));
+          break;
+        case ToolChangeStyle::kCommentOnly:
+          GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("tool " + n + desc + " - change tools by hand, then zero Z"), mi));
+          break;
+        case ToolChangeStyle::kPause:
+          GBUF_RETURN_IF_ERROR(w.Emit("M0 Change to tool " + n + desc, mi));
+          break;
       }
     } else if (auto* cm = std::get_if<cam::Comment>(&m)) {
       GBUF_RETURN_IF_ERROR(w.Emit(w.Comment(cm->text), mi));
     }
+    if (prog.lines.size() > linesBefore) {
+      prog.said.path.Add(m, path.line(k));
+      prog.said.origin.push_back(mi);
+    }
     cur = cam::EndOf(m, cur);
   }
+  GBUF_RETURN_IF_ERROR(w.EndCycle(-1));
   GBUF_RETURN_IF_ERROR(w.Emit(d.programEnd, -1));
-  if (d.percentMarkers) GBUF_RETURN_IF_ERROR(w.Emit("%", -1));
+  if (d.percentMarkers) GBUF_RETURN_IF_ERROR(w.Emit("%", -1, false));
   return prog;
 }
 

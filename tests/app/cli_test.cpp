@@ -14,7 +14,11 @@
 #include <sstream>
 
 #include "../peers.h"
+#include "../compare.h"
+#include "../rs274.h"
 #include "../test_meshes.h"
+#include "pipeline.h"
+#include "postproc/gcode_writer.h"
 #include "gbuf/mesh_io.h"
 
 namespace fs = std::filesystem;
@@ -54,9 +58,12 @@ Result RunCmd(const std::string& args, const std::string& program = GBCAM_BIN) {
   return r;
 }
 
+// Error lines (warnings about the input, e.g. an open mesh, may come first and are not errors).
 int Lines(const std::string& s) {
   int n = 0;
-  for (char c : s) n += c == '\n';
+  std::istringstream in(s);
+  std::string line;
+  while (std::getline(in, line)) n += line.find("warning:") == std::string::npos;
   return n;
 }
 
@@ -73,26 +80,13 @@ std::string SmallPart(const fs::path& dir) {
   return path;
 }
 
-// rs274 prints one canonical call per line ("   12 N..... STRAIGHT_FEED(...)") and "executing";
-// anything else is an error message.
 std::string Rs274Errors(const std::string& program, int* rc) {
-  const fs::path dir = TempDir("rs274-home");
-  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\n";
-  std::ofstream(dir / "empty.var") << "";
-  const std::string cmd = "HOME=" + dir.string() + " " GBCAM_RS274 " -g -t " + (dir / "tool.tbl").string() +
-                          " -v " + (dir / "empty.var").string() + " " + program;
-  Result r = RunCmd("", cmd);
-  *rc = r.rc;
-  std::string errors;
-  std::istringstream in(r.out + r.err);
-  std::string line;
-  const std::regex canon(R"(^\s*\d+ N\.\.\.\.\. .*)");
-  while (std::getline(in, line))
-    if (line != "executing" && !std::regex_match(line, canon)) errors += line + "\n";
-  return errors;
+  const rs274::Run run = rs274::Execute(program);
+  *rc = run.rc;
+  return run.errors;
 }
 
-bool HaveRs274() { return std::string(GBCAM_RS274).find("NOTFOUND") == std::string::npos; }
+bool HaveRs274() { return rs274::Available(); }
 
 }  // namespace
 
@@ -100,7 +94,7 @@ TEST(Cli, VersionAndHelpOnEverySubcommand) {
   const Result v = RunCmd("--version");
   EXPECT_EQ(v.rc, 0);
   EXPECT_NE(v.out.find("gbcam 0.1.0"), std::string::npos);
-  for (const char* sub : {"", "gbuffer", "cl", "mill", "demo", "info", "errors"}) {
+  for (const char* sub : {"", "gbuffer", "cl", "mill", "demo", "post", "info", "errors"}) {
     const Result h = RunCmd(std::string(sub) + " --help");
     EXPECT_EQ(h.rc, 0) << sub;
     EXPECT_NE(h.out.find("Usage"), std::string::npos) << sub;
@@ -125,7 +119,13 @@ TEST(Cli, BadInputGivesOneLineErrorAndNonZeroExit) {
       {"mill " + part + " --stepover 7 --out " + dir.string(), "exceeds the tool diameter"},
       {"mill " + part + " --tool cone:6 --out " + dir.string(), "unknown tool kind 'cone'"},
       {"mill " + part + " --tool ball:-3 --out " + dir.string(), "diameter"},
-      {"mill " + part + " --dialect fanuc --out " + dir.string(), "fanuc"},
+      {"mill " + part + " --dialect heidenhain --out " + dir.string(), "heidenhain"},
+      {"mill " + part + " --stock-to-leave 1e9 --out " + dir.string(), "--stock-to-leave"},
+      {"mill " + part + " --cl exactish --out " + dir.string(), "--cl"},
+      {"mill " + part + " --verify-pitch -1 --out " + dir.string(), "--verify-pitch"},
+      {"gbuffer " + part + " --scale 2e4 --pitch 1e-4 --out x.exr", "too_large"},
+      {"cl " + part + " --tool ball:6 --pitch 1 --depth-pitch -1 --csv x.csv", "--depth-pitch"},
+      {"info " + part + " --scale nan", "--scale"},
       {"cl " + part + " --tool ball:6 --pitch 0 --csv x.csv", "--pitch"},
       {"cl " + part + " --tool ball:6 --pitch 1 --grid 1,2,3 --csv x.csv", "--grid"},
       {"cl " + part + " --tool ball:6 --pitch 1", "--out FILE.exr or --csv"},
@@ -236,4 +236,74 @@ TEST(Cli, BunnyScaledTo100MmRunsThroughCl) {
   EXPECT_NE(r.err.find("boundary edges"), std::string::npos) << "the open bunny is reported: " << r.err;
   const Result info = RunCmd("info " + bunny);
   EXPECT_NE(info.out.find("boundary edges     223"), std::string::npos) << info.out;
+}
+
+// Every LinuxCNC program the mill chain writes: rs274's canonical moves match the Toolpath it was
+// written from, move by move, within 1e-4 mm (4 decimals written, 4 printed).
+TEST(Cli, MillProgramsMatchRs274CanonicalMovesMoveByMove) {
+  GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
+  const fs::path dir = TempDir("canon");
+  auto part = gbuf::ReadMesh(SmallPart(dir));
+  ASSERT_TRUE(part.ok());
+  app::MillJob job;
+  job.part = app::MakePart(part->mesh, "small");
+  job.tool = cam::MakeBall(4);
+  job.stepoverMm = 0.8;
+  job.pitchMm = 0.2;
+  job.outDir = (dir / "out").string();
+  app::Progress quiet(false);
+  auto r = app::RunMill(job, quiet);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  const rs274::Run run = rs274::Execute(r->outputs.files.at("program"));
+  EXPECT_EQ(run.rc, 0) << run.errors;
+  EXPECT_EQ(run.errors, "");
+  auto prog = postproc::WriteProgram(r->toolpath, *postproc::FindDialect("linuxcnc"));
+  ASSERT_TRUE(prog.ok());
+  cmp::Tolerance tol;
+  tol.mm = tol.arcCentreMm = 1e-4 + 1e-9;
+  tol.feed = 0.05 + 5e-5;
+  tol.seconds = 5e-4;
+  cmp::ExpectSame(rs274::Motions(prog->said.path), run.motions, tol);
+  EXPECT_GT(run.motions.size(), 100u);
+}
+
+TEST(Cli, PostReadsStrictlyAndWritesAnotherDialect) {
+  const fs::path dir = TempDir("post");
+  std::ofstream(dir / "in.ngc") << "G21 G90 G17\nT1 M6\nG0 Z5\nX0 Y0\nS9000 M3\nG1 Z-1 F200\n"
+                                   "G2 X10 Y0 I5 J0\nG81 X20 Y5 Z-3 R2 F100\nX25\nG80\nG0 Z5\nM5\nM30\n";
+  const Result r = RunCmd("post " + (dir / "in.ngc").string() + " --dialect fanuc --out " + (dir / "out.nc").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const std::string out = Slurp((dir / "out.nc").string());
+  EXPECT_EQ(out.rfind("%\nO1000\n", 0), 0u) << out;
+  EXPECT_NE(out.find("G81 X20. Y5. Z-3. R2. F100."), std::string::npos) << out;
+  // And back: the Fanuc program reads as Fanuc and posts for grbl, cycles expanded.
+  const Result back = RunCmd("post " + (dir / "out.nc").string() + " --from fanuc --dialect grbl --out " + (dir / "g.nc").string());
+  ASSERT_EQ(back.rc, 0) << back.err;
+  EXPECT_EQ(Slurp((dir / "g.nc").string()).find("G81"), std::string::npos);
+  // A broken program: the reader's error names the file, line and column.
+  const Result bad = RunCmd("post " GBCAM_TEST_DATA "/gcode-reject/01_repeated_word.ngc --out " + (dir / "x.nc").string());
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.err.find("01_repeated_word.ngc:3:7"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir / "x.nc"));
+}
+
+TEST(Cli, MachineProfilesRefuseWhatTheMachineCannotDo) {
+  const fs::path dir = TempDir("machine");
+  const std::string part = SmallPart(dir);
+  // The 3018's spindle tops out at 10000 rpm; the default is 12000.
+  const Result slow = RunCmd("mill " + part + " --machine cnc3018 --out " + (dir / "a").string());
+  EXPECT_NE(slow.rc, 0);
+  EXPECT_NE(slow.err.find("10000 rpm"), std::string::npos) << slow.err;
+  // Within its limits it runs, in its dialect.
+  const Result ok = RunCmd("mill " + part + " --machine cnc3018 --rpm 9000 --feed 900 --out " + (dir / "b").string());
+  EXPECT_EQ(ok.rc, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(dir / "b" / "program.nc"));
+  // A machine file with a typo names the key and its line.
+  std::ofstream(dir / "m.toml") << "name = \"x\"\nmax_feed = 100\n";
+  const Result typo = RunCmd("mill " + part + " --machine " + (dir / "m.toml").string() + " --out " + (dir / "c").string());
+  EXPECT_NE(typo.rc, 0);
+  EXPECT_NE(typo.err.find("m.toml:2:1"), std::string::npos) << typo.err;
+  EXPECT_NE(typo.err.find("max_feed"), std::string::npos) << typo.err;
+  const Result sample = RunCmd("mill " + part + " --machine " PROJECT_SOURCE "/samples/machines/router-600.toml --out " + (dir / "d").string());
+  EXPECT_EQ(sample.rc, 0) << sample.err;
 }

@@ -17,29 +17,56 @@ TEST(Demo, PartIsClosedAndWoundConsistently) {
   EXPECT_EQ(s.degenerateTriangles, 0);
 }
 
-TEST(Demo, NoGougeBeyondTheStatedToleranceAndScallopAsPredicted) {
-  const fs::path dir = fs::temp_directory_path() / "gbcam-demo-test";
+namespace {
+
+gbuf::Expected<app::MillOutcome> MillDemo(double pitch, app::ClMode mode, const std::string& dir) {
   fs::remove_all(dir);
   app::MillJob job;
   job.part = app::MakePart(app::DemoPart(0.5), "demo");
   job.tool = cam::MakeBall(6);
-  job.pitchMm = 0.2;
+  job.pitchMm = pitch;
   job.stepoverMm = 0.6;
-  job.outDir = dir.string();
+  job.clMode = mode;
+  job.outDir = dir;
   app::Progress quiet(false);
-  auto r = app::RunMill(job, quiet);
+  return app::RunMill(job, quiet);
+}
+
+}  // namespace
+
+// The demo's settings: certified CL at 0.1 mm. Verification runs on its own grid, whose centres
+// avoid every CL sample, against the mesh's exact depth there.
+TEST(Demo, NoGougeBeyondTheStatedToleranceOnAnIndependentGrid) {
+  const std::string dir = (fs::temp_directory_path() / "gbcam-demo-test").string();
+  auto r = MillDemo(0.1, app::ClMode::kCertified, dir);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  // The stated tolerance: every chord is certified to cut at most chordTol into the depth
-  // samples the verification compares against (plus 1 nm of rounding).
-  EXPECT_NEAR(r->gougeTolMm, job.chordTolMm + 1e-6, 1e-15);
+  const double off = std::fmod(r->verifyGrid.x0 - r->grid.x0, r->grid.h);
+  EXPECT_GT(std::fabs(off), 0.1 * r->grid.h) << "verification centres must not coincide with CL samples";
+  // The stated tolerance: every chord is certified to cut at most chordTol into a model that is
+  // never below the mesh (plus 1 nm of rounding).
+  EXPECT_NEAR(r->gougeTolMm, 0.002 + 1e-6, 1e-15);
   EXPECT_GE(r->deviation.maxGougeMm, -r->gougeTolMm);
   EXPECT_EQ(r->deviation.gougePixels, 0);
   EXPECT_TRUE(r->sweep.rapidsIntoStock.empty());
-  // Most of the relief is gently curved: the median-ish leftover is the flat-floor scallop
-  // R − √(R² − (s/2)²) = 0.0151 mm, bent by curvature; p95 stays within a factor of two of it.
+  EXPECT_FALSE(r->VerificationFailed());
+  EXPECT_LE(r->clBelowMaxMm, 1e-9) << "certified CL below exact drop-cutter";
+  // Leftover: the scallop of a 6 mm ball at 0.6 mm, R − √(R² − (s/2)²) = 0.0151 mm, plus what
+  // the certified model keeps the tool above exact (its measured p99).
   const double cusp = 3 - std::sqrt(9 - 0.09);
-  EXPECT_GT(r->deviation.p95LeftoverMm, 0.5 * cusp);
-  EXPECT_LT(r->deviation.p95LeftoverMm, 2.0 * cusp);
+  EXPECT_GT(r->deviation.p95LeftoverMm, cusp);
+  EXPECT_LT(r->deviation.p95LeftoverMm, cusp + 2 * r->clAboveP99Mm);
   for (const auto& [role, path] : r->outputs.files) EXPECT_TRUE(fs::exists(path)) << role << " " << path;
   EXPECT_EQ(r->outputs.files.count("program"), 1u);
+}
+
+// Sampled CL is tighter but errs toward a gouge between samples: the independent verification
+// must see it (this is what a verification on the CL samples themselves would hide).
+TEST(Demo, SampledClGougesAndVerificationSaysSo) {
+  const std::string dir = (fs::temp_directory_path() / "gbcam-demo-test-sampled").string();
+  auto r = MillDemo(0.2, app::ClMode::kSampled, dir);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_GT(r->clBelowMaxMm, 0.005);
+  EXPECT_LT(r->deviation.maxGougeMm, -r->gougeTolMm);
+  EXPECT_GT(r->deviation.gougePixels, 0);
+  EXPECT_TRUE(r->VerificationFailed());
 }

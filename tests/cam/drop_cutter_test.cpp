@@ -3,6 +3,7 @@
 // be below the sampled one, and must approach it as the sampling refines).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -46,10 +47,12 @@ TEST(SegmentEnvelope, ClosedFormsAgreeWithGoldenSectionAndDenseSampling) {
         const double rho = std::hypot(q.x() - px, q.y() - py);
         if (rho <= p.radius()) dense = std::min(dense, q.z() + p.Height(rho));
       }
-      if (std::isinf(dense)) {
-        EXPECT_TRUE(std::isinf(fast.value) || std::fabs(fast.value) < 1e9) << "reach disagrees";
-        continue;
-      }
+      // Reach, independently: the segment's XY distance to p against the radius.
+      const double dx = b.x() - a.x(), dy = b.y() - a.y();
+      const double t = std::clamp(((px - a.x()) * dx + (py - a.y()) * dy) / (dx * dx + dy * dy), 0.0, 1.0);
+      const double dmin = std::hypot(a.x() + t * dx - px, a.y() + t * dy - py);
+      EXPECT_EQ(std::isinf(fast.value), dmin > p.radius() + 1e-12) << "reach disagrees, distance " << dmin;
+      if (std::isinf(dense)) continue;
       ++reached;
       ASSERT_FALSE(std::isinf(fast.value)) << k;
       EXPECT_NEAR(fast.value, slow.value, 1e-9) << k;
@@ -114,14 +117,19 @@ TEST(DropCutter, RandomTrianglesAgainstDenseSampling) {
       if (k % 4 == 2) c = Eigen::Vector3d(a.x() + 1e-3, a.y() + 2e-3, a.z() + 2);  // 89.9°
       const double px = u(rng), py = u(rng);
       const double exact = cam::DropOnTriangle(p, px, py, a, b, c).z;
+      const double coarse = DenseDrop(p, px, py, a, b, c, 200);
       const double dense = DenseDrop(p, px, py, a, b, c, 800);
       if (std::isinf(dense)) continue;
       ++touched;
       ASSERT_FALSE(std::isinf(exact)) << k;
       EXPECT_GE(exact, dense - 1e-12) << "missed a contact, triangle " << k;
-      // Sampling spacing ≤ 6/800 mm along steep triangles and tool rims: 0.05 mm is far above
-      // the sampling error and far below any wrong contact (they err by a tool radius).
-      EXPECT_LE(exact - dense, 0.05) << "no contact that high, triangle " << k;
+      // The sampled maximum converges up to the exact one: 4x finer sampling closes the gap
+      // (first order at the tool's rim, where the maximum may sit) and leaves it within the
+      // 3-D sample spacing of these triangles (edges ≤ 6.5 mm / 800).
+      EXPECT_LE(exact - dense, 0.011) << "no contact that high, triangle " << k;
+      if (!std::isinf(coarse)) {
+        EXPECT_LE(exact - dense, exact - coarse + 1e-12) << k;
+      }
     }
     EXPECT_GT(touched, 150);
   }

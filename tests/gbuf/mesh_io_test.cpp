@@ -298,11 +298,46 @@ TEST(PlyReader, AsciiAndBothBinaryOrdersAgreeExactly) {
 }
 
 TEST(MeshFormatSniffing, UnknownExtensionsAreReadByContent) {
-  const std::string path = Temp("square.mesh");
-  Write(path, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
-  auto r = gbuf::ReadMesh(path);
+  const std::string off = Temp("square.mesh");
+  Write(off, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  auto r = gbuf::ReadMesh(off);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_EQ(r->format, "off");
+  // An OBJ longer than 84 bytes is not mistaken for a binary STL.
+  const std::string obj = Temp("sq.mesh");
+  Write(obj, "# a unit square, two triangles, written by hand\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n");
+  auto o = gbuf::ReadMesh(obj);
+  ASSERT_TRUE(o.ok()) << o.status().ToString();
+  EXPECT_EQ(o->format, "obj");
+  EXPECT_EQ(o->mesh.triangles.size(), 2u);
+}
+
+TEST(StlReader, AsciiWithByteOrderMarkOrLeadingBlanks) {
+  const std::string body = "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                           "vertex 0 1 0\nendloop\nendfacet\nendsolid s\n";
+  for (const std::string& prefix : {std::string("\xEF\xBB\xBF"), std::string("  \n")}) {
+    auto r = ParseMesh(prefix + body, "bom.stl", MeshFormat::kStl);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    EXPECT_EQ(r->format, "stl-ascii");
+  }
+}
+
+TEST(MeshReaders, RejectWhatWouldBeMisread) {
+  // PLY indices stored as floats must be whole numbers.
+  auto ply = ParseMesh("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                       "property float z\nelement face 1\nproperty list uchar float vertex_indices\nend_header\n"
+                       "0 0 0\n1 0 0\n0 1 0\n3 0.4 1.9 2.7\n", "f.ply", MeshFormat::kPly);
+  EXPECT_EQ(ply.status().code(), ErrorCode::kSyntax) << ply.status().ToString();
+  // An OFF vertex line with two numbers does not borrow the next line's.
+  auto off = ParseMesh("OFF\n3 1 0\n0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "short.off", MeshFormat::kOff);
+  EXPECT_EQ(off.status().code(), ErrorCode::kSyntax) << off.status().ToString();
+  EXPECT_EQ(off.status().loc().line, 3);
+  // Coordinates beyond ±1e12 mm would overflow the exact predicates.
+  auto far = ParseMesh("v 0 0 0\nv 1e13 0 0\nv 0 1 0\nf 1 2 3\n", "far.obj", MeshFormat::kObj);
+  EXPECT_EQ(far.status().code(), ErrorCode::kOutOfRange);
+  // A folder is not a mesh.
+  auto dir = gbuf::ReadMesh(std::filesystem::temp_directory_path().string());
+  EXPECT_EQ(dir.status().code(), ErrorCode::kFileOpen);
 }
 
 #ifdef GBCAM_HAVE_OPENMESH

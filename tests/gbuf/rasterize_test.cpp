@@ -176,6 +176,8 @@ TEST(RenderMesh, CoversPointBreaksTiesOnSharedEdgesExactlyOnce) {
     const int n = gbuf::CoversPoint(0, 0, 1, 0, 1, 1, t, t) + gbuf::CoversPoint(0, 0, 1, 1, 0, 1, t, t);
     if (t > 0 && t < 1) {
       EXPECT_EQ(n, 1) << t;
+    } else {
+      EXPECT_LE(n, 1) << "a corner of the pair is never covered twice, t " << t;
     }
   }
 }
@@ -185,8 +187,47 @@ TEST(Grid, ValidateNamesTheProblem) {
   EXPECT_EQ((Grid{0, 0, 1, 0, 4}).Validate().code(), gbuf::ErrorCode::kEmptyRegion);
   EXPECT_EQ((Grid{NAN, 0, 1, 4, 4}).Validate().code(), gbuf::ErrorCode::kNonFinite);
   EXPECT_EQ((Grid{0, 0, 1, 100000, 100000}).Validate().code(), gbuf::ErrorCode::kTooLarge);
+  // Absurd requests reach Validate as what they are, not as wrapped-around counts.
+  EXPECT_EQ(Grid::Covering(0, 0, 1e6, 1e6, 1e-4).Validate().code(), gbuf::ErrorCode::kTooLarge);
+  EXPECT_EQ((Grid{1e15, 0, 0.1, 10, 10}).Validate().code(), gbuf::ErrorCode::kInvalidArgument);
   const Grid s = Grid::FromSampleOrigin(10, 20, 0.5, 3, 3);
   EXPECT_DOUBLE_EQ(s.cx(0), 10);
   EXPECT_DOUBLE_EQ(s.cx(2), 11);
   EXPECT_DOUBLE_EQ(s.cy(1), 20.5);
+}
+
+// The conservative max plane never lies below the surface anywhere in a cell: checked against a
+// dense sampling of every triangle (points, edges, the vertical walls of a box included).
+TEST(RenderConservativeMax, NeverBelowTheSurfaceOverEachCell) {
+  gbuf::Mesh m = testmesh::Concat(testmesh::Box({1.03, 0.97, 0}, {3.51, 2.49, 2.2}),
+                                  testmesh::HeightField(0, 0, 5, 4, 13, [](double x, double y) {
+                                    return 1 + 0.4 * std::sin(2 * x) * std::cos(1.5 * y);
+                                  }));
+  const Grid g{-0.25, -0.25, 0.25, 22, 18};
+  gbuf::GBuffer b = gbuf::RenderMesh(m, g);
+  gbuf::RenderConservativeMaxInto(m, b);
+  std::vector<double> dense(static_cast<size_t>(g.size()), kNoHit);
+  for (size_t t = 0; t < m.triangles.size(); ++t) {
+    const Eigen::Vector3d a = m.v(static_cast<int>(t), 0), bb = m.v(static_cast<int>(t), 1), c = m.v(static_cast<int>(t), 2);
+    const int n = 300;
+    for (int i = 0; i <= n; ++i)
+      for (int j = 0; i + j <= n; ++j) {
+        const Eigen::Vector3d q = a + (bb - a) * (double(i) / n) + (c - a) * (double(j) / n);
+        const int ci = static_cast<int>(std::floor((q.x() - g.x0) / g.h)), cj = static_cast<int>(std::floor((q.y() - g.y0) / g.h));
+        if (g.contains(ci, cj)) dense[static_cast<size_t>(g.index(ci, cj))] = std::max(dense[static_cast<size_t>(g.index(ci, cj))], q.z());
+      }
+  }
+  int tight = 0, sampled = 0;
+  for (int64_t k = 0; k < g.size(); ++k) {
+    const double hi = b.depthHi.values()[static_cast<size_t>(k)], d = dense[static_cast<size_t>(k)];
+    if (d == kNoHit) continue;
+    ++sampled;
+    EXPECT_GE(hi, d) << "cell " << k;
+    EXPECT_GE(hi, b.depth.values()[static_cast<size_t>(k)]);
+    // And it is the max of the surface, not more: within the sampling spacing of the dense points
+    // (300 steps over ≤ 1.2 mm edges, slopes ≤ 1 except the walls, whose top edge is sampled).
+    tight += hi - d < 0.01;
+  }
+  EXPECT_GT(sampled, 300);
+  EXPECT_EQ(tight, sampled);
 }

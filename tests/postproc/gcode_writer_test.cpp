@@ -1,37 +1,18 @@
-// G-code writer: golden programs per dialect, modal suppression, numbers, refusals.
+// G-code writer: golden programs, numbers that no controller misreads, refusals, line maps.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <regex>
 
 #include "postproc/gcode_writer.h"
+#include "sample_paths.h"
 
 using namespace cam;
 
 namespace {
 
-Toolpath Sample() {
-  Toolpath tp({0, 0, 10});
-  tp.Add(ToolChange{1, "ball:6"});
-  tp.Add(Spindle{SpindleDir::kCw, 12000});
-  tp.Add(Rapid{{1, 2, 10}});
-  tp.Add(Feed{{1, 2, -0.5}, 300});
-  tp.Add(Feed{{11.25, 2, -0.5}, 1200});
-  tp.Add(Feed{{11.25, 2.0008, -0.5}, 1200});        // 0.8 µm: written, never as 8e-04
-  tp.Add(Feed{{11.25, 2.00080001, -0.5}, 1200});    // nothing changes after rounding: no line
-  Arc a;
-  a.to = {13.25, 4.0008, -0.5};
-  a.center = {11.25, 4.0008, 0};
-  a.clockwise = false;
-  a.feedMmPerMin = 1200;
-  tp.Add(a);
-  tp.Add(Dwell{0.5});
-  tp.Add(Rapid{{13.25, 4.0008, 10}});
-  tp.Add(Spindle{SpindleDir::kOff, 0});
-  return tp;
-}
-
-std::string Post(const Toolpath& tp, const char* dialect) {
-  auto p = postproc::WriteProgram(tp, *postproc::FindDialect(dialect), {{"golden"}});
+std::string Post(const Toolpath& tp, const char* dialect, postproc::PostOptions opt = {{"golden"}}) {
+  auto p = postproc::WriteProgram(tp, *postproc::FindDialect(dialect), opt);
   EXPECT_TRUE(p.ok()) << p.status().ToString();
   return p.ok() ? p->Text() : "";
 }
@@ -39,53 +20,124 @@ std::string Post(const Toolpath& tp, const char* dialect) {
 }  // namespace
 
 TEST(GcodeWriter, LinuxCncGolden) {
-  EXPECT_EQ(Post(Sample(), "linuxcnc"),
+  EXPECT_EQ(Post(samplepath::Plain(), "linuxcnc"),
             "(golden)\n"
             "G21 G90 G17 G94 G40 G49 G80\n"
             "G64 P0.002\n"
             "(tool 1: ball:6)\n"
             "T1 M6\n"
             "G43 H1\n"
+            "G0 Z25\n"        // Z alone: X and Y are not known yet, nothing moves diagonally
             "S12000 M3\n"
-            "G0 Z10\n"
-            "X1 Y2\n"
+            "M8\n"
+            "X1 Y2\n"         // now X and Y, written although the path assumed them
+            "Z3\n"
             "G1 Z-0.5 F300\n"
             "X11.25 F1200\n"
-            "Y2.0008\n"
-            "G3 X13.25 Y4.0008 I0 J2\n"
+            "Y2.0008\n"       // never 8e-04
+            "G3 X13.1141 Y3.2761 I0 J2\n"
+            "G1 X20 Y10 Z-1.25 F800\n"
             "G4 P0.5\n"
-            "G0 Z10\n"
+            "G0 Z25\n"
+            "M9\n"
             "M5\n"
             "M30\n");
 }
 
 TEST(GcodeWriter, GrblGolden) {
-  EXPECT_EQ(Post(Sample(), "grbl"),
+  EXPECT_EQ(Post(samplepath::Plain(), "grbl"),
             "(golden)\n"
             "G21 G90 G17 G94\n"
             "(tool 1 ball:6 - change tools by hand, then zero Z)\n"
+            "G0 Z25\n"
             "S12000 M3\n"
-            "G0 Z10\n"
+            "M8\n"
             "X1 Y2\n"
+            "Z3\n"
             "G1 Z-0.5 F300\n"
             "X11.25 F1200\n"
             "Y2.0008\n"
-            "G3 X13.25 Y4.0008 I0 J2\n"
+            "G3 X13.1141 Y3.2761 I0 J2\n"
+            "G1 X20 Y10 Z-1.25 F800\n"
             "G4 P0.5\n"
-            "G0 Z10\n"
+            "G0 Z25\n"
+            "M9\n"
             "M5\n"
             "M30\n");
 }
 
+TEST(GcodeWriter, FanucGoldenWithDecimalPointsBlocksAndR) {
+  EXPECT_EQ(Post(samplepath::Plain(), "fanuc"),
+            "%\n"
+            "O1000\n"
+            "N10 (GOLDEN)\n"
+            "N20 G21 G90 G17 G94 G40 G49 G80\n"
+            "N30 (TOOL 1: BALL:6)\n"
+            "N40 T1 M6\n"
+            "N50 G43 H1\n"
+            "N60 G0 Z25.\n"     // "Z25" would be 25 least increments (0.025 mm) on a Fanuc
+            "N70 S12000 M3\n"
+            "N80 M8\n"
+            "N90 X1. Y2.\n"
+            "N100 Z3.\n"
+            "N110 G1 Z-0.5 F300.\n"
+            "N120 X11.25 F1200.\n"
+            "N130 Y2.001\n"     // 3 decimals: 0.0008 rounds to 0.001
+            "N140 G3 X13.114 Y3.276 R2.\n"
+            "N150 G1 X20. Y10. Z-1.25 F800.\n"
+            "N160 G4 P500\n"    // milliseconds
+            "N170 G0 Z25.\n"
+            "N180 M9\n"
+            "N190 M5\n"
+            "N200 M30\n"
+            "%\n");
+}
+
+TEST(GcodeWriter, MarlinNeverEndsWithM30) {
+  const std::string p = Post(samplepath::Rich(), "marlin");
+  EXPECT_EQ(p.find("M30"), std::string::npos) << "Marlin's M30 deletes a file";
+  EXPECT_NE(p.find("M0 Change to tool 2 flat:3"), std::string::npos);
+  EXPECT_NE(p.find("G4 S0.5"), std::string::npos);
+  EXPECT_EQ(p.find("G18"), std::string::npos) << "Marlin takes XY arcs only";
+  EXPECT_EQ(p.find("G81"), std::string::npos) << "no canned cycles on Marlin";
+}
+
+// No dialect ever writes exponent notation or a line longer than its controller takes.
+TEST(GcodeWriter, EveryDialectWritesPlainNumbersInShortLines) {
+  for (const std::string& name : postproc::DialectNames()) {
+    const postproc::Dialect& d = *postproc::FindDialect(name);
+    for (bool inch : {false, true}) {
+      postproc::PostOptions o;
+      o.inch = inch;
+      o.headerComments = {std::string(300, 'c')};
+      auto p = postproc::WriteProgram(samplepath::Rich(), d, o);
+      ASSERT_TRUE(p.ok()) << name << ": " << p.status().ToString();
+      const std::regex number(R"([0-9.]+[eE][+-]?[0-9]+)");
+      for (const auto& l : p->lines) {
+        if (l.find('(') != std::string::npos || l.find(';') != std::string::npos || l.rfind("M0 ", 0) == 0) continue;
+        EXPECT_FALSE(std::regex_search(l, number)) << name << ": " << l;
+        EXPECT_LE(static_cast<int>(l.size()), d.maxLineLength) << name << ": " << l;
+      }
+      for (const auto& l : p->lines) EXPECT_LE(static_cast<int>(l.size()), d.maxLineLength) << name;
+      EXPECT_NE(p->Text().find(inch ? "G20" : "G21"), std::string::npos) << name;
+    }
+  }
+}
+
 TEST(GcodeWriter, EveryLineMapsToItsMove) {
-  auto p = postproc::WriteProgram(Sample(), *postproc::FindDialect("linuxcnc"));
+  const Toolpath tp = samplepath::Plain();
+  auto p = postproc::WriteProgram(tp, *postproc::FindDialect("linuxcnc"));
   ASSERT_TRUE(p.ok());
   ASSERT_EQ(p->lines.size(), p->moveOfLine.size());
-  EXPECT_EQ(p->moveOfLine[0], -1);                // preamble
-  EXPECT_EQ(p->moveOfLine[6], 2);                 // "G0 Z10": the first rapid, split Z first
-  EXPECT_EQ(p->moveOfLine[7], 2);                 // "X1 Y2": the same move
-  EXPECT_EQ(p->lines[11], "G3 X13.25 Y4.0008 I0 J2");
-  EXPECT_EQ(p->moveOfLine[11], 7);
+  EXPECT_EQ(p->moveOfLine[0], -1);  // preamble
+  for (size_t k = 0; k < p->lines.size(); ++k) {
+    if (p->lines[k] == "X1 Y2") {
+      EXPECT_EQ(p->moveOfLine[k], 4);
+    }
+    if (p->lines[k].rfind("G3 ", 0) == 0) {
+      EXPECT_EQ(p->moveOfLine[k], 10);
+    }
+  }
 }
 
 TEST(GcodeWriter, RefusesWhatAControllerWouldMisread) {
@@ -103,9 +155,12 @@ TEST(GcodeWriter, RefusesWhatAControllerWouldMisread) {
   EXPECT_EQ(postproc::WriteProgram(noFeed, *postproc::FindDialect("linuxcnc")).status().code(),
             gbuf::ErrorCode::kInvalidArgument);
 
-  Toolpath first({0, 0, 5});
-  first.Add(Feed{{1, 0, 0}, 100});  // where would it start?
-  EXPECT_FALSE(postproc::WriteProgram(first, *postproc::FindDialect("linuxcnc")).ok());
+  Toolpath sneaky({0, 0, 5});  // a Z-only move that the path says also moves X
+  sneaky.Add(Rapid{{0, 0, 5}});
+  sneaky.Add(Rapid{{3, 0, 9}, kAxisZ});
+  auto s = postproc::WriteProgram(sneaky, *postproc::FindDialect("linuxcnc"));
+  EXPECT_EQ(s.status().code(), gbuf::ErrorCode::kInvalidArgument);
+  EXPECT_NE(s.status().message().find("without commanding"), std::string::npos);
 }
 
 TEST(GcodeWriter, LongCommentsFitGrblsLineBuffer) {
@@ -116,9 +171,36 @@ TEST(GcodeWriter, LongCommentsFitGrblsLineBuffer) {
   for (const auto& l : p->lines) EXPECT_LE(l.size(), 79u) << l;
 }
 
+TEST(GcodeWriter, ArcsTheControllerCannotTakeBecomeChordsWithinTolerance) {
+  const Toolpath rich = samplepath::Rich();
+  const postproc::PostedPath p = postproc::PrepareForDialect(rich, *postproc::FindDialect("marlin"));
+  // Every chord end point lies on its source arc; every chord's midpoint within the tolerance.
+  Point3 cur = rich.start();
+  size_t k = 0;
+  for (size_t m = 0; m < rich.moves().size(); ++m) {
+    const auto* arc = std::get_if<Arc>(&rich.moves()[m]);
+    if (arc && arc->plane != Plane::kXY) {
+      const PlaneCoords c = ToPlane(arc->center, arc->plane), s = ToPlane(cur, arc->plane);
+      const double r = std::hypot(s.u - c.u, s.v - c.v);
+      Point3 from = cur;
+      int chords = 0;
+      for (; k < p.origin.size() && p.origin[k] == static_cast<int32_t>(m); ++k, ++chords) {
+        const auto& f = std::get<Feed>(p.path.moves()[k]);
+        const PlaneCoords e = ToPlane(f.to, arc->plane), a = ToPlane(from, arc->plane);
+        EXPECT_NEAR(std::hypot(e.u - c.u, e.v - c.v), r, 1e-9);
+        const double mid = std::hypot((a.u + e.u) / 2 - c.u, (a.v + e.v) / 2 - c.v);
+        EXPECT_LE(r - mid, 0.001 + 1e-9);
+        from = f.to;
+      }
+      EXPECT_GT(chords, 10);
+    }
+    while (k < p.origin.size() && p.origin[k] == static_cast<int32_t>(m)) ++k;
+    cur = EndOf(rich.moves()[m], cur);
+  }
+}
+
 TEST(Dialects, KnownNames) {
-  EXPECT_NE(postproc::FindDialect("grbl"), nullptr);
-  EXPECT_NE(postproc::FindDialect("linuxcnc"), nullptr);
-  EXPECT_EQ(postproc::FindDialect("fanuc"), nullptr);
-  EXPECT_EQ(postproc::DialectNames().size(), 2u);
+  for (const char* n : {"grbl", "linuxcnc", "fanuc", "haas", "mach3", "marlin"}) EXPECT_NE(postproc::FindDialect(n), nullptr) << n;
+  EXPECT_EQ(postproc::FindDialect("heidenhain"), nullptr);
+  EXPECT_EQ(postproc::DialectNames().size(), 6u);
 }

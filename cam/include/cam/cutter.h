@@ -55,6 +55,12 @@ class Profile {
   // reference unchanged: a tool driven with it stays s away from the part (stock to leave).
   Profile Offset(double s) const;
 
+  // This tool's profile with its axis widened into a disc of radius `delta` (the Minkowski sum
+  // of its footprint with a disc): t_δ(ρ) = t(max(0, ρ − δ)). Dropped on a column standing
+  // anywhere within δ of a point, it stays on or below where the original tool would touch that
+  // column — the model of the certified inverse offset, where each depth cell is a column.
+  Profile Dilate(double delta) const;
+
   const std::vector<ProfileSegment>& segments() const { return segs_; }
 
   // True when the profile is one arc centred on the axis (ball, or a ball offset by a sphere),

@@ -11,7 +11,7 @@
 // z(s) + t(ρ(s)) is convex in s (t is convex and non-decreasing, ρ(s) is convex), so the minimum
 // is unique. Closed forms: flat (an end of the reachable interval) and axis-centred arcs (ball and
 // offset ball: tangency in the vertical plane of the segment). Other profiles: golden-section
-// search to 1e-13 of the interval, which bounds the value error by 1e-13·|ab|·(|slope| + t'),
+// search to 1e-10 of the segment, which bounds the value error by 1e-10·|ab|·(|slope| + t'),
 // far below the 1e-4 mm the oracle is held to.
 #pragma once
 

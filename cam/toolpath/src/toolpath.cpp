@@ -1,5 +1,7 @@
 #include "cam/toolpath.h"
 
+#include <algorithm>
+#include <cmath>
 #include <numbers>
 
 namespace cam {
@@ -31,7 +33,47 @@ Point3 EndOf(const Move& m, const Point3& current) {
   if (auto* r = std::get_if<Rapid>(&m)) return r->to;
   if (auto* f = std::get_if<Feed>(&m)) return f->to;
   if (auto* a = std::get_if<Arc>(&m)) return a->to;
+  if (auto* d = std::get_if<Drill>(&m)) {
+    const double il = std::isnan(d->initialZ) ? current.z : d->initialZ;
+    return {d->x, d->y, d->returnToInitial ? std::max(il, d->retractZ) : d->retractZ};
+  }
   return current;
+}
+
+std::vector<Move> ExpandDrill(const Point3& from, const Drill& d) {
+  std::vector<Move> out;
+  Point3 p = from;
+  auto rapid = [&](double x, double y, double z, bool always) {
+    if (!always && x == p.x && y == p.y && z == p.z) return;  // rs274 emits no zero-length move here
+    p = {x, y, z};
+    out.emplace_back(std::in_place_type<Rapid>, Rapid{p, kAxesXYZ});
+  };
+  auto feed = [&](double z) {
+    p = {d.x, d.y, z};
+    out.emplace_back(std::in_place_type<Feed>, Feed{p, d.feedMmPerMin, kAxesXYZ});
+  };
+  const double il = std::isnan(d.initialZ) ? from.z : d.initialZ;
+  const double clear = d.returnToInitial ? std::max(il, d.retractZ) : d.retractZ;
+  // Below R at the series' start: straight up to R, on every hole of the series (LinuxCNC
+  // repeats this move even when it has no length).
+  if (il < d.retractZ) rapid(p.x, p.y, d.retractZ, true);
+  rapid(d.x, d.y, p.z, false);
+  rapid(d.x, d.y, d.retractZ, false);
+  if (d.cycle == DrillCycle::kPeck && d.peckMm > 0) {
+    double depth = std::max(d.bottomZ, d.retractZ - d.peckMm);
+    feed(depth);
+    while (depth > d.bottomZ) {
+      rapid(d.x, d.y, d.retractZ, false);
+      rapid(d.x, d.y, depth + kPeckClearanceMm, false);
+      depth = std::max(d.bottomZ, depth - d.peckMm);
+      feed(depth);
+    }
+  } else {
+    feed(d.bottomZ);
+  }
+  if (d.cycle == DrillCycle::kDwell) out.emplace_back(std::in_place_type<Dwell>, Dwell{d.dwellS});
+  rapid(d.x, d.y, clear, false);
+  return out;
 }
 
 double ArcSweep(const Point3& from, const Arc& a) {
@@ -72,6 +114,13 @@ std::vector<Point3> Toolpath::Positions() const {
 ToolpathStats Toolpath::Stats(double rapidMmPerMin) const {
   ToolpathStats s;
   s.moves = static_cast<int64_t>(moves_.size());
+  for (const Move& m : moves_) s.drills += std::holds_alternative<Drill>(m) ? 1 : 0;
+  if (s.drills > 0) {
+    ToolpathStats e = ExpandCycles().Stats(rapidMmPerMin);
+    e.moves = s.moves;
+    e.drills = s.drills;
+    return e;
+  }
   Point3 p = start_;
   for (const Move& m : moves_) {
     if (auto* r = std::get_if<Rapid>(&m)) {
@@ -99,6 +148,26 @@ ToolpathStats Toolpath::Stats(double rapidMmPerMin) const {
 
 void Toolpath::Append(const Toolpath& other) {
   for (size_t k = 0; k < other.moves_.size(); ++k) Add(other.moves_[k], other.line(k));
+}
+
+bool Toolpath::HasCycles() const {
+  for (const Move& m : moves_)
+    if (std::holds_alternative<Drill>(m)) return true;
+  return false;
+}
+
+Toolpath Toolpath::ExpandCycles() const {
+  Toolpath out(start_);
+  Point3 p = start_;
+  for (size_t k = 0; k < moves_.size(); ++k) {
+    if (auto* d = std::get_if<Drill>(&moves_[k])) {
+      for (Move& e : ExpandDrill(p, *d)) out.Add(std::move(e), line(k));
+    } else {
+      out.Add(moves_[k], line(k));
+    }
+    p = EndOf(moves_[k], p);
+  }
+  return out;
 }
 
 }  // namespace cam

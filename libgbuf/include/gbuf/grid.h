@@ -5,6 +5,7 @@
 // A tile is a sub-grid: same pitch, origin shifted by whole pixels, so planes of tiles compose.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -30,9 +31,15 @@ struct Grid {
                        double margin = 0) {
     const double ax = std::floor((xmin - margin) / h) * h;
     const double ay = std::floor((ymin - margin) / h) * h;
-    const int nx = static_cast<int>(std::ceil((xmax + margin - ax) / h));
-    const int ny = static_cast<int>(std::ceil((ymax + margin - ay) / h));
-    return Grid{ax, ay, h, nx < 1 ? 1 : nx, ny < 1 ? 1 : ny};
+    return Grid{ax, ay, h, Count((xmax + margin - ax) / h), Count((ymax + margin - ay) / h)};
+  }
+
+  // A pixel count from a double: ceil, at least 1, clamped to INT_MAX before the cast (so an
+  // absurd request reaches Validate as "too large" instead of wrapping around).
+  static int Count(double cells) {
+    if (!(cells >= 1)) return 1;  // also NaN
+    if (cells >= 2147483647.0) return 2147483647;
+    return static_cast<int>(std::ceil(cells));
   }
 
   int64_t size() const { return static_cast<int64_t>(nx) * ny; }
@@ -58,6 +65,13 @@ struct Grid {
     if (nx <= 0 || ny <= 0)
       return {ErrorCode::kEmptyRegion, "grid has no pixel (" + std::to_string(nx) + " x " +
                                            std::to_string(ny) + ")"};
+    // Pixel centres must be distinct doubles: far from the origin a double's spacing grows
+    // (0.125 at 1e15), so the pitch must stay well above it.
+    const double far = std::max({std::fabs(x0), std::fabs(y0), std::fabs(x1()), std::fabs(y1()), 1.0});
+    if (h < far * 0x1p-40)
+      return {ErrorCode::kInvalidArgument, "grid pitch " + std::to_string(h) +
+                                               " mm is too fine for coordinates near " + std::to_string(far) +
+                                               " mm (doubles are spaced " + std::to_string(far * 0x1p-52) + " mm there)"};
     if (size() > maxPixels)
       return {ErrorCode::kTooLarge, "grid of " + std::to_string(nx) + " x " + std::to_string(ny) +
                                         " pixels exceeds the limit of " +

@@ -27,6 +27,14 @@ void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt = {
 GBuffer RenderMesh(const Mesh& mesh, const Grid& grid, const RenderOptions& opt = {},
                    RenderStats* stats = nullptr);
 
+// Conservative max plane: for every pixel *cell* (the closed square, not its centre), the
+// highest z of the mesh above it — each triangle is clipped in 3-D to the cell's prism and its
+// highest clipped vertex kept, so vertical walls and slivers count too. A surface point whose XY
+// lies in the cell is never above depthHi there; cells the mesh does not reach hold kNoHit.
+// Cells are grown, and the max raised, by kConservativeSlackMm so rounding can only add.
+constexpr double kConservativeSlackMm = 1e-9;
+void RenderConservativeMaxInto(const Mesh& mesh, GBuffer& buf);
+
 // Coverage test used by the rasterizer, exposed for tests: is (px, py) inside the projection of
 // triangle (a, b, c) under the perturbation rule? Returns false for edge-on triangles.
 bool CoversPoint(double ax, double ay, double bx, double by, double cx, double cy, double px,

@@ -1,4 +1,8 @@
 // G-code dialects as data: what differs between controllers, declared, not coded.
+//
+// The writer (gcode_writer.h) and the reader (gcode_reader.h) both take a Dialect: the writer to
+// say things the controller's way, the reader to understand words whose meaning differs (a dwell's
+// P is seconds on LinuxCNC, milliseconds on Fanuc; Marlin's dwell is S).
 #pragma once
 
 #include <string>
@@ -8,30 +12,67 @@
 namespace postproc {
 
 enum class CommentStyle { kParens, kSemicolon };
+
 enum class ToolChangeStyle {
-  kM6WithG43,    // "T1 M6" then "G43 H1" (LinuxCNC, Fanuc, Haas)
+  kM6WithG43,    // "T1 M6" then "G43 H1" (LinuxCNC, Fanuc, Haas, Mach3)
   kCommentOnly,  // grbl 1.1 has no M6 (error:20): a comment naming the tool
+  kPause,        // Marlin: "M0 <message>" waits for the operator
+};
+
+enum class ArcFormat {
+  kIJK,   // centre offsets from the start (incremental, G91.1)
+  kR,     // radius; arcs are split into pieces of at most 90°, and pieces under minRSweepDeg are
+          // written with I/J/K: from R the centre moves by the rounding over sin(sweep/2)
+  kNone,  // no arcs: chords within the post's chord tolerance
+};
+
+enum class DwellWord {
+  kPSeconds,  // G4 P0.5 = 0.5 s (LinuxCNC, grbl, Mach3, Haas)
+  kPMillis,   // G4 P500 = 0.5 s (Fanuc: P without decimals, in ms)
+  kSSeconds,  // G4 S0.5 (Marlin)
 };
 
 struct Dialect {
   std::string name;         // the --dialect value
   std::string description;  // one line for --help
+
+  // Program framing.
+  bool percentMarkers = false;   // "%" as first and last line
+  std::string programNumber;     // "O1000" (Fanuc, Haas), or empty
   std::vector<std::string> preamble;  // modal set-up after the header comments
   std::string programEnd = "M30";
-  bool percentMarkers = false;        // "%" as first and last line
+
+  // Blocks.
   bool lineNumbers = false;
-  int lineNumberStep = 10;
+  int lineNumberStart = 10, lineNumberStep = 10, lineNumberMax = 99999;  // wraps to the start
   CommentStyle comments = CommentStyle::kParens;
+  bool upperCaseComments = false;  // older Fanuc-style controls reject lower case
+  int maxLineLength = 256;         // characters, newline excluded
+
+  // Numbers. forceDecimalPoint writes "X10." because a Fanuc-style control reads "X10" as 10
+  // least increments (0.010 mm), not 10 mm.
+  int decimalsMm = 4, decimalsInch = 5, decimalsFeed = 1, decimalsRpm = 0, decimalsSeconds = 3;
+  bool forceDecimalPoint = false;
+
+  // Motion.
+  ArcFormat arcs = ArcFormat::kIJK;
+  bool arcsInAllPlanes = true;   // G18/G19 arcs (Marlin: XY only)
+  bool helicalArcs = true;       // an arc may change its axis coordinate
+  bool multiTurnArcs = false;    // LinuxCNC's "P" word for extra full turns
+  double maxArcRadiusMm = 5000;  // larger arcs are posted as chords
+  double minRSweepDeg = 15;      // R format: smaller sweeps use I/J/K (factor ≤ 1/sin 7.5° = 7.7)
+
+  // Machine functions.
   ToolChangeStyle toolChange = ToolChangeStyle::kM6WithG43;
-  int decimalsMm = 4;      // X Y Z I J K
-  int decimalsFeed = 1;    // F, mm/min
-  int decimalsRpm = 0;     // S
-  int decimalsSeconds = 3; // G4 P
-  int maxLineLength = 256; // characters, newline excluded
+  DwellWord dwell = DwellWord::kPSeconds;
+  bool cannedDrilling = true;    // G81/G82/G83 with G98/G99; otherwise expanded into moves
+  bool mistCoolant = true;       // M7
 };
 
-// The built-in dialects: "grbl" (1.1) and "linuxcnc" (2.9). nullptr for an unknown name.
+// The built-in dialects. nullptr for an unknown name.
 const Dialect* FindDialect(std::string_view name);
 std::vector<std::string> DialectNames();
+// "grbl, linuxcnc, ..." for messages.
+std::string DialectList();
 
 }  // namespace postproc

@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <variant>
 #include <vector>
@@ -27,12 +28,20 @@ enum class Plane { kXY, kXZ, kYZ };  // G17, G18, G19
 enum class SpindleDir { kOff, kCw, kCcw };
 enum class CoolantMode { kOff, kMist, kFlood };
 
+// Which axes a straight move commands (RS274: words not given keep their value). A move that
+// commands only Z, such as the first retract of a program, says nothing about X and Y — the
+// post writes only the commanded axes, so the machine does not move diagonally from a position
+// nobody knows. `to` always holds the full position the path assumes.
+enum AxisMask : uint8_t { kAxisX = 1, kAxisY = 2, kAxisZ = 4, kAxesXYZ = 7 };
+
 struct Rapid {
   Point3 to;
+  uint8_t axes = kAxesXYZ;
 };
 struct Feed {
   Point3 to;
   double feedMmPerMin = 0;
+  uint8_t axes = kAxesXYZ;
 };
 // Circular or helical move in `plane`. `center` holds the centre's two in-plane coordinates (the
 // third is ignored); the axis coordinate of `to` may differ from the start (a helix). `turns` = 1
@@ -63,7 +72,29 @@ struct Comment {
   std::string text;
 };
 
-using Move = std::variant<Rapid, Feed, Arc, Dwell, Spindle, Coolant, ToolChange, Comment>;
+// One hole of a drilling canned cycle, with LinuxCNC's semantics (which rs274 checks). A series
+// of holes shares an initial level IL: the Z where the series began (`initialZ`; NaN means this
+// hole begins one, IL = the Z the tool is at). Per hole: if IL is below the retract plane R, rise
+// straight to R; rapid over the hole at the current Z; rapid down to R; feed to the bottom (G83:
+// in pecks of `peckMm`, rapid back to R after each and rapid down again to 0.254 mm above the last
+// depth); dwell (G82); rapid up to R (G99) or to the higher of R and IL (G98, `returnToInitial`).
+enum class DrillCycle { kDrill /*G81*/, kDwell /*G82*/, kPeck /*G83*/ };
+struct Drill {
+  DrillCycle cycle = DrillCycle::kDrill;
+  double x = 0, y = 0;
+  double bottomZ = 0;   // hole bottom
+  double retractZ = 0;  // R plane
+  double peckMm = 0;    // G83 Q
+  double dwellS = 0;    // G82 P
+  double feedMmPerMin = 0;
+  bool returnToInitial = true;  // G98 (true) or G99
+  double initialZ = std::numeric_limits<double>::quiet_NaN();  // the series' initial level
+};
+
+// LinuxCNC re-enters a peck hole this far above the last depth (0.010 inch).
+constexpr double kPeckClearanceMm = 0.254;
+
+using Move = std::variant<Rapid, Feed, Arc, Dwell, Spindle, Coolant, ToolChange, Comment, Drill>;
 
 bool IsMotion(const Move& m);
 
@@ -78,6 +109,9 @@ Point3 FromPlane(double u, double v, double w, Plane plane);
 // End point of a motion move; `current` for the others.
 Point3 EndOf(const Move& m, const Point3& current);
 
+// The straight moves and dwells one drilling cycle makes from `from` (see Drill).
+std::vector<Move> ExpandDrill(const Point3& from, const Drill& d);
+
 // Length of an arc move starting at `from`, helix included.
 double ArcLength(const Point3& from, const Arc& a);
 
@@ -87,7 +121,8 @@ double ArcSweep(const Point3& from, const Arc& a);
 struct ToolpathStats {
   int64_t moves = 0;
   int64_t rapids = 0, feeds = 0, arcs = 0;
-  double feedLengthMm = 0;   // linear and arc feed moves
+  int64_t drills = 0;
+  double feedLengthMm = 0;   // linear and arc feed moves (drilling cycles expanded)
   double rapidLengthMm = 0;
   double naiveTimeS = 0;     // length / feed, rapids at `rapidMmPerMin`; no acceleration
 };
@@ -116,6 +151,10 @@ class Toolpath {
 
   // Appends `other` (its moves only: its start is expected to be this path's end).
   void Append(const Toolpath& other);
+
+  // The same program with every drilling cycle replaced by its moves (source lines kept).
+  Toolpath ExpandCycles() const;
+  bool HasCycles() const;
 
  private:
   Point3 start_;

@@ -35,7 +35,19 @@ namespace gbuf {
   X(kEmptyRegion, 15, "the requested region or grid holds no sample")              \
   X(kTooLarge, 16, "the request needs more memory or samples than allowed")        \
   X(kUnsupported, 17, "the input uses a feature this version does not support")    \
-  X(kMachineLimit, 18, "a move leaves the machine's travel or exceeds its limits")
+  X(kMachineLimit, 18, "a move leaves the machine's travel or exceeds its limits")        \
+  X(kGcodeSyntax, 19, "G-code: a character or number that is not valid here")              \
+  X(kGcodeRepeatedWord, 20, "G-code: the same word twice in one block")                   \
+  X(kGcodeModalConflict, 21, "G-code: two words of one modal group in one block")         \
+  X(kGcodeUnsupported, 22, "G-code: a G/M code or word this reader does not execute")     \
+  X(kGcodeNoFeed, 23, "G-code: a feed move with no feed rate set")                        \
+  X(kGcodeArcRadius, 24, "G-code: arc radius to the end differs from radius to the start") \
+  X(kGcodeArcGeometry, 25, "G-code: an arc that cannot be built (no centre, R too small)") \
+  X(kGcodeMissingWord, 26, "G-code: a word the command needs is missing")                 \
+  X(kGcodeBadValue, 27, "G-code: a value out of range (negative feed, fractional tool...)") \
+  X(kGcodeAxesWithoutMotion, 28, "G-code: axis words with no motion mode to use them")   \
+  X(kGcodeUnusedWord, 29, "G-code: a word no command of its block uses")                 \
+  X(kOutOfRange, 30, "a coordinate beyond the supported range (±1e12 mm)")
 
 enum class ErrorCode : int {
 #define GBUF_X(name, num, text) name = num,

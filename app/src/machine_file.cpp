@@ -1,0 +1,105 @@
+// The only translation unit that includes toml++ for machine files.
+#include "machine_file.h"
+
+#include <toml++/toml.h>
+
+#include <filesystem>
+
+#include "gbuf/file_io.h"
+#include "postproc/dialect.h"
+
+namespace app {
+
+using gbuf::ErrorCode;
+using gbuf::SourceLoc;
+using gbuf::Status;
+
+namespace {
+
+SourceLoc At(const std::string& path, const toml::node& n) {
+  return SourceLoc{path, static_cast<int>(n.source().begin.line), static_cast<int>(n.source().begin.column)};
+}
+
+Status Number(const std::string& path, const toml::node& n, const std::string& key, double& out) {
+  const std::optional<double> v = n.value<double>();
+  if (!v || !std::isfinite(*v))
+    return {ErrorCode::kInvalidArgument, "'" + key + "' must be a number", At(path, n)};
+  out = *v;
+  return {};
+}
+
+}  // namespace
+
+gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
+  if (const postproc::Machine* m = postproc::FindMachine(nameOrPath)) return *m;
+  std::error_code ec;
+  if (!std::filesystem::exists(nameOrPath, ec)) {
+    std::string names;
+    for (const auto& n : postproc::MachineNames()) names += (names.empty() ? "" : ", ") + n;
+    return Status(ErrorCode::kInvalidArgument,
+                  "'" + nameOrPath + "' is neither a built-in machine (" + names + ") nor a machine file");
+  }
+  auto bytes = gbuf::ReadFileBytes(nameOrPath);
+  if (!bytes) return bytes.status();
+  const std::string& path = nameOrPath;
+  toml::table t;
+  try {
+    t = toml::parse(*bytes, std::string_view(path));
+  } catch (const toml::parse_error& e) {
+    return Status(ErrorCode::kSyntax, std::string(e.description()),
+                  SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
+  }
+  postproc::Machine m;
+  m.name = std::filesystem::path(path).stem().string();
+  for (auto&& [k, v] : t) {
+    const std::string key(k.str());
+    if (key == "name" || key == "description" || key == "dialect") {
+      const std::optional<std::string> s = v.value<std::string>();
+      if (!s) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be a string", At(path, v));
+      if (key == "name") m.name = *s;
+      if (key == "description") m.description = *s;
+      if (key == "dialect") {
+        if (!postproc::FindDialect(*s))
+          return Status(ErrorCode::kInvalidArgument, "unknown dialect '" + *s + "' (" + postproc::DialectList() + ")", At(path, v));
+        m.dialect = *s;
+      }
+    } else if (key == "max_feed_mm_per_min") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.maxFeedMmPerMin));
+    } else if (key == "rapid_mm_per_min") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.rapidMmPerMin));
+    } else if (key == "max_rpm") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.maxRpm));
+    } else if (key == "min_rpm") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.minRpm));
+    } else if (key == "accel_mm_per_s2") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.accelMmPerS2));
+    } else if (key == "travel") {
+      const toml::table* tr = v.as_table();
+      if (!tr) return Status(ErrorCode::kInvalidArgument, "'travel' must be a table of x, y, z ranges", At(path, v));
+      for (auto&& [ak, av] : *tr) {
+        const std::string axis(ak.str());
+        const int a = axis == "x" ? 0 : axis == "y" ? 1 : axis == "z" ? 2 : -1;
+        const toml::array* r = av.as_array();
+        if (a < 0) return Status(ErrorCode::kInvalidArgument, "unknown key 'travel." + axis + "' (x, y, z)", At(path, av));
+        if (!r || r->size() != 2)
+          return Status(ErrorCode::kInvalidArgument, "'travel." + axis + "' must be [min, max] in mm", At(path, av));
+        GBUF_RETURN_IF_ERROR(Number(path, *r->get(0), "travel." + axis, m.minMm[a]));
+        GBUF_RETURN_IF_ERROR(Number(path, *r->get(1), "travel." + axis, m.maxMm[a]));
+        if (!(m.minMm[a] < m.maxMm[a]))
+          return Status(ErrorCode::kInvalidArgument, "'travel." + axis + "' needs min < max", At(path, av));
+      }
+    } else {
+      return Status(ErrorCode::kInvalidArgument,
+                    "unknown key '" + key + "' (name, description, dialect, travel, max_feed_mm_per_min, "
+                    "rapid_mm_per_min, max_rpm, min_rpm, accel_mm_per_s2)",
+                    At(path, v));
+    }
+  }
+  for (double v : {m.maxFeedMmPerMin, m.rapidMmPerMin, m.maxRpm, m.accelMmPerS2})
+    if (!(v > 0)) return Status(ErrorCode::kInvalidArgument, "feeds, speeds and acceleration must be > 0", SourceLoc{path});
+  if (m.minRpm < 0 || m.minRpm > m.maxRpm)
+    return Status(ErrorCode::kInvalidArgument, "min_rpm must be in [0, max_rpm]", SourceLoc{path});
+  return m;
+}
+
+}  // namespace app

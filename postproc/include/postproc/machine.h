@@ -1,0 +1,41 @@
+// Machine profiles: what a particular mill can do. The post refuses a program that leaves the
+// travel envelope or exceeds the feed or spindle limits, naming the first move that does.
+//
+// Travel is given for the tool tip in program (work) coordinates: the envelope of the machine's
+// travel shifted by where the program zero sits on it. Built-in profiles are examples with the
+// makers' published travels; a shop describes its own machine in a TOML file (app/, see README).
+#pragma once
+
+#include <limits>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "cam/toolpath.h"
+#include "gbuf/base/status.h"
+
+namespace postproc {
+
+struct Machine {
+  std::string name;
+  std::string description;
+  std::string dialect = "linuxcnc";  // the dialect its controller speaks
+  double minMm[3] = {-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                     -std::numeric_limits<double>::infinity()};
+  double maxMm[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+                     std::numeric_limits<double>::infinity()};
+  double maxFeedMmPerMin = std::numeric_limits<double>::infinity();
+  double rapidMmPerMin = 5000;  // traverse rate, for time estimates
+  double maxRpm = std::numeric_limits<double>::infinity();
+  double minRpm = 0;            // a spindle that runs at all runs at least this fast
+  double accelMmPerS2 = 500;    // for cycle-time estimates
+};
+
+const Machine* FindMachine(std::string_view name);
+std::vector<std::string> MachineNames();
+
+// The first move that leaves the envelope or exceeds a limit: kMachineLimit naming the move's
+// index, the axis or word, the value and the limit. Arcs are checked at their true extremes.
+gbuf::Status CheckMachine(const cam::Toolpath& tp, const Machine& m);
+
+}  // namespace postproc

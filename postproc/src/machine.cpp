@@ -1,0 +1,150 @@
+#include "postproc/machine.h"
+
+#include <cmath>
+#include <numbers>
+
+#include "gbuf/base/number_format.h"
+
+namespace postproc {
+
+using gbuf::ErrorCode;
+using gbuf::Status;
+
+namespace {
+
+std::vector<Machine> Make() {
+  std::vector<Machine> v;
+  {
+    Machine m;
+    m.name = "generic";
+    m.description = "no limits (the default)";
+    v.push_back(m);
+  }
+  {
+    // Haas VF-2: 762 x 406 x 508 mm travel, 8100 rpm, 16.5 m/min cutting, 25.4 m/min rapids.
+    // Program zero at the table's front-left corner, Z zero 300 mm below the spindle's home.
+    Machine m;
+    m.name = "haas-vf2";
+    m.description = "Haas VF-2 (762 x 406 x 508 mm, 8100 rpm); zero at X0 Y0 of the travel, Z 0 .. -508";
+    m.dialect = "haas";
+    m.minMm[0] = 0, m.maxMm[0] = 762;
+    m.minMm[1] = 0, m.maxMm[1] = 406;
+    m.minMm[2] = -508, m.maxMm[2] = 0;
+    m.maxFeedMmPerMin = 16500;
+    m.rapidMmPerMin = 25400;
+    m.maxRpm = 8100;
+    m.accelMmPerS2 = 3000;
+    v.push_back(m);
+  }
+  {
+    // The common "3018" desktop router on grbl: 300 x 180 x 45 mm, 775 motor spindle.
+    Machine m;
+    m.name = "cnc3018";
+    m.description = "3018 desktop router on grbl (300 x 180 x 45 mm, 10000 rpm, 1000 mm/min)";
+    m.dialect = "grbl";
+    m.minMm[0] = 0, m.maxMm[0] = 300;
+    m.minMm[1] = 0, m.maxMm[1] = 180;
+    m.minMm[2] = -45, m.maxMm[2] = 45;
+    m.maxFeedMmPerMin = 1000;
+    m.rapidMmPerMin = 1000;
+    m.maxRpm = 10000;
+    m.accelMmPerS2 = 100;
+    v.push_back(m);
+  }
+  return v;
+}
+
+const std::vector<Machine>& All() {
+  static const std::vector<Machine> kAll = Make();
+  return kAll;
+}
+
+const char* kAxis[3] = {"X", "Y", "Z"};
+
+Status Outside(size_t move, int axis, double v, const Machine& m) {
+  return {ErrorCode::kMachineLimit,
+          "move " + std::to_string(move) + " takes " + kAxis[axis] + " to " + gbuf::FormatFixed(v, 4) +
+              " mm, outside the travel of machine '" + m.name + "' (" + gbuf::FormatFixed(m.minMm[axis], 4) +
+              " .. " + gbuf::FormatFixed(m.maxMm[axis], 4) + " mm)"};
+}
+
+Status CheckPoint(const cam::Point3& p, size_t move, const Machine& m) {
+  const double v[3] = {p.x, p.y, p.z};
+  for (int a = 0; a < 3; ++a)
+    if (!(v[a] >= m.minMm[a] && v[a] <= m.maxMm[a])) return Outside(move, a, v[a], m);
+  return {};
+}
+
+Status CheckFeed(double f, size_t move, const Machine& m) {
+  if (f > m.maxFeedMmPerMin)
+    return {ErrorCode::kMachineLimit, "move " + std::to_string(move) + " feeds at " + gbuf::FormatFixed(f, 1) +
+                                          " mm/min, above the " + gbuf::FormatFixed(m.maxFeedMmPerMin, 1) +
+                                          " mm/min of machine '" + m.name + "'"};
+  return {};
+}
+
+// The points of an arc farthest along each in-plane axis: its ends and the circle's quadrant
+// points inside the sweep.
+Status CheckArc(const cam::Point3& from, const cam::Arc& a, size_t move, const Machine& m) {
+  GBUF_RETURN_IF_ERROR(CheckPoint(a.to, move, m));
+  const cam::PlaneCoords s = cam::ToPlane(from, a.plane), c = cam::ToPlane(a.center, a.plane),
+                         e = cam::ToPlane(a.to, a.plane);
+  const double r = std::hypot(s.u - c.u, s.v - c.v);
+  const double a0 = std::atan2(s.v - c.v, s.u - c.u);
+  const double sweep = cam::ArcSweep(from, a);
+  for (int q = 0; q < 4; ++q) {
+    const double ang = q * std::numbers::pi / 2;
+    double d = a.clockwise ? a0 - ang : ang - a0;
+    d = std::fmod(d, 2 * std::numbers::pi);
+    if (d < 0) d += 2 * std::numbers::pi;
+    if (d > sweep) continue;
+    const double w = s.w + (e.w - s.w) * (sweep > 0 ? d / sweep : 0);
+    GBUF_RETURN_IF_ERROR(CheckPoint(cam::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), w, a.plane), move, m));
+  }
+  return {};
+}
+
+}  // namespace
+
+const Machine* FindMachine(std::string_view name) {
+  for (const Machine& m : All())
+    if (m.name == name) return &m;
+  return nullptr;
+}
+
+std::vector<std::string> MachineNames() {
+  std::vector<std::string> n;
+  for (const Machine& m : All()) n.push_back(m.name);
+  return n;
+}
+
+Status CheckMachine(const cam::Toolpath& tp, const Machine& m) {
+  cam::Point3 cur = tp.start();
+  for (size_t k = 0; k < tp.moves().size(); ++k) {
+    const cam::Move& mv = tp.moves()[k];
+    if (auto* r = std::get_if<cam::Rapid>(&mv)) {
+      GBUF_RETURN_IF_ERROR(CheckPoint(r->to, k, m));
+    } else if (auto* f = std::get_if<cam::Feed>(&mv)) {
+      GBUF_RETURN_IF_ERROR(CheckPoint(f->to, k, m));
+      GBUF_RETURN_IF_ERROR(CheckFeed(f->feedMmPerMin, k, m));
+    } else if (auto* a = std::get_if<cam::Arc>(&mv)) {
+      GBUF_RETURN_IF_ERROR(CheckArc(cur, *a, k, m));
+      GBUF_RETURN_IF_ERROR(CheckFeed(a->feedMmPerMin, k, m));
+    } else if (auto* d = std::get_if<cam::Drill>(&mv)) {
+      for (const cam::Move& e : cam::ExpandDrill(cur, *d)) {
+        GBUF_RETURN_IF_ERROR(CheckPoint(cam::EndOf(e, cur), k, m));
+      }
+      GBUF_RETURN_IF_ERROR(CheckFeed(d->feedMmPerMin, k, m));
+    } else if (auto* s = std::get_if<cam::Spindle>(&mv)) {
+      if (s->dir != cam::SpindleDir::kOff && (s->rpm > m.maxRpm || s->rpm < m.minRpm))
+        return {ErrorCode::kMachineLimit, "move " + std::to_string(k) + " runs the spindle at " +
+                                              gbuf::FormatFixed(s->rpm, 0) + " rpm; machine '" + m.name +
+                                              "' runs " + gbuf::FormatFixed(m.minRpm, 0) + " .. " +
+                                              gbuf::FormatFixed(m.maxRpm, 0) + " rpm"};
+    }
+    cur = cam::EndOf(mv, cur);
+  }
+  return {};
+}
+
+}  // namespace postproc

@@ -1,0 +1,62 @@
+// LinuxCNC's interpreter accepts our LinuxCNC programs, and the canonical moves it prints match
+// our Toolpath move by move within 1e-4 mm: rs274 prints 4 decimals (±5e-5) of a program written
+// with 4 decimals (±5e-5), so 1e-4 is the bound the two roundings allow.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "../peers.h"
+#include "../compare.h"
+#include "postproc/gcode_writer.h"
+#include "../rs274.h"
+#include "sample_paths.h"
+
+namespace {
+
+void ExpectRs274Agrees(const cam::Toolpath& tp, const std::string& name) {
+  GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
+  const postproc::Dialect& d = *postproc::FindDialect("linuxcnc");
+  auto prog = postproc::WriteProgram(tp, d, {{name}});
+  ASSERT_TRUE(prog.ok()) << prog.status().ToString();
+  const std::string path = (std::filesystem::temp_directory_path() / (name + ".ngc")).string();
+  std::ofstream(path) << prog->Text();
+  const rs274::Run run = rs274::Execute(path);
+  EXPECT_EQ(run.rc, 0) << run.errors;
+  EXPECT_EQ(run.errors, "");
+  // Motions: the posted path (what the dialect says), cycles expanded as rs274 expands them.
+  const cam::Toolpath want = rs274::Motions(prog->said.path);
+  cmp::Tolerance tol;
+  tol.mm = 1e-4 + 1e-9;
+  tol.arcCentreMm = 1e-4 + 1e-9;
+  tol.feed = 0.05 + 5e-5;  // F written with 1 decimal
+  tol.seconds = 5e-4;
+  cmp::ExpectSame(want, run.motions, tol);
+  // Tool, spindle and coolant events in order. LinuxCNC's M6 and M30 also stop the spindle:
+  // those stops are the controller's, not the path's.
+  std::vector<std::string> got;
+  for (size_t k = 0; k < run.events.size(); ++k) {
+    const bool beforeTool = k + 1 < run.events.size() && run.events[k + 1].rfind("tool ", 0) == 0;
+    const bool repeatAtEnd = k + 1 == run.events.size() && k > 0 && run.events[k - 1] == "spindle off";
+    if (run.events[k] == "spindle off" && (beforeTool || repeatAtEnd)) continue;
+    got.push_back(run.events[k]);
+  }
+  EXPECT_EQ(rs274::Events(tp), got);
+}
+
+}  // namespace
+
+TEST(Rs274, AcceptsAndAgreesOnThePlainPath) { ExpectRs274Agrees(samplepath::Plain(), "plain"); }
+
+TEST(Rs274, AcceptsAndAgreesOnArcsInEveryPlaneHelicesAndCycles) {
+  ExpectRs274Agrees(samplepath::Rich(), "rich");
+}
+
+TEST(Rs274, RejectsABrokenProgramSoTheCheckCanFail) {
+  GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
+  const std::string path = (std::filesystem::temp_directory_path() / "broken.ngc").string();
+  std::ofstream(path) << "G21 G90\nG1 X10 Y10\nM30\n";  // G1 with no feed
+  const rs274::Run run = rs274::Execute(path);
+  EXPECT_NE(run.rc, 0);
+  EXPECT_NE(run.errors.find("feed"), std::string::npos) << run.errors;
+}

@@ -1,0 +1,132 @@
+// LinuxCNC's own interpreter as a peer: run `rs274` on a program and read back the canonical
+// machining calls it prints (STRAIGHT_TRAVERSE, STRAIGHT_FEED, ARC_FEED, DWELL, ...).
+#pragma once
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cam/toolpath.h"
+
+namespace rs274 {
+
+inline bool Available() { return std::string(GBCAM_RS274).find("NOTFOUND") == std::string::npos; }
+
+struct Run {
+  int rc = -1;
+  std::string errors;      // lines that are neither canonical calls nor "executing"
+  cam::Toolpath motions;   // Rapid / Feed / Arc / Dwell, in order
+  std::vector<std::string> events;  // "tool 1", "spindle cw 12000", "spindle off", "flood", ...
+};
+
+inline std::vector<double> Args(const std::string& s) {
+  std::vector<double> v;
+  std::istringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ',')) v.push_back(std::atof(item.c_str()));
+  return v;
+}
+
+inline Run Execute(const std::string& programPath) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("gbcam-rs274-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\nT2 P2 D3 Z0 ;test tool\n";
+  std::ofstream(dir / "empty.var") << "";
+  const std::string out = (dir / "out.txt").string();
+  const std::string cmd = "HOME=" + dir.string() + " " GBCAM_RS274 " -g -t " + (dir / "tool.tbl").string() + " -v " +
+                          (dir / "empty.var").string() + " " + programPath + " >" + out + " 2>&1 </dev/null";
+  const int status = std::system(cmd.c_str());
+  Run r;
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(out);
+  std::string line;
+  const std::regex canon(R"(^\s*\d+ N\.\.\.\.\. ([A-Z0-9_]+)\((.*)\)\s*$)");
+  cam::Plane plane = cam::Plane::kXY;
+  double feed = 0, rpm = 0;
+  cam::Point3 pos{0, 0, 0};
+  while (std::getline(in, line)) {
+    std::smatch m;
+    if (line == "executing") continue;
+    if (!std::regex_match(line, m, canon)) {
+      r.errors += line + "\n";
+      continue;
+    }
+    const std::string name = m[1];
+    const std::vector<double> a = Args(m[2]);
+    if (name == "STRAIGHT_TRAVERSE") {
+      pos = {a[0], a[1], a[2]};
+      r.motions.Add(cam::Rapid{pos});
+    } else if (name == "STRAIGHT_FEED") {
+      pos = {a[0], a[1], a[2]};
+      r.motions.Add(cam::Feed{pos, feed});
+    } else if (name == "ARC_FEED") {
+      // ARC_FEED(first_end, second_end, first_axis, second_axis, rotation, axis_end_point, ...):
+      // first/second are the plane's in-plane axes in the same order as cam::ToPlane's (u, v).
+      cam::Arc arc;
+      arc.plane = plane;
+      arc.to = cam::FromPlane(a[0], a[1], a[5], plane);
+      arc.center = cam::FromPlane(a[2], a[3], 0, plane);
+      arc.clockwise = a[4] < 0;
+      arc.turns = static_cast<int>(std::abs(a[4]));
+      arc.feedMmPerMin = feed;
+      pos = arc.to;
+      r.motions.Add(arc);
+    } else if (name == "DWELL") {
+      r.motions.Add(cam::Dwell{a[0]});
+    } else if (name == "SET_FEED_RATE") {
+      feed = a[0];
+    } else if (name == "SELECT_PLANE") {
+      plane = m[2] == "CANON_PLANE_XY" ? cam::Plane::kXY : m[2] == "CANON_PLANE_XZ" ? cam::Plane::kXZ : cam::Plane::kYZ;
+    } else if (name == "CHANGE_TOOL") {
+      r.events.push_back("tool " + std::to_string(static_cast<int>(a[0])));
+    } else if (name == "SET_SPINDLE_SPEED") {
+      rpm = a[1];
+    } else if (name == "START_SPINDLE_CLOCKWISE" || name == "START_SPINDLE_COUNTERCLOCKWISE") {
+      r.events.push_back(std::string("spindle ") + (name == "START_SPINDLE_CLOCKWISE" ? "cw " : "ccw ") +
+                         std::to_string(static_cast<int>(rpm)));
+    } else if (name == "STOP_SPINDLE_TURNING") {
+      r.events.push_back("spindle off");
+    } else if (name == "FLOOD_ON" || name == "MIST_ON") {
+      r.events.push_back(name == "FLOOD_ON" ? "flood" : "mist");
+    } else if (name == "FLOOD_OFF") {
+      r.events.push_back("coolant off");
+    } else if (name == "PROGRAM_END") {
+      break;
+    }
+  }
+  std::filesystem::remove_all(dir);
+  return r;
+}
+
+// The same events from one of our toolpaths.
+inline std::vector<std::string> Events(const cam::Toolpath& tp) {
+  std::vector<std::string> e;
+  for (const auto& m : tp.moves()) {
+    if (auto* t = std::get_if<cam::ToolChange>(&m)) e.push_back("tool " + std::to_string(t->number));
+    if (auto* s = std::get_if<cam::Spindle>(&m))
+      e.push_back(s->dir == cam::SpindleDir::kOff ? "spindle off"
+                                                   : std::string("spindle ") + (s->dir == cam::SpindleDir::kCw ? "cw " : "ccw ") +
+                                                         std::to_string(static_cast<int>(s->rpm)));
+    if (auto* c = std::get_if<cam::Coolant>(&m))
+      e.push_back(c->mode == cam::CoolantMode::kOff ? "coolant off" : c->mode == cam::CoolantMode::kMist ? "mist" : "flood");
+  }
+  return e;
+}
+
+// Motions only (what ARC_FEED & co. describe), cycles expanded as the interpreter does.
+inline cam::Toolpath Motions(const cam::Toolpath& tp) {
+  const cam::Toolpath e = tp.ExpandCycles();
+  cam::Toolpath out(e.start());
+  for (const auto& m : e.moves())
+    if (cam::IsMotion(m) || std::holds_alternative<cam::Dwell>(m)) out.Add(m);
+  return out;
+}
+
+}  // namespace rs274
