@@ -83,8 +83,9 @@ void Errors(const gbuf::Raster<double>& cl, const Reference& ref, benchmark::Sta
     e.push_back(std::fabs(x - cl.values()[static_cast<size_t>(k)]));
   }
   std::sort(e.begin(), e.end());
+  // Nearest-rank percentile, as in report.json.
   st.counters["err_max_mm"] = e.empty() ? 0 : e.back();
-  st.counters["err_p99_mm"] = e.empty() ? 0 : e[static_cast<size_t>(0.99 * (e.size() - 1))];
+  st.counters["err_p99_mm"] = e.empty() ? 0 : e[static_cast<size_t>(std::ceil(0.99 * static_cast<double>(e.size()))) - 1];
   st.counters["touching"] = static_cast<double>(e.size());
 }
 
@@ -118,6 +119,32 @@ void BM_BunnyBruteForce(benchmark::State& st) {
 }
 BENCHMARK(BM_BunnyBruteForce)->Arg(1)->Arg(2)->Arg(4)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// Certified: the conservative max plane at the CL pitch, tool widened by the half diagonal. Never
+// below exact (the counter below_max_mm says so); err_* is how far above.
+void BM_BunnyCertified(benchmark::State& st) {
+  const Reference& ref = GetReference();
+  const double hd = 0.5 / static_cast<double>(st.range(0));
+  gbuf::GBuffer depth = DepthFor(ref.grid, hd);
+  gbuf::RenderConservativeMaxInto(GetBunny().mesh, depth);
+  const cam::Profile wide = kBall.Dilate(hd * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm);
+  gbuf::Raster<double> cl;
+  for (auto _ : st) {
+    if (st.range(0) == 1)
+      cl = std::move(cam::InverseOffsetBruteForce(depth.depthHi, wide, ref.grid, ref.floor)).value();
+    else
+      cl = cam::InverseOffsetBruteForceAnyGrid(depth.depthHi, wide, ref.grid, ref.floor);
+    benchmark::DoNotOptimize(cl.values().data());
+  }
+  Errors(cl, ref, st);
+  double below = 0;
+  for (int64_t k = 0; k < ref.grid.size(); ++k)
+    below = std::max(below, ref.exact.values()[static_cast<size_t>(k)] - cl.values()[static_cast<size_t>(k)]);
+  st.counters["below_max_mm"] = below;
+  st.counters["depth_pitch_mm"] = hd;
+  st.counters["px/s"] = benchmark::Counter(static_cast<double>(ref.grid.size()), benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_BunnyCertified)->Arg(1)->Arg(2)->Arg(4)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // The exact oracle itself (per point, all cores): what "exact at every sample" costs today.
 void BM_BunnyExactOracle(benchmark::State& st) {
   const Reference& ref = GetReference();
@@ -125,7 +152,6 @@ void BM_BunnyExactOracle(benchmark::State& st) {
   const gbuf::Grid sub = ref.grid.Sub(ref.grid.nx / 4, ref.grid.ny / 4, ref.grid.nx / 2, 16);
   for (auto _ : st) benchmark::DoNotOptimize(cam::DropCutterGrid(oracle, sub, ref.floor).values().data());
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(sub.size()), benchmark::Counter::kIsIterationInvariantRate);
-  st.counters["err_max_mm"] = 0;
 }
 BENCHMARK(BM_BunnyExactOracle)->Unit(benchmark::kMillisecond)->UseRealTime();
 

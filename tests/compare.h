@@ -18,6 +18,10 @@ struct Tolerance {
   double feed = 1e-9;      // mm/min
   double seconds = 1e-9;
   bool rCentres = false;   // R-format arcs: centre tolerance grows as 1/sin(sweep/2), see below
+  double minRSweepDeg = 15;  // smaller R-format pieces are written with I/J/K
+  // Compare only the axes the expected move commands (rs274 starts at the origin, so an axis a
+  // first retract leaves alone differs there). Otherwise every coordinate is compared.
+  bool commandedAxesOnly = false;
 };
 
 inline std::vector<const cam::Move*> Significant(const cam::Toolpath& tp) {
@@ -60,10 +64,10 @@ inline void ExpectSame(const cam::Toolpath& want, const cam::Toolpath& got, cons
     ASSERT_EQ(x.index(), y.index()) << what;
     if (auto* r = std::get_if<cam::Rapid>(&x)) {
       const auto& s = std::get<cam::Rapid>(y);
-      ExpectPoint(r->to, s.to, r->axes & s.axes, tol.mm, what);
+      ExpectPoint(r->to, s.to, tol.commandedAxesOnly ? r->axes : static_cast<uint8_t>(cam::kAxesXYZ), tol.mm, what);
     } else if (auto* f = std::get_if<cam::Feed>(&x)) {
       const auto& g = std::get<cam::Feed>(y);
-      ExpectPoint(f->to, g.to, f->axes & g.axes, tol.mm, what);
+      ExpectPoint(f->to, g.to, tol.commandedAxesOnly ? f->axes : static_cast<uint8_t>(cam::kAxesXYZ), tol.mm, what);
       EXPECT_NEAR(f->feedMmPerMin, g.feedMmPerMin, tol.feed) << what;
     } else if (auto* c = std::get_if<cam::Arc>(&x)) {
       const auto& d = std::get<cam::Arc>(y);
@@ -74,11 +78,12 @@ inline void ExpectSame(const cam::Toolpath& want, const cam::Toolpath& got, cons
       // In-plane centre coordinates only (the third is not part of an arc).
       const cam::PlaneCoords cu = cam::ToPlane(c->center, c->plane), du = cam::ToPlane(d.center, d.plane);
       double ct = tol.arcCentreMm;
-      if (tol.rCentres) {
+      const double sweep = cam::ArcSweep(pa, *c);
+      if (tol.rCentres && sweep >= tol.minRSweepDeg * M_PI / 180) {
         // From R and the chord, the centre moves by the radius and end-point rounding divided by
-        // sin(sweep/2): the conditioning of R-format arcs (why posts split them).
-        const double sweep = std::min(cam::ArcSweep(pa, *c), M_PI);
-        ct = 4 * tol.mm / std::sin(sweep / 2);
+        // sin(sweep/2): the conditioning of R-format arcs (why posts split them and write small
+        // sweeps with I/J/K). ≤ 4·res/sin 7.5° = 31 res.
+        ct = 4 * tol.mm / std::sin(std::min(sweep, M_PI) / 2);
       }
       EXPECT_NEAR(cu.u, du.u, ct) << what;
       EXPECT_NEAR(cu.v, du.v, ct) << what;
@@ -97,6 +102,8 @@ inline void ExpectSame(const cam::Toolpath& want, const cam::Toolpath& got, cons
       EXPECT_EQ(t->number, std::get<cam::ToolChange>(y).number) << what;
     } else if (auto* d = std::get_if<cam::Drill>(&x)) {
       const auto& e = std::get<cam::Drill>(y);
+      // The series' initial level decides the G98 retract: compare it as each side resolves it.
+      EXPECT_NEAR(std::isnan(d->initialZ) ? pa.z : d->initialZ, std::isnan(e.initialZ) ? pb.z : e.initialZ, tol.mm) << what;
       EXPECT_EQ(d->cycle, e.cycle) << what;
       EXPECT_EQ(d->returnToInitial, e.returnToInitial) << what;
       for (auto [u, v] : {std::pair{d->x, e.x}, {d->y, e.y}, {d->bottomZ, e.bottomZ}, {d->retractZ, e.retractZ}, {d->peckMm, e.peckMm}})

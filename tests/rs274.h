@@ -37,7 +37,9 @@ inline Run Execute(const std::string& programPath) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("gbcam-rs274-" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\nT2 P2 D3 Z0 ;test tool\n";
+  // Tool 2 is 1 inch (25.4 mm) longer than tool 1 (rs274 reads the table in inches): a post that
+  // forgets a tool's new height shows up as moves 25.4 mm off.
+  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\nT2 P2 D3 Z+1.0 ;longer test tool\n";
   std::ofstream(dir / "empty.var") << "";
   const std::string out = (dir / "out.txt").string();
   const std::string cmd = "HOME=" + dir.string() + " " GBCAM_RS274 " -g -t " + (dir / "tool.tbl").string() + " -v " +
@@ -47,7 +49,8 @@ inline Run Execute(const std::string& programPath) {
   r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   std::ifstream in(out);
   std::string line;
-  const std::regex canon(R"(^\s*\d+ N\.\.\.\.\. ([A-Z0-9_]+)\((.*)\)\s*$)");
+  // "   12 N..... STRAIGHT_FEED(...)", or "   12 N120   STRAIGHT_FEED(...)" when the block has N.
+  const std::regex canon(R"(^\s*\d+ N[.0-9 ]+ ([A-Z0-9_]+)\((.*)\)\s*$)");
   cam::Plane plane = cam::Plane::kXY;
   double feed = 0, rpm = 0;
   cam::Point3 pos{0, 0, 0};

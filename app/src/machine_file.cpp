@@ -73,6 +73,10 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
       GBUF_RETURN_IF_ERROR(Number(path, v, key, m.minRpm));
     } else if (key == "accel_mm_per_s2") {
       GBUF_RETURN_IF_ERROR(Number(path, v, key, m.accelMmPerS2));
+    } else if (key == "arcs" || key == "canned_cycles" || key == "mist_coolant") {
+      const std::optional<bool> b = v.value<bool>();
+      if (!b) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be true or false", At(path, v));
+      (key == "arcs" ? m.arcs : key == "canned_cycles" ? m.cannedCycles : m.mistCoolant) = *b;
     } else if (key == "travel") {
       const toml::table* tr = v.as_table();
       if (!tr) return Status(ErrorCode::kInvalidArgument, "'travel' must be a table of x, y, z ranges", At(path, v));
@@ -91,7 +95,7 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
     } else {
       return Status(ErrorCode::kInvalidArgument,
                     "unknown key '" + key + "' (name, description, dialect, travel, max_feed_mm_per_min, "
-                    "rapid_mm_per_min, max_rpm, min_rpm, accel_mm_per_s2)",
+                    "rapid_mm_per_min, max_rpm, min_rpm, accel_mm_per_s2, arcs, canned_cycles, mist_coolant)",
                     At(path, v));
     }
   }

@@ -13,7 +13,8 @@ std::vector<Dialect> Make() {
     // G40 cutter compensation off, G49 tool length offset off, G80 canned cycles off; then a
     // blending tolerance far below the path's own, so the controller rounds no corner by more
     // than the path was computed to.
-    d.preamble = {"G21 G90 G17 G94 G40 G49 G80", "G64 P0.002"};
+    // G91.1: arc centres incremental, whatever the machine's MDI state left behind.
+    d.preamble = {"G21 G90 G17 G94 G40 G49 G80 G91.1", "G64 P0.002"};
     d.multiTurnArcs = true;
     v.push_back(d);
   }
@@ -21,8 +22,9 @@ std::vector<Dialect> Make() {
     Dialect d;
     d.name = "grbl";
     d.description = "grbl 1.1 (hobby mills and routers): no M6, no canned cycles, 79-character lines";
-    d.preamble = {"G21 G90 G17 G94"};
-    d.toolChange = ToolChangeStyle::kCommentOnly;
+    d.preamble = {"G21 G90 G17 G94 G91.1"};
+    d.toolChange = ToolChangeStyle::kCommentPause;
+    d.mistCoolant = false;  // M7 needs ENABLE_M7 at compile time (off by default): error:20
     d.cannedDrilling = false;
     // grbl 1.1 LINE_BUFFER_SIZE is 80 bytes including the terminator.
     d.maxLineLength = 79;
@@ -34,7 +36,8 @@ std::vector<Dialect> Make() {
     d.description = "Fanuc 0i/30i style: % and O number, N blocks, R arcs, 3 decimals with a point, G4 P in ms";
     d.percentMarkers = true;
     d.programNumber = "O1000";
-    d.preamble = {"G21 G90 G17 G94 G40 G49 G80"};
+    d.preamble = {"G21", "G90 G17 G94 G40 G49 G80"};  // units in a block of their own
+    d.arcDistanceWords = false;
     d.lineNumbers = true;
     d.upperCaseComments = true;
     // IS-B least input increment 0.001 mm.
@@ -49,10 +52,12 @@ std::vector<Dialect> Make() {
   {
     Dialect d;
     d.name = "haas";
-    d.description = "Haas NGC: % and O number, IJK arcs, 3 decimals with a point, G4 P in seconds";
+    d.description = "Haas NGC: % and O number, IJK arcs, 3 decimals with a point, G4 P2. in seconds";
     d.percentMarkers = true;
     d.programNumber = "O01000";
-    d.preamble = {"G21 G90 G17 G94 G40 G49 G80"};
+    d.preamble = {"G21", "G90 G17 G94 G40 G49 G80"};
+    d.dwell = DwellWord::kPPointSeconds;
+    d.arcDistanceWords = false;
     d.upperCaseComments = true;
     d.decimalsMm = 3;
     d.decimalsInch = 4;
@@ -62,7 +67,7 @@ std::vector<Dialect> Make() {
   {
     Dialect d;
     d.name = "mach3";
-    d.description = "Mach3/Mach4: T M6 with G43, IJK arcs, canned drilling";
+    d.description = "Mach3/Mach4: T M6 with G43, IJK arcs, canned drilling (G4 P in seconds: Mach's default setting)";
     d.preamble = {"G21 G90 G17 G94 G40 G49 G80", "G91.1"};
     v.push_back(d);
   }
@@ -79,7 +84,11 @@ std::vector<Dialect> Make() {
     d.dwell = DwellWord::kSSeconds;
     d.cannedDrilling = false;
     d.mistCoolant = true;
-    d.maxLineLength = 96;  // Marlin MAX_CMD_SIZE
+    d.inch = false;
+    d.arcDistanceWords = false;
+    d.marlinWords = true;
+    // MAX_CMD_SIZE is 96 with the terminator, and print hosts add "N123 " and "*45".
+    d.maxLineLength = 80;
     v.push_back(d);
   }
   return v;

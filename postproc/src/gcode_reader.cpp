@@ -23,6 +23,7 @@ struct Word {
   char letter;
   double value;
   int col;
+  bool point;  // written with a decimal point (Haas: P without one is milliseconds)
 };
 
 struct Block {
@@ -128,6 +129,10 @@ class Reader {
     if (afterEnd > 0)
       result_.warnings.push_back(std::to_string(afterEnd) + " lines after the program end were not read");
     if (!result_.programEnd) result_.warnings.push_back("the program has no end (M2 or M30)");
+    if (noPoint_ > 0)
+      result_.warnings.push_back(std::to_string(noPoint_) + " coordinates have no decimal point: read as mm, but a " +
+                                 dialect_->name + " control without decimal-point input reads them in least "
+                                 "increments (X10 = 0.010 mm)");
     result_.inch = inch_;
     Backfill();
     return std::move(result_);
@@ -183,19 +188,32 @@ class Reader {
       ++i;
       skip();
       // Number: optional sign, digits with at most one point, at least one digit; no exponent.
-      const size_t n0 = i;
-      if (i < line.size() && (line[i] == '+' || line[i] == '-')) ++i;
+      // Blanks may stand anywhere inside (RS274, as LinuxCNC reads it: "X1 0" is X10).
+      std::string num;
       bool digit = false, dot = false;
-      while (i < line.size() && (IsDigit(line[i]) || (line[i] == '.' && !dot))) {
-        digit = digit || IsDigit(line[i]);
-        dot = dot || line[i] == '.';
+      if (i < line.size() && (line[i] == '+' || line[i] == '-')) {
+        if (line[i] == '-') num += '-';
         ++i;
+        skip();
+      }
+      while (i < line.size()) {
+        const char d = line[i];
+        if (IsDigit(d) || (d == '.' && !dot)) {
+          digit = digit || IsDigit(d);
+          dot = dot || d == '.';
+          num += d;
+          ++i;
+        } else if (d == ' ' || d == '\t') {
+          ++i;
+        } else {
+          break;
+        }
       }
       if (!digit) return Err(ErrorCode::kGcodeSyntax, b.line, col, std::string("word ") + L + " has no number");
-      std::string num(line.substr(n0, i - n0));
-      if (num[0] == '+') num.erase(0, 1);
       double v = 0;
-      std::from_chars(num.data(), num.data() + num.size(), v);
+      const auto conv = std::from_chars(num.data(), num.data() + num.size(), v);
+      if (conv.ec != std::errc() || !std::isfinite(v))
+        return Err(ErrorCode::kGcodeSyntax, b.line, col, std::string("the number of word ") + L + " is out of range");
       if (L == 'N') {
         if (!first) return Err(ErrorCode::kGcodeSyntax, b.line, col, "a line number (N) must come first in its block");
         first = false;
@@ -212,9 +230,9 @@ class Reader {
         return Err(ErrorCode::kGcodeUnsupported, b.line, col,
                    "O-word subroutines and control flow are not supported (only a program number alone)");
       first = false;
-      b.words.push_back({L, v, col});
+      b.words.push_back({L, v, col, dot});
       // Marlin's M0/M1/M117 take the rest of the line as a message.
-      if (dialect_->toolChange == ToolChangeStyle::kPause && L == 'M' && (v == 0 || v == 1 || v == 117)) {
+      if (dialect_->marlinWords && L == 'M' && (v == 0 || v == 1 || v == 117)) {
         std::string_view rest = line.substr(i);
         while (!rest.empty() && rest.front() == ' ') rest.remove_prefix(1);
         b.message = std::string(rest);
@@ -226,6 +244,17 @@ class Reader {
 
   // ---- executing a block ------------------------------------------------------------------
   double Scale() const { return inch_ ? gbuf::kMmPerInch : 1.0; }
+
+  // A dwell's P in seconds, as the dialect means it.
+  double PSeconds(const Word& p) const {
+    switch (dialect_->dwell) {
+      case DwellWord::kPMillis:
+      case DwellWord::kSSeconds: return p.value / 1000;  // Marlin's P is milliseconds too
+      case DwellWord::kPPointSeconds: return p.point ? p.value : p.value / 1000;
+      case DwellWord::kPSeconds: break;
+    }
+    return p.value;
+  }
 
   Status Execute(const Block& b) {
     if (b.percent) {
@@ -258,21 +287,27 @@ class Reader {
         const int grp = GGroup(code);
         if (grp < 0)
           return Err(ErrorCode::kGcodeUnsupported, b.line, w.col, GName(code) + " is not supported" + RefusedG(code));
-        if (g[grp] >= 0)
+        // "G80 G0": LinuxCNC takes the cancel and a new motion mode in one block.
+        const bool cancelAndMotion = grp == kGMotion && (g[grp] == 800 || code == 800) && g[grp] != code;
+        if (g[grp] >= 0 && !cancelAndMotion)
           return Err(ErrorCode::kGcodeModalConflict, b.line, w.col,
                      GName(g[grp]) + " and " + GName(code) + " are in the same modal group");
-        g[grp] = code;
-        gWord[grp] = &w;
+        if (g[grp] < 0 || code != 800) {
+          g[grp] = code;
+          gWord[grp] = &w;
+        }
       } else if (w.letter == 'M') {
         const int code = static_cast<int>(std::lround(w.value));
         if (w.value != code || code < 0)
           return Err(ErrorCode::kGcodeSyntax, b.line, w.col, "M" + gbuf::FormatFixed(w.value, 4) + " is not an M-code");
-        if (code == 400 || code == 117) continue;  // Marlin: wait for moves / show a message
+        if (dialect_->marlinWords && (code == 400 || code == 117)) continue;  // wait for moves / message
         const int grp = MGroup_(code);
         if (grp < 0) return Err(ErrorCode::kGcodeUnsupported, b.line, w.col, "M" + std::to_string(code) + " is not supported");
         m7 = m7 || code == 7;
         m8 = m8 || code == 8;
-        if (m[grp] >= 0 && !(grp == kMCoolant && m7 && m8 && m[grp] != 9))
+        // M7 and M8 may share a block (mist and flood); M9 goes with neither.
+        const bool mistAndFlood = grp == kMCoolant && code != 9 && m[grp] != 9;
+        if (m[grp] >= 0 && !mistAndFlood)
           return Err(ErrorCode::kGcodeModalConflict, b.line, w.col,
                      "M" + std::to_string(m[grp]) + " and M" + std::to_string(code) + " are in the same modal group");
         m[grp] = code;
@@ -296,7 +331,7 @@ class Reader {
     const int motion = g[kGMotion] >= 0 ? g[kGMotion] : motion_;
     const bool arc = motion == 20 || motion == 30;
     const bool cycle = motion >= 810 && motion <= 830;
-    const bool cycleRuns = cycle && (g[kGMotion] >= 0 || axes || W('R'));
+    const bool cycleRuns = cycle && (g[kGMotion] >= 0 || axes);
     // G0/G1 alone only set the mode; G2/G3 given without axes is an error found below.
     const bool moves = (axes && motion != 800 && !cycle) || (arc && g[kGMotion] >= 0) || cycleRuns;
     if (axes && motion == 800) {
@@ -316,16 +351,19 @@ class Reader {
       GBUF_RETURN_IF_ERROR(unused('K', "G2/G3"));
     }
     if (!(arc && moves) && !cycleRuns) GBUF_RETURN_IF_ERROR(unused('R', "G2/G3 or G81-G83"));
-    if (!(cycleRuns && motion == 830)) GBUF_RETURN_IF_ERROR(unused('Q', "G83"));
+    if (!(cycleRuns && motion == 830) && g[kGPath] != 640) GBUF_RETURN_IF_ERROR(unused('Q', "G83 or G64"));
     if (!(dwellHere || (cycleRuns && motion == 820) || g[kGPath] == 640 || (arc && moves)))
       GBUF_RETURN_IF_ERROR(unused('P', "G4, G82, G64 or G2/G3"));
     if (g[kGToolLength] != 430) GBUF_RETURN_IF_ERROR(unused('H', "G43"));
     // Values. No machine travels a kilometre: larger numbers are mistakes (and would make the
     // writer's chords and the verifier's grids explode).
-    for (const Word& w : b.words)
-      if (std::fabs(w.value) * (inch_ || g[kGUnits] == 200 ? gbuf::kMmPerInch : 1.0) > kMaxValue)
+    const bool inchBlock = g[kGUnits] >= 0 ? g[kGUnits] == 200 : inch_;
+    for (const Word& w : b.words) {
+      const bool length = std::string_view("XYZIJKRQF").find(w.letter) != std::string_view::npos;
+      if (std::fabs(w.value) * (length && inchBlock ? gbuf::kMmPerInch : 1.0) > kMaxValue)
         return Err(ErrorCode::kGcodeBadValue, b.line, w.col,
                    std::string("value of ") + w.letter + " beyond ±1e6 (1 km in mm)");
+    }
     if (const Word* f = W('F'); f && f->value < 0)
       return Err(ErrorCode::kGcodeBadValue, b.line, f->col, "negative feed rate F" + gbuf::FormatFixed(f->value, 4));
     if (const Word* s = W('S'); s && s->value < 0)
@@ -335,6 +373,10 @@ class Reader {
         return Err(ErrorCode::kGcodeBadValue, b.line, w->col, std::string(1, c) + " must be a whole number >= 0");
     if (const Word* p = W('P'); p && p->value < 0)
       return Err(ErrorCode::kGcodeBadValue, b.line, p->col, "negative P" + gbuf::FormatFixed(p->value, 4));
+
+    if (dialect_->forceDecimalPoint)
+      for (const Word& w : b.words)
+        if (!w.point && std::string_view("XYZIJKR").find(w.letter) != std::string_view::npos) ++noPoint_;
 
     // 2. Execute in RS274 order. Units first: they scale every length word of the block.
     if (g[kGUnits] >= 0) inch_ = g[kGUnits] == 200;
@@ -363,14 +405,23 @@ class Reader {
       } else if (dwellX) {
         seconds = dwellX->value;
       } else if (const Word* p = W('P')) {
-        seconds = dialect_->dwell == DwellWord::kPMillis || dialect_->dwell == DwellWord::kSSeconds ? p->value / 1000 : p->value;
+        if (dialect_->dwell == DwellWord::kPMillis && (p->point || p->value != std::floor(p->value)))
+          return Err(ErrorCode::kGcodeBadValue, b.line, p->col, "G4 P is whole milliseconds on " + dialect_->name + " (X takes seconds)");
+        seconds = PSeconds(*p);
       } else {
         return Err(ErrorCode::kGcodeMissingWord, b.line, gWord[kGNonModal]->col, "G4 needs a dwell time (P)");
       }
       Add(cam::Dwell{seconds}, b.line);
     }
     if (g[kGPlane] >= 0) plane_ = g[kGPlane];
-    if (g[kGCoord] >= 0) coord_ = (g[kGCoord] - 540) / 10;
+    if (g[kGCoord] >= 0) {
+      const int c = (g[kGCoord] - 540) / 10;
+      if (c != coord_ && !opt_.workOffsetsGiven)
+        return Err(ErrorCode::kGcodeUnsupported, b.line, gWord[kGCoord]->col,
+                   GName(g[kGCoord]) + ": its work offset lives in the controller and is not known here; "
+                   "program in one coordinate system");
+      coord_ = c;
+    }
     if (g[kGDistance] >= 0) absolute_ = g[kGDistance] == 900;
     if (g[kGArcDistance] >= 0) arcAbsolute_ = g[kGArcDistance] == 901;
     if (g[kGRetract] >= 0) returnToInitial_ = g[kGRetract] == 980;
@@ -381,9 +432,10 @@ class Reader {
         inSeries_ = false;
       }
       modeChanged_ = wasCycle && g[kGMotion] != motion_;
+      cycleEntered_ = g[kGMotion] >= 810 && g[kGMotion] <= 830 && g[kGMotion] != motion_;
       motion_ = g[kGMotion];
     } else {
-      modeChanged_ = false;
+      modeChanged_ = cycleEntered_ = false;
     }
     if (moves) GBUF_RETURN_IF_ERROR(Motion(b, W, motion, dwellX));
     if (m[kMStop] == 0 || m[kMStop] == 1)
@@ -414,9 +466,11 @@ class Reader {
           result_.warnings.push_back("line " + std::to_string(b.line) + ": incremental move on " + letters[a] +
                                      " from an unknown position; assumed to start at 0");
           pos_[static_cast<size_t>(a)] = 0;
+          firstKnown_[a] = 0;  // the assumed start, not the first target
         }
         t[static_cast<size_t>(a)] = pos_[static_cast<size_t>(a)] + v;
       }
+      if (std::isnan(firstKnown_[a])) firstKnown_[a] = t[static_cast<size_t>(a)];
     }
     return {t[0], t[1], t[2]};
   }
@@ -475,8 +529,9 @@ class Reader {
       double r = R->value * k;
       if (d == 0)
         return Err(ErrorCode::kGcodeArcGeometry, b.line, R->col, "R-format arc whose end is its start (a full circle needs I/J/K)");
+      // A radius short of half the chord by rounding only (1 µm) is a half circle; more is not.
       if (std::fabs(r) < d / 2) {
-        if (d / 2 - std::fabs(r) > tAbs)
+        if (d / 2 - std::fabs(r) > 0.001)
           return Err(ErrorCode::kGcodeArcGeometry, b.line, R->col,
                      "R " + gbuf::FormatFixed(std::fabs(r), 4) + " mm is shorter than half the chord (" +
                          gbuf::FormatFixed(d / 2, 4) + " mm)");
@@ -487,7 +542,6 @@ class Reader {
       const double side = (cw ? 1 : -1) * (r > 0 ? 1 : -1);
       cu = (s.u + e.u) / 2 + side * h * dv / d;
       cv = (s.v + e.v) / 2 - side * h * du / d;
-      if (W('P')) return Err(ErrorCode::kGcodeUnusedWord, b.line, W('P')->col, "P (turns) needs an I/J/K arc");
     } else {
       if (!W(offU) && !W(offV))
         return Err(ErrorCode::kGcodeMissingWord, b.line, col, std::string("an arc needs ") + offU + "/" + offV + " or R");
@@ -509,11 +563,11 @@ class Reader {
                    "radius to the end " + gbuf::FormatFixed(r1, 4) + " mm differs from radius to the start " +
                        gbuf::FormatFixed(r0, 4) + " mm by " + gbuf::FormatFixed(err, 4) + " mm (tolerance " +
                        gbuf::FormatFixed(tAbs, 4) + " mm and 0.1 %)");
-      if (const Word* p = W('P')) {
-        if (p->value < 1 || p->value != std::floor(p->value))
-          return Err(ErrorCode::kGcodeBadValue, b.line, p->col, "P (turns) must be a whole number >= 1");
-        a.turns = static_cast<int>(p->value);
-      }
+    }
+    if (const Word* p = W('P')) {
+      if (p->value < 1 || p->value != std::floor(p->value) || p->value > 1000)
+        return Err(ErrorCode::kGcodeBadValue, b.line, p->col, "P (turns) must be a whole number in [1, 1000]");
+      a.turns = static_cast<int>(p->value);
     }
     a.center = cam::FromPlane(cu, cv, s.w, plane);
     Add(a, b.line);
@@ -524,6 +578,10 @@ class Reader {
   Status Cycle(const Block& b, WordOf W, int motion) {
     const int col = b.words.front().col;
     if (!absolute_) return Err(ErrorCode::kGcodeUnsupported, b.line, col, "canned cycles in G91 (incremental) are not supported");
+    if (plane_ != 170)
+      return Err(ErrorCode::kGcodeUnsupported, b.line, col, "canned cycles in " + GName(plane_) + " (only G17: drilling along Z)");
+    // Entering a cycle (or changing to another) takes its words anew, as LinuxCNC requires.
+    if (cycleEntered_) sticky_ = {};
     const double k = Scale();
     if (const Word* z = W('Z')) sticky_.z = z->value * k + opt_.workOffsets[coord_][2], sticky_.hasZ = true;
     if (const Word* r = W('R')) sticky_.r = r->value * k + opt_.workOffsets[coord_][2], sticky_.hasR = true;
@@ -531,7 +589,7 @@ class Reader {
       if (!(q->value > 0)) return Err(ErrorCode::kGcodeBadValue, b.line, q->col, "G83 peck Q must be > 0");
       sticky_.q = q->value * k, sticky_.hasQ = true;
     }
-    if (const Word* p = W('P')) sticky_.p = dialect_->dwell == DwellWord::kPMillis ? p->value / 1000 : p->value, sticky_.hasP = true;
+    if (const Word* p = W('P')) sticky_.p = PSeconds(*p), sticky_.hasP = true;
     if (!sticky_.hasZ) return Err(ErrorCode::kGcodeMissingWord, b.line, col, GName(motion) + " needs Z (the hole bottom)");
     if (!sticky_.hasR) return Err(ErrorCode::kGcodeMissingWord, b.line, col, GName(motion) + " needs R (the retract plane)");
     if (motion == 830 && !sticky_.hasQ) return Err(ErrorCode::kGcodeMissingWord, b.line, col, "G83 needs Q (the peck)");
@@ -570,22 +628,13 @@ class Reader {
 
   void Add(cam::Move m, int line) { result_.toolpath.Add(std::move(m), line); }
 
-  // Axes unknown at the start take the value the program first gives them.
+  // Axes unknown at the start take the value the program first gives them (or the one an
+  // incremental move from the unknown was assumed to start at).
   void Backfill() {
     cam::Toolpath& tp = result_.toolpath;
-    double first[3] = {kNaN, kNaN, kNaN};
-    for (const cam::Move& mv : tp.moves()) {
-      Point3 p;
-      if (auto* r = std::get_if<cam::Rapid>(&mv)) p = r->to;
-      else if (auto* f = std::get_if<cam::Feed>(&mv)) p = f->to;
-      else continue;
-      const double v[3] = {p.x, p.y, p.z};
-      for (int a = 0; a < 3; ++a)
-        if (std::isnan(first[a]) && !std::isnan(v[a])) first[a] = v[a];
-    }
-    for (double& f : first)
-      if (std::isnan(f)) f = 0;
-    Point3 start = opt_.start ? *opt_.start : Point3{first[0], first[1], first[2]};
+    double first[3];
+    for (int a = 0; a < 3; ++a) first[a] = std::isnan(firstKnown_[a]) ? 0 : firstKnown_[a];
+    const Point3 start = opt_.start ? *opt_.start : Point3{first[0], first[1], first[2]};
     cam::Toolpath out(start);
     for (size_t k = 0; k < tp.moves().size(); ++k) {
       cam::Move mv = tp.moves()[k];
@@ -621,7 +670,9 @@ class Reader {
   cam::SpindleDir spindle_ = cam::SpindleDir::kOff;
   Sticky sticky_;
   bool sawPercent_ = false, ended_ = false;
-  bool inSeries_ = false, modeChanged_ = false;
+  bool inSeries_ = false, modeChanged_ = false, cycleEntered_ = false;
+  int64_t noPoint_ = 0;
+  double firstKnown_[3] = {kNaN, kNaN, kNaN};  // the value each axis first had (or was assumed to)
   double seriesIl_ = 0;
 };
 

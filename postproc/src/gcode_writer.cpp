@@ -30,8 +30,6 @@ std::string Program::Text() const {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-// More moves than this in one program is a mistake (an arc of a kilometre's radius as chords).
-constexpr size_t kMaxPostedMoves = 10'000'000;
 
 // n equal pieces of an arc (the helix axis moves linearly with the angle).
 std::vector<cam::Arc> SplitArc(const Point3& from, const cam::Arc& a, int64_t n) {
@@ -75,7 +73,26 @@ double Resolution(const Dialect& d, bool inch) {
 
 }  // namespace
 
-PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& d, const PostOptions& opt) {
+namespace {
+
+// The dialect as this machine speaks it: features the machine lacks are off.
+Dialect Effective(const Dialect& d, const Machine* m) {
+  Dialect e = d;
+  if (m) {
+    if (!m->arcs) e.arcs = ArcFormat::kNone;
+    if (!m->cannedCycles) e.cannedDrilling = false;
+    if (!m->mistCoolant) e.mistCoolant = false;
+  }
+  return e;
+}
+
+// No program holds an arc as more chords than this (a 1000-turn helix at 0.001 mm, say).
+constexpr int64_t kMaxChordsPerArc = 200'000;
+
+}  // namespace
+
+PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& dialect, const PostOptions& opt) {
+  const Dialect d = Effective(dialect, opt.machine);
   PostedPath out{cam::Toolpath(tp.start()), {}, {}};
   auto add = [&](cam::Move m, size_t k) {
     out.path.Add(std::move(m), tp.line(k));
@@ -85,8 +102,21 @@ PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& d, const Po
   Point3 cur = tp.start();
   for (size_t k = 0; k < tp.moves().size(); ++k) {
     const cam::Move& m = tp.moves()[k];
-    if (auto* dr = std::get_if<cam::Drill>(&m); dr && !d.cannedDrilling) {
-      for (cam::Move& e : cam::ExpandDrill(cur, *dr)) add(std::move(e), k);
+    if (auto* dr = std::get_if<cam::Drill>(&m)) {
+      // Below the retract plane, LinuxCNC rises to R first while Fanuc-style controls position
+      // at the initial level: rise to R explicitly, so every control does the same thing.
+      Point3 at = cur;
+      if (cur.z < dr->retractZ) {
+        at.z = dr->retractZ;
+        add(cam::Rapid{at, cam::kAxisZ}, k);
+      }
+      if (d.cannedDrilling) {
+        add(m, k);
+      } else {
+        for (cam::Move& e : cam::ExpandDrill(at, *dr)) add(std::move(e), k);
+      }
+    } else if (auto* co = std::get_if<cam::Coolant>(&m); co && co->mode == cam::CoolantMode::kMist && !d.mistCoolant) {
+      add(cam::Coolant{cam::CoolantMode::kFlood}, k);  // no M7 on this control: flood stands in
     } else if (auto* a = std::get_if<cam::Arc>(&m)) {
       const cam::PlaneCoords s = cam::ToPlane(cur, a->plane), c = cam::ToPlane(a->center, a->plane),
                              e = cam::ToPlane(a->to, a->plane);
@@ -97,7 +127,7 @@ PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& d, const Po
                                (d.helicalArcs || e.w == s.w) && r <= d.maxArcRadiusMm;
       if (!expressible) {
         const int64_t n = ChordCount(cur, *a, opt.arcChordTolMm);
-        if (static_cast<double>(n) + static_cast<double>(out.path.size()) > kMaxPostedMoves) {
+        if (n > kMaxChordsPerArc) {
           out.tooLarge = "move " + std::to_string(k) + ": an arc of radius " + gbuf::FormatFixed(r, 3) +
                          " mm needs " + std::to_string(n) + " chords, more than a program can hold";
           return out;
@@ -110,7 +140,7 @@ PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& d, const Po
       } else {
         int n = 1;
         if (d.arcs == ArcFormat::kR) n = static_cast<int>(std::ceil(sweep / (kPi / 2) - 1e-9));
-        if (a->turns > 1 && !d.multiTurnArcs) n = std::max(n, static_cast<int>(std::ceil(sweep / kPi - 1e-9)));
+        if (a->turns > 1 && !d.multiTurnArcs) n = std::max(n, static_cast<int>(std::min(1e6, std::ceil(sweep / kPi - 1e-9))));
         if (n <= 1) {
           add(*a, k);
         } else {
@@ -193,6 +223,9 @@ class Writer {
                                                " mm/min; a feed must be > 0"};
     std::string s;
     GBUF_RETURN_IF_ERROR(Fixed(o_.inch ? f / gbuf::kMmPerInch : f, d_.decimalsFeed, d_.forceDecimalPoint, move, "F", s));
+    if (Held(s) == 0)
+      return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + " feeds at " + std::to_string(f) +
+                                               " mm/min, below what " + d_.name + " can write (F0)"};
     if (feed_ != s) {
       line += " F" + s;
       feed_ = s;
@@ -316,13 +349,20 @@ class Writer {
     const double held = Held(*axis_[2]);
     const bool same = key == drillKey_ && motion_ == g && (std::isnan(dr.initialZ) || dr.initialZ == seriesIl_);
     if (same) {
-      if (*axis_[0] != x) line += " X" + x;
-      if (*axis_[1] != y) line += " Y" + y;
+      // A repeat needs an axis word (F alone drills nothing): X at least, even when unchanged.
+      std::string axes;
+      if (*axis_[0] != x) axes += " X" + x;
+      if (*axis_[1] != y) axes += " Y" + y;
+      if (axes.empty()) axes = " X" + x;
+      line += axes;
       GBUF_RETURN_IF_ERROR(Feed(dr.feedMmPerMin, move, line));
-      if (line.empty()) line = " X" + x;  // the same hole again: say so
     } else {
       GBUF_RETURN_IF_ERROR(EndCycle(move));
       seriesIl_ = held;
+      if (plane_ != "G17") {  // canned cycles drill along Z only in G17
+        line += " G17";
+        plane_ = "G17";
+      }
       const std::string ret = dr.returnToInitial ? "G98" : "G99";
       if (retract_ != ret) {
         line += " " + ret;
@@ -349,7 +389,8 @@ class Writer {
   Status DwellValue(double seconds, int32_t move, std::string& out) const {
     if (!(seconds >= 0)) return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + ": negative dwell"};
     if (d_.dwell == DwellWord::kPMillis) return Fixed(std::round(seconds * 1000), 0, false, move, "P", out);
-    return Fixed(seconds, d_.decimalsSeconds, false, move, "P", out);
+    // Haas reads a P without a decimal point as milliseconds: always write the point there.
+    return Fixed(seconds, d_.decimalsSeconds, d_.dwell == DwellWord::kPPointSeconds, move, "P", out);
   }
 
   Status Dwell(double seconds, int32_t move) {
@@ -375,9 +416,12 @@ class Writer {
 
 }  // namespace
 
-gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& d, const PostOptions& opt) {
+gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& dialect, const PostOptions& opt) {
   if (opt.machine) GBUF_RETURN_IF_ERROR(CheckMachine(tp, *opt.machine));
-  const PostedPath posted = PrepareForDialect(tp, d, opt);
+  if (opt.inch && !dialect.inch)
+    return Status(ErrorCode::kUnsupported, dialect.name + " does not take G20 (inch) in its default build; post in mm");
+  const Dialect d = Effective(dialect, opt.machine);
+  const PostedPath posted = PrepareForDialect(tp, dialect, opt);
   if (!posted.tooLarge.empty()) return Status(ErrorCode::kTooLarge, posted.tooLarge);
   Program prog;
   Writer w(d, opt, prog);
@@ -434,13 +478,21 @@ gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& d, 
           GBUF_RETURN_IF_ERROR(w.Emit("T" + n + " M6", mi));
           GBUF_RETURN_IF_ERROR(w.Emit("G43 H" + n, mi));
           break;
-        case ToolChangeStyle::kCommentOnly:
-          GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("tool " + n + desc + " - change tools by hand, then zero Z"), mi));
+        case ToolChangeStyle::kCommentPause:
+          // grbl has no M6: stop the spindle and wait for the operator, who changes the tool and
+          // zeroes Z before resuming.
+          GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("change to tool " + n + desc + ", zero Z, then resume"), mi));
+          GBUF_RETURN_IF_ERROR(w.Emit("M5", mi));
+          GBUF_RETURN_IF_ERROR(w.Emit("M0", mi));
           break;
         case ToolChangeStyle::kPause:
-          GBUF_RETURN_IF_ERROR(w.Emit("M0 Change to tool " + n + desc, mi));
+          GBUF_RETURN_IF_ERROR(w.Emit("M5", mi));
+          GBUF_RETURN_IF_ERROR(w.Emit("M0 Change to tool " + n + desc + ", zero Z, then resume", mi));
           break;
       }
+      // A new tool sits at another height (and a hand change re-zeroes Z): no axis is known, so
+      // the next move writes every axis it commands instead of trusting the old position.
+      for (auto& ax : w.axis_) ax.reset();
     } else if (auto* cm = std::get_if<cam::Comment>(&m)) {
       GBUF_RETURN_IF_ERROR(w.Emit(w.Comment(cm->text), mi));
     }

@@ -18,6 +18,7 @@
 #include "../rs274.h"
 #include "../test_meshes.h"
 #include "pipeline.h"
+#include "postproc/gcode_reader.h"
 #include "postproc/gcode_writer.h"
 #include "gbuf/mesh_io.h"
 
@@ -87,6 +88,19 @@ std::string Rs274Errors(const std::string& program, int* rc) {
 }
 
 bool HaveRs274() { return rs274::Available(); }
+
+// rs274's canonical moves against our reader's reading of the same program, move by move.
+void ExpectRs274MatchesOurReader(const std::string& program) {
+  const rs274::Run run = rs274::Execute(program);
+  auto ours = postproc::ReadGcode(Slurp(program), program);
+  ASSERT_TRUE(ours.ok()) << ours.status().ToString();
+  cmp::Tolerance tol;
+  tol.mm = tol.arcCentreMm = 5e-5 + 1e-9;  // rs274 prints 4 decimals of the values both read
+  tol.feed = 5e-5 + 1e-9;
+  tol.seconds = 5e-5 + 1e-9;
+  cmp::ExpectSame(rs274::Motions(ours->toolpath), run.motions, tol);
+  EXPECT_GT(run.motions.size(), 20u);
+}
 
 }  // namespace
 
@@ -168,6 +182,7 @@ TEST(Cli, MillWritesProgramReportAndPicturesThatRs274Accepts) {
   const std::string errors = Rs274Errors((dir / "out" / "program.ngc").string(), &rc);
   EXPECT_EQ(rc, 0);
   EXPECT_EQ(errors, "");
+  ExpectRs274MatchesOurReader((dir / "out" / "program.ngc").string());
 }
 
 TEST(Cli, DemoAloneWritesAVerifiedProgramThatRs274Accepts) {
@@ -180,6 +195,7 @@ TEST(Cli, DemoAloneWritesAVerifiedProgramThatRs274Accepts) {
   int rc = -1;
   EXPECT_EQ(Rs274Errors((dir / "program.ngc").string(), &rc), "");
   EXPECT_EQ(rc, 0);
+  ExpectRs274MatchesOurReader((dir / "program.ngc").string());
   // A gouge is reported as what it is: rs274 must reject a broken program (the check can fail).
   std::ofstream(dir / "broken.ngc") << "G21 G90\nG1 X10 Y10\nM30\n";
   EXPECT_NE(Rs274Errors((dir / "broken.ngc").string(), &rc), "");

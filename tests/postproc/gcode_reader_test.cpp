@@ -38,7 +38,7 @@ const T& Nth(const cam::Toolpath& tp, int n) {
 
 TEST(GcodeRejectCorpus, EveryFileGivesExactlyItsError) {
   const fs::path dir = fs::path(GBCAM_TEST_DATA) / "gcode-reject";
-  const std::regex expect(R"(^\(expect: ([a-z_]+) (\d+):(\d+)\)$)");
+  const std::regex expect(R"(^\(expect: ([a-z_]+) (\d+):(\d+)( dialect=([a-z0-9]+))?\)$)");
   int files = 0;
   for (const auto& e : fs::directory_iterator(dir)) {
     if (e.path().extension() != ".ngc") continue;
@@ -50,7 +50,10 @@ TEST(GcodeRejectCorpus, EveryFileGivesExactlyItsError) {
     std::smatch m;
     const std::string first = text.substr(0, text.find('\n'));
     ASSERT_TRUE(std::regex_match(first, m, expect)) << e.path() << ": first line must say what it expects";
-    auto r = postproc::ReadGcode(text, e.path().filename().string());
+    postproc::ReaderOptions o;
+    o.dialect = postproc::FindDialect(m[5].matched ? m[5].str() : "linuxcnc");
+    ASSERT_NE(o.dialect, nullptr) << e.path();
+    auto r = postproc::ReadGcode(text, e.path().filename().string(), o);
     ASSERT_FALSE(r.ok()) << e.path().filename() << " was accepted";
     EXPECT_EQ(gbuf::ErrorCodeName(r.status().code()), m[1].str()) << e.path().filename() << ": " << r.status().ToString();
     EXPECT_EQ(r.status().loc().line, std::stoi(m[2])) << e.path().filename() << ": " << r.status().ToString();
@@ -116,6 +119,11 @@ TEST(GcodeReader, CannedCyclesRepeatWithStickyWordsAndKeepTheirLines) {
 }
 
 TEST(GcodeReader, DialectWordsForDwellAndMarlinMessages) {
+  // Haas: P with a point is seconds, without milliseconds.
+  EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P2.\nM30\n", "haas").toolpath, 0).seconds, 2, 1e-12);
+  EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P2\nM30\n", "haas").toolpath, 0).seconds, 0.002, 1e-12);
+  // M400 and M117 are Marlin's words, nobody else's.
+  EXPECT_EQ(postproc::ReadGcode("G21\nM400\nM30\n", "l.ngc").status().code(), ErrorCode::kGcodeUnsupported);
   EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P500\nM30\n", "fanuc").toolpath, 0).seconds, 0.5, 1e-12);
   EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 X1.5\nM30\n", "fanuc").toolpath, 0).seconds, 1.5, 1e-12);
   EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P0.5\nM30\n", "linuxcnc").toolpath, 0).seconds, 0.5, 1e-12);
@@ -134,11 +142,59 @@ TEST(GcodeReader, UnknownStartTakesTheFirstProgrammedValues) {
 }
 
 TEST(GcodeReader, ProgramFramingAndWarnings) {
-  const auto r = Read("%\nO1000 (PART)\nN10 G21 G90\nN20 G0 X1 Y1 Z1\nN30 M30\n%\nG0 X5\n", "fanuc");
+  const auto r = Read("%\nO1000 (PART)\nN10 G21 G90\nN20 G0 X1 Y1. Z1.\nN30 M30\n%\nG0 X5\n", "fanuc");
   EXPECT_TRUE(r.programEnd);
-  ASSERT_EQ(r.warnings.size(), 1u);
+  ASSERT_EQ(r.warnings.size(), 2u);
   EXPECT_NE(r.warnings[0].find("after the program end"), std::string::npos);
+  EXPECT_NE(r.warnings[1].find("1 coordinates have no decimal point"), std::string::npos) << r.warnings[1];
   const auto noEnd = Read("G21\nG0 X1 Y1 Z1\n");
   EXPECT_FALSE(noEnd.programEnd);
   EXPECT_NE(noEnd.warnings.back().find("no end"), std::string::npos);
+}
+
+// What LinuxCNC accepts, we accept (each checked with rs274 by the reviewer of this code).
+TEST(GcodeReader, ReadsWhatLinuxCncReads) {
+  const auto sp = Read("G21 G90\nG0 X1 0 Y - 5 Z1\nM30\n");  // blanks inside numbers
+  EXPECT_EQ(Nth<cam::Rapid>(sp.toolpath, 0).to, (cam::Point3{10, -5, 1}));
+  Read("G21\nG64 P0.01 Q0.01\nM30\n");
+  const auto turns = Read("G21 G90 F100\nG0 X0 Y0 Z0\nG2 X10 Y0 R5 P2\nM30\n");
+  EXPECT_EQ(Nth<cam::Arc>(turns.toolpath, 0).turns, 2);
+  Read("G21 G90\nG80 G0 X1 Y1 Z1\nM30\n");
+  Read("G20 G90\nS40000 M3\nM5\nM30\n");  // S is not a length: no inch scaling for the limit
+}
+
+// And what LinuxCNC refuses, we refuse.
+TEST(GcodeReader, RefusesWhatLinuxCncRefuses) {
+  const std::string head = "G21 G90 F100\nG0 X0 Y0 Z5\n";
+  // A new cycle takes its R anew.
+  EXPECT_EQ(postproc::ReadGcode(head + "G83 X1 Y1 Z-2 R1 Q1\nG81 X3 Z-2\n", "a.ngc").status().code(), ErrorCode::kGcodeMissingWord);
+  // R alone drills nothing: it is a word without a use.
+  EXPECT_EQ(postproc::ReadGcode(head + "G81 X1 Y1 Z-2 R1\nR2\n", "b.ngc").status().code(), ErrorCode::kGcodeUnusedWord);
+  // Coolant off together with coolant on.
+  EXPECT_EQ(postproc::ReadGcode("G21\nM7 M8 M9\n", "c.ngc").status().code(), ErrorCode::kGcodeModalConflict);
+  EXPECT_TRUE(postproc::ReadGcode("G21\nM7 M8\nM30\n", "d.ngc").ok());
+  // An R arc short of half the chord by more than rounding.
+  EXPECT_EQ(postproc::ReadGcode(head + "G2 X10 Y0 R4.99\n", "e.ngc").status().code(), ErrorCode::kGcodeArcGeometry);
+  // A number no double holds.
+  EXPECT_EQ(postproc::ReadGcode("G21\nG0 X" + std::string(320, '9') + "\n", "f.ngc").status().code(), ErrorCode::kGcodeSyntax);
+  // Canned cycles drill along Z: not in G18.
+  EXPECT_EQ(postproc::ReadGcode(head + "G18\nG81 X1 Y1 Z-2 R1\n", "g.ngc").status().code(), ErrorCode::kGcodeUnsupported);
+}
+
+TEST(GcodeReader, WorkOffsetsThatLiveInTheControllerAreRefused) {
+  const std::string prog = "G21 G90 F100\nG54 G0 X0 Y0 Z5\nG55 G0 X0 Y0\nM30\n";
+  EXPECT_EQ(postproc::ReadGcode(prog, "w.ngc").status().code(), ErrorCode::kGcodeUnsupported);
+  postproc::ReaderOptions o;
+  o.workOffsetsGiven = true;
+  o.workOffsets[1][0] = 100;  // G55 X zero at machine X 100
+  auto r = postproc::ReadGcode(prog, "w.ngc", o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(Nth<cam::Rapid>(r->toolpath, 1).to.x, 100);
+}
+
+TEST(GcodeReader, IncrementalFromAnUnknownStartKeepsItsMove) {
+  const auto r = Read("G21 G90\nG0 Z5\nG91 G0 X10\nM30\n");
+  EXPECT_EQ(r.toolpath.start().x, 0);  // the assumed start, as warned
+  EXPECT_EQ(Nth<cam::Rapid>(r.toolpath, 1).to.x, 10);
+  EXPECT_NE(r.warnings[0].find("assumed to start at 0"), std::string::npos);
 }

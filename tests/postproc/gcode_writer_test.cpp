@@ -22,7 +22,7 @@ std::string Post(const Toolpath& tp, const char* dialect, postproc::PostOptions 
 TEST(GcodeWriter, LinuxCncGolden) {
   EXPECT_EQ(Post(samplepath::Plain(), "linuxcnc"),
             "(golden)\n"
-            "G21 G90 G17 G94 G40 G49 G80\n"
+            "G21 G90 G17 G94 G40 G49 G80 G91.1\n"
             "G64 P0.002\n"
             "(tool 1: ball:6)\n"
             "T1 M6\n"
@@ -47,8 +47,10 @@ TEST(GcodeWriter, LinuxCncGolden) {
 TEST(GcodeWriter, GrblGolden) {
   EXPECT_EQ(Post(samplepath::Plain(), "grbl"),
             "(golden)\n"
-            "G21 G90 G17 G94\n"
-            "(tool 1 ball:6 - change tools by hand, then zero Z)\n"
+            "G21 G90 G17 G94 G91.1\n"
+            "(change to tool 1 ball:6, zero Z, then resume)\n"
+            "M5\n"           // grbl has no M6: stop and wait for the operator
+            "M0\n"
             "G0 Z25\n"
             "S12000 M3\n"
             "M8\n"
@@ -71,25 +73,26 @@ TEST(GcodeWriter, FanucGoldenWithDecimalPointsBlocksAndR) {
             "%\n"
             "O1000\n"
             "N10 (GOLDEN)\n"
-            "N20 G21 G90 G17 G94 G40 G49 G80\n"
-            "N30 (TOOL 1: BALL:6)\n"
-            "N40 T1 M6\n"
-            "N50 G43 H1\n"
-            "N60 G0 Z25.\n"     // "Z25" would be 25 least increments (0.025 mm) on a Fanuc
-            "N70 S12000 M3\n"
-            "N80 M8\n"
-            "N90 X1. Y2.\n"
-            "N100 Z3.\n"
-            "N110 G1 Z-0.5 F300.\n"
-            "N120 X11.25 F1200.\n"
-            "N130 Y2.001\n"     // 3 decimals: 0.0008 rounds to 0.001
-            "N140 G3 X13.114 Y3.276 R2.\n"
-            "N150 G1 X20. Y10. Z-1.25 F800.\n"
-            "N160 G4 P500\n"    // milliseconds
-            "N170 G0 Z25.\n"
-            "N180 M9\n"
-            "N190 M5\n"
-            "N200 M30\n"
+            "N20 G21\n"         // units in a block of their own
+            "N30 G90 G17 G94 G40 G49 G80\n"
+            "N40 (TOOL 1: BALL:6)\n"
+            "N50 T1 M6\n"
+            "N60 G43 H1\n"
+            "N70 G0 Z25.\n"     // "Z25" would be 25 least increments (0.025 mm) on a Fanuc
+            "N80 S12000 M3\n"
+            "N90 M8\n"
+            "N100 X1. Y2.\n"
+            "N110 Z3.\n"
+            "N120 G1 Z-0.5 F300.\n"
+            "N130 X11.25 F1200.\n"
+            "N140 Y2.001\n"     // 3 decimals: 0.0008 rounds to 0.001
+            "N150 G3 X13.114 Y3.276 R2.\n"
+            "N160 G1 X20. Y10. Z-1.25 F800.\n"
+            "N170 G4 P500\n"    // milliseconds
+            "N180 G0 Z25.\n"
+            "N190 M9\n"
+            "N200 M5\n"
+            "N210 M30\n"
             "%\n");
 }
 
@@ -107,6 +110,12 @@ TEST(GcodeWriter, EveryDialectWritesPlainNumbersInShortLines) {
   for (const std::string& name : postproc::DialectNames()) {
     const postproc::Dialect& d = *postproc::FindDialect(name);
     for (bool inch : {false, true}) {
+      if (inch && !d.inch) {
+        postproc::PostOptions o;
+        o.inch = true;
+        EXPECT_EQ(postproc::WriteProgram(samplepath::Plain(), d, o).status().code(), gbuf::ErrorCode::kUnsupported) << name;
+        continue;
+      }
       postproc::PostOptions o;
       o.inch = inch;
       o.headerComments = {std::string(300, 'c')};
@@ -203,4 +212,64 @@ TEST(Dialects, KnownNames) {
   for (const char* n : {"grbl", "linuxcnc", "fanuc", "haas", "mach3", "marlin"}) EXPECT_NE(postproc::FindDialect(n), nullptr) << n;
   EXPECT_EQ(postproc::FindDialect("heidenhain"), nullptr);
   EXPECT_EQ(postproc::DialectNames().size(), 6u);
+}
+
+// After a tool change every axis is written again: the new tool's length (or the operator's new Z
+// zero) makes the old position meaningless, and an XY move must not run at whatever height
+// the spindle is left at.
+TEST(GcodeWriter, AToolChangeForgetsThePosition) {
+  Toolpath tp({0, 0, 25});
+  tp.Add(Rapid{{0, 0, 25}, kAxisZ});
+  tp.Add(Rapid{{0, 0, 25}});
+  tp.Add(ToolChange{2, ""});
+  tp.Add(Rapid{{50, 0, 25}});
+  for (const char* d : {"linuxcnc", "fanuc", "grbl", "marlin"}) {
+    const std::string p = Post(tp, d, {});
+    const size_t change = p.find(d == std::string("grbl") || d == std::string("marlin") ? "M0" : "M6");
+    ASSERT_NE(change, std::string::npos) << d;
+    const std::string after = p.substr(change);
+    EXPECT_NE(after.find("Z25"), std::string::npos) << d << ":\n" << p;
+  }
+}
+
+TEST(GcodeWriter, CyclesGoBackToG17AndRepeatsAlwaysNameTheHole) {
+  Toolpath tp({0, 0, 10});
+  tp.Add(Rapid{{0, 0, 10}});
+  Arc xz;
+  xz.plane = Plane::kXZ;
+  xz.to = {10, 0, 10};
+  xz.center = {5, 0, 10};
+  xz.clockwise = true;
+  xz.feedMmPerMin = 100;
+  tp.Add(xz);
+  Drill d;
+  d.x = 20, d.y = 5, d.bottomZ = -4, d.retractZ = 2, d.feedMmPerMin = 100;
+  tp.Add(d);
+  d.feedMmPerMin = 200;  // the same hole again, another feed
+  tp.Add(d);
+  const std::string p = Post(tp, "linuxcnc", {});
+  EXPECT_NE(p.find("G17 G98 G81 X20 Y5 Z-4 R2 F100"), std::string::npos) << p;
+  EXPECT_NE(p.find("\nX20 F200\n"), std::string::npos) << p;
+}
+
+TEST(GcodeWriter, HaasDwellsCarryADecimalPoint) {
+  Toolpath tp({0, 0, 10});
+  tp.Add(Rapid{{0, 0, 10}});
+  tp.Add(Dwell{2});
+  const std::string p = Post(tp, "haas", {});
+  EXPECT_NE(p.find("G4 P2."), std::string::npos) << "Haas reads P2 as 2 ms:\n" << p;
+}
+
+TEST(GcodeWriter, DrillingStartsAboveTheRetractPlaneEverywhere) {
+  Toolpath tp({0, 0, 0.5});
+  tp.Add(Rapid{{0, 0, 0.5}});
+  Drill d;
+  d.x = 5, d.y = 5, d.bottomZ = -3, d.retractZ = 2, d.feedMmPerMin = 100;
+  tp.Add(d);
+  for (const char* name : {"linuxcnc", "fanuc", "haas"}) {
+    const std::string p = Post(tp, name, {});
+    const size_t rise = p.find("Z2"), cycle = p.find("G81");
+    ASSERT_NE(cycle, std::string::npos) << name;
+    EXPECT_LT(rise, cycle) << name << ": rise to R before the cycle\n" << p;
+  }
 }

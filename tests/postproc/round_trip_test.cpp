@@ -23,14 +23,32 @@ cmp::Tolerance DialectTolerance(const postproc::Dialect& d, bool inch) {
   return t;
 }
 
-// Tool changes grbl and Marlin cannot make (a comment or a pause tells the operator) are not
-// part of what those programs say.
+// grbl and Marlin cannot change tools: their programs stop the spindle and pause for the
+// operator (M5, M0), which is what they say instead of a tool change.
 cam::Toolpath Expressible(const cam::Toolpath& tp, const postproc::Dialect& d) {
   if (d.toolChange == postproc::ToolChangeStyle::kM6WithG43) return tp;
   cam::Toolpath out(tp.start());
-  for (const auto& m : tp.moves())
-    if (!std::holds_alternative<cam::ToolChange>(m)) out.Add(m);
+  for (const auto& m : tp.moves()) {
+    if (std::holds_alternative<cam::ToolChange>(m)) {
+      out.Add(cam::Spindle{cam::SpindleDir::kOff, 0});
+    } else {
+      out.Add(m);
+    }
+  }
   return out;
+}
+
+int Pauses(const cam::Toolpath& tp) {
+  int n = 0;
+  for (const auto& m : tp.moves())
+    if (auto* c = std::get_if<cam::Comment>(&m)) n += c->text.rfind("program pause", 0) == 0;
+  return n;
+}
+
+int ToolChanges(const cam::Toolpath& tp) {
+  int n = 0;
+  for (const auto& m : tp.moves()) n += std::holds_alternative<cam::ToolChange>(m);
+  return n;
 }
 
 void CheckRoundTrip(const cam::Toolpath& tp, const postproc::Dialect& d, bool inch, bool expectIdentity) {
@@ -54,6 +72,9 @@ void CheckRoundTrip(const cam::Toolpath& tp, const postproc::Dialect& d, bool in
     EXPECT_EQ(prog->said.path.size(), tp.size() - 1) << d.name;
   }
   cmp::ExpectSame(Expressible(prog->said.path, d), back->toolpath, DialectTolerance(d, inch));
+  if (d.toolChange != postproc::ToolChangeStyle::kM6WithG43) {
+    EXPECT_EQ(Pauses(back->toolpath), ToolChanges(tp)) << "every tool change waits for the operator";
+  }
 }
 
 }  // namespace
@@ -65,10 +86,6 @@ TEST_P(RoundTrip, PlainPathIsTheIdentity) {
   CheckRoundTrip(samplepath::Plain(), d, false, true);
 }
 
-TEST_P(RoundTrip, PlainPathInInchIsTheIdentity) {
-  const postproc::Dialect& d = *postproc::FindDialect(GetParam());
-  CheckRoundTrip(samplepath::Plain(), d, true, true);
-}
 
 TEST_P(RoundTrip, RichPathIsWhatTheDialectSays) {
   const postproc::Dialect& d = *postproc::FindDialect(GetParam());
@@ -76,6 +93,24 @@ TEST_P(RoundTrip, RichPathIsWhatTheDialectSays) {
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryDialect, RoundTrip, ::testing::ValuesIn(postproc::DialectNames()),
+                         [](const auto& info) { return info.param; });
+
+// Inch output, for every dialect that takes G20 (Marlin's default build does not: its refusal is
+// tested in gcode_writer_test).
+class RoundTripInch : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RoundTripInch, PlainPathInInchIsTheIdentity) {
+  CheckRoundTrip(samplepath::Plain(), *postproc::FindDialect(GetParam()), true, true);
+}
+
+std::vector<std::string> InchDialects() {
+  std::vector<std::string> v;
+  for (const auto& n : postproc::DialectNames())
+    if (postproc::FindDialect(n)->inch) v.push_back(n);
+  return v;
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryInchDialect, RoundTripInch, ::testing::ValuesIn(InchDialects()),
                          [](const auto& info) { return info.param; });
 
 // Where a dialect has the feature, the rich path survives as itself (not expanded).
@@ -88,7 +123,7 @@ TEST(RoundTripFeatures, CyclesAndPlanesSurviveWhereTheDialectHasThem) {
       drills += std::holds_alternative<cam::Drill>(m);
       if (auto* a = std::get_if<cam::Arc>(&m)) xz += a->plane == cam::Plane::kXZ;
     }
-    EXPECT_EQ(drills, 4) << name;
-    EXPECT_EQ(xz, 1) << name;
+    EXPECT_EQ(drills, 5) << name;
+    EXPECT_EQ(xz, 2) << name;
   }
 }

@@ -27,6 +27,7 @@ void ExpectRs274Agrees(const cam::Toolpath& tp, const std::string& name) {
   // Motions: the posted path (what the dialect says), cycles expanded as rs274 expands them.
   const cam::Toolpath want = rs274::Motions(prog->said.path);
   cmp::Tolerance tol;
+  tol.commandedAxesOnly = true;  // rs274 starts at the origin; our first retract commands Z only
   tol.mm = 1e-4 + 1e-9;
   tol.arcCentreMm = 1e-4 + 1e-9;
   tol.feed = 0.05 + 5e-5;  // F written with 1 decimal
@@ -59,4 +60,28 @@ TEST(Rs274, RejectsABrokenProgramSoTheCheckCanFail) {
   const rs274::Run run = rs274::Execute(path);
   EXPECT_NE(run.rc, 0);
   EXPECT_NE(run.errors.find("feed"), std::string::npos) << run.errors;
+}
+
+// The Fanuc program (R-format arcs, N blocks, decimal points, %), read by LinuxCNC's interpreter
+// (which takes all of those; only its O line and Fanuc's millisecond dwells differ): its motions
+// match what the post says, an independent check of the R-arc centres.
+TEST(Rs274, ReadsOurFanucArcsAsWeMeanThem) {
+  GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
+  const postproc::Dialect& d = *postproc::FindDialect("fanuc");
+  auto prog = postproc::WriteProgram(samplepath::Rich(), d);
+  ASSERT_TRUE(prog.ok()) << prog.status().ToString();
+  std::string text;
+  for (const auto& l : prog->lines)
+    if (l.rfind("O", 0) != 0) text += l + "\n";
+  const std::string path = (std::filesystem::temp_directory_path() / "fanuc-for-rs274.ngc").string();
+  std::ofstream(path) << text;
+  const rs274::Run run = rs274::Execute(path);
+  EXPECT_EQ(run.rc, 0) << run.errors;
+  cmp::Tolerance tol;
+  tol.commandedAxesOnly = true;
+  tol.mm = 5e-4 + 5e-5 + 1e-9;  // 3 decimals written, 4 printed
+  tol.arcCentreMm = 2e-3;       // from R: ≤ 4·0.0005/sin 7.5° would be 0.015; these sweeps are ≥ 45°
+  tol.feed = 0.05 + 5e-5;
+  tol.seconds = 1e9;            // Fanuc's P is milliseconds, LinuxCNC's seconds: not compared
+  cmp::ExpectSame(rs274::Motions(prog->said.path), run.motions, tol);
 }

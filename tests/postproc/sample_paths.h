@@ -46,6 +46,7 @@ inline cam::Toolpath Rich() {
   tp.Add(ToolChange{2, "flat:3"});
   tp.Add(Spindle{SpindleDir::kCcw, 8000});
   tp.Add(Coolant{CoolantMode::kMist});
+  tp.Add(Rapid{{30, 10, 25}});  // every axis after the change, at the old height first
   tp.Add(Rapid{{30, 10, 5}});
   tp.Add(Feed{{30, 10, 0}, 400});
   Arc xz;  // G18, clockwise seen from +Y: 270°
@@ -84,6 +85,13 @@ inline cam::Toolpath Rich() {
   flat.feedMmPerMin = 500;
   tp.Add(flat);
   tp.Add(Rapid{{50.3, 20, 10}});
+  Arc lastXz;  // an XZ arc right before the drilling: the cycle must go back to G17
+  lastXz.plane = Plane::kXZ;
+  lastXz.to = {54.3, 20, 10};
+  lastXz.center = {52.3, 20, 10};
+  lastXz.clockwise = true;
+  lastXz.feedMmPerMin = 500;
+  tp.Add(lastXz);
   Drill d;
   d.cycle = DrillCycle::kDrill;
   d.x = 60, d.y = 5, d.bottomZ = -4, d.retractZ = 2, d.feedMmPerMin = 150;
@@ -97,6 +105,8 @@ inline cam::Toolpath Rich() {
   Drill pk = d;
   pk.cycle = DrillCycle::kPeck;
   pk.x = 75, pk.y = 8, pk.bottomZ = -9, pk.peckMm = 2.5;
+  tp.Add(pk);
+  pk.feedMmPerMin = 120;  // the same hole again, slower: must still drill
   tp.Add(pk);
   tp.Add(Rapid{{75, 8, 30}});
   tp.Add(Coolant{CoolantMode::kOff});

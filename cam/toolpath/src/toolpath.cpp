@@ -56,8 +56,10 @@ std::vector<Move> ExpandDrill(const Point3& from, const Drill& d) {
   const double clear = d.returnToInitial ? std::max(il, d.retractZ) : d.retractZ;
   // Below R at the series' start: straight up to R, on every hole of the series (LinuxCNC
   // repeats this move even when it has no length).
+  // Then over the hole at the current Z — always a move, even of no length, as LinuxCNC's is
+  // — and down to R unless already there.
   if (il < d.retractZ) rapid(p.x, p.y, d.retractZ, true);
-  rapid(d.x, d.y, p.z, false);
+  rapid(d.x, d.y, p.z, true);
   rapid(d.x, d.y, d.retractZ, false);
   if (d.cycle == DrillCycle::kPeck && d.peckMm > 0) {
     double depth = std::max(d.bottomZ, d.retractZ - d.peckMm);

@@ -15,8 +15,8 @@ enum class CommentStyle { kParens, kSemicolon };
 
 enum class ToolChangeStyle {
   kM6WithG43,    // "T1 M6" then "G43 H1" (LinuxCNC, Fanuc, Haas, Mach3)
-  kCommentOnly,  // grbl 1.1 has no M6 (error:20): a comment naming the tool
-  kPause,        // Marlin: "M0 <message>" waits for the operator
+  kCommentPause, // grbl 1.1 has no M6 (error:20): the tool named in a comment, M5, then M0 to wait
+  kPause,        // Marlin: M5, then "M0 <message>" waits for the operator
 };
 
 enum class ArcFormat {
@@ -27,9 +27,10 @@ enum class ArcFormat {
 };
 
 enum class DwellWord {
-  kPSeconds,  // G4 P0.5 = 0.5 s (LinuxCNC, grbl, Mach3, Haas)
-  kPMillis,   // G4 P500 = 0.5 s (Fanuc: P without decimals, in ms)
-  kSSeconds,  // G4 S0.5 (Marlin)
+  kPSeconds,       // G4 P0.5 = 0.5 s (LinuxCNC, grbl, Mach3 in its default setting)
+  kPMillis,        // G4 P500 = 0.5 s (Fanuc: P is a whole number of ms)
+  kPPointSeconds,  // Haas: P with a decimal point is seconds, without one milliseconds
+  kSSeconds,       // G4 S0.5 (Marlin)
 };
 
 struct Dialect {
@@ -66,7 +67,10 @@ struct Dialect {
   ToolChangeStyle toolChange = ToolChangeStyle::kM6WithG43;
   DwellWord dwell = DwellWord::kPSeconds;
   bool cannedDrilling = true;    // G81/G82/G83 with G98/G99; otherwise expanded into moves
-  bool mistCoolant = true;       // M7
+  bool mistCoolant = true;       // M7 (otherwise flood, M8, stands in)
+  bool inch = true;              // G20 (Marlin's needs INCH_MODE_SUPPORT, off by default)
+  bool arcDistanceWords = true;  // G90.1/G91.1 (Fanuc and Haas have none: I/J/K are incremental)
+  bool marlinWords = false;      // M400 (wait), M117 (message), M0/M1 with a message
 };
 
 // The built-in dialects. nullptr for an unknown name.

@@ -35,7 +35,9 @@ struct ReaderOptions {
   // Where the tool is when the program starts. Unset: each axis is taken to start where the
   // program first puts it (so "G0 Z5" then "X0 Y0" makes no phantom move from the origin).
   std::optional<cam::Point3> start;
-  // G54..G59 work offsets (program zero in machine coordinates), mm; all zero by default.
+  // G54..G59 work offsets (program zero in machine coordinates), mm. Unless given, a program
+  // that changes coordinate system is refused: its offsets live in the controller.
+  bool workOffsetsGiven = false;
   double workOffsets[6][3] = {};
 };
 

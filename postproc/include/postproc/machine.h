@@ -29,6 +29,11 @@ struct Machine {
   double maxRpm = std::numeric_limits<double>::infinity();
   double minRpm = 0;            // a spindle that runs at all runs at least this fast
   double accelMmPerS2 = 500;    // for cycle-time estimates
+  // Words the controller takes beyond what its dialect says (a control with the option off):
+  // without them the post writes chords, expanded cycles, flood coolant.
+  bool arcs = true;
+  bool cannedCycles = true;
+  bool mistCoolant = true;
 };
 
 const Machine* FindMachine(std::string_view name);
