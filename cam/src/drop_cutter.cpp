@@ -21,12 +21,8 @@ bool InsideXY(double x, double y, const Eigen::Vector3d& a, const Eigen::Vector3
   const double d3 = (a.x() - c.x()) * (y - c.y()) - (a.y() - c.y()) * (x - c.x());
   return (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
 }
-// The bin of a coordinate (in cells), clamped in double before the cast.
-int Bin(double v, int n) {
-  if (!(v >= 0)) return 0;
-  if (v >= n - 1) return n - 1;
-  return static_cast<int>(v);
-}
+// The bin of a coordinate (in cells), clamped before the cast.
+int Bin(double v, int n) { return gbuf::ClampIndex(v, 0, n - 1); }
 
 }  // namespace
 

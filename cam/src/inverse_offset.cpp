@@ -13,26 +13,14 @@ using gbuf::Grid;
 using gbuf::kNoHit;
 using gbuf::Raster;
 
-namespace {
-
-// An index from a double, clamped before the cast: coordinates far outside the grid (or NaN)
-// give an empty range instead of undefined behaviour.
-int ClampIndex(double v, int lo, int hi) {
-  if (!(v >= lo)) return lo;  // also NaN
-  if (v > hi) return hi;
-  return static_cast<int>(v);
-}
-
-}  // namespace
-
 double ClBruteForceAt(const Raster<double>& depth, const Profile& prof, double x, double y,
                       double floorZ) {
   const Grid& g = depth.grid();
   const double R = prof.radius();
-  const int i0 = ClampIndex(std::floor((x - R - g.x0) / g.h - 0.5), 0, g.nx - 1);
-  const int i1 = ClampIndex(std::ceil((x + R - g.x0) / g.h - 0.5), -1, g.nx - 1);
-  const int j0 = ClampIndex(std::floor((y - R - g.y0) / g.h - 0.5), 0, g.ny - 1);
-  const int j1 = ClampIndex(std::ceil((y + R - g.y0) / g.h - 0.5), -1, g.ny - 1);
+  const int i0 = gbuf::ClampIndex(std::floor((x - R - g.x0) / g.h - 0.5), 0, g.nx - 1);
+  const int i1 = gbuf::ClampIndex(std::ceil((x + R - g.x0) / g.h - 0.5), -1, g.nx - 1);
+  const int j0 = gbuf::ClampIndex(std::floor((y - R - g.y0) / g.h - 0.5), 0, g.ny - 1);
+  const int j1 = gbuf::ClampIndex(std::ceil((y + R - g.y0) / g.h - 0.5), -1, g.ny - 1);
   double best = floorZ;
   const double R2 = R * R;
   for (int j = j0; j <= j1; ++j) {
@@ -108,10 +96,10 @@ double ChordGougeOnDepth(const Raster<double>& depth, const Profile& prof,
   const double R = prof.radius();
   const double zLow = std::min(a.z(), b.z());
   const double dx = b.x() - a.x(), dy = b.y() - a.y(), L2 = dx * dx + dy * dy;
-  const int i0 = ClampIndex(std::floor((std::min(a.x(), b.x()) - R - g.x0) / g.h - 0.5), 0, g.nx - 1);
-  const int i1 = ClampIndex(std::ceil((std::max(a.x(), b.x()) + R - g.x0) / g.h - 0.5), -1, g.nx - 1);
-  const int j0 = ClampIndex(std::floor((std::min(a.y(), b.y()) - R - g.y0) / g.h - 0.5), 0, g.ny - 1);
-  const int j1 = ClampIndex(std::ceil((std::max(a.y(), b.y()) + R - g.y0) / g.h - 0.5), -1, g.ny - 1);
+  const int i0 = gbuf::ClampIndex(std::floor((std::min(a.x(), b.x()) - R - g.x0) / g.h - 0.5), 0, g.nx - 1);
+  const int i1 = gbuf::ClampIndex(std::ceil((std::max(a.x(), b.x()) + R - g.x0) / g.h - 0.5), -1, g.nx - 1);
+  const int j0 = gbuf::ClampIndex(std::floor((std::min(a.y(), b.y()) - R - g.y0) / g.h - 0.5), 0, g.ny - 1);
+  const int j1 = gbuf::ClampIndex(std::ceil((std::max(a.y(), b.y()) + R - g.y0) / g.h - 0.5), -1, g.ny - 1);
   double worst = 0;
   for (int j = j0; j <= j1; ++j) {
     const double* row = depth.row(j);

@@ -35,12 +35,6 @@ struct Seg {
 
 Eigen::Vector3d ToEigen(const Point3& p) { return {p.x, p.y, p.z}; }
 
-// An index from a double, clamped before the cast (far-away moves and NaN give an empty range).
-int ClampIndex(double v, int lo, int hi) {
-  if (!(v >= lo)) return lo;
-  if (v > hi) return hi;
-  return static_cast<int>(v);
-}
 
 // Chords of an arc with sagitta ≤ tol: the chord of angle θ on radius r sags r(1 − cos(θ/2)).
 void SplitArc(const Point3& from, const Arc& arc, double tol, int64_t move,
@@ -101,8 +95,8 @@ void SweepToolpath(Raster<double>& stock, const Toolpath& program, const Profile
     const double ylo = std::min(segs[k].a.y(), segs[k].b.y()) - R, yhi = std::max(segs[k].a.y(), segs[k].b.y()) + R;
     const double jlo = std::floor((ylo - g.y0) / g.h - 0.5), jhi = std::ceil((yhi - g.y0) / g.h - 0.5);
     if (!(jhi >= 0) || !(jlo <= g.ny - 1)) continue;  // outside the grid, or NaN
-    const int b0 = ClampIndex(jlo, 0, g.ny - 1) / kBand;
-    const int b1 = ClampIndex(jhi, 0, g.ny - 1) / kBand;
+    const int b0 = gbuf::ClampIndex(jlo, 0, g.ny - 1) / kBand;
+    const int b1 = gbuf::ClampIndex(jhi, 0, g.ny - 1) / kBand;
     for (int b = b0; b <= b1; ++b) bins[static_cast<size_t>(b)].push_back(static_cast<int32_t>(k));
   }
   std::atomic<int64_t> updates{0};
@@ -116,10 +110,10 @@ void SweepToolpath(Raster<double>& stock, const Toolpath& program, const Profile
       const Seg& s = segs[static_cast<size_t>(k)];
       const double xlo = std::min(s.a.x(), s.b.x()) - R, xhi = std::max(s.a.x(), s.b.x()) + R;
       const double ylo = std::min(s.a.y(), s.b.y()) - R, yhi = std::max(s.a.y(), s.b.y()) + R;
-      const int i0 = ClampIndex(std::floor((xlo - g.x0) / g.h - 0.5), 0, g.nx - 1);
-      const int i1 = ClampIndex(std::ceil((xhi - g.x0) / g.h - 0.5), -1, g.nx - 1);
-      const int ja = ClampIndex(std::floor((ylo - g.y0) / g.h - 0.5), j0, j1 - 1);
-      const int jb = ClampIndex(std::ceil((yhi - g.y0) / g.h - 0.5), j0 - 1, j1 - 1);
+      const int i0 = gbuf::ClampIndex(std::floor((xlo - g.x0) / g.h - 0.5), 0, g.nx - 1);
+      const int i1 = gbuf::ClampIndex(std::ceil((xhi - g.x0) / g.h - 0.5), -1, g.nx - 1);
+      const int ja = gbuf::ClampIndex(std::floor((ylo - g.y0) / g.h - 0.5), j0, j1 - 1);
+      const int jb = gbuf::ClampIndex(std::ceil((yhi - g.y0) / g.h - 0.5), j0 - 1, j1 - 1);
       bool crashed = false;
       const double zLow = std::min(s.a.z(), s.b.z());
       const double dx = s.b.x() - s.a.x(), dy = s.b.y() - s.a.y(), L2 = dx * dx + dy * dy;

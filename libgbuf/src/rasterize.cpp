@@ -26,13 +26,9 @@ inline bool EdgeCovers(double ax, double ay, double bx, double by, double px, do
   return s > 0;
 }
 
-// floor/ceil of a pixel coordinate, clamped in double before the cast (no UB for huge values).
-inline int ClampedFloor(double v, int lo, int hi) {
-  return static_cast<int>(std::clamp(std::floor(v), static_cast<double>(lo), static_cast<double>(hi)));
-}
-inline int ClampedCeil(double v, int lo, int hi) {
-  return static_cast<int>(std::clamp(std::ceil(v), static_cast<double>(lo), static_cast<double>(hi)));
-}
+// floor/ceil of a pixel coordinate, clamped before the cast (no UB for huge values).
+inline int ClampedFloor(double v, int lo, int hi) { return ClampIndex(std::floor(v), lo, hi); }
+inline int ClampedCeil(double v, int lo, int hi) { return ClampIndex(std::ceil(v), lo, hi); }
 
 struct Tri {
   double ax, ay, az, bx, by, bz, cx, cy, cz;  // counter-clockwise seen from above

@@ -14,6 +14,14 @@
 
 namespace gbuf {
 
+// An index from a double, clamped in double before the cast: a coordinate far outside a grid,
+// or NaN, gives the nearest end instead of undefined behaviour (NaN gives `lo`).
+inline int ClampIndex(double v, int lo, int hi) {
+  if (!(v >= lo)) return lo;
+  if (v > hi) return hi;
+  return static_cast<int>(v);
+}
+
 struct Grid {
   double x0 = 0, y0 = 0;  // corner of pixel (0, 0), mm
   double h = 1;           // pitch, mm (> 0)
