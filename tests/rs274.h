@@ -53,6 +53,7 @@ inline Run Execute(const std::string& programPath) {
   const std::regex canon(R"(^\s*\d+ N[.0-9 ]+ ([A-Z0-9_]+)\((.*)\)\s*$)");
   cam::Plane plane = cam::Plane::kXY;
   double feed = 0, rpm = 0;
+  double unit = 1;  // canonical calls come in the program's units: inch → mm here
   cam::Point3 pos{0, 0, 0};
   while (std::getline(in, line)) {
     std::smatch m;
@@ -62,7 +63,14 @@ inline Run Execute(const std::string& programPath) {
       continue;
     }
     const std::string name = m[1];
-    const std::vector<double> a = Args(m[2]);
+    const std::vector<double> args = Args(m[2]);
+    if (name == "USE_LENGTH_UNITS") {
+      unit = m[2] == "CANON_UNITS_INCHES" ? 25.4 : 1.0;
+      continue;
+    }
+    std::vector<double> a = args;
+    if (name == "STRAIGHT_TRAVERSE" || name == "STRAIGHT_FEED" || name == "ARC_FEED" || name == "SET_FEED_RATE")
+      for (size_t k = 0; k < std::min<size_t>(a.size(), 6); ++k) a[k] *= (name == "ARC_FEED" && k == 4) ? 1 : unit;
     if (name == "STRAIGHT_TRAVERSE") {
       pos = {a[0], a[1], a[2]};
       r.motions.Add(cam::Rapid{pos});
@@ -82,15 +90,15 @@ inline Run Execute(const std::string& programPath) {
       pos = arc.to;
       r.motions.Add(arc);
     } else if (name == "DWELL") {
-      r.motions.Add(cam::Dwell{a[0]});
+      r.motions.Add(cam::Dwell{args[0]});
     } else if (name == "SET_FEED_RATE") {
       feed = a[0];
     } else if (name == "SELECT_PLANE") {
       plane = m[2] == "CANON_PLANE_XY" ? cam::Plane::kXY : m[2] == "CANON_PLANE_XZ" ? cam::Plane::kXZ : cam::Plane::kYZ;
     } else if (name == "CHANGE_TOOL") {
-      r.events.push_back("tool " + std::to_string(static_cast<int>(a[0])));
+      r.events.push_back("tool " + std::to_string(static_cast<int>(args[0])));
     } else if (name == "SET_SPINDLE_SPEED") {
-      rpm = a[1];
+      rpm = args[1];
     } else if (name == "START_SPINDLE_CLOCKWISE" || name == "START_SPINDLE_COUNTERCLOCKWISE") {
       r.events.push_back(std::string("spindle ") + (name == "START_SPINDLE_CLOCKWISE" ? "cw " : "ccw ") +
                          std::to_string(static_cast<int>(rpm)));

@@ -5,7 +5,11 @@
 #include <cmath>
 #include <filesystem>
 
+#include "../compare.h"
+#include "../peers.h"
+#include "../rs274.h"
 #include "demo_part.h"
+#include "postproc/gcode_writer.h"
 #include "pipeline.h"
 
 namespace fs = std::filesystem;
@@ -18,6 +22,23 @@ TEST(Demo, PartIsClosedAndWoundConsistently) {
 }
 
 namespace {
+
+// LinuxCNC's interpreter takes the program the chain wrote, and its canonical moves match the
+// Toolpath it was written from within 1e-4 mm (4 decimals written, 4 printed).
+void ExpectRs274Agrees(const app::MillOutcome& r) {
+  GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
+  const rs274::Run run = rs274::Execute(r.outputs.files.at("program"));
+  EXPECT_EQ(run.rc, 0) << run.errors;
+  EXPECT_EQ(run.errors, "");
+  auto prog = postproc::WriteProgram(r.toolpath, *postproc::FindDialect("linuxcnc"));
+  ASSERT_TRUE(prog.ok());
+  cmp::Tolerance tol;
+  tol.commandedAxesOnly = true;
+  tol.mm = tol.arcCentreMm = 1e-4 + 1e-9;
+  tol.feed = 0.05 + 5e-5;
+  tol.seconds = 5e-4;
+  cmp::ExpectSame(rs274::Motions(prog->said.path), run.motions, tol);
+}
 
 gbuf::Expected<app::MillOutcome> MillDemo(double pitch, app::ClMode mode, const std::string& dir) {
   fs::remove_all(dir);
@@ -57,6 +78,7 @@ TEST(Demo, NoGougeBeyondTheStatedToleranceOnAnIndependentGrid) {
   EXPECT_LT(r->deviation.p95LeftoverMm, cusp + 2 * r->clAboveP99Mm);
   for (const auto& [role, path] : r->outputs.files) EXPECT_TRUE(fs::exists(path)) << role << " " << path;
   EXPECT_EQ(r->outputs.files.count("program"), 1u);
+  ExpectRs274Agrees(*r);
 }
 
 // Sampled CL is tighter but errs toward a gouge between samples: the independent verification
@@ -69,4 +91,5 @@ TEST(Demo, SampledClGougesAndVerificationSaysSo) {
   EXPECT_LT(r->deviation.maxGougeMm, -r->gougeTolMm);
   EXPECT_GT(r->deviation.gougePixels, 0);
   EXPECT_TRUE(r->VerificationFailed());
+  ExpectRs274Agrees(*r);
 }

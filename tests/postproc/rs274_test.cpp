@@ -14,10 +14,13 @@
 
 namespace {
 
-void ExpectRs274Agrees(const cam::Toolpath& tp, const std::string& name) {
+void ExpectRs274Agrees(const cam::Toolpath& tp, const std::string& name, bool inch = false) {
   GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
   const postproc::Dialect& d = *postproc::FindDialect("linuxcnc");
-  auto prog = postproc::WriteProgram(tp, d, {{name}});
+  postproc::PostOptions po;
+  po.headerComments = {name};
+  po.inch = inch;
+  auto prog = postproc::WriteProgram(tp, d, po);
   ASSERT_TRUE(prog.ok()) << prog.status().ToString();
   const std::string path = (std::filesystem::temp_directory_path() / (name + ".ngc")).string();
   std::ofstream(path) << prog->Text();
@@ -28,9 +31,12 @@ void ExpectRs274Agrees(const cam::Toolpath& tp, const std::string& name) {
   const cam::Toolpath want = rs274::Motions(prog->said.path);
   cmp::Tolerance tol;
   tol.commandedAxesOnly = true;  // rs274 starts at the origin; our first retract commands Z only
-  tol.mm = 1e-4 + 1e-9;
-  tol.arcCentreMm = 1e-4 + 1e-9;
-  tol.feed = 0.05 + 5e-5;  // F written with 1 decimal
+  // mm: 4 decimals written, 4 printed. inch: rs274 prints 4 decimals of an inch (±1.27 µm), and
+  // computes peck depths R − k·Q from the rounded R and Q (±0.127 µm each, three pecks here):
+  // the check cannot be finer than 0.5e-4 in + 4 · 0.5e-5 in.
+  tol.mm = inch ? (0.5e-4 + 4 * 0.5e-5) * 25.4 + 1e-9 : 1e-4 + 1e-9;
+  tol.arcCentreMm = tol.mm;
+  tol.feed = inch ? 0.05 * 25.4 + 1e-9 : 0.05 + 5e-5;  // F written with 1 decimal
   tol.seconds = 5e-4;
   cmp::ExpectSame(want, run.motions, tol);
   // Tool, spindle and coolant events in order. LinuxCNC's M6 and M30 also stop the spindle:
@@ -52,6 +58,8 @@ TEST(Rs274, AcceptsAndAgreesOnThePlainPath) { ExpectRs274Agrees(samplepath::Plai
 TEST(Rs274, AcceptsAndAgreesOnArcsInEveryPlaneHelicesAndCycles) {
   ExpectRs274Agrees(samplepath::Rich(), "rich");
 }
+
+TEST(Rs274, AcceptsAndAgreesOnTheInchProgram) { ExpectRs274Agrees(samplepath::Rich(), "rich-inch", true); }
 
 TEST(Rs274, RejectsABrokenProgramSoTheCheckCanFail) {
   GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
