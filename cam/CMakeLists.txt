@@ -9,11 +9,14 @@ target_include_directories(cam_toolpath PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT
 gbcam_add_module(NAME cam ALIAS cam::cam
   SOURCES
     src/cutter.cpp
+    src/cycle_time.cpp
     src/drop_cutter.cpp
     src/envelope.cpp
+    src/feed_control.cpp
     src/inverse_offset.cpp
     src/pass_sampling.cpp
     src/raster_finish.cpp
+    src/simulate.cpp
     src/verify.cpp
   PUBLIC_DEPS gbuf::gbuf cam::toolpath
   PRIVATE_DEPS TBB::tbb)

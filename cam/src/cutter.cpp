@@ -1,5 +1,6 @@
 #include "cam/cutter.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <limits>
@@ -119,6 +120,20 @@ double Profile::RhoAtSlope(double slope) const {
   return radius_;
 }
 
+double Profile::RhoAtHeight(double h) const {
+  if (segs_.empty()) return 0;
+  if (h <= Height(0)) return 0;
+  for (const ProfileSegment& g : segs_) {
+    if (h > g.Height(g.rho1)) continue;
+    if (g.kind == ProfileSegment::Kind::kLine)
+      return g.slope > 0 ? std::clamp(g.rho0 + (h - g.t0) / g.slope, g.rho0, g.rho1) : g.rho0;
+    // Lower half circle t = tc − √(r² − (ρ − rc)²), increasing on [rc, rc + r].
+    const double q = g.tc - h;
+    return std::clamp(g.rc + std::sqrt(std::max(0.0, g.r * g.r - q * q)), g.rho0, g.rho1);
+  }
+  return radius_;
+}
+
 Profile Profile::Offset(double s) const {
   if (!(s > 0)) return *this;
   Profile p;
@@ -181,17 +196,25 @@ bool Profile::IsFlat() const {
 }
 
 std::string Cutter::Spec() const {
-  const std::string d = gbuf::FormatFixed(diameterMm, 6);
+  auto f = [](double v) { return gbuf::FormatFixed(v, 6); };
+  std::string out;
   switch (kind) {
-    case CutterKind::kFlat: return "flat:" + d;
-    case CutterKind::kBall: return "ball:" + d;
-    case CutterKind::kBull: return "bull:" + d + ":" + gbuf::FormatFixed(cornerRadiusMm, 6);
-    case CutterKind::kVee: return "vee:" + d + ":" + gbuf::FormatFixed(angleDeg, 6);
+    case CutterKind::kFlat: out = "flat:" + f(diameterMm); break;
+    case CutterKind::kBall: out = "ball:" + f(diameterMm); break;
+    case CutterKind::kBull: out = "bull:" + f(diameterMm) + ":" + f(cornerRadiusMm); break;
+    case CutterKind::kVee:
+      out = "vee:" + f(diameterMm) + ":" + f(angleDeg) + (tipDiameterMm > 0 ? ":" + f(tipDiameterMm) : "");
+      break;
     case CutterKind::kTaperBall:
-      return "taperball:" + d + ":" + gbuf::FormatFixed(angleDeg, 6) + ":" +
-             gbuf::FormatFixed(tipDiameterMm, 6);
+      out = "taperball:" + f(diameterMm) + ":" + f(angleDeg) + ":" + f(tipDiameterMm);
+      break;
   }
-  return "?";
+  if (flutes != 2) out += ",flutes=" + std::to_string(flutes);
+  if (std::isfinite(fluteLengthMm)) out += ",flute=" + f(fluteLengthMm);
+  if (shankDiameterMm > 0) out += ",shank=" + f(shankDiameterMm);
+  if (std::isfinite(reachMm)) out += ",reach=" + f(reachMm);
+  if (holderDiameterMm > 0) out += ",holder=" + f(holderDiameterMm);
+  return out;
 }
 
 Cutter MakeFlat(double diameterMm) {
@@ -210,24 +233,129 @@ Cutter MakeBall(double diameterMm) {
   return c;
 }
 
+namespace {
+
+// One number of a tool spec, whole or refused with the spec in the message.
+gbuf::Expected<double> SpecNumber(std::string_view spec, std::string_view what, std::string_view text,
+                                  const std::string& usage) {
+  double v = 0;
+  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size())
+    return Status(ErrorCode::kUnknownTool, "tool '" + std::string(spec) + "': " + std::string(what) + " '" +
+                                               std::string(text) + "' is not a number" + usage);
+  if (!std::isfinite(v) || v < 0 || v > 1000)
+    return Status(ErrorCode::kInvalidArgument, "tool '" + std::string(spec) + "': " + std::string(what) +
+                                                   " must be in [0, 1000]" + usage);
+  return v;
+}
+
+Status BadTool(std::string_view spec, const std::string& why) {
+  return Status(ErrorCode::kInvalidArgument, "tool '" + std::string(spec) + "': " + why);
+}
+
+}  // namespace
+
 gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec) {
-  const std::string usage = " (expected flat:D or ball:D, D the diameter in mm)";
-  const size_t colon = spec.find(':');
-  if (colon == std::string_view::npos)
+  const std::string usage =
+      " (expected flat:D, ball:D, bull:D:R, vee:D:ANGLE[:TIP], taperball:D:HALF_ANGLE:BALL_D, then "
+      "optional ,flutes=N ,flute=L ,shank=D ,reach=L ,holder=D; mm and degrees)";
+  const size_t comma = spec.find(',');
+  const std::string_view head = spec.substr(0, comma);
+  std::vector<std::string_view> parts;
+  for (size_t p = 0;;) {
+    const size_t q = head.find(':', p);
+    parts.push_back(head.substr(p, q == std::string_view::npos ? std::string_view::npos : q - p));
+    if (q == std::string_view::npos) break;
+    p = q + 1;
+  }
+  if (parts.size() < 2)
     return Status(ErrorCode::kUnknownTool, "tool '" + std::string(spec) + "' has no diameter" + usage);
-  const std::string_view kind = spec.substr(0, colon), rest = spec.substr(colon + 1);
-  double d = 0;
-  auto [ptr, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), d);
-  if (ec != std::errc() || ptr != rest.data() + rest.size())
+  const std::string_view kind = parts[0];
+  const size_t want = kind == "flat" || kind == "ball" ? 2 : kind == "bull" ? 3 : kind == "taperball" ? 4 : 0;
+  if (kind == "vee" ? parts.size() != 3 && parts.size() != 4 : want == 0 ? false : parts.size() != want)
     return Status(ErrorCode::kUnknownTool,
-                  "tool '" + std::string(spec) + "': '" + std::string(rest) + "' is not a number" + usage);
-  if (!std::isfinite(d) || d <= 0 || d > 1000)
-    return Status(ErrorCode::kInvalidArgument,
-                  "tool '" + std::string(spec) + "': diameter must be in (0, 1000] mm");
-  if (kind == "flat") return MakeFlat(d);
-  if (kind == "ball") return MakeBall(d);
-  return Status(ErrorCode::kUnknownTool,
-                "tool '" + std::string(spec) + "': unknown tool kind '" + std::string(kind) + "'" + usage);
+                  "tool '" + std::string(spec) + "': wrong number of values for '" + std::string(kind) + "'" + usage);
+  std::vector<double> v;
+  static const char* kWhat[] = {"", "diameter", "third value", "fourth value"};
+  for (size_t k = 1; k < parts.size(); ++k) {
+    auto x = SpecNumber(spec, kWhat[k], parts[k], usage);
+    if (!x) return x.status();
+    v.push_back(*x);
+  }
+  const double d = v[0];
+  if (d <= 0) return BadTool(spec, "diameter must be in (0, 1000] mm");
+  Cutter c;
+  if (kind == "flat") {
+    c = MakeFlat(d);
+  } else if (kind == "ball") {
+    c = MakeBall(d);
+  } else if (kind == "bull") {
+    if (!(v[1] > 0 && v[1] < 0.5 * d)) return BadTool(spec, "corner radius must be in (0, D/2)");
+    c.kind = CutterKind::kBull;
+    c.diameterMm = d;
+    c.cornerRadiusMm = v[1];
+    c.profile = Profile::Bull(0.5 * d, v[1]);
+  } else if (kind == "vee") {
+    const double tip = v.size() > 2 ? v[2] : 0;
+    if (!(v[1] >= 10 && v[1] <= 170)) return BadTool(spec, "included angle must be in [10, 170] degrees");
+    if (!(tip < d)) return BadTool(spec, "tip diameter must be below the diameter");
+    c.kind = CutterKind::kVee;
+    c.diameterMm = d;
+    c.angleDeg = v[1];
+    c.tipDiameterMm = tip;
+    c.profile = Profile::Vee(0.5 * d, v[1], 0.5 * tip);
+  } else if (kind == "taperball") {
+    if (!(v[1] > 0 && v[1] <= 45)) return BadTool(spec, "half angle must be in (0, 45] degrees");
+    if (!(v[2] > 0 && v[2] < d)) return BadTool(spec, "ball diameter must be in (0, D)");
+    c.kind = CutterKind::kTaperBall;
+    c.diameterMm = d;
+    c.angleDeg = v[1];
+    c.tipDiameterMm = v[2];
+    c.profile = Profile::TaperBall(0.5 * d, v[1], 0.5 * v[2]);
+  } else {
+    return Status(ErrorCode::kUnknownTool,
+                  "tool '" + std::string(spec) + "': unknown tool kind '" + std::string(kind) + "'" + usage);
+  }
+  // key=value options after the first comma.
+  std::string_view rest = comma == std::string_view::npos ? std::string_view{} : spec.substr(comma + 1);
+  while (comma != std::string_view::npos) {
+    const size_t next = rest.find(',');
+    const std::string_view kv = rest.substr(0, next);
+    const size_t eq = kv.find('=');
+    if (eq == std::string_view::npos)
+      return Status(ErrorCode::kUnknownTool, "tool '" + std::string(spec) + "': option '" + std::string(kv) +
+                                                 "' is not key=value" + usage);
+    const std::string_view key = kv.substr(0, eq);
+    auto x = SpecNumber(spec, key, kv.substr(eq + 1), usage);
+    if (!x) return x.status();
+    if (key == "flutes") {
+      if (*x < 1 || *x > 64 || *x != std::floor(*x)) return BadTool(spec, "flutes must be a whole number in [1, 64]");
+      c.flutes = static_cast<int>(*x);
+    } else if (key == "flute") {
+      if (!(*x > 0)) return BadTool(spec, "flute length must be positive");
+      c.fluteLengthMm = *x;
+    } else if (key == "shank") {
+      if (!(*x > 0)) return BadTool(spec, "shank diameter must be positive");
+      c.shankDiameterMm = *x;
+    } else if (key == "reach") {
+      if (!(*x > 0)) return BadTool(spec, "reach must be positive");
+      c.reachMm = *x;
+    } else if (key == "holder") {
+      if (!(*x > 0)) return BadTool(spec, "holder diameter must be positive");
+      c.holderDiameterMm = *x;
+    } else {
+      return Status(ErrorCode::kUnknownTool,
+                    "tool '" + std::string(spec) + "': unknown option '" + std::string(key) + "'" + usage);
+    }
+    if (next == std::string_view::npos) break;
+    rest = rest.substr(next + 1);
+  }
+  if (std::isfinite(c.reachMm) && std::isfinite(c.fluteLengthMm) && c.reachMm < c.fluteLengthMm)
+    return BadTool(spec, "reach (tip to holder) is shorter than the flute length");
+  if (c.holderDiameterMm > 0 && !std::isfinite(c.reachMm))
+    return BadTool(spec, "a holder needs reach= (tip to holder face)");
+  if (std::isfinite(c.reachMm) && !std::isfinite(c.fluteLengthMm)) c.fluteLengthMm = c.reachMm;
+  return c;
 }
 
 }  // namespace cam

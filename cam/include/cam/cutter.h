@@ -8,6 +8,8 @@
 // the same kind.
 #pragma once
 
+#include <cmath>
+#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -50,6 +52,9 @@ class Profile {
   // A radius ρ* where `slope` (≥ 0) is a subgradient of t: where the tool touches a plane whose
   // steepest slope is `slope` (facet contact). Returns radius() for slopes beyond the last segment.
   double RhoAtSlope(double slope) const;
+  // The radius where the profile reaches height h above the tip: the cutting radius at an axial
+  // depth h (radius() once h is at or above the rim). Half the effective diameter.
+  double RhoAtHeight(double h) const;
 
   // The profile of this tool grown by a sphere of radius s ≥ 0 (Minkowski sum), with the tip
   // reference unchanged: a tool driven with it stays s away from the part (stock to leave).
@@ -75,19 +80,34 @@ class Profile {
 
 enum class CutterKind { kFlat, kBall, kBull, kVee, kTaperBall };
 
+// A cutter: its cutting profile, and what carries it. Above the flutes (tip + fluteLengthMm) the
+// tool does not cut: a shank of shankDiameterMm up to the holder face (tip + reachMm), then the
+// holder of holderDiameterMm. Material there is a collision. Lengths left at +∞ are not known,
+// and what depends on them is not checked (reports say so).
 struct Cutter {
   CutterKind kind = CutterKind::kBall;
   double diameterMm = 6;
   double cornerRadiusMm = 0;  // bull
   double angleDeg = 0;        // vee: included angle; taperball: half-angle per side
   double tipDiameterMm = 0;   // vee: flat tip; taperball: ball diameter
+  int flutes = 2;             // for chip load (feed per tooth)
+  double fluteLengthMm = std::numeric_limits<double>::infinity();
+  double shankDiameterMm = 0;  // 0: the cutting diameter
+  double reachMm = std::numeric_limits<double>::infinity();  // tip to holder face
+  double holderDiameterMm = 0;  // 0: no holder given
   Profile profile;
 
   double radius() const { return 0.5 * diameterMm; }
-  std::string Spec() const;  // "ball:6", the form ParseToolSpec reads
+  double shankRadius() const { return 0.5 * (shankDiameterMm > 0 ? shankDiameterMm : diameterMm); }
+  bool HasShank() const { return std::isfinite(fluteLengthMm); }
+  bool HasHolder() const { return holderDiameterMm > 0 && std::isfinite(reachMm); }
+  std::string Spec() const;  // the form ParseToolSpec reads: "ball:6", "bull:10:1,flutes=4,flute=22"
 };
 
-// Tool specs on the command line: `flat:D`, `ball:D` (D = diameter in mm).
+// Tool specs on the command line: KIND:D[:A[:B]][,key=value...], lengths in mm, angles in degrees.
+//   flat:D   ball:D   bull:D:CORNER_RADIUS   vee:D:INCLUDED_ANGLE[:TIP_DIAMETER]
+//   taperball:D:HALF_ANGLE:BALL_DIAMETER
+// Keys: flutes=N, flute=LENGTH, shank=DIAMETER, reach=LENGTH (tip to holder), holder=DIAMETER.
 gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec);
 
 Cutter MakeFlat(double diameterMm);

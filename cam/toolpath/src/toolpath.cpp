@@ -94,6 +94,26 @@ double ArcLength(const Point3& from, const Arc& a) {
   return std::hypot(r * ArcSweep(from, a), e.w - s.w);
 }
 
+std::vector<Point3> ArcPoints(const Point3& from, const Arc& a, double sagittaMm, int maxChords) {
+  const double sweep = ArcSweep(from, a);
+  const PlaneCoords s = ToPlane(from, a.plane), e = ToPlane(a.to, a.plane), c = ToPlane(a.center, a.plane);
+  const double r = std::hypot(s.u - c.u, s.v - c.v);
+  const double maxStep = r > sagittaMm ? 2 * std::acos(1 - sagittaMm / r) : sweep;
+  const double want = std::ceil(sweep / std::max(maxStep, 1e-9));
+  const int n = std::clamp(static_cast<int>(std::min(want, 2e9)), 1, std::max(1, maxChords));
+  const double a0 = std::atan2(s.v - c.v, s.u - c.u);
+  const double dir = a.clockwise ? -1 : 1;
+  std::vector<Point3> out;
+  out.reserve(static_cast<size_t>(n));
+  for (int k = 1; k < n; ++k) {
+    const double t = static_cast<double>(k) / n;
+    const double ang = a0 + dir * sweep * t;
+    out.push_back(FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), s.w + (e.w - s.w) * t, a.plane));
+  }
+  out.push_back(a.to);
+  return out;
+}
+
 void Toolpath::Add(Move m, int32_t line) {
   if (line >= 0 || !lines_.empty()) {
     lines_.resize(moves_.size(), -1);

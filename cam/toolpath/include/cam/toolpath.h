@@ -118,6 +118,12 @@ double ArcLength(const Point3& from, const Arc& a);
 // Sweep angle of an arc (radians, > 0) from `from`, measured in its plane and direction.
 double ArcSweep(const Point3& from, const Arc& a);
 
+// The arc as chords whose sagitta (in-plane distance from chord to arc) is at most `sagittaMm`:
+// the end points of the chords after `from`, the last one exactly `a.to`. A chord of angle θ on
+// radius r sags r(1 − cos(θ/2)); the axis coordinate moves linearly with the angle (helix), so
+// every chord point lies on the helix. At most `maxChords` chords (then the sagitta is larger).
+std::vector<Point3> ArcPoints(const Point3& from, const Arc& a, double sagittaMm, int maxChords = 1 << 22);
+
 struct ToolpathStats {
   int64_t moves = 0;
   int64_t rapids = 0, feeds = 0, arcs = 0;
