@@ -16,6 +16,7 @@
 #include "gbuf/mesh_io.h"
 #include "gbuf/rasterize.h"
 #include "pipeline.h"
+#include "verify_job.h"
 #include "machine_file.h"
 #include "postproc/dialect.h"
 #include "postproc/gcode_reader.h"
@@ -341,6 +342,111 @@ int RunPost(const PostArgs& a) {
   std::printf("post      read %d lines (%zu moves) of %s as %s; wrote %zu lines as %s%s -> %s\n", read->lines,
               read->toolpath.size(), a.program.c_str(), from->name.c_str(), prog->lines.size(), dialect.c_str(),
               machine ? (" for " + machine->name).c_str() : "", a.out.c_str());
+  return 0;
+}
+
+int RunVerify(const VerifyArgs& a) {
+  if (a.out.empty()) return Fail("--out DIR is required");
+  VerifyJob job;
+  job.programPath = a.program;
+  if (!postproc::FindDialect(a.from)) return Fail("unknown --from dialect '" + a.from + "' (" + postproc::DialectList() + ")");
+  job.from = a.from;
+  auto stock = ParseStockSpec(a.stock);
+  if (!stock) return Fail(stock.status());
+  job.stock = *stock;
+  job.stockFloorZ = a.stockFloor;
+  if (a.tools.empty()) return Fail("--tool SPEC is required (repeat N=SPEC for each tool number the program uses)");
+  for (const std::string& t : a.tools)
+    if (auto s = AddToolArg(t, job.tools); !s.ok()) return Fail(s);
+  if (a.pitchMm != 0 || job.stock.kind != StockSpec::Kind::kSaved)
+    if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
+  job.pitchMm = a.pitchMm;
+  if (!(a.gougeTol >= 0) || !std::isfinite(a.gougeTol)) return Fail("--gouge-tol must be >= 0 mm");
+  job.gougeTolMm = a.gougeTol;
+  std::optional<postproc::Machine> machine;
+  if (auto s = ResolveTarget(a.dialect, a.machine, job.dialect, machine); !s.ok()) return Fail(s);
+  job.machine = machine ? *machine : *postproc::FindMachine("generic");
+  if (!a.start.empty()) {
+    double v[3];
+    std::string_view rest(a.start);
+    for (int k = 0; k < 3; ++k) {
+      const size_t c = rest.find(',');
+      if ((k < 2) == (c == std::string_view::npos) || !ParseNum(rest.substr(0, c), v[k]))
+        return Fail("--start '" + a.start + "': expected X,Y,Z in mm");
+      if (c != std::string_view::npos) rest.remove_prefix(c + 1);
+    }
+    job.start = cam::Point3{v[0], v[1], v[2]};
+  }
+  if (!a.feedControl.empty()) {
+    cam::FeedControlOptions fc;
+    const size_t eq = a.feedControl.find('=');
+    const std::string kind = a.feedControl.substr(0, eq);
+    if (eq == std::string::npos || (kind != "mrr" && kind != "chip") ||
+        !ParseNum(std::string_view(a.feedControl).substr(eq + 1), fc.value) || !(fc.value > 0))
+      return Fail("--feed-control '" + a.feedControl + "': expected mrr=MM3_PER_MIN or chip=MM (> 0)");
+    fc.target = kind == "mrr" ? cam::FeedTarget::kRemovalRate : cam::FeedTarget::kChipLoad;
+    const double machineMax = std::isfinite(job.machine.maxFeedMmPerMin) ? job.machine.maxFeedMmPerMin : 5000;
+    fc.maxFeedMmPerMin = a.maxFeed.value_or(machineMax);
+    fc.minFeedMmPerMin = a.minFeed.value_or(std::min(10.0, fc.maxFeedMmPerMin));
+    fc.airFeedMmPerMin = a.airFeed.value_or(0);
+    fc.pieceMm = a.pieceMm;
+    if (!(fc.minFeedMmPerMin > 0) || !(fc.maxFeedMmPerMin >= fc.minFeedMmPerMin))
+      return Fail("--min-feed and --max-feed need 0 < min <= max");
+    if (fc.maxFeedMmPerMin > job.machine.maxFeedMmPerMin || fc.airFeedMmPerMin > job.machine.maxFeedMmPerMin)
+      return Fail("--max-feed/--air-feed exceed machine '" + job.machine.name + "' (" +
+                  gbuf::FormatFixed(job.machine.maxFeedMmPerMin, 1) + " mm/min)");
+    if (!(fc.pieceMm >= 0.05)) return Fail("--piece must be >= 0.05 mm");
+    job.feedControl = fc;
+  }
+  if (!a.part.path.empty()) {
+    auto part = Load(a.part);
+    if (!part) return Fail(part.status());
+    job.part = std::move(part).value();
+  }
+  job.outDir = a.out;
+  Progress pr = Progress::ForTerminal();
+  auto r = app::RunVerify(job, pr);
+  if (!r) return Fail(r.status());
+  const VerifyRun& v = r->program;
+  for (const auto& w : v.warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.program.c_str(), w.c_str());
+  std::printf("program   %s: %d lines, %zu moves (read as %s)\n", a.program.c_str(), v.lines, v.toolpath.size(), a.from.c_str());
+  std::printf("stock     %s on %d x %d px at %s mm; %s mm^3 removed\n", a.stock.c_str(), r->grid.nx, r->grid.ny,
+              gbuf::FormatFixed(r->grid.h, 4).c_str(), gbuf::FormatFixed(v.sim.removedMm3, 1).c_str());
+  if (v.hasPart)
+    std::printf("deviation max gouge %s mm at (%s, %s) (%lld px beyond %s mm, %zu regions), leftover max %s / p95 %s mm\n",
+                gbuf::FormatFixed(v.deviation.maxGougeMm, 4).c_str(), gbuf::FormatFixed(v.deviation.gougeX, 3).c_str(),
+                gbuf::FormatFixed(v.deviation.gougeY, 3).c_str(), static_cast<long long>(v.deviation.gougePixels),
+                gbuf::FormatFixed(job.gougeTolMm, 4).c_str(), v.gouges.size(),
+                gbuf::FormatFixed(v.deviation.maxLeftoverMm, 4).c_str(), gbuf::FormatFixed(v.deviation.p95LeftoverMm, 4).c_str());
+  if (!r->machineCheck.empty())
+    std::printf("warning   machine '%s': %s\n", job.machine.name.c_str(), r->machineCheck.c_str());
+  if (r->stockBelowPartPixels > 0)
+    std::printf("warning   the stock lacks material the part needs on %lld px before any cut\n",
+                static_cast<long long>(r->stockBelowPartPixels));
+  std::printf("time      %s s planned (%s, %d-block look-ahead), %s s at length/feed\n",
+              gbuf::FormatFixed(v.time.totalS, 1).c_str(), job.machine.name.c_str(), job.machine.lookaheadBlocks,
+              gbuf::FormatFixed(v.time.naiveS, 1).c_str());
+  for (size_t k = 0; k < v.sim.collisions.size() && k < 10; ++k) {
+    const cam::Collision& c = v.sim.collisions[k];
+    std::printf("collision %s: line %d (move %lld) at (%s, %s), %s mm into material\n", cam::CollisionKindName(c.kind),
+                c.line, static_cast<long long>(c.move), gbuf::FormatFixed(c.x, 3).c_str(), gbuf::FormatFixed(c.y, 3).c_str(),
+                gbuf::FormatFixed(c.depthMm, 4).c_str());
+  }
+  if (v.sim.collisions.size() > 10)
+    std::printf("collision ... %zu more in report.json\n", v.sim.collisions.size() - 10);
+  if (r->rescheduled) {
+    const VerifyRun& w = *r->rescheduled;
+    std::printf("feed      rescheduled -> %s: load within 15%% of target on %s%% of cutting time (as programmed %s%%); "
+                "%s s planned\n",
+                r->outputs.files.at("rescheduled").c_str(), gbuf::FormatFixed(100 * w.adherenceFine->Fraction(), 1).c_str(),
+                gbuf::FormatFixed(100 * v.adherenceFine->Fraction(), 1).c_str(), gbuf::FormatFixed(w.time.totalS, 1).c_str());
+  }
+  for (const auto& [role, path] : r->outputs.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
+  if (v.Failed()) {
+    std::fprintf(stderr, "gbcam: verification failed: %zu collisions, %lld px gouged beyond %s mm\n", v.sim.collisions.size(),
+                 static_cast<long long>(v.deviation.gougePixels), gbuf::FormatFixed(job.gougeTolMm, 4).c_str());
+    return 3;
+  }
   return 0;
 }
 

@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "gbuf/mesh.h"
 
@@ -78,6 +79,24 @@ struct PostArgs {
   bool inch = false;
 };
 int RunPost(const PostArgs& a);
+
+struct VerifyArgs {
+  std::string program;
+  std::string from = "linuxcnc";
+  PartArgs part;                     // path optional: without a part, no deviation
+  std::string stock;
+  std::optional<double> stockFloor;
+  std::vector<std::string> tools;    // SPEC or N=SPEC
+  double pitchMm = 0;
+  double gougeTol = 0.01;
+  std::string machine, dialect;
+  std::string feedControl;           // mrr=V or chip=F
+  std::optional<double> minFeed, maxFeed, airFeed;
+  double pieceMm = 1.0;
+  std::string start;                 // X,Y,Z
+  std::string out;
+};
+int RunVerify(const VerifyArgs& a);
 
 int RunInfo(const PartArgs& a);
 int RunErrors();

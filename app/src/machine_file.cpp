@@ -73,6 +73,23 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
       GBUF_RETURN_IF_ERROR(Number(path, v, key, m.minRpm));
     } else if (key == "accel_mm_per_s2") {
       GBUF_RETURN_IF_ERROR(Number(path, v, key, m.accelMmPerS2));
+    } else if (key == "accel_z_mm_per_s2") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.accelZMmPerS2));
+      if (!(m.accelZMmPerS2 > 0)) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be > 0", At(path, v));
+    } else if (key == "junction_deviation_mm") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.junctionDeviationMm));
+      if (!(m.junctionDeviationMm >= 0)) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be >= 0", At(path, v));
+    } else if (key == "arc_tolerance_mm") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.arcToleranceMm));
+      if (!(m.arcToleranceMm > 0)) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be > 0", At(path, v));
+    } else if (key == "tool_change_s") {
+      GBUF_RETURN_IF_ERROR(Number(path, v, key, m.toolChangeS));
+      if (!(m.toolChangeS >= 0)) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be >= 0", At(path, v));
+    } else if (key == "lookahead_blocks") {
+      const std::optional<int64_t> n = v.value<int64_t>();
+      if (!n || *n < 1 || *n > 100000)
+        return Status(ErrorCode::kInvalidArgument, "'lookahead_blocks' must be a whole number in [1, 100000]", At(path, v));
+      m.lookaheadBlocks = static_cast<int>(*n);
     } else if (key == "arcs" || key == "canned_cycles" || key == "mist_coolant") {
       const std::optional<bool> b = v.value<bool>();
       if (!b) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be true or false", At(path, v));
@@ -95,7 +112,8 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
     } else {
       return Status(ErrorCode::kInvalidArgument,
                     "unknown key '" + key + "' (name, description, dialect, travel, max_feed_mm_per_min, "
-                    "rapid_mm_per_min, max_rpm, min_rpm, accel_mm_per_s2, arcs, canned_cycles, mist_coolant)",
+                    "rapid_mm_per_min, max_rpm, min_rpm, accel_mm_per_s2, accel_z_mm_per_s2, junction_deviation_mm, "
+                    "arc_tolerance_mm, lookahead_blocks, tool_change_s, arcs, canned_cycles, mist_coolant)",
                     At(path, v));
     }
   }

@@ -83,6 +83,29 @@ int main(int argc, char** argv) {
   pp->add_option("--out", post.out, "Program to write (replaced atomically)")->required();
   pp->add_flag("--inch", post.inch, "Write G20 (inch) instead of G21 (mm)");
 
+  app::VerifyArgs ver;
+  auto* v = cli.add_subcommand("verify", "Simulate any G-code program on a stock: gouges, leftover, tool load per move, collisions, cycle time, feed-rate control");
+  v->add_option("program", ver.program, "G-code program to verify (read strictly, as --from reads it)")->required();
+  v->add_option("--from", ver.from, "Dialect the program was written for (default linuxcnc)");
+  v->add_option("--part", ver.part.path, "The part the program should make (STL/OBJ/OFF/PLY): deviation = machined - part");
+  v->add_option("--up", ver.part.up, "Up axis of the part file: z (default) or y");
+  v->add_option("--scale", ver.part.scale, "Scale of the part (after --up)");
+  v->add_option("--fit", ver.part.fitMm, "Scale the part so its largest extent is this many mm");
+  v->add_option("--stock", ver.stock, "box:X0,Y0,Z0,X1,Y1,Z1 (corners, mm), a mesh (a casting: its top), or a saved stock.exr (from an earlier verify or mill)")->required();
+  v->add_option("--stock-floor", ver.stockFloor, "Bottom of the stock, mm (default: the box's Z0, the mesh's lowest z; none for a saved stock)");
+  v->add_option("--tool", ver.tools, "Tool: SPEC for every tool, or N=SPEC for tool N (repeat). SPEC: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D, then ,flutes=N ,flute=L ,shank=D ,reach=L ,holder=D")->required();
+  v->add_option("--pitch", ver.pitchMm, "Verification pixel pitch, mm (required unless the stock is a saved .exr)");
+  v->add_option("--gouge-tol", ver.gougeTol, "Deviation below the part tolerated before it counts as a gouge, mm (default 0.01)");
+  v->add_option("--machine", ver.machine, "Machine profile for limits and the cycle-time planner (acceleration, junction deviation, look-ahead): haas-vf2, cnc3018, generic (default), or a TOML file");
+  v->add_option("--dialect", ver.dialect, "Dialect of the rescheduled program (default: the machine's)");
+  v->add_option("--feed-control", ver.feedControl, "Reschedule feeds for a target load: mrr=MM3_PER_MIN or chip=MM (max chip thickness); writes and verifies rescheduled.*");
+  v->add_option("--min-feed", ver.minFeed, "Lowest feed feed control may use, mm/min (default 10)");
+  v->add_option("--max-feed", ver.maxFeed, "Highest cutting feed, mm/min (default: the machine's, else 5000)");
+  v->add_option("--air-feed", ver.airFeed, "Feed where the tool cuts nothing, mm/min (default: --max-feed)");
+  v->add_option("--piece", ver.pieceMm, "Longest piece feed control splits moves into, mm (default 1)");
+  v->add_option("--start", ver.start, "X,Y,Z where the tool is when the program starts (default: where the program first puts each axis)");
+  v->add_option("--out", ver.out, "Output folder: report.json, deviation.png, machined.png, stock.exr, loads.csv, load.svg")->required();
+
   app::PartArgs info;
   auto* i = cli.add_subcommand("info", "Read a mesh and report its topology (triangles, holes, defects)");
   AddPart(i, info);
@@ -105,5 +128,6 @@ int main(int argc, char** argv) {
   if (d->parsed()) return app::RunDemo(demo);
   if (i->parsed()) return app::RunInfo(info);
   if (pp->parsed()) return app::RunPost(post);
+  if (v->parsed()) return app::RunVerify(ver);
   return app::RunErrors();
 }

@@ -36,27 +36,6 @@ void Progress::Done(double seconds) {
 
 namespace {
 
-class Stopwatch {
- public:
-  double Seconds() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
-  }
-
- private:
-  std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
-};
-
-// Runs one stage: progress line, timing entry.
-template <class F>
-auto Timed(MillOutcome& out, Progress& pr, const std::string& key, const std::string& what, F&& f) {
-  pr.Stage(what);
-  Stopwatch sw;
-  auto r = f();
-  const double s = sw.Seconds();
-  pr.Done(s);
-  out.timings.emplace_back(key, s);
-  return r;
-}
 
 Status EnsureDir(const std::string& dir) {
   std::error_code ec;
@@ -264,8 +243,9 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
     GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(stock, gbuf::kNoHit),
                                            file("machined_png", "machined.png")));
     const double range = std::max({-out.deviation.maxGougeMm, out.deviation.p95LeftoverMm, 0.005});
-    GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ColorizeDeviation(dev, range, &stock, gbuf::kNoHit),
-                                           file("deviation_png", "deviation.png")));
+    GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
+        gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(dev, range, &stock, gbuf::kNoHit), range, "deviation mm"),
+        file("deviation_png", "deviation.png")));
     out.deviationRangeMm = range;
     GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(stock, "stock", file("stock_exr", "stock.exr")));
     return {};

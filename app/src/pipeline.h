@@ -2,6 +2,7 @@
 // write). Every output goes through a temporary file and a rename.
 #pragma once
 
+#include <chrono>
 #include <map>
 #include <optional>
 #include <string>
@@ -30,6 +31,28 @@ class Progress {
  private:
   bool enabled_;
 };
+
+class Stopwatch {
+ public:
+  double Seconds() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
+};
+
+// Runs one stage: progress line, timing entry in `out.timings`.
+template <class Out, class F>
+auto Timed(Out& out, Progress& pr, const std::string& key, const std::string& what, F&& f) {
+  pr.Stage(what);
+  Stopwatch sw;
+  auto r = f();
+  const double s = sw.Seconds();
+  pr.Done(s);
+  out.timings.emplace_back(key, s);
+  return r;
+}
 
 struct Part {
   std::string source;  // file path or "built-in demo relief"

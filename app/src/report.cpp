@@ -2,6 +2,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pipeline.h"
+#include "verify_job.h"
 
 namespace app {
 
@@ -98,6 +99,179 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
         {"below_p99_mm", out.clBelowP99Mm}}},
       {"path_chord_tolerance_mm", job.chordTolMm},
       {"simplification_tolerance_mm", job.simplifyTolMm}};
+  Json t = Json::object();
+  double total = 0;
+  for (const auto& [k, v] : out.timings) {
+    t[k] = v;
+    total += v;
+  }
+  t["total"] = total;
+  j["timings_s"] = t;
+  Json o = Json::object();
+  for (const auto& [k, v] : out.outputs.files) o[k] = v;
+  j["outputs"] = o;
+  return j.dump(2) + "\n";
+}
+
+namespace {
+
+Json DeviationJson(const cam::DeviationStats& d) {
+  return Json{{"pixels_compared", d.pixels},       {"max_gouge_mm", d.maxGougeMm},
+              {"max_gouge_at", {d.gougeX, d.gougeY}}, {"gouge_pixels", d.gougePixels},
+              {"max_leftover_mm", d.maxLeftoverMm}, {"p95_leftover_mm", d.p95LeftoverMm},
+              {"mean_leftover_mm", d.meanLeftoverMm}};
+}
+
+Json ToolJson(int number, const cam::Cutter& c) {
+  return Json{{"number", number},
+              {"spec", c.Spec()},
+              {"diameter_mm", c.diameterMm},
+              {"flutes", c.flutes},
+              {"flute_length_mm", c.HasShank() ? Json(c.fluteLengthMm) : Json(nullptr)},
+              {"shank_diameter_mm", 2 * c.shankRadius()},
+              {"reach_mm", std::isfinite(c.reachMm) ? Json(c.reachMm) : Json(nullptr)},
+              {"holder_diameter_mm", c.HasHolder() ? Json(c.holderDiameterMm) : Json(nullptr)}};
+}
+
+// The figures of one verified program.
+Json RunJson(const VerifyJob& job, const VerifyRun& r) {
+  Json j;
+  const cam::ToolpathStats st = r.toolpath.Stats(job.machine.rapidMmPerMin);
+  j["program"] = {{"path", r.path}, {"lines", r.lines}, {"moves", st.moves}, {"feed_length_mm", st.feedLengthMm},
+                  {"rapid_length_mm", st.rapidLengthMm}, {"warnings", r.warnings}};
+  j["passed"] = !r.Failed();
+  if (r.hasPart) {
+    j["max_gouge_mm"] = r.deviation.maxGougeMm;
+    j["max_leftover_mm"] = r.deviation.maxLeftoverMm;
+    j["p95_leftover_mm"] = r.deviation.p95LeftoverMm;
+  } else {
+    j["max_gouge_mm"] = nullptr;
+    j["max_leftover_mm"] = nullptr;
+    j["p95_leftover_mm"] = nullptr;
+  }
+  j["removed_volume_mm3"] = r.sim.removedMm3;
+  j["cycle_time_s"] = r.time.totalS;
+  j["naive_cycle_time_s"] = r.time.naiveS;
+  Json cols = Json::array();
+  for (const cam::Collision& c : r.sim.collisions)
+    cols.push_back({{"kind", cam::CollisionKindName(c.kind)}, {"move", c.move}, {"line", c.line},
+                    {"at", {c.x, c.y}}, {"depth_mm", c.depthMm}});
+  j["collisions"] = cols;
+  j["shank_checked"] = r.sim.shankChecked;
+  j["holder_checked"] = r.sim.holderChecked;
+  if (r.hasPart) {
+    j["deviation"] = DeviationJson(r.deviation);
+    j["deviation"]["gouge_tolerance_mm"] = job.gougeTolMm;
+    Json gs = Json::array();
+    for (const cam::Gouge& g : r.gouges)
+      gs.push_back({{"depth_mm", g.depthMm},
+                    {"at", {g.x, g.y}},
+                    {"pixels", g.pixels},
+                    {"bbox", {g.x0, g.y0, g.x1, g.y1}},
+                    {"move", g.move},
+                    {"line", g.move >= 0 ? r.toolpath.line(static_cast<size_t>(g.move)) : -1}});
+    j["gouges"] = gs;
+  }
+  Json ops = Json::array();
+  for (const cam::Operation& o : r.sim.operations) {
+    Json oj = {{"tool", o.tool},         {"tool_spec", o.toolSpec},         {"first_line", o.firstLine},
+               {"moves", o.endMove - o.firstMove}, {"removed_volume_mm3", o.removedMm3},
+               {"cutting_time_s", o.cuttingTimeS}, {"feed_time_s", o.feedTimeS}, {"max_mrr_mm3_per_min", o.maxMrrMm3PerMin}};
+    if (o.deviation) oj["deviation_after"] = DeviationJson(*o.deviation);
+    ops.push_back(oj);
+  }
+  j["operations"] = ops;
+  double maxMrr = 0, maxChip = 0, maxAp = 0, maxAe = 0, cutTime = 0;
+  for (const cam::MoveLoad& L : r.sim.moves) {
+    maxMrr = std::max(maxMrr, L.mrrMm3PerMin);
+    maxChip = std::max(maxChip, L.chipThicknessMm);
+    maxAp = std::max(maxAp, L.axialDepthMm);
+    maxAe = std::max(maxAe, L.radialWidthMm);
+    if (L.removedMm3 > 0 && !L.rapid) cutTime += L.timeS;
+  }
+  j["load"] = {{"max_mrr_mm3_per_min", maxMrr},
+               {"max_chip_thickness_mm", maxChip},
+               {"max_axial_depth_mm", maxAp},
+               {"max_radial_width_mm", maxAe},
+               {"cutting_time_nominal_s", cutTime},
+               {"per_move", "loads.csv"}};
+  j["cycle"] = {{"planned_s", r.time.totalS},
+                {"naive_s", r.time.naiveS},
+                {"planned_over_naive", r.time.naiveS > 0 ? r.time.totalS / r.time.naiveS : 1.0},
+                {"planner_blocks", r.time.blocks},
+                {"peak_speed_mm_per_s", r.time.peakMmPerS}};
+  j["sweep"] = {{"segments", r.sim.segments}, {"envelope_evaluations", r.sim.pixelUpdates},
+                {"arc_sagitta_mm", r.sim.maxSagittaMm}};
+  if (r.adherence)
+    j["load_on_target"] = {{"tolerance", 0.15},
+                           {"cutting_time_s", r.adherence->cuttingTimeS},
+                           {"fraction_per_move", r.adherence->Fraction()},
+                           {"fraction_fine", r.adherenceFine ? r.adherenceFine->Fraction() : 0.0}};
+  return j;
+}
+
+}  // namespace
+
+std::string VerifyReportJson(const VerifyJob& job, const VerifyOutcome& out) {
+  Json j;
+  j["gbcam_version"] = GBCAM_VERSION;
+  j["command"] = "verify";
+  const Json run = RunJson(job, out.program);
+  // The headline figures first, as scripts read them.
+  for (const char* k : {"passed", "max_gouge_mm", "max_leftover_mm", "p95_leftover_mm", "removed_volume_mm3",
+                        "cycle_time_s", "naive_cycle_time_s", "collisions"})
+    j[k] = run[k];
+  j["sign_convention"] = "deviation = machined - part: max_gouge_mm <= 0 is the deepest cut below the part";
+  j["program"] = run["program"];
+  j["program"]["read_as"] = job.from;
+  j["stock"] = {{"spec", job.stock.text},
+                {"grid", {{"x0", out.grid.x0}, {"y0", out.grid.y0}, {"pitch_mm", out.grid.h}, {"nx", out.grid.nx}, {"ny", out.grid.ny}}},
+                {"floor_z", std::isfinite(out.floorZ) ? Json(out.floorZ) : Json(nullptr)},
+                {"volume_mm3", out.stockVolumeMm3},
+                {"below_part_pixels", out.stockBelowPartPixels},
+                {"part_outside_stock_pixels", out.partOutsideStockPixels}};
+  if (job.part)
+    j["part"] = {{"source", job.part->source}, {"triangles", job.part->stats.triangles}, {"warnings", job.part->warnings}};
+  else
+    j["part"] = nullptr;
+  Json tools = Json::array();
+  if (job.tools.fallback) tools.push_back(ToolJson(0, *job.tools.fallback));
+  for (const auto& [n, c] : job.tools.tools) tools.push_back(ToolJson(n, c));
+  j["tools"] = tools;
+  const postproc::Machine& m = job.machine;
+  j["machine"] = {{"name", m.name},
+                  {"rapid_mm_per_min", m.rapidMmPerMin},
+                  {"accel_mm_per_s2", m.accelMmPerS2},
+                  {"accel_z_mm_per_s2", m.accelZMmPerS2 > 0 ? m.accelZMmPerS2 : m.accelMmPerS2},
+                  {"junction_deviation_mm", m.junctionDeviationMm},
+                  {"arc_tolerance_mm", m.arcToleranceMm},
+                  {"lookahead_blocks", m.lookaheadBlocks},
+                  {"tool_change_s", m.toolChangeS},
+                  {"limits_exceeded", out.machineCheck.empty() ? Json(nullptr) : Json(out.machineCheck)}};
+  for (const char* k : {"shank_checked", "holder_checked", "deviation", "gouges", "operations", "load", "cycle", "sweep",
+                        "load_on_target"})
+    if (run.contains(k)) j[k] = run[k];
+  j["accuracy"] = {
+      {"sweep", "exact lower envelope of the swept tool at every pixel centre (closed forms for ball and flat, "
+                "golden section to 1e-10 of the segment otherwise); arcs as chords of sagitta <= arc_sagitta_mm"},
+      {"pixel_pitch_mm", out.grid.h},
+      {"note", "figures are at pixel centres: a feature narrower than the pitch can fall between them"}};
+  if (out.rescheduled) {
+    const cam::FeedControlOptions& o = *job.feedControl;
+    j["feed_control"] = {
+        {"target", o.target == cam::FeedTarget::kRemovalRate ? "removal_rate_mm3_per_min" : "chip_thickness_mm"},
+        {"value", o.value},
+        {"min_feed_mm_per_min", o.minFeedMmPerMin},
+        {"max_feed_mm_per_min", o.maxFeedMmPerMin},
+        {"air_feed_mm_per_min", o.airFeedMmPerMin > 0 ? o.airFeedMmPerMin : o.maxFeedMmPerMin},
+        {"piece_mm", o.pieceMm},
+        {"pieces", out.feedControl.piecesScheduled},
+        {"pieces_in_air", out.feedControl.inAir},
+        {"pieces_clamped_low", out.feedControl.clampedLow},
+        {"pieces_clamped_high", out.feedControl.clampedHigh},
+        {"on_target_as_programmed", run.contains("load_on_target") ? run["load_on_target"] : Json(nullptr)},
+        {"rescheduled", RunJson(job, *out.rescheduled)}};
+  }
   Json t = Json::object();
   double total = 0;
   for (const auto& [k, v] : out.timings) {

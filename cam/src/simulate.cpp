@@ -180,7 +180,7 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
           if (!(d > 0)) continue;
           row[i] = env;
           if (own) own[i] = mv;
-          rec.vol += d;
+          rec.vol += std::max(0.0, std::max(env + d, opt.floorZ) - std::max(env, opt.floorZ));
           if (d > opt.cutTolMm) {
             const double off = (px - s.a.x()) * nx + (py - s.a.y()) * ny;
             rec.offMin = std::min(rec.offMin, off);

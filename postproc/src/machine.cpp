@@ -17,7 +17,7 @@ std::vector<Machine> Make() {
   {
     Machine m;
     m.name = "generic";
-    m.description = "no limits (the default)";
+    m.description = "no limits (the default); planner: LinuxCNC-like, 50-block look-ahead, 500 mm/s^2";
     v.push_back(m);
   }
   {
@@ -34,6 +34,7 @@ std::vector<Machine> Make() {
     m.rapidMmPerMin = 25400;
     m.maxRpm = 8100;
     m.accelMmPerS2 = 3000;
+    m.toolChangeS = 4;  // published chip-to-chip time 2.8 s, plus the approach
     v.push_back(m);
   }
   {
@@ -49,6 +50,8 @@ std::vector<Machine> Make() {
     m.rapidMmPerMin = 1000;
     m.maxRpm = 10000;
     m.accelMmPerS2 = 100;
+    m.lookaheadBlocks = 16;  // grbl's planner buffer
+    m.toolChangeS = 30;      // a person changes the bit
     v.push_back(m);
   }
   return v;

@@ -108,7 +108,7 @@ TEST(Cli, VersionAndHelpOnEverySubcommand) {
   const Result v = RunCmd("--version");
   EXPECT_EQ(v.rc, 0);
   EXPECT_NE(v.out.find("gbcam 0.1.0"), std::string::npos);
-  for (const char* sub : {"", "gbuffer", "cl", "mill", "demo", "post", "info", "errors"}) {
+  for (const char* sub : {"", "gbuffer", "cl", "mill", "demo", "post", "verify", "info", "errors"}) {
     const Result h = RunCmd(std::string(sub) + " --help");
     EXPECT_EQ(h.rc, 0) << sub;
     EXPECT_NE(h.out.find("Usage"), std::string::npos) << sub;

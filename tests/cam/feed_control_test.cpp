@@ -70,7 +70,9 @@ TEST(FeedControl, RemovalRateStaysOnTarget) {
   // The path is the same: the same material goes, the stock ends the same.
   EXPECT_NEAR(after.removedMm3, before.removedMm3, 1e-9 * before.removedMm3);
   for (size_t i = 0; i < a.values().size(); ++i) {
-    if (a.values()[i] != b.values()[i]) ASSERT_NEAR(a.values()[i], b.values()[i], 1e-9);  // pieces: rounding
+    if (a.values()[i] != b.values()[i]) {
+      ASSERT_NEAR(a.values()[i], b.values()[i], 1e-9);  // pieces: rounding
+    }
   }
   // On target, measured on the new program's own moves...
   const cam::Adherence ad = cam::MeasureAdherence(after.moves, cam::FeedTarget::kRemovalRate, target, 0.15);

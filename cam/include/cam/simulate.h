@@ -22,6 +22,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -89,6 +90,9 @@ struct SimOptions {
   double rapidMmPerMin = 5000;     // for the nominal time of rapids
   double collisionTolMm = 1e-4;    // material deeper than this into shank, holder or a rapid
   double cutTolMm = 1e-6;          // a pixel lowered by less is not counted as cut
+  // The stock's bottom: material is counted between it and the top (a cut below it goes through
+  // the stock into the fixture, and removes nothing more).
+  double floorZ = -std::numeric_limits<double>::infinity();
   // Deviation after each operation, when set.
   const gbuf::Raster<double>* part = nullptr;
   Region region{-1e300, -1e300, 1e300, 1e300};

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 
 #include "gbuf/raster.h"
 
@@ -29,5 +30,15 @@ Rgb8 DivergingColor(double v, double range, Rgb8 none = {40, 44, 52});
 // Colours a signed plane with DivergingColor, shading it lightly by `shadeZ` when given.
 Raster<Rgb8> ColorizeDeviation(const Raster<double>& dev, double range,
                                const Raster<double>* shadeZ = nullptr, double empty = 0);
+
+// Text in a 5 × 7 pixel font (digits, lower-case letters, space and . - + : / ( ) % =), `scale`
+// pixels per font pixel, top-left corner at picture column x, row y counted from the top (the
+// picture's +Y up, as the writers store it). Characters outside the font are drawn as boxes.
+void DrawText(Raster<Rgb8>& img, int x, int y, const std::string& text, Rgb8 color, int scale = 1);
+int TextWidth(const std::string& text, int scale = 1);
+
+// The deviation picture with its legend: a strip on the right with the colour bar from −range
+// (gouge, bottom) to +range (leftover, top), ticks labelled in mm, and `title` above it.
+Raster<Rgb8> WithDeviationLegend(const Raster<Rgb8>& img, double range, const std::string& title);
 
 }  // namespace gbuf

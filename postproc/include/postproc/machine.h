@@ -28,7 +28,13 @@ struct Machine {
   double rapidMmPerMin = 5000;  // traverse rate, for time estimates
   double maxRpm = std::numeric_limits<double>::infinity();
   double minRpm = 0;            // a spindle that runs at all runs at least this fast
-  double accelMmPerS2 = 500;    // for cycle-time estimates
+  // The planner model of the cycle-time estimate (cam/cycle_time.h).
+  double accelMmPerS2 = 500;        // X and Y
+  double accelZMmPerS2 = 0;         // 0: as X and Y
+  double junctionDeviationMm = 0.01;
+  double arcToleranceMm = 0.002;    // chords of arcs, each a planner block
+  int lookaheadBlocks = 50;         // LinuxCNC's default blend depth; grbl: 16
+  double toolChangeS = 0;
   // Words the controller takes beyond what its dialect says (a control with the option off):
   // without them the post writes chords, expanded cycles, flood coolant.
   bool arcs = true;

@@ -1,0 +1,423 @@
+#include "verify_job.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+
+#include "gbuf/base/number_format.h"
+#include "gbuf/file_io.h"
+#include "gbuf/image_io.h"
+#include "gbuf/image_ops.h"
+#include "gbuf/rasterize.h"
+#include "postproc/gcode_reader.h"
+#include "postproc/gcode_writer.h"
+
+namespace app {
+
+using gbuf::ErrorCode;
+using gbuf::FormatFixed;
+using gbuf::Raster;
+using gbuf::Status;
+
+namespace {
+
+bool Num(std::string_view s, double& v) {
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  return !s.empty() && ec == std::errc() && p == s.data() + s.size() && std::isfinite(v);
+}
+
+std::string Lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+}  // namespace
+
+gbuf::Expected<StockSpec> ParseStockSpec(const std::string& s) {
+  StockSpec sp;
+  sp.text = s;
+  if (s.rfind("box:", 0) == 0) {
+    std::string_view rest(s);
+    rest.remove_prefix(4);
+    int n = 0;
+    while (n < 6) {
+      const size_t c = rest.find(',');
+      if (!Num(rest.substr(0, c), sp.box[n]))
+        return Status(ErrorCode::kInvalidArgument, "--stock '" + s + "': value " + std::to_string(n + 1) +
+                                                       " is not a number (expected box:X0,Y0,Z0,X1,Y1,Z1 in mm)");
+      ++n;
+      if (c == std::string_view::npos) break;
+      rest.remove_prefix(c + 1);
+    }
+    if (n != 6 || rest.find(',') != std::string_view::npos)
+      return Status(ErrorCode::kInvalidArgument, "--stock '" + s + "': expected six numbers box:X0,Y0,Z0,X1,Y1,Z1 (mm)");
+    for (int a = 0; a < 3; ++a) {
+      if (sp.box[a] > sp.box[a + 3]) std::swap(sp.box[a], sp.box[a + 3]);
+      if (!(sp.box[a + 3] - sp.box[a] > 0) || std::fabs(sp.box[a]) > 1e6 || std::fabs(sp.box[a + 3]) > 1e6)
+        return Status(ErrorCode::kInvalidArgument, "--stock '" + s + "': the box is empty or beyond ±1e6 mm along " +
+                                                       std::string(1, "XYZ"[a]));
+    }
+    sp.kind = StockSpec::Kind::kBox;
+    return sp;
+  }
+  const std::string ext = Lower(std::filesystem::path(s).extension().string());
+  sp.path = s;
+  if (ext == ".exr") {
+    sp.kind = StockSpec::Kind::kSaved;
+  } else if (ext == ".stl" || ext == ".obj" || ext == ".off" || ext == ".ply") {
+    sp.kind = StockSpec::Kind::kMesh;
+  } else {
+    return Status(ErrorCode::kInvalidArgument, "--stock '" + s + "': expected box:X0,Y0,Z0,X1,Y1,Z1, a mesh "
+                                                   "(.stl .obj .off .ply: a casting) or a saved stock (.exr)");
+  }
+  return sp;
+}
+
+Status AddToolArg(const std::string& arg, cam::ToolTable& tools) {
+  const size_t eq = arg.find('=');
+  const size_t colon = arg.find(':');
+  if (eq != std::string::npos && (colon == std::string::npos || eq < colon)) {
+    double n = 0;
+    if (!Num(std::string_view(arg).substr(0, eq), n) || n < 0 || n > 99999 || n != std::floor(n))
+      return {ErrorCode::kInvalidArgument, "--tool '" + arg + "': expected N=SPEC with N a tool number"};
+    auto c = cam::ParseToolSpec(std::string_view(arg).substr(eq + 1));
+    if (!c) return c.status();
+    tools.tools[static_cast<int>(n)] = *c;
+    return {};
+  }
+  auto c = cam::ParseToolSpec(arg);
+  if (!c) return c.status();
+  if (tools.fallback) return {ErrorCode::kInvalidArgument, "--tool '" + arg + "': a second tool without a number (use N=SPEC)"};
+  tools.fallback = *c;
+  return {};
+}
+
+namespace {
+
+cam::Kinematics KinematicsOf(const postproc::Machine& m) {
+  cam::Kinematics k;
+  const double rate = std::isfinite(m.rapidMmPerMin) ? m.rapidMmPerMin : 5000;
+  for (int i = 0; i < 3; ++i) {
+    k.maxRateMmPerMin[i] = rate;
+    k.accelMmPerS2[i] = m.accelMmPerS2;
+  }
+  if (m.accelZMmPerS2 > 0) k.accelMmPerS2[2] = m.accelZMmPerS2;
+  k.junctionDeviationMm = m.junctionDeviationMm;
+  k.arcToleranceMm = m.arcToleranceMm;
+  k.lookahead = m.lookaheadBlocks;
+  k.toolChangeS = m.toolChangeS;
+  return k;
+}
+
+// Reads, simulates, compares and times one program from `stock0`.
+gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string& from, const std::string& path,
+                                        const Raster<double>& stock0,
+                                        const Raster<double>* part, double floorZ, Raster<double>& machined,
+                                        Raster<double>* deviation, Progress& pr,
+                                        std::vector<std::pair<std::string, double>>& timings, const std::string& tag) {
+  VerifyRun run;
+  run.path = path;
+  struct T {
+    std::vector<std::pair<std::string, double>>& timings;
+  } t{timings};
+  auto text = gbuf::ReadFileBytes(path);
+  if (!text) return text.status();
+  postproc::ReaderOptions ro;
+  ro.dialect = postproc::FindDialect(from);
+  ro.start = job.start;
+  auto read = Timed(t, pr, tag + "read", "reading " + path, [&] { return postproc::ReadGcode(*text, path, ro); });
+  if (!read) return read.status();
+  run.toolpath = std::move(read->toolpath);
+  run.lines = read->lines;
+  run.warnings = read->warnings;
+
+  cam::SimOptions so;
+  so.arcChordTolMm = job.arcChordTolMm;
+  so.rapidMmPerMin = job.machine.rapidMmPerMin;
+  so.part = part;
+  so.gougeTolMm = job.gougeTolMm;
+  so.floorZ = floorZ;
+  machined = stock0.Clone();
+  auto sim = Timed(t, pr, tag + "simulate",
+                   "simulating " + std::to_string(run.toolpath.size()) + " moves on " + std::to_string(stock0.grid().nx) +
+                       " x " + std::to_string(stock0.grid().ny) + " px (exact sweep, tool load per move)",
+                   [&] { return cam::Simulate(machined, run.toolpath, job.tools, so); });
+  if (!sim) return sim.status();
+  run.sim = std::move(sim).value();
+  if (part) {
+    run.hasPart = true;
+    Raster<double> dev;
+    run.deviation = cam::MeasureDeviation(machined, *part, so.region, job.gougeTolMm, &dev);
+    run.gouges = cam::FindGouges(dev, &run.sim.owner, job.gougeTolMm, 50);
+    if (deviation) *deviation = std::move(dev);
+  }
+  run.time = Timed(t, pr, tag + "cycle_time", "planning cycle time (" + job.machine.name + ")",
+                   [&] { return cam::PlanCycleTime(run.toolpath, KinematicsOf(job.machine)); });
+  return run;
+}
+
+Status EnsureFolder(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec || !std::filesystem::is_directory(dir))
+    return {ErrorCode::kFileWrite, "cannot create the output folder: " + ec.message(), {dir}};
+  return {};
+}
+
+// loads.csv: one row per motion move.
+std::string LoadsCsv(const VerifyRun& r) {
+  std::string s = "move,line,op,rapid,length_mm,feed_mm_per_min,nominal_s,planned_s,removed_mm3,mrr_mm3_per_min,"
+                  "axial_depth_mm,radial_width_mm,engagement_deg,effective_diameter_mm,chip_thickness_mm,rpm\n";
+  for (const cam::MoveLoad& L : r.sim.moves) {
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "%lld,%d,%d,%d,%.6f,%.3f,%.6f,%.6f,%.6f,%.3f,%.6f,%.6f,%.3f,%.6f,%.6f,%.1f\n",
+                  static_cast<long long>(L.move), L.line, L.op, L.rapid ? 1 : 0, L.lengthMm, L.feedMmPerMin, L.timeS,
+                  r.time.moveS[static_cast<size_t>(L.move)], L.removedMm3, L.mrrMm3PerMin, L.axialDepthMm,
+                  L.radialWidthMm, L.engagementDeg, L.effectiveDiameterMm, L.chipThicknessMm, L.rpm);
+    s += buf;
+  }
+  return s;
+}
+
+// load.svg: removal rate and feed against planned time, for the program and its rescheduled twin.
+std::string LoadSvg(const VerifyRun& a, const VerifyRun* b, const std::optional<cam::FeedControlOptions>& fc) {
+  const double W = 900, left = 80, right = 20, panelH = 190, gap = 60, top = 40;
+  struct Series {
+    std::vector<std::pair<double, double>> mrr, feed;
+    double total = 0;
+  };
+  auto series = [](const VerifyRun& r) {
+    Series s;
+    double t = 0;
+    for (const cam::MoveLoad& L : r.sim.moves) {
+      const double dt = r.time.moveS[static_cast<size_t>(L.move)];
+      if (!L.rapid) {
+        s.mrr.push_back({t, L.mrrMm3PerMin});
+        s.mrr.push_back({t + dt, L.mrrMm3PerMin});
+        s.feed.push_back({t, L.feedMmPerMin});
+        s.feed.push_back({t + dt, L.feedMmPerMin});
+      } else {
+        s.mrr.push_back({t, 0});
+        s.mrr.push_back({t + dt, 0});
+      }
+      t += dt;
+    }
+    s.total = t;
+    return s;
+  };
+  const Series sa = series(a);
+  const Series sb = b ? series(*b) : Series{};
+  double tMax = std::max({sa.total, sb.total, 1e-9}), mrrMax = 1e-9, feedMax = 1e-9;
+  for (const Series* s : {&sa, &sb}) {
+    for (auto& p : s->mrr) mrrMax = std::max(mrrMax, p.second);
+    for (auto& p : s->feed) feedMax = std::max(feedMax, p.second);
+  }
+  if (fc && fc->target == cam::FeedTarget::kRemovalRate) mrrMax = std::max(mrrMax, fc->value * 1.2);
+  std::string out = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"900\" height=\"520\" font-family=\"sans-serif\" font-size=\"12\">\n"
+                    "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  auto poly = [&](const std::vector<std::pair<double, double>>& pts, double y0, double vmax, const char* color) {
+    if (pts.empty()) return;
+    std::string d = "<polyline fill=\"none\" stroke=\"" + std::string(color) + "\" stroke-width=\"1\" points=\"";
+    // At most ~4 points per horizontal pixel: keep each pixel's extremes.
+    const double w = W - left - right;
+    size_t k = 0;
+    while (k < pts.size()) {
+      const int px = static_cast<int>(pts[k].first / tMax * w);
+      double lo = pts[k].second, hi = pts[k].second;
+      size_t e = k;
+      while (e < pts.size() && static_cast<int>(pts[e].first / tMax * w) == px) {
+        lo = std::min(lo, pts[e].second);
+        hi = std::max(hi, pts[e].second);
+        ++e;
+      }
+      for (double v : {pts[k].second, lo, hi, pts[e - 1].second}) {
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%.1f,%.1f ", left + px, y0 + panelH - std::min(v, vmax) / vmax * panelH);
+        d += buf;
+      }
+      k = e;
+    }
+    out += d + "\"/>\n";
+  };
+  auto axes = [&](double y0, double vmax, const std::string& label) {
+    char buf[512];
+    std::snprintf(buf, sizeof buf,
+                  "<rect x=\"%.0f\" y=\"%.0f\" width=\"%.0f\" height=\"%.0f\" fill=\"none\" stroke=\"#888\"/>\n"
+                  "<text x=\"%.0f\" y=\"%.0f\">%s</text>\n<text x=\"%.0f\" y=\"%.0f\" text-anchor=\"end\">%.0f</text>\n"
+                  "<text x=\"%.0f\" y=\"%.0f\" text-anchor=\"end\">0</text>\n",
+                  left, y0, W - left - right, panelH, left, y0 - 6, label.c_str(), left - 4, y0 + 10, vmax, left - 4,
+                  y0 + panelH);
+    out += buf;
+  };
+  const double y1 = top, y2 = top + panelH + gap;
+  axes(y1, mrrMax, "removal rate, mm^3/min (grey: as programmed, blue: rescheduled)");
+  axes(y2, feedMax, "feed, mm/min");
+  poly(sa.mrr, y1, mrrMax, "#999");
+  poly(sa.feed, y2, feedMax, "#999");
+  if (b) {
+    poly(sb.mrr, y1, mrrMax, "#1f5fb4");
+    poly(sb.feed, y2, feedMax, "#1f5fb4");
+  }
+  if (fc && fc->target == cam::FeedTarget::kRemovalRate) {
+    char buf[256];
+    const double y = y1 + panelH - fc->value / mrrMax * panelH;
+    std::snprintf(buf, sizeof buf,
+                  "<line x1=\"%.0f\" x2=\"%.0f\" y1=\"%.1f\" y2=\"%.1f\" stroke=\"#c33\" stroke-dasharray=\"4 3\"/>\n",
+                  left, W - right, y, y);
+    out += buf;
+  }
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "<text x=\"%.0f\" y=\"%.0f\">planned time, s (0 .. %.1f)</text>\n", left,
+                y2 + panelH + 30, tMax);
+  out += buf;
+  return out + "</svg>\n";
+}
+
+}  // namespace
+
+gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
+  VerifyOutcome out;
+  GBUF_RETURN_IF_ERROR(EnsureFolder(job.outDir));
+  auto file = [&](const std::string& role, const std::string& name) {
+    const std::string p = (std::filesystem::path(job.outDir) / name).string();
+    out.outputs.files[role] = p;
+    return p;
+  };
+  if (job.tools.tools.empty() && !job.tools.fallback)
+    return Status(ErrorCode::kInvalidArgument, "--tool SPEC is required (N=SPEC for each tool number)");
+
+  // The stock and its grid.
+  Raster<double> stock0;
+  double floorZ = -std::numeric_limits<double>::infinity();
+  const StockSpec& sp = job.stock;
+  if (sp.kind == StockSpec::Kind::kSaved) {
+    auto s = gbuf::ReadPlaneExr(sp.path, "stock");
+    if (!s) return s.status();
+    if (job.pitchMm > 0 && std::fabs(s->grid().h - job.pitchMm) > 1e-9 * job.pitchMm)
+      return Status(ErrorCode::kInvalidArgument, "saved stock " + sp.path + " has pitch " + FormatFixed(s->grid().h, 6) +
+                                                     " mm; give --pitch " + FormatFixed(s->grid().h, 6) + " or leave it out");
+    stock0 = std::move(s).value();
+  } else {
+    if (!(job.pitchMm > 0)) return Status(ErrorCode::kInvalidArgument, "--pitch MM is required (> 0)");
+    if (sp.kind == StockSpec::Kind::kBox) {
+      const gbuf::Grid g = gbuf::Grid::Covering(sp.box[0], sp.box[1], sp.box[3], sp.box[4], job.pitchMm);
+      GBUF_RETURN_IF_ERROR(g.Validate(int64_t{1} << 28));
+      stock0 = cam::BoxStock(g, sp.box[0], sp.box[1], sp.box[3], sp.box[4], sp.box[5]);
+      floorZ = sp.box[2];
+    } else {
+      auto m = LoadPart(sp.path, gbuf::Placement{});
+      if (!m) return m.status();
+      const gbuf::Bbox3 bb = m->mesh.Bounds();
+      const gbuf::Grid g = gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), job.pitchMm);
+      GBUF_RETURN_IF_ERROR(g.Validate(int64_t{1} << 28));
+      stock0 = std::move(gbuf::RenderMesh(m->mesh, g).depth);
+      floorZ = bb.min.z();
+    }
+  }
+  if (job.stockFloorZ) floorZ = *job.stockFloorZ;
+  out.grid = stock0.grid();
+  out.floorZ = floorZ;
+  {
+    double v = 0;
+    for (double z : stock0.values())
+      if (z != gbuf::kNoHit) v += z - (std::isfinite(floorZ) ? std::min(floorZ, z) : z);
+    out.stockVolumeMm3 = v * out.grid.h * out.grid.h;
+  }
+
+  Raster<double> partDepth;
+  if (job.part) {
+    partDepth = Timed(out, pr, "part", "rendering the part on the stock's grid",
+                      [&] { return std::move(gbuf::RenderMesh(job.part->mesh, out.grid).depth); });
+    for (size_t i = 0; i < partDepth.values().size(); ++i) {
+      const double zp = partDepth.values()[i], zs = stock0.values()[i];
+      if (zp == gbuf::kNoHit) continue;
+      if (zs == gbuf::kNoHit) ++out.partOutsideStockPixels;
+      else if (zs < zp - job.gougeTolMm) ++out.stockBelowPartPixels;
+    }
+  }
+  const Raster<double>* part = job.part ? &partDepth : nullptr;
+
+  Raster<double> machined, deviation;
+  auto run = VerifyProgram(job, job.from, job.programPath, stock0, part, floorZ, machined, &deviation, pr, out.timings, "");
+  if (!run) return run.status();
+  out.program = std::move(run).value();
+  if (Status mc = postproc::CheckMachine(out.program.toolpath, job.machine); !mc.ok()) {
+    out.machineCheck = mc.message();
+    const std::string& msg = mc.message();
+    if (msg.rfind("move ", 0) == 0) {  // name the program line, as post does
+      const size_t k = std::strtoul(msg.c_str() + 5, nullptr, 10);
+      if (k < out.program.toolpath.size() && out.program.toolpath.line(k) > 0)
+        out.machineCheck = "line " + std::to_string(out.program.toolpath.line(k)) + ": " + msg;
+    }
+  }
+
+  // Feed control: a new program, written, read back and verified like the first.
+  if (job.feedControl) {
+    cam::SimOptions so;
+    so.arcChordTolMm = job.arcChordTolMm;
+    so.rapidMmPerMin = job.machine.rapidMmPerMin;
+    so.floorZ = floorZ;
+    auto fc = Timed(out, pr, "feed_control", "rescheduling feeds", [&] {
+      return cam::ScheduleFeeds(stock0, out.program.toolpath, job.tools, so, *job.feedControl);
+    });
+    if (!fc) return fc.status();
+    const std::string dialectName = !job.dialect.empty() ? job.dialect : job.machine.dialect;
+    const postproc::Dialect* d = postproc::FindDialect(dialectName);
+    if (!d) return Status(ErrorCode::kInvalidArgument, "unknown dialect '" + dialectName + "'");
+    postproc::PostOptions po;
+    po.headerComments = {"gbcam " GBCAM_VERSION " verify: " + job.programPath + " with feeds rescheduled for " +
+                         (job.feedControl->target == cam::FeedTarget::kRemovalRate
+                              ? FormatFixed(job.feedControl->value, 1) + " mm^3/min"
+                              : FormatFixed(job.feedControl->value, 4) + " mm chip load")};
+    auto prog = postproc::WriteProgram(fc->program, *d, po);
+    if (!prog) return prog.status();
+    const std::string rpath = file("rescheduled", "rescheduled" + std::string(dialectName == "linuxcnc" ? ".ngc"
+                                                                               : dialectName == "marlin" ? ".gcode"
+                                                                                                          : ".nc"));
+    GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(rpath, prog->Text()));
+    out.feedControl = std::move(fc).value();
+    out.feedControl.program = cam::Toolpath();
+    Raster<double> m2;
+    auto r2 = VerifyProgram(job, dialectName, rpath, stock0, part, floorZ, m2, nullptr, pr, out.timings, "rescheduled_");
+    if (!r2) return r2.status();
+    out.rescheduled = std::move(r2).value();
+    const cam::FeedControlOptions& o = *job.feedControl;
+    for (VerifyRun* r : {&out.program, &*out.rescheduled}) {
+      r->adherence = cam::MeasureAdherence(r->sim.moves, o.target, o.value, 0.15);
+      // Finer than the schedule: engagement changes inside a move show here.
+      Raster<double> s = stock0.Clone();
+      cam::SimOptions fine = so;
+      fine.trackOwner = false;
+      auto f = cam::Simulate(s, cam::SplitFeeds(r->toolpath, 0.25 * o.pieceMm), job.tools, fine);
+      if (!f) return f.status();
+      r->adherenceFine = cam::MeasureAdherence(f->moves, o.target, o.value, 0.15);
+    }
+  }
+
+  Status written = Timed(out, pr, "pictures", "writing pictures and tables", [&]() -> Status {
+    GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(machined, gbuf::kNoHit), file("machined_png", "machined.png")));
+    GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(machined, "stock", file("stock_exr", "stock.exr")));
+    if (part) {
+      const cam::DeviationStats& d = out.program.deviation;
+      const double range = std::max({-d.maxGougeMm, d.p95LeftoverMm, 0.01});
+      out.deviationRangeMm = range;
+      const Raster<gbuf::Rgb8> pic = gbuf::ColorizeDeviation(deviation, range, &machined, gbuf::kNoHit);
+      GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::WithDeviationLegend(pic, range, "deviation mm"),
+                                             file("deviation_png", "deviation.png")));
+      GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(deviation, "deviation", file("deviation_exr", "deviation.exr")));
+    }
+    GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(file("loads_csv", "loads.csv"), LoadsCsv(out.program)));
+    GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(
+        file("load_svg", "load.svg"), LoadSvg(out.program, out.rescheduled ? &*out.rescheduled : nullptr, job.feedControl)));
+    return {};
+  });
+  GBUF_RETURN_IF_ERROR(written);
+  const std::string report = file("report", "report.json");
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(report, VerifyReportJson(job, out)));
+  return out;
+}
+
+}  // namespace app

@@ -1,0 +1,234 @@
+// gbcam verify as a user runs it: the pocket sample removes its analytic volume, feed control
+// on the roughing sample keeps the load on target and writes a program LinuxCNC's rs274 runs,
+// a gouge and a shank collision are reported with their program lines (exit 3), a saved stock
+// carries on where the first program stopped, and bad input fails with one line.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "../compare.h"
+#include "../peers.h"
+#include "../rs274.h"
+#include "../test_meshes.h"
+#include "gbuf/image_io.h"
+#include "gbuf/mesh_io.h"
+#include "postproc/gcode_reader.h"
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+
+namespace {
+
+struct Result {
+  int rc;
+  std::string out, err;
+};
+
+std::string Slurp(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+fs::path TempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("gbcam-verify-test-" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+Result Gbcam(const std::string& args) {
+  const fs::path errFile = fs::temp_directory_path() / ("gbcam-verify-err-" + std::to_string(::getpid()));
+  const std::string cmd = std::string(GBCAM_BIN) + " " + args + " 2>" + errFile.string() + " </dev/null";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
+  const int status = ::pclose(p);
+  Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, Slurp(errFile)};
+  fs::remove(errFile);
+  return r;
+}
+
+Json Report(const fs::path& dir) { return Json::parse(Slurp(dir / "report.json")); }
+
+const std::string kSamples = std::string(PROJECT_SOURCE) + "/samples/programs/";
+
+}  // namespace
+
+TEST(Verify, PocketSampleRemovesTheAnalyticVolume) {
+  const fs::path dir = TempDir("pocket");
+  const Result r = Gbcam("verify " + kSamples + "pocket.ngc --stock box:0,0,0,50,40,10 --tool flat:6 --pitch 0.05 --out " +
+                         dir.string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const Json j = Report(dir);
+  // Walls X7..43 Y7..33 with R3 corners, 5 mm deep: 5·(30·20 + 2·3·(30 + 20) + 9π).
+  const double want = 5.0 * (600 + 300 + 9 * M_PI);
+  EXPECT_NEAR(j["removed_volume_mm3"].get<double>(), want, want * 0.005);
+  EXPECT_NEAR(j["removed_volume_mm3"].get<double>(), want, want * 1e-4);
+  EXPECT_TRUE(j["passed"].get<bool>());
+  EXPECT_TRUE(j["collisions"].empty());
+  EXPECT_TRUE(j["max_gouge_mm"].is_null()) << "no part given";
+  // Acceleration only adds time; the naive figure is length / feed.
+  EXPECT_GT(j["cycle_time_s"].get<double>(), j["naive_cycle_time_s"].get<double>());
+  for (const char* f : {"machined.png", "stock.exr", "loads.csv", "load.svg", "report.json"})
+    EXPECT_TRUE(fs::exists(dir / f)) << f;
+  // One CSV row per motion move; the volumes add up to the total.
+  std::istringstream csv(Slurp(dir / "loads.csv"));
+  std::string line;
+  std::getline(csv, line);
+  double sum = 0;
+  int rows = 0;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) f.push_back(c);
+    ASSERT_EQ(f.size(), 16u) << line;
+    sum += std::stod(f[8]);
+    ++rows;
+  }
+  auto read = postproc::ReadGcode(Slurp(kSamples + "pocket.ngc"), "pocket.ngc");
+  ASSERT_TRUE(read.ok());
+  int motions = 0;
+  for (const cam::Move& m : read->toolpath.moves()) motions += cam::IsMotion(m) ? 1 : 0;
+  EXPECT_EQ(rows, motions);
+  EXPECT_NEAR(sum, j["removed_volume_mm3"].get<double>(), 1e-3);
+}
+
+TEST(Verify, FeedControlOnTheRoughingSampleStaysOnTargetAndRs274RunsIt) {
+  const fs::path dir = TempDir("rough");
+  const Result r = Gbcam("verify " + kSamples + "roughing.ngc --stock box:0,0,0,60,40,10 --tool 1=flat:10,flutes=2 " +
+                         "--pitch 0.1 --feed-control mrr=6000 --min-feed 50 --max-feed 3000 --air-feed 4000 --out " +
+                         dir.string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const Json j = Report(dir);
+  const Json& fc = j["feed_control"];
+  const Json& re = fc["rescheduled"];
+  // ±15 % of the target on ≥ 90 % of the cutting time, measured on the rescheduled program read
+  // back from its G-code — per move and on pieces a quarter of the schedule's.
+  EXPECT_GE(re["load_on_target"]["fraction_per_move"].get<double>(), 0.9);
+  EXPECT_GE(re["load_on_target"]["fraction_fine"].get<double>(), 0.9);
+  EXPECT_LT(fc["on_target_as_programmed"]["fraction_fine"].get<double>(), 0.5);
+  EXPECT_NEAR(re["removed_volume_mm3"].get<double>(), j["removed_volume_mm3"].get<double>(), 1e-6 * 14400);
+  EXPECT_NEAR(j["removed_volume_mm3"].get<double>(), 14400, 14400 * 1e-4);  // 60 × 40 × 6
+  EXPECT_TRUE(re["passed"].get<bool>());
+  const std::string svg = Slurp(dir / "load.svg");
+  EXPECT_GE(std::count(svg.begin(), svg.end(), '\n'), 5);
+  EXPECT_NE(svg.find("<polyline"), std::string::npos);
+  // LinuxCNC's interpreter runs the rescheduled program and makes the moves we verified.
+  GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
+  const rs274::Run run = rs274::Execute((dir / "rescheduled.ngc").string());
+  ASSERT_EQ(run.rc, 0) << run.errors;
+  EXPECT_TRUE(run.errors.empty()) << run.errors;
+  auto ours = postproc::ReadGcode(Slurp(dir / "rescheduled.ngc"), "rescheduled.ngc");
+  ASSERT_TRUE(ours.ok());
+  cmp::Tolerance tol;
+  tol.mm = 1e-4;
+  tol.feed = 0.05;  // rs274 prints feeds with 4 decimals of mm/min, the program holds 1
+  tol.commandedAxesOnly = true;  // rs274 starts at the origin; the first retract names Z only
+  cmp::ExpectSame(rs274::Motions(ours->toolpath), run.motions, tol);
+}
+
+TEST(Verify, GougeAndShankCollisionNameTheirLines) {
+  const fs::path dir = TempDir("gouge");
+  // Part: a plate with its top at Z5. Program: passes at Z6, one dips to Z4.5 (line 6).
+  const std::string part = (dir / "plate.stl").string();
+  ASSERT_TRUE(gbuf::WriteStlBinary(testmesh::Box({0, 0, 0}, {50, 40, 5}), part).ok());
+  const std::string prog = (dir / "p.ngc").string();
+  std::ofstream(prog) << "G21 G90\nS9000 M3\nG0 X-5 Y10 Z6\nG1 X55 F600\nG0 Y20\nG1 X25 Z4.5\nG1 X-5 Z6\nG0 Z20\nM30\n";
+  const Result r = Gbcam("verify " + prog + " --part " + part + " --stock box:0,0,0,50,40,10 --tool ball:6,flute=2 " +
+                         "--pitch 0.1 --out " + dir.string());
+  EXPECT_EQ(r.rc, 3) << r.err;
+  EXPECT_NE(r.err.find("verification failed"), std::string::npos);
+  const Json j = Report(dir);
+  EXPECT_FALSE(j["passed"].get<bool>());
+  // The ball's bottom dips to 0.5 below the plate at (25, 20); the nearest pixel centre is
+  // 0.05 mm off in x and y, where the tool is ~0.002 mm higher.
+  EXPECT_NEAR(j["max_gouge_mm"].get<double>(), -0.5, 0.005);
+  EXPECT_NEAR(j["gouges"][0]["at"][0].get<double>(), 25, 0.1);
+  EXPECT_NEAR(j["gouges"][0]["at"][1].get<double>(), 20, 0.1);
+  EXPECT_EQ(j["gouges"][0]["line"].get<int>(), 6);
+  // 2 mm of flutes: at Z6 in a 10 mm block the shank meets 2 mm of material (line 4), at Z4.5
+  // 3.5 mm (line 6).
+  bool line4 = false, line6 = false;
+  for (const Json& c : j["collisions"]) {
+    EXPECT_EQ(c["kind"], "shank");
+    if (c["line"] == 4) line4 = std::fabs(c["depth_mm"].get<double>() - 2) < 1e-9;
+    if (c["line"] == 6) line6 = std::fabs(c["depth_mm"].get<double>() - 3.5) < 0.01;
+  }
+  EXPECT_TRUE(line4 && line6) << j["collisions"].dump();
+  EXPECT_TRUE(fs::exists(dir / "deviation.png"));
+}
+
+TEST(Verify, SavedStockCarriesOnWhereTheFirstProgramStopped) {
+  const fs::path dir = TempDir("saved");
+  const std::string text = Slurp(kSamples + "roughing.ngc");
+  // The sample's two levels as two programs, each complete.
+  const size_t cut = text.find("G0 X-10 Y2\nG0 Z4");
+  ASSERT_NE(cut, std::string::npos);
+  std::ofstream(dir / "a.ngc") << text.substr(0, cut) << "M5\nM30\n";
+  std::ofstream(dir / "b.ngc") << "G21 G90 G17 G94\nT1 M6\nS10000 M3\nG0 Z20\n" << text.substr(cut);
+  const std::string tool = " --tool 1=flat:10 --pitch 0.1 ";
+  ASSERT_EQ(Gbcam("verify " + (dir / "a.ngc").string() + " --stock box:0,0,0,60,40,10" + tool + "--out " + (dir / "a").string()).rc, 0);
+  const Result b = Gbcam("verify " + (dir / "b.ngc").string() + " --stock " + (dir / "a" / "stock.exr").string() +
+                         " --tool 1=flat:10 --stock-floor 0 --out " + (dir / "b").string());
+  ASSERT_EQ(b.rc, 0) << b.err;
+  ASSERT_EQ(Gbcam("verify " + kSamples + "roughing.ngc --stock box:0,0,0,60,40,10" + tool + "--out " + (dir / "all").string()).rc, 0);
+  const double va = Report(dir / "a")["removed_volume_mm3"], vb = Report(dir / "b")["removed_volume_mm3"],
+               vall = Report(dir / "all")["removed_volume_mm3"];
+  EXPECT_NEAR(va, 7200, 7200 * 1e-4);
+  EXPECT_NEAR(va + vb, vall, vall * 1e-6);  // the saved stock is float: 1e-6 mm per pixel
+  auto sb = gbuf::ReadPlaneExr((dir / "b" / "stock.exr").string(), "stock");
+  auto sall = gbuf::ReadPlaneExr((dir / "all" / "stock.exr").string(), "stock");
+  ASSERT_TRUE(sb.ok() && sall.ok());
+  ASSERT_EQ(sb->values().size(), sall->values().size());
+  for (size_t i = 0; i < sb->values().size(); ++i) {
+    if (sb->values()[i] != sall->values()[i]) {
+      ASSERT_NEAR(sb->values()[i], sall->values()[i], 1e-5);
+    }
+  }
+  // A pitch that does not match the saved stock is refused, naming the right one.
+  const Result bad = Gbcam("verify " + (dir / "b.ngc").string() + " --stock " + (dir / "a" / "stock.exr").string() +
+                           " --tool 1=flat:10 --pitch 0.2 --out " + (dir / "c").string());
+  EXPECT_EQ(bad.rc, 1);
+  EXPECT_NE(bad.err.find("--pitch 0.1"), std::string::npos) << bad.err;
+}
+
+TEST(Verify, BadInputGivesOneLineError) {
+  const fs::path dir = TempDir("bad");
+  const std::string prog = (dir / "p.ngc").string();
+  std::ofstream(prog) << "G21 G90\nT1 M6\nG0 X0 Y0 Z5\nT2 M6\nG0 X1\nM30\n";
+  const std::string syntax = (dir / "s.ngc").string();
+  std::ofstream(syntax) << "G21 G90\nG1 X5 Y5 F100\nG1 X10 Q\n";
+  const std::string ok = " --stock box:0,0,0,10,10,5 --pitch 0.5 --out " + (dir / "o").string();
+  struct Case {
+    std::string args, needle;
+  };
+  for (const Case& c : std::vector<Case>{
+           {"verify " + prog + " --tool 1=ball:6" + ok, "line 4: tool T2"},
+           {"verify " + syntax + " --tool ball:6" + ok, "s.ngc:3:"},
+           {"verify " + prog + " --tool ball:6 --stock box:0,0,0,10,10 --pitch 1 --out x", "six numbers"},
+           {"verify " + prog + " --tool ball:6 --stock cylinder:5 --pitch 1 --out x", "--stock 'cylinder:5'"},
+           {"verify " + prog + " --tool ball:6 --stock box:0,0,0,10,10,5 --out x", "--pitch"},
+           {"verify " + prog + " --tool 1=cone:6" + ok, "unknown tool kind 'cone'"},
+           {"verify " + prog + " --tool ball:6,flute=-2" + ok, "flute"},
+           {"verify " + prog + " --tool ball:6 --feed-control fast" + ok, "--feed-control 'fast'"},
+           {"verify " + prog + " --tool ball:6 --feed-control mrr=100 --min-feed 500 --max-feed 100" + ok, "--min-feed"},
+           {"verify /nonexistent.ngc --tool ball:6" + ok, "/nonexistent.ngc"},
+           {"verify " + prog + " --tool ball:6 --part /nonexistent.stl" + ok, "/nonexistent.stl"},
+       }) {
+    const Result r = Gbcam(c.args);
+    EXPECT_EQ(r.rc, 1) << c.args << "\n" << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << c.args << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
+  }
+}
