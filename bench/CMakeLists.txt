@@ -4,3 +4,8 @@ add_executable(inverse_offset_bench inverse_offset_bench.cpp)
 target_link_libraries(inverse_offset_bench PRIVATE cam::cam benchmark::benchmark gbcam_flags)
 target_compile_definitions(inverse_offset_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+find_package(TBB REQUIRED)
+add_executable(sweep_bench sweep_bench.cpp)
+target_link_libraries(sweep_bench PRIVATE cam::cam TBB::tbb benchmark::benchmark gbcam_flags)
+target_compile_definitions(sweep_bench PRIVATE
+  GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")

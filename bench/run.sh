@@ -5,11 +5,15 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
 echo "$out"
+cmd2="$build/bench/sweep_bench"
+out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
+out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
+echo "$out2"
 {
   echo "# Benchmark results"
   echo
@@ -18,7 +22,7 @@ echo "$out"
   echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
   echo "- machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/{print $2}') GiB"
   echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`)"
+  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\` and \`sweep_bench\`)"
   echo
   echo "## Inverse offset (issue 2 baseline): brute force over the point-sampled depth buffer"
   echo
@@ -46,4 +50,26 @@ echo "$out"
   echo "(max ~55 mm on the bunny's ears at every pitch, p99 19.6 / 5.9 / 1.9 mm at 0.5 / 0.25 / 0.125)."
   echo "On gentle surfaces it costs O(slope x pitch) (the demo relief: p99 0.12 mm at 0.1 mm). Exact CL at"
   echo "the samples (issue 3) is what removes that cost without giving up the guarantee."
+  echo
+  echo "## Exact sweep (issue 6) against the sampled-positions baseline"
+  echo
+  echo "A zig-zag over the whole bunny (fitted to 100 mm) through exact drop-cutter CL points: 6 mm"
+  echo "ball, rows 1 mm apart, CL every 0.5 mm (17 892 moves), box stock, verification pixels 0.05 mm"
+  echo "(3.56 M px). \`BM_SweepExact\`: \`cam::Simulate\`, the lower envelope of the swept tool at every"
+  echo "pixel centre with the per-move load figures; its updates are envelope evaluations (pixels the"
+  echo "cheap bound cannot skip). \`BM_SweepSampledPositions/N\`: the tool stamped every N/4 x pitch along"
+  echo "each move (step_mm), min over stamps, same bands and threads; its updates are stamp-pixel"
+  echo "evaluations. err_*: how far the machined surface is above the exact one over the cut pixels"
+  echo "(material the baseline forgets); gouge_err_mm: how much shallower its deepest gouge is."
+  echo
+  echo '```'
+  echo "$out2"
+  echo '```'
+  echo
+  echo "Reading it: the exact sweep has no sampling error by construction (0 against itself; held to an"
+  echo "independent stamping at 0.005 mm within 1e-4 mm in tests/cam/simulate_test.cpp). The baseline's"
+  echo "error falls with the square of its step near the tool's bottom but stays visible at the rim"
+  echo "(err_max); at a step equal to the pixel pitch it leaves up to a few hundredths of a mm and takes"
+  echo "about twice the exact sweep's time, and it needs a step of a quarter pitch and ~9x the time to"
+  echo "get within 0.01 mm. Swept-pixel throughput compares as px/s (verification pixels per second)."
 } > bench/RESULTS.md
