@@ -162,6 +162,12 @@ Json RunJson(const VerifyJob& job, const VerifyRun& r) {
   if (r.hasPart) {
     j["deviation"] = DeviationJson(r.deviation);
     j["deviation"]["gouge_tolerance_mm"] = job.gougeTolMm;
+    j["scallop"] = {{"note", "leftover where the program cut, farther than a tool radius from stock it left uncut: "
+                             "the cusps between passes, not uncut stock nor the tool's flank beside it"},
+                    {"pixels", r.scallop.pixels},
+                    {"max_mm", r.scallop.maxLeftoverMm},
+                    {"p95_mm", r.scallop.p95LeftoverMm},
+                    {"mean_mm", r.scallop.meanLeftoverMm}};
     Json gs = Json::array();
     for (const cam::Gouge& g : r.gouges)
       gs.push_back({{"depth_mm", g.depthMm},
@@ -248,12 +254,13 @@ std::string VerifyReportJson(const VerifyJob& job, const VerifyOutcome& out) {
                   {"lookahead_blocks", m.lookaheadBlocks},
                   {"tool_change_s", m.toolChangeS},
                   {"limits_exceeded", out.machineCheck.empty() ? Json(nullptr) : Json(out.machineCheck)}};
-  for (const char* k : {"shank_checked", "holder_checked", "deviation", "gouges", "operations", "load", "cycle", "sweep",
+  for (const char* k : {"shank_checked", "holder_checked", "deviation", "scallop", "gouges", "operations", "load", "cycle", "sweep",
                         "load_on_target"})
     if (run.contains(k)) j[k] = run[k];
   j["accuracy"] = {
       {"sweep", "exact lower envelope of the swept tool at every pixel centre (closed forms for ball and flat, "
-                "golden section to 1e-10 of the segment otherwise); arcs as chords of sagitta <= arc_sagitta_mm"},
+                "golden section to 1e-10 of the segment otherwise); arcs as chords of sagitta d <= arc_sagitta_mm: "
+                "within d of exact along the surface normal, d*sqrt(1+slope^2) in z"},
       {"pixel_pitch_mm", out.grid.h},
       {"note", "figures are at pixel centres: a feature narrower than the pitch can fall between them"}};
   if (out.rescheduled) {

@@ -112,6 +112,50 @@ cam::Kinematics KinematicsOf(const postproc::Machine& m) {
   return k;
 }
 
+// The pixels where leftover is scallop: cut by the program, and farther than the largest tool
+// radius (Chebyshev distance, in pixels) from any part pixel the program left uncut — the band
+// beside uncut stock is the tool's flank, not a cusp between passes. 0: counted, −1: not.
+Raster<int32_t> ScallopMask(const Raster<int32_t>& owner, const Raster<double>& stock0, const Raster<double>& part,
+                            const cam::ToolTable& tools) {
+  const gbuf::Grid& g = owner.grid();
+  double R = tools.fallback ? tools.fallback->radius() : 0;
+  for (const auto& [n, c] : tools.tools) R = std::max(R, c.radius());
+  const int r = static_cast<int>(std::ceil(R / g.h));
+  // Two-pass Chebyshev distance to the nearest uncut part pixel.
+  constexpr int kFar = 1 << 29;
+  Raster<int32_t> d(g, kFar);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i)
+      if (owner.at(i, j) < 0 && part.at(i, j) != gbuf::kNoHit && stock0.at(i, j) != gbuf::kNoHit) d.at(i, j) = 0;
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      int v = d.at(i, j);
+      if (i > 0) v = std::min(v, d.at(i - 1, j) + 1);
+      if (j > 0) {
+        v = std::min(v, d.at(i, j - 1) + 1);
+        if (i > 0) v = std::min(v, d.at(i - 1, j - 1) + 1);
+        if (i + 1 < g.nx) v = std::min(v, d.at(i + 1, j - 1) + 1);
+      }
+      d.at(i, j) = v;
+    }
+  for (int j = g.ny - 1; j >= 0; --j)
+    for (int i = g.nx - 1; i >= 0; --i) {
+      int v = d.at(i, j);
+      if (i + 1 < g.nx) v = std::min(v, d.at(i + 1, j) + 1);
+      if (j + 1 < g.ny) {
+        v = std::min(v, d.at(i, j + 1) + 1);
+        if (i + 1 < g.nx) v = std::min(v, d.at(i + 1, j + 1) + 1);
+        if (i > 0) v = std::min(v, d.at(i - 1, j + 1) + 1);
+      }
+      d.at(i, j) = v;
+    }
+  Raster<int32_t> mask(g, -1);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i)
+      if (owner.at(i, j) >= 0 && d.at(i, j) > r) mask.at(i, j) = 0;
+  return mask;
+}
+
 // Reads, simulates, compares and times one program from `stock0`.
 gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string& from, const std::string& path,
                                         const Raster<double>& stock0,
@@ -151,6 +195,8 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
     run.hasPart = true;
     Raster<double> dev;
     run.deviation = cam::MeasureDeviation(machined, *part, so.region, job.gougeTolMm, &dev);
+    const Raster<int32_t> mask = ScallopMask(run.sim.owner, stock0, *part, job.tools);
+    run.scallop = cam::MeasureDeviation(machined, *part, so.region, job.gougeTolMm, nullptr, &mask);
     run.gouges = cam::FindGouges(dev, &run.sim.owner, job.gougeTolMm, 50);
     if (deviation) *deviation = std::move(dev);
   }

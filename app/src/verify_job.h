@@ -58,6 +58,7 @@ struct VerifyRun {
   cam::SimResult sim;
   bool hasPart = false;
   cam::DeviationStats deviation;
+  cam::DeviationStats scallop;  // the same, over the pixels the program cut
   std::vector<cam::Gouge> gouges;
   cam::CycleTime time;
   std::optional<cam::Adherence> adherence, adherenceFine;  // with feed control

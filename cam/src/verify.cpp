@@ -43,7 +43,8 @@ void SweepToolpath(Raster<double>& stock, const Toolpath& program, const Profile
 }
 
 DeviationStats MeasureDeviation(const Raster<double>& machined, const Raster<double>& part,
-                                const Region& region, double gougeTolMm, Raster<double>* deviation) {
+                                const Region& region, double gougeTolMm, Raster<double>* deviation,
+                                const Raster<int32_t>* cutBy) {
   const Grid& g = part.grid();
   DeviationStats st;
   if (deviation) *deviation = Raster<double>(g, std::numeric_limits<double>::quiet_NaN());
@@ -54,6 +55,7 @@ DeviationStats MeasureDeviation(const Raster<double>& machined, const Raster<dou
     for (int i = 0; i < g.nx; ++i) {
       const double zp = part.at(i, j), zm = machined.at(i, j);
       if (zp == kNoHit || zm == kNoHit || !region.Contains(g.cx(i), g.cy(j))) continue;
+      if (cutBy && !cutBy->empty() && cutBy->at(i, j) < 0) continue;
       const double d = zm - zp;
       if (deviation) deviation->at(i, j) = d;
       ++st.pixels;

@@ -232,3 +232,26 @@ TEST(Verify, BadInputGivesOneLineError) {
     EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << "\n" << r.err;
   }
 }
+
+// A ball raster over part of a plate: the leftover maximum is the uncut stock (1 mm); the
+// scallop is the cusp between passes 1 mm apart, R − √(R² − d²) at the pixel centres' largest
+// distance d = 0.45 mm from a pass (centres at 0.05 + 0.1k, passes at whole mm).
+TEST(Verify, ScallopIsTheCuspBetweenPassesNotUncutStock) {
+  const fs::path dir = TempDir("scallop");
+  const std::string part = (dir / "plate.stl").string();
+  ASSERT_TRUE(gbuf::WriteStlBinary(testmesh::Box({0, 0, 0}, {40, 30, 5}), part).ok());
+  std::ostringstream p;
+  p << "G21 G90\nS9000 M3\nG0 X-5 Y0 Z5\n";
+  for (int y = 0; y <= 15; ++y) p << "G1 X" << (y % 2 ? -5 : 45) << " Y" << y << " F800\nG1 Y" << y + 1 << "\n";
+  p << "G0 Z20\nM30\n";
+  const std::string prog = (dir / "p.ngc").string();
+  std::ofstream(prog) << p.str();
+  const Result r = Gbcam("verify " + prog + " --part " + part + " --stock box:0,0,0,40,40,6 --tool ball:6 --pitch 0.1 --out " +
+                         dir.string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const Json j = Report(dir);
+  EXPECT_NEAR(j["max_leftover_mm"].get<double>(), 1, 1e-9);
+  // Cut pixels farther than R from the uncut part (y > 19): y up to ~16 over 40 mm.
+  EXPECT_GT(j["scallop"]["pixels"].get<int>(), 50000);
+  EXPECT_NEAR(j["scallop"]["max_mm"].get<double>(), 3 - std::sqrt(9 - 0.45 * 0.45), 1e-9);
+}

@@ -168,6 +168,66 @@ TEST(Simulate, CircularPocketWithHelixVolumeIsAnalytic) {
   EXPECT_GT(r->maxSagittaMm, 0.0005);  // the chords are as long as the tolerance allows
 }
 
+// A ball along an arc in the XZ plane (G18) and a helix in YZ (G19), against stamping the tool
+// every ~0.002 mm along the true curves.
+TEST(Simulate, ArcsInOtherPlanesMatchDenseStamping) {
+  const double R = 3;
+  for (int plane = 0; plane < 2; ++plane) {
+    const Grid g = Grid::Covering(0, -10, 40, 10, 0.1);
+    Raster<double> s = cam::BoxStock(g, 0, -10, 40, 10, 12);
+    cam::Toolpath tp({10, 0, 10});
+    // G18: centre (20, ·, 10) radius 10 from X10 Z10 to X30 Z10 through Z0 (clockwise seen from +Y).
+    // G19: from Y-8 Z10 to Y8 Z10 around (·, 0, 10), X rising 10 → 30 (a helix along X).
+    cam::Arc a;
+    if (plane == 0) {
+      a = {{30, 0, 10}, {20, 0, 10}, cam::Plane::kXZ, false, 1, 500};
+    } else {
+      tp = cam::Toolpath({10, -8, 10});
+      a = {{30, 8, 10}, {0, 0, 10}, cam::Plane::kYZ, false, 1, 500};
+    }
+    tp.Add(a);
+    auto r = cam::Simulate(s, tp, OneTool("ball:6"));
+    ASSERT_TRUE(r.ok());
+    // The true curve, parametrised independently: angle from the start around the centre.
+    Raster<double> dense = cam::BoxStock(g, 0, -10, 40, 10, 12);
+    const cam::PlaneCoords s0 = cam::ToPlane(tp.start(), a.plane), c0 = cam::ToPlane(a.center, a.plane),
+                           e0 = cam::ToPlane(a.to, a.plane);
+    const double rad = std::hypot(s0.u - c0.u, s0.v - c0.v), a0 = std::atan2(s0.v - c0.v, s0.u - c0.u);
+    const double sweep = cam::ArcSweep(tp.start(), a);
+    const int n = static_cast<int>(std::ceil(sweep * rad / 0.002));
+    for (int k = 0; k <= n; ++k) {
+      const double t = static_cast<double>(k) / n, ang = a0 + (a.clockwise ? -1 : 1) * sweep * t;
+      const Point3 q = cam::FromPlane(c0.u + rad * std::cos(ang), c0.v + rad * std::sin(ang), s0.w + (e0.w - s0.w) * t, a.plane);
+      const int i0 = std::max(0, static_cast<int>((q.x - R - g.x0) / g.h) - 1);
+      const int i1 = std::min(g.nx - 1, static_cast<int>((q.x + R - g.x0) / g.h) + 1);
+      const int j0 = std::max(0, static_cast<int>((q.y - R - g.y0) / g.h) - 1);
+      const int j1 = std::min(g.ny - 1, static_cast<int>((q.y + R - g.y0) / g.h) + 1);
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) {
+          const double d2 = (g.cx(i) - q.x) * (g.cx(i) - q.x) + (g.cy(j) - q.y) * (g.cy(j) - q.y);
+          if (d2 <= R * R) dense.at(i, j) = std::min(dense.at(i, j), q.z + R - std::sqrt(R * R - d2));
+        }
+    }
+    // The chords lie within the sagitta δ of the curve, so the machined surface is within δ of
+    // the exact one along its normal: in z, δ·√(1 + slope²). Compared where the surface is no
+    // steeper than 45° (δ√2), plus the stamps' own error there (≤ 0.001 mm).
+    double worst = 0;
+    int64_t compared = 0;
+    for (int j = 1; j + 1 < g.ny; ++j)
+      for (int i = 1; i + 1 < g.nx; ++i) {
+        const double sx = (dense.at(i + 1, j) - dense.at(i - 1, j)) / (2 * g.h);
+        const double sy = (dense.at(i, j + 1) - dense.at(i, j - 1)) / (2 * g.h);
+        if (std::hypot(sx, sy) > 1 || dense.at(i, j) >= 12) continue;
+        worst = std::max(worst, std::fabs(s.at(i, j) - dense.at(i, j)));
+        ++compared;
+      }
+    EXPECT_GT(compared, 2000) << "plane " << plane;
+    EXPECT_LT(worst, 0.001 * std::sqrt(2.0) + 0.001) << "plane " << plane;
+    EXPECT_LE(r->maxSagittaMm, 0.001 + 1e-12);
+    EXPECT_GT(r->removedMm3, 10.0) << "plane " << plane;
+  }
+}
+
 // Per-move volumes of the band-parallel simulation against simulating one move at a time
 // (each a separate run on the stock the previous ones left): the same to rounding.
 TEST(Simulate, PerMoveFiguresAreThoseOfTheSequentialSimulation) {

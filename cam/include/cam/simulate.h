@@ -4,9 +4,10 @@
 // The stock is the top of material at pixel centres (kNoHit where there is none). Each motion
 // lowers it to the lower envelope of the tool swept along the move (SegmentLowerEnvelope: a
 // capsule for a ball, a clipped disc for a flat, golden section to 1e-10 of the segment for the
-// other profiles). Arcs and helices are split into chords of sagitta ≤ `arcChordTolMm`; the
-// sagitta actually used is reported (`maxSagittaMm`), so the error of the sweep is stated:
-// ≤ that sagitta in the plane of the arc, 0 on straight moves beyond rounding.
+// other profiles). Arcs and helices are split into chords of sagitta δ ≤ `arcChordTolMm` (the
+// δ actually used is reported, `maxSagittaMm`): the chords lie within δ of the curve, so the
+// machined surface is within δ of the exact one along its normal — in z, δ·√(1 + slope²), which
+// grows on the swept volume's steep sides (the tool's rim). Straight moves: exact to rounding.
 //
 // Tool load per move (one pixel = one column of material of h² mm²):
 //   removed volume  Σ (stock before − stock after)·h² over the pixels the move lowers

@@ -51,8 +51,11 @@ struct DeviationStats {
 };
 
 // Deviation plane (NaN outside the compared pixels) and its statistics.
+// With `cutBy` (a plane of move indices, −1 where no move cut), only the pixels some move cut
+// count: the leftover there is the scallop (and the cusps the tool leaves), not uncut stock.
 DeviationStats MeasureDeviation(const gbuf::Raster<double>& machined,
                                 const gbuf::Raster<double>& part, const Region& region,
-                                double gougeTolMm, gbuf::Raster<double>* deviation = nullptr);
+                                double gougeTolMm, gbuf::Raster<double>* deviation = nullptr,
+                                const gbuf::Raster<int32_t>* cutBy = nullptr);
 
 }  // namespace cam
