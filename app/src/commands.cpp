@@ -218,9 +218,9 @@ void PrintSummary(const MillJob& job, const MillOutcome& o) {
   std::printf("tool      %s, step-over %s mm (%d passes), pitch %s mm\n", job.tool.Spec().c_str(),
               gbuf::FormatFixed(o.raster.stepoverUsedMm, 4).c_str(), o.raster.passes,
               gbuf::FormatFixed(job.pitchMm, 4).c_str());
-  std::printf("toolpath  %lld moves, %s mm cutting, %s mm rapid, %s s at programmed feed\n",
+  std::printf("toolpath  %lld moves, %s mm cutting, %s mm rapid, %s s planned (%s s at programmed feed)\n",
               static_cast<long long>(o.stats.moves), gbuf::FormatFixed(o.stats.feedLengthMm, 1).c_str(),
-              gbuf::FormatFixed(o.stats.rapidLengthMm, 1).c_str(),
+              gbuf::FormatFixed(o.stats.rapidLengthMm, 1).c_str(), gbuf::FormatFixed(o.cycle.totalS, 1).c_str(),
               gbuf::FormatFixed(o.stats.naiveTimeS, 1).c_str());
   std::printf("verify    max gouge %s mm (tolerance %s), leftover max %s / p95 %s mm, %lld rapids into stock\n",
               gbuf::FormatFixed(o.deviation.maxGougeMm, 5).c_str(), gbuf::FormatFixed(o.gougeTolMm, 5).c_str(),
@@ -428,9 +428,10 @@ int RunVerify(const VerifyArgs& a) {
               gbuf::FormatFixed(v.time.naiveS, 1).c_str());
   for (size_t k = 0; k < v.sim.collisions.size() && k < 10; ++k) {
     const cam::Collision& c = v.sim.collisions[k];
-    std::printf("collision %s: line %d (move %lld) at (%s, %s), %s mm into material\n", cam::CollisionKindName(c.kind),
+    std::printf("collision %s: line %d (move %lld) at (%s, %s), %s mm %s\n", cam::CollisionKindName(c.kind),
                 c.line, static_cast<long long>(c.move), gbuf::FormatFixed(c.x, 3).c_str(), gbuf::FormatFixed(c.y, 3).c_str(),
-                gbuf::FormatFixed(c.depthMm, 4).c_str());
+                gbuf::FormatFixed(c.depthMm, 4).c_str(),
+                c.kind == cam::Collision::Kind::kFloor ? "below the stock's floor (into the fixture)" : "into material");
   }
   if (v.sim.collisions.size() > 10)
     std::printf("collision ... %zu more in report.json\n", v.sim.collisions.size() - 10);

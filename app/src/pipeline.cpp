@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <random>
 
+#include "cam/cycle_time.h"
 #include "cam/drop_cutter.h"
 #include "cam/inverse_offset.h"
 #include "gbuf/base/number_format.h"
@@ -46,6 +47,21 @@ Status EnsureDir(const std::string& dir) {
 }
 
 }  // namespace
+
+cam::Kinematics KinematicsOf(const postproc::Machine& m) {
+  cam::Kinematics k;
+  const double rate = std::isfinite(m.rapidMmPerMin) ? m.rapidMmPerMin : 5000;
+  for (int i = 0; i < 3; ++i) {
+    k.maxRateMmPerMin[i] = rate;
+    k.accelMmPerS2[i] = m.accelMmPerS2;
+  }
+  if (m.accelZMmPerS2 > 0) k.accelMmPerS2[2] = m.accelZMmPerS2;
+  k.junctionDeviationMm = m.junctionDeviationMm;
+  k.arcToleranceMm = m.arcToleranceMm;
+  k.lookahead = m.lookaheadBlocks;
+  k.toolChangeS = m.toolChangeS;
+  return k;
+}
 
 Status ValidateMillJob(const MillJob& j) {
   auto positive = [](double v, const char* what) -> Status {
@@ -176,6 +192,7 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
                   [&] { return cam::RasterFinishX(sampler, rp, &out.raster); });
   if (!tp) return tp.status();
   out.stats = tp->Stats(job.machine ? job.machine->rapidMmPerMin : 5000.0);
+  out.cycle = cam::PlanCycleTime(*tp, KinematicsOf(job.machine ? *job.machine : *postproc::FindMachine("generic")));
 
   const postproc::Dialect& dialect = *postproc::FindDialect(job.dialect);
   postproc::PostOptions po;

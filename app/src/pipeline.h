@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "cam/cutter.h"
+#include "cam/cycle_time.h"
 #include "cam/raster_finish.h"
 #include "cam/verify.h"
 #include "gbuf/gbuffer.h"
@@ -101,6 +102,7 @@ struct MillOutcome {
   gbuf::RenderStats render;
   cam::RasterFinishReport raster;
   cam::ToolpathStats stats;
+  cam::CycleTime cycle;  // the machine's planner model (generic without --machine)
   int64_t programLines = 0;
   int64_t programBytes = 0;
   cam::SweepStats sweep;
@@ -114,6 +116,9 @@ struct MillOutcome {
   std::vector<std::pair<std::string, double>> timings;
   Outputs outputs;
 };
+
+// The planner model of a machine profile (cam does not see postproc::Machine).
+cam::Kinematics KinematicsOf(const postproc::Machine& m);
 
 // program.ngc (LinuxCNC), program.gcode (Marlin), program.nc (the others).
 std::string ProgramFileName(const std::string& dialect);

@@ -63,7 +63,10 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
                    {"rapid_moves", out.stats.rapids},
                    {"length_mm", out.stats.feedLengthMm},
                    {"rapid_length_mm", out.stats.rapidLengthMm},
-                   {"naive_time_s", out.stats.naiveTimeS}};
+                   {"naive_time_s", out.stats.naiveTimeS},
+                   {"cycle_time_s", out.cycle.totalS},
+                   {"cycle_time_model", "planner of machine '" + (job.machine ? job.machine->name : std::string("generic")) +
+                                            "' (acceleration, junction deviation, look-ahead), see gbcam verify"}};
   j["program"] = {{"dialect", job.dialect},
                   {"machine", job.machine ? job.machine->name : "generic"},
                   {"lines", out.programLines},

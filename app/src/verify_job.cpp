@@ -97,20 +97,6 @@ Status AddToolArg(const std::string& arg, cam::ToolTable& tools) {
 
 namespace {
 
-cam::Kinematics KinematicsOf(const postproc::Machine& m) {
-  cam::Kinematics k;
-  const double rate = std::isfinite(m.rapidMmPerMin) ? m.rapidMmPerMin : 5000;
-  for (int i = 0; i < 3; ++i) {
-    k.maxRateMmPerMin[i] = rate;
-    k.accelMmPerS2[i] = m.accelMmPerS2;
-  }
-  if (m.accelZMmPerS2 > 0) k.accelMmPerS2[2] = m.accelZMmPerS2;
-  k.junctionDeviationMm = m.junctionDeviationMm;
-  k.arcToleranceMm = m.arcToleranceMm;
-  k.lookahead = m.lookaheadBlocks;
-  k.toolChangeS = m.toolChangeS;
-  return k;
-}
 
 // The pixels where leftover is scallop: cut by the program, and farther than the largest tool
 // radius (Chebyshev distance, in pixels) from any part pixel the program left uncut — the band

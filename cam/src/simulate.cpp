@@ -29,6 +29,7 @@ const char* CollisionKindName(Collision::Kind k) {
     case Collision::Kind::kShank: return "shank";
     case Collision::Kind::kHolder: return "holder";
     case Collision::Kind::kSpindleOff: return "spindle_off";
+    case Collision::Kind::kFloor: return "floor";
   }
   return "?";
 }
@@ -160,7 +161,8 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
       Rec rec{k, 0, 0, kInf, -kInf};
       ColRec rapid{k, s.spindleOff && !s.rapid ? Collision::Kind::kSpindleOff : Collision::Kind::kRapid,
                    opt.collisionTolMm, 0, 0};
-      bool crash = false;
+      ColRec floorCol{k, Collision::Kind::kFloor, opt.collisionTolMm, 0, 0};
+      bool crash = false, throughFloor = false;
       const int32_t mv = static_cast<int32_t>(loadMove[static_cast<size_t>(s.load)]);
       for (int j = ja; j <= jb; ++j) {
         double* row = stock.row(j);
@@ -180,7 +182,15 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
           if (!(d > 0)) continue;
           row[i] = env;
           if (own) own[i] = mv;
-          rec.vol += std::max(0.0, std::max(env + d, opt.floorZ) - std::max(env, opt.floorZ));
+          // Material is counted above the stock's floor only; below it is the fixture.
+          const double dm = std::max(0.0, std::max(env + d, opt.floorZ) - std::max(env, opt.floorZ));
+          rec.vol += dm;
+          if (opt.floorZ - env > floorCol.depth) {
+            floorCol.depth = opt.floorZ - env;
+            floorCol.x = px;
+            floorCol.y = py;
+            throughFloor = true;
+          }
           if (d > opt.cutTolMm) {
             const double off = (px - s.a.x()) * nx + (py - s.a.y()) * ny;
             rec.offMin = std::min(rec.offMin, off);
@@ -189,10 +199,10 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
             // top above the tip there (the lower end for a plunge) is how deep the tool engages,
             // not read off the pixel centres beside a ball's lowest point.
             const double zTip = L2 > 0 ? s.a.z() + t * (s.b.z() - s.a.z()) : zLow;
-            rec.depth = std::max({rec.depth, d, env + d - zTip});
+            rec.depth = std::max({rec.depth, dm, env + d - std::max(zTip, opt.floorZ)});
           }
-          if ((s.rapid || s.spindleOff) && d > rapid.depth) {
-            rapid.depth = d;
+          if ((s.rapid || s.spindleOff) && dm > rapid.depth) {
+            rapid.depth = dm;
             rapid.x = px;
             rapid.y = py;
             crash = true;
@@ -201,6 +211,7 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
       }
       if (rec.vol > 0) myRecs.push_back(rec);
       if (crash) myCols.push_back(rapid);
+      if (throughFloor) myCols.push_back(floorCol);
     }
     total += local;
   });

@@ -329,6 +329,27 @@ TEST(Simulate, RapidIntoStockAndCutsWithTheSpindleStopped) {
   EXPECT_NEAR(r->collisions[1].depthMm, 1 - 0.05 * 0.05 / 6, 1e-6);
 }
 
+// A plunge 2 mm through the bottom of a 10 mm block: a collision with the fixture, 2 mm deep,
+// and only the block's material counts as removed.
+TEST(Simulate, CutThroughTheStockFloorIsACollision) {
+  const cam::Toolpath tp = Read("G21 G90\nS5000 M3\nG0 X20 Y20 Z12\nG1 Z-2 F100\nG0 Z12\nM30\n");
+  const Grid g = Grid::Covering(0, 0, 40, 40, 0.05);
+  Raster<double> s = cam::BoxStock(g, 0, 0, 40, 40, 10);
+  cam::SimOptions so;
+  so.floorZ = 0;
+  auto r = cam::Simulate(s, tp, OneTool("ball:6"), so);
+  ASSERT_TRUE(r.ok());
+  ASSERT_EQ(r->collisions.size(), 1u);
+  EXPECT_EQ(r->collisions[0].kind, cam::Collision::Kind::kFloor);
+  EXPECT_EQ(r->collisions[0].line, 4);
+  EXPECT_NEAR(r->collisions[0].depthMm, 2, 2.1e-4);  // nearest centre 0.025·√2 off the axis: ρ²/2R higher
+  // Columns within √(R² − (R − 2)²) of the axis go entirely; the rest down to the ball.
+  const double R = 3, rin = std::sqrt(R * R - (R - 2) * (R - 2));
+  EXPECT_LE(r->removedMm3, std::numbers::pi * R * R * 10 * 1.002);
+  EXPECT_GE(r->removedMm3, std::numbers::pi * rin * rin * 10 * 0.998);
+  EXPECT_NEAR(r->moves[1].axialDepthMm, 10, 1e-9) << "the whole block above the floor";
+}
+
 TEST(Simulate, UnknownToolNamesTheLine) {
   const cam::Toolpath tp = Read("G21 G90\nT1 M6\nG0 X0 Y0 Z5\nT7 M6\nG0 X1\nM30\n");
   cam::ToolTable t;

@@ -65,14 +65,15 @@ struct MoveLoad {
 };
 
 struct Collision {
-  enum class Kind { kRapid, kShank, kHolder, kSpindleOff };
+  // kFloor: the tool goes below the stock's floor inside its footprint (into the fixture).
+  enum class Kind { kRapid, kShank, kHolder, kSpindleOff, kFloor };
   Kind kind = Kind::kRapid;
   int64_t move = 0;
   int32_t line = -1;
   double x = 0, y = 0;   // where the material reaches deepest into the tool's non-cutting part
   double depthMm = 0;    // how far: material above the shank/holder bottom, or the rapid's cut
 };
-const char* CollisionKindName(Collision::Kind k);  // "rapid", "shank", "holder", "spindle_off"
+const char* CollisionKindName(Collision::Kind k);  // "rapid", "shank", "holder", "spindle_off", "floor"
 
 struct Operation {
   int tool = 0;              // T number (0: before any tool change, the fallback tool)
