@@ -87,8 +87,8 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
       if (!(m.toolChangeS >= 0)) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be >= 0", At(path, v));
     } else if (key == "lookahead_blocks") {
       const std::optional<int64_t> n = v.value<int64_t>();
-      if (!n || *n < 1 || *n > 100000)
-        return Status(ErrorCode::kInvalidArgument, "'lookahead_blocks' must be a whole number in [1, 100000]", At(path, v));
+      if (!n || *n < 1 || *n > 10000)
+        return Status(ErrorCode::kInvalidArgument, "'lookahead_blocks' must be a whole number in [1, 10000]", At(path, v));
       m.lookaheadBlocks = static_cast<int>(*n);
     } else if (key == "arcs" || key == "canned_cycles" || key == "mist_coolant") {
       const std::optional<bool> b = v.value<bool>();

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 
 #include "gbuf/base/number_format.h"
 #include "gbuf/file_io.h"
@@ -42,17 +43,14 @@ gbuf::Expected<StockSpec> ParseStockSpec(const std::string& s) {
   if (s.rfind("box:", 0) == 0) {
     std::string_view rest(s);
     rest.remove_prefix(4);
-    int n = 0;
-    while (n < 6) {
-      const size_t c = rest.find(',');
-      if (!Num(rest.substr(0, c), sp.box[n]))
+    std::vector<std::string_view> parts;
+    for (size_t c; (c = rest.find(',')) != std::string_view::npos; rest.remove_prefix(c + 1)) parts.push_back(rest.substr(0, c));
+    parts.push_back(rest);
+    for (size_t n = 0; n < parts.size() && n < 6; ++n)
+      if (!Num(parts[n], sp.box[n]))
         return Status(ErrorCode::kInvalidArgument, "--stock '" + s + "': value " + std::to_string(n + 1) +
                                                        " is not a number (expected box:X0,Y0,Z0,X1,Y1,Z1 in mm)");
-      ++n;
-      if (c == std::string_view::npos) break;
-      rest.remove_prefix(c + 1);
-    }
-    if (n != 6 || rest.find(',') != std::string_view::npos)
+    if (parts.size() != 6)
       return Status(ErrorCode::kInvalidArgument, "--stock '" + s + "': expected six numbers box:X0,Y0,Z0,X1,Y1,Z1 (mm)");
     for (int a = 0; a < 3; ++a) {
       if (sp.box[a] > sp.box[a + 3]) std::swap(sp.box[a], sp.box[a + 3]);
@@ -147,7 +145,8 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
                                         const Raster<double>& stock0,
                                         const Raster<double>* part, double floorZ, Raster<double>& machined,
                                         Raster<double>* deviation, Progress& pr,
-                                        std::vector<std::pair<std::string, double>>& timings, const std::string& tag) {
+                                        std::vector<std::pair<std::string, double>>& timings, const std::string& tag,
+                                        const std::function<cam::Toolpath(const cam::Toolpath&)>& fix = {}) {
   VerifyRun run;
   run.path = path;
   struct T {
@@ -160,7 +159,7 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
   ro.start = job.start;
   auto read = Timed(t, pr, tag + "read", "reading " + path, [&] { return postproc::ReadGcode(*text, path, ro); });
   if (!read) return read.status();
-  run.toolpath = std::move(read->toolpath);
+  run.toolpath = fix ? fix(read->toolpath) : std::move(read->toolpath);
   run.lines = read->lines;
   run.warnings = read->warnings;
 
@@ -410,10 +409,34 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
                                                                                : dialectName == "marlin" ? ".gcode"
                                                                                                           : ".nc"));
     GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(rpath, prog->Text()));
+    // Dialects that change tools by hand (grbl, Marlin: M0 and a comment) write no T word, so the
+    // program read back does not say which tool cuts where; the writer's line -> move map does.
+    std::vector<int> toolAt(fc->program.size(), -1);
+    for (size_t m = 0, t = 0; m < fc->program.size(); ++m) {
+      if (auto* tc = std::get_if<cam::ToolChange>(&fc->program.moves()[m])) t = static_cast<size_t>(tc->number) + 1;
+      toolAt[m] = static_cast<int>(t) - 1;
+    }
     out.feedControl = std::move(fc).value();
     out.feedControl.program = cam::Toolpath();
     Raster<double> m2;
-    auto r2 = VerifyProgram(job, dialectName, rpath, stock0, part, floorZ, m2, nullptr, pr, out.timings, "rescheduled_");
+    const std::vector<int32_t> moveOfLine = prog->moveOfLine;
+    auto restoreTools = [&](const cam::Toolpath& read) {
+      cam::Toolpath tp(read.start());
+      int current = -1;
+      for (size_t k = 0; k < read.size(); ++k) {
+        const int line = read.line(k);
+        const int32_t o = line >= 1 && static_cast<size_t>(line) <= moveOfLine.size() ? moveOfLine[static_cast<size_t>(line) - 1] : -1;
+        const int tool = o >= 0 && static_cast<size_t>(o) < toolAt.size() ? toolAt[static_cast<size_t>(o)] : current;
+        if (tool >= 0 && tool != current) {
+          tp.Add(cam::ToolChange{tool, ""}, line);
+          current = tool;
+        }
+        if (!std::holds_alternative<cam::ToolChange>(read.moves()[k])) tp.Add(read.moves()[k], line);
+      }
+      return tp;
+    };
+    auto r2 = VerifyProgram(job, dialectName, rpath, stock0, part, floorZ, m2, nullptr, pr, out.timings, "rescheduled_",
+                            restoreTools);
     if (!r2) return r2.status();
     out.rescheduled = std::move(r2).value();
     const cam::FeedControlOptions& o = *job.feedControl;

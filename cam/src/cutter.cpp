@@ -272,7 +272,10 @@ gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec) {
     return Status(ErrorCode::kUnknownTool, "tool '" + std::string(spec) + "' has no diameter" + usage);
   const std::string_view kind = parts[0];
   const size_t want = kind == "flat" || kind == "ball" ? 2 : kind == "bull" ? 3 : kind == "taperball" ? 4 : 0;
-  if (kind == "vee" ? parts.size() != 3 && parts.size() != 4 : want == 0 ? false : parts.size() != want)
+  if (want == 0 && kind != "vee")
+    return Status(ErrorCode::kUnknownTool,
+                  "tool '" + std::string(spec) + "': unknown tool kind '" + std::string(kind) + "'" + usage);
+  if (kind == "vee" ? parts.size() != 3 && parts.size() != 4 : parts.size() != want)
     return Status(ErrorCode::kUnknownTool,
                   "tool '" + std::string(spec) + "': wrong number of values for '" + std::string(kind) + "'" + usage);
   std::vector<double> v;

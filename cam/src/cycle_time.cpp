@@ -79,7 +79,12 @@ CycleTime PlanCycleTime(const Toolpath& tp, const Kinematics& k) {
       addBlock(cur, f->to, f->feedMmPerMin, false, m);
     } else if (auto* a = std::get_if<Arc>(&mv)) {
       Point3 p = cur;
-      for (const Point3& q : ArcPoints(cur, *a, k.arcToleranceMm, 1 << 20)) {
+      // As grbl's mc_arc cuts it: floor(½·|θ|·r / √(tol·(2r − tol))) segments (one at least).
+      const PlaneCoords ps = ToPlane(cur, a->plane), pc = ToPlane(a->center, a->plane);
+      const double r = std::hypot(ps.u - pc.u, ps.v - pc.v), tol = k.arcToleranceMm;
+      const double seg = r > 0.5 * tol ? std::floor(0.5 * ArcSweep(cur, *a) * r / std::sqrt(tol * (2 * r - tol))) : 1;
+      const int n = static_cast<int>(std::clamp(seg, 1.0, static_cast<double>(1 << 20)));
+      for (const Point3& q : ArcPointsN(cur, *a, n)) {
         addBlock(p, q, a->feedMmPerMin, false, m);
         p = q;
       }
@@ -137,18 +142,33 @@ CycleTime PlanCycleTime(const Toolpath& tp, const Kinematics& k) {
   }
 
   // Windowed plan: block b sees blocks b .. b + N − 1 (up to the next stop); the last must end at rest.
+  // Blocks farther than the longest stopping distance vmax²/(2·amin) cannot bind: the window is
+  // cut there too (exact, and it keeps deep look-ahead on fine blocks affordable).
   const size_t N = static_cast<size_t>(std::max(1, k.lookahead));
+  double vmax = 0, amin = kInf;
+  for (const Block& bl : blocks) {
+    vmax = std::max(vmax, bl.vn);
+    amin = std::min(amin, bl.a);
+  }
+  const double reach = amin > 0 && std::isfinite(amin) ? vmax * vmax / (2 * amin) : kInf;
   out.exitMmPerS.resize(blocks.size());
   double entry = 0;
   for (size_t b = 0; b < blocks.size(); ++b) {
     const Block& cb = blocks[b];
     if (cb.stopBefore) entry = 0;
     size_t last = std::min(b + N - 1, blocks.size() - 1);
-    for (size_t j = b + 1; j <= last; ++j)
+    double ahead = 0;
+    for (size_t j = b + 1; j <= last; ++j) {
       if (blocks[j].stopBefore) {
         last = j - 1;
         break;
       }
+      ahead += blocks[j].L;
+      if (ahead > reach) {
+        last = j;
+        break;
+      }
+    }
     double v = 0;
     for (size_t j = last; j > b; --j) v = std::min(blocks[j].entryMax, std::sqrt(v * v + 2 * blocks[j].a * blocks[j].L));
     const double exit = std::min({v, std::sqrt(entry * entry + 2 * cb.a * cb.L), cb.vn});

@@ -91,7 +91,9 @@ gbuf::Expected<FeedControlResult> ScheduleFeeds(const gbuf::Raster<double>& stoc
       perFeed = L.feedMmPerMin > 0 ? L.chipThicknessMm / L.feedMmPerMin : 0;
     }
     double f;
-    if (!(perFeed * fc.maxFeedMmPerMin >= 0.01 * fc.value)) {
+    // In air: the piece removes (next to) nothing — below 1e-6 mm³, a micrometre over a
+    // fraction of one pixel. Everything that cuts stays within [min, max].
+    if (!(L.removedMm3 > 1e-6) || !(perFeed > 0)) {
       f = airFeed;
       ++res.inAir;
     } else {

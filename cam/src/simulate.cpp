@@ -84,9 +84,24 @@ void Span(double a, double b, double origin, double h, int lim0, int lim1, int& 
   hi = gbuf::ClampIndex(std::ceil((b - origin) / h - 0.5), lim0 - 1, lim1);
 }
 
-// Material above the disc swept along s: the deepest interference within rows [ja, jb].
-void CheckDisc(const Raster<double>& stock, const Seg& s, const Disc& d, int ja, int jb, double tol,
-               Collision::Kind kind, int32_t segIndex, std::vector<ColRec>& out) {
+// The highest tip z along s while pixel p is within r of the tool's axis; −∞ if never.
+double HighestWithin(const Seg& s, double px, double py, double r) {
+  const double dx = s.b.x() - s.a.x(), dy = s.b.y() - s.a.y(), ex = s.a.x() - px, ey = s.a.y() - py;
+  const double A = dx * dx + dy * dy, B = dx * ex + dy * ey, C = ex * ex + ey * ey - r * r;
+  if (A == 0) return C <= 0 ? std::max(s.a.z(), s.b.z()) : -kInf;
+  const double disc = B * B - A * C;
+  if (disc < 0) return -kInf;
+  const double sq = std::sqrt(disc);
+  const double s0 = std::max(0.0, (-B - sq) / A), s1 = std::min(1.0, (-B + sq) / A);
+  if (s0 > s1) return -kInf;
+  return std::max(s.a.z() + s0 * (s.b.z() - s.a.z()), s.a.z() + s1 * (s.b.z() - s.a.z()));
+}
+
+// Material the disc (shank or holder bottom) swept along s runs into, within rows [ja, jb]: at a
+// pixel, material above the highest point the flutes reach there during the move (they clear
+// what they pass through first: a plunge cuts its own way) and above the disc's lowest point.
+void CheckDisc(const Raster<double>& stock, const Seg& s, const Disc& d, double cutRadius, double fluteLength,
+               int ja, int jb, double tol, Collision::Kind kind, int32_t segIndex, std::vector<ColRec>& out) {
   const Grid& g = stock.grid();
   const double r = d.prof.radius();
   int i0, i1, j0, j1;
@@ -99,6 +114,7 @@ void CheckDisc(const Raster<double>& stock, const Seg& s, const Disc& d, int ja,
     const double* row = stock.row(j);
     for (int i = i0; i <= i1; ++i) {
       if (row[i] - zLow <= best.depth) continue;  // cannot beat the best (nor the tolerance)
+      if (row[i] <= HighestWithin(s, g.cx(i), g.cy(j), cutRadius) + fluteLength + tol) continue;
       const double env = SegmentLowerEnvelope(d.prof, g.cx(i), g.cy(j), s.a, s.b).value + d.offset;
       if (row[i] - env > best.depth) {
         best.depth = row[i] - env;
@@ -149,9 +165,11 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
       const Seg& s = segs[static_cast<size_t>(k)];
       const double zLow = std::min(s.a.z(), s.b.z());
       if (tg.shank.on && bandMax > zLow + tg.shank.offset + opt.collisionTolMm)
-        CheckDisc(stock, s, tg.shank, jb0, jb1, opt.collisionTolMm, Collision::Kind::kShank, k, myCols);
+        CheckDisc(stock, s, tg.shank, R, tg.cutter->fluteLengthMm, jb0, jb1, opt.collisionTolMm,
+                  Collision::Kind::kShank, k, myCols);
       if (tg.holder.on && bandMax > zLow + tg.holder.offset + opt.collisionTolMm)
-        CheckDisc(stock, s, tg.holder, jb0, jb1, opt.collisionTolMm, Collision::Kind::kHolder, k, myCols);
+        CheckDisc(stock, s, tg.holder, R, tg.cutter->fluteLengthMm, jb0, jb1, opt.collisionTolMm,
+                  Collision::Kind::kHolder, k, myCols);
       int i0, i1, ja, jb;
       Span(std::min(s.a.x(), s.b.x()) - R, std::max(s.a.x(), s.b.x()) + R, g.x0, g.h, 0, g.nx - 1, i0, i1);
       Span(std::min(s.a.y(), s.b.y()) - R, std::max(s.a.y(), s.b.y()) + R, g.y0, g.h, jb0, jb1, ja, jb);
@@ -272,8 +290,10 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
         break;
       }
   }
+  // Motions and drilling cycles move the tool (IsMotion leaves cycles out: they expand here).
+  auto moves_tool = [](const Move& m) { return IsMotion(m) || std::holds_alternative<Drill>(m); };
   bool anyMotion = false;
-  for (const Move& m : moves) anyMotion = anyMotion || IsMotion(m);
+  for (const Move& m : moves) anyMotion = anyMotion || moves_tool(m);
   if (!cutter && anyMotion) return Status(ErrorCode::kUnknownTool, "no tool given for the program's moves");
 
   double rpm = 0;
@@ -342,7 +362,7 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
       if (!res.moves[l].rapid) op.feedTimeS += res.moves[l].timeS;
     res.removedMm3 += op.removedMm3;
     if (opt.part) op.deviation = MeasureDeviation(stock, *opt.part, opt.region, opt.gougeTolMm);
-    if (op.endMove > op.firstMove || !res.operations.empty() || !segs.empty()) res.operations.push_back(op);
+    if (res.moves.size() > opFirstLoad) res.operations.push_back(op);  // operations that move the tool
     segs.clear();
     opFirstLoad = res.moves.size();
   };
@@ -371,7 +391,7 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
       op.firstLine = program.line(k);
       continue;
     }
-    if (!IsMotion(m)) continue;
+    if (!moves_tool(m)) continue;
     if (op.firstLine < 0) op.firstLine = program.line(k);
     MoveLoad L;
     L.move = static_cast<int64_t>(k);

@@ -79,15 +79,22 @@ Status WriteGBufferExr(const GBuffer& buf, const std::string& path) {
 Status WritePlaneExr(const Raster<double>& plane, const std::string& channel,
                      const std::string& path) {
   const Grid& g = plane.grid();
-  std::vector<float> px(static_cast<size_t>(g.size()));
+  // Two float channels: the value and what float rounding left of it, so a reader that adds
+  // them gets the double back to ~1e-14 relative (a saved stock continues exactly).
+  std::vector<float> px(static_cast<size_t>(g.size()) * 2);
   for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i)
-      px[static_cast<size_t>(g.ny - 1 - j) * g.nx + i] = static_cast<float>(plane.at(i, j));
+    for (int i = 0; i < g.nx; ++i) {
+      const double v = plane.at(i, j);
+      const float hi = static_cast<float>(v);
+      const size_t k = (static_cast<size_t>(g.ny - 1 - j) * g.nx + i) * 2;
+      px[k] = hi;
+      px[k + 1] = std::isfinite(v) && std::isfinite(hi) ? static_cast<float>(v - static_cast<double>(hi)) : 0.0f;
+    }
   OIIO::ImageSpec spec;
-  spec.channelnames = {channel};
+  spec.channelnames = {channel, channel + ".residual"};
   PutGrid(spec, g);
   spec.attribute("compression", "zip");
-  return WriteImage(path, g.nx, g.ny, 1, OIIO::TypeDesc::FLOAT, px.data(), spec);
+  return WriteImage(path, g.nx, g.ny, 2, OIIO::TypeDesc::FLOAT, px.data(), spec);
 }
 
 Status WriteDepthPng16(const Raster<double>& z, double zLo, double zHi, double empty,
@@ -144,14 +151,28 @@ Expected<Raster<double>> ReadPlaneExr(const std::string& path, const std::string
     return Status(ErrorCode::kFileRead, "image has no gbcam grid attributes", {path});
   g.nx = spec.width;
   g.ny = spec.height;
-  std::vector<float> px(static_cast<size_t>(g.size()));
+  if (!std::isfinite(g.x0) || !std::isfinite(g.y0) || !(g.h > 0) || !std::isfinite(g.h))
+    return Status(ErrorCode::kFileRead, "image has a bad gbcam grid (origin or pitch)", {path});
+  GBUF_RETURN_IF_ERROR(g.Validate(int64_t{1} << 28));
+  int res = -1;
+  for (int k = 0; k < spec.nchannels; ++k)
+    if (spec.channelnames[static_cast<size_t>(k)] == channel + ".residual") res = k;
+  std::vector<float> px(static_cast<size_t>(g.size())), lo;
   if (!in->read_image(0, 0, ch, ch + 1, OIIO::TypeDesc::FLOAT, px.data()))
     return Status(ErrorCode::kFileRead, "cannot read image: " + in->geterror(), {path});
+  if (res >= 0) {
+    lo.resize(px.size());
+    if (!in->read_image(0, 0, res, res + 1, OIIO::TypeDesc::FLOAT, lo.data()))
+      return Status(ErrorCode::kFileRead, "cannot read image: " + in->geterror(), {path});
+  }
   Raster<double> r(g, 0.0);
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i) {
-      const float v = px[static_cast<size_t>(g.ny - 1 - j) * g.nx + i];
-      r.at(i, j) = v == -std::numeric_limits<float>::infinity() ? kNoHit : static_cast<double>(v);
+      const size_t k = static_cast<size_t>(g.ny - 1 - j) * g.nx + i;
+      const float v = px[k];
+      r.at(i, j) = v == -std::numeric_limits<float>::infinity() ? kNoHit
+                   : lo.empty()                                 ? static_cast<double>(v)
+                                                                : static_cast<double>(v) + static_cast<double>(lo[k]);
     }
   return r;
 }

@@ -50,7 +50,7 @@ std::vector<Machine> Make() {
     m.rapidMmPerMin = 1000;
     m.maxRpm = 10000;
     m.accelMmPerS2 = 100;
-    m.lookaheadBlocks = 16;  // grbl's planner buffer
+    m.lookaheadBlocks = 15;  // grbl's planner ring buffer: BLOCK_BUFFER_SIZE 16, one slot kept empty
     m.toolChangeS = 30;      // a person changes the bit
     v.push_back(m);
   }

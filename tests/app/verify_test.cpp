@@ -138,6 +138,25 @@ TEST(Verify, FeedControlOnTheRoughingSampleStaysOnTargetAndRs274RunsIt) {
   cmp::ExpectSame(rs274::Motions(ours->toolpath), run.motions, tol);
 }
 
+// On a grbl machine the rescheduled program changes tools by hand (M0, no T word): read back, it
+// is still verified with the tool that cuts each move.
+TEST(Verify, FeedControlOnAGrblMachine) {
+  const fs::path dir = TempDir("grbl");
+  const Result r = Gbcam("verify " + kSamples + "roughing.ngc --stock box:0,0,0,60,40,10 --tool 1=flat:10,flutes=2 " +
+                         "--pitch 0.1 --machine cnc3018 --feed-control mrr=3000 --out " + dir.string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const std::string prog = Slurp(dir / "rescheduled.nc");
+  EXPECT_EQ(prog.find("M6"), std::string::npos);
+  EXPECT_NE(prog.find("M0"), std::string::npos);
+  const Json j = Report(dir);
+  const Json& re = j["feed_control"]["rescheduled"];
+  EXPECT_GE(re["load_on_target"]["fraction_fine"].get<double>(), 0.9);
+  EXPECT_NEAR(re["removed_volume_mm3"].get<double>(), 14400, 14400 * 1e-4);
+  EXPECT_EQ(re["operations"].size(), 1u);
+  EXPECT_EQ(re["operations"][0]["tool"], 1);
+  for (const Json& m : {j["machine"]}) EXPECT_EQ(m["lookahead_blocks"], 15);
+}
+
 TEST(Verify, GougeAndShankCollisionNameTheirLines) {
   const fs::path dir = TempDir("gouge");
   // Part: a plate with its top at Z5. Program: passes at Z6, one dips to Z4.5 (line 6).
@@ -186,14 +205,14 @@ TEST(Verify, SavedStockCarriesOnWhereTheFirstProgramStopped) {
   const double va = Report(dir / "a")["removed_volume_mm3"], vb = Report(dir / "b")["removed_volume_mm3"],
                vall = Report(dir / "all")["removed_volume_mm3"];
   EXPECT_NEAR(va, 7200, 7200 * 1e-4);
-  EXPECT_NEAR(va + vb, vall, vall * 1e-6);  // the saved stock is float: 1e-6 mm per pixel
+  EXPECT_NEAR(va + vb, vall, vall * 1e-9);  // the saved stock keeps the double (value + residual)
   auto sb = gbuf::ReadPlaneExr((dir / "b" / "stock.exr").string(), "stock");
   auto sall = gbuf::ReadPlaneExr((dir / "all" / "stock.exr").string(), "stock");
   ASSERT_TRUE(sb.ok() && sall.ok());
   ASSERT_EQ(sb->values().size(), sall->values().size());
   for (size_t i = 0; i < sb->values().size(); ++i) {
     if (sb->values()[i] != sall->values()[i]) {
-      ASSERT_NEAR(sb->values()[i], sall->values()[i], 1e-5);
+      ASSERT_NEAR(sb->values()[i], sall->values()[i], 1e-12);
     }
   }
   // A pitch that does not match the saved stock is refused, naming the right one.
@@ -217,6 +236,8 @@ TEST(Verify, BadInputGivesOneLineError) {
            {"verify " + prog + " --tool 1=ball:6" + ok, "line 4: tool T2"},
            {"verify " + syntax + " --tool ball:6" + ok, "s.ngc:3:"},
            {"verify " + prog + " --tool ball:6 --stock box:0,0,0,10,10 --pitch 1 --out x", "six numbers"},
+           {"verify " + prog + " --tool ball:6 --stock box:0,0,0,10,10,5,99 --pitch 1 --out x", "six numbers"},
+           {"verify " + prog + " --tool foo:1:2:3:4" + ok, "unknown tool kind 'foo'"},
            {"verify " + prog + " --tool ball:6 --stock cylinder:5 --pitch 1 --out x", "--stock 'cylinder:5'"},
            {"verify " + prog + " --tool ball:6 --stock box:0,0,0,10,10,5 --out x", "--pitch"},
            {"verify " + prog + " --tool 1=cone:6" + ok, "unknown tool kind 'cone'"},

@@ -87,6 +87,29 @@ TEST(ParseToolSpec, AcceptsFlatAndBall) {
   EXPECT_EQ(f->radius(), 1.5875);
 }
 
+// Every kind and option, and Spec() reads back as the same tool.
+TEST(ParseToolSpec, EveryKindRoundTrips) {
+  for (const char* spec : {"bull:10:1", "vee:6:90", "vee:6:60:0.2", "taperball:6:5:1", "flat:6,flutes=4,flute=18,shank=6,reach=30,holder=25"}) {
+    auto c = cam::ParseToolSpec(spec);
+    ASSERT_TRUE(c.ok()) << spec << ": " << c.status().ToString();
+    auto again = cam::ParseToolSpec(c->Spec());
+    ASSERT_TRUE(again.ok()) << c->Spec();
+    EXPECT_EQ(again->Spec(), c->Spec());
+    for (double rho = 0; rho <= c->radius(); rho += 0.25) EXPECT_EQ(again->profile.Height(rho), c->profile.Height(rho)) << spec;
+  }
+  auto b = cam::ParseToolSpec("bull:10:1");
+  EXPECT_NEAR(b->profile.Height(4), 0, 1e-12);
+  EXPECT_NEAR(b->profile.Height(5), 1, 1e-12);  // the corner's top
+  auto v = cam::ParseToolSpec("vee:6:90");
+  EXPECT_NEAR(v->profile.Height(2), 2, 1e-12);  // 90° included: 45° per side
+  auto h = cam::ParseToolSpec("flat:6,flutes=4,flute=18,shank=8,reach=30,holder=25");
+  EXPECT_EQ(h->flutes, 4);
+  EXPECT_EQ(h->fluteLengthMm, 18);
+  EXPECT_EQ(h->shankRadius(), 4);
+  EXPECT_TRUE(h->HasShank() && h->HasHolder());
+  EXPECT_FALSE(cam::ParseToolSpec("ball:6")->HasShank());
+}
+
 TEST(ParseToolSpec, RejectsWithTheReason) {
   struct C {
     const char* spec;
@@ -95,7 +118,11 @@ TEST(ParseToolSpec, RejectsWithTheReason) {
   for (const C& c : {C{"ball", gbuf::ErrorCode::kUnknownTool}, C{"ball:", gbuf::ErrorCode::kUnknownTool},
                      C{"ball:six", gbuf::ErrorCode::kUnknownTool}, C{"ball:6:2", gbuf::ErrorCode::kUnknownTool},
                      C{"ball:-1", gbuf::ErrorCode::kInvalidArgument}, C{"ball:0", gbuf::ErrorCode::kInvalidArgument},
-                     C{"ball:nan", gbuf::ErrorCode::kInvalidArgument}, C{"drill:3", gbuf::ErrorCode::kUnknownTool}}) {
+                     C{"ball:nan", gbuf::ErrorCode::kInvalidArgument}, C{"drill:3", gbuf::ErrorCode::kUnknownTool},
+                     C{"foo:1:2:3:4", gbuf::ErrorCode::kUnknownTool}, C{"bull:6:1:2:3:4:5", gbuf::ErrorCode::kUnknownTool},
+                     C{"bull:6:3", gbuf::ErrorCode::kInvalidArgument}, C{"vee:6:200", gbuf::ErrorCode::kInvalidArgument},
+                     C{"ball:6,flutes=2.5", gbuf::ErrorCode::kInvalidArgument}, C{"ball:6,color=3", gbuf::ErrorCode::kUnknownTool},
+                     C{"ball:6,holder=30", gbuf::ErrorCode::kInvalidArgument}, C{"ball:6,flute", gbuf::ErrorCode::kUnknownTool}}) {
     auto r = cam::ParseToolSpec(c.spec);
     ASSERT_FALSE(r.ok()) << c.spec;
     EXPECT_EQ(r.status().code(), c.code) << c.spec << ": " << r.status().ToString();

@@ -123,17 +123,21 @@ TEST(CycleTime, DwellStopsAndAddsItsTime) {
   EXPECT_NEAR(t.moveS[1], 1.5, 1e-12);
 }
 
-TEST(CycleTime, ArcRunsAsItsChords) {
+TEST(CycleTime, ArcRunsAsGrblsChords) {
   const cam::Point3 s{10, 0, 0};
   cam::Arc arc{{-10, 0, -2}, {0, 0, 0}, cam::Plane::kXY, false, 1, 3000};
   cam::Toolpath a(s);
   a.Add(arc);
   cam::Kinematics k = Machine(300, 10000);
   k.arcToleranceMm = 0.002;
+  // grbl's mc_arc: floor(½·|θ|·r / √(tol·(2r − tol))) segments: π·10/2 / √(0.002·19.998) → 78.
+  const int n = static_cast<int>(std::floor(0.5 * M_PI * 10 / std::sqrt(0.002 * (20 - 0.002))));
+  ASSERT_EQ(n, 78);
   cam::Toolpath chords(s);
-  for (const cam::Point3& p : cam::ArcPoints(s, arc, k.arcToleranceMm)) chords.Add(cam::Feed{p, 3000});
+  for (const cam::Point3& p : cam::ArcPointsN(s, arc, n)) chords.Add(cam::Feed{p, 3000});
   const cam::CycleTime ta = cam::PlanCycleTime(a, k), tc = cam::PlanCycleTime(chords, k);
-  EXPECT_EQ(ta.blocks, tc.blocks);
+  EXPECT_EQ(ta.blocks, n);
+  EXPECT_EQ(tc.blocks, n);
   EXPECT_NEAR(ta.totalS, tc.totalS, 1e-12);
   // Slower than the naive length / feed, not absurdly: the chords' junctions allow most of the speed.
   EXPECT_GT(ta.totalS, ta.naiveS);

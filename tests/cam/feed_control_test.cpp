@@ -94,7 +94,7 @@ TEST(FeedControl, RemovalRateStaysOnTarget) {
       airTime += L.timeS;
     } else {
       EXPECT_GE(L.feedMmPerMin, 50 - 1e-9);
-      EXPECT_LE(L.feedMmPerMin, 4000 + 1e-9);
+      EXPECT_LE(L.feedMmPerMin, 3000 + 1e-9) << "cutting pieces stay within --max-feed";
     }
   }
   EXPECT_GT(airTime, 0);

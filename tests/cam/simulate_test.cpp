@@ -263,6 +263,8 @@ TEST(Simulate, PerMoveFiguresAreThoseOfTheSequentialSimulation) {
     const double removed = before - StockVolume(seq, 0);
     EXPECT_NEAR(r->moves[k - 1].removedMm3, removed, 1e-9 * std::max(1.0, removed)) << "move " << k;
     EXPECT_NEAR(r->moves[k - 1].axialDepthMm, o->moves[0].axialDepthMm, 1e-12) << "move " << k;
+    EXPECT_NEAR(r->moves[k - 1].radialWidthMm, o->moves[0].radialWidthMm, 1e-12) << "move " << k;
+    EXPECT_NEAR(r->moves[k - 1].engagementDeg, o->moves[0].engagementDeg, 1e-9) << "move " << k;
     cur = cam::EndOf(tp.moves()[k], cur);
   }
   for (size_t i = 0; i < s.values().size(); ++i) ASSERT_EQ(s.values()[i], seq.values()[i]);
@@ -350,6 +352,47 @@ TEST(Simulate, CutThroughTheStockFloorIsACollision) {
   EXPECT_NEAR(r->moves[1].axialDepthMm, 10, 1e-9) << "the whole block above the floor";
 }
 
+// Drilling cycles are simulated as the moves LinuxCNC makes of them: two G81 holes of a 3 mm
+// flat, 3 mm deep, remove two cylinders; an R plane inside the stock makes the rapid to it a crash.
+TEST(Simulate, DrillingCyclesCutAndCrashLikeTheirMoves) {
+  const Grid g = Grid::Covering(0, 0, 30, 20, 0.05);
+  {
+    Raster<double> s = cam::BoxStock(g, 0, 0, 30, 20, 5);
+    auto r = cam::Simulate(s, Read("G21 G90\nS8000 M3\nG0 X10 Y10 Z10\nG98 G81 X10 Y10 Z2 R6 F100\nX20\nG80\nG0 Z20\nM30\n"),
+                           OneTool("flat:3"));
+    ASSERT_TRUE(r.ok());
+    const double want = 2 * std::numbers::pi * 1.5 * 1.5 * 3;
+    EXPECT_NEAR(r->removedMm3, want, want * 0.005);
+    EXPECT_TRUE(r->collisions.empty());
+    // The moves after the cycle start where it ended: the last retract is 10 mm up from Z10.
+    EXPECT_NEAR(r->moves.back().lengthMm, 10, 1e-12);
+  }
+  {
+    Raster<double> s = cam::BoxStock(g, 0, 0, 30, 20, 5);
+    auto r = cam::Simulate(s, Read("G21 G90\nS8000 M3\nG0 X10 Y10 Z10\nG98 G81 X10 Y10 Z2 R3 F100\nG80\nM30\n"),
+                           OneTool("flat:3"));
+    ASSERT_TRUE(r.ok());
+    ASSERT_EQ(r->collisions.size(), 1u);
+    EXPECT_EQ(r->collisions[0].kind, cam::Collision::Kind::kRapid);
+    EXPECT_EQ(r->collisions[0].line, 4);
+    EXPECT_NEAR(r->collisions[0].depthMm, 2, 1e-9);  // the rapid down to R3 in a block at 5
+  }
+}
+
+// A plunge cuts its own way: the flutes pass through the material before the shank arrives, so
+// plunging past the flute length is no collision; moving sideways at that depth is.
+TEST(Simulate, PlungeClearsItsWayButASidewaysCutMeetsTheShank) {
+  const Grid g = Grid::Covering(-30, -30, 80, 30, 0.1);
+  Raster<double> s = cam::BoxStock(g, 0, -20, 50, 20, 20);
+  auto r = cam::Simulate(s, Read("G21 G90\nS8000 M3\nG0 X20 Y0 Z30\nG1 Z4 F100\nG1 X30 F300\nG0 Z30\nM30\n"),
+                         OneTool("flat:6,flute=10"));
+  ASSERT_TRUE(r.ok());
+  ASSERT_EQ(r->collisions.size(), 1u);
+  EXPECT_EQ(r->collisions[0].kind, cam::Collision::Kind::kShank);
+  EXPECT_EQ(r->collisions[0].line, 5);
+  EXPECT_NEAR(r->collisions[0].depthMm, 20 - 14, 1e-9);
+}
+
 TEST(Simulate, UnknownToolNamesTheLine) {
   const cam::Toolpath tp = Read("G21 G90\nT1 M6\nG0 X0 Y0 Z5\nT7 M6\nG0 X1\nM30\n");
   cam::ToolTable t;
@@ -365,8 +408,9 @@ TEST(Simulate, UnknownToolNamesTheLine) {
 
 // Two tools, two operations: per-operation volumes add up and follow the tool changes.
 TEST(Simulate, OperationsFollowToolChanges) {
+  // The spindle starts before the first tool change: no phantom operation for it.
   const cam::Toolpath tp = Read(
-      "G21 G90\nT1 M6\nS8000 M3\nG0 X-10 Y0 Z8\nG1 X60 F500\nG0 Z20\nT2 M6\nS8000 M3\nG0 X-10 Y10\nG0 Z8\nG1 X60 F500\nG0 Z20\nM30\n");
+      "G21 G90\nS8000 M3\nT1 M6\nG0 X-10 Y0 Z8\nG1 X60 F500\nG0 Z20\nT2 M6\nS8000 M3\nG0 X-10 Y10\nG0 Z8\nG1 X60 F500\nG0 Z20\nM30\n");
   cam::ToolTable t;
   t.tools[1] = *cam::ParseToolSpec("flat:6");
   t.tools[2] = *cam::ParseToolSpec("flat:10");
@@ -501,6 +545,21 @@ TEST(SimulateBunny, ExactClProgramGougesBetweenSamplesAsBruteForceFinds) {
   for (size_t i = 0; i < exact.values().size(); ++i)
     ASSERT_GE(brute.values()[i], exact.values()[i] - 1e-9) << "the stamps are positions of the swept tool";
 
+  // Two-sided where the surface is no steeper than 45°: there the lowest point above a pixel is on
+  // the tool's bottom, where stamps 0.005 mm apart miss it by ≤ (0.0025)²/(2R) ≈ 1e-6 mm.
+  double gentleWorst = 0;
+  int64_t gentle = 0, cut = 0;
+  for (int j = 1; j + 1 < g.ny; ++j)
+    for (int i = 1; i + 1 < g.nx; ++i) {
+      if (!(exact.at(i, j) < 101)) continue;
+      ++cut;
+      const double sx = (exact.at(i + 1, j) - exact.at(i - 1, j)) / (2 * h), sy = (exact.at(i, j + 1) - exact.at(i, j - 1)) / (2 * h);
+      if (std::hypot(sx, sy) > 1) continue;
+      ++gentle;
+      gentleWorst = std::max(gentleWorst, std::fabs(brute.at(i, j) - exact.at(i, j)));
+    }
+  EXPECT_LT(gentleWorst, 2e-5);
+  EXPECT_GT(gentle, cut / 2) << "most of the cut surface is gentle";
   const Verified ve = VerifyOn(stock0, exact, part, inner, &r->owner);
   const Verified vb = VerifyOn(stock0, brute, part, inner, nullptr);
   // The CL is exact at the samples, so every gouge is a straight move cutting between samples.
@@ -521,6 +580,8 @@ TEST(SimulateBunny, ExactClProgramGougesBetweenSamplesAsBruteForceFinds) {
   ASSERT_FALSE(ve.gouges.empty());
   EXPECT_NEAR(ve.gouges[0].depthMm, -ve.stats.maxGougeMm, 1e-12);
   ASSERT_GE(ve.gouges[0].move, 0);
+  std::printf("[bunny] gentle pixels %lld of %lld cut, |exact - brute| <= %.2g mm there\n", static_cast<long long>(gentle),
+              static_cast<long long>(cut), gentleWorst);
   std::printf("[bunny] exact max gouge %.4f mm at (%.2f, %.2f), brute %.4f mm at (%.2f, %.2f); %zu gouge regions, "
               "%lld px; deepest cut by move %lld\n",
               ve.stats.maxGougeMm, ve.stats.gougeX, ve.stats.gougeY, vb.stats.maxGougeMm, vb.stats.gougeX,

@@ -2,8 +2,8 @@
 // and a look-ahead buffer of limited depth — the model of grbl's planner (planner.c), whose
 // parameters every profile gives.
 //
-// Blocks: each straight move is one block; arcs are cut into chords of sagitta ≤ `arcToleranceMm`
-// (grbl's $12; each chord a block, as grbl's mc_arc makes them). Per block: nominal speed =
+// Blocks: each straight move is one block; arcs are cut into floor(½·|θ|·r / √(tol·(2r − tol)))
+// chords, tol = `arcToleranceMm` (grbl's $12 and mc_arc's count; each chord a block). Per block: nominal speed =
 // programmed feed (rapids: the rapid rate), capped by each axis' maximum rate over its share of
 // the direction; acceleration = the smallest axis acceleration over its share of the direction.
 // Junctions (grbl 1.1): with θ the angle between the blocks' directions (cos θ = −u₁·u₂) and
@@ -28,7 +28,7 @@ struct Kinematics {
   double maxRateMmPerMin[3] = {5000, 5000, 5000};  // per axis: also the rapid rate
   double junctionDeviationMm = 0.01;                // grbl $11
   double arcToleranceMm = 0.002;                    // grbl $12
-  int lookahead = 16;                               // blocks; grbl's BLOCK_BUFFER_SIZE
+  int lookahead = 15;                               // blocks; grbl: BLOCK_BUFFER_SIZE 16 − 1
   double toolChangeS = 0;                           // time per tool change
   double spindleStartS = 0;                         // time to reach speed after M3/M4
 };

@@ -4,10 +4,11 @@
 // order on the stock (Simulate), and each gets the feed that makes its load the target:
 //   removal rate: F = target · L / V            (V the piece's removed volume, L its length)
 //   chip load:    F = target · rpm · flutes / (sin κ · radial thinning)   (see simulate.h)
-// clamped to [minFeed, maxFeed]. A piece that would load the tool less than 1 % of the target
-// even at maxFeed is in air and gets `airFeed`. Neighbouring pieces of one move whose feeds differ
-// by less than `mergeTol` are joined again, with the feed that keeps their total time (so their
-// joint load stays on target). Arcs keep one feed each (the arc's mean load); rapids, drilling
+// clamped to [minFeed, maxFeed]. A piece that removes nothing (below 1e-6 mm³) is in air and
+// gets `airFeed`. Neighbouring pieces of one move whose feeds differ by less than `mergeTol` are
+// joined again, with the feed that keeps their total time (so their joint load stays on target):
+// a move ends up split where its engagement changes, at the resolution of `pieceMm`. Loads are
+// rates over the nominal time (length / feed): acceleration on short pieces is not in them. Arcs keep one feed each (the arc's mean load); rapids, drilling
 // cycles and everything else are copied as they are. The result is an ordinary program: verify it
 // like any other (the figures of the rescheduled program are measured, not assumed).
 #pragma once

@@ -16,8 +16,12 @@
 //   radial width ae the extent, across the direction of travel, of the pixels the move lowers
 //   engagement φ    acos(1 − 2·ae/Deff), Deff the cutting diameter at depth ap (2·RhoAtHeight)
 //   chip thickness  hex = fz·sin κ·(sin φ if φ < 90°, else 1), fz = feed / (rpm·flutes), κ the
-//                   angle of the cutting edge to the axis at depth ap (90° on a flat end mill's
-//                   side, asin(Deff/D) on a ball)
+//                   angle between the tool axis and the normal of the cutting surface at depth ap
+//                   (90° on a flat end mill's side, asin(Deff/D) on a ball)
+// Shank and holder: flat discs at the flute length and at the reach above the tip, swept with
+// the same envelope. A pixel collides when its material stands above the highest point the
+// flutes reach there during the move (what the flutes pass through first they cut: a plunge
+// makes its own hole) and above the disc's lowest point there; the depth is how far above.
 // Threads: bands of rows run in parallel, each taking the moves in program order, so every
 // pixel sees the moves in order and per-move figures are those of the sequential simulation.
 #pragma once

@@ -96,11 +96,18 @@ double ArcLength(const Point3& from, const Arc& a) {
 
 std::vector<Point3> ArcPoints(const Point3& from, const Arc& a, double sagittaMm, int maxChords) {
   const double sweep = ArcSweep(from, a);
-  const PlaneCoords s = ToPlane(from, a.plane), e = ToPlane(a.to, a.plane), c = ToPlane(a.center, a.plane);
+  const PlaneCoords s = ToPlane(from, a.plane), c = ToPlane(a.center, a.plane);
   const double r = std::hypot(s.u - c.u, s.v - c.v);
   const double maxStep = r > sagittaMm ? 2 * std::acos(1 - sagittaMm / r) : sweep;
   const double want = std::ceil(sweep / std::max(maxStep, 1e-9));
-  const int n = std::clamp(static_cast<int>(std::min(want, 2e9)), 1, std::max(1, maxChords));
+  return ArcPointsN(from, a, std::clamp(static_cast<int>(std::min(want, 2e9)), 1, std::max(1, maxChords)));
+}
+
+std::vector<Point3> ArcPointsN(const Point3& from, const Arc& a, int n) {
+  n = std::max(1, n);
+  const double sweep = ArcSweep(from, a);
+  const PlaneCoords s = ToPlane(from, a.plane), e = ToPlane(a.to, a.plane), c = ToPlane(a.center, a.plane);
+  const double r = std::hypot(s.u - c.u, s.v - c.v);
   const double a0 = std::atan2(s.v - c.v, s.u - c.u);
   const double dir = a.clockwise ? -1 : 1;
   std::vector<Point3> out;

@@ -15,7 +15,9 @@ namespace gbuf {
 // (origin, pitch) is stored in the header as gbcam:x0, gbcam:y0, gbcam:pitch.
 Status WriteGBufferExr(const GBuffer& buf, const std::string& path);
 
-// A float EXR of one plane with the same header (CL maps, stock, deviation). Channel name `ch`.
+// A float EXR of one plane with the same header (CL maps, stock, deviation): channel `channel`,
+// and `channel.residual` = value − float(value), so ReadPlaneExr gives the double back to ~1e-14
+// relative (a saved stock carries on exactly).
 Status WritePlaneExr(const Raster<double>& plane, const std::string& channel, const std::string& path);
 
 // 16-bit grey PNG: zLo → 1, zHi → 65535 linearly, cells equal to `empty` → 0 (black).

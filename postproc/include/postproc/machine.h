@@ -33,7 +33,9 @@ struct Machine {
   double accelZMmPerS2 = 0;         // 0: as X and Y
   double junctionDeviationMm = 0.01;
   double arcToleranceMm = 0.002;    // chords of arcs, each a planner block
-  int lookaheadBlocks = 50;         // LinuxCNC's default blend depth; grbl: 16
+  // Blocks the planner sees: 50 is LinuxCNC's [TRAJ]ARC_BLEND_OPTIMIZATION_DEPTH default
+  // (emc/ini/initraj.cc); grbl's ring buffer of BLOCK_BUFFER_SIZE 16 holds 15.
+  int lookaheadBlocks = 50;
   double toolChangeS = 0;
   // Words the controller takes beyond what its dialect says (a control with the option off):
   // without them the post writes chords, expanded cycles, flood coolant.

@@ -123,6 +123,8 @@ double ArcSweep(const Point3& from, const Arc& a);
 // radius r sags r(1 − cos(θ/2)); the axis coordinate moves linearly with the angle (helix), so
 // every chord point lies on the helix. At most `maxChords` chords (then the sagitta is larger).
 std::vector<Point3> ArcPoints(const Point3& from, const Arc& a, double sagittaMm, int maxChords = 1 << 22);
+// The arc as exactly `n` ≥ 1 chords of equal angle (the end points after `from`).
+std::vector<Point3> ArcPointsN(const Point3& from, const Arc& a, int n);
 
 struct ToolpathStats {
   int64_t moves = 0;
