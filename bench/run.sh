@@ -67,7 +67,8 @@ echo "$out2"
   echo '```'
   echo
   echo "Reading it: the exact sweep has no sampling error by construction (0 against itself; held to an"
-  echo "independent stamping at 0.005 mm within 1e-4 mm in tests/cam/simulate_test.cpp). The baseline's"
+  echo "independent stamping at 0.005 mm in tests/cam/simulate_test.cpp: 1.8e-6 mm on every pixel no steeper"
+  echo "than 45 degrees, the same deepest gouge to 1e-4 mm). The baseline's"
   echo "error falls with the square of its step near the tool's bottom but stays visible at the rim"
   echo "(err_max); at a step equal to the pixel pitch it leaves up to a few hundredths of a mm and takes"
   echo "about twice the exact sweep's time, and it needs a step of a quarter pitch and ~9x the time to"

@@ -11,8 +11,10 @@ build=${GBCAM_BUILD_DIR:-$root/build}
 want_tests=0
 [ "${1:-}" = "--test" ] && want_tests=1
 
-pkgs=(cmake g++ make pkg-config libeigen3-dev libtbb-dev libopenimageio-dev libcli11-dev
-      nlohmann-json3-dev libtomlplusplus-dev python3)
+# openimageio-tools: libopenimageio-dev's CMake config names /usr/bin/iconvert etc. as imported
+# targets and find_package fails when they are missing (the -dev package does not depend on them).
+pkgs=(cmake g++ make pkg-config libeigen3-dev libtbb-dev libopenimageio-dev openimageio-tools
+      libcli11-dev nlohmann-json3-dev libtomlplusplus-dev python3)
 if [ $want_tests = 1 ]; then
   # libopenmesh-dev: an independent mesh reader the tests hold ours against.
   # linuxcnc-uspace: ships rs274, LinuxCNC's own interpreter, which must accept our programs.
