@@ -9,3 +9,7 @@ add_executable(sweep_bench sweep_bench.cpp)
 target_link_libraries(sweep_bench PRIVATE cam::cam TBB::tbb benchmark::benchmark gbcam_flags)
 target_compile_definitions(sweep_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+add_executable(exact_offset_bench exact_offset_bench.cpp)
+target_link_libraries(exact_offset_bench PRIVATE cam::cam benchmark::benchmark gbcam_flags)
+target_compile_definitions(exact_offset_bench PRIVATE
+  GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")

@@ -5,11 +5,15 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
 echo "$out"
+cmd3="$build/bench/exact_offset_bench"
+out3=$($cmd3 2>&1) || { echo "$out3"; exit 1; }
+out3=$(echo "$out3" | grep -v "Library was built as DEBUG")
+echo "$out3"
 cmd2="$build/bench/sweep_bench"
 out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
 out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
@@ -22,7 +26,7 @@ echo "$out2"
   echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
   echo "- machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/{print $2}') GiB"
   echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\` and \`sweep_bench\`)"
+  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\` and \`sweep_bench\`)"
   echo
   echo "## Inverse offset (issue 2 baseline): brute force over the point-sampled depth buffer"
   echo
@@ -73,4 +77,16 @@ echo "$out2"
   echo "(err_max); at a step equal to the pixel pitch it leaves up to a few hundredths of a mm and takes"
   echo "about twice the exact sweep's time, and it needs a step of a quarter pitch and ~9x the time to"
   echo "get within 0.01 mm. Swept-pixel throughput compares as px/s (verification pixels per second)."
+  echo
+  echo "## Exact inverse offset (issue 3) against brute force and per-point drop-cutter"
+  echo
+  echo "\`BM_Fast/PART/TOOL/PITCH_UM\`: the exact triangle-major inverse offset (\`gbcam cl\`'s default);"
+  echo "\`BM_BruteForce/...\`: depth buffer at the same pitch plus its dilation (the baseline). PART 0 ="
+  echo "bunny (100 mm), 1 = gearwheel (60 mm); TOOL 0 = ball:6, 1 = flat:6, 2 = bull:6:1; the whole"
+  echo "part's XY box. err_* against the per-point oracle on ~4000 samples; oracle_px/s is the oracle's"
+  echo "rate on one core. One iteration each."
+  echo
+  echo '```'
+  echo "$out3"
+  echo '```'
 } > bench/RESULTS.md

@@ -12,6 +12,7 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/cycle_time.cpp
     src/drop_cutter.cpp
     src/envelope.cpp
+    src/exact_offset.cpp
     src/feed_control.cpp
     src/inverse_offset.cpp
     src/pass_sampling.cpp

@@ -41,7 +41,7 @@ endif()
 gbcam_test(NAME cam_tests
   SOURCES cam/cutter_test.cpp cam/drop_cutter_test.cpp cam/inverse_offset_test.cpp
           cam/pass_sampling_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
-          cam/cycle_time_test.cpp cam/feed_control_test.cpp
+          cam/cycle_time_test.cpp cam/feed_control_test.cpp cam/exact_offset_test.cpp
   LIBS cam::cam postproc::postproc)
 
 gbcam_test(NAME postproc_tests

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "cam/drop_cutter.h"
+#include "cam/exact_offset.h"
 #include "cam/inverse_offset.h"
 #include "demo_part.h"
 #include "gbuf/base/number_format.h"
@@ -119,8 +120,8 @@ int RunCl(const ClArgs& a) {
   const double hd = a.depthPitchMm ? *a.depthPitchMm : a.pitchMm;
   if (auto e = CheckPitch(hd, "--depth-pitch"); !e.empty()) return Fail(e);
   if (a.out.empty() == a.csv.empty()) return Fail("give exactly one of --out FILE.exr or --csv FILE.csv");
-  if (a.method != "brute" && a.method != "exact")
-    return Fail("--method must be 'brute' or 'exact', got '" + a.method + "'");
+  if (a.method != "fast" && a.method != "brute" && a.method != "exact")
+    return Fail("--method must be 'fast', 'brute' or 'exact', got '" + a.method + "'");
   auto tool = cam::ParseToolSpec(a.tool);
   if (!tool) return Fail(tool.status());
   if (a.floorZ && !std::isfinite(*a.floorZ)) return Fail("--floor must be a finite height in mm");
@@ -131,17 +132,36 @@ int RunCl(const ClArgs& a) {
   const gbuf::Grid g = SampleGrid(a.grid, bb, a.pitchMm);
   if (auto s = g.Validate(int64_t{64} << 20); !s.ok()) return Fail(s);
 
-  gbuf::Raster<double> cl;
+  gbuf::Raster<double> cl, lo, hi;  // value and its certified interval [lo, hi]
   Progress pr = Progress::ForTerminal();
   const auto t0 = std::chrono::steady_clock::now();
-  pr.Stage(std::string(a.method == "exact" ? "exact drop-cutter" : "brute-force inverse offset") + " on " +
-           std::to_string(g.nx) + " x " + std::to_string(g.ny) + " samples");
-  if (a.method == "exact") {
-    const cam::DropCutterOracle oracle(part->mesh, tool->profile);
-    cl = cam::DropCutterGrid(oracle, g, floorZ);
+  const char* what = a.method == "exact" ? "exact drop-cutter (per point)"
+                     : a.method == "fast" ? "exact inverse offset (triangle-major)"
+                                          : "brute-force inverse offset of the depth buffer";
+  pr.Stage(std::string(what) + " on " + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " samples");
+  std::string note;
+  if (a.method == "exact" || a.method == "fast") {
+    if (a.method == "exact") {
+      const cam::DropCutterOracle oracle(part->mesh, tool->profile);
+      cl = cam::DropCutterGrid(oracle, g, floorZ);
+    } else {
+      cam::ExactOffsetStats st;
+      cl = cam::InverseOffsetExact(part->mesh, tool->profile, g, floorZ, &st);
+      note = "; kept " + std::to_string(st.facets) + " facets, " + std::to_string(st.edges) + " of " +
+             std::to_string(st.edges + st.edgesSkipped) + " edges, " + std::to_string(st.vertices) +
+             " vertices; " + std::to_string(st.facetEvals + st.edgeEvals + st.vertexEvals) + " evaluations";
+    }
+    // Both evaluate the same closed forms against the mesh: the interval is the rounding bound.
+    const double e = cam::ExactOffsetRoundingBound(part->mesh, tool->profile);
+    lo = cl.Clone();
+    hi = cl.Clone();
+    for (double& v : lo.values()) v = std::max(floorZ, v - e);
+    for (double& v : hi.values()) v += e;
   } else {
     // Depth buffer over the CL grid plus the tool radius, aligned so that CL samples fall on
-    // depth pixel centres whenever the depth pitch divides the CL pitch.
+    // depth pixel centres whenever the depth pitch divides the CL pitch. The point samples are
+    // true surface points (cl_lo = the sampled CL, never above exact); the conservative max plane
+    // with the tool widened by the cell's half diagonal never lets the tool below exact (cl_hi).
     const double R = tool->radius();
     const int halo = static_cast<int>(std::ceil(R / hd)) + 1;
     auto count = [&](int n) {
@@ -150,7 +170,7 @@ int RunCl(const ClArgs& a) {
     const gbuf::Grid dg = gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd,
                                                        count(g.nx), count(g.ny));
     if (auto s = dg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
-    const gbuf::GBuffer buf = gbuf::RenderMesh(part->mesh, dg);
+    gbuf::GBuffer buf = gbuf::RenderMesh(part->mesh, dg);
     if (hd == a.pitchMm) {
       auto r = cam::InverseOffsetBruteForce(buf.depth, tool->profile, g, floorZ);
       if (!r) return Fail(r.status());
@@ -158,8 +178,16 @@ int RunCl(const ClArgs& a) {
     } else {
       cl = cam::InverseOffsetBruteForceAnyGrid(buf.depth, tool->profile, g, floorZ);
     }
+    lo = cl.Clone();
+    if (!a.interval.empty()) {
+      gbuf::RenderConservativeMaxInto(part->mesh, buf);
+      const cam::Profile wide =
+          tool->profile.Dilate(hd * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm);
+      hi = cam::InverseOffsetBruteForceAnyGrid(buf.depthHi, wide, g, floorZ);
+    }
   }
-  pr.Done(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  pr.Done(seconds);
 
   gbuf::Status w;
   if (!a.csv.empty()) {
@@ -179,15 +207,34 @@ int RunCl(const ClArgs& a) {
     w = gbuf::WritePlaneExr(cl, "cl", a.out);
   }
   if (!w.ok()) return Fail(w);
-  double lo = cl.values().front(), hi = lo;
-  for (double v : cl.values()) {
-    lo = std::min(lo, v);
-    hi = std::max(hi, v);
+  std::string intervalNote;
+  if (!a.interval.empty()) {
+    // Width of the certified interval: an image (two channels) and its statistics.
+    gbuf::Raster<double> width(g, 0.0);
+    std::vector<double> ws;
+    ws.reserve(static_cast<size_t>(g.size()));
+    for (int64_t k = 0; k < g.size(); ++k) {
+      width.values()[static_cast<size_t>(k)] = hi.values()[static_cast<size_t>(k)] - lo.values()[static_cast<size_t>(k)];
+      ws.push_back(width.values()[static_cast<size_t>(k)]);
+    }
+    std::sort(ws.begin(), ws.end());
+    if (auto s = gbuf::WritePlanesExr({{"cl_lo", &lo}, {"cl_hi", &hi}}, a.interval); !s.ok()) return Fail(s);
+    intervalNote = "; interval width p50 " + gbuf::FormatFixed(ws[ws.size() / 2], 6) + " p99 " +
+                   gbuf::FormatFixed(ws[std::min(ws.size() - 1, ws.size() * 99 / 100)], 6) + " max " +
+                   gbuf::FormatFixed(ws.back(), 6) + " mm -> " + a.interval;
   }
-  std::printf("cl %s %d x %d samples at %s mm (%s, depth pitch %s mm): tip z %s .. %s mm -> %s\n",
+  double zlo = cl.values().front(), zhi = zlo;
+  for (double v : cl.values()) {
+    zlo = std::min(zlo, v);
+    zhi = std::max(zhi, v);
+  }
+  const std::string depthNote = a.method == "brute" ? ", depth pitch " + gbuf::FormatFixed(hd, 6) + " mm" : "";
+  std::printf("cl %s %d x %d samples at %s mm (%s%s): tip z %s .. %s mm in %s s (%s samples/s%s%s) -> %s\n",
               tool->Spec().c_str(), g.nx, g.ny, gbuf::FormatFixed(a.pitchMm, 6).c_str(),
-              a.method.c_str(), gbuf::FormatFixed(hd, 6).c_str(), gbuf::FormatFixed(lo, 4).c_str(),
-              gbuf::FormatFixed(hi, 4).c_str(), (a.csv.empty() ? a.out : a.csv).c_str());
+              a.method.c_str(), depthNote.c_str(), gbuf::FormatFixed(zlo, 4).c_str(),
+              gbuf::FormatFixed(zhi, 4).c_str(), gbuf::FormatFixed(seconds, 3).c_str(),
+              gbuf::FormatFixed(static_cast<double>(g.size()) / std::max(seconds, 1e-9), 0).c_str(),
+              note.c_str(), intervalNote.c_str(), (a.csv.empty() ? a.out : a.csv).c_str());
   return 0;
 }
 

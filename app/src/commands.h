@@ -42,8 +42,8 @@ struct ClArgs {
   std::optional<double> depthPitchMm;  // unset: same as pitch
   GridArg grid;
   std::optional<double> floorZ;
-  std::string method = "brute";
-  std::string out, csv;
+  std::string method = "fast";
+  std::string out, csv, interval;
 };
 int RunCl(const ClArgs& a);
 

@@ -37,12 +37,13 @@ int main(int argc, char** argv) {
   app::ClArgs cl;
   auto* c = cli.add_subcommand("cl", "Cutter-location heights (tool-tip z) on a grid: the inverse offset of the part");
   AddPart(c, cl.part);
-  c->add_option("--tool", cl.tool, "Tool: flat:D or ball:D (diameter in mm)")->required();
+  c->add_option("--tool", cl.tool, "Tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D (mm, degrees)")->required();
   c->add_option("--pitch", cl.pitchMm, "CL sample pitch in mm")->required();
   c->add_option("--grid", gridArg, "X0,Y0,NX,NY: sample (i,j) at (X0+i*pitch, Y0+j*pitch); default: the part's XY bounding box");
   c->add_option("--floor", cl.floorZ, "Height where the tool touches nothing (default: the part's lowest z)");
   c->add_option("--depth-pitch", cl.depthPitchMm, "Pitch of the depth buffer the brute-force offset samples (default: --pitch)");
-  c->add_option("--method", cl.method, "brute: dilation of the point-sampled depth buffer (default); exact: drop-cutter against every triangle (slow, the reference)");
+  c->add_option("--method", cl.method, "fast (default): exact inverse offset, triangle-major, equal to drop-cutter at every sample; brute: dilation of the point-sampled depth buffer (may gouge between samples); exact: per-point drop-cutter against every triangle (slow, the reference)");
+  c->add_option("--interval", cl.interval, "Also write FILE.exr with channels cl_lo, cl_hi: the certified interval of each sample (fast/exact: the rounding bound; brute: point samples below, conservative max plane with the widened tool above)");
   c->add_option("--out", cl.out, "Output FILE.exr (float channel 'cl')");
   c->add_option("--csv", cl.csv, "Output FILE.csv: header x,y,z then one row per sample, y outer, x inner, 9 decimals");
 

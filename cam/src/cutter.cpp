@@ -120,6 +120,27 @@ double Profile::RhoAtSlope(double slope) const {
   return radius_;
 }
 
+double Profile::RhoAtSlopeMax(double slope) const {
+  for (const ProfileSegment& s : segs_) {
+    if (slope < StartSlope(s)) return s.rho0;  // inside the kink before this segment
+    if (slope < EndSlope(s)) {                 // strictly inside an arc's range of slopes
+      if (s.kind == ProfileSegment::Kind::kLine) return s.rho0;
+      return s.rc + s.r * slope / std::sqrt(1 + slope * slope);
+    }
+  }
+  return radius_;  // the rim: beyond the last slope the tool's side takes every slope
+}
+
+std::vector<double> Profile::Kinks() const {
+  std::vector<double> k;
+  if (segs_.empty()) return k;
+  if (StartSlope(segs_.front()) > 0) k.push_back(0);
+  for (size_t i = 1; i < segs_.size(); ++i)
+    if (EndSlope(segs_[i - 1]) < StartSlope(segs_[i])) k.push_back(segs_[i].rho0);
+  if (std::isfinite(EndSlope(segs_.back()))) k.push_back(radius_);
+  return k;
+}
+
 double Profile::RhoAtHeight(double h) const {
   if (segs_.empty()) return 0;
   if (h <= Height(0)) return 0;

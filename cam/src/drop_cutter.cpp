@@ -13,18 +13,25 @@ namespace cam {
 namespace {
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 
-// Point (x, y) inside or on the projection of triangle abc (either winding).
-bool InsideXY(double x, double y, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-              const Eigen::Vector3d& c) {
-  const double d1 = (b.x() - a.x()) * (y - a.y()) - (b.y() - a.y()) * (x - a.x());
-  const double d2 = (c.x() - b.x()) * (y - b.y()) - (c.y() - b.y()) * (x - b.x());
-  const double d3 = (a.x() - c.x()) * (y - c.y()) - (a.y() - c.y()) * (x - c.x());
-  return (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
-}
 // The bin of a coordinate (in cells), clamped before the cast.
 int Bin(double v, int n) { return gbuf::ClampIndex(v, 0, n - 1); }
 
+// (q − p) × (x − p) with p, q taken in lexicographic order, negated when swapped.
+double EdgeSide(double x, double y, const Eigen::Vector3d& p, const Eigen::Vector3d& q) {
+  const bool swap = q.x() < p.x() || (q.x() == p.x() && q.y() < p.y());
+  const Eigen::Vector3d& s = swap ? q : p;
+  const Eigen::Vector3d& t = swap ? p : q;
+  const double d = (t.x() - s.x()) * (y - s.y()) - (t.y() - s.y()) * (x - s.x());
+  return swap ? -d : d;
+}
+
 }  // namespace
+
+bool InsideTriangleXY(double x, double y, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                      const Eigen::Vector3d& c) {
+  const double d1 = EdgeSide(x, y, a, b), d2 = EdgeSide(x, y, b, c), d3 = EdgeSide(x, y, c, a);
+  return (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
+}
 
 DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen::Vector3d& a,
                           const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
@@ -39,7 +46,7 @@ DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen
     const double rho = prof.RhoAtSlope(slope);
     const double cx = nxy > 0 ? px - rho * n.x() / nxy : px;
     const double cy = nxy > 0 ? py - rho * n.y() / nxy : py;
-    if (InsideXY(cx, cy, a, b, c)) {
+    if (InsideTriangleXY(cx, cy, a, b, c)) {
       // The plane at the contact, kept within the triangle's own z range: on a nearly vertical
       // facet a contact that rounding put a hair outside would otherwise extrapolate far away.
       const double zc = a.z() - (n.x() * (cx - a.x()) + n.y() * (cy - a.y())) / n.z();

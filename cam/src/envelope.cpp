@@ -102,8 +102,26 @@ EnvelopeHit SegmentLowerEnvelopeGeneric(const Profile& prof, double px, double p
   return Golden(prof, u, a.z());
 }
 
+namespace {
+EnvelopeHit SegmentLowerEnvelopeOrdered(const Profile& prof, double px, double py,
+                                        const Eigen::Vector3d& a, const Eigen::Vector3d& b);
+}  // namespace
+
 EnvelopeHit SegmentLowerEnvelope(const Profile& prof, double px, double py,
                                  const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  // The same answer for a→b and b→a, to the last bit: the end points are taken in a fixed
+  // (lexicographic) order, so a part edge met from either triangle, or a tangent exactly at the
+  // rim, is decided once.
+  const bool swap = b.x() < a.x() || (b.x() == a.x() && (b.y() < a.y() || (b.y() == a.y() && b.z() < a.z())));
+  if (!swap) return SegmentLowerEnvelopeOrdered(prof, px, py, a, b);
+  EnvelopeHit h = SegmentLowerEnvelopeOrdered(prof, px, py, b, a);
+  h.s = 1 - h.s;
+  return h;
+}
+
+namespace {
+EnvelopeHit SegmentLowerEnvelopeOrdered(const Profile& prof, double px, double py,
+                                        const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const Setup u = Prepare(prof, px, py, a, b);
   if (!u.reach) return {kInf, 0};
   // Vertical move (or point): ρ is constant, the lower end is lowest.
@@ -126,5 +144,6 @@ EnvelopeHit SegmentLowerEnvelope(const Profile& prof, double px, double py,
   }
   return Golden(prof, u, a.z());
 }
+}  // namespace
 
 }  // namespace cam

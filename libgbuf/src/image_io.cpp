@@ -76,25 +76,38 @@ Status WriteGBufferExr(const GBuffer& buf, const std::string& path) {
   return WriteImage(path, w, h, kCh, OIIO::TypeDesc::FLOAT, px.data(), spec);
 }
 
-Status WritePlaneExr(const Raster<double>& plane, const std::string& channel,
-                     const std::string& path) {
-  const Grid& g = plane.grid();
-  // Two float channels: the value and what float rounding left of it, so a reader that adds
-  // them gets the double back to ~1e-14 relative (a saved stock continues exactly).
-  std::vector<float> px(static_cast<size_t>(g.size()) * 2);
-  for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i) {
-      const double v = plane.at(i, j);
-      const float hi = static_cast<float>(v);
-      const size_t k = (static_cast<size_t>(g.ny - 1 - j) * g.nx + i) * 2;
-      px[k] = hi;
-      px[k + 1] = std::isfinite(v) && std::isfinite(hi) ? static_cast<float>(v - static_cast<double>(hi)) : 0.0f;
-    }
+Status WritePlanesExr(const std::vector<std::pair<std::string, const Raster<double>*>>& planes,
+                      const std::string& path) {
+  if (planes.empty()) return {ErrorCode::kInvalidArgument, path + ": no plane to write"};
+  const Grid& g = planes.front().second->grid();
+  const size_t nc = planes.size() * 2;
+  // Two float channels per plane: the value and what float rounding left of it, so a reader
+  // that adds them gets the double back to ~1e-14 relative (a saved stock continues exactly).
+  std::vector<float> px(static_cast<size_t>(g.size()) * nc);
   OIIO::ImageSpec spec;
-  spec.channelnames = {channel, channel + ".residual"};
+  for (size_t c = 0; c < planes.size(); ++c) {
+    const Raster<double>& plane = *planes[c].second;
+    if (plane.grid().nx != g.nx || plane.grid().ny != g.ny)
+      return {ErrorCode::kInvalidArgument, path + ": planes of different sizes"};
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const double v = plane.at(i, j);
+        const float hi = static_cast<float>(v);
+        const size_t k = (static_cast<size_t>(g.ny - 1 - j) * g.nx + i) * nc + 2 * c;
+        px[k] = hi;
+        px[k + 1] = std::isfinite(v) && std::isfinite(hi) ? static_cast<float>(v - static_cast<double>(hi)) : 0.0f;
+      }
+    spec.channelnames.push_back(planes[c].first);
+    spec.channelnames.push_back(planes[c].first + ".residual");
+  }
   PutGrid(spec, g);
   spec.attribute("compression", "zip");
-  return WriteImage(path, g.nx, g.ny, 2, OIIO::TypeDesc::FLOAT, px.data(), spec);
+  return WriteImage(path, g.nx, g.ny, static_cast<int>(nc), OIIO::TypeDesc::FLOAT, px.data(), spec);
+}
+
+Status WritePlaneExr(const Raster<double>& plane, const std::string& channel,
+                     const std::string& path) {
+  return WritePlanesExr({{channel, &plane}}, path);
 }
 
 Status WriteDepthPng16(const Raster<double>& z, double zLo, double zHi, double empty,

@@ -3,6 +3,8 @@
 // accepting the programs we write.
 #include <gtest/gtest.h>
 
+#include "gbuf/image_io.h"
+
 #include <sys/wait.h>
 
 #include <cmath>
@@ -206,9 +208,9 @@ TEST(Cli, ClCsvFollowsTheContractAndBruteForceNeverExceedsExact) {
   const fs::path dir = TempDir("cl");
   const std::string part = SmallPart(dir);
   const std::string grid = " --grid 2.5,1.25,9,7 --pitch 1.5 --floor -1 --tool ball:3";
-  ASSERT_EQ(RunCmd("cl " + part + grid + " --csv " + (dir / "b.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --method brute --csv " + (dir / "b.csv").string()).rc, 0);
   ASSERT_EQ(RunCmd("cl " + part + grid + " --method exact --csv " + (dir / "e.csv").string()).rc, 0);
-  ASSERT_EQ(RunCmd("cl " + part + grid + " --depth-pitch 0.25 --csv " + (dir / "f.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --method brute --depth-pitch 0.25 --csv " + (dir / "f.csv").string()).rc, 0);
   auto rows = [](const std::string& text) {
     std::vector<std::array<double, 3>> v;
     std::istringstream in(text);
@@ -241,6 +243,63 @@ TEST(Cli, ClCsvFollowsTheContractAndBruteForceNeverExceedsExact) {
     errFine = std::max(errFine, e[k][2] - f[k][2]);
   }
   EXPECT_LT(errFine, errCoarse) << "a finer depth pitch must bring brute force closer to exact";
+}
+
+// The default (fast) method is exact at every sample, for every tool spec: held to the per-point
+// oracle (--method exact) within the 1e-4 mm; --interval writes cl_lo/cl_hi that hold it.
+TEST(Cli, ClFastEqualsExactForEveryToolSpec) {
+  const fs::path dir = TempDir("clfast");
+  const std::string part = SmallPart(dir);
+  auto rows = [](const std::string& text) {
+    std::vector<double> z;
+    std::istringstream in(text);
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      double x, y, v;
+      if (std::sscanf(line.c_str(), "%lf,%lf,%lf", &x, &y, &v) == 3) z.push_back(v);
+    }
+    return z;
+  };
+  for (const char* spec : {"flat:6", "ball:6", "bull:6:1", "vee:6:90", "vee:6:60:1", "taperball:6:10:2"}) {
+    const std::string grid = std::string(" --grid -1,-1,45,41 --pitch 0.37 --floor -1 --tool ") + spec;
+    const auto f = RunCmd("cl " + part + grid + " --csv " + (dir / "f.csv").string() +
+                          " --interval " + (dir / "i.exr").string());
+    ASSERT_EQ(f.rc, 0) << spec << f.err;
+    EXPECT_NE(f.out.find("(fast)"), std::string::npos) << f.out;
+    EXPECT_NE(f.out.find("interval width"), std::string::npos) << f.out;
+    ASSERT_EQ(RunCmd("cl " + part + grid + " --method exact --csv " + (dir / "e.csv").string()).rc, 0);
+    const auto zf = rows(Slurp((dir / "f.csv").string())), ze = rows(Slurp((dir / "e.csv").string()));
+    ASSERT_EQ(zf.size(), 45u * 41u);
+    ASSERT_EQ(ze.size(), zf.size());
+    double worst = 0;
+    for (size_t k = 0; k < zf.size(); ++k) worst = std::max(worst, std::fabs(zf[k] - ze[k]));
+    EXPECT_LE(worst, 1e-4) << spec;
+    auto lo = gbuf::ReadPlaneExr((dir / "i.exr").string(), "cl_lo");
+    auto hi = gbuf::ReadPlaneExr((dir / "i.exr").string(), "cl_hi");
+    ASSERT_TRUE(lo.ok() && hi.ok()) << spec;
+    for (size_t k = 0; k < ze.size(); ++k) {
+      // The CSV rounds to 1e-9 mm: the interval is compared with that slack.
+      EXPECT_LE(lo->values()[k], ze[k] + 1e-9) << spec;
+      EXPECT_GE(hi->values()[k], ze[k] - 1e-9) << spec;
+    }
+  }
+  // The brute method's interval: point samples below, the conservative plane above.
+  const std::string grid = " --grid -1,-1,45,41 --pitch 0.37 --floor -1 --tool ball:6";
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --method brute --csv " + (dir / "b.csv").string() +
+                   " --interval " + (dir / "ib.exr").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --method exact --csv " + (dir / "e.csv").string()).rc, 0);
+  const auto ze = rows(Slurp((dir / "e.csv").string()));
+  auto lo = gbuf::ReadPlaneExr((dir / "ib.exr").string(), "cl_lo");
+  auto hi = gbuf::ReadPlaneExr((dir / "ib.exr").string(), "cl_hi");
+  ASSERT_TRUE(lo.ok() && hi.ok());
+  double width = 0;
+  for (size_t k = 0; k < ze.size(); ++k) {
+    EXPECT_LE(lo->values()[k], ze[k] + 1e-9);
+    EXPECT_GE(hi->values()[k], ze[k] - 1e-9);
+    width = std::max(width, hi->values()[k] - lo->values()[k]);
+  }
+  EXPECT_GT(width, 1e-3) << "the sampled interval has a real width";
 }
 
 TEST(Cli, BunnyScaledTo100MmRunsThroughCl) {

@@ -52,6 +52,12 @@ class Profile {
   // A radius ρ* where `slope` (≥ 0) is a subgradient of t: where the tool touches a plane whose
   // steepest slope is `slope` (facet contact). Returns radius() for slopes beyond the last segment.
   double RhoAtSlope(double slope) const;
+  // The largest radius where `slope` is a subgradient of t: [RhoAtSlope(g), RhoAtSlopeMax(g)] is
+  // the whole contact interval (a line segment of slope g, or a kink whose slopes straddle g).
+  double RhoAtSlopeMax(double slope) const;
+  // Radii where t' jumps (slopes on either side differ): 0 for a pointed tip, segment joints,
+  // and the rim when the last segment does not turn vertical there (flat, V, tapered ball).
+  std::vector<double> Kinks() const;
   // The radius where the profile reaches height h above the tip: the cutting radius at an axial
   // depth h (radius() once h is at or above the rim). Half the effective diameter.
   double RhoAtHeight(double h) const;

@@ -26,6 +26,12 @@ struct DropResult {
   int32_t triangle = -1;
 };
 
+// Point (x, y) inside or on the XY projection of triangle abc (either winding). Each edge's
+// orientation is computed from its end points in a fixed (lexicographic) order, so a point on an
+// edge shared by two triangles gets exactly opposite signs from both: the test is watertight.
+bool InsideTriangleXY(double x, double y, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                      const Eigen::Vector3d& c);
+
 // The tip height against one triangle (−∞ when out of reach).
 DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen::Vector3d& a,
                           const Eigen::Vector3d& b, const Eigen::Vector3d& c);

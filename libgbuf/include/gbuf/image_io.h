@@ -7,6 +7,10 @@
 
 #include "gbuf/base/status.h"
 #include "gbuf/gbuffer.h"
+#include <string>
+#include <utility>
+#include <vector>
+
 #include "gbuf/image_ops.h"
 
 namespace gbuf {
@@ -19,6 +23,9 @@ Status WriteGBufferExr(const GBuffer& buf, const std::string& path);
 // and `channel.residual` = value − float(value), so ReadPlaneExr gives the double back to ~1e-14
 // relative (a saved stock carries on exactly).
 Status WritePlaneExr(const Raster<double>& plane, const std::string& channel, const std::string& path);
+// Several planes of one grid in one file, each as `name` and `name.residual`.
+Status WritePlanesExr(const std::vector<std::pair<std::string, const Raster<double>*>>& planes,
+                      const std::string& path);
 
 // 16-bit grey PNG: zLo → 1, zHi → 65535 linearly, cells equal to `empty` → 0 (black).
 Status WriteDepthPng16(const Raster<double>& z, double zLo, double zHi, double empty,

@@ -1,0 +1,124 @@
+// Exact inverse offset (triangle-major, feasible regions) against the brute-force baseline (dilation
+// of the point-sampled depth buffer at the same pitch) and the per-point exact drop-cutter, side by
+// side in one run, on the bunny (organic) and the gearwheel (mechanical), npm stl-models.
+//
+// Counters: px/s = CL samples per second (all cores); err_max/err_p99 in mm against the per-point
+// oracle on a subsample of ~4000 touching samples (the oracle is slow by design);
+// oracle_px/s = the oracle's own rate on that subsample. One iteration each (brute force at
+// 0.05 mm takes tens of seconds).
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <string>
+
+#include "cam/drop_cutter.h"
+#include "cam/exact_offset.h"
+#include "cam/inverse_offset.h"
+#include "gbuf/mesh_io.h"
+#include "gbuf/rasterize.h"
+
+namespace {
+
+struct Part {
+  gbuf::Mesh mesh;
+  gbuf::Bbox3 bb;
+};
+
+const Part& GetPart(int which) {  // 0: bunny (100 mm), 1: gearwheel (60 mm)
+  static std::unique_ptr<Part> parts[2];
+  if (!parts[which]) {
+    const std::string path = std::string(GBCAM_STL_MODELS_DIR) +
+                             (which == 0 ? "/objects/bunny.bin.stl" : "/objects/gearwheel.bin.stl");
+    auto f = gbuf::ReadMesh(path);
+    if (!f) {
+      std::fprintf(stderr, "%s (run scripts/setup.sh --test)\n", f.status().ToString().c_str());
+      std::exit(1);
+    }
+    gbuf::Placement p;
+    p.up = which == 0 ? gbuf::UpAxis::kY : gbuf::UpAxis::kZ;
+    p.fitMm = which == 0 ? 100 : 60;
+    p.toOrigin = true;
+    parts[which] = std::make_unique<Part>();
+    parts[which]->mesh = gbuf::Place(f->mesh, p);
+    parts[which]->bb = parts[which]->mesh.Bounds();
+  }
+  return *parts[which];
+}
+
+cam::Profile Tool(int k) {
+  return k == 0 ? cam::Profile::Ball(3) : k == 1 ? cam::Profile::Flat(3) : cam::Profile::Bull(3, 1);
+}
+
+gbuf::Grid GridFor(const Part& p, double h) {
+  return gbuf::Grid::Covering(p.bb.min.x(), p.bb.min.y(), p.bb.max.x(), p.bb.max.y(), h);
+}
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Errors of `cl` against the oracle on every k-th touching sample.
+void Errors(const Part& p, const cam::Profile& prof, const gbuf::Raster<double>& cl,
+            benchmark::State& st) {
+  const gbuf::Grid& g = cl.grid();
+  const cam::DropCutterOracle oracle(p.mesh, prof);
+  const int64_t step = std::max<int64_t>(1, g.size() / 4000);
+  std::vector<double> e;
+  const double floorZ = p.bb.min.z();
+  const auto t0 = std::chrono::steady_clock::now();
+  int64_t n = 0;
+  for (int64_t k = 0; k < g.size(); k += step, ++n) {
+    const int i = static_cast<int>(k % g.nx), j = static_cast<int>(k / g.nx);
+    const double x = oracle.At(g.cx(i), g.cy(j), floorZ).z;
+    if (x <= floorZ) continue;
+    e.push_back(std::fabs(x - cl.at(i, j)));
+  }
+  st.counters["oracle_px/s"] = static_cast<double>(n) / Seconds(t0);  // one core
+  std::sort(e.begin(), e.end());
+  st.counters["err_max_mm"] = e.empty() ? 0 : e.back();
+  st.counters["err_p99_mm"] = e.empty() ? 0 : e[static_cast<size_t>(std::ceil(0.99 * static_cast<double>(e.size()))) - 1];
+}
+
+// Args: part, tool, pitch in µm.
+void BM_Fast(benchmark::State& st) {
+  const Part& p = GetPart(static_cast<int>(st.range(0)));
+  const cam::Profile prof = Tool(static_cast<int>(st.range(1)));
+  const gbuf::Grid g = GridFor(p, st.range(2) * 1e-3);
+  gbuf::Raster<double> cl;
+  for (auto _ : st) cl = cam::InverseOffsetExact(p.mesh, prof, g, p.bb.min.z());
+  st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
+  Errors(p, prof, cl, st);
+}
+
+void BM_BruteForce(benchmark::State& st) {
+  const Part& p = GetPart(static_cast<int>(st.range(0)));
+  const cam::Profile prof = Tool(static_cast<int>(st.range(1)));
+  const double h = st.range(2) * 1e-3;
+  const gbuf::Grid g = GridFor(p, h);
+  gbuf::Raster<double> cl;
+  for (auto _ : st) {
+    const int halo = static_cast<int>(std::ceil(prof.radius() / h)) + 1;
+    const gbuf::GBuffer buf = gbuf::RenderMesh(p.mesh, g.Sub(-halo, -halo, g.nx + 2 * halo, g.ny + 2 * halo));
+    cl = std::move(cam::InverseOffsetBruteForce(buf.depth, prof, g, p.bb.min.z())).value();
+  }
+  st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
+  Errors(p, prof, cl, st);
+}
+
+void Args(benchmark::internal::Benchmark* b) {
+  for (int part : {0, 1})
+    for (int um : {500, 200, 100, 50}) b->Args({part, 0, um});
+  for (int tool : {1, 2}) b->Args({0, tool, 100});
+  b->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+}
+BENCHMARK(BM_Fast)->Apply(Args);
+BENCHMARK(BM_BruteForce)->Apply(Args);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,51 @@
+// Exact inverse offset of a mesh, fast: the CL at every grid sample equals exact drop-cutter
+// against the triangles (drop_cutter.h), computed triangle-major by rasterizing each offset
+// primitive into a max buffer over the region where it can be the contact — not over the whole
+// tool footprint.
+//
+// CL(p) = max over the surface of z(q) − t(|q − p|). At the maximizer q* the first-order
+// condition holds in every triangle incident to q*: with m = (u, v, 1) the contact normal
+// (the slope vector (u, v) of the tool at the contact, |(u, v)| = g a subgradient of t at
+// ρ = |p − q*|), m·w ≤ 0 for every direction w from q* into an incident triangle. So
+//   * a facet is the contact only where m is its own normal: p in the triangle translated by
+//     ρ*(slope)·n̂_xy (one z-buffered triangle per facet);
+//   * an edge only where m ⊥ the edge and m·(apex − a) ≤ 0 for each adjacent triangle: a
+//     segment of slope vectors (empty for valley and flat edges), hence p in the edge swept by a
+//     small annular sector of displacements ρ(g)·m̂;
+//   * a vertex only where m·(neighbour − v) ≤ 0 for every neighbour: a convex polygon of slope
+//     vectors (empty at saddles and valleys), and on the circles of the profile's kinks.
+// Each primitive is evaluated with the oracle's own formulas (facet contact, segment lower
+// envelope, vertex), so the result equals the oracle up to rounding, at a cost close to the
+// number of samples times the primitives that really compete there. Exactly horizontal interior
+// edges and vertices of flat regions are skipped: their contacts are ties that the facets and the
+// region's boundary already give (the facet inside test is watertight on shared edges).
+// The feasible sets are relaxed by 1e-9 (relative) so rounding never drops a real contact.
+//
+// Threads: bands of rows in parallel (oneTBB); each band owns its rows.
+#pragma once
+
+#include <cstdint>
+
+#include "cam/cutter.h"
+#include "gbuf/mesh.h"
+#include "gbuf/raster.h"
+
+namespace cam {
+
+struct ExactOffsetStats {
+  int64_t facets = 0, edges = 0, vertices = 0;           // primitives kept (feasible regions)
+  int64_t edgesSkipped = 0, verticesSkipped = 0;         // empty or tie-only regions
+  int64_t facetEvals = 0, edgeEvals = 0, vertexEvals = 0;  // per-sample evaluations
+};
+
+// CL at every sample of `grid` (pixel centres), never below floorZ.
+gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& prof,
+                                        const gbuf::Grid& grid, double floorZ,
+                                        ExactOffsetStats* stats = nullptr);
+
+// The rounding bound of a CL value from InverseOffsetExact or the oracle, mm: both evaluate the
+// same closed forms on coordinates of magnitude up to `scale` (the mesh's largest |coordinate|
+// plus the tool radius). The certified interval of the exact method is [cl − e, cl + e].
+double ExactOffsetRoundingBound(const gbuf::Mesh& mesh, const Profile& prof);
+
+}  // namespace cam

@@ -1,0 +1,669 @@
+#include "cam/exact_offset.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "cam/drop_cutter.h"
+#include "cam/envelope.h"
+
+namespace cam {
+
+namespace {
+
+using Eigen::Vector2d;
+using Eigen::Vector3d;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kRelax = 1e-9;  // relative slack of every feasibility test
+constexpr int kBandRows = 16;
+
+// An axis-aligned box of displacements p − q (mm).
+struct Box2 {
+  double x0 = kInf, y0 = kInf, x1 = -kInf, y1 = -kInf;
+  void Add(double x, double y) {
+    x0 = std::min(x0, x);
+    y0 = std::min(y0, y);
+    x1 = std::max(x1, x);
+    y1 = std::max(y1, y);
+  }
+  bool empty() const { return !(x0 <= x1 && y0 <= y1); }
+  void Pad(double e) {
+    x0 -= e;
+    y0 -= e;
+    x1 += e;
+    y1 += e;
+  }
+};
+
+// The bounding box of the annular sector {r·(cos θ, sin θ) : r ∈ [r0, r1], θ ∈ [t0, t1]}.
+Box2 SectorBox(double r0, double r1, double t0, double t1) {
+  Box2 b;
+  if (t1 - t0 >= 2 * M_PI) {
+    b.Add(-r1, -r1);
+    b.Add(r1, r1);
+    return b;
+  }
+  for (double r : {r0, r1})
+    for (double t : {t0, t1}) b.Add(r * std::cos(t), r * std::sin(t));
+  // Axis directions inside the angular range reach r1.
+  for (int k = -4; k <= 8; ++k) {
+    const double a = k * 0.5 * M_PI;
+    if (a >= t0 && a <= t1) b.Add(r1 * std::cos(a), r1 * std::sin(a));
+  }
+  return b;
+}
+
+// Slope vectors (u, v) of a feasible contact as a convex polygon (a segment or a point allowed),
+// in a fixed buffer: each clip adds at most one vertex, and past the capacity clipping stops
+// (the polygon stays a superset: conservative).
+struct Poly {
+  static constexpr size_t kCap = 48;
+  std::array<Vector2d, kCap> v;
+  size_t n = 0;
+  Poly() = default;
+  Poly(std::initializer_list<Vector2d> pts) {
+    for (const Vector2d& q : pts) v[n++] = q;
+  }
+  size_t size() const { return n; }
+  bool empty() const { return n == 0; }
+  const Vector2d& operator[](size_t i) const { return v[i]; }
+  void push_back(const Vector2d& q) { v[n++] = q; }
+  const Vector2d* begin() const { return v.data(); }
+  const Vector2d* end() const { return v.data() + n; }
+};
+
+// Keeps the part of `p` where a·u + b·v ≤ c (with slack), Sutherland–Hodgman on a convex polygon.
+Poly Clip(const Poly& p, double a, double b, double c) {
+  if (p.size() + 1 > Poly::kCap) return p;
+  Poly out;
+  const size_t n = p.size();
+  if (n == 0) return out;
+  auto f = [&](const Vector2d& q) {
+    const double s = kRelax * (std::fabs(a * q.x()) + std::fabs(b * q.y()) + std::fabs(c) +
+                               std::hypot(a, b));
+    return a * q.x() + b * q.y() - c - s;
+  };
+  std::array<double, Poly::kCap> fv;
+  for (size_t i = 0; i < n; ++i) fv[i] = f(p[i]);
+  for (size_t i = 0; i < n; ++i) {
+    const Vector2d& P = p[i];
+    const Vector2d& Q = p[(i + 1) % n];
+    const double fp = fv[i], fq = fv[(i + 1) % n];
+    if (fp <= 0) out.push_back(P);
+    if ((fp <= 0) != (fq <= 0) && n > 1) {
+      const double s = fp / (fp - fq);
+      out.push_back(P + s * (Q - P));
+    }
+  }
+  return out;
+}
+
+// Distance from the origin to a convex polygon (0 when it contains the origin), its farthest
+// vertex, and the angular range it covers seen from the origin (full when it holds the origin).
+struct PolyReach {
+  double gmin = 0, gmax = 0, t0 = 0, t1 = 2 * M_PI;
+};
+PolyReach Reach(const Poly& p) {
+  PolyReach r;
+  for (const Vector2d& q : p) r.gmax = std::max(r.gmax, q.norm());
+  const size_t n = p.size();
+  // Contains the origin (within slack)?
+  bool inside = true;
+  double dmin = kInf;
+  for (size_t i = 0; i < n; ++i) {
+    const Vector2d& a = p[i];
+    const Vector2d& b = p[(i + 1) % n];
+    const Vector2d ab = b - a;
+    const double L2 = ab.squaredNorm();
+    const double s = L2 > 0 ? std::clamp(-a.dot(ab) / L2, 0.0, 1.0) : 0.0;
+    dmin = std::min(dmin, (a + s * ab).norm());
+    if (n >= 3 && ab.x() * (-a.y()) - ab.y() * (-a.x()) < 0) inside = false;
+  }
+  if (n < 3) inside = false;
+  // A polygon of either winding: test both.
+  if (!inside && n >= 3) {
+    bool in2 = true;
+    for (size_t i = 0; i < n; ++i) {
+      const Vector2d& a = p[i];
+      const Vector2d ab = p[(i + 1) % n] - a;
+      if (ab.x() * (-a.y()) - ab.y() * (-a.x()) > 0) in2 = false;
+    }
+    inside = in2;
+  }
+  const double tiny = 1e-12 * (1 + r.gmax);
+  if (inside || dmin <= tiny) {
+    r.gmin = 0;
+    r.t0 = 0;
+    r.t1 = 2 * M_PI;
+    return r;
+  }
+  r.gmin = dmin;
+  // Angular span around the direction of the first vertex (span < π: the origin is outside).
+  Vector2d c(0, 0);
+  for (const Vector2d& q : p) c += q / std::max(q.norm(), 1e-300);
+  if (c.norm() == 0) c = p[0];
+  const double base = std::atan2(c.y(), c.x());
+  double lo = 0, hi = 0;
+  for (const Vector2d& q : p) {
+    const double a = std::atan2(c.x() * q.y() - c.y() * q.x(), c.dot(q));
+    lo = std::min(lo, a);
+    hi = std::max(hi, a);
+  }
+  const double slack = 1e-9;
+  r.t0 = base + lo - slack;
+  r.t1 = base + hi + slack;
+  return r;
+}
+
+// The displacement box for contacts whose slope vectors lie in polygon P, seen within the
+// angular range [t0, t1].
+Box2 DisplacementBox(const Profile& prof, const Poly& P, double t0, double t1) {
+  const PolyReach r = Reach(P);
+  const double rho0 = prof.RhoAtSlope(r.gmin);
+  const double rho1 = std::min(prof.radius(), prof.RhoAtSlopeMax(r.gmax));
+  if (rho0 > rho1 + 1e-12 * (1 + prof.radius())) return Box2{};
+  if (r.t1 - r.t0 < 2 * M_PI) {  // the tighter of the two angular ranges
+    t0 = std::max(t0, r.t0);
+    t1 = std::min(t1, r.t1);
+    if (t0 > t1) {
+      t0 = r.t0;
+      t1 = r.t1;
+    }
+  }
+  return SectorBox(rho0, std::max(rho0, rho1), t0, t1);
+}
+
+// The displacements of contacts with slope vectors in P, as boxes over angular slices narrow
+// enough that each box is a few samples wide at the rim (a thin polygon through the origin —
+// a crease from a gentle face to a steep one — maps to a thin radial strip, not to a disc).
+void DisplacementBoxes(const Profile& prof, const Poly& P, double h, std::vector<Box2>& out) {
+  out.clear();
+  if (P.empty()) return;
+  const PolyReach r = Reach(P);
+  const double rho1 = std::min(prof.radius(), prof.RhoAtSlopeMax(r.gmax));
+  // Slope 0 has no direction: where the tool's bottom is flat (ρ ≤ RhoAtSlopeMax(0)) a
+  // horizontal contact may lie in any direction.
+  if (r.gmin == 0 && prof.RhoAtSlopeMax(0) > 0) {
+    const double f = prof.RhoAtSlopeMax(0);
+    out.push_back(Box2{-f, -f, f, f});
+  }
+  const double span = r.t1 - r.t0;
+  const int slices = std::clamp(static_cast<int>(std::ceil(span * rho1 / (6 * h))), 1, 32);
+  if (slices == 1) {
+    const Box2 b = DisplacementBox(prof, P, r.t0, r.t1);
+    if (!b.empty()) out.push_back(b);
+    return;
+  }
+  const double step = span / slices;
+  for (int k = 0; k < slices; ++k) {
+    const double a = r.t0 + k * step, b = a + step;
+    const Vector2d da(std::cos(a), std::sin(a)), db(std::cos(b), std::sin(b));
+    // cross(da, m) ≥ 0 and cross(m, db) ≥ 0: the wedge of directions [a, b] (step < π).
+    Poly s = Clip(P, da.y(), -da.x(), 0);
+    s = Clip(s, -db.y(), db.x(), 0);
+    if (s.empty()) continue;
+    const Box2 bx = DisplacementBox(prof, s, a - 1e-9, b + 1e-9);
+    if (!bx.empty()) out.push_back(bx);
+  }
+}
+
+struct Facet {
+  Vector3d a, b, c, n;
+  double ox, oy, tr, zlo, zhi;
+  double x0, y0, x1, y1;  // region (samples whose contact falls in the triangle)
+};
+
+struct Edge {
+  Vector3d na, nb;  // end points with z negated (the envelope's convention)
+  double ax, ay, ex, ey;
+  int32_t box0 = 0, box1 = 0;  // displacement boxes [box0, box1) in the shared list
+  double zmax;
+  double y0, y1;  // region rows
+};
+
+struct Vertex {
+  Vector3d p;
+  int32_t box0 = 0, box1 = 0;  // displacement boxes of the smooth contacts (may be none)
+  int32_t nbr0 = 0, nbr1 = 0;  // neighbours in the CSR list
+  bool kinks = false;          // also the kink circles
+  double y0, y1;
+};
+
+// Row span [xlo, xhi] of segment a + σ(ex, ey), σ ∈ [0, 1], swept by box d, at height y.
+bool EdgeSpan(const Edge& e, const Box2& d, double y, double& xlo, double& xhi) {
+  double s0 = 0, s1 = 1;
+  const double r0 = y - e.ay - d.y1, r1 = y - e.ay - d.y0;  // σ·ey ∈ [r0, r1]
+  if (e.ey > 0) {
+    s0 = std::max(s0, r0 / e.ey);
+    s1 = std::min(s1, r1 / e.ey);
+  } else if (e.ey < 0) {
+    s0 = std::max(s0, r1 / e.ey);
+    s1 = std::min(s1, r0 / e.ey);
+  } else if (r0 > 0 || r1 < 0) {
+    return false;
+  }
+  if (s0 > s1) return false;
+  xlo = e.ax + std::min(s0 * e.ex, s1 * e.ex) + d.x0;
+  xhi = e.ax + std::max(s0 * e.ex, s1 * e.ex) + d.x1;
+  return true;
+}
+
+// Pixel index range [i0, i1] of sample x-coordinates in [xlo, xhi].
+void Cols(const gbuf::Grid& g, double xlo, double xhi, int& i0, int& i1) {
+  const double c0 = g.cx(0);
+  i0 = gbuf::ClampIndex(std::ceil((xlo - c0) / g.h), 0, g.nx);
+  i1 = gbuf::ClampIndex(std::floor((xhi - c0) / g.h), -1, g.nx - 1);
+}
+void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) {
+  const double c0 = g.cy(0);
+  j0 = gbuf::ClampIndex(std::ceil((ylo - c0) / g.h), 0, g.ny);
+  j1 = gbuf::ClampIndex(std::floor((yhi - c0) / g.h), -1, g.ny - 1);
+}
+
+}  // namespace
+
+double ExactOffsetRoundingBound(const gbuf::Mesh& mesh, const Profile& prof) {
+  const gbuf::Bbox3 bb = mesh.Bounds();
+  double scale = prof.radius();
+  if (!bb.empty)
+    scale += std::max({bb.min.cwiseAbs().maxCoeff(), bb.max.cwiseAbs().maxCoeff()});
+  const bool closed = prof.IsFlat() || prof.IsAxisArc();
+  return (closed ? 1e-10 : 1e-8) * (1 + scale);
+}
+
+gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& prof,
+                                        const gbuf::Grid& grid, double floorZ,
+                                        ExactOffsetStats* stats) {
+  gbuf::Raster<double> out(grid, floorZ);
+  if (grid.empty() || mesh.triangles.empty()) return out;
+  const double R = prof.radius();
+  const double tip = prof.TipHeight();
+  const double h = grid.h;
+  const gbuf::Bbox3 bb = mesh.Bounds();
+  const double scale = 1 + R + std::max(bb.min.cwiseAbs().maxCoeff(), bb.max.cwiseAbs().maxCoeff());
+  const double pad = 1e-9 * scale;  // region padding against rounding of spans
+  const std::vector<double> kinks = prof.Kinks();
+  const int nt = static_cast<int>(mesh.triangles.size());
+  const int nv = static_cast<int>(mesh.vertices.size());
+  ExactOffsetStats st;
+
+  // ---- Facets: the triangle translated to where the tool touches its plane. ----
+  std::vector<Facet> facets;
+  facets.reserve(static_cast<size_t>(nt));
+  for (int t = 0; t < nt; ++t) {
+    const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
+    Vector3d n = (b - a).cross(c - a);
+    if (!(n.z() != 0)) continue;
+    if (n.z() < 0) n = -n;
+    const double nxy = std::hypot(n.x(), n.y());
+    const double rho = prof.RhoAtSlope(nxy / n.z());
+    Facet f{a, b, c, n, nxy > 0 ? rho * n.x() / nxy : 0, nxy > 0 ? rho * n.y() / nxy : 0,
+            prof.Height(rho), std::min({a.z(), b.z(), c.z()}), std::max({a.z(), b.z(), c.z()}),
+            0, 0, 0, 0};
+    if (!(f.zhi - f.tr > floorZ)) continue;
+    f.x0 = std::min({a.x(), b.x(), c.x()}) + f.ox - pad;
+    f.x1 = std::max({a.x(), b.x(), c.x()}) + f.ox + pad;
+    f.y0 = std::min({a.y(), b.y(), c.y()}) + f.oy - pad;
+    f.y1 = std::max({a.y(), b.y(), c.y()}) + f.oy + pad;
+    facets.push_back(f);
+  }
+
+  // ---- Edges: unique vertex pairs with their apexes. ----
+  struct Half {
+    int32_t lo, hi, apex;
+  };
+  std::vector<Half> halves;
+  halves.reserve(static_cast<size_t>(nt) * 3);
+  for (int t = 0; t < nt; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
+      const int32_t ap = mesh.triangles[t][(k + 2) % 3];
+      if (i == j) continue;
+      halves.push_back({std::min(i, j), std::max(i, j), ap});
+    }
+  tbb::parallel_sort(halves.begin(), halves.end(), [](const Half& x, const Half& y) {
+    return x.lo != y.lo ? x.lo < y.lo : x.hi != y.hi ? x.hi < y.hi : x.apex < y.apex;
+  });
+  std::vector<int32_t> groups;  // start of each unique edge in `halves`
+  for (size_t s = 0; s < halves.size(); ++s)
+    if (s == 0 || halves[s].lo != halves[s - 1].lo || halves[s].hi != halves[s - 1].hi)
+      groups.push_back(static_cast<int32_t>(s));
+  const int ne = static_cast<int>(groups.size());
+  groups.push_back(static_cast<int32_t>(halves.size()));
+  // Neighbours per vertex (CSR), and whether the vertex has an edge that is not a flat tie.
+  std::vector<int32_t> nstart(static_cast<size_t>(nv) + 1, 0), nlist(static_cast<size_t>(ne) * 2);
+  for (int g = 0; g < ne; ++g) {
+    ++nstart[static_cast<size_t>(halves[static_cast<size_t>(groups[g])].lo) + 1];
+    ++nstart[static_cast<size_t>(halves[static_cast<size_t>(groups[g])].hi) + 1];
+  }
+  for (size_t k = 1; k < nstart.size(); ++k) nstart[k] += nstart[k - 1];
+  {
+    std::vector<int32_t> fill(nstart.begin(), nstart.end() - 1);
+    for (int g = 0; g < ne; ++g) {
+      const Half& H = halves[static_cast<size_t>(groups[g])];
+      nlist[static_cast<size_t>(fill[static_cast<size_t>(H.lo)]++)] = H.hi;
+      nlist[static_cast<size_t>(fill[static_cast<size_t>(H.hi)]++)] = H.lo;
+    }
+  }
+  std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
+  std::vector<Edge> edgeAll(static_cast<size_t>(ne));
+  std::vector<char> edgeKept(static_cast<size_t>(ne), 0), edgeFlat(static_cast<size_t>(ne), 0);
+  std::vector<std::vector<Box2>> edgeBoxes(static_cast<size_t>(ne));
+  tbb::parallel_for(0, ne, [&](int g) {
+    const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
+    const int32_t ia = halves[s].lo, ib = halves[s].hi;
+    const Vector3d& a = mesh.vertices[static_cast<size_t>(ia)];
+    const Vector3d& b = mesh.vertices[static_cast<size_t>(ib)];
+    const Vector3d ed = b - a;
+    const double exy2 = ed.x() * ed.x() + ed.y() * ed.y();
+    // Interior edge of an exactly horizontal flat region: a tie (see the header).
+    bool flatInterior = a.z() == b.z();
+    bool left = false, right = false;
+    for (size_t k = s; k < e && flatInterior; ++k) {
+      const Vector3d& c = mesh.vertices[static_cast<size_t>(halves[k].apex)];
+      if (c.z() != a.z()) flatInterior = false;
+      const double o = ed.x() * (c.y() - a.y()) - ed.y() * (c.x() - a.x());
+      if (o > 0) left = true;
+      if (o < 0) right = true;
+    }
+    flatInterior = flatInterior && left && right;
+    edgeFlat[static_cast<size_t>(g)] = flatInterior;
+    const double zmax = std::max(a.z(), b.z());
+    // Vertical edges: their top end point (a vertex) dominates every interior contact.
+    if (flatInterior || exy2 == 0 || !(zmax - tip > floorZ)) return;
+    // Slope vectors m_xy with m = (u, v, 1) ⊥ the edge: the line m_xy·e_xy = −e_z,
+    // m_xy = p0 + λ·d.
+    const double exy = std::sqrt(exy2);
+    const Vector2d d(-ed.y() / exy, ed.x() / exy);
+    const Vector2d p0 = (-ed.z() / exy2) * Vector2d(ed.x(), ed.y());
+    std::vector<Box2>& boxes = edgeBoxes[static_cast<size_t>(g)];
+    if (ed.z() != 0) {
+      double l0 = -kInf, l1 = kInf;
+      for (size_t k = s; k < e; ++k) {
+        const Vector3d w = mesh.vertices[static_cast<size_t>(halves[k].apex)] - a;
+        const double al = d.x() * w.x() + d.y() * w.y();
+        const double be = p0.x() * w.x() + p0.y() * w.y() + w.z();
+        const double tol = kRelax * w.norm() * (1 + p0.norm());
+        if (al > 0) l1 = std::min(l1, (tol - be) / al);
+        else if (al < 0) l0 = std::max(l0, (tol - be) / al);
+        else if (be > tol) l0 = kInf;
+      }
+      const double lim = 1e12 * (1 + p0.norm());
+      l0 = std::max(l0 - kRelax * (1 + std::fabs(l0)), -lim);
+      l1 = std::min(l1 + kRelax * (1 + std::fabs(l1)), lim);
+      if (l0 <= l1) DisplacementBoxes(prof, Poly{p0 + l0 * d, p0 + l1 * d}, h, boxes);
+    } else {
+      // A horizontal edge: the line passes through the origin; on each side σ the slope
+      // g = |λ| may differ per triangle at a kink, so bound g from below by the largest lower
+      // limit A and from above by the smallest upper limit B.
+      for (int side : {1, -1}) {
+        double A = 0, B = kInf;
+        bool ok = true;
+        for (size_t k = s; k < e && ok; ++k) {
+          const Vector3d w = mesh.vertices[static_cast<size_t>(halves[k].apex)] - a;
+          const double al = side * (d.x() * w.x() + d.y() * w.y());
+          const double cc = -w.z() + kRelax * w.norm();
+          if (al > 0) B = std::min(B, cc / al);
+          else if (al < 0) A = std::max(A, cc / al);
+          else if (cc < 0) ok = false;
+        }
+        if (!ok || B < 0) continue;
+        A = std::max(0.0, A - kRelax * (1 + A));
+        B = B + kRelax * (1 + B);
+        const double rho0 = prof.RhoAtSlope(A);
+        const double rho1 = std::min(R, prof.RhoAtSlopeMax(B));
+        if (rho0 > rho1 + 1e-12 * (1 + R)) continue;
+        Box2 bx;
+        bx.Add(side * rho0 * d.x(), side * rho0 * d.y());
+        bx.Add(side * rho1 * d.x(), side * rho1 * d.y());
+        boxes.push_back(bx);
+      }
+    }
+    if (boxes.empty()) return;
+    Edge& E = edgeAll[static_cast<size_t>(g)];
+    E.na = Vector3d(a.x(), a.y(), -a.z());
+    E.nb = Vector3d(b.x(), b.y(), -b.z());
+    E.ax = a.x();
+    E.ay = a.y();
+    E.ex = ed.x();
+    E.ey = ed.y();
+    E.zmax = zmax;
+    E.y0 = kInf;
+    E.y1 = -kInf;
+    for (Box2& bx : boxes) {
+      bx.Pad(pad);
+      E.y0 = std::min(E.y0, std::min(a.y(), b.y()) + bx.y0);
+      E.y1 = std::max(E.y1, std::max(a.y(), b.y()) + bx.y1);
+    }
+    edgeKept[static_cast<size_t>(g)] = 1;
+  });
+  for (int g = 0; g < ne; ++g)
+    if (!edgeFlat[static_cast<size_t>(g)]) {
+      const Half& H = halves[static_cast<size_t>(groups[g])];
+      vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
+    }
+  std::vector<Box2> boxes;  // every displacement box, edges' then vertices'
+  std::vector<Edge> edges;
+  for (int g = 0; g < ne; ++g) {
+    if (!edgeKept[static_cast<size_t>(g)]) {
+      ++st.edgesSkipped;
+      continue;
+    }
+    Edge E = edgeAll[static_cast<size_t>(g)];
+    E.box0 = static_cast<int32_t>(boxes.size());
+    boxes.insert(boxes.end(), edgeBoxes[static_cast<size_t>(g)].begin(), edgeBoxes[static_cast<size_t>(g)].end());
+    E.box1 = static_cast<int32_t>(boxes.size());
+    edges.push_back(E);
+  }
+
+  // ---- Vertices: the polygon of slope vectors no neighbour rises above. ----
+  std::vector<std::vector<Box2>> vertBoxes(static_cast<size_t>(nv));
+  std::vector<char> vertKept(static_cast<size_t>(nv), 0);
+  const double big = 1e12;
+  tbb::parallel_for(0, nv, [&](int v) {
+    const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
+    if (!vertexNeeded[static_cast<size_t>(v)] || n0 == n1) return;
+    const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
+    if (!(p.z() - tip > floorZ)) return;
+    Poly P{{-big, -big}, {big, -big}, {big, big}, {-big, big}};
+    for (int32_t k = n0; k < n1 && !P.empty(); ++k) {
+      const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
+      P = Clip(P, w.x(), w.y(), -w.z());  // m·w ≤ 0 with m = (u, v, 1)
+    }
+    DisplacementBoxes(prof, P, h, vertBoxes[static_cast<size_t>(v)]);
+    if (!vertBoxes[static_cast<size_t>(v)].empty() || !kinks.empty()) vertKept[static_cast<size_t>(v)] = 1;
+  });
+  std::vector<Vertex> verts;
+  for (int v = 0; v < nv; ++v) {
+    if (!vertKept[static_cast<size_t>(v)]) {
+      if (nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1]) ++st.verticesSkipped;
+      continue;
+    }
+    Vertex V;
+    V.p = mesh.vertices[static_cast<size_t>(v)];
+    V.nbr0 = nstart[static_cast<size_t>(v)];
+    V.nbr1 = nstart[static_cast<size_t>(v) + 1];
+    V.kinks = !kinks.empty();
+    V.box0 = static_cast<int32_t>(boxes.size());
+    double ylo = kInf, yhi = -kInf;
+    for (Box2 bx : vertBoxes[static_cast<size_t>(v)]) {
+      bx.Pad(pad);
+      ylo = std::min(ylo, V.p.y() + bx.y0);
+      yhi = std::max(yhi, V.p.y() + bx.y1);
+      boxes.push_back(bx);
+    }
+    V.box1 = static_cast<int32_t>(boxes.size());
+    if (V.kinks) {
+      ylo = std::min(ylo, V.p.y() - kinks.back() - pad);
+      yhi = std::max(yhi, V.p.y() + kinks.back() + pad);
+    }
+    V.y0 = ylo;
+    V.y1 = yhi;
+    verts.push_back(V);
+  }
+  st.facets = static_cast<int64_t>(facets.size());
+  st.edges = static_cast<int64_t>(edges.size());
+  st.vertices = static_cast<int64_t>(verts.size());
+
+  // ---- Bands: each primitive listed in the bands of rows its region meets. ----
+  const int nb = (grid.ny + kBandRows - 1) / kBandRows;
+  auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
+    int j0, j1;
+    Rows(grid, ylo, yhi, j0, j1);
+    b0 = j0 / kBandRows;
+    b1 = j1 < 0 ? -1 : j1 / kBandRows;
+  };
+  auto bin = [&](auto& items, auto yrange) {
+    std::vector<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
+    for (const auto& it : items) {
+      int b0, b1;
+      double ylo, yhi;
+      yrange(it, ylo, yhi);
+      bandsOf(ylo, yhi, b0, b1);
+      for (int b = b0; b <= b1; ++b) ++start[static_cast<size_t>(b) + 1];
+    }
+    for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+    list.resize(static_cast<size_t>(start.back()));
+    std::vector<int32_t> fill(start.begin(), start.end() - 1);
+    for (size_t i = 0; i < items.size(); ++i) {
+      int b0, b1;
+      double ylo, yhi;
+      yrange(items[i], ylo, yhi);
+      bandsOf(ylo, yhi, b0, b1);
+      for (int b = b0; b <= b1; ++b) list[static_cast<size_t>(fill[static_cast<size_t>(b)]++)] = static_cast<int32_t>(i);
+    }
+    return std::make_pair(start, list);
+  };
+  const auto fb = bin(facets, [](const Facet& f, double& a, double& b) { a = f.y0; b = f.y1; });
+  const auto eb = bin(edges, [](const Edge& e, double& a, double& b) { a = e.y0; b = e.y1; });
+  const auto vb = bin(verts, [](const Vertex& v, double& a, double& b) { a = v.y0; b = v.y1; });
+
+  std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
+  tbb::parallel_for(0, nb, [&](int band) {
+    const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
+    int64_t cf = 0, ce = 0, cv = 0;
+    // Facets.
+    for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
+      const Facet& f = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
+      int j0, j1, i0, i1;
+      Rows(grid, f.y0, f.y1, j0, j1);
+      Cols(grid, f.x0, f.x1, i0, i1);
+      j0 = std::max(j0, jb0);
+      j1 = std::min(j1, jb1);
+      for (int j = j0; j <= j1; ++j) {
+        const double py = grid.cy(j);
+        double* row = out.row(j);
+        for (int i = i0; i <= i1; ++i) {
+          const double px = grid.cx(i);
+          const double cx = px - f.ox, cy = py - f.oy;
+          ++cf;
+          if (!InsideTriangleXY(cx, cy, f.a, f.b, f.c)) continue;
+          const double zc = f.a.z() - (f.n.x() * (cx - f.a.x()) + f.n.y() * (cy - f.a.y())) / f.n.z();
+          const double val = std::clamp(zc, f.zlo, f.zhi) - f.tr;
+          if (val > row[i]) row[i] = val;
+        }
+      }
+    }
+    const double R2 = R * R;
+    // Vertices: the smooth region and the kink circles.
+    for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
+      const Vertex& V = verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
+      int j0, j1;
+      Rows(grid, V.y0, V.y1, j0, j1);
+      j0 = std::max(j0, jb0);
+      j1 = std::min(j1, jb1);
+      auto eval = [&](int i, int j, double* row) {
+        const double px = grid.cx(i), py = grid.cy(j);
+        const double dx = px - V.p.x(), dy = py - V.p.y(), d2 = dx * dx + dy * dy;
+        ++cv;
+        if (std::fabs(d2 - R2) <= 1e-9 * R2) {
+          // At the rim itself: decide reach as the oracle does, through the end points of the
+          // incident edges (the same rounding), not by this distance.
+          const Vector3d nv(V.p.x(), V.p.y(), -V.p.z());
+          for (int32_t q = V.nbr0; q < V.nbr1; ++q) {
+            const Vector3d& w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(q)])];
+            const double val = -SegmentLowerEnvelope(prof, px, py, nv, Vector3d(w.x(), w.y(), -w.z())).value;
+            if (val > row[i]) row[i] = val;
+          }
+          return;
+        }
+        const double val = V.p.z() - prof.Height(std::sqrt(d2));
+        if (val > row[i]) row[i] = val;
+      };
+      for (int j = j0; j <= j1; ++j) {
+        double* row = out.row(j);
+        const double py = grid.cy(j);
+        for (int32_t b = V.box0; b < V.box1; ++b) {
+          const Box2& d = boxes[static_cast<size_t>(b)];
+          if (!(py >= V.p.y() + d.y0 && py <= V.p.y() + d.y1)) continue;
+          int lo, hi;
+          Cols(grid, V.p.x() + d.x0, V.p.x() + d.x1, lo, hi);
+          for (int i = lo; i <= hi; ++i) eval(i, j, row);
+        }
+        if (V.kinks) {
+          const double dy = py - V.p.y();
+          for (double rk : kinks) {
+            // Samples within `pad` of the circle of radius rk: two short runs per row.
+            const double ro = rk + pad, ri = std::max(0.0, rk - pad);
+            if (std::fabs(dy) > ro) continue;
+            const double xo = std::sqrt(std::max(0.0, ro * ro - dy * dy));
+            const double xi = std::fabs(dy) < ri ? std::sqrt(ri * ri - dy * dy) : 0.0;
+            for (int side : {-1, 1}) {
+              int a0, a1;
+              const double u0 = side > 0 ? V.p.x() + xi : V.p.x() - xo;
+              const double u1 = side > 0 ? V.p.x() + xo : V.p.x() - xi;
+              Cols(grid, u0, u1, a0, a1);
+              for (int i = a0; i <= a1; ++i) eval(i, j, row);
+            }
+          }
+        }
+      }
+    }
+    // Edges last: by now most samples hold their final value and the cheap bound rejects.
+    for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
+      const Edge& E = edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
+      int j0, j1;
+      Rows(grid, E.y0, E.y1, j0, j1);
+      j0 = std::max(j0, jb0);
+      j1 = std::min(j1, jb1);
+      const double L2 = E.ex * E.ex + E.ey * E.ey;
+      for (int j = j0; j <= j1; ++j) {
+        const double py = grid.cy(j);
+        double* row = out.row(j);
+        for (int32_t bi = E.box0; bi < E.box1; ++bi) {
+        double xlo, xhi;
+        if (!EdgeSpan(E, boxes[static_cast<size_t>(bi)], py, xlo, xhi)) continue;
+        int i0, i1;
+        Cols(grid, xlo, xhi, i0, i1);
+        for (int i = i0; i <= i1; ++i) {
+          const double px = grid.cx(i);
+          const double s = std::clamp(((px - E.ax) * E.ex + (py - E.ay) * E.ey) / L2, 0.0, 1.0);
+          const double qx = E.ax + s * E.ex - px, qy = E.ay + s * E.ey - py;
+          const double d2 = qx * qx + qy * qy;
+          // The envelope decides reach at the rim itself (its own rounding): pre-test with slack.
+          if (d2 > R2 * (1 + 1e-9) || E.zmax - prof.Height(std::min(std::sqrt(d2), R)) <= row[i]) continue;
+          ++ce;
+          const EnvelopeHit hit = SegmentLowerEnvelope(prof, px, py, E.na, E.nb);
+          if (-hit.value > row[i]) row[i] = -hit.value;
+        }
+        }
+      }
+    }
+    nFacet += cf;
+    nEdge += ce;
+    nVertex += cv;
+  });
+  st.facetEvals = nFacet;
+  st.edgeEvals = nEdge;
+  st.vertexEvals = nVertex;
+  if (stats) *stats = st;
+  return out;
+}
+
+}  // namespace cam
