@@ -151,12 +151,14 @@ int RunCl(const ClArgs& a) {
              std::to_string(st.edges + st.edgesSkipped) + " edges, " + std::to_string(st.vertices) +
              " vertices; " + std::to_string(st.facetEvals + st.edgeEvals + st.vertexEvals) + " evaluations";
     }
-    // Both evaluate the same closed forms against the mesh: the interval is the rounding bound.
-    const double e = cam::ExactOffsetRoundingBound(part->mesh, tool->profile);
-    lo = cl.Clone();
-    hi = cl.Clone();
-    for (double& v : lo.values()) v = std::max(floorZ, v - e);
-    for (double& v : hi.values()) v += e;
+    if (!a.interval.empty()) {
+      // Both evaluate the same closed forms against the mesh: the interval is the rounding bound.
+      const double e = cam::ExactOffsetRoundingBound(part->mesh, tool->profile);
+      lo = cl.Clone();
+      hi = cl.Clone();
+      for (double& v : lo.values()) v = std::max(floorZ, v - e);
+      for (double& v : hi.values()) v += e;
+    }
   } else {
     // Depth buffer over the CL grid plus the tool radius, aligned so that CL samples fall on
     // depth pixel centres whenever the depth pitch divides the CL pitch. The point samples are
@@ -178,8 +180,8 @@ int RunCl(const ClArgs& a) {
     } else {
       cl = cam::InverseOffsetBruteForceAnyGrid(buf.depth, tool->profile, g, floorZ);
     }
-    lo = cl.Clone();
     if (!a.interval.empty()) {
+      lo = cl.Clone();
       gbuf::RenderConservativeMaxInto(part->mesh, buf);
       const cam::Profile wide =
           tool->profile.Dilate(hd * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm);

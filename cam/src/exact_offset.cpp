@@ -547,15 +547,20 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
   tbb::parallel_for(0, nb, [&](int band) {
     const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
+    // The rows of [ylo, yhi] within this band.
+    auto BandRows = [&](double ylo, double yhi, int& j0, int& j1) {
+      Rows(grid, ylo, yhi, j0, j1);
+      j0 = std::max(j0, jb0);
+      j1 = std::min(j1, jb1);
+    };
     int64_t cf = 0, ce = 0, cv = 0;
     // Facets.
     for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
       const Facet& f = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
-      int j0, j1, i0, i1;
-      Rows(grid, f.y0, f.y1, j0, j1);
+      int j0, j1;
+      BandRows(f.y0, f.y1, j0, j1);
+      int i0, i1;
       Cols(grid, f.x0, f.x1, i0, i1);
-      j0 = std::max(j0, jb0);
-      j1 = std::min(j1, jb1);
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         double* row = out.row(j);
@@ -575,9 +580,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
       const Vertex& V = verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
       int j0, j1;
-      Rows(grid, V.y0, V.y1, j0, j1);
-      j0 = std::max(j0, jb0);
-      j1 = std::min(j1, jb1);
+      BandRows(V.y0, V.y1, j0, j1);
       auto eval = [&](int i, int j, double* row) {
         const double px = grid.cx(i), py = grid.cy(j);
         const double dx = px - V.p.x(), dy = py - V.p.y(), d2 = dx * dx + dy * dy;
@@ -629,9 +632,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
       const Edge& E = edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
       int j0, j1;
-      Rows(grid, E.y0, E.y1, j0, j1);
-      j0 = std::max(j0, jb0);
-      j1 = std::min(j1, jb1);
+      BandRows(E.y0, E.y1, j0, j1);
       const double L2 = E.ex * E.ex + E.ey * E.ey;
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);

@@ -49,20 +49,27 @@ double MaxDiff(const gbuf::Mesh& m, const Profile& p, const Grid& g, double floo
   return worst;
 }
 
+// A wavy height field with boxes (walls, corners) and loose triangles (slivers) on it.
+gbuf::Mesh RandomPart(std::mt19937_64& rng, int cells, int extras, double fx, double fy, int amp) {
+  std::uniform_real_distribution<double> u(0, 20), uz(0, 6), ur(0.5, 4);
+  gbuf::Mesh m = testmesh::HeightField(0, 0, 20, 20, cells, [&](double x, double y) {
+    return 2 + std::sin(x * fx) * std::cos(y * fy) * amp;
+  });
+  for (int k = 0; k < extras; ++k) {
+    const double x = u(rng), y = u(rng), w = ur(rng);
+    m = testmesh::Concat(m, testmesh::Box({x, y, 0}, {x + w, y + 0.3 * w, uz(rng) + 2}));
+    testmesh::AddTri(m, {u(rng), u(rng), uz(rng)}, {u(rng), u(rng), uz(rng)}, {u(rng), u(rng), uz(rng)});
+  }
+  return m;
+}
+
 }  // namespace
 
 TEST(ExactOffset, EqualsTheOracleOnRandomPartsForEveryCutter) {
   std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> u(0, 20), uz(0, 6), ur(0.5, 4);
+  std::uniform_real_distribution<double> u(0, 20), ur(0.5, 4);
   for (int part = 0; part < 4; ++part) {
-    gbuf::Mesh m = testmesh::HeightField(0, 0, 20, 20, 12, [&](double x, double y) {
-      return 2 + std::sin(x * (0.2 + 0.1 * part)) * std::cos(y * 0.3) * (1 + part % 3);
-    });
-    for (int k = 0; k < 5; ++k) {  // boxes (walls, corners) and loose triangles (slivers)
-      const double x = u(rng), y = u(rng), w = ur(rng);
-      m = testmesh::Concat(m, testmesh::Box({x, y, 0}, {x + w, y + 0.3 * w, uz(rng) + 2}));
-      testmesh::AddTri(m, {u(rng), u(rng), uz(rng)}, {u(rng), u(rng), uz(rng)}, {u(rng), u(rng), uz(rng)});
-    }
+    gbuf::Mesh m = RandomPart(rng, 12, 5, 0.2 + 0.1 * part, 0.3, 1 + part % 3);
     m = testmesh::Concat(m, testmesh::Sphere({u(rng), u(rng), 5}, 2.5, 9, 14));
     const Grid g = Grid::Covering(-4, -4, 24, 24, 0.23);
     for (const auto& [name, p] : AllProfiles(ur(rng))) {
@@ -162,21 +169,14 @@ TEST(ExactOffset, DegenerateTrianglesAndFarTranslationChangeNothing) {
   }
 }
 
-// The certified interval contains the exact value at every tested point on random parts:
-// [cl − e, cl + e] for the exact method, and [point-sampled, conservative-plane] for the
-// depth-buffer method.
+// The certified interval [cl − e, cl + e] of the exact method contains the oracle's value at
+// every sample of random parts (the depth-buffer method's interval is held to the oracle in
+// tests/app/cli_test.cpp, ClFastEqualsExactForEveryToolSpec).
 TEST(ExactOffset, CertifiedIntervalsContainTheExactValue) {
   std::mt19937_64 rng(33);
-  std::uniform_real_distribution<double> u(0, 20), uz(0, 6), ur(0.5, 4);
+  std::uniform_real_distribution<double> ur(0.5, 4);
   for (int part = 0; part < 4; ++part) {
-    gbuf::Mesh m = testmesh::HeightField(0, 0, 20, 20, 10, [&](double x, double y) {
-      return 2 + std::cos(x * (0.15 + 0.1 * part)) * std::sin(y * 0.35) * (1 + part % 2);
-    });
-    for (int k = 0; k < 4; ++k) {
-      const double x = u(rng), y = u(rng), w = ur(rng);
-      m = testmesh::Concat(m, testmesh::Box({x, y, 0}, {x + w, y + 0.4 * w, uz(rng) + 2}));
-      testmesh::AddTri(m, {u(rng), u(rng), uz(rng)}, {u(rng), u(rng), uz(rng)}, {u(rng), u(rng), uz(rng)});
-    }
+    gbuf::Mesh m = RandomPart(rng, 10, 4, 0.15 + 0.1 * part, 0.35, 1 + part % 2);
     const Grid g = Grid::Covering(-3, -3, 23, 23, 0.3);
     for (const auto& [name, p] : AllProfiles(ur(rng))) {
       const cam::DropCutterOracle oracle(m, p);
@@ -209,7 +209,7 @@ TEST(ExactOffset, RealMeshesAgainstTheOracle) {
   pg.toOrigin = true;
   const gbuf::Mesh gear = gbuf::Place(gearFile->mesh, pg);
   // 300 x 313 cells of a relief: 187 800 triangles on top plus the walls of a closed block.
-  gbuf::Mesh relief = testmesh::HeightField(0, 0, 60, 62.6, 1, [](double, double) { return 0.0; });
+  gbuf::Mesh relief;
   {
     const int nx = 300, ny = 313;
     relief = gbuf::Mesh{};
