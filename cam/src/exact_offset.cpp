@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -219,38 +220,84 @@ struct Facet {
   double x0, y0, x1, y1;  // region (samples whose contact falls in the triangle)
 };
 
+// A region of samples: a convex polygon (absolute XY, points [p0, p1) of the shared list) grown
+// by e (mm).
+struct Region {
+  int32_t p0, p1;
+  double e;
+};
+
 struct Edge {
   Vector3d na, nb;  // end points with z negated (the envelope's convention)
   double ax, ay, ex, ey;
-  int32_t box0 = 0, box1 = 0;  // displacement boxes [box0, box1) in the shared list
+  int32_t reg0 = 0, reg1 = 0;  // regions [reg0, reg1) in the shared list
   double zmax;
   double y0, y1;  // region rows
 };
 
 struct Vertex {
   Vector3d p;
-  int32_t box0 = 0, box1 = 0;  // displacement boxes of the smooth contacts (may be none)
+  int32_t reg0 = 0, reg1 = 0;  // regions of the smooth contacts (may be none)
   int32_t nbr0 = 0, nbr1 = 0;  // neighbours in the CSR list
   bool kinks = false;          // also the kink circles
   double y0, y1;
 };
 
-// Row span [xlo, xhi] of segment a + σ(ex, ey), σ ∈ [0, 1], swept by box d, at height y.
-bool EdgeSpan(const Edge& e, const Box2& d, double y, double& xlo, double& xhi) {
-  double s0 = 0, s1 = 1;
-  const double r0 = y - e.ay - d.y1, r1 = y - e.ay - d.y0;  // σ·ey ∈ [r0, r1]
-  if (e.ey > 0) {
-    s0 = std::max(s0, r0 / e.ey);
-    s1 = std::min(s1, r1 / e.ey);
-  } else if (e.ey < 0) {
-    s0 = std::max(s0, r1 / e.ey);
-    s1 = std::min(s1, r0 / e.ey);
-  } else if (r0 > 0 || r1 < 0) {
-    return false;
+// Regions of one primitive while they are built (then appended to the shared lists).
+struct LocalRegions {
+  std::vector<Vector2d> pts;
+  std::vector<std::pair<int32_t, double>> ends;  // end of each polygon in pts, its growth
+  double ylo = kInf, yhi = -kInf;
+  bool empty() const { return ends.empty(); }
+  // Appends the convex hull of `in` (monotone chain) grown by e.
+  void AddHull(std::vector<Vector2d> in, double e) {
+    std::sort(in.begin(), in.end(), [](const Vector2d& a, const Vector2d& b) {
+      return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y();
+    });
+    const size_t start = pts.size();
+    auto cross = [](const Vector2d& o, const Vector2d& a, const Vector2d& b) {
+      return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+    };
+    for (int pass = 0; pass < 2; ++pass) {
+      const size_t base = pts.size();
+      for (size_t k = 0; k < in.size(); ++k) {
+        const Vector2d& q = pass == 0 ? in[k] : in[in.size() - 1 - k];
+        while (pts.size() >= base + 2 && cross(pts[pts.size() - 2], pts.back(), q) <= 0) pts.pop_back();
+        pts.push_back(q);
+      }
+      pts.pop_back();  // each chain's last point starts the other
+    }
+    if (pts.size() == start) pts.push_back(in.front());  // all points equal
+    for (size_t k = start; k < pts.size(); ++k) {
+      ylo = std::min(ylo, pts[k].y() - e);
+      yhi = std::max(yhi, pts[k].y() + e);
+    }
+    ends.emplace_back(static_cast<int32_t>(pts.size()), e);
   }
-  if (s0 > s1) return false;
-  xlo = e.ax + std::min(s0 * e.ex, s1 * e.ex) + d.x0;
-  xhi = e.ax + std::max(s0 * e.ex, s1 * e.ex) + d.x1;
+};
+
+// The x-extent at height y of a convex polygon grown by e: the polygon's extent within the strip
+// [y − e, y + e], widened by e (contains the grown polygon's row; exact for e = 0).
+bool PolySpan(const Vector2d* p, int n, double e, double y, double& xlo, double& xhi) {
+  const double ya = y - e, yb = y + e;
+  double lo = kInf, hi = -kInf;
+  for (int k = 0; k < n; ++k) {
+    const Vector2d& P = p[k];
+    const Vector2d& Q = p[k + 1 < n ? k + 1 : 0];
+    if (P.y() >= ya && P.y() <= yb) {
+      lo = std::min(lo, P.x());
+      hi = std::max(hi, P.x());
+    }
+    for (double yc : {ya, yb})
+      if ((P.y() < yc && Q.y() > yc) || (P.y() > yc && Q.y() < yc)) {
+        const double x = P.x() + (yc - P.y()) * (Q.x() - P.x()) / (Q.y() - P.y());
+        lo = std::min(lo, x);
+        hi = std::max(hi, x);
+      }
+  }
+  if (!(lo <= hi)) return false;
+  xlo = lo - e;
+  xhi = hi + e;
   return true;
 }
 
@@ -289,14 +336,33 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const double scale = 1 + R + std::max(bb.min.cwiseAbs().maxCoeff(), bb.max.cwiseAbs().maxCoeff());
   const double pad = 1e-9 * scale;  // region padding against rounding of spans
   const std::vector<double> kinks = prof.Kinks();
-  const int nt = static_cast<int>(mesh.triangles.size());
   const int nv = static_cast<int>(mesh.vertices.size());
+  // Only triangles within the tool's reach of the grid can touch a sample. (A star or an edge
+  // left with fewer triangles has fewer constraints: its region only grows, still exact.)
+  std::vector<int32_t> tris;
+  tris.reserve(mesh.triangles.size());
+  {
+    const double gx0 = grid.cx(0) - R - pad, gx1 = grid.cx(grid.nx - 1) + R + pad;
+    const double gy0 = grid.cy(0) - R - pad, gy1 = grid.cy(grid.ny - 1) + R + pad;
+    for (int32_t t = 0; t < static_cast<int32_t>(mesh.triangles.size()); ++t) {
+      const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
+      if (std::max({a.x(), b.x(), c.x()}) < gx0 || std::min({a.x(), b.x(), c.x()}) > gx1 ||
+          std::max({a.y(), b.y(), c.y()}) < gy0 || std::min({a.y(), b.y(), c.y()}) > gy1)
+        continue;
+      tris.push_back(t);
+    }
+  }
+  const int nt = static_cast<int>(tris.size());
   ExactOffsetStats st;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto Since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
 
   // ---- Facets: the triangle translated to where the tool touches its plane. ----
   std::vector<Facet> facets;
   facets.reserve(static_cast<size_t>(nt));
-  for (int t = 0; t < nt; ++t) {
+  for (const int32_t t : tris) {
     const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
     Vector3d n = (b - a).cross(c - a);
     if (!(n.z() != 0)) continue;
@@ -314,13 +380,14 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     facets.push_back(f);
   }
 
+  st.facetSetupS = Since(t0);
   // ---- Edges: unique vertex pairs with their apexes. ----
   struct Half {
     int32_t lo, hi, apex;
   };
   std::vector<Half> halves;
   halves.reserve(static_cast<size_t>(nt) * 3);
-  for (int t = 0; t < nt; ++t)
+  for (const int32_t t : tris)
     for (int k = 0; k < 3; ++k) {
       const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
       const int32_t ap = mesh.triangles[t][(k + 2) % 3];
@@ -354,7 +421,39 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
   std::vector<Edge> edgeAll(static_cast<size_t>(ne));
   std::vector<char> edgeKept(static_cast<size_t>(ne), 0), edgeFlat(static_cast<size_t>(ne), 0);
-  std::vector<std::vector<Box2>> edgeBoxes(static_cast<size_t>(ne));
+  std::vector<LocalRegions> edgeReg(static_cast<size_t>(ne));
+  double arcR = 0, arcTc = 0;
+  const bool axisArc = prof.IsAxisArc(&arcR, &arcTc);
+  // Ball-like profiles: the tip-to-contact displacement of slope vector m is r·m/√(1 + |m|²),
+  // r times the unit normal's XY part, so a segment of slopes (a great-circle arc of normals)
+  // maps into its chord grown by the arc's sagitta r(1 − cos(φ/2)).
+  // Arcs are cut into pieces of at most phiMax, whose sagitta is at most a quarter pitch.
+  const double phiMax = axisArc ? 2 * std::acos(std::max(0.0, 1 - 0.25 * h / std::max(arcR, 1e-300))) : 0;
+  // Appends the displacements along the arc of normals from slope m0 to m1 (m1 excluded unless
+  // `last`), displaced by `at`; returns the sagitta left between consecutive points.
+  auto arcPoints = [&](const Vector2d& m0, const Vector2d& m1, const Vector2d& at, bool last,
+                       std::vector<Vector2d>& q) {
+    const Eigen::Vector3d u0 = Eigen::Vector3d(m0.x(), m0.y(), 1).normalized();
+    const Eigen::Vector3d u1 = Eigen::Vector3d(m1.x(), m1.y(), 1).normalized();
+    const double phi = std::atan2(u0.cross(u1).norm(), u0.dot(u1));
+    const int k = phi > phiMax ? std::min(64, static_cast<int>(std::ceil(phi / phiMax))) : 1;
+    for (int i = 0; i < k + (last ? 1 : 0); ++i) {
+      const double s = static_cast<double>(i) / k;
+      // Slerp from u0 to u1.
+      const Eigen::Vector3d u = phi > 1e-12 ? ((std::sin((1 - s) * phi) * u0 + std::sin(s * phi) * u1) / std::sin(phi)).eval()
+                                            : u0;
+      q.push_back(at + arcR * Vector2d(u.x(), u.y()));
+    }
+    return arcR * (1 - std::cos(0.5 * phi / k));
+  };
+  // The region of an edge a→b swept by displacement box d.
+  auto sweptBox = [](LocalRegions& L, const Vector3d& a, const Vector3d& b, const Box2& d, double e) {
+    std::vector<Vector2d> q;
+    for (const Vector3d* v : {&a, &b})
+      for (double x : {d.x0, d.x1})
+        for (double y : {d.y0, d.y1}) q.emplace_back(v->x() + x, v->y() + y);
+    L.AddHull(std::move(q), e);
+  };
   tbb::parallel_for(0, ne, [&](int g) {
     const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
     const int32_t ia = halves[s].lo, ib = halves[s].hi;
@@ -382,7 +481,8 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     const double exy = std::sqrt(exy2);
     const Vector2d d(-ed.y() / exy, ed.x() / exy);
     const Vector2d p0 = (-ed.z() / exy2) * Vector2d(ed.x(), ed.y());
-    std::vector<Box2>& boxes = edgeBoxes[static_cast<size_t>(g)];
+    LocalRegions& L = edgeReg[static_cast<size_t>(g)];
+    std::vector<Box2> boxes;
     if (ed.z() != 0) {
       double l0 = -kInf, l1 = kInf;
       for (size_t k = s; k < e; ++k) {
@@ -397,7 +497,17 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       const double lim = 1e12 * (1 + p0.norm());
       l0 = std::max(l0 - kRelax * (1 + std::fabs(l0)), -lim);
       l1 = std::min(l1 + kRelax * (1 + std::fabs(l1)), lim);
-      if (l0 <= l1) DisplacementBoxes(prof, Poly{p0 + l0 * d, p0 + l1 * d}, h, boxes);
+      if (l0 <= l1) {
+        const Vector2d m0 = p0 + l0 * d, m1 = p0 + l1 * d;
+        if (axisArc) {
+          std::vector<Vector2d> q;
+          arcPoints(m0, m1, Vector2d(a.x(), a.y()), true, q);
+          const double sag = arcPoints(m0, m1, Vector2d(b.x(), b.y()), true, q);
+          L.AddHull(std::move(q), sag + pad);
+        } else {
+          DisplacementBoxes(prof, Poly{m0, m1}, h, boxes);
+        }
+      }
     } else {
       // A horizontal edge: the line passes through the origin; on each side σ the slope
       // g = |λ| may differ per triangle at a kink, so bound g from below by the largest lower
@@ -425,7 +535,8 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
         boxes.push_back(bx);
       }
     }
-    if (boxes.empty()) return;
+    for (const Box2& bx : boxes) sweptBox(L, a, b, bx, pad);
+    if (L.empty()) return;
     Edge& E = edgeAll[static_cast<size_t>(g)];
     E.na = Vector3d(a.x(), a.y(), -a.z());
     E.nb = Vector3d(b.x(), b.y(), -b.z());
@@ -434,13 +545,8 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     E.ex = ed.x();
     E.ey = ed.y();
     E.zmax = zmax;
-    E.y0 = kInf;
-    E.y1 = -kInf;
-    for (Box2& bx : boxes) {
-      bx.Pad(pad);
-      E.y0 = std::min(E.y0, std::min(a.y(), b.y()) + bx.y0);
-      E.y1 = std::max(E.y1, std::max(a.y(), b.y()) + bx.y1);
-    }
+    E.y0 = L.ylo;
+    E.y1 = L.yhi;
     edgeKept[static_cast<size_t>(g)] = 1;
   });
   for (int g = 0; g < ne; ++g)
@@ -448,7 +554,19 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       const Half& H = halves[static_cast<size_t>(groups[g])];
       vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
     }
-  std::vector<Box2> boxes;  // every displacement box, edges' then vertices'
+  std::vector<Vector2d> pts;     // every region polygon's points
+  std::vector<Region> regions;  // edges' then vertices'
+  auto append = [&](const LocalRegions& L, int32_t& r0, int32_t& r1) {
+    r0 = static_cast<int32_t>(regions.size());
+    int32_t start = 0;
+    const int32_t base = static_cast<int32_t>(pts.size());
+    pts.insert(pts.end(), L.pts.begin(), L.pts.end());
+    for (const auto& [end, e] : L.ends) {
+      regions.push_back({base + start, base + end, e});
+      start = end;
+    }
+    r1 = static_cast<int32_t>(regions.size());
+  };
   std::vector<Edge> edges;
   for (int g = 0; g < ne; ++g) {
     if (!edgeKept[static_cast<size_t>(g)]) {
@@ -456,14 +574,13 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       continue;
     }
     Edge E = edgeAll[static_cast<size_t>(g)];
-    E.box0 = static_cast<int32_t>(boxes.size());
-    boxes.insert(boxes.end(), edgeBoxes[static_cast<size_t>(g)].begin(), edgeBoxes[static_cast<size_t>(g)].end());
-    E.box1 = static_cast<int32_t>(boxes.size());
+    append(edgeReg[static_cast<size_t>(g)], E.reg0, E.reg1);
     edges.push_back(E);
   }
 
+  st.edgeSetupS = Since(t0) - st.facetSetupS;
   // ---- Vertices: the polygon of slope vectors no neighbour rises above. ----
-  std::vector<std::vector<Box2>> vertBoxes(static_cast<size_t>(nv));
+  std::vector<LocalRegions> vertReg(static_cast<size_t>(nv));
   std::vector<char> vertKept(static_cast<size_t>(nv), 0);
   const double big = 1e12;
   tbb::parallel_for(0, nv, [&](int v) {
@@ -476,8 +593,23 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
       P = Clip(P, w.x(), w.y(), -w.z());  // m·w ≤ 0 with m = (u, v, 1)
     }
-    DisplacementBoxes(prof, P, h, vertBoxes[static_cast<size_t>(v)]);
-    if (!vertBoxes[static_cast<size_t>(v)].empty() || !kinks.empty()) vertKept[static_cast<size_t>(v)] = 1;
+    LocalRegions& L = vertReg[static_cast<size_t>(v)];
+    if (axisArc) {
+      if (!P.empty()) {
+        std::vector<Vector2d> q;
+        double sag = 0;
+        for (size_t k = 0; k < P.size(); ++k)
+          sag = std::max(sag, arcPoints(P[k], P[(k + 1) % P.size()], Vector2d(p.x(), p.y()), P.size() == 1, q));
+        L.AddHull(std::move(q), sag + pad);
+      }
+    } else {
+      std::vector<Box2> boxes;
+      DisplacementBoxes(prof, P, h, boxes);
+      for (const Box2& d : boxes)
+        L.AddHull({{p.x() + d.x0, p.y() + d.y0}, {p.x() + d.x1, p.y() + d.y0},
+                   {p.x() + d.x1, p.y() + d.y1}, {p.x() + d.x0, p.y() + d.y1}}, pad);
+    }
+    if (!L.empty() || !kinks.empty()) vertKept[static_cast<size_t>(v)] = 1;
   });
   std::vector<Vertex> verts;
   for (int v = 0; v < nv; ++v) {
@@ -490,15 +622,9 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     V.nbr0 = nstart[static_cast<size_t>(v)];
     V.nbr1 = nstart[static_cast<size_t>(v) + 1];
     V.kinks = !kinks.empty();
-    V.box0 = static_cast<int32_t>(boxes.size());
-    double ylo = kInf, yhi = -kInf;
-    for (Box2 bx : vertBoxes[static_cast<size_t>(v)]) {
-      bx.Pad(pad);
-      ylo = std::min(ylo, V.p.y() + bx.y0);
-      yhi = std::max(yhi, V.p.y() + bx.y1);
-      boxes.push_back(bx);
-    }
-    V.box1 = static_cast<int32_t>(boxes.size());
+    const LocalRegions& L = vertReg[static_cast<size_t>(v)];
+    append(L, V.reg0, V.reg1);
+    double ylo = L.ylo, yhi = L.yhi;
     if (V.kinks) {
       ylo = std::min(ylo, V.p.y() - kinks.back() - pad);
       yhi = std::max(yhi, V.p.y() + kinks.back() + pad);
@@ -507,6 +633,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     V.y1 = yhi;
     verts.push_back(V);
   }
+  st.vertexSetupS = Since(t0) - st.facetSetupS - st.edgeSetupS;
   st.facets = static_cast<int64_t>(facets.size());
   st.edges = static_cast<int64_t>(edges.size());
   st.vertices = static_cast<int64_t>(verts.size());
@@ -544,6 +671,8 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const auto eb = bin(edges, [](const Edge& e, double& a, double& b) { a = e.y0; b = e.y1; });
   const auto vb = bin(verts, [](const Vertex& v, double& a, double& b) { a = v.y0; b = v.y1; });
 
+  const double tBins = Since(t0);
+  st.binSetupS = tBins - st.facetSetupS - st.edgeSetupS - st.vertexSetupS;
   std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
   tbb::parallel_for(0, nb, [&](int band) {
     const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
@@ -559,10 +688,15 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       const Facet& f = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
       int j0, j1;
       BandRows(f.y0, f.y1, j0, j1);
-      int i0, i1;
-      Cols(grid, f.x0, f.x1, i0, i1);
+      // The translated triangle's row spans (grown by the padding; the inside test decides).
+      const Vector2d tri[3] = {{f.a.x() + f.ox, f.a.y() + f.oy}, {f.b.x() + f.ox, f.b.y() + f.oy},
+                               {f.c.x() + f.ox, f.c.y() + f.oy}};
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
+        double xlo, xhi;
+        if (!PolySpan(tri, 3, pad + 1e-12 * scale, py, xlo, xhi)) continue;
+        int i0, i1;
+        Cols(grid, xlo, xhi, i0, i1);
         double* row = out.row(j);
         for (int i = i0; i <= i1; ++i) {
           const double px = grid.cx(i);
@@ -596,17 +730,20 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
           }
           return;
         }
-        const double val = V.p.z() - prof.Height(std::sqrt(d2));
+        if (d2 > R2) return;
+        const double val = V.p.z() - (axisArc ? arcTc - std::sqrt(std::max(0.0, arcR * arcR - d2))
+                                              : prof.Height(std::sqrt(d2)));
         if (val > row[i]) row[i] = val;
       };
       for (int j = j0; j <= j1; ++j) {
         double* row = out.row(j);
         const double py = grid.cy(j);
-        for (int32_t b = V.box0; b < V.box1; ++b) {
-          const Box2& d = boxes[static_cast<size_t>(b)];
-          if (!(py >= V.p.y() + d.y0 && py <= V.p.y() + d.y1)) continue;
+        for (int32_t b = V.reg0; b < V.reg1; ++b) {
+          const Region& rg = regions[static_cast<size_t>(b)];
+          double xlo, xhi;
+          if (!PolySpan(&pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
           int lo, hi;
-          Cols(grid, V.p.x() + d.x0, V.p.x() + d.x1, lo, hi);
+          Cols(grid, xlo, xhi, lo, hi);
           for (int i = lo; i <= hi; ++i) eval(i, j, row);
         }
         if (V.kinks) {
@@ -637,9 +774,10 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         double* row = out.row(j);
-        for (int32_t bi = E.box0; bi < E.box1; ++bi) {
+        for (int32_t bi = E.reg0; bi < E.reg1; ++bi) {
+        const Region& rg = regions[static_cast<size_t>(bi)];
         double xlo, xhi;
-        if (!EdgeSpan(E, boxes[static_cast<size_t>(bi)], py, xlo, xhi)) continue;
+        if (!PolySpan(&pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
         int i0, i1;
         Cols(grid, xlo, xhi, i0, i1);
         for (int i = i0; i <= i1; ++i) {
@@ -663,6 +801,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   st.facetEvals = nFacet;
   st.edgeEvals = nEdge;
   st.vertexEvals = nVertex;
+  st.rasterS = Since(t0) - tBins;
   if (stats) *stats = st;
   return out;
 }

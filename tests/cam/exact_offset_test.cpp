@@ -246,3 +246,20 @@ TEST(ExactOffset, RealMeshesAgainstTheOracle) {
       EXPECT_LE(d, Tolerance(p)) << c.name;
     }
 }
+
+// A window of the grid gives the same values as the whole grid there (triangles out of the
+// tool's reach of the window are left out of the set-up; stars cut at the window's edge only
+// widen their regions).
+TEST(ExactOffset, AWindowEqualsTheWholeGridThere) {
+  std::mt19937_64 rng(71);
+  const gbuf::Mesh m = RandomPart(rng, 14, 6, 0.3, 0.25, 2);
+  const Grid whole = Grid::Covering(-3, -3, 23, 23, 0.2);
+  for (const auto& [name, p] : AllProfiles(2)) {
+    const Raster<double> all = cam::InverseOffsetExact(m, p, whole, 0);
+    const Grid win = whole.Sub(40, 55, 23, 17);
+    const Raster<double> part = cam::InverseOffsetExact(m, p, win, 0);
+    for (int j = 0; j < win.ny; ++j)
+      for (int i = 0; i < win.nx; ++i)
+        ASSERT_NEAR(part.at(i, j), all.at(40 + i, 55 + j), 1e-12) << name;
+  }
+}

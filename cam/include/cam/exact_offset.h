@@ -36,6 +36,9 @@ struct ExactOffsetStats {
   int64_t facets = 0, edges = 0, vertices = 0;           // primitives kept (feasible regions)
   int64_t edgesSkipped = 0, verticesSkipped = 0;         // empty or tie-only regions
   int64_t facetEvals = 0, edgeEvals = 0, vertexEvals = 0;  // per-sample evaluations
+  // Wall time of the stages, s: set-up of facets, edges (incl. the edge sort), vertices, the
+  // band lists, and the rasterization.
+  double facetSetupS = 0, edgeSetupS = 0, vertexSetupS = 0, binSetupS = 0, rasterS = 0;
 };
 
 // CL at every sample of `grid` (pixel centres), never below floorZ.
