@@ -57,7 +57,7 @@ gbuf::Status CheckPlacement(const PartArgs& a) {
 
 gbuf::Expected<Part> Load(const PartArgs& a) {
   if (auto e = CheckPlacement(a); !e.ok()) return e;
-  auto p = LoadPart(a.path, a.Placement());
+  auto p = LoadPart(a.path, a.Placement(), !a.keepHoles);
   if (!p) return p;
   for (const auto& w : p->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.path.c_str(), w.c_str());
   return p;

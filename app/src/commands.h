@@ -24,6 +24,7 @@ struct PartArgs {
   std::string up = "z";
   double scale = 1;
   double fitMm = 0;
+  bool keepHoles = false;  // machine an open mesh as it is (default: holes capped)
   gbuf::Placement Placement() const;
 };
 

@@ -17,6 +17,7 @@ void AddPart(CLI::App* sub, app::PartArgs& p) {
   sub->add_option("--up", p.up, "Axis that points up in the file: z (default) or y (e.g. the Stanford bunny)");
   sub->add_option("--scale", p.scale, "Scale factor applied after --up (default 1)");
   sub->add_option("--fit", p.fitMm, "Scale uniformly so the largest bounding-box extent is this many mm");
+  sub->add_flag("--keep-holes", p.keepHoles, "Machine an open mesh as it is, so the tool may dive through its holes (default: each hole is capped by a fan from its boundary's centroid)");
 }
 
 }  // namespace

@@ -111,7 +111,8 @@ Part MakePart(gbuf::Mesh mesh, std::string source) {
   return p;
 }
 
-gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement) {
+gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
+                              bool capHoles) {
   auto f = gbuf::ReadMesh(path);
   if (!f) return f.status();
   Part p;
@@ -120,9 +121,19 @@ gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& pl
   p.mesh = gbuf::Place(f->mesh, placement);
   p.stats = gbuf::AnalyzeMesh(p.mesh);
   p.warnings = f->warnings;
-  if (p.stats.boundaryEdges > 0)
+  if (p.stats.boundaryEdges > 0 && capHoles) {
+    gbuf::CapReport cap;
+    p.mesh = gbuf::CapHoles(p.mesh, &cap);
+    const int64_t open = p.stats.boundaryEdges;
+    p.stats = gbuf::AnalyzeMesh(p.mesh);
+    p.warnings.push_back("open mesh: " + std::to_string(open) + " boundary edges; " +
+                         std::to_string(cap.capped) + " holes capped (a fan from each boundary's centroid) so the tool does not dive through them" +
+                         (cap.leftOpen > 0 ? ", " + std::to_string(cap.leftOpen) + " non-manifold boundaries left open" : "") +
+                         "; --keep-holes machines the surface as it is");
+  } else if (p.stats.boundaryEdges > 0) {
     p.warnings.push_back("open mesh: " + std::to_string(p.stats.boundaryEdges) +
-                         " boundary edges (holes); the tool sees only the surface that is there");
+                         " boundary edges (holes), kept (--keep-holes): the tool may dive through them");
+  }
   if (p.stats.nonManifoldEdges > 0)
     p.warnings.push_back(std::to_string(p.stats.nonManifoldEdges) + " non-manifold edges");
   return p;

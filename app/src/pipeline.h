@@ -63,7 +63,10 @@ struct Part {
   std::vector<std::string> warnings;
 };
 
-gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement);
+// Reads and places a part; an open mesh's holes are capped (gbuf::CapHoles) unless capHoles is
+// false, with a warning either way.
+gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
+                              bool capHoles = true);
 Part MakePart(gbuf::Mesh mesh, std::string source);
 
 // How CL heights are computed from the G-buffer.

@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <unordered_map>
 
 namespace gbuf {
@@ -96,6 +97,58 @@ MeshStats AnalyzeMesh(const Mesh& m) {
     i = j;
   }
   return s;
+}
+
+Mesh CapHoles(const Mesh& m, CapReport* report) {
+  CapReport rep;
+  Mesh out = WeldExact(m);
+  // Boundary half-edges: a directed edge used once, whose reverse is not used.
+  std::map<std::pair<int32_t, int32_t>, int> count;
+  for (const auto& t : out.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const int32_t a = t[k], b = t[(k + 1) % 3];
+      if (a != b) ++count[{std::min(a, b), std::max(a, b)}];
+    }
+  // The boundary runs against the triangle's winding on the missing side: the cap's edge is b→a.
+  std::multimap<int32_t, int32_t> next;  // from → to, for the cap's traversal
+  for (const auto& t : out.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const int32_t a = t[k], b = t[(k + 1) % 3];
+      if (a != b && count[{std::min(a, b), std::max(a, b)}] == 1) next.emplace(b, a);
+    }
+  while (!next.empty()) {
+    // Trace one loop from any open half-edge; stop when it closes or runs into a dead end.
+    std::vector<int32_t> loop{next.begin()->first};
+    int32_t cur = next.begin()->second;
+    next.erase(next.begin());
+    bool closed = false;
+    while (loop.size() <= out.vertices.size()) {
+      if (cur == loop.front()) {
+        closed = true;
+        break;
+      }
+      loop.push_back(cur);
+      auto it = next.find(cur);
+      if (it == next.end()) break;
+      cur = it->second;
+      next.erase(it);
+    }
+    if (!closed || loop.size() < 3) {
+      ++rep.leftOpen;
+      continue;
+    }
+    // A fan from the boundary's centroid.
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int32_t v : loop) c += out.vertices[static_cast<size_t>(v)];
+    c /= static_cast<double>(loop.size());
+    const int32_t ci = static_cast<int32_t>(out.vertices.size());
+    out.vertices.push_back(c);
+    for (size_t k = 0; k < loop.size(); ++k)
+      out.triangles.push_back({loop[k], loop[(k + 1) % loop.size()], ci});
+    ++rep.capped;
+  }
+  if (report) *report = rep;
+  return out;
 }
 
 Mesh WeldExact(const Mesh& m) {

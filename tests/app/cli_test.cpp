@@ -382,3 +382,32 @@ TEST(Cli, MachineProfilesRefuseWhatTheMachineCannotDo) {
   const Result sample = RunCmd("mill " + part + " --machine " PROJECT_SOURCE "/samples/machines/router-600.toml --out " + (dir / "d").string());
   EXPECT_EQ(sample.rc, 0) << sample.err;
 }
+
+// An open mesh (a box without its top): by default the hole is capped and the tool stays on
+// top (CL = the rim's height over the hole, analytic: the cap is planar); with --keep-holes it
+// dives through the hole to the floor inside, as the surface allows. Both say so on stderr.
+TEST(Cli, OpenMeshHolesAreCappedUnlessKept) {
+  const fs::path dir = TempDir("holes");
+  gbuf::Mesh box = testmesh::Box({0, 0, 0}, {20, 16, 10});
+  gbuf::Mesh open;
+  open.vertices = box.vertices;
+  for (const auto& t : box.triangles)
+    if (!(box.vertices[t[0]].z() == 10 && box.vertices[t[1]].z() == 10 && box.vertices[t[2]].z() == 10))
+      open.triangles.push_back(t);
+  const std::string part = (dir / "open.stl").string();
+  ASSERT_TRUE(gbuf::WriteStlBinary(open, part).ok());
+  const std::string args = " --tool ball:6 --pitch 1 --grid 10,8,1,1 --floor -5 --csv ";
+  const auto capped = RunCmd("cl " + part + args + (dir / "c.csv").string());
+  ASSERT_EQ(capped.rc, 0) << capped.err;
+  EXPECT_NE(capped.err.find("1 holes capped"), std::string::npos) << capped.err;
+  const auto kept = RunCmd("cl " + part + " --keep-holes" + args + (dir / "k.csv").string());
+  ASSERT_EQ(kept.rc, 0) << kept.err;
+  EXPECT_NE(kept.err.find("may dive through them"), std::string::npos) << kept.err;
+  auto z = [](const std::string& text) {
+    double x, y, v;
+    EXPECT_EQ(std::sscanf(text.substr(text.find('\n') + 1).c_str(), "%lf,%lf,%lf", &x, &y, &v), 3);
+    return v;
+  };
+  EXPECT_NEAR(z(Slurp((dir / "c.csv").string())), 10, 1e-9);  // on the cap
+  EXPECT_NEAR(z(Slurp((dir / "k.csv").string())), 0, 1e-9);   // on the floor inside (8 mm from every wall)
+}

@@ -79,3 +79,38 @@ TEST(RealMeshes, GearwheelIsClosed) {
   EXPECT_EQ(s.triangles, 2444);
   EXPECT_EQ(s.boundaryEdges, 0);
 }
+
+// Capping: a box with its top removed is closed again, consistently wound, with the cap in the
+// top plane; the bunny's 223 boundary half-edges close into loops that leave no boundary.
+TEST(CapHoles, ClosesAnOpenBoxAndTheBunny) {
+  gbuf::Mesh box = testmesh::Box({0, 0, 0}, {4, 3, 2});
+  gbuf::Mesh open;
+  open.vertices = box.vertices;
+  for (const auto& t : box.triangles) {
+    const bool top = box.vertices[t[0]].z() == 2 && box.vertices[t[1]].z() == 2 && box.vertices[t[2]].z() == 2;
+    if (!top) open.triangles.push_back(t);
+  }
+  ASSERT_EQ(gbuf::AnalyzeMesh(open).boundaryEdges, 4);
+  gbuf::CapReport rep;
+  const gbuf::Mesh capped = gbuf::CapHoles(open, &rep);
+  EXPECT_EQ(rep.capped, 1);
+  EXPECT_EQ(rep.leftOpen, 0);
+  const auto s = gbuf::AnalyzeMesh(capped);
+  EXPECT_EQ(s.boundaryEdges, 0);
+  EXPECT_EQ(s.inconsistentEdges, 0);
+  EXPECT_EQ(capped.triangles.size(), open.triangles.size() + 4);  // a fan of the 4-edge loop
+  EXPECT_DOUBLE_EQ(capped.vertices.back().z(), 2);                 // centroid in the top plane
+  // A closed mesh is returned as it is (welded).
+  gbuf::CapReport none;
+  EXPECT_EQ(gbuf::CapHoles(box, &none).triangles.size(), box.triangles.size());
+  EXPECT_EQ(none.capped, 0);
+
+  GBCAM_NEED_PEER(HaveModels(), "npm stl-models (scripts/setup.sh --test fetches it)");
+  auto r = gbuf::ReadMesh(kModels + "/objects/bunny.bin.stl");
+  ASSERT_TRUE(r.ok());
+  gbuf::CapReport br;
+  const auto bs = gbuf::AnalyzeMesh(gbuf::CapHoles(r->mesh, &br));
+  EXPECT_EQ(bs.boundaryEdges, 0);
+  EXPECT_EQ(bs.inconsistentEdges, 0);
+  EXPECT_GE(br.capped, 1);
+}

@@ -55,6 +55,15 @@ MeshStats AnalyzeMesh(const Mesh& m);
 // A copy of `m` whose vertices with bit-identical coordinates are merged (STL soups).
 Mesh WeldExact(const Mesh& m);
 
+// Closes every hole of an open mesh (a loop of boundary edges) with a fan of triangles from the
+// loop's centroid, on the exactly welded mesh, wound to match the triangles around it, so a tool
+// dropped from above bridges the hole instead of diving through it. Loops that do not close
+// (non-manifold boundaries) are left as they are and counted.
+struct CapReport {
+  int capped = 0, leftOpen = 0;
+};
+Mesh CapHoles(const Mesh& m, CapReport* report = nullptr);
+
 // Placement of a part on the machine.
 enum class UpAxis { kZ, kY };  // kY: the file is Y-up (the Stanford bunny); rotate +Y to +Z
 
