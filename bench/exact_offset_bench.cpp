@@ -50,8 +50,15 @@ const Part& GetPart(int which) {  // 0: bunny (100 mm), 1: gearwheel (60 mm)
   return *parts[which];
 }
 
+// 6 mm tools: 0 ball, 1 flat, 2 bull (1 mm corner), 3 vee 90°, 4 tapered ball (10°, 2 mm ball).
 cam::Profile Tool(int k) {
-  return k == 0 ? cam::Profile::Ball(3) : k == 1 ? cam::Profile::Flat(3) : cam::Profile::Bull(3, 1);
+  switch (k) {
+    case 0: return cam::Profile::Ball(3);
+    case 1: return cam::Profile::Flat(3);
+    case 2: return cam::Profile::Bull(3, 1);
+    case 3: return cam::Profile::Vee(3, 90, 0);
+    default: return cam::Profile::TaperBall(3, 10, 1);
+  }
 }
 
 gbuf::Grid GridFor(const Part& p, double h) {
@@ -112,12 +119,40 @@ void BM_BruteForce(benchmark::State& st) {
 
 void Args(benchmark::internal::Benchmark* b) {
   for (int part : {0, 1})
-    for (int um : {500, 200, 100, 50}) b->Args({part, 0, um});
-  for (int tool : {1, 2}) b->Args({0, tool, 100});
+    for (int tool = 0; tool < 5; ++tool)
+      for (int um : {500, 200, 100, 50}) b->Args({part, tool, um});
   b->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 }
 BENCHMARK(BM_Fast)->Apply(Args);
 BENCHMARK(BM_BruteForce)->Apply(Args);
+
+// Scaling with the tool radius in pixels: a 64 x 64 CL window on the bunny's back (x 40..,
+// y 40..), 6 mm ball, pitch 3/N mm for a radius of N pixels. Arg: N; the second arg picks the
+// method (0 fast, 1 brute force).
+void BM_RadiusPx(benchmark::State& st) {
+  const Part& p = GetPart(0);
+  const cam::Profile prof = Tool(0);
+  const double h = 3.0 / static_cast<double>(st.range(0));
+  const gbuf::Grid g = gbuf::Grid::FromSampleOrigin(40, 40, h, 64, 64);
+  gbuf::Raster<double> cl;
+  for (auto _ : st) {
+    if (st.range(1) == 0) {
+      cl = cam::InverseOffsetExact(p.mesh, prof, g, p.bb.min.z());
+    } else {
+      const int halo = static_cast<int>(std::ceil(prof.radius() / h)) + 1;
+      const gbuf::GBuffer buf = gbuf::RenderMesh(p.mesh, g.Sub(-halo, -halo, g.nx + 2 * halo, g.ny + 2 * halo));
+      cl = std::move(cam::InverseOffsetBruteForce(buf.depth, prof, g, p.bb.min.z())).value();
+    }
+  }
+  st.counters["radius_px"] = static_cast<double>(st.range(0));
+  st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
+  Errors(p, prof, cl, st);
+}
+BENCHMARK(BM_RadiusPx)
+    ->ArgsProduct({{10, 20, 40, 80, 160, 200}, {0, 1}})
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

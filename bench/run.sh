@@ -81,12 +81,21 @@ echo "$out2"
   echo "## Exact inverse offset (issue 3) against brute force and per-point drop-cutter"
   echo
   echo "\`BM_Fast/PART/TOOL/PITCH_UM\`: the exact triangle-major inverse offset (\`gbcam cl\`'s default);"
-  echo "\`BM_BruteForce/...\`: depth buffer at the same pitch plus its dilation (the baseline). PART 0 ="
-  echo "bunny (100 mm), 1 = gearwheel (60 mm); TOOL 0 = ball:6, 1 = flat:6, 2 = bull:6:1; the whole"
-  echo "part's XY box. err_* against the per-point oracle on ~4000 samples; oracle_px/s is the oracle's"
-  echo "rate on one core. One iteration each."
+  echo "\`BM_BruteForce/...\`: depth buffer at the same pitch plus its dilation (the baseline), over the"
+  echo "whole part's XY box. PART 0 = bunny (100 mm, 69 k triangles), 1 = gearwheel (60 mm); TOOL (6 mm):"
+  echo "0 ball, 1 flat, 2 bull (1 mm corner), 3 vee 90°, 4 tapered ball (10°, 2 mm ball). err_* against"
+  echo "the per-point oracle on ~4000 samples (f = 1e-15, m = 1e-3); oracle_px/s is the oracle's rate on"
+  echo "one core. \`BM_RadiusPx/N/M\`: a 64 x 64 window on the bunny's back, ball, pitch 3/N mm (radius"
+  echo "N pixels), M = 0 fast, 1 brute force. One iteration each, first-touch page faults included"
+  echo "(~10 us per 4 KiB page on this VM)."
   echo
   echo '```'
   echo "$out3"
   echo '```'
+  echo
+  echo "Reading it: the fast method's error is rounding (below 1e-13 mm) for every cutter, where brute"
+  echo "force errs by tens of mm at silhouettes; compare the two Time columns row by row for the speed-up"
+  echo "at each pitch, and oracle_px/s against px/s for the per-point ratio. Against the radius in"
+  echo "pixels brute force grows with its square and the fast method does not grow (it depends on the"
+  echo "primitives within reach of the window, not on the footprint)."
 } > bench/RESULTS.md

@@ -34,12 +34,6 @@ struct Box2 {
     y1 = std::max(y1, y);
   }
   bool empty() const { return !(x0 <= x1 && y0 <= y1); }
-  void Pad(double e) {
-    x0 -= e;
-    y0 -= e;
-    x1 += e;
-    y1 += e;
-  }
 };
 
 // The bounding box of the annular sector {r·(cos θ, sin θ) : r ∈ [r0, r1], θ ∈ [t0, t1]}.
@@ -114,48 +108,43 @@ PolyReach Reach(const Poly& p) {
   PolyReach r;
   for (const Vector2d& q : p) r.gmax = std::max(r.gmax, q.norm());
   const size_t n = p.size();
-  // Contains the origin (within slack)?
-  bool inside = true;
+  // Rounding of the distance to the origin: absolute in slope units, plus what far vertices
+  // (slopes up to 1e12 for unbounded sets) carry.
+  const double tiny = 1e-9 + 1e-15 * r.gmax;
+  // Distance to the origin, and whether the origin is strictly inside (either winding).
   double dmin = kInf;
+  bool pos = n >= 3, neg = n >= 3;
   for (size_t i = 0; i < n; ++i) {
     const Vector2d& a = p[i];
-    const Vector2d& b = p[(i + 1) % n];
-    const Vector2d ab = b - a;
+    const Vector2d ab = p[(i + 1) % n] - a;
     const double L2 = ab.squaredNorm();
     const double s = L2 > 0 ? std::clamp(-a.dot(ab) / L2, 0.0, 1.0) : 0.0;
     dmin = std::min(dmin, (a + s * ab).norm());
-    if (n >= 3 && ab.x() * (-a.y()) - ab.y() * (-a.x()) < 0) inside = false;
+    const double cr = ab.x() * (-a.y()) - ab.y() * (-a.x());
+    if (!(cr > tiny * std::sqrt(L2))) pos = false;
+    if (!(cr < -tiny * std::sqrt(L2))) neg = false;
   }
-  if (n < 3) inside = false;
-  // A polygon of either winding: test both.
-  if (!inside && n >= 3) {
-    bool in2 = true;
-    for (size_t i = 0; i < n; ++i) {
-      const Vector2d& a = p[i];
-      const Vector2d ab = p[(i + 1) % n] - a;
-      if (ab.x() * (-a.y()) - ab.y() * (-a.x()) > 0) in2 = false;
-    }
-    inside = in2;
-  }
-  const double tiny = 1e-12 * (1 + r.gmax);
-  if (inside || dmin <= tiny) {
-    r.gmin = 0;
-    r.t0 = 0;
-    r.t1 = 2 * M_PI;
-    return r;
-  }
-  r.gmin = dmin;
-  // Angular span around the direction of the first vertex (span < π: the origin is outside).
+  if (pos || neg) return r;  // gmin 0, every direction
+  r.gmin = dmin <= tiny ? 0 : dmin;
+  // The origin is outside or on the boundary: the polygon lies in a half-plane through it, and
+  // its directions span at most π around the mean direction of its vertices.
   Vector2d c(0, 0);
-  for (const Vector2d& q : p) c += q / std::max(q.norm(), 1e-300);
-  if (c.norm() == 0) c = p[0];
+  int far = 0;
+  for (const Vector2d& q : p)
+    if (q.norm() > tiny) {
+      c += q / q.norm();
+      ++far;
+    }
+  if (far == 0 || c.norm() < 1e-9) return PolyReach{r.gmin, r.gmax, 0, 2 * M_PI};
   const double base = std::atan2(c.y(), c.x());
   double lo = 0, hi = 0;
   for (const Vector2d& q : p) {
+    if (q.norm() <= tiny) continue;
     const double a = std::atan2(c.x() * q.y() - c.y() * q.x(), c.dot(q));
     lo = std::min(lo, a);
     hi = std::max(hi, a);
   }
+  if (hi - lo >= M_PI - 1e-6) return PolyReach{r.gmin, r.gmax, 0, 2 * M_PI};  // a half-plane: ambiguous side
   const double slack = 1e-9;
   r.t0 = base + lo - slack;
   r.t1 = base + hi + slack;
@@ -190,10 +179,10 @@ void DisplacementBoxes(const Profile& prof, const Poly& P, double h, std::vector
   const double rho1 = std::min(prof.radius(), prof.RhoAtSlopeMax(r.gmax));
   // Slope 0 has no direction: where the tool's bottom is flat (ρ ≤ RhoAtSlopeMax(0)) a
   // horizontal contact may lie in any direction.
-  if (r.gmin == 0 && prof.RhoAtSlopeMax(0) > 0) {
-    const double f = prof.RhoAtSlopeMax(0);
-    out.push_back(Box2{-f, -f, f, f});
-  }
+  // Where the origin is only on the polygon's boundary (a horizontal neighbour), directions
+  // outside the polygon's own range reach a tied contact on that neighbour's edge: the range
+  // suffices.
+  if (r.gmin == 0 && prof.RhoAtSlopeMax(0) > 0) out.push_back(SectorBox(0, prof.RhoAtSlopeMax(0), r.t0, r.t1));
   const double span = r.t1 - r.t0;
   const int slices = std::clamp(static_cast<int>(std::ceil(span * rho1 / (6 * h))), 1, 32);
   if (slices == 1) {
@@ -335,6 +324,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const gbuf::Bbox3 bb = mesh.Bounds();
   const double scale = 1 + R + std::max(bb.min.cwiseAbs().maxCoeff(), bb.max.cwiseAbs().maxCoeff());
   const double pad = 1e-9 * scale;  // region padding against rounding of spans
+  const double flatTol = 1e-13 * scale;
   const std::vector<double> kinks = prof.Kinks();
   const int nv = static_cast<int>(mesh.vertices.size());
   // Only triangles within the tool's reach of the grid can touch a sample. (A star or an edge
@@ -462,11 +452,14 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     const Vector3d ed = b - a;
     const double exy2 = ed.x() * ed.x() + ed.y() * ed.y();
     // Interior edge of an exactly horizontal flat region: a tie (see the header).
-    bool flatInterior = a.z() == b.z();
+    // "Horizontal" within flatTol: a face placed by a translation carries z noise of a few ulps
+    // (1e-17 mm on a gearwheel moved to the origin); the skipped tie then differs from exact by
+    // at most that noise.
+    bool flatInterior = std::fabs(a.z() - b.z()) <= flatTol;
     bool left = false, right = false;
     for (size_t k = s; k < e && flatInterior; ++k) {
       const Vector3d& c = mesh.vertices[static_cast<size_t>(halves[k].apex)];
-      if (c.z() != a.z()) flatInterior = false;
+      if (std::fabs(c.z() - a.z()) > flatTol) flatInterior = false;
       const double o = ed.x() * (c.y() - a.y()) - ed.y() * (c.x() - a.x());
       if (o > 0) left = true;
       if (o < 0) right = true;

@@ -10,10 +10,14 @@
 //   * a facet is the contact only where m is its own normal: p in the triangle translated by
 //     ρ*(slope)·n̂_xy (one z-buffered triangle per facet);
 //   * an edge only where m ⊥ the edge and m·(apex − a) ≤ 0 for each adjacent triangle: a
-//     segment of slope vectors (empty for valley and flat edges), hence p in the edge swept by a
-//     small annular sector of displacements ρ(g)·m̂;
+//     segment of slope vectors (empty for valley and flat edges), hence p in the edge swept by
+//     the displacements ρ(g)·m̂ of those slopes;
 //   * a vertex only where m·(neighbour − v) ≤ 0 for every neighbour: a convex polygon of slope
 //     vectors (empty at saddles and valleys), and on the circles of the profile's kinks.
+// Displacements: for ball-like profiles r times the unit normal's XY part, so a polygon of slopes
+// (a spherical polygon of normals) maps into the hull of its arcs' points, cut finely enough that
+// the arcs' sagitta (added as a margin) stays under a quarter pitch; for other profiles boxes of
+// annular sectors over narrow angular slices. Each region is a convex polygon scanned by rows.
 // Each primitive is evaluated with the oracle's own formulas (facet contact, segment lower
 // envelope, vertex), so the result equals the oracle up to rounding, at a cost close to the
 // number of samples times the primitives that really compete there. Exactly horizontal interior
