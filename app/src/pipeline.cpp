@@ -107,6 +107,7 @@ Part MakePart(gbuf::Mesh mesh, std::string source) {
   p.source = std::move(source);
   p.format = "built-in";
   p.stats = gbuf::AnalyzeMesh(mesh);
+  p.asRead = p.stats;
   p.mesh = std::move(mesh);
   return p;
 }
@@ -120,12 +121,14 @@ gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& pl
   p.format = f->format;
   p.mesh = gbuf::Place(f->mesh, placement);
   p.stats = gbuf::AnalyzeMesh(p.mesh);
+  p.asRead = p.stats;
   p.warnings = f->warnings;
   if (p.stats.boundaryEdges > 0 && capHoles) {
     gbuf::CapReport cap;
     p.mesh = gbuf::CapHoles(p.mesh, &cap);
     const int64_t open = p.stats.boundaryEdges;
     p.stats = gbuf::AnalyzeMesh(p.mesh);
+    p.holesCapped = cap.capped;
     p.warnings.push_back("open mesh: " + std::to_string(open) + " boundary edges; " +
                          std::to_string(cap.capped) + " holes capped (a fan from each boundary's centroid) so the tool does not dive through them" +
                          (cap.leftOpen > 0 ? ", " + std::to_string(cap.leftOpen) + " non-manifold boundaries left open" : "") +

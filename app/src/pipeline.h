@@ -58,8 +58,10 @@ auto Timed(Out& out, Progress& pr, const std::string& key, const std::string& wh
 struct Part {
   std::string source;  // file path or "built-in demo relief"
   std::string format;
-  gbuf::Mesh mesh;
-  gbuf::MeshStats stats;
+  gbuf::Mesh mesh;          // what is machined (holes capped unless kept)
+  gbuf::MeshStats stats;    // of `mesh`
+  gbuf::MeshStats asRead;   // of the file as read
+  int holesCapped = 0;
   std::vector<std::string> warnings;
 };
 

@@ -17,7 +17,7 @@ Json Bbox(const gbuf::Bbox3& b) {
 }  // namespace
 
 std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
-  const gbuf::MeshStats& ms = job.part.stats;
+  const gbuf::MeshStats& ms = job.part.asRead;  // the file's own figures
   Json j;
   j["gbcam_version"] = GBCAM_VERSION;
   j["part"] = {{"source", job.part.source},
@@ -29,6 +29,8 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
                {"non_manifold_edges", ms.nonManifoldEdges},
                {"degenerate_triangles", ms.degenerateTriangles},
                {"closed", ms.closed()},
+               {"holes_capped", job.part.holesCapped},
+               {"triangles_machined", job.part.stats.triangles},
                {"warnings", job.part.warnings}};
   j["grid"] = {{"x0", out.grid.x0},
                {"y0", out.grid.y0},

@@ -165,7 +165,9 @@ TEST(Cli, MillWritesProgramReportAndPicturesThatRs274Accepts) {
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto report = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
   EXPECT_EQ(report["part"]["triangles"].get<int>(), 12 + 24 * 24 * 2);
-  EXPECT_EQ(report["part"]["boundary_edges"].get<int>(), 96);  // the dome sheet's rim
+  EXPECT_EQ(report["part"]["boundary_edges"].get<int>(), 96);
+  EXPECT_EQ(report["part"]["holes_capped"].get<int>(), 1);  // the sheet's rim, one loop
+  EXPECT_EQ(report["part"]["triangles_machined"].get<int>(), 12 + 24 * 24 * 2 + 96);  // a fan per boundary edge  // the dome sheet's rim
   EXPECT_GT(report["toolpath"]["moves"].get<int>(), 20);
   EXPECT_GT(report["toolpath"]["length_mm"].get<double>(), 16 * 20 / 0.8);
   EXPECT_GE(report["toolpath"]["rapid_length_mm"].get<double>(), 0);
