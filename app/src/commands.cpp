@@ -211,14 +211,9 @@ int RunCl(const ClArgs& a) {
   if (!w.ok()) return Fail(w);
   std::string intervalNote;
   if (!a.interval.empty()) {
-    // Width of the certified interval: an image (two channels) and its statistics.
-    gbuf::Raster<double> width(g, 0.0);
-    std::vector<double> ws;
-    ws.reserve(static_cast<size_t>(g.size()));
-    for (int64_t k = 0; k < g.size(); ++k) {
-      width.values()[static_cast<size_t>(k)] = hi.values()[static_cast<size_t>(k)] - lo.values()[static_cast<size_t>(k)];
-      ws.push_back(width.values()[static_cast<size_t>(k)]);
-    }
+    // The certified interval as two planes, and its width's statistics.
+    std::vector<double> ws(lo.values().size());
+    for (size_t k = 0; k < ws.size(); ++k) ws[k] = hi.values()[k] - lo.values()[k];
     std::sort(ws.begin(), ws.end());
     if (auto s = gbuf::WritePlanesExr({{"cl_lo", &lo}, {"cl_hi", &hi}}, a.interval); !s.ok()) return Fail(s);
     intervalNote = "; interval width p50 " + gbuf::FormatFixed(ws[ws.size() / 2], 6) + " p99 " +

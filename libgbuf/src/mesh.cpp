@@ -102,19 +102,24 @@ MeshStats AnalyzeMesh(const Mesh& m) {
 Mesh CapHoles(const Mesh& m, CapReport* report) {
   CapReport rep;
   Mesh out = WeldExact(m);
-  // Boundary half-edges: a directed edge used once, whose reverse is not used.
-  std::map<std::pair<int32_t, int32_t>, int> count;
+  // Boundary edges: used by one triangle only.
+  auto key = [](int32_t a, int32_t b) {
+    return (static_cast<uint64_t>(static_cast<uint32_t>(std::min(a, b))) << 32) |
+           static_cast<uint32_t>(std::max(a, b));
+  };
+  std::unordered_map<uint64_t, int> count;
+  count.reserve(out.triangles.size() * 2);
   for (const auto& t : out.triangles)
     for (int k = 0; k < 3; ++k) {
       const int32_t a = t[k], b = t[(k + 1) % 3];
-      if (a != b) ++count[{std::min(a, b), std::max(a, b)}];
+      if (a != b) ++count[key(a, b)];
     }
   // The boundary runs against the triangle's winding on the missing side: the cap's edge is b→a.
   std::multimap<int32_t, int32_t> next;  // from → to, for the cap's traversal
   for (const auto& t : out.triangles)
     for (int k = 0; k < 3; ++k) {
       const int32_t a = t[k], b = t[(k + 1) % 3];
-      if (a != b && count[{std::min(a, b), std::max(a, b)}] == 1) next.emplace(b, a);
+      if (a != b && count[key(a, b)] == 1) next.emplace(b, a);
     }
   while (!next.empty()) {
     // Trace one loop from any open half-edge; stop when it closes or runs into a dead end.
