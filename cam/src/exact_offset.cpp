@@ -65,6 +65,13 @@ struct Poly {
   Poly(std::initializer_list<Vector2d> pts) {
     for (const Vector2d& q : pts) v[n++] = q;
   }
+  // Copies only the points in use (the buffer is large, the polygons small).
+  Poly(const Poly& o) : n(o.n) { std::copy(o.v.begin(), o.v.begin() + static_cast<std::ptrdiff_t>(n), v.begin()); }
+  Poly& operator=(const Poly& o) {
+    n = o.n;
+    std::copy(o.v.begin(), o.v.begin() + static_cast<std::ptrdiff_t>(n), v.begin());
+    return *this;
+  }
   size_t size() const { return n; }
   bool empty() const { return n == 0; }
   const Vector2d& operator[](size_t i) const { return v[i]; }
