@@ -122,7 +122,13 @@ int RunCl(const ClArgs& a) {
   if (a.out.empty() == a.csv.empty()) return Fail("give exactly one of --out FILE.exr or --csv FILE.csv");
   if (a.method != "fast" && a.method != "brute" && a.method != "exact")
     return Fail("--method must be 'fast', 'brute' or 'exact', got '" + a.method + "'");
-  auto tool = cam::ParseToolSpec(a.tool);
+  std::optional<ToolLibrary> lib;
+  if (!a.toolLibrary.empty()) {
+    auto l = LoadToolLibrary(a.toolLibrary);
+    if (!l) return Fail(l.status());
+    lib = std::move(*l);
+  }
+  auto tool = ResolveTool(a.tool, lib ? &*lib : nullptr);
   if (!tool) return Fail(tool.status());
   if (a.floorZ && !std::isfinite(*a.floorZ)) return Fail("--floor must be a finite height in mm");
   auto part = Load(a.part);
@@ -299,7 +305,13 @@ int Mill(MillJob job) {
 
 int RunMill(const MillArgs& a) {
   if (a.out.empty()) return Fail("--out DIR is required");
-  auto tool = cam::ParseToolSpec(a.tool);
+  std::optional<ToolLibrary> lib;
+  if (!a.toolLibrary.empty()) {
+    auto l = LoadToolLibrary(a.toolLibrary);
+    if (!l) return Fail(l.status());
+    lib = std::move(*l);
+  }
+  auto tool = ResolveTool(a.tool, lib ? &*lib : nullptr);
   if (!tool) return Fail(tool.status());
   MillJob job;
   job.tool = *tool;
@@ -399,9 +411,17 @@ int RunVerify(const VerifyArgs& a) {
   if (!stock) return Fail(stock.status());
   job.stock = *stock;
   job.stockFloorZ = a.stockFloor;
-  if (a.tools.empty()) return Fail("--tool SPEC is required (repeat N=SPEC for each tool number the program uses)");
+  std::optional<ToolLibrary> lib;
+  if (!a.toolLibrary.empty()) {
+    auto l = LoadToolLibrary(a.toolLibrary);
+    if (!l) return Fail(l.status());
+    lib = std::move(*l);
+    job.tools.tools = lib->byNumber;  // every T number it holds; --tool N=... overrides
+  }
+  if (a.tools.empty() && !lib)
+    return Fail("--tool SPEC or --tool-library FILE is required (repeat --tool N=SPEC for each tool number the program uses)");
   for (const std::string& t : a.tools)
-    if (auto s = AddToolArg(t, job.tools); !s.ok()) return Fail(s);
+    if (auto s = AddToolArg(t, job.tools, lib ? &*lib : nullptr); !s.ok()) return Fail(s);
   if (a.pitchMm != 0 || job.stock.kind != StockSpec::Kind::kSaved)
     if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
   job.pitchMm = a.pitchMm;

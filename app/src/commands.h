@@ -44,6 +44,7 @@ struct ClArgs {
   GridArg grid;
   std::optional<double> floorZ;
   std::string method = "fast";
+  std::string toolLibrary;  // TOML file; --tool may then name a tool or T<N>
   std::string out, csv, interval;
 };
 int RunCl(const ClArgs& a);
@@ -51,6 +52,7 @@ int RunCl(const ClArgs& a);
 struct MillArgs {
   PartArgs part;
   std::string tool = "ball:6";
+  std::string toolLibrary;
   double stepoverMm = 0.5, pitchMm = 0.2, stockToLeaveMm = 0;
   double feed = 1200, plunge = 300, rpm = 12000, clearance = 5, stockAbove = 1;
   double chordTol = 0.002, simplifyTol = 0.002;
@@ -87,7 +89,8 @@ struct VerifyArgs {
   PartArgs part;                     // path optional: without a part, no deviation
   std::string stock;
   std::optional<double> stockFloor;
-  std::vector<std::string> tools;    // SPEC or N=SPEC
+  std::vector<std::string> tools;    // SPEC or N=SPEC (SPEC may name a library tool)
+  std::string toolLibrary;           // TOML file: serves every T number it holds
   double pitchMm = 0;
   double gougeTol = 0.01;
   std::string machine, dialect;

@@ -38,8 +38,9 @@ int main(int argc, char** argv) {
   app::ClArgs cl;
   auto* c = cli.add_subcommand("cl", "Cutter-location heights (tool-tip z) on a grid: the inverse offset of the part");
   AddPart(c, cl.part);
-  c->add_option("--tool", cl.tool, "Tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D (mm, degrees)")->required();
+  c->add_option("--tool", cl.tool, "Tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D (mm, degrees), or a library tool's name or T<N>")->required();
   c->add_option("--pitch", cl.pitchMm, "CL sample pitch in mm")->required();
+  c->add_option("--tool-library", cl.toolLibrary, "TOML tool library (samples/tools/library.toml): --tool may then be a tool's name or T<N>");
   c->add_option("--grid", gridArg, "X0,Y0,NX,NY: sample (i,j) at (X0+i*pitch, Y0+j*pitch); default: the part's XY bounding box");
   c->add_option("--floor", cl.floorZ, "Height where the tool touches nothing (default: the part's lowest z)");
   c->add_option("--depth-pitch", cl.depthPitchMm, "Pitch of the depth buffer the brute-force offset samples (default: --pitch)");
@@ -51,7 +52,8 @@ int main(int argc, char** argv) {
   app::MillArgs mill;
   auto* m = cli.add_subcommand("mill", "Raster-finish a part: G-buffer, CL, path, verified G-code, pictures, report.json");
   AddPart(m, mill.part);
-  m->add_option("--tool", mill.tool, "Tool: flat:D or ball:D (default ball:6)");
+  m->add_option("--tool", mill.tool, "Tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D, or a library tool's name or T<N> (default ball:6)");
+  m->add_option("--tool-library", mill.toolLibrary, "TOML tool library (samples/tools/library.toml)");
   m->add_option("--stepover", mill.stepoverMm, "Distance between passes, mm (default 0.5; never exceeded)");
   m->add_option("--pitch", mill.pitchMm, "G-buffer and CL sampling pitch, mm (default 0.2)");
   m->add_option("--cl", mill.clMode, "certified (default): CL never below exact drop-cutter, a gouge-free path; sampled: point-sampled CL, faster and tighter, may gouge between samples");
@@ -96,8 +98,8 @@ int main(int argc, char** argv) {
   v->add_option("--stock", ver.stock, "box:X0,Y0,Z0,X1,Y1,Z1 (corners, mm), a mesh (a casting: its top), or a saved stock.exr (from an earlier verify or mill)")->required();
   v->add_option("--stock-floor", ver.stockFloor, "Bottom of the stock, mm (default: the box's Z0, the mesh's lowest z; none for a saved stock)");
   v->add_option("--tool", ver.tools, "Tool: SPEC for every tool, or N=SPEC for tool N (repeat). SPEC: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D, then ,flutes=N ,flute=L ,shank=D ,reach=L ,holder=D")
-      ->required()
-      ->allow_extra_args(false);  // one SPEC per --tool, so a program path after it stays positional
+      ->allow_extra_args(false);
+  v->add_option("--tool-library", ver.toolLibrary, "TOML tool library (samples/tools/library.toml): serves every tool number it holds; --tool N=NAME or N=T<M> picks from it, --tool N=SPEC overrides");  // one SPEC per --tool, so a program path after it stays positional
   v->add_option("--pitch", ver.pitchMm, "Verification pixel pitch, mm (required unless the stock is a saved .exr)");
   v->add_option("--gouge-tol", ver.gougeTol, "Deviation below the part tolerated before it counts as a gouge, mm (default 0.01)");
   v->add_option("--machine", ver.machine, "Machine profile for limits and the cycle-time planner (acceleration, junction deviation, look-ahead): haas-vf2, cnc3018, generic (default), or a TOML file");

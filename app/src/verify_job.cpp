@@ -74,19 +74,19 @@ gbuf::Expected<StockSpec> ParseStockSpec(const std::string& s) {
   return sp;
 }
 
-Status AddToolArg(const std::string& arg, cam::ToolTable& tools) {
+Status AddToolArg(const std::string& arg, cam::ToolTable& tools, const ToolLibrary* library) {
   const size_t eq = arg.find('=');
   const size_t colon = arg.find(':');
   if (eq != std::string::npos && (colon == std::string::npos || eq < colon)) {
     double n = 0;
     if (!Num(std::string_view(arg).substr(0, eq), n) || n < 0 || n > 99999 || n != std::floor(n))
       return {ErrorCode::kInvalidArgument, "--tool '" + arg + "': expected N=SPEC with N a tool number"};
-    auto c = cam::ParseToolSpec(std::string_view(arg).substr(eq + 1));
+    auto c = ResolveTool(arg.substr(eq + 1), library);
     if (!c) return c.status();
     tools.tools[static_cast<int>(n)] = *c;
     return {};
   }
-  auto c = cam::ParseToolSpec(arg);
+  auto c = ResolveTool(arg, library);
   if (!c) return c.status();
   if (tools.fallback) return {ErrorCode::kInvalidArgument, "--tool '" + arg + "': a second tool without a number (use N=SPEC)"};
   tools.fallback = *c;

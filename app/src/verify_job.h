@@ -15,6 +15,7 @@
 #include "pipeline.h"
 #include "postproc/dialect.h"
 #include "postproc/machine.h"
+#include "tool_library.h"
 
 namespace app {
 
@@ -30,7 +31,7 @@ struct StockSpec {
 gbuf::Expected<StockSpec> ParseStockSpec(const std::string& s);
 
 // Parses one --tool value: SPEC (every tool the table does not list) or N=SPEC (tool N).
-gbuf::Status AddToolArg(const std::string& arg, cam::ToolTable& tools);
+gbuf::Status AddToolArg(const std::string& arg, cam::ToolTable& tools, const ToolLibrary* library = nullptr);
 
 struct VerifyJob {
   std::string programPath;

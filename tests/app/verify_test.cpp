@@ -276,3 +276,34 @@ TEST(Verify, ScallopIsTheCuspBetweenPassesNotUncutStock) {
   EXPECT_GT(j["scallop"]["pixels"].get<int>(), 50000);
   EXPECT_NEAR(j["scallop"]["max_mm"].get<double>(), 3 - std::sqrt(9 - 0.45 * 0.45), 1e-9);
 }
+
+// A tool library serves the program's tool numbers: the roughing sample verified with
+// samples/tools/library.toml (T1 = flat-10, 2 flutes) removes what the same tool given by spec
+// removes (the analytic 60 × 40 × 6 mm³), and cl finds a tool by name or number exactly as by spec.
+// A broken library names its file, line and key.
+TEST(Verify, ToolLibraryServesToolNumbersAndNames) {
+  const fs::path dir = TempDir("toollib");
+  const std::string lib = PROJECT_SOURCE "/samples/tools/library.toml";
+  const Result r = Gbcam("verify " + kSamples + "roughing.ngc --stock box:0,0,0,60,40,10 --tool-library " + lib +
+                         " --pitch 0.25 --out " + (dir / "v").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NEAR(Report(dir / "v")["removed_volume_mm3"].get<double>(), 14400, 14400 * 1e-3);
+  const std::string part = GBCAM_STL_MODELS_DIR "/objects/gearwheel.bin.stl";
+  GBCAM_NEED_PEER(fs::exists(part), "npm stl-models (scripts/setup.sh --test)");
+  const std::string grid = " --grid 2,3,17,13 --pitch 0.7 --floor -20 --csv ";
+  for (const auto& [byName, bySpec] : std::vector<std::pair<std::string, std::string>>{
+           {"ball-6", "ball:6"}, {"T3", "bull:8:1"}, {"taper-ball-1", "taperball:6:10:1"}}) {
+    const Result a = Gbcam("cl " + part + grid + (dir / "a.csv").string() + " --tool-library " + lib + " --tool " + byName);
+    const Result b = Gbcam("cl " + part + grid + (dir / "b.csv").string() + " --tool " + bySpec);
+    ASSERT_EQ(a.rc, 0) << a.err;
+    ASSERT_EQ(b.rc, 0) << b.err;
+    EXPECT_EQ(Slurp(dir / "a.csv"), Slurp(dir / "b.csv")) << byName;
+  }
+  std::ofstream(dir / "bad.toml") << "[[tool]]\nnumber = 1\nkind = \"ball\"\ndiameter = 6\nflutez = 2\n";
+  const Result bad = Gbcam("verify " + kSamples + "roughing.ngc --stock box:0,0,0,60,40,10 --tool-library " +
+                           (dir / "bad.toml").string() + " --pitch 0.5 --out " + (dir / "x").string());
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.err.find("bad.toml:5:"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("flutez"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir / "x" / "report.json"));
+}
