@@ -194,6 +194,34 @@ int RunCl(const ClArgs& a) {
       hi = cam::InverseOffsetBruteForceAnyGrid(buf.depthHi, wide, g, floorZ);
     }
   }
+  // Shank and holder rings, where wider than what is below them: flat discs lifted by their
+  // heights (exact inverse offset whatever the method), so the tip never lets them touch.
+  int64_t ringLimited = 0;
+  {
+    std::vector<std::pair<double, double>> rings;  // radius, lift
+    double below = tool->radius();
+    if (tool->HasShank() && tool->shankRadius() > below) {
+      rings.emplace_back(tool->shankRadius(), tool->fluteLengthMm);
+      below = tool->shankRadius();
+    }
+    if (tool->HasHolder() && 0.5 * tool->holderDiameterMm > below)
+      rings.emplace_back(0.5 * tool->holderDiameterMm, tool->reachMm);
+    for (const auto& [radius, lift] : rings) {
+      const gbuf::Raster<double> ring =
+          cam::InverseOffsetExact(part->mesh, cam::Profile::Flat(radius), g, floorZ + lift);
+      for (size_t k = 0; k < cl.values().size(); ++k) {
+        const double z = ring.values()[k] - lift;
+        if (z > cl.values()[k]) {
+          ++ringLimited;
+          cl.values()[k] = z;
+        }
+        if (!lo.empty()) lo.values()[k] = std::max(lo.values()[k], z);
+        if (!hi.empty()) hi.values()[k] = std::max(hi.values()[k], z);
+      }
+    }
+    if (!rings.empty())
+      note += "; shank/holder raise " + std::to_string(ringLimited) + " samples";
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   pr.Done(seconds);
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <random>
 
 #include "cam/cycle_time.h"
@@ -183,8 +184,28 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   // is widened by the cell's half diagonal; the CL of that model is never below exact
   // drop-cutter, and neither is any chord accepted against it. Sampled: the point samples.
   const double delta = out.grid.h * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm;
-  const cam::DepthBufferSampler sampler(certified ? gb.depthHi : gb.depth,
-                                        certified ? cutProfile.Dilate(delta) : cutProfile, floorZ);
+  const cam::DepthBufferSampler cutter(certified ? gb.depthHi : gb.depth,
+                                       certified ? cutProfile.Dilate(delta) : cutProfile, floorZ);
+  // The shank (above the flutes) and the holder (above the reach) as flat rings lifted by their
+  // heights, where they are wider than what is below them: the path keeps them off the part.
+  std::vector<std::unique_ptr<cam::DepthBufferSampler>> ringBase;
+  std::vector<std::unique_ptr<cam::LiftedSampler>> rings;
+  auto addRing = [&](double radius, double lift) {
+    const cam::Profile flat = cam::Profile::Flat(radius);
+    ringBase.push_back(std::make_unique<cam::DepthBufferSampler>(
+        certified ? gb.depthHi : gb.depth, certified ? flat.Dilate(delta) : flat, floorZ));
+    rings.push_back(std::make_unique<cam::LiftedSampler>(*ringBase.back(), lift));
+  };
+  double below = cutProfile.radius();
+  if (job.tool.HasShank() && job.tool.shankRadius() > below) {
+    addRing(job.tool.shankRadius(), job.tool.fluteLengthMm);
+    below = job.tool.shankRadius();
+  }
+  if (job.tool.HasHolder() && 0.5 * job.tool.holderDiameterMm > below)
+    addRing(0.5 * job.tool.holderDiameterMm, job.tool.reachMm);
+  std::vector<const cam::ClSampler*> parts{&cutter};
+  for (const auto& r : rings) parts.push_back(r.get());
+  const cam::MaxSampler sampler(parts);
 
   cam::RasterFinishParams rp;
   rp.xMin = bb.min.x();

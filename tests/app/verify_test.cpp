@@ -307,3 +307,49 @@ TEST(Verify, ToolLibraryServesToolNumbersAndNames) {
   EXPECT_NE(bad.err.find("flutez"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(dir / "x" / "report.json"));
 }
+
+// Shank and holder take part in the offset: a plate (top z = 0) with a 30 mm pillar at x 30..32,
+// y 19..21. A 6 mm ball with a 30 mm holder 20 mm above its tip must stay at z ≥ 30 − 20 = 10
+// wherever the holder's 15 mm radius reaches the pillar (analytic: the flat ring rests on the
+// pillar's top), and at the plate (0) where it does not; `mill` with the same tool keeps every
+// feed move within reach of the pillar at or above 10.
+TEST(Verify, HolderRingKeepsTheTipHigh) {
+  const fs::path dir = TempDir("holder");
+  gbuf::Mesh m = testmesh::Box({0, 0, -5}, {40, 40, 0});
+  m = testmesh::Concat(m, testmesh::Box({30, 19, 0}, {32, 21, 30}));
+  const std::string part = (dir / "pillar.stl").string();
+  ASSERT_TRUE(gbuf::WriteStlBinary(m, part).ok());
+  const std::string tool = " --tool ball:6,flute=12,reach=20,holder=30";
+  const Result r = Gbcam("cl " + part + tool + " --grid 10,20,3,1 --pitch 5 --floor -5 --csv " + (dir / "c.csv").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("shank/holder raise"), std::string::npos) << r.out;
+  std::istringstream in(Slurp(dir / "c.csv"));
+  std::string line;
+  std::getline(in, line);
+  std::vector<double> z;
+  while (std::getline(in, line)) {
+    double x, y, v;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf", &x, &y, &v), 3);
+    z.push_back(v);
+  }
+  ASSERT_EQ(z.size(), 3u);
+  EXPECT_NEAR(z[0], 0, 1e-9);   // x = 10: 20 mm from the pillar, beyond the holder
+  EXPECT_NEAR(z[1], 10, 1e-9);  // x = 15: the holder (r 15) reaches x = 30
+  EXPECT_NEAR(z[2], 10, 1e-9);  // x = 20
+  const Result mill = Gbcam("mill " + part + tool + " --stepover 2 --pitch 0.5 --out " + (dir / "m").string());
+  ASSERT_EQ(mill.rc == 0 || mill.rc == 3, true) << mill.err;
+  auto prog = postproc::ReadGcode(Slurp(dir / "m" / "program.ngc"), "program.ngc");
+  ASSERT_TRUE(prog.ok()) << prog.status().ToString();
+  int near = 0;
+  for (const cam::Move& mv : prog->toolpath.moves()) {
+    const auto* f = std::get_if<cam::Feed>(&mv);
+    if (!f) continue;
+    // Distance in XY from the tip to the pillar's footprint.
+    const double dx = std::max({30.0 - f->to.x, 0.0, f->to.x - 32.0}), dy = std::max({19.0 - f->to.y, 0.0, f->to.y - 21.0});
+    if (std::hypot(dx, dy) < 15 - 0.5) {
+      ++near;
+      EXPECT_GE(f->to.z, 10 - 1e-3) << "feed to " << f->to.x << ", " << f->to.y;
+    }
+  }
+  EXPECT_GT(near, 10);
+}

@@ -12,6 +12,10 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
+#include <limits>
+#include <vector>
+
 #include "cam/cutter.h"
 #include "gbuf/gbuffer.h"
 
@@ -62,6 +66,43 @@ class DepthBufferSampler final : public ClSampler {
   const gbuf::Raster<double>& depth_;
   Profile prof_;
   double floor_;
+};
+
+// A sampler for the tool lifted by `lift` mm: what carries the cutter above its flutes (a shank
+// or holder ring of its own radius, sampled by `base` as a flat disc) must clear the part, so its
+// tip may go no lower than base.At − lift.
+class LiftedSampler final : public ClSampler {
+ public:
+  LiftedSampler(const ClSampler& base, double lift) : base_(base), lift_(lift) {}
+  double At(double x, double y) const override { return base_.At(x, y) - lift_; }
+  double ChordGouge(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const override {
+    const Eigen::Vector3d up(0, 0, lift_);
+    return base_.ChordGouge(a + up, b + up);
+  }
+
+ private:
+  const ClSampler& base_;
+  double lift_;
+};
+
+// The tool as several parts (cutter, shank ring, holder ring): the highest tip any part allows,
+// and the deepest cut any part makes along a chord.
+class MaxSampler final : public ClSampler {
+ public:
+  explicit MaxSampler(std::vector<const ClSampler*> parts) : parts_(std::move(parts)) {}
+  double At(double x, double y) const override {
+    double z = -std::numeric_limits<double>::infinity();
+    for (const ClSampler* s : parts_) z = std::max(z, s->At(x, y));
+    return z;
+  }
+  double ChordGouge(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const override {
+    double g = 0;
+    for (const ClSampler* s : parts_) g = std::max(g, s->ChordGouge(a, b));
+    return g;
+  }
+
+ private:
+  std::vector<const ClSampler*> parts_;
 };
 
 }  // namespace cam
