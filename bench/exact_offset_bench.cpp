@@ -156,4 +156,16 @@ BENCHMARK(BM_RadiusPx)
 
 }  // namespace
 
-BENCHMARK_MAIN();
+// One untimed call of each method first, so the first row does not carry the thread pool's
+// start and the allocator's first page faults.
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  const Part& p = GetPart(0);
+  const gbuf::Grid g = GridFor(p, 0.5);
+  (void)cam::InverseOffsetExact(p.mesh, Tool(0), g, p.bb.min.z());
+  const gbuf::GBuffer buf = gbuf::RenderMesh(p.mesh, g);
+  (void)cam::InverseOffsetBruteForce(buf.depth, Tool(0), g, p.bb.min.z());
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

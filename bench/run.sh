@@ -93,6 +93,11 @@ echo "$out2"
   echo "$out3"
   echo '```'
   echo
+  echo "Speed-up of the exact method over brute force at the same pitch (Time of BM_BruteForce /"
+  echo "Time of BM_Fast, both columns given), and against the radius in pixels:"
+  echo
+  echo "$out3" | python3 bench/exact_offset_summary.py
+  echo
   echo "Reading it: the fast method's error is rounding (below 1e-13 mm) for every cutter, where brute"
   echo "force errs by tens of mm at silhouettes; compare the two Time columns row by row for the speed-up"
   echo "at each pitch, and oracle_px/s against px/s for the per-point ratio. Against the radius in"
