@@ -26,6 +26,7 @@ gbcam_fix_openimageio_includes()
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3.11 CONFIG REQUIRED)
 find_package(tomlplusplus CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
 
 add_subdirectory(libgbuf)
 add_subdirectory(cam)

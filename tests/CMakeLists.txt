@@ -4,10 +4,14 @@ include(GoogleTest)
 option(GBCAM_REQUIRE_PEERS "Fail when a test peer (rs274, OpenMesh, npm test meshes) is missing" OFF)
 set(GBCAM_STL_MODELS_DIR "${CMAKE_BINARY_DIR}/_deps/stl-models" CACHE PATH "npm stl-models package folder")
 find_program(GBCAM_RS274 rs274)
+find_program(GBCAM_OPENSCAD openscad)
 find_package(OpenMesh CONFIG QUIET)
 if(GBCAM_REQUIRE_PEERS)
   if(NOT GBCAM_RS274)
     message(FATAL_ERROR "rs274 not found: install linuxcnc-uspace (scripts/setup.sh --test)")
+  endif()
+  if(NOT GBCAM_OPENSCAD)
+    message(FATAL_ERROR "openscad not found: install openscad (scripts/setup.sh --test)")
   endif()
   if(NOT TARGET OpenMeshCore)
     message(FATAL_ERROR "OpenMesh not found: install libopenmesh-dev (scripts/setup.sh --test)")
@@ -32,7 +36,18 @@ endfunction()
 gbcam_test(NAME gbuf_tests
   SOURCES gbuf/number_format_test.cpp gbuf/predicates_test.cpp gbuf/mesh_io_test.cpp
           gbuf/mesh_test.cpp gbuf/rasterize_test.cpp gbuf/image_io_test.cpp
+          gbuf/csg_test.cpp
   LIBS gbuf::gbuf OpenImageIO::OpenImageIO)
+target_compile_definitions(gbuf_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
+# CSG readers, the CGAL mesh path and volumes: executables of their own (each links libgbuf).
+gbcam_test(NAME csg_io_tests SOURCES gbuf/csg_io_test.cpp LIBS gbuf::gbuf)
+gbcam_test(NAME csg_mesh_tests SOURCES gbuf/csg_mesh_test.cpp LIBS gbuf::gbuf)
+target_compile_definitions(csg_mesh_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
+gbcam_test(NAME volume_tests SOURCES gbuf/volume_test.cpp LIBS gbuf::gbuf)
+# The direct CSG depth of the samples/csg OpenSCAD models against OpenSCAD's STL and the CGAL mesh.
+gbcam_test(NAME csg_openscad_tests SOURCES gbuf/csg_openscad_test.cpp LIBS gbuf::gbuf)
+target_compile_definitions(csg_openscad_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 if(TARGET OpenMeshCore)
   target_link_libraries(gbuf_tests PRIVATE OpenMeshCore)
   target_compile_definitions(gbuf_tests PRIVATE GBCAM_HAVE_OPENMESH=1)

@@ -14,7 +14,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 MODULES = {
     "base": (["libgbuf/base"], {"base"}, set()),
     "gbuf": (["libgbuf/include", "libgbuf/src"], {"base", "gbuf"},
-             {"Eigen", "tbb", "OpenImageIO", "OpenMesh", "CGAL"}),
+             {"Eigen", "tbb", "OpenImageIO", "OpenMesh", "CGAL", "toml++"}),
     "toolpath": (["cam/toolpath"], {"base", "toolpath"}, set()),
     "cam": (["cam/include", "cam/src"], {"base", "gbuf", "toolpath", "cam"}, {"Eigen", "tbb"}),
     "postproc": (["postproc"], {"base", "toolpath", "postproc"}, set()),
@@ -78,6 +78,8 @@ def main():
                             errors.append(f"{where}: gbuf::base is std only, found <{name}>")
                         continue
                     prefix = name.split("/")[0]
+                    if prefix == "unsupported" and name.startswith("unsupported/Eigen/"):
+                        prefix = "Eigen"  # Eigen's own unsupported modules (Polynomials)
                     if prefix not in third:
                         errors.append(f"{where}: module '{mod}' may not include <{name}>")
                     elif public and prefix in PRIVATE_ONLY:

@@ -1,0 +1,1277 @@
+// CSG trees rendered straight into G-buffers: ray intervals per primitive, booleans on interval
+// lists (see csg.h for the regularization).
+#include "gbuf/csg.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <deque>
+#include <functional>
+#include <limits>
+
+#include <Eigen/Dense>
+#include <unsupported/Eigen/Polynomials>
+#include <tbb/parallel_for.h>
+
+#include "gbuf/rasterize.h"
+
+namespace gbuf {
+
+Affine3 Affine3::Inverse() const {
+  Affine3 r;
+  r.A = A.inverse();
+  r.b = -(r.A * b);
+  return r;
+}
+
+Affine3 Affine3::Translate(double x, double y, double z) {
+  Affine3 r;
+  r.b = Eigen::Vector3d(x, y, z);
+  return r;
+}
+
+Affine3 Affine3::Scale(double x, double y, double z) {
+  Affine3 r;
+  r.A = Eigen::Vector3d(x, y, z).asDiagonal();
+  return r;
+}
+
+// OpenSCAD's rotate([ax, ay, az]): about X, then Y, then Z (degrees).
+Affine3 Affine3::RotateDeg(double ax, double ay, double az) {
+  auto rad = [](double d) { return d * M_PI / 180.0; };
+  // Exact quarter turns: sin/cos of multiples of 90° are exact, so an axis-aligned part stays
+  // axis-aligned to the last bit.
+  auto sc = [&](double d, double& s, double& c) {
+    const double q = d / 90.0;
+    if (q == std::floor(q)) {
+      const int k = ((static_cast<int>(std::fmod(q, 4.0)) % 4) + 4) % 4;
+      s = k == 1 ? 1 : k == 3 ? -1 : 0;
+      c = k == 0 ? 1 : k == 2 ? -1 : 0;
+    } else {
+      s = std::sin(rad(d));
+      c = std::cos(rad(d));
+    }
+  };
+  double sx, cx, sy, cy, sz, cz;
+  sc(ax, sx, cx);
+  sc(ay, sy, cy);
+  sc(az, sz, cz);
+  Eigen::Matrix3d Rx, Ry, Rz;
+  Rx << 1, 0, 0, 0, cx, -sx, 0, sx, cx;
+  Ry << cy, 0, sy, 0, 1, 0, -sy, 0, cy;
+  Rz << cz, -sz, 0, sz, cz, 0, 0, 0, 1;
+  Affine3 r;
+  r.A = Rz * Ry * Rx;
+  return r;
+}
+
+namespace {
+
+using Eigen::Vector2d;
+using Eigen::Vector3d;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// One end of an interval: which primitive bounds it there (and which triangle of a polyhedron).
+struct Iv {
+  double lo, hi;
+  int32_t plo, phi;
+  int32_t slo, shi;
+};
+using Ivs = std::vector<Iv>;
+
+// ---- 2-D shapes: inside tests grown by g (g < 0 shrinks), boundary crossings of a line. ----
+
+// Distance from p to segment ab.
+double SegDist(const Vector2d& p, const Vector2d& a, const Vector2d& b) {
+  const Vector2d ab = b - a;
+  const double L2 = ab.squaredNorm();
+  const double s = L2 > 0 ? std::clamp((p - a).dot(ab) / L2, 0.0, 1.0) : 0.0;
+  return (a + s * ab - p).norm();
+}
+
+// A circle with an explicit $fn of 3 to 8 is the polygon OpenSCAD makes of it (a hex nut trap
+// stays hexagonal); other circles are exact.
+bool Polygonal(double fn) { return fn >= 3 && fn <= kMaxPolygonalFn; }
+
+// OpenSCAD's n-gon of radius r: vertices at 360°·i/n.
+std::vector<Vector2d> NGon(double r, int n) {
+  std::vector<Vector2d> p;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * M_PI * i / n;
+    p.emplace_back(r * std::cos(a), r * std::sin(a));
+  }
+  return p;
+}
+
+struct Shape2C {  // compiled Shape2: frames inverted
+  Shape2::Kind kind = Shape2::Kind::kPolygon;
+  std::vector<std::vector<Vector2d>> loops;
+  double r = 0;
+  Eigen::Matrix2d Ainv = Eigen::Matrix2d::Identity();
+  Vector2d b = Vector2d::Zero();
+  double gscale = 1;  // local length per world length (for the growth)
+  std::vector<Shape2C> children;
+};
+
+Shape2C Compile2(const Shape2& s) {
+  Shape2C c;
+  c.kind = s.kind;
+  c.loops = s.loops;
+  c.r = s.r;
+  if (s.kind == Shape2::Kind::kCircle && Polygonal(s.fn)) {
+    c.kind = Shape2::Kind::kPolygon;
+    c.loops = {NGon(s.r, static_cast<int>(s.fn))};
+  }
+  c.Ainv = s.A.inverse();
+  c.b = s.b;
+  c.gscale = 1.0 / std::sqrt(std::max(std::fabs(s.A.determinant()), 1e-300));
+  for (const Shape2& k : s.children) c.children.push_back(Compile2(k));
+  return c;
+}
+
+bool Inside2(const Shape2C& s, const Vector2d& pw, double g) {
+  const Vector2d p = s.Ainv * (pw - s.b);
+  const double gl = g * s.gscale;
+  switch (s.kind) {
+    case Shape2::Kind::kCircle: return p.norm() <= s.r + gl;
+    case Shape2::Kind::kPolygon: {
+      bool in = false;
+      double dmin = kInf;
+      for (const auto& L : s.loops) {
+        const size_t n = L.size();
+        for (size_t i = 0, j = n - 1; i < n; j = i++) {
+          const Vector2d &a = L[i], &b = L[j];
+          if ((a.y() > p.y()) != (b.y() > p.y()) &&
+              p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x())
+            in = !in;
+          dmin = std::min(dmin, SegDist(p, a, b));
+        }
+      }
+      return gl >= 0 ? (in || dmin <= gl) : (in && dmin >= -gl);
+    }
+    case Shape2::Kind::kUnion:
+      for (const auto& k : s.children)
+        if (Inside2(k, p, g)) return true;
+      return false;
+    case Shape2::Kind::kIntersection:
+      for (const auto& k : s.children)
+        if (!Inside2(k, p, g)) return false;
+      return !s.children.empty();
+    case Shape2::Kind::kDifference:
+      if (s.children.empty() || !Inside2(s.children[0], p, g)) return false;
+      for (size_t i = 1; i < s.children.size(); ++i)
+        if (Inside2(s.children[i], p, -g)) return false;
+      return true;
+  }
+  return false;
+}
+
+// Nearest boundary of a 2-D shape to p: its distance and the outward-or-inward unit normal there.
+void Nearest2(const Shape2C& s, const Vector2d& pw, double& dbest, Vector2d& nbest) {
+  const Vector2d p = s.Ainv * (pw - s.b);
+  auto take = [&](double d, const Vector2d& nl) {
+    // Back to the parent frame: distances approximately (uniform scale), normals exactly.
+    const double dw = d / s.gscale;
+    if (dw < dbest) {
+      dbest = dw;
+      nbest = (s.Ainv.transpose() * nl).normalized();
+    }
+  };
+  switch (s.kind) {
+    case Shape2::Kind::kCircle: {
+      const double L = p.norm();
+      take(std::fabs(L - s.r), L > 0 ? Vector2d(p / L) : Vector2d(1, 0));
+      break;
+    }
+    case Shape2::Kind::kPolygon:
+      for (const auto& L : s.loops)
+        for (size_t i = 0, j = L.size() - 1; i < L.size(); j = i++) {
+          const Vector2d e = L[i] - L[j];
+          if (e.squaredNorm() == 0) continue;
+          take(SegDist(p, L[j], L[i]), Vector2d(e.y(), -e.x()).normalized());
+        }
+      break;
+    default:
+      for (const auto& k : s.children) {
+        double d = dbest * s.gscale;
+        Vector2d n = nbest;
+        Nearest2(k, p, d, n);
+        if (d / s.gscale < dbest) take(d, n);
+      }
+  }
+}
+
+// Parameters t where the line o + t·d may cross the boundary of the shape grown by g (a superset
+// is fine: the midpoints between them are classified by Inside2). The boundary of a polygon grown
+// (or shrunk) by |g| lies on its edges moved by ±g and on the circles of radius |g| around its
+// vertices; a circle's on the circle of radius r ± g.
+void LineCircle(const Vector2d& o, const Vector2d& d, const Vector2d& c, double r, std::vector<double>& t) {
+  const Vector2d w = o - c;
+  const double a = d.squaredNorm(), b = 2 * w.dot(d), cc = w.squaredNorm() - r * r;
+  if (a == 0 || r < 0) return;
+  const double disc = b * b - 4 * a * cc;
+  if (disc < 0) return;
+  const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+  if (q != 0) t.push_back(cc / q);
+  t.push_back(q / a);
+}
+
+void Crossings2(const Shape2C& s, const Vector2d& ow, const Vector2d& dw, double g, std::vector<double>& t) {
+  const Vector2d o = s.Ainv * (ow - s.b), d = s.Ainv * dw;
+  const double gl = g * s.gscale;
+  switch (s.kind) {
+    case Shape2::Kind::kCircle:
+      LineCircle(o, d, Vector2d::Zero(), s.r + gl, t);
+      if (gl != 0) LineCircle(o, d, Vector2d::Zero(), s.r - gl, t);
+      break;
+    case Shape2::Kind::kPolygon:
+      for (const auto& L : s.loops)
+        for (size_t i = 0, j = L.size() - 1; i < L.size(); j = i++) {
+          const Vector2d e = L[i] - L[j];
+          const double den = d.x() * e.y() - d.y() * e.x();
+          const double len = e.norm();
+          if (gl != 0) LineCircle(o, d, L[i], std::fabs(gl), t);
+          if (den == 0 || len == 0) continue;
+          const Vector2d nrm = Vector2d(e.y(), -e.x()) / len;
+          for (double sh : {0.0, gl, -gl}) {
+            if (sh != 0 && gl == 0) continue;
+            const Vector2d w = L[j] + sh * nrm - o;
+            const double tt = (w.x() * e.y() - w.y() * e.x()) / den;
+            const double u = (w.x() * d.y() - w.y() * d.x()) / den;
+            if (u >= -1e-9 && u <= 1 + 1e-9) t.push_back(tt);
+          }
+        }
+      break;
+    case Shape2::Kind::kDifference:
+      for (size_t k = 0; k < s.children.size(); ++k) Crossings2(s.children[k], o, d, k == 0 ? gl : -gl, t);
+      break;
+    default:
+      for (const auto& k : s.children) Crossings2(k, o, d, gl, t);
+  }
+}
+
+// Real roots of c[0] + c[1] t + ... + c[4] t^4, polished by Newton steps.
+void QuarticRoots(const double c[5], std::vector<double>& out) {
+  int deg = 4;
+  const double scale = std::max({std::fabs(c[0]), std::fabs(c[1]), std::fabs(c[2]), std::fabs(c[3]), std::fabs(c[4])});
+  while (deg > 0 && std::fabs(c[deg]) <= 1e-14 * scale) --deg;
+  if (deg <= 0) return;
+  Eigen::VectorXd coeff(deg + 1);
+  for (int i = 0; i <= deg; ++i) coeff[i] = c[i];
+  Eigen::PolynomialSolver<double, Eigen::Dynamic> solver(coeff);
+  for (int i = 0; i < solver.roots().size(); ++i) {
+    const std::complex<double> z = solver.roots()[i];
+    if (std::fabs(z.imag()) > 1e-6 * (1 + std::fabs(z.real()))) continue;
+    double x = z.real();
+    for (int it = 0; it < 4; ++it) {
+      double f = 0, df = 0;
+      for (int k = deg; k >= 0; --k) {
+        df = df * x + f;
+        f = f * x + c[k];
+      }
+      if (df == 0) break;
+      x -= f / df;
+    }
+    out.push_back(x);
+  }
+}
+
+// ---- Compiled 3-D tree. ----
+struct Prim {
+  CsgNode::Kind kind = CsgNode::Kind::kBox;
+  Affine3 toLocal;       // world → local
+  Eigen::Matrix3d nrm;   // local normal → world normal (inverse transpose of local → world)
+  double g = 0;          // growth in local units: + for positive operands, − for subtracted
+  // Horizontal growth (CsgTree::hoffset) in local units, for primitives standing upright (local
+  // Z along world Z, a similarity in XY); elsewhere it is folded into g (a 3-D growth contains
+  // the horizontal one, and a 3-D shrink lies inside the horizontal one).
+  double hg = 0;
+  bool upright = false;
+  // Shape data.
+  Vector3d lo = Vector3d::Zero(), hi = Vector3d::Zero();  // box
+  double r = 0, r1 = 0, r2 = 0, z0 = 0, z1 = 0;
+  Shape2C shape;
+  // Polyhedra: world triangles binned over XY.
+  std::vector<std::array<Vector3d, 3>> tris;
+  double bx0 = 0, by0 = 0, bh = 1;
+  int bnx = 0, bny = 0;
+  std::vector<std::vector<int32_t>> bins;
+};
+
+struct Node {
+  CsgNode::Kind kind;
+  Bbox3 bounds;  // world
+  int32_t prim = -1;
+  std::vector<Node> children;
+};
+
+bool IsLeaf(CsgNode::Kind k) {
+  return k != CsgNode::Kind::kUnion && k != CsgNode::Kind::kDifference &&
+         k != CsgNode::Kind::kIntersection;
+}
+
+Bbox3 LocalBounds(const CsgNode& n) {
+  Bbox3 b;
+  switch (n.kind) {
+    case CsgNode::Kind::kBox: {
+      const Vector3d lo = n.center ? Vector3d(-0.5 * n.size) : Vector3d::Zero();
+      b.Add(lo);
+      b.Add(lo + n.size);
+      break;
+    }
+    case CsgNode::Kind::kSphere:
+      b.Add(Vector3d(-n.r, -n.r, -n.r));
+      b.Add(Vector3d(n.r, n.r, n.r));
+      break;
+    case CsgNode::Kind::kCylinder: {
+      const double R = std::max(n.r1, n.r2), z0 = n.center ? -0.5 * n.h : 0;
+      b.Add(Vector3d(-R, -R, z0));
+      b.Add(Vector3d(R, R, z0 + n.h));
+      break;
+    }
+    case CsgNode::Kind::kTorus:
+      b.Add(Vector3d(-(n.r1 + n.r2), -(n.r1 + n.r2), -n.r2));
+      b.Add(Vector3d(n.r1 + n.r2, n.r1 + n.r2, n.r2));
+      break;
+    default:
+      break;
+  }
+  return b;
+}
+
+// Bounds of a 2-D shape in its parent frame.
+void Bounds2(const Shape2& s, const Eigen::Matrix2d& A, const Vector2d& b, double& x0, double& y0,
+             double& x1, double& y1) {
+  const Eigen::Matrix2d A2 = A * s.A;
+  const Vector2d b2 = A * s.b + b;
+  auto add = [&](const Vector2d& p) {
+    const Vector2d q = A2 * p + b2;
+    x0 = std::min(x0, q.x());
+    y0 = std::min(y0, q.y());
+    x1 = std::max(x1, q.x());
+    y1 = std::max(y1, q.y());
+  };
+  if (s.kind == Shape2::Kind::kCircle) {
+    for (double u : {-s.r, s.r})
+      for (double v : {-s.r, s.r}) add(Vector2d(u, v));
+  } else if (s.kind == Shape2::Kind::kPolygon) {
+    for (const auto& L : s.loops)
+      for (const auto& p : L) add(p);
+  } else if (s.kind == Shape2::Kind::kDifference && !s.children.empty()) {
+    Bounds2(s.children[0], A2, b2, x0, y0, x1, y1);
+  } else {
+    for (const auto& k : s.children) Bounds2(k, A2, b2, x0, y0, x1, y1);
+  }
+}
+
+Bbox3 LeafLocalBounds(const CsgNode& n) {
+  if (n.kind == CsgNode::Kind::kLinearExtrude || n.kind == CsgNode::Kind::kRotateExtrude) {
+    double x0 = kInf, y0 = kInf, x1 = -kInf, y1 = -kInf;
+    Bounds2(n.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), x0, y0, x1, y1);
+    Bbox3 b;
+    if (!(x0 <= x1)) return b;
+    if (n.kind == CsgNode::Kind::kLinearExtrude) {
+      const double z0 = n.center ? -0.5 * n.h : 0;
+      b.Add(Vector3d(x0, y0, z0));
+      b.Add(Vector3d(x1, y1, z0 + n.h));
+    } else {
+      const double R = std::max(std::fabs(x0), std::fabs(x1));
+      b.Add(Vector3d(-R, -R, y0));
+      b.Add(Vector3d(R, R, y1));
+    }
+    return b;
+  }
+  if (n.kind == CsgNode::Kind::kPolyhedron) return n.mesh.Bounds();
+  return LocalBounds(n);
+}
+
+Bbox3 Transformed(const Bbox3& b, const Affine3& T) {
+  Bbox3 o;
+  if (b.empty) return o;
+  for (int k = 0; k < 8; ++k)
+    o.Add(T(Vector3d(k & 1 ? b.max.x() : b.min.x(), k & 2 ? b.max.y() : b.min.y(),
+                     k & 4 ? b.max.z() : b.min.z())));
+  return o;
+}
+
+Bbox3 Overlap(const Bbox3& a, const Bbox3& b) {
+  Bbox3 o;
+  if (a.empty || b.empty) return o;
+  const Vector3d lo = a.min.cwiseMax(b.min), hi = a.max.cwiseMin(b.max);
+  if ((lo.array() > hi.array()).any()) return o;
+  o.Add(lo);
+  o.Add(hi);
+  return o;
+}
+
+struct Compiled {
+  Node root;
+  std::vector<Prim> prims;
+  double eps = 0;
+  double offset = 0;
+  double hoffset = 0;
+};
+
+// A cylinder of $fn 3..8 as OpenSCAD's polygonal prism (a linear_extrude of the n-gon, which
+// can be offset) or frustum (a polyhedron).
+CsgNode PolygonalCylinder(const CsgNode& n) {
+  if (n.r1 == n.r2) {
+    CsgNode e;
+    e.kind = CsgNode::Kind::kLinearExtrude;
+    e.transform = n.transform;
+    e.loc = n.loc;
+    e.h = n.h;
+    e.center = n.center;
+    e.shape.kind = Shape2::Kind::kPolygon;
+    e.shape.loops = {NGon(n.r1, static_cast<int>(n.fn))};
+    return e;
+  }
+  CsgNode p;
+  p.kind = CsgNode::Kind::kPolyhedron;
+  p.transform = n.transform;
+  p.loc = n.loc;
+  const int k = static_cast<int>(n.fn);
+  const double z0 = n.center ? -0.5 * n.h : 0, z1 = z0 + n.h;
+  const auto lo = NGon(n.r1, k), hi = NGon(n.r2, k);
+  auto& V = p.mesh.vertices;
+  auto& F = p.mesh.triangles;
+  const int32_t cb = 0, ct = 1;
+  V.emplace_back(0, 0, z0);
+  V.emplace_back(0, 0, z1);
+  for (int i = 0; i < k; ++i) V.emplace_back(lo[i].x(), lo[i].y(), z0);
+  for (int i = 0; i < k; ++i) V.emplace_back(hi[i].x(), hi[i].y(), z1);
+  for (int i = 0; i < k; ++i) {
+    const int32_t a = 2 + i, b = 2 + (i + 1) % k, A = 2 + k + i, B = 2 + k + (i + 1) % k;
+    F.push_back({cb, b, a});  // bottom, outward (−Z)
+    F.push_back({ct, A, B});  // top
+    F.push_back({a, b, B});   // side
+    F.push_back({a, B, A});
+  }
+  return p;
+}
+
+Node CompileNode(const CsgNode& n, const Affine3& parent, int sign, double eps, Compiled& c) {
+  if (n.kind == CsgNode::Kind::kCylinder && Polygonal(n.fn))
+    return CompileNode(PolygonalCylinder(n), parent, sign, eps, c);
+  const Affine3 T = parent * n.transform;
+  Node out;
+  out.kind = n.kind;
+  if (IsLeaf(n.kind)) {
+    Prim p;
+    p.kind = n.kind;
+    p.toLocal = T.Inverse();
+    p.nrm = p.toLocal.A.transpose();
+    const double detScale = std::cbrt(std::max(std::fabs(T.A.determinant()), 1e-300));
+    // Every operand, positive or subtracted, is grown: coincident faces then overlap instead of
+    // leaving a skin, a crack or (for adjacent cutters) a wall eps thin.
+    p.g = (eps + sign * c.offset) / detScale;
+    {
+      const Eigen::Matrix3d& A = T.A;
+      const double sxy = std::sqrt(std::fabs(A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0)));
+      const double tol = 1e-12 * (1 + A.cwiseAbs().maxCoeff());
+      p.upright = std::fabs(A(0, 2)) <= tol && std::fabs(A(1, 2)) <= tol && std::fabs(A(2, 0)) <= tol &&
+                  std::fabs(A(2, 1)) <= tol && std::fabs(A(0, 0) - A(1, 1)) <= tol * (1 + sxy) &&
+                  std::fabs(A(0, 1) + A(1, 0)) <= tol * (1 + sxy) && sxy > 0 &&
+                  n.kind != CsgNode::Kind::kPolyhedron;
+      const double hw = sign * c.hoffset;
+      if (hw != 0) {
+        if (p.upright) p.hg = hw / sxy;
+        else p.g += hw / detScale;
+      }
+    }
+    switch (n.kind) {
+      case CsgNode::Kind::kBox:
+        p.lo = n.center ? Vector3d(-0.5 * n.size) : Vector3d::Zero();
+        p.hi = p.lo + n.size;
+        break;
+      case CsgNode::Kind::kSphere: p.r = n.r; break;
+      case CsgNode::Kind::kCylinder:
+        p.r1 = n.r1;
+        p.r2 = n.r2;
+        p.z0 = n.center ? -0.5 * n.h : 0;
+        p.z1 = p.z0 + n.h;
+        break;
+      case CsgNode::Kind::kTorus:
+        p.r1 = n.r1;
+        p.r2 = n.r2;
+        break;
+      case CsgNode::Kind::kLinearExtrude:
+        p.z0 = n.center ? -0.5 * n.h : 0;
+        p.z1 = p.z0 + n.h;
+        p.shape = Compile2(n.shape);
+        break;
+      case CsgNode::Kind::kRotateExtrude: p.shape = Compile2(n.shape); break;
+      case CsgNode::Kind::kPolyhedron: {
+        Bbox3 wb;
+        for (const auto& t : n.mesh.triangles) {
+          std::array<Vector3d, 3> w;
+          for (int k = 0; k < 3; ++k) w[k] = T(n.mesh.vertices[static_cast<size_t>(t[k])]);
+          // A mirroring transform turns the winding inside out: keep it outward.
+          if (T.A.determinant() < 0) std::swap(w[1], w[2]);
+          for (const auto& v : w) wb.Add(v);
+          p.tris.push_back(w);
+        }
+        if (!wb.empty) {
+          const double area = std::max(wb.size().x() * wb.size().y(), 1e-12);
+          p.bh = std::max(std::sqrt(area / std::max<double>(1, p.tris.size())), 1e-6);
+          p.bx0 = wb.min.x();
+          p.by0 = wb.min.y();
+          p.bnx = std::min(4096, static_cast<int>(wb.size().x() / p.bh) + 1);
+          p.bny = std::min(4096, static_cast<int>(wb.size().y() / p.bh) + 1);
+          p.bins.assign(static_cast<size_t>(p.bnx) * p.bny, {});
+          for (int32_t t = 0; t < static_cast<int32_t>(p.tris.size()); ++t) {
+            const auto& w = p.tris[static_cast<size_t>(t)];
+            const double x0 = std::min({w[0].x(), w[1].x(), w[2].x()}), x1 = std::max({w[0].x(), w[1].x(), w[2].x()});
+            const double y0 = std::min({w[0].y(), w[1].y(), w[2].y()}), y1 = std::max({w[0].y(), w[1].y(), w[2].y()});
+            const int i0 = std::clamp(static_cast<int>((x0 - p.bx0) / p.bh), 0, p.bnx - 1);
+            const int i1 = std::clamp(static_cast<int>((x1 - p.bx0) / p.bh), 0, p.bnx - 1);
+            const int j0 = std::clamp(static_cast<int>((y0 - p.by0) / p.bh), 0, p.bny - 1);
+            const int j1 = std::clamp(static_cast<int>((y1 - p.by0) / p.bh), 0, p.bny - 1);
+            for (int j = j0; j <= j1; ++j)
+              for (int i = i0; i <= i1; ++i) p.bins[static_cast<size_t>(j) * p.bnx + i].push_back(t);
+          }
+        }
+        break;
+      }
+      default: break;
+    }
+    out.prim = static_cast<int32_t>(c.prims.size());
+    c.prims.push_back(std::move(p));
+    out.bounds = n.kind == CsgNode::Kind::kPolyhedron ? Transformed(n.mesh.Bounds(), T)
+                                                      : Transformed(LeafLocalBounds(n), T);
+    return out;
+  }
+  for (size_t i = 0; i < n.children.size(); ++i) {
+    const int s = n.kind == CsgNode::Kind::kDifference && i > 0 ? -sign : sign;
+    out.children.push_back(CompileNode(n.children[i], T, s, eps, c));
+  }
+  if (n.kind == CsgNode::Kind::kUnion) {
+    for (const Node& k : out.children)
+      if (!k.bounds.empty) {
+        out.bounds.Add(k.bounds.min);
+        out.bounds.Add(k.bounds.max);
+      }
+  } else if (n.kind == CsgNode::Kind::kDifference) {
+    if (!out.children.empty()) out.bounds = out.children[0].bounds;
+  } else if (!out.children.empty()) {
+    out.bounds = out.children[0].bounds;
+    for (size_t i = 1; i < out.children.size(); ++i) out.bounds = Overlap(out.bounds, out.children[i].bounds);
+  }
+  return out;
+}
+
+double AutoEps(const CsgTree& tree, const Bbox3& b) {
+  if (tree.eps > 0) return tree.eps;
+  const double m = b.empty ? 1 : std::max(b.min.cwiseAbs().maxCoeff(), b.max.cwiseAbs().maxCoeff());
+  return 1e-9 * (1 + m);
+}
+
+Compiled Compile(const CsgTree& tree) {
+  Compiled c;
+  const Bbox3 b = CsgBounds(tree);
+  c.eps = AutoEps(tree, b);
+  c.offset = tree.offset;
+  c.hoffset = tree.hoffset;
+  c.root = CompileNode(tree.root, Affine3{}, +1, c.eps, c);
+  return c;
+}
+
+// Intervals of world z where the local line o + z·d is inside the primitive, from candidate
+// crossings and inside tests at the midpoints between them (plus the outer ends).
+template <class InsideF>
+void FromCrossings(std::vector<double>& t, InsideF inside, int32_t id, Ivs& out) {
+  std::sort(t.begin(), t.end());
+  t.erase(std::unique(t.begin(), t.end()), t.end());
+  for (size_t k = 0; k + 1 < t.size(); ++k) {
+    if (!inside(0.5 * (t[k] + t[k + 1]))) continue;
+    if (!out.empty() && out.back().hi == t[k]) out.back().hi = t[k + 1];
+    else out.push_back({t[k], t[k + 1], id, id, -1, -1});
+  }
+}
+
+void Quadratic(double a, double b, double c, std::vector<double>& t) {
+  if (a == 0) {
+    if (b != 0) t.push_back(-c / b);
+    return;
+  }
+  const double disc = b * b - 4 * a * c;
+  if (disc < 0) return;
+  const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+  t.push_back(q / a);
+  if (q != 0) t.push_back(c / q);
+}
+
+// The z of every vertex of the shape's polygons and the top and bottom of its circles, in the
+// (ρ, z) plane: where the horizontal extent of a profile can change.
+void ProfileZs(const Shape2C& s, const Eigen::Matrix2d& A, const Vector2d& b, std::vector<double>& zs) {
+  const Eigen::Matrix2d A2 = A * s.Ainv.inverse();
+  const Vector2d b2 = A * s.b + b;
+  if (s.kind == Shape2::Kind::kPolygon) {
+    for (const auto& L : s.loops)
+      for (const auto& q : L) zs.push_back((A2 * q + b2).y());
+  } else if (s.kind == Shape2::Kind::kCircle) {
+    const double r = s.r * std::sqrt(std::fabs(A2.determinant()));
+    zs.push_back(b2.y() - r);
+    zs.push_back(b2.y() + r);
+    zs.push_back(b2.y());
+  }
+  for (const auto& k : s.children) ProfileZs(k, A2, b2, zs);
+}
+
+// Upright primitives grown (hg > 0) or shrunk (hg < 0) horizontally by |hg|: the set of points
+// whose horizontal disk of radius |hg| meets (lies in) the primitive. The local line is
+// vertical: o + z·d with d = (0, 0, d_z).
+void UprightIntervals(const Prim& p, int32_t id, const Vector3d& o, const Vector3d& d, Ivs& out,
+                      std::vector<double>& t) {
+  const double g = p.g, hg = p.hg, ah = std::fabs(hg);
+  const double rho = std::hypot(o.x(), o.y());
+  // A local z range [a, b] as world z (d_z may be negative under a mirror).
+  auto push = [&](double a, double b) {
+    if (!(a < b)) return;
+    double t0 = (a - o.z()) / d.z(), t1 = (b - o.z()) / d.z();
+    if (t0 > t1) std::swap(t0, t1);
+    out.push_back({t0, t1, id, id, -1, -1});
+  };
+  switch (p.kind) {
+    case CsgNode::Kind::kBox:
+      for (int k = 0; k < 2; ++k)
+        if (o[k] < p.lo[k] - g - hg || o[k] > p.hi[k] + g + hg) return;
+      push(p.lo.z() - g, p.hi.z() + g);
+      return;
+    case CsgNode::Kind::kSphere: {
+      const double R = p.r + g, dr = hg > 0 ? std::max(0.0, rho - ah) : rho + ah;
+      if (dr > R) return;
+      const double w = std::sqrt(R * R - dr * dr);
+      push(-w, w);
+      return;
+    }
+    case CsgNode::Kind::kTorus: {
+      const double r = p.r2 + g, dr = hg > 0 ? std::max(0.0, std::fabs(rho - p.r1) - ah) : std::fabs(rho - p.r1) + ah;
+      if (dr > r) return;
+      const double w = std::sqrt(r * r - dr * dr);
+      push(-w, w);
+      return;
+    }
+    case CsgNode::Kind::kCylinder: {
+      // The cross-section at height z is the disk r(z) (+ the 3-D growth), grown or shrunk by hg.
+      const double k = (p.r2 - p.r1) / (p.z1 - p.z0);
+      const double r0 = p.r1 + g * std::sqrt(1 + k * k) - k * p.z0 + hg;
+      const double z0 = p.z0 - g, z1 = p.z1 + g;
+      const double base = p.r1 + g * std::sqrt(1 + k * k) - k * p.z0;
+      // ρ ≤ r0 + k z, and r(z) ≥ 0 itself (no cross-section beyond the apex).
+      double a = z0, b = z1;
+      if (k == 0) {
+        if (rho > r0 || base < 0) return;
+      } else {
+        const double zr = (rho - r0) / k, za = -base / k;
+        if (k > 0) a = std::max({a, zr, za});
+        else b = std::min({b, zr, za});
+      }
+      push(a, b);
+      return;
+    }
+    case CsgNode::Kind::kLinearExtrude:
+      if (Inside2(p.shape, Vector2d(o.x(), o.y()), g + hg)) push(p.z0 - g, p.z1 + g);
+      return;
+    case CsgNode::Kind::kRotateExtrude: {
+      // The profile's horizontal segment [ρ − |hg|, ρ + |hg|] (clamped at the axis) at height z
+      // must meet (lie in) the profile.
+      const double a = std::max(0.0, rho - ah), b = rho + ah;
+      for (double r : {a, rho, b}) Crossings2(p.shape, Vector2d(r, 0), Vector2d(0, 1), g, t);
+      ProfileZs(p.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), t);
+      std::vector<double> cross;
+      auto inside = [&](double z) {
+        const bool ea = Inside2(p.shape, Vector2d(a, z), g), eb = Inside2(p.shape, Vector2d(b, z), g);
+        cross.clear();
+        Crossings2(p.shape, Vector2d(a, z), Vector2d(1, 0), g, cross);
+        bool between = false;
+        for (double c : cross)
+          if (c > 0 && c < b - a) between = true;
+        return hg > 0 ? (ea || eb || between) : (ea && eb && !between);
+      };
+      std::sort(t.begin(), t.end());
+      t.erase(std::unique(t.begin(), t.end()), t.end());
+      for (size_t k = 0; k + 1 < t.size(); ++k)
+        if (inside(0.5 * (t[k] + t[k + 1]))) {
+          push(t[k], t[k + 1]);
+        }
+      // Merge touching pieces (push converts to world z; order is reversed under a mirror).
+      std::sort(out.begin(), out.end(), [](const Iv& u, const Iv& v) { return u.lo < v.lo; });
+      size_t w = 0;
+      for (size_t k = 0; k < out.size(); ++k) {
+        if (w > 0 && out[k].lo <= out[w - 1].hi) {
+          out[w - 1].hi = std::max(out[w - 1].hi, out[k].hi);
+          continue;
+        }
+        out[w++] = out[k];
+      }
+      out.resize(w);
+      return;
+    }
+    default: return;
+  }
+}
+
+void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
+                   std::vector<double>& t) {
+  out.clear();
+  t.clear();
+  // The world line (x, y, z) in local coordinates: o + z·d.
+  const Vector3d o = p.toLocal(Vector3d(x, y, 0));
+  const Vector3d d = p.toLocal.A.col(2);
+  const double g = p.g;
+  if (p.upright && p.hg != 0) {
+    UprightIntervals(p, id, o, d, out, t);
+    return;
+  }
+  switch (p.kind) {
+    case CsgNode::Kind::kBox: {
+      double t0 = -kInf, t1 = kInf;
+      for (int k = 0; k < 3; ++k) {
+        const double lo = p.lo[k] - g, hi = p.hi[k] + g;
+        if (d[k] == 0) {
+          if (o[k] < lo || o[k] > hi) return;
+          continue;
+        }
+        double a = (lo - o[k]) / d[k], b = (hi - o[k]) / d[k];
+        if (a > b) std::swap(a, b);
+        t0 = std::max(t0, a);
+        t1 = std::min(t1, b);
+      }
+      if (t0 < t1) out.push_back({t0, t1, id, id, -1, -1});
+      return;
+    }
+    case CsgNode::Kind::kSphere: {
+      const double R = p.r + g;
+      Quadratic(d.squaredNorm(), 2 * o.dot(d), o.squaredNorm() - R * R, t);
+      if (t.size() == 2) {
+        std::sort(t.begin(), t.end());
+        if (t[0] < t[1]) out.push_back({t[0], t[1], id, id, -1, -1});
+      }
+      return;
+    }
+    case CsgNode::Kind::kCylinder: {
+      const double z0 = p.z0 - g, z1 = p.z1 + g;
+      const double k = (p.r2 - p.r1) / (p.z1 - p.z0);
+      // r(z) = r0 + k z (local z); the slanted side moved by g along its normal is g·√(1 + k²)
+      // wider, so the grown (shrunk) frustum contains (lies in) the g-offset of the solid.
+      const double r0 = p.r1 + g * std::sqrt(1 + k * k) - k * p.z0;
+      if (d.z() != 0) {
+        t.push_back((z0 - o.z()) / d.z());
+        t.push_back((z1 - o.z()) / d.z());
+      }
+      // x² + y² = (r0 + k z)² along the line.
+      const double ex = r0 + k * o.z(), ek = k * d.z();
+      Quadratic(d.x() * d.x() + d.y() * d.y() - ek * ek, 2 * (o.x() * d.x() + o.y() * d.y() - ex * ek),
+                o.x() * o.x() + o.y() * o.y() - ex * ex, t);
+      if (t.empty()) return;
+      FromCrossings(t, [&](double z) {
+        const Vector3d q = o + z * d;
+        const double rr = r0 + k * q.z();
+        return q.z() >= z0 && q.z() <= z1 && rr >= 0 && q.x() * q.x() + q.y() * q.y() <= rr * rr;
+      }, id, out);
+      return;
+    }
+    case CsgNode::Kind::kTorus: {
+      const double R = p.r1, r = p.r2 + g;
+      // (|q|² + R² − r²)² = 4R²(qx² + qy²), q = o + z d: a quartic in z.
+      const double a2 = d.squaredNorm(), a1 = 2 * o.dot(d), a0 = o.squaredNorm() + R * R - r * r;
+      const double b2 = d.x() * d.x() + d.y() * d.y(), b1 = 2 * (o.x() * d.x() + o.y() * d.y()),
+                   b0 = o.x() * o.x() + o.y() * o.y();
+      const double c[5] = {a0 * a0 - 4 * R * R * b0, 2 * a0 * a1 - 4 * R * R * b1,
+                           a1 * a1 + 2 * a0 * a2 - 4 * R * R * b2, 2 * a1 * a2, a2 * a2};
+      QuarticRoots(c, t);
+      if (t.empty()) return;
+      FromCrossings(t, [&](double z) {
+        const Vector3d q = o + z * d;
+        const double rho = std::hypot(q.x(), q.y()) - R;
+        return rho * rho + q.z() * q.z() <= r * r;
+      }, id, out);
+      return;
+    }
+    case CsgNode::Kind::kLinearExtrude: {
+      const double z0 = p.z0 - g, z1 = p.z1 + g;
+      if (d.z() != 0) {
+        t.push_back((z0 - o.z()) / d.z());
+        t.push_back((z1 - o.z()) / d.z());
+      }
+      const Vector2d o2(o.x(), o.y()), d2(d.x(), d.y());
+      if (d2.squaredNorm() > 0) Crossings2(p.shape, o2, d2, g, t);
+      if (t.empty()) return;
+      FromCrossings(t, [&](double z) {
+        const Vector3d q = o + z * d;
+        return q.z() >= z0 && q.z() <= z1 && Inside2(p.shape, Vector2d(q.x(), q.y()), g);
+      }, id, out);
+      return;
+    }
+    case CsgNode::Kind::kRotateExtrude: {
+      const double b2 = d.x() * d.x() + d.y() * d.y();
+      if (b2 == 0) {
+        // The line is parallel to the axis: a line of the (ρ, z) half plane.
+        Crossings2(p.shape, Vector2d(std::hypot(o.x(), o.y()), o.z()), Vector2d(0, d.z()), g, t);
+      } else {
+        // ρ(z)² = q(z), quadratic; a crossing of ρ with a polygon edge n·(ρ, z) = c solves
+        // nρ² q = (c − n_z z)²; circles (ρ − cx)² + (z − cz)² = r² give a quartic.
+        const double q2 = b2, q1 = 2 * (o.x() * d.x() + o.y() * d.y()), q0 = o.x() * o.x() + o.y() * o.y();
+        // Leaves with their frame composed (ρ-z plane ← leaf).
+        // A circle (ρ − cx)² + (z − cz)² = r² of the (ρ, z) plane: W(z) = q + cx² + (z − cz)² − r²
+        // = 2 cx ρ, so W² = 4 cx² q, a quartic.
+        auto circle = [&](const Vector2d& cc, double r) {
+          if (!(r > 0)) return;
+          const double zc0 = o.z() - cc.y(), zc1 = d.z();
+          const double w2 = q2 + zc1 * zc1, w1 = q1 + 2 * zc0 * zc1, w0 = q0 + cc.x() * cc.x() + zc0 * zc0 - r * r;
+          const double k4 = 4 * cc.x() * cc.x();
+          const double c[5] = {w0 * w0 - k4 * q0, 2 * w0 * w1 - k4 * q1, w1 * w1 + 2 * w0 * w2 - k4 * q2,
+                               2 * w1 * w2, w2 * w2};
+          QuarticRoots(c, t);
+        };
+        // The line n·(ρ, z) = cc of a polygon edge: nρ² q = (cc − n_z z)², a quadratic.
+        auto line = [&](const Vector2d& n, double cc) {
+          const double u0 = cc - n.y() * o.z(), u1 = -n.y() * d.z();
+          const double nr2 = n.x() * n.x();
+          Quadratic(nr2 * q2 - u1 * u1, nr2 * q1 - 2 * u0 * u1, nr2 * q0 - u0 * u0, t);
+          if (n.x() == 0 && d.z() != 0) t.push_back((cc / n.y() - o.z()) / d.z());
+        };
+        // Leaves with their frames composed into the (ρ, z) plane; the grown boundary lies on the
+        // edges moved by ±g, the circles of radius |g| at the vertices, circles of radius r ± g.
+        std::function<void(const Shape2C&, const Eigen::Matrix2d&, const Vector2d&)> walk =
+            [&](const Shape2C& s, const Eigen::Matrix2d& A, const Vector2d& bb) {
+              const Eigen::Matrix2d A2 = A * s.Ainv.inverse();
+              const Vector2d b2v = A * s.b + bb;
+              if (s.kind == Shape2::Kind::kPolygon) {
+                for (const auto& L : s.loops)
+                  for (size_t i = 0, j = L.size() - 1; i < L.size(); j = i++) {
+                    const Vector2d P0 = A2 * L[j] + b2v, P1 = A2 * L[i] + b2v;
+                    const Vector2d e = P1 - P0;
+                    const double len = e.norm();
+                    if (len == 0) continue;
+                    const Vector2d n = Vector2d(e.y(), -e.x()) / len;
+                    line(n, n.dot(P0));
+                    if (g != 0) {
+                      line(n, n.dot(P0) + g);
+                      line(n, n.dot(P0) - g);
+                      circle(P0, std::fabs(g));
+                    }
+                  }
+              } else if (s.kind == Shape2::Kind::kCircle) {
+                const double r = s.r * std::sqrt(std::fabs(A2.determinant()));
+                circle(b2v, r);
+                if (g != 0) {
+                  circle(b2v, r + std::fabs(g));
+                  circle(b2v, r - std::fabs(g));
+                }
+              } else {
+                for (const auto& k : s.children) walk(k, A2, b2v);
+              }
+            };
+        walk(p.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero());
+        // ρ is smallest where the line passes the axis: a crossing of ρ = 0 may sit there.
+        t.push_back(-q1 / (2 * q2));
+      }
+      if (t.empty()) return;
+      FromCrossings(t, [&](double z) {
+        const Vector3d q = o + z * d;
+        return Inside2(p.shape, Vector2d(std::hypot(q.x(), q.y()), q.z()), g);
+      }, id, out);
+      return;
+    }
+    case CsgNode::Kind::kPolyhedron: {
+      if (p.bins.empty()) return;
+      const int i = static_cast<int>(std::floor((x - p.bx0) / p.bh)), j = static_cast<int>(std::floor((y - p.by0) / p.bh));
+      if (i < 0 || j < 0 || i >= p.bnx || j >= p.bny) return;
+      // Crossings with their direction: upward faces end an inside run, downward ones start it.
+      struct Hit {
+        double z;
+        int dir;
+        int32_t tri;
+      };
+      std::vector<Hit> hits;
+      for (int32_t tIdx : p.bins[static_cast<size_t>(j) * p.bnx + i]) {
+        const auto& w = p.tris[static_cast<size_t>(tIdx)];
+        if (!CoversPoint(w[0].x(), w[0].y(), w[1].x(), w[1].y(), w[2].x(), w[2].y(), x, y)) continue;
+        const Vector3d n = (w[1] - w[0]).cross(w[2] - w[0]);
+        if (n.z() == 0) continue;
+        const double z = w[0].z() - (n.x() * (x - w[0].x()) + n.y() * (y - w[0].y())) / n.z();
+        hits.push_back({z, n.z() > 0 ? -1 : +1, tIdx});
+      }
+      std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) { return a.z < b.z; });
+      int wind = 0;
+      double start = 0;
+      int32_t sTri = -1;
+      for (const Hit& hh : hits) {
+        const int before = wind;
+        wind += hh.dir;
+        if (before <= 0 && wind > 0) {
+          start = hh.z;
+          sTri = hh.tri;
+        } else if (before > 0 && wind <= 0 && hh.z > start) {
+          out.push_back({start, hh.z, id, id, sTri, hh.tri});
+        }
+      }
+      return;
+    }
+    default: return;
+  }
+}
+
+// ---- Booleans on sorted, disjoint interval lists, regularized by eps. ----
+// Removes cracks and skins thinner than kThin·eps: coincident faces, each moved by ±eps by the
+// growth of its operand, leave slivers of 2·eps.
+constexpr double kThin = 4;
+void Regularize(Ivs& v, double eps0) {
+  const double eps = kThin * eps0;
+  size_t w = 0;
+  for (size_t k = 0; k < v.size(); ++k) {
+    if (w > 0 && v[k].lo - v[w - 1].hi < eps) {  // a crack: close it
+      if (v[k].hi > v[w - 1].hi) {
+        v[w - 1].hi = v[k].hi;
+        v[w - 1].phi = v[k].phi;
+        v[w - 1].shi = v[k].shi;
+      }
+      continue;
+    }
+    v[w++] = v[k];
+  }
+  v.resize(w);
+  v.erase(std::remove_if(v.begin(), v.end(), [&](const Iv& a) { return a.hi - a.lo < eps; }), v.end());
+}
+
+void Union(const Ivs& a, const Ivs& b, Ivs& out) {
+  out.clear();
+  size_t i = 0, j = 0;
+  while (i < a.size() || j < b.size()) {
+    const Iv& n = (j >= b.size() || (i < a.size() && a[i].lo <= b[j].lo)) ? a[i++] : b[j++];
+    if (!out.empty() && n.lo <= out.back().hi) {
+      if (n.hi > out.back().hi) {
+        out.back().hi = n.hi;
+        out.back().phi = n.phi;
+        out.back().shi = n.shi;
+      }
+    } else {
+      out.push_back(n);
+    }
+  }
+}
+
+void Intersect(const Ivs& a, const Ivs& b, Ivs& out) {
+  out.clear();
+  size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    Iv r;
+    const bool la = a[i].lo >= b[j].lo;
+    r.lo = la ? a[i].lo : b[j].lo;
+    r.plo = la ? a[i].plo : b[j].plo;
+    r.slo = la ? a[i].slo : b[j].slo;
+    const bool ha = a[i].hi <= b[j].hi;
+    r.hi = ha ? a[i].hi : b[j].hi;
+    r.phi = ha ? a[i].phi : b[j].phi;
+    r.shi = ha ? a[i].shi : b[j].shi;
+    if (r.lo < r.hi) out.push_back(r);
+    if (ha) ++i;
+    else ++j;
+  }
+}
+
+void Subtract(const Ivs& a, const Ivs& b, Ivs& out) {
+  out.clear();
+  size_t j = 0;
+  for (const Iv& x : a) {
+    Iv cur = x;
+    while (j < b.size() && b[j].hi <= cur.lo) ++j;
+    size_t k = j;
+    bool alive = true;
+    while (k < b.size() && b[k].lo < cur.hi) {
+      if (b[k].lo > cur.lo) out.push_back({cur.lo, b[k].lo, cur.plo, b[k].plo, cur.slo, b[k].slo});
+      if (b[k].hi >= cur.hi) {
+        alive = false;
+        break;
+      }
+      cur.lo = b[k].hi;
+      cur.plo = b[k].phi;
+      cur.slo = b[k].shi;
+      ++k;
+    }
+    if (alive && cur.lo < cur.hi) out.push_back(cur);
+  }
+}
+
+struct Scratch {
+  std::deque<Ivs> bufs;  // a deque: growing it keeps references to earlier levels valid
+  std::vector<double> t;
+  int64_t tests = 0;
+  Ivs& at(size_t k) {
+    if (bufs.size() <= k) bufs.resize(k + 1);
+    return bufs[k];
+  }
+};
+
+void Eval(const Compiled& c, const Node& n, double x, double y, Ivs& out, Scratch& s, size_t depth) {
+  out.clear();
+  const double e = c.eps + std::fabs(c.offset) + std::fabs(c.hoffset);  // bounds are of the un-grown solid
+  if (n.bounds.empty || x < n.bounds.min.x() - e || x > n.bounds.max.x() + e ||
+      y < n.bounds.min.y() - e || y > n.bounds.max.y() + e)
+    return;
+  if (n.prim >= 0) {
+    ++s.tests;
+    PrimIntervals(c.prims[static_cast<size_t>(n.prim)], n.prim, x, y, out, s.t);
+    return;
+  }
+  if (n.children.empty()) return;
+  Eval(c, n.children[0], x, y, out, s, depth + 2);
+  for (size_t k = 1; k < n.children.size(); ++k) {
+    if (out.empty() && n.kind != CsgNode::Kind::kUnion) return;
+    Ivs& kid = s.at(depth);
+    Eval(c, n.children[k], x, y, kid, s, depth + 2);
+    Ivs& tmp = s.at(depth + 1);
+    if (n.kind == CsgNode::Kind::kUnion) Union(out, kid, tmp);
+    else if (n.kind == CsgNode::Kind::kIntersection) Intersect(out, kid, tmp);
+    else Subtract(out, kid, tmp);
+    out.swap(tmp);
+  }
+  Regularize(out, c.eps);
+}
+
+// Outward normal of primitive `id` at world point w (sub: a polyhedron's triangle).
+Vector3d PrimNormal(const Prim& p, const Vector3d& w, int32_t sub) {
+  const Vector3d q = p.toLocal(w);
+  Vector3d n(0, 0, 1);
+  switch (p.kind) {
+    case CsgNode::Kind::kBox: {
+      double best = kInf;
+      for (int k = 0; k < 3; ++k)
+        for (int s : {-1, 1}) {
+          const double dist = std::fabs(q[k] - (s < 0 ? p.lo[k] : p.hi[k]));
+          if (dist < best) {
+            best = dist;
+            n = Vector3d::Zero();
+            n[k] = s;
+          }
+        }
+      break;
+    }
+    case CsgNode::Kind::kSphere: n = q; break;
+    case CsgNode::Kind::kCylinder: {
+      const double k = (p.r2 - p.r1) / (p.z1 - p.z0);
+      const double rho = std::hypot(q.x(), q.y());
+      const double rr = p.r1 + k * (q.z() - p.z0);
+      const double side = std::fabs(rho - rr) / std::sqrt(1 + k * k);
+      const double cap0 = std::fabs(q.z() - p.z0), cap1 = std::fabs(q.z() - p.z1);
+      if (cap1 <= side && cap1 <= cap0) n = Vector3d(0, 0, 1);
+      else if (cap0 <= side) n = Vector3d(0, 0, -1);
+      else n = Vector3d(rho > 0 ? q.x() / rho : 1, rho > 0 ? q.y() / rho : 0, -k);
+      break;
+    }
+    case CsgNode::Kind::kTorus: {
+      const double rho = std::hypot(q.x(), q.y());
+      const double f = rho > 0 ? (rho - p.r1) / rho : 0;
+      n = Vector3d(f * q.x(), f * q.y(), q.z());
+      break;
+    }
+    case CsgNode::Kind::kLinearExtrude: {
+      double d = kInf;
+      Vector2d n2(1, 0);
+      Nearest2(p.shape, Vector2d(q.x(), q.y()), d, n2);
+      const double cap0 = std::fabs(q.z() - p.z0), cap1 = std::fabs(q.z() - p.z1);
+      if (cap1 <= d && cap1 <= cap0) n = Vector3d(0, 0, 1);
+      else if (cap0 <= d) n = Vector3d(0, 0, -1);
+      else n = Vector3d(n2.x(), n2.y(), 0);
+      break;
+    }
+    case CsgNode::Kind::kRotateExtrude: {
+      const double rho = std::hypot(q.x(), q.y());
+      double d = kInf;
+      Vector2d n2(1, 0);
+      Nearest2(p.shape, Vector2d(rho, q.z()), d, n2);
+      n = Vector3d(rho > 0 ? n2.x() * q.x() / rho : 0, rho > 0 ? n2.x() * q.y() / rho : 0, n2.y());
+      break;
+    }
+    case CsgNode::Kind::kPolyhedron:
+      if (sub >= 0) {
+        const auto& t = p.tris[static_cast<size_t>(sub)];
+        return (t[1] - t[0]).cross(t[2] - t[0]).normalized();
+      }
+      break;
+    default: break;
+  }
+  return (p.nrm * n).normalized();
+}
+
+}  // namespace
+
+Bbox3 CsgBounds(const CsgTree& tree) {
+  // Bounds need no eps; compile with a zero tolerance just for them.
+  Compiled c;
+  const Node n = CompileNode(tree.root, Affine3{}, +1, 0.0, c);
+  return n.bounds;
+}
+
+std::vector<std::pair<double, double>> CsgIntervalsAt(const CsgTree& tree, double x, double y) {
+  const Compiled c = Compile(tree);
+  Scratch s;
+  Ivs out;
+  Eval(c, c.root, x, y, out, s, 0);
+  std::vector<std::pair<double, double>> r;
+  for (const Iv& v : out) r.emplace_back(v.lo, v.hi);
+  return r;
+}
+
+namespace {
+
+double Gap(double r, double fn, double fa, double fs) {
+  if (!(r > 0) || Polygonal(fn)) return 0;  // exact polygons
+  const int n = CircleFragments(r, fn, fa, fs);
+  return r * (1 / std::cos(M_PI / n) - 1);
+}
+
+// The shape's largest circle gap, and its largest x (the radius a rotate_extrude sweeps).
+double ShapeGap(const Shape2& s, const Eigen::Matrix2d& A, const Vector2d& b, double& xmax) {
+  const Eigen::Matrix2d A2 = A * s.A;
+  const Vector2d b2 = A * s.b + b;
+  double d = 0;
+  if (s.kind == Shape2::Kind::kCircle) {
+    const double r = s.r * std::sqrt(std::fabs(A2.determinant()));
+    d = Gap(r, s.fn, s.fa, s.fs);
+    xmax = std::max(xmax, b2.x() + r);
+  }
+  for (const auto& L : s.loops)
+    for (const auto& p : L) xmax = std::max(xmax, (A2 * p + b2).x());
+  for (const auto& k : s.children) d = std::max(d, ShapeGap(k, A2, b2, xmax));
+  return d;
+}
+
+double NodeGap(const CsgNode& n, double scale) {
+  const double sc = scale * std::cbrt(std::fabs(n.transform.A.determinant()));
+  double d = 0, xmax = 0;
+  switch (n.kind) {
+    case CsgNode::Kind::kCylinder: d = sc * Gap(std::max(n.r1, n.r2), n.fn, n.fa, n.fs); break;
+    case CsgNode::Kind::kSphere: d = sc * 2 * Gap(n.r, n.fn, n.fa, n.fs); break;
+    case CsgNode::Kind::kTorus: d = sc * (Gap(n.r2, n.fn, n.fa, n.fs) + Gap(n.r1 + n.r2, n.fn, n.fa, n.fs)); break;
+    case CsgNode::Kind::kLinearExtrude:
+      d = sc * ShapeGap(n.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), xmax);
+      break;
+    case CsgNode::Kind::kRotateExtrude:
+      d = ShapeGap(n.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), xmax);
+      d = sc * (d + Gap(xmax, n.fn, n.fa, n.fs));
+      break;
+    default: break;
+  }
+  for (const auto& k : n.children) d = std::max(d, NodeGap(k, sc));
+  return d;
+}
+
+}  // namespace
+
+double CsgTessellationBound(const CsgTree& tree) { return NodeGap(tree.root, 1); }
+
+GBuffer RenderCsg(const CsgTree& tree, const Grid& grid, int32_t objectId, CsgRenderStats* stats) {
+  GBuffer buf = GBuffer::Empty(grid);
+  const Compiled c = Compile(tree);
+  std::atomic<int64_t> hits{0}, tests{0};
+  tbb::parallel_for(0, grid.ny, [&](int j) {
+    Scratch s;
+    Ivs out;
+    int64_t h = 0;
+    for (int i = 0; i < grid.nx; ++i) {
+      const double x = grid.cx(i), y = grid.cy(j);
+      Eval(c, c.root, x, y, out, s, 0);
+      if (out.empty()) continue;
+      const Iv& top = out.back();
+      if (!std::isfinite(top.hi)) continue;
+      ++h;
+      buf.depth.at(i, j) = top.hi;
+      const Prim& p = c.prims[static_cast<size_t>(top.phi)];
+      Vector3d n = PrimNormal(p, Vector3d(x, y, top.hi), top.shi);
+      if (n.z() < 0) n = -n;  // the top surface faces up
+      buf.normal.at(i, j) = Normal3f{static_cast<float>(n.x()), static_cast<float>(n.y()), static_cast<float>(n.z())};
+      buf.object.at(i, j) = objectId;
+      buf.face.at(i, j) = top.phi;
+    }
+    hits += h;
+    tests += s.tests;
+  });
+  if (stats) {
+    stats->pixels = grid.size();
+    stats->pixelsHit = hits;
+    stats->primitives = static_cast<int64_t>(c.prims.size());
+    stats->primitiveTests = tests;
+  }
+  return buf;
+}
+
+namespace {
+bool HasPolyhedron(const CsgNode& n) {
+  if (n.kind == CsgNode::Kind::kPolyhedron) return true;
+  if (n.kind == CsgNode::Kind::kCylinder && Polygonal(n.fn) && n.r1 != n.r2) return true;
+  for (const auto& k : n.children)
+    if (HasPolyhedron(k)) return true;
+  return false;
+}
+}  // namespace
+
+bool CsgHasConservativePlane(const CsgTree& tree) { return !HasPolyhedron(tree.root); }
+
+bool RenderCsgConservativeMaxInto(const CsgTree& tree, GBuffer& buf) {
+  if (HasPolyhedron(tree.root)) return false;
+  CsgTree t = tree;
+  t.hoffset = buf.grid.h * std::sqrt(0.5) * (1 + 1e-12) + kConservativeSlackMm;
+  Raster<double> hi = std::move(RenderCsg(t, buf.grid).depth);
+  for (double& z : hi.values())
+    if (z != kNoHit) z += kConservativeSlackMm;
+  buf.depthHi = std::move(hi);
+  return true;
+}
+
+Status ValidateCsg(const CsgTree& tree) {
+  std::function<Status(const CsgNode&)> check = [&](const CsgNode& n) -> Status {
+    auto bad = [&](const std::string& what) {
+      return Status(ErrorCode::kInvalidArgument, what, n.loc);
+    };
+    const double det = n.transform.A.determinant();
+    if (!n.transform.A.allFinite() || !n.transform.b.allFinite())
+      return Status(ErrorCode::kNonFinite, "transform has a NaN or infinite entry", n.loc);
+    if (!(std::fabs(det) > 1e-300)) return bad("singular transform (determinant " + std::to_string(det) + ")");
+    for (double v : {n.size.x(), n.size.y(), n.size.z(), n.r, n.r1, n.r2, n.h})
+      if (!std::isfinite(v)) return Status(ErrorCode::kNonFinite, "a size is NaN or infinite", n.loc);
+    switch (n.kind) {
+      case CsgNode::Kind::kBox:
+        if (!(n.size.minCoeff() > 0)) return bad("box size must be positive in x, y and z");
+        break;
+      case CsgNode::Kind::kSphere:
+        if (!(n.r > 0)) return bad("sphere radius must be positive, got " + std::to_string(n.r));
+        break;
+      case CsgNode::Kind::kCylinder:
+        if (!(n.h > 0)) return bad("cylinder height must be positive, got " + std::to_string(n.h));
+        if (n.r1 < 0 || n.r2 < 0 || !(n.r1 + n.r2 > 0)) return bad("cylinder radii must be ≥ 0 and not both 0");
+        break;
+      case CsgNode::Kind::kTorus:
+        if (!(n.r2 > 0) || !(n.r1 > n.r2)) return bad("torus needs 0 < r < R");
+        break;
+      case CsgNode::Kind::kLinearExtrude:
+        if (!(n.h > 0)) return bad("linear_extrude height must be positive, got " + std::to_string(n.h));
+        break;
+      case CsgNode::Kind::kRotateExtrude: {
+        double x0 = kInf, y0 = kInf, x1 = -kInf, y1 = -kInf;
+        Bounds2(n.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), x0, y0, x1, y1);
+        if (x0 < -1e-9 * (1 + std::fabs(x1)))
+          return bad("rotate_extrude shape reaches x = " + std::to_string(x0) + " < 0 (it must lie on x ≥ 0)");
+        break;
+      }
+      case CsgNode::Kind::kPolyhedron: {
+        for (const auto& v : n.mesh.vertices)
+          if (!v.allFinite()) return Status(ErrorCode::kNonFinite, "polyhedron point is NaN or infinite", n.loc);
+        const MeshStats st = AnalyzeMesh(n.mesh);
+        if (st.triangles == 0) return Status(ErrorCode::kNoTriangles, "polyhedron has no face", n.loc);
+        if (!st.closed())
+          return bad("polyhedron is not closed (" + std::to_string(st.boundaryEdges) + " boundary, " +
+                     std::to_string(st.nonManifoldEdges) + " non-manifold edges)");
+        break;
+      }
+      default: break;
+    }
+    for (const CsgNode& k : n.children) GBUF_RETURN_IF_ERROR(check(k));
+    return Status::Ok();
+  };
+  return check(tree.root);
+}
+
+}  // namespace gbuf
