@@ -13,3 +13,8 @@ add_executable(exact_offset_bench exact_offset_bench.cpp)
 target_link_libraries(exact_offset_bench PRIVATE cam::cam benchmark::benchmark gbcam_flags)
 target_compile_definitions(exact_offset_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+find_program(GBCAM_OPENSCAD_BENCH openscad REQUIRED)
+add_executable(csg_bench csg_bench.cpp)
+target_link_libraries(csg_bench PRIVATE gbuf::gbuf benchmark::benchmark gbcam_flags)
+target_compile_definitions(csg_bench PRIVATE GBCAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  GBCAM_OPENSCAD="${GBCAM_OPENSCAD_BENCH}")

@@ -69,6 +69,7 @@ gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)
 target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}"
+  GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)

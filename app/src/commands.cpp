@@ -14,7 +14,9 @@
 #include "gbuf/base/number_format.h"
 #include "gbuf/file_io.h"
 #include "gbuf/image_io.h"
+#include "gbuf/csg.h"
 #include "gbuf/mesh_io.h"
+#include "gbuf/volume.h"
 #include "gbuf/rasterize.h"
 #include "pipeline.h"
 #include "verify_job.h"
@@ -57,7 +59,8 @@ gbuf::Status CheckPlacement(const PartArgs& a) {
 
 gbuf::Expected<Part> Load(const PartArgs& a) {
   if (auto e = CheckPlacement(a); !e.ok()) return e;
-  auto p = LoadPart(a.path, a.Placement(), !a.keepHoles);
+  if (!std::isnan(a.iso) && !std::isfinite(a.iso)) return gbuf::Status{gbuf::ErrorCode::kInvalidArgument, "--iso must be a finite value"};
+  auto p = LoadPart(a.path, a.Placement(), !a.keepHoles, a.iso);
   if (!p) return p;
   for (const auto& w : p->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.path.c_str(), w.c_str());
   return p;
@@ -101,7 +104,7 @@ int RunGbuffer(const GbufferArgs& a) {
   const gbuf::Grid g = SampleGrid(a.grid, part->stats.bounds, a.pitchMm);
   if (auto s = g.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
   gbuf::RenderStats st;
-  const gbuf::GBuffer buf = gbuf::RenderMesh(part->mesh, g, {}, &st);
+  const gbuf::GBuffer buf = RenderPart(*part, g, &st);
   const std::string ext = a.out.size() >= 4 ? a.out.substr(a.out.size() - 4) : "";
   const gbuf::Status w = ext == ".png"
                              ? gbuf::WriteDepthPng16(buf.depth, st.zMin, st.zMax, gbuf::kNoHit, a.out)
@@ -139,15 +142,25 @@ int RunCl(const ClArgs& a) {
   if (auto s = g.Validate(int64_t{64} << 20); !s.ok()) return Fail(s);
 
   gbuf::Raster<double> cl, lo, hi;  // value and its certified interval [lo, hi]
+  // Without triangles (CSG, volume) the CL is the dilation of the part's own G-buffer.
+  std::string method = a.method;
+  const bool mesh = part->kind == PartKind::kMesh;
+  if (!mesh && method != "brute") {
+    std::fprintf(stderr, "gbcam: note: a %s part has no triangles for --method %s: CL by inverse offset of its direct G-buffer (--method brute)\n",
+                 PartKindName(part->kind), method.c_str());
+    method = "brute";
+  }
+  if (!a.interval.empty() && !HasConservativePlane(*part))
+    return Fail("--interval needs a conservative max plane: meshes, volumes and CSG trees without polyhedra have one, this part has none");
   Progress pr = Progress::ForTerminal();
   const auto t0 = std::chrono::steady_clock::now();
-  const char* what = a.method == "exact" ? "exact drop-cutter (per point)"
-                     : a.method == "fast" ? "exact inverse offset (triangle-major)"
+  const char* what = method == "exact" ? "exact drop-cutter (per point)"
+                     : method == "fast" ? "exact inverse offset (triangle-major)"
                                           : "brute-force inverse offset of the depth buffer";
   pr.Stage(std::string(what) + " on " + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " samples");
   std::string note;
-  if (a.method == "exact" || a.method == "fast") {
-    if (a.method == "exact") {
+  if (method == "exact" || method == "fast") {
+    if (method == "exact") {
       const cam::DropCutterOracle oracle(part->mesh, tool->profile);
       cl = cam::DropCutterGrid(oracle, g, floorZ);
     } else {
@@ -178,7 +191,7 @@ int RunCl(const ClArgs& a) {
     const gbuf::Grid dg = gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd,
                                                        count(g.nx), count(g.ny));
     if (auto s = dg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
-    gbuf::GBuffer buf = gbuf::RenderMesh(part->mesh, dg);
+    gbuf::GBuffer buf = RenderPart(*part, dg);
     if (hd == a.pitchMm) {
       auto r = cam::InverseOffsetBruteForce(buf.depth, tool->profile, g, floorZ);
       if (!r) return Fail(r.status());
@@ -188,7 +201,7 @@ int RunCl(const ClArgs& a) {
     }
     if (!a.interval.empty()) {
       lo = cl.Clone();
-      gbuf::RenderConservativeMaxInto(part->mesh, buf);
+      RenderPartInto(*part, dg, buf, nullptr, true);
       const cam::Profile wide =
           tool->profile.Dilate(hd * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm);
       hi = cam::InverseOffsetBruteForceAnyGrid(buf.depthHi, wide, g, floorZ);
@@ -207,8 +220,18 @@ int RunCl(const ClArgs& a) {
     if (tool->HasHolder() && 0.5 * tool->holderDiameterMm > below)
       rings.emplace_back(0.5 * tool->holderDiameterMm, tool->reachMm);
     for (const auto& [radius, lift] : rings) {
-      const gbuf::Raster<double> ring =
-          cam::InverseOffsetExact(part->mesh, cam::Profile::Flat(radius), g, floorZ + lift);
+      gbuf::Raster<double> ring;
+      if (mesh) {
+        ring = cam::InverseOffsetExact(part->mesh, cam::Profile::Flat(radius), g, floorZ + lift);
+      } else {
+        // The flat ring over the part's G-buffer, with a halo of its radius.
+        const int halo = static_cast<int>(std::ceil(radius / hd)) + 1;
+        const gbuf::Grid rg = gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd,
+                                                           static_cast<int>(std::ceil((g.nx - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1,
+                                                           static_cast<int>(std::ceil((g.ny - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1);
+        if (auto s = rg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
+        ring = cam::InverseOffsetBruteForceAnyGrid(RenderPart(*part, rg).depth, cam::Profile::Flat(radius), g, floorZ + lift);
+      }
       for (size_t k = 0; k < cl.values().size(); ++k) {
         const double z = ring.values()[k] - lift;
         if (z > cl.values()[k]) {
@@ -306,7 +329,7 @@ void PrintSummary(const MillJob& job, const MillOutcome& o) {
               gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(),
               static_cast<long long>(o.sweep.rapidsIntoStock.size()));
   std::printf("accuracy  %s CL vs exact drop-cutter (%d points): above by max %s / p99 %s mm, below by max %s mm\n",
-              job.clMode == ClMode::kCertified ? "certified" : "sampled", o.oracleSamples,
+              o.clCertified ? "certified" : "sampled", o.oracleSamples,
               gbuf::FormatFixed(o.clAboveMaxMm, 4).c_str(), gbuf::FormatFixed(o.clAboveP99Mm, 4).c_str(),
               gbuf::FormatFixed(o.clBelowMaxMm, 5).c_str());
   for (const auto& [role, path] : o.outputs.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
@@ -318,6 +341,7 @@ int Mill(MillJob job) {
   Progress pr = Progress::ForTerminal();
   auto r = app::RunMill(job, pr);
   if (!r) return Fail(r.status());
+  for (const auto& w : r->warnings) std::fprintf(stderr, "gbcam: warning: %s\n", w.c_str());
   PrintSummary(job, *r);
   if (r->VerificationFailed()) {
     std::fprintf(stderr, "gbcam: verification failed: max gouge %s mm at (%s, %s) beyond the %s mm tolerance on %lld pixels, %zu rapids through material; the program was written but should not be run\n",
@@ -545,6 +569,32 @@ int RunVerify(const VerifyArgs& a) {
 
 int RunInfo(const PartArgs& a) {
   if (auto e = CheckPlacement(a); !e.ok()) return Fail(e);
+  {
+    const std::string ext = std::filesystem::path(a.path).extension().string();
+    if (ext == ".csg" || ext == ".toml" || ext == ".nrrd" || ext == ".nhdr" || ext == ".CSG" || ext == ".NRRD") {
+      auto p = Load(a);
+      if (!p) return Fail(p.status());
+      const gbuf::Bbox3& b = p->stats.bounds;
+      std::printf("file               %s (%s, %s part)\n", a.path.c_str(), p->format.c_str(), PartKindName(p->kind));
+      if (p->csg) {
+        gbuf::CsgRenderStats cs;
+        (void)gbuf::RenderCsg(*p->csg, gbuf::Grid{b.min.x(), b.min.y(), std::max(b.size().x(), b.size().y()) + 1, 1, 1}, 0, &cs);
+        std::printf("primitives         %lld\n", static_cast<long long>(cs.primitives));
+        std::printf("tessellation bound %s mm (the most a mesh with the file's $fn/$fa/$fs may stray)\n",
+                    gbuf::FormatFixed(gbuf::CsgTessellationBound(*p->csg), 6).c_str());
+      }
+      if (p->volume)
+        std::printf("samples            %d x %d x %d, spacing %s x %s x %s mm, iso %s\n", p->volume->nx, p->volume->ny,
+                    p->volume->nz, gbuf::FormatFixed(p->volume->spacing.x(), 4).c_str(),
+                    gbuf::FormatFixed(p->volume->spacing.y(), 4).c_str(), gbuf::FormatFixed(p->volume->spacing.z(), 4).c_str(),
+                    gbuf::FormatFixed(p->volume->iso, 6).c_str());
+      std::printf("bbox               [%s, %s] x [%s, %s] x [%s, %s] mm\n", gbuf::FormatFixed(b.min.x(), 4).c_str(),
+                  gbuf::FormatFixed(b.max.x(), 4).c_str(), gbuf::FormatFixed(b.min.y(), 4).c_str(),
+                  gbuf::FormatFixed(b.max.y(), 4).c_str(), gbuf::FormatFixed(b.min.z(), 4).c_str(),
+                  gbuf::FormatFixed(b.max.z(), 4).c_str());
+      return 0;
+    }
+  }
   auto f = gbuf::ReadMesh(a.path);
   if (!f) return Fail(f.status());
   const gbuf::Mesh m = gbuf::Place(f->mesh, a.Placement());
@@ -562,6 +612,43 @@ int RunInfo(const PartArgs& a) {
               gbuf::FormatFixed(s.bounds.max.y(), 4).c_str(), gbuf::FormatFixed(s.bounds.min.z(), 4).c_str(),
               gbuf::FormatFixed(s.bounds.max.z(), 4).c_str());
   for (const auto& w : f->warnings) std::printf("warning            %s\n", w.c_str());
+  return 0;
+}
+
+int RunPhantom(const PhantomArgs& a) {
+  if (a.samples < 8 || a.samples > 1024) return Fail("--samples must be in [8, 1024], got " + std::to_string(a.samples));
+  if (!(a.sizeMm > 0) || !std::isfinite(a.sizeMm)) return Fail("--size must be > 0 mm");
+  const gbuf::Volume v = gbuf::MakeSkullPhantom(a.samples, a.sizeMm);
+  if (auto s = gbuf::WriteNrrd(v, a.out, !a.raw); !s.ok()) return Fail(s);
+  std::printf("phantom %d x %d x %d samples, spacing %s mm, iso 0 -> %s (mill it with --iso 0)\n", v.nx, v.ny, v.nz,
+              gbuf::FormatFixed(v.spacing.x(), 4).c_str(), a.out.c_str());
+  return 0;
+}
+
+int RunTessellate(const TessellateArgs& a) {
+  if (a.fn < 0 || !std::isfinite(a.fn)) return Fail("--fn must be >= 0");
+  auto part = Load(a.part);
+  if (!part) return Fail(part.status());
+  gbuf::Mesh mesh;
+  std::string how;
+  if (part->csg) {
+    gbuf::CsgMeshOptions o;
+    o.fn = a.fn;
+    gbuf::CsgMeshStats st;
+    auto m = gbuf::CsgToMesh(*part->csg, o, &st);
+    if (!m) return Fail(m.status());
+    mesh = std::move(m).value();
+    how = std::to_string(st.booleans) + " booleans (CGAL corefinement) in " + gbuf::FormatFixed(st.seconds, 2) + " s";
+  } else if (part->kind == PartKind::kMesh) {
+    mesh = part->mesh;
+    how = "the mesh as loaded";
+  } else {
+    return Fail("tessellate takes a CSG or mesh part; a volume has no boundary mesh here");
+  }
+  if (auto s = gbuf::WriteStlBinary(mesh, a.out); !s.ok()) return Fail(s);
+  const gbuf::MeshStats ms = gbuf::AnalyzeMesh(mesh);
+  std::printf("tessellated %s: %lld triangles, %s, %s -> %s\n", a.part.path.c_str(), static_cast<long long>(ms.triangles),
+              ms.closed() ? "closed" : "NOT closed", how.c_str(), a.out.c_str());
   return 0;
 }
 

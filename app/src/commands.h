@@ -2,6 +2,7 @@
 // exit status: 0 success, 1 bad input or failure (message on stderr, one line).
 #pragma once
 
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -25,6 +26,7 @@ struct PartArgs {
   double scale = 1;
   double fitMm = 0;
   bool keepHoles = false;  // machine an open mesh as it is (default: holes capped)
+  double iso = std::nan("");  // volumes: solid where samples >= iso (NaN: halfway between min and max)
   gbuf::Placement Placement() const;
 };
 
@@ -103,6 +105,23 @@ struct VerifyArgs {
 int RunVerify(const VerifyArgs& a);
 
 int RunInfo(const PartArgs& a);
+
+// gbcam phantom: the synthetic skull-like volume, written as NRRD.
+struct PhantomArgs {
+  std::string out;
+  int samples = 128;
+  double sizeMm = 80;
+  bool raw = false;
+};
+int RunPhantom(const PhantomArgs& a);
+
+// gbcam tessellate: a CSG part (or any part with triangles) to a closed STL with CGAL.
+struct TessellateArgs {
+  PartArgs part;
+  std::string out;
+  double fn = 0;
+};
+int RunTessellate(const TessellateArgs& a);
 int RunErrors();
 
 // "gbcam: <message>" on stderr; returns 1.

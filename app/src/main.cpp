@@ -13,7 +13,8 @@ const char* kMachineHelp =
     "Machine to check travel, feed and spindle limits against: haas-vf2, cnc3018, generic, or a TOML file (samples/machines/)";
 
 void AddPart(CLI::App* sub, app::PartArgs& p) {
-  sub->add_option("part", p.path, "Part file: STL (ASCII or binary), OBJ, OFF or PLY, in mm")->required();
+  sub->add_option("part", p.path, "Part file, in mm: a mesh (STL ASCII or binary, OBJ, OFF, PLY), a CSG tree (OpenSCAD .csg export, or .toml), or a volume (.nrrd/.nhdr scalar grid)")->required();
+  sub->add_option("--iso", p.iso, "Volumes: the solid is where the samples are >= this value (default: halfway between the smallest and largest sample)");
   sub->add_option("--up", p.up, "Axis that points up in the file: z (default) or y (e.g. the Stanford bunny)");
   sub->add_option("--scale", p.scale, "Scale factor applied after --up (default 1)");
   sub->add_option("--fit", p.fitMm, "Scale uniformly so the largest bounding-box extent is this many mm");
@@ -113,8 +114,21 @@ int main(int argc, char** argv) {
   v->add_option("--out", ver.out, "Output folder: report.json, deviation.png, machined.png, stock.exr, loads.csv, load.svg")->required();
 
   app::PartArgs info;
-  auto* i = cli.add_subcommand("info", "Read a mesh and report its topology (triangles, holes, defects)");
+  auto* i = cli.add_subcommand("info", "Read a part and report it: a mesh's topology (triangles, holes, defects), a CSG tree's primitives and tessellation bound, a volume's lattice");
   AddPart(i, info);
+
+  app::PhantomArgs ph;
+  auto* phc = cli.add_subcommand("phantom", "Write the synthetic skull-like volume (CT-like scalar grid, iso 0) as NRRD, a volume part to mill");
+  phc->add_option("out", ph.out, "Output FILE.nrrd")->required();
+  phc->add_option("--samples", ph.samples, "Samples along the longest axis (default 128)");
+  phc->add_option("--size", ph.sizeMm, "Length of the longest axis, mm (default 80)");
+  phc->add_flag("--raw", ph.raw, "Raw encoding instead of gzip");
+
+  app::TessellateArgs tess;
+  auto* ts = cli.add_subcommand("tessellate", "Mesh a CSG part (OpenSCAD .csg or TOML) with CGAL corefinement, honouring $fn/$fa/$fs, and write a binary STL");
+  AddPart(ts, tess.part);
+  ts->add_option("--out", tess.out, "Output FILE.stl")->required();
+  ts->add_option("--fn", tess.fn, "Fragments per circle for every curved primitive (default: each node's $fn/$fa/$fs)");
 
   cli.add_subcommand("errors", "List gbcam's error codes");
 
@@ -135,5 +149,7 @@ int main(int argc, char** argv) {
   if (i->parsed()) return app::RunInfo(info);
   if (pp->parsed()) return app::RunPost(post);
   if (v->parsed()) return app::RunVerify(ver);
+  if (phc->parsed()) return app::RunPhantom(ph);
+  if (ts->parsed()) return app::RunTessellate(tess);
   return app::RunErrors();
 }

@@ -14,6 +14,7 @@
 #include "cam/drop_cutter.h"
 #include "cam/inverse_offset.h"
 #include "gbuf/base/number_format.h"
+#include "gbuf/csg_io.h"
 #include "gbuf/file_io.h"
 #include "gbuf/image_io.h"
 #include "gbuf/image_ops.h"
@@ -113,8 +114,102 @@ Part MakePart(gbuf::Mesh mesh, std::string source) {
   return p;
 }
 
+namespace {
+
+std::string LowerExt(const std::string& path) {
+  std::string e = std::filesystem::path(path).extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+// The placement as an affine map of the part's coordinates (as Place does for meshes), given
+// the bounds after the up-axis rotation.
+gbuf::Affine3 PlacementTransform(const gbuf::Placement& pl, const gbuf::Bbox3& raw) {
+  gbuf::Affine3 up;
+  if (pl.up == gbuf::UpAxis::kY) up.A << 1, 0, 0, 0, 0, -1, 0, 1, 0;  // (x, y, z) -> (x, −z, y)
+  gbuf::Bbox3 b;
+  if (!raw.empty)
+    for (int k = 0; k < 8; ++k)
+      b.Add(up(Eigen::Vector3d(k & 1 ? raw.max.x() : raw.min.x(), k & 2 ? raw.max.y() : raw.min.y(),
+                               k & 4 ? raw.max.z() : raw.min.z())));
+  double scale = pl.scale;
+  if (pl.fitMm > 0 && !b.empty && b.size().maxCoeff() > 0) scale = pl.fitMm / b.size().maxCoeff();
+  gbuf::Affine3 T = gbuf::Affine3::Scale(scale, scale, scale) * up;
+  if (pl.toOrigin && !b.empty) T = gbuf::Affine3::Translate(-scale * b.min.x(), -scale * b.min.y(), -scale * b.min.z()) * T;
+  return T;
+}
+
+gbuf::Expected<Part> LoadCsgPart(const std::string& path, const gbuf::Placement& placement) {
+  auto t = gbuf::ReadCsg(path);
+  if (!t) return t.status();
+  gbuf::CsgTree tree = std::move(t).value();
+  const gbuf::Affine3 T = PlacementTransform(placement, gbuf::CsgBounds(tree));
+  tree.root.transform = T * tree.root.transform;
+  Part p;
+  p.source = path;
+  p.format = LowerExt(path) == ".csg" ? "openscad-csg" : "csg-toml";
+  p.kind = PartKind::kCsg;
+  p.stats.bounds = gbuf::CsgBounds(tree);
+  if (p.stats.bounds.empty)
+    return gbuf::Status(gbuf::ErrorCode::kNoTriangles, "the CSG tree of " + path + " is empty (no solid)");
+  p.asRead = p.stats;
+  p.csg = std::make_shared<const gbuf::CsgTree>(std::move(tree));
+  return p;
+}
+
+gbuf::Expected<Part> LoadVolumePart(const std::string& path, const gbuf::Placement& placement, double iso) {
+  auto v = gbuf::ReadNrrd(path);
+  if (!v) return v.status();
+  gbuf::Volume vol = std::move(v).value();
+  if (placement.up != gbuf::UpAxis::kZ)
+    return gbuf::Status(gbuf::ErrorCode::kUnsupported, path + ": --up y is not supported for volumes (resample the grid Z-up)");
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (float x : vol.values) {
+    lo = std::min(lo, x);
+    hi = std::max(hi, x);
+  }
+  Part p;
+  p.source = path;
+  p.format = "nrrd";
+  p.kind = PartKind::kVolume;
+  if (std::isnan(iso)) {
+    iso = 0.5 * (static_cast<double>(lo) + hi);
+    p.warnings.push_back("iso-value " + gbuf::FormatFixed(iso, 6) + " (halfway between the smallest and largest sample; --iso sets it)");
+  }
+  vol.iso = iso;
+  // Bounds of the solid: the lattice cells with a sample at or above iso, grown by a cell.
+  int i0 = vol.nx, j0 = vol.ny, k0 = vol.nz, i1 = -1, j1 = -1, k1 = -1;
+  for (int k = 0; k < vol.nz; ++k)
+    for (int j = 0; j < vol.ny; ++j)
+      for (int i = 0; i < vol.nx; ++i)
+        if (vol.at(i, j, k) >= iso) {
+          i0 = std::min(i0, i), i1 = std::max(i1, i);
+          j0 = std::min(j0, j), j1 = std::max(j1, j);
+          k0 = std::min(k0, k), k1 = std::max(k1, k);
+        }
+  if (i1 < 0)
+    return gbuf::Status(gbuf::ErrorCode::kNoTriangles, path + ": no sample reaches the iso-value " + gbuf::FormatFixed(iso, 6) + " (the solid is empty)");
+  gbuf::Bbox3 raw;
+  raw.Add(vol.origin + Eigen::Vector3d(std::max(0, i0 - 1) * vol.spacing.x(), std::max(0, j0 - 1) * vol.spacing.y(), std::max(0, k0 - 1) * vol.spacing.z()));
+  raw.Add(vol.origin + Eigen::Vector3d(std::min(vol.nx - 1, i1 + 1) * vol.spacing.x(), std::min(vol.ny - 1, j1 + 1) * vol.spacing.y(), std::min(vol.nz - 1, k1 + 1) * vol.spacing.z()));
+  const gbuf::Affine3 T = PlacementTransform(placement, raw);
+  // Scale and translation only (no rotation for volumes): apply to the lattice.
+  vol.origin = T(vol.origin);
+  vol.spacing = T.A.diagonal().cwiseProduct(vol.spacing);
+  p.stats.bounds.Add(T(raw.min));
+  p.stats.bounds.Add(T(raw.max));
+  p.asRead = p.stats;
+  p.volume = std::make_shared<const gbuf::Volume>(std::move(vol));
+  return p;
+}
+
+}  // namespace
+
 gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
-                              bool capHoles) {
+                              bool capHoles, double iso) {
+  const std::string ext = LowerExt(path);
+  if (ext == ".csg" || ext == ".toml") return LoadCsgPart(path, placement);
+  if (ext == ".nrrd" || ext == ".nhdr") return LoadVolumePart(path, placement, iso);
   auto f = gbuf::ReadMesh(path);
   if (!f) return f.status();
   Part p;
@@ -143,6 +238,56 @@ gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& pl
   return p;
 }
 
+bool HasConservativePlane(const Part& part) {
+  return part.kind != PartKind::kCsg || gbuf::CsgHasConservativePlane(*part.csg);
+}
+
+bool RenderPartInto(const Part& part, const gbuf::Grid& grid, gbuf::GBuffer& out,
+                    gbuf::RenderStats* stats, bool conservative) {
+  out = gbuf::GBuffer::Empty(grid);
+  gbuf::RenderStats st;
+  switch (part.kind) {
+    case PartKind::kMesh:
+      gbuf::RenderMeshInto(part.mesh, out, {}, &st);
+      if (conservative) gbuf::RenderConservativeMaxInto(part.mesh, out);
+      break;
+    case PartKind::kCsg: {
+      gbuf::CsgRenderStats cs;
+      out = gbuf::RenderCsg(*part.csg, grid, 0, &cs);
+      if (conservative) gbuf::RenderCsgConservativeMaxInto(*part.csg, out);
+      st.pixels = cs.pixels;
+      st.pixelsHit = cs.pixelsHit;
+      break;
+    }
+    case PartKind::kVolume: {
+      gbuf::VolumeRenderStats vs;
+      out = gbuf::RenderVolume(*part.volume, grid, 0, &vs);
+      if (conservative) gbuf::RenderVolumeConservativeMaxInto(*part.volume, out);
+      st.pixels = vs.pixels;
+      st.pixelsHit = vs.pixelsHit;
+      break;
+    }
+  }
+  if (part.kind != PartKind::kMesh) {
+    double zlo = INFINITY, zhi = -INFINITY;
+    for (double z : out.depth.values())
+      if (z != gbuf::kNoHit) {
+        zlo = std::min(zlo, z);
+        zhi = std::max(zhi, z);
+      }
+    st.zMin = st.pixelsHit ? zlo : 0;
+    st.zMax = st.pixelsHit ? zhi : 0;
+  }
+  if (stats) *stats = st;
+  return !conservative || HasConservativePlane(part);
+}
+
+gbuf::GBuffer RenderPart(const Part& part, const gbuf::Grid& grid, gbuf::RenderStats* stats) {
+  gbuf::GBuffer b;
+  RenderPartInto(part, grid, b, stats, false);
+  return b;
+}
+
 gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   GBUF_RETURN_IF_ERROR(ValidateMillJob(job));
   GBUF_RETURN_IF_ERROR(EnsureDir(job.outDir));
@@ -167,13 +312,17 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
     return dir + name;
   };
 
-  const bool certified = job.clMode == ClMode::kCertified;
+  // A CSG part has no conservative max plane yet: its CL is point-sampled, and the report says so.
+  const bool certified = job.clMode == ClMode::kCertified && HasConservativePlane(job.part);
+  out.clCertified = certified;
+  if (job.clMode == ClMode::kCertified && !certified)
+    out.warnings.push_back("CSG part with a polyhedron or imported mesh: no conservative max plane for it, so the CL is point-sampled (as --cl sampled) and may gouge between samples; verification measures it");
   gbuf::GBuffer gb = Timed(out, pr, "gbuffer", "rendering G-buffer " + std::to_string(out.grid.nx) +
                                                    " x " + std::to_string(out.grid.ny) +
                                                    (certified ? " with its conservative max plane" : ""),
                            [&] {
-                             gbuf::GBuffer b = gbuf::RenderMesh(mesh, out.grid, {}, &out.render);
-                             if (certified) gbuf::RenderConservativeMaxInto(mesh, b);
+                             gbuf::GBuffer b;
+                             RenderPartInto(job.part, out.grid, b, &out.render, certified);
                              return b;
                            });
 
@@ -247,7 +396,7 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   gbuf::Raster<double> partV;
   gbuf::Raster<double> stock = Timed(out, pr, "verify", "verifying on an independent " + gbuf::FormatFixed(hv, 4) +
                                                         " mm grid (exact sweep)", [&] {
-    partV = std::move(gbuf::RenderMesh(mesh, out.verifyGrid).depth);
+    partV = std::move(RenderPart(job.part, out.verifyGrid).depth);
     gbuf::Raster<double> s = cam::BoxStock(out.verifyGrid, bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), stockTop);
     cam::SweepToolpath(s, *tp, job.tool.profile, {}, &out.sweep);
     return s;
@@ -263,7 +412,8 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   // CL against exact drop-cutter at random points: the term verification sees only as a whole.
   // Certified: how far above exact the model keeps the tool (never below: checked). Sampled:
   // how far below exact point sampling puts it (the gouge side).
-  Timed(out, pr, "oracle", "checking CL against exact drop-cutter", [&] {
+  // Only a mesh has the triangles exact drop-cutter needs.
+  if (job.part.kind == PartKind::kMesh) Timed(out, pr, "oracle", "checking CL against exact drop-cutter", [&] {
     const cam::DropCutterOracle oracle(mesh, cutProfile);
     std::mt19937_64 rng(12345);
     std::uniform_real_distribution<double> ux(bb.min.x(), bb.max.x()), uy(bb.min.y(), bb.max.y());

@@ -3,7 +3,9 @@
 #pragma once
 
 #include <chrono>
+#include <cmath>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -12,8 +14,10 @@
 #include "cam/cycle_time.h"
 #include "cam/raster_finish.h"
 #include "cam/verify.h"
+#include "gbuf/csg.h"
 #include "gbuf/gbuffer.h"
 #include "gbuf/mesh.h"
+#include "gbuf/volume.h"
 #include "gbuf/mesh_io.h"
 #include "postproc/machine.h"
 
@@ -55,9 +59,16 @@ auto Timed(Out& out, Progress& pr, const std::string& key, const std::string& wh
   return r;
 }
 
+// What a part is made of: a mesh, a CSG tree (rendered directly, exact primitives) or a volume
+// (iso-surface of a scalar grid). Only meshes have triangles (mesh is empty otherwise).
+enum class PartKind { kMesh, kCsg, kVolume };
+
 struct Part {
   std::string source;  // file path or "built-in demo relief"
   std::string format;
+  PartKind kind = PartKind::kMesh;
+  std::shared_ptr<const gbuf::CsgTree> csg;      // kCsg
+  std::shared_ptr<const gbuf::Volume> volume;    // kVolume
   gbuf::Mesh mesh;          // what is machined (holes capped unless kept)
   gbuf::MeshStats stats;    // of `mesh`
   gbuf::MeshStats asRead;   // of the file as read
@@ -65,10 +76,21 @@ struct Part {
   std::vector<std::string> warnings;
 };
 
-// Reads and places a part; an open mesh's holes are capped (gbuf::CapHoles) unless capHoles is
-// false, with a warning either way.
+// Reads and places a part by its extension: .csg (OpenSCAD) or .toml (CSG), .nrrd/.nhdr
+// (volume, solid where the samples are ≥ iso; NaN iso: halfway between the smallest and largest
+// sample), anything else a mesh. An open mesh's holes are capped (gbuf::CapHoles) unless
+// capHoles is false, with a warning either way. For CSG and volume parts stats.bounds holds the
+// solid's bounds and the triangle counts are 0.
 gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
-                              bool capHoles = true);
+                              bool capHoles = true, double iso = std::nan(""));
+
+// The part's G-buffer on `grid`: the mesh rasterizer, the direct CSG renderer or the volume ray
+// marcher. `conservative` adds the conservative max plane (depthHi) where the part has one
+// (meshes, volumes, CSG trees without polyhedra); false is returned where it has none.
+bool RenderPartInto(const Part& part, const gbuf::Grid& grid, gbuf::GBuffer& out,
+                    gbuf::RenderStats* stats, bool conservative);
+gbuf::GBuffer RenderPart(const Part& part, const gbuf::Grid& grid, gbuf::RenderStats* stats = nullptr);
+bool HasConservativePlane(const Part& part);
 Part MakePart(gbuf::Mesh mesh, std::string source);
 
 // How CL heights are computed from the G-buffer.
@@ -117,6 +139,8 @@ struct MillOutcome {
   // CL against exact drop-cutter on the mesh at random points: how far above, how far below.
   int oracleSamples = 0;
   double clAboveMaxMm = 0, clAboveP99Mm = 0, clBelowMaxMm = 0, clBelowP99Mm = 0;
+  bool clCertified = true;  // false: point-sampled CL (asked for, or a CSG part)
+  std::vector<std::string> warnings;
   bool VerificationFailed() const { return deviation.gougePixels > 0 || !sweep.rapidsIntoStock.empty(); }
   std::vector<std::pair<std::string, double>> timings;
   Outputs outputs;
@@ -132,6 +156,8 @@ std::string ProgramFileName(const std::string& dialect);
 gbuf::Status ValidateMillJob(const MillJob& job);
 
 gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& progress);
+
+const char* PartKindName(PartKind k);  // "mesh", "csg", "volume"
 
 // report.json of a mill run (see README for the fields scripts rely on).
 std::string MillReportJson(const MillJob& job, const MillOutcome& out);

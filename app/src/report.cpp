@@ -16,12 +16,17 @@ Json Bbox(const gbuf::Bbox3& b) {
 
 }  // namespace
 
+const char* PartKindName(PartKind k) {
+  return k == PartKind::kCsg ? "csg" : k == PartKind::kVolume ? "volume" : "mesh";
+}
+
 std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
   const gbuf::MeshStats& ms = job.part.asRead;  // the file's own figures
   Json j;
   j["gbcam_version"] = GBCAM_VERSION;
   j["part"] = {{"source", job.part.source},
                {"format", job.part.format},
+               {"kind", PartKindName(job.part.kind)},
                {"bbox", Bbox(ms.bounds)},
                {"triangles", ms.triangles},
                {"vertices", ms.vertices},
@@ -32,6 +37,11 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
                {"holes_capped", job.part.holesCapped},
                {"triangles_machined", job.part.stats.triangles},
                {"warnings", job.part.warnings}};
+  if (job.part.volume)
+    j["part"]["volume"] = {{"samples", {job.part.volume->nx, job.part.volume->ny, job.part.volume->nz}},
+                           {"spacing_mm", {job.part.volume->spacing.x(), job.part.volume->spacing.y(), job.part.volume->spacing.z()}},
+                           {"iso", job.part.volume->iso}};
+  j["warnings"] = out.warnings;
   j["grid"] = {{"x0", out.grid.x0},
                {"y0", out.grid.y0},
                {"pitch_mm", out.grid.h},
@@ -50,7 +60,7 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
                    {"stepover_requested_mm", job.stepoverMm},
                    {"stepover_used_mm", out.raster.stepoverUsedMm},
                    {"passes", out.raster.passes},
-                   {"cl_method", job.clMode == ClMode::kCertified
+                   {"cl_method", out.clCertified
                                      ? "certified: brute-force inverse offset of the conservative max plane, tool widened by the cell half diagonal"
                                      : "sampled: brute-force inverse offset of the point-sampled depth"},
                    {"cl_evaluations", out.raster.sampling.evaluations},
@@ -95,7 +105,7 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
   j["accuracy"] = {
       {"note", "verification runs on its own grid, offset from the CL samples; cl_vs_exact_drop_cutter "
                "compares the path's CL model with exact drop-cutter on the mesh at random points"},
-      {"cl_mode", job.clMode == ClMode::kCertified ? "certified" : "sampled"},
+      {"cl_mode", out.clCertified ? "certified" : "sampled"},
       {"cl_vs_exact_drop_cutter",
        {{"samples", out.oracleSamples},
         {"above_max_mm", out.clAboveMaxMm},

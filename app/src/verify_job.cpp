@@ -341,10 +341,11 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
     } else {
       auto m = LoadPart(sp.path, gbuf::Placement{});
       if (!m) return m.status();
-      const gbuf::Bbox3 bb = m->mesh.Bounds();
+      // A mesh, CSG or volume stock: its top surface.
+      const gbuf::Bbox3 bb = m->stats.bounds;
       const gbuf::Grid g = gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), job.pitchMm);
       GBUF_RETURN_IF_ERROR(g.Validate(int64_t{1} << 28));
-      stock0 = std::move(gbuf::RenderMesh(m->mesh, g).depth);
+      stock0 = std::move(RenderPart(*m, g).depth);
       floorZ = bb.min.z();
     }
   }
@@ -361,7 +362,7 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
   Raster<double> partDepth;
   if (job.part) {
     partDepth = Timed(out, pr, "part", "rendering the part on the stock's grid",
-                      [&] { return std::move(gbuf::RenderMesh(job.part->mesh, out.grid).depth); });
+                      [&] { return std::move(RenderPart(*job.part, out.grid).depth); });
     for (size_t i = 0; i < partDepth.values().size(); ++i) {
       const double zp = partDepth.values()[i], zs = stock0.values()[i];
       if (zp == gbuf::kNoHit) continue;

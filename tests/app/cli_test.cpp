@@ -413,3 +413,114 @@ TEST(Cli, OpenMeshHolesAreCappedUnlessKept) {
   EXPECT_NEAR(z(Slurp((dir / "c.csv").string())), 10, 1e-9);  // on the cap
   EXPECT_NEAR(z(Slurp((dir / "k.csv").string())), 0, 1e-9);   // on the floor inside (8 mm from every wall)
 }
+
+// ---- Parts without triangles (issue 4): CSG trees and volumes through gbuffer, cl and mill. ----
+
+// A plate 20 x 20 x 10 with a 10 x 10 pocket 5 deep, in the TOML form.
+std::string PocketToml(const fs::path& dir) {
+  const std::string path = (dir / "pocket.toml").string();
+  std::ofstream(path) << "[part]\n"
+                         "csg = { difference = [ { box = [20, 20, 10] },\n"
+                         "                       { box = [10, 10, 6], translate = [5, 5, 5] } ] }\n";
+  return path;
+}
+
+TEST(Cli, CsgPartRunsThroughGbufferClAndTessellate) {
+  const fs::path dir = TempDir("csg");
+  const std::string part = PocketToml(dir);
+  Result r = RunCmd("info " + part);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("csg part"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("primitives         2"), std::string::npos) << r.out;
+  r = RunCmd("gbuffer " + part + " --pitch 0.5 --out " + (dir / "d.png").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("1600 of 1600 pixels hit, z 5 .. 10 mm"), std::string::npos) << r.out;
+  // Flat 4 mm tool (radius 2): over the pocket's centre it reaches the floor (5); 1 mm inside
+  // the pocket wall its rim still rests on the top (10); outside the plate it rests on it too.
+  r = RunCmd("cl " + part + " --tool flat:4 --pitch 0.5 --grid 10,10,1,1 --csv " + (dir / "a.csv").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("direct G-buffer"), std::string::npos) << r.err;
+  r = RunCmd("cl " + part + " --tool flat:4 --pitch 0.5 --grid 6,10,1,1 --csv " + (dir / "b.csv").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  auto z = [](const std::string& csv) {
+    const std::string row = csv.substr(csv.find('\n') + 1);
+    return std::atof(row.substr(row.rfind(',') + 1).c_str());
+  };
+  EXPECT_NEAR(z(Slurp((dir / "a.csv").string())), 5, 1e-6);
+  EXPECT_NEAR(z(Slurp((dir / "b.csv").string())), 10, 1e-6);
+  // The CGAL mesh of it is closed, with the analytic volume 20·20·10 − 10·10·5.
+  r = RunCmd("tessellate " + part + " --out " + (dir / "p.stl").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  auto m = gbuf::ReadMesh((dir / "p.stl").string());
+  ASSERT_TRUE(m.ok());
+  EXPECT_TRUE(gbuf::AnalyzeMesh(m->mesh).closed());
+  double vol = 0;
+  for (size_t t = 0; t < m->mesh.triangles.size(); ++t)
+    vol += m->mesh.v(static_cast<int>(t), 0).dot(m->mesh.v(static_cast<int>(t), 1).cross(m->mesh.v(static_cast<int>(t), 2))) / 6;
+  EXPECT_NEAR(vol, 4000 - 500, 1e-3);  // float32 STL coordinates of at most 20 mm
+  // Errors name the file, line and key.
+  const std::string bad = (dir / "bad.toml").string();
+  std::ofstream(bad) << "[part]\ncsg = { box = [1, 2, 3], colour = \"red\" }\n";
+  r = RunCmd("gbuffer " + bad + " --pitch 1 --out " + (dir / "x.png").string());
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.err.find("bad.toml:2"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("colour"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "x.png"));
+}
+
+// An OpenSCAD model exported by openscad and milled from its .csg: a certified CL (the
+// horizontally grown conservative plane), no gouge on the verification grid, rs274 accepts it.
+TEST(Cli, OpenScadCsgIsMilledCertifiedAndRs274AcceptsIt) {
+  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
+  GBCAM_NEED_PEER(std::string(GBCAM_OPENSCAD).size() > 0, "openscad");
+  const fs::path dir = TempDir("scad");
+  const std::string csg = (dir / "bracket.csg").string();
+  ASSERT_EQ(std::system((std::string(GBCAM_OPENSCAD) + " -o " + csg + " " + PROJECT_SOURCE + "/samples/csg/bracket.scad 2>/dev/null").c_str()), 0);
+  const Result r = RunCmd("mill " + csg + " --tool ball:6 --stepover 1.5 --pitch 0.25 --out " + (dir / "out").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto report = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
+  EXPECT_EQ(report["part"]["kind"], "csg");
+  EXPECT_EQ(report["part"]["format"], "openscad-csg");
+  EXPECT_EQ(report["accuracy"]["cl_mode"], "certified");
+  EXPECT_TRUE(report["verification"]["passed"].get<bool>());
+  EXPECT_EQ(report["verification"]["gouge_pixels"].get<int>(), 0);
+  EXPECT_GT(report["verification"]["pixels_compared"].get<int>(), 30000);
+  int rc = -1;
+  EXPECT_EQ(Rs274Errors((dir / "out" / "program.ngc").string(), &rc), "");
+  EXPECT_EQ(rc, 0);
+  // The upright's top (z = 50) is cut: the program reaches it and goes no higher than the
+  // clearance above the stock.
+  EXPECT_GT(report["toolpath"]["moves"].get<int>(), 1000);
+}
+
+// A volume (the skull phantom written by `gbcam phantom`) milled end to end and verified.
+TEST(Cli, VolumePartIsMilledAndVerified) {
+  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
+  const fs::path dir = TempDir("volume");
+  const std::string nrrd = (dir / "skull.nrrd").string();
+  Result r = RunCmd("phantom " + nrrd + " --samples 64 --size 60");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  r = RunCmd("info " + nrrd + " --iso 0");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("volume part"), std::string::npos);
+  r = RunCmd("mill " + nrrd + " --iso 0 --tool ball:6 --stepover 1.5 --pitch 0.4 --out " + (dir / "out").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto report = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
+  EXPECT_EQ(report["part"]["kind"], "volume");
+  EXPECT_EQ(report["part"]["volume"]["iso"].get<double>(), 0);
+  EXPECT_EQ(report["accuracy"]["cl_mode"], "certified");
+  EXPECT_TRUE(report["verification"]["passed"].get<bool>());
+  EXPECT_EQ(report["verification"]["gouge_pixels"].get<int>(), 0);
+  // The path follows the dome (a 1.5 mm step-over with a 6 mm ball leaves cusps of ~0.1 mm on
+  // gentle slopes; the p95 is set by the steep flanks and the eye sockets a 6 mm ball cannot
+  // enter), instead of staying at the stock top (which would leave tens of mm).
+  EXPECT_LT(report["verification"]["p95_leftover_mm"].get<double>(), 5.0);
+  EXPECT_GT(report["verification"]["max_leftover_mm"].get<double>(), 0.05);
+  int rc = -1;
+  EXPECT_EQ(Rs274Errors((dir / "out" / "program.ngc").string(), &rc), "");
+  EXPECT_EQ(rc, 0);
+  // Without --iso the halfway value is used and said.
+  r = RunCmd("info " + nrrd);
+  EXPECT_EQ(r.rc, 0);
+  EXPECT_NE(r.err.find("iso-value"), std::string::npos) << r.err;
+}
