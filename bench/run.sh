@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
@@ -14,6 +14,10 @@ cmd3="$build/bench/exact_offset_bench"
 out3=$($cmd3 2>&1) || { echo "$out3"; exit 1; }
 out3=$(echo "$out3" | grep -v "Library was built as DEBUG")
 echo "$out3"
+cmd4="$build/bench/csg_bench"
+out4=$($cmd4 2>&1) || { echo "$out4"; exit 1; }
+out4=$(echo "$out4" | grep -v "Library was built as DEBUG")
+echo "$out4"
 cmd2="$build/bench/sweep_bench"
 out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
 out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
@@ -26,7 +30,7 @@ echo "$out2"
   echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
   echo "- machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/{print $2}') GiB"
   echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\` and \`sweep_bench\`)"
+  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\`, \`csg_bench\` and \`sweep_bench\`)"
   echo
   echo "## Inverse offset (issue 2 baseline): brute force over the point-sampled depth buffer"
   echo
@@ -103,4 +107,27 @@ echo "$out2"
   echo "at each pitch, and oracle_px/s against px/s for the per-point ratio. Against the radius in"
   echo "pixels brute force grows with its square and the fast method does not grow (it depends on the"
   echo "primitives within reach of the window, not on the footprint)."
+  echo
+  echo "## Parts from CSG (issue 4): the direct G-buffer against the CGAL path and OpenSCAD's STL export"
+  echo
+  echo "The three OpenSCAD models of \`samples/csg/\` (bracket, flange, housing: MODEL 0, 1, 2), exported"
+  echo "to \`.csg\` by Debian's openscad 2021.01, at pitches 200 and 100 µm over the part's XY box."
+  echo "\`BM_Direct\`: \`RenderCsg\`, the depth straight from the exact primitives. \`BM_Cgal\`:"
+  echo "\`CsgToMesh\` (CGAL corefinement, exact constructions, OpenSCAD's fragment counts) then the mesh"
+  echo "rasterizer. \`BM_OpenScadStl\`: \`openscad --export-format binstl\` as a process (CGAL Nef"
+  echo "polyhedra), then read and rasterized. err_* is |depth − direct depth| over the pixels either hits"
+  echo "(mm; that is the tessellation itself, largest at silhouettes of curved walls where a polygon's"
+  echo "edge and the circle part); out_of_bound_px counts pixels where the mesh depth leaves the band"
+  echo "between the direct depth of the solid offset by −δ and +δ (δ = CsgTessellationBound + 1e-4 mm):"
+  echo "0 means the mesh is exactly what its \`\$fn\` allows. For BM_Direct, err_* is against a render"
+  echo "with a 1e-12 regularization tolerance (what the default 1e-9·size tolerance moves)."
+  echo
+  echo '```'
+  echo "$out4"
+  echo '```'
+  echo
+  echo "Reading it: the direct G-buffer needs no boundary evaluation, so its time is the pixels times"
+  echo "the primitives the bounds let through, and it is the exact solid (its err is the regularization,"
+  echo "below 1e-7 mm); the mesh paths pay a boolean evaluation first (OpenSCAD's Nef polyhedra take"
+  echo "seconds) and then differ from the exact solid by their tessellation, within the bound."
 } > bench/RESULTS.md
