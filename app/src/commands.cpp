@@ -570,8 +570,9 @@ int RunVerify(const VerifyArgs& a) {
 int RunInfo(const PartArgs& a) {
   if (auto e = CheckPlacement(a); !e.ok()) return Fail(e);
   {
-    const std::string ext = std::filesystem::path(a.path).extension().string();
-    if (ext == ".csg" || ext == ".toml" || ext == ".nrrd" || ext == ".nhdr" || ext == ".CSG" || ext == ".NRRD") {
+    std::string ext = std::filesystem::path(a.path).extension().string();
+    for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    if (ext == ".csg" || ext == ".toml" || ext == ".nrrd" || ext == ".nhdr") {
       auto p = Load(a);
       if (!p) return Fail(p.status());
       const gbuf::Bbox3& b = p->stats.bounds;

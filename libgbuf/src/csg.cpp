@@ -124,7 +124,9 @@ Shape2C Compile2(const Shape2& s) {
   }
   c.Ainv = s.A.inverse();
   c.b = s.b;
-  c.gscale = 1.0 / std::sqrt(std::max(std::fabs(s.A.determinant()), 1e-300));
+  // Growth in the frame: a local growth of g/σmin grows by at least g in the parent frame (and
+  // a local shrink of that much shrinks by at least g), whatever the frame's anisotropy.
+  c.gscale = 1.0 / std::max(Eigen::JacobiSVD<Eigen::Matrix2d>(s.A).singularValues().minCoeff(), 1e-300);
   for (const Shape2& k : s.children) c.children.push_back(Compile2(k));
   return c;
 }
@@ -151,16 +153,16 @@ bool Inside2(const Shape2C& s, const Vector2d& pw, double g) {
     }
     case Shape2::Kind::kUnion:
       for (const auto& k : s.children)
-        if (Inside2(k, p, g)) return true;
+        if (Inside2(k, p, gl)) return true;
       return false;
     case Shape2::Kind::kIntersection:
       for (const auto& k : s.children)
-        if (!Inside2(k, p, g)) return false;
+        if (!Inside2(k, p, gl)) return false;
       return !s.children.empty();
     case Shape2::Kind::kDifference:
-      if (s.children.empty() || !Inside2(s.children[0], p, g)) return false;
+      if (s.children.empty() || !Inside2(s.children[0], p, gl)) return false;
       for (size_t i = 1; i < s.children.size(); ++i)
-        if (Inside2(s.children[i], p, -g)) return false;
+        if (Inside2(s.children[i], p, -gl)) return false;
       return true;
   }
   return false;
@@ -287,6 +289,8 @@ struct Prim {
   // the horizontal one, and a 3-D shrink lies inside the horizontal one).
   double hg = 0;
   bool upright = false;
+  double boxGrow[3] = {0, 0, 0};  // horizontal growth of a permuted box, per local axis
+  bool offsetGrowth = false;      // g holds an offset, not only the regularization
   // Shape data.
   Vector3d lo = Vector3d::Zero(), hi = Vector3d::Zero();  // box
   double r = 0, r1 = 0, r2 = 0, z0 = 0, z1 = 0;
@@ -410,6 +414,7 @@ struct Compiled {
   double eps = 0;
   double offset = 0;
   double hoffset = 0;
+  double maxAniso = 1;  // largest σmax/σmin of a primitive's transform: eps moves a face ≤ eps·this
 };
 
 // A cylinder of $fn 3..8 as OpenSCAD's polygonal prism (a linear_extrude of the n-gon, which
@@ -461,22 +466,47 @@ Node CompileNode(const CsgNode& n, const Affine3& parent, int sign, double eps, 
     p.kind = n.kind;
     p.toLocal = T.Inverse();
     p.nrm = p.toLocal.A.transpose();
-    const double detScale = std::cbrt(std::max(std::fabs(T.A.determinant()), 1e-300));
+    // World lengths to local ones by the smallest singular value: a local growth of w/σmin
+    // grows the solid by at least w in every direction (and a shrink shrinks it by at least w).
+    const double smin = std::max(Eigen::JacobiSVD<Eigen::Matrix3d>(T.A).singularValues().minCoeff(), 1e-300);
     // Every operand, positive or subtracted, is grown: coincident faces then overlap instead of
     // leaving a skin, a crack or (for adjacent cutters) a wall eps thin.
-    p.g = (eps + sign * c.offset) / detScale;
+    p.g = (eps + sign * c.offset) / smin;
+    {
+      const Eigen::Vector3d sv = Eigen::JacobiSVD<Eigen::Matrix3d>(T.A).singularValues();
+      c.maxAniso = std::max(c.maxAniso, sv.maxCoeff() / smin);
+    }
+    // Candidates for the grown boundary only where the growth is more than the regularization.
+    p.offsetGrowth = c.offset != 0 || c.hoffset != 0;
     {
       const Eigen::Matrix3d& A = T.A;
       const double sxy = std::sqrt(std::fabs(A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0)));
       const double tol = 1e-12 * (1 + A.cwiseAbs().maxCoeff());
+      // Local Z along world Z, and a similarity (a rotation, or a reflection) in XY.
+      const bool rot = std::fabs(A(0, 0) - A(1, 1)) <= tol * (1 + sxy) && std::fabs(A(0, 1) + A(1, 0)) <= tol * (1 + sxy);
+      const bool refl = std::fabs(A(0, 0) + A(1, 1)) <= tol * (1 + sxy) && std::fabs(A(0, 1) - A(1, 0)) <= tol * (1 + sxy);
       p.upright = std::fabs(A(0, 2)) <= tol && std::fabs(A(1, 2)) <= tol && std::fabs(A(2, 0)) <= tol &&
-                  std::fabs(A(2, 1)) <= tol && std::fabs(A(0, 0) - A(1, 1)) <= tol * (1 + sxy) &&
-                  std::fabs(A(0, 1) + A(1, 0)) <= tol * (1 + sxy) && sxy > 0 &&
-                  n.kind != CsgNode::Kind::kPolyhedron;
+                  std::fabs(A(2, 1)) <= tol && (rot || refl) && sxy > 0 && n.kind != CsgNode::Kind::kPolyhedron;
       const double hw = sign * c.hoffset;
+      // A box under a scaled signed permutation (a part placed Y-up, a mirrored box): grow the
+      // local axes that map to world X and Y by their own scale, not the one that maps to Z.
+      bool perm = n.kind == CsgNode::Kind::kBox && !p.upright;
+      int zAxis = -1;
+      for (int k = 0; k < 3 && perm; ++k) {
+        int nz = 0, row = -1;
+        for (int r = 0; r < 3; ++r)
+          if (std::fabs(A(r, k)) > tol) ++nz, row = r;
+        if (nz != 1) perm = false;
+        else if (row == 2) zAxis = k;
+      }
       if (hw != 0) {
-        if (p.upright) p.hg = hw / sxy;
-        else p.g += hw / detScale;
+        if (p.upright) {
+          p.hg = hw / sxy;
+        } else if (perm && zAxis >= 0) {
+          for (int k = 0; k < 3; ++k) p.boxGrow[k] = k == zAxis ? 0 : hw / A.col(k).norm();
+        } else {
+          p.g += hw / smin;
+        }
       }
     }
     switch (n.kind) {
@@ -610,7 +640,7 @@ void ProfileZs(const Shape2C& s, const Eigen::Matrix2d& A, const Vector2d& b, st
     for (const auto& L : s.loops)
       for (const auto& q : L) zs.push_back((A2 * q + b2).y());
   } else if (s.kind == Shape2::Kind::kCircle) {
-    const double r = s.r * std::sqrt(std::fabs(A2.determinant()));
+    const double r = s.r * A2.row(1).norm();  // the z extent of the (elliptic) circle
     zs.push_back(b2.y() - r);
     zs.push_back(b2.y() + r);
     zs.push_back(b2.y());
@@ -728,7 +758,7 @@ void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
     case CsgNode::Kind::kBox: {
       double t0 = -kInf, t1 = kInf;
       for (int k = 0; k < 3; ++k) {
-        const double lo = p.lo[k] - g, hi = p.hi[k] + g;
+        const double lo = p.lo[k] - g - p.boxGrow[k], hi = p.hi[k] + g + p.boxGrow[k];
         if (d[k] == 0) {
           if (o[k] < lo || o[k] > hi) return;
           continue;
@@ -796,7 +826,7 @@ void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
         t.push_back((z1 - o.z()) / d.z());
       }
       const Vector2d o2(o.x(), o.y()), d2(d.x(), d.y());
-      if (d2.squaredNorm() > 0) Crossings2(p.shape, o2, d2, g, t);
+      if (d2.squaredNorm() > 0) Crossings2(p.shape, o2, d2, p.offsetGrowth ? g : 0, t);
       if (t.empty()) return;
       FromCrossings(t, [&](double z) {
         const Vector3d q = o + z * d;
@@ -808,22 +838,33 @@ void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
       const double b2 = d.x() * d.x() + d.y() * d.y();
       if (b2 == 0) {
         // The line is parallel to the axis: a line of the (ρ, z) half plane.
-        Crossings2(p.shape, Vector2d(std::hypot(o.x(), o.y()), o.z()), Vector2d(0, d.z()), g, t);
+        Crossings2(p.shape, Vector2d(std::hypot(o.x(), o.y()), o.z()), Vector2d(0, d.z()), p.offsetGrowth ? g : 0, t);
       } else {
         // ρ(z)² = q(z), quadratic; a crossing of ρ with a polygon edge n·(ρ, z) = c solves
         // nρ² q = (c − n_z z)²; circles (ρ − cx)² + (z − cz)² = r² give a quartic.
         const double q2 = b2, q1 = 2 * (o.x() * d.x() + o.y() * d.y()), q0 = o.x() * o.x() + o.y() * o.y();
         // Leaves with their frame composed (ρ-z plane ← leaf).
-        // A circle (ρ − cx)² + (z − cz)² = r² of the (ρ, z) plane: W(z) = q + cx² + (z − cz)² − r²
-        // = 2 cx ρ, so W² = 4 cx² q, a quartic.
-        auto circle = [&](const Vector2d& cc, double r) {
-          if (!(r > 0)) return;
-          const double zc0 = o.z() - cc.y(), zc1 = d.z();
-          const double w2 = q2 + zc1 * zc1, w1 = q1 + 2 * zc0 * zc1, w0 = q0 + cc.x() * cc.x() + zc0 * zc0 - r * r;
-          const double k4 = 4 * cc.x() * cc.x();
-          const double c[5] = {w0 * w0 - k4 * q0, 2 * w0 * w1 - k4 * q1, w1 * w1 + 2 * w0 * w2 - k4 * q2,
-                               2 * w1 * w2, w2 * w2};
+        // An ellipse (p − c)ᵀ M (p − c) = 1 of the (ρ, z) plane (a circle: M = I/r²). With
+        // u = ρ − cx, v = z − cz: m00 ρ² + ρ L + P0 = 0, L = 2(m01 v − m00 cx), P0 = m00 cx² −
+        // 2 m01 cx v + m11 v² − 1. With ρ² = q: ρ L = −(m00 q + P0), squared: q L² = (m00 q + P0)²,
+        // a quartic in the ray parameter.
+        auto ellipse = [&](const Vector2d& cc, const Eigen::Matrix2d& M) {
+          const double m00 = M(0, 0), m01 = M(0, 1), m11 = M(1, 1), cx = cc.x();
+          const double v0 = o.z() - cc.y(), v1 = d.z();  // v = v0 + v1 t
+          const double l0 = 2 * (m01 * v0 - m00 * cx), l1 = 2 * m01 * v1;
+          // P(t) = m00 q + m00 cx² − 2 m01 cx v + m11 v² − 1.
+          const double p2 = m00 * q2 + m11 * v1 * v1;
+          const double p1 = m00 * q1 - 2 * m01 * cx * v1 + 2 * m11 * v0 * v1;
+          const double p0 = m00 * q0 + m00 * cx * cx - 2 * m01 * cx * v0 + m11 * v0 * v0 - 1;
+          // q L² with L² = l1² t² + 2 l0 l1 t + l0².
+          const double L2 = l1 * l1, L1 = 2 * l0 * l1, L0 = l0 * l0;
+          const double c[5] = {p0 * p0 - q0 * L0, 2 * p0 * p1 - (q0 * L1 + q1 * L0),
+                               p1 * p1 + 2 * p0 * p2 - (q0 * L2 + q1 * L1 + q2 * L0),
+                               2 * p1 * p2 - (q1 * L2 + q2 * L1), p2 * p2 - q2 * L2};
           QuarticRoots(c, t);
+        };
+        auto circle = [&](const Vector2d& cc, double r) {
+          if (r > 0) ellipse(cc, Eigen::Matrix2d::Identity() / (r * r));
         };
         // The line n·(ρ, z) = cc of a polygon edge: nρ² q = (cc − n_z z)², a quadratic.
         auto line = [&](const Vector2d& n, double cc) {
@@ -847,16 +888,18 @@ void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
                     if (len == 0) continue;
                     const Vector2d n = Vector2d(e.y(), -e.x()) / len;
                     line(n, n.dot(P0));
-                    if (g != 0) {
+                    if (p.offsetGrowth) {
                       line(n, n.dot(P0) + g);
                       line(n, n.dot(P0) - g);
                       circle(P0, std::fabs(g));
                     }
                   }
               } else if (s.kind == Shape2::Kind::kCircle) {
-                const double r = s.r * std::sqrt(std::fabs(A2.determinant()));
-                circle(b2v, r);
-                if (g != 0) {
+                // The leaf's circle mapped by A2: an ellipse with M = (A2 A2ᵀ)⁻¹ / r².
+                const Eigen::Matrix2d M = (A2 * A2.transpose()).inverse() / (s.r * s.r);
+                ellipse(b2v, M);
+                const double r = s.r * Eigen::JacobiSVD<Eigen::Matrix2d>(A2).singularValues().maxCoeff();
+                if (p.offsetGrowth) {
                   circle(b2v, r + std::fabs(g));
                   circle(b2v, r - std::fabs(g));
                 }
@@ -1117,8 +1160,10 @@ std::vector<std::pair<double, double>> CsgIntervalsAt(const CsgTree& tree, doubl
 
 namespace {
 
-double Gap(double r, double fn, double fa, double fs) {
-  if (!(r > 0) || Polygonal(fn)) return 0;  // exact polygons
+// `polygonOk`: a $fn of 3..8 is rendered as that polygon (circles, cylinders), so no gap; the
+// other primitives (spheres, tori, a revolution) stay exact in the direct path whatever $fn.
+double Gap(double r, double fn, double fa, double fs, bool polygonOk = false) {
+  if (!(r > 0) || (polygonOk && Polygonal(fn))) return 0;
   const int n = CircleFragments(r, fn, fa, fs);
   return r * (1 / std::cos(M_PI / n) - 1);
 }
@@ -1129,8 +1174,8 @@ double ShapeGap(const Shape2& s, const Eigen::Matrix2d& A, const Vector2d& b, do
   const Vector2d b2 = A * s.b + b;
   double d = 0;
   if (s.kind == Shape2::Kind::kCircle) {
-    const double r = s.r * std::sqrt(std::fabs(A2.determinant()));
-    d = Gap(r, s.fn, s.fa, s.fs);
+    const double r = s.r * Eigen::JacobiSVD<Eigen::Matrix2d>(A2).singularValues().maxCoeff();
+    d = Gap(r, s.fn, s.fa, s.fs, true);
     xmax = std::max(xmax, b2.x() + r);
   }
   for (const auto& L : s.loops)
@@ -1140,10 +1185,10 @@ double ShapeGap(const Shape2& s, const Eigen::Matrix2d& A, const Vector2d& b, do
 }
 
 double NodeGap(const CsgNode& n, double scale) {
-  const double sc = scale * std::cbrt(std::fabs(n.transform.A.determinant()));
+  const double sc = scale * Eigen::JacobiSVD<Eigen::Matrix3d>(n.transform.A).singularValues().maxCoeff();
   double d = 0, xmax = 0;
   switch (n.kind) {
-    case CsgNode::Kind::kCylinder: d = sc * Gap(std::max(n.r1, n.r2), n.fn, n.fa, n.fs); break;
+    case CsgNode::Kind::kCylinder: d = sc * Gap(std::max(n.r1, n.r2), n.fn, n.fa, n.fs, true); break;
     case CsgNode::Kind::kSphere: d = sc * 2 * Gap(n.r, n.fn, n.fa, n.fs); break;
     case CsgNode::Kind::kTorus: d = sc * (Gap(n.r2, n.fn, n.fa, n.fs) + Gap(n.r1 + n.r2, n.fn, n.fa, n.fs)); break;
     case CsgNode::Kind::kLinearExtrude:
@@ -1163,9 +1208,17 @@ double NodeGap(const CsgNode& n, double scale) {
 
 double CsgTessellationBound(const CsgTree& tree) { return NodeGap(tree.root, 1); }
 
+namespace {
+GBuffer RenderCompiled(const Compiled& c, const Grid& grid, int32_t objectId, CsgRenderStats* stats);
+}  // namespace
+
 GBuffer RenderCsg(const CsgTree& tree, const Grid& grid, int32_t objectId, CsgRenderStats* stats) {
+  return RenderCompiled(Compile(tree), grid, objectId, stats);
+}
+
+namespace {
+GBuffer RenderCompiled(const Compiled& c, const Grid& grid, int32_t objectId, CsgRenderStats* stats) {
   GBuffer buf = GBuffer::Empty(grid);
-  const Compiled c = Compile(tree);
   std::atomic<int64_t> hits{0}, tests{0};
   tbb::parallel_for(0, grid.ny, [&](int j) {
     Scratch s;
@@ -1198,7 +1251,6 @@ GBuffer RenderCsg(const CsgTree& tree, const Grid& grid, int32_t objectId, CsgRe
   return buf;
 }
 
-namespace {
 bool HasPolyhedron(const CsgNode& n) {
   if (n.kind == CsgNode::Kind::kPolyhedron) return true;
   if (n.kind == CsgNode::Kind::kCylinder && Polygonal(n.fn) && n.r1 != n.r2) return true;
@@ -1214,14 +1266,32 @@ bool RenderCsgConservativeMaxInto(const CsgTree& tree, GBuffer& buf) {
   if (HasPolyhedron(tree.root)) return false;
   CsgTree t = tree;
   t.hoffset = buf.grid.h * std::sqrt(0.5) * (1 + 1e-12) + kConservativeSlackMm;
-  Raster<double> hi = std::move(RenderCsg(t, buf.grid).depth);
+  const Compiled c = Compile(t);
+  // The regularization grows subtracted operands by eps (a pocket floor sits up to eps·anisotropy
+  // low) and drops slivers under kThin·eps: both are given back as slack.
+  const double slack = kConservativeSlackMm + (kThin + 2) * c.eps * c.maxAniso;
+  Raster<double> hi = std::move(RenderCompiled(c, buf.grid, 0, nullptr).depth);
   for (double& z : hi.values())
-    if (z != kNoHit) z += kConservativeSlackMm;
+    if (z != kNoHit) z += slack;
   buf.depthHi = std::move(hi);
   return true;
 }
 
 Status ValidateCsg(const CsgTree& tree) {
+  // 2-D shapes: finite, non-singular frames, positive circle radii.
+  std::function<Status(const Shape2&, const SourceLoc&)> check2 = [&](const Shape2& s, const SourceLoc& loc) -> Status {
+    if (!s.A.allFinite() || !s.b.allFinite() || !std::isfinite(s.r))
+      return Status(ErrorCode::kNonFinite, "2-D shape has a NaN or infinite value", loc);
+    if (!(std::fabs(s.A.determinant()) > 1e-300))
+      return Status(ErrorCode::kInvalidArgument, "2-D shape has a singular transform (a zero scale)", loc);
+    if (s.kind == Shape2::Kind::kCircle && !(s.r > 0))
+      return Status(ErrorCode::kInvalidArgument, "circle radius must be positive, got " + std::to_string(s.r), loc);
+    for (const auto& L : s.loops)
+      for (const auto& q : L)
+        if (!q.allFinite()) return Status(ErrorCode::kNonFinite, "polygon point is NaN or infinite", loc);
+    for (const auto& k : s.children) GBUF_RETURN_IF_ERROR(check2(k, loc));
+    return Status::Ok();
+  };
   std::function<Status(const CsgNode&)> check = [&](const CsgNode& n) -> Status {
     auto bad = [&](const std::string& what) {
       return Status(ErrorCode::kInvalidArgument, what, n.loc);
@@ -1248,8 +1318,10 @@ Status ValidateCsg(const CsgTree& tree) {
         break;
       case CsgNode::Kind::kLinearExtrude:
         if (!(n.h > 0)) return bad("linear_extrude height must be positive, got " + std::to_string(n.h));
+        GBUF_RETURN_IF_ERROR(check2(n.shape, n.loc));
         break;
       case CsgNode::Kind::kRotateExtrude: {
+        GBUF_RETURN_IF_ERROR(check2(n.shape, n.loc));
         double x0 = kInf, y0 = kInf, x1 = -kInf, y1 = -kInf;
         Bounds2(n.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), x0, y0, x1, y1);
         if (x0 < -1e-9 * (1 + std::fabs(x1)))

@@ -537,6 +537,13 @@ Expected<Layout> CheckHeader(const NrrdHeader& h, const std::string& path) {
 // Inflates a gzip (or zlib) stream into exactly `expected` bytes.
 Status Inflate(std::string_view in, size_t expected, std::string& out, const SourceLoc& loc,
                const std::string& what) {
+  // Deflate expands at most ~1032:1: a header asking for more than that from this stream cannot
+  // be satisfied, and allocating it first would let a few bytes claim gigabytes.
+  if (expected / 1032 > in.size() + 1024)
+    return Status(ErrorCode::kTruncated,
+                  what + ": the header's sizes need " + std::to_string(expected) + " bytes, more than " +
+                      std::to_string(in.size()) + " gzip bytes can hold",
+                  loc);
   z_stream zs{};
   if (inflateInit2(&zs, 15 + 32) != Z_OK)  // 15: 32 KiB window; +32: gzip or zlib header
     return Status(ErrorCode::kFileRead, "zlib cannot start", loc);

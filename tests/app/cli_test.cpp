@@ -471,7 +471,6 @@ TEST(Cli, CsgPartRunsThroughGbufferClAndTessellate) {
 // An OpenSCAD model exported by openscad and milled from its .csg: a certified CL (the
 // horizontally grown conservative plane), no gouge on the verification grid, rs274 accepts it.
 TEST(Cli, OpenScadCsgIsMilledCertifiedAndRs274AcceptsIt) {
-  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
   GBCAM_NEED_PEER(std::string(GBCAM_OPENSCAD).size() > 0, "openscad");
   const fs::path dir = TempDir("scad");
   const std::string csg = (dir / "bracket.csg").string();
@@ -485,6 +484,7 @@ TEST(Cli, OpenScadCsgIsMilledCertifiedAndRs274AcceptsIt) {
   EXPECT_TRUE(report["verification"]["passed"].get<bool>());
   EXPECT_EQ(report["verification"]["gouge_pixels"].get<int>(), 0);
   EXPECT_GT(report["verification"]["pixels_compared"].get<int>(), 30000);
+  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
   int rc = -1;
   EXPECT_EQ(Rs274Errors((dir / "out" / "program.ngc").string(), &rc), "");
   EXPECT_EQ(rc, 0);
@@ -495,7 +495,6 @@ TEST(Cli, OpenScadCsgIsMilledCertifiedAndRs274AcceptsIt) {
 
 // A volume (the skull phantom written by `gbcam phantom`) milled end to end and verified.
 TEST(Cli, VolumePartIsMilledAndVerified) {
-  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
   const fs::path dir = TempDir("volume");
   const std::string nrrd = (dir / "skull.nrrd").string();
   Result r = RunCmd("phantom " + nrrd + " --samples 64 --size 60");
@@ -516,11 +515,12 @@ TEST(Cli, VolumePartIsMilledAndVerified) {
   // enter), instead of staying at the stock top (which would leave tens of mm).
   EXPECT_LT(report["verification"]["p95_leftover_mm"].get<double>(), 5.0);
   EXPECT_GT(report["verification"]["max_leftover_mm"].get<double>(), 0.05);
-  int rc = -1;
-  EXPECT_EQ(Rs274Errors((dir / "out" / "program.ngc").string(), &rc), "");
-  EXPECT_EQ(rc, 0);
   // Without --iso the halfway value is used and said.
   r = RunCmd("info " + nrrd);
   EXPECT_EQ(r.rc, 0);
   EXPECT_NE(r.err.find("iso-value"), std::string::npos) << r.err;
+  GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
+  int rc = -1;
+  EXPECT_EQ(Rs274Errors((dir / "out" / "program.ngc").string(), &rc), "");
+  EXPECT_EQ(rc, 0);
 }

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <random>
+#include <tuple>
 
 namespace gbuf {
 namespace {
@@ -131,6 +132,17 @@ TEST(Csg, Extrusions) {
       const double w = 10 + std::sqrt(4 - y * y);
       EXPECT_NEAR(Top(rt, x, y), std::sqrt(w * w - x * x), 1e-6) << x << " " << y;
     }
+  // An elliptic profile (circle r 3 scaled [1, 2], at ρ = 10) revolved, lying down (local Z →
+  // world −Y): along the world line (x, 0) the local point is (x, Z, 0), so ρ = √(x² + Z²) must
+  // lie in [7, 13]: the top is √(13² − x²) (13 at x = 0, 8.307 at x = 10).
+  CsgNode re;
+  re.kind = CsgNode::Kind::kRotateExtrude;
+  re.shape.kind = Shape2::Kind::kCircle;
+  re.shape.r = 3;
+  re.shape.A << 1, 0, 0, 2;
+  re.shape.b = Vector2d(10, 0);
+  const CsgTree ret = Tree(Moved(re, Affine3::RotateDeg(90, 0, 0)));
+  for (double x : {0.0, 5.0, 10.0}) EXPECT_NEAR(Top(ret, x, 0), std::sqrt(169 - x * x), 1e-6) << x;
   // 2-D booleans: a square with a round hole, extruded.
   CsgNode plate;
   plate.kind = CsgNode::Kind::kLinearExtrude;
@@ -370,7 +382,15 @@ TEST(Csg, ConservativeMaxPlaneBoundsEveryCell) {
       case 4: {
         n.kind = CsgNode::Kind::kLinearExtrude;
         n.h = 2 + 4 * U(rng);
-        n.shape.loops = {{{0, 0}, {4, 0}, {4, 1.5}, {1.5, 1.5}, {1.5, 4}, {0, 4}}};  // an L
+        // An L united with a scaled square, in a scaled 2-D frame.
+        Shape2 L, sq;
+        L.loops = {{{0, 0}, {4, 0}, {4, 1.5}, {1.5, 1.5}, {1.5, 4}, {0, 4}}};
+        sq.loops = {{{0, 0}, {2, 0}, {2, 2}, {0, 2}}};
+        sq.A << 1.5, 0, 0, 0.5;
+        sq.b = Vector2d(-2, 1);
+        n.shape.kind = Shape2::Kind::kUnion;
+        n.shape.children = {L, sq};
+        n.shape.A << 0.7, 0, 0, 1.3;
         break;
       }
       default: {
@@ -380,7 +400,9 @@ TEST(Csg, ConservativeMaxPlaneBoundsEveryCell) {
       }
     }
     const Affine3 r = tilt ? Affine3::RotateDeg(360 * U(rng), 360 * U(rng), 360 * U(rng)) : Affine3::RotateDeg(0, 0, 360 * U(rng));
-    return Moved(n, Affine3::Translate(6 * U(rng) - 3, 6 * U(rng) - 3, 4 * U(rng) - 2) * r);
+    // Non-uniform scales and mirrors on some of them (an elliptic boss, a mirrored part).
+    const double sx = U(rng) < 0.3 ? 0.4 + 2 * U(rng) : 1, sy = U(rng) < 0.2 ? -1 : 1;
+    return Moved(n, Affine3::Translate(6 * U(rng) - 3, 6 * U(rng) - 3, 4 * U(rng) - 2) * r * Affine3::Scale(sx, sy, 1));
   };
   int64_t cells = 0;
   for (int trial = 0; trial < 24; ++trial) {
@@ -409,9 +431,29 @@ TEST(Csg, ConservativeMaxPlaneBoundsEveryCell) {
   const Grid g{0, 0, 0.5, 40, 40};
   GBuffer b = RenderCsg(pocket, g);
   ASSERT_TRUE(RenderCsgConservativeMaxInto(pocket, b));
-  EXPECT_NEAR(b.depthHi.at(4, 4), 10, 1e-6);     // the top
-  EXPECT_NEAR(b.depthHi.at(20, 20), 6, 1e-6);    // the pocket floor
-  EXPECT_NEAR(b.depthHi.at(14, 20), 10, 1e-6);   // the cell [7, 7.5] holds the wall x = 7
+  for (auto [i, j, z] : {std::tuple{4, 4, 10.0}, {20, 20, 6.0}, {14, 20, 10.0}}) {
+    // The top, the pocket floor, the cell [7, 7.5] holding the wall x = 7: never below, and
+    // above by the slack only.
+    EXPECT_GE(b.depthHi.at(i, j), z);
+    EXPECT_NEAR(b.depthHi.at(i, j), z, 1e-6);
+  }
+  // A mirrored box and a box placed Y-up (a signed permutation) keep flat tops exact; an
+  // anisotropically scaled box is grown enough in its short direction.
+  const CsgTree mir = Tree(Moved(Box(4, 4, 5), Affine3::Scale(-1, 1, 1)));
+  Affine3 yup;
+  yup.A << 1, 0, 0, 0, 0, -1, 0, 1, 0;
+  const CsgTree up = Tree(Moved(Box(4, 5, 4), yup));  // local y (5) → world z
+  const Grid gm{-4, -4, 0.5, 16, 16};
+  GBuffer bm = RenderCsg(mir, gm), bu = RenderCsg(up, gm);
+  ASSERT_TRUE(RenderCsgConservativeMaxInto(mir, bm));
+  ASSERT_TRUE(RenderCsgConservativeMaxInto(up, bu));
+  EXPECT_NEAR(bm.depthHi.at(4, 12), 5, 1e-6);  // cell [−2, −1.5] × [2, 2.5], inside
+  EXPECT_NEAR(bu.depthHi.at(10, 4), 5, 1e-6);  // cell [1, 1.5] × [−2, −1.5], inside
+  const CsgTree an = Tree(Moved(Box(2.5, 10, 5), Affine3::Scale(4, 1, 1)));
+  const Grid ga{0.5, 9.96 - 0.5, 1, 4, 1};     // the cell [9.46, 10.46] in y holds y ≤ 10
+  GBuffer ba = RenderCsg(an, ga);
+  ASSERT_TRUE(RenderCsgConservativeMaxInto(an, ba));
+  EXPECT_GE(ba.depthHi.at(1, 0), 5);
 }
 
 TEST(Csg, ValidationNamesTheNode) {
