@@ -709,7 +709,7 @@ void UprightIntervals(const Prim& p, int32_t id, const Vector3d& o, const Vector
       const double a = std::max(0.0, rho - ah), b = rho + ah;
       for (double r : {a, rho, b}) Crossings2(p.shape, Vector2d(r, 0), Vector2d(0, 1), g, t);
       ProfileZs(p.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), t);
-      std::vector<double> cross;
+      thread_local std::vector<double> cross;  // reused: this runs per pixel
       auto inside = [&](double z) {
         const bool ea = Inside2(p.shape, Vector2d(a, z), g), eb = Inside2(p.shape, Vector2d(b, z), g);
         cross.clear();
@@ -928,7 +928,8 @@ void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
         int dir;
         int32_t tri;
       };
-      std::vector<Hit> hits;
+      thread_local std::vector<Hit> hits;  // reused: this runs per pixel
+      hits.clear();
       for (int32_t tIdx : p.bins[static_cast<size_t>(j) * p.bnx + i]) {
         const auto& w = p.tris[static_cast<size_t>(tIdx)];
         if (!CoversPoint(w[0].x(), w[0].y(), w[1].x(), w[1].y(), w[2].x(), w[2].y(), x, y)) continue;
