@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <sstream>
 
 #include "cam/drop_cutter.h"
@@ -152,6 +153,13 @@ int RunCl(const ClArgs& a) {
   }
   if (!a.interval.empty() && !HasConservativePlane(*part))
     return Fail("--interval needs a conservative max plane: meshes, volumes and CSG trees without polyhedra have one, this part has none");
+  // A depth grid over the CL grid plus a halo of `radius`, aligned so that CL samples fall on
+  // depth pixel centres whenever the depth pitch divides the CL pitch.
+  auto depthGrid = [&](double radius) {
+    const int halo = static_cast<int>(std::ceil(radius / hd)) + 1;
+    auto count = [&](int n) { return static_cast<int>(std::ceil((n - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1; };
+    return gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd, count(g.nx), count(g.ny));
+  };
   Progress pr = Progress::ForTerminal();
   const auto t0 = std::chrono::steady_clock::now();
   const char* what = method == "exact" ? "exact drop-cutter (per point)"
@@ -183,13 +191,7 @@ int RunCl(const ClArgs& a) {
     // depth pixel centres whenever the depth pitch divides the CL pitch. The point samples are
     // true surface points (cl_lo = the sampled CL, never above exact); the conservative max plane
     // with the tool widened by the cell's half diagonal never lets the tool below exact (cl_hi).
-    const double R = tool->radius();
-    const int halo = static_cast<int>(std::ceil(R / hd)) + 1;
-    auto count = [&](int n) {
-      return static_cast<int>(std::ceil((n - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1;
-    };
-    const gbuf::Grid dg = gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd,
-                                                       count(g.nx), count(g.ny));
+    const gbuf::Grid dg = depthGrid(tool->radius());
     if (auto s = dg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
     gbuf::GBuffer buf = RenderPart(*part, dg);
     if (hd == a.pitchMm) {
@@ -225,10 +227,7 @@ int RunCl(const ClArgs& a) {
         ring = cam::InverseOffsetExact(part->mesh, cam::Profile::Flat(radius), g, floorZ + lift);
       } else {
         // The flat ring over the part's G-buffer, with a halo of its radius.
-        const int halo = static_cast<int>(std::ceil(radius / hd)) + 1;
-        const gbuf::Grid rg = gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd,
-                                                           static_cast<int>(std::ceil((g.nx - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1,
-                                                           static_cast<int>(std::ceil((g.ny - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1);
+        const gbuf::Grid rg = depthGrid(radius);
         if (auto s = rg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
         ring = cam::InverseOffsetBruteForceAnyGrid(RenderPart(*part, rg).depth, cam::Profile::Flat(radius), g, floorZ + lift);
       }
@@ -578,9 +577,17 @@ int RunInfo(const PartArgs& a) {
       const gbuf::Bbox3& b = p->stats.bounds;
       std::printf("file               %s (%s, %s part)\n", a.path.c_str(), p->format.c_str(), PartKindName(p->kind));
       if (p->csg) {
-        gbuf::CsgRenderStats cs;
-        (void)gbuf::RenderCsg(*p->csg, gbuf::Grid{b.min.x(), b.min.y(), std::max(b.size().x(), b.size().y()) + 1, 1, 1}, 0, &cs);
-        std::printf("primitives         %lld\n", static_cast<long long>(cs.primitives));
+        std::function<int64_t(const gbuf::CsgNode&)> leaves = [&](const gbuf::CsgNode& n) -> int64_t {
+          if (n.children.empty())
+            return n.kind == gbuf::CsgNode::Kind::kUnion || n.kind == gbuf::CsgNode::Kind::kDifference ||
+                           n.kind == gbuf::CsgNode::Kind::kIntersection
+                       ? 0
+                       : 1;
+          int64_t k = 0;
+          for (const auto& c : n.children) k += leaves(c);
+          return k;
+        };
+        std::printf("primitives         %lld\n", static_cast<long long>(leaves(p->csg->root)));
         std::printf("tessellation bound %s mm (the most a mesh with the file's $fn/$fa/$fs may stray)\n",
                     gbuf::FormatFixed(gbuf::CsgTessellationBound(*p->csg), 6).c_str());
       }

@@ -27,9 +27,12 @@
 
 #include "../peers.h"
 #include "gbuf/csg.h"
+#include "csg_builders.h"
 
 namespace gbuf {
 namespace {
+
+using namespace testing_csg;
 
 // ---- Mesh checks, computed here from the flat arrays. ----
 
@@ -77,14 +80,6 @@ double K(int n) { return n / 2.0 * std::sin(2 * M_PI / n); }
 
 // ---- Tree builders. ----
 
-CsgNode Box(double x, double y, double z, bool center = false) {
-  CsgNode n;
-  n.kind = CsgNode::Kind::kBox;
-  n.size = {x, y, z};
-  n.center = center;
-  return n;
-}
-
 CsgNode Cylinder(double r1, double r2, double h, double fn, bool center = false) {
   CsgNode n;
   n.kind = CsgNode::Kind::kCylinder;
@@ -101,18 +96,6 @@ CsgNode Sphere(double r, double fn) {
   n.kind = CsgNode::Kind::kSphere;
   n.r = r;
   n.fn = fn;
-  return n;
-}
-
-CsgNode Op(CsgNode::Kind kind, std::vector<CsgNode> children) {
-  CsgNode n;
-  n.kind = kind;
-  n.children = std::move(children);
-  return n;
-}
-
-CsgNode Moved(CsgNode n, const Affine3& t) {
-  n.transform = t * n.transform;
   return n;
 }
 
@@ -157,12 +140,6 @@ CsgNode RotateExtrude(Shape2 shape, double fn) {
   n.shape = std::move(shape);
   n.fn = fn;
   return n;
-}
-
-CsgTree Tree(CsgNode root) {
-  CsgTree t;
-  t.root = std::move(root);
-  return t;
 }
 
 // Meshes the tree and checks what every result must satisfy: closed, consistently oriented,

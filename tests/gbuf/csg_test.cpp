@@ -1,6 +1,7 @@
 // The direct CSG G-buffer against analytic depths, and against a brute-force oracle (point
 // membership scanned down each ray) on random trees of rotated primitives.
 #include "gbuf/csg.h"
+#include "csg_builders.h"
 
 #include <gtest/gtest.h>
 
@@ -11,16 +12,11 @@
 namespace gbuf {
 namespace {
 
+using namespace testing_csg;
+
 using Eigen::Vector2d;
 using Eigen::Vector3d;
 
-CsgNode Box(double x, double y, double z, bool center = false) {
-  CsgNode n;
-  n.kind = CsgNode::Kind::kBox;
-  n.size = Vector3d(x, y, z);
-  n.center = center;
-  return n;
-}
 CsgNode Sphere(double r) {
   CsgNode n;
   n.kind = CsgNode::Kind::kSphere;
@@ -35,21 +31,6 @@ CsgNode Cyl(double h, double r1, double r2, bool center = false) {
   n.r2 = r2;
   n.center = center;
   return n;
-}
-CsgNode Op(CsgNode::Kind k, std::vector<CsgNode> kids) {
-  CsgNode n;
-  n.kind = k;
-  n.children = std::move(kids);
-  return n;
-}
-CsgNode Moved(CsgNode n, const Affine3& T) {
-  n.transform = T * n.transform;
-  return n;
-}
-CsgTree Tree(CsgNode root) {
-  CsgTree t;
-  t.root = std::move(root);
-  return t;
 }
 double Top(const CsgTree& t, double x, double y) {
   const auto iv = CsgIntervalsAt(t, x, y);
