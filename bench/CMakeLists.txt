@@ -18,3 +18,8 @@ add_executable(csg_bench csg_bench.cpp)
 target_link_libraries(csg_bench PRIVATE gbuf::gbuf benchmark::benchmark gbcam_flags)
 target_compile_definitions(csg_bench PRIVATE GBCAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GBCAM_OPENSCAD="${GBCAM_OPENSCAD_BENCH}")
+# Arc fitting against one-sided simplification on a raster finish of the bunny (plain main).
+add_executable(arcfit_bench arcfit_bench.cpp)
+target_link_libraries(arcfit_bench PRIVATE cam::cam postproc::postproc TBB::tbb gbcam_flags)
+target_compile_definitions(arcfit_bench PRIVATE
+  GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")

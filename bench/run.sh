@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
@@ -18,6 +18,9 @@ cmd4="$build/bench/csg_bench"
 out4=$($cmd4 2>&1) || { echo "$out4"; exit 1; }
 out4=$(echo "$out4" | grep -v "Library was built as DEBUG")
 echo "$out4"
+cmd5="$build/bench/arcfit_bench"
+out5=$($cmd5 2>&1) || { echo "$out5"; exit 1; }
+echo "$out5"
 cmd2="$build/bench/sweep_bench"
 out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
 out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
@@ -30,7 +33,7 @@ echo "$out2"
   echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
   echo "- machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/{print $2}') GiB"
   echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\`, \`csg_bench\` and \`sweep_bench\`)"
+  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\`, \`csg_bench\`, \`arcfit_bench\` and \`sweep_bench\`)"
   echo
   echo "## Inverse offset (issue 2 baseline): brute force over the point-sampled depth buffer"
   echo
@@ -130,4 +133,22 @@ echo "$out2"
   echo "the primitives the bounds let through, and it is the exact solid (its err is the regularization,"
   echo "below 1e-7 mm); the mesh paths pay a boolean evaluation first (OpenSCAD's Nef polyhedra take"
   echo "seconds) and then differ from the exact solid by their tessellation, within the bound."
+  echo
+  echo "## Arc fitting against one-sided simplification (raster finish of the bunny)"
+  echo
+  echo "\`arcfit_bench\`: bunny at 100 mm, 6 mm ball, point-sampled depth buffer at 0.1 mm"
+  echo "(DepthBufferSampler), passes along X every 0.5 mm, CL every 0.1 mm, chords certified to 0.002 mm,"
+  echo "no simplification: that raw chain is row (a) and the reference of every deviation. Rows (b)-(h):"
+  echo "\`SimplifyOneSided\` and/or \`FitArcs\` (XZ, one-sided) per pass at the tolerance named; (d), (g),"
+  echo "(h) are FitArcs alone, which also merges straight spans by the same one-sided rule. Deviation:"
+  echo "every output move sampled every 5 µm (arcs by \`cam::ArcPointsN\`) against the raw polyline at the"
+  echo "same x; min dev < 0 would be an added gouge (−1.7e-12 is the measurement's rounding, the same for"
+  echo "the raw chain against itself). G-code: one-way passes, linuxcnc dialect. fit ms: one thread, all passes."
+  echo
+  echo "$out5"
+  echo
+  echo "Reading it: lines alone barely shorten this chain (the CL of a point-sampled depth buffer is the"
+  echo "upper envelope of 3 mm spherical caps, one per pixel, so it is curved nearly everywhere); arcs"
+  echo "cut the moves ~3x at the same tolerance with no added gouge, the bytes less (an arc block is"
+  echo "longer). Deviations add up when the two run one after the other ((e): up to 2 x tol)."
 } > bench/RESULTS.md

@@ -8,6 +8,8 @@ target_include_directories(cam_toolpath PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT
 # cam::cam — cutters, drop-cutter oracle, inverse offset, strategies, verification.
 gbcam_add_module(NAME cam ALIAS cam::cam
   SOURCES
+    src/arc_fit.cpp
+    src/contours.cpp
     src/cutter.cpp
     src/cycle_time.cpp
     src/drop_cutter.cpp
@@ -15,9 +17,13 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/exact_offset.cpp
     src/feed_control.cpp
     src/inverse_offset.cpp
+    src/linking.cpp
     src/pass_sampling.cpp
     src/raster_finish.cpp
     src/simulate.cpp
+    src/strategy_level.cpp
+    src/strategy_raster.cpp
+    src/strategy_rest.cpp
     src/verify.cpp
   PUBLIC_DEPS gbuf::gbuf cam::toolpath
   PRIVATE_DEPS TBB::tbb)

@@ -57,7 +57,9 @@ gbcam_test(NAME cam_tests
   SOURCES cam/cutter_test.cpp cam/drop_cutter_test.cpp cam/inverse_offset_test.cpp
           cam/pass_sampling_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
           cam/cycle_time_test.cpp cam/feed_control_test.cpp cam/exact_offset_test.cpp
+          cam/arc_fit_test.cpp cam/contours_test.cpp cam/strategies_test.cpp
   LIBS cam::cam postproc::postproc)
+target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp

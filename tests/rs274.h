@@ -39,7 +39,8 @@ inline Run Execute(const std::string& programPath) {
   fs::create_directories(dir);
   // Tool 2 is 1 inch (25.4 mm) longer than tool 1 (rs274 reads the table in inches): a post that
   // forgets a tool's new height shows up as moves 25.4 mm off.
-  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\nT2 P2 D3 Z+1.0 ;longer test tool\n";
+  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\nT2 P2 D3 Z+1.0 ;longer test tool\n"
+                                  "T3 P3 D3 Z0\nT4 P4 D3 Z0\nT5 P5 D3 Z0\nT6 P6 D3 Z0\nT7 P7 D3 Z0\nT8 P8 D3 Z0\nT9 P9 D3 Z0\n";
   std::ofstream(dir / "empty.var") << "";
   const std::string out = (dir / "out.txt").string();
   const std::string cmd = "HOME=" + dir.string() + " " GBCAM_RS274 " -g -t " + (dir / "tool.tbl").string() + " -v " +

@@ -19,6 +19,7 @@
 #include "gbuf/mesh_io.h"
 #include "gbuf/volume.h"
 #include "gbuf/rasterize.h"
+#include "job.h"
 #include "pipeline.h"
 #include "verify_job.h"
 #include "machine_file.h"
@@ -354,8 +355,42 @@ int Mill(MillJob job) {
 
 }  // namespace
 
+// gbcam mill JOB.toml: the job's operations in order, each verified on the stock the earlier ones
+// left. Exit 3 when an operation's verification fails (programs written, not to be run).
+int MillJobFile(const MillArgs& a) {
+  auto job = LoadJob(a.part.path, a.dialect);
+  if (!job) return Fail(job.status());
+  Progress pr = Progress::ForTerminal();
+  auto r = RunJob(*job, a.out, pr);
+  if (!r) return Fail(r.status());
+  for (const auto& w : job->part.warnings) std::fprintf(stderr, "gbcam: warning: %s\n", w.c_str());
+  for (const auto& w : r->warnings) std::fprintf(stderr, "gbcam: warning: %s\n", w.c_str());
+  std::printf("job       %s: %s, %zu operations, grid %d x %d at %s mm, verified at %s mm\n", job->name.c_str(),
+              job->part.source.c_str(), job->ops.size(), r->grid.nx, r->grid.ny, gbuf::FormatFixed(r->grid.h, 3).c_str(),
+              gbuf::FormatFixed(r->verifyGrid.h, 3).c_str());
+  bool failed = false;
+  for (size_t i = 0; i < r->ops.size(); ++i) {
+    const auto& op = job->ops[i];
+    const auto& o = r->ops[i];
+    const bool bad = o.Failed(r->gougeTolMm);
+    failed = failed || bad;
+    std::printf("op %zu     %-14s %-13s %-22s %7lld moves %8.1f s  gouge %s mm  leftover p95 %s mm  %s%s\n", i + 1, op.name.c_str(),
+                StrategyName(op.strategy), op.tool.Spec().c_str(), static_cast<long long>(o.stats.moves), o.cycle.totalS,
+                gbuf::FormatFixed(o.deviation.maxGougeMm, 4).c_str(), gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(),
+                bad ? "FAILED" : "ok", o.collisions.empty() ? "" : (" (" + std::to_string(o.collisions.size()) + " collisions)").c_str());
+  }
+  std::printf("total     %lld moves, %s s planned\n", static_cast<long long>(r->stats.moves), gbuf::FormatFixed(r->cycle.totalS, 1).c_str());
+  for (const auto& [role, path] : r->outputs.files) std::printf("wrote     %-22s %s\n", role.c_str(), path.c_str());
+  if (failed) {
+    std::fprintf(stderr, "gbcam: verification failed for an operation (see report.json); the programs were written but should not be run\n");
+    return 3;
+  }
+  return 0;
+}
+
 int RunMill(const MillArgs& a) {
   if (a.out.empty()) return Fail("--out DIR is required");
+  if (IsJobFile(a.part.path)) return MillJobFile(a);
   std::optional<ToolLibrary> lib;
   if (!a.toolLibrary.empty()) {
     auto l = LoadToolLibrary(a.toolLibrary);

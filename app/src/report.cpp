@@ -1,6 +1,7 @@
 // report.json (the only translation unit that includes nlohmann/json: ~7 CPU-s to compile).
 #include <nlohmann/json.hpp>
 
+#include "job.h"
 #include "pipeline.h"
 #include "verify_job.h"
 
@@ -304,6 +305,99 @@ std::string VerifyReportJson(const VerifyJob& job, const VerifyOutcome& out) {
   j["timings_s"] = t;
   Json o = Json::object();
   for (const auto& [k, v] : out.outputs.files) o[k] = v;
+  j["outputs"] = o;
+  return j.dump(2) + "\n";
+}
+
+namespace {
+
+Json Deviation(const cam::DeviationStats& d, double tol) {
+  return Json{{"pixels", d.pixels},
+              {"max_gouge_mm", d.maxGougeMm},
+              {"gouge_at", {d.gougeX, d.gougeY}},
+              {"gouge_pixels", d.gougePixels},
+              {"gouge_tolerance_mm", tol},
+              {"max_leftover_mm", d.maxLeftoverMm},
+              {"p95_leftover_mm", d.p95LeftoverMm},
+              {"mean_leftover_mm", d.meanLeftoverMm}};
+}
+
+}  // namespace
+
+std::string JobReportJson(const JobSpec& job, const JobOutcome& out) {
+  Json j;
+  j["gbcam_version"] = GBCAM_VERSION;
+  j["job"] = {{"file", job.path}, {"name", job.name}, {"dialect", job.dialect},
+              {"machine", job.machine ? job.machine->name : std::string("generic")}};
+  j["part"] = {{"source", job.part.source}, {"format", job.part.format}, {"kind", PartKindName(job.part.kind)},
+               {"bbox", Bbox(job.part.stats.bounds)}, {"triangles", job.part.stats.triangles}, {"warnings", job.part.warnings}};
+  j["stock"] = {{"top_mm", out.stockTop}, {"floor_mm", out.floorZ}, {"safe_z_mm", out.safeZ}};
+  j["grid"] = {{"pitch_mm", out.grid.h}, {"nx", out.grid.nx}, {"ny", out.grid.ny},
+               {"verify_pitch_mm", out.verifyGrid.h}, {"verify_nx", out.verifyGrid.nx}, {"verify_ny", out.verifyGrid.ny},
+               {"cl_method", out.clCertified ? "certified (conservative max plane, tool widened by the cell half diagonal)" : "point-sampled"}};
+  j["warnings"] = out.warnings;
+  Json ops = Json::array();
+  for (size_t i = 0; i < out.ops.size(); ++i) {
+    const OperationSpec& op = job.ops[i];
+    const OperationOutcome& o = out.ops[i];
+    Json e;
+    e["name"] = op.name;
+    e["strategy"] = StrategyName(op.strategy);
+    e["tool"] = {{"number", op.toolNumber}, {"spec", op.tool.Spec()}, {"diameter_mm", op.tool.diameterMm}};
+    e["parameters"] = {{"stepover_mm", op.stepoverMm}, {"stepdown_mm", op.stepdownMm}, {"stock_to_leave_mm", op.stockToLeaveMm},
+                       {"stock_to_leave_axial_mm", op.stockToLeaveAxialMm}, {"angle_deg", op.angleDeg},
+                       {"pattern", op.zigzag ? "zigzag" : "oneway"}, {"direction", op.climb ? "climb" : "conventional"},
+                       {"scallop_mm", op.scallopMm}, {"feed_mm_min", op.feed}, {"plunge_mm_min", op.plunge}, {"rpm", op.rpm}};
+    e["program"] = o.program;
+    e["moves"] = o.stats.moves;
+    e["program_lines"] = o.programLines;
+    e["program_bytes"] = o.programBytes;
+    e["arcs"] = o.stats.arcs;
+    e["feed_length_mm"] = o.stats.feedLengthMm;
+    e["rapid_length_mm"] = o.stats.rapidLengthMm;
+    e["time_s"] = o.cycle.totalS;
+    e["naive_time_s"] = o.stats.naiveTimeS;
+    e["removed_mm3"] = o.removedMm3;
+    e["linking"] = {{"runs", o.link.runs}, {"stay_down", o.link.stayDown}, {"retracts", o.link.retracts}, {"air_mm", o.link.airMm},
+                    {"moves_before_arcs", o.link.movesBeforeArcs}, {"arc_moves_in", o.link.arcs.movesIn},
+                    {"arc_moves_out", o.link.arcs.movesOut}, {"arcs", o.link.arcs.arcs}, {"arc_max_deviation_mm", o.link.arcs.maxDeviationMm}};
+    switch (op.strategy) {
+      case Strategy::kRaster:
+      case Strategy::kSteepShallow:
+      case Strategy::kRest:
+        e["raster"] = {{"passes", o.raster.passes}, {"min_step_mm", o.raster.minStepMm}, {"max_step_mm", o.raster.maxStepMm},
+                       {"cl_evaluations", o.raster.sampling.evaluations}};
+        break;
+      default: break;
+    }
+    if (op.strategy == Strategy::kWaterline || op.strategy == Strategy::kSteepShallow || op.strategy == Strategy::kRest)
+      e["waterline"] = {{"levels", o.waterline.levels}, {"flat_levels", o.waterline.flatLevels}, {"contours", o.waterline.contours},
+                        {"refinements", o.waterline.refinements}, {"unresolved", o.waterline.unresolved}};
+    if (op.strategy == Strategy::kRoughing)
+      e["roughing"] = {{"levels", o.roughing.levels}, {"rings", o.roughing.rings}, {"entries", o.roughing.entries},
+                       {"helix_entries", o.roughing.helixEntries}, {"ramp_entries", o.roughing.rampEntries},
+                       {"plunge_entries", o.roughing.plungeEntries}};
+    if (op.strategy == Strategy::kPencil || op.strategy == Strategy::kRest)
+      e["pencil"] = {{"crease_pixels", o.pencil.creasePixels}, {"chains", o.pencil.chains}};
+    if (op.strategy == Strategy::kRest) e["rest_region_pixels"] = o.restPixels;
+    Json col = Json::array();
+    for (const auto& c : o.collisions)
+      col.push_back({{"kind", cam::CollisionKindName(c.kind)}, {"move", c.move}, {"at", {c.x, c.y}}, {"depth_mm", c.depthMm}});
+    e["verification"] = Deviation(o.deviation, out.gougeTolMm);
+    e["verification"]["collisions"] = col;
+    e["verification"]["passed"] = !o.Failed(out.gougeTolMm);
+    e["verification"]["deviation_png"] = o.deviationPng;
+    e["verification"]["deviation_range_mm"] = o.deviationRangeMm;
+    e["verification"]["stock_exr"] = o.stockExr;
+    e["notes"] = o.notes;
+    e["seconds"] = o.seconds;
+    ops.push_back(e);
+  }
+  j["operations"] = ops;
+  j["total"] = {{"moves", out.stats.moves}, {"time_s", out.cycle.totalS}, {"feed_length_mm", out.stats.feedLengthMm},
+                {"passed", !out.Failed()}};
+  Json o = Json::object();
+  for (const auto& [role, path] : out.outputs.files) o[role] = path;
   j["outputs"] = o;
   return j.dump(2) + "\n";
 }

@@ -1,0 +1,638 @@
+// Jobs: parsing (toml++) and running the operations on a shared stock (job.h).
+#include "job.h"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include "cam/inverse_offset.h"
+#include "gbuf/base/number_format.h"
+#include "gbuf/file_io.h"
+#include "gbuf/image_io.h"
+#include "gbuf/image_ops.h"
+#include "gbuf/rasterize.h"
+#include "demo_part.h"
+#include "machine_file.h"
+#include "postproc/dialect.h"
+#include "postproc/gcode_writer.h"
+#include "tool_library.h"
+
+namespace app {
+
+using gbuf::ErrorCode;
+using gbuf::SourceLoc;
+using gbuf::Status;
+
+const char* StrategyName(Strategy s) {
+  switch (s) {
+    case Strategy::kRaster: return "raster";
+    case Strategy::kWaterline: return "waterline";
+    case Strategy::kSteepShallow: return "steep_shallow";
+    case Strategy::kRoughing: return "roughing";
+    case Strategy::kRest: return "rest";
+    case Strategy::kPencil: return "pencil";
+  }
+  return "?";
+}
+
+const char* JobKeysHelp() {
+  return "[job] part pitch verify_pitch dialect machine tool_library chord_tolerance simplify_tolerance arc_tolerance clearance up scale fit iso; "
+         "[stock] margin above box; [[operation]] name strategy tool tool_number feed plunge_feed rpm stepover stepdown "
+         "stock_to_leave stock_to_leave_axial angle pattern(zigzag|oneway) direction(climb|conventional) scallop steep_angle overlap "
+         "floors entry(helix|ramp|plunge) ramp_angle helix_radius plunge threshold pencil pencil_kink";
+}
+
+namespace {
+
+SourceLoc At(const std::string& path, const toml::node& n) {
+  return SourceLoc{path, static_cast<int>(n.source().begin.line), static_cast<int>(n.source().begin.column)};
+}
+
+// Typed reads with errors naming the key and its line.
+struct Reader {
+  const std::string& path;
+  Status Num(const toml::node& v, const std::string& key, double& out, double lo, double hi) const {
+    std::optional<double> d = v.value<double>();
+    if (!d || !std::isfinite(*d) || *d < lo || *d > hi)
+      return Status(ErrorCode::kInvalidArgument,
+                    "'" + key + "' must be a number in [" + gbuf::FormatFixed(lo, 4) + ", " + gbuf::FormatFixed(hi, 4) + "]", At(path, v));
+    out = *d;
+    return {};
+  }
+  Status Str(const toml::node& v, const std::string& key, std::string& out) const {
+    std::optional<std::string> s = v.value<std::string>();
+    if (!s || s->empty()) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be a non-empty string", At(path, v));
+    out = *s;
+    return {};
+  }
+  Status Bool(const toml::node& v, const std::string& key, bool& out) const {
+    std::optional<bool> b = v.value<bool>();
+    if (!b) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be true or false", At(path, v));
+    out = *b;
+    return {};
+  }
+  Status Choice(const toml::node& v, const std::string& key, std::string& out, std::initializer_list<const char*> options) const {
+    GBUF_RETURN_IF_ERROR(Str(v, key, out));
+    std::string list;
+    for (const char* o : options) {
+      if (out == o) return {};
+      list += std::string(list.empty() ? "" : ", ") + o;
+    }
+    return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be one of " + list + ", got '" + out + "'", At(path, v));
+  }
+};
+
+std::string Resolve(const std::string& jobPath, const std::string& p) {
+  const std::filesystem::path q(p);
+  if (q.is_absolute()) return p;
+  return (std::filesystem::path(jobPath).parent_path() / q).lexically_normal().string();
+}
+
+}  // namespace
+
+bool IsJobFile(const std::string& path) {
+  auto bytes = gbuf::ReadFileBytes(path);
+  if (!bytes) return false;
+  try {
+    const toml::table t = toml::parse(*bytes, std::string_view(path));
+    return t.contains("job") || t.contains("operation");
+  } catch (const toml::parse_error&) {
+    return false;
+  }
+}
+
+gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dialectOverride) {
+  auto bytes = gbuf::ReadFileBytes(path);
+  if (!bytes) return bytes.status();
+  toml::table t;
+  try {
+    t = toml::parse(*bytes, std::string_view(path));
+  } catch (const toml::parse_error& e) {
+    return Status(ErrorCode::kSyntax, std::string(e.description()),
+                  SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
+  }
+  const Reader rd{path};
+  JobSpec job;
+  job.path = path;
+  job.name = std::filesystem::path(path).parent_path().filename().string();
+  for (auto&& [k, v] : t)
+    if (k.str() != "job" && k.str() != "stock" && k.str() != "operation")
+      return Status(ErrorCode::kInvalidArgument, "unknown key '" + std::string(k.str()) + "' (a job has [job], [stock] and [[operation]])", At(path, v));
+  const toml::table* jt = t["job"].as_table();
+  if (!jt) return Status(ErrorCode::kInvalidArgument, "no [job] table", SourceLoc{path, 1, 1});
+  std::string partPath, machine, library, dialect, up = "z";
+  gbuf::Placement placement;
+  double iso = std::nan("");
+  for (auto&& [k, v] : *jt) {
+    const std::string key(k.str());
+    Status st_;
+    if (key == "part") { st_ = rd.Str(v, key, partPath); }
+    else if (key == "name") { st_ = rd.Str(v, key, job.name); }
+    else if (key == "pitch") { st_ = rd.Num(v, key, job.pitchMm, 0.005, 10); }
+    else if (key == "verify_pitch") { st_ = rd.Num(v, key, job.verifyPitchMm, 0.005, 10); }
+    else if (key == "dialect") { st_ = rd.Str(v, key, dialect); }
+    else if (key == "machine") { st_ = rd.Str(v, key, machine); }
+    else if (key == "tool_library") { st_ = rd.Str(v, key, library); }
+    else if (key == "chord_tolerance") { st_ = rd.Num(v, key, job.chordTolMm, 0, 1); }
+    else if (key == "simplify_tolerance") { st_ = rd.Num(v, key, job.simplifyTolMm, 0, 1); }
+    else if (key == "arc_tolerance") { st_ = rd.Num(v, key, job.arcTolMm, 0, 1); }
+    else if (key == "clearance") { st_ = rd.Num(v, key, job.clearanceMm, 0.1, 1000); }
+    else if (key == "up") { st_ = rd.Choice(v, key, up, {"z", "y"}); }
+    else if (key == "scale") { st_ = rd.Num(v, key, placement.scale, 1e-6, 1e6); }
+    else if (key == "fit") { st_ = rd.Num(v, key, placement.fitMm, 0, 1e5); }
+    else if (key == "iso") { st_ = rd.Num(v, key, iso, -1e30, 1e30); }
+    else return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [job] (" + JobKeysHelp() + ")", At(path, v));
+    GBUF_RETURN_IF_ERROR(st_);
+  }
+  if (partPath.empty()) return Status(ErrorCode::kInvalidArgument, "[job] needs 'part' (a mesh, CSG or volume file)", At(path, *jt));
+  placement.up = up == "y" ? gbuf::UpAxis::kY : gbuf::UpAxis::kZ;
+  placement.toOrigin = placement.fitMm > 0;
+  if (const toml::node* st = t.get("stock")) {
+    const toml::table* s = st->as_table();
+    if (!s) return Status(ErrorCode::kInvalidArgument, "'stock' must be a table", At(path, *st));
+    for (auto&& [k, v] : *s) {
+      const std::string key(k.str());
+      Status st_;
+      if (key == "margin") { st_ = rd.Num(v, key, job.stockMarginMm, 0, 1000); }
+      else if (key == "above") { st_ = rd.Num(v, key, job.stockAboveMm, 0, 1000); }
+      else if (key == "box") {
+        const toml::array* a = v.as_array();
+        std::array<double, 6> b{};
+        if (!a || a->size() != 6) return Status(ErrorCode::kInvalidArgument, "'box' must be [x0, y0, z0, x1, y1, z1]", At(path, v));
+        for (size_t i = 0; i < 6; ++i) GBUF_RETURN_IF_ERROR(rd.Num(*a->get(i), "box", b[i], -1e6, 1e6));
+        if (!(b[3] > b[0] && b[4] > b[1] && b[5] > b[2]))
+          return Status(ErrorCode::kInvalidArgument, "'box' corners must satisfy x0 < x1, y0 < y1, z0 < z1", At(path, v));
+        job.stockBox = b;
+      } else {
+        return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [stock] (margin, above, box)", At(path, v));
+      }
+      GBUF_RETURN_IF_ERROR(st_);
+    }
+  }
+  std::optional<ToolLibrary> lib;
+  if (!library.empty()) {
+    auto l = LoadToolLibrary(Resolve(path, library));
+    if (!l) return l.status();
+    lib = std::move(*l);
+  }
+  if (!machine.empty()) {
+    const std::string m = std::filesystem::exists(Resolve(path, machine)) ? Resolve(path, machine) : machine;
+    auto mm = LoadMachine(m);
+    if (!mm) return mm.status();
+    job.machine = *mm;
+  }
+  job.dialect = !dialectOverride.empty() ? dialectOverride : !dialect.empty() ? dialect : job.machine ? job.machine->dialect : "linuxcnc";
+  if (!postproc::FindDialect(job.dialect))
+    return Status(ErrorCode::kInvalidArgument, "unknown dialect '" + job.dialect + "' (" + postproc::DialectList() + ")", At(path, *jt));
+
+  const toml::array* ops = t["operation"].as_array();
+  if (!ops || ops->empty()) return Status(ErrorCode::kInvalidArgument, "no [[operation]] table", SourceLoc{path, 1, 1});
+  int nextNumber = 1;
+  if (lib)
+    for (const auto& [n, c] : lib->byNumber) nextNumber = std::max(nextNumber, n + 1);
+  for (const toml::node& node : *ops) {
+    const toml::table* ot = node.as_table();
+    if (!ot) return Status(ErrorCode::kInvalidArgument, "'operation' must be a table ([[operation]])", At(path, node));
+    OperationSpec op;
+    std::string strategy, tool, pattern, direction, entry;
+    std::optional<double> number;
+    bool stepoverGiven = false, stepdownGiven = false;
+    for (auto&& [k, v] : *ot) {
+      const std::string key(k.str());
+      double d = 0;
+      Status st_;
+      if (key == "name") { st_ = rd.Str(v, key, op.name); }
+      else if (key == "strategy") { st_ = rd.Choice(v, key, strategy, {"raster", "waterline", "steep_shallow", "roughing", "rest", "pencil"}); }
+      else if (key == "tool") { st_ = rd.Str(v, key, tool); }
+      else if (key == "tool_number") { st_ = rd.Num(v, key, d, 0, 99999); number = d; }
+      else if (key == "feed") { st_ = rd.Num(v, key, op.feed, 1, 1e6); }
+      else if (key == "plunge_feed") { st_ = rd.Num(v, key, op.plunge, 1, 1e6); }
+      else if (key == "rpm") { st_ = rd.Num(v, key, op.rpm, 1, 1e6); }
+      else if (key == "stepover") { st_ = rd.Num(v, key, op.stepoverMm, 0.001, 1000); stepoverGiven = true; }
+      else if (key == "stepdown") { st_ = rd.Num(v, key, op.stepdownMm, 0.001, 1000); stepdownGiven = true; }
+      else if (key == "stock_to_leave") { st_ = rd.Num(v, key, op.stockToLeaveMm, 0, 100); }
+      else if (key == "stock_to_leave_axial") { st_ = rd.Num(v, key, op.stockToLeaveAxialMm, 0, 100); }
+      else if (key == "angle") { st_ = rd.Num(v, key, op.angleDeg, -360, 360); }
+      else if (key == "pattern") { st_ = rd.Choice(v, key, pattern, {"zigzag", "oneway"}); }
+      else if (key == "direction") { st_ = rd.Choice(v, key, direction, {"climb", "conventional"}); }
+      else if (key == "scallop") { st_ = rd.Num(v, key, op.scallopMm, 0, 10); }
+      else if (key == "steep_angle") { st_ = rd.Num(v, key, op.steepAngleDeg, 1, 89); }
+      else if (key == "overlap") { st_ = rd.Num(v, key, op.overlapMm, 0, 100); }
+      else if (key == "floors") { st_ = rd.Bool(v, key, op.floors); }
+      else if (key == "entry") { st_ = rd.Choice(v, key, entry, {"helix", "ramp", "plunge"}); }
+      else if (key == "ramp_angle") { st_ = rd.Num(v, key, op.rampAngleDeg, 0.1, 90); }
+      else if (key == "helix_radius") { st_ = rd.Num(v, key, op.helixRadiusMm, 0, 1000); }
+      else if (key == "plunge") { st_ = rd.Bool(v, key, op.toolPlunges); }
+      else if (key == "threshold") { st_ = rd.Num(v, key, op.restThresholdMm, 0.001, 100); }
+      else if (key == "pencil") { st_ = rd.Bool(v, key, op.pencil); }
+      else if (key == "pencil_kink") { st_ = rd.Num(v, key, op.pencilKinkDeg, 1, 179); }
+      else return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [[operation]] (" + JobKeysHelp() + ")", At(path, v));
+      GBUF_RETURN_IF_ERROR(st_);
+    }
+    const SourceLoc here = At(path, node);
+    if (strategy.empty()) return Status(ErrorCode::kInvalidArgument, "[[operation]] needs 'strategy'", here);
+    if (tool.empty()) return Status(ErrorCode::kInvalidArgument, "[[operation]] needs 'tool'", here);
+    op.strategy = strategy == "raster" ? Strategy::kRaster : strategy == "waterline" ? Strategy::kWaterline
+                : strategy == "steep_shallow" ? Strategy::kSteepShallow : strategy == "roughing" ? Strategy::kRoughing
+                : strategy == "rest" ? Strategy::kRest : Strategy::kPencil;
+    auto c = ResolveTool(tool, lib ? &*lib : nullptr);
+    if (!c) return Status(c.status().code(), c.status().message(), here);
+    op.tool = *c;
+    if (number) {
+      op.toolNumber = static_cast<int>(*number);
+    } else if (lib && tool.find(':') == std::string::npos) {
+      op.toolNumber = tool[0] == 'T' || tool[0] == 't' ? std::stoi(tool.substr(1)) : lib->numberOfName.at(tool);
+    } else {
+      // A spec: the number of an earlier operation with the same tool, else the next free one.
+      op.toolNumber = 0;
+      for (const auto& o : job.ops)
+        if (o.tool.Spec() == op.tool.Spec()) op.toolNumber = o.toolNumber;
+      if (op.toolNumber == 0) op.toolNumber = nextNumber++;
+    }
+    op.zigzag = pattern != "oneway";
+    op.climb = direction != "conventional";
+    op.entry = entry == "ramp" ? cam::Entry::kRamp : entry == "plunge" ? cam::Entry::kPlunge : cam::Entry::kHelix;
+    if (op.name.empty()) op.name = strategy;
+    if (op.stockToLeaveAxialMm < 0) op.stockToLeaveAxialMm = op.stockToLeaveMm;
+    // Defaults by strategy where the file is silent.
+    const double D = op.tool.diameterMm;
+    if (!stepoverGiven) op.stepoverMm = op.strategy == Strategy::kRoughing ? 0.4 * D : 0.1 * D;
+    if (!stepdownGiven) op.stepdownMm = op.strategy == Strategy::kRoughing ? 0.5 * D : 0.05 * D;
+    if (op.stepoverMm > D)
+      return Status(ErrorCode::kInvalidArgument, "stepover " + gbuf::FormatFixed(op.stepoverMm, 3) + " mm exceeds the tool diameter " + gbuf::FormatFixed(D, 3) + " mm", here);
+    if (op.scallopMm > 0 && op.tool.kind != cam::CutterKind::kBall && op.tool.kind != cam::CutterKind::kBull)
+      return Status(ErrorCode::kInvalidArgument, "'scallop' (constant scallop) needs a ball or bull tool", here);
+    if (op.strategy == Strategy::kRoughing && op.tool.kind != cam::CutterKind::kFlat && op.tool.kind != cam::CutterKind::kBull &&
+        op.tool.kind != cam::CutterKind::kBall)
+      return Status(ErrorCode::kInvalidArgument, "roughing needs a flat, bull or ball tool", here);
+    if (op.strategy == Strategy::kRest && job.ops.empty())
+      return Status(ErrorCode::kInvalidArgument, "a rest operation needs an earlier operation (it machines what that one left)", here);
+    job.ops.push_back(op);
+  }
+  if (partPath == "builtin:relief") {
+    job.part = MakePart(DemoPart(0.25), "built-in demo relief");
+  } else {
+    auto part = LoadPart(Resolve(path, partPath), placement, true, iso);
+    if (!part) return part.status();
+    job.part = std::move(part).value();
+  }
+  if (job.pitchMm > 0.5 * job.ops.front().tool.radius())
+    for (const auto& o : job.ops)
+      if (job.pitchMm > o.tool.radius())
+        return Status(ErrorCode::kInvalidArgument, "pitch " + gbuf::FormatFixed(job.pitchMm, 3) + " mm is coarser than the radius of tool " + o.tool.Spec(),
+                      SourceLoc{path, 1, 1});
+  return job;
+}
+
+namespace {
+
+Status EnsureDir(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec || !std::filesystem::is_directory(dir))
+    return {ErrorCode::kFileWrite, "cannot create the output folder: " + ec.message(), {dir}};
+  return {};
+}
+
+// The tool as the CL model sees it: the cutting profile on the (conservative) depth, and the
+// shank and holder as flat rings lifted by their heights where they are wider than below.
+struct ToolModel {
+  std::vector<std::unique_ptr<cam::ClSampler>> owned;
+  std::unique_ptr<cam::MaxSampler> all;
+  const cam::ClSampler& sampler() const { return *all; }
+};
+
+ToolModel MakeToolModel(const gbuf::Raster<double>& depth, const cam::Cutter& tool, const cam::Profile& cut, double delta,
+                        double floorZ, double lift) {
+  ToolModel m;
+  std::vector<const cam::ClSampler*> parts;
+  auto add = [&](const cam::Profile& prof, double up) {
+    m.owned.push_back(std::make_unique<cam::DepthBufferSampler>(depth, delta > 0 ? prof.Dilate(delta) : prof, floorZ));
+    if (up != 0) m.owned.push_back(std::make_unique<cam::LiftedSampler>(*m.owned.back(), up));
+    parts.push_back(m.owned.back().get());
+  };
+  add(cut, lift);
+  double below = cut.radius();
+  if (tool.HasShank() && tool.shankRadius() > below) {
+    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm);
+    below = tool.shankRadius();
+  }
+  if (tool.HasHolder() && 0.5 * tool.holderDiameterMm > below) add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm);
+  m.all = std::make_unique<cam::MaxSampler>(parts);
+  return m;
+}
+
+std::string Slug(const std::string& s) {
+  std::string o;
+  for (char c : s) o += std::isalnum(static_cast<unsigned char>(c)) ? static_cast<char>(std::tolower(static_cast<unsigned char>(c))) : '-';
+  return o;
+}
+
+}  // namespace
+
+gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir, Progress& pr, bool keepMaps) {
+  GBUF_RETURN_IF_ERROR(EnsureDir(outDir));
+  JobOutcome out;
+  const gbuf::Bbox3 bb = job.part.stats.bounds;
+  double sx0, sy0, sz0, sx1, sy1, sz1;
+  if (job.stockBox) {
+    const auto& b = *job.stockBox;
+    sx0 = b[0], sy0 = b[1], sz0 = b[2], sx1 = b[3], sy1 = b[4], sz1 = b[5];
+  } else {
+    sx0 = bb.min.x() - job.stockMarginMm, sy0 = bb.min.y() - job.stockMarginMm, sz0 = bb.min.z();
+    sx1 = bb.max.x() + job.stockMarginMm, sy1 = bb.max.y() + job.stockMarginMm, sz1 = bb.max.z() + job.stockAboveMm;
+  }
+  out.stockTop = sz1;
+  out.floorZ = sz0;
+  out.safeZ = sz1 + job.clearanceMm;
+  double Rmax = 0;
+  for (const auto& o : job.ops) Rmax = std::max(Rmax, o.tool.radius() + o.stockToLeaveMm);
+  const double h = job.pitchMm;
+  out.grid = gbuf::Grid::Covering(sx0, sy0, sx1, sy1, h, Rmax + 2 * h);
+  GBUF_RETURN_IF_ERROR(out.grid.Validate(int64_t{64} << 20));
+  const double hv = job.verifyPitchMm > 0 ? job.verifyPitchMm : 0.5 * h;
+  out.verifyGrid = gbuf::Grid::Covering(sx0, sy0, sx1, sy1, hv, hv);
+  out.verifyGrid.x0 += 0.37 * hv;
+  out.verifyGrid.y0 += 0.37 * hv;
+  GBUF_RETURN_IF_ERROR(out.verifyGrid.Validate(int64_t{64} << 20));
+  out.gougeTolMm = job.chordTolMm + 1e-6;
+  const std::string dir = outDir + "/";
+  const bool certified = HasConservativePlane(job.part);
+  out.clCertified = certified;
+  if (!certified)
+    out.warnings.push_back("CSG part with a polyhedron or imported mesh: no conservative max plane, so the CL is point-sampled and may gouge between samples; verification measures it");
+
+  pr.Stage("rendering G-buffer " + std::to_string(out.grid.nx) + " x " + std::to_string(out.grid.ny) + " and the verification grid");
+  Stopwatch sw0;
+  gbuf::GBuffer gb;
+  RenderPartInto(job.part, out.grid, gb, nullptr, certified);
+  const gbuf::Raster<double>& depthModel = certified ? gb.depthHi : gb.depth;
+  const gbuf::Raster<double> slope = cam::SlopeDegrees(gb);
+  gbuf::Raster<double> partV = std::move(RenderPart(job.part, out.verifyGrid).depth);
+  gbuf::Raster<double> stock = cam::BoxStock(out.verifyGrid, sx0, sy0, sx1, sy1, sz1);
+  pr.Done(sw0.Seconds());
+  const double delta = certified ? h * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm : 0;
+  const cam::Bounds2 region{sx0, sy0, sx1, sy1};
+  const cam::Region vregion{sx0, sy0, sx1, sy1};
+  const postproc::Dialect& dialect = *postproc::FindDialect(job.dialect);
+  cam::Toolpath combined;
+  bool first = true;
+  cam::ToolTable table;
+
+  for (size_t oi = 0; oi < job.ops.size(); ++oi) {
+    const OperationSpec& op = job.ops[oi];
+    OperationOutcome oo;
+    Stopwatch sw;
+    const std::string tag = (oi + 1 < 10 ? "0" : "") + std::to_string(oi + 1) + "-" + Slug(op.name);
+    // Deviation after this operation: statistics, the map as a picture, the stock as EXR.
+    auto MeasureInto = [&](OperationOutcome& o) -> Status {
+      gbuf::Raster<double> dev;
+      o.deviation = cam::MeasureDeviation(stock, partV, vregion, out.gougeTolMm, &dev);
+      const double range = std::max({-o.deviation.maxGougeMm, o.deviation.p95LeftoverMm, 0.005});
+      o.deviationRangeMm = range;
+      o.deviationPng = dir + tag + "-deviation.png";
+      GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
+          gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(dev, range, &stock, gbuf::kNoHit), range, "deviation mm after " + op.name),
+          o.deviationPng));
+      o.stockExr = dir + tag + "-stock.exr";
+      GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(stock, "stock", o.stockExr));
+      out.outputs.files[tag + "-deviation_png"] = o.deviationPng;
+      if (keepMaps) o.deviationMap = std::move(dev);
+      return {};
+    };
+    pr.Stage("operation " + std::to_string(oi + 1) + "/" + std::to_string(job.ops.size()) + " " + op.name + " (" +
+             StrategyName(op.strategy) + ", " + op.tool.Spec() + ")");
+    // The CL model: finishing tools offset by a sphere of the stock to leave; roughing widened by
+    // the radial allowance and lifted by the axial one.
+    const bool rough = op.strategy == Strategy::kRoughing;
+    const cam::Profile cut = rough ? op.tool.profile.Dilate(op.stockToLeaveMm) : op.tool.profile.Offset(op.stockToLeaveMm);
+    ToolModel tm = MakeToolModel(depthModel, op.tool, cut, delta, sz0, rough ? -op.stockToLeaveAxialMm : 0);
+    const cam::ClSampler& cl = tm.sampler();
+    cam::PassSampling ps;
+    ps.pitchMm = h;
+    ps.minPitchMm = h / 8;
+    ps.chordTolMm = job.chordTolMm;
+    ps.simplifyTolMm = job.simplifyTolMm;
+    std::vector<cam::Run> runs;
+    auto add = [&](gbuf::Expected<std::vector<cam::Run>> r, int groupOffset) -> Status {
+      if (!r) return r.status();
+      for (auto& x : *r) {
+        x.group += groupOffset;
+        runs.push_back(std::move(x));
+      }
+      return {};
+    };
+    gbuf::Raster<double> clMap;
+    auto needMap = [&] {
+      if (clMap.empty()) clMap = cam::ClMap(cl, out.grid);
+    };
+    auto raster = [&](const cam::Mask* mask, int group) -> Status {
+      cam::RasterParams rp;
+      rp.region = region;
+      rp.angleDeg = op.angleDeg;
+      rp.stepoverMm = op.stepoverMm;
+      rp.zigzag = op.zigzag;
+      rp.climb = op.climb;
+      rp.sampling = ps;
+      rp.mask = mask;
+      if (op.scallopMm > 0) {
+        rp.scallopMm = op.scallopMm;
+        rp.scallopRadiusMm = op.tool.kind == cam::CutterKind::kBull ? op.tool.cornerRadiusMm : op.tool.radius();
+        rp.slope = &slope;
+      }
+      return add(cam::RasterPasses(cl, rp, &oo.raster), group);
+    };
+    auto waterline = [&](const cam::Mask* mask, int group) -> Status {
+      needMap();
+      cam::WaterlineParams wp;
+      wp.region = region;
+      wp.topZ = bb.max.z();
+      wp.bottomZ = bb.min.z();
+      wp.stepdownMm = op.stepdownMm;
+      wp.climb = op.climb;
+      wp.chordTolMm = job.chordTolMm;
+      wp.floorStepoverMm = op.floors ? op.stepoverMm : 0;
+      wp.mask = mask;
+      wp.minLoopMm = 2 * h;
+      return add(cam::Waterline(cl, clMap, wp, &oo.waterline), group);
+    };
+    // Steep and shallow areas of the part, widened by the overlap (steep also by the tool
+    // radius: the tip stands that far from the wall it touches).
+    auto split = [&](const cam::Mask* within, cam::Mask& shallow, cam::Mask& steep) {
+      cam::Mask sh(out.grid, 0), st(out.grid, 0);
+      for (size_t k = 0; k < sh.values().size(); ++k) {
+        const double a = slope.values()[k];
+        sh.values()[k] = std::isnan(a) || a <= op.steepAngleDeg;
+        st.values()[k] = !std::isnan(a) && a > op.steepAngleDeg;
+      }
+      shallow = cam::DilateDisc(sh, op.overlapMm);
+      steep = cam::DilateDisc(st, op.overlapMm + op.tool.radius());
+      if (within)
+        for (size_t k = 0; k < sh.values().size(); ++k) {
+          shallow.values()[k] &= within->values()[k];
+          steep.values()[k] &= within->values()[k];
+        }
+    };
+    Status made;
+    switch (op.strategy) {
+      case Strategy::kRaster: made = raster(nullptr, 0); break;
+      case Strategy::kWaterline: made = waterline(nullptr, 0); break;
+      case Strategy::kSteepShallow: {
+        cam::Mask shallow, steep;
+        split(nullptr, shallow, steep);
+        made = raster(&shallow, 0);
+        if (made.ok()) made = waterline(&steep, 1);
+        break;
+      }
+      case Strategy::kRoughing: {
+        needMap();
+        cam::RoughingParams rp;
+        // The tip may stand beyond the stock by almost the tool radius, so the flank clears the
+        // stock's outer edges (the CL grid reaches Rmax + 2h beyond it).
+        const double grow = op.tool.radius() - 0.5 * h;
+        rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
+        double top = -1e300;
+        for (double v : stock.values())
+          if (v != gbuf::kNoHit) top = std::max(top, v);
+        rp.topZ = top;
+        rp.bottomZ = sz0;
+        rp.stepdownMm = op.stepdownMm;
+        rp.stepoverMm = op.stepoverMm;
+        rp.climb = op.climb;
+        rp.entry = op.entry;
+        rp.rampAngleDeg = op.rampAngleDeg;
+        rp.helixRadiusMm = op.helixRadiusMm;
+        rp.toolPlunges = op.toolPlunges;
+        rp.toolRadiusMm = op.tool.radius();
+        rp.chordTolMm = job.chordTolMm;
+        rp.stock = &stock;
+        made = add(cam::Roughing(cl, clMap, rp, &oo.roughing), 0);
+        break;
+      }
+      case Strategy::kRest: {
+        // What the earlier operations left: material more than `threshold` above the part,
+        // closed over pinholes, widened by this tool's radius (the tip stands off the contact).
+        const cam::Mask rest = cam::RestRegion(stock, partV, op.restThresholdMm, 2 * hv);
+        for (uint8_t v : rest.values()) oo.restPixels += v;
+        const cam::Mask tip = cam::ResampleMask(cam::DilateDisc(rest, op.tool.radius() + 2 * h), out.grid);
+        cam::Mask shallow, steep;
+        split(&tip, shallow, steep);
+        made = raster(&shallow, 0);
+        if (made.ok()) made = waterline(&steep, 1);
+        if (made.ok() && op.pencil) {
+          needMap();
+          cam::PencilParams pp;
+          pp.region = region;
+          pp.minKinkDeg = op.pencilKinkDeg;
+          pp.chordTolMm = job.chordTolMm;
+          pp.mask = &tip;
+          made = add(cam::Pencil(cl, clMap, pp, &oo.pencil), 1000000);
+        }
+        break;
+      }
+      case Strategy::kPencil: {
+        needMap();
+        cam::PencilParams pp;
+        pp.region = region;
+        pp.minKinkDeg = op.pencilKinkDeg;
+        pp.chordTolMm = job.chordTolMm;
+        made = add(cam::Pencil(cl, clMap, pp, &oo.pencil), 0);
+        break;
+      }
+    }
+    if (!made.ok()) return Status(made.code(), "operation '" + op.name + "': " + made.message());
+    size_t cuts = 0;
+    for (const auto& r : runs) cuts += r.pts.size() >= 2;
+    if (cuts == 0) {
+      if (op.strategy != Strategy::kRest && op.strategy != Strategy::kPencil)
+        return Status(ErrorCode::kEmptyRegion, "operation '" + op.name + "' (" + StrategyName(op.strategy) + ") makes no cut: nothing of the part lies in its region");
+      // Rest and pencil may legitimately find nothing left: say so, write no program.
+      oo.notes.push_back(op.strategy == Strategy::kRest ? "nothing left above the threshold: no cut" : "no crease found: no cut");
+      GBUF_RETURN_IF_ERROR(MeasureInto(oo));
+      oo.seconds = sw.Seconds();
+      pr.Done(oo.seconds);
+      out.ops.push_back(std::move(oo));
+      continue;
+    }
+    cam::LinkParams lp;
+    lp.safeZ = out.safeZ;
+    lp.retractClearanceMm = 1;
+    lp.feedMmPerMin = op.feed;
+    lp.plungeMmPerMin = op.plunge;
+    lp.spindleRpm = op.rpm;
+    lp.toolNumber = op.toolNumber;
+    lp.toolDescription = op.tool.Spec();
+    lp.chordTolMm = job.chordTolMm;
+    lp.stock = &stock;
+    lp.profile = op.tool.profile;
+    lp.stayDownMaxMm = rough ? 4 * op.stepoverMm + op.tool.diameterMm : std::max(2 * op.stepoverMm, 4 * h) + 1;
+    lp.stayDownMaxCutMm = rough ? 0.05 : std::max(0.05, op.stockToLeaveMm + 0.05);
+    if (!rough && oi > 0) lp.stayDownMaxCutMm = 1e9;  // finishing after roughing: links stay within the allowance
+    lp.arcs.tolMm = job.arcTolMm;
+    lp.comments = {"operation " + std::to_string(oi + 1) + ": " + op.name + " (" + StrategyName(op.strategy) + "), " + op.tool.Spec()};
+    auto tp = cam::LinkRuns(std::move(runs), cl, lp, &oo.link);
+    if (!tp) return Status(tp.status().code(), "operation '" + op.name + "': " + tp.status().message());
+    oo.toolpath = std::move(tp).value();
+    oo.stats = oo.toolpath.Stats(job.machine ? job.machine->rapidMmPerMin : 5000.0);
+    oo.cycle = cam::PlanCycleTime(oo.toolpath, KinematicsOf(job.machine ? *job.machine : *postproc::FindMachine("generic")));
+    postproc::PostOptions po;
+    if (job.machine) po.machine = &*job.machine;
+    po.headerComments = {"gbcam " GBCAM_VERSION " job " + job.name + ", operation " + std::to_string(oi + 1) + " " + op.name,
+                         "part: " + job.part.source};
+    auto prog = postproc::WriteProgram(oo.toolpath, dialect, po);
+    if (!prog) return Status(prog.status().code(), "operation '" + op.name + "': " + prog.status().message());
+    const std::string text = prog->Text();
+    oo.programBytes = static_cast<int64_t>(text.size());
+    oo.programLines = static_cast<int64_t>(prog->lines.size());
+    const std::string ext = std::filesystem::path(ProgramFileName(dialect.name)).extension().string();
+    oo.program = dir + tag + ext;
+    GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(oo.program, text));
+    out.outputs.files[tag + "-program"] = oo.program;
+
+    // Verification: this operation on the stock the earlier ones left.
+    table.tools[op.toolNumber] = op.tool;
+    cam::SimOptions so;
+    so.floorZ = sz0;
+    so.part = &partV;
+    so.region = vregion;
+    so.gougeTolMm = out.gougeTolMm;
+    so.trackOwner = false;
+    auto sim = cam::Simulate(stock, oo.toolpath, table, so);
+    if (!sim) return Status(sim.status().code(), "operation '" + op.name + "': " + sim.status().message());
+    oo.removedMm3 = sim->removedMm3;
+    oo.collisions = sim->collisions;
+    GBUF_RETURN_IF_ERROR(MeasureInto(oo));
+    if (first) {
+      combined = oo.toolpath;
+      first = false;
+    } else {
+      combined.Append(oo.toolpath);
+    }
+    oo.seconds = sw.Seconds();
+    pr.Done(oo.seconds);
+    out.ops.push_back(std::move(oo));
+  }
+  out.stats = combined.Stats(job.machine ? job.machine->rapidMmPerMin : 5000.0);
+  out.cycle = cam::PlanCycleTime(combined, KinematicsOf(job.machine ? *job.machine : *postproc::FindMachine("generic")));
+  postproc::PostOptions po;
+  if (job.machine) po.machine = &*job.machine;
+  po.headerComments = {"gbcam " GBCAM_VERSION " job " + job.name + ": all operations", "part: " + job.part.source};
+  auto prog = postproc::WriteProgram(combined, dialect, po);
+  if (!prog) return prog.status();
+  out.outputs.files["program"] = dir + ProgramFileName(dialect.name);
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["program"], prog->Text()));
+  GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(gb.depth, gbuf::kNoHit), out.outputs.files["part_png"] = dir + "part.png"));
+  GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(stock, gbuf::kNoHit), out.outputs.files["machined_png"] = dir + "machined.png"));
+  out.outputs.files["report"] = dir + "report.json";
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["report"], JobReportJson(job, out)));
+  if (keepMaps) {
+    out.part = std::move(partV);
+    out.slope = slope.Clone();
+  }
+  return out;
+}
+
+}  // namespace app

@@ -1,0 +1,207 @@
+// Raster finishing at any angle, on a mask, with constant scallop (strategies.h).
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "cam/strategies.h"
+
+namespace cam {
+
+using gbuf::ErrorCode;
+using gbuf::Status;
+
+gbuf::Raster<double> ClMap(const ClSampler& cl, const gbuf::Grid& grid) {
+  gbuf::Raster<double> out(grid, 0.0);
+  tbb::parallel_for(0, grid.ny, [&](int j) {
+    double* row = out.row(j);
+    for (int i = 0; i < grid.nx; ++i) row[i] = cl.At(grid.cx(i), grid.cy(j));
+  });
+  return out;
+}
+
+gbuf::Raster<double> SlopeDegrees(const gbuf::GBuffer& gb) {
+  gbuf::Raster<double> out(gb.grid, std::nan(""));
+  const double kDeg = 180.0 / M_PI;
+  for (int j = 0; j < gb.grid.ny; ++j)
+    for (int i = 0; i < gb.grid.nx; ++i) {
+      if (!gb.hit(i, j)) continue;
+      const gbuf::Normal3f& n = gb.normal.at(i, j);
+      const double len = std::sqrt(double(n.x) * n.x + double(n.y) * n.y + double(n.z) * n.z);
+      if (!(len > 0)) continue;
+      // Facing down (an inverted or vertical facet seen edge-on): as steep as it gets.
+      const double c = std::clamp(std::abs(double(n.z)) / len, 0.0, 1.0);
+      out.at(i, j) = std::acos(c) * kDeg;
+    }
+  return out;
+}
+
+double ScallopHeight(double r, double s, double slopeDeg) {
+  const double d = s / std::cos(slopeDeg * M_PI / 180.0);
+  if (d >= 2 * r) return r;
+  return r - std::sqrt(r * r - 0.25 * d * d);
+}
+
+double ScallopStep(double r, double h, double slopeDeg) {
+  h = std::min(h, r);
+  return 2 * std::cos(slopeDeg * M_PI / 180.0) * std::sqrt(std::max(0.0, r * r - (r - h) * (r - h)));
+}
+
+namespace {
+
+Status Positive(double v, const char* name) {
+  if (!std::isfinite(v) || v <= 0)
+    return {ErrorCode::kInvalidArgument, std::string(name) + " must be > 0, got " + std::to_string(v)};
+  return {};
+}
+
+bool MaskAt(const Mask& m, double x, double y) {
+  const gbuf::Grid& g = m.grid();
+  const int i = static_cast<int>(std::floor((x - g.x0) / g.h)), j = static_cast<int>(std::floor((y - g.y0) / g.h));
+  return g.contains(i, j) && m.at(i, j) != 0;
+}
+
+}  // namespace
+
+gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterParams& p, RasterStats* st) {
+  GBUF_RETURN_IF_ERROR(Positive(p.stepoverMm, "step-over"));
+  GBUF_RETURN_IF_ERROR(Positive(p.sampling.pitchMm, "sample pitch"));
+  GBUF_RETURN_IF_ERROR(Positive(p.sampling.minPitchMm, "minimum sample pitch"));
+  if (!std::isfinite(p.angleDeg)) return Status(ErrorCode::kNonFinite, "raster angle is not finite");
+  const Bounds2& b = p.region;
+  for (double v : {b.x0, b.y0, b.x1, b.y1})
+    if (!std::isfinite(v)) return Status(ErrorCode::kNonFinite, "raster region is not finite");
+  if (!(b.x1 > b.x0) || !(b.y1 > b.y0)) return Status(ErrorCode::kEmptyRegion, "raster region is empty");
+  if (p.scallopMm > 0) {
+    GBUF_RETURN_IF_ERROR(Positive(p.scallopRadiusMm, "scallop tool radius"));
+    if (!p.slope) return Status(ErrorCode::kInvalidArgument, "constant scallop needs the part's slope plane");
+    if (!(p.scallopMaxSlopeDeg > 0 && p.scallopMaxSlopeDeg < 89.9))
+      return Status(ErrorCode::kInvalidArgument, "scallop max slope must be in (0, 89.9) degrees");
+  }
+  const double th = p.angleDeg * M_PI / 180.0;
+  // Pass direction d, across-direction n (left of d): passes at n = const, progressing along +n.
+  const Eigen::Vector2d d(std::cos(th), std::sin(th)), n(-std::sin(th), std::cos(th));
+  double s0 = 1e300, s1 = -1e300, n0 = 1e300, n1 = -1e300;
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector2d c(k & 1 ? b.x1 : b.x0, k & 2 ? b.y1 : b.y0);
+    s0 = std::min(s0, c.dot(d)), s1 = std::max(s1, c.dot(d));
+    n0 = std::min(n0, c.dot(n)), n1 = std::max(n1, c.dot(n));
+  }
+  // Tiny guard so passes on the region's edge do not fall outside it by rounding.
+  const double guard = 1e-9 * (1 + std::abs(n0) + std::abs(n1));
+  n0 += guard, n1 -= guard;
+
+  // Pass positions along n.
+  std::vector<double> pos;
+  if (p.scallopMm > 0) {
+    // Steepest slope in bins of one pixel across the passes (inside the region and mask).
+    const gbuf::Raster<double>& sl = *p.slope;
+    const gbuf::Grid& g = sl.grid();
+    const double bw = g.h;
+    const int nb = std::max(1, static_cast<int>(std::ceil((n1 - n0) / bw)) + 1);
+    if (nb > 10'000'000) return Status(ErrorCode::kTooLarge, "raster region too wide for its pixel pitch");
+    std::vector<double> binMax(static_cast<size_t>(nb), 0.0);
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const double a = sl.at(i, j);
+        if (std::isnan(a)) continue;
+        const double x = g.cx(i), y = g.cy(j);
+        if (x < b.x0 - g.h || x > b.x1 + g.h || y < b.y0 - g.h || y > b.y1 + g.h) continue;
+        if (p.mask && !MaskAt(*p.mask, x, y)) continue;
+        const int k = std::clamp(static_cast<int>(std::floor((Eigen::Vector2d(x, y).dot(n) - n0) / bw)), 0, nb - 1);
+        binMax[static_cast<size_t>(k)] = std::max(binMax[static_cast<size_t>(k)], std::min(a, p.scallopMaxSlopeDeg));
+      }
+    double at = n0;
+    pos.push_back(at);
+    while (at < n1) {
+      // The step: the smallest the slopes in the band it would cover allow (one bin of margin).
+      double step = std::min(p.stepoverMm, ScallopStep(p.scallopRadiusMm, p.scallopMm, 0));
+      for (int it = 0; it < 3; ++it) {
+        const int k0 = std::max(0, static_cast<int>(std::floor((at - n0) / bw)) - 1);
+        const int k1 = std::min(nb - 1, static_cast<int>(std::floor((at + step - n0) / bw)) + 1);
+        double worst = 0;
+        for (int k = k0; k <= k1; ++k) worst = std::max(worst, binMax[static_cast<size_t>(k)]);
+        step = std::min(step, ScallopStep(p.scallopRadiusMm, p.scallopMm, worst));
+      }
+      step = std::max(step, p.sampling.minPitchMm);
+      at = std::min(n1, at + step);
+      pos.push_back(at);
+      if (pos.size() > 1'000'000) return Status(ErrorCode::kTooLarge, "constant scallop needs more than 1e6 passes");
+    }
+  } else {
+    const int cnt = std::max(1, static_cast<int>(std::ceil((n1 - n0) / p.stepoverMm - 1e-9)));
+    if (cnt > 1'000'000) return Status(ErrorCode::kTooLarge, "raster needs more than 1e6 passes; raise the step-over");
+    for (int k = 0; k <= cnt; ++k) pos.push_back(k == cnt ? n1 : n0 + (n1 - n0) * k / cnt);
+  }
+
+  // Each pass: the line n = pos[k] clipped to the region, split where the mask forbids.
+  struct Span {
+    Eigen::Vector2d a, b;
+    int pass;
+  };
+  std::vector<Span> spans;
+  const double hm = p.mask ? 0.5 * p.mask->grid().h : 0;
+  for (size_t k = 0; k < pos.size(); ++k) {
+    const Eigen::Vector2d o = pos[k] * n;  // point of the pass at s = 0
+    double lo = s0, hi = s1;
+    // Clip s to the rectangle: x = o.x + s·d.x within [x0, x1], same for y.
+    auto clip = [&](double oc, double dc, double c0, double c1) {
+      if (std::abs(dc) < 1e-15) {
+        if (oc < c0 - 1e-9 || oc > c1 + 1e-9) lo = 1, hi = 0;
+        return;
+      }
+      double t0 = (c0 - oc) / dc, t1 = (c1 - oc) / dc;
+      if (t0 > t1) std::swap(t0, t1);
+      lo = std::max(lo, t0), hi = std::min(hi, t1);
+    };
+    clip(o.x(), d.x(), b.x0, b.x1);
+    clip(o.y(), d.y(), b.y0, b.y1);
+    if (!(hi > lo)) continue;
+    if (!p.mask) {
+      spans.push_back({o + lo * d, o + hi * d, static_cast<int>(k)});
+      continue;
+    }
+    const int steps = std::max(1, static_cast<int>(std::ceil((hi - lo) / hm)));
+    double start = 0;
+    bool in = false;
+    for (int q = 0; q <= steps; ++q) {
+      const double s = lo + (hi - lo) * q / steps;
+      const Eigen::Vector2d xy = o + s * d;
+      const bool ok = MaskAt(*p.mask, xy.x(), xy.y());
+      if (ok && !in) start = s, in = true;
+      if ((!ok || q == steps) && in) {
+        const double end = ok ? s : lo + (hi - lo) * (q - 1) / steps;
+        if (end - start >= p.sampling.minPitchMm) spans.push_back({o + start * d, o + end * d, static_cast<int>(k)});
+        in = false;
+      }
+    }
+  }
+
+  std::vector<Run> runs(spans.size());
+  std::vector<PassStats> ps(spans.size());
+  tbb::parallel_for(size_t{0}, spans.size(), [&](size_t k) {
+    const Span& sp = spans[k];
+    // Zig-zag: odd passes backwards. One-way: climb keeps the uncut side (+n, where the next
+    // pass goes) on the right of travel: travel along −d (right of −d is +n); conventional +d.
+    bool reverse = p.zigzag ? (sp.pass % 2 == 1) : p.climb;
+    const Eigen::Vector2d a = reverse ? sp.b : sp.a, e = reverse ? sp.a : sp.b;
+    runs[k].pts = SamplePass(cl, a, e, p.sampling, &ps[k]);
+    runs[k].reversible = p.zigzag;
+    runs[k].kind = "pass";
+  });
+  if (st) {
+    *st = {};
+    st->passes = static_cast<int>(pos.size());
+    st->minStepMm = 1e300, st->maxStepMm = 0;
+    for (size_t k = 1; k < pos.size(); ++k) {
+      st->minStepMm = std::min(st->minStepMm, pos[k] - pos[k - 1]);
+      st->maxStepMm = std::max(st->maxStepMm, pos[k] - pos[k - 1]);
+    }
+    if (pos.size() < 2) st->minStepMm = 0;
+    for (const PassStats& s : ps) st->sampling.Add(s);
+  }
+  return runs;
+}
+
+}  // namespace cam
