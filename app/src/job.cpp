@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include "cam/inverse_offset.h"
@@ -42,7 +43,7 @@ const char* JobKeysHelp() {
   return "[job] part pitch verify_pitch dialect machine tool_library chord_tolerance simplify_tolerance arc_tolerance clearance up scale fit iso; "
          "[stock] margin above box; [[operation]] name strategy tool tool_number feed plunge_feed rpm stepover stepdown "
          "stock_to_leave stock_to_leave_axial angle pattern(zigzag|oneway) direction(climb|conventional) scallop steep_angle overlap "
-         "floors entry(helix|ramp|plunge) ramp_angle helix_radius plunge threshold pencil pencil_kink";
+         "floors entry(helix|ramp|plunge) ramp_angle helix_radius plunge threshold pencil pencil_kink pitch cl(certified|sampled)";
 }
 
 namespace {
@@ -229,6 +230,12 @@ gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dial
       else if (key == "threshold") { st_ = rd.Num(v, key, op.restThresholdMm, 0.001, 100); }
       else if (key == "pencil") { st_ = rd.Bool(v, key, op.pencil); }
       else if (key == "pencil_kink") { st_ = rd.Num(v, key, op.pencilKinkDeg, 1, 179); }
+      else if (key == "pitch") { st_ = rd.Num(v, key, op.pitchMm, 0.005, 10); }
+      else if (key == "cl") {
+        std::string m;
+        st_ = rd.Choice(v, key, m, {"certified", "sampled"});
+        op.cl = m == "sampled" ? OperationSpec::Cl::kSampled : OperationSpec::Cl::kCertified;
+      }
       else return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [[operation]] (" + JobKeysHelp() + ")", At(path, v));
       GBUF_RETURN_IF_ERROR(st_);
     }
@@ -305,22 +312,31 @@ struct ToolModel {
   const cam::ClSampler& sampler() const { return *all; }
 };
 
+// `cutter` (when given) replaces the depth-buffer model of the cutting profile; the
+// rings stay on the depth buffer.
 ToolModel MakeToolModel(const gbuf::Raster<double>& depth, const cam::Cutter& tool, const cam::Profile& cut, double delta,
-                        double floorZ, double lift) {
+                        double floorZ, double lift, const cam::ClSampler* cutter = nullptr) {
   ToolModel m;
   std::vector<const cam::ClSampler*> parts;
-  auto add = [&](const cam::Profile& prof, double up) {
-    m.owned.push_back(std::make_unique<cam::DepthBufferSampler>(depth, delta > 0 ? prof.Dilate(delta) : prof, floorZ));
-    if (up != 0) m.owned.push_back(std::make_unique<cam::LiftedSampler>(*m.owned.back(), up));
-    parts.push_back(m.owned.back().get());
+  auto add = [&](const cam::Profile& prof, double up, const cam::ClSampler* base) {
+    if (!base) {
+      m.owned.push_back(std::make_unique<cam::DepthBufferSampler>(depth, delta > 0 ? prof.Dilate(delta) : prof, floorZ));
+      base = m.owned.back().get();
+    }
+    if (up != 0) {
+      m.owned.push_back(std::make_unique<cam::LiftedSampler>(*base, up));
+      base = m.owned.back().get();
+    }
+    parts.push_back(base);
   };
-  add(cut, lift);
+  add(cut, lift, cutter);
   double below = cut.radius();
   if (tool.HasShank() && tool.shankRadius() > below) {
-    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm);
+    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm, nullptr);
     below = tool.shankRadius();
   }
-  if (tool.HasHolder() && 0.5 * tool.holderDiameterMm > below) add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm);
+  if (tool.HasHolder() && 0.5 * tool.holderDiameterMm > below)
+    add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm, nullptr);
   m.all = std::make_unique<cam::MaxSampler>(parts);
   return m;
 }
@@ -369,12 +385,46 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
   Stopwatch sw0;
   gbuf::GBuffer gb;
   RenderPartInto(job.part, out.grid, gb, nullptr, certified);
-  const gbuf::Raster<double>& depthModel = certified ? gb.depthHi : gb.depth;
-  const gbuf::Raster<double> slope = cam::SlopeDegrees(gb);
-  gbuf::Raster<double> partV = std::move(RenderPart(job.part, out.verifyGrid).depth);
+  gbuf::Raster<double> partPicture = gb.depth.Clone();
+  gbuf::GBuffer gbV = RenderPart(job.part, out.verifyGrid);
+  gbuf::Raster<double> partV = std::move(gbV.depth);
+  const gbuf::Raster<double> slopeV = [&] {
+    gbV.depth = partV.Clone();
+    return cam::SlopeDegrees(gbV);
+  }();
   gbuf::Raster<double> stock = cam::BoxStock(out.verifyGrid, sx0, sy0, sx1, sy1, sz1);
   pr.Done(sw0.Seconds());
-  const double delta = certified ? h * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm : 0;
+  // CL models by (pitch, certified): the job's own, and those operations ask for with their own
+  // `pitch` or `cl = "sampled"`.
+  struct Model {
+    gbuf::Grid grid;
+    gbuf::GBuffer gb;
+    gbuf::Raster<double> slope;
+    bool certified = false;
+    double delta = 0;
+    const gbuf::Raster<double>& depth() const { return certified ? gb.depthHi : gb.depth; }
+  };
+  std::map<std::pair<double, bool>, std::unique_ptr<Model>> models;
+  auto modelFor = [&](double pitch, bool cert) -> gbuf::Expected<const Model*> {
+    cert = cert && certified;
+    auto& m = models[{pitch, cert}];
+    if (m) return m.get();
+    m = std::make_unique<Model>();
+    if (pitch == h && cert == certified) {
+      m->grid = out.grid;
+      m->gb = std::move(gb);
+      gb = gbuf::GBuffer{};
+      m->gb.grid = m->grid;
+    } else {
+      m->grid = gbuf::Grid::Covering(sx0, sy0, sx1, sy1, pitch, Rmax + 2 * pitch);
+      GBUF_RETURN_IF_ERROR(m->grid.Validate(int64_t{64} << 20));
+      RenderPartInto(job.part, m->grid, m->gb, nullptr, cert);
+    }
+    m->slope = cam::SlopeDegrees(m->gb);
+    m->certified = cert;
+    m->delta = cert ? pitch * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm : 0;
+    return m.get();
+  };
   const cam::Bounds2 region{sx0, sy0, sx1, sy1};
   const cam::Region vregion{sx0, sy0, sx1, sy1};
   const postproc::Dialect& dialect = *postproc::FindDialect(job.dialect);
@@ -382,6 +432,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
   bool first = true;
   cam::ToolTable table;
 
+  gbuf::Raster<double> prevDev;  // the deviation the previous operation left
   for (size_t oi = 0; oi < job.ops.size(); ++oi) {
     const OperationSpec& op = job.ops[oi];
     OperationOutcome oo;
@@ -400,6 +451,27 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       o.stockExr = dir + tag + "-stock.exr";
       GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(stock, "stock", o.stockExr));
       out.outputs.files[tag + "-deviation_png"] = o.deviationPng;
+      // Rest: how the region the earlier operations left thick (> 0.5 mm) came out, along the
+      // surface normal (vertical deviation × cos slope) and vertically.
+      if (op.strategy == Strategy::kRest && !prevDev.empty()) {
+        std::vector<double> normal;
+        for (int j = 0; j < dev.ny(); ++j)
+          for (int i = 0; i < dev.nx(); ++i) {
+            const double b = prevDev.at(i, j), a = dev.at(i, j);
+            if (!(b > 0.5) || std::isnan(a)) continue;
+            double a0 = slopeV.at(i, j);
+            if (std::isnan(a0)) a0 = 0;
+            normal.push_back(std::max(0.0, a) * std::cos(a0 * M_PI / 180));
+            o.restAfterMaxVerticalMm = std::max(o.restAfterMaxVerticalMm, a);
+          }
+        o.restThickPixels = static_cast<int64_t>(normal.size());
+        if (!normal.empty()) {
+          std::sort(normal.begin(), normal.end());
+          o.restAfterMaxNormalMm = normal.back();
+          o.restAfterP99NormalMm = normal[static_cast<size_t>(0.99 * static_cast<double>(normal.size() - 1))];
+        }
+      }
+      prevDev = dev.Clone();
       if (keepMaps) o.deviationMap = std::move(dev);
       return {};
     };
@@ -409,11 +481,19 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     // the radial allowance and lifted by the axial one.
     const bool rough = op.strategy == Strategy::kRoughing;
     const cam::Profile cut = rough ? op.tool.profile.Dilate(op.stockToLeaveMm) : op.tool.profile.Offset(op.stockToLeaveMm);
-    ToolModel tm = MakeToolModel(depthModel, op.tool, cut, delta, sz0, rough ? -op.stockToLeaveAxialMm : 0);
+    auto mm = modelFor(op.pitchMm > 0 ? op.pitchMm : h, op.cl != OperationSpec::Cl::kSampled);
+    if (!mm) return mm.status();
+    const Model& M = **mm;
+    const gbuf::Grid& grid = M.grid;
+    const gbuf::Raster<double>& slope = M.slope;
+    const double hp = grid.h;
+    if (!M.certified)
+      oo.notes.push_back("CL point-sampled at " + gbuf::FormatFixed(hp, 4) + " mm (cl = \"sampled\" or a part without a conservative plane): it may gouge between samples; the verification measures it");
+    ToolModel tm = MakeToolModel(M.depth(), op.tool, cut, M.delta, sz0, rough ? -op.stockToLeaveAxialMm : 0);
     const cam::ClSampler& cl = tm.sampler();
     cam::PassSampling ps;
-    ps.pitchMm = h;
-    ps.minPitchMm = h / 8;
+    ps.pitchMm = hp;
+    ps.minPitchMm = hp / 8;
     ps.chordTolMm = job.chordTolMm;
     ps.simplifyTolMm = job.simplifyTolMm;
     std::vector<cam::Run> runs;
@@ -426,8 +506,10 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       return {};
     };
     gbuf::Raster<double> clMap;
+    const cam::Mask* mapWhere = nullptr;  // rest: the CL map only where the operation may cut
+    cam::Mask mapMask;
     auto needMap = [&] {
-      if (clMap.empty()) clMap = cam::ClMap(cl, out.grid);
+      if (clMap.empty()) clMap = cam::ClMap(cl, grid, mapWhere);
     };
     auto raster = [&](const cam::Mask* mask, int group) -> Status {
       cam::RasterParams rp;
@@ -440,6 +522,9 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       rp.mask = mask;
       if (op.scallopMm > 0) {
         rp.scallopMm = op.scallopMm;
+        // With a steep/shallow split the waterline takes the steep areas: the raster holds the
+        // scallop on faces up to 10° beyond the split (its overlap), else up to 80°.
+        if (mask) rp.scallopMaxSlopeDeg = std::min(80.0, op.steepAngleDeg + 10);
         rp.scallopRadiusMm = op.tool.kind == cam::CutterKind::kBull ? op.tool.cornerRadiusMm : op.tool.radius();
         rp.slope = &slope;
       }
@@ -456,13 +541,13 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       wp.chordTolMm = job.chordTolMm;
       wp.floorStepoverMm = op.floors ? op.stepoverMm : 0;
       wp.mask = mask;
-      wp.minLoopMm = 2 * h;
+      wp.minLoopMm = 2 * hp;
       return add(cam::Waterline(cl, clMap, wp, &oo.waterline), group);
     };
     // Steep and shallow areas of the part, widened by the overlap (steep also by the tool
     // radius: the tip stands that far from the wall it touches).
     auto split = [&](const cam::Mask* within, cam::Mask& shallow, cam::Mask& steep) {
-      cam::Mask sh(out.grid, 0), st(out.grid, 0);
+      cam::Mask sh(grid, 0), st(grid, 0);
       for (size_t k = 0; k < sh.values().size(); ++k) {
         const double a = slope.values()[k];
         sh.values()[k] = std::isnan(a) || a <= op.steepAngleDeg;
@@ -492,7 +577,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
         cam::RoughingParams rp;
         // The tip may stand beyond the stock by almost the tool radius, so the flank clears the
         // stock's outer edges (the CL grid reaches Rmax + 2h beyond it).
-        const double grow = op.tool.radius() - 0.5 * h;
+        const double grow = op.tool.radius() - 0.5 * hp;
         rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
         double top = -1e300;
         for (double v : stock.values())
@@ -517,7 +602,9 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
         // closed over pinholes, widened by this tool's radius (the tip stands off the contact).
         const cam::Mask rest = cam::RestRegion(stock, partV, op.restThresholdMm, 2 * hv);
         for (uint8_t v : rest.values()) oo.restPixels += v;
-        const cam::Mask tip = cam::ResampleMask(cam::DilateDisc(rest, op.tool.radius() + 2 * h), out.grid);
+        const cam::Mask tip = cam::ResampleMask(cam::DilateDisc(rest, op.tool.radius() + 2 * hp), grid);
+        mapMask = cam::DilateDisc(tip, 3 * hp);
+        mapWhere = &mapMask;
         cam::Mask shallow, steep;
         split(&tip, shallow, steep);
         made = raster(&shallow, 0);
@@ -568,7 +655,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     lp.chordTolMm = job.chordTolMm;
     lp.stock = &stock;
     lp.profile = op.tool.profile;
-    lp.stayDownMaxMm = rough ? 4 * op.stepoverMm + op.tool.diameterMm : std::max(2 * op.stepoverMm, 4 * h) + 1;
+    lp.stayDownMaxMm = rough ? 4 * op.stepoverMm + op.tool.diameterMm : std::max(2 * op.stepoverMm, 4 * hp) + 1;
     lp.stayDownMaxCutMm = rough ? 0.05 : std::max(0.05, op.stockToLeaveMm + 0.05);
     if (!rough && oi > 0) lp.stayDownMaxCutMm = 1e9;  // finishing after roughing: links stay within the allowance
     lp.arcs.tolMm = job.arcTolMm;
@@ -624,13 +711,13 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
   if (!prog) return prog.status();
   out.outputs.files["program"] = dir + ProgramFileName(dialect.name);
   GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["program"], prog->Text()));
-  GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(gb.depth, gbuf::kNoHit), out.outputs.files["part_png"] = dir + "part.png"));
+  GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(partPicture, gbuf::kNoHit), out.outputs.files["part_png"] = dir + "part.png"));
   GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(stock, gbuf::kNoHit), out.outputs.files["machined_png"] = dir + "machined.png"));
   out.outputs.files["report"] = dir + "report.json";
   GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["report"], JobReportJson(job, out)));
   if (keepMaps) {
     out.part = std::move(partV);
-    out.slope = slope.Clone();
+    out.slope = slopeV.Clone();
   }
   return out;
 }

@@ -49,6 +49,11 @@ struct OperationSpec {
   double restThresholdMm = 0.05;     // rest: material above the part that counts
   bool pencil = true;                // rest: pencil along the creases too
   double pencilKinkDeg = 20;
+  double pitchMm = 0;                // > 0: this operation's own CL pitch (else the job's)
+  // cl: "certified" (default) conservative depth-buffer CL, never below exact; "sampled" point
+  // samples (tighter, may gouge between them: the verification measures it).
+  enum class Cl { kCertified, kSampled };
+  Cl cl = Cl::kCertified;
 };
 
 struct JobSpec {
@@ -83,6 +88,10 @@ struct OperationOutcome {
   cam::RoughingStats roughing;
   cam::PencilStats pencil;
   int64_t restPixels = 0;            // rest: pixels of the region
+  // Rest: where the earlier operations left more than 0.5 mm, what this one left (normal to the
+  // surface: vertical × cos slope; and vertical).
+  int64_t restThickPixels = 0;
+  double restAfterMaxNormalMm = 0, restAfterP99NormalMm = 0, restAfterMaxVerticalMm = 0;
   double removedMm3 = 0;
   cam::DeviationStats deviation;     // after this operation
   std::vector<cam::Collision> collisions;

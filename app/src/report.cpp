@@ -379,7 +379,14 @@ std::string JobReportJson(const JobSpec& job, const JobOutcome& out) {
                        {"plunge_entries", o.roughing.plungeEntries}};
     if (op.strategy == Strategy::kPencil || op.strategy == Strategy::kRest)
       e["pencil"] = {{"crease_pixels", o.pencil.creasePixels}, {"chains", o.pencil.chains}};
-    if (op.strategy == Strategy::kRest) e["rest_region_pixels"] = o.restPixels;
+    if (op.strategy == Strategy::kRest)
+      e["rest"] = {{"region_pixels", o.restPixels},
+                   {"previously_over_0_5mm_pixels", o.restThickPixels},
+                   {"there_max_leftover_normal_mm", o.restAfterMaxNormalMm},
+                   {"there_p99_leftover_normal_mm", o.restAfterP99NormalMm},
+                   {"there_max_leftover_vertical_mm", o.restAfterMaxVerticalMm},
+                   {"previous_deviation_png", i > 0 ? out.ops[i - 1].deviationPng : std::string()},
+                   {"deviation_png", o.deviationPng}};
     Json col = Json::array();
     for (const auto& c : o.collisions)
       col.push_back({{"kind", cam::CollisionKindName(c.kind)}, {"move", c.move}, {"at", {c.x, c.y}}, {"depth_mm", c.depthMm}});

@@ -126,9 +126,11 @@ Eigen::Vector2d RefineOnEdge(const ClSampler& cl, const gbuf::Raster<double>& f,
   } else {
     return p;
   }
-  // A free (f < z), B blocked: find the last free point from A toward B.
-  Eigen::Vector2d lo = A, hi = B;
-  for (int it = 0; it < 9; ++it) {
+  // A free (f < z), B blocked. The marching-squares point interpolates the CL map; where the
+  // exact CL agrees that it is clear, keep it, else find the last free point from A toward B.
+  if (cl.At(p.x(), p.y()) <= z) return p;
+  Eigen::Vector2d lo = A, hi = p;
+  for (int it = 0; it < 8; ++it) {
     const Eigen::Vector2d m = 0.5 * (lo + hi);
     (cl.At(m.x(), m.y()) <= z ? lo : hi) = m;
   }
@@ -283,6 +285,13 @@ gbuf::Expected<std::vector<Run>> Waterline(const ClSampler& cl, const gbuf::Rast
         // The bottom itself is the floor around the part (the fixture), not a flat of it.
         if (!std::isfinite(v) || v < p.bottomZ + 1e-6 || v > p.topZ + 1e-3) continue;
         if (!InBounds(p.region, g.cx(i), g.cy(j))) continue;
+        // Flat here: the four neighbours at the same height (to 1e-5 mm).
+        bool flat = i > 0 && j > 0 && i + 1 < g.nx && j + 1 < g.ny;
+        for (int k = 0; k < 4 && flat; ++k) {
+          const int di = k == 0 ? 1 : k == 1 ? -1 : 0, dj = k == 2 ? 1 : k == 3 ? -1 : 0;
+          flat = std::abs(clMap.at(i + di, j + dj) - v) <= 1e-5;
+        }
+        if (!flat) continue;
         auto& e = hist[static_cast<int64_t>(std::floor(v * 1000))];
         ++e.first;
         e.second = e.first == 1 ? v : std::max(e.second, v);
@@ -342,11 +351,11 @@ gbuf::Expected<std::vector<Run>> Waterline(const ClSampler& cl, const gbuf::Rast
     tbb::parallel_for(size_t{0}, per.size(), [&](size_t k) {
       const bool isFloor = k >= cs.size();
       const Contour& c = isFloor ? floorRings[k - cs.size()] : cs[k];
-      std::vector<Eigen::Vector2d> pts = c.pts;
-      if (!isFloor)
-        for (auto& q : pts) q = RefineOnEdge(cl, clMap, q, z);
+      const std::vector<Eigen::Vector2d>& pts = c.pts;
       for (auto& piece : MaskPieces(pts, c.closed, isFloor ? nullptr : p.mask, p.region)) {
         const bool whole = c.closed && piece.size() == pts.size();
+        if (!isFloor)
+          for (auto& q : piece) q = RefineOnEdge(cl, clMap, q, z);
         for (auto& safe : SafePieces(cl, piece, whole, z, p.chordTolMm, sst[k])) {
           Run r;
           r.pts = Lift(safe, z);

@@ -12,11 +12,12 @@ namespace cam {
 using gbuf::ErrorCode;
 using gbuf::Status;
 
-gbuf::Raster<double> ClMap(const ClSampler& cl, const gbuf::Grid& grid) {
-  gbuf::Raster<double> out(grid, 0.0);
+gbuf::Raster<double> ClMap(const ClSampler& cl, const gbuf::Grid& grid, const Mask* where) {
+  gbuf::Raster<double> out(grid, std::nan(""));
   tbb::parallel_for(0, grid.ny, [&](int j) {
     double* row = out.row(j);
-    for (int i = 0; i < grid.nx; ++i) row[i] = cl.At(grid.cx(i), grid.cy(j));
+    for (int i = 0; i < grid.nx; ++i)
+      if (!where || where->at(i, j)) row[i] = cl.At(grid.cx(i), grid.cy(j));
   });
   return out;
 }
@@ -194,7 +195,8 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
     *st = {};
     st->passes = static_cast<int>(pos.size());
     st->minStepMm = 1e300, st->maxStepMm = 0;
-    for (size_t k = 1; k < pos.size(); ++k) {
+    // The last step only closes on the region's edge: not a step the scallop chose.
+    for (size_t k = 1; k + (pos.size() > 2 ? 1 : 0) < pos.size(); ++k) {
       st->minStepMm = std::min(st->minStepMm, pos[k] - pos[k - 1]);
       st->maxStepMm = std::max(st->maxStepMm, pos[k] - pos[k - 1]);
     }

@@ -47,8 +47,9 @@ struct Run {
   int group = 0;     // LinkRuns keeps groups in order (z levels: material above goes first)
 };
 
-// CL heights at every pixel centre of `grid` from `cl` (parallel).
-gbuf::Raster<double> ClMap(const ClSampler& cl, const gbuf::Grid& grid);
+// CL heights at every pixel centre of `grid` from `cl` (parallel). With `where` (a mask on the
+// same grid), only there; NaN elsewhere (what contouring counts as below every level).
+gbuf::Raster<double> ClMap(const ClSampler& cl, const gbuf::Grid& grid, const Mask* where = nullptr);
 
 // Slope (degrees from horizontal) of the part's surface at each pixel of a G-buffer, from its
 // normals; NaN where nothing was hit.

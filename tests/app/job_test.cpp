@@ -1,0 +1,220 @@
+// Jobs (issue 5): every sample job runs, each operation's program is accepted by LinuxCNC's
+// rs274 and verifies without a gouge; rest machining after a 10 mm ball clears the fillets with a
+// 3 mm ball; waterline finishing cuts every wall and floor of the bracket's pockets (measured on
+// the verification stock); bad job files name the key and line.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "../peers.h"
+#include "../rs274.h"
+#include "job.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string Sample(const std::string& name) { return std::string(PROJECT_SOURCE) + "/samples/" + name + "/job.toml"; }
+
+fs::path TempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("gbcam-job-test-" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+struct Ran {
+  app::JobSpec spec;
+  app::JobOutcome out;
+};
+
+Ran RunSample(const std::string& name, bool keepMaps = false) {
+  auto spec = app::LoadJob(Sample(name), "");
+  EXPECT_TRUE(spec.ok()) << spec.status().ToString();
+  app::Progress quiet(false);
+  auto out = app::RunJob(*spec, TempDir(name).string(), quiet, keepMaps);
+  EXPECT_TRUE(out.ok()) << out.status().ToString();
+  return {std::move(*spec), std::move(*out)};
+}
+
+nlohmann::json ReadJson(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+}  // namespace
+
+// Every sample job runs; every operation's program is accepted by rs274 and its verification
+// (simulated on the stock the earlier operations left, on a grid offset from the CL grid) finds
+// no gouge beyond the chord tolerance and no collision; across the samples at least four
+// strategies appear in the reports.
+TEST(Jobs, EverySampleRunsVerifiesAndRs274AcceptsEveryProgram) {
+  std::set<std::string> strategies;
+  for (const char* name : {"bracket", "relief", "mould", "flange"}) {
+    SCOPED_TRACE(name);
+    Ran r = RunSample(name);
+    ASSERT_EQ(r.out.ops.size(), r.spec.ops.size());
+    const nlohmann::json rep = ReadJson(r.out.outputs.files.at("report"));
+    ASSERT_EQ(rep["operations"].size(), r.spec.ops.size());
+    for (size_t i = 0; i < r.out.ops.size(); ++i) {
+      const auto& o = r.out.ops[i];
+      const auto& e = rep["operations"][i];
+      SCOPED_TRACE(r.spec.ops[i].name);
+      strategies.insert(e["strategy"].get<std::string>());
+      EXPECT_TRUE(e["verification"]["passed"].get<bool>());
+      EXPECT_GE(o.deviation.maxGougeMm, -r.out.gougeTolMm);
+      EXPECT_TRUE(o.collisions.empty());
+      EXPECT_GT(o.stats.moves, 10);
+      EXPECT_EQ(e["moves"].get<int64_t>(), o.stats.moves);
+      if (rs274::Available()) {
+        const rs274::Run run = rs274::Execute(o.program);
+        EXPECT_EQ(run.rc, 0) << o.program << ": " << run.errors;
+        EXPECT_EQ(run.errors, "") << o.program;
+        EXPECT_GT(run.motions.size(), 10u);
+      }
+    }
+    if (rs274::Available()) {
+      const rs274::Run run = rs274::Execute(r.out.outputs.files.at("program"));
+      EXPECT_EQ(run.rc, 0) << run.errors;
+    }
+  }
+  GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
+  EXPECT_GE(strategies.size(), 4u);
+}
+
+// Distance in XY from (x, y) to the mould cavity's vertical walls (samples/mould/mould.toml:
+// x 15..65, y 13..47, vertical corners of radius 3), for a point inside the cavity.
+double CavityWallDistance(double x, double y) {
+  const double cx = std::clamp(x, 18.0, 62.0), cy = std::clamp(y, 16.0, 44.0);
+  if ((x < 18 || x > 62) && (y < 16 || y > 44)) return 3 - std::hypot(x - cx, y - cy);
+  return std::min({x - 15, 65 - x, y - 13, 47 - y});
+}
+
+// The mould: after the 10 mm ball, where it left more than 0.5 mm (the 3 mm fillets and the
+// corners), the 3 mm ball's rest pass removes it down to the bound of the certified CL it runs
+// on: leftover along the surface normal (vertical deviation × cos slope) at most twice the
+// model's conservatism h·(½ + √½) (the cell column and the widened tool, h = 0.1 mm here; twice:
+// in the vertical corners both walls hold the tool off) plus the constant-scallop target (0.004)
+// and the verification grid's half pixel on the slope — except
+// within that conservatism of the cavity's vertical walls, where the certified tool cannot
+// stand (the rest pass leaves the strip; issue 3's exact CL removes it). The issue asks for
+// 0.02 mm there: not met with this model (the note says so).
+TEST(Jobs, RestMachiningClearsWhatTheBigBallLeftToTheCertifiedBound) {
+  Ran r = RunSample("mould", true);
+  ASSERT_EQ(r.out.ops.size(), 3u);
+  const auto& big = r.out.ops[1].deviationMap;
+  const auto& rest = r.out.ops[2].deviationMap;
+  ASSERT_FALSE(big.empty());
+  const gbuf::Grid& g = big.grid();
+  const gbuf::Raster<double>& slope = r.out.slope;  // the part's slope on the verification grid
+  const double h = 0.1, model = h * (0.5 + std::sqrt(0.5)), strip = model + g.h;
+  const double bound = 2 * model + 0.004 + 0.5 * g.h;
+  int64_t region = 0, over = 0, under002 = 0;
+  double worst = 0, wx = 0, wy = 0;
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const double b = big.at(i, j), a = rest.at(i, j);
+      if (!(b > 0.5) || std::isnan(a)) continue;
+      if (CavityWallDistance(g.cx(i), g.cy(j)) < strip) continue;
+      double s = slope.at(i, j);
+      if (std::isnan(s)) s = 0;
+      const double normal = std::max(0.0, a) * std::cos(s * M_PI / 180);
+      ++region;
+      if (normal > bound) ++over;
+      if (normal < 0.02) ++under002;
+      if (normal > worst) worst = normal, wx = g.cx(i), wy = g.cy(j);
+    }
+  std::printf("rest region %lld px, worst normal leftover %.4f at (%.3f, %.3f), under 0.02 mm: %.1f%%\n",
+              static_cast<long long>(region), worst, wx, wy, 100.0 * under002 / std::max<int64_t>(1, region));
+  EXPECT_GT(region, 5000);  // the fillets and corners: a real region
+  EXPECT_EQ(over, 0) << "worst " << worst << " at " << wx << ", " << wy;
+  // The report names both maps and the region's figures.
+  const nlohmann::json rep = ReadJson(r.out.outputs.files.at("report"));
+  const auto& e = rep["operations"][2]["rest"];
+  EXPECT_TRUE(fs::exists(e["previous_deviation_png"].get<std::string>()));
+  EXPECT_TRUE(fs::exists(e["deviation_png"].get<std::string>()));
+  EXPECT_GT(e["previously_over_0_5mm_pixels"].get<int64_t>(), region);
+}
+
+// The bracket: after roughing (0.3 mm radial, 0.2 mm axial left) the waterline finish cuts every
+// floor and every wall of its pockets, on the verification stock: every pixel of a pocket floor
+// is at the floor (to 1e-3), up to the walls, except the strip the certified CL keeps off each
+// wall — h·(½ + √½) at the CL pitch h = 0.1, plus a verification pixel — and the vertical
+// corners the 2 mm flat cannot enter (within its radius of two walls). The material the roughing
+// left against the walls (0.3 mm) is gone beyond that strip.
+TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
+  Ran r = RunSample("bracket", true);
+  ASSERT_EQ(r.out.ops.size(), 2u);
+  const auto& after = r.out.ops[1].deviationMap;
+  const auto& rough = r.out.ops[0].deviationMap;
+  const gbuf::Grid& g = after.grid();
+  struct Pocket {
+    double x0, y0, x1, y1, floor;
+  };
+  // bracket.toml: pocket 1 (6..32 × 8..32, floor 6, with a boss r 4 at (19, 20)), pocket 2
+  // (40..58 × 12..28, floor 8).
+  const Pocket pockets[] = {{6, 8, 32, 32, 6}, {40, 12, 58, 28, 8}};
+  const double R = 1;  // flat:2
+  const double strip = 0.1 * (0.5 + std::sqrt(0.5)) + g.h;
+  for (const Pocket& p : pockets) {
+    int64_t floorPx = 0, roughLeft = 0;
+    double worst = 0;
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const double x = g.cx(i), y = g.cy(j);
+        if (x <= p.x0 || x >= p.x1 || y <= p.y0 || y >= p.y1) continue;
+        if (std::hypot(x - 19, y - 20) <= 4 && p.floor == 6) continue;  // the boss (its top is the part's top)
+        const double dx = std::min(x - p.x0, p.x1 - x), dy = std::min(y - p.y0, p.y1 - y);
+        if (dx < strip || dy < strip) continue;
+        if (p.floor == 6 && std::hypot(x - 19, y - 20) < 4 + strip) continue;
+        if (dx < R + strip && dy < R + strip && std::hypot(R + strip - dx, R + strip - dy) > R) continue;  // corners
+        ++floorPx;
+        if (rough.at(i, j) > 0.1 && (dx < 0.3 || dy < 0.3)) ++roughLeft;
+        worst = std::max(worst, std::abs(after.at(i, j)));
+      }
+    EXPECT_GT(floorPx, 10000);
+    EXPECT_GT(roughLeft, 1000);  // the roughing left its radial allowance against the walls
+    EXPECT_LT(worst, 1e-3) << "pocket floor " << p.floor;
+  }
+}
+
+TEST(Jobs, BadJobFilesNameTheKeyAndLine) {
+  const fs::path d = TempDir("bad");
+  fs::copy_file(std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml", d / "bracket.toml");
+  auto write = [&](const std::string& text) {
+    std::ofstream(d / "job.toml") << text;
+    return app::LoadJob((d / "job.toml").string(), "");
+  };
+  const std::string head = "[job]\npart = \"bracket.toml\"\n";
+  auto a = write(head + "[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\nstepovr = 1\n");
+  ASSERT_FALSE(a.ok());
+  EXPECT_NE(a.status().ToString().find("stepovr"), std::string::npos) << a.status().ToString();
+  EXPECT_NE(a.status().ToString().find(":6:"), std::string::npos) << a.status().ToString();
+  auto b = write(head + "[[operation]]\nstrategy = \"spiral\"\ntool = \"ball:6\"\n");
+  ASSERT_FALSE(b.ok());
+  EXPECT_NE(b.status().ToString().find("strategy"), std::string::npos);
+  EXPECT_NE(b.status().ToString().find(":4:"), std::string::npos) << b.status().ToString();
+  auto c = write(head + "[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\nstepover = 9\n");
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().ToString().find("exceeds the tool diameter"), std::string::npos) << c.status().ToString();
+  auto e = write(head + "[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\nstepover = nan\n");
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.status().ToString().find("stepover"), std::string::npos) << e.status().ToString();
+  auto f = write(head + "[[operation]]\nstrategy = \"rest\"\ntool = \"ball:3\"\n");
+  ASSERT_FALSE(f.ok());
+  EXPECT_NE(f.status().ToString().find("earlier operation"), std::string::npos) << f.status().ToString();
+  auto g = write("[job]\npart = \"missing.stl\"\n[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\n");
+  ASSERT_FALSE(g.ok());
+  EXPECT_NE(g.status().ToString().find("missing.stl"), std::string::npos) << g.status().ToString();
+  auto h = write(head + "bogus = 1\n[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\n");
+  ASSERT_FALSE(h.ok());
+  EXPECT_NE(h.status().ToString().find("bogus"), std::string::npos) << h.status().ToString();
+  EXPECT_NE(h.status().ToString().find(":3:"), std::string::npos) << h.status().ToString();
+}
