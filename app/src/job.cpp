@@ -660,7 +660,8 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     if (!rough && oi > 0) lp.stayDownMaxCutMm = 1e9;  // finishing after roughing: links stay within the allowance
     lp.arcs.tolMm = job.arcTolMm;
     lp.comments = {"operation " + std::to_string(oi + 1) + ": " + op.name + " (" + StrategyName(op.strategy) + "), " + op.tool.Spec()};
-    auto tp = cam::LinkRuns(std::move(runs), cl, lp, &oo.link);
+    cam::Toolpath unfitted;
+    auto tp = cam::LinkRuns(std::move(runs), cl, lp, &oo.link, lp.arcs.tolMm > 0 ? &unfitted : nullptr);
     if (!tp) return Status(tp.status().code(), "operation '" + op.name + "': " + tp.status().message());
     oo.toolpath = std::move(tp).value();
     oo.stats = oo.toolpath.Stats(job.machine ? job.machine->rapidMmPerMin : 5000.0);
@@ -673,6 +674,14 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     if (!prog) return Status(prog.status().code(), "operation '" + op.name + "': " + prog.status().message());
     const std::string text = prog->Text();
     oo.programBytes = static_cast<int64_t>(text.size());
+    // What arc fitting saved: the same program with every run as straight moves.
+    if (!unfitted.empty()) {
+      auto raw = postproc::WriteProgram(unfitted, dialect, po);
+      if (raw) {
+        oo.unfittedBytes = static_cast<int64_t>(raw->Text().size());
+        oo.unfittedMoves = unfitted.Stats(5000).moves;
+      }
+    }
     oo.programLines = static_cast<int64_t>(prog->lines.size());
     const std::string ext = std::filesystem::path(ProgramFileName(dialect.name)).extension().string();
     oo.program = dir + tag + ext;

@@ -82,6 +82,7 @@ struct OperationOutcome {
   cam::ToolpathStats stats;
   cam::CycleTime cycle;
   int64_t programBytes = 0, programLines = 0;
+  int64_t unfittedMoves = 0, unfittedBytes = 0;  // the same program without arc fitting
   cam::LinkStats link;
   cam::RasterStats raster;
   cam::WaterlineStats waterline;

@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   c->add_option("--csv", cl.csv, "Output FILE.csv: header x,y,z then one row per sample, y outer, x inner, 9 decimals");
 
   app::MillArgs mill;
-  auto* m = cli.add_subcommand("mill", "Raster-finish a part: G-buffer, CL, path, verified G-code, pictures, report.json");
+  auto* m = cli.add_subcommand("mill", "Raster-finish a part (G-buffer, CL, path, verified G-code, pictures, report.json), or run a job file (JOB.toml: roughing, raster, waterline, steep_shallow, rest and pencil operations, each verified on the stock the previous left; see samples/README.md)");
   AddPart(m, mill.part);
   m->add_option("--tool", mill.tool, "Tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D, or a library tool's name or T<N> (default ball:6)");
   m->add_option("--tool-library", mill.toolLibrary, "TOML tool library (samples/tools/library.toml)");

@@ -358,6 +358,11 @@ std::string JobReportJson(const JobSpec& job, const JobOutcome& out) {
     e["time_s"] = o.cycle.totalS;
     e["naive_time_s"] = o.stats.naiveTimeS;
     e["removed_mm3"] = o.removedMm3;
+    e["output_quality"] = {{"moves_without_arcs", o.unfittedMoves}, {"bytes_without_arcs", o.unfittedBytes},
+                           {"moves", o.stats.moves}, {"bytes", o.programBytes},
+                           {"arc_tolerance_mm", job.arcTolMm}, {"simplify_tolerance_mm", job.simplifyTolMm},
+                           {"pass_points_before_simplification", o.raster.sampling.pointsBefore},
+                           {"pass_points_after_simplification", o.raster.sampling.pointsAfter}};
     e["linking"] = {{"runs", o.link.runs}, {"stay_down", o.link.stayDown}, {"retracts", o.link.retracts}, {"air_mm", o.link.airMm},
                     {"moves_before_arcs", o.link.movesBeforeArcs}, {"arc_moves_in", o.link.arcs.movesIn},
                     {"arc_moves_out", o.link.arcs.movesOut}, {"arcs", o.link.arcs.arcs}, {"arc_max_deviation_mm", o.link.arcs.maxDeviationMm}};

@@ -69,7 +69,8 @@ std::vector<Piece> PlanarPieces(const std::vector<Eigen::Vector3d>& pts) {
 
 }  // namespace
 
-gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, const LinkParams& p, LinkStats* st) {
+gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, const LinkParams& p, LinkStats* st,
+                                  Toolpath* unfitted) {
   for (double v : {p.safeZ, p.retractClearanceMm, p.feedMmPerMin, p.plungeMmPerMin})
     if (!std::isfinite(v)) return Status(ErrorCode::kNonFinite, "linking parameters are not finite");
   if (!(p.feedMmPerMin > 0) || !(p.plungeMmPerMin > 0)) return Status(ErrorCode::kInvalidArgument, "feeds must be > 0");
@@ -133,10 +134,20 @@ gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, co
 
   const Eigen::Vector3d& first = ordered.front().pts.front();
   Toolpath tp(Point3{first.x(), first.y(), p.safeZ});
-  for (const auto& c : p.comments) tp.Add(Comment{c});
-  tp.Add(ToolChange{p.toolNumber, p.toolDescription});
-  tp.Add(Rapid{{first.x(), first.y(), p.safeZ}, kAxisZ});
-  tp.Add(Spindle{SpindleDir::kCw, p.spindleRpm});
+  Toolpath raw(Point3{first.x(), first.y(), p.safeZ});
+  // Every move but the fitted runs goes to both programs.
+  struct Both {
+    Toolpath& a;
+    Toolpath* b;
+    void Add(Move m) {
+      if (b) b->Add(m);
+      a.Add(std::move(m));
+    }
+  } both{tp, unfitted ? &raw : nullptr};
+  for (const auto& c : p.comments) both.Add(Comment{c});
+  both.Add(ToolChange{p.toolNumber, p.toolDescription});
+  both.Add(Rapid{{first.x(), first.y(), p.safeZ}, kAxisZ});
+  both.Add(Spindle{SpindleDir::kCw, p.spindleRpm});
   const double R = p.profile.radius();
   // Down to a run's start from height zr over it: rapid to just above the stock there, then feed.
   auto descend = [&](const Eigen::Vector3d& s, double zr) {
@@ -144,8 +155,8 @@ gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, co
     if (p.stock) approach = std::max(approach, StockMaxAlong(*p.stock, s.head<2>(), s.head<2>(), R) + p.retractClearanceMm);
     else approach = zr;
     approach = std::min(approach, zr);
-    if (approach > s.z() && approach < zr) tp.Add(Rapid{{s.x(), s.y(), approach}});
-    tp.Add(Feed{P(s), p.plungeMmPerMin});
+    if (approach > s.z() && approach < zr) both.Add(Rapid{{s.x(), s.y(), approach}});
+    both.Add(Feed{P(s), p.plungeMmPerMin});
   };
   Eigen::Vector3d cur(first.x(), first.y(), p.safeZ);
   bool started = false;
@@ -161,15 +172,15 @@ gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, co
       if (stay) {
         ++ls.stayDown;
         ls.airMm += len;
-        tp.Add(Feed{P(s), s.z() < cur.z() && s.head<2>() == cur.head<2>() ? p.plungeMmPerMin : p.feedMmPerMin});
+        both.Add(Feed{P(s), s.z() < cur.z() && s.head<2>() == cur.head<2>() ? p.plungeMmPerMin : p.feedMmPerMin});
       } else {
         ++ls.retracts;
         double zr = p.safeZ;
         if (p.stock)
           zr = std::min(p.safeZ, std::max({cur.z(), s.z(), StockMaxAlong(*p.stock, cur.head<2>(), s.head<2>(), R)}) + p.retractClearanceMm);
         zr = std::max(zr, std::max(cur.z(), s.z()));
-        tp.Add(Rapid{{cur.x(), cur.y(), zr}});
-        tp.Add(Rapid{{s.x(), s.y(), zr}});
+        both.Add(Rapid{{cur.x(), cur.y(), zr}});
+        both.Add(Rapid{{s.x(), s.y(), zr}});
         ls.airMm += (zr - cur.z()) + (s.head<2>() - cur.head<2>()).norm() + (zr - s.z());
         descend(s, zr);
       }
@@ -180,6 +191,12 @@ gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, co
       const bool down = b.z() < a.z() && b.x() == a.x() && b.y() == a.y();
       tp.Add(Feed{P(b), down ? p.plungeMmPerMin : p.feedMmPerMin});
     };
+    auto emitRaw = [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+      const bool down = b.z() < a.z() && b.x() == a.x() && b.y() == a.y();
+      raw.Add(Feed{P(b), down ? p.plungeMmPerMin : p.feedMmPerMin});
+    };
+    if (unfitted)
+      for (size_t k = 1; k < r.pts.size(); ++k) emitRaw(r.pts[k - 1], r.pts[k]);
     for (const Piece& pc : PlanarPieces(r.pts)) {
       if (!pc.planar || !(p.arcs.tolMm > 0)) {
         for (size_t k = pc.i + 1; k <= pc.j; ++k) emitLine(r.pts[k - 1], r.pts[k]);
@@ -217,9 +234,10 @@ gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, co
     }
     cur = r.pts.back();
   }
-  tp.Add(Rapid{{cur.x(), cur.y(), p.safeZ}, kAxisZ});
+  both.Add(Rapid{{cur.x(), cur.y(), p.safeZ}, kAxisZ});
   ls.airMm += p.safeZ - cur.z();
-  tp.Add(Spindle{SpindleDir::kOff, 0});
+  both.Add(Spindle{SpindleDir::kOff, 0});
+  if (unfitted) *unfitted = std::move(raw);
   if (st) *st = ls;
   return tp;
 }

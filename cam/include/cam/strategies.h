@@ -192,8 +192,9 @@ struct LinkStats {
   int64_t movesBeforeArcs = 0;
 };
 
-// Orders and links runs into a program: tool change, spindle, moves, spindle off.
+// Orders and links runs into a program: tool change, spindle, moves, spindle off. With
+// `unfitted`, also the same program without arc fitting (to measure what the arcs save).
 gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, const LinkParams& p,
-                                  LinkStats* st = nullptr);
+                                  LinkStats* st = nullptr, Toolpath* unfitted = nullptr);
 
 }  // namespace cam
