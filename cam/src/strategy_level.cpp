@@ -126,11 +126,12 @@ Eigen::Vector2d RefineOnEdge(const ClSampler& cl, const gbuf::Raster<double>& f,
   } else {
     return p;
   }
-  // A free (f < z), B blocked. The marching-squares point interpolates the CL map; where the
-  // exact CL agrees that it is clear, keep it, else find the last free point from A toward B.
-  if (cl.At(p.x(), p.y()) <= z) return p;
+  // A free (f < z), B blocked. The marching-squares point interpolates the CL map; the exact
+  // crossing lies between it and B where the exact CL says it is clear, else between A and it:
+  // bisect that part to 1/128 of the pitch, keeping the clear end.
   Eigen::Vector2d lo = A, hi = p;
-  for (int it = 0; it < 8; ++it) {
+  if (cl.At(p.x(), p.y()) <= z) lo = p, hi = B;
+  for (int it = 0; it < 7; ++it) {
     const Eigen::Vector2d m = 0.5 * (lo + hi);
     (cl.At(m.x(), m.y()) <= z ? lo : hi) = m;
   }

@@ -168,7 +168,7 @@ TEST(Strategies, WaterlineFollowsPocketWallsAtTheToolRadiusAndClearsTheFloors) {
   cam::WaterlineParams wp;
   wp.region = {-2, -2, 42, 32};
   wp.topZ = 12;
-  wp.bottomZ = 6;
+  wp.bottomZ = 0;  // the plate's bottom (the floor around the part: no flat level there)
   wp.stepdownMm = 1.5;
   wp.floorStepoverMm = 1.2;
   wp.chordTolMm = 0.002;
@@ -186,11 +186,11 @@ TEST(Strategies, WaterlineFollowsPocketWallsAtTheToolRadiusAndClearsTheFloors) {
       // Inside the pocket at a level below its rim, contour points touch a wall: the tool's
       // axis is R away, plus what the certified model adds: the wall's cell as a column at its
       // centre (≤ h/2 beyond the wall), the tool widened by h·√½ (0.0707), and the refinement
-      // step (0.1/512).
+      // step (0.1/128).
       if (r.kind == "contour" && q.z() < 11.9 && q.z() > 6.01 && q.x() > 8 && q.x() < 28 && q.y() > 8 && q.y() < 22) {
         const double d = std::min({q.x() - 8, 28 - q.x(), q.y() - 8, 22 - q.y()});
         EXPECT_GE(d, R - 1e-9);
-        EXPECT_LE(d, R + 0.05 + 0.0707 + 0.001 + 1e-6) << q.transpose();
+        EXPECT_LE(d, R + 0.05 + 0.0707 + 0.1 / 128 + 1e-6) << q.transpose();
         ++wallPoints;
       }
     }
