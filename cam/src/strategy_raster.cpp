@@ -117,13 +117,16 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
     pos.push_back(at);
     while (at < n1) {
       // The step: the smallest the slopes in the band it would cover allow (one bin of margin).
-      double step = std::min(p.stepoverMm, ScallopStep(p.scallopRadiusMm, p.scallopMm, 0));
+      // Aim at 90% of the target: the CL model's own variation along a pass (its certified
+      // offset moves with the samples' place in their cells) adds up to a few % on steep faces.
+      const double aim = 0.9 * p.scallopMm;
+      double step = std::min(p.stepoverMm, ScallopStep(p.scallopRadiusMm, aim, 0));
       for (int it = 0; it < 3; ++it) {
         const int k0 = std::max(0, static_cast<int>(std::floor((at - n0) / bw)) - 1);
         const int k1 = std::min(nb - 1, static_cast<int>(std::floor((at + step - n0) / bw)) + 1);
         double worst = 0;
         for (int k = k0; k <= k1; ++k) worst = std::max(worst, binMax[static_cast<size_t>(k)]);
-        step = std::min(step, ScallopStep(p.scallopRadiusMm, p.scallopMm, worst));
+        step = std::min(step, ScallopStep(p.scallopRadiusMm, aim, worst));
       }
       step = std::max(step, p.sampling.minPitchMm);
       at = std::min(n1, at + step);

@@ -15,6 +15,7 @@
 
 #include "../peers.h"
 #include "../rs274.h"
+#include "cam/strategies.h"
 #include "job.h"
 
 namespace fs = std::filesystem;
@@ -57,7 +58,7 @@ nlohmann::json ReadJson(const std::string& path) {
 // strategies appear in the reports.
 TEST(Jobs, EverySampleRunsVerifiesAndRs274AcceptsEveryProgram) {
   std::set<std::string> strategies;
-  for (const char* name : {"bracket", "relief", "mould", "flange"}) {
+  for (const char* name : {"bracket", "relief", "mould", "flange", "chamfer"}) {
     SCOPED_TRACE(name);
     Ran r = RunSample(name);
     ASSERT_EQ(r.out.ops.size(), r.spec.ops.size());
@@ -217,4 +218,42 @@ TEST(Jobs, BadJobFilesNameTheKeyAndLine) {
   ASSERT_FALSE(h.ok());
   EXPECT_NE(h.status().ToString().find("bogus"), std::string::npos) << h.status().ToString();
   EXPECT_NE(h.status().ToString().find(":3:"), std::string::npos) << h.status().ToString();
+}
+
+// The chamfer sample: a ball raster's scallop on the flat and on the 45° face, measured on the
+// verification stock (0.025 mm), against h = r − √(r² − (s / (2 cos α))²) normal to the face, s
+// the step-over used; then the constant-scallop pass stays under its target on both. Scallop =
+// the cusps' height above the valleys: max − min of (machined − part) over a window, times
+// cos α. The cusp's flanks rise at s/(2r)/cos α there, so a half-pixel miss loses < 0.002 mm.
+TEST(Jobs, ChamferScallopsMatchTheFormulaAndConstantScallopStaysUnder) {
+  Ran r = RunSample("chamfer", true);
+  ASSERT_EQ(r.out.ops.size(), 2u);
+  const nlohmann::json rep = ReadJson(r.out.outputs.files.at("report"));
+  struct Window {
+    double x0, y0, x1, y1, slopeDeg;
+  };
+  // Away from the faces' edges by more than the tool radius (the ball rolls over them there).
+  const Window flat{20, 4, 40, 16, 0}, face{20, 23.5, 40, 26.5, 45};
+  auto scallop = [&](const gbuf::Raster<double>& dev, const Window& w) {
+    double hi = -1e9, lo = 1e9;
+    const gbuf::Grid& g = dev.grid();
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const double x = g.cx(i), y = g.cy(j), d = dev.at(i, j);
+        if (x < w.x0 || x > w.x1 || y < w.y0 || y > w.y1 || std::isnan(d)) continue;
+        hi = std::max(hi, d), lo = std::min(lo, d);
+      }
+    return (hi - lo) * std::cos(w.slopeDeg * M_PI / 180);
+  };
+  const double step = rep["operations"][0]["raster"]["max_step_mm"].get<double>();
+  for (const Window& w : {flat, face}) {
+    const double measured = scallop(r.out.ops[0].deviationMap, w);
+    const double formula = cam::ScallopHeight(3, step, w.slopeDeg);
+    std::printf("slope %.0f: scallop %.5f, formula %.5f (step %.4f)\n", w.slopeDeg, measured, formula, step);
+    EXPECT_NEAR(measured, formula, 0.1 * formula) << "slope " << w.slopeDeg;
+    const double cs = scallop(r.out.ops[1].deviationMap, w);
+    std::printf("slope %.0f: constant-scallop pass %.5f (target 0.01)\n", w.slopeDeg, cs);
+    EXPECT_LE(cs, 0.01) << "slope " << w.slopeDeg;
+    EXPECT_GE(cs, 0.5 * 0.01) << "slope " << w.slopeDeg;  // the step adapts, not just shrinks
+  }
 }

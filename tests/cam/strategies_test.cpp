@@ -120,7 +120,8 @@ TEST(Strategies, ConstantScallopStaysUnderTargetOnFacesUpTo80Degrees) {
     // Under the target (1e-6 of rounding), and not wastefully far under it: the step adapts.
     EXPECT_LE(m.measuredNormal, target + 1e-6) << "slope " << slope;
     EXPECT_GE(m.measuredNormal, 0.8 * target) << "slope " << slope;
-    EXPECT_NEAR(m.stepUsed, cam::ScallopStep(r, target, slope), 1e-9 + 1e-6 * m.stepUsed) << "slope " << slope;
+    // The steps aim at 90% of the target.
+    EXPECT_NEAR(m.stepUsed, cam::ScallopStep(r, 0.9 * target, slope), 1e-9 + 1e-6 * m.stepUsed) << "slope " << slope;
   }
 }
 

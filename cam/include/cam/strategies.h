@@ -70,7 +70,8 @@ struct RasterParams {
   const Mask* mask = nullptr;   // tip positions allowed (1); nullptr: the whole region
   // Constant scallop: > 0 adapts each step so the scallop of a ball of `scallopRadiusMm` stays
   // under this height (normal to the surface) on faces as steep as `scallopMaxSlopeDeg`, judged
-  // from `slope` (SlopeDegrees of the part) over the band each step covers.
+  // from `slope` (SlopeDegrees of the part) over the band each step covers. The steps aim at 90%
+  // of the target (margin for the CL model's variation along a pass).
   double scallopMm = 0;
   double scallopRadiusMm = 0;
   double scallopMaxSlopeDeg = 80;
