@@ -1,7 +1,7 @@
 // Jobs: parsing (toml++) and running the operations on a shared stock (job.h).
 #include "job.h"
 
-#include <toml++/toml.h>
+#include "toml_file.h"
 
 #include <algorithm>
 #include <cmath>
@@ -95,26 +95,14 @@ std::string Resolve(const std::string& jobPath, const std::string& p) {
 }  // namespace
 
 bool IsJobFile(const std::string& path) {
-  auto bytes = gbuf::ReadFileBytes(path);
-  if (!bytes) return false;
-  try {
-    const toml::table t = toml::parse(*bytes, std::string_view(path));
-    return t.contains("job") || t.contains("operation");
-  } catch (const toml::parse_error&) {
-    return false;
-  }
+  auto t = ReadTomlFile(path);
+  return t && (t->contains("job") || t->contains("operation"));
 }
 
 gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dialectOverride) {
-  auto bytes = gbuf::ReadFileBytes(path);
-  if (!bytes) return bytes.status();
-  toml::table t;
-  try {
-    t = toml::parse(*bytes, std::string_view(path));
-  } catch (const toml::parse_error& e) {
-    return Status(ErrorCode::kSyntax, std::string(e.description()),
-                  SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
-  }
+  auto parsed = ReadTomlFile(path);
+  if (!parsed) return parsed.status();
+  const toml::table& t = *parsed;
   const Reader rd{path};
   JobSpec job;
   job.path = path;
@@ -295,14 +283,6 @@ gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dial
 }
 
 namespace {
-
-Status EnsureDir(const std::string& dir) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec || !std::filesystem::is_directory(dir))
-    return {ErrorCode::kFileWrite, "cannot create the output folder: " + ec.message(), {dir}};
-  return {};
-}
 
 // The tool as the CL model sees it: the cutting profile on the (conservative) depth, and the
 // shank and holder as flat rings lifted by their heights where they are wider than below.

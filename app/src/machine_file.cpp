@@ -1,7 +1,7 @@
 // The only translation unit that includes toml++ for machine files.
 #include "machine_file.h"
 
-#include <toml++/toml.h>
+#include "toml_file.h"
 
 #include <filesystem>
 
@@ -39,16 +39,10 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
     return Status(ErrorCode::kInvalidArgument,
                   "'" + nameOrPath + "' is neither a built-in machine (" + names + ") nor a machine file");
   }
-  auto bytes = gbuf::ReadFileBytes(nameOrPath);
-  if (!bytes) return bytes.status();
   const std::string& path = nameOrPath;
-  toml::table t;
-  try {
-    t = toml::parse(*bytes, std::string_view(path));
-  } catch (const toml::parse_error& e) {
-    return Status(ErrorCode::kSyntax, std::string(e.description()),
-                  SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
-  }
+  auto parsed = ReadTomlFile(path);
+  if (!parsed) return parsed.status();
+  const toml::table& t = *parsed;
   postproc::Machine m;
   m.name = std::filesystem::path(path).stem().string();
   for (auto&& [k, v] : t) {

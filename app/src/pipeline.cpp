@@ -37,9 +37,6 @@ void Progress::Done(double seconds) {
   if (enabled_) std::fprintf(stderr, " %.2f s\n", seconds);
 }
 
-namespace {
-
-
 Status EnsureDir(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -47,8 +44,6 @@ Status EnsureDir(const std::string& dir) {
     return {ErrorCode::kFileWrite, "cannot create the output folder: " + ec.message(), {dir}};
   return {};
 }
-
-}  // namespace
 
 cam::Kinematics KinematicsOf(const postproc::Machine& m) {
   cam::Kinematics k;

@@ -149,6 +149,9 @@ struct MillOutcome {
 // The planner model of a machine profile (cam does not see postproc::Machine).
 cam::Kinematics KinematicsOf(const postproc::Machine& m);
 
+// Creates the output folder (and its parents), or says why it cannot.
+gbuf::Status EnsureDir(const std::string& dir);
+
 // program.ngc (LinuxCNC), program.gcode (Marlin), program.nc (the others).
 std::string ProgramFileName(const std::string& dialect);
 

@@ -1,7 +1,7 @@
 // toml++ for tool libraries (machine_file.cpp holds the other use).
 #include "tool_library.h"
 
-#include <toml++/toml.h>
+#include "toml_file.h"
 
 #include <cmath>
 
@@ -23,15 +23,9 @@ SourceLoc At(const std::string& path, const toml::node& n) {
 }  // namespace
 
 gbuf::Expected<ToolLibrary> LoadToolLibrary(const std::string& path) {
-  auto bytes = gbuf::ReadFileBytes(path);
-  if (!bytes) return bytes.status();
-  toml::table t;
-  try {
-    t = toml::parse(*bytes, std::string_view(path));
-  } catch (const toml::parse_error& e) {
-    return Status(ErrorCode::kSyntax, std::string(e.description()),
-                  SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
-  }
+  auto parsed = ReadTomlFile(path);
+  if (!parsed) return parsed.status();
+  const toml::table& t = *parsed;
   ToolLibrary lib;
   lib.path = path;
   for (auto&& [k, v] : t)

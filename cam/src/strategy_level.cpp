@@ -7,6 +7,7 @@
 #include <map>
 
 #include "cam/strategies.h"
+#include "strategy_common.h"
 
 namespace cam {
 
@@ -15,17 +16,8 @@ using gbuf::Status;
 
 namespace {
 
-Status Positive(double v, const char* name) {
-  if (!std::isfinite(v) || v <= 0)
-    return {ErrorCode::kInvalidArgument, std::string(name) + " must be > 0, got " + std::to_string(v)};
-  return {};
-}
-
-bool MaskAt(const Mask& m, double x, double y) {
-  const gbuf::Grid& g = m.grid();
-  const int i = static_cast<int>(std::floor((x - g.x0) / g.h)), j = static_cast<int>(std::floor((y - g.y0) / g.h));
-  return g.contains(i, j) && m.at(i, j) != 0;
-}
+using detail::MaskAt;
+using detail::Positive;
 
 bool InBounds(const Bounds2& b, double x, double y) { return x >= b.x0 && x <= b.x1 && y >= b.y0 && y <= b.y1; }
 

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "cam/strategies.h"
+#include "strategy_common.h"
 
 namespace cam {
 
@@ -51,17 +52,8 @@ double ScallopStep(double r, double h, double slopeDeg) {
 
 namespace {
 
-Status Positive(double v, const char* name) {
-  if (!std::isfinite(v) || v <= 0)
-    return {ErrorCode::kInvalidArgument, std::string(name) + " must be > 0, got " + std::to_string(v)};
-  return {};
-}
-
-bool MaskAt(const Mask& m, double x, double y) {
-  const gbuf::Grid& g = m.grid();
-  const int i = static_cast<int>(std::floor((x - g.x0) / g.h)), j = static_cast<int>(std::floor((y - g.y0) / g.h));
-  return g.contains(i, j) && m.at(i, j) != 0;
-}
+using detail::MaskAt;
+using detail::Positive;
 
 }  // namespace
 

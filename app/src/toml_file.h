@@ -1,0 +1,25 @@
+// Reading a TOML file with errors that name the file, line and column (toml++; included only by
+// the translation units that read TOML: job.cpp, machine_file.cpp, tool_library.cpp).
+#pragma once
+
+#include <toml++/toml.h>
+
+#include <string>
+
+#include "gbuf/base/status.h"
+#include "gbuf/file_io.h"
+
+namespace app {
+
+inline gbuf::Expected<toml::table> ReadTomlFile(const std::string& path) {
+  auto bytes = gbuf::ReadFileBytes(path);
+  if (!bytes) return bytes.status();
+  try {
+    return toml::parse(*bytes, std::string_view(path));
+  } catch (const toml::parse_error& e) {
+    return gbuf::Status(gbuf::ErrorCode::kSyntax, std::string(e.description()),
+                        gbuf::SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
+  }
+}
+
+}  // namespace app
