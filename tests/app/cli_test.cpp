@@ -524,3 +524,30 @@ TEST(Cli, VolumePartIsMilledAndVerified) {
   EXPECT_EQ(Rs274Errors((dir / "out" / "program.ngc").string(), &rc), "");
   EXPECT_EQ(rc, 0);
 }
+
+// gbcam mill JOB.toml as a user runs it: one line per operation, the programs and report.json
+// written, exit 0; --dialect overrides the job's; a job with a misspelt key exits 1 with one
+// line naming the file, line and key, and writes nothing.
+TEST(Cli, MillRunsAJobFile) {
+  const fs::path dir = TempDir("job");
+  const Result r = RunCmd("mill " PROJECT_SOURCE "/samples/bracket/job.toml --dialect grbl --out " + (dir / "out").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("op 1     rough          roughing"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("op 2     walls-floors   waterline"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(dir / "out" / "01-rough.nc"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "02-walls-floors.nc"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "program.nc"));
+  const auto rep = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
+  EXPECT_EQ(rep["job"]["dialect"], "grbl");
+  EXPECT_EQ(rep["operations"].size(), 2u);
+  EXPECT_TRUE(rep["total"]["passed"].get<bool>());
+
+  fs::copy_file(PROJECT_SOURCE "/samples/bracket/bracket.toml", dir / "bracket.toml");
+  std::ofstream(dir / "bad.toml") << "[job]\npart = \"bracket.toml\"\n[[operation]]\nstrategy = \"waterline\"\ntool = \"flat:2\"\nstep_down = 1\n";
+  const Result bad = RunCmd("mill " + (dir / "bad.toml").string() + " --out " + (dir / "bad").string());
+  EXPECT_EQ(bad.rc, 1);
+  EXPECT_NE(bad.err.find("bad.toml:6:"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("step_down"), std::string::npos) << bad.err;
+  EXPECT_EQ(std::count(bad.err.begin(), bad.err.end(), '\n'), 1) << bad.err;
+  EXPECT_FALSE(fs::exists(dir / "bad"));
+}
