@@ -249,12 +249,20 @@ csg = { union = [ { box = [40, 30, 4] }, { cylinder = { h = 10, r = 6 }, transla
     }
   EXPECT_GE(minAbove, axial - 1e-6);
   EXPECT_NEAR(floorLeft, axial, 1e-6);
-  // No straight plunge into material: every downward vertical feed removes (almost) nothing.
-  for (size_t k = 0; k < sim->moves.size(); ++k) {
-    const cam::MoveLoad& ml = sim->moves[k];
-    if (ml.rapid) continue;
-    EXPECT_LT(ml.removedMm3, 50.0) << "move " << ml.move;
+  // No straight plunge into material: every downward vertical feed removes (almost) nothing —
+  // under 0.5 mm³, what the half-millimetre entry margin above a cleared level may still find.
+  std::vector<cam::Point3> before(tp.size());
+  cam::Point3 at = tp.start();
+  for (size_t k = 0; k < tp.size(); ++k) before[k] = at, at = cam::EndOf(tp.moves()[k], at);
+  int verticals = 0;
+  for (const cam::MoveLoad& ml : sim->moves) {
+    const auto* f = std::get_if<cam::Feed>(&tp.moves()[static_cast<size_t>(ml.move)]);
+    const cam::Point3& a = before[static_cast<size_t>(ml.move)];
+    if (!f || f->to.z >= a.z || f->to.x != a.x || f->to.y != a.y) continue;
+    ++verticals;
+    EXPECT_LT(ml.removedMm3, 0.5) << "vertical feed " << ml.move << " to z " << f->to.z;
   }
+  EXPECT_GT(verticals, 0);
 }
 
 TEST(Strategies, PencilRunsAlongTheCreaseOfAVGroove) {
