@@ -292,31 +292,23 @@ struct ToolModel {
   const cam::ClSampler& sampler() const { return *all; }
 };
 
-// `cutter` (when given) replaces the depth-buffer model of the cutting profile; the
-// rings stay on the depth buffer.
 ToolModel MakeToolModel(const gbuf::Raster<double>& depth, const cam::Cutter& tool, const cam::Profile& cut, double delta,
-                        double floorZ, double lift, const cam::ClSampler* cutter = nullptr) {
+                        double floorZ, double lift) {
   ToolModel m;
   std::vector<const cam::ClSampler*> parts;
-  auto add = [&](const cam::Profile& prof, double up, const cam::ClSampler* base) {
-    if (!base) {
-      m.owned.push_back(std::make_unique<cam::DepthBufferSampler>(depth, delta > 0 ? prof.Dilate(delta) : prof, floorZ));
-      base = m.owned.back().get();
-    }
-    if (up != 0) {
-      m.owned.push_back(std::make_unique<cam::LiftedSampler>(*base, up));
-      base = m.owned.back().get();
-    }
-    parts.push_back(base);
+  auto add = [&](const cam::Profile& prof, double up) {
+    m.owned.push_back(std::make_unique<cam::DepthBufferSampler>(depth, delta > 0 ? prof.Dilate(delta) : prof, floorZ));
+    if (up != 0) m.owned.push_back(std::make_unique<cam::LiftedSampler>(*m.owned.back(), up));
+    parts.push_back(m.owned.back().get());
   };
-  add(cut, lift, cutter);
+  add(cut, lift);
   double below = cut.radius();
   if (tool.HasShank() && tool.shankRadius() > below) {
-    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm, nullptr);
+    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm);
     below = tool.shankRadius();
   }
   if (tool.HasHolder() && 0.5 * tool.holderDiameterMm > below)
-    add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm, nullptr);
+    add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm);
   m.all = std::make_unique<cam::MaxSampler>(parts);
   return m;
 }

@@ -107,7 +107,7 @@ struct OperationOutcome {
 struct JobOutcome {
   gbuf::Grid grid, verifyGrid;
   gbuf::Raster<double> part;          // with keepMaps: the part's depth on the verification grid
-  gbuf::Raster<double> slope;         // with keepMaps: its slope (degrees) on the CL grid
+  gbuf::Raster<double> slope;         // with keepMaps: its slope (degrees) on the verification grid
   double stockTop = 0, floorZ = 0, safeZ = 0;
   double gougeTolMm = 0;
   std::vector<OperationOutcome> ops;

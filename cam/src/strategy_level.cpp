@@ -232,7 +232,10 @@ std::vector<Eigen::Vector3d> RampAlong(const std::vector<Eigen::Vector2d>& path,
 }  // namespace
 
 std::vector<Contour> OffsetRings(const Mask& free, double firstOffsetMm, double stepoverMm, bool climb) {
-  const gbuf::Raster<double> D = DistanceToOutside(free, true);
+  return OffsetRings(DistanceToOutside(free, true), firstOffsetMm, stepoverMm, climb);
+}
+
+std::vector<Contour> OffsetRings(const gbuf::Raster<double>& D, double firstOffsetMm, double stepoverMm, bool climb) {
   double maxD = 0;
   for (double v : D.values())
     if (std::isfinite(v)) maxD = std::max(maxD, v);
@@ -422,7 +425,7 @@ gbuf::Expected<std::vector<Run>> Roughing(const ClSampler& cl, const gbuf::Raste
     }
     const Regions reg = LabelRegions(free);
     const gbuf::Raster<double> D = DistanceToOutside(free, true);
-    std::vector<Contour> rings = OffsetRings(free, g.h, p.stepoverMm, p.climb);
+    std::vector<Contour> rings = OffsetRings(D, g.h, p.stepoverMm, p.climb);
     // Rings by region, innermost first (OffsetRings' order).
     std::vector<std::vector<const Contour*>> byRegion(static_cast<size_t>(reg.count));
     for (const Contour& c : rings) {

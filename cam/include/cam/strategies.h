@@ -145,6 +145,8 @@ gbuf::Expected<std::vector<Run>> Roughing(const ClSampler& cl, const gbuf::Raste
 // Rings parallel to the boundary of `free` (a region of allowed tip positions), from
 // `firstOffsetMm` inside it, `stepoverMm` apart, innermost first, each a closed contour.
 std::vector<Contour> OffsetRings(const Mask& free, double firstOffsetMm, double stepoverMm, bool climb);
+// The same from the region's distance field (DistanceToOutside(free, true)), when the caller has it.
+std::vector<Contour> OffsetRings(const gbuf::Raster<double>& distance, double firstOffsetMm, double stepoverMm, bool climb);
 
 // --- pencil -------------------------------------------------------------------------------------
 struct PencilParams {
