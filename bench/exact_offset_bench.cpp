@@ -97,7 +97,10 @@ void BM_Fast(benchmark::State& st) {
   const cam::Profile prof = Tool(static_cast<int>(st.range(1)));
   const gbuf::Grid g = GridFor(p, st.range(2) * 1e-3);
   gbuf::Raster<double> cl;
-  for (auto _ : st) cl = cam::InverseOffsetExact(p.mesh, prof, g, p.bb.min.z());
+  cam::ExactOffsetStats es;
+  for (auto _ : st) cl = cam::InverseOffsetExact(p.mesh, prof, g, p.bb.min.z(), &es);
+  st.counters["setup_ms"] = 1e3 * (es.facetSetupS + es.edgeSetupS + es.vertexSetupS + es.binSetupS);
+  st.counters["raster_ms"] = 1e3 * es.rasterS;
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
   Errors(p, prof, cl, st);
 }

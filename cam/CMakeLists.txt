@@ -18,6 +18,7 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/feed_control.cpp
     src/inverse_offset.cpp
     src/linking.cpp
+    src/mesh_sampler.cpp
     src/pass_sampling.cpp
     src/raster_finish.cpp
     src/simulate.cpp

@@ -58,6 +58,7 @@ gbcam_test(NAME cam_tests
           cam/pass_sampling_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
           cam/cycle_time_test.cpp cam/feed_control_test.cpp cam/exact_offset_test.cpp
           cam/arc_fit_test.cpp cam/contours_test.cpp cam/strategies_test.cpp
+          cam/mesh_sampler_test.cpp
   LIBS cam::cam postproc::postproc)
 target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 

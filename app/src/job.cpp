@@ -6,10 +6,13 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 
 #include "cam/inverse_offset.h"
+#include "cam/mesh_sampler.h"
+#include "gbuf/csg.h"
 #include "gbuf/base/number_format.h"
 #include "gbuf/file_io.h"
 #include "gbuf/image_io.h"
@@ -40,10 +43,10 @@ const char* StrategyName(Strategy s) {
 }
 
 const char* JobKeysHelp() {
-  return "[job] part pitch verify_pitch dialect machine tool_library chord_tolerance simplify_tolerance arc_tolerance clearance up scale fit iso; "
+  return "[job] part pitch verify_pitch dialect machine tool_library chord_tolerance simplify_tolerance arc_tolerance clearance exact_fn up scale fit iso; "
          "[stock] margin above box; [[operation]] name strategy tool tool_number feed plunge_feed rpm stepover stepdown "
          "stock_to_leave stock_to_leave_axial angle pattern(zigzag|oneway) direction(climb|conventional) scallop steep_angle overlap "
-         "floors entry(helix|ramp|plunge) ramp_angle helix_radius plunge threshold pencil pencil_kink pitch cl(certified|sampled)";
+         "floors entry(helix|ramp|plunge) ramp_angle helix_radius plunge threshold pencil pencil_kink pitch cl(certified|sampled|exact)";
 }
 
 namespace {
@@ -129,6 +132,7 @@ gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dial
     else if (key == "simplify_tolerance") { st_ = rd.Num(v, key, job.simplifyTolMm, 0, 1); }
     else if (key == "arc_tolerance") { st_ = rd.Num(v, key, job.arcTolMm, 0, 1); }
     else if (key == "clearance") { st_ = rd.Num(v, key, job.clearanceMm, 0.1, 1000); }
+    else if (key == "exact_fn") { st_ = rd.Num(v, key, job.exactFn, 8, 1024); }
     else if (key == "up") { st_ = rd.Choice(v, key, up, {"z", "y"}); }
     else if (key == "scale") { st_ = rd.Num(v, key, placement.scale, 1e-6, 1e6); }
     else if (key == "fit") { st_ = rd.Num(v, key, placement.fitMm, 0, 1e5); }
@@ -221,8 +225,8 @@ gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dial
       else if (key == "pitch") { st_ = rd.Num(v, key, op.pitchMm, 0.005, 10); }
       else if (key == "cl") {
         std::string m;
-        st_ = rd.Choice(v, key, m, {"certified", "sampled"});
-        op.cl = m == "sampled" ? OperationSpec::Cl::kSampled : OperationSpec::Cl::kCertified;
+        st_ = rd.Choice(v, key, m, {"certified", "sampled", "exact"});
+        op.cl = m == "sampled" ? OperationSpec::Cl::kSampled : m == "exact" ? OperationSpec::Cl::kExact : OperationSpec::Cl::kCertified;
       }
       else return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [[operation]] (" + JobKeysHelp() + ")", At(path, v));
       GBUF_RETURN_IF_ERROR(st_);
@@ -274,6 +278,10 @@ gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dial
     if (!part) return part.status();
     job.part = std::move(part).value();
   }
+  for (const auto& o : job.ops)
+    if (o.cl == OperationSpec::Cl::kExact && job.part.kind == PartKind::kVolume)
+      return Status(ErrorCode::kInvalidArgument, "operation '" + o.name + "': cl = \"exact\" needs a mesh or CSG part, not a volume",
+                    SourceLoc{path, 1, 1});
   if (job.pitchMm > 0.5 * job.ops.front().tool.radius())
     for (const auto& o : job.ops)
       if (job.pitchMm > o.tool.radius())
@@ -292,25 +300,64 @@ struct ToolModel {
   const cam::ClSampler& sampler() const { return *all; }
 };
 
-ToolModel MakeToolModel(const gbuf::Raster<double>& depth, const cam::Cutter& tool, const cam::Profile& cut, double delta,
-                        double floorZ, double lift) {
+// make(profile, ring) gives the sampler of one part of the tool; rings are lifted by their
+// heights less ringDrop (the exact model holds them ringDrop above the mesh).
+using SamplerFactory = std::function<std::unique_ptr<cam::ClSampler>(const cam::Profile&, bool ring)>;
+ToolModel MakeToolModel(const cam::Cutter& tool, const cam::Profile& cut, double lift, double ringDrop,
+                        const SamplerFactory& make) {
   ToolModel m;
   std::vector<const cam::ClSampler*> parts;
-  auto add = [&](const cam::Profile& prof, double up) {
-    m.owned.push_back(std::make_unique<cam::DepthBufferSampler>(depth, delta > 0 ? prof.Dilate(delta) : prof, floorZ));
+  auto add = [&](const cam::Profile& prof, double up, bool ring) {
+    m.owned.push_back(make(prof, ring));
     if (up != 0) m.owned.push_back(std::make_unique<cam::LiftedSampler>(*m.owned.back(), up));
     parts.push_back(m.owned.back().get());
   };
-  add(cut, lift);
+  add(cut, lift, false);
   double below = cut.radius();
   if (tool.HasShank() && tool.shankRadius() > below) {
-    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm);
+    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm - ringDrop, true);
     below = tool.shankRadius();
   }
   if (tool.HasHolder() && 0.5 * tool.holderDiameterMm > below)
-    add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm);
+    add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm - ringDrop, true);
   m.all = std::make_unique<cam::MaxSampler>(parts);
   return m;
+}
+
+// A copy of the tree whose curved primitives have fn fragments per circle, except circles with
+// an explicit polygonal $fn (3 to kMaxPolygonalFn), which the part itself is.
+void FineTessellation(gbuf::Shape2& s, double fn) {
+  if (!(s.fn >= 3 && s.fn <= gbuf::kMaxPolygonalFn)) s.fn = fn;
+  for (auto& c : s.children) FineTessellation(c, fn);
+}
+void FineTessellation(gbuf::CsgNode& n, double fn) {
+  if (!(n.fn >= 3 && n.fn <= gbuf::kMaxPolygonalFn)) n.fn = fn;
+  FineTessellation(n.shape, fn);
+  for (auto& c : n.children) FineTessellation(c, fn);
+}
+
+// The rest criterion's scale (issue 5: < 0.02 mm where the earlier tool left > 0.5 mm).
+constexpr double kRestTargetMm = 0.02;
+
+// The smallest horizontal distance d ≤ dmax (to 1 µm, over 64 directions) at which the part
+// stands at least z high, or dmax.
+double WallDistance(const Part& part, double x, double y, double z, double dmax) {
+  auto top = [&](double qx, double qy) {
+    const gbuf::GBuffer g = RenderPart(part, gbuf::Grid::FromSampleOrigin(qx, qy, 1e-3, 1, 1));
+    return g.depth.at(0, 0);
+  };
+  double best = dmax;
+  for (int k = 0; k < 64; ++k) {
+    const double t = 2 * M_PI * k / 64, ux = std::cos(t), uy = std::sin(t);
+    if (!(top(x + best * ux, y + best * uy) >= z)) continue;
+    double lo = 0, hi = best;  // the part is as high at hi; find the first such distance
+    for (int it = 0; it < 20 && hi - lo > 1e-6; ++it) {
+      const double m = 0.5 * (lo + hi);
+      (top(x + m * ux, y + m * uy) >= z ? hi : lo) = m;
+    }
+    best = hi;
+  }
+  return best;
 }
 
 std::string Slug(const std::string& s) {
@@ -372,17 +419,46 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     gbuf::Grid grid;
     gbuf::GBuffer gb;
     gbuf::Raster<double> slope;
-    bool certified = false;
+    bool certified = false, exact = false;
     double delta = 0;
     const gbuf::Raster<double>& depth() const { return certified ? gb.depthHi : gb.depth; }
   };
-  std::map<std::pair<double, bool>, std::unique_ptr<Model>> models;
-  auto modelFor = [&](double pitch, bool cert) -> gbuf::Expected<const Model*> {
-    cert = cert && certified;
-    auto& m = models[{pitch, cert}];
+  // The mesh of the "exact" operations: the part's own, or the CSG tree's at exact_fn, and how far
+  // it may stray from the part (the tessellation bound, by which the tool is held off it).
+  gbuf::Mesh exactMeshOwned;
+  const gbuf::Mesh* exactMesh = nullptr;
+  double exactDelta = 0;
+  double exactMeshSeconds = 0;
+  auto exactModel = [&]() -> Status {
+    if (exactMesh) return {};
+    Stopwatch swm;
+    if (job.part.kind == PartKind::kCsg) {
+      gbuf::CsgTree fine = *job.part.csg;
+      FineTessellation(fine.root, job.exactFn);
+      pr.Stage("meshing the CSG part for exact CL (" + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle, CGAL corefinement)");
+      auto mesh = gbuf::CsgToMesh(fine);
+      if (!mesh) return mesh.status();
+      exactMeshOwned = std::move(mesh).value();
+      exactDelta = gbuf::CsgTessellationBound(fine);
+      exactMesh = &exactMeshOwned;
+      exactMeshSeconds = swm.Seconds();
+      pr.Done(exactMeshSeconds);
+    } else {
+      exactMesh = &job.part.mesh;
+    }
+    return {};
+  };
+  // Keyed by (pitch, mode): 0 point-sampled, 1 certified, 2 exact.
+  std::map<std::pair<double, int>, std::unique_ptr<Model>> models;
+  auto modelFor = [&](double pitch, int mode) -> gbuf::Expected<const Model*> {
+    if (mode == 1 && !certified) mode = 0;
+    const bool cert = mode == 1;
+    if (mode == 2) GBUF_RETURN_IF_ERROR(exactModel());
+    auto& m = models[{pitch, mode}];
     if (m) return m.get();
     m = std::make_unique<Model>();
-    if (pitch == h && cert == certified) {
+    m->exact = mode == 2;
+    if (pitch == h && cert == certified && mode != 2) {
       m->grid = out.grid;
       m->gb = std::move(gb);
       gb = gbuf::GBuffer{};
@@ -424,7 +500,8 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(stock, "stock", o.stockExr));
       out.outputs.files[tag + "-deviation_png"] = o.deviationPng;
       // Rest: how the region the earlier operations left thick (> 0.5 mm) came out, along the
-      // surface normal (vertical deviation × cos slope) and vertically.
+      // surface normal (vertical deviation × cos slope, or against a wall the distance to it)
+      // and vertically.
       if (op.strategy == Strategy::kRest && !prevDev.empty()) {
         std::vector<double> normal;
         for (int j = 0; j < dev.ny(); ++j)
@@ -433,7 +510,16 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
             if (!(b > 0.5) || std::isnan(a)) continue;
             double a0 = slopeV.at(i, j);
             if (std::isnan(a0)) a0 = 0;
-            normal.push_back(std::max(0.0, a) * std::cos(a0 * M_PI / 180));
+            double n = std::max(0.0, a) * std::cos(a0 * M_PI / 180);
+            // Against a wall the slope at the pixel is not the wall's: there the leftover's
+            // thickness is at most the horizontal distance to where the part stands as high
+            // as the stock (a column of the part within d covers the leftover column).
+            // (Up to a slab of 0.25 × target at the top, which is as thick as that at most.)
+            if (n > 0.5 * kRestTargetMm) {
+              const double slab = 0.25 * kRestTargetMm;
+              n = std::min(n, std::max(slab, WallDistance(job.part, out.verifyGrid.cx(i), out.verifyGrid.cy(j), stock.at(i, j) - slab, n)));
+            }
+            normal.push_back(n);
             o.restAfterMaxVerticalMm = std::max(o.restAfterMaxVerticalMm, a);
           }
         o.restThickPixels = static_cast<int64_t>(normal.size());
@@ -453,15 +539,31 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     // the radial allowance and lifted by the axial one.
     const bool rough = op.strategy == Strategy::kRoughing;
     const cam::Profile cut = rough ? op.tool.profile.Dilate(op.stockToLeaveMm) : op.tool.profile.Offset(op.stockToLeaveMm);
-    auto mm = modelFor(op.pitchMm > 0 ? op.pitchMm : h, op.cl != OperationSpec::Cl::kSampled);
+    auto mm = modelFor(op.pitchMm > 0 ? op.pitchMm : h,
+                       op.cl == OperationSpec::Cl::kSampled ? 0 : op.cl == OperationSpec::Cl::kExact ? 2 : 1);
     if (!mm) return mm.status();
     const Model& M = **mm;
     const gbuf::Grid& grid = M.grid;
     const gbuf::Raster<double>& slope = M.slope;
     const double hp = grid.h;
-    if (!M.certified)
+    if (!M.certified && !M.exact)
       oo.notes.push_back("CL point-sampled at " + gbuf::FormatFixed(hp, 4) + " mm (cl = \"sampled\" or a part without a conservative plane): it may gouge between samples; the verification measures it");
-    ToolModel tm = MakeToolModel(M.depth(), op.tool, cut, M.delta, sz0, rough ? -op.stockToLeaveAxialMm : 0);
+    const double lift = rough ? -op.stockToLeaveAxialMm : 0;
+    ToolModel tm = M.exact
+        ? MakeToolModel(op.tool, cut, lift, exactDelta,
+                        [&](const cam::Profile& p, bool ring) -> std::unique_ptr<cam::ClSampler> {
+                          // Held the tessellation bound off the mesh: a sphere of it around the
+                          // cutter, a disc of it around the rings (lifted by it above).
+                          return std::make_unique<cam::MeshSampler>(
+                              *exactMesh, exactDelta > 0 ? (ring ? p.Dilate(exactDelta) : p.Offset(exactDelta)) : p, sz0);
+                        })
+        : MakeToolModel(op.tool, cut, lift, 0, [&](const cam::Profile& p, bool) -> std::unique_ptr<cam::ClSampler> {
+            return std::make_unique<cam::DepthBufferSampler>(M.depth(), M.delta > 0 ? p.Dilate(M.delta) : p, sz0);
+          });
+    if (M.exact)
+      oo.notes.push_back("CL exact (drop-cutter and move checks against a mesh of " + std::to_string(exactMesh->triangles.size()) +
+                         " triangles" + (exactDelta > 0 ? ", the CSG part at " + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle, tool held its tessellation bound " +
+                                                              gbuf::FormatFixed(exactDelta, 4) + " mm off it" : std::string()) + ")");
     const cam::ClSampler& cl = tm.sampler();
     cam::PassSampling ps;
     ps.pitchMm = hp;

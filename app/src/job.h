@@ -3,7 +3,7 @@
 //
 //   [job]        part (path, relative to the job file), pitch, verify_pitch, dialect, machine,
 //                tool_library, chord_tolerance, simplify_tolerance, arc_tolerance, clearance,
-//                up, scale, fit, iso
+//                exact_fn, up, scale, fit, iso
 //   [stock]      margin (around the part in X and Y), above (top over the part's top), or
 //                box = [x0, y0, z0, x1, y1, z1]
 //   [[operation]] name, strategy (raster, waterline, steep_shallow, roughing, rest, pencil), tool
@@ -51,8 +51,11 @@ struct OperationSpec {
   double pencilKinkDeg = 20;
   double pitchMm = 0;                // > 0: this operation's own CL pitch (else the job's)
   // cl: "certified" (default) conservative depth-buffer CL, never below exact; "sampled" point
-  // samples (tighter, may gouge between them: the verification measures it).
-  enum class Cl { kCertified, kSampled };
+  // samples (tighter, may gouge between them: the verification measures it); "exact" exact
+  // drop-cutter and exact move checks against the part's mesh (cam::MeshSampler; a CSG part is
+  // meshed with exact_fn fragments per circle and the tool held its tessellation bound off it):
+  // as safe as certified and as tight as the mesh, at a higher cost.
+  enum class Cl { kCertified, kSampled, kExact };
   Cl cl = Cl::kCertified;
 };
 
@@ -65,6 +68,7 @@ struct JobSpec {
   std::optional<postproc::Machine> machine;
   double chordTolMm = 0.002, simplifyTolMm = 0.002, arcTolMm = 0.005;
   double clearanceMm = 5;
+  double exactFn = 96;  // fragments per circle of the mesh "exact" operations machine a CSG part on
   double stockMarginMm = 2, stockAboveMm = 1;
   std::optional<std::array<double, 6>> stockBox;
   std::vector<OperationSpec> ops;

@@ -99,15 +99,14 @@ double CavityWallDistance(double x, double y) {
 }
 
 // The mould: after the 10 mm ball, where it left more than 0.5 mm (the 3 mm fillets and the
-// corners), the 3 mm ball's rest pass removes it down to the bound of the certified CL it runs
-// on: leftover along the surface normal (vertical deviation × cos slope) at most twice the
-// model's conservatism h·(½ + √½) (the cell column and the widened tool, h = 0.1 mm here; twice:
-// in the vertical corners both walls hold the tool off) plus the constant-scallop target (0.004)
-// and the verification grid's half pixel on the slope — except
-// within that conservatism of the cavity's vertical walls, where the certified tool cannot
-// stand (the rest pass leaves the strip; issue 3's exact CL removes it). The issue asks for
-// 0.02 mm there: not met with this model (the note says so).
-TEST(Jobs, RestMachiningClearsWhatTheBigBallLeftToTheCertifiedBound) {
+// corners), the 3 mm ball's rest pass, on the exact CL (cl = "exact": a mesh of the CSG part at 96
+// fragments per circle, the tool held its tessellation bound off it), leaves less than 0.02 mm
+// along the surface normal (issue 5). Normal leftover: vertical deviation × cos slope; against a
+// vertical wall of the cavity, where the pixel's slope is not the wall's, at most the analytic
+// distance to the wall (the block beyond it stands to z = 30 and covers the leftover column up to
+// there; above 30 the slab is as thick as it is tall). The report's own figure (which finds the
+// wall by probing the part) must agree.
+TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftHalfAMillimetre) {
   Ran r = RunSample("mould", true);
   ASSERT_EQ(r.out.ops.size(), 3u);
   const auto& big = r.out.ops[1].deviationMap;
@@ -115,33 +114,38 @@ TEST(Jobs, RestMachiningClearsWhatTheBigBallLeftToTheCertifiedBound) {
   ASSERT_FALSE(big.empty());
   const gbuf::Grid& g = big.grid();
   const gbuf::Raster<double>& slope = r.out.slope;  // the part's slope on the verification grid
-  const double h = 0.1, model = h * (0.5 + std::sqrt(0.5)), strip = model + g.h;
-  const double bound = 2 * model + 0.004 + 0.5 * g.h;
-  int64_t region = 0, over = 0, under002 = 0;
+  const gbuf::Raster<double>& part = r.out.part;
+  int64_t region = 0, wallPx = 0;
   double worst = 0, wx = 0, wy = 0;
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i) {
       const double b = big.at(i, j), a = rest.at(i, j);
       if (!(b > 0.5) || std::isnan(a)) continue;
-      if (CavityWallDistance(g.cx(i), g.cy(j)) < strip) continue;
       double s = slope.at(i, j);
       if (std::isnan(s)) s = 0;
-      const double normal = std::max(0.0, a) * std::cos(s * M_PI / 180);
+      double normal = std::max(0.0, a) * std::cos(s * M_PI / 180);
+      const double stockZ = part.at(i, j) + a;
+      const double wall = std::max(CavityWallDistance(g.cx(i), g.cy(j)), stockZ - 30);
+      if (wall < normal) normal = wall, ++wallPx;
       ++region;
-      if (normal > bound) ++over;
-      if (normal < 0.02) ++under002;
       if (normal > worst) worst = normal, wx = g.cx(i), wy = g.cy(j);
     }
-  std::printf("rest region %lld px, worst normal leftover %.4f at (%.3f, %.3f), under 0.02 mm: %.1f%%\n",
-              static_cast<long long>(region), worst, wx, wy, 100.0 * under002 / std::max<int64_t>(1, region));
+  std::printf("rest region %lld px (%lld against a wall), worst normal leftover %.4f at (%.3f, %.3f)\n",
+              static_cast<long long>(region), static_cast<long long>(wallPx), worst, wx, wy);
   EXPECT_GT(region, 5000);  // the fillets and corners: a real region
-  EXPECT_EQ(over, 0) << "worst " << worst << " at " << wx << ", " << wy;
-  // The report names both maps and the region's figures.
+  EXPECT_LT(worst, 0.02) << "at " << wx << ", " << wy;
+  EXPECT_LT(wallPx, 100);   // the wall rule is for a few pixels at the walls, not the region
+  // No gouge on the exact model: the verification's worst is within the chord tolerance.
+  EXPECT_GE(r.out.ops[2].deviation.maxGougeMm, -r.out.gougeTolMm);
+  // The report names both maps and the region's figures, and agrees (it probes the part for the
+  // wall; this test knows where the walls are: the two may differ by the slab rule's 0.005).
   const nlohmann::json rep = ReadJson(r.out.outputs.files.at("report"));
   const auto& e = rep["operations"][2]["rest"];
   EXPECT_TRUE(fs::exists(e["previous_deviation_png"].get<std::string>()));
   EXPECT_TRUE(fs::exists(e["deviation_png"].get<std::string>()));
-  EXPECT_GT(e["previously_over_0_5mm_pixels"].get<int64_t>(), region);
+  EXPECT_EQ(e["previously_over_0_5mm_pixels"].get<int64_t>(), region);
+  EXPECT_LT(e["there_max_leftover_normal_mm"].get<double>(), 0.02);
+  EXPECT_NEAR(e["there_max_leftover_normal_mm"].get<double>(), worst, 0.005);
 }
 
 // The bracket: after roughing (0.3 mm radial, 0.2 mm axial left) the waterline finish cuts every

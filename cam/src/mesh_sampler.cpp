@@ -1,0 +1,278 @@
+#include "cam/mesh_sampler.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <utility>
+
+#include "cam/drop_cutter.h"
+#include "gbuf/grid.h"
+
+namespace cam {
+
+namespace {
+
+using Eigen::Vector2d;
+using Eigen::Vector3d;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kPhi = 0.6180339887498949;  // (√5 − 1) / 2
+
+// Distance between two axis-aligned boxes (0 when they overlap).
+double BoxDistance(double ax0, double ay0, double ax1, double ay1, double bx0, double by0, double bx1,
+                   double by1) {
+  const double dx = std::max({0.0, bx0 - ax1, ax0 - bx1});
+  const double dy = std::max({0.0, by0 - ay1, ay0 - by1});
+  return std::hypot(dx, dy);
+}
+
+// {s : lo ≤ α s + β ≤ hi} intersected into [s0, s1].
+void Slab(double alpha, double beta, double lo, double hi, double& s0, double& s1) {
+  if (alpha == 0) {
+    if (beta < lo || beta > hi) s0 = kInf, s1 = -kInf;
+    return;
+  }
+  double u = (lo - beta) / alpha, v = (hi - beta) / alpha;
+  if (u > v) std::swap(u, v);
+  s0 = std::max(s0, u);
+  s1 = std::min(s1, v);
+}
+
+// The parameter interval where A + s·D comes within R of triangle abc (XY), as the union of the
+// pieces of the triangle grown by a disc: the triangle, each edge's strip, each vertex's disc.
+// Empty (s0 > s1) when it never does.
+void ReachInterval(const Vector2d& A, const Vector2d& D, const Vector3d* v[3], double R, double& s0,
+                   double& s1) {
+  s0 = kInf;
+  s1 = -kInf;
+  auto unite = [&](double a, double b) {
+    if (a <= b) {
+      s0 = std::min(s0, a);
+      s1 = std::max(s1, b);
+    }
+  };
+  const double dd = D.squaredNorm();
+  // Discs.
+  for (int k = 0; k < 3; ++k) {
+    const Vector2d w = A - Vector2d(v[k]->x(), v[k]->y());
+    const double b = D.dot(w), c = w.squaredNorm() - R * R;
+    const double disc = b * b - dd * c;
+    if (disc < 0) continue;
+    const double r = std::sqrt(disc);
+    unite((-b - r) / dd, (-b + r) / dd);
+  }
+  // Edge strips: 0 ≤ u·(P − p) ≤ L, |n·(P − p)| ≤ R.
+  double orient = 0;
+  for (int k = 0; k < 3; ++k) {
+    const Vector2d p(v[k]->x(), v[k]->y()), q(v[(k + 1) % 3]->x(), v[(k + 1) % 3]->y());
+    const Vector2d e = q - p;
+    const double L = e.norm();
+    if (!(L > 0)) continue;
+    const Vector2d u = e / L, n(-u.y(), u.x());
+    double a = -kInf, b = kInf;
+    Slab(u.dot(D), u.dot(A - p), 0, L, a, b);
+    Slab(n.dot(D), n.dot(A - p), -R, R, a, b);
+    unite(a, b);
+    orient += p.x() * q.y() - p.y() * q.x();
+  }
+  // The triangle: on the inner side of every edge.
+  if (orient != 0) {
+    const double sg = orient > 0 ? 1 : -1;
+    double a = -kInf, b = kInf;
+    for (int k = 0; k < 3; ++k) {
+      const Vector2d p(v[k]->x(), v[k]->y()), q(v[(k + 1) % 3]->x(), v[(k + 1) % 3]->y());
+      const Vector2d e = q - p;
+      // sg · cross(e, P − p) ≥ 0
+      const double alpha = sg * (e.x() * D.y() - e.y() * D.x());
+      const double beta = sg * (e.x() * (A.y() - p.y()) - e.y() * (A.x() - p.x()));
+      Slab(alpha, beta, 0, kInf, a, b);
+    }
+    unite(a, b);
+  }
+}
+
+// An upper bound of a concave function on [p0, p3] from its values at p0 < p1 < p2 < p3: outside
+// [p1, p2] below the secant through p1, p2; inside it below each outer secant. An end value of −∞
+// (out of reach by rounding) only removes its secant.
+double ConcaveBound(double p0, double v0, double p1, double v1, double p2, double v2, double p3, double v3) {
+  if (!(std::isfinite(v1) && std::isfinite(v2))) return kInf;
+  const double m12 = (v2 - v1) / (p2 - p1);
+  double U = std::max({v1, v2, v1 + m12 * (p0 - p1), v2 + m12 * (p3 - p2)});
+  const bool l = std::isfinite(v0), r = std::isfinite(v3);
+  if (!l && !r) return kInf;
+  const double m01 = l ? (v1 - v0) / (p1 - p0) : 0, m23 = r ? (v3 - v2) / (p3 - p2) : 0;
+  auto inner = [&](double x) {
+    return std::min(l ? v1 + m01 * (x - p1) : kInf, r ? v2 + m23 * (x - p2) : kInf);
+  };
+  U = std::max({U, inner(p1), inner(p2)});
+  if (l && r && m01 != m23) {
+    const double x = (v2 - m23 * p2 - v1 + m01 * p1) / (m01 - m23);
+    if (x > p1 && x < p2) U = std::max(U, inner(x));
+  }
+  return U;
+}
+
+}  // namespace
+
+MeshSampler::MeshSampler(const gbuf::Mesh& mesh, Profile prof, double floorZ)
+    : mesh_(mesh), prof_(std::move(prof)), floor_(floorZ) {
+  const gbuf::Bbox3 bb = mesh.Bounds();
+  if (bb.empty) return;
+  tris_.reserve(mesh.triangles.size());
+  for (int t = 0; t < static_cast<int>(mesh.triangles.size()); ++t) {
+    const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
+    tris_.push_back({a, b, c, std::min({a.x(), b.x(), c.x()}), std::min({a.y(), b.y(), c.y()}),
+                     std::max({a.x(), b.x(), c.x()}), std::max({a.y(), b.y(), c.y()}),
+                     std::max({a.z(), b.z(), c.z()})});
+  }
+  // Cells of half the tool radius, capped so the table stays small.
+  const double ext = std::max(bb.size().x(), bb.size().y());
+  cell_ = std::max({0.5 * prof_.radius(), ext / 1024.0, 1e-9});
+  bx0_ = bb.min.x();
+  by0_ = bb.min.y();
+  nbx_ = static_cast<int>(std::min(1025.0, std::ceil(bb.size().x() / cell_) + 1));
+  nby_ = static_cast<int>(std::min(1025.0, std::ceil(bb.size().y() / cell_) + 1));
+  auto range = [&](const Tri& t, int& i0, int& i1, int& j0, int& j1) {
+    i0 = gbuf::ClampIndex((t.x0 - bx0_) / cell_, 0, nbx_ - 1);
+    i1 = gbuf::ClampIndex((t.x1 - bx0_) / cell_, 0, nbx_ - 1);
+    j0 = gbuf::ClampIndex((t.y0 - by0_) / cell_, 0, nby_ - 1);
+    j1 = gbuf::ClampIndex((t.y1 - by0_) / cell_, 0, nby_ - 1);
+  };
+  std::vector<int32_t> count(static_cast<size_t>(nbx_) * nby_ + 1, 0);
+  for (const Tri& t : tris_) {
+    int i0, i1, j0, j1;
+    range(t, i0, i1, j0, j1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) ++count[static_cast<size_t>(j) * nbx_ + i + 1];
+  }
+  for (size_t k = 1; k < count.size(); ++k) count[k] += count[k - 1];
+  start_ = count;
+  items_.resize(static_cast<size_t>(count.back()));
+  for (int32_t k = 0; k < static_cast<int32_t>(tris_.size()); ++k) {
+    int i0, i1, j0, j1;
+    range(tris_[static_cast<size_t>(k)], i0, i1, j0, j1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) items_[static_cast<size_t>(count[static_cast<size_t>(j) * nbx_ + i]++)] = k;
+  }
+  for (size_t c = 0; c + 1 < start_.size(); ++c)
+    std::sort(items_.begin() + start_[c], items_.begin() + start_[c + 1], [&](int32_t p, int32_t q) {
+      return tris_[static_cast<size_t>(p)].zmax > tris_[static_cast<size_t>(q)].zmax;
+    });
+}
+
+void MeshSampler::CellRange(double x0, double y0, double x1, double y1, int& i0, int& i1, int& j0, int& j1) const {
+  const double R = prof_.radius();
+  i0 = gbuf::ClampIndex((x0 - R - bx0_) / cell_, 0, nbx_ - 1);
+  i1 = gbuf::ClampIndex((x1 + R - bx0_) / cell_, 0, nbx_ - 1);
+  j0 = gbuf::ClampIndex((y0 - R - by0_) / cell_, 0, nby_ - 1);
+  j1 = gbuf::ClampIndex((y1 + R - by0_) / cell_, 0, nby_ - 1);
+}
+
+double MeshSampler::At(double x, double y) const {
+  double best = floor_;
+  if (nbx_ == 0) return best;
+  const double R = prof_.radius();
+  // A point beyond the bins by more than R (or NaN) touches nothing.
+  if (!(x + R >= bx0_ && y + R >= by0_ && x - R <= bx0_ + nbx_ * cell_ && y - R <= by0_ + nby_ * cell_))
+    return best;
+  const double tip = prof_.TipHeight();
+  int i0, i1, j0, j1;
+  CellRange(x, y, x, y, i0, i1, j0, j1);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const size_t cell = static_cast<size_t>(j) * nbx_ + i;
+      for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
+        const Tri& t = tris_[static_cast<size_t>(items_[static_cast<size_t>(k)])];
+        if (t.zmax - tip <= best) break;  // the rest of the cell is lower still
+        const double d = BoxDistance(x, y, x, y, t.x0, t.y0, t.x1, t.y1);
+        if (d > R || t.zmax - prof_.Height(d) <= best) continue;
+        best = std::max(best, DropOnTriangle(prof_, x, y, t.a, t.b, t.c).z);
+      }
+    }
+  return best;
+}
+
+double MeshSampler::TriangleGouge(const Tri& t, const Vector3d& a, const Vector3d& b, double best) const {
+  const Vector2d A(a.x(), a.y()), D(b.x() - a.x(), b.y() - a.y());
+  const double dz = b.z() - a.z();
+  auto g = [&](double s) {
+    return DropOnTriangle(prof_, A.x() + s * D.x(), A.y() + s * D.y(), t.a, t.b, t.c).z - (a.z() + s * dz);
+  };
+  if (!(D.squaredNorm() > 0)) return std::max(best, DropOnTriangle(prof_, a.x(), a.y(), t.a, t.b, t.c).z - std::min(a.z(), b.z()));
+  const Vector3d* v[3] = {&t.a, &t.b, &t.c};
+  double lo, hi;
+  ReachInterval(A, D, v, prof_.radius(), lo, hi);
+  lo = std::max(lo, 0.0);
+  hi = std::min(hi, 1.0);
+  if (!(lo <= hi)) return best;
+  double glo = g(lo), ghi = g(hi);
+  best = std::max({best, glo, ghi});
+  // Stop once the bracket is below a nanometre along the move.
+  const double minWidth = 1e-9 / std::sqrt(D.squaredNorm() + dz * dz);
+  if (hi - lo <= minWidth) return best;
+  double x1 = hi - kPhi * (hi - lo), x2 = lo + kPhi * (hi - lo);
+  double g1 = g(x1), g2 = g(x2);
+  for (int it = 0; it < 100; ++it) {
+    best = std::max({best, g1, g2});
+    if (ConcaveBound(lo, glo, x1, g1, x2, g2, hi, ghi) <= best + kGougeTolMm) break;
+    if (hi - lo <= minWidth) break;
+    if (g1 < g2) {
+      lo = x1;
+      glo = g1;
+      x1 = x2;
+      g1 = g2;
+      x2 = lo + kPhi * (hi - lo);
+      g2 = g(x2);
+    } else {
+      hi = x2;
+      ghi = g2;
+      x2 = x1;
+      g2 = g1;
+      x1 = hi - kPhi * (hi - lo);
+      g1 = g(x1);
+    }
+  }
+  return best;
+}
+
+double MeshSampler::ChordGouge(const Vector3d& a, const Vector3d& b) const {
+  if (nbx_ == 0) return 0;
+  const double R = prof_.radius();
+  const double x0 = std::min(a.x(), b.x()), x1 = std::max(a.x(), b.x());
+  const double y0 = std::min(a.y(), b.y()), y1 = std::max(a.y(), b.y());
+  const double zlo = std::min(a.z(), b.z());
+  if (!(x1 + R >= bx0_ && y1 + R >= by0_ && x0 - R <= bx0_ + nbx_ * cell_ && y0 - R <= by0_ + nby_ * cell_))
+    return 0;
+  const double tip = prof_.TipHeight();
+  // Candidates with their bounds zmax − t(box distance) − lowest chord height, best first.
+  thread_local std::vector<std::pair<double, int32_t>> cand;
+  cand.clear();
+  int i0, i1, j0, j1;
+  CellRange(x0, y0, x1, y1, i0, i1, j0, j1);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const size_t cell = static_cast<size_t>(j) * nbx_ + i;
+      for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
+        const int32_t idx = items_[static_cast<size_t>(k)];
+        const Tri& t = tris_[static_cast<size_t>(idx)];
+        if (t.zmax - tip - zlo <= 0) break;
+        const double d = BoxDistance(x0, y0, x1, y1, t.x0, t.y0, t.x1, t.y1);
+        if (d > R) continue;
+        const double U = t.zmax - prof_.Height(d) - zlo;
+        if (U > 0) cand.emplace_back(U, idx);
+      }
+    }
+  std::sort(cand.begin(), cand.end(), [](const auto& p, const auto& q) {
+    return p.first != q.first ? p.first > q.first : p.second < q.second;
+  });
+  double best = 0;
+  int32_t last = -1;
+  for (const auto& [U, idx] : cand) {
+    if (U <= best + kGougeTolMm) break;
+    if (idx == last) continue;  // the same triangle from another cell
+    last = idx;
+    best = TriangleGouge(tris_[static_cast<size_t>(idx)], a, b, best);
+  }
+  return best;
+}
+
+}  // namespace cam
