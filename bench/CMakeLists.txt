@@ -23,3 +23,8 @@ add_executable(arcfit_bench arcfit_bench.cpp)
 target_link_libraries(arcfit_bench PRIVATE cam::cam postproc::postproc TBB::tbb gbcam_flags)
 target_compile_definitions(arcfit_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+# The exact move check against checking a move by sampling the exact CL along it (plain main).
+add_executable(mesh_sampler_bench mesh_sampler_bench.cpp)
+target_link_libraries(mesh_sampler_bench PRIVATE cam::cam gbcam_flags)
+target_compile_definitions(mesh_sampler_bench PRIVATE
+  GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")

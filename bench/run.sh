@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench mesh_sampler_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
@@ -21,6 +21,9 @@ echo "$out4"
 cmd5="$build/bench/arcfit_bench"
 out5=$($cmd5 2>&1) || { echo "$out5"; exit 1; }
 echo "$out5"
+cmd6="$build/bench/mesh_sampler_bench"
+out6=$($cmd6 2>&1) || { echo "$out6"; exit 1; }
+echo "$out6"
 cmd2="$build/bench/sweep_bench"
 out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
 out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
@@ -33,7 +36,7 @@ echo "$out2"
   echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
   echo "- machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/{print $2}') GiB"
   echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\`, \`csg_bench\`, \`arcfit_bench\` and \`sweep_bench\`)"
+  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\`, \`csg_bench\`, \`arcfit_bench\`, \`mesh_sampler_bench\` and \`sweep_bench\`)"
   echo
   echo "## Inverse offset (issue 2 baseline): brute force over the point-sampled depth buffer"
   echo
@@ -110,6 +113,23 @@ echo "$out2"
   echo "at each pitch, and oracle_px/s against px/s for the per-point ratio. Against the radius in"
   echo "pixels brute force grows with its square and the fast method does not grow (it depends on the"
   echo "primitives within reach of the window, not on the footprint)."
+  echo
+  echo "## Exact move check (cam::MeshSampler) against checking a move by sampling the exact CL"
+  echo
+  echo "\`mesh_sampler_bench\`: bunny at 100 mm, 6 mm ball, 4000 moves from a random point of the part's"
+  echo "box to one 0.1-2 mm away, both ends on the exact CL (as a path's samples are), one thread."
+  echo "\`exact\` = \`MeshSampler::ChordGouge\` (per-triangle concavity of the drop along the move, golden"
+  echo "section with a concave bound); \`sampled k\` = max of At − z at k + 1 evenly spaced positions (k = 1:"
+  echo "the ends only). \"missed\": moves the exact check finds cutting deeper than 0.002 mm (the jobs'"
+  echo "chord tolerance) that the row passes; \"below exact\": how much shallower it reports the cut."
+  echo "Point rows: the pruned \`At\` against \`DropCutterOracle::At\`."
+  echo
+  echo "$out6"
+  echo
+  echo "Reading it: checking a move by sampling along it misses cuts at every density (at 64 samples, 3"
+  echo "of 2158 cutting moves still pass, and depths are underreported by up to 0.9 mm where the tool's"
+  echo "rim meets the ear walls); the exact check costs about what 4 samples do and misses none. It is"
+  echo "what makes \`cl = \"exact\"\` job operations gouge-free on the mesh (samples/mould: the rest pass)."
   echo
   echo "## Parts from CSG (issue 4): the direct G-buffer against the CGAL path and OpenSCAD's STL export"
   echo

@@ -177,17 +177,22 @@ double MeshSampler::At(double x, double y) const {
   const double tip = prof_.TipHeight();
   int i0, i1, j0, j1;
   CellRange(x, y, x, y, i0, i1, j0, j1);
-  for (int j = j0; j <= j1; ++j)
-    for (int i = i0; i <= i1; ++i) {
-      const size_t cell = static_cast<size_t>(j) * nbx_ + i;
-      for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
-        const Tri& t = tris_[static_cast<size_t>(items_[static_cast<size_t>(k)])];
-        if (t.zmax - tip <= best) break;  // the rest of the cell is lower still
-        const double d = BoxDistance(x, y, x, y, t.x0, t.y0, t.x1, t.y1);
-        if (d > R || t.zmax - prof_.Height(d) <= best) continue;
-        best = std::max(best, DropOnTriangle(prof_, x, y, t.a, t.b, t.c).z);
-      }
+  auto scan = [&](size_t cell) {
+    for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
+      const Tri& t = tris_[static_cast<size_t>(items_[static_cast<size_t>(k)])];
+      if (t.zmax - tip <= best) break;  // the rest of the cell is lower still
+      const double d = BoxDistance(x, y, x, y, t.x0, t.y0, t.x1, t.y1);
+      if (d > R || t.zmax - prof_.Height(d) <= best) continue;
+      best = std::max(best, DropOnTriangle(prof_, x, y, t.a, t.b, t.c).z);
     }
+  };
+  // The cell under the point first: its contacts are the likely highest, so the bound prunes the
+  // rest early.
+  const int ic = gbuf::ClampIndex((x - bx0_) / cell_, i0, i1), jc = gbuf::ClampIndex((y - by0_) / cell_, j0, j1);
+  scan(static_cast<size_t>(jc) * nbx_ + ic);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i)
+      if (i != ic || j != jc) scan(static_cast<size_t>(j) * nbx_ + i);
   return best;
 }
 
