@@ -16,6 +16,7 @@
 #include "../peers.h"
 #include "../rs274.h"
 #include "cam/strategies.h"
+#include "commands.h"
 #include "job.h"
 
 namespace fs = std::filesystem;
@@ -222,6 +223,23 @@ TEST(Jobs, BadJobFilesNameTheKeyAndLine) {
   ASSERT_FALSE(h.ok());
   EXPECT_NE(h.status().ToString().find("bogus"), std::string::npos) << h.status().ToString();
   EXPECT_NE(h.status().ToString().find(":3:"), std::string::npos) << h.status().ToString();
+  auto i = write(head + "exact_fn = 2\n[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\n");
+  ASSERT_FALSE(i.ok());
+  EXPECT_NE(i.status().ToString().find("exact_fn"), std::string::npos) << i.status().ToString();
+  auto k = write(head + "[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\ncl = \"exactly\"\n");
+  ASSERT_FALSE(k.ok());
+  EXPECT_NE(k.status().ToString().find("cl"), std::string::npos) << k.status().ToString();
+  EXPECT_NE(k.status().ToString().find(":6:"), std::string::npos) << k.status().ToString();
+  // A volume has no mesh for the exact CL: said at load time, naming the operation.
+  const std::string phantom = (d / "skull.nrrd").string();
+  app::PhantomArgs pa;
+  pa.out = phantom;
+  pa.samples = 32;
+  ASSERT_EQ(app::RunPhantom(pa), 0);
+  auto l = write("[job]\npart = \"skull.nrrd\"\n[[operation]]\nname = \"fine\"\nstrategy = \"raster\"\ntool = \"ball:6\"\ncl = \"exact\"\n");
+  ASSERT_FALSE(l.ok());
+  EXPECT_NE(l.status().ToString().find("'fine'"), std::string::npos) << l.status().ToString();
+  EXPECT_NE(l.status().ToString().find("volume"), std::string::npos) << l.status().ToString();
 }
 
 // The chamfer sample: a ball raster's scallop on the flat and on the 45° face, measured on the
