@@ -16,8 +16,10 @@
 // bound of its bracket (secant extrapolation) as the stopping rule and for pruning against the
 // deepest gouge found so far. Reach intervals are exact (the line against T grown by R: the
 // triangle, its edges' strips and its vertices' discs). The result is exact up to the stopping
-// tolerance kGougeTolMm (below the true value by at most that): a move reported 0 is within
-// kGougeTolMm of clear; nothing between samples is missed (no sampling along the move).
+// tolerance kGougeTolMm (below the true value by at most that), except where the deepest point
+// is the tool's rim at the very end of a triangle's reach and rounding puts that end out of
+// reach: then the search closes in on it to a nanometre of the move, √(2R·1e-9) ≈ 1e-4 mm in
+// depth. Nothing between samples is missed (no sampling along the move).
 //
 // The mesh is held by reference and must outlive the sampler. Thread safety: immutable after
 // construction; At and ChordGouge may run concurrently.
