@@ -28,3 +28,6 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/verify.cpp
   PUBLIC_DEPS gbuf::gbuf cam::toolpath
   PRIVATE_DEPS TBB::tbb)
+# The exact offset's inner loops take square roots of clamped, non-negative values: without errno
+# the compiler can vectorize them.
+set_source_files_properties(src/exact_offset.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")

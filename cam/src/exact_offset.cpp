@@ -309,6 +309,24 @@ void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) {
   j1 = gbuf::ClampIndex(std::floor((yhi - c0) / g.h), -1, g.ny - 1);
 }
 
+// Vertex spheres of a ball-like tool along one row: row[i] = max(row[i], base + √(r2 − d²)) where
+// d² = (x0 + (i + ½)h − vx)² + dy2 < lim (inside the rim; the rim band is the caller's). Branch-free
+// so it vectorizes; an AVX2 clone where the CPU has it.
+__attribute__((target_clones("avx2", "default"))) void SphereRow(double* row, int lo, int hi, double x0, double h, double vx,
+                                                                  double dy2, double base, double r2, double lim) {
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  for (int i = lo; i <= hi; ++i) {
+    const double dx = x0 + (static_cast<double>(i) + 0.5) * h - vx;
+    const double d2 = dx * dx + dy2;
+    double m = r2 - d2;
+    m = m > 0 ? m : 0;
+    double v = base + std::sqrt(m);
+    v = d2 < lim ? v : kNegInf;
+    const double o = row[i];
+    row[i] = v > o ? v : o;
+  }
+}
+
 }  // namespace
 
 double ExactOffsetRoundingBound(const gbuf::Mesh& mesh, const Profile& prof) {
@@ -738,13 +756,38 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       for (int j = j0; j <= j1; ++j) {
         double* row = out.row(j);
         const double py = grid.cy(j);
+        const double dy = py - V.p.y(), dy2 = dy * dy;
         for (int32_t b = V.reg0; b < V.reg1; ++b) {
           const Region& rg = regions[static_cast<size_t>(b)];
           double xlo, xhi;
           if (!PolySpan(&pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
           int lo, hi;
           Cols(grid, xlo, xhi, lo, hi);
-          for (int i = lo; i <= hi; ++i) eval(i, j, row);
+          if (lo > hi) continue;
+          if (!axisArc) {
+            for (int i = lo; i <= hi; ++i) eval(i, j, row);
+            continue;
+          }
+          // Ball-like: the interior in one branch-free pass, the rim band (where the oracle's own
+          // rounding decides reach) through eval.
+          cv += hi - lo + 1;
+          SphereRow(row, lo, hi, grid.x0, h, V.p.x(), dy2, V.p.z() - arcTc, arcR * arcR, R2 * (1 - 1e-9));
+          if (dy2 > R2 * (1 + 1e-9)) continue;
+          const double xa = std::sqrt(std::max(0.0, R2 * (1 - 1e-9) - dy2)) * (1 - 1e-12);
+          const double xb = std::sqrt(R2 * (1 + 1e-9) - dy2) * (1 + 1e-12) + 1e-12 * (1 + std::fabs(V.p.x()));
+          for (int side : {-1, 1}) {
+            int a0, a1;
+            Cols(grid, side > 0 ? V.p.x() + xa : V.p.x() - xb, side > 0 ? V.p.x() + xb : V.p.x() - xa, a0, a1);
+            a0 = std::max(a0, lo);
+            a1 = std::min(a1, hi);
+            for (int i = a0; i <= a1; ++i) {
+              const double dx = grid.cx(i) - V.p.x(), d2 = dx * dx + dy2;
+              if (d2 >= R2 * (1 - 1e-9)) {
+                eval(i, j, row);
+                --cv;  // counted above
+              }
+            }
+          }
         }
         if (V.kinks) {
           const double dy = py - V.p.y();
