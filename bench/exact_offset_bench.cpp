@@ -101,6 +101,9 @@ void BM_Fast(benchmark::State& st) {
   for (auto _ : st) cl = cam::InverseOffsetExact(p.mesh, prof, g, p.bb.min.z(), &es);
   st.counters["setup_ms"] = 1e3 * (es.facetSetupS + es.edgeSetupS + es.vertexSetupS + es.binSetupS);
   st.counters["raster_ms"] = 1e3 * es.rasterS;
+  if (std::getenv("GBCAM_BENCH_STAGES"))
+    std::fprintf(stderr, "stages ms: facets %.1f edges %.1f vertices %.1f bins %.1f raster %.1f\n", 1e3 * es.facetSetupS,
+                 1e3 * es.edgeSetupS, 1e3 * es.vertexSetupS, 1e3 * es.binSetupS, 1e3 * es.rasterS);
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
   Errors(p, prof, cl, st);
 }

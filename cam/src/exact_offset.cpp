@@ -1,6 +1,7 @@
 #include "cam/exact_offset.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
@@ -210,46 +211,79 @@ void DisplacementBoxes(const Profile& prof, const Poly& P, double h, std::vector
   }
 }
 
+// A facet's rows (samples whose contact can fall in the triangle); the rest is recomputed from the
+// triangle where it is rasterized (FacetContact), so the list stays small.
 struct Facet {
-  Vector3d a, b, c, n;
-  double ox, oy, tr, zlo, zhi;
-  double x0, y0, x1, y1;  // region (samples whose contact falls in the triangle)
+  int32_t t;
+  double y0, y1;
 };
 
-// A region of samples: a convex polygon (absolute XY, points [p0, p1) of the shared list) grown
-// by e (mm).
+// The triangle translated to where the tool touches its plane.
+struct FacetContact {
+  Vector3d n;
+  double ox, oy, tr, zlo, zhi;
+};
+FacetContact ContactOf(const Profile& prof, const Vector3d& a, const Vector3d& b, const Vector3d& c) {
+  Vector3d n = (b - a).cross(c - a);
+  if (n.z() < 0) n = -n;
+  const double nxy = std::hypot(n.x(), n.y());
+  const double rho = prof.RhoAtSlope(nxy / n.z());
+  return {n, nxy > 0 ? rho * n.x() / nxy : 0, nxy > 0 ? rho * n.y() / nxy : 0, prof.Height(rho),
+          std::min({a.z(), b.z(), c.z()}), std::max({a.z(), b.z(), c.z()})};
+}
+
+// A region of samples: a convex polygon (absolute XY, points [p0, p1) of its arena) grown by e
+// (mm).
 struct Region {
   int32_t p0, p1;
   double e;
 };
 
+struct Arena;
+
 struct Edge {
   Vector3d na, nb;  // end points with z negated (the envelope's convention)
-  double ax, ay, ex, ey;
-  int32_t reg0 = 0, reg1 = 0;  // regions [reg0, reg1) in the shared list
+  const Arena* ar = nullptr;   // where its regions are
+  int32_t reg0 = 0, reg1 = 0;  // regions [reg0, reg1) of ar
   double zmax;
   double y0, y1;  // region rows
 };
 
 struct Vertex {
   Vector3d p;
-  int32_t reg0 = 0, reg1 = 0;  // regions of the smooth contacts (may be none)
+  const Arena* ar = nullptr;
+  int32_t reg0 = 0, reg1 = 0;  // regions of the smooth contacts (may be none), in ar
   int32_t nbr0 = 0, nbr1 = 0;  // neighbours in the CSR list
   bool kinks = false;          // also the kink circles
   double y0, y1;
 };
 
-// Regions of one primitive while they are built (then appended to the shared lists).
-struct LocalRegions {
+// What one thread builds: region polygons (points [p0, p1) of pts), the primitives that own
+// them, and its scratch buffers. Nothing is copied into a shared list: the primitives point at
+// their arena (tbb::enumerable_thread_specific keeps the arenas in place).
+struct Arena {
   std::vector<Vector2d> pts;
-  std::vector<std::pair<int32_t, double>> ends;  // end of each polygon in pts, its growth
+  std::vector<Region> regions;
+  std::vector<Edge> edges;
+  std::vector<Vertex> verts;
+  std::vector<Vector2d> q;  // scratch: points of a region before its hull
+  std::vector<Box2> boxes;  // scratch: displacement boxes
+};
+
+// The regions of one primitive while they are built, appended to its thread's arena.
+struct LocalRegions {
+  Arena& A;
+  int32_t r0;
   double ylo = kInf, yhi = -kInf;
-  bool empty() const { return ends.empty(); }
-  // Appends the convex hull of `in` (monotone chain) grown by e.
-  void AddHull(std::vector<Vector2d> in, double e) {
+  explicit LocalRegions(Arena& a) : A(a), r0(static_cast<int32_t>(a.regions.size())) {}
+  bool empty() const { return static_cast<int32_t>(A.regions.size()) == r0; }
+  int32_t r1() const { return static_cast<int32_t>(A.regions.size()); }
+  // Appends the convex hull of `in` (monotone chain; `in` is sorted in place) grown by e.
+  void AddHull(std::vector<Vector2d>& in, double e) {
     std::sort(in.begin(), in.end(), [](const Vector2d& a, const Vector2d& b) {
       return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y();
     });
+    std::vector<Vector2d>& pts = A.pts;
     const size_t start = pts.size();
     auto cross = [](const Vector2d& o, const Vector2d& a, const Vector2d& b) {
       return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
@@ -268,7 +302,7 @@ struct LocalRegions {
       ylo = std::min(ylo, pts[k].y() - e);
       yhi = std::max(yhi, pts[k].y() + e);
     }
-    ends.emplace_back(static_cast<int32_t>(pts.size()), e);
+    A.regions.push_back({static_cast<int32_t>(start), static_cast<int32_t>(pts.size()), e});
   }
 };
 
@@ -379,20 +413,10 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   facets.reserve(static_cast<size_t>(nt));
   for (const int32_t t : tris) {
     const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
-    Vector3d n = (b - a).cross(c - a);
-    if (!(n.z() != 0)) continue;
-    if (n.z() < 0) n = -n;
-    const double nxy = std::hypot(n.x(), n.y());
-    const double rho = prof.RhoAtSlope(nxy / n.z());
-    Facet f{a, b, c, n, nxy > 0 ? rho * n.x() / nxy : 0, nxy > 0 ? rho * n.y() / nxy : 0,
-            prof.Height(rho), std::min({a.z(), b.z(), c.z()}), std::max({a.z(), b.z(), c.z()}),
-            0, 0, 0, 0};
+    if (!((b - a).cross(c - a).z() != 0)) continue;
+    const FacetContact f = ContactOf(prof, a, b, c);
     if (!(f.zhi - f.tr > floorZ)) continue;
-    f.x0 = std::min({a.x(), b.x(), c.x()}) + f.ox - pad;
-    f.x1 = std::max({a.x(), b.x(), c.x()}) + f.ox + pad;
-    f.y0 = std::min({a.y(), b.y(), c.y()}) + f.oy - pad;
-    f.y1 = std::max({a.y(), b.y(), c.y()}) + f.oy + pad;
-    facets.push_back(f);
+    facets.push_back({t, std::min({a.y(), b.y(), c.y()}) + f.oy - pad, std::max({a.y(), b.y(), c.y()}) + f.oy + pad});
   }
 
   st.facetSetupS = Since(t0);
@@ -400,17 +424,29 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   struct Half {
     int32_t lo, hi, apex;
   };
-  std::vector<Half> halves;
-  halves.reserve(static_cast<size_t>(nt) * 3);
+  // Half-edges grouped by their lower vertex (a counting sort), then sorted within each vertex's
+  // few: the same order as a full sort by (lo, hi, apex), in linear time.
+  std::vector<int32_t> hstart(static_cast<size_t>(nv) + 1, 0);
   for (const int32_t t : tris)
     for (int k = 0; k < 3; ++k) {
       const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
-      const int32_t ap = mesh.triangles[t][(k + 2) % 3];
-      if (i == j) continue;
-      halves.push_back({std::min(i, j), std::max(i, j), ap});
+      if (i != j) ++hstart[static_cast<size_t>(std::min(i, j)) + 1];
     }
-  tbb::parallel_sort(halves.begin(), halves.end(), [](const Half& x, const Half& y) {
-    return x.lo != y.lo ? x.lo < y.lo : x.hi != y.hi ? x.hi < y.hi : x.apex < y.apex;
+  for (size_t k = 1; k < hstart.size(); ++k) hstart[k] += hstart[k - 1];
+  std::vector<Half> halves(static_cast<size_t>(hstart.back()));
+  {
+    std::vector<int32_t> fill(hstart.begin(), hstart.end() - 1);
+    for (const int32_t t : tris)
+      for (int k = 0; k < 3; ++k) {
+        const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
+        const int32_t ap = mesh.triangles[t][(k + 2) % 3];
+        if (i == j) continue;
+        halves[static_cast<size_t>(fill[static_cast<size_t>(std::min(i, j))]++)] = {std::min(i, j), std::max(i, j), ap};
+      }
+  }
+  tbb::parallel_for(0, nv, [&](int v) {
+    std::sort(halves.begin() + hstart[static_cast<size_t>(v)], halves.begin() + hstart[static_cast<size_t>(v) + 1],
+              [](const Half& x, const Half& y) { return x.hi != y.hi ? x.hi < y.hi : x.apex < y.apex; });
   });
   std::vector<int32_t> groups;  // start of each unique edge in `halves`
   for (size_t s = 0; s < halves.size(); ++s)
@@ -434,9 +470,18 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     }
   }
   std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
-  std::vector<Edge> edgeAll(static_cast<size_t>(ne));
-  std::vector<char> edgeKept(static_cast<size_t>(ne), 0), edgeFlat(static_cast<size_t>(ne), 0);
-  std::vector<LocalRegions> edgeReg(static_cast<size_t>(ne));
+  std::vector<char> edgeFlat(static_cast<size_t>(ne), 0);
+  // Each thread's arena reserves room for every primitive (address space only: pages are touched
+  // as they fill), so its vectors never grow and copy.
+  const size_t nePrims = static_cast<size_t>(ne), nvPrims = static_cast<size_t>(nv);
+  tbb::enumerable_thread_specific<Arena> arenas([&] {
+    Arena A;
+    A.edges.reserve(nePrims);
+    A.verts.reserve(nvPrims);
+    A.regions.reserve(2 * nePrims + 4 * nvPrims);
+    A.pts.reserve(16 * nePrims + 24 * nvPrims);
+    return A;
+  });
   double arcR = 0, arcTc = 0;
   const bool axisArc = prof.IsAxisArc(&arcR, &arcTc);
   // Ball-like profiles: the tip-to-contact displacement of slope vector m is r·m/√(1 + |m|²),
@@ -463,11 +508,12 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   };
   // The region of an edge a→b swept by displacement box d.
   auto sweptBox = [](LocalRegions& L, const Vector3d& a, const Vector3d& b, const Box2& d, double e) {
-    std::vector<Vector2d> q;
+    std::vector<Vector2d>& q = L.A.q;
+    q.clear();
     for (const Vector3d* v : {&a, &b})
       for (double x : {d.x0, d.x1})
         for (double y : {d.y0, d.y1}) q.emplace_back(v->x() + x, v->y() + y);
-    L.AddHull(std::move(q), e);
+    L.AddHull(q, e);
   };
   tbb::parallel_for(0, ne, [&](int g) {
     const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
@@ -499,8 +545,10 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     const double exy = std::sqrt(exy2);
     const Vector2d d(-ed.y() / exy, ed.x() / exy);
     const Vector2d p0 = (-ed.z() / exy2) * Vector2d(ed.x(), ed.y());
-    LocalRegions& L = edgeReg[static_cast<size_t>(g)];
-    std::vector<Box2> boxes;
+    Arena& A = arenas.local();
+    LocalRegions L(A);
+    std::vector<Box2>& boxes = A.boxes;
+    boxes.clear();
     if (ed.z() != 0) {
       double l0 = -kInf, l1 = kInf;
       for (size_t k = s; k < e; ++k) {
@@ -518,10 +566,11 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       if (l0 <= l1) {
         const Vector2d m0 = p0 + l0 * d, m1 = p0 + l1 * d;
         if (axisArc) {
-          std::vector<Vector2d> q;
+          std::vector<Vector2d>& q = A.q;
+          q.clear();
           arcPoints(m0, m1, Vector2d(a.x(), a.y()), true, q);
           const double sag = arcPoints(m0, m1, Vector2d(b.x(), b.y()), true, q);
-          L.AddHull(std::move(q), sag + pad);
+          L.AddHull(q, sag + pad);
         } else {
           DisplacementBoxes(prof, Poly{m0, m1}, h, boxes);
         }
@@ -555,51 +604,29 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     }
     for (const Box2& bx : boxes) sweptBox(L, a, b, bx, pad);
     if (L.empty()) return;
-    Edge& E = edgeAll[static_cast<size_t>(g)];
+    Edge E;
     E.na = Vector3d(a.x(), a.y(), -a.z());
     E.nb = Vector3d(b.x(), b.y(), -b.z());
-    E.ax = a.x();
-    E.ay = a.y();
-    E.ex = ed.x();
-    E.ey = ed.y();
+    E.ar = &A;
+    E.reg0 = L.r0;
+    E.reg1 = L.r1();
     E.zmax = zmax;
     E.y0 = L.ylo;
     E.y1 = L.yhi;
-    edgeKept[static_cast<size_t>(g)] = 1;
+    A.edges.push_back(E);
   });
   for (int g = 0; g < ne; ++g)
     if (!edgeFlat[static_cast<size_t>(g)]) {
       const Half& H = halves[static_cast<size_t>(groups[g])];
       vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
     }
-  std::vector<Vector2d> pts;     // every region polygon's points
-  std::vector<Region> regions;  // edges' then vertices'
-  auto append = [&](const LocalRegions& L, int32_t& r0, int32_t& r1) {
-    r0 = static_cast<int32_t>(regions.size());
-    int32_t start = 0;
-    const int32_t base = static_cast<int32_t>(pts.size());
-    pts.insert(pts.end(), L.pts.begin(), L.pts.end());
-    for (const auto& [end, e] : L.ends) {
-      regions.push_back({base + start, base + end, e});
-      start = end;
-    }
-    r1 = static_cast<int32_t>(regions.size());
-  };
-  std::vector<Edge> edges;
-  for (int g = 0; g < ne; ++g) {
-    if (!edgeKept[static_cast<size_t>(g)]) {
-      ++st.edgesSkipped;
-      continue;
-    }
-    Edge E = edgeAll[static_cast<size_t>(g)];
-    append(edgeReg[static_cast<size_t>(g)], E.reg0, E.reg1);
-    edges.push_back(E);
-  }
+  std::vector<const Edge*> edges;
+  for (const Arena& A : arenas)
+    for (const Edge& E : A.edges) edges.push_back(&E);
+  st.edgesSkipped = ne - static_cast<int64_t>(edges.size());
 
   st.edgeSetupS = Since(t0) - st.facetSetupS;
   // ---- Vertices: the polygon of slope vectors no neighbour rises above. ----
-  std::vector<LocalRegions> vertReg(static_cast<size_t>(nv));
-  std::vector<char> vertKept(static_cast<size_t>(nv), 0);
   const double big = 1e12;
   tbb::parallel_for(0, nv, [&](int v) {
     const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
@@ -611,46 +638,50 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
       P = Clip(P, w.x(), w.y(), -w.z());  // m·w ≤ 0 with m = (u, v, 1)
     }
-    LocalRegions& L = vertReg[static_cast<size_t>(v)];
+    Arena& A = arenas.local();
+    LocalRegions L(A);
     if (axisArc) {
       if (!P.empty()) {
-        std::vector<Vector2d> q;
+        std::vector<Vector2d>& q = A.q;
+        q.clear();
         double sag = 0;
         for (size_t k = 0; k < P.size(); ++k)
           sag = std::max(sag, arcPoints(P[k], P[(k + 1) % P.size()], Vector2d(p.x(), p.y()), P.size() == 1, q));
-        L.AddHull(std::move(q), sag + pad);
+        L.AddHull(q, sag + pad);
       }
     } else {
-      std::vector<Box2> boxes;
+      std::vector<Box2>& boxes = A.boxes;
       DisplacementBoxes(prof, P, h, boxes);
-      for (const Box2& d : boxes)
-        L.AddHull({{p.x() + d.x0, p.y() + d.y0}, {p.x() + d.x1, p.y() + d.y0},
-                   {p.x() + d.x1, p.y() + d.y1}, {p.x() + d.x0, p.y() + d.y1}}, pad);
+      for (const Box2& d : boxes) {
+        A.q.assign({{p.x() + d.x0, p.y() + d.y0}, {p.x() + d.x1, p.y() + d.y0},
+                    {p.x() + d.x1, p.y() + d.y1}, {p.x() + d.x0, p.y() + d.y1}});
+        L.AddHull(A.q, pad);
+      }
     }
-    if (!L.empty() || !kinks.empty()) vertKept[static_cast<size_t>(v)] = 1;
-  });
-  std::vector<Vertex> verts;
-  for (int v = 0; v < nv; ++v) {
-    if (!vertKept[static_cast<size_t>(v)]) {
-      if (nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1]) ++st.verticesSkipped;
-      continue;
-    }
+    if (L.empty() && kinks.empty()) return;
     Vertex V;
-    V.p = mesh.vertices[static_cast<size_t>(v)];
-    V.nbr0 = nstart[static_cast<size_t>(v)];
-    V.nbr1 = nstart[static_cast<size_t>(v) + 1];
+    V.p = p;
+    V.ar = &A;
+    V.reg0 = L.r0;
+    V.reg1 = L.r1();
+    V.nbr0 = n0;
+    V.nbr1 = n1;
     V.kinks = !kinks.empty();
-    const LocalRegions& L = vertReg[static_cast<size_t>(v)];
-    append(L, V.reg0, V.reg1);
     double ylo = L.ylo, yhi = L.yhi;
     if (V.kinks) {
-      ylo = std::min(ylo, V.p.y() - kinks.back() - pad);
-      yhi = std::max(yhi, V.p.y() + kinks.back() + pad);
+      ylo = std::min(ylo, p.y() - kinks.back() - pad);
+      yhi = std::max(yhi, p.y() + kinks.back() + pad);
     }
     V.y0 = ylo;
     V.y1 = yhi;
-    verts.push_back(V);
-  }
+    A.verts.push_back(V);
+  });
+  std::vector<const Vertex*> verts;
+  for (const Arena& A : arenas)
+    for (const Vertex& V : A.verts) verts.push_back(&V);
+  int64_t withNeighbours = 0;
+  for (int v = 0; v < nv; ++v) withNeighbours += nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1];
+  st.verticesSkipped = withNeighbours - static_cast<int64_t>(verts.size());
   st.vertexSetupS = Since(t0) - st.facetSetupS - st.edgeSetupS;
   st.facets = static_cast<int64_t>(facets.size());
   st.edges = static_cast<int64_t>(edges.size());
@@ -686,8 +717,8 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     return std::make_pair(start, list);
   };
   const auto fb = bin(facets, [](const Facet& f, double& a, double& b) { a = f.y0; b = f.y1; });
-  const auto eb = bin(edges, [](const Edge& e, double& a, double& b) { a = e.y0; b = e.y1; });
-  const auto vb = bin(verts, [](const Vertex& v, double& a, double& b) { a = v.y0; b = v.y1; });
+  const auto eb = bin(edges, [](const Edge* e, double& a, double& b) { a = e->y0; b = e->y1; });
+  const auto vb = bin(verts, [](const Vertex* v, double& a, double& b) { a = v->y0; b = v->y1; });
 
   const double tBins = Since(t0);
   st.binSetupS = tBins - st.facetSetupS - st.edgeSetupS - st.vertexSetupS;
@@ -703,12 +734,15 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     int64_t cf = 0, ce = 0, cv = 0;
     // Facets.
     for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
-      const Facet& f = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
+      const Facet& F = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
       int j0, j1;
-      BandRows(f.y0, f.y1, j0, j1);
+      BandRows(F.y0, F.y1, j0, j1);
+      if (j0 > j1) continue;
+      const Vector3d &fa = mesh.v(F.t, 0), &fbv = mesh.v(F.t, 1), &fc = mesh.v(F.t, 2);
+      const FacetContact f = ContactOf(prof, fa, fbv, fc);
       // The translated triangle's row spans (grown by the padding; the inside test decides).
-      const Vector2d tri[3] = {{f.a.x() + f.ox, f.a.y() + f.oy}, {f.b.x() + f.ox, f.b.y() + f.oy},
-                               {f.c.x() + f.ox, f.c.y() + f.oy}};
+      const Vector2d tri[3] = {{fa.x() + f.ox, fa.y() + f.oy}, {fbv.x() + f.ox, fbv.y() + f.oy},
+                               {fc.x() + f.ox, fc.y() + f.oy}};
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         double xlo, xhi;
@@ -720,8 +754,8 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
           const double px = grid.cx(i);
           const double cx = px - f.ox, cy = py - f.oy;
           ++cf;
-          if (!InsideTriangleXY(cx, cy, f.a, f.b, f.c)) continue;
-          const double zc = f.a.z() - (f.n.x() * (cx - f.a.x()) + f.n.y() * (cy - f.a.y())) / f.n.z();
+          if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) continue;
+          const double zc = fa.z() - (f.n.x() * (cx - fa.x()) + f.n.y() * (cy - fa.y())) / f.n.z();
           const double val = std::clamp(zc, f.zlo, f.zhi) - f.tr;
           if (val > row[i]) row[i] = val;
         }
@@ -730,7 +764,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     const double R2 = R * R;
     // Vertices: the smooth region and the kink circles.
     for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
-      const Vertex& V = verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
+      const Vertex& V = *verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
       int j0, j1;
       BandRows(V.y0, V.y1, j0, j1);
       auto eval = [&](int i, int j, double* row) {
@@ -758,9 +792,9 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
         const double py = grid.cy(j);
         const double dy = py - V.p.y(), dy2 = dy * dy;
         for (int32_t b = V.reg0; b < V.reg1; ++b) {
-          const Region& rg = regions[static_cast<size_t>(b)];
+          const Region& rg = V.ar->regions[static_cast<size_t>(b)];
           double xlo, xhi;
-          if (!PolySpan(&pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
+          if (!PolySpan(&V.ar->pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
           int lo, hi;
           Cols(grid, xlo, xhi, lo, hi);
           if (lo > hi) continue;
@@ -810,23 +844,24 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     }
     // Edges last: by now most samples hold their final value and the cheap bound rejects.
     for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
-      const Edge& E = edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
+      const Edge& E = *edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
       int j0, j1;
       BandRows(E.y0, E.y1, j0, j1);
-      const double L2 = E.ex * E.ex + E.ey * E.ey;
+      const double Eax = E.na.x(), Eay = E.na.y(), Eex = E.nb.x() - E.na.x(), Eey = E.nb.y() - E.na.y();
+      const double L2 = Eex * Eex + Eey * Eey;
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         double* row = out.row(j);
         for (int32_t bi = E.reg0; bi < E.reg1; ++bi) {
-        const Region& rg = regions[static_cast<size_t>(bi)];
+        const Region& rg = E.ar->regions[static_cast<size_t>(bi)];
         double xlo, xhi;
-        if (!PolySpan(&pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
+        if (!PolySpan(&E.ar->pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
         int i0, i1;
         Cols(grid, xlo, xhi, i0, i1);
         for (int i = i0; i <= i1; ++i) {
           const double px = grid.cx(i);
-          const double s = std::clamp(((px - E.ax) * E.ex + (py - E.ay) * E.ey) / L2, 0.0, 1.0);
-          const double qx = E.ax + s * E.ex - px, qy = E.ay + s * E.ey - py;
+          const double s = std::clamp(((px - Eax) * Eex + (py - Eay) * Eey) / L2, 0.0, 1.0);
+          const double qx = Eax + s * Eex - px, qy = Eay + s * Eey - py;
           const double d2 = qx * qx + qy * qy;
           // The envelope decides reach at the rim itself (its own rounding): pre-test with slack.
           if (d2 > R2 * (1 + 1e-9) || E.zmax - prof.Height(std::min(std::sqrt(d2), R)) <= row[i]) continue;
