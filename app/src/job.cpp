@@ -564,7 +564,29 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       oo.notes.push_back("CL exact (drop-cutter and move checks against a mesh of " + std::to_string(exactMesh->triangles.size()) +
                          " triangles" + (exactDelta > 0 ? ", the CSG part at " + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle, tool held its tessellation bound " +
                                                               gbuf::FormatFixed(exactDelta, 4) + " mm off it" : std::string()) + ")");
-    const cam::ClSampler& cl = tm.sampler();
+    // What carries the cutter must not enter the stock the earlier operations left either (the
+    // part model above knows the part only): where the tool could reach deeper than its flutes
+    // below the stock's top (a through hole under uncut stock), the shank and the holder as flat
+    // rings on the current stock, widened by a verification pixel's half diagonal (the stock is
+    // known at pixel centres), lifted by the flute length and the reach.
+    double stockTopNow = sz0;
+    for (double v : stock.values())
+      if (v != gbuf::kNoHit) stockTopNow = std::max(stockTopNow, v);
+    std::vector<std::unique_ptr<cam::ClSampler>> stockRings;
+    std::vector<const cam::ClSampler*> withStock{&tm.sampler()};
+    const double hd = out.verifyGrid.h * std::sqrt(0.5);
+    auto stockRing = [&](double radius, double lift) {
+      stockRings.push_back(std::make_unique<cam::DepthBufferSampler>(stock, cam::Profile::Flat(radius).Dilate(hd), sz0));
+      stockRings.push_back(std::make_unique<cam::LiftedSampler>(*stockRings.back(), lift));
+      withStock.push_back(stockRings.back().get());
+    };
+    if (op.tool.HasShank() && stockTopNow - sz0 > op.tool.fluteLengthMm) stockRing(op.tool.shankRadius(), op.tool.fluteLengthMm);
+    if (op.tool.HasHolder() && stockTopNow - sz0 > op.tool.reachMm) stockRing(0.5 * op.tool.holderDiameterMm, op.tool.reachMm);
+    const cam::MaxSampler clWithStock(withStock);
+    const cam::ClSampler& cl = stockRings.empty() ? tm.sampler() : clWithStock;
+    if (!stockRings.empty())
+      oo.notes.push_back("the tool can reach deeper than its flutes below the stock: its shank" + std::string(stockRings.size() > 2 ? " and holder" : "") +
+                         " kept out of the stock the earlier operations left");
     cam::PassSampling ps;
     ps.pitchMm = hp;
     ps.minPitchMm = hp / 8;

@@ -151,10 +151,11 @@ TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftH
 
 // The bracket: after roughing (0.3 mm radial, 0.2 mm axial left) the waterline finish cuts every
 // floor and every wall of its pockets, on the verification stock: every pixel of a pocket floor
-// is at the floor (to 1e-3), up to the walls, except the strip the certified CL keeps off each
-// wall — h·(½ + √½) at the CL pitch h = 0.1, plus a verification pixel — and the vertical
-// corners the 2 mm flat cannot enter (within its radius of two walls). The material the roughing
-// left against the walls (0.3 mm) is gone beyond that strip.
+// is at the floor, up to the walls, except a strip of one verification pixel along each wall and
+// the vertical corners the 2 mm flat cannot enter (within its radius of two walls). The material
+// the roughing left against the walls (0.3 mm) is gone beyond that strip. The waterline runs on
+// the exact CL, which holds the tool the mesh's tessellation bound δ off the part everywhere, so
+// the floors end δ high (to 1e-3 mm).
 TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
   Ran r = RunSample("bracket", true);
   ASSERT_EQ(r.out.ops.size(), 2u);
@@ -168,7 +169,9 @@ TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
   // (40..58 × 12..28, floor 8).
   const Pocket pockets[] = {{6, 8, 32, 32, 6}, {40, 12, 58, 28, 8}};
   const double R = 1;  // flat:2
-  const double strip = 0.1 * (0.5 + std::sqrt(0.5)) + g.h;
+  // The exact CL's mesh at 96 fragments per circle strays at most δ = 0.0021 mm from the part.
+  const double delta = 0.0021;
+  const double strip = g.h + 2 * delta;
   for (const Pocket& p : pockets) {
     int64_t floorPx = 0, roughLeft = 0;
     double worst = 0;
@@ -187,7 +190,7 @@ TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
       }
     EXPECT_GT(floorPx, 10000);
     EXPECT_GT(roughLeft, 1000);  // the roughing left its radial allowance against the walls
-    EXPECT_LT(worst, 1e-3) << "pocket floor " << p.floor;
+    EXPECT_LT(std::abs(worst - delta), 1e-3) << "pocket floor " << p.floor;
   }
 }
 
