@@ -750,11 +750,32 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
         int i0, i1;
         Cols(grid, xlo, xhi, i0, i1);
         double* row = out.row(j);
+        // The triangle's own span at the contact's y: samples well inside it skip the (watertight,
+        // slower) inside test, samples well outside are dropped, the few near its ends take it.
+        const double cy = py - f.oy;
+        double sl = kInf, sr = -kInf;
+        const Vector3d* tv[3] = {&fa, &fbv, &fc};
+        for (int e = 0; e < 3; ++e) {
+          const Vector3d &P = *tv[e], &Q = *tv[(e + 1) % 3];
+          if (!((P.y() <= cy && cy <= Q.y()) || (Q.y() <= cy && cy <= P.y()))) continue;
+          if (P.y() == Q.y()) {
+            sl = std::min({sl, P.x(), Q.x()});
+            sr = std::max({sr, P.x(), Q.x()});
+            continue;
+          }
+          const double x = std::clamp(P.x() + (cy - P.y()) * (Q.x() - P.x()) / (Q.y() - P.y()), std::min(P.x(), Q.x()),
+                                      std::max(P.x(), Q.x()));
+          sl = std::min(sl, x);
+          sr = std::max(sr, x);
+        }
+        const bool span = sl <= sr;
+        const double eps = 1e-9 * scale;
         for (int i = i0; i <= i1; ++i) {
           const double px = grid.cx(i);
-          const double cx = px - f.ox, cy = py - f.oy;
+          const double cx = px - f.ox;
           ++cf;
-          if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) continue;
+          if (span && (cx < sl - eps || cx > sr + eps)) continue;
+          if (!(span && cx > sl + eps && cx < sr - eps) && !InsideTriangleXY(cx, cy, fa, fbv, fc)) continue;
           const double zc = fa.z() - (f.n.x() * (cx - fa.x()) + f.n.y() * (cy - fa.y())) / f.n.z();
           const double val = std::clamp(zc, f.zlo, f.zhi) - f.tr;
           if (val > row[i]) row[i] = val;
@@ -787,16 +808,35 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
                                               : prof.Height(std::sqrt(d2)));
         if (val > row[i]) row[i] = val;
       };
+      // Ball-like tools: the sphere is cheap next to a row's polygon span, so each row takes the
+      // region's whole x-extent (a vertex evaluated beyond its region is still a real contact,
+      // never above exact).
+      int blo = 0, bhi = -1;
+      if (axisArc && V.reg1 > V.reg0) {
+        double x0 = kInf, x1 = -kInf;
+        for (int32_t b = V.reg0; b < V.reg1; ++b) {
+          const Region& rg = V.ar->regions[static_cast<size_t>(b)];
+          for (int32_t q = rg.p0; q < rg.p1; ++q) {
+            x0 = std::min(x0, V.ar->pts[static_cast<size_t>(q)].x() - rg.e);
+            x1 = std::max(x1, V.ar->pts[static_cast<size_t>(q)].x() + rg.e);
+          }
+        }
+        Cols(grid, x0, x1, blo, bhi);
+      }
       for (int j = j0; j <= j1; ++j) {
         double* row = out.row(j);
         const double py = grid.cy(j);
         const double dy = py - V.p.y(), dy2 = dy * dy;
         for (int32_t b = V.reg0; b < V.reg1; ++b) {
-          const Region& rg = V.ar->regions[static_cast<size_t>(b)];
-          double xlo, xhi;
-          if (!PolySpan(&V.ar->pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
-          int lo, hi;
-          Cols(grid, xlo, xhi, lo, hi);
+          int lo = blo, hi = bhi;
+          if (!axisArc) {
+            const Region& rg = V.ar->regions[static_cast<size_t>(b)];
+            double xlo, xhi;
+            if (!PolySpan(&V.ar->pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
+            Cols(grid, xlo, xhi, lo, hi);
+          } else if (b > V.reg0) {
+            break;  // one box covers all its regions
+          }
           if (lo > hi) continue;
           if (!axisArc) {
             for (int i = lo; i <= hi; ++i) eval(i, j, row);
@@ -864,7 +904,10 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
           const double qx = Eax + s * Eex - px, qy = Eay + s * Eey - py;
           const double d2 = qx * qx + qy * qy;
           // The envelope decides reach at the rim itself (its own rounding): pre-test with slack.
-          if (d2 > R2 * (1 + 1e-9) || E.zmax - prof.Height(std::min(std::sqrt(d2), R)) <= row[i]) continue;
+          if (d2 > R2 * (1 + 1e-9)) continue;
+          const double tAt = axisArc ? arcTc - std::sqrt(std::max(0.0, arcR * arcR - std::min(d2, R2)))
+                                     : prof.Height(std::min(std::sqrt(d2), R));
+          if (E.zmax - tAt <= row[i]) continue;
           ++ce;
           const EnvelopeHit hit = SegmentLowerEnvelope(prof, px, py, E.na, E.nb);
           if (-hit.value > row[i]) row[i] = -hit.value;
