@@ -329,7 +329,7 @@ void PrintSummary(const MillJob& job, const MillOutcome& o) {
               gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(),
               static_cast<long long>(o.sweep.rapidsIntoStock.size()));
   std::printf("accuracy  %s CL vs exact drop-cutter (%d points): above by max %s / p99 %s mm, below by max %s mm\n",
-              o.clCertified ? "certified" : "sampled", o.oracleSamples,
+              o.clModeName.c_str(), o.oracleSamples,
               gbuf::FormatFixed(o.clAboveMaxMm, 4).c_str(), gbuf::FormatFixed(o.clAboveP99Mm, 4).c_str(),
               gbuf::FormatFixed(o.clBelowMaxMm, 5).c_str());
   for (const auto& [role, path] : o.outputs.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
@@ -415,9 +415,11 @@ int RunMill(const MillArgs& a) {
   if (auto s = ResolveTarget(a.dialect, a.machine, job.dialect, job.machine); !s.ok()) return Fail(s);
   job.outDir = a.out;
   job.verifyPitchMm = a.verifyPitch;
-  if (a.clMode != "certified" && a.clMode != "sampled")
-    return Fail("--cl must be 'certified' or 'sampled', got '" + a.clMode + "'");
-  job.clMode = a.clMode == "sampled" ? ClMode::kSampled : ClMode::kCertified;
+  if (a.clMode != "certified" && a.clMode != "sampled" && a.clMode != "exact")
+    return Fail("--cl must be 'certified', 'sampled' or 'exact', got '" + a.clMode + "'");
+  job.clMode = a.clMode == "sampled" ? ClMode::kSampled : a.clMode == "exact" ? ClMode::kExact : ClMode::kCertified;
+  if (!(a.exactFn >= 8 && a.exactFn <= 1024)) return Fail("--exact-fn must be in [8, 1024], got " + gbuf::FormatFixed(a.exactFn, 3));
+  job.exactFn = a.exactFn;
   // Parameters first: a bad --stepover should not wait for a large mesh to load.
   if (auto s = ValidateMillJob(job); !s.ok()) return Fail(s);
   auto part = Load(a.part);

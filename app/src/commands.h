@@ -60,6 +60,7 @@ struct MillArgs {
   double chordTol = 0.002, simplifyTol = 0.002;
   double verifyPitch = 0;
   std::string clMode = "certified";
+  double exactFn = 96;
   bool oneWay = false;
   std::string dialect;  // empty: the machine's, else linuxcnc
   std::string machine;  // built-in name or TOML file; empty: no limits

@@ -324,18 +324,6 @@ ToolModel MakeToolModel(const cam::Cutter& tool, const cam::Profile& cut, double
   return m;
 }
 
-// A copy of the tree whose curved primitives have fn fragments per circle, except circles with
-// an explicit polygonal $fn (3 to kMaxPolygonalFn), which the part itself is.
-void FineTessellation(gbuf::Shape2& s, double fn) {
-  if (!(s.fn >= 3 && s.fn <= gbuf::kMaxPolygonalFn)) s.fn = fn;
-  for (auto& c : s.children) FineTessellation(c, fn);
-}
-void FineTessellation(gbuf::CsgNode& n, double fn) {
-  if (!(n.fn >= 3 && n.fn <= gbuf::kMaxPolygonalFn)) n.fn = fn;
-  FineTessellation(n.shape, fn);
-  for (auto& c : n.children) FineTessellation(c, fn);
-}
-
 // The rest criterion's scale (issue 5: < 0.02 mm where the earlier tool left > 0.5 mm).
 constexpr double kRestTargetMm = 0.02;
 
@@ -425,27 +413,20 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
   };
   // The mesh of the "exact" operations: the part's own, or the CSG tree's at exact_fn, and how far
   // it may stray from the part (the tessellation bound, by which the tool is held off it).
-  gbuf::Mesh exactMeshOwned;
   const gbuf::Mesh* exactMesh = nullptr;
   double exactDelta = 0;
   double exactMeshSeconds = 0;
+  ExactMesh exactM;
   auto exactModel = [&]() -> Status {
     if (exactMesh) return {};
     Stopwatch swm;
-    if (job.part.kind == PartKind::kCsg) {
-      gbuf::CsgTree fine = *job.part.csg;
-      FineTessellation(fine.root, job.exactFn);
+    if (job.part.kind == PartKind::kCsg)
       pr.Stage("meshing the CSG part for exact CL (" + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle, CGAL corefinement)");
-      auto mesh = gbuf::CsgToMesh(fine);
-      if (!mesh) return mesh.status();
-      exactMeshOwned = std::move(mesh).value();
-      exactDelta = gbuf::CsgTessellationBound(fine);
-      exactMesh = &exactMeshOwned;
-      exactMeshSeconds = swm.Seconds();
-      pr.Done(exactMeshSeconds);
-    } else {
-      exactMesh = &job.part.mesh;
-    }
+    GBUF_RETURN_IF_ERROR(MakeExactMesh(job.part, job.exactFn, exactM));
+    exactMesh = exactM.mesh;
+    exactDelta = exactM.delta;
+    exactMeshSeconds = swm.Seconds();
+    if (job.part.kind == PartKind::kCsg) pr.Done(exactMeshSeconds);
     return {};
   };
   // Keyed by (pitch, mode): 0 point-sampled, 1 certified, 2 exact.

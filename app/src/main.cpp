@@ -57,7 +57,8 @@ int main(int argc, char** argv) {
   m->add_option("--tool-library", mill.toolLibrary, "TOML tool library (samples/tools/library.toml)");
   m->add_option("--stepover", mill.stepoverMm, "Distance between passes, mm (default 0.5; never exceeded)");
   m->add_option("--pitch", mill.pitchMm, "G-buffer and CL sampling pitch, mm (default 0.2)");
-  m->add_option("--cl", mill.clMode, "certified (default): CL never below exact drop-cutter, a gouge-free path; sampled: point-sampled CL, faster and tighter, may gouge between samples");
+  m->add_option("--cl", mill.clMode, "certified (default): CL never below exact drop-cutter, a gouge-free path; sampled: point-sampled CL, faster and tighter, may gouge between samples; exact: exact drop-cutter and exact move checks against the part's mesh (a CSG part meshed at --exact-fn, the tool held its tessellation bound off it), gouge-free and tight, slower");
+  m->add_option("--exact-fn", mill.exactFn, "--cl exact on a CSG part: fragments per circle of its mesh (default 96)");
   m->add_option("--verify-pitch", mill.verifyPitch, "Pitch of the independent verification grid, mm (default: --pitch, centres offset from the CL samples)");
   m->add_option("--dialect", mill.dialect, kDialectHelp);
   m->add_option("--machine", mill.machine, kMachineHelp);

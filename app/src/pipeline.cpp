@@ -13,6 +13,7 @@
 #include "cam/cycle_time.h"
 #include "cam/drop_cutter.h"
 #include "cam/inverse_offset.h"
+#include "cam/mesh_sampler.h"
 #include "gbuf/base/number_format.h"
 #include "gbuf/csg_io.h"
 #include "gbuf/file_io.h"
@@ -200,6 +201,40 @@ gbuf::Expected<Part> LoadVolumePart(const std::string& path, const gbuf::Placeme
 
 }  // namespace
 
+namespace {
+// Sets fn fragments per circle on every curved primitive of a tree, except circles with an
+// explicit polygonal $fn (3 to kMaxPolygonalFn), which the part itself is.
+void FineTessellation(gbuf::Shape2& s, double fn) {
+  if (!(s.fn >= 3 && s.fn <= gbuf::kMaxPolygonalFn)) s.fn = fn;
+  for (auto& c : s.children) FineTessellation(c, fn);
+}
+void FineTessellation(gbuf::CsgNode& n, double fn) {
+  if (!(n.fn >= 3 && n.fn <= gbuf::kMaxPolygonalFn)) n.fn = fn;
+  FineTessellation(n.shape, fn);
+  for (auto& c : n.children) FineTessellation(c, fn);
+}
+
+}  // namespace
+
+gbuf::Status MakeExactMesh(const Part& part, double fn, ExactMesh& out) {
+  out = ExactMesh{};
+  switch (part.kind) {
+    case PartKind::kMesh: out.mesh = &part.mesh; return {};
+    case PartKind::kCsg: {
+      gbuf::CsgTree fine = *part.csg;
+      FineTessellation(fine.root, fn);
+      auto mesh = gbuf::CsgToMesh(fine);
+      if (!mesh) return mesh.status();
+      out.owned = std::move(mesh).value();
+      out.mesh = &out.owned;
+      out.delta = gbuf::CsgTessellationBound(fine);
+      return {};
+    }
+    case PartKind::kVolume: break;
+  }
+  return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "exact CL needs a mesh or CSG part, not a volume (" + part.source + ")");
+}
+
 gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
                               bool capHoles, double iso) {
   const std::string ext = LowerExt(path);
@@ -308,8 +343,10 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   };
 
   // A CSG part has no conservative max plane yet: its CL is point-sampled, and the report says so.
+  const bool exact = job.clMode == ClMode::kExact;
   const bool certified = job.clMode == ClMode::kCertified && HasConservativePlane(job.part);
-  out.clCertified = certified;
+  out.clCertified = certified || exact;
+  out.clModeName = exact ? "exact" : certified ? "certified" : "sampled";
   if (job.clMode == ClMode::kCertified && !certified)
     out.warnings.push_back("CSG part with a polyhedron or imported mesh: no conservative max plane for it, so the CL is point-sampled (as --cl sampled) and may gouge between samples; verification measures it");
   gbuf::GBuffer gb = Timed(out, pr, "gbuffer", "rendering G-buffer " + std::to_string(out.grid.nx) +
@@ -320,6 +357,18 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
                              RenderPartInto(job.part, out.grid, b, &out.render, certified);
                              return b;
                            });
+  // Exact: the part's mesh (a CSG part's at exactFn fragments per circle), the tool held its
+  // tessellation bound δ off it.
+  ExactMesh em;
+  if (exact) {
+    const Status ms = Timed(out, pr, "mesh", job.part.kind == PartKind::kCsg ? "meshing the CSG part for exact CL (CGAL)" : "exact CL on the part's mesh",
+                            [&] { return MakeExactMesh(job.part, job.exactFn, em); });
+    GBUF_RETURN_IF_ERROR(ms);
+    if (em.delta > 0)
+      out.warnings.push_back("exact CL on the CSG part's mesh at " + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle (" +
+                             std::to_string(em.mesh->triangles.size()) + " triangles): the tool is held its tessellation bound " +
+                             gbuf::FormatFixed(em.delta, 4) + " mm off it");
+  }
 
   const double floorZ = bb.min.z();
   const double stockTop = bb.max.z() + job.stockAboveMm;
@@ -327,18 +376,22 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   // Certified: every cell is a column as high as the surface anywhere above it, and the tool
   // is widened by the cell's half diagonal; the CL of that model is never below exact
   // drop-cutter, and neither is any chord accepted against it. Sampled: the point samples.
+  // Exact: drop-cutter and move checks against the mesh itself.
   const double delta = out.grid.h * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm;
-  const cam::DepthBufferSampler cutter(certified ? gb.depthHi : gb.depth,
-                                       certified ? cutProfile.Dilate(delta) : cutProfile, floorZ);
+  auto model = [&](const cam::Profile& p, bool ring) -> std::unique_ptr<cam::ClSampler> {
+    if (exact)
+      return std::make_unique<cam::MeshSampler>(*em.mesh, em.delta > 0 ? (ring ? p.Dilate(em.delta) : p.Offset(em.delta)) : p, floorZ);
+    return std::make_unique<cam::DepthBufferSampler>(certified ? gb.depthHi : gb.depth, certified ? p.Dilate(delta) : p, floorZ);
+  };
+  std::vector<std::unique_ptr<cam::ClSampler>> owned;
+  owned.push_back(model(cutProfile, false));
+  std::vector<const cam::ClSampler*> parts{owned.back().get()};
   // The shank (above the flutes) and the holder (above the reach) as flat rings lifted by their
   // heights, where they are wider than what is below them: the path keeps them off the part.
-  std::vector<std::unique_ptr<cam::DepthBufferSampler>> ringBase;
-  std::vector<std::unique_ptr<cam::LiftedSampler>> rings;
   auto addRing = [&](double radius, double lift) {
-    const cam::Profile flat = cam::Profile::Flat(radius);
-    ringBase.push_back(std::make_unique<cam::DepthBufferSampler>(
-        certified ? gb.depthHi : gb.depth, certified ? flat.Dilate(delta) : flat, floorZ));
-    rings.push_back(std::make_unique<cam::LiftedSampler>(*ringBase.back(), lift));
+    owned.push_back(model(cam::Profile::Flat(radius), true));
+    owned.push_back(std::make_unique<cam::LiftedSampler>(*owned.back(), lift - (exact ? em.delta : 0)));
+    parts.push_back(owned.back().get());
   };
   double below = cutProfile.radius();
   if (job.tool.HasShank() && job.tool.shankRadius() > below) {
@@ -347,8 +400,6 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   }
   if (job.tool.HasHolder() && 0.5 * job.tool.holderDiameterMm > below)
     addRing(0.5 * job.tool.holderDiameterMm, job.tool.reachMm);
-  std::vector<const cam::ClSampler*> parts{&cutter};
-  for (const auto& r : rings) parts.push_back(r.get());
   const cam::MaxSampler sampler(parts);
 
   cam::RasterFinishParams rp;

@@ -76,6 +76,16 @@ struct Part {
   std::vector<std::string> warnings;
 };
 
+// The mesh the exact CL runs on: a mesh part's own, or a CSG part meshed by CGAL at fn fragments
+// per circle (circles with an explicit polygonal $fn kept as they are), and δ, how far it may
+// stray from the part (gbuf::CsgTessellationBound; 0 for a mesh part). A volume has none.
+struct ExactMesh {
+  gbuf::Mesh owned;
+  const gbuf::Mesh* mesh = nullptr;
+  double delta = 0;
+};
+gbuf::Status MakeExactMesh(const Part& part, double fn, ExactMesh& out);
+
 // Reads and places a part by its extension: .csg (OpenSCAD) or .toml (CSG), .nrrd/.nhdr
 // (volume, solid where the samples are ≥ iso; NaN iso: halfway between the smallest and largest
 // sample), anything else a mesh. An open mesh's holes are capped (gbuf::CapHoles) unless
@@ -97,7 +107,9 @@ Part MakePart(gbuf::Mesh mesh, std::string source);
 enum class ClMode {
   kCertified,  // conservative max plane + widened tool: never below exact drop-cutter (default)
   kSampled,    // point samples only: faster, tighter, errs toward a gouge between samples
+  kExact,      // exact drop-cutter and move checks against the part's mesh (cam::MeshSampler)
 };
+
 
 struct MillJob {
   Part part;
@@ -105,6 +117,7 @@ struct MillJob {
   double pitchMm = 0.2;          // G-buffer and CL sampling pitch
   double verifyPitchMm = 0;      // verification grid pitch; 0: the pitch (its centres offset from the CL grid's)
   ClMode clMode = ClMode::kCertified;
+  double exactFn = 96;           // kExact on a CSG part: fragments per circle of its mesh
   double stepoverMm = 0.5;
   double stockToLeaveMm = 0;
   double feedMmPerMin = 1200, plungeMmPerMin = 300, spindleRpm = 12000;
@@ -140,6 +153,7 @@ struct MillOutcome {
   int oracleSamples = 0;
   double clAboveMaxMm = 0, clAboveP99Mm = 0, clBelowMaxMm = 0, clBelowP99Mm = 0;
   bool clCertified = true;  // false: point-sampled CL (asked for, or a CSG part)
+  std::string clModeName = "certified";  // certified, sampled or exact
   std::vector<std::string> warnings;
   bool VerificationFailed() const { return deviation.gougePixels > 0 || !sweep.rapidsIntoStock.empty(); }
   std::vector<std::pair<std::string, double>> timings;

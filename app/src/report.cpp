@@ -61,7 +61,9 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
                    {"stepover_requested_mm", job.stepoverMm},
                    {"stepover_used_mm", out.raster.stepoverUsedMm},
                    {"passes", out.raster.passes},
-                   {"cl_method", out.clCertified
+                   {"cl_method", out.clModeName == "exact"
+                                     ? "exact: drop-cutter and move checks against the part's mesh (cam::MeshSampler)"
+                                     : out.clCertified
                                      ? "certified: brute-force inverse offset of the conservative max plane, tool widened by the cell half diagonal"
                                      : "sampled: brute-force inverse offset of the point-sampled depth"},
                    {"cl_evaluations", out.raster.sampling.evaluations},
@@ -106,7 +108,7 @@ std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
   j["accuracy"] = {
       {"note", "verification runs on its own grid, offset from the CL samples; cl_vs_exact_drop_cutter "
                "compares the path's CL model with exact drop-cutter on the mesh at random points"},
-      {"cl_mode", out.clCertified ? "certified" : "sampled"},
+      {"cl_mode", out.clModeName},
       {"cl_vs_exact_drop_cutter",
        {{"samples", out.oracleSamples},
         {"above_max_mm", out.clAboveMaxMm},

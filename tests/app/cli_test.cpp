@@ -156,6 +156,32 @@ TEST(Cli, BadInputGivesOneLineErrorAndNonZeroExit) {
   for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().filename(), "small.stl") << e.path();
 }
 
+// --cl exact: the path's CL model is exact drop-cutter itself, so at the random check points it
+// equals the oracle (to rounding: the same closed forms in another order), the verification finds
+// no gouge, and it leaves no more than the certified model does (which stands h·(½ + √½) off
+// steep faces).
+TEST(Cli, MillExactClEqualsDropCutterAndLeavesLessThanCertified) {
+  const fs::path dir = TempDir("mill-exact");
+  const std::string part = SmallPart(dir);
+  auto run = [&](const std::string& mode) {
+    const Result r = RunCmd("mill " + part + " --tool ball:4 --stepover 0.5 --pitch 0.2 --cl " + mode + " --out " + (dir / mode).string());
+    EXPECT_EQ(r.rc, 0) << r.err;
+    return nlohmann::json::parse(Slurp((dir / mode / "report.json").string()));
+  };
+  const auto ex = run("exact"), ce = run("certified");
+  EXPECT_EQ(ex["accuracy"]["cl_mode"].get<std::string>(), "exact");
+  const auto& acc = ex["accuracy"]["cl_vs_exact_drop_cutter"];
+  EXPECT_GT(acc["samples"].get<int>(), 100);
+  EXPECT_LT(acc["above_max_mm"].get<double>(), 1e-9);
+  EXPECT_LT(acc["below_max_mm"].get<double>(), 1e-9);
+  EXPECT_GE(ex["verification"]["max_gouge_mm"].get<double>(), -ex["verification"]["gouge_tolerance_mm"].get<double>());
+  EXPECT_GT(ce["accuracy"]["cl_vs_exact_drop_cutter"]["above_max_mm"].get<double>(), 0.01);  // the certified model's margin
+  EXPECT_LE(ex["verification"]["p95_leftover_mm"].get<double>(), ce["verification"]["p95_leftover_mm"].get<double>());
+  const Result bad = RunCmd("mill " + part + " --cl exactly --out " + (dir / "bad").string());
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.err.find("--cl"), std::string::npos) << bad.err;
+}
+
 TEST(Cli, MillWritesProgramReportAndPicturesThatRs274Accepts) {
   GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");
   const fs::path dir = TempDir("mill");
