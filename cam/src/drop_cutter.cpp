@@ -67,18 +67,16 @@ DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen
   return best;
 }
 
-DropCutterOracle::DropCutterOracle(const gbuf::Mesh& mesh, Profile profile)
-    : mesh_(mesh), prof_(std::move(profile)) {
+void TriangleBins::Build(const gbuf::Mesh& mesh, double cellSize, int maxCells) {
+  *this = TriangleBins{};
   const gbuf::Bbox3 bb = mesh.Bounds();
   if (bb.empty) return;
-  // Cells about the tool's size, capped so the table stays small.
   const double ext = std::max(bb.size().x(), bb.size().y());
-  cell_ = std::max({prof_.radius(), ext / 512.0, 1e-9});
-  bx0_ = bb.min.x();
-  by0_ = bb.min.y();
-  nbx_ = static_cast<int>(std::min(513.0, std::ceil(bb.size().x() / cell_) + 1));
-  nby_ = static_cast<int>(std::min(513.0, std::ceil(bb.size().y() / cell_) + 1));
-  std::vector<int32_t> count(static_cast<size_t>(nbx_) * nby_ + 1, 0);
+  cell = std::max({cellSize, ext / maxCells, 1e-9});
+  x0 = bb.min.x();
+  y0 = bb.min.y();
+  nx = static_cast<int>(std::min(maxCells + 1.0, std::ceil(bb.size().x() / cell) + 1));
+  ny = static_cast<int>(std::min(maxCells + 1.0, std::ceil(bb.size().y() / cell) + 1));
   auto range = [&](int t, int& i0, int& i1, int& j0, int& j1) {
     double xmin = mesh.v(t, 0).x(), xmax = xmin, ymin = mesh.v(t, 0).y(), ymax = ymin;
     for (int k = 1; k < 3; ++k) {
@@ -87,43 +85,53 @@ DropCutterOracle::DropCutterOracle(const gbuf::Mesh& mesh, Profile profile)
       ymin = std::min(ymin, mesh.v(t, k).y());
       ymax = std::max(ymax, mesh.v(t, k).y());
     }
-    i0 = Bin((xmin - bx0_) / cell_, nbx_);
-    i1 = Bin((xmax - bx0_) / cell_, nbx_);
-    j0 = Bin((ymin - by0_) / cell_, nby_);
-    j1 = Bin((ymax - by0_) / cell_, nby_);
+    Range(xmin, ymin, xmax, ymax, 0, i0, i1, j0, j1);
   };
+  std::vector<int32_t> count(static_cast<size_t>(nx) * ny + 1, 0);
   const int nt = static_cast<int>(mesh.triangles.size());
   for (int t = 0; t < nt; ++t) {
     int i0, i1, j0, j1;
     range(t, i0, i1, j0, j1);
     for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) ++count[static_cast<size_t>(j) * nbx_ + i + 1];
+      for (int i = i0; i <= i1; ++i) ++count[Index(i, j) + 1];
   }
   for (size_t k = 1; k < count.size(); ++k) count[k] += count[k - 1];
-  start_ = count;
-  items_.resize(static_cast<size_t>(count.back()));
+  start = count;
+  items.resize(static_cast<size_t>(count.back()));
   for (int t = 0; t < nt; ++t) {
     int i0, i1, j0, j1;
     range(t, i0, i1, j0, j1);
     for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) items_[static_cast<size_t>(count[static_cast<size_t>(j) * nbx_ + i]++)] = t;
+      for (int i = i0; i <= i1; ++i) items[static_cast<size_t>(count[Index(i, j)]++)] = t;
   }
+}
+
+void TriangleBins::Range(double bx0, double by0, double bx1, double by1, double r, int& i0, int& i1, int& j0,
+                         int& j1) const {
+  i0 = Bin((bx0 - r - x0) / cell, nx);
+  i1 = Bin((bx1 + r - x0) / cell, nx);
+  j0 = Bin((by0 - r - y0) / cell, ny);
+  j1 = Bin((by1 + r - y0) / cell, ny);
+}
+
+DropCutterOracle::DropCutterOracle(const gbuf::Mesh& mesh, Profile profile)
+    : mesh_(mesh), prof_(std::move(profile)) {
+  // Cells about the tool's size, capped so the table stays small.
+  bins_.Build(mesh, prof_.radius(), 512);
 }
 
 DropResult DropCutterOracle::At(double x, double y, double floorZ) const {
   DropResult best{floorZ, ContactKind::kNone, -1};
-  if (nbx_ == 0) return best;
   const double R = prof_.radius();
   // A point beyond the bins by more than R (or NaN) touches nothing.
-  if (!(x + R >= bx0_ && y + R >= by0_ && x - R <= bx0_ + nbx_ * cell_ && y - R <= by0_ + nby_ * cell_))
-    return best;
-  const int i0 = Bin((x - R - bx0_) / cell_, nbx_), i1 = Bin((x + R - bx0_) / cell_, nbx_);
-  const int j0 = Bin((y - R - by0_) / cell_, nby_), j1 = Bin((y + R - by0_) / cell_, nby_);
+  if (bins_.empty() || !bins_.Meets(x, y, x, y, R)) return best;
+  int i0, i1, j0, j1;
+  bins_.Range(x, y, x, y, R, i0, i1, j0, j1);
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) {
-      const size_t cell = static_cast<size_t>(j) * nbx_ + i;
-      for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
-        const int t = items_[static_cast<size_t>(k)];
+      const size_t cell = bins_.Index(i, j);
+      for (int32_t k = bins_.start[cell]; k < bins_.start[cell + 1]; ++k) {
+        const int t = bins_.items[static_cast<size_t>(k)];
         const DropResult r = DropOnTriangle(prof_, x, y, mesh_.v(t, 0), mesh_.v(t, 1), mesh_.v(t, 2));
         if (r.z > best.z) best = {r.z, r.contact, t};
       }

@@ -124,62 +124,25 @@ MeshSampler::MeshSampler(const gbuf::Mesh& mesh, Profile prof, double floorZ)
                      std::max({a.x(), b.x(), c.x()}), std::max({a.y(), b.y(), c.y()}),
                      std::max({a.z(), b.z(), c.z()})});
   }
-  // Cells of half the tool radius, capped so the table stays small.
-  const double ext = std::max(bb.size().x(), bb.size().y());
-  cell_ = std::max({0.5 * prof_.radius(), ext / 1024.0, 1e-9});
-  bx0_ = bb.min.x();
-  by0_ = bb.min.y();
-  nbx_ = static_cast<int>(std::min(1025.0, std::ceil(bb.size().x() / cell_) + 1));
-  nby_ = static_cast<int>(std::min(1025.0, std::ceil(bb.size().y() / cell_) + 1));
-  auto range = [&](const Tri& t, int& i0, int& i1, int& j0, int& j1) {
-    i0 = gbuf::ClampIndex((t.x0 - bx0_) / cell_, 0, nbx_ - 1);
-    i1 = gbuf::ClampIndex((t.x1 - bx0_) / cell_, 0, nbx_ - 1);
-    j0 = gbuf::ClampIndex((t.y0 - by0_) / cell_, 0, nby_ - 1);
-    j1 = gbuf::ClampIndex((t.y1 - by0_) / cell_, 0, nby_ - 1);
-  };
-  std::vector<int32_t> count(static_cast<size_t>(nbx_) * nby_ + 1, 0);
-  for (const Tri& t : tris_) {
-    int i0, i1, j0, j1;
-    range(t, i0, i1, j0, j1);
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) ++count[static_cast<size_t>(j) * nbx_ + i + 1];
-  }
-  for (size_t k = 1; k < count.size(); ++k) count[k] += count[k - 1];
-  start_ = count;
-  items_.resize(static_cast<size_t>(count.back()));
-  for (int32_t k = 0; k < static_cast<int32_t>(tris_.size()); ++k) {
-    int i0, i1, j0, j1;
-    range(tris_[static_cast<size_t>(k)], i0, i1, j0, j1);
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) items_[static_cast<size_t>(count[static_cast<size_t>(j) * nbx_ + i]++)] = k;
-  }
-  for (size_t c = 0; c + 1 < start_.size(); ++c)
-    std::sort(items_.begin() + start_[c], items_.begin() + start_[c + 1], [&](int32_t p, int32_t q) {
+  // Cells of half the tool radius, capped so the table stays small; in each, the highest first.
+  bins_.Build(mesh, 0.5 * prof_.radius(), 1024);
+  for (size_t c = 0; c + 1 < bins_.start.size(); ++c)
+    std::sort(bins_.items.begin() + bins_.start[c], bins_.items.begin() + bins_.start[c + 1], [&](int32_t p, int32_t q) {
       return tris_[static_cast<size_t>(p)].zmax > tris_[static_cast<size_t>(q)].zmax;
     });
 }
 
-void MeshSampler::CellRange(double x0, double y0, double x1, double y1, int& i0, int& i1, int& j0, int& j1) const {
-  const double R = prof_.radius();
-  i0 = gbuf::ClampIndex((x0 - R - bx0_) / cell_, 0, nbx_ - 1);
-  i1 = gbuf::ClampIndex((x1 + R - bx0_) / cell_, 0, nbx_ - 1);
-  j0 = gbuf::ClampIndex((y0 - R - by0_) / cell_, 0, nby_ - 1);
-  j1 = gbuf::ClampIndex((y1 + R - by0_) / cell_, 0, nby_ - 1);
-}
-
 double MeshSampler::At(double x, double y) const {
   double best = floor_;
-  if (nbx_ == 0) return best;
   const double R = prof_.radius();
   // A point beyond the bins by more than R (or NaN) touches nothing.
-  if (!(x + R >= bx0_ && y + R >= by0_ && x - R <= bx0_ + nbx_ * cell_ && y - R <= by0_ + nby_ * cell_))
-    return best;
+  if (bins_.empty() || !bins_.Meets(x, y, x, y, R)) return best;
   const double tip = prof_.TipHeight();
   int i0, i1, j0, j1;
-  CellRange(x, y, x, y, i0, i1, j0, j1);
+  bins_.Range(x, y, x, y, R, i0, i1, j0, j1);
   auto scan = [&](size_t cell) {
-    for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
-      const Tri& t = tris_[static_cast<size_t>(items_[static_cast<size_t>(k)])];
+    for (int32_t k = bins_.start[cell]; k < bins_.start[cell + 1]; ++k) {
+      const Tri& t = tris_[static_cast<size_t>(bins_.items[static_cast<size_t>(k)])];
       if (t.zmax - tip <= best) break;  // the rest of the cell is lower still
       const double d = BoxDistance(x, y, x, y, t.x0, t.y0, t.x1, t.y1);
       if (d > R || t.zmax - prof_.Height(d) <= best) continue;
@@ -188,11 +151,11 @@ double MeshSampler::At(double x, double y) const {
   };
   // The cell under the point first: its contacts are the likely highest, so the bound prunes the
   // rest early.
-  const int ic = gbuf::ClampIndex((x - bx0_) / cell_, i0, i1), jc = gbuf::ClampIndex((y - by0_) / cell_, j0, j1);
-  scan(static_cast<size_t>(jc) * nbx_ + ic);
+  const int ic = gbuf::ClampIndex((x - bins_.x0) / bins_.cell, i0, i1), jc = gbuf::ClampIndex((y - bins_.y0) / bins_.cell, j0, j1);
+  scan(bins_.Index(ic, jc));
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i)
-      if (i != ic || j != jc) scan(static_cast<size_t>(j) * nbx_ + i);
+      if (i != ic || j != jc) scan(bins_.Index(i, j));
   return best;
 }
 
@@ -240,24 +203,22 @@ double MeshSampler::TriangleGouge(const Tri& t, const Vector3d& a, const Vector3
 }
 
 double MeshSampler::ChordGouge(const Vector3d& a, const Vector3d& b) const {
-  if (nbx_ == 0) return 0;
   const double R = prof_.radius();
   const double x0 = std::min(a.x(), b.x()), x1 = std::max(a.x(), b.x());
   const double y0 = std::min(a.y(), b.y()), y1 = std::max(a.y(), b.y());
   const double zlo = std::min(a.z(), b.z());
-  if (!(x1 + R >= bx0_ && y1 + R >= by0_ && x0 - R <= bx0_ + nbx_ * cell_ && y0 - R <= by0_ + nby_ * cell_))
-    return 0;
+  if (bins_.empty() || !bins_.Meets(x0, y0, x1, y1, R)) return 0;
   const double tip = prof_.TipHeight();
   // Candidates with their bounds zmax − t(box distance) − lowest chord height, best first.
   thread_local std::vector<std::pair<double, int32_t>> cand;
   cand.clear();
   int i0, i1, j0, j1;
-  CellRange(x0, y0, x1, y1, i0, i1, j0, j1);
+  bins_.Range(x0, y0, x1, y1, R, i0, i1, j0, j1);
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) {
-      const size_t cell = static_cast<size_t>(j) * nbx_ + i;
-      for (int32_t k = start_[cell]; k < start_[cell + 1]; ++k) {
-        const int32_t idx = items_[static_cast<size_t>(k)];
+      const size_t cell = bins_.Index(i, j);
+      for (int32_t k = bins_.start[cell]; k < bins_.start[cell + 1]; ++k) {
+        const int32_t idx = bins_.items[static_cast<size_t>(k)];
         const Tri& t = tris_[static_cast<size_t>(idx)];
         if (t.zmax - tip - zlo <= 0) break;
         const double d = BoxDistance(x0, y0, x1, y1, t.x0, t.y0, t.x1, t.y1);

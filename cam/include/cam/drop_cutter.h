@@ -36,6 +36,24 @@ bool InsideTriangleXY(double x, double y, const Eigen::Vector3d& a, const Eigen:
 DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen::Vector3d& a,
                           const Eigen::Vector3d& b, const Eigen::Vector3d& c);
 
+// Uniform bins of the triangles' XY bounding boxes (CSR: the triangles of cell c are
+// items[start[c] .. start[c + 1])), the spatial index of the oracle and of MeshSampler.
+struct TriangleBins {
+  double x0 = 0, y0 = 0, cell = 1;
+  int nx = 0, ny = 0;
+  std::vector<int32_t> start, items;
+  // Cells of cellSize, or coarser so that no axis has more than maxCells.
+  void Build(const gbuf::Mesh& mesh, double cellSize, int maxCells);
+  bool empty() const { return nx == 0; }
+  // False when the box [bx0, bx1] × [by0, by1] grown by r lies beyond the bins (or is NaN).
+  bool Meets(double bx0, double by0, double bx1, double by1, double r) const {
+    return bx1 + r >= x0 && by1 + r >= y0 && bx0 - r <= x0 + nx * cell && by0 - r <= y0 + ny * cell;
+  }
+  // The cells meeting that box: [i0, i1] × [j0, j1].
+  void Range(double bx0, double by0, double bx1, double by1, double r, int& i0, int& i1, int& j0, int& j1) const;
+  size_t Index(int i, int j) const { return static_cast<size_t>(j) * static_cast<size_t>(nx) + static_cast<size_t>(i); }
+};
+
 // Holds a reference to the mesh: the mesh must outlive the oracle.
 class DropCutterOracle {
  public:
@@ -49,10 +67,7 @@ class DropCutterOracle {
  private:
   const gbuf::Mesh& mesh_;
   Profile prof_;
-  // Uniform bins of triangle XY bounding boxes.
-  double bx0_ = 0, by0_ = 0, cell_ = 1;
-  int nbx_ = 0, nby_ = 0;
-  std::vector<int32_t> start_, items_;
+  TriangleBins bins_;
 };
 
 // Exact CL at every pixel centre of `grid` (rows in parallel).

@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "cam/cutter.h"
+#include "cam/drop_cutter.h"
 #include "cam/inverse_offset.h"
 #include "gbuf/mesh.h"
 
@@ -53,8 +54,6 @@ class MeshSampler final : public ClSampler {
     Eigen::Vector3d a, b, c;
     double x0, y0, x1, y1, zmax;
   };
-  // The cell range [i0, i1] × [j0, j1] meeting the box grown by the tool radius.
-  void CellRange(double x0, double y0, double x1, double y1, int& i0, int& i1, int& j0, int& j1) const;
   // max over s of Drop_T(c(s)) − z(s) for one triangle, or `best` when it cannot beat it.
   double TriangleGouge(const Tri& t, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double best) const;
 
@@ -62,9 +61,7 @@ class MeshSampler final : public ClSampler {
   Profile prof_;
   double floor_;
   std::vector<Tri> tris_;
-  double bx0_ = 0, by0_ = 0, cell_ = 1;
-  int nbx_ = 0, nby_ = 0;
-  std::vector<int32_t> start_, items_;  // per cell, triangles by decreasing zmax
+  TriangleBins bins_;  // cells of R/2, each cell's triangles by decreasing zmax
 };
 
 }  // namespace cam
