@@ -292,38 +292,6 @@ gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dial
 
 namespace {
 
-// The tool as the CL model sees it: the cutting profile on the (conservative) depth, and the
-// shank and holder as flat rings lifted by their heights where they are wider than below.
-struct ToolModel {
-  std::vector<std::unique_ptr<cam::ClSampler>> owned;
-  std::unique_ptr<cam::MaxSampler> all;
-  const cam::ClSampler& sampler() const { return *all; }
-};
-
-// make(profile, ring) gives the sampler of one part of the tool; rings are lifted by their
-// heights less ringDrop (the exact model holds them ringDrop above the mesh).
-using SamplerFactory = std::function<std::unique_ptr<cam::ClSampler>(const cam::Profile&, bool ring)>;
-ToolModel MakeToolModel(const cam::Cutter& tool, const cam::Profile& cut, double lift, double ringDrop,
-                        const SamplerFactory& make) {
-  ToolModel m;
-  std::vector<const cam::ClSampler*> parts;
-  auto add = [&](const cam::Profile& prof, double up, bool ring) {
-    m.owned.push_back(make(prof, ring));
-    if (up != 0) m.owned.push_back(std::make_unique<cam::LiftedSampler>(*m.owned.back(), up));
-    parts.push_back(m.owned.back().get());
-  };
-  add(cut, lift, false);
-  double below = cut.radius();
-  if (tool.HasShank() && tool.shankRadius() > below) {
-    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm - ringDrop, true);
-    below = tool.shankRadius();
-  }
-  if (tool.HasHolder() && 0.5 * tool.holderDiameterMm > below)
-    add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm - ringDrop, true);
-  m.all = std::make_unique<cam::MaxSampler>(parts);
-  return m;
-}
-
 // The rest criterion's scale (issue 5: < 0.02 mm where the earlier tool left > 0.5 mm).
 constexpr double kRestTargetMm = 0.02;
 
@@ -413,20 +381,14 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
   };
   // The mesh of the "exact" operations: the part's own, or the CSG tree's at exact_fn, and how far
   // it may stray from the part (the tessellation bound, by which the tool is held off it).
-  const gbuf::Mesh* exactMesh = nullptr;
-  double exactDelta = 0;
-  double exactMeshSeconds = 0;
   ExactMesh exactM;
   auto exactModel = [&]() -> Status {
-    if (exactMesh) return {};
+    if (exactM.mesh) return {};
     Stopwatch swm;
     if (job.part.kind == PartKind::kCsg)
       pr.Stage("meshing the CSG part for exact CL (" + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle, CGAL corefinement)");
     GBUF_RETURN_IF_ERROR(MakeExactMesh(job.part, job.exactFn, exactM));
-    exactMesh = exactM.mesh;
-    exactDelta = exactM.delta;
-    exactMeshSeconds = swm.Seconds();
-    if (job.part.kind == PartKind::kCsg) pr.Done(exactMeshSeconds);
+    if (job.part.kind == PartKind::kCsg) pr.Done(swm.Seconds());
     return {};
   };
   // Keyed by (pitch, mode): 0 point-sampled, 1 certified, 2 exact.
@@ -496,9 +458,16 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
             // thickness is at most the horizontal distance to where the part stands as high
             // as the stock (a column of the part within d covers the leftover column).
             // (Up to a slab of 0.25 × target at the top, which is as thick as that at most.)
+            // The part is probed only where a pixel within n (plus one) stands that high: else
+            // no wall is near enough to matter here and n stands (probing renders the part).
             if (n > 0.5 * kRestTargetMm) {
-              const double slab = 0.25 * kRestTargetMm;
-              n = std::min(n, std::max(slab, WallDistance(job.part, out.verifyGrid.cx(i), out.verifyGrid.cy(j), stock.at(i, j) - slab, n)));
+              const double slab = 0.25 * kRestTargetMm, z = stock.at(i, j) - slab;
+              const int w = static_cast<int>(std::ceil(n / dev.grid().h)) + 1;
+              bool near = false;
+              for (int jj = std::max(0, j - w); jj <= std::min(dev.ny() - 1, j + w) && !near; ++jj)
+                for (int ii = std::max(0, i - w); ii <= std::min(dev.nx() - 1, i + w) && !near; ++ii)
+                  near = partV.at(ii, jj) >= z;
+              if (near) n = std::min(n, std::max(slab, WallDistance(job.part, out.verifyGrid.cx(i), out.verifyGrid.cy(j), z, n)));
             }
             normal.push_back(n);
             o.restAfterMaxVerticalMm = std::max(o.restAfterMaxVerticalMm, a);
@@ -530,21 +499,12 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     if (!M.certified && !M.exact)
       oo.notes.push_back("CL point-sampled at " + gbuf::FormatFixed(hp, 4) + " mm (cl = \"sampled\" or a part without a conservative plane): it may gouge between samples; the verification measures it");
     const double lift = rough ? -op.stockToLeaveAxialMm : 0;
-    ToolModel tm = M.exact
-        ? MakeToolModel(op.tool, cut, lift, exactDelta,
-                        [&](const cam::Profile& p, bool ring) -> std::unique_ptr<cam::ClSampler> {
-                          // Held the tessellation bound off the mesh: a sphere of it around the
-                          // cutter, a disc of it around the rings (lifted by it above).
-                          return std::make_unique<cam::MeshSampler>(
-                              *exactMesh, exactDelta > 0 ? (ring ? p.Dilate(exactDelta) : p.Offset(exactDelta)) : p, sz0);
-                        })
-        : MakeToolModel(op.tool, cut, lift, 0, [&](const cam::Profile& p, bool) -> std::unique_ptr<cam::ClSampler> {
-            return std::make_unique<cam::DepthBufferSampler>(M.depth(), M.delta > 0 ? p.Dilate(M.delta) : p, sz0);
-          });
+    ToolModel tm = M.exact ? MakeToolModel(op.tool, cut, lift, exactM.delta, ExactSamplers(exactM, sz0))
+                           : MakeToolModel(op.tool, cut, lift, 0, DepthSamplers(M.depth(), M.delta, sz0));
     if (M.exact)
-      oo.notes.push_back("CL exact (drop-cutter and move checks against a mesh of " + std::to_string(exactMesh->triangles.size()) +
-                         " triangles" + (exactDelta > 0 ? ", the CSG part at " + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle, tool held its tessellation bound " +
-                                                              gbuf::FormatFixed(exactDelta, 4) + " mm off it" : std::string()) + ")");
+      oo.notes.push_back("CL exact (drop-cutter and move checks against a mesh of " + std::to_string(exactM.mesh->triangles.size()) +
+                         " triangles" + (exactM.delta > 0 ? ", the CSG part at " + gbuf::FormatFixed(job.exactFn, 0) + " fragments per circle, tool held its tessellation bound " +
+                                                              gbuf::FormatFixed(exactM.delta, 4) + " mm off it" : std::string()) + ")");
     // What carries the cutter must not enter the stock the earlier operations left either (the
     // part model above knows the part only): where the tool could reach deeper than its flutes
     // below the stock's top (a through hole under uncut stock), the shank and the holder as flat

@@ -235,6 +235,40 @@ gbuf::Status MakeExactMesh(const Part& part, double fn, ExactMesh& out) {
   return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "exact CL needs a mesh or CSG part, not a volume (" + part.source + ")");
 }
 
+ToolModel MakeToolModel(const cam::Cutter& tool, const cam::Profile& cut, double lift, double ringDrop,
+                        const SamplerFactory& make) {
+  ToolModel m;
+  std::vector<const cam::ClSampler*> parts;
+  auto add = [&](const cam::Profile& prof, double up, bool ring) {
+    m.owned.push_back(make(prof, ring));
+    if (up != 0) m.owned.push_back(std::make_unique<cam::LiftedSampler>(*m.owned.back(), up));
+    parts.push_back(m.owned.back().get());
+  };
+  add(cut, lift, false);
+  double below = cut.radius();
+  if (tool.HasShank() && tool.shankRadius() > below) {
+    add(cam::Profile::Flat(tool.shankRadius()), tool.fluteLengthMm - ringDrop, true);
+    below = tool.shankRadius();
+  }
+  if (tool.HasHolder() && 0.5 * tool.holderDiameterMm > below)
+    add(cam::Profile::Flat(0.5 * tool.holderDiameterMm), tool.reachMm - ringDrop, true);
+  m.all = std::make_unique<cam::MaxSampler>(parts);
+  return m;
+}
+
+SamplerFactory DepthSamplers(const gbuf::Raster<double>& depth, double delta, double floorZ) {
+  return [&depth, delta, floorZ](const cam::Profile& p, bool) -> std::unique_ptr<cam::ClSampler> {
+    return std::make_unique<cam::DepthBufferSampler>(depth, delta > 0 ? p.Dilate(delta) : p, floorZ);
+  };
+}
+
+SamplerFactory ExactSamplers(const ExactMesh& em, double floorZ) {
+  return [&em, floorZ](const cam::Profile& p, bool ring) -> std::unique_ptr<cam::ClSampler> {
+    const double d = em.delta;
+    return std::make_unique<cam::MeshSampler>(*em.mesh, d > 0 ? (ring ? p.Dilate(d) : p.Offset(d)) : p, floorZ);
+  };
+}
+
 gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
                               bool capHoles, double iso) {
   const std::string ext = LowerExt(path);
@@ -378,29 +412,10 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
   // drop-cutter, and neither is any chord accepted against it. Sampled: the point samples.
   // Exact: drop-cutter and move checks against the mesh itself.
   const double delta = out.grid.h * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm;
-  auto model = [&](const cam::Profile& p, bool ring) -> std::unique_ptr<cam::ClSampler> {
-    if (exact)
-      return std::make_unique<cam::MeshSampler>(*em.mesh, em.delta > 0 ? (ring ? p.Dilate(em.delta) : p.Offset(em.delta)) : p, floorZ);
-    return std::make_unique<cam::DepthBufferSampler>(certified ? gb.depthHi : gb.depth, certified ? p.Dilate(delta) : p, floorZ);
-  };
-  std::vector<std::unique_ptr<cam::ClSampler>> owned;
-  owned.push_back(model(cutProfile, false));
-  std::vector<const cam::ClSampler*> parts{owned.back().get()};
-  // The shank (above the flutes) and the holder (above the reach) as flat rings lifted by their
-  // heights, where they are wider than what is below them: the path keeps them off the part.
-  auto addRing = [&](double radius, double lift) {
-    owned.push_back(model(cam::Profile::Flat(radius), true));
-    owned.push_back(std::make_unique<cam::LiftedSampler>(*owned.back(), lift - (exact ? em.delta : 0)));
-    parts.push_back(owned.back().get());
-  };
-  double below = cutProfile.radius();
-  if (job.tool.HasShank() && job.tool.shankRadius() > below) {
-    addRing(job.tool.shankRadius(), job.tool.fluteLengthMm);
-    below = job.tool.shankRadius();
-  }
-  if (job.tool.HasHolder() && 0.5 * job.tool.holderDiameterMm > below)
-    addRing(0.5 * job.tool.holderDiameterMm, job.tool.reachMm);
-  const cam::MaxSampler sampler(parts);
+  const ToolModel tm = exact ? MakeToolModel(job.tool, cutProfile, 0, em.delta, ExactSamplers(em, floorZ))
+                              : MakeToolModel(job.tool, cutProfile, 0, 0, DepthSamplers(certified ? gb.depthHi : gb.depth,
+                                                                                       certified ? delta : 0, floorZ));
+  const cam::ClSampler& sampler = tm.sampler();
 
   cam::RasterFinishParams rp;
   rp.xMin = bb.min.x();

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -12,6 +13,7 @@
 
 #include "cam/cutter.h"
 #include "cam/cycle_time.h"
+#include "cam/inverse_offset.h"
 #include "cam/raster_finish.h"
 #include "cam/verify.h"
 #include "gbuf/csg.h"
@@ -85,6 +87,24 @@ struct ExactMesh {
   double delta = 0;
 };
 gbuf::Status MakeExactMesh(const Part& part, double fn, ExactMesh& out);
+
+// The tool as the CL model sees it: the cutting profile, lifted by `lift`, and the shank and
+// holder as flat rings lifted by their heights (less ringDrop) where they are wider than below.
+// make(profile, ring) gives the model of one part.
+using SamplerFactory = std::function<std::unique_ptr<cam::ClSampler>(const cam::Profile&, bool ring)>;
+struct ToolModel {
+  std::vector<std::unique_ptr<cam::ClSampler>> owned;
+  std::unique_ptr<cam::MaxSampler> all;
+  const cam::ClSampler& sampler() const { return *all; }
+};
+ToolModel MakeToolModel(const cam::Cutter& tool, const cam::Profile& cut, double lift, double ringDrop,
+                        const SamplerFactory& make);
+// Parts on a depth plane (certified: the conservative plane, each part widened by delta > 0).
+// The depth must outlive the samplers.
+SamplerFactory DepthSamplers(const gbuf::Raster<double>& depth, double delta, double floorZ);
+// Parts on the exact mesh, held its tessellation bound δ off it: the cutter by a sphere of δ, the
+// rings by a disc of δ (MakeToolModel's ringDrop = δ lifts them by it). The mesh must outlive them.
+SamplerFactory ExactSamplers(const ExactMesh& em, double floorZ);
 
 // Reads and places a part by its extension: .csg (OpenSCAD) or .toml (CSG), .nrrd/.nhdr
 // (volume, solid where the samples are ≥ iso; NaN iso: halfway between the smallest and largest
