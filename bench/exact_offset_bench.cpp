@@ -102,8 +102,13 @@ void BM_Fast(benchmark::State& st) {
   st.counters["setup_ms"] = 1e3 * (es.facetSetupS + es.edgeSetupS + es.vertexSetupS + es.binSetupS);
   st.counters["raster_ms"] = 1e3 * es.rasterS;
   if (std::getenv("GBCAM_BENCH_STAGES"))
-    std::fprintf(stderr, "stages ms: facets %.1f edges %.1f vertices %.1f bins %.1f raster %.1f\n", 1e3 * es.facetSetupS,
-                 1e3 * es.edgeSetupS, 1e3 * es.vertexSetupS, 1e3 * es.binSetupS, 1e3 * es.rasterS);
+    std::fprintf(stderr,
+                 "stages ms: facets %.1f edges %.1f vertices %.1f bins %.1f raster %.1f | kept f/e/v %lld/%lld/%lld"
+                 " evals f/e/v %lld/%lld/%lld samples %lld\n",
+                 1e3 * es.facetSetupS, 1e3 * es.edgeSetupS, 1e3 * es.vertexSetupS, 1e3 * es.binSetupS, 1e3 * es.rasterS,
+                 static_cast<long long>(es.facets), static_cast<long long>(es.edges), static_cast<long long>(es.vertices),
+                 static_cast<long long>(es.facetEvals), static_cast<long long>(es.edgeEvals),
+                 static_cast<long long>(es.vertexEvals), static_cast<long long>(g.size()));
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
   Errors(p, prof, cl, st);
 }

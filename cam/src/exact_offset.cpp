@@ -361,6 +361,480 @@ __attribute__((target_clones("avx2", "default"))) void SphereRow(double* row, in
   }
 }
 
+
+// ---- Ball fast path -------------------------------------------------------------------------
+// For a full ball (one arc centred on the axis, no kink) every offset primitive has a closed
+// form, and every region is cheap to bound without hulls or sampled arcs:
+//   * facet: the plane translated by r·n̂ (as in the generic path);
+//   * edge: with u along and w across the edge's horizontal direction (from end a), the centre
+//     at horizontal offset w from the edge line touches the line at r' = √(r² − w²) and
+//     the tip's height is  a.z + m·u_c + r'/S − t_c,  m the edge's slope, S = √(1 + m²),
+//     u_c = u + (m/S)·r' the contact's position along the edge (valid for u_c in [0, L_xy];
+//     beyond, the end vertex is the contact). The contact normal at angle θ about the edge
+//     puts the centre at w = r·sin θ, so the feasible wedge of normals (no adjacent triangle
+//     above the tangent plane) is an interval of w, and u_c ∈ [0, L_xy] bounds u: the region is
+//     an oriented rectangle, two slabs per row;
+//   * vertex: the feasible slope polygon maps by m ↦ r·m/√(1 + |m|²) (the centre's horizontal
+//     offset); its box is exact from the polygon's vertices and one stationary point per edge
+//     and axis, intersected with the disc per row.
+// Any primitive evaluated outside its region is still a real contact (never above exact), so
+// the regions only need to contain the true ones; padding costs samples, not accuracy.
+
+struct Half {
+  int32_t lo, hi, apex;
+};
+
+struct BallEdge {
+  double ax, ay, az;  // end a
+  double ux, uy;      // unit horizontal direction a → b
+  double lxy;         // horizontal length
+  double m, mS, invS; // slope dz/dxy, m/S and 1/S with S = √(1 + m²)
+  double w0, w1;      // across interval of the centres (mm, padded)
+  double u0, u1;      // along interval of the centres (mm, padded)
+  double y0, y1;      // region rows
+  int32_t ia, ib;
+};
+
+struct BallVertex {
+  double x, y, z;
+  double x0, x1, y0, y1;  // region box (absolute XY, padded)
+  int32_t nbr0, nbr1;
+};
+
+// row[i] = max(row[i], a.z + m·u_c + r'/S − t_c) over [lo, hi] where the edge is the contact
+// strictly inside the rim (w² < lim); the rim band is the caller's. Branch-free.
+__attribute__((target_clones("avx2", "default"))) void BallEdgeRow(double* row, int lo, int hi, double x0, double h,
+                                                                    double Y, const BallEdge& E, double r2, double tc,
+                                                                    double lim) {
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  const double ux = E.ux, uy = E.uy, ax = E.ax, az = E.az, m = E.m, mS = E.mS, invS = E.invS, lxy = E.lxy;
+  const double uY = Y * uy, wY = Y * ux;
+  for (int i = lo; i <= hi; ++i) {
+    const double X = (x0 + (static_cast<double>(i) + 0.5) * h) - ax;
+    const double u = X * ux + uY, w = wY - X * uy;
+    const double w2 = w * w;
+    double q = r2 - w2;
+    q = q > 0 ? q : 0;
+    const double rp = std::sqrt(q);
+    const double uc = u + mS * rp;
+    double v = az + m * uc + rp * invS - tc;
+    const bool ok = (w2 < lim) & (uc >= 0) & (uc <= lxy);
+    v = ok ? v : kNegInf;
+    const double o = row[i];
+    row[i] = v > o ? v : o;
+  }
+}
+
+// row[i] = max(row[i], clamp(A + B·(x_i − ox − ax), zlo, zhi) − tr) over [lo, hi]: a facet's plane
+// at the contacts x_i − ox. Branch-free.
+__attribute__((target_clones("avx2", "default"))) void FacetRow(double* row, int lo, int hi, double x0, double h,
+                                                                 double shift, double A, double B, double zlo,
+                                                                 double zhi, double tr) {
+  for (int i = lo; i <= hi; ++i) {
+    const double X = (x0 + (static_cast<double>(i) + 0.5) * h) - shift;
+    double z = A + B * X;
+    z = z < zlo ? zlo : z;
+    z = z > zhi ? zhi : z;
+    z -= tr;
+    const double o = row[i];
+    row[i] = z > o ? z : o;
+  }
+}
+
+// Whether an edge's triangles all lie in one exactly horizontal plane on both of its sides
+// (an interior edge of a flat region: its contacts are ties the facets give).
+bool FlatInterior(const gbuf::Mesh& mesh, const std::vector<Half>& halves, size_t s, size_t e,
+                  const Vector3d& a, const Vector3d& b, double flatTol) {
+  const Vector3d ed = b - a;
+  if (!(std::fabs(a.z() - b.z()) <= flatTol)) return false;
+  bool left = false, right = false;
+  for (size_t k = s; k < e; ++k) {
+    const Vector3d& c = mesh.vertices[static_cast<size_t>(halves[k].apex)];
+    if (std::fabs(c.z() - a.z()) > flatTol) return false;
+    const double o = ed.x() * (c.y() - a.y()) - ed.y() * (c.x() - a.x());
+    if (o > 0) left = true;
+    if (o < 0) right = true;
+  }
+  return left && right;
+}
+
+// Items listed in the bands of rows their y-range meets (CSR).
+template <class Items, class YRange>
+std::pair<std::vector<int32_t>, std::vector<int32_t>> BinBands(const gbuf::Grid& grid, int nb, const Items& items,
+                                                                YRange yrange) {
+  auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
+    int j0, j1;
+    Rows(grid, ylo, yhi, j0, j1);
+    b0 = j0 / kBandRows;
+    b1 = j1 < 0 ? -1 : j1 / kBandRows;
+  };
+  std::vector<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
+  for (const auto& it : items) {
+    int b0, b1;
+    double ylo, yhi;
+    yrange(it, ylo, yhi);
+    bandsOf(ylo, yhi, b0, b1);
+    for (int b = b0; b <= b1; ++b) ++start[static_cast<size_t>(b) + 1];
+  }
+  for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+  list.resize(static_cast<size_t>(start.back()));
+  std::vector<int32_t> fill(start.begin(), start.end() - 1);
+  for (size_t i = 0; i < items.size(); ++i) {
+    int b0, b1;
+    double ylo, yhi;
+    yrange(items[i], ylo, yhi);
+    bandsOf(ylo, yhi, b0, b1);
+    for (int b = b0; b <= b1; ++b) list[static_cast<size_t>(fill[static_cast<size_t>(b)]++)] = static_cast<int32_t>(i);
+  }
+  return std::make_pair(std::move(start), std::move(list));
+}
+
+// The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
+void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
+                const std::vector<Facet>& facets, const std::vector<Half>& halves, const std::vector<int32_t>& groups,
+                const std::vector<int32_t>& nstart, const std::vector<int32_t>& nlist, double scale, double pad,
+                double flatTol, std::chrono::steady_clock::time_point t0, ExactOffsetStats& st,
+                gbuf::Raster<double>& out) {
+  auto Since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
+  double r = 0, tc = 0;
+  prof.IsAxisArc(&r, &tc);
+  const double R = prof.radius();
+  const double r2 = r * r, R2 = R * R;
+  const double tip = prof.TipHeight();
+  const double h = grid.h;
+  const int nv = static_cast<int>(mesh.vertices.size());
+  const int ne = static_cast<int>(groups.size()) - 1;
+  const double mu = pad + kRelax * r;  // padding of the edge regions (mm)
+
+  // ---- Edges. ----
+  std::vector<char> edgeFlat(static_cast<size_t>(ne), 0);
+  tbb::enumerable_thread_specific<std::vector<BallEdge>> edgeLists([&] {
+    std::vector<BallEdge> v;
+    v.reserve(static_cast<size_t>(ne));
+    return v;
+  });
+  tbb::parallel_for(0, ne, [&](int g) {
+    const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
+    const int32_t ia = halves[s].lo, ib = halves[s].hi;
+    const Vector3d& a = mesh.vertices[static_cast<size_t>(ia)];
+    const Vector3d& b = mesh.vertices[static_cast<size_t>(ib)];
+    const bool flat = FlatInterior(mesh, halves, s, e, a, b, flatTol);
+    edgeFlat[static_cast<size_t>(g)] = flat;
+    const Vector3d ed = b - a;
+    const double exy2 = ed.x() * ed.x() + ed.y() * ed.y();
+    // Vertical edges: their top end point (a vertex) dominates every interior contact.
+    if (flat || exy2 == 0 || !(std::max(a.z(), b.z()) - tip > floorZ)) return;
+    BallEdge E;
+    E.ax = a.x();
+    E.ay = a.y();
+    E.az = a.z();
+    E.lxy = std::sqrt(exy2);
+    E.ux = ed.x() / E.lxy;
+    E.uy = ed.y() / E.lxy;
+    E.m = ed.z() / E.lxy;
+    const double S = std::sqrt(1 + E.m * E.m);
+    E.mS = E.m / S;
+    E.invS = 1 / S;
+    E.ia = ia;
+    E.ib = ib;
+    // The wedge of contact normals n(θ) = cos θ·v + sin θ·h (v ⊥ edge, up; h horizontal, ⊥ edge)
+    // with n·(apex − a) ≤ 0 for every adjacent triangle, as an interval of w = r·sin θ.
+    const Vector3d vv(-E.mS * E.ux, -E.mS * E.uy, E.invS);
+    double wlo = -r, whi = r;
+    for (size_t k = s; k < e; ++k) {
+      const Vector3d w = mesh.vertices[static_cast<size_t>(halves[k].apex)] - a;
+      const double al = vv.dot(w), be = -E.uy * w.x() + E.ux * w.y();
+      const double hyp = std::hypot(al, be);
+      if (!(hyp > 0)) continue;  // an apex on the edge's line: no constraint
+      if (be > 0) whi = std::min(whi, -r * al / hyp);
+      else if (be < 0) wlo = std::max(wlo, r * al / hyp);
+      else if (al > kRelax * w.norm()) wlo = kInf;  // only θ = ±π/2 or nothing
+    }
+    if (!(wlo <= whi + 2 * mu)) return;
+    E.w0 = std::max(wlo, -r) - mu;
+    E.w1 = std::min(whi, r) + mu;
+    // Centres along the edge: u = u_c − (m/S)·r' with u_c ∈ [0, L_xy], r' = √(r² − w²).
+    const double wa = std::min(std::fabs(E.w0), std::fabs(E.w1)), wb = std::max(std::fabs(E.w0), std::fabs(E.w1));
+    const double rpMax = E.w0 <= 0 && E.w1 >= 0 ? r : std::sqrt(std::max(0.0, r2 - wa * wa));
+    const double rpMin = std::sqrt(std::max(0.0, r2 - wb * wb));
+    E.u0 = -std::max(E.mS * rpMin, E.mS * rpMax) - mu;
+    E.u1 = E.lxy - std::min(E.mS * rpMin, E.mS * rpMax) + mu;
+    double ylo = kInf, yhi = -kInf;
+    for (double u : {E.u0, E.u1})
+      for (double w : {E.w0, E.w1}) {
+        const double y = E.ay + u * E.uy + w * E.ux;
+        ylo = std::min(ylo, y);
+        yhi = std::max(yhi, y);
+      }
+    E.y0 = ylo - pad;
+    E.y1 = yhi + pad;
+    edgeLists.local().push_back(E);
+  });
+  std::vector<const BallEdge*> edges;
+  for (const auto& L : edgeLists)
+    for (const BallEdge& E : L) edges.push_back(&E);
+  std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
+  for (int g = 0; g < ne; ++g)
+    if (!edgeFlat[static_cast<size_t>(g)]) {
+      const Half& H = halves[static_cast<size_t>(groups[g])];
+      vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
+    }
+  st.edgesSkipped = ne - static_cast<int64_t>(edges.size());
+  st.edgeSetupS = Since(t0) - st.facetSetupS;
+
+  // ---- Vertices: the box of the centres' offsets r·m/√(1 + |m|²) over the slope polygon. ----
+  const double big = 1e12;
+  tbb::enumerable_thread_specific<std::vector<BallVertex>> vertLists([&] {
+    std::vector<BallVertex> v;
+    v.reserve(static_cast<size_t>(nv));
+    return v;
+  });
+  tbb::parallel_for(0, nv, [&](int v) {
+    const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
+    if (!vertexNeeded[static_cast<size_t>(v)] || n0 == n1) return;
+    const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
+    if (!(p.z() - tip > floorZ)) return;
+    Poly P{{-big, -big}, {big, -big}, {big, big}, {-big, big}};
+    for (int32_t k = n0; k < n1 && !P.empty(); ++k) {
+      const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
+      P = Clip(P, w.x(), w.y(), -w.z());  // m·w ≤ 0 with m = (u, v, 1)
+    }
+    if (P.empty()) return;
+    // In unit normals n = (m, 1)/|(m, 1)| the offset is r·n_xy and each polygon edge is a minor
+    // great-circle arc; an arc's extreme x (or y) is at a polygon vertex or at the circle's own
+    // extreme ±ĉ, ĉ = e_x minus its component along the circle's axis k, where ±ĉ lies on the arc.
+    // (Unit vectors stay well conditioned for the far vertices of unbounded polygons.)
+    double bx0 = kInf, bx1 = -kInf, by0 = kInf, by1 = -kInf;
+    auto add = [&](const Vector3d& u) {
+      bx0 = std::min(bx0, r * u.x());
+      bx1 = std::max(bx1, r * u.x());
+      by0 = std::min(by0, r * u.y());
+      by1 = std::max(by1, r * u.y());
+    };
+    const size_t n = P.size();
+    std::array<Vector3d, Poly::kCap> un;
+    for (size_t k = 0; k < n; ++k) {
+      un[k] = Vector3d(P[k].x(), P[k].y(), 1).normalized();
+      add(un[k]);
+    }
+    for (size_t k = 0; k + (n == 2 ? 1 : 0) < n && n >= 2; ++k) {
+      const Vector3d &n0 = un[k], &n1 = un[(k + 1) % n];
+      const Vector3d kk = n0.cross(n1);
+      const double k2 = kk.squaredNorm();
+      if (!(k2 > 0)) continue;
+      for (int ax = 0; ax < 2; ++ax) {
+        Vector3d c = -(kk[ax] / k2) * kk;
+        c[ax] += 1;
+        const double cn = c.norm();
+        if (!(cn > 0)) continue;
+        c /= cn;
+        for (double sg : {1.0, -1.0}) {
+          const Vector3d cs = sg * c;
+          if (n0.cross(cs).dot(kk) >= 0 && cs.cross(n1).dot(kk) >= 0) add(cs);
+        }
+      }
+    }
+    BallVertex V;
+    V.x = p.x();
+    V.y = p.y();
+    V.z = p.z();
+    V.x0 = p.x() + bx0 - pad;
+    V.x1 = p.x() + bx1 + pad;
+    V.y0 = p.y() + by0 - pad;
+    V.y1 = p.y() + by1 + pad;
+    V.nbr0 = n0;
+    V.nbr1 = n1;
+    vertLists.local().push_back(V);
+  });
+  std::vector<const BallVertex*> verts;
+  for (const auto& L : vertLists)
+    for (const BallVertex& V : L) verts.push_back(&V);
+  int64_t withNeighbours = 0;
+  for (int v = 0; v < nv; ++v) withNeighbours += nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1];
+  st.verticesSkipped = withNeighbours - static_cast<int64_t>(verts.size());
+  st.vertexSetupS = Since(t0) - st.facetSetupS - st.edgeSetupS;
+  st.facets = static_cast<int64_t>(facets.size());
+  st.edges = static_cast<int64_t>(edges.size());
+  st.vertices = static_cast<int64_t>(verts.size());
+
+  // ---- Bands. ----
+  const int nb = (grid.ny + kBandRows - 1) / kBandRows;
+  const auto fb = BinBands(grid, nb, facets, [](const Facet& f, double& a, double& b) { a = f.y0; b = f.y1; });
+  const auto eb = BinBands(grid, nb, edges, [](const BallEdge* e, double& a, double& b) { a = e->y0; b = e->y1; });
+  const auto vb = BinBands(grid, nb, verts, [](const BallVertex* v, double& a, double& b) { a = v->y0; b = v->y1; });
+  const double tBins = Since(t0);
+  st.binSetupS = tBins - st.facetSetupS - st.edgeSetupS - st.vertexSetupS;
+
+  const double lim = R2 * (1 - 1e-9), limHi = R2 * (1 + 1e-9);
+  const double eps = 1e-9 * scale, tiny = 1e-12 * scale;
+  std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
+  tbb::parallel_for(0, nb, [&](int band) {
+    const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
+    auto BandRows = [&](double ylo, double yhi, int& j0, int& j1) {
+      Rows(grid, ylo, yhi, j0, j1);
+      j0 = std::max(j0, jb0);
+      j1 = std::min(j1, jb1);
+    };
+    int64_t cf = 0, ce = 0, cv = 0;
+    // Facets: the interior of each row's span in one branch-free pass, its two ends through the
+    // watertight inside test.
+    for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
+      const Facet& F = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
+      int j0, j1;
+      BandRows(F.y0, F.y1, j0, j1);
+      if (j0 > j1) continue;
+      const Vector3d &fa = mesh.v(F.t, 0), &fbv = mesh.v(F.t, 1), &fc = mesh.v(F.t, 2);
+      const FacetContact f = ContactOf(prof, fa, fbv, fc);
+      const Vector3d* tv[3] = {&fa, &fbv, &fc};
+      const double B = -f.n.x() / f.n.z();
+      for (int j = j0; j <= j1; ++j) {
+        const double py = grid.cy(j);
+        const double cy = py - f.oy;
+        double sl = kInf, sr = -kInf;
+        for (int e = 0; e < 3; ++e) {
+          const Vector3d &P = *tv[e], &Q = *tv[(e + 1) % 3];
+          if (!((P.y() <= cy && cy <= Q.y()) || (Q.y() <= cy && cy <= P.y()))) continue;
+          if (P.y() == Q.y()) {
+            sl = std::min({sl, P.x(), Q.x()});
+            sr = std::max({sr, P.x(), Q.x()});
+            continue;
+          }
+          const double x = std::clamp(P.x() + (cy - P.y()) * (Q.x() - P.x()) / (Q.y() - P.y()), std::min(P.x(), Q.x()),
+                                      std::max(P.x(), Q.x()));
+          sl = std::min(sl, x);
+          sr = std::max(sr, x);
+        }
+        if (!(sl <= sr)) continue;
+        int i0, i1, ia, ib;
+        Cols(grid, sl + f.ox - eps, sr + f.ox + eps, i0, i1);
+        if (i0 > i1) continue;
+        Cols(grid, sl + f.ox + eps, sr + f.ox - eps, ia, ib);
+        ia = std::max(ia, i0);
+        ib = std::min(ib, i1);
+        if (ia > ib) ia = i1 + 1, ib = i1;
+        double* row = out.row(j);
+        const double A = fa.z() - f.n.y() * (cy - fa.y()) / f.n.z();
+        cf += i1 - i0 + 1;
+        FacetRow(row, ia, ib, grid.x0, h, f.ox + fa.x(), A, B, f.zlo, f.zhi, f.tr);
+        auto end = [&](int i) {
+          const double cx = grid.cx(i) - f.ox;
+          if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) return;
+          const double zc = fa.z() - (f.n.x() * (cx - fa.x()) + f.n.y() * (cy - fa.y())) / f.n.z();
+          const double val = std::clamp(zc, f.zlo, f.zhi) - f.tr;
+          if (val > row[i]) row[i] = val;
+        };
+        for (int i = i0; i < ia; ++i) end(i);
+        for (int i = ib + 1; i <= i1; ++i) end(i);
+      }
+    }
+    // Vertices: the sphere over the box ∩ disc, the rim band decided as the oracle decides it.
+    for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
+      const BallVertex& V = *verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
+      int j0, j1;
+      BandRows(V.y0, V.y1, j0, j1);
+      int blo, bhi;
+      Cols(grid, V.x0, V.x1, blo, bhi);
+      for (int j = j0; j <= j1; ++j) {
+        const double py = grid.cy(j);
+        const double dy = py - V.y, dy2 = dy * dy;
+        if (dy2 > limHi) continue;
+        const double xb = std::sqrt(limHi - dy2) * (1 + 1e-12) + tiny;
+        int lo, hi;
+        Cols(grid, V.x - xb, V.x + xb, lo, hi);
+        lo = std::max(lo, blo);
+        hi = std::min(hi, bhi);
+        if (lo > hi) continue;
+        double* row = out.row(j);
+        cv += hi - lo + 1;
+        SphereRow(row, lo, hi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim);
+        const double xa = std::sqrt(std::max(0.0, lim - dy2)) * (1 - 1e-12);
+        for (int side : {-1, 1}) {
+          int a0, a1;
+          Cols(grid, side > 0 ? V.x + xa : V.x - xb, side > 0 ? V.x + xb : V.x - xa, a0, a1);
+          a0 = std::max(a0, lo);
+          a1 = std::min(a1, hi);
+          for (int i = a0; i <= a1; ++i) {
+            const double px = grid.cx(i);
+            const double dx = px - V.x, d2 = dx * dx + dy2;
+            if (d2 < lim || d2 > limHi) continue;
+            // At the rim itself: reach as the oracle decides it, through the end points of the
+            // incident edges (the same rounding), not by this distance.
+            const Vector3d nvx(V.x, V.y, -V.z);
+            for (int32_t q = V.nbr0; q < V.nbr1; ++q) {
+              const Vector3d& w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(q)])];
+              const double val = -SegmentLowerEnvelope(prof, px, py, nvx, Vector3d(w.x(), w.y(), -w.z())).value;
+              if (val > row[i]) row[i] = val;
+            }
+          }
+        }
+      }
+    }
+    // Edges: two slabs per row, the closed form in one branch-free pass, the rim band through the
+    // oracle's own envelope.
+    for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
+      const BallEdge& E = *edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
+      int j0, j1;
+      BandRows(E.y0, E.y1, j0, j1);
+      for (int j = j0; j <= j1; ++j) {
+        const double py = grid.cy(j);
+        const double Y = py - E.ay;
+        double xlo = -kInf, xhi = kInf;
+        // u = X·ux + Y·uy ∈ [u0, u1]
+        const double ua = E.u0 - Y * E.uy, ub = E.u1 - Y * E.uy;
+        if (E.ux > 0) {
+          xlo = std::max(xlo, ua / E.ux);
+          xhi = std::min(xhi, ub / E.ux);
+        } else if (E.ux < 0) {
+          xlo = std::max(xlo, ub / E.ux);
+          xhi = std::min(xhi, ua / E.ux);
+        } else if (!(ua <= 0 && 0 <= ub)) {
+          continue;
+        }
+        // w = Y·ux − X·uy ∈ [w0, w1]
+        const double wa = Y * E.ux - E.w1, wb = Y * E.ux - E.w0;  // X·uy ∈ [wa, wb]
+        if (E.uy > 0) {
+          xlo = std::max(xlo, wa / E.uy);
+          xhi = std::min(xhi, wb / E.uy);
+        } else if (E.uy < 0) {
+          xlo = std::max(xlo, wb / E.uy);
+          xhi = std::min(xhi, wa / E.uy);
+        } else if (!(wa <= 0 && 0 <= wb)) {
+          continue;
+        }
+        if (!(xlo <= xhi)) continue;
+        int i0, i1;
+        Cols(grid, E.ax + xlo - tiny, E.ax + xhi + tiny, i0, i1);
+        if (i0 > i1) continue;
+        double* row = out.row(j);
+        ce += i1 - i0 + 1;
+        BallEdgeRow(row, i0, i1, grid.x0, h, Y, E, r2, tc, lim);
+        // The rim band (|w| = r within rounding) only where the span reaches it.
+        auto wAt = [&](int i) { return Y * E.ux - (grid.cx(i) - E.ax) * E.uy; };
+        const double wmax = std::max(std::fabs(wAt(i0)), std::fabs(wAt(i1)));
+        if (wmax * wmax < lim * (1 - 1e-9)) continue;
+        const Vector3d& a = mesh.vertices[static_cast<size_t>(E.ia)];
+        const Vector3d& b = mesh.vertices[static_cast<size_t>(E.ib)];
+        const Vector3d na(a.x(), a.y(), -a.z()), nbv(b.x(), b.y(), -b.z());
+        for (int i = i0; i <= i1; ++i) {
+          const double w = wAt(i), w2 = w * w;
+          if (w2 < lim || w2 > limHi) continue;
+          const double val = -SegmentLowerEnvelope(prof, grid.cx(i), py, na, nbv).value;
+          if (val > row[i]) row[i] = val;
+        }
+      }
+    }
+    nFacet += cf;
+    nEdge += ce;
+    nVertex += cv;
+  });
+  st.facetEvals = nFacet;
+  st.edgeEvals = nEdge;
+  st.vertexEvals = nVertex;
+  st.rasterS = Since(t0) - tBins;
+}
+
 }  // namespace
 
 double ExactOffsetRoundingBound(const gbuf::Mesh& mesh, const Profile& prof) {
@@ -385,6 +859,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const double pad = 1e-9 * scale;  // region padding against rounding of spans
   const double flatTol = 1e-13 * scale;
   const std::vector<double> kinks = prof.Kinks();
+  const bool axisArc0 = prof.IsAxisArc();
   const int nv = static_cast<int>(mesh.vertices.size());
   // Only triangles within the tool's reach of the grid can touch a sample. (A star or an edge
   // left with fewer triangles has fewer constraints: its region only grows, still exact.)
@@ -421,9 +896,6 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
 
   st.facetSetupS = Since(t0);
   // ---- Edges: unique vertex pairs with their apexes. ----
-  struct Half {
-    int32_t lo, hi, apex;
-  };
   // Half-edges grouped by their lower vertex (a counting sort), then sorted within each vertex's
   // few: the same order as a full sort by (lo, hi, apex), in linear time.
   std::vector<int32_t> hstart(static_cast<size_t>(nv) + 1, 0);
@@ -468,6 +940,11 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       nlist[static_cast<size_t>(fill[static_cast<size_t>(H.lo)]++)] = H.hi;
       nlist[static_cast<size_t>(fill[static_cast<size_t>(H.hi)]++)] = H.lo;
     }
+  }
+  if (axisArc0 && kinks.empty()) {
+    BallOffset(mesh, prof, grid, floorZ, facets, halves, groups, nstart, nlist, scale, pad, flatTol, t0, st, out);
+    if (stats) *stats = st;
+    return out;
   }
   std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
   std::vector<char> edgeFlat(static_cast<size_t>(ne), 0);
@@ -526,16 +1003,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     // "Horizontal" within flatTol: a face placed by a translation carries z noise of a few ulps
     // (1e-17 mm on a gearwheel moved to the origin); the skipped tie then differs from exact by
     // at most that noise.
-    bool flatInterior = std::fabs(a.z() - b.z()) <= flatTol;
-    bool left = false, right = false;
-    for (size_t k = s; k < e && flatInterior; ++k) {
-      const Vector3d& c = mesh.vertices[static_cast<size_t>(halves[k].apex)];
-      if (std::fabs(c.z() - a.z()) > flatTol) flatInterior = false;
-      const double o = ed.x() * (c.y() - a.y()) - ed.y() * (c.x() - a.x());
-      if (o > 0) left = true;
-      if (o < 0) right = true;
-    }
-    flatInterior = flatInterior && left && right;
+    const bool flatInterior = FlatInterior(mesh, halves, s, e, a, b, flatTol);
     edgeFlat[static_cast<size_t>(g)] = flatInterior;
     const double zmax = std::max(a.z(), b.z());
     // Vertical edges: their top end point (a vertex) dominates every interior contact.
@@ -689,36 +1157,9 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
 
   // ---- Bands: each primitive listed in the bands of rows its region meets. ----
   const int nb = (grid.ny + kBandRows - 1) / kBandRows;
-  auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
-    int j0, j1;
-    Rows(grid, ylo, yhi, j0, j1);
-    b0 = j0 / kBandRows;
-    b1 = j1 < 0 ? -1 : j1 / kBandRows;
-  };
-  auto bin = [&](auto& items, auto yrange) {
-    std::vector<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
-    for (const auto& it : items) {
-      int b0, b1;
-      double ylo, yhi;
-      yrange(it, ylo, yhi);
-      bandsOf(ylo, yhi, b0, b1);
-      for (int b = b0; b <= b1; ++b) ++start[static_cast<size_t>(b) + 1];
-    }
-    for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-    list.resize(static_cast<size_t>(start.back()));
-    std::vector<int32_t> fill(start.begin(), start.end() - 1);
-    for (size_t i = 0; i < items.size(); ++i) {
-      int b0, b1;
-      double ylo, yhi;
-      yrange(items[i], ylo, yhi);
-      bandsOf(ylo, yhi, b0, b1);
-      for (int b = b0; b <= b1; ++b) list[static_cast<size_t>(fill[static_cast<size_t>(b)]++)] = static_cast<int32_t>(i);
-    }
-    return std::make_pair(start, list);
-  };
-  const auto fb = bin(facets, [](const Facet& f, double& a, double& b) { a = f.y0; b = f.y1; });
-  const auto eb = bin(edges, [](const Edge* e, double& a, double& b) { a = e->y0; b = e->y1; });
-  const auto vb = bin(verts, [](const Vertex* v, double& a, double& b) { a = v->y0; b = v->y1; });
+  const auto fb = BinBands(grid, nb, facets, [](const Facet& f, double& a, double& b) { a = f.y0; b = f.y1; });
+  const auto eb = BinBands(grid, nb, edges, [](const Edge* e, double& a, double& b) { a = e->y0; b = e->y1; });
+  const auto vb = BinBands(grid, nb, verts, [](const Vertex* v, double& a, double& b) { a = v->y0; b = v->y1; });
 
   const double tBins = Since(t0);
   st.binSetupS = tBins - st.facetSetupS - st.edgeSetupS - st.vertexSetupS;
