@@ -104,9 +104,10 @@ void BM_Fast(benchmark::State& st) {
   if (std::getenv("GBCAM_BENCH_STAGES"))
     std::fprintf(stderr,
                  "stages ms: facets %.1f edges %.1f vertices %.1f bins %.1f raster %.1f | kept f/e/v %lld/%lld/%lld"
-                 " evals f/e/v %lld/%lld/%lld samples %lld\n",
+                 " hidden %lld evals f/e/v %lld/%lld/%lld samples %lld\n",
                  1e3 * es.facetSetupS, 1e3 * es.edgeSetupS, 1e3 * es.vertexSetupS, 1e3 * es.binSetupS, 1e3 * es.rasterS,
                  static_cast<long long>(es.facets), static_cast<long long>(es.edges), static_cast<long long>(es.vertices),
+                 static_cast<long long>(es.hidden),
                  static_cast<long long>(es.facetEvals), static_cast<long long>(es.edgeEvals),
                  static_cast<long long>(es.vertexEvals), static_cast<long long>(g.size()));
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);

@@ -12,6 +12,7 @@ gbcam_add_module(NAME gbuf ALIAS gbuf::gbuf
     src/file_io.cpp
     src/image_io.cpp
     src/image_ops.cpp
+    src/large_alloc.cpp
     src/mesh.cpp
     src/mesh_io.cpp
     src/rasterize.cpp

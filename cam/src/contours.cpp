@@ -79,15 +79,15 @@ Mask Threshold(const Mask& m, double radiusMm, bool within) {
   const double r2 = rPx * rPx;
   const std::vector<double> d2 = SquaredEdt(m, false);
   Mask out(m.grid(), 0);
-  std::vector<uint8_t>& o = out.values();
+  auto& o = out.values();
   for (size_t k = 0; k < d2.size(); ++k) o[k] = (d2[k] <= r2) == within;
   return out;
 }
 
 Mask Complement(const Mask& m) {
   Mask c(m.grid(), 0);
-  const std::vector<uint8_t>& s = m.values();
-  std::vector<uint8_t>& o = c.values();
+  const auto& s = m.values();
+  auto& o = c.values();
   for (size_t k = 0; k < s.size(); ++k) o[k] = s[k] ? 0 : 1;
   return c;
 }
@@ -187,10 +187,10 @@ void Push(std::vector<Eigen::Vector2d>& pts, const Eigen::Vector2d& p) {
 
 gbuf::Raster<double> DistanceToOutside(const Mask& m, bool borderIsOutside) {
   gbuf::Raster<double> out(m.grid(), 0.0);
-  std::vector<double> d2 = SquaredEdt(m, borderIsOutside);
+  const std::vector<double> d2 = SquaredEdt(m, borderIsOutside);
   const double h = m.grid().h;
-  for (double& v : d2) v = std::sqrt(v) * h;  // sqrt(+inf) = +inf
-  out.values() = std::move(d2);
+  auto& o = out.values();
+  for (size_t k = 0; k < d2.size(); ++k) o[k] = std::sqrt(d2[k]) * h;  // sqrt(+inf) = +inf
   return out;
 }
 

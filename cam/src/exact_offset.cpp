@@ -1,5 +1,6 @@
 #include "cam/exact_offset.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_sort.h>
@@ -14,6 +15,7 @@
 
 #include "cam/drop_cutter.h"
 #include "cam/envelope.h"
+#include "gbuf/large_alloc.h"
 
 namespace cam {
 
@@ -24,6 +26,10 @@ using Eigen::Vector3d;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kRelax = 1e-9;  // relative slack of every feasibility test
 constexpr int kBandRows = 16;
+
+// Scratch arrays of the set-up: big ones in huge-page mappings (large_alloc.h).
+template <class T>
+using Vec = gbuf::LargeVector<T>;
 
 // An axis-aligned box of displacements p − q (mm).
 struct Box2 {
@@ -87,9 +93,9 @@ Poly Clip(const Poly& p, double a, double b, double c) {
   Poly out;
   const size_t n = p.size();
   if (n == 0) return out;
+  const double base = std::fabs(c) + std::sqrt(a * a + b * b);  // coordinate differences: no overflow
   auto f = [&](const Vector2d& q) {
-    const double s = kRelax * (std::fabs(a * q.x()) + std::fabs(b * q.y()) + std::fabs(c) +
-                               std::hypot(a, b));
+    const double s = kRelax * (std::fabs(a * q.x()) + std::fabs(b * q.y()) + base);
     return a * q.x() + b * q.y() - c - s;
   };
   std::array<double, Poly::kCap> fv;
@@ -211,13 +217,6 @@ void DisplacementBoxes(const Profile& prof, const Poly& P, double h, std::vector
   }
 }
 
-// A facet's rows (samples whose contact can fall in the triangle); the rest is recomputed from the
-// triangle where it is rasterized (FacetContact), so the list stays small.
-struct Facet {
-  int32_t t;
-  double y0, y1;
-};
-
 // The triangle translated to where the tool touches its plane.
 struct FacetContact {
   Vector3d n;
@@ -226,11 +225,18 @@ struct FacetContact {
 FacetContact ContactOf(const Profile& prof, const Vector3d& a, const Vector3d& b, const Vector3d& c) {
   Vector3d n = (b - a).cross(c - a);
   if (n.z() < 0) n = -n;
-  const double nxy = std::hypot(n.x(), n.y());
+  const double nxy = std::sqrt(n.x() * n.x() + n.y() * n.y());
   const double rho = prof.RhoAtSlope(nxy / n.z());
   return {n, nxy > 0 ? rho * n.x() / nxy : 0, nxy > 0 ? rho * n.y() / nxy : 0, prof.Height(rho),
           std::min({a.z(), b.z(), c.z()}), std::max({a.z(), b.z(), c.z()})};
 }
+
+// A facet: its triangle, its contact and its rows (samples whose contact can fall in the triangle).
+struct Facet {
+  int32_t t;
+  double y0, y1;
+  FacetContact f;
+};
 
 // A region of samples: a convex polygon (absolute XY, points [p0, p1) of its arena) grown by e
 // (mm).
@@ -331,16 +337,31 @@ bool PolySpan(const Vector2d* p, int n, double e, double y, double& xlo, double&
   return true;
 }
 
-// Pixel index range [i0, i1] of sample x-coordinates in [xlo, xhi].
-void Cols(const gbuf::Grid& g, double xlo, double xhi, int& i0, int& i1) {
-  const double c0 = g.cx(0);
-  i0 = gbuf::ClampIndex(std::ceil((xlo - c0) / g.h), 0, g.nx);
-  i1 = gbuf::ClampIndex(std::floor((xhi - c0) / g.h), -1, g.nx - 1);
+// ⌈t⌉ clamped to [lo, hi] and ⌊t⌋ clamped to [lo, hi] (NaN gives lo), clamped in double before
+// the cast as gbuf::ClampIndex does, without a libm call.
+inline int CeilClamped(double t, int lo, int hi) {
+  if (!(t > lo - 1)) return lo;
+  if (t > hi) return hi;
+  const int i = static_cast<int>(t);  // truncation: t ∈ (lo − 1, hi]
+  return i + (i < t);
 }
-void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) {
+inline int FloorClamped(double t, int lo, int hi) {
+  if (!(t >= lo)) return lo;
+  if (t >= hi + 1) return hi;
+  const int i = static_cast<int>(t);
+  return i - (i > t);
+}
+
+// Pixel index range [i0, i1] of sample x-coordinates in [xlo, xhi].
+inline void Cols(const gbuf::Grid& g, double xlo, double xhi, int& i0, int& i1) {
+  const double c0 = g.cx(0);
+  i0 = CeilClamped((xlo - c0) / g.h, 0, g.nx);
+  i1 = FloorClamped((xhi - c0) / g.h, -1, g.nx - 1);
+}
+inline void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) {
   const double c0 = g.cy(0);
-  j0 = gbuf::ClampIndex(std::ceil((ylo - c0) / g.h), 0, g.ny);
-  j1 = gbuf::ClampIndex(std::floor((yhi - c0) / g.h), -1, g.ny - 1);
+  j0 = CeilClamped((ylo - c0) / g.h, 0, g.ny);
+  j1 = FloorClamped((yhi - c0) / g.h, -1, g.ny - 1);
 }
 
 // Vertex spheres of a ball-like tool along one row: row[i] = max(row[i], base + √(r2 − d²)) where
@@ -381,8 +402,96 @@ __attribute__((target_clones("avx2", "default"))) void SphereRow(double* row, in
 // the regions only need to contain the true ones; padding costs samples, not accuracy.
 
 struct Half {
-  int32_t lo, hi, apex;
+  int32_t lo, hi, apex, tri;
+  bool fwd;  // the triangle runs lo → hi
 };
+
+// The hidden side of a solid. Where the mesh is closed and consistently oriented (every edge has
+// exactly two triangles running it in opposite directions) and each shell encloses a positive
+// volume, a tool touching a downward-facing triangle (outward normal z < 0) has points of that
+// shell's interior just above the contact inside it: raised, it leaves the shell through a
+// contact that is no higher-facing triangle's interior, so the contact's value is below the
+// CL there and some kept primitive reaches the CL. The same holds for an edge whose two
+// triangles face down, and for a vertex whose star faces down and projects once around it (the
+// shell's interior lies just above it). Those are skipped. Any tool of revolution qualifies (its
+// body lies above its profile). Windows (triangles left out) and open or unoriented meshes keep
+// everything.
+struct Hidden {
+  bool cull = false;
+  std::vector<char> facet, vertex;  // per mesh triangle / vertex, when cull
+  int64_t edges = 0, vertices = 0;   // how many of each are hidden
+  // Whether edge group [s, s + 2) is hidden (both triangles face down).
+  bool Edge(const Vec<Half>& halves, size_t s) const {
+    return cull && facet[static_cast<size_t>(halves[s].tri)] && facet[static_cast<size_t>(halves[s + 1].tri)];
+  }
+};
+
+Hidden FindHidden(const gbuf::Mesh& mesh, const Vec<int32_t>& tris, const Vec<Half>& halves,
+                  const Vec<int32_t>& groups) {
+  Hidden H;
+  const size_t ntri = mesh.triangles.size();
+  if (tris.size() != ntri || ntri == 0) return H;
+  const int ne = static_cast<int>(groups.size()) - 1;
+  for (int g = 0; g < ne; ++g) {
+    const size_t s = static_cast<size_t>(groups[g]);
+    if (groups[g + 1] - groups[g] != 2 || halves[s].fwd == halves[s + 1].fwd) return H;
+  }
+  // Shells: triangles joined across their edges (union–find), each with its signed volume
+  // (about the box centre, for rounding).
+  std::vector<int32_t> parent(ntri);
+  for (size_t t = 0; t < ntri; ++t) parent[t] = static_cast<int32_t>(t);
+  auto find = [&](int32_t x) {
+    while (parent[static_cast<size_t>(x)] != x) {
+      parent[static_cast<size_t>(x)] = parent[static_cast<size_t>(parent[static_cast<size_t>(x)])];
+      x = parent[static_cast<size_t>(x)];
+    }
+    return x;
+  };
+  for (int g = 0; g < ne; ++g) {
+    const size_t s = static_cast<size_t>(groups[g]);
+    const int32_t a = find(halves[s].tri), b = find(halves[s + 1].tri);
+    if (a != b) parent[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
+  }
+  const gbuf::Bbox3 bb = mesh.Bounds();
+  const Vector3d o = 0.5 * (bb.min + bb.max);
+  std::vector<double> vol(ntri, 0);
+  H.facet.assign(ntri, 0);
+  for (size_t t = 0; t < ntri; ++t) {
+    const Vector3d a = mesh.v(static_cast<int32_t>(t), 0) - o, b = mesh.v(static_cast<int32_t>(t), 1) - o,
+                   c = mesh.v(static_cast<int32_t>(t), 2) - o;
+    vol[static_cast<size_t>(find(static_cast<int32_t>(t)))] += a.dot(b.cross(c));
+    H.facet[t] = (b - a).cross(c - a).z() < 0;
+  }
+  for (size_t t = 0; t < ntri; ++t)
+    if (parent[t] == static_cast<int32_t>(t) && !(vol[t] > 0)) return Hidden{};
+  // Vertices: every star triangle faces down, and the star winds once around the vertex (counted
+  // on the ray +x; a star edge on that ray leaves the vertex kept).
+  const size_t nv = mesh.vertices.size();
+  std::vector<int8_t> down(nv, 1), count(nv, 0);
+  for (size_t t = 0; t < ntri; ++t) {
+    const auto& T = mesh.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      const size_t v = static_cast<size_t>(T[k]);
+      if (!H.facet[t]) {
+        down[v] = 0;
+        continue;
+      }
+      const Vector3d& pv = mesh.vertices[v];
+      const Vector3d e1 = mesh.vertices[static_cast<size_t>(T[(k + 1) % 3])] - pv;
+      const Vector3d e2 = mesh.vertices[static_cast<size_t>(T[(k + 2) % 3])] - pv;
+      if ((e1.y() == 0 && e1.x() >= 0) || (e2.y() == 0 && e2.x() >= 0)) down[v] = 0;  // on the ray
+      if (e1.y() > 0 && e2.y() < 0 && count[v] < 100) ++count[v];
+    }
+  }
+  H.vertex.assign(nv, 0);
+  for (size_t v = 0; v < nv; ++v) {
+    H.vertex[v] = down[v] && count[v] == 1;
+    H.vertices += H.vertex[v];
+  }
+  H.cull = true;
+  for (int g = 0; g < ne; ++g) H.edges += H.Edge(halves, static_cast<size_t>(groups[g]));
+  return H;
+}
 
 struct BallEdge {
   double ax, ay, az;  // end a
@@ -443,7 +552,7 @@ __attribute__((target_clones("avx2", "default"))) void FacetRow(double* row, int
 
 // Whether an edge's triangles all lie in one exactly horizontal plane on both of its sides
 // (an interior edge of a flat region: its contacts are ties the facets give).
-bool FlatInterior(const gbuf::Mesh& mesh, const std::vector<Half>& halves, size_t s, size_t e,
+bool FlatInterior(const gbuf::Mesh& mesh, const Vec<Half>& halves, size_t s, size_t e,
                   const Vector3d& a, const Vector3d& b, double flatTol) {
   const Vector3d ed = b - a;
   if (!(std::fabs(a.z() - b.z()) <= flatTol)) return false;
@@ -460,7 +569,7 @@ bool FlatInterior(const gbuf::Mesh& mesh, const std::vector<Half>& halves, size_
 
 // Items listed in the bands of rows their y-range meets (CSR).
 template <class Items, class YRange>
-std::pair<std::vector<int32_t>, std::vector<int32_t>> BinBands(const gbuf::Grid& grid, int nb, const Items& items,
+std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, const Items& items,
                                                                 YRange yrange) {
   auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
     int j0, j1;
@@ -468,7 +577,7 @@ std::pair<std::vector<int32_t>, std::vector<int32_t>> BinBands(const gbuf::Grid&
     b0 = j0 / kBandRows;
     b1 = j1 < 0 ? -1 : j1 / kBandRows;
   };
-  std::vector<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
+  Vec<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
   for (const auto& it : items) {
     int b0, b1;
     double ylo, yhi;
@@ -491,8 +600,9 @@ std::pair<std::vector<int32_t>, std::vector<int32_t>> BinBands(const gbuf::Grid&
 
 // The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
 void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
-                const std::vector<Facet>& facets, const std::vector<Half>& halves, const std::vector<int32_t>& groups,
-                const std::vector<int32_t>& nstart, const std::vector<int32_t>& nlist, double scale, double pad,
+                const Vec<Facet>& facets, const Vec<Half>& halves, const Vec<int32_t>& groups,
+                const Vec<int32_t>& nstart, const Vec<int32_t>& nlist, const Hidden& hidden,
+                double scale, double pad,
                 double flatTol, std::chrono::steady_clock::time_point t0, ExactOffsetStats& st,
                 gbuf::Raster<double>& out) {
   auto Since = [](std::chrono::steady_clock::time_point t) {
@@ -510,8 +620,8 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
 
   // ---- Edges. ----
   std::vector<char> edgeFlat(static_cast<size_t>(ne), 0);
-  tbb::enumerable_thread_specific<std::vector<BallEdge>> edgeLists([&] {
-    std::vector<BallEdge> v;
+  tbb::enumerable_thread_specific<Vec<BallEdge>> edgeLists([&] {
+    Vec<BallEdge> v;
     v.reserve(static_cast<size_t>(ne));
     return v;
   });
@@ -522,6 +632,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     const Vector3d& b = mesh.vertices[static_cast<size_t>(ib)];
     const bool flat = FlatInterior(mesh, halves, s, e, a, b, flatTol);
     edgeFlat[static_cast<size_t>(g)] = flat;
+    if (hidden.Edge(halves, s)) return;
     const Vector3d ed = b - a;
     const double exy2 = ed.x() * ed.x() + ed.y() * ed.y();
     // Vertical edges: their top end point (a vertex) dominates every interior contact.
@@ -546,7 +657,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     for (size_t k = s; k < e; ++k) {
       const Vector3d w = mesh.vertices[static_cast<size_t>(halves[k].apex)] - a;
       const double al = vv.dot(w), be = -E.uy * w.x() + E.ux * w.y();
-      const double hyp = std::hypot(al, be);
+      const double hyp = std::sqrt(al * al + be * be);
       if (!(hyp > 0)) continue;  // an apex on the edge's line: no constraint
       if (be > 0) whi = std::min(whi, -r * al / hyp);
       else if (be < 0) wlo = std::max(wlo, r * al / hyp);
@@ -572,7 +683,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     E.y1 = yhi + pad;
     edgeLists.local().push_back(E);
   });
-  std::vector<const BallEdge*> edges;
+  Vec<const BallEdge*> edges;
   for (const auto& L : edgeLists)
     for (const BallEdge& E : L) edges.push_back(&E);
   std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
@@ -586,14 +697,15 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
 
   // ---- Vertices: the box of the centres' offsets r·m/√(1 + |m|²) over the slope polygon. ----
   const double big = 1e12;
-  tbb::enumerable_thread_specific<std::vector<BallVertex>> vertLists([&] {
-    std::vector<BallVertex> v;
+  tbb::enumerable_thread_specific<Vec<BallVertex>> vertLists([&] {
+    Vec<BallVertex> v;
     v.reserve(static_cast<size_t>(nv));
     return v;
   });
   tbb::parallel_for(0, nv, [&](int v) {
     const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
     if (!vertexNeeded[static_cast<size_t>(v)] || n0 == n1) return;
+    if (hidden.cull && hidden.vertex[static_cast<size_t>(v)]) return;
     const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
     if (!(p.z() - tip > floorZ)) return;
     Poly P{{-big, -big}, {big, -big}, {big, big}, {-big, big}};
@@ -648,7 +760,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     V.nbr1 = n1;
     vertLists.local().push_back(V);
   });
-  std::vector<const BallVertex*> verts;
+  Vec<const BallVertex*> verts;
   for (const auto& L : vertLists)
     for (const BallVertex& V : L) verts.push_back(&V);
   int64_t withNeighbours = 0;
@@ -686,27 +798,47 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       BandRows(F.y0, F.y1, j0, j1);
       if (j0 > j1) continue;
       const Vector3d &fa = mesh.v(F.t, 0), &fbv = mesh.v(F.t, 1), &fc = mesh.v(F.t, 2);
-      const FacetContact f = ContactOf(prof, fa, fbv, fc);
-      const Vector3d* tv[3] = {&fa, &fbv, &fc};
-      const double B = -f.n.x() / f.n.z();
+      const FacetContact& f = F.f;
+      const double B = -f.n.x() / f.n.z(), Ay = -f.n.y() / f.n.z();
+      // Corners by y; per row the span runs from the long edge 0→2 to edge 0→1 or 1→2.
+      const Vector3d* v[3] = {&fa, &fbv, &fc};
+      if (v[1]->y() < v[0]->y()) std::swap(v[0], v[1]);
+      if (v[2]->y() < v[1]->y()) std::swap(v[1], v[2]);
+      if (v[1]->y() < v[0]->y()) std::swap(v[0], v[1]);
+      const double x0 = v[0]->x(), y0 = v[0]->y(), x1 = v[1]->x(), y1 = v[1]->y(), x2 = v[2]->x(), y2 = v[2]->y();
+      const double k02 = y2 > y0 ? (x2 - x0) / (y2 - y0) : 0, k01 = y1 > y0 ? (x1 - x0) / (y1 - y0) : 0,
+                   k12 = y2 > y1 ? (x2 - x1) / (y2 - y1) : 0;
+      auto on = [](double xa, double xb, double x) { return std::clamp(x, std::min(xa, xb), std::max(xa, xb)); };
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         const double cy = py - f.oy;
-        double sl = kInf, sr = -kInf;
-        for (int e = 0; e < 3; ++e) {
-          const Vector3d &P = *tv[e], &Q = *tv[(e + 1) % 3];
-          if (!((P.y() <= cy && cy <= Q.y()) || (Q.y() <= cy && cy <= P.y()))) continue;
-          if (P.y() == Q.y()) {
-            sl = std::min({sl, P.x(), Q.x()});
-            sr = std::max({sr, P.x(), Q.x()});
-            continue;
+        if (!(cy >= y0 && cy <= y2)) continue;
+        double sl, sr;
+        if (y2 == y0) {  // a horizontal segment in XY (zero area there)
+          sl = std::min({x0, x1, x2});
+          sr = std::max({x0, x1, x2});
+        } else {
+          const double xa = on(x0, x2, x0 + (cy - y0) * k02);
+          double xb;
+          if (cy <= y1) {
+            xb = y1 > y0 ? on(x0, x1, x0 + (cy - y0) * k01) : x1;
+            if (y1 == y0) {  // the horizontal edge 0–1 itself
+              sl = std::min({xa, x0, x1});
+              sr = std::max({xa, x0, x1});
+              goto span;
+            }
+          } else {
+            xb = on(x1, x2, x1 + (cy - y1) * k12);
           }
-          const double x = std::clamp(P.x() + (cy - P.y()) * (Q.x() - P.x()) / (Q.y() - P.y()), std::min(P.x(), Q.x()),
-                                      std::max(P.x(), Q.x()));
-          sl = std::min(sl, x);
-          sr = std::max(sr, x);
+          if (cy == y2 && y1 == y2) xb = x1;  // the horizontal edge 1–2: x2 is on the long edge
+          sl = std::min(xa, xb);
+          sr = std::max(xa, xb);
+          if (cy == y2 && y1 == y2) {
+            sl = std::min(sl, x2);
+            sr = std::max(sr, x2);
+          }
         }
-        if (!(sl <= sr)) continue;
+      span:
         int i0, i1, ia, ib;
         Cols(grid, sl + f.ox - eps, sr + f.ox + eps, i0, i1);
         if (i0 > i1) continue;
@@ -715,7 +847,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         ib = std::min(ib, i1);
         if (ia > ib) ia = i1 + 1, ib = i1;
         double* row = out.row(j);
-        const double A = fa.z() - f.n.y() * (cy - fa.y()) / f.n.z();
+        const double A = fa.z() + Ay * (cy - fa.y());
         cf += i1 - i0 + 1;
         FacetRow(row, ia, ib, grid.x0, h, f.ox + fa.x(), A, B, f.zlo, f.zhi, f.tr);
         auto end = [&](int i) {
@@ -863,7 +995,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const int nv = static_cast<int>(mesh.vertices.size());
   // Only triangles within the tool's reach of the grid can touch a sample. (A star or an edge
   // left with fewer triangles has fewer constraints: its region only grows, still exact.)
-  std::vector<int32_t> tris;
+  Vec<int32_t> tris;
   tris.reserve(mesh.triangles.size());
   {
     const double gx0 = grid.cx(0) - R - pad, gx1 = grid.cx(grid.nx - 1) + R + pad;
@@ -883,66 +1015,81 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   };
 
-  // ---- Facets: the triangle translated to where the tool touches its plane. ----
-  std::vector<Facet> facets;
-  facets.reserve(static_cast<size_t>(nt));
-  for (const int32_t t : tris) {
-    const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
-    if (!((b - a).cross(c - a).z() != 0)) continue;
-    const FacetContact f = ContactOf(prof, a, b, c);
-    if (!(f.zhi - f.tr > floorZ)) continue;
-    facets.push_back({t, std::min({a.y(), b.y(), c.y()}) + f.oy - pad, std::max({a.y(), b.y(), c.y()}) + f.oy + pad});
-  }
-
-  st.facetSetupS = Since(t0);
   // ---- Edges: unique vertex pairs with their apexes. ----
   // Half-edges grouped by their lower vertex (a counting sort), then sorted within each vertex's
   // few: the same order as a full sort by (lo, hi, apex), in linear time.
-  std::vector<int32_t> hstart(static_cast<size_t>(nv) + 1, 0);
+  Vec<int32_t> hstart(static_cast<size_t>(nv) + 1, 0);
   for (const int32_t t : tris)
     for (int k = 0; k < 3; ++k) {
       const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
       if (i != j) ++hstart[static_cast<size_t>(std::min(i, j)) + 1];
     }
   for (size_t k = 1; k < hstart.size(); ++k) hstart[k] += hstart[k - 1];
-  std::vector<Half> halves(static_cast<size_t>(hstart.back()));
+  Vec<Half> halves(static_cast<size_t>(hstart.back()));
   {
-    std::vector<int32_t> fill(hstart.begin(), hstart.end() - 1);
+    Vec<int32_t> fill(hstart.begin(), hstart.end() - 1);
     for (const int32_t t : tris)
       for (int k = 0; k < 3; ++k) {
         const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
         const int32_t ap = mesh.triangles[t][(k + 2) % 3];
         if (i == j) continue;
-        halves[static_cast<size_t>(fill[static_cast<size_t>(std::min(i, j))]++)] = {std::min(i, j), std::max(i, j), ap};
+        halves[static_cast<size_t>(fill[static_cast<size_t>(std::min(i, j))]++)] = {std::min(i, j), std::max(i, j), ap, t,
+                                                                                    i < j};
       }
   }
   tbb::parallel_for(0, nv, [&](int v) {
     std::sort(halves.begin() + hstart[static_cast<size_t>(v)], halves.begin() + hstart[static_cast<size_t>(v) + 1],
               [](const Half& x, const Half& y) { return x.hi != y.hi ? x.hi < y.hi : x.apex < y.apex; });
   });
-  std::vector<int32_t> groups;  // start of each unique edge in `halves`
+  Vec<int32_t> groups;  // start of each unique edge in `halves`
+  groups.reserve(halves.size() + 1);
   for (size_t s = 0; s < halves.size(); ++s)
     if (s == 0 || halves[s].lo != halves[s - 1].lo || halves[s].hi != halves[s - 1].hi)
       groups.push_back(static_cast<int32_t>(s));
   const int ne = static_cast<int>(groups.size());
   groups.push_back(static_cast<int32_t>(halves.size()));
   // Neighbours per vertex (CSR), and whether the vertex has an edge that is not a flat tie.
-  std::vector<int32_t> nstart(static_cast<size_t>(nv) + 1, 0), nlist(static_cast<size_t>(ne) * 2);
+  Vec<int32_t> nstart(static_cast<size_t>(nv) + 1, 0), nlist(static_cast<size_t>(ne) * 2);
   for (int g = 0; g < ne; ++g) {
     ++nstart[static_cast<size_t>(halves[static_cast<size_t>(groups[g])].lo) + 1];
     ++nstart[static_cast<size_t>(halves[static_cast<size_t>(groups[g])].hi) + 1];
   }
   for (size_t k = 1; k < nstart.size(); ++k) nstart[k] += nstart[k - 1];
   {
-    std::vector<int32_t> fill(nstart.begin(), nstart.end() - 1);
+    Vec<int32_t> fill(nstart.begin(), nstart.end() - 1);
     for (int g = 0; g < ne; ++g) {
       const Half& H = halves[static_cast<size_t>(groups[g])];
       nlist[static_cast<size_t>(fill[static_cast<size_t>(H.lo)]++)] = H.hi;
       nlist[static_cast<size_t>(fill[static_cast<size_t>(H.hi)]++)] = H.lo;
     }
   }
+  const Hidden hidden = FindHidden(mesh, tris, halves, groups);
+  st.hidden = hidden.edges + hidden.vertices;
+  // ---- Facets: the triangle translated to where the tool touches its plane. ----
+  Vec<Facet> facets;
+  facets.resize(static_cast<size_t>(nt));
+  tbb::parallel_for(tbb::blocked_range<int>(0, nt, 1024), [&](const tbb::blocked_range<int>& rg) {
+    for (int k = rg.begin(); k < rg.end(); ++k) {
+      const int32_t t = tris[static_cast<size_t>(k)];
+      Facet& F = facets[static_cast<size_t>(k)];
+      F.t = -1;  // dropped unless it can touch
+      const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
+      if (!((b - a).cross(c - a).z() != 0)) continue;
+      if (hidden.cull && hidden.facet[static_cast<size_t>(t)]) continue;
+      F.f = ContactOf(prof, a, b, c);
+      if (!(F.f.zhi - F.f.tr > floorZ)) continue;
+      F.t = t;
+      F.y0 = std::min({a.y(), b.y(), c.y()}) + F.f.oy - pad;
+      F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
+    }
+  });
+  for (const int32_t t : tris)
+    if (hidden.cull && hidden.facet[static_cast<size_t>(t)]) ++st.hidden;
+  facets.erase(std::remove_if(facets.begin(), facets.end(), [](const Facet& F) { return F.t < 0; }), facets.end());
+
+  st.facetSetupS = Since(t0);
   if (axisArc0 && kinks.empty()) {
-    BallOffset(mesh, prof, grid, floorZ, facets, halves, groups, nstart, nlist, scale, pad, flatTol, t0, st, out);
+    BallOffset(mesh, prof, grid, floorZ, facets, halves, groups, nstart, nlist, hidden, scale, pad, flatTol, t0, st, out);
     if (stats) *stats = st;
     return out;
   }
@@ -1005,6 +1152,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     // at most that noise.
     const bool flatInterior = FlatInterior(mesh, halves, s, e, a, b, flatTol);
     edgeFlat[static_cast<size_t>(g)] = flatInterior;
+    if (hidden.Edge(halves, s)) return;
     const double zmax = std::max(a.z(), b.z());
     // Vertical edges: their top end point (a vertex) dominates every interior contact.
     if (flatInterior || exy2 == 0 || !(zmax - tip > floorZ)) return;
@@ -1099,6 +1247,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   tbb::parallel_for(0, nv, [&](int v) {
     const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
     if (!vertexNeeded[static_cast<size_t>(v)] || n0 == n1) return;
+    if (hidden.cull && hidden.vertex[static_cast<size_t>(v)]) return;
     const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
     if (!(p.z() - tip > floorZ)) return;
     Poly P{{-big, -big}, {big, -big}, {big, big}, {-big, big}};
@@ -1180,7 +1329,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       BandRows(F.y0, F.y1, j0, j1);
       if (j0 > j1) continue;
       const Vector3d &fa = mesh.v(F.t, 0), &fbv = mesh.v(F.t, 1), &fc = mesh.v(F.t, 2);
-      const FacetContact f = ContactOf(prof, fa, fbv, fc);
+      const FacetContact& f = F.f;
       // The translated triangle's row spans (grown by the padding; the inside test decides).
       const Vector2d tri[3] = {{fa.x() + f.ox, fa.y() + f.oy}, {fbv.x() + f.ox, fbv.y() + f.oy},
                                {fc.x() + f.ox, fc.y() + f.oy}};

@@ -10,6 +10,7 @@
 
 #include "gbuf/base/check.h"
 #include "gbuf/grid.h"
+#include "gbuf/large_alloc.h"
 
 namespace gbuf {
 
@@ -46,13 +47,14 @@ class Raster {
   T* row(int j) { return data_.data() + grid_.index(0, j); }
   const T* row(int j) const { return data_.data() + grid_.index(0, j); }
 
-  std::vector<T>& values() { return data_; }
-  const std::vector<T>& values() const { return data_; }
+  // Row-major values (big planes live in huge-page mappings: large_alloc.h).
+  LargeVector<T>& values() { return data_; }
+  const LargeVector<T>& values() const { return data_; }
   void Fill(T v) { std::fill(data_.begin(), data_.end(), v); }
 
  private:
   Grid grid_;
-  std::vector<T> data_;
+  LargeVector<T> data_;
 };
 
 }  // namespace gbuf
