@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_sort.h>
 
@@ -26,6 +27,7 @@ using Eigen::Vector3d;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kRelax = 1e-9;  // relative slack of every feasibility test
 constexpr int kBandRows = 16;
+constexpr int kTile = 8;  // columns per tile of the ball path's culling minima
 
 // Scratch arrays of the set-up: big ones in huge-page mappings (large_alloc.h).
 template <class T>
@@ -236,6 +238,7 @@ struct Facet {
   int32_t t;
   double y0, y1;
   FacetContact f;
+  Vector3d a, b, c;  // the triangle (a copy: the raster reads facets in band order, not mesh order)
 };
 
 // A region of samples: a convex polygon (absolute XY, points [p0, p1) of its arena) grown by e
@@ -501,7 +504,9 @@ struct BallEdge {
   double w0, w1;      // across interval of the centres (mm, padded)
   double u0, u1;      // along interval of the centres (mm, padded)
   double y0, y1;      // region rows
+  double iux, iuy;    // 1/ux, 1/uy (0 where those are 0)
   int32_t ia, ib;
+  bool rim;           // the region reaches |w| = r (the rim band)
 };
 
 struct BallVertex {
@@ -548,6 +553,13 @@ __attribute__((target_clones("avx2", "default"))) void FacetRow(double* row, int
     const double o = row[i];
     row[i] = z > o ? z : o;
   }
+}
+
+// min(row[lo..hi]). Branch-free.
+__attribute__((target_clones("avx2", "default"))) double RowMin(const double* row, int lo, int hi) {
+  double m = std::numeric_limits<double>::infinity();
+  for (int i = lo; i <= hi; ++i) m = row[i] < m ? row[i] : m;
+  return m;
 }
 
 // Whether an edge's triangles all lie in one exactly horizontal plane on both of its sides
@@ -598,9 +610,33 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
   return std::make_pair(std::move(start), std::move(list));
 }
 
+// The items of `srcs`, reordered by the first band of rows they meet (a counting sort), so the
+// items a band visits lie together in memory.
+template <class T, class YRange>
+Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<T>*>& srcs, YRange yrange) {
+  auto firstBand = [&](const T& it) {
+    double ylo, yhi;
+    yrange(it, ylo, yhi);
+    int j0, j1;
+    Rows(grid, ylo, yhi, j0, j1);
+    return j0 > j1 ? nb : j0 / kBandRows;
+  };
+  Vec<int32_t> start(static_cast<size_t>(nb) + 2, 0);
+  size_t n = 0;
+  for (const Vec<T>* s : srcs) {
+    n += s->size();
+    for (const T& it : *s) ++start[static_cast<size_t>(firstBand(it)) + 1];
+  }
+  for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+  Vec<T> out(n);
+  for (const Vec<T>* s : srcs)
+    for (const T& it : *s) out[static_cast<size_t>(start[static_cast<size_t>(firstBand(it))]++)] = it;
+  return out;
+}
+
 // The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
 void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
-                const Vec<Facet>& facets, const Vec<Half>& halves, const Vec<int32_t>& groups,
+                const Vec<Facet>& facetsIn, const Vec<Half>& halves, const Vec<int32_t>& groups,
                 const Vec<int32_t>& nstart, const Vec<int32_t>& nlist, const Hidden& hidden,
                 double scale, double pad,
                 double flatTol, std::chrono::steady_clock::time_point t0, ExactOffsetStats& st,
@@ -681,18 +717,21 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       }
     E.y0 = ylo - pad;
     E.y1 = yhi + pad;
+    E.iux = E.ux != 0 ? 1 / E.ux : 0;
+    E.iuy = E.uy != 0 ? 1 / E.uy : 0;
+    E.rim = std::max(E.w0 * E.w0, E.w1 * E.w1) >= R2 * (1 - 3e-9);
     edgeLists.local().push_back(E);
   });
-  Vec<const BallEdge*> edges;
-  for (const auto& L : edgeLists)
-    for (const BallEdge& E : L) edges.push_back(&E);
+  const int nb = (grid.ny + kBandRows - 1) / kBandRows;
+  int64_t nEdges = 0;
+  for (const auto& L : edgeLists) nEdges += static_cast<int64_t>(L.size());
   std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
   for (int g = 0; g < ne; ++g)
     if (!edgeFlat[static_cast<size_t>(g)]) {
       const Half& H = halves[static_cast<size_t>(groups[g])];
       vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
     }
-  st.edgesSkipped = ne - static_cast<int64_t>(edges.size());
+  st.edgesSkipped = ne - nEdges;
   st.edgeSetupS = Since(t0) - st.facetSetupS;
 
   // ---- Vertices: the box of the centres' offsets r·m/√(1 + |m|²) over the slope polygon. ----
@@ -731,8 +770,16 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       un[k] = Vector3d(P[k].x(), P[k].y(), 1).normalized();
       add(un[k]);
     }
+    // A short arc stays within its sagitta r(1 − cos(φ/2)) of its chord, whose projection lies in
+    // the box of its ends: such arcs only grow the box by that much (cheaper than the extremes).
+    double sag = 0;
     for (size_t k = 0; k + (n == 2 ? 1 : 0) < n && n >= 2; ++k) {
       const Vector3d &n0 = un[k], &n1 = un[(k + 1) % n];
+      const double sk = r * (1 - std::sqrt(std::max(0.0, 0.5 * (1 + n0.dot(n1)))));
+      if (sk <= 0.25 * h) {
+        sag = std::max(sag, sk);
+        continue;
+      }
       const Vector3d kk = n0.cross(n1);
       const double k2 = kk.squaredNorm();
       if (!(k2 > 0)) continue;
@@ -752,35 +799,72 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     V.x = p.x();
     V.y = p.y();
     V.z = p.z();
-    V.x0 = p.x() + bx0 - pad;
-    V.x1 = p.x() + bx1 + pad;
-    V.y0 = p.y() + by0 - pad;
-    V.y1 = p.y() + by1 + pad;
+    V.x0 = p.x() + bx0 - sag - pad;
+    V.x1 = p.x() + bx1 + sag + pad;
+    V.y0 = p.y() + by0 - sag - pad;
+    V.y1 = p.y() + by1 + sag + pad;
     V.nbr0 = n0;
     V.nbr1 = n1;
     vertLists.local().push_back(V);
   });
-  Vec<const BallVertex*> verts;
-  for (const auto& L : vertLists)
-    for (const BallVertex& V : L) verts.push_back(&V);
+  int64_t nVerts = 0;
+  for (const auto& L : vertLists) nVerts += static_cast<int64_t>(L.size());
   int64_t withNeighbours = 0;
   for (int v = 0; v < nv; ++v) withNeighbours += nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1];
-  st.verticesSkipped = withNeighbours - static_cast<int64_t>(verts.size());
+  st.verticesSkipped = withNeighbours - nVerts;
   st.vertexSetupS = Since(t0) - st.facetSetupS - st.edgeSetupS;
-  st.facets = static_cast<int64_t>(facets.size());
-  st.edges = static_cast<int64_t>(edges.size());
-  st.vertices = static_cast<int64_t>(verts.size());
+  st.facets = static_cast<int64_t>(facetsIn.size());
+  st.edges = nEdges;
+  st.vertices = nVerts;
 
   // ---- Bands. ----
-  const int nb = (grid.ny + kBandRows - 1) / kBandRows;
-  const auto fb = BinBands(grid, nb, facets, [](const Facet& f, double& a, double& b) { a = f.y0; b = f.y1; });
-  const auto eb = BinBands(grid, nb, edges, [](const BallEdge* e, double& a, double& b) { a = e->y0; b = e->y1; });
-  const auto vb = BinBands(grid, nb, verts, [](const BallVertex* v, double& a, double& b) { a = v->y0; b = v->y1; });
+  auto facetY = [](const Facet& f, double& a, double& b) {
+    a = f.y0;
+    b = f.y1;
+  };
+  auto edgeY = [](const BallEdge& e, double& a, double& b) {
+    a = e.y0;
+    b = e.y1;
+  };
+  auto vertY = [](const BallVertex& v, double& a, double& b) {
+    a = v.y0;
+    b = v.y1;
+  };
+  // Each kind reordered by band (so a band reads its primitives from one stretch of memory) and
+  // listed per band, the three in parallel.
+  Vec<Facet> facets;
+  Vec<BallEdge> edges;
+  Vec<BallVertex> verts;
+  std::pair<Vec<int32_t>, Vec<int32_t>> fb, eb, vb;
+  tbb::parallel_invoke(
+      [&] {
+        facets = GatherByBand(grid, nb, std::vector<const Vec<Facet>*>{&facetsIn}, facetY);
+        fb = BinBands(grid, nb, facets, facetY);
+      },
+      [&] {
+        std::vector<const Vec<BallEdge>*> src;
+        for (const auto& L : edgeLists) src.push_back(&L);
+        edges = GatherByBand(grid, nb, src, edgeY);
+        eb = BinBands(grid, nb, edges, edgeY);
+      },
+      [&] {
+        std::vector<const Vec<BallVertex>*> src;
+        for (const auto& L : vertLists) src.push_back(&L);
+        verts = GatherByBand(grid, nb, src, vertY);
+        vb = BinBands(grid, nb, verts, vertY);
+      });
   const double tBins = Since(t0);
   st.binSetupS = tBins - st.facetSetupS - st.edgeSetupS - st.vertexSetupS;
 
   const double lim = R2 * (1 - 1e-9), limHi = R2 * (1 + 1e-9);
   const double eps = 1e-9 * scale, tiny = 1e-12 * scale;
+  // Columns of [xlo, xhi] by a multiplication (every caller's range carries a margin far above
+  // its rounding).
+  const double c0x = grid.cx(0), invh = 1 / h;
+  auto ColsF = [&](double xlo, double xhi, int& i0, int& i1) {
+    i0 = CeilClamped((xlo - c0x) * invh, 0, grid.nx);
+    i1 = FloorClamped((xhi - c0x) * invh, -1, grid.nx - 1);
+  };
   std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
   tbb::parallel_for(0, nb, [&](int band) {
     const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
@@ -789,7 +873,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       j0 = std::max(j0, jb0);
       j1 = std::min(j1, jb1);
     };
-    int64_t cf = 0, ce = 0, cv = 0;
+    int64_t cf = 0, ce = 0, cv = 0, culledRows = 0;
     // Facets: the interior of each row's span in one branch-free pass, its two ends through the
     // watertight inside test.
     for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
@@ -797,7 +881,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       int j0, j1;
       BandRows(F.y0, F.y1, j0, j1);
       if (j0 > j1) continue;
-      const Vector3d &fa = mesh.v(F.t, 0), &fbv = mesh.v(F.t, 1), &fc = mesh.v(F.t, 2);
+      const Vector3d &fa = F.a, &fbv = F.b, &fc = F.c;
       const FacetContact& f = F.f;
       const double B = -f.n.x() / f.n.z(), Ay = -f.n.y() / f.n.z();
       // Corners by y; per row the span runs from the long edge 0→2 to edge 0→1 or 1→2.
@@ -840,9 +924,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         }
       span:
         int i0, i1, ia, ib;
-        Cols(grid, sl + f.ox - eps, sr + f.ox + eps, i0, i1);
+        ColsF(sl + f.ox - eps, sr + f.ox + eps, i0, i1);
         if (i0 > i1) continue;
-        Cols(grid, sl + f.ox + eps, sr + f.ox - eps, ia, ib);
+        ColsF(sl + f.ox + eps, sr + f.ox - eps, ia, ib);
         ia = std::max(ia, i0);
         ib = std::min(ib, i1);
         if (ia > ib) ia = i1 + 1, ib = i1;
@@ -861,30 +945,117 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         for (int i = ib + 1; i <= i1; ++i) end(i);
       }
     }
+    // Edges: two slabs per row, the closed form in one branch-free pass, the rim band through the
+    // oracle's own envelope.
+    for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
+      const BallEdge& E = edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
+      int j0, j1;
+      BandRows(E.y0, E.y1, j0, j1);
+      for (int j = j0; j <= j1; ++j) {
+        const double py = grid.cy(j);
+        const double Y = py - E.ay;
+        double xlo = -kInf, xhi = kInf;
+        // u = X·ux + Y·uy ∈ [u0, u1] and w = Y·ux − X·uy ∈ [w0, w1]: two slabs in X (reciprocals
+        // are rounded: the columns below carry a margin, the kernel's masks decide).
+        if (E.ux != 0) {
+          double a = (E.u0 - Y * E.uy) * E.iux, b = (E.u1 - Y * E.uy) * E.iux;
+          if (a > b) std::swap(a, b);
+          xlo = a;
+          xhi = b;
+        } else if (!(E.u0 <= Y * E.uy && Y * E.uy <= E.u1)) {
+          continue;
+        }
+        if (E.uy != 0) {
+          double a = (Y * E.ux - E.w1) * E.iuy, b = (Y * E.ux - E.w0) * E.iuy;
+          if (a > b) std::swap(a, b);
+          xlo = std::max(xlo, a);
+          xhi = std::min(xhi, b);
+        } else if (!(E.w0 <= Y * E.ux && Y * E.ux <= E.w1)) {
+          continue;
+        }
+        if (!(xlo <= xhi)) continue;
+        int i0, i1;
+        ColsF(E.ax + xlo - tiny, E.ax + xhi + tiny, i0, i1);
+        if (i0 > i1) continue;
+        double* row = out.row(j);
+        ce += i1 - i0 + 1;
+        BallEdgeRow(row, i0, i1, grid.x0, h, Y, E, r2, tc, lim);
+        // The rim band (|w| = r within rounding) only where the span reaches it.
+        if (!E.rim) continue;
+        auto wAt = [&](int i) { return Y * E.ux - (grid.cx(i) - E.ax) * E.uy; };
+        const double wmax = std::max(std::fabs(wAt(i0)), std::fabs(wAt(i1)));
+        if (wmax * wmax < lim * (1 - 1e-9)) continue;
+        const Vector3d& a = mesh.vertices[static_cast<size_t>(E.ia)];
+        const Vector3d& b = mesh.vertices[static_cast<size_t>(E.ib)];
+        const Vector3d na(a.x(), a.y(), -a.z()), nbv(b.x(), b.y(), -b.z());
+        for (int i = i0; i <= i1; ++i) {
+          const double w = wAt(i), w2 = w * w;
+          if (w2 < lim || w2 > limHi) continue;
+          const double val = -SegmentLowerEnvelope(prof, grid.cx(i), py, na, nbv).value;
+          if (val > row[i]) row[i] = val;
+        }
+      }
+    }
+    // Minima of the band's samples over tiles of kTile columns (they only grow from here on, so
+    // they stay lower bounds).
+    const int ntx = (grid.nx + kTile - 1) / kTile;
+    std::vector<double> tileMin(static_cast<size_t>(ntx), kInf);
+    for (int j = jb0; j <= jb1; ++j) {
+      const double* row = out.row(j);
+      for (int tx = 0; tx < ntx; ++tx)
+        tileMin[static_cast<size_t>(tx)] =
+            std::min(tileMin[static_cast<size_t>(tx)], RowMin(row, tx * kTile, std::min(grid.nx, (tx + 1) * kTile) - 1));
+    }
     // Vertices: the sphere over the box ∩ disc, the rim band decided as the oracle decides it.
     for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
-      const BallVertex& V = *verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
+      const BallVertex& V = verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
       int j0, j1;
       BandRows(V.y0, V.y1, j0, j1);
       int blo, bhi;
       Cols(grid, V.x0, V.x1, blo, bhi);
+      if (j0 > j1 || blo > bhi) continue;
+      {
+        // The sphere's highest value over its box in this band against the band's tile minima.
+        const double yl = grid.cy(j0), yr = grid.cy(j1), xl = grid.cx(blo), xr = grid.cx(bhi);
+        const double dy = V.y < yl ? yl - V.y : (V.y > yr ? V.y - yr : 0.0);
+        const double dx = V.x < xl ? xl - V.x : (V.x > xr ? V.x - xr : 0.0);
+        const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy * dy - dx * dx)) + tiny;
+        double m = kInf;
+        for (int tx = blo / kTile; tx <= bhi / kTile && m >= top; ++tx) m = std::min(m, tileMin[static_cast<size_t>(tx)]);
+        if (m >= top) {
+          ++culledRows;
+          continue;
+        }
+      }
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         const double dy = py - V.y, dy2 = dy * dy;
         if (dy2 > limHi) continue;
         const double xb = std::sqrt(limHi - dy2) * (1 + 1e-12) + tiny;
         int lo, hi;
-        Cols(grid, V.x - xb, V.x + xb, lo, hi);
+        ColsF(V.x - xb, V.x + xb, lo, hi);
         lo = std::max(lo, blo);
         hi = std::min(hi, bhi);
         if (lo > hi) continue;
         double* row = out.row(j);
+        // Last of the three, when most samples hold their final value: a row where the sphere's
+        // highest value is no higher than every sample it covers changes nothing.
+        const double xl = grid.cx(lo), xr = grid.cx(hi);
+        const double dx = V.x < xl ? xl - V.x : (V.x > xr ? V.x - xr : 0.0);
+        const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy2 - dx * dx)) + tiny;
+        if (RowMin(row, lo, hi) >= top) {
+          ++culledRows;
+          continue;
+        }
         cv += hi - lo + 1;
         SphereRow(row, lo, hi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim);
+        // The rim band, only where an end of the span reaches it.
+        const double dxe = std::max(std::fabs(xl - V.x), std::fabs(xr - V.x));
+        if (dxe * dxe + dy2 < lim * (1 - 1e-9)) continue;
         const double xa = std::sqrt(std::max(0.0, lim - dy2)) * (1 - 1e-12);
         for (int side : {-1, 1}) {
           int a0, a1;
-          Cols(grid, side > 0 ? V.x + xa : V.x - xb, side > 0 ? V.x + xb : V.x - xa, a0, a1);
+          ColsF(side > 0 ? V.x + xa : V.x - xb, side > 0 ? V.x + xb : V.x - xa, a0, a1);
           a0 = std::max(a0, lo);
           a1 = std::min(a1, hi);
           for (int i = a0; i <= a1; ++i) {
@@ -900,60 +1071,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
               if (val > row[i]) row[i] = val;
             }
           }
-        }
-      }
-    }
-    // Edges: two slabs per row, the closed form in one branch-free pass, the rim band through the
-    // oracle's own envelope.
-    for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
-      const BallEdge& E = *edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
-      int j0, j1;
-      BandRows(E.y0, E.y1, j0, j1);
-      for (int j = j0; j <= j1; ++j) {
-        const double py = grid.cy(j);
-        const double Y = py - E.ay;
-        double xlo = -kInf, xhi = kInf;
-        // u = X·ux + Y·uy ∈ [u0, u1]
-        const double ua = E.u0 - Y * E.uy, ub = E.u1 - Y * E.uy;
-        if (E.ux > 0) {
-          xlo = std::max(xlo, ua / E.ux);
-          xhi = std::min(xhi, ub / E.ux);
-        } else if (E.ux < 0) {
-          xlo = std::max(xlo, ub / E.ux);
-          xhi = std::min(xhi, ua / E.ux);
-        } else if (!(ua <= 0 && 0 <= ub)) {
-          continue;
-        }
-        // w = Y·ux − X·uy ∈ [w0, w1]
-        const double wa = Y * E.ux - E.w1, wb = Y * E.ux - E.w0;  // X·uy ∈ [wa, wb]
-        if (E.uy > 0) {
-          xlo = std::max(xlo, wa / E.uy);
-          xhi = std::min(xhi, wb / E.uy);
-        } else if (E.uy < 0) {
-          xlo = std::max(xlo, wb / E.uy);
-          xhi = std::min(xhi, wa / E.uy);
-        } else if (!(wa <= 0 && 0 <= wb)) {
-          continue;
-        }
-        if (!(xlo <= xhi)) continue;
-        int i0, i1;
-        Cols(grid, E.ax + xlo - tiny, E.ax + xhi + tiny, i0, i1);
-        if (i0 > i1) continue;
-        double* row = out.row(j);
-        ce += i1 - i0 + 1;
-        BallEdgeRow(row, i0, i1, grid.x0, h, Y, E, r2, tc, lim);
-        // The rim band (|w| = r within rounding) only where the span reaches it.
-        auto wAt = [&](int i) { return Y * E.ux - (grid.cx(i) - E.ax) * E.uy; };
-        const double wmax = std::max(std::fabs(wAt(i0)), std::fabs(wAt(i1)));
-        if (wmax * wmax < lim * (1 - 1e-9)) continue;
-        const Vector3d& a = mesh.vertices[static_cast<size_t>(E.ia)];
-        const Vector3d& b = mesh.vertices[static_cast<size_t>(E.ib)];
-        const Vector3d na(a.x(), a.y(), -a.z()), nbv(b.x(), b.y(), -b.z());
-        for (int i = i0; i <= i1; ++i) {
-          const double w = wAt(i), w2 = w * w;
-          if (w2 < lim || w2 > limHi) continue;
-          const double val = -SegmentLowerEnvelope(prof, grid.cx(i), py, na, nbv).value;
-          if (val > row[i]) row[i] = val;
         }
       }
     }
@@ -1079,6 +1196,9 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       F.f = ContactOf(prof, a, b, c);
       if (!(F.f.zhi - F.f.tr > floorZ)) continue;
       F.t = t;
+      F.a = a;
+      F.b = b;
+      F.c = c;
       F.y0 = std::min({a.y(), b.y(), c.y()}) + F.f.oy - pad;
       F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
     }
@@ -1328,7 +1448,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       int j0, j1;
       BandRows(F.y0, F.y1, j0, j1);
       if (j0 > j1) continue;
-      const Vector3d &fa = mesh.v(F.t, 0), &fbv = mesh.v(F.t, 1), &fc = mesh.v(F.t, 2);
+      const Vector3d &fa = F.a, &fbv = F.b, &fc = F.c;
       const FacetContact& f = F.f;
       // The translated triangle's row spans (grown by the padding; the inside test decides).
       const Vector2d tri[3] = {{fa.x() + f.ox, fa.y() + f.oy}, {fbv.x() + f.ox, fbv.y() + f.oy},
