@@ -503,8 +503,9 @@ struct BallEdge {
   double m, mS, invS; // slope dz/dxy, m/S and 1/S with S = √(1 + m²)
   double w0, w1;      // across interval of the centres (mm, padded)
   double u0, u1;      // along interval of the centres (mm, padded)
-  double y0, y1;      // region rows
-  double iux, iuy;    // 1/ux, 1/uy (0 where those are 0)
+  double x0, x1, y0, y1;  // region box
+  double top;             // no value of the edge is higher (its top end, tip down)
+  double iux, iuy;        // 1/ux, 1/uy (0 where those are 0)
   int32_t ia, ib;
   bool rim;           // the region reaches |w| = r (the rim band)
 };
@@ -637,10 +638,8 @@ Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<
 // The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
 void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
                 const Vec<Facet>& facetsIn, const Vec<Half>& halves, const Vec<int32_t>& groups,
-                const Vec<int32_t>& nstart, const Vec<int32_t>& nlist, const Hidden& hidden,
-                double scale, double pad,
-                double flatTol, std::chrono::steady_clock::time_point t0, ExactOffsetStats& st,
-                gbuf::Raster<double>& out) {
+                const Vec<int32_t>& nstart, const Vec<int32_t>& nlist, const Hidden& hidden, double scale, double pad,
+                double flatTol, ExactOffsetStats& st, gbuf::Raster<double>& out) {
   auto Since = [](std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   };
@@ -652,32 +651,62 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   const double h = grid.h;
   const int nv = static_cast<int>(mesh.vertices.size());
   const int ne = static_cast<int>(groups.size()) - 1;
+  const size_t ntri = mesh.triangles.size();
   const double mu = pad + kRelax * r;  // padding of the edge regions (mm)
+  const double lim = R2 * (1 - 1e-9), limHi = R2 * (1 + 1e-9);
+  const double eps = 1e-9 * scale, tiny = 1e-12 * scale;
+  const int nb = (grid.ny + kBandRows - 1) / kBandRows;
+  const int ntx = (grid.nx + kTile - 1) / kTile;
+  // Columns of [xlo, xhi] by a multiplication (every caller's range carries a margin far above
+  // its rounding).
+  const double c0x = grid.cx(0), invh = 1 / h;
+  auto ColsF = [&](double xlo, double xhi, int& i0, int& i1) {
+    i0 = CeilClamped((xlo - c0x) * invh, 0, grid.nx);
+    i1 = FloorClamped((xhi - c0x) * invh, -1, grid.nx - 1);
+  };
 
-  // ---- Edges. ----
-  std::vector<char> edgeFlat(static_cast<size_t>(ne), 0);
-  tbb::enumerable_thread_specific<Vec<BallEdge>> edgeLists([&] {
-    Vec<BallEdge> v;
-    v.reserve(static_cast<size_t>(ne));
-    return v;
+  // ---- Which way each primitive faces, and the flat ties. ----
+  // "Up": every triangle it belongs to runs counter-clockwise seen from above (the outward normal
+  // points up on an outward-oriented mesh). The up side is rasterized first; the rest only where
+  // it can still raise a sample (see Occluded). Only the amount of work depends on this split.
+  Vec<char> triUp(ntri, 0), edgeFlat(static_cast<size_t>(ne), 0), edgeUp(static_cast<size_t>(ne), 0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 4096), [&](const tbb::blocked_range<size_t>& rg) {
+    for (size_t t = rg.begin(); t < rg.end(); ++t) {
+      const int32_t ti = static_cast<int32_t>(t);
+      triUp[t] = (mesh.v(ti, 1) - mesh.v(ti, 0)).cross(mesh.v(ti, 2) - mesh.v(ti, 0)).z() > 0;
+    }
   });
-  tbb::parallel_for(0, ne, [&](int g) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, ne, 4096), [&](const tbb::blocked_range<int>& rg) {
+    for (int g = rg.begin(); g < rg.end(); ++g) {
+      const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
+      edgeFlat[static_cast<size_t>(g)] =
+          FlatInterior(mesh, halves, s, e, mesh.vertices[static_cast<size_t>(halves[s].lo)],
+                       mesh.vertices[static_cast<size_t>(halves[s].hi)], flatTol);
+      bool up = true;
+      for (size_t k = s; k < e; ++k) up = up && triUp[static_cast<size_t>(halves[k].tri)];
+      edgeUp[static_cast<size_t>(g)] = up;
+    }
+  });
+  Vec<char> vertexNeeded(static_cast<size_t>(nv), 0), vertUp(static_cast<size_t>(nv), 1);
+  for (int g = 0; g < ne; ++g) {
+    const Half& H = halves[static_cast<size_t>(groups[g])];
+    if (!edgeFlat[static_cast<size_t>(g)])
+      vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
+    if (!edgeUp[static_cast<size_t>(g)]) vertUp[static_cast<size_t>(H.lo)] = vertUp[static_cast<size_t>(H.hi)] = 0;
+  }
+
+  // ---- Edge regions. ----
+  auto MakeEdge = [&](int g, BallEdge& E) {
     const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
     const int32_t ia = halves[s].lo, ib = halves[s].hi;
     const Vector3d& a = mesh.vertices[static_cast<size_t>(ia)];
     const Vector3d& b = mesh.vertices[static_cast<size_t>(ib)];
-    const bool flat = FlatInterior(mesh, halves, s, e, a, b, flatTol);
-    edgeFlat[static_cast<size_t>(g)] = flat;
-    if (hidden.Edge(halves, s)) return;
     const Vector3d ed = b - a;
     const double exy2 = ed.x() * ed.x() + ed.y() * ed.y();
-    // Vertical edges: their top end point (a vertex) dominates every interior contact.
-    if (flat || exy2 == 0 || !(std::max(a.z(), b.z()) - tip > floorZ)) return;
-    BallEdge E;
+    E.lxy = std::sqrt(exy2);
     E.ax = a.x();
     E.ay = a.y();
     E.az = a.z();
-    E.lxy = std::sqrt(exy2);
     E.ux = ed.x() / E.lxy;
     E.uy = ed.y() / E.lxy;
     E.m = ed.z() / E.lxy;
@@ -699,7 +728,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       else if (be < 0) wlo = std::max(wlo, r * al / hyp);
       else if (al > kRelax * w.norm()) wlo = kInf;  // only θ = ±π/2 or nothing
     }
-    if (!(wlo <= whi + 2 * mu)) return;
+    if (!(wlo <= whi + 2 * mu)) return false;
     E.w0 = std::max(wlo, -r) - mu;
     E.w1 = std::min(whi, r) + mu;
     // Centres along the edge: u = u_c − (m/S)·r' with u_c ∈ [0, L_xy], r' = √(r² − w²).
@@ -708,51 +737,46 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     const double rpMin = std::sqrt(std::max(0.0, r2 - wb * wb));
     E.u0 = -std::max(E.mS * rpMin, E.mS * rpMax) - mu;
     E.u1 = E.lxy - std::min(E.mS * rpMin, E.mS * rpMax) + mu;
-    double ylo = kInf, yhi = -kInf;
+    double xlo = kInf, xhi = -kInf, ylo = kInf, yhi = -kInf;
     for (double u : {E.u0, E.u1})
       for (double w : {E.w0, E.w1}) {
-        const double y = E.ay + u * E.uy + w * E.ux;
+        const double x = E.ax + u * E.ux - w * E.uy, y = E.ay + u * E.uy + w * E.ux;
+        xlo = std::min(xlo, x);
+        xhi = std::max(xhi, x);
         ylo = std::min(ylo, y);
         yhi = std::max(yhi, y);
       }
+    E.x0 = xlo - pad;
+    E.x1 = xhi + pad;
     E.y0 = ylo - pad;
     E.y1 = yhi + pad;
+    E.top = std::max(a.z(), b.z()) - tc + r + tiny;
     E.iux = E.ux != 0 ? 1 / E.ux : 0;
     E.iuy = E.uy != 0 ? 1 / E.uy : 0;
     E.rim = std::max(E.w0 * E.w0, E.w1 * E.w1) >= R2 * (1 - 3e-9);
-    edgeLists.local().push_back(E);
-  });
-  const int nb = (grid.ny + kBandRows - 1) / kBandRows;
-  int64_t nEdges = 0;
-  for (const auto& L : edgeLists) nEdges += static_cast<int64_t>(L.size());
-  std::vector<char> vertexNeeded(static_cast<size_t>(nv), 0);
-  for (int g = 0; g < ne; ++g)
-    if (!edgeFlat[static_cast<size_t>(g)]) {
-      const Half& H = halves[static_cast<size_t>(groups[g])];
-      vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
-    }
-  st.edgesSkipped = ne - nEdges;
-  st.edgeSetupS = Since(t0) - st.facetSetupS;
+    return true;
+  };
+  // Edges that can be a contact at all (not flat ties, not vertical: there the top end dominates,
+  // not hidden, not below the floor).
+  auto EdgeCandidate = [&](int g) {
+    const size_t s = static_cast<size_t>(groups[g]);
+    if (edgeFlat[static_cast<size_t>(g)] || hidden.Edge(halves, s)) return false;
+    const Vector3d& a = mesh.vertices[static_cast<size_t>(halves[s].lo)];
+    const Vector3d& b = mesh.vertices[static_cast<size_t>(halves[s].hi)];
+    return !(a.x() == b.x() && a.y() == b.y()) && std::max(a.z(), b.z()) - tip > floorZ;
+  };
 
-  // ---- Vertices: the box of the centres' offsets r·m/√(1 + |m|²) over the slope polygon. ----
+  // ---- Vertex regions: the box of the centres' offsets r·m/√(1 + |m|²) over the slope polygon. ----
   const double big = 1e12;
-  tbb::enumerable_thread_specific<Vec<BallVertex>> vertLists([&] {
-    Vec<BallVertex> v;
-    v.reserve(static_cast<size_t>(nv));
-    return v;
-  });
-  tbb::parallel_for(0, nv, [&](int v) {
+  auto MakeVertex = [&](int v, BallVertex& V) {
     const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
-    if (!vertexNeeded[static_cast<size_t>(v)] || n0 == n1) return;
-    if (hidden.cull && hidden.vertex[static_cast<size_t>(v)]) return;
     const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
-    if (!(p.z() - tip > floorZ)) return;
     Poly P{{-big, -big}, {big, -big}, {big, big}, {-big, big}};
     for (int32_t k = n0; k < n1 && !P.empty(); ++k) {
       const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
       P = Clip(P, w.x(), w.y(), -w.z());  // m·w ≤ 0 with m = (u, v, 1)
     }
-    if (P.empty()) return;
+    if (P.empty()) return false;
     // In unit normals n = (m, 1)/|(m, 1)| the offset is r·n_xy and each polygon edge is a minor
     // great-circle arc; an arc's extreme x (or y) is at a polygon vertex or at the circle's own
     // extreme ±ĉ, ĉ = e_x minus its component along the circle's axis k, where ±ĉ lies on the arc.
@@ -774,13 +798,13 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     // the box of its ends: such arcs only grow the box by that much (cheaper than the extremes).
     double sag = 0;
     for (size_t k = 0; k + (n == 2 ? 1 : 0) < n && n >= 2; ++k) {
-      const Vector3d &n0 = un[k], &n1 = un[(k + 1) % n];
-      const double sk = r * (1 - std::sqrt(std::max(0.0, 0.5 * (1 + n0.dot(n1)))));
+      const Vector3d &u0 = un[k], &u1 = un[(k + 1) % n];
+      const double sk = r * (1 - std::sqrt(std::max(0.0, 0.5 * (1 + u0.dot(u1)))));
       if (sk <= 0.25 * h) {
         sag = std::max(sag, sk);
         continue;
       }
-      const Vector3d kk = n0.cross(n1);
+      const Vector3d kk = u0.cross(u1);
       const double k2 = kk.squaredNorm();
       if (!(k2 > 0)) continue;
       for (int ax = 0; ax < 2; ++ax) {
@@ -791,11 +815,10 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         c /= cn;
         for (double sg : {1.0, -1.0}) {
           const Vector3d cs = sg * c;
-          if (n0.cross(cs).dot(kk) >= 0 && cs.cross(n1).dot(kk) >= 0) add(cs);
+          if (u0.cross(cs).dot(kk) >= 0 && cs.cross(u1).dot(kk) >= 0) add(cs);
         }
       }
     }
-    BallVertex V;
     V.x = p.x();
     V.y = p.y();
     V.z = p.z();
@@ -805,75 +828,53 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     V.y1 = p.y() + by1 + sag + pad;
     V.nbr0 = n0;
     V.nbr1 = n1;
-    vertLists.local().push_back(V);
-  });
-  int64_t nVerts = 0;
-  for (const auto& L : vertLists) nVerts += static_cast<int64_t>(L.size());
-  int64_t withNeighbours = 0;
-  for (int v = 0; v < nv; ++v) withNeighbours += nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1];
-  st.verticesSkipped = withNeighbours - nVerts;
-  st.vertexSetupS = Since(t0) - st.facetSetupS - st.edgeSetupS;
-  st.facets = static_cast<int64_t>(facetsIn.size());
-  st.edges = nEdges;
-  st.vertices = nVerts;
+    return true;
+  };
+  auto VertexCandidate = [&](int v) {
+    return vertexNeeded[static_cast<size_t>(v)] && nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1] &&
+           !(hidden.cull && hidden.vertex[static_cast<size_t>(v)]) &&
+           mesh.vertices[static_cast<size_t>(v)].z() - tip > floorZ;
+  };
 
-  // ---- Bands. ----
-  auto facetY = [](const Facet& f, double& a, double& b) {
-    a = f.y0;
-    b = f.y1;
+  // ---- Tile minima of the samples: tiles of one band's rows by kTile columns. Samples only grow,
+  // so a minimum taken earlier stays a lower bound: a primitive whose highest value over its box
+  // is no higher than the minimum of every tile the box meets cannot raise a sample there. ----
+  Vec<double> tileMin(static_cast<size_t>(nb) * static_cast<size_t>(ntx), -kInf);
+  auto RefreshTiles = [&](int band) {
+    const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
+    double* tm = &tileMin[static_cast<size_t>(band) * static_cast<size_t>(ntx)];
+    for (int tx = 0; tx < ntx; ++tx) tm[tx] = kInf;
+    for (int j = jb0; j <= jb1; ++j) {
+      const double* row = out.row(j);
+      for (int tx = 0; tx < ntx; ++tx)
+        tm[tx] = std::min(tm[tx], RowMin(row, tx * kTile, std::min(grid.nx, (tx + 1) * kTile) - 1));
+    }
   };
-  auto edgeY = [](const BallEdge& e, double& a, double& b) {
-    a = e.y0;
-    b = e.y1;
+  auto Occluded = [&](double x0, double x1, double y0, double y1, double top) {
+    int j0, j1, i0, i1;
+    Rows(grid, y0, y1, j0, j1);
+    ColsF(x0, x1, i0, i1);
+    if (j0 > j1 || i0 > i1) return true;  // no sample in reach
+    for (int b = j0 / kBandRows; b <= j1 / kBandRows; ++b) {
+      const double* tm = &tileMin[static_cast<size_t>(b) * static_cast<size_t>(ntx)];
+      for (int tx = i0 / kTile; tx <= i1 / kTile; ++tx)
+        if (tm[tx] < top) return false;
+    }
+    return true;
   };
-  auto vertY = [](const BallVertex& v, double& a, double& b) {
-    a = v.y0;
-    b = v.y1;
-  };
-  // Each kind reordered by band (so a band reads its primitives from one stretch of memory) and
-  // listed per band, the three in parallel.
-  Vec<Facet> facets;
-  Vec<BallEdge> edges;
-  Vec<BallVertex> verts;
-  std::pair<Vec<int32_t>, Vec<int32_t>> fb, eb, vb;
-  tbb::parallel_invoke(
-      [&] {
-        facets = GatherByBand(grid, nb, std::vector<const Vec<Facet>*>{&facetsIn}, facetY);
-        fb = BinBands(grid, nb, facets, facetY);
-      },
-      [&] {
-        std::vector<const Vec<BallEdge>*> src;
-        for (const auto& L : edgeLists) src.push_back(&L);
-        edges = GatherByBand(grid, nb, src, edgeY);
-        eb = BinBands(grid, nb, edges, edgeY);
-      },
-      [&] {
-        std::vector<const Vec<BallVertex>*> src;
-        for (const auto& L : vertLists) src.push_back(&L);
-        verts = GatherByBand(grid, nb, src, vertY);
-        vb = BinBands(grid, nb, verts, vertY);
-      });
-  const double tBins = Since(t0);
-  st.binSetupS = tBins - st.facetSetupS - st.edgeSetupS - st.vertexSetupS;
 
-  const double lim = R2 * (1 - 1e-9), limHi = R2 * (1 + 1e-9);
-  const double eps = 1e-9 * scale, tiny = 1e-12 * scale;
-  // Columns of [xlo, xhi] by a multiplication (every caller's range carries a margin far above
-  // its rounding).
-  const double c0x = grid.cx(0), invh = 1 / h;
-  auto ColsF = [&](double xlo, double xhi, int& i0, int& i1) {
-    i0 = CeilClamped((xlo - c0x) * invh, 0, grid.nx);
-    i1 = FloorClamped((xhi - c0x) * invh, -1, grid.nx - 1);
-  };
+  // ---- Rasterization of one band. ----
   std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
-  tbb::parallel_for(0, nb, [&](int band) {
+  auto RasterBand = [&](int band, const Vec<Facet>& facets, const std::pair<Vec<int32_t>, Vec<int32_t>>& fb,
+                        const Vec<BallEdge>& edges, const std::pair<Vec<int32_t>, Vec<int32_t>>& eb,
+                        const Vec<BallVertex>& verts, const std::pair<Vec<int32_t>, Vec<int32_t>>& vb) {
     const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
     auto BandRows = [&](double ylo, double yhi, int& j0, int& j1) {
       Rows(grid, ylo, yhi, j0, j1);
       j0 = std::max(j0, jb0);
       j1 = std::min(j1, jb1);
     };
-    int64_t cf = 0, ce = 0, cv = 0, culledRows = 0;
+    int64_t cf = 0, ce = 0, cv = 0;
     // Facets: the interior of each row's span in one branch-free pass, its two ends through the
     // watertight inside test.
     for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
@@ -901,28 +902,19 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         if (y2 == y0) {  // a horizontal segment in XY (zero area there)
           sl = std::min({x0, x1, x2});
           sr = std::max({x0, x1, x2});
+        } else if (cy <= y1 && y1 == y0) {  // the horizontal edge 0–1 itself
+          sl = std::min({on(x0, x2, x0 + (cy - y0) * k02), x0, x1});
+          sr = std::max({on(x0, x2, x0 + (cy - y0) * k02), x0, x1});
         } else {
           const double xa = on(x0, x2, x0 + (cy - y0) * k02);
-          double xb;
-          if (cy <= y1) {
-            xb = y1 > y0 ? on(x0, x1, x0 + (cy - y0) * k01) : x1;
-            if (y1 == y0) {  // the horizontal edge 0–1 itself
-              sl = std::min({xa, x0, x1});
-              sr = std::max({xa, x0, x1});
-              goto span;
-            }
-          } else {
-            xb = on(x1, x2, x1 + (cy - y1) * k12);
-          }
-          if (cy == y2 && y1 == y2) xb = x1;  // the horizontal edge 1–2: x2 is on the long edge
+          const double xb = cy <= y1 ? on(x0, x1, x0 + (cy - y0) * k01) : on(x1, x2, x1 + (cy - y1) * k12);
           sl = std::min(xa, xb);
           sr = std::max(xa, xb);
-          if (cy == y2 && y1 == y2) {
-            sl = std::min(sl, x2);
-            sr = std::max(sr, x2);
+          if (cy == y2 && y1 == y2) {  // the horizontal edge 1–2 itself
+            sl = std::min({sl, x1, x2});
+            sr = std::max({sr, x1, x2});
           }
         }
-      span:
         int i0, i1, ia, ib;
         ColsF(sl + f.ox - eps, sr + f.ox + eps, i0, i1);
         if (i0 > i1) continue;
@@ -996,23 +988,15 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         }
       }
     }
-    // Minima of the band's samples over tiles of kTile columns (they only grow from here on, so
-    // they stay lower bounds).
-    const int ntx = (grid.nx + kTile - 1) / kTile;
-    std::vector<double> tileMin(static_cast<size_t>(ntx), kInf);
-    for (int j = jb0; j <= jb1; ++j) {
-      const double* row = out.row(j);
-      for (int tx = 0; tx < ntx; ++tx)
-        tileMin[static_cast<size_t>(tx)] =
-            std::min(tileMin[static_cast<size_t>(tx)], RowMin(row, tx * kTile, std::min(grid.nx, (tx + 1) * kTile) - 1));
-    }
-    // Vertices: the sphere over the box ∩ disc, the rim band decided as the oracle decides it.
+    // Vertices last, when most samples hold their final value: culled by the tiles, then by rows.
+    RefreshTiles(band);
+    const double* tm = &tileMin[static_cast<size_t>(band) * static_cast<size_t>(ntx)];
     for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
       const BallVertex& V = verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
       int j0, j1;
       BandRows(V.y0, V.y1, j0, j1);
       int blo, bhi;
-      Cols(grid, V.x0, V.x1, blo, bhi);
+      ColsF(V.x0, V.x1, blo, bhi);
       if (j0 > j1 || blo > bhi) continue;
       {
         // The sphere's highest value over its box in this band against the band's tile minima.
@@ -1020,12 +1004,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         const double dy = V.y < yl ? yl - V.y : (V.y > yr ? V.y - yr : 0.0);
         const double dx = V.x < xl ? xl - V.x : (V.x > xr ? V.x - xr : 0.0);
         const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy * dy - dx * dx)) + tiny;
-        double m = kInf;
-        for (int tx = blo / kTile; tx <= bhi / kTile && m >= top; ++tx) m = std::min(m, tileMin[static_cast<size_t>(tx)]);
-        if (m >= top) {
-          ++culledRows;
-          continue;
-        }
+        bool low = true;
+        for (int tx = blo / kTile; tx <= bhi / kTile && low; ++tx) low = tm[tx] >= top;
+        if (low) continue;
       }
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
@@ -1038,15 +1019,11 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         hi = std::min(hi, bhi);
         if (lo > hi) continue;
         double* row = out.row(j);
-        // Last of the three, when most samples hold their final value: a row where the sphere's
-        // highest value is no higher than every sample it covers changes nothing.
+        // A row where the sphere's highest value is no higher than every sample it covers.
         const double xl = grid.cx(lo), xr = grid.cx(hi);
         const double dx = V.x < xl ? xl - V.x : (V.x > xr ? V.x - xr : 0.0);
         const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy2 - dx * dx)) + tiny;
-        if (RowMin(row, lo, hi) >= top) {
-          ++culledRows;
-          continue;
-        }
+        if (RowMin(row, lo, hi) >= top) continue;
         cv += hi - lo + 1;
         SphereRow(row, lo, hi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim);
         // The rim band, only where an end of the span reaches it.
@@ -1060,7 +1037,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
           a1 = std::min(a1, hi);
           for (int i = a0; i <= a1; ++i) {
             const double px = grid.cx(i);
-            const double dx = px - V.x, d2 = dx * dx + dy2;
+            const double ddx = px - V.x, d2 = ddx * ddx + dy2;
             if (d2 < lim || d2 > limHi) continue;
             // At the rim itself: reach as the oracle decides it, through the end points of the
             // incident edges (the same rounding), not by this distance.
@@ -1074,14 +1051,156 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         }
       }
     }
+    RefreshTiles(band);
     nFacet += cf;
     nEdge += ce;
     nVertex += cv;
-  });
+  };
+
+  auto facetY = [](const Facet& f, double& a, double& b) {
+    a = f.y0;
+    b = f.y1;
+  };
+  auto edgeY = [](const BallEdge& e, double& a, double& b) {
+    a = e.y0;
+    b = e.y1;
+  };
+  auto vertY = [](const BallVertex& v, double& a, double& b) {
+    a = v.y0;
+    b = v.y1;
+  };
+  // One pass: the set-up of the edges and vertices `pick` admits (and `keep` does not cull),
+  // each kind reordered by band and listed per band, and the raster of every band.
+  int64_t nEdges = 0, nVerts = 0, occluded = 0;
+  double setupE = 0, setupV = 0, bins = 0, raster = 0;
+  auto Pass = [&](bool occlusion, auto pickFacet, auto pickEdge, auto pickVertex) {
+    auto t = std::chrono::steady_clock::now();
+    tbb::enumerable_thread_specific<Vec<BallEdge>> edgeLists;
+    tbb::enumerable_thread_specific<int64_t> culled(0);
+    tbb::parallel_for(tbb::blocked_range<int>(0, ne, 512), [&](const tbb::blocked_range<int>& rg) {
+      Vec<BallEdge>& L = edgeLists.local();
+      int64_t& c = culled.local();
+      for (int g = rg.begin(); g < rg.end(); ++g) {
+        if (!EdgeCandidate(g) || !pickEdge(g, c)) continue;
+        BallEdge E;
+        if (!MakeEdge(g, E)) continue;
+        if (occlusion && Occluded(E.x0, E.x1, E.y0, E.y1, E.top)) {
+          ++c;
+          continue;
+        }
+        L.push_back(E);
+      }
+    });
+    setupE += Since(t);
+    t = std::chrono::steady_clock::now();
+    tbb::enumerable_thread_specific<Vec<BallVertex>> vertLists;
+    tbb::parallel_for(tbb::blocked_range<int>(0, nv, 512), [&](const tbb::blocked_range<int>& rg) {
+      Vec<BallVertex>& L = vertLists.local();
+      int64_t& c = culled.local();
+      for (int v = rg.begin(); v < rg.end(); ++v) {
+        if (!VertexCandidate(v) || !pickVertex(v, c)) continue;
+        BallVertex V;
+        if (!MakeVertex(v, V)) continue;
+        if (occlusion && Occluded(V.x0, V.x1, V.y0, V.y1, V.z - tc + r + tiny)) {
+          ++c;
+          continue;
+        }
+        L.push_back(V);
+      }
+    });
+    setupV += Since(t);
+    t = std::chrono::steady_clock::now();
+    Vec<Facet> facets;
+    Vec<BallEdge> edges;
+    Vec<BallVertex> verts;
+    std::pair<Vec<int32_t>, Vec<int32_t>> fb, eb, vb;
+    tbb::parallel_invoke(
+        [&] {
+          Vec<Facet> picked;
+          picked.reserve(facetsIn.size());
+          int64_t c = 0;
+          for (const Facet& F : facetsIn)
+            if (pickFacet(F, c)) picked.push_back(F);
+          culled.local() += c;
+          facets = GatherByBand(grid, nb, std::vector<const Vec<Facet>*>{&picked}, facetY);
+          fb = BinBands(grid, nb, facets, facetY);
+        },
+        [&] {
+          std::vector<const Vec<BallEdge>*> src;
+          for (const auto& L : edgeLists) src.push_back(&L);
+          edges = GatherByBand(grid, nb, src, edgeY);
+          eb = BinBands(grid, nb, edges, edgeY);
+        },
+        [&] {
+          std::vector<const Vec<BallVertex>*> src;
+          for (const auto& L : vertLists) src.push_back(&L);
+          verts = GatherByBand(grid, nb, src, vertY);
+          vb = BinBands(grid, nb, verts, vertY);
+        });
+    nEdges += static_cast<int64_t>(edges.size());
+    nVerts += static_cast<int64_t>(verts.size());
+    for (int64_t c : culled) occluded += c;
+    bins += Since(t);
+    t = std::chrono::steady_clock::now();
+    tbb::parallel_for(0, nb, [&](int band) { RasterBand(band, facets, fb, edges, eb, verts, vb); });
+    raster += Since(t);
+  };
+  // Pass 1: the up side, everything it holds.
+  Pass(
+      false, [&](const Facet& F, int64_t&) { return static_cast<bool>(triUp[static_cast<size_t>(F.t)]); },
+      [&](int g, int64_t&) { return static_cast<bool>(edgeUp[static_cast<size_t>(g)]); },
+      [&](int v, int64_t&) { return static_cast<bool>(vertUp[static_cast<size_t>(v)]); });
+  // Pass 2: the rest, each only where its highest value can still raise a sample (a cheap box of
+  // its reach first, then its region).
+  Pass(
+      true,
+      [&](const Facet& F, int64_t& c) {
+        if (triUp[static_cast<size_t>(F.t)]) return false;
+        const double x0 = std::min({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox - eps;
+        const double x1 = std::max({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox + eps;
+        if (Occluded(x0, x1, F.y0, F.y1, F.f.zhi - F.f.tr + tiny)) {
+          ++c;
+          return false;
+        }
+        return true;
+      },
+      [&](int g, int64_t& c) {
+        if (edgeUp[static_cast<size_t>(g)]) return false;
+        const size_t s = static_cast<size_t>(groups[g]);
+        const Vector3d& a = mesh.vertices[static_cast<size_t>(halves[s].lo)];
+        const Vector3d& b = mesh.vertices[static_cast<size_t>(halves[s].hi)];
+        if (Occluded(std::min(a.x(), b.x()) - R - pad, std::max(a.x(), b.x()) + R + pad, std::min(a.y(), b.y()) - R - pad,
+                     std::max(a.y(), b.y()) + R + pad, std::max(a.z(), b.z()) - tc + r + tiny)) {
+          ++c;
+          return false;
+        }
+        return true;
+      },
+      [&](int v, int64_t& c) {
+        if (vertUp[static_cast<size_t>(v)]) return false;
+        const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
+        if (Occluded(p.x() - R - pad, p.x() + R + pad, p.y() - R - pad, p.y() + R + pad, p.z() - tc + r + tiny)) {
+          ++c;
+          return false;
+        }
+        return true;
+      });
+
+  int64_t withNeighbours = 0;
+  for (int v = 0; v < nv; ++v) withNeighbours += nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1];
+  st.edgesSkipped = ne - nEdges;
+  st.verticesSkipped = withNeighbours - nVerts;
+  st.facets = static_cast<int64_t>(facetsIn.size());
+  st.edges = nEdges;
+  st.vertices = nVerts;
+  st.occluded = occluded;
+  st.edgeSetupS = setupE;
+  st.vertexSetupS = setupV;
+  st.binSetupS = bins;
+  st.rasterS = raster;
   st.facetEvals = nFacet;
   st.edgeEvals = nEdge;
   st.vertexEvals = nVertex;
-  st.rasterS = Since(t0) - tBins;
 }
 
 }  // namespace
@@ -1209,7 +1328,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
 
   st.facetSetupS = Since(t0);
   if (axisArc0 && kinks.empty()) {
-    BallOffset(mesh, prof, grid, floorZ, facets, halves, groups, nstart, nlist, hidden, scale, pad, flatTol, t0, st, out);
+    BallOffset(mesh, prof, grid, floorZ, facets, halves, groups, nstart, nlist, hidden, scale, pad, flatTol, st, out);
     if (stats) *stats = st;
     return out;
   }

@@ -39,7 +39,8 @@ namespace cam {
 struct ExactOffsetStats {
   int64_t facets = 0, edges = 0, vertices = 0;           // primitives kept (feasible regions)
   int64_t edgesSkipped = 0, verticesSkipped = 0;         // empty or tie-only regions
-  int64_t hidden = 0;  // facets, edges and vertices on the hidden side of closed solids (skipped)
+  int64_t hidden = 0;    // facets, edges and vertices on the hidden side of closed solids (skipped)
+  int64_t occluded = 0;  // primitives skipped where every sample in their reach already stood higher
   int64_t facetEvals = 0, edgeEvals = 0, vertexEvals = 0;  // per-sample evaluations
   // Wall time of the stages, s: set-up of facets (incl. the edge sort and the hidden side),
   // edges, vertices, the band lists, and the rasterization.
