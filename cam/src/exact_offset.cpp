@@ -227,6 +227,12 @@ struct FacetContact {
 FacetContact ContactOf(const Profile& prof, const Vector3d& a, const Vector3d& b, const Vector3d& c) {
   Vector3d n = (b - a).cross(c - a);
   if (n.z() < 0) n = -n;
+  double arcR, arcTc;
+  if (prof.IsAxisArc(&arcR, &arcTc) && arcR <= prof.radius()) {
+    // A full ball: ρ* = r·|n_xy|/|n| (RhoAtSlope), t(ρ*) = t_c − r·n_z/|n| (Height), in closed form.
+    const double k = arcR / n.norm();
+    return {n, k * n.x(), k * n.y(), arcTc - k * n.z(), std::min({a.z(), b.z(), c.z()}), std::max({a.z(), b.z(), c.z()})};
+  }
   const double nxy = std::sqrt(n.x() * n.x() + n.y() * n.y());
   const double rho = prof.RhoAtSlope(nxy / n.z());
   return {n, nxy > 0 ? rho * n.x() / nxy : 0, nxy > 0 ? rho * n.y() / nxy : 0, prof.Height(rho),
@@ -370,7 +376,7 @@ inline void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) 
 // Vertex spheres of a ball-like tool along one row: row[i] = max(row[i], base + √(r2 − d²)) where
 // d² = (x0 + (i + ½)h − vx)² + dy2 < lim (inside the rim; the rim band is the caller's). Branch-free
 // so it vectorizes; an AVX2 clone where the CPU has it.
-__attribute__((target_clones("avx2", "default"))) void SphereRow(double* row, int lo, int hi, double x0, double h, double vx,
+inline __attribute__((always_inline)) void SphereRowBody(double* row, int lo, int hi, double x0, double h, double vx,
                                                                   double dy2, double base, double r2, double lim) {
   constexpr double kNegInf = -std::numeric_limits<double>::infinity();
   for (int i = lo; i <= hi; ++i) {
@@ -383,6 +389,15 @@ __attribute__((target_clones("avx2", "default"))) void SphereRow(double* row, in
     const double o = row[i];
     row[i] = v > o ? v : o;
   }
+}
+__attribute__((target_clones("avx2", "default"))) void SphereRowWide(double* row, int lo, int hi, double x0, double h, double vx,
+                                                                  double dy2, double base, double r2, double lim) {
+  SphereRowBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim);
+}
+// Short spans inline (a call and the vector loop's set-up cost more than they save there).
+inline void SphereRow(double* row, int lo, int hi, double x0, double h, double vx,
+                                                                  double dy2, double base, double r2, double lim) {
+  (hi - lo < 8) ? SphereRowBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim) : SphereRowWide(row, lo, hi, x0, h, vx, dy2, base, r2, lim);
 }
 
 
@@ -518,7 +533,7 @@ struct BallVertex {
 
 // row[i] = max(row[i], a.z + m·u_c + r'/S − t_c) over [lo, hi] where the edge is the contact
 // strictly inside the rim (w² < lim); the rim band is the caller's. Branch-free.
-__attribute__((target_clones("avx2", "default"))) void BallEdgeRow(double* row, int lo, int hi, double x0, double h,
+inline __attribute__((always_inline)) void BallEdgeRowBody(double* row, int lo, int hi, double x0, double h,
                                                                     double Y, const BallEdge& E, double r2, double tc,
                                                                     double lim) {
   constexpr double kNegInf = -std::numeric_limits<double>::infinity();
@@ -539,10 +554,21 @@ __attribute__((target_clones("avx2", "default"))) void BallEdgeRow(double* row, 
     row[i] = v > o ? v : o;
   }
 }
+__attribute__((target_clones("avx2", "default"))) void BallEdgeRowWide(double* row, int lo, int hi, double x0, double h,
+                                                                    double Y, const BallEdge& E, double r2, double tc,
+                                                                    double lim) {
+  BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim);
+}
+// Short spans inline (a call and the vector loop's set-up cost more than they save there).
+inline void BallEdgeRow(double* row, int lo, int hi, double x0, double h,
+                                                                    double Y, const BallEdge& E, double r2, double tc,
+                                                                    double lim) {
+  (hi - lo < 8) ? BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim) : BallEdgeRowWide(row, lo, hi, x0, h, Y, E, r2, tc, lim);
+}
 
 // row[i] = max(row[i], clamp(A + B·(x_i − ox − ax), zlo, zhi) − tr) over [lo, hi]: a facet's plane
 // at the contacts x_i − ox. Branch-free.
-__attribute__((target_clones("avx2", "default"))) void FacetRow(double* row, int lo, int hi, double x0, double h,
+inline __attribute__((always_inline)) void FacetRowBody(double* row, int lo, int hi, double x0, double h,
                                                                  double shift, double A, double B, double zlo,
                                                                  double zhi, double tr) {
   for (int i = lo; i <= hi; ++i) {
@@ -555,12 +581,78 @@ __attribute__((target_clones("avx2", "default"))) void FacetRow(double* row, int
     row[i] = z > o ? z : o;
   }
 }
+__attribute__((target_clones("avx2", "default"))) void FacetRowWide(double* row, int lo, int hi, double x0, double h,
+                                                                 double shift, double A, double B, double zlo,
+                                                                 double zhi, double tr) {
+  FacetRowBody(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr);
+}
+// Short spans inline (a call and the vector loop's set-up cost more than they save there).
+inline void FacetRow(double* row, int lo, int hi, double x0, double h,
+                                                                 double shift, double A, double B, double zlo,
+                                                                 double zhi, double tr) {
+  (hi - lo < 8) ? FacetRowBody(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr) : FacetRowWide(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr);
+}
 
 // min(row[lo..hi]). Branch-free.
-__attribute__((target_clones("avx2", "default"))) double RowMin(const double* row, int lo, int hi) {
+inline __attribute__((always_inline)) double RowMinBody(const double* row, int lo, int hi) {
   double m = std::numeric_limits<double>::infinity();
   for (int i = lo; i <= hi; ++i) m = row[i] < m ? row[i] : m;
   return m;
+}
+__attribute__((target_clones("avx2", "default"))) double RowMinWide(const double* row, int lo, int hi) {
+  return RowMinBody(row, lo, hi);
+}
+// Short spans inline (a call and the vector loop's set-up cost more than they save there).
+inline double RowMin(const double* row, int lo, int hi) {
+  return (hi - lo < 8) ? RowMinBody(row, lo, hi) : RowMinWide(row, lo, hi);
+}
+
+// tm[tx] = min(tm[tx], min of row over columns [tx·kTile, (tx + 1)·kTile)) for every tile of a row of
+// nx samples.
+__attribute__((target_clones("avx2", "default"))) void TileMinRow(const double* row, int nx, double* tm) {
+  const int full = nx / kTile;
+  for (int tx = 0; tx < full; ++tx) {
+    const double* p = row + tx * kTile;
+    double m = tm[tx];
+    for (int k = 0; k < kTile; ++k) m = p[k] < m ? p[k] : m;
+    tm[tx] = m;
+  }
+  if (full * kTile < nx) {
+    double m = tm[full];
+    for (int i = full * kTile; i < nx; ++i) m = row[i] < m ? row[i] : m;
+    tm[full] = m;
+  }
+}
+
+// SphereRow that also tells whether a sample of the span lies in the rim band d² ∈ [lim, limHi]
+// (where the caller decides reach as the oracle does). Branch-free.
+inline __attribute__((always_inline)) bool SphereRowRimBody(double* row, int lo, int hi, double x0, double h, double vx,
+                                                            double dy2, double base, double r2, double lim,
+                                                            double limHi) {
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  int rim = 0;
+  for (int i = lo; i <= hi; ++i) {
+    const double dx = x0 + (static_cast<double>(i) + 0.5) * h - vx;
+    const double d2 = dx * dx + dy2;
+    double m = r2 - d2;
+    m = m > 0 ? m : 0;
+    double v = base + std::sqrt(m);
+    v = d2 < lim ? v : kNegInf;
+    rim |= (d2 >= lim) & (d2 <= limHi);
+    const double o = row[i];
+    row[i] = v > o ? v : o;
+  }
+  return rim != 0;
+}
+__attribute__((target_clones("avx2", "default"))) bool SphereRowRimWide(double* row, int lo, int hi, double x0,
+                                                                         double h, double vx, double dy2, double base,
+                                                                         double r2, double lim, double limHi) {
+  return SphereRowRimBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi);
+}
+inline bool SphereRowRim(double* row, int lo, int hi, double x0, double h, double vx, double dy2, double base,
+                         double r2, double lim, double limHi) {
+  return hi - lo < 8 ? SphereRowRimBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi)
+                     : SphereRowRimWide(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi);
 }
 
 // Whether an edge's triangles all lie in one exactly horizontal plane on both of its sides
@@ -583,18 +675,19 @@ bool FlatInterior(const gbuf::Mesh& mesh, const Vec<Half>& halves, size_t s, siz
 // Items listed in the bands of rows their y-range meets (CSR).
 template <class Items, class YRange>
 std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, const Items& items,
-                                                                YRange yrange) {
+                                                                YRange yrange, const Vec<char>* keep = nullptr) {
+  const double c0 = grid.cy(0), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
   auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
-    int j0, j1;
-    Rows(grid, ylo, yhi, j0, j1);
+    const int j0 = CeilClamped((ylo - c0) * inv, 0, grid.ny), j1 = FloorClamped((yhi - c0) * inv, -1, grid.ny - 1);
     b0 = j0 / kBandRows;
     b1 = j1 < 0 ? -1 : j1 / kBandRows;
   };
   Vec<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
-  for (const auto& it : items) {
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (keep && !(*keep)[i]) continue;
     int b0, b1;
     double ylo, yhi;
-    yrange(it, ylo, yhi);
+    yrange(items[i], ylo, yhi);
     bandsOf(ylo, yhi, b0, b1);
     for (int b = b0; b <= b1; ++b) ++start[static_cast<size_t>(b) + 1];
   }
@@ -602,6 +695,7 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
   list.resize(static_cast<size_t>(start.back()));
   std::vector<int32_t> fill(start.begin(), start.end() - 1);
   for (size_t i = 0; i < items.size(); ++i) {
+    if (keep && !(*keep)[i]) continue;
     int b0, b1;
     double ylo, yhi;
     yrange(items[i], ylo, yhi);
@@ -614,24 +708,34 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
 // The items of `srcs`, reordered by the first band of rows they meet (a counting sort), so the
 // items a band visits lie together in memory.
 template <class T, class YRange>
-Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<T>*>& srcs, YRange yrange) {
+Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<T>*>& srcs, YRange yrange,
+                    const Vec<char>* keep = nullptr) {  // keep: flags of a single source
+  const double c0 = grid.cy(0), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
   auto firstBand = [&](const T& it) {
     double ylo, yhi;
     yrange(it, ylo, yhi);
-    int j0, j1;
-    Rows(grid, ylo, yhi, j0, j1);
+    const int j0 = CeilClamped((ylo - c0) * inv, 0, grid.ny), j1 = FloorClamped((yhi - c0) * inv, -1, grid.ny - 1);
     return j0 > j1 ? nb : j0 / kBandRows;
   };
-  Vec<int32_t> start(static_cast<size_t>(nb) + 2, 0);
+  Vec<int32_t> start(static_cast<size_t>(nb) + 2, 0), band;
   size_t n = 0;
-  for (const Vec<T>* s : srcs) {
-    n += s->size();
-    for (const T& it : *s) ++start[static_cast<size_t>(firstBand(it)) + 1];
-  }
+  for (const Vec<T>* s : srcs)
+    for (size_t k = 0; k < s->size(); ++k) {
+      const int b = keep && !(*keep)[k] ? -1 : firstBand((*s)[k]);
+      band.push_back(b);
+      if (b >= 0) {
+        ++start[static_cast<size_t>(b) + 1];
+        ++n;
+      }
+    }
   for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
   Vec<T> out(n);
+  size_t q = 0;
   for (const Vec<T>* s : srcs)
-    for (const T& it : *s) out[static_cast<size_t>(start[static_cast<size_t>(firstBand(it))]++)] = it;
+    for (const T& it : *s) {
+      const int b = band[q++];
+      if (b >= 0) out[static_cast<size_t>(start[static_cast<size_t>(b)]++)] = it;
+    }
   return out;
 }
 
@@ -663,6 +767,11 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   auto ColsF = [&](double xlo, double xhi, int& i0, int& i1) {
     i0 = CeilClamped((xlo - c0x) * invh, 0, grid.nx);
     i1 = FloorClamped((xhi - c0x) * invh, -1, grid.nx - 1);
+  };
+  const double c0y = grid.cy(0);
+  auto RowsF = [&](double ylo, double yhi, int& j0, int& j1) {
+    j0 = CeilClamped((ylo - c0y) * invh, 0, grid.ny);
+    j1 = FloorClamped((yhi - c0y) * invh, -1, grid.ny - 1);
   };
 
   // ---- Which way each primitive faces, and the flat ties. ----
@@ -771,12 +880,44 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   auto MakeVertex = [&](int v, BallVertex& V) {
     const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
     const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
-    Poly P{{-big, -big}, {big, -big}, {big, big}, {-big, big}};
-    for (int32_t k = n0; k < n1 && !P.empty(); ++k) {
+    // The slope polygon {m : m·(w − p)_xy ≤ −(w − p)_z for every neighbour w}, clipped from a huge
+    // box in plain arrays (as Clip, with its slack; past the capacity a constraint is left out:
+    // a superset, conservative).
+    constexpr int kMax = 32;
+    double bufx[2][kMax], bufy[2][kMax], f[kMax];
+    double* qx = bufx[0];
+    double* qy = bufy[0];
+    int n = 4;
+    qx[0] = -big, qy[0] = -big, qx[1] = big, qy[1] = -big, qx[2] = big, qy[2] = big, qx[3] = -big, qy[3] = big;
+    int cur = 0;
+    for (int32_t k = n0; k < n1 && n > 0; ++k) {
+      if (n + 1 > kMax) break;
       const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
-      P = Clip(P, w.x(), w.y(), -w.z());  // m·w ≤ 0 with m = (u, v, 1)
+      const double a = w.x(), b = w.y(), c = -w.z();
+      const double base = std::fabs(c) + std::sqrt(a * a + b * b);
+      for (int i = 0; i < n; ++i)
+        f[i] = a * qx[i] + b * qy[i] - c - kRelax * (std::fabs(a * qx[i]) + std::fabs(b * qy[i]) + base);
+      double* ox = bufx[1 - cur];
+      double* oy = bufy[1 - cur];
+      int m = 0;
+      for (int i = 0; i < n; ++i) {
+        const int j = i + 1 == n ? 0 : i + 1;
+        if (f[i] <= 0) {
+          ox[m] = qx[i];
+          oy[m++] = qy[i];
+        }
+        if ((f[i] <= 0) != (f[j] <= 0) && n > 1) {
+          const double s = f[i] / (f[i] - f[j]);
+          ox[m] = qx[i] + s * (qx[j] - qx[i]);
+          oy[m++] = qy[i] + s * (qy[j] - qy[i]);
+        }
+      }
+      cur = 1 - cur;
+      qx = ox;
+      qy = oy;
+      n = m;
     }
-    if (P.empty()) return false;
+    if (n == 0) return false;
     // In unit normals n = (m, 1)/|(m, 1)| the offset is r·n_xy and each polygon edge is a minor
     // great-circle arc; an arc's extreme x (or y) is at a polygon vertex or at the circle's own
     // extreme ±ĉ, ĉ = e_x minus its component along the circle's axis k, where ±ĉ lies on the arc.
@@ -788,17 +929,17 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       by0 = std::min(by0, r * u.y());
       by1 = std::max(by1, r * u.y());
     };
-    const size_t n = P.size();
-    std::array<Vector3d, Poly::kCap> un;
-    for (size_t k = 0; k < n; ++k) {
-      un[k] = Vector3d(P[k].x(), P[k].y(), 1).normalized();
-      add(un[k]);
+    std::array<Vector3d, kMax> un;
+    for (int k = 0; k < n; ++k) {
+      const double s = 1 / std::sqrt(1 + qx[k] * qx[k] + qy[k] * qy[k]);
+      un[static_cast<size_t>(k)] = Vector3d(s * qx[k], s * qy[k], s);
+      add(un[static_cast<size_t>(k)]);
     }
     // A short arc stays within its sagitta r(1 − cos(φ/2)) of its chord, whose projection lies in
     // the box of its ends: such arcs only grow the box by that much (cheaper than the extremes).
     double sag = 0;
-    for (size_t k = 0; k + (n == 2 ? 1 : 0) < n && n >= 2; ++k) {
-      const Vector3d &u0 = un[k], &u1 = un[(k + 1) % n];
+    for (int k = 0; k + (n == 2 ? 1 : 0) < n && n >= 2; ++k) {
+      const Vector3d &u0 = un[static_cast<size_t>(k)], &u1 = un[static_cast<size_t>(k + 1 == n ? 0 : k + 1)];
       const double sk = r * (1 - std::sqrt(std::max(0.0, 0.5 * (1 + u0.dot(u1)))));
       if (sk <= 0.25 * h) {
         sag = std::max(sag, sk);
@@ -844,17 +985,30 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
     double* tm = &tileMin[static_cast<size_t>(band) * static_cast<size_t>(ntx)];
     for (int tx = 0; tx < ntx; ++tx) tm[tx] = kInf;
-    for (int j = jb0; j <= jb1; ++j) {
-      const double* row = out.row(j);
-      for (int tx = 0; tx < ntx; ++tx)
-        tm[tx] = std::min(tm[tx], RowMin(row, tx * kTile, std::min(grid.nx, (tx + 1) * kTile) - 1));
-    }
+    for (int j = jb0; j <= jb1; ++j) TileMinRow(out.row(j), grid.nx, tm);
+  };
+  // A coarse level (kCoarse × kCoarse tiles) answers most tests of the second pass in a few reads.
+  constexpr int kCoarse = 4;
+  const int ncx = (ntx + kCoarse - 1) / kCoarse, ncy = (nb + kCoarse - 1) / kCoarse;
+  Vec<double> coarseMin(static_cast<size_t>(ncx) * static_cast<size_t>(ncy), -kInf);
+  auto BuildCoarse = [&] {
+    for (double& v : coarseMin) v = kInf;
+    for (int b = 0; b < nb; ++b)
+      for (int tx = 0; tx < ntx; ++tx) {
+        double& c = coarseMin[static_cast<size_t>(b / kCoarse) * static_cast<size_t>(ncx) + static_cast<size_t>(tx / kCoarse)];
+        c = std::min(c, tileMin[static_cast<size_t>(b) * static_cast<size_t>(ntx) + static_cast<size_t>(tx)]);
+      }
   };
   auto Occluded = [&](double x0, double x1, double y0, double y1, double top) {
     int j0, j1, i0, i1;
-    Rows(grid, y0, y1, j0, j1);
+    RowsF(y0, y1, j0, j1);
     ColsF(x0, x1, i0, i1);
     if (j0 > j1 || i0 > i1) return true;  // no sample in reach
+    bool coarse = true;
+    for (int cb = j0 / kBandRows / kCoarse; cb <= j1 / kBandRows / kCoarse && coarse; ++cb)
+      for (int cx = i0 / kTile / kCoarse; cx <= i1 / kTile / kCoarse && coarse; ++cx)
+        coarse = coarseMin[static_cast<size_t>(cb) * static_cast<size_t>(ncx) + static_cast<size_t>(cx)] >= top;
+    if (coarse) return true;
     for (int b = j0 / kBandRows; b <= j1 / kBandRows; ++b) {
       const double* tm = &tileMin[static_cast<size_t>(b) * static_cast<size_t>(ntx)];
       for (int tx = i0 / kTile; tx <= i1 / kTile; ++tx)
@@ -867,10 +1021,11 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
   auto RasterBand = [&](int band, const Vec<Facet>& facets, const std::pair<Vec<int32_t>, Vec<int32_t>>& fb,
                         const Vec<BallEdge>& edges, const std::pair<Vec<int32_t>, Vec<int32_t>>& eb,
-                        const Vec<BallVertex>& verts, const std::pair<Vec<int32_t>, Vec<int32_t>>& vb) {
+                        const Vec<BallVertex>& verts, const std::pair<Vec<int32_t>, Vec<int32_t>>& vb,
+                        bool refreshAfter) {
     const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
     auto BandRows = [&](double ylo, double yhi, int& j0, int& j1) {
-      Rows(grid, ylo, yhi, j0, j1);
+      RowsF(ylo, yhi, j0, j1);
       j0 = std::max(j0, jb0);
       j1 = std::min(j1, jb1);
     };
@@ -1008,50 +1163,36 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         for (int tx = blo / kTile; tx <= bhi / kTile && low; ++tx) low = tm[tx] >= top;
         if (low) continue;
       }
+      // The box's columns (the sphere masks what lies beyond its rim); the box's nearest column to
+      // the vertex bounds the sphere's height on every row.
+      const double bxl = grid.cx(blo), bxr = grid.cx(bhi);
+      const double bdx = V.x < bxl ? bxl - V.x : (V.x > bxr ? V.x - bxr : 0.0);
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         const double dy = py - V.y, dy2 = dy * dy;
         if (dy2 > limHi) continue;
-        const double xb = std::sqrt(limHi - dy2) * (1 + 1e-12) + tiny;
-        int lo, hi;
-        ColsF(V.x - xb, V.x + xb, lo, hi);
-        lo = std::max(lo, blo);
-        hi = std::min(hi, bhi);
-        if (lo > hi) continue;
         double* row = out.row(j);
         // A row where the sphere's highest value is no higher than every sample it covers.
-        const double xl = grid.cx(lo), xr = grid.cx(hi);
-        const double dx = V.x < xl ? xl - V.x : (V.x > xr ? V.x - xr : 0.0);
-        const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy2 - dx * dx)) + tiny;
-        if (RowMin(row, lo, hi) >= top) continue;
-        cv += hi - lo + 1;
-        SphereRow(row, lo, hi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim);
-        // The rim band, only where an end of the span reaches it.
-        const double dxe = std::max(std::fabs(xl - V.x), std::fabs(xr - V.x));
-        if (dxe * dxe + dy2 < lim * (1 - 1e-9)) continue;
-        const double xa = std::sqrt(std::max(0.0, lim - dy2)) * (1 - 1e-12);
-        for (int side : {-1, 1}) {
-          int a0, a1;
-          ColsF(side > 0 ? V.x + xa : V.x - xb, side > 0 ? V.x + xb : V.x - xa, a0, a1);
-          a0 = std::max(a0, lo);
-          a1 = std::min(a1, hi);
-          for (int i = a0; i <= a1; ++i) {
-            const double px = grid.cx(i);
-            const double ddx = px - V.x, d2 = ddx * ddx + dy2;
-            if (d2 < lim || d2 > limHi) continue;
-            // At the rim itself: reach as the oracle decides it, through the end points of the
-            // incident edges (the same rounding), not by this distance.
-            const Vector3d nvx(V.x, V.y, -V.z);
-            for (int32_t q = V.nbr0; q < V.nbr1; ++q) {
-              const Vector3d& w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(q)])];
-              const double val = -SegmentLowerEnvelope(prof, px, py, nvx, Vector3d(w.x(), w.y(), -w.z())).value;
-              if (val > row[i]) row[i] = val;
-            }
+        const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy2 - bdx * bdx)) + tiny;
+        if (RowMin(row, blo, bhi) >= top) continue;
+        cv += bhi - blo + 1;
+        if (!SphereRowRim(row, blo, bhi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim, limHi)) continue;
+        // At the rim itself: reach as the oracle decides it, through the end points of the
+        // incident edges (the same rounding), not by this distance.
+        for (int i = blo; i <= bhi; ++i) {
+          const double px = grid.cx(i);
+          const double ddx = px - V.x, d2 = ddx * ddx + dy2;
+          if (d2 < lim || d2 > limHi) continue;
+          const Vector3d nvx(V.x, V.y, -V.z);
+          for (int32_t q = V.nbr0; q < V.nbr1; ++q) {
+            const Vector3d& w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(q)])];
+            const double val = -SegmentLowerEnvelope(prof, px, py, nvx, Vector3d(w.x(), w.y(), -w.z())).value;
+            if (val > row[i]) row[i] = val;
           }
         }
       }
     }
-    RefreshTiles(band);
+    if (refreshAfter) RefreshTiles(band);
     nFacet += cf;
     nEdge += ce;
     nVertex += cv;
@@ -1073,15 +1214,22 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   // each kind reordered by band and listed per band, and the raster of every band.
   int64_t nEdges = 0, nVerts = 0, occluded = 0;
   double setupE = 0, setupV = 0, bins = 0, raster = 0;
-  auto Pass = [&](bool occlusion, auto pickFacet, auto pickEdge, auto pickVertex) {
+  auto Pass = [&](bool occlusion, const Vec<int32_t>& facetIdx, const Vec<int32_t>& edgeIdx,
+                  const Vec<int32_t>& vertIdx, auto pickFacet, auto pickEdge, auto pickVertex) {
     auto t = std::chrono::steady_clock::now();
-    tbb::enumerable_thread_specific<Vec<BallEdge>> edgeLists;
+    // Reserved address space (pages are touched as the lists fill): no regrowth copies.
+    tbb::enumerable_thread_specific<Vec<BallEdge>> edgeLists([&] {
+      Vec<BallEdge> v;
+      v.reserve(static_cast<size_t>(ne));
+      return v;
+    });
     tbb::enumerable_thread_specific<int64_t> culled(0);
-    tbb::parallel_for(tbb::blocked_range<int>(0, ne, 512), [&](const tbb::blocked_range<int>& rg) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, edgeIdx.size(), 512), [&](const tbb::blocked_range<size_t>& rg) {
       Vec<BallEdge>& L = edgeLists.local();
       int64_t& c = culled.local();
-      for (int g = rg.begin(); g < rg.end(); ++g) {
-        if (!EdgeCandidate(g) || !pickEdge(g, c)) continue;
+      for (size_t q = rg.begin(); q < rg.end(); ++q) {
+        const int g = edgeIdx[q];
+        if (!pickEdge(g, c)) continue;
         BallEdge E;
         if (!MakeEdge(g, E)) continue;
         if (occlusion && Occluded(E.x0, E.x1, E.y0, E.y1, E.top)) {
@@ -1093,12 +1241,17 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     });
     setupE += Since(t);
     t = std::chrono::steady_clock::now();
-    tbb::enumerable_thread_specific<Vec<BallVertex>> vertLists;
-    tbb::parallel_for(tbb::blocked_range<int>(0, nv, 512), [&](const tbb::blocked_range<int>& rg) {
+    tbb::enumerable_thread_specific<Vec<BallVertex>> vertLists([&] {
+      Vec<BallVertex> v;
+      v.reserve(static_cast<size_t>(nv));
+      return v;
+    });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, vertIdx.size(), 512), [&](const tbb::blocked_range<size_t>& rg) {
       Vec<BallVertex>& L = vertLists.local();
       int64_t& c = culled.local();
-      for (int v = rg.begin(); v < rg.end(); ++v) {
-        if (!VertexCandidate(v) || !pickVertex(v, c)) continue;
+      for (size_t q = rg.begin(); q < rg.end(); ++q) {
+        const int v = vertIdx[q];
+        if (!pickVertex(v, c)) continue;
         BallVertex V;
         if (!MakeVertex(v, V)) continue;
         if (occlusion && Occluded(V.x0, V.x1, V.y0, V.y1, V.z - tc + r + tiny)) {
@@ -1110,20 +1263,16 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     });
     setupV += Since(t);
     t = std::chrono::steady_clock::now();
-    Vec<Facet> facets;
     Vec<BallEdge> edges;
     Vec<BallVertex> verts;
     std::pair<Vec<int32_t>, Vec<int32_t>> fb, eb, vb;
     tbb::parallel_invoke(
         [&] {
-          Vec<Facet> picked;
-          picked.reserve(facetsIn.size());
+          Vec<char> keep(facetsIn.size(), 0);
           int64_t c = 0;
-          for (const Facet& F : facetsIn)
-            if (pickFacet(F, c)) picked.push_back(F);
+          for (const int32_t k : facetIdx) keep[static_cast<size_t>(k)] = pickFacet(facetsIn[static_cast<size_t>(k)], c);
           culled.local() += c;
-          facets = GatherByBand(grid, nb, std::vector<const Vec<Facet>*>{&picked}, facetY);
-          fb = BinBands(grid, nb, facets, facetY);
+          fb = BinBands(grid, nb, facetsIn, facetY, &keep);  // facetsIn is in band order (see tris)
         },
         [&] {
           std::vector<const Vec<BallEdge>*> src;
@@ -1142,20 +1291,73 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     for (int64_t c : culled) occluded += c;
     bins += Since(t);
     t = std::chrono::steady_clock::now();
-    tbb::parallel_for(0, nb, [&](int band) { RasterBand(band, facets, fb, edges, eb, verts, vb); });
+    tbb::parallel_for(0, nb, [&](int band) { RasterBand(band, facetsIn, fb, edges, eb, verts, vb, !occlusion); });
+    if (!occlusion) BuildCoarse();
     raster += Since(t);
   };
   // Pass 1: the up side, everything it holds.
+  // The candidates of each pass.
+  Vec<int32_t> facets1, facets2, edges1, edges2, verts1, verts2;
+  for (size_t k = 0; k < facetsIn.size(); ++k)
+    (triUp[static_cast<size_t>(facetsIn[k].t)] ? facets1 : facets2).push_back(static_cast<int32_t>(k));
+  {
+    Vec<char> pass(static_cast<size_t>(std::max(ne, nv)), 0);
+    tbb::parallel_for(tbb::blocked_range<int>(0, ne, 4096), [&](const tbb::blocked_range<int>& rg) {
+      for (int g = rg.begin(); g < rg.end(); ++g)
+        pass[static_cast<size_t>(g)] = EdgeCandidate(g) ? (edgeUp[static_cast<size_t>(g)] ? 1 : 2) : 0;
+    });
+    for (int g = 0; g < ne; ++g)
+      if (pass[static_cast<size_t>(g)]) (pass[static_cast<size_t>(g)] == 1 ? edges1 : edges2).push_back(g);
+    tbb::parallel_for(tbb::blocked_range<int>(0, nv, 4096), [&](const tbb::blocked_range<int>& rg) {
+      for (int v = rg.begin(); v < rg.end(); ++v)
+        pass[static_cast<size_t>(v)] = VertexCandidate(v) ? (vertUp[static_cast<size_t>(v)] ? 1 : 2) : 0;
+    });
+    for (int v = 0; v < nv; ++v)
+      if (pass[static_cast<size_t>(v)]) (pass[static_cast<size_t>(v)] == 1 ? verts1 : verts2).push_back(v);
+  }
   Pass(
-      false, [&](const Facet& F, int64_t&) { return static_cast<bool>(triUp[static_cast<size_t>(F.t)]); },
-      [&](int g, int64_t&) { return static_cast<bool>(edgeUp[static_cast<size_t>(g)]); },
-      [&](int v, int64_t&) { return static_cast<bool>(vertUp[static_cast<size_t>(v)]); });
-  // Pass 2: the rest, each only where its highest value can still raise a sample (a cheap box of
-  // its reach first, then its region).
+      false, facets1, edges1, verts1, [](const Facet&, int64_t&) { return true; }, [](int, int64_t&) { return true; },
+      [](int, int64_t&) { return true; });
+  // Pass 2: the rest, each only where its highest value can still raise a sample. First per
+  // triangle: no facet, edge or vertex of a triangle rises above the triangle's top or reaches
+  // beyond its box grown by R, so where that box's tiles all stand higher the triangle's facet, its
+  // edges and its vertices are all out (an edge or vertex is out as soon as one of its triangles
+  // is). Then each survivor by its own reach and region.
+  {
+    Vec<char> triOcc(ntri, 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 2048), [&](const tbb::blocked_range<size_t>& rg) {
+      for (size_t t = rg.begin(); t < rg.end(); ++t) {
+        if (triUp[t]) continue;
+        const int32_t ti = static_cast<int32_t>(t);
+        const Vector3d &a = mesh.v(ti, 0), &b = mesh.v(ti, 1), &c = mesh.v(ti, 2);
+        triOcc[t] = Occluded(std::min({a.x(), b.x(), c.x()}) - R - pad, std::max({a.x(), b.x(), c.x()}) + R + pad,
+                             std::min({a.y(), b.y(), c.y()}) - R - pad, std::max({a.y(), b.y(), c.y()}) + R + pad,
+                             std::max({a.z(), b.z(), c.z()}) - tc + r + tiny);
+      }
+    });
+    auto keepIf = [](Vec<int32_t>& v, auto out) {
+      size_t m = 0;
+      for (const int32_t x : v)
+        if (!out(x)) v[m++] = x;
+      const int64_t dropped = static_cast<int64_t>(v.size() - m);
+      v.resize(m);
+      return dropped;
+    };
+    occluded += keepIf(facets2, [&](int32_t k) { return static_cast<bool>(triOcc[static_cast<size_t>(facetsIn[static_cast<size_t>(k)].t)]); });
+    occluded += keepIf(edges2, [&](int32_t g) {
+      for (int32_t s = groups[g]; s < groups[g + 1]; ++s)
+        if (triOcc[static_cast<size_t>(halves[static_cast<size_t>(s)].tri)]) return true;
+      return false;
+    });
+    Vec<char> vertOcc(static_cast<size_t>(nv), 0);
+    for (size_t t = 0; t < ntri; ++t)
+      if (triOcc[t])
+        for (int k = 0; k < 3; ++k) vertOcc[static_cast<size_t>(mesh.triangles[t][k])] = 1;
+    occluded += keepIf(verts2, [&](int32_t v) { return static_cast<bool>(vertOcc[static_cast<size_t>(v)]); });
+  }
   Pass(
-      true,
+      true, facets2, edges2, verts2,
       [&](const Facet& F, int64_t& c) {
-        if (triUp[static_cast<size_t>(F.t)]) return false;
         const double x0 = std::min({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox - eps;
         const double x1 = std::max({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox + eps;
         if (Occluded(x0, x1, F.y0, F.y1, F.f.zhi - F.f.tr + tiny)) {
@@ -1165,7 +1367,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         return true;
       },
       [&](int g, int64_t& c) {
-        if (edgeUp[static_cast<size_t>(g)]) return false;
         const size_t s = static_cast<size_t>(groups[g]);
         const Vector3d& a = mesh.vertices[static_cast<size_t>(halves[s].lo)];
         const Vector3d& b = mesh.vertices[static_cast<size_t>(halves[s].hi)];
@@ -1177,7 +1378,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         return true;
       },
       [&](int v, int64_t& c) {
-        if (vertUp[static_cast<size_t>(v)]) return false;
         const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
         if (Occluded(p.x() - R - pad, p.x() + R + pad, p.y() - R - pad, p.y() + R + pad, p.z() - tc + r + tiny)) {
           ++c;
@@ -1244,6 +1444,20 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       tris.push_back(t);
     }
   }
+  // In bands of grid rows by their lowest y (a counting sort): the facets, made in this order, are
+  // read band by band from one stretch of memory.
+  {
+    const int nbt = (grid.ny + kBandRows - 1) / kBandRows;
+    auto bandOf = [&](int32_t t) {
+      const double y = std::min({mesh.v(t, 0).y(), mesh.v(t, 1).y(), mesh.v(t, 2).y()});
+      return std::clamp(CeilClamped((y - R - grid.cy(0)) / grid.h, 0, grid.ny) / kBandRows, 0, nbt - 1);
+    };
+    Vec<int32_t> start(static_cast<size_t>(nbt) + 1, 0), sorted(tris.size());
+    for (const int32_t t : tris) ++start[static_cast<size_t>(bandOf(t)) + 1];
+    for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+    for (const int32_t t : tris) sorted[static_cast<size_t>(start[static_cast<size_t>(bandOf(t))]++)] = t;
+    tris.swap(sorted);
+  }
   const int nt = static_cast<int>(tris.size());
   ExactOffsetStats st;
   const auto t0 = std::chrono::steady_clock::now();
@@ -1274,8 +1488,15 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       }
   }
   tbb::parallel_for(0, nv, [&](int v) {
-    std::sort(halves.begin() + hstart[static_cast<size_t>(v)], halves.begin() + hstart[static_cast<size_t>(v) + 1],
-              [](const Half& x, const Half& y) { return x.hi != y.hi ? x.hi < y.hi : x.apex < y.apex; });
+    // A vertex has a handful of half-edges: insertion sort.
+    Half* b = halves.data() + hstart[static_cast<size_t>(v)];
+    Half* e = halves.data() + hstart[static_cast<size_t>(v) + 1];
+    for (Half* i = b + 1; i < e; ++i) {
+      const Half x = *i;
+      Half* j = i;
+      for (; j > b && (j[-1].hi > x.hi || (j[-1].hi == x.hi && j[-1].apex > x.apex)); --j) *j = j[-1];
+      *j = x;
+    }
   });
   Vec<int32_t> groups;  // start of each unique edge in `halves`
   groups.reserve(halves.size() + 1);
