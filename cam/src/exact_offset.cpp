@@ -533,9 +533,10 @@ struct BallVertex {
 
 // row[i] = max(row[i], a.z + m·u_c + r'/S − t_c) over [lo, hi] where the edge is the contact
 // strictly inside the rim (w² < lim); the rim band is the caller's. Branch-free.
-inline __attribute__((always_inline)) void BallEdgeRowBody(double* row, int lo, int hi, double x0, double h,
+inline __attribute__((always_inline)) bool BallEdgeRowBody(double* row, int lo, int hi, double x0, double h,
                                                                     double Y, const BallEdge& E, double r2, double tc,
-                                                                    double lim) {
+                                                                    double lim, double limHi) {
+  int rim = 0;
   constexpr double kNegInf = -std::numeric_limits<double>::infinity();
   const double ux = E.ux, uy = E.uy, ax = E.ax, az = E.az, m = E.m, mS = E.mS, invS = E.invS, lxy = E.lxy;
   const double uY = Y * uy, wY = Y * ux;
@@ -550,20 +551,22 @@ inline __attribute__((always_inline)) void BallEdgeRowBody(double* row, int lo, 
     double v = az + m * uc + rp * invS - tc;
     const bool ok = (w2 < lim) & (uc >= 0) & (uc <= lxy);
     v = ok ? v : kNegInf;
+    rim |= (w2 >= lim) & (w2 <= limHi);
     const double o = row[i];
     row[i] = v > o ? v : o;
   }
+  return rim != 0;
 }
-__attribute__((target_clones("avx2", "default"))) void BallEdgeRowWide(double* row, int lo, int hi, double x0, double h,
-                                                                    double Y, const BallEdge& E, double r2, double tc,
-                                                                    double lim) {
-  BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim);
+__attribute__((target_clones("avx2", "default"))) bool BallEdgeRowWide(double* row, int lo, int hi, double x0,
+                                                                        double h, double Y, const BallEdge& E, double r2,
+                                                                        double tc, double lim, double limHi) {
+  return BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim, limHi);
 }
 // Short spans inline (a call and the vector loop's set-up cost more than they save there).
-inline void BallEdgeRow(double* row, int lo, int hi, double x0, double h,
-                                                                    double Y, const BallEdge& E, double r2, double tc,
-                                                                    double lim) {
-  (hi - lo < 8) ? BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim) : BallEdgeRowWide(row, lo, hi, x0, h, Y, E, r2, tc, lim);
+inline bool BallEdgeRow(double* row, int lo, int hi, double x0, double h, double Y, const BallEdge& E, double r2,
+                        double tc, double lim, double limHi) {
+  return hi - lo < 8 ? BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim, limHi)
+                     : BallEdgeRowWide(row, lo, hi, x0, h, Y, E, r2, tc, lim, limHi);
 }
 
 // row[i] = max(row[i], clamp(A + B·(x_i − ox − ax), zlo, zhi) − tr) over [lo, hi]: a facet's plane
@@ -1070,12 +1073,13 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
             sr = std::max({sr, x1, x2});
           }
         }
-        int i0, i1, ia, ib;
+        int i0, i1;
         ColsF(sl + f.ox - eps, sr + f.ox + eps, i0, i1);
         if (i0 > i1) continue;
-        ColsF(sl + f.ox + eps, sr + f.ox - eps, ia, ib);
-        ia = std::max(ia, i0);
-        ib = std::min(ib, i1);
+        // Columns within eps of the span's ends take the inside test; the rest are inside.
+        int ia = i0, ib = i1;
+        while (ia <= i1 && grid.cx(ia) - f.ox <= sl + eps) ++ia;
+        while (ib >= ia && grid.cx(ib) - f.ox >= sr - eps) --ib;
         if (ia > ib) ia = i1 + 1, ib = i1;
         double* row = out.row(j);
         const double A = fa.z() + Ay * (cy - fa.y());
@@ -1126,12 +1130,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         if (i0 > i1) continue;
         double* row = out.row(j);
         ce += i1 - i0 + 1;
-        BallEdgeRow(row, i0, i1, grid.x0, h, Y, E, r2, tc, lim);
-        // The rim band (|w| = r within rounding) only where the span reaches it.
-        if (!E.rim) continue;
+        // The rim band (|w| = r within rounding), where the kernel met it.
+        if (!BallEdgeRow(row, i0, i1, grid.x0, h, Y, E, r2, tc, lim, limHi)) continue;
         auto wAt = [&](int i) { return Y * E.ux - (grid.cx(i) - E.ax) * E.uy; };
-        const double wmax = std::max(std::fabs(wAt(i0)), std::fabs(wAt(i1)));
-        if (wmax * wmax < lim * (1 - 1e-9)) continue;
         const Vector3d& a = mesh.vertices[static_cast<size_t>(E.ia)];
         const Vector3d& b = mesh.vertices[static_cast<size_t>(E.ib)];
         const Vector3d na(a.x(), a.y(), -a.z()), nbv(b.x(), b.y(), -b.z());
@@ -1298,8 +1299,12 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   // Pass 1: the up side, everything it holds.
   // The candidates of each pass.
   Vec<int32_t> facets1, facets2, edges1, edges2, verts1, verts2;
-  for (size_t k = 0; k < facetsIn.size(); ++k)
+  int64_t nFacets = 0;
+  for (size_t k = 0; k < facetsIn.size(); ++k) {
+    if (facetsIn[k].t < 0) continue;  // dropped (cannot touch)
+    ++nFacets;
     (triUp[static_cast<size_t>(facetsIn[k].t)] ? facets1 : facets2).push_back(static_cast<int32_t>(k));
+  }
   {
     Vec<char> pass(static_cast<size_t>(std::max(ne, nv)), 0);
     tbb::parallel_for(tbb::blocked_range<int>(0, ne, 4096), [&](const tbb::blocked_range<int>& rg) {
@@ -1390,7 +1395,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   for (int v = 0; v < nv; ++v) withNeighbours += nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1];
   st.edgesSkipped = ne - nEdges;
   st.verticesSkipped = withNeighbours - nVerts;
-  st.facets = static_cast<int64_t>(facetsIn.size());
+  st.facets = nFacets;
   st.edges = nEdges;
   st.vertices = nVerts;
   st.occluded = occluded;
@@ -1431,32 +1436,37 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const int nv = static_cast<int>(mesh.vertices.size());
   // Only triangles within the tool's reach of the grid can touch a sample. (A star or an edge
   // left with fewer triangles has fewer constraints: its region only grows, still exact.)
+  // In bands of grid rows by their lowest y (a counting sort): the facets, made in this order, are
+  // read band by band from one stretch of memory. Each triangle's band is found once, in
+  // parallel; −1 marks a triangle out of the tool's reach of the grid.
   Vec<int32_t> tris;
-  tris.reserve(mesh.triangles.size());
   {
+    const size_t ntri = mesh.triangles.size();
+    const int nbt = (grid.ny + kBandRows - 1) / kBandRows;
     const double gx0 = grid.cx(0) - R - pad, gx1 = grid.cx(grid.nx - 1) + R + pad;
     const double gy0 = grid.cy(0) - R - pad, gy1 = grid.cy(grid.ny - 1) + R + pad;
-    for (int32_t t = 0; t < static_cast<int32_t>(mesh.triangles.size()); ++t) {
-      const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
-      if (std::max({a.x(), b.x(), c.x()}) < gx0 || std::min({a.x(), b.x(), c.x()}) > gx1 ||
-          std::max({a.y(), b.y(), c.y()}) < gy0 || std::min({a.y(), b.y(), c.y()}) > gy1)
-        continue;
-      tris.push_back(t);
-    }
-  }
-  // In bands of grid rows by their lowest y (a counting sort): the facets, made in this order, are
-  // read band by band from one stretch of memory.
-  {
-    const int nbt = (grid.ny + kBandRows - 1) / kBandRows;
-    auto bandOf = [&](int32_t t) {
-      const double y = std::min({mesh.v(t, 0).y(), mesh.v(t, 1).y(), mesh.v(t, 2).y()});
-      return std::clamp(CeilClamped((y - R - grid.cy(0)) / grid.h, 0, grid.ny) / kBandRows, 0, nbt - 1);
-    };
-    Vec<int32_t> start(static_cast<size_t>(nbt) + 1, 0), sorted(tris.size());
-    for (const int32_t t : tris) ++start[static_cast<size_t>(bandOf(t)) + 1];
+    const double c0 = grid.cy(0), inv = 1 / grid.h;
+    Vec<int32_t> band(ntri);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 4096), [&](const tbb::blocked_range<size_t>& rg) {
+      for (size_t k = rg.begin(); k < rg.end(); ++k) {
+        const int32_t t = static_cast<int32_t>(k);
+        const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
+        const double ylo = std::min({a.y(), b.y(), c.y()});
+        if (std::max({a.x(), b.x(), c.x()}) < gx0 || std::min({a.x(), b.x(), c.x()}) > gx1 ||
+            std::max({a.y(), b.y(), c.y()}) < gy0 || ylo > gy1) {
+          band[k] = -1;
+          continue;
+        }
+        band[k] = std::clamp(CeilClamped((ylo - c0) * inv, 0, grid.ny) / kBandRows, 0, nbt - 1);
+      }
+    });
+    Vec<int32_t> start(static_cast<size_t>(nbt) + 1, 0);
+    for (const int32_t b : band)
+      if (b >= 0) ++start[static_cast<size_t>(b) + 1];
     for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-    for (const int32_t t : tris) sorted[static_cast<size_t>(start[static_cast<size_t>(bandOf(t))]++)] = t;
-    tris.swap(sorted);
+    tris.resize(static_cast<size_t>(start.back()));
+    for (size_t k = 0; k < ntri; ++k)
+      if (band[k] >= 0) tris[static_cast<size_t>(start[static_cast<size_t>(band[k])]++)] = static_cast<int32_t>(k);
   }
   const int nt = static_cast<int>(tris.size());
   ExactOffsetStats st;
@@ -1543,9 +1553,11 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
     }
   });
-  for (const int32_t t : tris)
-    if (hidden.cull && hidden.facet[static_cast<size_t>(t)]) ++st.hidden;
-  facets.erase(std::remove_if(facets.begin(), facets.end(), [](const Facet& F) { return F.t < 0; }), facets.end());
+  if (hidden.cull)
+    for (const int32_t t : tris) st.hidden += hidden.facet[static_cast<size_t>(t)];
+  // The ball path skips the dropped facets (t < 0) where they lie; the generic path compacts.
+  if (!(axisArc0 && kinks.empty()))
+    facets.erase(std::remove_if(facets.begin(), facets.end(), [](const Facet& F) { return F.t < 0; }), facets.end());
 
   st.facetSetupS = Since(t0);
   if (axisArc0 && kinks.empty()) {
