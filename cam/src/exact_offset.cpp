@@ -678,7 +678,9 @@ bool FlatInterior(const gbuf::Mesh& mesh, const Vec<Half>& halves, size_t s, siz
 // Items listed in the bands of rows their y-range meets (CSR).
 template <class Items, class YRange>
 std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, const Items& items,
-                                                                YRange yrange, const Vec<char>* keep = nullptr) {
+                                                                YRange yrange, const Vec<char>* keep = nullptr,
+                                                                const Vec<int32_t>* only = nullptr) {
+  // `only`: the items to list (by index), instead of all (or all kept).
   const double c0 = grid.cy(0), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
   auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
     const int j0 = CeilClamped((ylo - c0) * inv, 0, grid.ny), j1 = FloorClamped((yhi - c0) * inv, -1, grid.ny - 1);
@@ -686,7 +688,10 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
     b1 = j1 < 0 ? -1 : j1 / kBandRows;
   };
   Vec<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
-  for (size_t i = 0; i < items.size(); ++i) {
+  const size_t n = only ? only->size() : items.size();
+  auto item = [&](size_t q) { return only ? static_cast<size_t>((*only)[q]) : q; };
+  for (size_t q = 0; q < n; ++q) {
+    const size_t i = item(q);
     if (keep && !(*keep)[i]) continue;
     int b0, b1;
     double ylo, yhi;
@@ -697,7 +702,8 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
   for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
   list.resize(static_cast<size_t>(start.back()));
   std::vector<int32_t> fill(start.begin(), start.end() - 1);
-  for (size_t i = 0; i < items.size(); ++i) {
+  for (size_t q = 0; q < n; ++q) {
+    const size_t i = item(q);
     if (keep && !(*keep)[i]) continue;
     int b0, b1;
     double ylo, yhi;
@@ -1269,11 +1275,13 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     std::pair<Vec<int32_t>, Vec<int32_t>> fb, eb, vb;
     tbb::parallel_invoke(
         [&] {
-          Vec<char> keep(facetsIn.size(), 0);
+          Vec<int32_t> picked;
+          picked.reserve(facetIdx.size());
           int64_t c = 0;
-          for (const int32_t k : facetIdx) keep[static_cast<size_t>(k)] = pickFacet(facetsIn[static_cast<size_t>(k)], c);
+          for (const int32_t k : facetIdx)
+            if (pickFacet(facetsIn[static_cast<size_t>(k)], c)) picked.push_back(k);
           culled.local() += c;
-          fb = BinBands(grid, nb, facetsIn, facetY, &keep);  // facetsIn is in band order (see tris)
+          fb = BinBands(grid, nb, facetsIn, facetY, nullptr, &picked);  // facetsIn is in band order (see tris)
         },
         [&] {
           std::vector<const Vec<BallEdge>*> src;
