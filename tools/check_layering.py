@@ -72,8 +72,10 @@ def main():
                             errors.append(f"{where}: module '{mod}' may not include '{name}' "
                                           f"(module '{target}')")
                         continue
-                    if is_std(name) or (mod != "base" and name.endswith(".h") and "/" not in name):
-                        # std headers; POSIX C headers (<unistd.h>) outside the header-only base
+                    posix = name.endswith(".h") and ("/" not in name or name.startswith("sys/"))
+                    if is_std(name) or (mod != "base" and posix):
+                        # std headers; POSIX C headers (<unistd.h>, <sys/mman.h>) outside the
+                        # header-only base
                         if mod == "base" and not is_std(name):
                             errors.append(f"{where}: gbuf::base is std only, found <{name}>")
                         continue
