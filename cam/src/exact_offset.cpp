@@ -245,6 +245,10 @@ struct Facet {
   double y0, y1;
   FacetContact f;
   Vector3d a, b, c;  // the triangle (a copy: the raster reads facets in band order, not mesh order)
+  // For the ball path's rows: the plane's slopes z = … + B·x + Ay·y, the corners by y and the
+  // edges' dx/dy (0→2, 0→1, 1→2; 0 where an edge is horizontal).
+  double B, Ay, k02, k01, k12;
+  uint8_t order[3];
 };
 
 // A region of samples: a convex polygon (absolute XY, points [p0, p1) of its arena) grown by e
@@ -518,11 +522,9 @@ struct BallEdge {
   double m, mS, invS; // slope dz/dxy, m/S and 1/S with S = √(1 + m²)
   double w0, w1;      // across interval of the centres (mm, padded)
   double u0, u1;      // along interval of the centres (mm, padded)
-  double x0, x1, y0, y1;  // region box
-  double top;             // no value of the edge is higher (its top end, tip down)
-  double iux, iuy;        // 1/ux, 1/uy (0 where those are 0)
+  double y0, y1;      // region rows
+  double iux, iuy;    // 1/ux, 1/uy (0 where those are 0)
   int32_t ia, ib;
-  bool rim;           // the region reaches |w| = r (the rim band)
 };
 
 struct BallVertex {
@@ -814,6 +816,19 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   }
 
   // ---- Edge regions. ----
+  // The edge's region box in x (its rows are E.y0..E.y1): corners of its oriented rectangle.
+  auto EdgeXRange = [&](const BallEdge& E, double& xlo, double& xhi) {
+    xlo = kInf;
+    xhi = -kInf;
+    for (double u : {E.u0, E.u1})
+      for (double w : {E.w0, E.w1}) {
+        const double x = E.ax + u * E.ux - w * E.uy;
+        xlo = std::min(xlo, x);
+        xhi = std::max(xhi, x);
+      }
+    xlo -= pad;
+    xhi += pad;
+  };
   auto MakeEdge = [&](int g, BallEdge& E) {
     const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
     const int32_t ia = halves[s].lo, ib = halves[s].hi;
@@ -855,23 +870,17 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     const double rpMin = std::sqrt(std::max(0.0, r2 - wb * wb));
     E.u0 = -std::max(E.mS * rpMin, E.mS * rpMax) - mu;
     E.u1 = E.lxy - std::min(E.mS * rpMin, E.mS * rpMax) + mu;
-    double xlo = kInf, xhi = -kInf, ylo = kInf, yhi = -kInf;
+    double ylo = kInf, yhi = -kInf;
     for (double u : {E.u0, E.u1})
       for (double w : {E.w0, E.w1}) {
-        const double x = E.ax + u * E.ux - w * E.uy, y = E.ay + u * E.uy + w * E.ux;
-        xlo = std::min(xlo, x);
-        xhi = std::max(xhi, x);
+        const double y = E.ay + u * E.uy + w * E.ux;
         ylo = std::min(ylo, y);
         yhi = std::max(yhi, y);
       }
-    E.x0 = xlo - pad;
-    E.x1 = xhi + pad;
     E.y0 = ylo - pad;
     E.y1 = yhi + pad;
-    E.top = std::max(a.z(), b.z()) - tc + r + tiny;
     E.iux = E.ux != 0 ? 1 / E.ux : 0;
     E.iuy = E.uy != 0 ? 1 / E.uy : 0;
-    E.rim = std::max(E.w0 * E.w0, E.w1 * E.w1) >= R2 * (1 - 3e-9);
     return true;
   };
   // Edges that can be a contact at all (not flat ties, not vertical: there the top end dominates,
@@ -1048,15 +1057,12 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       if (j0 > j1) continue;
       const Vector3d &fa = F.a, &fbv = F.b, &fc = F.c;
       const FacetContact& f = F.f;
-      const double B = -f.n.x() / f.n.z(), Ay = -f.n.y() / f.n.z();
+      const double B = F.B, Ay = F.Ay;
       // Corners by y; per row the span runs from the long edge 0→2 to edge 0→1 or 1→2.
-      const Vector3d* v[3] = {&fa, &fbv, &fc};
-      if (v[1]->y() < v[0]->y()) std::swap(v[0], v[1]);
-      if (v[2]->y() < v[1]->y()) std::swap(v[1], v[2]);
-      if (v[1]->y() < v[0]->y()) std::swap(v[0], v[1]);
-      const double x0 = v[0]->x(), y0 = v[0]->y(), x1 = v[1]->x(), y1 = v[1]->y(), x2 = v[2]->x(), y2 = v[2]->y();
-      const double k02 = y2 > y0 ? (x2 - x0) / (y2 - y0) : 0, k01 = y1 > y0 ? (x1 - x0) / (y1 - y0) : 0,
-                   k12 = y2 > y1 ? (x2 - x1) / (y2 - y1) : 0;
+      const Vector3d* tv[3] = {&fa, &fbv, &fc};
+      const Vector3d *v0 = tv[F.order[0]], *v1 = tv[F.order[1]], *v2 = tv[F.order[2]];
+      const double x0 = v0->x(), y0 = v0->y(), x1 = v1->x(), y1 = v1->y(), x2 = v2->x(), y2 = v2->y();
+      const double k02 = F.k02, k01 = F.k01, k12 = F.k12;
       auto on = [](double xa, double xb, double x) { return std::clamp(x, std::min(xa, xb), std::max(xa, xb)); };
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
@@ -1239,7 +1245,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         if (!pickEdge(g, c)) continue;
         BallEdge E;
         if (!MakeEdge(g, E)) continue;
-        if (occlusion && Occluded(E.x0, E.x1, E.y0, E.y1, E.top)) {
+        double ex0, ex1;
+        if (occlusion) EdgeXRange(E, ex0, ex1);
+        if (occlusion && Occluded(ex0, ex1, E.y0, E.y1, std::max(E.az, E.az + E.m * E.lxy) - tc + r + tiny)) {
           ++c;
           continue;
         }
@@ -1557,6 +1565,21 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       F.a = a;
       F.b = b;
       F.c = c;
+      F.B = -F.f.n.x() / F.f.n.z();
+      F.Ay = -F.f.n.y() / F.f.n.z();
+      {
+        const Vector3d* v[3] = {&a, &b, &c};
+        uint8_t o[3] = {0, 1, 2};
+        if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
+        if (v[o[2]]->y() < v[o[1]]->y()) std::swap(o[1], o[2]);
+        if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
+        const double x0 = v[o[0]]->x(), y0 = v[o[0]]->y(), x1 = v[o[1]]->x(), y1 = v[o[1]]->y(), x2 = v[o[2]]->x(),
+                     y2 = v[o[2]]->y();
+        F.k02 = y2 > y0 ? (x2 - x0) / (y2 - y0) : 0;
+        F.k01 = y1 > y0 ? (x1 - x0) / (y1 - y0) : 0;
+        F.k12 = y2 > y1 ? (x2 - x1) / (y2 - y1) : 0;
+        std::copy(o, o + 3, F.order);
+      }
       F.y0 = std::min({a.y(), b.y(), c.y()}) + F.f.oy - pad;
       F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
     }
