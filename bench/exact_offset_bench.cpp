@@ -133,10 +133,12 @@ void Args(benchmark::internal::Benchmark* b) {
   for (int part : {0, 1})
     for (int tool = 0; tool < 5; ++tool)
       for (int um : {500, 200, 100, 50}) b->Args({part, tool, um});
-  b->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+  b->Unit(benchmark::kMillisecond)->UseRealTime();
 }
-BENCHMARK(BM_Fast)->Apply(Args);
-BENCHMARK(BM_BruteForce)->Apply(Args);
+// The fast method repeats for half a second (the mean per call, as a job that computes CL after
+// CL sees it); brute force at 0.05 mm takes tens of seconds: one call.
+BENCHMARK(BM_Fast)->Apply(Args)->MinTime(0.5);
+BENCHMARK(BM_BruteForce)->Apply(Args)->Iterations(1);
 
 // Scaling with the tool radius in pixels: a 64 x 64 CL window on the bunny's back (x 40..,
 // y 40..), 6 mm ball, pitch 3/N mm for a radius of N pixels. Arg: N; the second arg picks the

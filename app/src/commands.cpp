@@ -177,7 +177,9 @@ int RunCl(const ClArgs& a) {
       cl = cam::InverseOffsetExact(part->mesh, tool->profile, g, floorZ, &st);
       note = "; kept " + std::to_string(st.facets) + " facets, " + std::to_string(st.edges) + " of " +
              std::to_string(st.edges + st.edgesSkipped) + " edges, " + std::to_string(st.vertices) +
-             " vertices; " + std::to_string(st.facetEvals + st.edgeEvals + st.vertexEvals) + " evaluations";
+             " vertices; " + std::to_string(st.facetEvals + st.edgeEvals + st.vertexEvals) + " evaluations; " +
+             std::to_string(st.hidden) + " on the hidden side of closed shells and " + std::to_string(st.occluded) +
+             " under higher samples skipped";
     }
     if (!a.interval.empty()) {
       // Both evaluate the same closed forms against the mesh: the interval is the rounding bound.

@@ -263,3 +263,40 @@ TEST(ExactOffset, AWindowEqualsTheWholeGridThere) {
         ASSERT_NEAR(part.at(i, j), all.at(40 + i, 55 + j), 1e-12) << name;
   }
 }
+
+// The hidden side of closed solids is skipped (exactly: a tool touching a downward-facing
+// triangle of a closed outward shell has that shell's interior above the contact), and the rest
+// of every mesh is rasterized up side first, the other side only where it can still raise a
+// sample. Each case holds the result to the oracle at every sample.
+TEST(ExactOffset, HiddenAndOccludedPrimitivesAreSkippedExactly) {
+  const Grid g = Grid::Covering(-7, -7, 7, 7, 0.13);
+  // Overlapping closed boxes (one turned 30°): closed, consistently oriented, positive shells.
+  const gbuf::Mesh solids = testmesh::Concat(testmesh::Concat(testmesh::Box({-5, -5, 0}, {2, 1, 2}), Wall(1, 1, 30, 7, 2, 3.5)),
+                                             testmesh::Box({-3, 2, 0}, {4, 4.5, 1.2}));
+  // The same inside out (every triangle reversed): its "down" side is the top, nothing is skipped.
+  gbuf::Mesh inverted = solids;
+  for (auto& t : inverted.triangles) std::swap(t[1], t[2]);
+  // An open sheet facing down (clockwise seen from above) 2 mm over a box: the tool meets its
+  // back, so its downward triangles are the contacts (the second pass must rasterize them).
+  gbuf::Mesh sheet = testmesh::Box({-6, -6, 0}, {6, 6, 1});
+  testmesh::AddTri(sheet, {-3, -3, 3}, {-3, 3, 3}, {3, 3, 3});
+  testmesh::AddTri(sheet, {-3, -3, 3}, {3, 3, 3}, {3, -3, 3});
+  for (const auto& [name, p] : AllProfiles(2)) {
+    cam::ExactOffsetStats st;
+    int wi = -1, wj = -1;
+    double d = MaxDiff(solids, p, g, -1, &wi, &wj);
+    EXPECT_LE(d, Tolerance(p)) << name << " on closed boxes at (" << g.cx(wi) << ", " << g.cy(wj) << ")";
+    (void)cam::InverseOffsetExact(solids, p, g, -1, &st);
+    EXPECT_GT(st.hidden, 0) << name << ": closed outward shells have a hidden side";
+    d = MaxDiff(inverted, p, g, -1, &wi, &wj);
+    EXPECT_LE(d, Tolerance(p)) << name << " inside out at (" << g.cx(wi) << ", " << g.cy(wj) << ")";
+    (void)cam::InverseOffsetExact(inverted, p, g, -1, &st);
+    EXPECT_EQ(st.hidden, 0) << name << ": an inside-out mesh keeps everything";
+    d = MaxDiff(sheet, p, g, -1, &wi, &wj);
+    EXPECT_LE(d, Tolerance(p)) << name << " under a downward sheet at (" << g.cx(wi) << ", " << g.cy(wj) << ")";
+    // Over the sheet's middle the tool rests on it: the tip at its height (analytic).
+    const Raster<double> cl = cam::InverseOffsetExact(sheet, p, g, -1, &st);
+    EXPECT_NEAR(cl.at(g.nx / 2, g.ny / 2), 3.0 - p.TipHeight(), 1e-9) << name;
+    EXPECT_EQ(st.hidden, 0) << name << ": an open sheet is not a closed solid";
+  }
+}

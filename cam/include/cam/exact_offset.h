@@ -25,6 +25,24 @@
 // region's boundary already give (the facet inside test is watertight on shared edges).
 // The feasible sets are relaxed by 1e-9 (relative) so rounding never drops a real contact.
 //
+// Skipped work, exactly:
+//   * the hidden side of closed solids: where the mesh is closed and consistently oriented (every
+//     edge has two triangles running it in opposite directions) and each shell encloses a
+//     positive volume, a downward-facing triangle (and an edge or vertex with only such
+//     triangles, the vertex's star winding once around it) has its shell's interior just above
+//     any contact, so raising the tool out of the shell meets a higher contact: it is never the
+//     CL. (The shells are taken as valid solids: not self-intersecting.)
+//   * occluded primitives (the ball path): no primitive rises above its highest point or reaches beyond its box
+//     grown by the tool radius, so where the samples already computed in every tile of that box
+//     stand higher (tile minima only grow), it cannot change a sample.
+//
+// Full balls take a dedicated path: every primitive in closed form (the edge cylinder as
+// a.z + m·u_c + r'/S − t_c) over regions without hulls (an edge's feasible wedge of normals is an
+// interval across it: two slabs per row; a vertex's region box is exact from its slope polygon's
+// great-circle arcs), in two passes: the side facing up first, then the rest only where the
+// tile minima say it can still raise a sample. Vertices go last in each band, culled by tiles
+// and by rows against the samples already there.
+//
 // Threads: bands of rows in parallel (oneTBB); each band owns its rows.
 #pragma once
 
