@@ -32,9 +32,9 @@
 //     triangles, the vertex's star winding once around it) has its shell's interior just above
 //     any contact, so raising the tool out of the shell meets a higher contact: it is never the
 //     CL. (The shells are taken as valid solids: not self-intersecting.)
-//   * occluded primitives (the ball path): no primitive rises above its highest point or reaches beyond its box
-//     grown by the tool radius, so where the samples already computed in every tile of that box
-//     stand higher (tile minima only grow), it cannot change a sample.
+//   * occluded primitives (the ball path): no primitive rises above its highest point or reaches
+//     beyond its box grown by the tool radius, so where the samples already computed in every tile
+//     of that box stand higher (tile minima only grow), it cannot change a sample.
 //
 // Full balls take a dedicated path: every primitive in closed form (the edge cylinder as
 // a.z + m·u_c + r'/S − t_c) over regions without hulls (an edge's feasible wedge of normals is an
