@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_sort.h>
 
@@ -454,13 +455,32 @@ Hidden FindHidden(const gbuf::Mesh& mesh, const Vec<int32_t>& tris, const Vec<Ha
   const size_t ntri = mesh.triangles.size();
   if (tris.size() != ntri || ntri == 0) return H;
   const int ne = static_cast<int>(groups.size()) - 1;
-  for (int g = 0; g < ne; ++g) {
-    const size_t s = static_cast<size_t>(groups[g]);
-    if (groups[g + 1] - groups[g] != 2 || halves[s].fwd == halves[s + 1].fwd) return H;
-  }
-  // Shells: triangles joined across their edges (union–find), each with its signed volume
-  // (about the box centre, for rounding).
-  std::vector<int32_t> parent(ntri);
+  const bool paired = tbb::parallel_reduce(
+      tbb::blocked_range<int>(0, ne, 8192), true,
+      [&](const tbb::blocked_range<int>& rg, bool ok) {
+        for (int g = rg.begin(); g < rg.end() && ok; ++g) {
+          const size_t s = static_cast<size_t>(groups[g]);
+          ok = groups[g + 1] - groups[g] == 2 && halves[s].fwd != halves[s + 1].fwd;
+        }
+        return ok;
+      },
+      [](bool x, bool y) { return x && y; });
+  if (!paired) return H;
+  // Which way each triangle faces, and its signed volume about the box centre (for rounding).
+  const gbuf::Bbox3 bb = mesh.Bounds();
+  const Vector3d o = 0.5 * (bb.min + bb.max);
+  Vec<double> det(ntri);
+  H.facet.assign(ntri, 0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 4096), [&](const tbb::blocked_range<size_t>& rg) {
+    for (size_t t = rg.begin(); t < rg.end(); ++t) {
+      const Vector3d a = mesh.v(static_cast<int32_t>(t), 0) - o, b = mesh.v(static_cast<int32_t>(t), 1) - o,
+                     c = mesh.v(static_cast<int32_t>(t), 2) - o;
+      det[t] = a.dot(b.cross(c));
+      H.facet[t] = (b - a).cross(c - a).z() < 0;
+    }
+  });
+  // Shells: triangles joined across their edges (union–find), each with its signed volume.
+  Vec<int32_t> parent(ntri);
   for (size_t t = 0; t < ntri; ++t) parent[t] = static_cast<int32_t>(t);
   auto find = [&](int32_t x) {
     while (parent[static_cast<size_t>(x)] != x) {
@@ -469,49 +489,63 @@ Hidden FindHidden(const gbuf::Mesh& mesh, const Vec<int32_t>& tris, const Vec<Ha
     }
     return x;
   };
+  Vec<int32_t> size(ntri, 1);
   for (int g = 0; g < ne; ++g) {
     const size_t s = static_cast<size_t>(groups[g]);
-    const int32_t a = find(halves[s].tri), b = find(halves[s + 1].tri);
-    if (a != b) parent[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
+    int32_t a = find(halves[s].tri), b = find(halves[s + 1].tri);
+    if (a == b) continue;
+    if (size[static_cast<size_t>(a)] < size[static_cast<size_t>(b)]) std::swap(a, b);  // by size
+    parent[static_cast<size_t>(b)] = a;
+    size[static_cast<size_t>(a)] += size[static_cast<size_t>(b)];
   }
-  const gbuf::Bbox3 bb = mesh.Bounds();
-  const Vector3d o = 0.5 * (bb.min + bb.max);
-  std::vector<double> vol(ntri, 0);
-  H.facet.assign(ntri, 0);
-  for (size_t t = 0; t < ntri; ++t) {
-    const Vector3d a = mesh.v(static_cast<int32_t>(t), 0) - o, b = mesh.v(static_cast<int32_t>(t), 1) - o,
-                   c = mesh.v(static_cast<int32_t>(t), 2) - o;
-    vol[static_cast<size_t>(find(static_cast<int32_t>(t)))] += a.dot(b.cross(c));
-    H.facet[t] = (b - a).cross(c - a).z() < 0;
-  }
+  Vec<double> vol(ntri, 0);
+  for (size_t t = 0; t < ntri; ++t) vol[static_cast<size_t>(find(static_cast<int32_t>(t)))] += det[t];
   for (size_t t = 0; t < ntri; ++t)
     if (parent[t] == static_cast<int32_t>(t) && !(vol[t] > 0)) return Hidden{};
   // Vertices: every star triangle faces down, and the star winds once around the vertex (counted
-  // on the ray +x; a star edge on that ray leaves the vertex kept).
+  // on the ray +x; a star edge on that ray leaves the vertex kept). Per thread, then merged.
   const size_t nv = mesh.vertices.size();
-  std::vector<int8_t> down(nv, 1), count(nv, 0);
-  for (size_t t = 0; t < ntri; ++t) {
-    const auto& T = mesh.triangles[t];
-    for (int k = 0; k < 3; ++k) {
-      const size_t v = static_cast<size_t>(T[k]);
-      if (!H.facet[t]) {
-        down[v] = 0;
-        continue;
+  struct Star {
+    std::vector<int8_t> down, count;
+  };
+  tbb::enumerable_thread_specific<Star> stars([&] { return Star{std::vector<int8_t>(nv, 1), std::vector<int8_t>(nv, 0)}; });
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 4096), [&](const tbb::blocked_range<size_t>& rg) {
+    Star& S = stars.local();
+    for (size_t t = rg.begin(); t < rg.end(); ++t) {
+      const auto& T = mesh.triangles[t];
+      for (int k = 0; k < 3; ++k) {
+        const size_t v = static_cast<size_t>(T[k]);
+        if (!H.facet[t]) {
+          S.down[v] = 0;
+          continue;
+        }
+        const Vector3d& pv = mesh.vertices[v];
+        const Vector3d e1 = mesh.vertices[static_cast<size_t>(T[(k + 1) % 3])] - pv;
+        const Vector3d e2 = mesh.vertices[static_cast<size_t>(T[(k + 2) % 3])] - pv;
+        if ((e1.y() == 0 && e1.x() >= 0) || (e2.y() == 0 && e2.x() >= 0)) S.down[v] = 0;  // on the ray
+        if (e1.y() > 0 && e2.y() < 0 && S.count[v] < 100) ++S.count[v];
       }
-      const Vector3d& pv = mesh.vertices[v];
-      const Vector3d e1 = mesh.vertices[static_cast<size_t>(T[(k + 1) % 3])] - pv;
-      const Vector3d e2 = mesh.vertices[static_cast<size_t>(T[(k + 2) % 3])] - pv;
-      if ((e1.y() == 0 && e1.x() >= 0) || (e2.y() == 0 && e2.x() >= 0)) down[v] = 0;  // on the ray
-      if (e1.y() > 0 && e2.y() < 0 && count[v] < 100) ++count[v];
     }
-  }
+  });
   H.vertex.assign(nv, 0);
   for (size_t v = 0; v < nv; ++v) {
-    H.vertex[v] = down[v] && count[v] == 1;
+    bool down = true;
+    int count = 0;
+    for (const Star& S : stars) {
+      down = down && S.down[v];
+      count += S.count[v];
+    }
+    H.vertex[v] = down && count == 1;
     H.vertices += H.vertex[v];
   }
   H.cull = true;
-  for (int g = 0; g < ne; ++g) H.edges += H.Edge(halves, static_cast<size_t>(groups[g]));
+  H.edges = tbb::parallel_reduce(
+      tbb::blocked_range<int>(0, ne, 8192), int64_t{0},
+      [&](const tbb::blocked_range<int>& rg, int64_t n) {
+        for (int g = rg.begin(); g < rg.end(); ++g) n += H.Edge(halves, static_cast<size_t>(groups[g]));
+        return n;
+      },
+      [](int64_t x, int64_t y) { return x + y; });
   return H;
 }
 
@@ -1348,7 +1382,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     Vec<char> triOcc(ntri, 0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 2048), [&](const tbb::blocked_range<size_t>& rg) {
       for (size_t t = rg.begin(); t < rg.end(); ++t) {
-        if (triUp[t]) continue;
+        // Up triangles were drawn; hidden ones (closed shells) are no one's contact: left 0 (an
+        // edge or vertex they share with the up side is tested on its own below).
+        if (triUp[t] || (hidden.cull && hidden.facet[t])) continue;
         const int32_t ti = static_cast<int32_t>(t);
         const Vector3d &a = mesh.v(ti, 0), &b = mesh.v(ti, 1), &c = mesh.v(ti, 2);
         triOcc[t] = Occluded(std::min({a.x(), b.x(), c.x()}) - R - pad, std::max({a.x(), b.x(), c.x()}) + R + pad,
@@ -1376,6 +1412,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         for (int k = 0; k < 3; ++k) vertOcc[static_cast<size_t>(mesh.triangles[t][k])] = 1;
     occluded += keepIf(verts2, [&](int32_t v) { return static_cast<bool>(vertOcc[static_cast<size_t>(v)]); });
   }
+  if (!facets2.empty() || !edges2.empty() || !verts2.empty())
   Pass(
       true, facets2, edges2, verts2,
       [&](const Facet& F, int64_t& c) {
