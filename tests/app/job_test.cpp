@@ -25,8 +25,12 @@ namespace {
 
 std::string Sample(const std::string& name) { return std::string(PROJECT_SOURCE) + "/samples/" + name + "/job.toml"; }
 
+// One folder per test and sample: ctest runs the tests of this file in parallel processes, and two
+// of them run the mould (a shared folder let one remove the other's maps mid-run).
 fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("gbcam-job-test-" + name);
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string test = info ? info->name() : "none";
+  const fs::path d = fs::temp_directory_path() / ("gbcam-job-test-" + test + "-" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
