@@ -714,8 +714,7 @@ bool FlatInterior(const gbuf::Mesh& mesh, const Vec<Half>& halves, size_t s, siz
 // Items listed in the bands of rows their y-range meets (CSR).
 template <class Items, class YRange>
 std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, const Items& items,
-                                                                YRange yrange, const Vec<char>* keep = nullptr,
-                                                                const Vec<int32_t>* only = nullptr) {
+                                                                YRange yrange, const Vec<int32_t>* only = nullptr) {
   // `only`: the items to list (by index), instead of all (or all kept).
   const double c0 = grid.cy(0), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
   auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
@@ -728,7 +727,6 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
   auto item = [&](size_t q) { return only ? static_cast<size_t>((*only)[q]) : q; };
   for (size_t q = 0; q < n; ++q) {
     const size_t i = item(q);
-    if (keep && !(*keep)[i]) continue;
     int b0, b1;
     double ylo, yhi;
     yrange(items[i], ylo, yhi);
@@ -740,7 +738,6 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
   std::vector<int32_t> fill(start.begin(), start.end() - 1);
   for (size_t q = 0; q < n; ++q) {
     const size_t i = item(q);
-    if (keep && !(*keep)[i]) continue;
     int b0, b1;
     double ylo, yhi;
     yrange(items[i], ylo, yhi);
@@ -753,8 +750,7 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
 // The items of `srcs`, reordered by the first band of rows they meet (a counting sort), so the
 // items a band visits lie together in memory.
 template <class T, class YRange>
-Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<T>*>& srcs, YRange yrange,
-                    const Vec<char>* keep = nullptr) {  // keep: flags of a single source
+Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<T>*>& srcs, YRange yrange) {
   const double c0 = grid.cy(0), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
   auto firstBand = [&](const T& it) {
     double ylo, yhi;
@@ -762,25 +758,21 @@ Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<
     const int j0 = CeilClamped((ylo - c0) * inv, 0, grid.ny), j1 = FloorClamped((yhi - c0) * inv, -1, grid.ny - 1);
     return j0 > j1 ? nb : j0 / kBandRows;
   };
-  Vec<int32_t> start(static_cast<size_t>(nb) + 2, 0), band;
+  // Each item's band is found once.
   size_t n = 0;
-  for (const Vec<T>* s : srcs)
-    for (size_t k = 0; k < s->size(); ++k) {
-      const int b = keep && !(*keep)[k] ? -1 : firstBand((*s)[k]);
-      band.push_back(b);
-      if (b >= 0) {
-        ++start[static_cast<size_t>(b) + 1];
-        ++n;
-      }
-    }
-  for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-  Vec<T> out(n);
+  for (const Vec<T>* s : srcs) n += s->size();
+  Vec<int32_t> start(static_cast<size_t>(nb) + 2, 0), band(n);
   size_t q = 0;
   for (const Vec<T>* s : srcs)
     for (const T& it : *s) {
-      const int b = band[q++];
-      if (b >= 0) out[static_cast<size_t>(start[static_cast<size_t>(b)]++)] = it;
+      band[q] = firstBand(it);
+      ++start[static_cast<size_t>(band[q++]) + 1];
     }
+  for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+  Vec<T> out(n);
+  q = 0;
+  for (const Vec<T>* s : srcs)
+    for (const T& it : *s) out[static_cast<size_t>(start[static_cast<size_t>(band[q++])]++)] = it;
   return out;
 }
 
@@ -1257,8 +1249,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     a = v.y0;
     b = v.y1;
   };
-  // One pass: the set-up of the edges and vertices `pick` admits (and `keep` does not cull),
-  // each kind reordered by band and listed per band, and the raster of every band.
+  // One pass over the given candidates: the set-up of those the pick* tests admit (with
+  // `occlusion`, also only where their region can still raise a sample), each kind reordered by
+  // band and listed per band, and the raster of every band.
   int64_t nEdges = 0, nVerts = 0, occluded = 0;
   double setupE = 0, setupV = 0, bins = 0, raster = 0;
   auto Pass = [&](bool occlusion, const Vec<int32_t>& facetIdx, const Vec<int32_t>& edgeIdx,
@@ -1323,7 +1316,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
           for (const int32_t k : facetIdx)
             if (pickFacet(facetsIn[static_cast<size_t>(k)], c)) picked.push_back(k);
           culled.local() += c;
-          fb = BinBands(grid, nb, facetsIn, facetY, nullptr, &picked);  // facetsIn is in band order (see tris)
+          fb = BinBands(grid, nb, facetsIn, facetY, &picked);  // facetsIn is in band order (see tris)
         },
         [&] {
           std::vector<const Vec<BallEdge>*> src;
