@@ -12,6 +12,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <vector>
 
@@ -27,12 +28,84 @@ using Eigen::Vector2d;
 using Eigen::Vector3d;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kRelax = 1e-9;  // relative slack of every feasibility test
-constexpr int kBandRows = 16;
+constexpr int kBandRows = 24;
 constexpr int kTile = 8;  // columns per tile of the ball path's culling minima
+constexpr int32_t kDeferred = -2;  // a facet's triangle id: built later (the ball path's second pass)
 
 // Scratch arrays of the set-up: big ones in huge-page mappings (large_alloc.h).
 template <class T>
 using Vec = gbuf::LargeVector<T>;
+
+// A counting sort in parallel: item i (of n) files the values each(i, emit) emits, emit(key, value),
+// under their keys (< nkeys); returns the start of every key's run in `out` (CSR). Items are cut
+// into a fixed number of chunks, each counted and scattered by one task, so the order within a
+// key is the items' order whatever the threads: the same result as the serial sort.
+template <class T, class Each>
+Vec<int32_t> ParallelBuckets(size_t n, size_t nkeys, Vec<T>& out, Each each) {
+  const size_t nc = std::clamp<size_t>(n / 16384, 1, 8);
+  Vec<int32_t> cnt(nc * nkeys), start(nkeys + 1);
+  tbb::parallel_for(size_t{0}, nc, [&](size_t c) {
+    int32_t* C = cnt.data() + c * nkeys;
+    std::fill(C, C + nkeys, 0);
+    for (size_t i = c * n / nc, e = (c + 1) * n / nc; i < e; ++i) each(i, [&](size_t key, const T&) { ++C[key]; });
+  });
+  // Totals per key, then each chunk's first slot per key.
+  start[0] = 0;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nkeys, 8192), [&](const tbb::blocked_range<size_t>& rg) {
+    for (size_t k = rg.begin(); k < rg.end(); ++k) {
+      int32_t t = 0;
+      for (size_t c = 0; c < nc; ++c) t += cnt[c * nkeys + k];
+      start[k + 1] = t;
+    }
+  });
+  for (size_t k = 1; k <= nkeys; ++k) start[k] += start[k - 1];
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nkeys, 8192), [&](const tbb::blocked_range<size_t>& rg) {
+    for (size_t k = rg.begin(); k < rg.end(); ++k) {
+      int32_t run = start[k];
+      for (size_t c = 0; c < nc; ++c) {
+        const int32_t t = cnt[c * nkeys + k];
+        cnt[c * nkeys + k] = run;
+        run += t;
+      }
+    }
+  });
+  out.resize(static_cast<size_t>(start[nkeys]));
+  tbb::parallel_for(size_t{0}, nc, [&](size_t c) {
+    int32_t* C = cnt.data() + c * nkeys;
+    for (size_t i = c * n / nc, e = (c + 1) * n / nc; i < e; ++i)
+      each(i, [&](size_t key, const T& v) { out[static_cast<size_t>(C[key]++)] = v; });
+  });
+  return start;
+}
+
+// Indices i < n in two lists, in index order: cls(i) = 1 files i in `a`, 2 in `b`, 0 in neither.
+// Fixed chunks, each classified (once per item) and written by one task.
+template <class Cls>
+void ParallelSplit(size_t n, Cls cls, Vec<int32_t>& a, Vec<int32_t>& b) {
+  const size_t nc = std::clamp<size_t>(n / 8192, 1, 16);
+  Vec<char> c(n);
+  std::vector<std::array<size_t, 2>> cnt(nc + 1, {0, 0});
+  tbb::parallel_for(size_t{0}, nc, [&](size_t k) {
+    size_t na = 0, nb = 0;
+    for (size_t i = k * n / nc, e = (k + 1) * n / nc; i < e; ++i) {
+      const char x = static_cast<char>(cls(i));
+      c[i] = x;
+      na += x == 1;
+      nb += x == 2;
+    }
+    cnt[k + 1] = {na, nb};
+  });
+  for (size_t k = 1; k <= nc; ++k) cnt[k] = {cnt[k][0] + cnt[k - 1][0], cnt[k][1] + cnt[k - 1][1]};
+  a.resize(cnt[nc][0]);
+  b.resize(cnt[nc][1]);
+  tbb::parallel_for(size_t{0}, nc, [&](size_t k) {
+    size_t pa = cnt[k][0], pb = cnt[k][1];
+    for (size_t i = k * n / nc, e = (k + 1) * n / nc; i < e; ++i) {
+      if (c[i] == 1) a[pa++] = static_cast<int32_t>(i);
+      else if (c[i] == 2) b[pb++] = static_cast<int32_t>(i);
+    }
+  });
+}
 
 // An axis-aligned box of displacements p − q (mm).
 struct Box2 {
@@ -722,28 +795,17 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
     b0 = j0 / kBandRows;
     b1 = j1 < 0 ? -1 : j1 / kBandRows;
   };
-  Vec<int32_t> start(static_cast<size_t>(nb) + 1, 0), list;
   const size_t n = only ? only->size() : items.size();
   auto item = [&](size_t q) { return only ? static_cast<size_t>((*only)[q]) : q; };
-  for (size_t q = 0; q < n; ++q) {
+  Vec<int32_t> list;
+  Vec<int32_t> start = ParallelBuckets(n, static_cast<size_t>(nb), list, [&](size_t q, auto&& emit) {
     const size_t i = item(q);
     int b0, b1;
     double ylo, yhi;
     yrange(items[i], ylo, yhi);
     bandsOf(ylo, yhi, b0, b1);
-    for (int b = b0; b <= b1; ++b) ++start[static_cast<size_t>(b) + 1];
-  }
-  for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-  list.resize(static_cast<size_t>(start.back()));
-  std::vector<int32_t> fill(start.begin(), start.end() - 1);
-  for (size_t q = 0; q < n; ++q) {
-    const size_t i = item(q);
-    int b0, b1;
-    double ylo, yhi;
-    yrange(items[i], ylo, yhi);
-    bandsOf(ylo, yhi, b0, b1);
-    for (int b = b0; b <= b1; ++b) list[static_cast<size_t>(fill[static_cast<size_t>(b)]++)] = static_cast<int32_t>(i);
-  }
+    for (int b = b0; b <= b1; ++b) emit(static_cast<size_t>(b), static_cast<int32_t>(i));
+  });
   return std::make_pair(std::move(start), std::move(list));
 }
 
@@ -758,27 +820,26 @@ Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<
     const int j0 = CeilClamped((ylo - c0) * inv, 0, grid.ny), j1 = FloorClamped((yhi - c0) * inv, -1, grid.ny - 1);
     return j0 > j1 ? nb : j0 / kBandRows;
   };
-  // Each item's band is found once.
-  size_t n = 0;
-  for (const Vec<T>* s : srcs) n += s->size();
-  Vec<int32_t> start(static_cast<size_t>(nb) + 2, 0), band(n);
-  size_t q = 0;
-  for (const Vec<T>* s : srcs)
-    for (const T& it : *s) {
-      band[q] = firstBand(it);
-      ++start[static_cast<size_t>(band[q++]) + 1];
-    }
-  for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-  Vec<T> out(n);
-  q = 0;
-  for (const Vec<T>* s : srcs)
-    for (const T& it : *s) out[static_cast<size_t>(start[static_cast<size_t>(band[q++])]++)] = it;
+  // Item q of the sources taken as one list.
+  std::vector<size_t> first(srcs.size() + 1, 0);
+  for (size_t k = 0; k < srcs.size(); ++k) first[k + 1] = first[k] + srcs[k]->size();
+  auto at = [&](size_t q) -> const T& {
+    size_t k = 0;
+    while (q >= first[k + 1]) ++k;
+    return (*srcs[k])[q - first[k]];
+  };
+  Vec<T> out;
+  ParallelBuckets(first.back(), static_cast<size_t>(nb) + 1, out, [&](size_t q, auto&& emit) {
+    const T& it = at(q);
+    emit(static_cast<size_t>(firstBand(it)), it);
+  });
   return out;
 }
 
 // The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
 void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
-                const Vec<Facet>& facetsIn, const Vec<Half>& halves, const Vec<int32_t>& groups,
+                const Vec<Facet>& facetsIn, const Vec<int32_t>& facetT, const std::function<void(int)>& buildFacet,
+                const Vec<int32_t>& tris, const Vec<Half>& halves, const Vec<int32_t>& groups,
                 const Vec<int32_t>& nstart, const Vec<int32_t>& nlist, const Hidden& hidden, double scale, double pad,
                 double flatTol, ExactOffsetStats& st, gbuf::Raster<double>& out) {
   auto Since = [](std::chrono::steady_clock::time_point t) {
@@ -1063,11 +1124,12 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
 
   // ---- Rasterization of one band. ----
   std::atomic<int64_t> nFacet{0}, nEdge{0}, nVertex{0};
-  auto RasterBand = [&](int band, const Vec<Facet>& facets, const std::pair<Vec<int32_t>, Vec<int32_t>>& fb,
+  auto RasterBand = [&](int band, bool occlusion, const Vec<Facet>& facets, const std::pair<Vec<int32_t>, Vec<int32_t>>& fb,
                         const Vec<BallEdge>& edges, const std::pair<Vec<int32_t>, Vec<int32_t>>& eb,
-                        const Vec<BallVertex>& verts, const std::pair<Vec<int32_t>, Vec<int32_t>>& vb,
-                        bool refreshAfter) {
+                        const Vec<BallVertex>& verts, const std::pair<Vec<int32_t>, Vec<int32_t>>& vb) {
     const int jb0 = band * kBandRows, jb1 = std::min(grid.ny, jb0 + kBandRows) - 1;
+    if (!occlusion)  // the first pass: the band's rows start at the floor
+      for (int j = jb0; j <= jb1; ++j) std::fill(out.row(j), out.row(j) + grid.nx, floorZ);
     auto BandRows = [&](double ylo, double yhi, int& j0, int& j1) {
       RowsF(ylo, yhi, j0, j1);
       j0 = std::max(j0, jb0);
@@ -1090,12 +1152,22 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       const double x0 = v0->x(), y0 = v0->y(), x1 = v1->x(), y1 = v1->y(), x2 = v2->x(), y2 = v2->y();
       const double k02 = F.k02, k01 = F.k01, k12 = F.k12;
       auto on = [](double xa, double xb, double x) { return std::clamp(x, std::min(xa, xb), std::max(xa, xb)); };
+      // Without a horizontal edge every row's span runs from edge 0→2 to edge 0→1 or 1→2.
+      const bool general = y0 < y1 && y1 < y2;
+      const double lo02 = std::min(x0, x2), hi02 = std::max(x0, x2), lo01 = std::min(x0, x1), hi01 = std::max(x0, x1),
+                   lo12 = std::min(x1, x2), hi12 = std::max(x1, x2);
       for (int j = j0; j <= j1; ++j) {
         const double py = grid.cy(j);
         const double cy = py - f.oy;
         if (!(cy >= y0 && cy <= y2)) continue;
         double sl, sr;
-        if (y2 == y0) {  // a horizontal segment in XY (zero area there)
+        if (general) {
+          const double xa = std::clamp(x0 + (cy - y0) * k02, lo02, hi02);
+          const double xb = cy <= y1 ? std::clamp(x0 + (cy - y0) * k01, lo01, hi01)
+                                     : std::clamp(x1 + (cy - y1) * k12, lo12, hi12);
+          sl = std::min(xa, xb);
+          sr = std::max(xa, xb);
+        } else if (y2 == y0) {  // a horizontal segment in XY (zero area there)
           sl = std::min({x0, x1, x2});
           sr = std::max({x0, x1, x2});
         } else if (cy <= y1 && y1 == y0) {  // the horizontal edge 0–1 itself
@@ -1114,10 +1186,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         int i0, i1;
         ColsF(sl + f.ox - eps, sr + f.ox + eps, i0, i1);
         if (i0 > i1) continue;
-        // Columns within eps of the span's ends take the inside test; the rest are inside.
-        int ia = i0, ib = i1;
-        while (ia <= i1 && grid.cx(ia) - f.ox <= sl + eps) ++ia;
-        while (ib >= ia && grid.cx(ib) - f.ox >= sr - eps) --ib;
+        // Columns more than eps inside the span's ends are inside; the rest take the inside test.
+        int ia, ib;
+        ColsF(sl + f.ox + eps, sr + f.ox - eps, ia, ib);
         if (ia > ib) ia = i1 + 1, ib = i1;
         double* row = out.row(j);
         const double A = fa.z() + Ay * (cy - fa.y());
@@ -1231,7 +1302,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         }
       }
     }
-    if (refreshAfter) RefreshTiles(band);
+    if (!occlusion) RefreshTiles(band);  // for the second pass
     nFacet += cf;
     nEdge += ce;
     nVertex += cv;
@@ -1335,34 +1406,27 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     for (int64_t c : culled) occluded += c;
     bins += Since(t);
     t = std::chrono::steady_clock::now();
-    tbb::parallel_for(0, nb, [&](int band) { RasterBand(band, facetsIn, fb, edges, eb, verts, vb, !occlusion); });
+    tbb::parallel_for(0, nb, [&](int band) { RasterBand(band, occlusion, facetsIn, fb, edges, eb, verts, vb); });
     if (!occlusion) BuildCoarse();
     raster += Since(t);
   };
   // Pass 1: the up side, everything it holds.
   // The candidates of each pass.
   Vec<int32_t> facets1, facets2, edges1, edges2, verts1, verts2;
-  int64_t nFacets = 0;
-  for (size_t k = 0; k < facetsIn.size(); ++k) {
-    if (facetsIn[k].t < 0) continue;  // dropped (cannot touch)
-    ++nFacets;
-    (triUp[static_cast<size_t>(facetsIn[k].t)] ? facets1 : facets2).push_back(static_cast<int32_t>(k));
-  }
-  {
-    Vec<char> pass(static_cast<size_t>(std::max(ne, nv)), 0);
-    tbb::parallel_for(tbb::blocked_range<int>(0, ne, 4096), [&](const tbb::blocked_range<int>& rg) {
-      for (int g = rg.begin(); g < rg.end(); ++g)
-        pass[static_cast<size_t>(g)] = EdgeCandidate(g) ? (edgeUp[static_cast<size_t>(g)] ? 1 : 2) : 0;
-    });
-    for (int g = 0; g < ne; ++g)
-      if (pass[static_cast<size_t>(g)]) (pass[static_cast<size_t>(g)] == 1 ? edges1 : edges2).push_back(g);
-    tbb::parallel_for(tbb::blocked_range<int>(0, nv, 4096), [&](const tbb::blocked_range<int>& rg) {
-      for (int v = rg.begin(); v < rg.end(); ++v)
-        pass[static_cast<size_t>(v)] = VertexCandidate(v) ? (vertUp[static_cast<size_t>(v)] ? 1 : 2) : 0;
-    });
-    for (int v = 0; v < nv; ++v)
-      if (pass[static_cast<size_t>(v)]) (pass[static_cast<size_t>(v)] == 1 ? verts1 : verts2).push_back(v);
-  }
+  ParallelSplit(
+      facetsIn.size(),
+      [&](size_t k) {
+        const int32_t t = facetT[k];  // −1: dropped (cannot touch); kDeferred: downward, built in pass 2
+        return t == kDeferred ? 2 : (t < 0 ? 0 : (triUp[static_cast<size_t>(t)] ? 1 : 2));
+      },
+      facets1, facets2);
+  const int64_t nFacets = static_cast<int64_t>(facets1.size() + facets2.size());
+  ParallelSplit(
+      static_cast<size_t>(ne),
+      [&](size_t g) { return EdgeCandidate(static_cast<int>(g)) ? (edgeUp[g] ? 1 : 2) : 0; }, edges1, edges2);
+  ParallelSplit(
+      static_cast<size_t>(nv),
+      [&](size_t v) { return VertexCandidate(static_cast<int>(v)) ? (vertUp[v] ? 1 : 2) : 0; }, verts1, verts2);
   Pass(
       false, facets1, edges1, verts1, [](const Facet&, int64_t&) { return true; }, [](int, int64_t&) { return true; },
       [](int, int64_t&) { return true; });
@@ -1386,14 +1450,13 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       }
     });
     auto keepIf = [](Vec<int32_t>& v, auto out) {
-      size_t m = 0;
-      for (const int32_t x : v)
-        if (!out(x)) v[m++] = x;
-      const int64_t dropped = static_cast<int64_t>(v.size() - m);
-      v.resize(m);
-      return dropped;
+      Vec<int32_t> kept, dropped;
+      ParallelSplit(v.size(), [&](size_t q) { return out(v[q]) ? 2 : 1; }, kept, dropped);
+      for (int32_t& q : kept) q = v[static_cast<size_t>(q)];
+      v.swap(kept);
+      return static_cast<int64_t>(dropped.size());
     };
-    occluded += keepIf(facets2, [&](int32_t k) { return static_cast<bool>(triOcc[static_cast<size_t>(facetsIn[static_cast<size_t>(k)].t)]); });
+    occluded += keepIf(facets2, [&](int32_t k) { return static_cast<bool>(triOcc[static_cast<size_t>(tris[static_cast<size_t>(k)])]); });
     occluded += keepIf(edges2, [&](int32_t g) {
       for (int32_t s = groups[g]; s < groups[g + 1]; ++s)
         if (triOcc[static_cast<size_t>(halves[static_cast<size_t>(s)].tri)]) return true;
@@ -1404,6 +1467,12 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       if (triOcc[t])
         for (int k = 0; k < 3; ++k) vertOcc[static_cast<size_t>(mesh.triangles[t][k])] = 1;
     occluded += keepIf(verts2, [&](int32_t v) { return static_cast<bool>(vertOcc[static_cast<size_t>(v)]); });
+    // The downward facets left, built now; those that cannot touch drop out.
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, facets2.size(), 512), [&](const tbb::blocked_range<size_t>& rg) {
+      for (size_t q = rg.begin(); q < rg.end(); ++q)
+        if (facetT[static_cast<size_t>(facets2[q])] == kDeferred) buildFacet(facets2[q]);
+    });
+    keepIf(facets2, [&](int32_t k) { return facetT[static_cast<size_t>(k)] < 0; });
   }
   if (!facets2.empty() || !edges2.empty() || !verts2.empty())
   Pass(
@@ -1468,7 +1537,11 @@ double ExactOffsetRoundingBound(const gbuf::Mesh& mesh, const Profile& prof) {
 gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& prof,
                                         const gbuf::Grid& grid, double floorZ,
                                         ExactOffsetStats* stats) {
-  gbuf::Raster<double> out(grid, floorZ);
+  // Filled with floorZ where first touched: by the ball path's bands, else here.
+  gbuf::Raster<double> out(grid, gbuf::Raster<double>::NoFill{});
+  const bool ballPath = prof.IsAxisArc() && prof.Kinks().empty();  // a full ball: BallOffset
+  if (!ballPath || grid.empty() || mesh.triangles.empty())
+    tbb::parallel_for(0, grid.ny, [&](int j) { std::fill(out.row(j), out.row(j) + grid.nx, floorZ); });
   if (grid.empty() || mesh.triangles.empty()) return out;
   const double R = prof.radius();
   const double tip = prof.TipHeight();
@@ -1478,7 +1551,6 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const double pad = 1e-9 * scale;  // region padding against rounding of spans
   const double flatTol = 1e-13 * scale;
   const std::vector<double> kinks = prof.Kinks();
-  const bool axisArc0 = prof.IsAxisArc();
   const int nv = static_cast<int>(mesh.vertices.size());
   // Only triangles within the tool's reach of the grid can touch a sample. (A star or an edge
   // left with fewer triangles has fewer constraints: its region only grows, still exact.)
@@ -1506,13 +1578,9 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
         band[k] = std::clamp(CeilClamped((ylo - c0) * inv, 0, grid.ny) / kBandRows, 0, nbt - 1);
       }
     });
-    Vec<int32_t> start(static_cast<size_t>(nbt) + 1, 0);
-    for (const int32_t b : band)
-      if (b >= 0) ++start[static_cast<size_t>(b) + 1];
-    for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-    tris.resize(static_cast<size_t>(start.back()));
-    for (size_t k = 0; k < ntri; ++k)
-      if (band[k] >= 0) tris[static_cast<size_t>(start[static_cast<size_t>(band[k])]++)] = static_cast<int32_t>(k);
+    ParallelBuckets(ntri, static_cast<size_t>(nbt), tris, [&](size_t k, auto&& emit) {
+      if (band[k] >= 0) emit(static_cast<size_t>(band[k]), static_cast<int32_t>(k));
+    });
   }
   const int nt = static_cast<int>(tris.size());
   ExactOffsetStats st;
@@ -1524,25 +1592,15 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   // ---- Edges: unique vertex pairs with their apexes. ----
   // Half-edges grouped by their lower vertex (a counting sort), then sorted within each vertex's
   // few: the same order as a full sort by (lo, hi, apex), in linear time.
-  Vec<int32_t> hstart(static_cast<size_t>(nv) + 1, 0);
-  for (const int32_t t : tris)
+  Vec<Half> halves;
+  const Vec<int32_t> hstart = ParallelBuckets(tris.size(), static_cast<size_t>(nv), halves, [&](size_t q, auto&& emit) {
+    const int32_t t = tris[q];
+    const auto& T = mesh.triangles[static_cast<size_t>(t)];
     for (int k = 0; k < 3; ++k) {
-      const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
-      if (i != j) ++hstart[static_cast<size_t>(std::min(i, j)) + 1];
+      const int32_t i = T[k], j = T[(k + 1) % 3], ap = T[(k + 2) % 3];
+      if (i != j) emit(static_cast<size_t>(std::min(i, j)), Half{std::min(i, j), std::max(i, j), ap, t, i < j});
     }
-  for (size_t k = 1; k < hstart.size(); ++k) hstart[k] += hstart[k - 1];
-  Vec<Half> halves(static_cast<size_t>(hstart.back()));
-  {
-    Vec<int32_t> fill(hstart.begin(), hstart.end() - 1);
-    for (const int32_t t : tris)
-      for (int k = 0; k < 3; ++k) {
-        const int32_t i = mesh.triangles[t][k], j = mesh.triangles[t][(k + 1) % 3];
-        const int32_t ap = mesh.triangles[t][(k + 2) % 3];
-        if (i == j) continue;
-        halves[static_cast<size_t>(fill[static_cast<size_t>(std::min(i, j))]++)] = {std::min(i, j), std::max(i, j), ap, t,
-                                                                                    i < j};
-      }
-  }
+  });
   tbb::parallel_for(0, nv, [&](int v) {
     // A vertex has a handful of half-edges: insertion sort.
     Half* b = halves.data() + hstart[static_cast<size_t>(v)];
@@ -1554,75 +1612,91 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       *j = x;
     }
   });
-  Vec<int32_t> groups;  // start of each unique edge in `halves`
-  groups.reserve(halves.size() + 1);
-  for (size_t s = 0; s < halves.size(); ++s)
-    if (s == 0 || halves[s].lo != halves[s - 1].lo || halves[s].hi != halves[s - 1].hi)
-      groups.push_back(static_cast<int32_t>(s));
-  const int ne = static_cast<int>(groups.size());
-  groups.push_back(static_cast<int32_t>(halves.size()));
-  // Neighbours per vertex (CSR), and whether the vertex has an edge that is not a flat tie.
-  Vec<int32_t> nstart(static_cast<size_t>(nv) + 1, 0), nlist(static_cast<size_t>(ne) * 2);
-  for (int g = 0; g < ne; ++g) {
-    ++nstart[static_cast<size_t>(halves[static_cast<size_t>(groups[g])].lo) + 1];
-    ++nstart[static_cast<size_t>(halves[static_cast<size_t>(groups[g])].hi) + 1];
-  }
-  for (size_t k = 1; k < nstart.size(); ++k) nstart[k] += nstart[k - 1];
-  {
-    Vec<int32_t> fill(nstart.begin(), nstart.end() - 1);
-    for (int g = 0; g < ne; ++g) {
-      const Half& H = halves[static_cast<size_t>(groups[g])];
-      nlist[static_cast<size_t>(fill[static_cast<size_t>(H.lo)]++)] = H.hi;
-      nlist[static_cast<size_t>(fill[static_cast<size_t>(H.hi)]++)] = H.lo;
+  // Unique edges: counted per vertex, then listed (start of each in `halves`).
+  Vec<int32_t> gstart(static_cast<size_t>(nv) + 1);
+  gstart[0] = 0;
+  tbb::parallel_for(tbb::blocked_range<int>(0, nv, 4096), [&](const tbb::blocked_range<int>& rg) {
+    for (int v = rg.begin(); v < rg.end(); ++v) {
+      int32_t c = 0;
+      for (int32_t s = hstart[static_cast<size_t>(v)]; s < hstart[static_cast<size_t>(v) + 1]; ++s)
+        c += s == hstart[static_cast<size_t>(v)] || halves[static_cast<size_t>(s)].hi != halves[static_cast<size_t>(s) - 1].hi;
+      gstart[static_cast<size_t>(v) + 1] = c;
     }
-  }
+  });
+  for (size_t k = 1; k < gstart.size(); ++k) gstart[k] += gstart[k - 1];
+  const int ne = gstart.back();
+  Vec<int32_t> groups(static_cast<size_t>(ne) + 1);
+  tbb::parallel_for(tbb::blocked_range<int>(0, nv, 4096), [&](const tbb::blocked_range<int>& rg) {
+    for (int v = rg.begin(); v < rg.end(); ++v) {
+      int32_t* g = &groups[static_cast<size_t>(gstart[static_cast<size_t>(v)])];
+      for (int32_t s = hstart[static_cast<size_t>(v)]; s < hstart[static_cast<size_t>(v) + 1]; ++s)
+        if (s == hstart[static_cast<size_t>(v)] || halves[static_cast<size_t>(s)].hi != halves[static_cast<size_t>(s) - 1].hi)
+          *g++ = s;
+    }
+  });
+  groups[static_cast<size_t>(ne)] = static_cast<int32_t>(halves.size());
+  // Neighbours per vertex (CSR), in edge order.
+  Vec<int32_t> nlist;
+  const Vec<int32_t> nstart = ParallelBuckets(static_cast<size_t>(ne), static_cast<size_t>(nv), nlist, [&](size_t g, auto&& emit) {
+    const Half& H = halves[static_cast<size_t>(groups[g])];
+    emit(static_cast<size_t>(H.lo), H.hi);
+    emit(static_cast<size_t>(H.hi), H.lo);
+  });
   const Hidden hidden = FindHidden(mesh, tris, halves, groups);
   st.hidden = hidden.edges + hidden.vertices;
   // ---- Facets: the triangle translated to where the tool touches its plane. ----
   Vec<Facet> facets;
   facets.resize(static_cast<size_t>(nt));
-  tbb::parallel_for(tbb::blocked_range<int>(0, nt, 1024), [&](const tbb::blocked_range<int>& rg) {
-    for (int k = rg.begin(); k < rg.end(); ++k) {
-      const int32_t t = tris[static_cast<size_t>(k)];
-      Facet& F = facets[static_cast<size_t>(k)];
-      F.t = -1;  // dropped unless it can touch
-      const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
-      if (!((b - a).cross(c - a).z() != 0)) continue;
-      if (hidden.cull && hidden.facet[static_cast<size_t>(t)]) continue;
-      F.f = ContactOf(prof, a, b, c);
-      if (!(F.f.zhi - F.f.tr > floorZ)) continue;
-      F.t = t;
-      F.a = a;
-      F.b = b;
-      F.c = c;
-      F.B = -F.f.n.x() / F.f.n.z();
-      F.Ay = -F.f.n.y() / F.f.n.z();
-      {
-        const Vector3d* v[3] = {&a, &b, &c};
-        uint8_t o[3] = {0, 1, 2};
-        if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
-        if (v[o[2]]->y() < v[o[1]]->y()) std::swap(o[1], o[2]);
-        if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
-        const double x0 = v[o[0]]->x(), y0 = v[o[0]]->y(), x1 = v[o[1]]->x(), y1 = v[o[1]]->y(), x2 = v[o[2]]->x(),
-                     y2 = v[o[2]]->y();
-        F.k02 = y2 > y0 ? (x2 - x0) / (y2 - y0) : 0;
-        F.k01 = y1 > y0 ? (x1 - x0) / (y1 - y0) : 0;
-        F.k12 = y2 > y1 ? (x2 - x1) / (y2 - y1) : 0;
-        std::copy(o, o + 3, F.order);
-      }
-      F.y0 = std::min({a.y(), b.y(), c.y()}) + F.f.oy - pad;
-      F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
+  Vec<int32_t> facetT(static_cast<size_t>(nt));  // each facet's triangle (< 0: dropped), compact
+  // Facet k; with `defer` (the ball path), a downward one only marked (kDeferred) until its pass.
+  auto makeFacet = [&](int k, bool defer) {
+    const int32_t t = tris[static_cast<size_t>(k)];
+    Facet& F = facets[static_cast<size_t>(k)];
+    F.t = facetT[static_cast<size_t>(k)] = -1;  // dropped unless it can touch
+    const Vector3d &a = mesh.v(t, 0), &b = mesh.v(t, 1), &c = mesh.v(t, 2);
+    if (!((b - a).cross(c - a).z() != 0)) return;
+    if (hidden.cull && hidden.facet[static_cast<size_t>(t)]) return;
+    if (defer && (b - a).cross(c - a).z() < 0) {
+      F.t = facetT[static_cast<size_t>(k)] = kDeferred;
+      return;
     }
+    F.f = ContactOf(prof, a, b, c);
+    if (!(F.f.zhi - F.f.tr > floorZ)) return;
+    F.t = facetT[static_cast<size_t>(k)] = t;
+    F.a = a;
+    F.b = b;
+    F.c = c;
+    F.B = -F.f.n.x() / F.f.n.z();
+    F.Ay = -F.f.n.y() / F.f.n.z();
+    {
+      const Vector3d* v[3] = {&a, &b, &c};
+      uint8_t o[3] = {0, 1, 2};
+      if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
+      if (v[o[2]]->y() < v[o[1]]->y()) std::swap(o[1], o[2]);
+      if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
+      const double x0 = v[o[0]]->x(), y0 = v[o[0]]->y(), x1 = v[o[1]]->x(), y1 = v[o[1]]->y(), x2 = v[o[2]]->x(),
+                   y2 = v[o[2]]->y();
+      F.k02 = y2 > y0 ? (x2 - x0) / (y2 - y0) : 0;
+      F.k01 = y1 > y0 ? (x1 - x0) / (y1 - y0) : 0;
+      F.k12 = y2 > y1 ? (x2 - x1) / (y2 - y1) : 0;
+      std::copy(o, o + 3, F.order);
+    }
+    F.y0 = std::min({a.y(), b.y(), c.y()}) + F.f.oy - pad;
+    F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
+  };
+  tbb::parallel_for(tbb::blocked_range<int>(0, nt, 1024), [&](const tbb::blocked_range<int>& rg) {
+    for (int k = rg.begin(); k < rg.end(); ++k) makeFacet(k, ballPath);
   });
   if (hidden.cull)
     for (const int32_t t : tris) st.hidden += hidden.facet[static_cast<size_t>(t)];
   // The ball path skips the dropped facets (t < 0) where they lie; the generic path compacts.
-  if (!(axisArc0 && kinks.empty()))
+  if (!ballPath)
     facets.erase(std::remove_if(facets.begin(), facets.end(), [](const Facet& F) { return F.t < 0; }), facets.end());
 
   st.facetSetupS = Since(t0);
-  if (axisArc0 && kinks.empty()) {
-    BallOffset(mesh, prof, grid, floorZ, facets, halves, groups, nstart, nlist, hidden, scale, pad, flatTol, st, out);
+  if (ballPath) {
+    BallOffset(mesh, prof, grid, floorZ, facets, facetT, [&](int k) { makeFacet(k, false); }, tris, halves, groups,
+               nstart, nlist, hidden, scale, pad, flatTol, st, out);
     if (stats) *stats = st;
     return out;
   }

@@ -40,8 +40,13 @@
 // a.z + m·u_c + r'/S − t_c) over regions without hulls (an edge's feasible wedge of normals is an
 // interval across it: two slabs per row; a vertex's region box is exact from its slope polygon's
 // great-circle arcs), in two passes: the side facing up first, then the rest only where the
-// tile minima say it can still raise a sample. Vertices go last in each band, culled by tiles
-// and by rows against the samples already there.
+// tile minima say it can still raise a sample (a downward facet is not even built where its
+// triangle is culled). Vertices go last in each band, culled by tiles and by rows against the
+// samples already there.
+//
+// The set-up (bands, edges, neighbours, candidate lists, band lists) runs as parallel counting
+// sorts over fixed chunks, each keeping its items' order. The result does not depend on the
+// threads: every sample is a max, whatever order the primitives reach it in.
 //
 // Threads: bands of rows in parallel (oneTBB); each band owns its rows.
 #pragma once

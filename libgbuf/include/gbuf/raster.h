@@ -19,6 +19,10 @@ class Raster {
  public:
   Raster() = default;
   Raster(const Grid& g, T fill) : grid_(g), data_(static_cast<size_t>(g.size()), fill) {}
+  // Values left unset (a trivial T is not initialized): for a producer that writes every value
+  // itself, in parallel where it first touches them.
+  struct NoFill {};
+  Raster(const Grid& g, NoFill) : grid_(g), data_(static_cast<size_t>(g.size())) {}
 
   Raster(Raster&&) noexcept = default;
   Raster& operator=(Raster&&) noexcept = default;
