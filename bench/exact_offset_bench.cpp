@@ -1,6 +1,7 @@
 // Exact inverse offset (triangle-major, feasible regions) against the brute-force baseline (dilation
 // of the point-sampled depth buffer at the same pitch) and the per-point exact drop-cutter, side by
-// side in one run, on the bunny (organic) and the gearwheel (mechanical), npm stl-models.
+// side in one run (each configuration's methods back to back), on the bunny (organic) and the
+// gearwheel (mechanical), npm stl-models.
 //
 // Counters: px/s = CL samples per second (all cores); err_max/err_p99 in mm against the per-point
 // oracle on a subsample of ~4000 touching samples (the oracle is slow by design);
@@ -129,16 +130,26 @@ void BM_BruteForce(benchmark::State& st) {
   Errors(p, prof, cl, st);
 }
 
-void Args(benchmark::internal::Benchmark* b) {
+// Registered in main, each configuration's two methods back to back (this VM's speed drifts by
+// ±15% over minutes: a ratio of two runs minutes apart would carry that drift). The fast method
+// repeats for half a second (the mean per call, as a job that computes CL after CL sees it);
+// brute force at 0.05 mm takes tens of seconds: one call.
+void RegisterPairs() {
   for (int part : {0, 1})
     for (int tool = 0; tool < 5; ++tool)
-      for (int um : {500, 200, 100, 50}) b->Args({part, tool, um});
-  b->Unit(benchmark::kMillisecond)->UseRealTime();
+      for (int um : {500, 200, 100, 50}) {
+        benchmark::RegisterBenchmark("BM_Fast", BM_Fast)
+            ->Args({part, tool, um})
+            ->MinTime(0.5)
+            ->Unit(benchmark::kMillisecond)
+            ->UseRealTime();
+        benchmark::RegisterBenchmark("BM_BruteForce", BM_BruteForce)
+            ->Args({part, tool, um})
+            ->Iterations(1)
+            ->Unit(benchmark::kMillisecond)
+            ->UseRealTime();
+      }
 }
-// The fast method repeats for half a second (the mean per call, as a job that computes CL after
-// CL sees it); brute force at 0.05 mm takes tens of seconds: one call.
-BENCHMARK(BM_Fast)->Apply(Args)->MinTime(0.5);
-BENCHMARK(BM_BruteForce)->Apply(Args)->Iterations(1);
 
 // Scaling with the tool radius in pixels: a 64 x 64 CL window on the bunny's back (x 40..,
 // y 40..), 6 mm ball, pitch 3/N mm for a radius of N pixels. Arg: N; the second arg picks the
@@ -173,6 +184,7 @@ BENCHMARK(BM_RadiusPx)
 // One untimed call of each method first, so the first row does not carry the thread pool's
 // start and the allocator's first page faults.
 int main(int argc, char** argv) {
+  RegisterPairs();
   benchmark::Initialize(&argc, argv);
   const Part& p = GetPart(0);
   const gbuf::Grid g = GridFor(p, 0.5);
