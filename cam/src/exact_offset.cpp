@@ -838,6 +838,7 @@ Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<
 
 // The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
 void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
+                // facetsIn/facetT hold kDeferred facets that buildFacet(k) fills in place (pass 2).
                 const Vec<Facet>& facetsIn, const Vec<int32_t>& facetT, const std::function<void(int)>& buildFacet,
                 const Vec<int32_t>& tris, const Vec<Half>& halves, const Vec<int32_t>& groups,
                 const Vec<int32_t>& nstart, const Vec<int32_t>& nlist, const Hidden& hidden, double scale, double pad,
@@ -1449,12 +1450,13 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
                              std::max({a.z(), b.z(), c.z()}) - tc + r + tiny);
       }
     });
-    auto keepIf = [](Vec<int32_t>& v, auto out) {
-      Vec<int32_t> kept, dropped;
-      ParallelSplit(v.size(), [&](size_t q) { return out(v[q]) ? 2 : 1; }, kept, dropped);
+    auto keepIf = [](Vec<int32_t>& v, auto out) {  // drops the items `out` names; returns how many
+      Vec<int32_t> kept, none;
+      ParallelSplit(v.size(), [&](size_t q) { return out(v[q]) ? 0 : 1; }, kept, none);
       for (int32_t& q : kept) q = v[static_cast<size_t>(q)];
+      const int64_t dropped = static_cast<int64_t>(v.size() - kept.size());
       v.swap(kept);
-      return static_cast<int64_t>(dropped.size());
+      return dropped;
     };
     occluded += keepIf(facets2, [&](int32_t k) { return static_cast<bool>(triOcc[static_cast<size_t>(tris[static_cast<size_t>(k)])]); });
     occluded += keepIf(edges2, [&](int32_t g) {
@@ -1613,13 +1615,16 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     }
   });
   // Unique edges: counted per vertex, then listed (start of each in `halves`).
+  // Half-edge s of vertex v starts an edge: v's first, or a new upper vertex.
+  auto startsEdge = [&](int v, int32_t s) {
+    return s == hstart[static_cast<size_t>(v)] || halves[static_cast<size_t>(s)].hi != halves[static_cast<size_t>(s) - 1].hi;
+  };
   Vec<int32_t> gstart(static_cast<size_t>(nv) + 1);
   gstart[0] = 0;
   tbb::parallel_for(tbb::blocked_range<int>(0, nv, 4096), [&](const tbb::blocked_range<int>& rg) {
     for (int v = rg.begin(); v < rg.end(); ++v) {
       int32_t c = 0;
-      for (int32_t s = hstart[static_cast<size_t>(v)]; s < hstart[static_cast<size_t>(v) + 1]; ++s)
-        c += s == hstart[static_cast<size_t>(v)] || halves[static_cast<size_t>(s)].hi != halves[static_cast<size_t>(s) - 1].hi;
+      for (int32_t s = hstart[static_cast<size_t>(v)]; s < hstart[static_cast<size_t>(v) + 1]; ++s) c += startsEdge(v, s);
       gstart[static_cast<size_t>(v) + 1] = c;
     }
   });
@@ -1630,8 +1635,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     for (int v = rg.begin(); v < rg.end(); ++v) {
       int32_t* g = &groups[static_cast<size_t>(gstart[static_cast<size_t>(v)])];
       for (int32_t s = hstart[static_cast<size_t>(v)]; s < hstart[static_cast<size_t>(v) + 1]; ++s)
-        if (s == hstart[static_cast<size_t>(v)] || halves[static_cast<size_t>(s)].hi != halves[static_cast<size_t>(s) - 1].hi)
-          *g++ = s;
+        if (startsEdge(v, s)) *g++ = s;
     }
   });
   groups[static_cast<size_t>(ne)] = static_cast<int32_t>(halves.size());
