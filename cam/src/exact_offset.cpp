@@ -736,35 +736,39 @@ __attribute__((target_clones("avx2", "default"))) void TileMinRow(const double* 
   }
 }
 
-// SphereRow that also tells whether a sample of the span lies in the rim band d² ∈ [lim, limHi]
-// (where the caller decides reach as the oracle does). Branch-free.
-inline __attribute__((always_inline)) bool SphereRowRimBody(double* row, int lo, int hi, double x0, double h, double vx,
-                                                            double dy2, double base, double r2, double lim,
-                                                            double limHi) {
-  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
-  int rim = 0;
+// The test before SphereRow, without its roots: bit 0 when some sample of the span inside the rim
+// (d² < lim) could rise, base + √(r2 − d²) > row[i] − slack, by √(r2 − d²) > t ⟺ t < 0 or
+// t² < r2 − d²; bit 1 when some sample lies in the rim band d² ∈ [lim, limHi]. The slack (far above
+// the rounding of t and of the squares) makes a span without bit 0 one that SphereRow leaves as it is.
+inline __attribute__((always_inline)) int SphereRowTestBody(const double* row, int lo, int hi, double x0, double h,
+                                                            double vx, double dy2, double base, double r2, double lim,
+                                                            double limHi, double slack) {
+  int up = 0, rim = 0;
+  const double b = base + slack;
   for (int i = lo; i <= hi; ++i) {
     const double dx = x0 + (static_cast<double>(i) + 0.5) * h - vx;
     const double d2 = dx * dx + dy2;
-    double m = r2 - d2;
-    m = m > 0 ? m : 0;
-    double v = base + std::sqrt(m);
-    v = d2 < lim ? v : kNegInf;
+    const double t = row[i] - b;
+    up |= (d2 < lim) & ((t < 0) | (t * t < r2 - d2));
     rim |= (d2 >= lim) & (d2 <= limHi);
-    const double o = row[i];
-    row[i] = v > o ? v : o;
   }
-  return rim != 0;
+  return up | (rim << 1);
 }
-__attribute__((target_clones("avx2", "default"))) bool SphereRowRimWide(double* row, int lo, int hi, double x0,
+__attribute__((target_clones("avx2", "default"))) int SphereRowTestWide(const double* row, int lo, int hi, double x0,
                                                                          double h, double vx, double dy2, double base,
-                                                                         double r2, double lim, double limHi) {
-  return SphereRowRimBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi);
+                                                                         double r2, double lim, double limHi,
+                                                                         double slack) {
+  return SphereRowTestBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack);
 }
-inline bool SphereRowRim(double* row, int lo, int hi, double x0, double h, double vx, double dy2, double base,
-                         double r2, double lim, double limHi) {
-  return hi - lo < 8 ? SphereRowRimBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi)
-                     : SphereRowRimWide(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi);
+inline int SphereRowTest(const double* row, int lo, int hi, double x0, double h, double vx, double dy2, double base,
+                         double r2, double lim, double limHi, double slack) {
+  return hi - lo < 8 ? SphereRowTestBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack)
+                     : SphereRowTestWide(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack);
+}
+
+// flags[k] = v where several threads may set the same flag (a plain byte store on x86).
+inline void SetFlag(Vec<char>& flags, size_t k, char v) {
+  std::atomic_ref<char>(flags[k]).store(v, std::memory_order_relaxed);
 }
 
 // Whether an edge's triangles all lie in one exactly horizontal plane on both of its sides
@@ -878,6 +882,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   // points up on an outward-oriented mesh). The up side is rasterized first; the rest only where
   // it can still raise a sample (see Occluded). Only the amount of work depends on this split.
   Vec<char> triUp(ntri, 0), edgeFlat(static_cast<size_t>(ne), 0), edgeUp(static_cast<size_t>(ne), 0);
+  Vec<char> vertexNeeded(static_cast<size_t>(nv), 0), vertUp(static_cast<size_t>(nv), 1);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 4096), [&](const tbb::blocked_range<size_t>& rg) {
     for (size_t t = rg.begin(); t < rg.end(); ++t) {
       const int32_t ti = static_cast<int32_t>(t);
@@ -893,15 +898,13 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       bool up = true;
       for (size_t k = s; k < e; ++k) up = up && triUp[static_cast<size_t>(halves[k].tri)];
       edgeUp[static_cast<size_t>(g)] = up;
+      // A vertex is needed by a non-flat edge and is up when all its edges are (edges of one
+      // vertex run on several threads: each sets the same value, atomically).
+      const size_t lo = static_cast<size_t>(halves[s].lo), hi = static_cast<size_t>(halves[s].hi);
+      if (!edgeFlat[static_cast<size_t>(g)]) SetFlag(vertexNeeded, lo, 1), SetFlag(vertexNeeded, hi, 1);
+      if (!up) SetFlag(vertUp, lo, 0), SetFlag(vertUp, hi, 0);
     }
   });
-  Vec<char> vertexNeeded(static_cast<size_t>(nv), 0), vertUp(static_cast<size_t>(nv), 1);
-  for (int g = 0; g < ne; ++g) {
-    const Half& H = halves[static_cast<size_t>(groups[g])];
-    if (!edgeFlat[static_cast<size_t>(g)])
-      vertexNeeded[static_cast<size_t>(H.lo)] = vertexNeeded[static_cast<size_t>(H.hi)] = 1;
-    if (!edgeUp[static_cast<size_t>(g)]) vertUp[static_cast<size_t>(H.lo)] = vertUp[static_cast<size_t>(H.hi)] = 0;
-  }
 
   // ---- Edge regions. ----
   // The edge's region box in x (its rows are E.y0..E.y1): corners of its oriented rectangle.
@@ -997,26 +1000,32 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     qx[0] = -big, qy[0] = -big, qx[1] = big, qy[1] = -big, qx[2] = big, qy[2] = big, qx[3] = -big, qy[3] = big;
     int cur = 0;
     for (int32_t k = n0; k < n1 && n > 0; ++k) {
-      if (n + 1 > kMax) break;
+      if (n + 2 > kMax) break;
       const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
       const double a = w.x(), b = w.y(), c = -w.z();
-      const double base = std::fabs(c) + std::sqrt(a * a + b * b);
-      for (int i = 0; i < n; ++i)
+      // The slack's scale: |a| + |b| ≥ |(a, b)| (more slack than the norm, no root).
+      const double base = std::fabs(c) + std::fabs(a) + std::fabs(b);
+      int inside = 0;
+      for (int i = 0; i < n; ++i) {
         f[i] = a * qx[i] + b * qy[i] - c - kRelax * (std::fabs(a * qx[i]) + std::fabs(b * qy[i]) + base);
+        inside += f[i] <= 0;
+      }
+      if (inside == n) continue;  // the constraint does not cut
+      if (inside == 0) return false;
+      // Branch-free: every corner and every crossing is written, the count moves past the kept.
       double* ox = bufx[1 - cur];
       double* oy = bufy[1 - cur];
       int m = 0;
       for (int i = 0; i < n; ++i) {
         const int j = i + 1 == n ? 0 : i + 1;
-        if (f[i] <= 0) {
-          ox[m] = qx[i];
-          oy[m++] = qy[i];
-        }
-        if ((f[i] <= 0) != (f[j] <= 0) && n > 1) {
-          const double s = f[i] / (f[i] - f[j]);
-          ox[m] = qx[i] + s * (qx[j] - qx[i]);
-          oy[m++] = qy[i] + s * (qy[j] - qy[i]);
-        }
+        const bool in = f[i] <= 0;
+        ox[m] = qx[i];
+        oy[m] = qy[i];
+        m += in;
+        const double s = f[i] / (f[i] - f[j]);
+        ox[m] = qx[i] + s * (qx[j] - qx[i]);
+        oy[m] = qy[i] + s * (qy[j] - qy[i]);
+        m += in != (f[j] <= 0);
       }
       cur = 1 - cur;
       qx = ox;
@@ -1054,16 +1063,18 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       const Vector3d kk = u0.cross(u1);
       const double k2 = kk.squaredNorm();
       if (!(k2 > 0)) continue;
+      // ±ĉ lies on the arc when (u0 × ĉ)·k ≥ 0 and (ĉ × u1)·k ≥ 0, that is ĉ·t0 ≥ 0 and ĉ·t1 ≥ 0
+      // with t0 = k × u0, t1 = u1 × k; as t0, t1 ⊥ k, ĉ·t0 has the sign of t0's own component on
+      // the axis (ĉ ∝ e_ax − (k_ax/|k|²)·k), and so for t1.
+      const Vector3d t0 = kk.cross(u0), t1 = u1.cross(kk);
       for (int ax = 0; ax < 2; ++ax) {
+        const double sg = t0[ax] >= 0 && t1[ax] >= 0 ? 1.0 : (t0[ax] <= 0 && t1[ax] <= 0 ? -1.0 : 0.0);
+        if (sg == 0) continue;
         Vector3d c = -(kk[ax] / k2) * kk;
         c[ax] += 1;
         const double cn = c.norm();
         if (!(cn > 0)) continue;
-        c /= cn;
-        for (double sg : {1.0, -1.0}) {
-          const Vector3d cs = sg * c;
-          if (u0.cross(cs).dot(kk) >= 0 && cs.cross(u1).dot(kk) >= 0) add(cs);
-        }
+        add((sg / cn) * c);
       }
     }
     V.x = p.x();
@@ -1287,7 +1298,10 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy2 - bdx * bdx)) + tiny;
         if (RowMin(row, blo, bhi) >= top) continue;
         cv += bhi - blo + 1;
-        if (!SphereRowRim(row, blo, bhi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim, limHi)) continue;
+        // Most rows that pass hold no sample the sphere raises: the root-free test first.
+        const int test = SphereRowTest(row, blo, bhi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim, limHi, tiny);
+        if (test & 1) SphereRow(row, blo, bhi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim);
+        if (!(test & 2)) continue;
         // At the rim itself: reach as the oracle decides it, through the end points of the
         // incident edges (the same rounding), not by this distance.
         for (int i = blo; i <= bhi; ++i) {
@@ -1321,13 +1335,13 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     a = v.y0;
     b = v.y1;
   };
-  // One pass over the given candidates: the set-up of those the pick* tests admit (with
-  // `occlusion`, also only where their region can still raise a sample), each kind reordered by
-  // band and listed per band, and the raster of every band.
+  // One pass over the given candidates: the set-up of the facets pickFacet admits and of every
+  // edge and vertex whose region is not empty (with `occlusion`, only where that region can still
+  // raise a sample), each kind reordered by band and listed per band, and the raster of every band.
   int64_t nEdges = 0, nVerts = 0, occluded = 0;
   double setupE = 0, setupV = 0, bins = 0, raster = 0;
   auto Pass = [&](bool occlusion, const Vec<int32_t>& facetIdx, const Vec<int32_t>& edgeIdx,
-                  const Vec<int32_t>& vertIdx, auto pickFacet, auto pickEdge, auto pickVertex) {
+                  const Vec<int32_t>& vertIdx, auto pickFacet) {
     auto t = std::chrono::steady_clock::now();
     // Reserved address space (pages are touched as the lists fill): no regrowth copies.
     tbb::enumerable_thread_specific<Vec<BallEdge>> edgeLists([&] {
@@ -1341,7 +1355,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       int64_t& c = culled.local();
       for (size_t q = rg.begin(); q < rg.end(); ++q) {
         const int g = edgeIdx[q];
-        if (!pickEdge(g, c)) continue;
         BallEdge E;
         if (!MakeEdge(g, E)) continue;
         double ex0, ex1;
@@ -1365,7 +1378,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       int64_t& c = culled.local();
       for (size_t q = rg.begin(); q < rg.end(); ++q) {
         const int v = vertIdx[q];
-        if (!pickVertex(v, c)) continue;
         BallVertex V;
         if (!MakeVertex(v, V)) continue;
         if (occlusion && Occluded(V.x0, V.x1, V.y0, V.y1, V.z - tc + r + tiny)) {
@@ -1428,16 +1440,16 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   ParallelSplit(
       static_cast<size_t>(nv),
       [&](size_t v) { return VertexCandidate(static_cast<int>(v)) ? (vertUp[v] ? 1 : 2) : 0; }, verts1, verts2);
-  Pass(
-      false, facets1, edges1, verts1, [](const Facet&, int64_t&) { return true; }, [](int, int64_t&) { return true; },
-      [](int, int64_t&) { return true; });
+  Pass(false, facets1, edges1, verts1, [](const Facet&, int64_t&) { return true; });
   // Pass 2: the rest, each only where its highest value can still raise a sample. First per
   // triangle: no facet, edge or vertex of a triangle rises above the triangle's top or reaches
   // beyond its box grown by R, so where that box's tiles all stand higher the triangle's facet, its
   // edges and its vertices are all out (an edge or vertex is out as soon as one of its triangles
-  // is). Then each survivor by its own reach and region.
+  // is). Then each survivor by its own region. (A test of an edge's or a vertex's own reach, the
+  // box of its ends grown by R, before its region is made, dropped 0.3% of the survivors on the
+  // bunny: not worth its cost.)
   {
-    Vec<char> triOcc(ntri, 0);
+    Vec<char> triOcc(ntri, 0), vertOcc(static_cast<size_t>(nv), 0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 2048), [&](const tbb::blocked_range<size_t>& rg) {
       for (size_t t = rg.begin(); t < rg.end(); ++t) {
         // Up triangles were drawn; hidden ones (closed shells) are no one's contact: left 0 (an
@@ -1448,6 +1460,8 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         triOcc[t] = Occluded(std::min({a.x(), b.x(), c.x()}) - R - pad, std::max({a.x(), b.x(), c.x()}) + R + pad,
                              std::min({a.y(), b.y(), c.y()}) - R - pad, std::max({a.y(), b.y(), c.y()}) + R + pad,
                              std::max({a.z(), b.z(), c.z()}) - tc + r + tiny);
+        if (triOcc[t])
+          for (int k = 0; k < 3; ++k) SetFlag(vertOcc, static_cast<size_t>(mesh.triangles[t][k]), 1);
       }
     });
     auto keepIf = [](Vec<int32_t>& v, auto out) {  // drops the items `out` names; returns how many
@@ -1464,10 +1478,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         if (triOcc[static_cast<size_t>(halves[static_cast<size_t>(s)].tri)]) return true;
       return false;
     });
-    Vec<char> vertOcc(static_cast<size_t>(nv), 0);
-    for (size_t t = 0; t < ntri; ++t)
-      if (triOcc[t])
-        for (int k = 0; k < 3; ++k) vertOcc[static_cast<size_t>(mesh.triangles[t][k])] = 1;
     occluded += keepIf(verts2, [&](int32_t v) { return static_cast<bool>(vertOcc[static_cast<size_t>(v)]); });
     // The downward facets left, built now; those that cannot touch drop out.
     tbb::parallel_for(tbb::blocked_range<size_t>(0, facets2.size(), 512), [&](const tbb::blocked_range<size_t>& rg) {
@@ -1483,25 +1493,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         const double x0 = std::min({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox - eps;
         const double x1 = std::max({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox + eps;
         if (Occluded(x0, x1, F.y0, F.y1, F.f.zhi - F.f.tr + tiny)) {
-          ++c;
-          return false;
-        }
-        return true;
-      },
-      [&](int g, int64_t& c) {
-        const size_t s = static_cast<size_t>(groups[g]);
-        const Vector3d& a = mesh.vertices[static_cast<size_t>(halves[s].lo)];
-        const Vector3d& b = mesh.vertices[static_cast<size_t>(halves[s].hi)];
-        if (Occluded(std::min(a.x(), b.x()) - R - pad, std::max(a.x(), b.x()) + R + pad, std::min(a.y(), b.y()) - R - pad,
-                     std::max(a.y(), b.y()) + R + pad, std::max(a.z(), b.z()) - tc + r + tiny)) {
-          ++c;
-          return false;
-        }
-        return true;
-      },
-      [&](int v, int64_t& c) {
-        const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
-        if (Occluded(p.x() - R - pad, p.x() + R + pad, p.y() - R - pad, p.y() + R + pad, p.z() - tc + r + tiny)) {
           ++c;
           return false;
         }
@@ -1548,8 +1539,16 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   const double R = prof.radius();
   const double tip = prof.TipHeight();
   const double h = grid.h;
-  const gbuf::Bbox3 bb = mesh.Bounds();
-  const double scale = 1 + R + std::max(bb.min.cwiseAbs().maxCoeff(), bb.max.cwiseAbs().maxCoeff());
+  // The largest coordinate of a used vertex (as of mesh.Bounds(), in parallel).
+  const double maxAbs = tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, mesh.triangles.size(), 8192), 0.0,
+      [&](const tbb::blocked_range<size_t>& rg, double m) {
+        for (size_t t = rg.begin(); t < rg.end(); ++t)
+          for (int k = 0; k < 3; ++k) m = std::max(m, mesh.v(static_cast<int32_t>(t), k).cwiseAbs().maxCoeff());
+        return m;
+      },
+      [](double a, double b) { return std::max(a, b); });
+  const double scale = 1 + R + maxAbs;
   const double pad = 1e-9 * scale;  // region padding against rounding of spans
   const double flatTol = 1e-13 * scale;
   const std::vector<double> kinks = prof.Kinks();
@@ -1603,17 +1602,6 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
       if (i != j) emit(static_cast<size_t>(std::min(i, j)), Half{std::min(i, j), std::max(i, j), ap, t, i < j});
     }
   });
-  tbb::parallel_for(0, nv, [&](int v) {
-    // A vertex has a handful of half-edges: insertion sort.
-    Half* b = halves.data() + hstart[static_cast<size_t>(v)];
-    Half* e = halves.data() + hstart[static_cast<size_t>(v) + 1];
-    for (Half* i = b + 1; i < e; ++i) {
-      const Half x = *i;
-      Half* j = i;
-      for (; j > b && (j[-1].hi > x.hi || (j[-1].hi == x.hi && j[-1].apex > x.apex)); --j) *j = j[-1];
-      *j = x;
-    }
-  });
   // Unique edges: counted per vertex, then listed (start of each in `halves`).
   // Half-edge s of vertex v starts an edge: v's first, or a new upper vertex.
   auto startsEdge = [&](int v, int32_t s) {
@@ -1623,6 +1611,15 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   gstart[0] = 0;
   tbb::parallel_for(tbb::blocked_range<int>(0, nv, 4096), [&](const tbb::blocked_range<int>& rg) {
     for (int v = rg.begin(); v < rg.end(); ++v) {
+      // A vertex has a handful of half-edges: insertion sort, then its edges counted.
+      Half* b = halves.data() + hstart[static_cast<size_t>(v)];
+      Half* e = halves.data() + hstart[static_cast<size_t>(v) + 1];
+      for (Half* i = b + 1; i < e; ++i) {
+        const Half x = *i;
+        Half* j = i;
+        for (; j > b && (j[-1].hi > x.hi || (j[-1].hi == x.hi && j[-1].apex > x.apex)); --j) *j = j[-1];
+        *j = x;
+      }
       int32_t c = 0;
       for (int32_t s = hstart[static_cast<size_t>(v)]; s < hstart[static_cast<size_t>(v) + 1]; ++s) c += startsEdge(v, s);
       gstart[static_cast<size_t>(v) + 1] = c;
