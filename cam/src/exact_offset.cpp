@@ -705,11 +705,22 @@ inline void FacetRow(double* row, int lo, int hi, double x0, double h,
   (hi - lo < 8) ? FacetRowBody(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr) : FacetRowWide(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr);
 }
 
-// min(row[lo..hi]). Branch-free.
+// min(row[lo..hi]). Branch-free, in four independent minima (a single running minimum is one
+// chain of dependent instructions the compiler may not reorder: it does not vectorize).
 inline __attribute__((always_inline)) double RowMinBody(const double* row, int lo, int hi) {
-  double m = std::numeric_limits<double>::infinity();
-  for (int i = lo; i <= hi; ++i) m = row[i] < m ? row[i] : m;
-  return m;
+  constexpr double kInfD = std::numeric_limits<double>::infinity();
+  double m0 = kInfD, m1 = kInfD, m2 = kInfD, m3 = kInfD;
+  int i = lo;
+  for (; i + 3 <= hi; i += 4) {
+    m0 = row[i] < m0 ? row[i] : m0;
+    m1 = row[i + 1] < m1 ? row[i + 1] : m1;
+    m2 = row[i + 2] < m2 ? row[i + 2] : m2;
+    m3 = row[i + 3] < m3 ? row[i + 3] : m3;
+  }
+  for (; i <= hi; ++i) m0 = row[i] < m0 ? row[i] : m0;
+  m0 = m1 < m0 ? m1 : m0;
+  m2 = m3 < m2 ? m3 : m2;
+  return m2 < m0 ? m2 : m0;
 }
 __attribute__((target_clones("avx2", "default"))) double RowMinWide(const double* row, int lo, int hi) {
   return RowMinBody(row, lo, hi);
@@ -764,6 +775,39 @@ inline int SphereRowTest(const double* row, int lo, int hi, double x0, double h,
                          double r2, double lim, double limHi, double slack) {
   return hi - lo < 8 ? SphereRowTestBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack)
                      : SphereRowTestWide(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack);
+}
+
+// One vertex sphere over rows j0..j1 of a band, columns [blo, bhi] (row j at rows[j·stride]),
+// centre (vx, vy, vz − tc): each row first against the sphere's highest value there (bdx: the
+// box's nearest column to the vertex), then by the root-free test, then evaluated; `rim(ctx, j)`
+// for a row with samples in the rim band. One call per vertex and band, in AVX2 where the CPU has
+// it (per-row calls cost more than these rows' work). Returns the samples tested.
+struct SphereRows {
+  double* rows;
+  ptrdiff_t stride;
+  double x0, y0, h, tc, r2, lim, limHi, tiny;  // grid origin, pitch; tool and tolerances
+};
+__attribute__((target_clones("avx2", "default"))) int64_t SphereRowsOf(const SphereRows& S, double vx, double vy,
+                                                                        double vz, int j0, int j1, int blo, int bhi,
+                                                                        double bdx, void (*rim)(void*, int),
+                                                                        void* ctx) {
+  int64_t cv = 0;
+  const double base = vz - S.tc;
+  for (int j = j0; j <= j1; ++j) {
+    const double py = S.y0 + (static_cast<double>(j) + 0.5) * S.h;  // as grid.cy(j)
+    const double dy = py - vy, dy2 = dy * dy;
+    if (dy2 > S.limHi) continue;
+    double* row = S.rows + j * S.stride;
+    // A row where the sphere's highest value is no higher than every sample it covers.
+    const double top = base + std::sqrt(std::max(0.0, S.r2 - dy2 - bdx * bdx)) + S.tiny;
+    if (RowMinBody(row, blo, bhi) >= top) continue;
+    cv += bhi - blo + 1;
+    // Most rows that pass hold no sample the sphere raises: the root-free test first.
+    const int test = SphereRowTestBody(row, blo, bhi, S.x0, S.h, vx, dy2, base, S.r2, S.lim, S.limHi, S.tiny);
+    if (test & 1) SphereRowBody(row, blo, bhi, S.x0, S.h, vx, dy2, base, S.r2, S.lim);
+    if (test & 2) rim(ctx, j);
+  }
+  return cv;
 }
 
 // flags[k] = v where several threads may set the same flag (a plain byte store on x86).
@@ -1268,6 +1312,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     // Vertices last, when most samples hold their final value: culled by the tiles, then by rows.
     RefreshTiles(band);
     const double* tm = &tileMin[static_cast<size_t>(band) * static_cast<size_t>(ntx)];
+    const SphereRows sphereRows{out.row(0), grid.nx, grid.x0, grid.y0, h, tc, r2, lim, limHi, tiny};
     for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
       const BallVertex& V = verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
       int j0, j1;
@@ -1289,21 +1334,11 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       // the vertex bounds the sphere's height on every row.
       const double bxl = grid.cx(blo), bxr = grid.cx(bhi);
       const double bdx = V.x < bxl ? bxl - V.x : (V.x > bxr ? V.x - bxr : 0.0);
-      for (int j = j0; j <= j1; ++j) {
-        const double py = grid.cy(j);
-        const double dy = py - V.y, dy2 = dy * dy;
-        if (dy2 > limHi) continue;
+      // At the rim itself: reach as the oracle decides it, through the end points of the incident
+      // edges (the same rounding), not by this distance.
+      auto rim = [&](int j) {
         double* row = out.row(j);
-        // A row where the sphere's highest value is no higher than every sample it covers.
-        const double top = V.z - tc + std::sqrt(std::max(0.0, r2 - dy2 - bdx * bdx)) + tiny;
-        if (RowMin(row, blo, bhi) >= top) continue;
-        cv += bhi - blo + 1;
-        // Most rows that pass hold no sample the sphere raises: the root-free test first.
-        const int test = SphereRowTest(row, blo, bhi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim, limHi, tiny);
-        if (test & 1) SphereRow(row, blo, bhi, grid.x0, h, V.x, dy2, V.z - tc, r2, lim);
-        if (!(test & 2)) continue;
-        // At the rim itself: reach as the oracle decides it, through the end points of the
-        // incident edges (the same rounding), not by this distance.
+        const double py = grid.cy(j), dy = py - V.y, dy2 = dy * dy;
         for (int i = blo; i <= bhi; ++i) {
           const double px = grid.cx(i);
           const double ddx = px - V.x, d2 = ddx * ddx + dy2;
@@ -1315,7 +1350,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
             if (val > row[i]) row[i] = val;
           }
         }
-      }
+      };
+      cv += SphereRowsOf(sphereRows, V.x, V.y, V.z, j0, j1, blo, bhi, bdx,
+                         [](void* c, int j) { (*static_cast<decltype(rim)*>(c))(j); }, &rim);
     }
     if (!occlusion) RefreshTiles(band);  // for the second pass
     nFacet += cf;
