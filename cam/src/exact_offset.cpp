@@ -1036,8 +1036,10 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     // The slope polygon {m : m·(w − p)_xy ≤ −(w − p)_z for every neighbour w}, clipped from a huge
     // box in plain arrays (as Clip, with its slack; past the capacity a constraint is left out:
     // a superset, conservative).
+    // A clip of an n-gon keeps at most 2n corners (n for a convex one, rounding aside): room for
+    // 2·kMax, with no clip started past kMax − 2 corners.
     constexpr int kMax = 32;
-    double bufx[2][kMax], bufy[2][kMax], f[kMax];
+    double bufx[2][2 * kMax], bufy[2][2 * kMax], f[2 * kMax];
     double* qx = bufx[0];
     double* qy = bufy[0];
     int n = 4;
@@ -1088,7 +1090,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       by0 = std::min(by0, r * u.y());
       by1 = std::max(by1, r * u.y());
     };
-    std::array<Vector3d, kMax> un;
+    std::array<Vector3d, 2 * kMax> un;
     for (int k = 0; k < n; ++k) {
       const double s = 1 / std::sqrt(1 + qx[k] * qx[k] + qy[k] * qy[k]);
       un[static_cast<size_t>(k)] = Vector3d(s * qx[k], s * qy[k], s);
@@ -1112,13 +1114,14 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       // the axis (ĉ ∝ e_ax − (k_ax/|k|²)·k), and so for t1.
       const Vector3d t0 = kk.cross(u0), t1 = u1.cross(kk);
       for (int ax = 0; ax < 2; ++ax) {
-        const double sg = t0[ax] >= 0 && t1[ax] >= 0 ? 1.0 : (t0[ax] <= 0 && t1[ax] <= 0 ? -1.0 : 0.0);
-        if (sg == 0) continue;
+        const bool plus = t0[ax] >= 0 && t1[ax] >= 0, minus = t0[ax] <= 0 && t1[ax] <= 0;
+        if (!plus && !minus) continue;
         Vector3d c = -(kk[ax] / k2) * kk;
         c[ax] += 1;
         const double cn = c.norm();
         if (!(cn > 0)) continue;
-        add((sg / cn) * c);
+        if (plus) add(c / cn);
+        if (minus) add(-c / cn);
       }
     }
     V.x = p.x();

@@ -41,8 +41,8 @@
 // interval across it: two slabs per row; a vertex's region box is exact from its slope polygon's
 // great-circle arcs), in two passes: the side facing up first, then the rest only where the
 // tile minima say it can still raise a sample (a downward facet is not even built where its
-// triangle is culled). Vertices go last in each band, culled by tiles and by rows against the
-// samples already there.
+// triangle is culled). Vertices go last in each band, culled by tiles, by rows and by a
+// root-free test of each row's samples against the samples already there.
 //
 // The set-up (bands, edges, neighbours, candidate lists, band lists) runs as parallel counting
 // sorts over fixed chunks, each keeping its items' order. The result does not depend on the
