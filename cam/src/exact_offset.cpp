@@ -887,7 +887,8 @@ Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<
 // The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
 void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
                 // facetsIn/facetT hold kDeferred facets that buildFacet(k) fills in place (pass 2).
-                const Vec<Facet>& facetsIn, const Vec<int32_t>& facetT, const std::function<void(int)>& buildFacet,
+                const Vec<Facet>& facetsIn, const Vec<int32_t>& facetT, const Vec<std::array<double, 2>>& facetYR,
+                const std::function<void(int)>& buildFacet,
                 const Vec<int32_t>& tris, const Vec<Half>& halves, const Vec<int32_t>& groups,
                 const Vec<int32_t>& nstart, const Vec<int32_t>& nlist, const Hidden& hidden, double scale, double pad,
                 double flatTol, ExactOffsetStats& st, gbuf::Raster<double>& out) {
@@ -1363,9 +1364,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     nVertex += cv;
   };
 
-  auto facetY = [](const Facet& f, double& a, double& b) {
-    a = f.y0;
-    b = f.y1;
+  auto facetY = [](const std::array<double, 2>& f, double& a, double& b) {  // facetYR: F.y0, F.y1
+    a = f[0];
+    b = f[1];
   };
   auto edgeY = [](const BallEdge& e, double& a, double& b) {
     a = e.y0;
@@ -1440,7 +1441,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
           for (const int32_t k : facetIdx)
             if (pickFacet(facetsIn[static_cast<size_t>(k)], c)) picked.push_back(k);
           culled.local() += c;
-          fb = BinBands(grid, nb, facetsIn, facetY, &picked);  // facetsIn is in band order (see tris)
+          fb = BinBands(grid, nb, facetYR, facetY, &picked);  // facetsIn is in band order (see tris)
         },
         [&] {
           std::vector<const Vec<BallEdge>*> src;
@@ -1689,6 +1690,8 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
   Vec<Facet> facets;
   facets.resize(static_cast<size_t>(nt));
   Vec<int32_t> facetT(static_cast<size_t>(nt));  // each facet's triangle (< 0: dropped), compact
+  // Each facet's rows (F.y0, F.y1) apart from its 200-byte record: the band lists read only these.
+  Vec<std::array<double, 2>> facetYR(static_cast<size_t>(nt));
   // Facet k; with `defer` (the ball path), a downward one only marked (kDeferred) until its pass.
   auto makeFacet = [&](int k, bool defer) {
     const int32_t t = tris[static_cast<size_t>(k)];
@@ -1724,6 +1727,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     }
     F.y0 = std::min({a.y(), b.y(), c.y()}) + F.f.oy - pad;
     F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
+    facetYR[static_cast<size_t>(k)] = {F.y0, F.y1};
   };
   tbb::parallel_for(tbb::blocked_range<int>(0, nt, 1024), [&](const tbb::blocked_range<int>& rg) {
     for (int k = rg.begin(); k < rg.end(); ++k) makeFacet(k, ballPath);
@@ -1736,7 +1740,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
 
   st.facetSetupS = Since(t0);
   if (ballPath) {
-    BallOffset(mesh, prof, grid, floorZ, facets, facetT, [&](int k) { makeFacet(k, false); }, tris, halves, groups,
+    BallOffset(mesh, prof, grid, floorZ, facets, facetT, facetYR, [&](int k) { makeFacet(k, false); }, tris, halves, groups,
                nstart, nlist, hidden, scale, pad, flatTol, st, out);
     if (stats) *stats = st;
     return out;
