@@ -928,6 +928,16 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   // it can still raise a sample (see Occluded). Only the amount of work depends on this split.
   Vec<char> triUp(ntri, 0), edgeFlat(static_cast<size_t>(ne), 0), edgeUp(static_cast<size_t>(ne), 0);
   Vec<char> vertexNeeded(static_cast<size_t>(nv), 0), vertUp(static_cast<size_t>(nv), 1);
+  Vec<char> edgeCls(static_cast<size_t>(ne));  // 0: no candidate, 1: first pass, 2: second
+  // Edges that can be a contact at all (not flat ties, not vertical: there the top end dominates,
+  // not hidden, not below the floor).
+  auto EdgeCandidate = [&](int g) {
+    const size_t s = static_cast<size_t>(groups[g]);
+    if (edgeFlat[static_cast<size_t>(g)] || hidden.Edge(halves, s)) return false;
+    const Vector3d& a = mesh.vertices[static_cast<size_t>(halves[s].lo)];
+    const Vector3d& b = mesh.vertices[static_cast<size_t>(halves[s].hi)];
+    return !(a.x() == b.x() && a.y() == b.y()) && std::max(a.z(), b.z()) - tip > floorZ;
+  };
   tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 4096), [&](const tbb::blocked_range<size_t>& rg) {
     for (size_t t = rg.begin(); t < rg.end(); ++t) {
       const int32_t ti = static_cast<int32_t>(t);
@@ -943,6 +953,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       bool up = true;
       for (size_t k = s; k < e; ++k) up = up && triUp[static_cast<size_t>(halves[k].tri)];
       edgeUp[static_cast<size_t>(g)] = up;
+      edgeCls[static_cast<size_t>(g)] = EdgeCandidate(g) ? (up ? 1 : 2) : 0;
       // A vertex is needed by a non-flat edge and is up when all its edges are (edges of one
       // vertex run on several threads: each sets the same value, atomically).
       const size_t lo = static_cast<size_t>(halves[s].lo), hi = static_cast<size_t>(halves[s].hi);
@@ -1019,16 +1030,6 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     E.iuy = E.uy != 0 ? 1 / E.uy : 0;
     return true;
   };
-  // Edges that can be a contact at all (not flat ties, not vertical: there the top end dominates,
-  // not hidden, not below the floor).
-  auto EdgeCandidate = [&](int g) {
-    const size_t s = static_cast<size_t>(groups[g]);
-    if (edgeFlat[static_cast<size_t>(g)] || hidden.Edge(halves, s)) return false;
-    const Vector3d& a = mesh.vertices[static_cast<size_t>(halves[s].lo)];
-    const Vector3d& b = mesh.vertices[static_cast<size_t>(halves[s].hi)];
-    return !(a.x() == b.x() && a.y() == b.y()) && std::max(a.z(), b.z()) - tip > floorZ;
-  };
-
   // ---- Vertex regions: the box of the centres' offsets r·m/√(1 + |m|²) over the slope polygon. ----
   const double big = 1e12;
   auto MakeVertex = [&](int v, BallVertex& V) {
@@ -1477,7 +1478,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   const int64_t nFacets = static_cast<int64_t>(facets1.size() + facets2.size());
   ParallelSplit(
       static_cast<size_t>(ne),
-      [&](size_t g) { return EdgeCandidate(static_cast<int>(g)) ? (edgeUp[g] ? 1 : 2) : 0; }, edges1, edges2);
+      [&](size_t g) { return edgeCls[g]; }, edges1, edges2);
   ParallelSplit(
       static_cast<size_t>(nv),
       [&](size_t v) { return VertexCandidate(static_cast<int>(v)) ? (vertUp[v] ? 1 : 2) : 0; }, verts1, verts2);
