@@ -722,13 +722,6 @@ inline __attribute__((always_inline)) double RowMinBody(const double* row, int l
   m2 = m3 < m2 ? m3 : m2;
   return m2 < m0 ? m2 : m0;
 }
-__attribute__((target_clones("avx2", "default"))) double RowMinWide(const double* row, int lo, int hi) {
-  return RowMinBody(row, lo, hi);
-}
-// Short spans inline (a call and the vector loop's set-up cost more than they save there).
-inline double RowMin(const double* row, int lo, int hi) {
-  return (hi - lo < 8) ? RowMinBody(row, lo, hi) : RowMinWide(row, lo, hi);
-}
 
 // tm[tx] = min(tm[tx], min of row over columns [tx·kTile, (tx + 1)·kTile)) for every tile of a row of
 // nx samples.
@@ -764,17 +757,6 @@ inline __attribute__((always_inline)) int SphereRowTestBody(const double* row, i
     rim |= (d2 >= lim) & (d2 <= limHi);
   }
   return up | (rim << 1);
-}
-__attribute__((target_clones("avx2", "default"))) int SphereRowTestWide(const double* row, int lo, int hi, double x0,
-                                                                         double h, double vx, double dy2, double base,
-                                                                         double r2, double lim, double limHi,
-                                                                         double slack) {
-  return SphereRowTestBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack);
-}
-inline int SphereRowTest(const double* row, int lo, int hi, double x0, double h, double vx, double dy2, double base,
-                         double r2, double lim, double limHi, double slack) {
-  return hi - lo < 8 ? SphereRowTestBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack)
-                     : SphereRowTestWide(row, lo, hi, x0, h, vx, dy2, base, r2, lim, limHi, slack);
 }
 
 // One vertex sphere over rows j0..j1 of a band, columns [blo, bhi] (row j at rows[j·stride]),
