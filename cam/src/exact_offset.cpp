@@ -908,14 +908,14 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   // "Up": every triangle it belongs to runs counter-clockwise seen from above (the outward normal
   // points up on an outward-oriented mesh). The up side is rasterized first; the rest only where
   // it can still raise a sample (see Occluded). Only the amount of work depends on this split.
-  Vec<char> triUp(ntri, 0), edgeFlat(static_cast<size_t>(ne), 0), edgeUp(static_cast<size_t>(ne), 0);
+  Vec<char> triUp(ntri, 0);
   Vec<char> vertexNeeded(static_cast<size_t>(nv), 0), vertUp(static_cast<size_t>(nv), 1);
   Vec<char> edgeCls(static_cast<size_t>(ne));  // 0: no candidate, 1: first pass, 2: second
   // Edges that can be a contact at all (not flat ties, not vertical: there the top end dominates,
   // not hidden, not below the floor).
-  auto EdgeCandidate = [&](int g) {
+  auto EdgeCandidate = [&](int g, bool flat) {
     const size_t s = static_cast<size_t>(groups[g]);
-    if (edgeFlat[static_cast<size_t>(g)] || hidden.Edge(halves, s)) return false;
+    if (flat || hidden.Edge(halves, s)) return false;
     const Vector3d& a = mesh.vertices[static_cast<size_t>(halves[s].lo)];
     const Vector3d& b = mesh.vertices[static_cast<size_t>(halves[s].hi)];
     return !(a.x() == b.x() && a.y() == b.y()) && std::max(a.z(), b.z()) - tip > floorZ;
@@ -929,17 +929,15 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   tbb::parallel_for(tbb::blocked_range<int>(0, ne, 4096), [&](const tbb::blocked_range<int>& rg) {
     for (int g = rg.begin(); g < rg.end(); ++g) {
       const size_t s = static_cast<size_t>(groups[g]), e = static_cast<size_t>(groups[g + 1]);
-      edgeFlat[static_cast<size_t>(g)] =
-          FlatInterior(mesh, halves, s, e, mesh.vertices[static_cast<size_t>(halves[s].lo)],
-                       mesh.vertices[static_cast<size_t>(halves[s].hi)], flatTol);
+      const bool flat = FlatInterior(mesh, halves, s, e, mesh.vertices[static_cast<size_t>(halves[s].lo)],
+                                     mesh.vertices[static_cast<size_t>(halves[s].hi)], flatTol);
       bool up = true;
       for (size_t k = s; k < e; ++k) up = up && triUp[static_cast<size_t>(halves[k].tri)];
-      edgeUp[static_cast<size_t>(g)] = up;
-      edgeCls[static_cast<size_t>(g)] = EdgeCandidate(g) ? (up ? 1 : 2) : 0;
+      edgeCls[static_cast<size_t>(g)] = EdgeCandidate(g, flat) ? (up ? 1 : 2) : 0;
       // A vertex is needed by a non-flat edge and is up when all its edges are (edges of one
       // vertex run on several threads: each sets the same value, atomically).
       const size_t lo = static_cast<size_t>(halves[s].lo), hi = static_cast<size_t>(halves[s].hi);
-      if (!edgeFlat[static_cast<size_t>(g)]) SetFlag(vertexNeeded, lo, 1), SetFlag(vertexNeeded, hi, 1);
+      if (!flat) SetFlag(vertexNeeded, lo, 1), SetFlag(vertexNeeded, hi, 1);
       if (!up) SetFlag(vertUp, lo, 0), SetFlag(vertUp, hi, 0);
     }
   });
