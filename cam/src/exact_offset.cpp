@@ -1357,13 +1357,14 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     a = v.y0;
     b = v.y1;
   };
-  // One pass over the given candidates: the set-up of the facets pickFacet admits and of every
-  // edge and vertex whose region is not empty (with `occlusion`, only where that region can still
-  // raise a sample), each kind reordered by band and listed per band, and the raster of every band.
+  // One pass over the given candidates: the given facets (already set up and picked), the set-up
+  // of every edge and vertex whose region is not empty (with `occlusion`, only where that region
+  // can still raise a sample), each kind reordered by band and listed per band, and the raster of
+  // every band.
   int64_t nEdges = 0, nVerts = 0, occluded = 0;
   double setupE = 0, setupV = 0, bins = 0, raster = 0;
   auto Pass = [&](bool occlusion, const Vec<int32_t>& facetIdx, const Vec<int32_t>& edgeIdx,
-                  const Vec<int32_t>& vertIdx, auto pickFacet) {
+                  const Vec<int32_t>& vertIdx) {
     auto t = std::chrono::steady_clock::now();
     // Reserved address space (pages are touched as the lists fill): no regrowth copies.
     tbb::enumerable_thread_specific<Vec<BallEdge>> edgeLists([&] {
@@ -1415,15 +1416,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     Vec<BallVertex> verts;
     std::pair<Vec<int32_t>, Vec<int32_t>> fb, eb, vb;
     tbb::parallel_invoke(
-        [&] {
-          Vec<int32_t> picked;
-          picked.reserve(facetIdx.size());
-          int64_t c = 0;
-          for (const int32_t k : facetIdx)
-            if (pickFacet(facetsIn[static_cast<size_t>(k)], c)) picked.push_back(k);
-          culled.local() += c;
-          fb = BinBands(grid, nb, facetYR, facetY, &picked);  // facetsIn is in band order (see tris)
-        },
+        [&] { fb = BinBands(grid, nb, facetYR, facetY, &facetIdx); },  // facetsIn is in band order (see tris)
         [&] {
           std::vector<const Vec<BallEdge>*> src;
           for (const auto& L : edgeLists) src.push_back(&L);
@@ -1462,7 +1455,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   ParallelSplit(
       static_cast<size_t>(nv),
       [&](size_t v) { return VertexCandidate(static_cast<int>(v)) ? (vertUp[v] ? 1 : 2) : 0; }, verts1, verts2);
-  Pass(false, facets1, edges1, verts1, [](const Facet&, int64_t&) { return true; });
+  Pass(false, facets1, edges1, verts1);
   // Pass 2: the rest, each only where its highest value can still raise a sample. First per
   // triangle: no facet, edge or vertex of a triangle rises above the triangle's top or reaches
   // beyond its box grown by R, so where that box's tiles all stand higher the triangle's facet, its
@@ -1501,25 +1494,28 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       return false;
     });
     occluded += keepIf(verts2, [&](int32_t v) { return static_cast<bool>(vertOcc[static_cast<size_t>(v)]); });
-    // The downward facets left, built now; those that cannot touch drop out.
+    // The downward facets left, built now; those that cannot touch drop out, and so do those
+    // whose region cannot raise a sample (tested here, in parallel: the pass picks every facet).
+    Vec<char> facetOut(facetsIn.size());  // per facet of facets2: it drops out
+    tbb::enumerable_thread_specific<int64_t> facetsOccluded(0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, facets2.size(), 512), [&](const tbb::blocked_range<size_t>& rg) {
-      for (size_t q = rg.begin(); q < rg.end(); ++q)
-        if (facetT[static_cast<size_t>(facets2[q])] == kDeferred) buildFacet(facets2[q]);
-    });
-    keepIf(facets2, [&](int32_t k) { return facetT[static_cast<size_t>(k)] < 0; });
-  }
-  if (!facets2.empty() || !edges2.empty() || !verts2.empty())
-  Pass(
-      true, facets2, edges2, verts2,
-      [&](const Facet& F, int64_t& c) {
+      int64_t& c = facetsOccluded.local();
+      for (size_t q = rg.begin(); q < rg.end(); ++q) {
+        const size_t k = static_cast<size_t>(facets2[q]);
+        if (facetT[k] == kDeferred) buildFacet(facets2[q]);
+        facetOut[k] = facetT[k] < 0;
+        if (facetOut[k]) continue;
+        const Facet& F = facetsIn[k];
         const double x0 = std::min({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox - eps;
         const double x1 = std::max({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox + eps;
-        if (Occluded(x0, x1, F.y0, F.y1, F.f.zhi - F.f.tr + tiny)) {
-          ++c;
-          return false;
-        }
-        return true;
-      });
+        facetOut[k] = Occluded(x0, x1, F.y0, F.y1, F.f.zhi - F.f.tr + tiny);
+        c += facetOut[k];
+      }
+    });
+    for (int64_t c : facetsOccluded) occluded += c;
+    keepIf(facets2, [&](int32_t k) { return static_cast<bool>(facetOut[static_cast<size_t>(k)]); });
+  }
+  if (!facets2.empty() || !edges2.empty() || !verts2.empty()) Pass(true, facets2, edges2, verts2);
 
   int64_t withNeighbours = 0;
   for (int v = 0; v < nv; ++v) withNeighbours += nstart[static_cast<size_t>(v)] != nstart[static_cast<size_t>(v) + 1];
