@@ -319,10 +319,11 @@ struct Facet {
   double y0, y1;
   FacetContact f;
   Vector3d a, b, c;  // the triangle (a copy: the raster reads facets in band order, not mesh order)
-  // For the ball path's rows: the plane's slopes z = … + B·x + Ay·y, the corners by y and the
-  // edges' dx/dy (0→2, 0→1, 1→2; 0 where an edge is horizontal).
-  double B, Ay, k02, k01, k12;
-  uint8_t order[3];
+  // For the ball path: the plane's slopes z = … + B·x + Ay·y; the edge functions of the contact
+  // (x, y), E_k = ex_k·(y − y_k) − ey_k·(x − x_k) from corner k to corner k + 1 (a, b, c),
+  // oriented so the inside is where all three are ≥ 0, with their margins (see FacetRows); the
+  // columns' range in x (samples, not contacts).
+  double B, Ay, ex[3], ey[3], dl[3], x0, x1;
 };
 
 // A region of samples: a convex polygon (absolute XY, points [p0, p1) of its arena) grown by e
@@ -678,31 +679,77 @@ inline bool BallEdgeRow(double* row, int lo, int hi, double x0, double h, double
                      : BallEdgeRowWide(row, lo, hi, x0, h, Y, E, r2, tc, lim, limHi);
 }
 
-// row[i] = max(row[i], clamp(A + B·(x_i − ox − ax), zlo, zhi) − tr) over [lo, hi]: a facet's plane
-// at the contacts x_i − ox. Branch-free.
-inline __attribute__((always_inline)) void FacetRowBody(double* row, int lo, int hi, double x0, double h,
-                                                                 double shift, double A, double B, double zlo,
-                                                                 double zhi, double tr) {
-  for (int i = lo; i <= hi; ++i) {
-    const double X = (x0 + (static_cast<double>(i) + 0.5) * h) - shift;
-    double z = A + B * X;
-    z = z < zlo ? zlo : z;
-    z = z > zhi ? zhi : z;
-    z -= tr;
-    const double o = row[i];
-    row[i] = z > o ? z : o;
+// Where a facet's contact (x, y) lies: 1 more than eps inside every edge, −1 more than eps outside
+// one, 0 near an edge (the watertight test decides).
+inline __attribute__((always_inline)) int FacetSide(const Facet& F, double x, double y) {
+  const double e0 = F.ex[0] * (y - F.a.y()) - F.ey[0] * (x - F.a.x());
+  const double e1 = F.ex[1] * (y - F.b.y()) - F.ey[1] * (x - F.b.x());
+  const double e2 = F.ex[2] * (y - F.c.y()) - F.ey[2] * (x - F.c.x());
+  const bool in = (e0 > F.dl[0]) & (e1 > F.dl[1]) & (e2 > F.dl[2]);
+  const bool out = (e0 < -F.dl[0]) | (e1 < -F.dl[1]) | (e2 < -F.dl[2]);
+  return in ? 1 : (out ? -1 : 0);
+}
+
+// Four lanes of doubles and their masks (GCC vector extensions: AVX2 in an avx2 clone, SSE2
+// pairs otherwise).
+typedef double V4 __attribute__((vector_size(32)));
+typedef int64_t M4 __attribute__((vector_size(32)));
+#define GBCAM_SPLAT(x) (V4{} + (x))  // x in every lane (a macro: a function returning V4 changes the ABI)
+
+// A facet over rows j0..j1 (fewer than 32), columns [i0, i1] of the samples (row j at
+// rows[j·stride], nx samples): row[i] = max(row[i], clamp(A_j + B·(x_i − ox − a_x), zlo, zhi) − tr)
+// where the contact lies clearly inside (FacetSide 1). Returns the rows (bit j − j0) holding a
+// contact near an edge. Four columns at a time, masked (lanes past i1 but within the row are read
+// and written back unchanged; the row is this band's), in AVX2 where the CPU has it.
+__attribute__((target_clones("avx2", "default"))) uint32_t FacetRows(double* rows, ptrdiff_t stride, int nx,
+                                                                     double gx0, double gy0, double h,
+                                                                     const Facet& F, int j0, int j1, int i0,
+                                                                     int i1) {
+  const double ox = F.f.ox, oy = F.f.oy, shift = ox + F.a.x(), B = F.B;
+  const V4 zlo = GBCAM_SPLAT(F.f.zlo), zhi = GBCAM_SPLAT(F.f.zhi), tr = GBCAM_SPLAT(F.f.tr);
+  const V4 ax = GBCAM_SPLAT(F.a.x()), bx = GBCAM_SPLAT(F.b.x()), cx = GBCAM_SPLAT(F.c.x());
+  const V4 ey0 = GBCAM_SPLAT(F.ey[0]), ey1 = GBCAM_SPLAT(F.ey[1]), ey2 = GBCAM_SPLAT(F.ey[2]);
+  const V4 d0 = GBCAM_SPLAT(F.dl[0]), d1 = GBCAM_SPLAT(F.dl[1]), d2 = GBCAM_SPLAT(F.dl[2]);
+  const V4 lane = {0.5, 1.5, 2.5, 3.5};
+  const M4 step = {0, 1, 2, 3};
+  uint32_t near = 0;
+  for (int j = j0; j <= j1; ++j) {
+    const double y = gy0 + (j + 0.5) * h - oy;  // the contact's y (as grid.cy(j) − oy)
+    const V4 A = GBCAM_SPLAT(F.a.z() + F.Ay * (y - F.a.y()));
+    const V4 r0 = GBCAM_SPLAT(F.ex[0] * (y - F.a.y())), r1 = GBCAM_SPLAT(F.ex[1] * (y - F.b.y())), r2 = GBCAM_SPLAT(F.ex[2] * (y - F.c.y()));
+    double* row = rows + j * stride;
+    M4 amb = {0, 0, 0, 0};
+    int i = i0;
+    for (; i <= i1 && i + 3 < nx; i += 4) {
+      const M4 valid = (step + static_cast<int64_t>(i)) <= static_cast<int64_t>(i1);
+      const V4 x = GBCAM_SPLAT(gx0) + (GBCAM_SPLAT(static_cast<double>(i)) + lane) * GBCAM_SPLAT(h);  // as grid.cx
+      const V4 c = x - GBCAM_SPLAT(ox);
+      const V4 e0 = r0 - ey0 * (c - ax), e1 = r1 - ey1 * (c - bx), e2 = r2 - ey2 * (c - cx);
+      const M4 in = (e0 > d0) & (e1 > d1) & (e2 > d2) & valid;
+      const M4 out = (e0 < -d0) | (e1 < -d1) | (e2 < -d2);
+      amb |= ~(in | out) & valid;
+      V4 z = A + GBCAM_SPLAT(B) * (x - GBCAM_SPLAT(shift));
+      z = z < zlo ? zlo : z;
+      z = z > zhi ? zhi : z;
+      z -= tr;
+      V4 o;
+      __builtin_memcpy(&o, row + i, sizeof o);
+      const V4 v = (in & (z > o)) ? z : o;
+      __builtin_memcpy(row + i, &v, sizeof v);
+    }
+    int ambs = (amb[0] | amb[1] | amb[2] | amb[3]) != 0;
+    for (; i <= i1; ++i) {  // the row's last columns
+      const double x = gx0 + (i + 0.5) * h, c = x - ox;
+      const double e0 = r0[0] - ey0[0] * (c - ax[0]), e1 = r1[0] - ey1[0] * (c - bx[0]), e2 = r2[0] - ey2[0] * (c - cx[0]);
+      const bool in = (e0 > d0[0]) & (e1 > d1[0]) & (e2 > d2[0]);
+      const bool out = (e0 < -d0[0]) | (e1 < -d1[0]) | (e2 < -d2[0]);
+      ambs |= !(in | out);
+      const double z = std::clamp(A[0] + B * (x - shift), zlo[0], zhi[0]) - tr[0];
+      if (in && z > row[i]) row[i] = z;
+    }
+    near |= static_cast<uint32_t>(ambs) << (j - j0);
   }
-}
-__attribute__((target_clones("avx2", "default"))) void FacetRowWide(double* row, int lo, int hi, double x0, double h,
-                                                                 double shift, double A, double B, double zlo,
-                                                                 double zhi, double tr) {
-  FacetRowBody(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr);
-}
-// Short spans inline (a call and the vector loop's set-up cost more than they save there).
-inline void FacetRow(double* row, int lo, int hi, double x0, double h,
-                                                                 double shift, double A, double B, double zlo,
-                                                                 double zhi, double tr) {
-  (hi - lo < 8) ? FacetRowBody(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr) : FacetRowWide(row, lo, hi, x0, h, shift, A, B, zlo, zhi, tr);
+  return near;
 }
 
 // min(row[lo..hi]). Branch-free, in four independent minima (a single running minimum is one
@@ -1177,73 +1224,31 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       j1 = std::min(j1, jb1);
     };
     int64_t cf = 0, ce = 0, cv = 0;
-    // Facets: the interior of each row's span in one branch-free pass, its two ends through the
-    // watertight inside test.
+    // Facets: the samples clearly inside in one branch-free pass over the box, those near an edge
+    // (rows FacetRows flags) through the watertight inside test.
     for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
       const Facet& F = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
-      int j0, j1;
+      int j0, j1, i0, i1;
       BandRows(F.y0, F.y1, j0, j1);
-      if (j0 > j1) continue;
+      ColsF(F.x0, F.x1, i0, i1);
+      if (j0 > j1 || i0 > i1) continue;
+      cf += static_cast<int64_t>(j1 - j0 + 1) * (i1 - i0 + 1);
+      uint32_t near = FacetRows(out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, F, j0, j1, i0, i1);
       const Vector3d &fa = F.a, &fbv = F.b, &fc = F.c;
       const FacetContact& f = F.f;
-      const double B = F.B, Ay = F.Ay;
-      // Corners by y; per row the span runs from the long edge 0→2 to edge 0→1 or 1→2.
-      const Vector3d* tv[3] = {&fa, &fbv, &fc};
-      const Vector3d *v0 = tv[F.order[0]], *v1 = tv[F.order[1]], *v2 = tv[F.order[2]];
-      const double x0 = v0->x(), y0 = v0->y(), x1 = v1->x(), y1 = v1->y(), x2 = v2->x(), y2 = v2->y();
-      const double k02 = F.k02, k01 = F.k01, k12 = F.k12;
-      auto on = [](double xa, double xb, double x) { return std::clamp(x, std::min(xa, xb), std::max(xa, xb)); };
-      // Without a horizontal edge every row's span runs from edge 0→2 to edge 0→1 or 1→2.
-      const bool general = y0 < y1 && y1 < y2;
-      const double lo02 = std::min(x0, x2), hi02 = std::max(x0, x2), lo01 = std::min(x0, x1), hi01 = std::max(x0, x1),
-                   lo12 = std::min(x1, x2), hi12 = std::max(x1, x2);
-      for (int j = j0; j <= j1; ++j) {
-        const double py = grid.cy(j);
-        const double cy = py - f.oy;
-        if (!(cy >= y0 && cy <= y2)) continue;
-        double sl, sr;
-        if (general) {
-          const double xa = std::clamp(x0 + (cy - y0) * k02, lo02, hi02);
-          const double xb = cy <= y1 ? std::clamp(x0 + (cy - y0) * k01, lo01, hi01)
-                                     : std::clamp(x1 + (cy - y1) * k12, lo12, hi12);
-          sl = std::min(xa, xb);
-          sr = std::max(xa, xb);
-        } else if (y2 == y0) {  // a horizontal segment in XY (zero area there)
-          sl = std::min({x0, x1, x2});
-          sr = std::max({x0, x1, x2});
-        } else if (cy <= y1 && y1 == y0) {  // the horizontal edge 0–1 itself
-          sl = std::min({on(x0, x2, x0 + (cy - y0) * k02), x0, x1});
-          sr = std::max({on(x0, x2, x0 + (cy - y0) * k02), x0, x1});
-        } else {
-          const double xa = on(x0, x2, x0 + (cy - y0) * k02);
-          const double xb = cy <= y1 ? on(x0, x1, x0 + (cy - y0) * k01) : on(x1, x2, x1 + (cy - y1) * k12);
-          sl = std::min(xa, xb);
-          sr = std::max(xa, xb);
-          if (cy == y2 && y1 == y2) {  // the horizontal edge 1–2 itself
-            sl = std::min({sl, x1, x2});
-            sr = std::max({sr, x1, x2});
-          }
-        }
-        int i0, i1;
-        ColsF(sl + f.ox - eps, sr + f.ox + eps, i0, i1);
-        if (i0 > i1) continue;
-        // Columns more than eps inside the span's ends are inside; the rest take the inside test.
-        int ia, ib;
-        ColsF(sl + f.ox + eps, sr + f.ox - eps, ia, ib);
-        if (ia > ib) ia = i1 + 1, ib = i1;
+      while (near) {
+        const int j = j0 + __builtin_ctz(near);
+        near &= near - 1;
         double* row = out.row(j);
-        const double A = fa.z() + Ay * (cy - fa.y());
-        cf += i1 - i0 + 1;
-        FacetRow(row, ia, ib, grid.x0, h, f.ox + fa.x(), A, B, f.zlo, f.zhi, f.tr);
-        auto end = [&](int i) {
+        const double cy = grid.cy(j) - f.oy;
+        for (int i = i0; i <= i1; ++i) {
           const double cx = grid.cx(i) - f.ox;
-          if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) return;
+          if (FacetSide(F, cx, cy) < 0) continue;  // out (the inside ones again: a max, harmless)
+          if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) continue;
           const double zc = fa.z() - (f.n.x() * (cx - fa.x()) + f.n.y() * (cy - fa.y())) / f.n.z();
           const double val = std::clamp(zc, f.zlo, f.zhi) - f.tr;
           if (val > row[i]) row[i] = val;
-        };
-        for (int i = i0; i < ia; ++i) end(i);
-        for (int i = ib + 1; i <= i1; ++i) end(i);
+        }
       }
     }
     // Edges: two slabs per row, the closed form in one branch-free pass, the rim band through the
@@ -1691,17 +1696,17 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     F.Ay = -F.f.n.y() / F.f.n.z();
     {
       const Vector3d* v[3] = {&a, &b, &c};
-      uint8_t o[3] = {0, 1, 2};
-      if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
-      if (v[o[2]]->y() < v[o[1]]->y()) std::swap(o[1], o[2]);
-      if (v[o[1]]->y() < v[o[0]]->y()) std::swap(o[0], o[1]);
-      const double x0 = v[o[0]]->x(), y0 = v[o[0]]->y(), x1 = v[o[1]]->x(), y1 = v[o[1]]->y(), x2 = v[o[2]]->x(),
-                   y2 = v[o[2]]->y();
-      F.k02 = y2 > y0 ? (x2 - x0) / (y2 - y0) : 0;
-      F.k01 = y1 > y0 ? (x1 - x0) / (y1 - y0) : 0;
-      F.k12 = y2 > y1 ? (x2 - x1) / (y2 - y1) : 0;
-      std::copy(o, o + 3, F.order);
+      const double sgn = (b - a).cross(c - a).z() > 0 ? 1 : -1;
+      for (int q = 0; q < 3; ++q) {
+        F.ex[q] = sgn * (v[(q + 1) % 3]->x() - v[q]->x());
+        F.ey[q] = sgn * (v[(q + 1) % 3]->y() - v[q]->y());
+        // eps times a bound of the edge's length: a sample with E_k above it lies more than eps
+        // inside that edge's line (far above the rounding of E_k), one below −dl_k as far out.
+        F.dl[q] = pad * (std::fabs(F.ex[q]) + std::fabs(F.ey[q]));
+      }
     }
+    F.x0 = std::min({a.x(), b.x(), c.x()}) + F.f.ox - pad;
+    F.x1 = std::max({a.x(), b.x(), c.x()}) + F.f.ox + pad;
     F.y0 = std::min({a.y(), b.y(), c.y()}) + F.f.oy - pad;
     F.y1 = std::max({a.y(), b.y(), c.y()}) + F.f.oy + pad;
     facetYR[static_cast<size_t>(k)] = {F.y0, F.y1};
