@@ -452,6 +452,12 @@ inline void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) 
   j1 = FloorClamped((yhi - c0) / g.h, -1, g.ny - 1);
 }
 
+// Four lanes of doubles and their masks (GCC vector extensions: AVX2 in an avx2 clone, SSE2
+// pairs otherwise).
+typedef double V4 __attribute__((vector_size(32)));
+typedef int64_t M4 __attribute__((vector_size(32)));
+#define GBCAM_SPLAT(x) (V4{} + (x))  // x in every lane (a macro: a function returning V4 changes the ABI)
+
 // Vertex spheres of a ball-like tool along one row: row[i] = max(row[i], base + √(r2 − d²)) where
 // d² = (x0 + (i + ½)h − vx)² + dy2 < lim (inside the rim; the rim band is the caller's). Branch-free
 // so it vectorizes; an AVX2 clone where the CPU has it.
@@ -667,16 +673,83 @@ inline __attribute__((always_inline)) bool BallEdgeRowBody(double* row, int lo, 
   }
   return rim != 0;
 }
-__attribute__((target_clones("avx2", "default"))) bool BallEdgeRowWide(double* row, int lo, int hi, double x0,
-                                                                        double h, double Y, const BallEdge& E, double r2,
-                                                                        double tc, double lim, double limHi) {
-  return BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim, limHi);
-}
-// Short spans inline (a call and the vector loop's set-up cost more than they save there).
-inline bool BallEdgeRow(double* row, int lo, int hi, double x0, double h, double Y, const BallEdge& E, double r2,
-                        double tc, double lim, double limHi) {
-  return hi - lo < 8 ? BallEdgeRowBody(row, lo, hi, x0, h, Y, E, r2, tc, lim, limHi)
-                     : BallEdgeRowWide(row, lo, hi, x0, h, Y, E, r2, tc, lim, limHi);
+
+// An edge over rows j0..j1 of a band (fewer than 32; row j at rows[j·stride], nx samples): each
+// row's columns from its two slabs (u = X·ux + Y·uy ∈ [u0, u1], w = Y·ux − X·uy ∈ [w0, w1];
+// reciprocals are rounded: the columns carry a margin, the masks decide), then as BallEdgeRow
+// four columns at a time, masked (lanes past the span but within the row are read and written
+// back unchanged; the row is this band's). Returns the rows (bit j − j0) whose samples meet the
+// rim band, with their columns in lo/hi; adds the samples evaluated to *count. In AVX2 where the
+// CPU has it.
+struct EdgeGrid {
+  double* rows;
+  ptrdiff_t stride;
+  int nx;
+  double gx0, gy0, h, c0x, invh;  // origin, pitch, first column's x and 1/h
+  double r2, tc, lim, limHi, tiny;
+};
+__attribute__((target_clones("avx2", "default"))) uint32_t BallEdgeRows(const EdgeGrid& G, const BallEdge& E, int j0,
+                                                                        int j1, int* lo, int* hi, int64_t* count) {
+  const double ux = E.ux, uy = E.uy, ax = E.ax, lxy = E.lxy;
+  const V4 lane = {0.5, 1.5, 2.5, 3.5};
+  const M4 step = {0, 1, 2, 3};
+  uint32_t rims = 0;
+  int64_t n = 0;
+  for (int j = j0; j <= j1; ++j) {
+    const double Y = G.gy0 + (j + 0.5) * G.h - E.ay;  // as grid.cy(j) − ay
+    double xlo = -kInf, xhi = kInf;
+    if (ux != 0) {
+      double a = (E.u0 - Y * uy) * E.iux, b = (E.u1 - Y * uy) * E.iux;
+      if (a > b) std::swap(a, b);
+      xlo = a;
+      xhi = b;
+    } else if (!(E.u0 <= Y * uy && Y * uy <= E.u1)) {
+      continue;
+    }
+    if (uy != 0) {
+      double a = (Y * ux - E.w1) * E.iuy, b = (Y * ux - E.w0) * E.iuy;
+      if (a > b) std::swap(a, b);
+      xlo = std::max(xlo, a);
+      xhi = std::min(xhi, b);
+    } else if (!(E.w0 <= Y * ux && Y * ux <= E.w1)) {
+      continue;
+    }
+    if (!(xlo <= xhi)) continue;
+    const int i0 = CeilClamped((ax + xlo - G.tiny - G.c0x) * G.invh, 0, G.nx);
+    const int i1 = FloorClamped((ax + xhi + G.tiny - G.c0x) * G.invh, -1, G.nx - 1);
+    if (i0 > i1) continue;
+    n += i1 - i0 + 1;
+    double* row = G.rows + j * G.stride;
+    const double uY = Y * uy, wY = Y * ux;
+    M4 rim = {0, 0, 0, 0};
+    int i = i0;
+    for (; i <= i1 && i + 3 < G.nx; i += 4) {
+      const M4 valid = (step + static_cast<int64_t>(i)) <= static_cast<int64_t>(i1);
+      const V4 X = (GBCAM_SPLAT(G.gx0) + (GBCAM_SPLAT(static_cast<double>(i)) + lane) * G.h) - ax;
+      const V4 u = X * ux + uY, w = wY - X * uy;
+      const V4 w2 = w * w;
+      V4 q = G.r2 - w2;
+      q = q > 0.0 ? q : GBCAM_SPLAT(0.0);
+      const V4 rp = {std::sqrt(q[0]), std::sqrt(q[1]), std::sqrt(q[2]), std::sqrt(q[3])};
+      const V4 uc = u + E.mS * rp;
+      const V4 v = E.az + E.m * uc + rp * E.invS - G.tc;
+      const M4 ok = (w2 < G.lim) & (uc >= 0.0) & (uc <= lxy) & valid;
+      rim |= (w2 >= G.lim) & (w2 <= G.limHi) & valid;
+      V4 o;
+      __builtin_memcpy(&o, row + i, sizeof o);
+      const V4 nv = (ok & (v > o)) ? v : o;
+      __builtin_memcpy(row + i, &nv, sizeof nv);
+    }
+    int rims1 = (rim[0] | rim[1] | rim[2] | rim[3]) != 0;
+    if (i <= i1) rims1 |= BallEdgeRowBody(row, i, i1, G.gx0, G.h, Y, E, G.r2, G.tc, G.lim, G.limHi);  // the row's end
+    if (rims1) {
+      rims |= 1u << (j - j0);
+      lo[j - j0] = i0;
+      hi[j - j0] = i1;
+    }
+  }
+  *count += n;
+  return rims;
 }
 
 // Where a facet's contact (x, y) lies: 1 more than eps inside every edge, −1 more than eps outside
@@ -689,12 +762,6 @@ inline __attribute__((always_inline)) int FacetSide(const Facet& F, double x, do
   const bool out = (e0 < -F.dl[0]) | (e1 < -F.dl[1]) | (e2 < -F.dl[2]);
   return in ? 1 : (out ? -1 : 0);
 }
-
-// Four lanes of doubles and their masks (GCC vector extensions: AVX2 in an avx2 clone, SSE2
-// pairs otherwise).
-typedef double V4 __attribute__((vector_size(32)));
-typedef int64_t M4 __attribute__((vector_size(32)));
-#define GBCAM_SPLAT(x) (V4{} + (x))  // x in every lane (a macro: a function returning V4 changes the ABI)
 
 // A facet over rows j0..j1 (fewer than 32), columns [i0, i1] of the samples (row j at
 // rows[j·stride], nx samples): row[i] = max(row[i], clamp(A_j + B·(x_i − ox − a_x), zlo, zhi) − tr)
@@ -1251,48 +1318,28 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         }
       }
     }
-    // Edges: two slabs per row, the closed form in one branch-free pass, the rim band through the
-    // oracle's own envelope.
+    // Edges: two slabs per row, the closed form in one branch-free pass (BallEdgeRows), the rim
+    // band through the oracle's own envelope.
+    const EdgeGrid edgeGrid{out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, c0x, invh, r2, tc, lim, limHi, tiny};
     for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
       const BallEdge& E = edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
       int j0, j1;
       BandRows(E.y0, E.y1, j0, j1);
-      for (int j = j0; j <= j1; ++j) {
-        const double py = grid.cy(j);
-        const double Y = py - E.ay;
-        double xlo = -kInf, xhi = kInf;
-        // u = X·ux + Y·uy ∈ [u0, u1] and w = Y·ux − X·uy ∈ [w0, w1]: two slabs in X (reciprocals
-        // are rounded: the columns below carry a margin, the kernel's masks decide).
-        if (E.ux != 0) {
-          double a = (E.u0 - Y * E.uy) * E.iux, b = (E.u1 - Y * E.uy) * E.iux;
-          if (a > b) std::swap(a, b);
-          xlo = a;
-          xhi = b;
-        } else if (!(E.u0 <= Y * E.uy && Y * E.uy <= E.u1)) {
-          continue;
-        }
-        if (E.uy != 0) {
-          double a = (Y * E.ux - E.w1) * E.iuy, b = (Y * E.ux - E.w0) * E.iuy;
-          if (a > b) std::swap(a, b);
-          xlo = std::max(xlo, a);
-          xhi = std::min(xhi, b);
-        } else if (!(E.w0 <= Y * E.ux && Y * E.ux <= E.w1)) {
-          continue;
-        }
-        if (!(xlo <= xhi)) continue;
-        int i0, i1;
-        ColsF(E.ax + xlo - tiny, E.ax + xhi + tiny, i0, i1);
-        if (i0 > i1) continue;
+      if (j0 > j1) continue;
+      int lo[32], hi[32];
+      uint32_t rims = BallEdgeRows(edgeGrid, E, j0, j1, lo, hi, &ce);
+      if (!rims) continue;
+      const Vector3d& a = mesh.vertices[static_cast<size_t>(E.ia)];
+      const Vector3d& b = mesh.vertices[static_cast<size_t>(E.ib)];
+      const Vector3d na(a.x(), a.y(), -a.z()), nbv(b.x(), b.y(), -b.z());
+      while (rims) {
+        const int q = __builtin_ctz(rims);
+        rims &= rims - 1;
+        const int j = j0 + q;
         double* row = out.row(j);
-        ce += i1 - i0 + 1;
-        // The rim band (|w| = r within rounding), where the kernel met it.
-        if (!BallEdgeRow(row, i0, i1, grid.x0, h, Y, E, r2, tc, lim, limHi)) continue;
-        auto wAt = [&](int i) { return Y * E.ux - (grid.cx(i) - E.ax) * E.uy; };
-        const Vector3d& a = mesh.vertices[static_cast<size_t>(E.ia)];
-        const Vector3d& b = mesh.vertices[static_cast<size_t>(E.ib)];
-        const Vector3d na(a.x(), a.y(), -a.z()), nbv(b.x(), b.y(), -b.z());
-        for (int i = i0; i <= i1; ++i) {
-          const double w = wAt(i), w2 = w * w;
+        const double py = grid.cy(j), Y = py - E.ay;
+        for (int i = lo[q]; i <= hi[q]; ++i) {
+          const double w = Y * E.ux - (grid.cx(i) - E.ax) * E.uy, w2 = w * w;
           if (w2 < lim || w2 > limHi) continue;
           const double val = -SegmentLowerEnvelope(prof, grid.cx(i), py, na, nbv).value;
           if (val > row[i]) row[i] = val;
