@@ -452,11 +452,24 @@ inline void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) 
   j1 = FloorClamped((yhi - c0) / g.h, -1, g.ny - 1);
 }
 
-// Four lanes of doubles and their masks (GCC vector extensions: AVX2 in an avx2 clone, SSE2
-// pairs otherwise).
-typedef double V4 __attribute__((vector_size(32)));
-typedef int64_t M4 __attribute__((vector_size(32)));
-#define GBCAM_SPLAT(x) (V4{} + (x))  // x in every lane (a macro: a function returning V4 changes the ABI)
+// Lanes of doubles and their masks (GCC vector extensions): four for AVX2, two for SSE2. The
+// kernels below are templates over these, compiled once for each and picked by the CPU.
+struct Lanes4 {
+  typedef double V __attribute__((vector_size(32)));
+  typedef int64_t M __attribute__((vector_size(32)));
+  static constexpr int N = 4;
+};
+struct Lanes2 {
+  typedef double V __attribute__((vector_size(16)));
+  typedef int64_t M __attribute__((vector_size(16)));
+  static constexpr int N = 2;
+};
+#define GBCAM_SPLAT(x) (V{} + (x))  // x in every lane (a macro: a function returning V changes the ABI)
+bool CpuHasAvx2() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2");
+}
+const bool kAvx2 = CpuHasAvx2();
 
 // Vertex spheres of a ball-like tool along one row: row[i] = max(row[i], base + √(r2 − d²)) where
 // d² = (x0 + (i + ½)h − vx)² + dy2 < lim (inside the rim; the rim band is the caller's). Branch-free
@@ -688,11 +701,16 @@ struct EdgeGrid {
   double gx0, gy0, h, c0x, invh;  // origin, pitch, first column's x and 1/h
   double r2, tc, lim, limHi, tiny;
 };
-__attribute__((target_clones("avx2", "default"))) uint32_t BallEdgeRows(const EdgeGrid& G, const BallEdge& E, int j0,
-                                                                        int j1, int* lo, int* hi, int64_t* count) {
+template <class L>
+inline __attribute__((always_inline)) uint32_t BallEdgeRowsT(const EdgeGrid& G, const BallEdge& E, int j0, int j1,
+                                                             int* lo, int* hi, int64_t* count) {
+  using V = typename L::V;
+  using M = typename L::M;
+  constexpr int N = L::N;
   const double ux = E.ux, uy = E.uy, ax = E.ax, lxy = E.lxy;
-  const V4 lane = {0.5, 1.5, 2.5, 3.5};
-  const M4 step = {0, 1, 2, 3};
+  V lane;
+  M step;
+  for (int k = 0; k < N; ++k) lane[k] = k + 0.5, step[k] = k;
   uint32_t rims = 0;
   int64_t n = 0;
   for (int j = j0; j <= j1; ++j) {
@@ -721,26 +739,28 @@ __attribute__((target_clones("avx2", "default"))) uint32_t BallEdgeRows(const Ed
     n += i1 - i0 + 1;
     double* row = G.rows + j * G.stride;
     const double uY = Y * uy, wY = Y * ux;
-    M4 rim = {0, 0, 0, 0};
+    M rim = {};
     int i = i0;
-    for (; i <= i1 && i + 3 < G.nx; i += 4) {
-      const M4 valid = (step + static_cast<int64_t>(i)) <= static_cast<int64_t>(i1);
-      const V4 X = (GBCAM_SPLAT(G.gx0) + (GBCAM_SPLAT(static_cast<double>(i)) + lane) * G.h) - ax;
-      const V4 u = X * ux + uY, w = wY - X * uy;
-      const V4 w2 = w * w;
-      V4 q = G.r2 - w2;
+    for (; i <= i1 && i + N - 1 < G.nx; i += N) {
+      const M valid = (step + static_cast<int64_t>(i)) <= static_cast<int64_t>(i1);
+      const V X = (GBCAM_SPLAT(G.gx0) + (GBCAM_SPLAT(static_cast<double>(i)) + lane) * G.h) - ax;
+      const V u = X * ux + uY, w = wY - X * uy;
+      const V w2 = w * w;
+      V q = G.r2 - w2;
       q = q > 0.0 ? q : GBCAM_SPLAT(0.0);
-      const V4 rp = {std::sqrt(q[0]), std::sqrt(q[1]), std::sqrt(q[2]), std::sqrt(q[3])};
-      const V4 uc = u + E.mS * rp;
-      const V4 v = E.az + E.m * uc + rp * E.invS - G.tc;
-      const M4 ok = (w2 < G.lim) & (uc >= 0.0) & (uc <= lxy) & valid;
+      V rp;
+      for (int k = 0; k < N; ++k) rp[k] = std::sqrt(q[k]);
+      const V uc = u + E.mS * rp;
+      const V v = E.az + E.m * uc + rp * E.invS - G.tc;
+      const M ok = (w2 < G.lim) & (uc >= 0.0) & (uc <= lxy) & valid;
       rim |= (w2 >= G.lim) & (w2 <= G.limHi) & valid;
-      V4 o;
+      V o;
       __builtin_memcpy(&o, row + i, sizeof o);
-      const V4 nv = (ok & (v > o)) ? v : o;
+      const V nv = (ok & (v > o)) ? v : o;
       __builtin_memcpy(row + i, &nv, sizeof nv);
     }
-    int rims1 = (rim[0] | rim[1] | rim[2] | rim[3]) != 0;
+    int rims1 = 0;
+    for (int k = 0; k < N; ++k) rims1 |= rim[k] != 0;
     if (i <= i1) rims1 |= BallEdgeRowBody(row, i, i1, G.gx0, G.h, Y, E, G.r2, G.tc, G.lim, G.limHi);  // the row's end
     if (rims1) {
       rims |= 1u << (j - j0);
@@ -750,6 +770,16 @@ __attribute__((target_clones("avx2", "default"))) uint32_t BallEdgeRows(const Ed
   }
   *count += n;
   return rims;
+}
+__attribute__((target("avx2"))) uint32_t BallEdgeRowsAvx2(const EdgeGrid& G, const BallEdge& E, int j0, int j1,
+                                                          int* lo, int* hi, int64_t* count) {
+  return BallEdgeRowsT<Lanes4>(G, E, j0, j1, lo, hi, count);
+}
+uint32_t BallEdgeRowsSse2(const EdgeGrid& G, const BallEdge& E, int j0, int j1, int* lo, int* hi, int64_t* count) {
+  return BallEdgeRowsT<Lanes2>(G, E, j0, j1, lo, hi, count);
+}
+inline uint32_t BallEdgeRows(const EdgeGrid& G, const BallEdge& E, int j0, int j1, int* lo, int* hi, int64_t* count) {
+  return kAvx2 ? BallEdgeRowsAvx2(G, E, j0, j1, lo, hi, count) : BallEdgeRowsSse2(G, E, j0, j1, lo, hi, count);
 }
 
 // Where a facet's contact (x, y) lies: 1 more than eps inside every edge, −1 more than eps outside
@@ -768,43 +798,48 @@ inline __attribute__((always_inline)) int FacetSide(const Facet& F, double x, do
 // where the contact lies clearly inside (FacetSide 1). Returns the rows (bit j − j0) holding a
 // contact near an edge. Four columns at a time, masked (lanes past i1 but within the row are read
 // and written back unchanged; the row is this band's), in AVX2 where the CPU has it.
-__attribute__((target_clones("avx2", "default"))) uint32_t FacetRows(double* rows, ptrdiff_t stride, int nx,
-                                                                     double gx0, double gy0, double h,
-                                                                     const Facet& F, int j0, int j1, int i0,
-                                                                     int i1) {
+template <class L>
+inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_t stride, int nx, double gx0,
+                                                          double gy0, double h, const Facet& F, int j0, int j1,
+                                                          int i0, int i1) {
+  using V = typename L::V;
+  using M = typename L::M;
+  constexpr int N = L::N;
   const double ox = F.f.ox, oy = F.f.oy, shift = ox + F.a.x(), B = F.B;
-  const V4 zlo = GBCAM_SPLAT(F.f.zlo), zhi = GBCAM_SPLAT(F.f.zhi), tr = GBCAM_SPLAT(F.f.tr);
-  const V4 ax = GBCAM_SPLAT(F.a.x()), bx = GBCAM_SPLAT(F.b.x()), cx = GBCAM_SPLAT(F.c.x());
-  const V4 ey0 = GBCAM_SPLAT(F.ey[0]), ey1 = GBCAM_SPLAT(F.ey[1]), ey2 = GBCAM_SPLAT(F.ey[2]);
-  const V4 d0 = GBCAM_SPLAT(F.dl[0]), d1 = GBCAM_SPLAT(F.dl[1]), d2 = GBCAM_SPLAT(F.dl[2]);
-  const V4 lane = {0.5, 1.5, 2.5, 3.5};
-  const M4 step = {0, 1, 2, 3};
+  const V zlo = GBCAM_SPLAT(F.f.zlo), zhi = GBCAM_SPLAT(F.f.zhi), tr = GBCAM_SPLAT(F.f.tr);
+  const V ax = GBCAM_SPLAT(F.a.x()), bx = GBCAM_SPLAT(F.b.x()), cx = GBCAM_SPLAT(F.c.x());
+  const V ey0 = GBCAM_SPLAT(F.ey[0]), ey1 = GBCAM_SPLAT(F.ey[1]), ey2 = GBCAM_SPLAT(F.ey[2]);
+  const V d0 = GBCAM_SPLAT(F.dl[0]), d1 = GBCAM_SPLAT(F.dl[1]), d2 = GBCAM_SPLAT(F.dl[2]);
+  V lane;
+  M step;
+  for (int k = 0; k < N; ++k) lane[k] = k + 0.5, step[k] = k;
   uint32_t near = 0;
   for (int j = j0; j <= j1; ++j) {
     const double y = gy0 + (j + 0.5) * h - oy;  // the contact's y (as grid.cy(j) − oy)
-    const V4 A = GBCAM_SPLAT(F.a.z() + F.Ay * (y - F.a.y()));
-    const V4 r0 = GBCAM_SPLAT(F.ex[0] * (y - F.a.y())), r1 = GBCAM_SPLAT(F.ex[1] * (y - F.b.y())), r2 = GBCAM_SPLAT(F.ex[2] * (y - F.c.y()));
+    const V A = GBCAM_SPLAT(F.a.z() + F.Ay * (y - F.a.y()));
+    const V r0 = GBCAM_SPLAT(F.ex[0] * (y - F.a.y())), r1 = GBCAM_SPLAT(F.ex[1] * (y - F.b.y())), r2 = GBCAM_SPLAT(F.ex[2] * (y - F.c.y()));
     double* row = rows + j * stride;
-    M4 amb = {0, 0, 0, 0};
+    M amb = {};
     int i = i0;
-    for (; i <= i1 && i + 3 < nx; i += 4) {
-      const M4 valid = (step + static_cast<int64_t>(i)) <= static_cast<int64_t>(i1);
-      const V4 x = GBCAM_SPLAT(gx0) + (GBCAM_SPLAT(static_cast<double>(i)) + lane) * GBCAM_SPLAT(h);  // as grid.cx
-      const V4 c = x - GBCAM_SPLAT(ox);
-      const V4 e0 = r0 - ey0 * (c - ax), e1 = r1 - ey1 * (c - bx), e2 = r2 - ey2 * (c - cx);
-      const M4 in = (e0 > d0) & (e1 > d1) & (e2 > d2) & valid;
-      const M4 out = (e0 < -d0) | (e1 < -d1) | (e2 < -d2);
+    for (; i <= i1 && i + N - 1 < nx; i += N) {
+      const M valid = (step + static_cast<int64_t>(i)) <= static_cast<int64_t>(i1);
+      const V x = GBCAM_SPLAT(gx0) + (GBCAM_SPLAT(static_cast<double>(i)) + lane) * GBCAM_SPLAT(h);  // as grid.cx
+      const V c = x - GBCAM_SPLAT(ox);
+      const V e0 = r0 - ey0 * (c - ax), e1 = r1 - ey1 * (c - bx), e2 = r2 - ey2 * (c - cx);
+      const M in = (e0 > d0) & (e1 > d1) & (e2 > d2) & valid;
+      const M out = (e0 < -d0) | (e1 < -d1) | (e2 < -d2);
       amb |= ~(in | out) & valid;
-      V4 z = A + GBCAM_SPLAT(B) * (x - GBCAM_SPLAT(shift));
+      V z = A + GBCAM_SPLAT(B) * (x - GBCAM_SPLAT(shift));
       z = z < zlo ? zlo : z;
       z = z > zhi ? zhi : z;
       z -= tr;
-      V4 o;
+      V o;
       __builtin_memcpy(&o, row + i, sizeof o);
-      const V4 v = (in & (z > o)) ? z : o;
+      const V v = (in & (z > o)) ? z : o;
       __builtin_memcpy(row + i, &v, sizeof v);
     }
-    int ambs = (amb[0] | amb[1] | amb[2] | amb[3]) != 0;
+    int ambs = 0;
+    for (int k = 0; k < N; ++k) ambs |= amb[k] != 0;
     for (; i <= i1; ++i) {  // the row's last columns
       const double x = gx0 + (i + 0.5) * h, c = x - ox;
       const double e0 = r0[0] - ey0[0] * (c - ax[0]), e1 = r1[0] - ey1[0] * (c - bx[0]), e2 = r2[0] - ey2[0] * (c - cx[0]);
@@ -817,6 +852,20 @@ __attribute__((target_clones("avx2", "default"))) uint32_t FacetRows(double* row
     near |= static_cast<uint32_t>(ambs) << (j - j0);
   }
   return near;
+}
+__attribute__((target("avx2"))) uint32_t FacetRowsAvx2(double* rows, ptrdiff_t stride, int nx, double gx0,
+                                                       double gy0, double h, const Facet& F, int j0, int j1, int i0,
+                                                       int i1) {
+  return FacetRowsT<Lanes4>(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1);
+}
+uint32_t FacetRowsSse2(double* rows, ptrdiff_t stride, int nx, double gx0, double gy0, double h, const Facet& F,
+                       int j0, int j1, int i0, int i1) {
+  return FacetRowsT<Lanes2>(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1);
+}
+inline uint32_t FacetRows(double* rows, ptrdiff_t stride, int nx, double gx0, double gy0, double h, const Facet& F,
+                          int j0, int j1, int i0, int i1) {
+  return kAvx2 ? FacetRowsAvx2(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1)
+               : FacetRowsSse2(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1);
 }
 
 // min(row[lo..hi]). Branch-free, in four independent minima (a single running minimum is one
