@@ -61,6 +61,10 @@ gbcam_test(NAME cam_tests
           cam/mesh_sampler_test.cpp
   LIBS cam::cam postproc::postproc)
 target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+# The ball path's two-lane (SSE2) kernels, as a CPU without AVX2 runs them: the exact-offset tests
+# again with GBCAM_NO_AVX2 set.
+add_test(NAME ExactOffset.TwoLaneKernels COMMAND cam_tests --gtest_filter=ExactOffset.*)
+set_tests_properties(ExactOffset.TwoLaneKernels PROPERTIES ENVIRONMENT GBCAM_NO_AVX2=1 TIMEOUT 600)
 
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp

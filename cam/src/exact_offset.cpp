@@ -12,6 +12,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <vector>
@@ -465,11 +466,12 @@ struct Lanes2 {
   static constexpr int N = 2;
 };
 #define GBCAM_SPLAT(x) (V{} + (x))  // x in every lane (a macro: a function returning V changes the ABI)
-bool CpuHasAvx2() {
+// GBCAM_NO_AVX2 set in the environment picks the two-lane kernels anyway (their tests run so).
+bool UseAvx2() {
   __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2");
+  return __builtin_cpu_supports("avx2") && !std::getenv("GBCAM_NO_AVX2");
 }
-const bool kAvx2 = CpuHasAvx2();
+const bool kAvx2 = UseAvx2();
 
 // Vertex spheres of a ball-like tool along one row: row[i] = max(row[i], base + √(r2 − d²)) where
 // d² = (x0 + (i + ½)h − vx)² + dy2 < lim (inside the rim; the rim band is the caller's). Branch-free
@@ -689,11 +691,11 @@ inline __attribute__((always_inline)) bool BallEdgeRowBody(double* row, int lo, 
 
 // An edge over rows j0..j1 of a band (fewer than 32; row j at rows[j·stride], nx samples): each
 // row's columns from its two slabs (u = X·ux + Y·uy ∈ [u0, u1], w = Y·ux − X·uy ∈ [w0, w1];
-// reciprocals are rounded: the columns carry a margin, the masks decide), then as BallEdgeRow
-// four columns at a time, masked (lanes past the span but within the row are read and written
+// reciprocals are rounded: the columns carry a margin, the masks decide), then as BallEdgeRowBody
+// L::N columns at a time, masked (lanes past the span but within the row are read and written
 // back unchanged; the row is this band's). Returns the rows (bit j − j0) whose samples meet the
-// rim band, with their columns in lo/hi; adds the samples evaluated to *count. In AVX2 where the
-// CPU has it.
+// rim band, with their columns in lo/hi; adds the samples evaluated to *count. Lanes L::N: four
+// with AVX2, two with SSE2.
 struct EdgeGrid {
   double* rows;
   ptrdiff_t stride;
@@ -796,8 +798,8 @@ inline __attribute__((always_inline)) int FacetSide(const Facet& F, double x, do
 // A facet over rows j0..j1 (fewer than 32), columns [i0, i1] of the samples (row j at
 // rows[j·stride], nx samples): row[i] = max(row[i], clamp(A_j + B·(x_i − ox − a_x), zlo, zhi) − tr)
 // where the contact lies clearly inside (FacetSide 1). Returns the rows (bit j − j0) holding a
-// contact near an edge. Four columns at a time, masked (lanes past i1 but within the row are read
-// and written back unchanged; the row is this band's), in AVX2 where the CPU has it.
+// contact near an edge. L::N columns at a time, masked (lanes past i1 but within the row are read
+// and written back unchanged; the row is this band's): four with AVX2, two with SSE2.
 template <class L>
 inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_t stride, int nx, double gx0,
                                                           double gy0, double h, const Facet& F, int j0, int j1,
@@ -1631,6 +1633,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   st.binSetupS = bins;
   st.rasterS = raster;
   st.facetEvals = nFacet;
+  st.lanes = kAvx2 ? Lanes4::N : Lanes2::N;
   st.edgeEvals = nEdge;
   st.vertexEvals = nVertex;
 }

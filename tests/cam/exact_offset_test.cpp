@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <random>
 
 #include "../peers.h"
@@ -298,5 +299,13 @@ TEST(ExactOffset, HiddenAndOccludedPrimitivesAreSkippedExactly) {
     const Raster<double> cl = cam::InverseOffsetExact(sheet, p, g, -1, &st);
     EXPECT_NEAR(cl.at(g.nx / 2, g.ny / 2), 3.0 - p.TipHeight(), 1e-9) << name;
     EXPECT_EQ(st.hidden, 0) << name << ": an open sheet is not a closed solid";
+    // The ball path's kernels run in the lanes the CPU has, or two where GBCAM_NO_AVX2 asks (the
+    // ctest entry ExactOffset.TwoLaneKernels runs these tests so).
+    if (name == "ball") {
+      __builtin_cpu_init();
+      EXPECT_EQ(st.lanes, std::getenv("GBCAM_NO_AVX2") || !__builtin_cpu_supports("avx2") ? 2 : 4);
+    } else {
+      EXPECT_EQ(st.lanes, 0) << name << ": the generic path";
+    }
   }
 }

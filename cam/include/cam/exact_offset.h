@@ -41,8 +41,11 @@
 // interval across it: two slabs per row; a vertex's region box is exact from its slope polygon's
 // great-circle arcs), in two passes: the side facing up first, then the rest only where the
 // tile minima say it can still raise a sample (a downward facet is not even built where its
-// triangle is culled). Vertices go last in each band, culled by tiles, by rows and by a
-// root-free test of each row's samples against the samples already there.
+// triangle is culled). A facet is scanned over its box by edge functions with eps margins (the
+// samples near an edge through the watertight inside test), an edge row by row between its slabs,
+// each in one call per band, several columns at a time (four lanes with AVX2, else two).
+// Vertices go last in each band, culled by tiles, by rows and by a root-free test of each row's
+// samples against the samples already there.
 //
 // The set-up (bands, edges, neighbours, candidate lists, band lists) runs as parallel counting
 // sorts over fixed chunks, each keeping its items' order. The result does not depend on the
@@ -65,6 +68,7 @@ struct ExactOffsetStats {
   int64_t hidden = 0;    // facets, edges and vertices on the hidden side of closed solids (skipped)
   int64_t occluded = 0;  // primitives skipped where every sample in their reach already stood higher
   int64_t facetEvals = 0, edgeEvals = 0, vertexEvals = 0;  // per-sample evaluations
+  int lanes = 0;  // the ball path's facet and edge kernels: 4 lanes (AVX2) or 2 (SSE2, or GBCAM_NO_AVX2 set)
   // Wall time of the stages, s: set-up of facets (incl. the edge sort and the hidden side),
   // edges, vertices, the band lists, and the rasterization.
   double facetSetupS = 0, edgeSetupS = 0, vertexSetupS = 0, binSetupS = 0, rasterS = 0;
