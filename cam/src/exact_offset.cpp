@@ -466,6 +466,21 @@ struct Lanes2 {
   static constexpr int N = 2;
 };
 #define GBCAM_SPLAT(x) (V{} + (x))  // x in every lane (a macro: a function returning V changes the ABI)
+// p[k] = v[k] where take[k] and v[k] > p[k], for the lanes of V (the others written back as they are).
+template <class V, class M>
+inline __attribute__((always_inline)) void StoreMax(double* p, const M& take, const V& v) {
+  V o;
+  __builtin_memcpy(&o, p, sizeof o);
+  const V nv = (take & (v > o)) ? v : o;
+  __builtin_memcpy(p, &nv, sizeof nv);
+}
+// Whether any lane of a mask is set.
+template <int N, class M>
+inline __attribute__((always_inline)) bool AnyLane(const M& m) {
+  bool any = false;
+  for (int k = 0; k < N; ++k) any |= m[k] != 0;
+  return any;
+}
 // GBCAM_NO_AVX2 set in the environment picks the two-lane kernels anyway (their tests run so).
 bool UseAvx2() {
   __builtin_cpu_init();
@@ -756,13 +771,9 @@ inline __attribute__((always_inline)) uint32_t BallEdgeRowsT(const EdgeGrid& G, 
       const V v = E.az + E.m * uc + rp * E.invS - G.tc;
       const M ok = (w2 < G.lim) & (uc >= 0.0) & (uc <= lxy) & valid;
       rim |= (w2 >= G.lim) & (w2 <= G.limHi) & valid;
-      V o;
-      __builtin_memcpy(&o, row + i, sizeof o);
-      const V nv = (ok & (v > o)) ? v : o;
-      __builtin_memcpy(row + i, &nv, sizeof nv);
+      StoreMax(row + i, ok, v);
     }
-    int rims1 = 0;
-    for (int k = 0; k < N; ++k) rims1 |= rim[k] != 0;
+    int rims1 = AnyLane<N>(rim);
     if (i <= i1) rims1 |= BallEdgeRowBody(row, i, i1, G.gx0, G.h, Y, E, G.r2, G.tc, G.lim, G.limHi);  // the row's end
     if (rims1) {
       rims |= 1u << (j - j0);
@@ -835,13 +846,9 @@ inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_
       z = z < zlo ? zlo : z;
       z = z > zhi ? zhi : z;
       z -= tr;
-      V o;
-      __builtin_memcpy(&o, row + i, sizeof o);
-      const V v = (in & (z > o)) ? z : o;
-      __builtin_memcpy(row + i, &v, sizeof v);
+      StoreMax(row + i, in, z);
     }
-    int ambs = 0;
-    for (int k = 0; k < N; ++k) ambs |= amb[k] != 0;
+    int ambs = AnyLane<N>(amb);
     for (; i <= i1; ++i) {  // the row's last columns
       const double x = gx0 + (i + 0.5) * h, c = x - ox;
       const double e0 = r0[0] - ey0[0] * (c - ax[0]), e1 = r1[0] - ey1[0] * (c - bx[0]), e2 = r2[0] - ey2[0] * (c - cx[0]);
