@@ -20,6 +20,7 @@
 #include "cam/drop_cutter.h"
 #include "cam/envelope.h"
 #include "gbuf/large_alloc.h"
+#include "gbuf/predicates.h"
 
 namespace cam {
 
@@ -31,6 +32,9 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kRelax = 1e-9;  // relative slack of every feasibility test
 constexpr int kBandRows = 24;
 constexpr int kTile = 8;  // columns per tile of the ball path's culling minima
+// A facet box this many columns wide or more is scanned row by row over the triangle's span.
+constexpr int kWideFacet = 16;
+static_assert(kBandRows <= 32, "row masks of one band are 32 bits");
 constexpr int32_t kDeferred = -2;  // a facet's triangle id: built later (the ball path's second pass)
 
 // Scratch arrays of the set-up: big ones in huge-page mappings (large_alloc.h).
@@ -1349,31 +1353,56 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       j1 = std::min(j1, jb1);
     };
     int64_t cf = 0, ce = 0, cv = 0;
-    // Facets: the samples clearly inside in one branch-free pass over the box, those near an edge
-    // (rows FacetRows flags) through the watertight inside test.
+    // Facets: the samples clearly inside in one branch-free pass (FacetRows), those near an edge
+    // (the rows it flags) through the watertight inside test. A narrow box in one call; a wide one
+    // (a long slanted sliver: the box far exceeds the triangle) row by row over the span of the
+    // triangle grown by eps (PolySpan: every sample the inside test admits lies within it).
     for (int32_t k = fb.first[static_cast<size_t>(band)]; k < fb.first[static_cast<size_t>(band) + 1]; ++k) {
       const Facet& F = facets[static_cast<size_t>(fb.second[static_cast<size_t>(k)])];
       int j0, j1, i0, i1;
       BandRows(F.y0, F.y1, j0, j1);
       ColsF(F.x0, F.x1, i0, i1);
       if (j0 > j1 || i0 > i1) continue;
-      cf += static_cast<int64_t>(j1 - j0 + 1) * (i1 - i0 + 1);
-      uint32_t near = FacetRows(out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, F, j0, j1, i0, i1);
       const Vector3d &fa = F.a, &fbv = F.b, &fc = F.c;
       const FacetContact& f = F.f;
-      while (near) {
-        const int j = j0 + __builtin_ctz(near);
-        near &= near - 1;
-        double* row = out.row(j);
-        const double cy = grid.cy(j) - f.oy;
-        for (int i = i0; i <= i1; ++i) {
-          const double cx = grid.cx(i) - f.ox;
-          if (FacetSide(F, cx, cy) < 0) continue;  // out (the inside ones again: a max, harmless)
-          if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) continue;
-          const double zc = fa.z() - (f.n.x() * (cx - fa.x()) + f.n.y() * (cy - fa.y())) / f.n.z();
-          const double val = std::clamp(zc, f.zlo, f.zhi) - f.tr;
-          if (val > row[i]) row[i] = val;
+      auto scan = [&](int ja, int jb, int ia, int ib) {
+        cf += static_cast<int64_t>(jb - ja + 1) * (ib - ia + 1);
+        uint32_t near = FacetRows(out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, F, ja, jb, ia, ib);
+        while (near) {
+          const int j = ja + __builtin_ctz(near);
+          near &= near - 1;
+          double* row = out.row(j);
+          const double cy = grid.cy(j) - f.oy;
+          const double A = fa.z() + F.Ay * (cy - fa.y());
+          for (int i = ia; i <= ib; ++i) {
+            const double cx = grid.cx(i) - f.ox;
+            const int side = FacetSide(F, cx, cy);
+            if (side < 0) continue;
+            double val;
+            if (side > 0) {  // inside, as FacetRows has it (again here: a max, harmless)
+              val = std::clamp(A + F.B * (grid.cx(i) - (f.ox + fa.x())), f.zlo, f.zhi) - f.tr;
+            } else {
+              if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) continue;
+              const double zc = fa.z() - (f.n.x() * (cx - fa.x()) + f.n.y() * (cy - fa.y())) / f.n.z();
+              val = std::clamp(zc, f.zlo, f.zhi) - f.tr;
+            }
+            if (val > row[i]) row[i] = val;
+          }
         }
+      };
+      if (i1 - i0 < kWideFacet) {
+        scan(j0, j1, i0, i1);
+        continue;
+      }
+      const Vector2d tri[3] = {{fa.x(), fa.y()}, {fbv.x(), fbv.y()}, {fc.x(), fc.y()}};
+      for (int j = j0; j <= j1; ++j) {
+        double xlo, xhi;
+        if (!PolySpan(tri, 3, pad, grid.cy(j) - f.oy, xlo, xhi)) continue;
+        int ia, ib;
+        ColsF(xlo + f.ox, xhi + f.ox, ia, ib);
+        ia = std::max(ia, i0);
+        ib = std::min(ib, i1);
+        if (ia <= ib) scan(j, j, ia, ib);
       }
     }
     // Edges: two slabs per row, the closed form in one branch-free pass (BallEdgeRows), the rim
@@ -1802,13 +1831,16 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     F.Ay = -F.f.n.y() / F.f.n.z();
     {
       const Vector3d* v[3] = {&a, &b, &c};
-      const double sgn = (b - a).cross(c - a).z() > 0 ? 1 : -1;
+      // The orientation in XY, exactly (a needle's rounded cross product can have the wrong
+      // sign); where it is 0 every sample is left to the watertight test (margins infinite).
+      const int orient = gbuf::Orient2dSign(a.x(), a.y(), b.x(), b.y(), c.x(), c.y());
+      const double sgn = orient < 0 ? -1 : 1;
       for (int q = 0; q < 3; ++q) {
         F.ex[q] = sgn * (v[(q + 1) % 3]->x() - v[q]->x());
         F.ey[q] = sgn * (v[(q + 1) % 3]->y() - v[q]->y());
         // eps times a bound of the edge's length: a sample with E_k above it lies more than eps
         // inside that edge's line (far above the rounding of E_k), one below −dl_k as far out.
-        F.dl[q] = pad * (std::fabs(F.ex[q]) + std::fabs(F.ey[q]));
+        F.dl[q] = orient == 0 ? kInf : pad * (std::fabs(F.ex[q]) + std::fabs(F.ey[q]));
       }
     }
     F.x0 = std::min({a.x(), b.x(), c.x()}) + F.f.ox - pad;

@@ -248,6 +248,47 @@ TEST(ExactOffset, RealMeshesAgainstTheOracle) {
     }
 }
 
+// Long slanted slivers (a fan of 60 over a tilted 40 mm square, both windings: boxes far wider
+// than the triangles, scanned row by row over their spans) and needles whose rounded cross
+// product in XY could have the wrong sign (from an independent review: the orientation must be
+// exact), against the oracle at every sample.
+TEST(ExactOffset, LongSlantedSliversAndNeedlesAgainstTheOracle) {
+  auto z = [](double x, double y) { return 1 + 0.1 * x + 0.05 * y; };
+  gbuf::Mesh fan;
+  std::vector<Eigen::Vector3d> rim;
+  for (int k = 0; k <= 30; ++k) rim.emplace_back(40, 40.0 * k / 30, 0);
+  for (int k = 29; k >= 0; --k) rim.emplace_back(40.0 * k / 30, 40, 0);
+  for (auto& p : rim) p.z() = z(p.x(), p.y());
+  for (size_t k = 0; k + 1 < rim.size(); ++k) testmesh::AddTri(fan, {0, 0, z(0, 0)}, rim[k], rim[k + 1]);
+  gbuf::Mesh reversed = fan;
+  for (auto& t : reversed.triangles) std::swap(t[1], t[2]);
+  const Grid gf = Grid::Covering(-2, -2, 42, 42, 0.37);
+  for (const auto& [name, p] : AllProfiles(1.5)) {
+    int wi = -1, wj = -1;
+    double d = MaxDiff(fan, p, gf, 0, &wi, &wj);
+    EXPECT_LE(d, Tolerance(p)) << name << " on the sliver fan at (" << gf.cx(wi) << ", " << gf.cy(wj) << ")";
+    d = MaxDiff(reversed, p, gf, 0, &wi, &wj);
+    EXPECT_LE(d, Tolerance(p)) << name << " on the reversed fan at (" << gf.cx(wi) << ", " << gf.cy(wj) << ")";
+  }
+  // Needles: c a hair from b, with flat triangles around them in the same plane.
+  const double needles[2][6] = {
+      {3.4522803311793733, 0.66372888648535722, 1.4353944469253725, 3.4533183392752691, 1.4353944469253315, 3.4533183392753255},
+      {3.1649206019741838, 2.8299625488446849, 0.70902455281506049, 3.9574574533919478, 0.70902455281506449, 3.957457453391946}};
+  const Grid gn{0, 0, 0.1, 60, 60};
+  for (const auto& q : needles) {
+    const Eigen::Vector3d a(q[0], q[1], 1), b(q[2], q[3], 1), c(q[4], q[5], 1);
+    const Eigen::Vector3d dir = (b - a).normalized(), n(-dir.y(), dir.x(), 0);
+    gbuf::Mesh m;
+    m.vertices = {a, b, c, 0.5 * (a + b) + 3 * n, 0.5 * (a + b) - 3 * n, b + 2 * dir};
+    m.triangles = {{0, 1, 2}, {0, 1, 3}, {0, 4, 1}, {1, 2, 5}};
+    for (const auto& [name, p] : AllProfiles(0.3)) {
+      int wi = -1, wj = -1;
+      const double d = MaxDiff(m, p, gn, -1, &wi, &wj);
+      EXPECT_LE(d, Tolerance(p)) << name << " on a needle at (" << gn.cx(wi) << ", " << gn.cy(wj) << ")";
+    }
+  }
+}
+
 // A window of the grid gives the same values as the whole grid there (triangles out of the
 // tool's reach of the window are left out of the set-up; stars cut at the window's edge only
 // widen their regions).
