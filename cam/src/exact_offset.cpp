@@ -809,6 +809,10 @@ inline __attribute__((always_inline)) int FacetSide(const Facet& F, double x, do
   const bool out = (e0 < -F.dl[0]) | (e1 < -F.dl[1]) | (e2 < -F.dl[2]);
   return in ? 1 : (out ? -1 : 0);
 }
+// The facet's value at sample x of a row whose plane height at x − ox − a_x = 0 is A (as FacetRows).
+inline double FacetPlane(const Facet& F, double A, double x) {
+  return std::clamp(A + F.B * (x - (F.f.ox + F.a.x())), F.f.zlo, F.f.zhi) - F.f.tr;
+}
 
 // A facet over rows j0..j1 (fewer than 32), columns [i0, i1] of the samples (row j at
 // rows[j·stride], nx samples): row[i] = max(row[i], clamp(A_j + B·(x_i − ox − a_x), zlo, zhi) − tr)
@@ -854,13 +858,10 @@ inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_
     }
     int ambs = AnyLane<N>(amb);
     for (; i <= i1; ++i) {  // the row's last columns
-      const double x = gx0 + (i + 0.5) * h, c = x - ox;
-      const double e0 = r0[0] - ey0[0] * (c - ax[0]), e1 = r1[0] - ey1[0] * (c - bx[0]), e2 = r2[0] - ey2[0] * (c - cx[0]);
-      const bool in = (e0 > d0[0]) & (e1 > d1[0]) & (e2 > d2[0]);
-      const bool out = (e0 < -d0[0]) | (e1 < -d1[0]) | (e2 < -d2[0]);
-      ambs |= !(in | out);
-      const double z = std::clamp(A[0] + B * (x - shift), zlo[0], zhi[0]) - tr[0];
-      if (in && z > row[i]) row[i] = z;
+      const double x = gx0 + (i + 0.5) * h;
+      const int side = FacetSide(F, x - ox, y);
+      ambs |= side == 0;
+      if (side > 0) row[i] = std::max(row[i], FacetPlane(F, A[0], x));
     }
     near |= static_cast<uint32_t>(ambs) << (j - j0);
   }
@@ -1064,7 +1065,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   const size_t ntri = mesh.triangles.size();
   const double mu = pad + kRelax * r;  // padding of the edge regions (mm)
   const double lim = R2 * (1 - 1e-9), limHi = R2 * (1 + 1e-9);
-  const double eps = 1e-9 * scale, tiny = 1e-12 * scale;
+  const double tiny = 1e-12 * scale;
   const int nb = (grid.ny + kBandRows - 1) / kBandRows;
   const int ntx = (grid.nx + kTile - 1) / kTile;
   // Columns of [xlo, xhi] by a multiplication (every caller's range carries a margin far above
@@ -1380,7 +1381,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
             if (side < 0) continue;
             double val;
             if (side > 0) {  // inside, as FacetRows has it (again here: a max, harmless)
-              val = std::clamp(A + F.B * (grid.cx(i) - (f.ox + fa.x())), f.zlo, f.zhi) - f.tr;
+              val = FacetPlane(F, A, grid.cx(i));
             } else {
               if (!InsideTriangleXY(cx, cy, fa, fbv, fc)) continue;
               const double zc = fa.z() - (f.n.x() * (cx - fa.x()) + f.n.y() * (cy - fa.y())) / f.n.z();
@@ -1645,9 +1646,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
         facetOut[k] = facetT[k] < 0;
         if (facetOut[k]) continue;
         const Facet& F = facetsIn[k];
-        const double x0 = std::min({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox - eps;
-        const double x1 = std::max({F.a.x(), F.b.x(), F.c.x()}) + F.f.ox + eps;
-        facetOut[k] = Occluded(x0, x1, F.y0, F.y1, F.f.zhi - F.f.tr + tiny);
+        facetOut[k] = Occluded(F.x0, F.x1, F.y0, F.y1, F.f.zhi - F.f.tr + tiny);
         c += facetOut[k];
       }
     });
@@ -1829,7 +1828,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     F.c = c;
     F.B = -F.f.n.x() / F.f.n.z();
     F.Ay = -F.f.n.y() / F.f.n.z();
-    {
+    if (ballPath) {  // the ball path's edge functions (FacetRows)
       const Vector3d* v[3] = {&a, &b, &c};
       // The orientation in XY, exactly (a needle's rounded cross product can have the wrong
       // sign); where it is 0 every sample is left to the watertight test (margins infinite).
