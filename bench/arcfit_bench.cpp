@@ -7,7 +7,7 @@
 // (spread evenly over the part's box as RasterFinishX does), CL every 0.1 mm, chords certified to
 // 0.002 mm, without simplification (simplifyTolMm = 0): that chain is the reference every
 // variant is measured against. Deviation is measured independently of the fitter: every output
-// move is sampled every 5 µm (arcs through cam::ArcPointsN) and compared with the raw chain's
+// move is sampled every 5 µm (arcs through toolpath::ArcPointsN) and compared with the raw chain's
 // polyline at the same x; min < 0 would be an added gouge. Programs: one-way passes (retract to
 // safe Z between) written with postproc's linuxcnc dialect (GBCAM_ARCFIT_NGC_DIR=dir also writes
 // them there). Plain main; prints a markdown table.
@@ -38,7 +38,7 @@ using Clock = std::chrono::steady_clock;
 
 double Seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-cam::Point3 P(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
+toolpath::Point3 P(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
 
 // One-sided simplification of a pass (x, z) at `tol` (what SamplePass does with simplifyTolMm).
 Chain Simplify(const Chain& c, double tol) {
@@ -52,9 +52,9 @@ Chain Simplify(const Chain& c, double tol) {
   return out;
 }
 
-std::vector<cam::Move> Lines(const Chain& c, double feed) {
-  std::vector<cam::Move> m;
-  for (size_t k = 1; k < c.size(); ++k) m.push_back(cam::Feed{P(c[k]), feed});
+std::vector<toolpath::Move> Lines(const Chain& c, double feed) {
+  std::vector<toolpath::Move> m;
+  for (size_t k = 1; k < c.size(); ++k) m.push_back(toolpath::Feed{P(c[k]), feed});
   return m;
 }
 
@@ -65,10 +65,10 @@ struct Deviation {
 
 // Every move of `moves` (starting at raw.front()) against the raw chain: the moves end on raw
 // points (checked), so each move's x-range is one stretch of the raw polyline without verticals.
-void Measure(const Chain& raw, const std::vector<cam::Move>& moves, Deviation& d) {
+void Measure(const Chain& raw, const std::vector<toolpath::Move>& moves, Deviation& d) {
   size_t at = 0;
-  for (const cam::Move& m : moves) {
-    const cam::Point3 from = P(raw[at]), to = cam::EndOf(m, from);
+  for (const toolpath::Move& m : moves) {
+    const toolpath::Point3 from = P(raw[at]), to = toolpath::EndOf(m, from);
     size_t end = at + 1;
     while (end < raw.size() && !(P(raw[end]) == to)) ++end;
     if (end == raw.size()) {
@@ -76,10 +76,10 @@ void Measure(const Chain& raw, const std::vector<cam::Move>& moves, Deviation& d
       std::exit(1);
     }
     if (to.x != from.x) {
-      std::vector<cam::Point3> pts;
-      if (const cam::Arc* a = std::get_if<cam::Arc>(&m)) {
-        const int n = std::max(8, static_cast<int>(std::ceil(cam::ArcLength(from, *a) / 0.005)));
-        pts = cam::ArcPointsN(from, *a, n);
+      std::vector<toolpath::Point3> pts;
+      if (const toolpath::Arc* a = std::get_if<toolpath::Arc>(&m)) {
+        const int n = std::max(8, static_cast<int>(std::ceil(toolpath::ArcLength(from, *a) / 0.005)));
+        pts = toolpath::ArcPointsN(from, *a, n);
       } else {
         const int n = std::max(8, static_cast<int>(std::ceil(Distance(from, to) / 0.005)));
         for (int k = 1; k <= n; ++k) {
@@ -89,7 +89,7 @@ void Measure(const Chain& raw, const std::vector<cam::Move>& moves, Deviation& d
       }
       pts.pop_back();  // the end is a raw point
       size_t seg = at;
-      for (const cam::Point3& q : pts) {
+      for (const toolpath::Point3& q : pts) {
         while (seg + 1 < end && raw[seg + 1].x() < q.x) ++seg;  // x rises along the pass
         const Eigen::Vector3d &p0 = raw[seg], &p1 = raw[seg + 1];
         const double t = std::clamp((q.x - p0.x()) / (p1.x() - p0.x()), 0.0, 1.0);
@@ -188,7 +188,7 @@ int main() {
   const postproc::Dialect& dialect = *postproc::FindDialect("linuxcnc");
   int64_t rawMoves = 0;
   for (const Variant& v : variants) {
-    std::vector<std::vector<cam::Move>> out(static_cast<size_t>(passes));
+    std::vector<std::vector<toolpath::Move>> out(static_cast<size_t>(passes));
     int64_t moves = 0, arcs = 0;
     t0 = Clock::now();  // one thread, all passes
     for (size_t k = 0; k < raw.size(); ++k) {
@@ -198,7 +198,7 @@ int main() {
         opt.tolMm = v.arcTol;
         opt.mergeLines = v.mergeLines;
         cam::ArcFitStats st;
-        out[k] = cam::FitArcs(c, cam::Plane::kXZ, feed, opt, &st);
+        out[k] = cam::FitArcs(c, toolpath::Plane::kXZ, feed, opt, &st);
         arcs += st.arcs;
       } else {
         out[k] = Lines(c, feed);
@@ -209,18 +209,18 @@ int main() {
     if (rawMoves == 0) rawMoves = moves;
     Deviation dev;
     for (size_t k = 0; k < raw.size(); ++k) Measure(raw[k], out[k], dev);
-    cam::Toolpath tp(cam::Point3{raw[0][0].x(), raw[0][0].y(), safeZ});
-    tp.Add(cam::ToolChange{1, "6 mm ball"});
-    tp.Add(cam::Rapid{{raw[0][0].x(), raw[0][0].y(), safeZ}, cam::kAxisZ});
-    tp.Add(cam::Spindle{cam::SpindleDir::kCw, 12000});
+    toolpath::Toolpath tp(toolpath::Point3{raw[0][0].x(), raw[0][0].y(), safeZ});
+    tp.Add(toolpath::ToolChange{1, "6 mm ball"});
+    tp.Add(toolpath::Rapid{{raw[0][0].x(), raw[0][0].y(), safeZ}, toolpath::kAxisZ});
+    tp.Add(toolpath::Spindle{toolpath::SpindleDir::kCw, 12000});
     for (size_t k = 0; k < raw.size(); ++k) {
       const Eigen::Vector3d &a = raw[k].front(), &b = raw[k].back();
-      tp.Add(cam::Rapid{{a.x(), a.y(), safeZ}});
-      tp.Add(cam::Feed{P(a), 300});
-      for (const cam::Move& m : out[k]) tp.Add(m);
-      tp.Add(cam::Rapid{{b.x(), b.y(), safeZ}});
+      tp.Add(toolpath::Rapid{{a.x(), a.y(), safeZ}});
+      tp.Add(toolpath::Feed{P(a), 300});
+      for (const toolpath::Move& m : out[k]) tp.Add(m);
+      tp.Add(toolpath::Rapid{{b.x(), b.y(), safeZ}});
     }
-    tp.Add(cam::Spindle{cam::SpindleDir::kOff, 0});
+    tp.Add(toolpath::Spindle{toolpath::SpindleDir::kOff, 0});
     auto prog = postproc::WriteProgram(tp, dialect);
     if (!prog) {
       std::fprintf(stderr, "%s\n", prog.status().ToString().c_str());

@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include "gbuf/csg.h"
+#include "gbuf/csg_mesh.h"
 #include "gbuf/csg_io.h"
 #include "gbuf/mesh_io.h"
 #include "gbuf/rasterize.h"

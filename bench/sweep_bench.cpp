@@ -29,7 +29,7 @@ constexpr double kR = 3.0, kPitch = 0.05, kStock = 101;
 
 struct Case {
   gbuf::Mesh mesh;
-  cam::Toolpath program;
+  toolpath::Toolpath program;
   gbuf::Grid grid;
   gbuf::Raster<double> part, stock0, exact;
   double exactGouge = 0;
@@ -53,16 +53,16 @@ const Case& GetCase() {
     out->mesh = gbuf::Place(f->mesh, p);
     const gbuf::Bbox3 bb = out->mesh.Bounds();
     const cam::DropCutterOracle oracle(out->mesh, cam::Profile::Ball(kR));
-    out->program = cam::Toolpath({bb.min.x() - kR, bb.min.y() - kR, 130});
+    out->program = toolpath::Toolpath({bb.min.x() - kR, bb.min.y() - kR, 130});
     bool fwd = true;
     const int nx = static_cast<int>(std::ceil((bb.size().x() + 2 * kR) / 0.5));
     for (double y = bb.min.y() - kR + 0.5; y <= bb.max.y() + kR; y += 1.0) {
-      std::vector<cam::Point3> row(static_cast<size_t>(nx) + 1);
+      std::vector<toolpath::Point3> row(static_cast<size_t>(nx) + 1);
       tbb::parallel_for(0, nx + 1, [&](int i) {
         const double x = bb.min.x() - kR + 0.5 * (fwd ? i : nx - i);
         row[static_cast<size_t>(i)] = {x, y, oracle.At(x, y, bb.min.z()).z};
       });
-      for (const cam::Point3& q : row) out->program.Add(cam::Feed{q, 1500});
+      for (const toolpath::Point3& q : row) out->program.Add(toolpath::Feed{q, 1500});
       fwd = !fwd;
     }
     out->grid = gbuf::Grid::Covering(bb.min.x() - kR, bb.min.y() - kR, bb.max.x() + kR, bb.max.y() + kR, kPitch);
@@ -122,10 +122,10 @@ void BM_SweepSampledPositions(benchmark::State& st) {
     double x, y, z;
   };
   std::vector<Stamp> stamps;
-  cam::Point3 cur = c.program.start();
-  for (const cam::Move& m : c.program.moves()) {
-    const cam::Point3 to = cam::EndOf(m, cur);
-    const int n = std::max(1, static_cast<int>(std::ceil(cam::Distance(cur, to) / step)));
+  toolpath::Point3 cur = c.program.start();
+  for (const toolpath::Move& m : c.program.moves()) {
+    const toolpath::Point3 to = toolpath::EndOf(m, cur);
+    const int n = std::max(1, static_cast<int>(std::ceil(toolpath::Distance(cur, to) / step)));
     for (int k = 0; k <= n; ++k) {
       const double t = static_cast<double>(k) / n;
       stamps.push_back({cur.x + t * (to.x - cur.x), cur.y + t * (to.y - cur.y), cur.z + t * (to.z - cur.z)});

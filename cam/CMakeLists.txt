@@ -1,15 +1,7 @@
-# cam::toolpath — the Toolpath value type; depends on gbuf::base only, so postproc can use it
-# without pulling in geometry.
-gbcam_add_module(NAME cam_toolpath ALIAS cam::toolpath
-  SOURCES toolpath/src/toolpath.cpp
-  PUBLIC_DEPS gbuf::base)
-target_include_directories(cam_toolpath PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/toolpath/include>)
-
 # cam::cam — cutters, drop-cutter oracle, inverse offset, strategies, verification.
 gbcam_add_module(NAME cam ALIAS cam::cam
   SOURCES
     src/arc_fit.cpp
-    src/contours.cpp
     src/cutter.cpp
     src/cycle_time.cpp
     src/drop_cutter.cpp
@@ -26,7 +18,7 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/strategy_raster.cpp
     src/strategy_rest.cpp
     src/verify.cpp
-  PUBLIC_DEPS gbuf::gbuf cam::toolpath
+  PUBLIC_DEPS gbuf::gbuf gbuf::toolpath
   PRIVATE_DEPS TBB::tbb)
 # The exact offset's inner loops take square roots of clamped, non-negative values: without errno
 # the compiler can vectorize them.

@@ -36,16 +36,16 @@ endfunction()
 gbcam_test(NAME gbuf_tests
   SOURCES gbuf/number_format_test.cpp gbuf/predicates_test.cpp gbuf/mesh_io_test.cpp
           gbuf/mesh_test.cpp gbuf/rasterize_test.cpp gbuf/image_io_test.cpp
-          gbuf/csg_test.cpp gbuf/large_alloc_test.cpp
-  LIBS gbuf::gbuf OpenImageIO::OpenImageIO)
+          gbuf/csg_test.cpp gbuf/large_alloc_test.cpp gbuf/contours_test.cpp
+  LIBS gbuf::gbuf gbuf::io gbuf::image gbuf::csgmesh OpenImageIO::OpenImageIO)
 target_compile_definitions(gbuf_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 # CSG readers, the CGAL mesh path and volumes: executables of their own (each links libgbuf).
-gbcam_test(NAME csg_io_tests SOURCES gbuf/csg_io_test.cpp LIBS gbuf::gbuf)
-gbcam_test(NAME csg_mesh_tests SOURCES gbuf/csg_mesh_test.cpp LIBS gbuf::gbuf)
+gbcam_test(NAME csg_io_tests SOURCES gbuf/csg_io_test.cpp LIBS gbuf::gbuf gbuf::io)
+gbcam_test(NAME csg_mesh_tests SOURCES gbuf/csg_mesh_test.cpp LIBS gbuf::gbuf gbuf::io gbuf::csgmesh)
 target_compile_definitions(csg_mesh_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
-gbcam_test(NAME volume_tests SOURCES gbuf/volume_test.cpp LIBS gbuf::gbuf)
+gbcam_test(NAME volume_tests SOURCES gbuf/volume_test.cpp LIBS gbuf::gbuf gbuf::io)
 # The direct CSG depth of the samples/csg OpenSCAD models against OpenSCAD's STL and the CGAL mesh.
-gbcam_test(NAME csg_openscad_tests SOURCES gbuf/csg_openscad_test.cpp LIBS gbuf::gbuf)
+gbcam_test(NAME csg_openscad_tests SOURCES gbuf/csg_openscad_test.cpp LIBS gbuf::gbuf gbuf::io gbuf::csgmesh)
 target_compile_definitions(csg_openscad_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 if(TARGET OpenMeshCore)
@@ -57,9 +57,8 @@ gbcam_test(NAME cam_tests
   SOURCES cam/cutter_test.cpp cam/drop_cutter_test.cpp cam/inverse_offset_test.cpp
           cam/pass_sampling_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
           cam/cycle_time_test.cpp cam/feed_control_test.cpp cam/exact_offset_test.cpp
-          cam/arc_fit_test.cpp cam/contours_test.cpp cam/strategies_test.cpp
-          cam/mesh_sampler_test.cpp
-  LIBS cam::cam postproc::postproc)
+          cam/arc_fit_test.cpp cam/strategies_test.cpp cam/mesh_sampler_test.cpp
+  LIBS cam::cam postproc::postproc gbuf::io)
 target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 # The ball path's two-lane (SSE2) kernels, as a CPU without AVX2 runs them: the exact-offset tests
 # again with GBCAM_NO_AVX2 set.
@@ -80,3 +79,5 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
+# The check can fail: includes planted across each layer, on a copy of the tree.
+add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/test_check_layering.py)

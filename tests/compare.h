@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 
 namespace cmp {
 
@@ -24,29 +24,29 @@ struct Tolerance {
   bool commandedAxesOnly = false;
 };
 
-inline std::vector<const cam::Move*> Significant(const cam::Toolpath& tp) {
-  std::vector<const cam::Move*> v;
+inline std::vector<const toolpath::Move*> Significant(const toolpath::Toolpath& tp) {
+  std::vector<const toolpath::Move*> v;
   for (const auto& m : tp.moves())
-    if (!std::holds_alternative<cam::Comment>(m)) v.push_back(&m);
+    if (!std::holds_alternative<toolpath::Comment>(m)) v.push_back(&m);
   return v;
 }
 
-inline std::string Describe(const cam::Move& m) {
+inline std::string Describe(const toolpath::Move& m) {
   std::ostringstream os;
   os.precision(10);
-  if (auto* r = std::get_if<cam::Rapid>(&m)) os << "Rapid(" << r->to.x << ", " << r->to.y << ", " << r->to.z << " mask " << int(r->axes) << ")";
-  else if (auto* f = std::get_if<cam::Feed>(&m)) os << "Feed(" << f->to.x << ", " << f->to.y << ", " << f->to.z << " F" << f->feedMmPerMin << ")";
-  else if (auto* a = std::get_if<cam::Arc>(&m)) os << "Arc(" << a->to.x << ", " << a->to.y << ", " << a->to.z << " c " << a->center.x << ", " << a->center.y << ", " << a->center.z << (a->clockwise ? " cw" : " ccw") << " plane " << int(a->plane) << " turns " << a->turns << ")";
-  else if (auto* d = std::get_if<cam::Dwell>(&m)) os << "Dwell(" << d->seconds << ")";
-  else if (auto* s = std::get_if<cam::Spindle>(&m)) os << "Spindle(" << int(s->dir) << ", " << s->rpm << ")";
-  else if (auto* c = std::get_if<cam::Coolant>(&m)) os << "Coolant(" << int(c->mode) << ")";
-  else if (auto* t = std::get_if<cam::ToolChange>(&m)) os << "ToolChange(" << t->number << ")";
-  else if (auto* d = std::get_if<cam::Drill>(&m)) os << "Drill(" << int(d->cycle) << " at " << d->x << ", " << d->y << " z " << d->bottomZ << " r " << d->retractZ << " q " << d->peckMm << " p " << d->dwellS << " F" << d->feedMmPerMin << (d->returnToInitial ? " G98" : " G99") << ")";
+  if (auto* r = std::get_if<toolpath::Rapid>(&m)) os << "Rapid(" << r->to.x << ", " << r->to.y << ", " << r->to.z << " mask " << int(r->axes) << ")";
+  else if (auto* f = std::get_if<toolpath::Feed>(&m)) os << "Feed(" << f->to.x << ", " << f->to.y << ", " << f->to.z << " F" << f->feedMmPerMin << ")";
+  else if (auto* a = std::get_if<toolpath::Arc>(&m)) os << "Arc(" << a->to.x << ", " << a->to.y << ", " << a->to.z << " c " << a->center.x << ", " << a->center.y << ", " << a->center.z << (a->clockwise ? " cw" : " ccw") << " plane " << int(a->plane) << " turns " << a->turns << ")";
+  else if (auto* d = std::get_if<toolpath::Dwell>(&m)) os << "Dwell(" << d->seconds << ")";
+  else if (auto* s = std::get_if<toolpath::Spindle>(&m)) os << "Spindle(" << int(s->dir) << ", " << s->rpm << ")";
+  else if (auto* c = std::get_if<toolpath::Coolant>(&m)) os << "Coolant(" << int(c->mode) << ")";
+  else if (auto* t = std::get_if<toolpath::ToolChange>(&m)) os << "ToolChange(" << t->number << ")";
+  else if (auto* d = std::get_if<toolpath::Drill>(&m)) os << "Drill(" << int(d->cycle) << " at " << d->x << ", " << d->y << " z " << d->bottomZ << " r " << d->retractZ << " q " << d->peckMm << " p " << d->dwellS << " F" << d->feedMmPerMin << (d->returnToInitial ? " G98" : " G99") << ")";
   return os.str();
 }
 
 // Axis k of a masked move is compared only if both commanded it.
-inline void ExpectPoint(const cam::Point3& a, const cam::Point3& b, uint8_t mask, double tol, const std::string& what) {
+inline void ExpectPoint(const toolpath::Point3& a, const toolpath::Point3& b, uint8_t mask, double tol, const std::string& what) {
   const double va[3] = {a.x, a.y, a.z}, vb[3] = {b.x, b.y, b.z};
   for (int k = 0; k < 3; ++k)
     if (mask & (1 << k)) {
@@ -54,31 +54,31 @@ inline void ExpectPoint(const cam::Point3& a, const cam::Point3& b, uint8_t mask
     }
 }
 
-inline void ExpectSame(const cam::Toolpath& want, const cam::Toolpath& got, const Tolerance& tol) {
+inline void ExpectSame(const toolpath::Toolpath& want, const toolpath::Toolpath& got, const Tolerance& tol) {
   const auto a = Significant(want), b = Significant(got);
   ASSERT_EQ(a.size(), b.size()) << "move counts differ";
-  cam::Point3 pa = want.start(), pb = got.start();
+  toolpath::Point3 pa = want.start(), pb = got.start();
   for (size_t k = 0; k < a.size(); ++k) {
-    const cam::Move &x = *a[k], &y = *b[k];
+    const toolpath::Move &x = *a[k], &y = *b[k];
     const std::string what = "move " + std::to_string(k) + ": want " + Describe(x) + ", got " + Describe(y);
     ASSERT_EQ(x.index(), y.index()) << what;
-    if (auto* r = std::get_if<cam::Rapid>(&x)) {
-      const auto& s = std::get<cam::Rapid>(y);
-      ExpectPoint(r->to, s.to, tol.commandedAxesOnly ? r->axes : static_cast<uint8_t>(cam::kAxesXYZ), tol.mm, what);
-    } else if (auto* f = std::get_if<cam::Feed>(&x)) {
-      const auto& g = std::get<cam::Feed>(y);
-      ExpectPoint(f->to, g.to, tol.commandedAxesOnly ? f->axes : static_cast<uint8_t>(cam::kAxesXYZ), tol.mm, what);
+    if (auto* r = std::get_if<toolpath::Rapid>(&x)) {
+      const auto& s = std::get<toolpath::Rapid>(y);
+      ExpectPoint(r->to, s.to, tol.commandedAxesOnly ? r->axes : static_cast<uint8_t>(toolpath::kAxesXYZ), tol.mm, what);
+    } else if (auto* f = std::get_if<toolpath::Feed>(&x)) {
+      const auto& g = std::get<toolpath::Feed>(y);
+      ExpectPoint(f->to, g.to, tol.commandedAxesOnly ? f->axes : static_cast<uint8_t>(toolpath::kAxesXYZ), tol.mm, what);
       EXPECT_NEAR(f->feedMmPerMin, g.feedMmPerMin, tol.feed) << what;
-    } else if (auto* c = std::get_if<cam::Arc>(&x)) {
-      const auto& d = std::get<cam::Arc>(y);
+    } else if (auto* c = std::get_if<toolpath::Arc>(&x)) {
+      const auto& d = std::get<toolpath::Arc>(y);
       EXPECT_EQ(c->plane, d.plane) << what;
       EXPECT_EQ(c->clockwise, d.clockwise) << what;
       EXPECT_EQ(c->turns, d.turns) << what;
-      ExpectPoint(c->to, d.to, cam::kAxesXYZ, tol.mm, what);
+      ExpectPoint(c->to, d.to, toolpath::kAxesXYZ, tol.mm, what);
       // In-plane centre coordinates only (the third is not part of an arc).
-      const cam::PlaneCoords cu = cam::ToPlane(c->center, c->plane), du = cam::ToPlane(d.center, d.plane);
+      const toolpath::PlaneCoords cu = toolpath::ToPlane(c->center, c->plane), du = toolpath::ToPlane(d.center, d.plane);
       double ct = tol.arcCentreMm;
-      const double sweep = cam::ArcSweep(pa, *c);
+      const double sweep = toolpath::ArcSweep(pa, *c);
       if (tol.rCentres && sweep >= tol.minRSweepDeg * M_PI / 180) {
         // From R and the chord, the centre moves by the radius and end-point rounding divided by
         // sin(sweep/2): the conditioning of R-format arcs (why posts split them and write small
@@ -88,20 +88,20 @@ inline void ExpectSame(const cam::Toolpath& want, const cam::Toolpath& got, cons
       EXPECT_NEAR(cu.u, du.u, ct) << what;
       EXPECT_NEAR(cu.v, du.v, ct) << what;
       EXPECT_NEAR(c->feedMmPerMin, d.feedMmPerMin, tol.feed) << what;
-    } else if (auto* w = std::get_if<cam::Dwell>(&x)) {
-      EXPECT_NEAR(w->seconds, std::get<cam::Dwell>(y).seconds, tol.seconds) << what;
-    } else if (auto* s = std::get_if<cam::Spindle>(&x)) {
-      const auto& t = std::get<cam::Spindle>(y);
+    } else if (auto* w = std::get_if<toolpath::Dwell>(&x)) {
+      EXPECT_NEAR(w->seconds, std::get<toolpath::Dwell>(y).seconds, tol.seconds) << what;
+    } else if (auto* s = std::get_if<toolpath::Spindle>(&x)) {
+      const auto& t = std::get<toolpath::Spindle>(y);
       EXPECT_EQ(s->dir, t.dir) << what;
-      if (s->dir != cam::SpindleDir::kOff) {
+      if (s->dir != toolpath::SpindleDir::kOff) {
         EXPECT_NEAR(s->rpm, t.rpm, 0.5) << what;
       }
-    } else if (auto* co = std::get_if<cam::Coolant>(&x)) {
-      EXPECT_EQ(co->mode, std::get<cam::Coolant>(y).mode) << what;
-    } else if (auto* t = std::get_if<cam::ToolChange>(&x)) {
-      EXPECT_EQ(t->number, std::get<cam::ToolChange>(y).number) << what;
-    } else if (auto* d = std::get_if<cam::Drill>(&x)) {
-      const auto& e = std::get<cam::Drill>(y);
+    } else if (auto* co = std::get_if<toolpath::Coolant>(&x)) {
+      EXPECT_EQ(co->mode, std::get<toolpath::Coolant>(y).mode) << what;
+    } else if (auto* t = std::get_if<toolpath::ToolChange>(&x)) {
+      EXPECT_EQ(t->number, std::get<toolpath::ToolChange>(y).number) << what;
+    } else if (auto* d = std::get_if<toolpath::Drill>(&x)) {
+      const auto& e = std::get<toolpath::Drill>(y);
       // The series' initial level decides the G98 retract: compare it as each side resolves it.
       EXPECT_NEAR(std::isnan(d->initialZ) ? pa.z : d->initialZ, std::isnan(e.initialZ) ? pb.z : e.initialZ, tol.mm) << what;
       EXPECT_EQ(d->cycle, e.cycle) << what;
@@ -111,8 +111,8 @@ inline void ExpectSame(const cam::Toolpath& want, const cam::Toolpath& got, cons
       EXPECT_NEAR(d->dwellS, e.dwellS, tol.seconds) << what;
       EXPECT_NEAR(d->feedMmPerMin, e.feedMmPerMin, tol.feed) << what;
     }
-    pa = cam::EndOf(x, pa);
-    pb = cam::EndOf(y, pb);
+    pa = toolpath::EndOf(x, pa);
+    pb = toolpath::EndOf(y, pb);
   }
 }
 

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 
 namespace rs274 {
 
@@ -21,7 +21,7 @@ inline bool Available() { return std::string(GBCAM_RS274).find("NOTFOUND") == st
 struct Run {
   int rc = -1;
   std::string errors;      // lines that are neither canonical calls nor "executing"
-  cam::Toolpath motions;   // Rapid / Feed / Arc / Dwell, in order
+  toolpath::Toolpath motions;   // Rapid / Feed / Arc / Dwell, in order
   std::vector<std::string> events;  // "tool 1", "spindle cw 12000", "spindle off", "flood", ...
 };
 
@@ -52,10 +52,10 @@ inline Run Execute(const std::string& programPath) {
   std::string line;
   // "   12 N..... STRAIGHT_FEED(...)", or "   12 N120   STRAIGHT_FEED(...)" when the block has N.
   const std::regex canon(R"(^\s*\d+ N[.0-9 ]+ ([A-Z0-9_]+)\((.*)\)\s*$)");
-  cam::Plane plane = cam::Plane::kXY;
+  toolpath::Plane plane = toolpath::Plane::kXY;
   double feed = 0, rpm = 0;
   double unit = 1;  // canonical calls come in the program's units: inch → mm here
-  cam::Point3 pos{0, 0, 0};
+  toolpath::Point3 pos{0, 0, 0};
   while (std::getline(in, line)) {
     std::smatch m;
     if (line == "executing") continue;
@@ -74,28 +74,28 @@ inline Run Execute(const std::string& programPath) {
       for (size_t k = 0; k < std::min<size_t>(a.size(), 6); ++k) a[k] *= (name == "ARC_FEED" && k == 4) ? 1 : unit;
     if (name == "STRAIGHT_TRAVERSE") {
       pos = {a[0], a[1], a[2]};
-      r.motions.Add(cam::Rapid{pos});
+      r.motions.Add(toolpath::Rapid{pos});
     } else if (name == "STRAIGHT_FEED") {
       pos = {a[0], a[1], a[2]};
-      r.motions.Add(cam::Feed{pos, feed});
+      r.motions.Add(toolpath::Feed{pos, feed});
     } else if (name == "ARC_FEED") {
       // ARC_FEED(first_end, second_end, first_axis, second_axis, rotation, axis_end_point, ...):
-      // first/second are the plane's in-plane axes in the same order as cam::ToPlane's (u, v).
-      cam::Arc arc;
+      // first/second are the plane's in-plane axes in the same order as toolpath::ToPlane's (u, v).
+      toolpath::Arc arc;
       arc.plane = plane;
-      arc.to = cam::FromPlane(a[0], a[1], a[5], plane);
-      arc.center = cam::FromPlane(a[2], a[3], 0, plane);
+      arc.to = toolpath::FromPlane(a[0], a[1], a[5], plane);
+      arc.center = toolpath::FromPlane(a[2], a[3], 0, plane);
       arc.clockwise = a[4] < 0;
       arc.turns = static_cast<int>(std::abs(a[4]));
       arc.feedMmPerMin = feed;
       pos = arc.to;
       r.motions.Add(arc);
     } else if (name == "DWELL") {
-      r.motions.Add(cam::Dwell{args[0]});
+      r.motions.Add(toolpath::Dwell{args[0]});
     } else if (name == "SET_FEED_RATE") {
       feed = a[0];
     } else if (name == "SELECT_PLANE") {
-      plane = m[2] == "CANON_PLANE_XY" ? cam::Plane::kXY : m[2] == "CANON_PLANE_XZ" ? cam::Plane::kXZ : cam::Plane::kYZ;
+      plane = m[2] == "CANON_PLANE_XY" ? toolpath::Plane::kXY : m[2] == "CANON_PLANE_XZ" ? toolpath::Plane::kXZ : toolpath::Plane::kYZ;
     } else if (name == "CHANGE_TOOL") {
       r.events.push_back("tool " + std::to_string(static_cast<int>(args[0])));
     } else if (name == "SET_SPINDLE_SPEED") {
@@ -118,26 +118,26 @@ inline Run Execute(const std::string& programPath) {
 }
 
 // The same events from one of our toolpaths.
-inline std::vector<std::string> Events(const cam::Toolpath& tp) {
+inline std::vector<std::string> Events(const toolpath::Toolpath& tp) {
   std::vector<std::string> e;
   for (const auto& m : tp.moves()) {
-    if (auto* t = std::get_if<cam::ToolChange>(&m)) e.push_back("tool " + std::to_string(t->number));
-    if (auto* s = std::get_if<cam::Spindle>(&m))
-      e.push_back(s->dir == cam::SpindleDir::kOff ? "spindle off"
-                                                   : std::string("spindle ") + (s->dir == cam::SpindleDir::kCw ? "cw " : "ccw ") +
+    if (auto* t = std::get_if<toolpath::ToolChange>(&m)) e.push_back("tool " + std::to_string(t->number));
+    if (auto* s = std::get_if<toolpath::Spindle>(&m))
+      e.push_back(s->dir == toolpath::SpindleDir::kOff ? "spindle off"
+                                                   : std::string("spindle ") + (s->dir == toolpath::SpindleDir::kCw ? "cw " : "ccw ") +
                                                          std::to_string(static_cast<int>(s->rpm)));
-    if (auto* c = std::get_if<cam::Coolant>(&m))
-      e.push_back(c->mode == cam::CoolantMode::kOff ? "coolant off" : c->mode == cam::CoolantMode::kMist ? "mist" : "flood");
+    if (auto* c = std::get_if<toolpath::Coolant>(&m))
+      e.push_back(c->mode == toolpath::CoolantMode::kOff ? "coolant off" : c->mode == toolpath::CoolantMode::kMist ? "mist" : "flood");
   }
   return e;
 }
 
 // Motions only (what ARC_FEED & co. describe), cycles expanded as the interpreter does.
-inline cam::Toolpath Motions(const cam::Toolpath& tp) {
-  const cam::Toolpath e = tp.ExpandCycles();
-  cam::Toolpath out(e.start());
+inline toolpath::Toolpath Motions(const toolpath::Toolpath& tp) {
+  const toolpath::Toolpath e = tp.ExpandCycles();
+  toolpath::Toolpath out(e.start());
   for (const auto& m : e.moves())
-    if (cam::IsMotion(m) || std::holds_alternative<cam::Dwell>(m)) out.Add(m);
+    if (toolpath::IsMotion(m) || std::holds_alternative<toolpath::Dwell>(m)) out.Add(m);
   return out;
 }
 

@@ -2,7 +2,12 @@
 """Checks every #include against the module layering of ARCHITECTURE.md.
 
 An arrow "may include and link"; anything not listed is forbidden. Exits 1 and names each
-offending line. Run from anywhere: `python3 tools/check_layering.py`.
+offending line. Run from anywhere: `python3 tools/check_layering.py [--root DIR]` (--root: check
+another tree, e.g. a copy with a planted include, as the test suite does).
+
+A quoted include names a module header by its path under some module's include/ folder; the
+module is found from where that header lives, so a header moved between folders moves between
+modules.
 """
 import pathlib
 import re
@@ -10,33 +15,53 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
-# module -> (source folders, modules it may include, third-party header prefixes it may include)
+# module -> (source folders, modules it may include, third-party header prefixes it may include).
+# A folder listed under a module belongs to it; the first match (most specific) wins.
 MODULES = {
     "base": (["libgbuf/base"], {"base"}, set()),
-    "gbuf": (["libgbuf/include", "libgbuf/src"], {"base", "gbuf"},
-             {"Eigen", "tbb", "OpenImageIO", "OpenMesh", "CGAL", "toml++"}),
-    "toolpath": (["cam/toolpath"], {"base", "toolpath"}, set()),
+    "toolpath": (["libgbuf/toolpath"], {"base", "toolpath"}, set()),
+    "gbuf_io": (["libgbuf/io"], {"base", "gbuf", "gbuf_io"}, {"Eigen", "toml++"}),
+    "gbuf_image": (["libgbuf/image"], {"base", "gbuf", "gbuf_io", "gbuf_image"}, {"Eigen", "OpenImageIO"}),
+    "gbuf_csgmesh": (["libgbuf/csgmesh"], {"base", "gbuf", "gbuf_csgmesh"}, {"Eigen", "CGAL", "boost"}),
+    "gbuf": (["libgbuf/include", "libgbuf/src"], {"base", "gbuf"}, {"Eigen", "tbb"}),
+    "jobs": (["cam/jobs"], {"base", "gbuf", "gbuf_io", "gbuf_csgmesh", "toolpath", "cam", "postproc", "jobs"},
+             {"Eigen", "tbb"}),
     "cam": (["cam/include", "cam/src"], {"base", "gbuf", "toolpath", "cam"}, {"Eigen", "tbb"}),
     "postproc": (["postproc"], {"base", "toolpath", "postproc"}, set()),
-    "machines": (["machines"], {"base", "machines"}, {"modbus", "libserialport"}),
-    "render": (["render"], {"base", "gbuf", "render"}, {"Eigen", "tbb", "OpenImageIO"}),
+    "machines_sim": (["machines/sim"], {"base", "toolpath", "machines", "postproc", "machines_sim"},
+                     {"modbus", "libserialport"}),
+    "machines": (["machines"], {"base", "toolpath", "machines"}, {"modbus", "libserialport"}),
+    "render": (["render"], {"base", "gbuf", "gbuf_io", "gbuf_image", "render"}, {"Eigen", "tbb", "OpenImageIO", "toml++"}),
 }
 # Never in a public header (include/ folders): heavy types stay behind flat arrays and Raster<T>.
-PRIVATE_ONLY = {"OpenImageIO", "OpenMesh", "CGAL", "modbus", "libserialport"}
+PRIVATE_ONLY = {"OpenImageIO", "OpenMesh", "CGAL", "modbus", "libserialport", "toml++"}
 INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^>"]+)[>"]')
 
 
-def module_of_header(path):
-    if path.startswith("gbuf/base/"):
-        return "base"
-    if path.startswith("gbuf/"):
-        return "gbuf"
-    if path == "cam/toolpath.h":
-        return "toolpath"
-    for m in ("cam", "postproc", "machines", "render"):
-        if path.startswith(m + "/"):
-            return m
-    return None
+def module_of_file(root, f):
+    rel = f.relative_to(root).as_posix()
+    best = None
+    for mod, (folders, _, _) in MODULES.items():
+        for folder in folders:
+            if rel.startswith(folder + "/") and (best is None or len(folder) > len(best[1])):
+                best = (mod, folder)
+    return best[0] if best else None
+
+
+def header_index(root):
+    """Relative include path -> module, from every include/ folder of every module."""
+    index = {}
+    for mod, (folders, _, _) in MODULES.items():
+        for folder in folders:
+            top = root / folder
+            incs = [top] if top.name == "include" else list(top.rglob("include"))
+            for inc in incs:
+                if not inc.is_dir():
+                    continue
+                for h in inc.rglob("*.h"):
+                    owner = module_of_file(root, h)
+                    index.setdefault(h.relative_to(inc).as_posix(), owner)
+    return index
 
 
 def is_std(name):
@@ -44,25 +69,33 @@ def is_std(name):
     return "/" not in name and "." not in name
 
 
-def main():
+def main(argv):
+    root = ROOT
+    if len(argv) >= 2 and argv[0] == "--root":
+        root = pathlib.Path(argv[1]).resolve()
+    index = header_index(root)
     errors = []
+    seen = set()
     for mod, (folders, allowed, third) in MODULES.items():
         for folder in folders:
-            base = ROOT / folder
+            base = root / folder
             if not base.exists():
                 continue
             for f in sorted(base.rglob("*")):
-                if f.suffix not in (".h", ".hpp", ".cpp", ".cc"):
+                if f.suffix not in (".h", ".hpp", ".cpp", ".cc") or f in seen:
                     continue
+                if module_of_file(root, f) != mod:
+                    continue  # a more specific module's folder (machines/sim inside machines)
+                seen.add(f)
                 public = "/include/" in f.as_posix() or mod == "base"
                 for n, line in enumerate(f.read_text(errors="replace").splitlines(), 1):
                     m = INCLUDE.match(line)
                     if not m:
                         continue
                     kind, name = m.groups()
-                    where = f"{f.relative_to(ROOT)}:{n}"
+                    where = f"{f.relative_to(root)}:{n}"
                     if kind == '"':
-                        target = module_of_header(name)
+                        target = index.get(name)
                         if target is None:
                             if not (f.parent / name).exists():
                                 errors.append(f"{where}: \"{name}\" is neither a module header nor a "
@@ -73,11 +106,15 @@ def main():
                                           f"(module '{target}')")
                         continue
                     posix = name.endswith(".h") and ("/" not in name or name.startswith("sys/"))
-                    if is_std(name) or (mod != "base" and posix):
+                    if is_std(name) or (mod != "base" and posix and name != "zlib.h"):
                         # std headers; POSIX C headers (<unistd.h>, <sys/mman.h>) outside the
                         # header-only base
                         if mod == "base" and not is_std(name):
                             errors.append(f"{where}: gbuf::base is std only, found <{name}>")
+                        continue
+                    if name == "zlib.h":
+                        if mod != "gbuf_io":
+                            errors.append(f"{where}: module '{mod}' may not include <zlib.h> (gbuf_io only)")
                         continue
                     prefix = name.split("/")[0]
                     if prefix == "unsupported" and name.startswith("unsupported/Eigen/"):
@@ -96,4 +133,4 @@ def main():
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

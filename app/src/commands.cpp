@@ -16,8 +16,10 @@
 #include "gbuf/file_io.h"
 #include "gbuf/image_io.h"
 #include "gbuf/csg.h"
+#include "gbuf/csg_mesh.h"
 #include "gbuf/mesh_io.h"
 #include "gbuf/volume.h"
+#include "gbuf/volume_io.h"
 #include "gbuf/rasterize.h"
 #include "job.h"
 #include "pipeline.h"
@@ -476,12 +478,9 @@ int RunPost(const PostArgs& a) {
   if (!prog) {
     // Name the program line the refused move came from.
     gbuf::Status s = prog.status();
-    const std::string& msg = s.message();
-    if (msg.rfind("move ", 0) == 0) {
-      const size_t k = std::strtoul(msg.c_str() + 5, nullptr, 10);
-      if (k < read->toolpath.size() && read->toolpath.line(k) > 0)
-        s = gbuf::Status(s.code(), msg, gbuf::SourceLoc{a.program, read->toolpath.line(k), 0});
-    }
+    if (const int64_t k = s.move(); k >= 0 && static_cast<size_t>(k) < read->toolpath.size() &&
+                                    read->toolpath.line(static_cast<size_t>(k)) > 0)
+      s.SetLoc(gbuf::SourceLoc{a.program, read->toolpath.line(static_cast<size_t>(k)), 0});
     return Fail(s);
   }
   if (auto s = gbuf::WriteFileAtomic(a.out, prog->Text()); !s.ok()) return Fail(s);
@@ -529,7 +528,7 @@ int RunVerify(const VerifyArgs& a) {
         return Fail("--start '" + a.start + "': expected X,Y,Z in mm");
       if (c != std::string_view::npos) rest.remove_prefix(c + 1);
     }
-    job.start = cam::Point3{v[0], v[1], v[2]};
+    job.start = toolpath::Point3{v[0], v[1], v[2]};
   }
   if (!a.feedControl.empty()) {
     cam::FeedControlOptions fc;

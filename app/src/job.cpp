@@ -419,7 +419,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
   const cam::Bounds2 region{sx0, sy0, sx1, sy1};
   const cam::Region vregion{sx0, sy0, sx1, sy1};
   const postproc::Dialect& dialect = *postproc::FindDialect(job.dialect);
-  cam::Toolpath combined;
+  toolpath::Toolpath combined;
   bool first = true;
   cam::ToolTable table;
 
@@ -543,12 +543,12 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       return {};
     };
     gbuf::Raster<double> clMap;
-    const cam::Mask* mapWhere = nullptr;  // rest: the CL map only where the operation may cut
-    cam::Mask mapMask;
+    const gbuf::Mask* mapWhere = nullptr;  // rest: the CL map only where the operation may cut
+    gbuf::Mask mapMask;
     auto needMap = [&] {
       if (clMap.empty()) clMap = cam::ClMap(cl, grid, mapWhere);
     };
-    auto raster = [&](const cam::Mask* mask, int group) -> Status {
+    auto raster = [&](const gbuf::Mask* mask, int group) -> Status {
       cam::RasterParams rp;
       rp.region = region;
       rp.angleDeg = op.angleDeg;
@@ -567,7 +567,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       }
       return add(cam::RasterPasses(cl, rp, &oo.raster), group);
     };
-    auto waterline = [&](const cam::Mask* mask, int group) -> Status {
+    auto waterline = [&](const gbuf::Mask* mask, int group) -> Status {
       needMap();
       cam::WaterlineParams wp;
       wp.region = region;
@@ -583,15 +583,15 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     };
     // Steep and shallow areas of the part, widened by the overlap (steep also by the tool
     // radius: the tip stands that far from the wall it touches).
-    auto split = [&](const cam::Mask* within, cam::Mask& shallow, cam::Mask& steep) {
-      cam::Mask sh(grid, 0), st(grid, 0);
+    auto split = [&](const gbuf::Mask* within, gbuf::Mask& shallow, gbuf::Mask& steep) {
+      gbuf::Mask sh(grid, 0), st(grid, 0);
       for (size_t k = 0; k < sh.values().size(); ++k) {
         const double a = slope.values()[k];
         sh.values()[k] = std::isnan(a) || a <= op.steepAngleDeg;
         st.values()[k] = !std::isnan(a) && a > op.steepAngleDeg;
       }
-      shallow = cam::DilateDisc(sh, op.overlapMm);
-      steep = cam::DilateDisc(st, op.overlapMm + op.tool.radius());
+      shallow = gbuf::DilateDisc(sh, op.overlapMm);
+      steep = gbuf::DilateDisc(st, op.overlapMm + op.tool.radius());
       if (within)
         for (size_t k = 0; k < sh.values().size(); ++k) {
           shallow.values()[k] &= within->values()[k];
@@ -603,7 +603,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       case Strategy::kRaster: made = raster(nullptr, 0); break;
       case Strategy::kWaterline: made = waterline(nullptr, 0); break;
       case Strategy::kSteepShallow: {
-        cam::Mask shallow, steep;
+        gbuf::Mask shallow, steep;
         split(nullptr, shallow, steep);
         made = raster(&shallow, 0);
         if (made.ok()) made = waterline(&steep, 1);
@@ -637,12 +637,12 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
       case Strategy::kRest: {
         // What the earlier operations left: material more than `threshold` above the part,
         // closed over pinholes, widened by this tool's radius (the tip stands off the contact).
-        const cam::Mask rest = cam::RestRegion(stock, partV, op.restThresholdMm, 2 * hv);
+        const gbuf::Mask rest = cam::RestRegion(stock, partV, op.restThresholdMm, 2 * hv);
         for (uint8_t v : rest.values()) oo.restPixels += v;
-        const cam::Mask tip = cam::ResampleMask(cam::DilateDisc(rest, op.tool.radius() + 2 * hp), grid);
-        mapMask = cam::DilateDisc(tip, 3 * hp);
+        const gbuf::Mask tip = cam::ResampleMask(gbuf::DilateDisc(rest, op.tool.radius() + 2 * hp), grid);
+        mapMask = gbuf::DilateDisc(tip, 3 * hp);
         mapWhere = &mapMask;
-        cam::Mask shallow, steep;
+        gbuf::Mask shallow, steep;
         split(&tip, shallow, steep);
         made = raster(&shallow, 0);
         if (made.ok()) made = waterline(&steep, 1);
@@ -697,7 +697,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
     if (!rough && oi > 0) lp.stayDownMaxCutMm = 1e9;  // finishing after roughing: links stay within the allowance
     lp.arcs.tolMm = job.arcTolMm;
     lp.comments = {"operation " + std::to_string(oi + 1) + ": " + op.name + " (" + StrategyName(op.strategy) + "), " + op.tool.Spec()};
-    cam::Toolpath unfitted;
+    toolpath::Toolpath unfitted;
     auto tp = cam::LinkRuns(std::move(runs), cl, lp, &oo.link, lp.arcs.tolMm > 0 ? &unfitted : nullptr);
     if (!tp) return Status(tp.status().code(), "operation '" + op.name + "': " + tp.status().message());
     oo.toolpath = std::move(tp).value();

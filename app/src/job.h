@@ -82,8 +82,8 @@ bool IsJobFile(const std::string& path);
 
 struct OperationOutcome {
   std::string program;  // file
-  cam::Toolpath toolpath;
-  cam::ToolpathStats stats;
+  toolpath::Toolpath toolpath;
+  toolpath::ToolpathStats stats;
   cam::CycleTime cycle;
   int64_t programBytes = 0, programLines = 0;
   int64_t unfittedMoves = 0, unfittedBytes = 0;  // the same program without arc fitting
@@ -115,7 +115,7 @@ struct JobOutcome {
   double stockTop = 0, floorZ = 0, safeZ = 0;
   double gougeTolMm = 0;
   std::vector<OperationOutcome> ops;
-  cam::ToolpathStats stats;
+  toolpath::ToolpathStats stats;
   cam::CycleTime cycle;
   std::vector<std::string> warnings;
   Outputs outputs;

@@ -16,10 +16,12 @@
 #include "cam/mesh_sampler.h"
 #include "gbuf/base/number_format.h"
 #include "gbuf/csg_io.h"
+#include "gbuf/csg_mesh.h"
 #include "gbuf/file_io.h"
 #include "gbuf/image_io.h"
 #include "gbuf/image_ops.h"
 #include "gbuf/rasterize.h"
+#include "gbuf/volume_io.h"
 #include "postproc/dialect.h"
 #include "postproc/gcode_writer.h"
 

@@ -156,12 +156,12 @@ struct Outputs {
 };
 
 struct MillOutcome {
-  cam::Toolpath toolpath;  // the path the program was written from
+  toolpath::Toolpath toolpath;  // the path the program was written from
   gbuf::Grid grid;
   gbuf::Grid verifyGrid;
   gbuf::RenderStats render;
   cam::RasterFinishReport raster;
-  cam::ToolpathStats stats;
+  toolpath::ToolpathStats stats;
   cam::CycleTime cycle;  // the machine's planner model (generic without --machine)
   int64_t programLines = 0;
   int64_t programBytes = 0;

@@ -154,7 +154,7 @@ Json ToolJson(int number, const cam::Cutter& c) {
 // The figures of one verified program.
 Json RunJson(const VerifyJob& job, const VerifyRun& r) {
   Json j;
-  const cam::ToolpathStats st = r.toolpath.Stats(job.machine.rapidMmPerMin);
+  const toolpath::ToolpathStats st = r.toolpath.Stats(job.machine.rapidMmPerMin);
   j["program"] = {{"path", r.path}, {"lines", r.lines}, {"moves", st.moves}, {"feed_length_mm", st.feedLengthMm},
                   {"rapid_length_mm", st.rapidLengthMm}, {"warnings", r.warnings}};
   j["passed"] = !r.Failed();

@@ -146,7 +146,7 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
                                         const Raster<double>* part, double floorZ, Raster<double>& machined,
                                         Raster<double>* deviation, Progress& pr,
                                         std::vector<std::pair<std::string, double>>& timings, const std::string& tag,
-                                        const std::function<cam::Toolpath(const cam::Toolpath&)>& fix = {}) {
+                                        const std::function<toolpath::Toolpath(const toolpath::Toolpath&)>& fix = {}) {
   VerifyRun run;
   run.path = path;
   struct T {
@@ -378,12 +378,10 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
   out.program = std::move(run).value();
   if (Status mc = postproc::CheckMachine(out.program.toolpath, job.machine); !mc.ok()) {
     out.machineCheck = mc.message();
-    const std::string& msg = mc.message();
-    if (msg.rfind("move ", 0) == 0) {  // name the program line, as post does
-      const size_t k = std::strtoul(msg.c_str() + 5, nullptr, 10);
-      if (k < out.program.toolpath.size() && out.program.toolpath.line(k) > 0)
-        out.machineCheck = "line " + std::to_string(out.program.toolpath.line(k)) + ": " + msg;
-    }
+    // Name the program line, as post does.
+    if (const int64_t k = mc.move(); k >= 0 && static_cast<size_t>(k) < out.program.toolpath.size() &&
+                                     out.program.toolpath.line(static_cast<size_t>(k)) > 0)
+      out.machineCheck = "line " + std::to_string(out.program.toolpath.line(static_cast<size_t>(k))) + ": " + mc.message();
   }
 
   // Feed control: a new program, written, read back and verified like the first.
@@ -414,25 +412,25 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
     // program read back does not say which tool cuts where; the writer's line -> move map does.
     std::vector<int> toolAt(fc->program.size(), -1);
     for (size_t m = 0, t = 0; m < fc->program.size(); ++m) {
-      if (auto* tc = std::get_if<cam::ToolChange>(&fc->program.moves()[m])) t = static_cast<size_t>(tc->number) + 1;
+      if (auto* tc = std::get_if<toolpath::ToolChange>(&fc->program.moves()[m])) t = static_cast<size_t>(tc->number) + 1;
       toolAt[m] = static_cast<int>(t) - 1;
     }
     out.feedControl = std::move(fc).value();
-    out.feedControl.program = cam::Toolpath();
+    out.feedControl.program = toolpath::Toolpath();
     Raster<double> m2;
     const std::vector<int32_t> moveOfLine = prog->moveOfLine;
-    auto restoreTools = [&](const cam::Toolpath& read) {
-      cam::Toolpath tp(read.start());
+    auto restoreTools = [&](const toolpath::Toolpath& read) {
+      toolpath::Toolpath tp(read.start());
       int current = -1;
       for (size_t k = 0; k < read.size(); ++k) {
         const int line = read.line(k);
         const int32_t o = line >= 1 && static_cast<size_t>(line) <= moveOfLine.size() ? moveOfLine[static_cast<size_t>(line) - 1] : -1;
         const int tool = o >= 0 && static_cast<size_t>(o) < toolAt.size() ? toolAt[static_cast<size_t>(o)] : current;
         if (tool >= 0 && tool != current) {
-          tp.Add(cam::ToolChange{tool, ""}, line);
+          tp.Add(toolpath::ToolChange{tool, ""}, line);
           current = tool;
         }
-        if (!std::holds_alternative<cam::ToolChange>(read.moves()[k])) tp.Add(read.moves()[k], line);
+        if (!std::holds_alternative<toolpath::ToolChange>(read.moves()[k])) tp.Add(read.moves()[k], line);
       }
       return tp;
     };

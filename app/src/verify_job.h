@@ -46,14 +46,14 @@ struct VerifyJob {
   postproc::Machine machine;
   std::string dialect;  // of the rescheduled program: empty → the machine's
   std::optional<cam::FeedControlOptions> feedControl;
-  std::optional<cam::Point3> start;
+  std::optional<toolpath::Point3> start;
   std::string outDir;
 };
 
 // One program, verified.
 struct VerifyRun {
   std::string path;
-  cam::Toolpath toolpath;
+  toolpath::Toolpath toolpath;
   int lines = 0;
   std::vector<std::string> warnings;
   cam::SimResult sim;

@@ -6,6 +6,15 @@
 
 namespace cam {
 
+using toolpath::Arc;
+using toolpath::Feed;
+using toolpath::FromPlane;
+using toolpath::Move;
+using toolpath::Plane;
+using toolpath::PlaneCoords;
+using toolpath::Point3;
+using toolpath::ToPlane;
+
 namespace {
 
 using V2 = Eigen::Vector2d;

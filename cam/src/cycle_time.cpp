@@ -6,6 +6,25 @@
 
 namespace cam {
 
+using toolpath::Arc;
+using toolpath::ArcPointsN;
+using toolpath::ArcSweep;
+using toolpath::Coolant;
+using toolpath::Drill;
+using toolpath::Dwell;
+using toolpath::EndOf;
+using toolpath::ExpandDrill;
+using toolpath::Feed;
+using toolpath::Move;
+using toolpath::PlaneCoords;
+using toolpath::Point3;
+using toolpath::Rapid;
+using toolpath::Spindle;
+using toolpath::SpindleDir;
+using toolpath::ToPlane;
+using toolpath::ToolChange;
+using toolpath::Toolpath;
+
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();

@@ -7,6 +7,13 @@
 
 namespace cam {
 
+using toolpath::Arc;
+using toolpath::EndOf;
+using toolpath::Feed;
+using toolpath::Move;
+using toolpath::Point3;
+using toolpath::Toolpath;
+
 using gbuf::ErrorCode;
 using gbuf::Status;
 

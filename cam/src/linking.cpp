@@ -7,6 +7,20 @@
 
 namespace cam {
 
+using toolpath::Arc;
+using toolpath::ArcPoints;
+using toolpath::Comment;
+using toolpath::Feed;
+using toolpath::Move;
+using toolpath::Plane;
+using toolpath::Point3;
+using toolpath::Rapid;
+using toolpath::Spindle;
+using toolpath::SpindleDir;
+using toolpath::ToolChange;
+using toolpath::Toolpath;
+using toolpath::kAxisZ;
+
 using gbuf::ErrorCode;
 using gbuf::Status;
 

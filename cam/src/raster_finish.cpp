@@ -7,6 +7,15 @@
 
 namespace cam {
 
+using toolpath::Feed;
+using toolpath::Point3;
+using toolpath::Rapid;
+using toolpath::Spindle;
+using toolpath::SpindleDir;
+using toolpath::ToolChange;
+using toolpath::Toolpath;
+using toolpath::kAxisZ;
+
 using gbuf::ErrorCode;
 using gbuf::Status;
 

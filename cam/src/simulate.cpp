@@ -12,6 +12,26 @@
 
 namespace cam {
 
+using toolpath::Arc;
+using toolpath::ArcLength;
+using toolpath::ArcPoints;
+using toolpath::ArcSweep;
+using toolpath::Drill;
+using toolpath::Dwell;
+using toolpath::EndOf;
+using toolpath::ExpandDrill;
+using toolpath::Feed;
+using toolpath::IsMotion;
+using toolpath::Move;
+using toolpath::PlaneCoords;
+using toolpath::Point3;
+using toolpath::Rapid;
+using toolpath::Spindle;
+using toolpath::SpindleDir;
+using toolpath::ToPlane;
+using toolpath::ToolChange;
+using toolpath::Toolpath;
+
 using gbuf::ErrorCode;
 using gbuf::Grid;
 using gbuf::kNoHit;

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <string>
 
-#include "cam/contours.h"
+#include "gbuf/contours.h"
 #include "gbuf/base/status.h"
 
 namespace cam::detail {
@@ -16,7 +16,7 @@ inline gbuf::Status Positive(double v, const char* name) {
 }
 
 // The mask's value at the pixel containing (x, y); outside the grid: false.
-inline bool MaskAt(const Mask& m, double x, double y) {
+inline bool MaskAt(const gbuf::Mask& m, double x, double y) {
   const gbuf::Grid& g = m.grid();
   const int i = static_cast<int>(std::floor((x - g.x0) / g.h)), j = static_cast<int>(std::floor((y - g.y0) / g.h));
   return g.contains(i, j) && m.at(i, j) != 0;

@@ -11,6 +11,14 @@
 
 namespace cam {
 
+using gbuf::Contour;
+using gbuf::DilateDisc;
+using gbuf::DistanceToOutside;
+using gbuf::IsoContours;
+using gbuf::LabelRegions;
+using gbuf::Mask;
+using gbuf::Regions;
+
 using gbuf::ErrorCode;
 using gbuf::Status;
 

@@ -10,6 +10,8 @@
 
 namespace cam {
 
+using gbuf::Mask;
+
 using gbuf::ErrorCode;
 using gbuf::Status;
 

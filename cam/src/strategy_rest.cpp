@@ -9,6 +9,9 @@
 
 namespace cam {
 
+using gbuf::CloseDisc;
+using gbuf::Mask;
+
 using gbuf::ErrorCode;
 using gbuf::Status;
 

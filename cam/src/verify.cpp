@@ -10,6 +10,8 @@
 
 namespace cam {
 
+using toolpath::Toolpath;
+
 using gbuf::Grid;
 using gbuf::kNoHit;
 using gbuf::Raster;

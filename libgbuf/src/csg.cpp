@@ -17,6 +17,22 @@
 
 namespace gbuf {
 
+// OpenSCAD's Calc::get_fragments_from_r (2021.01). GRID_FINE is OpenSCAD's 2^-20; $fa and $fs
+// are clamped to OpenSCAD's minimum 0.01. The count is capped at 1e6 (a guard against a huge r
+// with a tiny $fs overflowing the int).
+int CircleFragments(double r, double fn, double fa, double fs) {
+  constexpr double kGridFine = 0.00000095367431640625;
+  constexpr double kMinFaFs = 0.01;
+  constexpr double kMaxFragments = 1e6;
+  if (!(r >= kGridFine) || std::isinf(fn) || std::isnan(fn)) return 3;
+  if (fn > 0.0) return static_cast<int>(std::min(fn >= 3 ? fn : 3.0, kMaxFragments));
+  if (!(fa >= kMinFaFs)) fa = kMinFaFs;
+  if (!(fs >= kMinFaFs)) fs = kMinFaFs;
+  const double f = std::ceil(std::fmax(std::fmin(360.0 / fa, r * 2 * M_PI / fs), 5));
+  return static_cast<int>(std::min(f, kMaxFragments));
+}
+
+
 Affine3 Affine3::Inverse() const {
   Affine3 r;
   r.A = A.inverse();

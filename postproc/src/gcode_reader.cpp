@@ -10,7 +10,7 @@
 
 namespace postproc {
 
-using cam::Point3;
+using toolpath::Point3;
 using gbuf::ErrorCode;
 using gbuf::Status;
 
@@ -266,7 +266,7 @@ class Reader {
       return {};
     }
     if (b.words.empty()) {
-      if (!b.comment.empty()) Add(cam::Comment{b.comment}, b.line);
+      if (!b.comment.empty()) Add(toolpath::Comment{b.comment}, b.line);
       return {};
     }
 
@@ -384,20 +384,20 @@ class Reader {
     if (const Word* f = W('F')) feed_ = f->value * k;
     if (const Word* s = W('S'); s && !dwellS) {
       rpm_ = s->value;
-      if (spindle_ != cam::SpindleDir::kOff && m[kMSpindle] < 0) Add(cam::Spindle{spindle_, rpm_}, b.line);
+      if (spindle_ != toolpath::SpindleDir::kOff && m[kMSpindle] < 0) Add(toolpath::Spindle{spindle_, rpm_}, b.line);
     }
     if (const Word* t = W('T')) tool_ = static_cast<int>(t->value);
     if (m[kMToolChange] == 6) {
       if (tool_ < 0) return Err(ErrorCode::kGcodeMissingWord, b.line, 1, "M6 with no tool selected (T)");
-      Add(cam::ToolChange{tool_, ""}, b.line);
+      Add(toolpath::ToolChange{tool_, ""}, b.line);
     }
     if (m[kMSpindle] >= 0) {
-      spindle_ = m[kMSpindle] == 3 ? cam::SpindleDir::kCw : m[kMSpindle] == 4 ? cam::SpindleDir::kCcw : cam::SpindleDir::kOff;
-      Add(cam::Spindle{spindle_, spindle_ == cam::SpindleDir::kOff ? 0.0 : rpm_}, b.line);
+      spindle_ = m[kMSpindle] == 3 ? toolpath::SpindleDir::kCw : m[kMSpindle] == 4 ? toolpath::SpindleDir::kCcw : toolpath::SpindleDir::kOff;
+      Add(toolpath::Spindle{spindle_, spindle_ == toolpath::SpindleDir::kOff ? 0.0 : rpm_}, b.line);
     }
-    if (m7) Add(cam::Coolant{cam::CoolantMode::kMist}, b.line);
-    if (m8) Add(cam::Coolant{cam::CoolantMode::kFlood}, b.line);
-    if (m[kMCoolant] == 9) Add(cam::Coolant{cam::CoolantMode::kOff}, b.line);
+    if (m7) Add(toolpath::Coolant{toolpath::CoolantMode::kMist}, b.line);
+    if (m8) Add(toolpath::Coolant{toolpath::CoolantMode::kFlood}, b.line);
+    if (m[kMCoolant] == 9) Add(toolpath::Coolant{toolpath::CoolantMode::kOff}, b.line);
     if (dwellHere) {
       double seconds = 0;
       if (dwellS) {
@@ -411,7 +411,7 @@ class Reader {
       } else {
         return Err(ErrorCode::kGcodeMissingWord, b.line, gWord[kGNonModal]->col, "G4 needs a dwell time (P)");
       }
-      Add(cam::Dwell{seconds}, b.line);
+      Add(toolpath::Dwell{seconds}, b.line);
     }
     if (g[kGPlane] >= 0) plane_ = g[kGPlane];
     if (g[kGCoord] >= 0) {
@@ -439,7 +439,7 @@ class Reader {
     }
     if (moves) GBUF_RETURN_IF_ERROR(Motion(b, W, motion, dwellX));
     if (m[kMStop] == 0 || m[kMStop] == 1)
-      Add(cam::Comment{"program pause (M" + std::to_string(m[kMStop]) + ")" + (b.message.empty() ? "" : ": " + b.message)}, b.line);
+      Add(toolpath::Comment{"program pause (M" + std::to_string(m[kMStop]) + ")" + (b.message.empty() ? "" : ": " + b.message)}, b.line);
     if (m[kMStop] == 2 || m[kMStop] == 30) {
       result_.programEnd = true;
       ended_ = true;
@@ -481,10 +481,10 @@ class Reader {
     const Point3 to = Target(b, W, dwellX, mask);
     const int col = b.words.front().col;
     if (motion == 0) {
-      Add(cam::Rapid{to, mask}, b.line);
+      Add(toolpath::Rapid{to, mask}, b.line);
     } else if (motion == 10) {
       if (!(feed_ > 0)) return Err(ErrorCode::kGcodeNoFeed, b.line, col, "G1 with no feed rate (F) set");
-      Add(cam::Feed{to, feed_, mask}, b.line);
+      Add(toolpath::Feed{to, feed_, mask}, b.line);
     } else if (motion == 20 || motion == 30) {
       GBUF_RETURN_IF_ERROR(ArcMove(b, W, motion == 20, to, mask));
     } else {
@@ -502,7 +502,7 @@ class Reader {
     if (mask == 0) return Err(ErrorCode::kGcodeMissingWord, b.line, col, "an arc needs at least one axis word");
     for (double v : pos_)
       if (std::isnan(v)) return Err(ErrorCode::kGcodeBadValue, b.line, col, "an arc from a position not known yet");
-    const cam::Plane plane = plane_ == 170 ? cam::Plane::kXY : plane_ == 180 ? cam::Plane::kXZ : cam::Plane::kYZ;
+    const toolpath::Plane plane = plane_ == 170 ? toolpath::Plane::kXY : plane_ == 180 ? toolpath::Plane::kXZ : toolpath::Plane::kYZ;
     // Offsets in the plane: G17 I J, G18 K I, G19 J K; the third is not allowed.
     const char offU = plane_ == 170 ? 'I' : plane_ == 180 ? 'K' : 'J';
     const char offV = plane_ == 170 ? 'J' : plane_ == 180 ? 'I' : 'K';
@@ -511,11 +511,11 @@ class Reader {
       return Err(ErrorCode::kGcodeArcGeometry, b.line, w->col,
                  std::string("word ") + offW + " is not in the plane of this arc (" + GName(plane_) + ")");
     const Point3 from{pos_[0], pos_[1], pos_[2]};
-    const cam::PlaneCoords s = cam::ToPlane(from, plane), e = cam::ToPlane(to, plane);
+    const toolpath::PlaneCoords s = toolpath::ToPlane(from, plane), e = toolpath::ToPlane(to, plane);
     const double k = Scale();
     // LinuxCNC's radius tolerance (see the header).
     const double tAbs = inch_ ? 2 * 0.001 * std::sqrt(2.0) * gbuf::kMmPerInch : 2 * 0.01 * std::sqrt(2.0);
-    cam::Arc a;
+    toolpath::Arc a;
     a.to = to;
     a.plane = plane;
     a.clockwise = cw;
@@ -548,7 +548,7 @@ class Reader {
       const double iu = W(offU) ? W(offU)->value * k : 0, iv = W(offV) ? W(offV)->value * k : 0;
       if (arcAbsolute_) {
         const Point3 off{opt_.workOffsets[coord_][0], opt_.workOffsets[coord_][1], opt_.workOffsets[coord_][2]};
-        const cam::PlaneCoords o = cam::ToPlane(off, plane);
+        const toolpath::PlaneCoords o = toolpath::ToPlane(off, plane);
         cu = iu + o.u;
         cv = iv + o.v;
       } else {
@@ -569,7 +569,7 @@ class Reader {
         return Err(ErrorCode::kGcodeBadValue, b.line, p->col, "P (turns) must be a whole number in [1, 1000]");
       a.turns = static_cast<int>(p->value);
     }
-    a.center = cam::FromPlane(cu, cv, s.w, plane);
+    a.center = toolpath::FromPlane(cu, cv, s.w, plane);
     Add(a, b.line);
     return {};
   }
@@ -599,8 +599,8 @@ class Reader {
       if (std::isnan(v)) return Err(ErrorCode::kGcodeBadValue, b.line, col, "a drilling cycle from a position not known yet");
     if (sticky_.z > sticky_.r)
       return Err(ErrorCode::kGcodeBadValue, b.line, col, "the hole bottom Z is above the retract plane R");
-    cam::Drill d;
-    d.cycle = motion == 810 ? cam::DrillCycle::kDrill : motion == 820 ? cam::DrillCycle::kDwell : cam::DrillCycle::kPeck;
+    toolpath::Drill d;
+    d.cycle = motion == 810 ? toolpath::DrillCycle::kDrill : motion == 820 ? toolpath::DrillCycle::kDwell : toolpath::DrillCycle::kPeck;
     d.x = W('X') ? W('X')->value * k + opt_.workOffsets[coord_][0] : pos_[0];
     d.y = W('Y') ? W('Y')->value * k + opt_.workOffsets[coord_][1] : pos_[1];
     d.bottomZ = sticky_.z;
@@ -616,35 +616,35 @@ class Reader {
       seriesIl_ = pos_[2];
       inSeries_ = true;
     } else if (modeChanged_ && seriesIl_ >= sticky_.r && seriesIl_ != pos_[2]) {
-      Add(cam::Rapid{{d.x, d.y, seriesIl_}}, b.line);
+      Add(toolpath::Rapid{{d.x, d.y, seriesIl_}}, b.line);
       pos_ = {d.x, d.y, seriesIl_};
     }
     d.initialZ = seriesIl_;
-    const Point3 end = cam::EndOf(d, Point3{pos_[0], pos_[1], pos_[2]});
+    const Point3 end = toolpath::EndOf(d, Point3{pos_[0], pos_[1], pos_[2]});
     Add(d, b.line);
     pos_ = {end.x, end.y, end.z};
     return {};
   }
 
-  void Add(cam::Move m, int line) { result_.toolpath.Add(std::move(m), line); }
+  void Add(toolpath::Move m, int line) { result_.toolpath.Add(std::move(m), line); }
 
   // Axes unknown at the start take the value the program first gives them (or the one an
   // incremental move from the unknown was assumed to start at).
   void Backfill() {
-    cam::Toolpath& tp = result_.toolpath;
+    toolpath::Toolpath& tp = result_.toolpath;
     double first[3];
     for (int a = 0; a < 3; ++a) first[a] = std::isnan(firstKnown_[a]) ? 0 : firstKnown_[a];
     const Point3 start = opt_.start ? *opt_.start : Point3{first[0], first[1], first[2]};
-    cam::Toolpath out(start);
+    toolpath::Toolpath out(start);
     for (size_t k = 0; k < tp.moves().size(); ++k) {
-      cam::Move mv = tp.moves()[k];
+      toolpath::Move mv = tp.moves()[k];
       auto fill = [&](Point3& p) {
         if (std::isnan(p.x)) p.x = first[0];
         if (std::isnan(p.y)) p.y = first[1];
         if (std::isnan(p.z)) p.z = first[2];
       };
-      if (auto* r = std::get_if<cam::Rapid>(&mv)) fill(r->to);
-      if (auto* f = std::get_if<cam::Feed>(&mv)) fill(f->to);
+      if (auto* r = std::get_if<toolpath::Rapid>(&mv)) fill(r->to);
+      if (auto* f = std::get_if<toolpath::Feed>(&mv)) fill(f->to);
       out.Add(std::move(mv), tp.line(k));
     }
     tp = std::move(out);
@@ -667,7 +667,7 @@ class Reader {
   bool absolute_ = true, arcAbsolute_ = false, inch_ = false, returnToInitial_ = true;
   double feed_ = 0, rpm_ = 0;
   int tool_ = -1;
-  cam::SpindleDir spindle_ = cam::SpindleDir::kOff;
+  toolpath::SpindleDir spindle_ = toolpath::SpindleDir::kOff;
   Sticky sticky_;
   bool sawPercent_ = false, ended_ = false;
   bool inSeries_ = false, modeChanged_ = false, cycleEntered_ = false;

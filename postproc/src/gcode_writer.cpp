@@ -11,40 +11,35 @@
 
 namespace postproc {
 
-using cam::Point3;
+// Returns the Status of `expr` with the caller's move (and its operation) attached when it fails.
+#define RETURN_FOR_MOVE(mi, expr)                                                                   \
+  do {                                                                                              \
+    ::gbuf::Status st_ = (expr);                                                                    \
+    if (!st_.ok()) return std::move(st_).SetMove(mi).SetOperation(tp.operation(static_cast<size_t>(mi))); \
+  } while (0)
+
+using toolpath::Point3;
 using gbuf::ErrorCode;
 using gbuf::Status;
-
-std::string Program::Text() const {
-  std::string s;
-  size_t n = 0;
-  for (const auto& l : lines) n += l.size() + 1;
-  s.reserve(n);
-  for (const auto& l : lines) {
-    s += l;
-    s += '\n';
-  }
-  return s;
-}
 
 namespace {
 
 constexpr double kPi = std::numbers::pi;
 
 // n equal pieces of an arc (the helix axis moves linearly with the angle).
-std::vector<cam::Arc> SplitArc(const Point3& from, const cam::Arc& a, int64_t n) {
-  const cam::PlaneCoords s = cam::ToPlane(from, a.plane), c = cam::ToPlane(a.center, a.plane),
-                         e = cam::ToPlane(a.to, a.plane);
+std::vector<toolpath::Arc> SplitArc(const Point3& from, const toolpath::Arc& a, int64_t n) {
+  const toolpath::PlaneCoords s = toolpath::ToPlane(from, a.plane), c = toolpath::ToPlane(a.center, a.plane),
+                         e = toolpath::ToPlane(a.to, a.plane);
   const double r = std::hypot(s.u - c.u, s.v - c.v);
   const double a0 = std::atan2(s.v - c.v, s.u - c.u);
-  const double sweep = cam::ArcSweep(from, a), dir = a.clockwise ? -1 : 1;
-  std::vector<cam::Arc> out;
+  const double sweep = toolpath::ArcSweep(from, a), dir = a.clockwise ? -1 : 1;
+  std::vector<toolpath::Arc> out;
   for (int64_t k = 1; k <= n; ++k) {
-    cam::Arc p = a;
+    toolpath::Arc p = a;
     p.turns = 1;
     if (k < n) {
       const double ang = a0 + dir * sweep * k / n;
-      p.to = cam::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), s.w + (e.w - s.w) * k / n, a.plane);
+      p.to = toolpath::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), s.w + (e.w - s.w) * k / n, a.plane);
     }
     out.push_back(p);
   }
@@ -52,18 +47,18 @@ std::vector<cam::Arc> SplitArc(const Point3& from, const cam::Arc& a, int64_t n)
 }
 
 // How many chords of sagitta at most tol an arc needs.
-int64_t ChordCount(const Point3& from, const cam::Arc& a, double tol) {
-  const cam::PlaneCoords s = cam::ToPlane(from, a.plane), c = cam::ToPlane(a.center, a.plane);
+int64_t ChordCount(const Point3& from, const toolpath::Arc& a, double tol) {
+  const toolpath::PlaneCoords s = toolpath::ToPlane(from, a.plane), c = toolpath::ToPlane(a.center, a.plane);
   const double r = std::hypot(s.u - c.u, s.v - c.v);
-  const double sweep = cam::ArcSweep(from, a);
+  const double sweep = toolpath::ArcSweep(from, a);
   const double step = r > tol ? 2 * std::acos(1 - tol / r) : sweep;
   return std::max<int64_t>(1, static_cast<int64_t>(std::min(1e15, std::ceil(sweep / std::max(step, 1e-15)))));
 }
 
 // End points of those chords.
-std::vector<Point3> Chords(const Point3& from, const cam::Arc& a, int64_t n) {
+std::vector<Point3> Chords(const Point3& from, const toolpath::Arc& a, int64_t n) {
   std::vector<Point3> pts;
-  for (const cam::Arc& piece : SplitArc(from, a, n)) pts.push_back(piece.to);
+  for (const toolpath::Arc& piece : SplitArc(from, a, n)) pts.push_back(piece.to);
   return pts;
 }
 
@@ -91,39 +86,39 @@ constexpr int64_t kMaxChordsPerArc = 200'000;
 
 }  // namespace
 
-PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& dialect, const PostOptions& opt) {
+PostedPath PrepareForDialect(const toolpath::Toolpath& tp, const Dialect& dialect, const PostOptions& opt) {
   const Dialect d = Effective(dialect, opt.machine);
-  PostedPath out{cam::Toolpath(tp.start()), {}, {}};
-  auto add = [&](cam::Move m, size_t k) {
+  PostedPath out{toolpath::Toolpath(tp.start()), {}, {}};
+  auto add = [&](toolpath::Move m, size_t k) {
     out.path.Add(std::move(m), tp.line(k));
     out.origin.push_back(static_cast<int32_t>(k));
   };
   const double res = Resolution(d, opt.inch);
   Point3 cur = tp.start();
   for (size_t k = 0; k < tp.moves().size(); ++k) {
-    const cam::Move& m = tp.moves()[k];
-    if (auto* dr = std::get_if<cam::Drill>(&m)) {
+    const toolpath::Move& m = tp.moves()[k];
+    if (auto* dr = std::get_if<toolpath::Drill>(&m)) {
       // Below the retract plane, LinuxCNC rises to R first while Fanuc-style controls position
       // at the initial level: rise to R explicitly, so every control does the same thing.
       Point3 at = cur;
       if (cur.z < dr->retractZ) {
         at.z = dr->retractZ;
-        add(cam::Rapid{at, cam::kAxisZ}, k);
+        add(toolpath::Rapid{at, toolpath::kAxisZ}, k);
       }
       if (d.cannedDrilling) {
         add(m, k);
       } else {
-        for (cam::Move& e : cam::ExpandDrill(at, *dr)) add(std::move(e), k);
+        for (toolpath::Move& e : toolpath::ExpandDrill(at, *dr)) add(std::move(e), k);
       }
-    } else if (auto* co = std::get_if<cam::Coolant>(&m); co && co->mode == cam::CoolantMode::kMist && !d.mistCoolant) {
-      add(cam::Coolant{cam::CoolantMode::kFlood}, k);  // no M7 on this control: flood stands in
-    } else if (auto* a = std::get_if<cam::Arc>(&m)) {
-      const cam::PlaneCoords s = cam::ToPlane(cur, a->plane), c = cam::ToPlane(a->center, a->plane),
-                             e = cam::ToPlane(a->to, a->plane);
+    } else if (auto* co = std::get_if<toolpath::Coolant>(&m); co && co->mode == toolpath::CoolantMode::kMist && !d.mistCoolant) {
+      add(toolpath::Coolant{toolpath::CoolantMode::kFlood}, k);  // no M7 on this control: flood stands in
+    } else if (auto* a = std::get_if<toolpath::Arc>(&m)) {
+      const toolpath::PlaneCoords s = toolpath::ToPlane(cur, a->plane), c = toolpath::ToPlane(a->center, a->plane),
+                             e = toolpath::ToPlane(a->to, a->plane);
       const double r = std::hypot(s.u - c.u, s.v - c.v);
-      const double sweep = cam::ArcSweep(cur, *a);
+      const double sweep = toolpath::ArcSweep(cur, *a);
       const double sagitta = sweep >= kPi ? r : r * (1 - std::cos(sweep / 2));
-      const bool expressible = d.arcs != ArcFormat::kNone && (d.arcsInAllPlanes || a->plane == cam::Plane::kXY) &&
+      const bool expressible = d.arcs != ArcFormat::kNone && (d.arcsInAllPlanes || a->plane == toolpath::Plane::kXY) &&
                                (d.helicalArcs || e.w == s.w) && r <= d.maxArcRadiusMm;
       if (!expressible) {
         const int64_t n = ChordCount(cur, *a, opt.arcChordTolMm);
@@ -132,11 +127,11 @@ PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& dialect, co
                          " mm needs " + std::to_string(n) + " chords, more than a program can hold";
           return out;
         }
-        for (const Point3& p : Chords(cur, *a, n)) add(cam::Feed{p, a->feedMmPerMin}, k);
+        for (const Point3& p : Chords(cur, *a, n)) add(toolpath::Feed{p, a->feedMmPerMin}, k);
       } else if (sagitta < res) {
         // So flat that the controller could not tell it from a line, and its I/J would be huge
         // and ill-conditioned: a line is within the output resolution.
-        add(cam::Feed{a->to, a->feedMmPerMin}, k);
+        add(toolpath::Feed{a->to, a->feedMmPerMin}, k);
       } else {
         int n = 1;
         if (d.arcs == ArcFormat::kR) n = static_cast<int>(std::ceil(sweep / (kPi / 2) - 1e-9));
@@ -144,13 +139,13 @@ PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& dialect, co
         if (n <= 1) {
           add(*a, k);
         } else {
-          for (cam::Arc& p : SplitArc(cur, *a, n)) add(p, k);
+          for (toolpath::Arc& p : SplitArc(cur, *a, n)) add(p, k);
         }
       }
     } else {
       add(m, k);
     }
-    cur = cam::EndOf(m, cur);
+    cur = toolpath::EndOf(m, cur);
   }
   return out;
 }
@@ -279,12 +274,12 @@ class Writer {
     return Emit(Trim(line), move);
   }
 
-  Status ArcMove(const cam::Arc& a, double sweep, int32_t move) {
+  Status ArcMove(const toolpath::Arc& a, double sweep, int32_t move) {
     for (const auto& ax : axis_)
       if (!ax) return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + " is an arc from a position not known yet"};
     GBUF_RETURN_IF_ERROR(EndCycle(move));
     std::string line;
-    const char* plane = a.plane == cam::Plane::kXY ? "G17" : a.plane == cam::Plane::kXZ ? "G18" : "G19";
+    const char* plane = a.plane == toolpath::Plane::kXY ? "G17" : a.plane == toolpath::Plane::kXZ ? "G18" : "G19";
     if (plane_ != plane) {
       line += plane;
       plane_ = plane;
@@ -296,7 +291,7 @@ class Writer {
     const Point3 start{Held(*axis_[0]), Held(*axis_[1]), Held(*axis_[2])};
     const double v[3] = {a.to.x, a.to.y, a.to.z};
     const char* names[3] = {"X", "Y", "Z"};
-    const int axisOf = a.plane == cam::Plane::kXY ? 2 : a.plane == cam::Plane::kXZ ? 1 : 0;
+    const int axisOf = a.plane == toolpath::Plane::kXY ? 2 : a.plane == toolpath::Plane::kXZ ? 1 : 0;
     for (int k = 0; k < 3; ++k) {
       std::string s;
       GBUF_RETURN_IF_ERROR(Length(v[k], move, names[k], s));
@@ -306,7 +301,7 @@ class Writer {
       axis_[k] = s;
     }
     if (d_.arcs == ArcFormat::kR && sweep >= d_.minRSweepDeg * kPi / 180) {
-      const cam::PlaneCoords s = cam::ToPlane(start, a.plane), c = cam::ToPlane(a.center, a.plane);
+      const toolpath::PlaneCoords s = toolpath::ToPlane(start, a.plane), c = toolpath::ToPlane(a.center, a.plane);
       std::string r;
       GBUF_RETURN_IF_ERROR(Length(std::hypot(s.u - c.u, s.v - c.v), move, "R", r));
       line += " R" + r;
@@ -325,21 +320,21 @@ class Writer {
     return Emit(Trim(line), move);
   }
 
-  Status DrillMove(const cam::Drill& dr, const Point3& end, int32_t move) {
+  Status DrillMove(const toolpath::Drill& dr, const Point3& end, int32_t move) {
     std::string x, y, z, r, q, p;
     GBUF_RETURN_IF_ERROR(Length(dr.x, move, "X", x));
     GBUF_RETURN_IF_ERROR(Length(dr.y, move, "Y", y));
     GBUF_RETURN_IF_ERROR(Length(dr.bottomZ, move, "Z", z));
     GBUF_RETURN_IF_ERROR(Length(dr.retractZ, move, "R", r));
-    const char* g = dr.cycle == cam::DrillCycle::kDrill ? "G81" : dr.cycle == cam::DrillCycle::kDwell ? "G82" : "G83";
+    const char* g = dr.cycle == toolpath::DrillCycle::kDrill ? "G81" : dr.cycle == toolpath::DrillCycle::kDwell ? "G82" : "G83";
     std::string key = std::string(g) + z + r + (dr.returnToInitial ? "98" : "99");
-    if (dr.cycle == cam::DrillCycle::kPeck) {
+    if (dr.cycle == toolpath::DrillCycle::kPeck) {
       if (!(dr.peckMm > 0))
         return {ErrorCode::kInvalidArgument, "move " + std::to_string(move) + ": a peck cycle needs a peck > 0 mm"};
       GBUF_RETURN_IF_ERROR(Length(dr.peckMm, move, "Q", q));
       key += "Q" + q;
     }
-    if (dr.cycle == cam::DrillCycle::kDwell) {
+    if (dr.cycle == toolpath::DrillCycle::kDwell) {
       GBUF_RETURN_IF_ERROR(DwellValue(dr.dwellS, move, p));
       key += "P" + p;
     }
@@ -416,7 +411,7 @@ class Writer {
 
 }  // namespace
 
-gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& dialect, const PostOptions& opt) {
+gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect& dialect, const PostOptions& opt) {
   if (opt.machine) GBUF_RETURN_IF_ERROR(CheckMachine(tp, *opt.machine));
   if (opt.inch && !dialect.inch)
     return Status(ErrorCode::kUnsupported, dialect.name + " does not take G20 (inch) in its default build; post in mm");
@@ -436,75 +431,78 @@ gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& dia
     }
     GBUF_RETURN_IF_ERROR(w.Emit(l, -1));
   }
-  const cam::Toolpath& path = posted.path;
-  prog.said.path = cam::Toolpath(path.start());
+  const toolpath::Toolpath& path = posted.path;
+  prog.said.path = toolpath::Toolpath(path.start());
   Point3 cur = path.start();
   for (size_t k = 0; k < path.moves().size(); ++k) {
-    const cam::Move& m = path.moves()[k];
+    const toolpath::Move& m = path.moves()[k];
     const int32_t mi = posted.origin[k];
     const size_t linesBefore = prog.lines.size();
-    if (auto* r = std::get_if<cam::Rapid>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.Straight(r->to, r->axes, true, 0, mi));
-    } else if (auto* f = std::get_if<cam::Feed>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.Straight(f->to, f->axes, false, f->feedMmPerMin, mi));
-    } else if (auto* a = std::get_if<cam::Arc>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.ArcMove(*a, cam::ArcSweep(cur, *a), mi));
-    } else if (auto* dr = std::get_if<cam::Drill>(&m)) {
+    if (auto* r = std::get_if<toolpath::Rapid>(&m)) {
+      RETURN_FOR_MOVE(mi, w.Straight(r->to, r->axes, true, 0, mi));
+    } else if (auto* f = std::get_if<toolpath::Feed>(&m)) {
+      RETURN_FOR_MOVE(mi, w.Straight(f->to, f->axes, false, f->feedMmPerMin, mi));
+    } else if (auto* a = std::get_if<toolpath::Arc>(&m)) {
+      RETURN_FOR_MOVE(mi, w.ArcMove(*a, toolpath::ArcSweep(cur, *a), mi));
+    } else if (auto* dr = std::get_if<toolpath::Drill>(&m)) {
       for (int ax = 0; ax < 3; ++ax)
-        if (!w.axis_[ax]) return Status(ErrorCode::kInvalidArgument, "move " + std::to_string(mi) + " is a drilling cycle from a position not known yet");
-      GBUF_RETURN_IF_ERROR(w.DrillMove(*dr, cam::EndOf(m, cur), mi));
-    } else if (auto* dw = std::get_if<cam::Dwell>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.Dwell(dw->seconds, mi));
-    } else if (auto* sp = std::get_if<cam::Spindle>(&m)) {
-      if (sp->dir == cam::SpindleDir::kOff) {
-        GBUF_RETURN_IF_ERROR(w.Emit("M5", mi));
+        if (!w.axis_[ax]) return Status(ErrorCode::kInvalidArgument, "move " + std::to_string(mi) + " is a drilling cycle from a position not known yet").SetMove(mi).SetOperation(tp.operation(static_cast<size_t>(mi)));
+      RETURN_FOR_MOVE(mi, w.DrillMove(*dr, toolpath::EndOf(m, cur), mi));
+    } else if (auto* dw = std::get_if<toolpath::Dwell>(&m)) {
+      RETURN_FOR_MOVE(mi, w.Dwell(dw->seconds, mi));
+    } else if (auto* sp = std::get_if<toolpath::Spindle>(&m)) {
+      if (sp->dir == toolpath::SpindleDir::kOff) {
+        RETURN_FOR_MOVE(mi, w.Emit("M5", mi));
       } else {
         std::string s;
-        GBUF_RETURN_IF_ERROR(w.Fixed(sp->rpm, d.decimalsRpm, false, mi, "S", s));
-        GBUF_RETURN_IF_ERROR(w.Emit("S" + s + (sp->dir == cam::SpindleDir::kCw ? " M3" : " M4"), mi));
+        RETURN_FOR_MOVE(mi, w.Fixed(sp->rpm, d.decimalsRpm, false, mi, "S", s));
+        RETURN_FOR_MOVE(mi, w.Emit("S" + s + (sp->dir == toolpath::SpindleDir::kCw ? " M3" : " M4"), mi));
       }
-    } else if (auto* c = std::get_if<cam::Coolant>(&m)) {
-      const char* code = c->mode == cam::CoolantMode::kOff ? "M9"
-                         : c->mode == cam::CoolantMode::kMist && d.mistCoolant ? "M7"
+    } else if (auto* c = std::get_if<toolpath::Coolant>(&m)) {
+      const char* code = c->mode == toolpath::CoolantMode::kOff ? "M9"
+                         : c->mode == toolpath::CoolantMode::kMist && d.mistCoolant ? "M7"
                                                                               : "M8";
-      GBUF_RETURN_IF_ERROR(w.Emit(code, mi));
-    } else if (auto* t = std::get_if<cam::ToolChange>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.EndCycle(mi));
+      RETURN_FOR_MOVE(mi, w.Emit(code, mi));
+    } else if (auto* t = std::get_if<toolpath::ToolChange>(&m)) {
+      RETURN_FOR_MOVE(mi, w.EndCycle(mi));
       const std::string n = std::to_string(t->number);
       const std::string desc = t->description.empty() ? "" : " " + t->description;
       switch (d.toolChange) {
         case ToolChangeStyle::kM6WithG43:
-          if (!desc.empty()) GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("tool " + n + ":" + desc), mi));
-          GBUF_RETURN_IF_ERROR(w.Emit("T" + n + " M6", mi));
-          GBUF_RETURN_IF_ERROR(w.Emit("G43 H" + n, mi));
+          if (!desc.empty()) RETURN_FOR_MOVE(mi, w.Emit(w.Comment("tool " + n + ":" + desc), mi));
+          RETURN_FOR_MOVE(mi, w.Emit("T" + n + " M6", mi));
+          RETURN_FOR_MOVE(mi, w.Emit("G43 H" + n, mi));
           break;
         case ToolChangeStyle::kCommentPause:
           // grbl has no M6: stop the spindle and wait for the operator, who changes the tool and
           // zeroes Z before resuming.
-          GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("change to tool " + n + desc + ", zero Z, then resume"), mi));
-          GBUF_RETURN_IF_ERROR(w.Emit("M5", mi));
-          GBUF_RETURN_IF_ERROR(w.Emit("M0", mi));
+          RETURN_FOR_MOVE(mi, w.Emit(w.Comment("change to tool " + n + desc + ", zero Z, then resume"), mi));
+          RETURN_FOR_MOVE(mi, w.Emit("M5", mi));
+          RETURN_FOR_MOVE(mi, w.Emit("M0", mi));
           break;
         case ToolChangeStyle::kPause:
-          GBUF_RETURN_IF_ERROR(w.Emit("M5", mi));
-          GBUF_RETURN_IF_ERROR(w.Emit("M0 Change to tool " + n + desc + ", zero Z, then resume", mi));
+          RETURN_FOR_MOVE(mi, w.Emit("M5", mi));
+          RETURN_FOR_MOVE(mi, w.Emit("M0 Change to tool " + n + desc + ", zero Z, then resume", mi));
           break;
       }
       // A new tool sits at another height (and a hand change re-zeroes Z): no axis is known, so
       // the next move writes every axis it commands instead of trusting the old position.
       for (auto& ax : w.axis_) ax.reset();
-    } else if (auto* cm = std::get_if<cam::Comment>(&m)) {
-      GBUF_RETURN_IF_ERROR(w.Emit(w.Comment(cm->text), mi));
+    } else if (auto* cm = std::get_if<toolpath::Comment>(&m)) {
+      RETURN_FOR_MOVE(mi, w.Emit(w.Comment(cm->text), mi));
     }
     if (prog.lines.size() > linesBefore) {
       prog.said.path.Add(m, path.line(k));
       prog.said.origin.push_back(mi);
     }
-    cur = cam::EndOf(m, cur);
+    cur = toolpath::EndOf(m, cur);
   }
   GBUF_RETURN_IF_ERROR(w.EndCycle(-1));
   GBUF_RETURN_IF_ERROR(w.Emit(d.programEnd, -1));
   if (d.percentMarkers) GBUF_RETURN_IF_ERROR(w.Emit("%", -1, false));
+  prog.operations = tp.operations();
+  prog.operationOfLine.reserve(prog.moveOfLine.size());
+  for (int32_t mv : prog.moveOfLine) prog.operationOfLine.push_back(mv < 0 ? -1 : tp.operation(static_cast<size_t>(mv)));
   return prog;
 }
 

@@ -71,7 +71,7 @@ Status Outside(size_t move, int axis, double v, const Machine& m) {
               " .. " + gbuf::FormatFixed(m.maxMm[axis], 4) + " mm)"};
 }
 
-Status CheckPoint(const cam::Point3& p, size_t move, const Machine& m) {
+Status CheckPoint(const toolpath::Point3& p, size_t move, const Machine& m) {
   const double v[3] = {p.x, p.y, p.z};
   for (int a = 0; a < 3; ++a)
     if (!(v[a] >= m.minMm[a] && v[a] <= m.maxMm[a])) return Outside(move, a, v[a], m);
@@ -88,13 +88,13 @@ Status CheckFeed(double f, size_t move, const Machine& m) {
 
 // The points of an arc farthest along each in-plane axis: its ends and the circle's quadrant
 // points inside the sweep.
-Status CheckArc(const cam::Point3& from, const cam::Arc& a, size_t move, const Machine& m) {
+Status CheckArc(const toolpath::Point3& from, const toolpath::Arc& a, size_t move, const Machine& m) {
   GBUF_RETURN_IF_ERROR(CheckPoint(a.to, move, m));
-  const cam::PlaneCoords s = cam::ToPlane(from, a.plane), c = cam::ToPlane(a.center, a.plane),
-                         e = cam::ToPlane(a.to, a.plane);
+  const toolpath::PlaneCoords s = toolpath::ToPlane(from, a.plane), c = toolpath::ToPlane(a.center, a.plane),
+                         e = toolpath::ToPlane(a.to, a.plane);
   const double r = std::hypot(s.u - c.u, s.v - c.v);
   const double a0 = std::atan2(s.v - c.v, s.u - c.u);
-  const double sweep = cam::ArcSweep(from, a);
+  const double sweep = toolpath::ArcSweep(from, a);
   for (int q = 0; q < 4; ++q) {
     const double ang = q * std::numbers::pi / 2;
     double d = a.clockwise ? a0 - ang : ang - a0;
@@ -102,7 +102,7 @@ Status CheckArc(const cam::Point3& from, const cam::Arc& a, size_t move, const M
     if (d < 0) d += 2 * std::numbers::pi;
     if (d > sweep) continue;
     const double w = s.w + (e.w - s.w) * (sweep > 0 ? d / sweep : 0);
-    GBUF_RETURN_IF_ERROR(CheckPoint(cam::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), w, a.plane), move, m));
+    GBUF_RETURN_IF_ERROR(CheckPoint(toolpath::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), w, a.plane), move, m));
   }
   return {};
 }
@@ -121,31 +121,40 @@ std::vector<std::string> MachineNames() {
   return n;
 }
 
-Status CheckMachine(const cam::Toolpath& tp, const Machine& m) {
-  cam::Point3 cur = tp.start();
+// Returns the Status of `expr` with move k (and its operation) attached when it fails.
+#define RETURN_FOR_MOVE(k, expr)                                                                 \
+  do {                                                                                           \
+    ::gbuf::Status st_ = (expr);                                                                 \
+    if (!st_.ok()) return std::move(st_).SetMove(static_cast<int64_t>(k)).SetOperation(tp.operation(k)); \
+  } while (0)
+
+Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m) {
+  toolpath::Point3 cur = tp.start();
   for (size_t k = 0; k < tp.moves().size(); ++k) {
-    const cam::Move& mv = tp.moves()[k];
-    if (auto* r = std::get_if<cam::Rapid>(&mv)) {
-      GBUF_RETURN_IF_ERROR(CheckPoint(r->to, k, m));
-    } else if (auto* f = std::get_if<cam::Feed>(&mv)) {
-      GBUF_RETURN_IF_ERROR(CheckPoint(f->to, k, m));
-      GBUF_RETURN_IF_ERROR(CheckFeed(f->feedMmPerMin, k, m));
-    } else if (auto* a = std::get_if<cam::Arc>(&mv)) {
-      GBUF_RETURN_IF_ERROR(CheckArc(cur, *a, k, m));
-      GBUF_RETURN_IF_ERROR(CheckFeed(a->feedMmPerMin, k, m));
-    } else if (auto* d = std::get_if<cam::Drill>(&mv)) {
-      for (const cam::Move& e : cam::ExpandDrill(cur, *d)) {
-        GBUF_RETURN_IF_ERROR(CheckPoint(cam::EndOf(e, cur), k, m));
+    const toolpath::Move& mv = tp.moves()[k];
+    if (auto* r = std::get_if<toolpath::Rapid>(&mv)) {
+      RETURN_FOR_MOVE(k, CheckPoint(r->to, k, m));
+    } else if (auto* f = std::get_if<toolpath::Feed>(&mv)) {
+      RETURN_FOR_MOVE(k, CheckPoint(f->to, k, m));
+      RETURN_FOR_MOVE(k, CheckFeed(f->feedMmPerMin, k, m));
+    } else if (auto* a = std::get_if<toolpath::Arc>(&mv)) {
+      RETURN_FOR_MOVE(k, CheckArc(cur, *a, k, m));
+      RETURN_FOR_MOVE(k, CheckFeed(a->feedMmPerMin, k, m));
+    } else if (auto* d = std::get_if<toolpath::Drill>(&mv)) {
+      for (const toolpath::Move& e : toolpath::ExpandDrill(cur, *d)) {
+        RETURN_FOR_MOVE(k, CheckPoint(toolpath::EndOf(e, cur), k, m));
       }
-      GBUF_RETURN_IF_ERROR(CheckFeed(d->feedMmPerMin, k, m));
-    } else if (auto* s = std::get_if<cam::Spindle>(&mv)) {
-      if (s->dir != cam::SpindleDir::kOff && (s->rpm > m.maxRpm || s->rpm < m.minRpm))
-        return {ErrorCode::kMachineLimit, "move " + std::to_string(k) + " runs the spindle at " +
-                                              gbuf::FormatFixed(s->rpm, 0) + " rpm; machine '" + m.name +
-                                              "' runs " + gbuf::FormatFixed(m.minRpm, 0) + " .. " +
-                                              gbuf::FormatFixed(m.maxRpm, 0) + " rpm"};
+      RETURN_FOR_MOVE(k, CheckFeed(d->feedMmPerMin, k, m));
+    } else if (auto* s = std::get_if<toolpath::Spindle>(&mv)) {
+      if (s->dir != toolpath::SpindleDir::kOff && (s->rpm > m.maxRpm || s->rpm < m.minRpm))
+        return Status(ErrorCode::kMachineLimit, "move " + std::to_string(k) + " runs the spindle at " +
+                                                    gbuf::FormatFixed(s->rpm, 0) + " rpm; machine '" + m.name +
+                                                    "' runs " + gbuf::FormatFixed(m.minRpm, 0) + " .. " +
+                                                    gbuf::FormatFixed(m.maxRpm, 0) + " rpm")
+            .SetMove(static_cast<int64_t>(k))
+            .SetOperation(tp.operation(k));
     }
-    cur = cam::EndOf(mv, cur);
+    cur = toolpath::EndOf(mv, cur);
   }
   return {};
 }

@@ -99,7 +99,7 @@ TEST(Verify, PocketSampleRemovesTheAnalyticVolume) {
   auto read = postproc::ReadGcode(Slurp(kSamples + "pocket.ngc"), "pocket.ngc");
   ASSERT_TRUE(read.ok());
   int motions = 0;
-  for (const cam::Move& m : read->toolpath.moves()) motions += cam::IsMotion(m) ? 1 : 0;
+  for (const toolpath::Move& m : read->toolpath.moves()) motions += toolpath::IsMotion(m) ? 1 : 0;
   EXPECT_EQ(rows, motions);
   EXPECT_NEAR(sum, j["removed_volume_mm3"].get<double>(), 1e-3);
 }
@@ -341,8 +341,8 @@ TEST(Verify, HolderRingKeepsTheTipHigh) {
   auto prog = postproc::ReadGcode(Slurp(dir / "m" / "program.ngc"), "program.ngc");
   ASSERT_TRUE(prog.ok()) << prog.status().ToString();
   int near = 0;
-  for (const cam::Move& mv : prog->toolpath.moves()) {
-    const auto* f = std::get_if<cam::Feed>(&mv);
+  for (const toolpath::Move& mv : prog->toolpath.moves()) {
+    const auto* f = std::get_if<toolpath::Feed>(&mv);
     if (!f) continue;
     // Distance in XY from the tip to the pillar's footprint.
     const double dx = std::max({30.0 - f->to.x, 0.0, f->to.x - 32.0}), dy = std::max({19.0 - f->to.y, 0.0, f->to.y - 21.0});

@@ -1,5 +1,5 @@
 // Arc fitting against analytic circles and brute force. Every emitted move is sampled densely
-// (arcs through cam::ArcPointsN, i.e. by the toolpath's own arc geometry, not the fitter's) and
+// (arcs through toolpath::ArcPointsN, i.e. by the toolpath's own arc geometry, not the fitter's) and
 // compared with the chain's polyline: one-sided planes at the same position along the pass
 // (−1e-9 ≤ arc − chain ≤ tol + 1e-9 mm, the fitter's stated rounding slack), XY by distance both
 // ways. Chains are built with fixed seeds.
@@ -27,18 +27,18 @@
 
 namespace {
 
-using cam::Arc;
-using cam::Feed;
-using cam::Move;
-using cam::Plane;
+using toolpath::Arc;
+using toolpath::Feed;
+using toolpath::Move;
+using toolpath::Plane;
 using Chain = std::vector<Eigen::Vector3d>;
 constexpr double kPi = std::numbers::pi;
 constexpr double kSlack = 1e-9;  // the fitter's rounding slack (arc_fit.h)
 
-cam::Point3 P(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
+toolpath::Point3 P(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
 
 // (position along the pass, height) of a one-sided plane: XZ along x, YZ along y.
-double Along(const cam::Point3& p, Plane plane) { return plane == Plane::kXZ ? p.x : p.y; }
+double Along(const toolpath::Point3& p, Plane plane) { return plane == Plane::kXZ ? p.x : p.y; }
 
 struct Span {
   size_t from, to;  // chain indices of a move's start and end
@@ -49,7 +49,7 @@ std::vector<Span> Spans(const Chain& pts, const std::vector<Move>& moves) {
   std::vector<Span> sp;
   size_t at = 0;
   for (const Move& m : moves) {
-    const cam::Point3 to = cam::EndOf(m, P(pts[at]));
+    const toolpath::Point3 to = toolpath::EndOf(m, P(pts[at]));
     size_t k = at + 1;
     while (k < pts.size() && !(P(pts[k]) == to)) ++k;
     EXPECT_LT(k, pts.size()) << "a move does not end on a chain point";
@@ -75,13 +75,13 @@ double ChainAt(const Chain& pts, const Span& sp, Plane plane, double s) {
 }
 
 // Points strictly inside a move: `n` samples of an arc by its own geometry, or of a line.
-std::vector<cam::Point3> Inside(const cam::Point3& from, const Move& m, int n) {
-  std::vector<cam::Point3> out;
+std::vector<toolpath::Point3> Inside(const toolpath::Point3& from, const Move& m, int n) {
+  std::vector<toolpath::Point3> out;
   if (const Arc* a = std::get_if<Arc>(&m)) {
-    out = cam::ArcPointsN(from, *a, n);
+    out = toolpath::ArcPointsN(from, *a, n);
     out.pop_back();
   } else {
-    const cam::Point3 to = cam::EndOf(m, from);
+    const toolpath::Point3 to = toolpath::EndOf(m, from);
     for (int k = 1; k < n; ++k) {
       const double t = static_cast<double>(k) / n;
       out.push_back({from.x + t * (to.x - from.x), from.y + t * (to.y - from.y), from.z + t * (to.z - from.z)});
@@ -105,7 +105,7 @@ Check CheckMoves(const Chain& pts, Plane plane, const std::vector<Move>& moves, 
   EXPECT_EQ(spans.size(), moves.size());
   for (size_t q = 0; q < spans.size(); ++q) {
     const Span& sp = spans[q];
-    const cam::Point3 from = P(pts[sp.from]);
+    const toolpath::Point3 from = P(pts[sp.from]);
     const Arc* arc = std::get_if<Arc>(&moves[q]);
     if (!arc) {
       EXPECT_TRUE(std::holds_alternative<Feed>(moves[q]));
@@ -117,22 +117,22 @@ Check CheckMoves(const Chain& pts, Plane plane, const std::vector<Move>& moves, 
       EXPECT_EQ(arc->plane, plane);
       EXPECT_EQ(arc->turns, 1);
       EXPECT_GE(static_cast<int>(sp.to - sp.from) + 1, opt.minPoints);
-      const cam::PlaneCoords s = cam::ToPlane(from, plane), e = cam::ToPlane(arc->to, plane),
-                             o = cam::ToPlane(arc->center, plane);
+      const toolpath::PlaneCoords s = toolpath::ToPlane(from, plane), e = toolpath::ToPlane(arc->to, plane),
+                             o = toolpath::ToPlane(arc->center, plane);
       const double r0 = std::hypot(s.u - o.u, s.v - o.v), r1 = std::hypot(e.u - o.u, e.v - o.v);
       EXPECT_NEAR(r0, r1, 1e-9);
       EXPECT_GE(r0, opt.minRadiusMm * (1 - 1e-12));
       EXPECT_LE(r0, opt.maxRadiusMm * (1 + 1e-12));
-      EXPECT_LT(cam::ArcSweep(from, *arc), plane == Plane::kXY ? kPi + 1e-9 : kPi);
+      EXPECT_LT(toolpath::ArcSweep(from, *arc), plane == Plane::kXY ? kPi + 1e-9 : kPi);
     }
     if (plane != Plane::kXY) {
-      for (const cam::Point3& x : Inside(from, moves[q], arc ? samples : 50)) {
+      for (const toolpath::Point3& x : Inside(from, moves[q], arc ? samples : 50)) {
         const double d = x.z - ChainAt(pts, sp, plane, Along(x, plane));
         c.minDev = std::min(c.minDev, d);
         c.maxDev = std::max(c.maxDev, d);
       }
     } else {
-      for (const cam::Point3& x : Inside(from, moves[q], samples)) {
+      for (const toolpath::Point3& x : Inside(from, moves[q], samples)) {
         double best = 1e300;
         for (size_t k = sp.from; k < sp.to; ++k) {
           const Eigen::Vector2d a(pts[k].x(), pts[k].y()), b(pts[k + 1].x(), pts[k + 1].y()), p(x.x, x.y);
@@ -204,11 +204,11 @@ TEST(ArcFit, CircleInEachPlaneIsOneArc) {
     EXPECT_EQ(arc->feedMmPerMin, 900);
     EXPECT_EQ(arc->to, P(pts.back()));
     const Eigen::Vector3d centre = InPlane(cs.plane, 3.1, -2.7, 1.25);
-    const cam::PlaneCoords got = cam::ToPlane(arc->center, cs.plane), want = cam::ToPlane(P(centre), cs.plane);
+    const toolpath::PlaneCoords got = toolpath::ToPlane(arc->center, cs.plane), want = toolpath::ToPlane(P(centre), cs.plane);
     EXPECT_NEAR(got.u, want.u, 1e-7);
     EXPECT_NEAR(got.v, want.v, 1e-7);
-    EXPECT_NEAR(cam::ArcSweep(P(pts.front()), *arc), 2 * kPi / 3, 1e-9);
-    EXPECT_NEAR(cam::ArcLength(P(pts.front()), *arc), 10 * 2 * kPi / 3, 1e-6);
+    EXPECT_NEAR(toolpath::ArcSweep(P(pts.front()), *arc), 2 * kPi / 3, 1e-9);
+    EXPECT_NEAR(toolpath::ArcLength(P(pts.front()), *arc), 10 * 2 * kPi / 3, 1e-6);
     EXPECT_EQ(st.arcs, 1);
     EXPECT_EQ(st.movesIn, 200);
     EXPECT_EQ(st.movesOut, 1);
@@ -326,7 +326,7 @@ TEST(ArcFit, XYAcceptRejectingEverythingGivesLines) {
   const Chain pts = CirclePoints(Plane::kXY, 0, 0, 5, 0, kPi, 100, 2);
   cam::ArcFitOptions opt;
   int calls = 0;
-  opt.accept = [&](const cam::Point3& from, const Arc& arc) {
+  opt.accept = [&](const toolpath::Point3& from, const Arc& arc) {
     ++calls;
     EXPECT_EQ(from.z, 2);
     EXPECT_EQ(arc.plane, Plane::kXY);
@@ -344,7 +344,7 @@ TEST(ArcFit, XYAcceptRejectingEverythingGivesLines) {
   }
   EXPECT_EQ(st.arcs, 0);
   // Approving only arcs of at most 90°: the half circle takes two or more.
-  opt.accept = [&](const cam::Point3& from, const Arc& arc) { return cam::ArcSweep(from, arc) <= kPi / 2 + 1e-9; };
+  opt.accept = [&](const toolpath::Point3& from, const Arc& arc) { return toolpath::ArcSweep(from, arc) <= kPi / 2 + 1e-9; };
   const auto halves = cam::FitArcs(pts, Plane::kXY, 700, opt, &st);
   EXPECT_GE(st.arcs, 2);
   CheckMoves(pts, Plane::kXY, halves, opt);
@@ -357,7 +357,7 @@ TEST(ArcFit, EndsExactlyOnTheLastPoint) {
     if (plane == Plane::kXY) pts = CirclePoints(plane, std::sqrt(2.0), std::numbers::e, 7.3, 0.1, 2.9, 77, kPi);
     const auto moves = cam::FitArcs(pts, plane, 1000, {});
     ASSERT_FALSE(moves.empty());
-    EXPECT_EQ(cam::EndOf(moves.back(), {}), P(pts.back())) << Name(plane);
+    EXPECT_EQ(toolpath::EndOf(moves.back(), {}), P(pts.back())) << Name(plane);
     CheckMoves(pts, plane, moves, {});
   }
 }
@@ -409,9 +409,9 @@ TEST(ArcFit, MixedLinesAndArcsReproduceTheChain) {
   ASSERT_EQ(moves.size(), 5u);  // line, arc, line, vertical, line
   EXPECT_TRUE(std::holds_alternative<Feed>(moves[0]));
   EXPECT_TRUE(std::holds_alternative<Arc>(moves[1]));
-  EXPECT_EQ(cam::EndOf(moves[0], {}), P(pts[50]));
-  EXPECT_EQ(cam::EndOf(moves[1], {}), P(pts[110]));
-  EXPECT_EQ(cam::EndOf(moves[3], {}), P(pts[151]));
+  EXPECT_EQ(toolpath::EndOf(moves[0], {}), P(pts[50]));
+  EXPECT_EQ(toolpath::EndOf(moves[1], {}), P(pts[110]));
+  EXPECT_EQ(toolpath::EndOf(moves[3], {}), P(pts[151]));
   const Arc& bump = std::get<Arc>(moves[1]);
   EXPECT_NEAR(bump.center.x, 8, 1e-6);
   EXPECT_NEAR(bump.center.z, z0 - std::sqrt(7.0), 1e-6);
@@ -496,20 +496,20 @@ TEST(ArcFit, Rs274AcceptsAProgramOfFittedArcs) {
     chains.emplace_back(c, plane);
   }
   chains.emplace_back(CirclePoints(Plane::kXY, 20, 20, 8, 0, 1.9 * kPi, 300, 4), Plane::kXY);
-  cam::Toolpath tp(cam::Point3{0, 0, 30});
-  tp.Add(cam::ToolChange{1, "6 mm ball"});
-  tp.Add(cam::Rapid{{0, 0, 30}, cam::kAxisZ});
-  tp.Add(cam::Spindle{cam::SpindleDir::kCw, 12000});
+  toolpath::Toolpath tp(toolpath::Point3{0, 0, 30});
+  tp.Add(toolpath::ToolChange{1, "6 mm ball"});
+  tp.Add(toolpath::Rapid{{0, 0, 30}, toolpath::kAxisZ});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kCw, 12000});
   int64_t fitted = 0;
   for (const auto& [pts, plane] : chains) {
-    tp.Add(cam::Rapid{{pts[0].x(), pts[0].y(), 30}});
-    tp.Add(cam::Feed{P(pts[0]), 300});
+    tp.Add(toolpath::Rapid{{pts[0].x(), pts[0].y(), 30}});
+    tp.Add(toolpath::Feed{P(pts[0]), 300});
     cam::ArcFitStats st;
     for (const Move& m : cam::FitArcs(pts, plane, 1200, {}, &st)) tp.Add(m);
     fitted += st.arcs;
-    tp.Add(cam::Rapid{{pts.back().x(), pts.back().y(), 30}});
+    tp.Add(toolpath::Rapid{{pts.back().x(), pts.back().y(), 30}});
   }
-  tp.Add(cam::Spindle{cam::SpindleDir::kOff, 0});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kOff, 0});
   ASSERT_GT(fitted, 3);
   auto prog = postproc::WriteProgram(tp, *postproc::FindDialect("linuxcnc"));
   ASSERT_TRUE(prog.ok()) << prog.status().ToString();

@@ -31,8 +31,8 @@ double Trapezoid(double L, double vi, double v, double vo, double a) {
 }  // namespace
 
 TEST(CycleTime, StraightMoveIsATrapezoid) {
-  cam::Toolpath tp({0, 0, 0});
-  tp.Add(cam::Feed{{100, 0, 0}, 6000});  // 100 mm/s, a = 500: 0.2 s up, 0.8 s cruise, 0.2 s down
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{100, 0, 0}, 6000});  // 100 mm/s, a = 500: 0.2 s up, 0.8 s cruise, 0.2 s down
   const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(500, 10000));
   EXPECT_NEAR(t.totalS, 100.0 / 100 + 100.0 / 500, 1e-12);
   EXPECT_NEAR(t.naiveS, 1.0, 1e-12);
@@ -40,24 +40,24 @@ TEST(CycleTime, StraightMoveIsATrapezoid) {
 }
 
 TEST(CycleTime, ShortMoveIsATriangle) {
-  cam::Toolpath tp({0, 0, 0});
-  tp.Add(cam::Feed{{4, 0, 0}, 6000});  // needs 20 mm to reach 100 mm/s: never does
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{4, 0, 0}, 6000});  // needs 20 mm to reach 100 mm/s: never does
   const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(500, 10000));
   EXPECT_NEAR(t.totalS, 2 * std::sqrt(4.0 / 500), 1e-12);
   EXPECT_NEAR(t.peakMmPerS, std::sqrt(500.0 * 4), 1e-9);
 }
 
 TEST(CycleTime, FeedIsCappedByTheAxisRate) {
-  cam::Toolpath tp({0, 0, 0});
-  tp.Add(cam::Feed{{100, 0, 0}, 9000});
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{100, 0, 0}, 9000});
   const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(500, 3000));  // 50 mm/s
   EXPECT_NEAR(t.totalS, 100.0 / 50 + 50.0 / 500, 1e-12);
 }
 
 TEST(CycleTime, CornerSpeedIsGrblsJunctionDeviation) {
-  cam::Toolpath tp({0, 0, 0});
-  tp.Add(cam::Feed{{50, 0, 0}, 6000});
-  tp.Add(cam::Feed{{50, 50, 0}, 6000});
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{50, 0, 0}, 6000});
+  tp.Add(toolpath::Feed{{50, 50, 0}, 6000});
   const double a = 500, d = 0.01;
   const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(a, 10000));
   // θ = 90°: sin(θ/2) = √½; the acceleration along u₂ − u₁ = (−1, 1)/√2 is a/√½ (grbl 1.1).
@@ -69,9 +69,9 @@ TEST(CycleTime, CornerSpeedIsGrblsJunctionDeviation) {
 }
 
 TEST(CycleTime, ReversalStops) {
-  cam::Toolpath tp({0, 0, 0});
-  tp.Add(cam::Feed{{50, 0, 0}, 6000});
-  tp.Add(cam::Feed{{0, 0, 0}, 6000});
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{50, 0, 0}, 6000});
+  tp.Add(toolpath::Feed{{0, 0, 0}, 6000});
   const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(500, 10000));
   EXPECT_EQ(t.exitMmPerS[0], 0);
   EXPECT_NEAR(t.totalS, 2 * Trapezoid(50, 0, 100, 0, 500), 1e-12);
@@ -80,8 +80,8 @@ TEST(CycleTime, ReversalStops) {
 // 1000 collinear blocks of 0.1 mm: with a window of N blocks the planner may not exceed the speed
 // from which it can stop in the N − 1 blocks after the one executing.
 TEST(CycleTime, LookaheadLimitsChainsOfShortBlocks) {
-  cam::Toolpath tp({0, 0, 0});
-  for (int k = 1; k <= 1000; ++k) tp.Add(cam::Feed{{0.1 * k, 0, 0}, 6000});
+  toolpath::Toolpath tp({0, 0, 0});
+  for (int k = 1; k <= 1000; ++k) tp.Add(toolpath::Feed{{0.1 * k, 0, 0}, 6000});
   const double a = 500, l = 0.1;
   for (int N : {4, 16, 50}) {
     const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(a, 10000, N));
@@ -106,35 +106,35 @@ TEST(CycleTime, SlowAxisLimitsDiagonalMoves) {
   cam::Kinematics k = Machine(500, 10000);
   k.accelMmPerS2[2] = 100;
   k.maxRateMmPerMin[2] = 1200;  // 20 mm/s
-  cam::Toolpath tp({0, 0, 0});
-  tp.Add(cam::Feed{{30, 0, -40}, 6000});  // u = (0.6, 0, −0.8)
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{30, 0, -40}, 6000});  // u = (0.6, 0, −0.8)
   const cam::CycleTime t = cam::PlanCycleTime(tp, k);
   const double v = std::min(100.0, 20 / 0.8), a = std::min(500 / 0.6, 100 / 0.8);
   EXPECT_NEAR(t.totalS, Trapezoid(50, 0, v, 0, a), 1e-12);
 }
 
 TEST(CycleTime, DwellStopsAndAddsItsTime) {
-  cam::Toolpath tp({0, 0, 0});
-  tp.Add(cam::Feed{{50, 0, 0}, 6000});
-  tp.Add(cam::Dwell{1.5});
-  tp.Add(cam::Feed{{100, 0, 0}, 6000});
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{50, 0, 0}, 6000});
+  tp.Add(toolpath::Dwell{1.5});
+  tp.Add(toolpath::Feed{{100, 0, 0}, 6000});
   const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(500, 10000));
   EXPECT_NEAR(t.totalS, 2 * Trapezoid(50, 0, 100, 0, 500) + 1.5, 1e-12);
   EXPECT_NEAR(t.moveS[1], 1.5, 1e-12);
 }
 
 TEST(CycleTime, ArcRunsAsGrblsChords) {
-  const cam::Point3 s{10, 0, 0};
-  cam::Arc arc{{-10, 0, -2}, {0, 0, 0}, cam::Plane::kXY, false, 1, 3000};
-  cam::Toolpath a(s);
+  const toolpath::Point3 s{10, 0, 0};
+  toolpath::Arc arc{{-10, 0, -2}, {0, 0, 0}, toolpath::Plane::kXY, false, 1, 3000};
+  toolpath::Toolpath a(s);
   a.Add(arc);
   cam::Kinematics k = Machine(300, 10000);
   k.arcToleranceMm = 0.002;
   // grbl's mc_arc: floor(½·|θ|·r / √(tol·(2r − tol))) segments: π·10/2 / √(0.002·19.998) → 78.
   const int n = static_cast<int>(std::floor(0.5 * M_PI * 10 / std::sqrt(0.002 * (20 - 0.002))));
   ASSERT_EQ(n, 78);
-  cam::Toolpath chords(s);
-  for (const cam::Point3& p : cam::ArcPointsN(s, arc, n)) chords.Add(cam::Feed{p, 3000});
+  toolpath::Toolpath chords(s);
+  for (const toolpath::Point3& p : toolpath::ArcPointsN(s, arc, n)) chords.Add(toolpath::Feed{p, 3000});
   const cam::CycleTime ta = cam::PlanCycleTime(a, k), tc = cam::PlanCycleTime(chords, k);
   EXPECT_EQ(ta.blocks, n);
   EXPECT_EQ(tc.blocks, n);

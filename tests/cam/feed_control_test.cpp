@@ -15,22 +15,22 @@ namespace {
 // Z-level roughing of a 60 × 40 × 6 mm layer with a 10 mm end mill: two 3 mm levels, zig-zag
 // passes along X at 6 mm step-over from outside the block (the first pass cuts 7 mm wide), at one
 // constant feed.
-cam::Toolpath Roughing(double feed) {
-  cam::Toolpath tp({-10, 2, 20});
-  tp.Add(cam::ToolChange{1, "flat 10"});
-  tp.Add(cam::Spindle{cam::SpindleDir::kCw, 10000});
+toolpath::Toolpath Roughing(double feed) {
+  toolpath::Toolpath tp({-10, 2, 20});
+  tp.Add(toolpath::ToolChange{1, "flat 10"});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kCw, 10000});
   for (double z : {7.0, 4.0}) {
-    tp.Add(cam::Rapid{{-10, 2, 20}});
-    tp.Add(cam::Rapid{{-10, 2, z}});
+    tp.Add(toolpath::Rapid{{-10, 2, 20}});
+    tp.Add(toolpath::Rapid{{-10, 2, z}});
     bool fwd = true;
     for (double y = 2; y <= 38 + 1e-9; y += 6) {
-      if (y > 2) tp.Add(cam::Feed{{fwd ? -10.0 : 70.0, y, z}, feed});
-      tp.Add(cam::Feed{{fwd ? 70.0 : -10.0, y, z}, feed});
+      if (y > 2) tp.Add(toolpath::Feed{{fwd ? -10.0 : 70.0, y, z}, feed});
+      tp.Add(toolpath::Feed{{fwd ? 70.0 : -10.0, y, z}, feed});
       fwd = !fwd;
     }
-    tp.Add(cam::Rapid{{fwd ? -10.0 : 70.0, 38, 20}});
+    tp.Add(toolpath::Rapid{{fwd ? -10.0 : 70.0, 38, 20}});
   }
-  tp.Add(cam::Spindle{cam::SpindleDir::kOff, 0});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kOff, 0});
   return tp;
 }
 
@@ -41,7 +41,7 @@ struct Block {
   Block() { tools.tools[1] = *cam::ParseToolSpec("flat:10,flutes=2"); }
 };
 
-cam::SimResult Sim(const Block& s, const cam::Toolpath& tp, Raster<double>* out = nullptr) {
+cam::SimResult Sim(const Block& s, const toolpath::Toolpath& tp, Raster<double>* out = nullptr) {
   Raster<double> st = s.stock.Clone();
   auto r = cam::Simulate(st, tp, s.tools);
   EXPECT_TRUE(r.ok()) << r.status().ToString();
@@ -60,7 +60,7 @@ TEST(FeedControl, RemovalRateStaysOnTarget) {
   fc.maxFeedMmPerMin = 3000;
   fc.airFeedMmPerMin = 4000;
   fc.pieceMm = 1.0;
-  const cam::Toolpath orig = Roughing(400);
+  const toolpath::Toolpath orig = Roughing(400);
   auto r = cam::ScheduleFeeds(s.stock, orig, s.tools, {}, fc);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
 
@@ -140,10 +140,10 @@ TEST(FeedControl, RefusesImpossibleOptions) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("min feed"), std::string::npos);
   // Chip load needs a spindle speed.
-  cam::Toolpath noS = Roughing(400);
-  cam::Toolpath stripped(noS.start());
-  for (const cam::Move& m : noS.moves())
-    if (!std::holds_alternative<cam::Spindle>(m)) stripped.Add(m);
+  toolpath::Toolpath noS = Roughing(400);
+  toolpath::Toolpath stripped(noS.start());
+  for (const toolpath::Move& m : noS.moves())
+    if (!std::holds_alternative<toolpath::Spindle>(m)) stripped.Add(m);
   fc = {};
   fc.target = cam::FeedTarget::kChipLoad;
   fc.value = 0.02;

@@ -15,7 +15,7 @@
 #include "gbuf/rasterize.h"
 #include "postproc/gcode_reader.h"
 
-using cam::Point3;
+using toolpath::Point3;
 using gbuf::Grid;
 using gbuf::Raster;
 
@@ -29,10 +29,10 @@ cam::ToolTable OneTool(const std::string& spec) {
   return t;
 }
 
-cam::Toolpath Read(const std::string& text) {
+toolpath::Toolpath Read(const std::string& text) {
   auto r = postproc::ReadGcode(text, "test.ngc");
   EXPECT_TRUE(r.ok()) << r.status().ToString();
-  return r.ok() ? r->toolpath : cam::Toolpath();
+  return r.ok() ? r->toolpath : toolpath::Toolpath();
 }
 
 double StockVolume(const Raster<double>& s, double floorZ) {
@@ -49,10 +49,10 @@ double StockVolume(const Raster<double>& s, double floorZ) {
 TEST(Simulate, SlotLoadMatchesClosedForms) {
   const Grid g = Grid::Covering(-10, -10, 50, 10, 0.05);
   Raster<double> s = cam::BoxStock(g, 5, -8, 35, 8, 10);
-  cam::Toolpath tp({-5, 0, 20});
-  tp.Add(cam::Spindle{cam::SpindleDir::kCw, 10000});
-  tp.Add(cam::Rapid{{-5, 0, 8}});
-  tp.Add(cam::Feed{{45, 0, 8}, 600});
+  toolpath::Toolpath tp({-5, 0, 20});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kCw, 10000});
+  tp.Add(toolpath::Rapid{{-5, 0, 8}});
+  tp.Add(toolpath::Feed{{45, 0, 8}, 600});
   auto r = cam::Simulate(s, tp, OneTool("flat:6"));
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   ASSERT_EQ(r->moves.size(), 2u);
@@ -74,11 +74,11 @@ TEST(Simulate, SlotLoadMatchesClosedForms) {
 TEST(Simulate, SideStepEngagementAndChipThinning) {
   const Grid g = Grid::Covering(-10, -10, 50, 10, 0.05);
   Raster<double> s = cam::BoxStock(g, 5, -8, 35, 8, 10);
-  cam::Toolpath tp({-5, 0, 8});
-  tp.Add(cam::Spindle{cam::SpindleDir::kCw, 10000});
-  tp.Add(cam::Feed{{45, 0, 8}, 600});
-  tp.Add(cam::Rapid{{45, 1.5, 8}});
-  tp.Add(cam::Feed{{-5, 1.5, 8}, 900});
+  toolpath::Toolpath tp({-5, 0, 8});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kCw, 10000});
+  tp.Add(toolpath::Feed{{45, 0, 8}, 600});
+  tp.Add(toolpath::Rapid{{45, 1.5, 8}});
+  tp.Add(toolpath::Feed{{-5, 1.5, 8}, 900});
   auto r = cam::Simulate(s, tp, OneTool("flat:6,flutes=3"));
   ASSERT_TRUE(r.ok());
   const cam::MoveLoad& L = r->moves[2];
@@ -95,9 +95,9 @@ TEST(Simulate, SideStepEngagementAndChipThinning) {
 TEST(Simulate, BallNoseEffectiveDiameter) {
   const Grid g = Grid::Covering(-10, -10, 50, 10, 0.02);
   Raster<double> s = cam::BoxStock(g, 5, -8, 35, 8, 10);
-  cam::Toolpath tp({-5, 0, 9.5});
-  tp.Add(cam::Spindle{cam::SpindleDir::kCw, 12000});
-  tp.Add(cam::Feed{{45, 0, 9.5}, 1200});
+  toolpath::Toolpath tp({-5, 0, 9.5});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kCw, 12000});
+  tp.Add(toolpath::Feed{{45, 0, 9.5}, 1200});
   auto r = cam::Simulate(s, tp, OneTool("ball:6"));
   ASSERT_TRUE(r.ok());
   const cam::MoveLoad& L = r->moves[0];
@@ -131,7 +131,7 @@ TEST(Simulate, RectangularPocketVolumeIsAnalytic) {
             "\nG0 Z15\n";
   }
   prog += "M5\nM30\n";
-  const cam::Toolpath tp = Read(prog);
+  const toolpath::Toolpath tp = Read(prog);
   const Grid g = Grid::Covering(0, 0, 50, 40, 0.05);
   Raster<double> s = cam::BoxStock(g, 0, 0, 50, 40, 10);
   const double before = StockVolume(s, 0);
@@ -175,29 +175,29 @@ TEST(Simulate, ArcsInOtherPlanesMatchDenseStamping) {
   for (int plane = 0; plane < 2; ++plane) {
     const Grid g = Grid::Covering(0, -10, 40, 10, 0.1);
     Raster<double> s = cam::BoxStock(g, 0, -10, 40, 10, 12);
-    cam::Toolpath tp({10, 0, 10});
+    toolpath::Toolpath tp({10, 0, 10});
     // G18: centre (20, ·, 10) radius 10 from X10 Z10 to X30 Z10 through Z0 (clockwise seen from +Y).
     // G19: from Y-8 Z10 to Y8 Z10 around (·, 0, 10), X rising 10 → 30 (a helix along X).
-    cam::Arc a;
+    toolpath::Arc a;
     if (plane == 0) {
-      a = {{30, 0, 10}, {20, 0, 10}, cam::Plane::kXZ, false, 1, 500};
+      a = {{30, 0, 10}, {20, 0, 10}, toolpath::Plane::kXZ, false, 1, 500};
     } else {
-      tp = cam::Toolpath({10, -8, 10});
-      a = {{30, 8, 10}, {0, 0, 10}, cam::Plane::kYZ, false, 1, 500};
+      tp = toolpath::Toolpath({10, -8, 10});
+      a = {{30, 8, 10}, {0, 0, 10}, toolpath::Plane::kYZ, false, 1, 500};
     }
     tp.Add(a);
     auto r = cam::Simulate(s, tp, OneTool("ball:6"));
     ASSERT_TRUE(r.ok());
     // The true curve, parametrised independently: angle from the start around the centre.
     Raster<double> dense = cam::BoxStock(g, 0, -10, 40, 10, 12);
-    const cam::PlaneCoords s0 = cam::ToPlane(tp.start(), a.plane), c0 = cam::ToPlane(a.center, a.plane),
-                           e0 = cam::ToPlane(a.to, a.plane);
+    const toolpath::PlaneCoords s0 = toolpath::ToPlane(tp.start(), a.plane), c0 = toolpath::ToPlane(a.center, a.plane),
+                           e0 = toolpath::ToPlane(a.to, a.plane);
     const double rad = std::hypot(s0.u - c0.u, s0.v - c0.v), a0 = std::atan2(s0.v - c0.v, s0.u - c0.u);
-    const double sweep = cam::ArcSweep(tp.start(), a);
+    const double sweep = toolpath::ArcSweep(tp.start(), a);
     const int n = static_cast<int>(std::ceil(sweep * rad / 0.002));
     for (int k = 0; k <= n; ++k) {
       const double t = static_cast<double>(k) / n, ang = a0 + (a.clockwise ? -1 : 1) * sweep * t;
-      const Point3 q = cam::FromPlane(c0.u + rad * std::cos(ang), c0.v + rad * std::sin(ang), s0.w + (e0.w - s0.w) * t, a.plane);
+      const Point3 q = toolpath::FromPlane(c0.u + rad * std::cos(ang), c0.v + rad * std::sin(ang), s0.w + (e0.w - s0.w) * t, a.plane);
       const int i0 = std::max(0, static_cast<int>((q.x - R - g.x0) / g.h) - 1);
       const int i1 = std::min(g.nx - 1, static_cast<int>((q.x + R - g.x0) / g.h) + 1);
       const int j0 = std::max(0, static_cast<int>((q.y - R - g.y0) / g.h) - 1);
@@ -233,17 +233,17 @@ TEST(Simulate, ArcsInOtherPlanesMatchDenseStamping) {
 TEST(Simulate, PerMoveFiguresAreThoseOfTheSequentialSimulation) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> ux(0, 40), uy(0, 30), uz(2, 9);
-  cam::Toolpath tp({20, 15, 12});
-  tp.Add(cam::Spindle{cam::SpindleDir::kCw, 8000});
+  toolpath::Toolpath tp({20, 15, 12});
+  tp.Add(toolpath::Spindle{toolpath::SpindleDir::kCw, 8000});
   Point3 p{20, 15, 12};
   for (int k = 0; k < 60; ++k) {
     const Point3 q{ux(rng), uy(rng), uz(rng)};
     if (k % 7 == 3) {
       const double r = 3 + 2 * (k % 3);
-      tp.Add(cam::Arc{{p.x + 2 * r, p.y, q.z}, {p.x + r, p.y, 0}, cam::Plane::kXY, k % 2 == 0, 1, 700});
+      tp.Add(toolpath::Arc{{p.x + 2 * r, p.y, q.z}, {p.x + r, p.y, 0}, toolpath::Plane::kXY, k % 2 == 0, 1, 700});
       p = {p.x + 2 * r, p.y, q.z};
     } else {
-      tp.Add(cam::Feed{q, 700});
+      tp.Add(toolpath::Feed{q, 700});
       p = q;
     }
   }
@@ -255,7 +255,7 @@ TEST(Simulate, PerMoveFiguresAreThoseOfTheSequentialSimulation) {
   ASSERT_EQ(r->moves.size(), 60u);
   Point3 cur = tp.start();
   for (size_t k = 1; k < tp.size(); ++k) {
-    cam::Toolpath one(cur);
+    toolpath::Toolpath one(cur);
     one.Add(tp.moves()[k]);
     const double before = StockVolume(seq, 0);
     auto o = cam::Simulate(seq, one, OneTool("ball:5"));
@@ -265,7 +265,7 @@ TEST(Simulate, PerMoveFiguresAreThoseOfTheSequentialSimulation) {
     EXPECT_NEAR(r->moves[k - 1].axialDepthMm, o->moves[0].axialDepthMm, 1e-12) << "move " << k;
     EXPECT_NEAR(r->moves[k - 1].radialWidthMm, o->moves[0].radialWidthMm, 1e-12) << "move " << k;
     EXPECT_NEAR(r->moves[k - 1].engagementDeg, o->moves[0].engagementDeg, 1e-9) << "move " << k;
-    cur = cam::EndOf(tp.moves()[k], cur);
+    cur = toolpath::EndOf(tp.moves()[k], cur);
   }
   for (size_t i = 0; i < s.values().size(); ++i) ASSERT_EQ(s.values()[i], seq.values()[i]);
 }
@@ -275,7 +275,7 @@ TEST(Simulate, PerMoveFiguresAreThoseOfTheSequentialSimulation) {
 // with its move and program line. The same cut with longer flutes and reach is clean.
 TEST(Simulate, ShankAndHolderCollisionsNameTheMoveAndLine) {
   const std::string prog = "G21 G90\nS8000 M3\nG0 X-20 Y0 Z30\nG0 Z4\nG1 X60 F300\nG0 Z30\nM30\n";
-  const cam::Toolpath tp = Read(prog);
+  const toolpath::Toolpath tp = Read(prog);
   const Grid g = Grid::Covering(-30, -30, 80, 30, 0.1);
   {
     Raster<double> s = cam::BoxStock(g, 0, -20, 50, 20, 20);
@@ -314,7 +314,7 @@ TEST(Simulate, ShankAndHolderCollisionsNameTheMoveAndLine) {
 
 TEST(Simulate, RapidIntoStockAndCutsWithTheSpindleStopped) {
   const std::string prog = "G21 G90\nG0 X-10 Y0 Z12\nG0 X60 Z9\nS5000 M3\nG1 Y10 F300\nM5\nG1 X-10 F300\nM30\n";
-  const cam::Toolpath tp = Read(prog);
+  const toolpath::Toolpath tp = Read(prog);
   const Grid g = Grid::Covering(-20, -20, 70, 30, 0.1);
   Raster<double> s = cam::BoxStock(g, 0, -20, 50, 20, 10);
   auto r = cam::Simulate(s, tp, OneTool("ball:6"));
@@ -334,7 +334,7 @@ TEST(Simulate, RapidIntoStockAndCutsWithTheSpindleStopped) {
 // A plunge 2 mm through the bottom of a 10 mm block: a collision with the fixture, 2 mm deep,
 // and only the block's material counts as removed.
 TEST(Simulate, CutThroughTheStockFloorIsACollision) {
-  const cam::Toolpath tp = Read("G21 G90\nS5000 M3\nG0 X20 Y20 Z12\nG1 Z-2 F100\nG0 Z12\nM30\n");
+  const toolpath::Toolpath tp = Read("G21 G90\nS5000 M3\nG0 X20 Y20 Z12\nG1 Z-2 F100\nG0 Z12\nM30\n");
   const Grid g = Grid::Covering(0, 0, 40, 40, 0.05);
   Raster<double> s = cam::BoxStock(g, 0, 0, 40, 40, 10);
   cam::SimOptions so;
@@ -394,7 +394,7 @@ TEST(Simulate, PlungeClearsItsWayButASidewaysCutMeetsTheShank) {
 }
 
 TEST(Simulate, UnknownToolNamesTheLine) {
-  const cam::Toolpath tp = Read("G21 G90\nT1 M6\nG0 X0 Y0 Z5\nT7 M6\nG0 X1\nM30\n");
+  const toolpath::Toolpath tp = Read("G21 G90\nT1 M6\nG0 X0 Y0 Z5\nT7 M6\nG0 X1\nM30\n");
   cam::ToolTable t;
   t.tools[1] = *cam::ParseToolSpec("ball:6");
   const Grid g = Grid::Covering(-5, -5, 5, 5, 0.5);
@@ -409,7 +409,7 @@ TEST(Simulate, UnknownToolNamesTheLine) {
 // Two tools, two operations: per-operation volumes add up and follow the tool changes.
 TEST(Simulate, OperationsFollowToolChanges) {
   // The spindle starts before the first tool change: no phantom operation for it.
-  const cam::Toolpath tp = Read(
+  const toolpath::Toolpath tp = Read(
       "G21 G90\nS8000 M3\nT1 M6\nG0 X-10 Y0 Z8\nG1 X60 F500\nG0 Z20\nT2 M6\nS8000 M3\nG0 X-10 Y10\nG0 Z8\nG1 X60 F500\nG0 Z20\nM30\n");
   cam::ToolTable t;
   t.tools[1] = *cam::ParseToolSpec("flat:6");
@@ -434,8 +434,8 @@ namespace {
 
 struct BunnyCase {
   gbuf::Mesh mesh;
-  cam::Toolpath program;     // exact CL
-  cam::Toolpath lowered;     // CL lowered 0.2 mm in `region`
+  toolpath::Toolpath program;     // exact CL
+  toolpath::Toolpath lowered;     // CL lowered 0.2 mm in `region`
   cam::Region window;        // where the rows run
   cam::Region region;
 };
@@ -460,15 +460,15 @@ const BunnyCase* GetBunnyCase() {
     out->region = {68, 34, 76, 42};
     const cam::DropCutterOracle oracle(out->mesh, cam::Profile::Ball(kR));
     Point3 start{40, 30, 130};
-    out->program = cam::Toolpath(start);
-    out->lowered = cam::Toolpath(start);
+    out->program = toolpath::Toolpath(start);
+    out->lowered = toolpath::Toolpath(start);
     bool fwd = true;
     for (double y = 30; y <= 60 + 1e-9; y += kStep) {
       for (int i = 0; i <= 80; ++i) {
         const double x = fwd ? 40 + i * kSpacing : 80 - i * kSpacing;
         const double z = oracle.At(x, y, 0).z;
-        out->program.Add(cam::Feed{{x, y, z}, 1000});
-        out->lowered.Add(cam::Feed{{x, y, out->region.Contains(x, y) ? z - 0.2 : z}, 1000});
+        out->program.Add(toolpath::Feed{{x, y, z}, 1000});
+        out->lowered.Add(toolpath::Feed{{x, y, out->region.Contains(x, y) ? z - 0.2 : z}, 1000});
       }
       fwd = !fwd;
     }
@@ -480,13 +480,13 @@ const BunnyCase* GetBunnyCase() {
 // Brute force, independent of the sweep code: the ball (t = R − √(R² − ρ²), written out here)
 // stamped every 0.005 mm along every move, min over stamps at each pixel centre. It can only be
 // higher than the exact envelope (a subset of the tool's positions).
-Raster<double> StampSweep(const Raster<double>& stock0, const cam::Toolpath& tp, double step) {
+Raster<double> StampSweep(const Raster<double>& stock0, const toolpath::Toolpath& tp, double step) {
   Raster<double> s = stock0.Clone();
   const Grid& g = s.grid();
   Point3 cur = tp.start();
-  for (const cam::Move& m : tp.moves()) {
-    const Point3 to = cam::EndOf(m, cur);
-    const int n = std::max(1, static_cast<int>(std::ceil(cam::Distance(cur, to) / step)));
+  for (const toolpath::Move& m : tp.moves()) {
+    const Point3 to = toolpath::EndOf(m, cur);
+    const int n = std::max(1, static_cast<int>(std::ceil(toolpath::Distance(cur, to) / step)));
     for (int k = 0; k <= n; ++k) {
       const double t = static_cast<double>(k) / n;
       const double x = cur.x + t * (to.x - cur.x), y = cur.y + t * (to.y - cur.y), z = cur.z + t * (to.z - cur.z);
@@ -620,7 +620,7 @@ TEST(SimulateBunny, ClLoweredInOneRegionGougesThereByThatMuch) {
   EXPECT_NEAR(found->depthMm, -inb.maxGougeMm, 1e-12);
   EXPECT_GE(found->x0, bc->region.x0 - kR - kSpacing);
   EXPECT_LE(found->x1, bc->region.x1 + kR + kSpacing);
-  const Point3 at = cam::EndOf(bc->lowered.moves()[static_cast<size_t>(found->move)], {});
+  const Point3 at = toolpath::EndOf(bc->lowered.moves()[static_cast<size_t>(found->move)], {});
   EXPECT_LE(std::fabs(at.x - found->x), kR + kSpacing + h);
   EXPECT_LE(std::fabs(at.y - found->y), kR + kStep + h);
   // Outside the region grown by the tool radius and one sample, nothing changed.

@@ -33,7 +33,7 @@ gbuf::GBuffer RenderToml(const std::string& text, const gbuf::Grid& g) {
   return b;
 }
 
-cam::Toolpath Link(std::vector<cam::Run> runs, const cam::ClSampler& cl, const Profile& prof, double safeZ,
+toolpath::Toolpath Link(std::vector<cam::Run> runs, const cam::ClSampler& cl, const Profile& prof, double safeZ,
                    const gbuf::Raster<double>* stock = nullptr, cam::LinkStats* st = nullptr) {
   cam::LinkParams lp;
   lp.safeZ = safeZ;
@@ -42,7 +42,7 @@ cam::Toolpath Link(std::vector<cam::Run> runs, const cam::ClSampler& cl, const P
   lp.arcs.tolMm = 0;
   auto tp = cam::LinkRuns(std::move(runs), cl, lp, st);
   EXPECT_TRUE(tp.ok()) << tp.status().ToString();
-  return tp.ok() ? std::move(tp).value() : cam::Toolpath{};
+  return tp.ok() ? std::move(tp).value() : toolpath::Toolpath{};
 }
 
 // Exact CL of a ball of radius r on the plane z = m·y: the centre r from the plane, the tip r
@@ -86,7 +86,7 @@ ScallopRun MeasureScallop(double slopeDeg, double r, double stepover, double sca
   cam::RasterStats rs;
   auto runs = cam::RasterPasses(cl, rp, &rs);
   EXPECT_TRUE(runs.ok());
-  const cam::Toolpath tp = Link(std::move(*runs), cl, Profile::Ball(r), 6 * m + 20);
+  const toolpath::Toolpath tp = Link(std::move(*runs), cl, Profile::Ball(r), 6 * m + 20);
   // Fine stock over a 2 × 2 mm window: machined height minus the plane, vertical → normal.
   const gbuf::Grid w = gbuf::Grid::Covering(-1, -1, 1, 1, 0.005);
   gbuf::Raster<double> stock = cam::BoxStock(w, -1, -1, 1, 1, 6 * m + 10);
@@ -227,7 +227,7 @@ csg = { union = [ { box = [40, 30, 4] }, { cylinder = { h = 10, r = 6 }, transla
   EXPECT_GE(rs.levels, 3);
   EXPECT_GE(rs.helixEntries, 1);
   EXPECT_EQ(rs.plungeEntries + rs.helixEntries + rs.rampEntries, rs.entries);
-  const cam::Toolpath tp = Link(std::move(*runs), cl, Profile::Flat(R), 20, &stock);
+  const toolpath::Toolpath tp = Link(std::move(*runs), cl, Profile::Flat(R), 20, &stock);
   const gbuf::Raster<double> part = std::move(gbuf::RenderCsg(*gbuf::ParseCsgToml(boss, "b.toml"), sg).depth);
   gbuf::Raster<double> s = stock.Clone();
   cam::ToolTable tt;
@@ -251,13 +251,13 @@ csg = { union = [ { box = [40, 30, 4] }, { cylinder = { h = 10, r = 6 }, transla
   EXPECT_NEAR(floorLeft, axial, 1e-6);
   // No straight plunge into material: every downward vertical feed removes (almost) nothing —
   // under 0.5 mm³, what the half-millimetre entry margin above a cleared level may still find.
-  std::vector<cam::Point3> before(tp.size());
-  cam::Point3 at = tp.start();
-  for (size_t k = 0; k < tp.size(); ++k) before[k] = at, at = cam::EndOf(tp.moves()[k], at);
+  std::vector<toolpath::Point3> before(tp.size());
+  toolpath::Point3 at = tp.start();
+  for (size_t k = 0; k < tp.size(); ++k) before[k] = at, at = toolpath::EndOf(tp.moves()[k], at);
   int verticals = 0;
   for (const cam::MoveLoad& ml : sim->moves) {
-    const auto* f = std::get_if<cam::Feed>(&tp.moves()[static_cast<size_t>(ml.move)]);
-    const cam::Point3& a = before[static_cast<size_t>(ml.move)];
+    const auto* f = std::get_if<toolpath::Feed>(&tp.moves()[static_cast<size_t>(ml.move)]);
+    const toolpath::Point3& a = before[static_cast<size_t>(ml.move)];
     if (!f || f->to.z >= a.z || f->to.x != a.x || f->to.y != a.y) continue;
     ++verticals;
     EXPECT_LT(ml.removedMm3, 0.5) << "vertical feed " << ml.move << " to z " << f->to.z;
@@ -318,20 +318,20 @@ TEST(Linking, RetractsClearTheStockAndStayDownWhereTheMoveIsClear) {
   };
   cam::LinkStats st;
   // Runs 1 → 2 across open stock (stay down), 2 → 3 across the ridge (retract).
-  const cam::Toolpath tp = Link({run(2, 10, 5), run(10, 14, 8), run(30, 38, 8)}, cl, Profile::Flat(2), 30, &stock, &st);
+  const toolpath::Toolpath tp = Link({run(2, 10, 5), run(10, 14, 8), run(30, 38, 8)}, cl, Profile::Flat(2), 30, &stock, &st);
   EXPECT_EQ(st.stayDown, 1);
   EXPECT_EQ(st.retracts, 1);
   double highest = 0;
   bool sawRapidOver = false;
-  cam::Point3 at = tp.start();
+  toolpath::Point3 at = tp.start();
   for (const auto& mv : tp.moves()) {
-    if (const auto* r = std::get_if<cam::Rapid>(&mv)) {
+    if (const auto* r = std::get_if<toolpath::Rapid>(&mv)) {
       if (r->to.x > 14 && r->to.x < 30 + 1e-9 && at.x >= 14 - 1e-9 && r->to.z < 29) {
         sawRapidOver = true;
         highest = std::max(highest, r->to.z);
       }
     }
-    at = cam::EndOf(mv, at);
+    at = toolpath::EndOf(mv, at);
   }
   EXPECT_TRUE(sawRapidOver);
   EXPECT_NEAR(highest, 5 + 1, 1e-9);  // the ridge plus the 1 mm retract clearance, not safe Z

@@ -14,9 +14,9 @@ using gbuf::Grid;
 
 namespace {
 
-cam::Toolpath OneMove(cam::Point3 a, cam::Point3 b) {
-  cam::Toolpath tp(a);
-  tp.Add(cam::Feed{b, 500});
+toolpath::Toolpath OneMove(toolpath::Point3 a, toolpath::Point3 b) {
+  toolpath::Toolpath tp(a);
+  tp.Add(toolpath::Feed{b, 500});
   return tp;
 }
 
@@ -74,9 +74,9 @@ TEST(Sweep, FlatToolCutsAFlatBottomedSlot) {
 TEST(Sweep, ArcsFollowTheCircleAndRapidsIntoStockAreReported) {
   const Grid g = Grid::Covering(0, -7, 20, 7, 0.05);
   gbuf::Raster<double> s = cam::BoxStock(g, 0, -7, 20, 7, 10);
-  cam::Toolpath tp({5, 0, 20});
-  tp.Add(cam::Rapid{{5, 0, 8}});  // straight down into the stock at rapid: a crash
-  cam::Arc arc;
+  toolpath::Toolpath tp({5, 0, 20});
+  tp.Add(toolpath::Rapid{{5, 0, 8}});  // straight down into the stock at rapid: a crash
+  toolpath::Arc arc;
   arc.to = {15, 0, 8};
   arc.center = {10, 0, 8};
   arc.clockwise = true;  // over the top: through (10, 5)

@@ -27,6 +27,7 @@
 
 #include "../peers.h"
 #include "gbuf/csg.h"
+#include "gbuf/csg_mesh.h"
 #include "csg_builders.h"
 
 namespace gbuf {

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "gbuf/csg.h"
+#include "gbuf/csg_mesh.h"
 #include "gbuf/csg_io.h"
 #include "gbuf/mesh_io.h"
 #include "gbuf/rasterize.h"

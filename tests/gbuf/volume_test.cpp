@@ -4,6 +4,7 @@
 // bisection on Volume::Sample along each ray, independent of the renderer's column march and
 // its skip structure). Fixture files go to a folder of their own under testing::TempDir().
 #include "gbuf/volume.h"
+#include "gbuf/volume_io.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

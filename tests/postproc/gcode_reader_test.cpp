@@ -24,7 +24,7 @@ postproc::ReadResult Read(const std::string& text, const char* dialect = "linuxc
 }
 
 template <class T>
-const T& Nth(const cam::Toolpath& tp, int n) {
+const T& Nth(const toolpath::Toolpath& tp, int n) {
   int k = 0;
   for (const auto& m : tp.moves())
     if (auto* p = std::get_if<T>(&m))
@@ -74,11 +74,11 @@ TEST(GcodeReader, ArcRadiusToleranceIsLinuxCncs) {
 
 TEST(GcodeReader, InchIsConvertedOnceAndIncrementalAdds) {
   const auto r = Read("G20 G90 F10\nG0 X1 Y2 Z0.5\nG91 G1 X0.5 Y-1\nG90 G1 Z-0.1\nM30\n");
-  const auto& f0 = Nth<cam::Feed>(r.toolpath, 0);
+  const auto& f0 = Nth<toolpath::Feed>(r.toolpath, 0);
   EXPECT_NEAR(f0.to.x, 38.1, 1e-12);
   EXPECT_NEAR(f0.to.y, 25.4, 1e-12);
   EXPECT_NEAR(f0.feedMmPerMin, 254, 1e-12);
-  EXPECT_NEAR(Nth<cam::Feed>(r.toolpath, 1).to.z, -2.54, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Feed>(r.toolpath, 1).to.z, -2.54, 1e-12);
   EXPECT_TRUE(r.inch);
 }
 
@@ -87,28 +87,28 @@ TEST(GcodeReader, RFormatArcsPickTheShortOrLongWay) {
   // the right of the chord for G2, left for G3; a negative R takes the long way.
   const auto r = Read("G21 G90 F100\nG0 X0 Y0 Z0\nG2 X10 Y0 R10\nG3 X0 Y0 R10\nG2 X10 Y0 R-10\nM30\n");
   const double h = std::sqrt(100 - 25);
-  EXPECT_NEAR(Nth<cam::Arc>(r.toolpath, 0).center.y, -h, 1e-12);
-  EXPECT_NEAR(Nth<cam::Arc>(r.toolpath, 0).center.x, 5, 1e-12);
-  EXPECT_NEAR(Nth<cam::Arc>(r.toolpath, 1).center.y, -h, 1e-12);  // G3 from (10,0) back: left of that chord
-  EXPECT_NEAR(Nth<cam::Arc>(r.toolpath, 2).center.y, h, 1e-12);
-  EXPECT_GT(cam::ArcSweep({0, 0, 0}, Nth<cam::Arc>(r.toolpath, 2)), M_PI);
+  EXPECT_NEAR(Nth<toolpath::Arc>(r.toolpath, 0).center.y, -h, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Arc>(r.toolpath, 0).center.x, 5, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Arc>(r.toolpath, 1).center.y, -h, 1e-12);  // G3 from (10,0) back: left of that chord
+  EXPECT_NEAR(Nth<toolpath::Arc>(r.toolpath, 2).center.y, h, 1e-12);
+  EXPECT_GT(toolpath::ArcSweep({0, 0, 0}, Nth<toolpath::Arc>(r.toolpath, 2)), M_PI);
 }
 
 TEST(GcodeReader, AbsoluteArcCentresAndPlanes) {
   const auto r = Read("G21 G90 F100\nG0 X0 Y0 Z0\nG90.1 G2 X10 Y0 I5 J0\nG91.1 G18 G3 X0 Z10 I-5 K5\nM30\n");
-  EXPECT_NEAR(Nth<cam::Arc>(r.toolpath, 0).center.x, 5, 1e-12);
-  const auto& xz = Nth<cam::Arc>(r.toolpath, 1);
-  EXPECT_EQ(xz.plane, cam::Plane::kXZ);
+  EXPECT_NEAR(Nth<toolpath::Arc>(r.toolpath, 0).center.x, 5, 1e-12);
+  const auto& xz = Nth<toolpath::Arc>(r.toolpath, 1);
+  EXPECT_EQ(xz.plane, toolpath::Plane::kXZ);
   EXPECT_NEAR(xz.center.x, 5, 1e-12);
   EXPECT_NEAR(xz.center.z, 5, 1e-12);
 }
 
 TEST(GcodeReader, CannedCyclesRepeatWithStickyWordsAndKeepTheirLines) {
   const auto r = Read("G21 G90\nG0 X0 Y0 Z10\nG98 G83 X5 Y5 Z-6 R2 Q2.5 F100\nX8\nG99 X9 Y1\nG80\nM30\n");
-  const auto& d0 = Nth<cam::Drill>(r.toolpath, 0);
-  const auto& d1 = Nth<cam::Drill>(r.toolpath, 1);
-  const auto& d2 = Nth<cam::Drill>(r.toolpath, 2);
-  EXPECT_EQ(d0.cycle, cam::DrillCycle::kPeck);
+  const auto& d0 = Nth<toolpath::Drill>(r.toolpath, 0);
+  const auto& d1 = Nth<toolpath::Drill>(r.toolpath, 1);
+  const auto& d2 = Nth<toolpath::Drill>(r.toolpath, 2);
+  EXPECT_EQ(d0.cycle, toolpath::DrillCycle::kPeck);
   EXPECT_EQ(d1.x, 8);
   EXPECT_EQ(d1.y, 5);
   EXPECT_EQ(d1.bottomZ, -6);
@@ -120,25 +120,25 @@ TEST(GcodeReader, CannedCyclesRepeatWithStickyWordsAndKeepTheirLines) {
 
 TEST(GcodeReader, DialectWordsForDwellAndMarlinMessages) {
   // Haas: P with a point is seconds, without milliseconds.
-  EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P2.\nM30\n", "haas").toolpath, 0).seconds, 2, 1e-12);
-  EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P2\nM30\n", "haas").toolpath, 0).seconds, 0.002, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Dwell>(Read("G21\nG4 P2.\nM30\n", "haas").toolpath, 0).seconds, 2, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Dwell>(Read("G21\nG4 P2\nM30\n", "haas").toolpath, 0).seconds, 0.002, 1e-12);
   // M400 and M117 are Marlin's words, nobody else's.
   EXPECT_EQ(postproc::ReadGcode("G21\nM400\nM30\n", "l.ngc").status().code(), ErrorCode::kGcodeUnsupported);
-  EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P500\nM30\n", "fanuc").toolpath, 0).seconds, 0.5, 1e-12);
-  EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 X1.5\nM30\n", "fanuc").toolpath, 0).seconds, 1.5, 1e-12);
-  EXPECT_NEAR(Nth<cam::Dwell>(Read("G21\nG4 P0.5\nM30\n", "linuxcnc").toolpath, 0).seconds, 0.5, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Dwell>(Read("G21\nG4 P500\nM30\n", "fanuc").toolpath, 0).seconds, 0.5, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Dwell>(Read("G21\nG4 X1.5\nM30\n", "fanuc").toolpath, 0).seconds, 1.5, 1e-12);
+  EXPECT_NEAR(Nth<toolpath::Dwell>(Read("G21\nG4 P0.5\nM30\n", "linuxcnc").toolpath, 0).seconds, 0.5, 1e-12);
   const auto m = Read("G21\nG4 S2\nM0 Change to tool 2 (3 mm) now\nM400\n", "marlin");
-  EXPECT_NEAR(Nth<cam::Dwell>(m.toolpath, 0).seconds, 2, 1e-12);
-  EXPECT_NE(Nth<cam::Comment>(m.toolpath, 0).text.find("Change to tool 2 (3 mm) now"), std::string::npos);
+  EXPECT_NEAR(Nth<toolpath::Dwell>(m.toolpath, 0).seconds, 2, 1e-12);
+  EXPECT_NE(Nth<toolpath::Comment>(m.toolpath, 0).text.find("Change to tool 2 (3 mm) now"), std::string::npos);
 }
 
 TEST(GcodeReader, UnknownStartTakesTheFirstProgrammedValues) {
   // "G0 Z25" then "X1 Y2": no phantom move from the origin.
   const auto r = Read("G21 G90\nG0 Z25\nX1 Y2\nG1 Z-1 F100\nM30\n");
-  EXPECT_EQ(r.toolpath.start(), (cam::Point3{1, 2, 25}));
-  const auto& first = Nth<cam::Rapid>(r.toolpath, 0);
-  EXPECT_EQ(first.axes, cam::kAxisZ);
-  EXPECT_EQ(first.to, (cam::Point3{1, 2, 25}));
+  EXPECT_EQ(r.toolpath.start(), (toolpath::Point3{1, 2, 25}));
+  const auto& first = Nth<toolpath::Rapid>(r.toolpath, 0);
+  EXPECT_EQ(first.axes, toolpath::kAxisZ);
+  EXPECT_EQ(first.to, (toolpath::Point3{1, 2, 25}));
 }
 
 TEST(GcodeReader, ProgramFramingAndWarnings) {
@@ -155,10 +155,10 @@ TEST(GcodeReader, ProgramFramingAndWarnings) {
 // What LinuxCNC accepts, we accept (each checked with rs274 by the reviewer of this code).
 TEST(GcodeReader, ReadsWhatLinuxCncReads) {
   const auto sp = Read("G21 G90\nG0 X1 0 Y - 5 Z1\nM30\n");  // blanks inside numbers
-  EXPECT_EQ(Nth<cam::Rapid>(sp.toolpath, 0).to, (cam::Point3{10, -5, 1}));
+  EXPECT_EQ(Nth<toolpath::Rapid>(sp.toolpath, 0).to, (toolpath::Point3{10, -5, 1}));
   Read("G21\nG64 P0.01 Q0.01\nM30\n");
   const auto turns = Read("G21 G90 F100\nG0 X0 Y0 Z0\nG2 X10 Y0 R5 P2\nM30\n");
-  EXPECT_EQ(Nth<cam::Arc>(turns.toolpath, 0).turns, 2);
+  EXPECT_EQ(Nth<toolpath::Arc>(turns.toolpath, 0).turns, 2);
   Read("G21 G90\nG80 G0 X1 Y1 Z1\nM30\n");
   Read("G20 G90\nS40000 M3\nM5\nM30\n");  // S is not a length: no inch scaling for the limit
 }
@@ -189,12 +189,12 @@ TEST(GcodeReader, WorkOffsetsThatLiveInTheControllerAreRefused) {
   o.workOffsets[1][0] = 100;  // G55 X zero at machine X 100
   auto r = postproc::ReadGcode(prog, "w.ngc", o);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_EQ(Nth<cam::Rapid>(r->toolpath, 1).to.x, 100);
+  EXPECT_EQ(Nth<toolpath::Rapid>(r->toolpath, 1).to.x, 100);
 }
 
 TEST(GcodeReader, IncrementalFromAnUnknownStartKeepsItsMove) {
   const auto r = Read("G21 G90\nG0 Z5\nG91 G0 X10\nM30\n");
   EXPECT_EQ(r.toolpath.start().x, 0);  // the assumed start, as warned
-  EXPECT_EQ(Nth<cam::Rapid>(r.toolpath, 1).to.x, 10);
+  EXPECT_EQ(Nth<toolpath::Rapid>(r.toolpath, 1).to.x, 10);
   EXPECT_NE(r.warnings[0].find("assumed to start at 0"), std::string::npos);
 }

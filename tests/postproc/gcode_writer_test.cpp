@@ -7,7 +7,7 @@
 #include "postproc/gcode_writer.h"
 #include "sample_paths.h"
 
-using namespace cam;
+using namespace toolpath;
 
 namespace {
 
@@ -147,6 +147,56 @@ TEST(GcodeWriter, EveryLineMapsToItsMove) {
       EXPECT_EQ(p->moveOfLine[k], 10);
     }
   }
+}
+
+// Operations travel with the moves: through Append (ids offset by the operations already there)
+// into the program's line → operation map, and into the Status of a refused move.
+TEST(GcodeWriter, EveryLineNamesItsOperation) {
+  Toolpath rough(Point3{0, 0, 10}), finish(Point3{5, 0, 10});
+  rough.BeginOperation("rough");
+  rough.Add(Rapid{{0, 0, 10}});
+  rough.Add(Feed{{5, 0, 10}, 600});
+  finish.Add(Comment{"no operation yet"});
+  finish.BeginOperation("finish");
+  finish.Add(Feed{{5, 5, 10}, 900});
+  finish.Add(Feed{{0, 5, 10}, 900});
+  Toolpath job(Point3{0, 0, 10});
+  job.Append(rough);
+  job.Append(finish);
+  ASSERT_EQ(job.operations(), (std::vector<std::string>{"rough", "finish"}));
+  ASSERT_EQ(job.size(), 5u);
+  EXPECT_EQ(job.operation(0), 0);
+  EXPECT_EQ(job.operation(1), 0);
+  EXPECT_EQ(job.operation(2), -1);  // the comment before finish's BeginOperation
+  EXPECT_EQ(job.operation(3), 1);
+  EXPECT_EQ(job.OperationName(job.operation(4)), "finish");
+  job.Add(Feed{{0, 0, 10}, 900});  // after Append, the last operation continues
+  EXPECT_EQ(job.operation(5), 1);
+
+  auto p = postproc::WriteProgram(job, *postproc::FindDialect("linuxcnc"));
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  ASSERT_EQ(p->operationOfLine.size(), p->lines.size());
+  EXPECT_EQ(p->operations, job.operations());
+  for (size_t k = 0; k < p->lines.size(); ++k) {
+    const int32_t mv = p->moveOfLine[k];
+    EXPECT_EQ(p->operationOfLine[k], mv < 0 ? -1 : job.operation(static_cast<size_t>(mv))) << p->lines[k];
+    const int32_t line = static_cast<int32_t>(k) + 1;
+    EXPECT_EQ(p->MoveOfLine(line), mv);
+  }
+  bool sawFinish = false;
+  for (size_t k = 0; k < p->lines.size(); ++k)
+    if (p->lines[k] == "X0 Y5 F900" || p->lines[k] == "X0") sawFinish |= p->OperationName(p->operationOfLine[k]) == "finish";
+  EXPECT_TRUE(sawFinish) << p->Text();
+  EXPECT_EQ(p->MoveOfLine(0), -1);
+  EXPECT_EQ(p->MoveOfLine(static_cast<int32_t>(p->lines.size()) + 1), -1);
+
+  // A refused move: its index and operation are fields of the Status, not text to parse.
+  Toolpath bad = job;
+  bad.Add(Feed{{1, 1, 10}, -5});
+  auto r = postproc::WriteProgram(bad, *postproc::FindDialect("linuxcnc"));
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().move(), 6);
+  EXPECT_EQ(r.status().operation(), 1);
 }
 
 TEST(GcodeWriter, RefusesWhatAControllerWouldMisread) {

@@ -5,7 +5,7 @@
 #include "postproc/machine.h"
 #include "sample_paths.h"
 
-using namespace cam;
+using namespace toolpath;
 
 TEST(Machine, EnvelopeFeedAndSpindleLimitsNameTheMove) {
   postproc::Machine m;

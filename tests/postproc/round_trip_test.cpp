@@ -25,12 +25,12 @@ cmp::Tolerance DialectTolerance(const postproc::Dialect& d, bool inch) {
 
 // grbl and Marlin cannot change tools: their programs stop the spindle and pause for the
 // operator (M5, M0), which is what they say instead of a tool change.
-cam::Toolpath Expressible(const cam::Toolpath& tp, const postproc::Dialect& d) {
+toolpath::Toolpath Expressible(const toolpath::Toolpath& tp, const postproc::Dialect& d) {
   if (d.toolChange == postproc::ToolChangeStyle::kM6WithG43) return tp;
-  cam::Toolpath out(tp.start());
+  toolpath::Toolpath out(tp.start());
   for (const auto& m : tp.moves()) {
-    if (std::holds_alternative<cam::ToolChange>(m)) {
-      out.Add(cam::Spindle{cam::SpindleDir::kOff, 0});
+    if (std::holds_alternative<toolpath::ToolChange>(m)) {
+      out.Add(toolpath::Spindle{toolpath::SpindleDir::kOff, 0});
     } else {
       out.Add(m);
     }
@@ -38,20 +38,20 @@ cam::Toolpath Expressible(const cam::Toolpath& tp, const postproc::Dialect& d) {
   return out;
 }
 
-int Pauses(const cam::Toolpath& tp) {
+int Pauses(const toolpath::Toolpath& tp) {
   int n = 0;
   for (const auto& m : tp.moves())
-    if (auto* c = std::get_if<cam::Comment>(&m)) n += c->text.rfind("program pause", 0) == 0;
+    if (auto* c = std::get_if<toolpath::Comment>(&m)) n += c->text.rfind("program pause", 0) == 0;
   return n;
 }
 
-int ToolChanges(const cam::Toolpath& tp) {
+int ToolChanges(const toolpath::Toolpath& tp) {
   int n = 0;
-  for (const auto& m : tp.moves()) n += std::holds_alternative<cam::ToolChange>(m);
+  for (const auto& m : tp.moves()) n += std::holds_alternative<toolpath::ToolChange>(m);
   return n;
 }
 
-void CheckRoundTrip(const cam::Toolpath& tp, const postproc::Dialect& d, bool inch, bool expectIdentity) {
+void CheckRoundTrip(const toolpath::Toolpath& tp, const postproc::Dialect& d, bool inch, bool expectIdentity) {
   SCOPED_TRACE(d.name + (inch ? " inch" : " mm"));
   postproc::PostOptions po;
   po.inch = inch;
@@ -115,13 +115,13 @@ INSTANTIATE_TEST_SUITE_P(EveryInchDialect, RoundTripInch, ::testing::ValuesIn(In
 
 // Where a dialect has the feature, the rich path survives as itself (not expanded).
 TEST(RoundTripFeatures, CyclesAndPlanesSurviveWhereTheDialectHasThem) {
-  const cam::Toolpath rich = samplepath::Rich();
+  const toolpath::Toolpath rich = samplepath::Rich();
   for (const char* name : {"linuxcnc", "haas", "mach3"}) {
     const postproc::PostedPath p = postproc::PrepareForDialect(rich, *postproc::FindDialect(name));
     int drills = 0, xz = 0;
     for (const auto& m : p.path.moves()) {
-      drills += std::holds_alternative<cam::Drill>(m);
-      if (auto* a = std::get_if<cam::Arc>(&m)) xz += a->plane == cam::Plane::kXZ;
+      drills += std::holds_alternative<toolpath::Drill>(m);
+      if (auto* a = std::get_if<toolpath::Arc>(&m)) xz += a->plane == toolpath::Plane::kXZ;
     }
     EXPECT_EQ(drills, 5) << name;
     EXPECT_EQ(xz, 2) << name;

@@ -14,7 +14,7 @@
 
 namespace {
 
-void ExpectRs274Agrees(const cam::Toolpath& tp, const std::string& name, bool inch = false) {
+void ExpectRs274Agrees(const toolpath::Toolpath& tp, const std::string& name, bool inch = false) {
   GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
   const postproc::Dialect& d = *postproc::FindDialect("linuxcnc");
   postproc::PostOptions po;
@@ -28,7 +28,7 @@ void ExpectRs274Agrees(const cam::Toolpath& tp, const std::string& name, bool in
   EXPECT_EQ(run.rc, 0) << run.errors;
   EXPECT_EQ(run.errors, "");
   // Motions: the posted path (what the dialect says), cycles expanded as rs274 expands them.
-  const cam::Toolpath want = rs274::Motions(prog->said.path);
+  const toolpath::Toolpath want = rs274::Motions(prog->said.path);
   cmp::Tolerance tol;
   tol.commandedAxesOnly = true;  // rs274 starts at the origin; our first retract commands Z only
   // mm: 4 decimals written, 4 printed. inch: rs274 prints 4 decimals of an inch (±1.27 µm), and

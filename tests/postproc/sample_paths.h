@@ -4,14 +4,14 @@
 #include <cmath>
 #include <numbers>
 
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 
 namespace samplepath {
 
 // Moves every dialect can say directly: retract, rapids, feeds, XY arcs < 90°, dwell, spindle,
 // coolant, a tool change.
-inline cam::Toolpath Plain() {
-  using namespace cam;
+inline toolpath::Toolpath Plain() {
+  using namespace toolpath;
   Toolpath tp({1, 2, 25});
   tp.Add(ToolChange{1, "ball:6"});
   tp.Add(Rapid{{1, 2, 25}, kAxisZ});
@@ -40,8 +40,8 @@ inline cam::Toolpath Plain() {
 // Everything else: arcs in G18/G19, a helix, a full circle, a big-radius arc, an arc too flat to
 // tell from a line, drilling cycles (G81, G82, G83; G98 and G99), counter-clockwise spindle,
 // mist, a second tool.
-inline cam::Toolpath Rich() {
-  using namespace cam;
+inline toolpath::Toolpath Rich() {
+  using namespace toolpath;
   Toolpath tp = Plain();
   tp.Add(ToolChange{2, "flat:3"});
   tp.Add(Spindle{SpindleDir::kCcw, 8000});

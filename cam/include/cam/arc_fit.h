@@ -42,7 +42,7 @@
 
 #include <Eigen/Core>
 
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 
 namespace cam {
 
@@ -55,7 +55,7 @@ struct ArcFitOptions {
   // XY only: approves an arc (from its start point) or rejects it. Called for each candidate
   // that passes the tolerance check during the search (O(log n) per emitted arc), not only for
   // the arcs emitted.
-  std::function<bool(const Point3& from, const Arc& arc)> accept;
+  std::function<bool(const toolpath::Point3& from, const toolpath::Arc& arc)> accept;
 };
 
 struct ArcFitStats {
@@ -70,12 +70,12 @@ struct ArcFitStats {
 // move ends exactly on a chain point (`to` is copied, never recomputed); an arc's centre has the
 // start's axis coordinate. Verticals keep their Feed at `feedMmPerMin` (a caller that plunges
 // slower sets the feed of downward verticals itself).
-std::vector<Move> FitArcs(const std::vector<Eigen::Vector3d>& pts, Plane plane, double feedMmPerMin,
+std::vector<toolpath::Move> FitArcs(const std::vector<Eigen::Vector3d>& pts, toolpath::Plane plane, double feedMmPerMin,
                           const ArcFitOptions& opt, ArcFitStats* stats = nullptr);
 
 // The plane of a chain: XZ if every point has the same y, YZ if the same x, XY if the same z
 // (first match in that order for a chain that satisfies several), each to 1e-9 mm; false if none
 // or if a coordinate is not finite. A chain of fewer than two points is XZ.
-bool ChainPlane(const std::vector<Eigen::Vector3d>& pts, Plane* plane);
+bool ChainPlane(const std::vector<Eigen::Vector3d>& pts, toolpath::Plane* plane);
 
 }  // namespace cam

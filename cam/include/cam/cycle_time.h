@@ -19,7 +19,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 
 namespace cam {
 
@@ -43,7 +43,7 @@ struct CycleTime {
   std::vector<double> exitMmPerS;
 };
 
-CycleTime PlanCycleTime(const Toolpath& tp, const Kinematics& k);
+CycleTime PlanCycleTime(const toolpath::Toolpath& tp, const Kinematics& k);
 
 // Time to run `lengthMm` from speed vi to speed vo (mm/s) with cruise vn and acceleration a:
 // trapezoid, or a triangle when the length is too short to reach vn. Exposed for the tests.

@@ -33,7 +33,7 @@ struct FeedControlOptions {
 };
 
 struct FeedControlResult {
-  Toolpath program;
+  toolpath::Toolpath program;
   int64_t piecesScheduled = 0;  // feed pieces after splitting
   int64_t movesOut = 0;         // moves of the new program
   int64_t clampedLow = 0, clampedHigh = 0, inAir = 0;  // pieces
@@ -41,13 +41,13 @@ struct FeedControlResult {
 
 // Fails when the options are impossible (non-positive target, min > max) or when chip-load
 // control meets a cut without a spindle speed.
-gbuf::Expected<FeedControlResult> ScheduleFeeds(const gbuf::Raster<double>& stock, const Toolpath& tp,
+gbuf::Expected<FeedControlResult> ScheduleFeeds(const gbuf::Raster<double>& stock, const toolpath::Toolpath& tp,
                                                 const ToolTable& tools, const SimOptions& sim,
                                                 const FeedControlOptions& fc);
 
 // The program with every straight feed move cut into equal pieces of at most `pieceMm`
 // (source lines kept). `origin`, when given, receives each new move's index in `tp`.
-Toolpath SplitFeeds(const Toolpath& tp, double pieceMm, std::vector<int64_t>* origin = nullptr);
+toolpath::Toolpath SplitFeeds(const toolpath::Toolpath& tp, double pieceMm, std::vector<int64_t>* origin = nullptr);
 
 // How well loads follow a target: the share of cutting time (moves that removed material,
 // nominal time) whose removal rate (or chip thickness) is within ±tol of the target.

@@ -7,7 +7,7 @@
 #pragma once
 
 #include "cam/pass_sampling.h"
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 #include "gbuf/base/status.h"
 
 namespace cam {
@@ -32,7 +32,7 @@ struct RasterFinishReport {
   PassStats sampling;
 };
 
-gbuf::Expected<Toolpath> RasterFinishX(const ClSampler& cl, const RasterFinishParams& p,
+gbuf::Expected<toolpath::Toolpath> RasterFinishX(const ClSampler& cl, const RasterFinishParams& p,
                                        RasterFinishReport* report = nullptr);
 
 }  // namespace cam

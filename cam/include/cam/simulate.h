@@ -34,7 +34,7 @@
 #include <vector>
 
 #include "cam/cutter.h"
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 #include "cam/verify.h"
 #include "gbuf/base/status.h"
 #include "gbuf/gbuffer.h"
@@ -120,7 +120,7 @@ struct SimResult {
 
 // Simulates `tp` on `stock` (lowered in place). Fails on a tool number the table cannot serve
 // (kUnknownTool naming the program line).
-gbuf::Expected<SimResult> Simulate(gbuf::Raster<double>& stock, const Toolpath& tp, const ToolTable& tools,
+gbuf::Expected<SimResult> Simulate(gbuf::Raster<double>& stock, const toolpath::Toolpath& tp, const ToolTable& tools,
                                    const SimOptions& opt = {});
 
 // Gouges as regions: 8-connected pixels deeper than `tolMm` below the part, deepest first, at

@@ -29,10 +29,10 @@
 #include <Eigen/Core>
 
 #include "cam/arc_fit.h"
-#include "cam/contours.h"
+#include "gbuf/contours.h"
 #include "cam/inverse_offset.h"
 #include "cam/pass_sampling.h"
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 #include "gbuf/base/status.h"
 #include "gbuf/gbuffer.h"
 
@@ -49,7 +49,7 @@ struct Run {
 
 // CL heights at every pixel centre of `grid` from `cl` (parallel). With `where` (a mask on the
 // same grid), only there; NaN elsewhere (what contouring counts as below every level).
-gbuf::Raster<double> ClMap(const ClSampler& cl, const gbuf::Grid& grid, const Mask* where = nullptr);
+gbuf::Raster<double> ClMap(const ClSampler& cl, const gbuf::Grid& grid, const gbuf::Mask* where = nullptr);
 
 // Slope (degrees from horizontal) of the part's surface at each pixel of a G-buffer, from its
 // normals; NaN where nothing was hit.
@@ -67,7 +67,7 @@ struct RasterParams {
   bool zigzag = true;
   bool climb = true;            // one-way: every pass in the climb (or conventional) direction
   PassSampling sampling;
-  const Mask* mask = nullptr;   // tip positions allowed (1); nullptr: the whole region
+  const gbuf::Mask* mask = nullptr;   // tip positions allowed (1); nullptr: the whole region
   // Constant scallop: > 0 adapts each step so the scallop of a ball of `scallopRadiusMm` stays
   // under this height (normal to the surface) on faces as steep as `scallopMaxSlopeDeg`, judged
   // from `slope` (SlopeDegrees of the part) over the band each step covers. The steps aim at 90%
@@ -101,7 +101,7 @@ struct WaterlineParams {
   double chordTolMm = 0.002;
   double floorStepoverMm = 0;    // > 0: flat levels of the CL map cleared with rings this far apart
   double flatMinAreaMm2 = 1;     // a flat level needs at least this much area at one height
-  const Mask* mask = nullptr;    // tip positions allowed (steep areas); nullptr: everywhere
+  const gbuf::Mask* mask = nullptr;    // tip positions allowed (steep areas); nullptr: everywhere
   double minLoopMm = 0;          // shorter contours are dropped
 };
 
@@ -144,9 +144,9 @@ gbuf::Expected<std::vector<Run>> Roughing(const ClSampler& cl, const gbuf::Raste
 
 // Rings parallel to the boundary of `free` (a region of allowed tip positions), from
 // `firstOffsetMm` inside it, `stepoverMm` apart, innermost first, each a closed contour.
-std::vector<Contour> OffsetRings(const Mask& free, double firstOffsetMm, double stepoverMm, bool climb);
+std::vector<gbuf::Contour> OffsetRings(const gbuf::Mask& free, double firstOffsetMm, double stepoverMm, bool climb);
 // The same from the region's distance field (DistanceToOutside(free, true)), when the caller has it.
-std::vector<Contour> OffsetRings(const gbuf::Raster<double>& distance, double firstOffsetMm, double stepoverMm, bool climb);
+std::vector<gbuf::Contour> OffsetRings(const gbuf::Raster<double>& distance, double firstOffsetMm, double stepoverMm, bool climb);
 
 // --- pencil -------------------------------------------------------------------------------------
 struct PencilParams {
@@ -154,7 +154,7 @@ struct PencilParams {
   double minKinkDeg = 20;    // creases where the CL surface folds by more than this
   double minLengthMm = 1;
   double chordTolMm = 0.002;
-  const Mask* mask = nullptr;
+  const gbuf::Mask* mask = nullptr;
 };
 struct PencilStats {
   int64_t creasePixels = 0, chains = 0;
@@ -165,10 +165,10 @@ gbuf::Expected<std::vector<Run>> Pencil(const ClSampler& cl, const gbuf::Raster<
 // --- rest ---------------------------------------------------------------------------------------
 // Where material stands more than `thresholdMm` above the part (stock − part), closed by a disc
 // of `closeMm` (fills pinholes between detections), as a mask on the stock's grid.
-Mask RestRegion(const gbuf::Raster<double>& stock, const gbuf::Raster<double>& part, double thresholdMm,
+gbuf::Mask RestRegion(const gbuf::Raster<double>& stock, const gbuf::Raster<double>& part, double thresholdMm,
                 double closeMm);
 // The mask resampled on another grid (nearest pixel centre; outside: 0).
-Mask ResampleMask(const Mask& m, const gbuf::Grid& to);
+gbuf::Mask ResampleMask(const gbuf::Mask& m, const gbuf::Grid& to);
 
 // --- linking ------------------------------------------------------------------------------------
 struct LinkParams {
@@ -197,7 +197,7 @@ struct LinkStats {
 
 // Orders and links runs into a program: tool change, spindle, moves, spindle off. With
 // `unfitted`, also the same program without arc fitting (to measure what the arcs save).
-gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, const LinkParams& p,
-                                  LinkStats* st = nullptr, Toolpath* unfitted = nullptr);
+gbuf::Expected<toolpath::Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, const LinkParams& p,
+                                  LinkStats* st = nullptr, toolpath::Toolpath* unfitted = nullptr);
 
 }  // namespace cam

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "cam/cutter.h"
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 #include "gbuf/gbuffer.h"
 
 namespace cam {
@@ -32,7 +32,7 @@ struct SweepStats {
   std::vector<int64_t> rapidsIntoStock;  // indices of rapid moves that cut material (crashes)
 };
 
-void SweepToolpath(gbuf::Raster<double>& stock, const Toolpath& tp, const Profile& prof,
+void SweepToolpath(gbuf::Raster<double>& stock, const toolpath::Toolpath& tp, const Profile& prof,
                    const SweepOptions& opt = {}, SweepStats* stats = nullptr);
 
 struct Region {

@@ -147,22 +147,6 @@ bool CsgHasConservativePlane(const CsgTree& tree);  // no polyhedron in the tree
 // and for the cross-checks: pairs (z_lo, z_hi).
 std::vector<std::pair<double, double>> CsgIntervalsAt(const CsgTree& tree, double x, double y);
 
-// ---- The mesh path (csg_mesh.cpp, CGAL's Polygon Mesh Processing corefinement). ----
-struct CsgMeshOptions {
-  // Circles tessellated as OpenSCAD does: fragments = fn > 0 ? max(fn, 3)
-  // : ceil(max(min(360 / fa, 2πr / fs), 5)), with each node's own $fn/$fa/$fs unless overridden
-  // here (> 0).
-  double fn = 0;
-};
-struct CsgMeshStats {
-  int64_t booleans = 0;
-  double seconds = 0;
-};
-// A closed triangle mesh of the tree (vertices inscribed in the curved surfaces, as OpenSCAD's),
-// evaluated with exact-predicate, exact-construction corefinement.
-Expected<Mesh> CsgToMesh(const CsgTree& tree, const CsgMeshOptions& opt = {},
-                         CsgMeshStats* stats = nullptr);
-
 // OpenSCAD's number of fragments for a circle of radius r.
 int CircleFragments(double r, double fn, double fa, double fs);
 

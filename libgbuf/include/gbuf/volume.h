@@ -47,17 +47,8 @@ struct Volume {
   Bbox3 Bounds() const;  // of the sample lattice (empty for an empty volume)
 };
 
-// Reads .nrrd or .nhdr. Errors name the file, the header line and the field; on error no
-// volume. The world frame is the file's `space` as written (no LPS/RAS conversion): axis-
-// aligned `space directions` may permute and reverse the axes, and the samples are reordered
-// so that x runs fastest with positive spacings. Samples become float (integers beyond 2^24
-// round). The file holds no iso-value: `iso` keeps its default, which the caller sets.
-// Key/value lines (`key:=value`) and descriptive fields (units, labels, kinds...) are ignored.
-// Limits: at most 2^31 − 1 samples; `byte skip` only with raw data.
-Expected<Volume> ReadNrrd(const std::string& path);
-// Writes a .nrrd (float, host byte order, gzip or raw) atomically: samples, spacing and
-// origin, which ReadNrrd reads back bit for bit; not `iso` or `source`. For samples and tests.
-Status WriteNrrd(const Volume& v, const std::string& path, bool gzip = true);
+// True when the lattice has samples and values holds exactly nx·ny·nz of them.
+bool ValidLattice(const Volume& v);
 
 // A synthetic phantom: a skull-like shell (outer and inner ellipsoids, an eye-socket pair and a
 // flat base) as a smooth signed-distance-like field, `n` samples along its longest axis, `sizeMm`

@@ -23,7 +23,7 @@
 #include <string_view>
 #include <vector>
 
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 #include "gbuf/base/status.h"
 #include "postproc/dialect.h"
 
@@ -34,7 +34,7 @@ struct ReaderOptions {
   const Dialect* dialect = nullptr;
   // Where the tool is when the program starts. Unset: each axis is taken to start where the
   // program first puts it (so "G0 Z5" then "X0 Y0" makes no phantom move from the origin).
-  std::optional<cam::Point3> start;
+  std::optional<toolpath::Point3> start;
   // G54..G59 work offsets (program zero in machine coordinates), mm. Unless given, a program
   // that changes coordinate system is refused: its offsets live in the controller.
   bool workOffsetsGiven = false;
@@ -42,7 +42,7 @@ struct ReaderOptions {
 };
 
 struct ReadResult {
-  cam::Toolpath toolpath;  // canonical moves in mm; toolpath.line(k) is the program line of move k
+  toolpath::Toolpath toolpath;  // canonical moves in mm; toolpath.line(k) is the program line of move k
   std::vector<std::string> warnings;
   int lines = 0;               // lines read
   bool programEnd = false;     // M2 or M30 seen

@@ -17,7 +17,8 @@
 #include <string>
 #include <vector>
 
-#include "cam/toolpath.h"
+#include "toolpath/program.h"
+#include "toolpath/toolpath.h"
 #include "gbuf/base/status.h"
 #include "postproc/dialect.h"
 #include "postproc/machine.h"
@@ -31,25 +32,12 @@ struct PostOptions {
   const Machine* machine = nullptr;         // refuse what leaves its envelope or limits
 };
 
-struct PostedPath {
-  cam::Toolpath path;
-  std::vector<int32_t> origin;  // for each move of `path`, the index of the move it came from
-  std::string tooLarge;         // non-empty: the path would not fit a program (path incomplete)
-};
+using toolpath::PostedPath;
+using toolpath::Program;
 
-struct Program {
-  std::vector<std::string> lines;
-  std::vector<int32_t> moveOfLine;  // index into the caller's Toolpath moves; −1 for set-up lines
-  // What the program says, as canonical moves: PrepareForDialect's path without the moves that
-  // wrote nothing (a target that rounds to where the tool already is). Reading the program back
-  // gives this, within the dialect's decimals.
-  PostedPath said;
-  std::string Text() const;  // lines joined with "\n", final newline included
-};
+PostedPath PrepareForDialect(const toolpath::Toolpath& tp, const Dialect& d, const PostOptions& opt = {});
 
-PostedPath PrepareForDialect(const cam::Toolpath& tp, const Dialect& d, const PostOptions& opt = {});
-
-gbuf::Expected<Program> WriteProgram(const cam::Toolpath& tp, const Dialect& d,
+gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect& d,
                                      const PostOptions& opt = {});
 
 }  // namespace postproc

@@ -11,7 +11,7 @@
 #include <string_view>
 #include <vector>
 
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 #include "gbuf/base/status.h"
 
 namespace postproc {
@@ -49,6 +49,6 @@ std::vector<std::string> MachineNames();
 
 // The first move that leaves the envelope or exceeds a limit: kMachineLimit naming the move's
 // index, the axis or word, the value and the limit. Arcs are checked at their true extremes.
-gbuf::Status CheckMachine(const cam::Toolpath& tp, const Machine& m);
+gbuf::Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m);
 
 }  // namespace postproc

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cassert>
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -103,6 +104,16 @@ class Status {
   const std::string& message() const { return message_; }
   const SourceLoc& loc() const { return loc_; }
 
+  // Structured context, so callers never parse it out of the message: the index of the
+  // toolpath move (−1: none) and of the operation (−1: none) the error is about.
+  int64_t move() const { return move_; }
+  int32_t operation() const { return operation_; }
+  Status& SetMove(int64_t move) & { move_ = move; return *this; }
+  Status&& SetMove(int64_t move) && { move_ = move; return std::move(*this); }
+  Status& SetOperation(int32_t op) & { operation_ = op; return *this; }
+  Status&& SetOperation(int32_t op) && { operation_ = op; return std::move(*this); }
+  Status& SetLoc(SourceLoc loc) & { loc_ = std::move(loc); return *this; }
+
   // "file:line:col: error E7 (truncated): message" — one line, for terminals and logs.
   std::string ToString() const {
     if (ok()) return "ok";
@@ -118,6 +129,8 @@ class Status {
   ErrorCode code_ = ErrorCode::kOk;
   std::string message_;
   SourceLoc loc_;
+  int64_t move_ = -1;
+  int32_t operation_ = -1;
 };
 
 // A value or the Status that explains why there is none. Never both.

@@ -1,10 +1,10 @@
-#include "cam/toolpath.h"
+#include "toolpath/toolpath.h"
 
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 
-namespace cam {
+namespace toolpath {
 
 PlaneCoords ToPlane(const Point3& p, Plane plane) {
   switch (plane) {
@@ -121,12 +121,31 @@ std::vector<Point3> ArcPointsN(const Point3& from, const Arc& a, int n) {
   return out;
 }
 
-void Toolpath::Add(Move m, int32_t line) {
+void Toolpath::Add(Move m, int32_t line, int32_t op) {
+  AddKeeping(std::move(m), line, op < 0 ? currentOp_ : op);
+}
+
+void Toolpath::AddKeeping(Move m, int32_t line, int32_t op) {
   if (line >= 0 || !lines_.empty()) {
     lines_.resize(moves_.size(), -1);
     lines_.push_back(line);
   }
+  if (op >= 0 || !ops_.empty()) {
+    ops_.resize(moves_.size(), -1);
+    ops_.push_back(op);
+  }
   moves_.push_back(std::move(m));
+}
+
+int32_t Toolpath::BeginOperation(std::string name) {
+  operations_.push_back(std::move(name));
+  currentOp_ = static_cast<int32_t>(operations_.size()) - 1;
+  return currentOp_;
+}
+
+const std::string& Toolpath::OperationName(int32_t op) const {
+  static const std::string kNone;
+  return op >= 0 && static_cast<size_t>(op) < operations_.size() ? operations_[static_cast<size_t>(op)] : kNone;
 }
 
 std::vector<Point3> Toolpath::Positions() const {
@@ -176,7 +195,13 @@ ToolpathStats Toolpath::Stats(double rapidMmPerMin) const {
 }
 
 void Toolpath::Append(const Toolpath& other) {
-  for (size_t k = 0; k < other.moves_.size(); ++k) Add(other.moves_[k], other.line(k));
+  const int32_t base = static_cast<int32_t>(operations_.size());
+  operations_.insert(operations_.end(), other.operations_.begin(), other.operations_.end());
+  if (other.currentOp_ >= 0) currentOp_ = base + other.currentOp_;
+  for (size_t k = 0; k < other.moves_.size(); ++k) {
+    const int32_t op = other.operation(k);
+    AddKeeping(other.moves_[k], other.line(k), op < 0 ? -1 : base + op);
+  }
 }
 
 bool Toolpath::HasCycles() const {
@@ -187,16 +212,18 @@ bool Toolpath::HasCycles() const {
 
 Toolpath Toolpath::ExpandCycles() const {
   Toolpath out(start_);
+  out.operations_ = operations_;
+  out.currentOp_ = currentOp_;
   Point3 p = start_;
   for (size_t k = 0; k < moves_.size(); ++k) {
     if (auto* d = std::get_if<Drill>(&moves_[k])) {
-      for (Move& e : ExpandDrill(p, *d)) out.Add(std::move(e), line(k));
+      for (Move& e : ExpandDrill(p, *d)) out.AddKeeping(std::move(e), line(k), operation(k));
     } else {
-      out.Add(moves_[k], line(k));
+      out.AddKeeping(moves_[k], line(k), operation(k));
     }
     p = EndOf(moves_[k], p);
   }
   return out;
 }
 
-}  // namespace cam
+}  // namespace toolpath

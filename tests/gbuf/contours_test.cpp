@@ -8,10 +8,10 @@
 #include <numbers>
 #include <random>
 
-#include "cam/contours.h"
+#include "gbuf/contours.h"
 
-using cam::Contour;
-using cam::Mask;
+using gbuf::Contour;
+using gbuf::Mask;
 using gbuf::Grid;
 using gbuf::Raster;
 
@@ -106,7 +106,7 @@ TEST(Contours, DistanceTransformEqualsBruteForce) {
   for (double pOne : {0.05, 0.5, 0.97, 1.0})
     for (bool ring : {false, true}) {
       const Mask m = RandomMask(g, pOne, seed++);
-      const Raster<double> d = cam::DistanceToOutside(m, ring);
+      const Raster<double> d = gbuf::DistanceToOutside(m, ring);
       for (int j = 0; j < g.ny; ++j)
         for (int i = 0; i < g.nx; ++i) {
           // Both sides are sqrt(same integer)·h: exact, 1e-12 only guards against the compiler.
@@ -128,10 +128,10 @@ TEST(Contours, DiscMorphologyEqualsBruteForce) {
       const Mask m = RandomMask(g, pOne, seed++);
       const Mask dil = BruteDilate(m, r), ero = BruteErode(m, r);
       const Mask close = BruteErode(dil, r), open = BruteDilate(ero, r);
-      EXPECT_EQ(cam::DilateDisc(m, r).values(), dil.values()) << "r=" << r;
-      EXPECT_EQ(cam::ErodeDisc(m, r).values(), ero.values()) << "r=" << r;
-      EXPECT_EQ(cam::CloseDisc(m, r).values(), close.values()) << "r=" << r;
-      EXPECT_EQ(cam::OpenDisc(m, r).values(), open.values()) << "r=" << r;
+      EXPECT_EQ(gbuf::DilateDisc(m, r).values(), dil.values()) << "r=" << r;
+      EXPECT_EQ(gbuf::ErodeDisc(m, r).values(), ero.values()) << "r=" << r;
+      EXPECT_EQ(gbuf::CloseDisc(m, r).values(), close.values()) << "r=" << r;
+      EXPECT_EQ(gbuf::OpenDisc(m, r).values(), open.values()) << "r=" << r;
     }
 }
 
@@ -140,19 +140,19 @@ TEST(Contours, RadiusExactlyAtACentreDistanceIsIncluded) {
   Mask dot(g, 0), hole(g, 1);
   dot.at(4, 4) = 1;
   hole.at(4, 4) = 0;
-  const Mask d2 = cam::DilateDisc(dot, 1.0);  // centre (6,4) is exactly 1.0 mm away
+  const Mask d2 = gbuf::DilateDisc(dot, 1.0);  // centre (6,4) is exactly 1.0 mm away
   EXPECT_EQ(d2.at(6, 4), 1);
   EXPECT_EQ(d2.at(6, 5), 0);  // sqrt(5)·0.5 > 1
-  EXPECT_EQ(cam::DilateDisc(dot, std::sqrt(5.0) * 0.5).at(6, 5), 1);
-  EXPECT_EQ(cam::ErodeDisc(hole, 1.0).at(6, 4), 0);
-  EXPECT_EQ(cam::ErodeDisc(hole, 1.0).at(6, 5), 1);
-  EXPECT_EQ(cam::ErodeDisc(hole, 1.0).at(0, 0), 1) << "beyond the grid counts as 1 for Erode";
+  EXPECT_EQ(gbuf::DilateDisc(dot, std::sqrt(5.0) * 0.5).at(6, 5), 1);
+  EXPECT_EQ(gbuf::ErodeDisc(hole, 1.0).at(6, 4), 0);
+  EXPECT_EQ(gbuf::ErodeDisc(hole, 1.0).at(6, 5), 1);
+  EXPECT_EQ(gbuf::ErodeDisc(hole, 1.0).at(0, 0), 1) << "beyond the grid counts as 1 for Erode";
   // r = 0.3 mm = 3 pixels of 0.1 mm, but 0.3 / 0.1 < 3 and 3 · 0.1 > 0.3 in doubles: the
   // 1e-9·h tolerance is what includes the centre 3 pixels away.
   Mask fine(Grid{0, 0, 0.1, 9, 9}, 0);
   fine.at(4, 4) = 1;
-  EXPECT_EQ(cam::DilateDisc(fine, 0.3).at(7, 4), 1);
-  EXPECT_EQ(cam::DilateDisc(fine, 0.3).at(7, 5), 0);
+  EXPECT_EQ(gbuf::DilateDisc(fine, 0.3).at(7, 4), 1);
+  EXPECT_EQ(gbuf::DilateDisc(fine, 0.3).at(7, 5), 0);
 }
 
 TEST(Contours, LabelsEightConnectedRegionsInScanOrder) {
@@ -162,7 +162,7 @@ TEST(Contours, LabelsEightConnectedRegionsInScanOrder) {
   Mask m(g, 0);
   for (int j = 0; j < 5; ++j)
     for (int i = 0; i < 7; ++i) m.at(i, j) = rows[j][i] == '#';
-  const cam::Regions r = cam::LabelRegions(m);
+  const gbuf::Regions r = gbuf::LabelRegions(m);
   ASSERT_EQ(r.count, 4);
   EXPECT_EQ(r.pixels, (std::vector<int64_t>{2, 2, 2, 3}));
   EXPECT_EQ(r.label.at(0, 0), 0);
@@ -187,7 +187,7 @@ TEST(Contours, CircleOfADistanceFieldWithinTheInterpolationBound) {
       const Raster<double> f = Sample(Grid::Covering(-5, -5, 5, 5, h), [&](double x, double y) {
         return (Eigen::Vector2d(x, y) - c).norm();
       });
-      const auto cs = cam::IsoContours(f, r, pad);
+      const auto cs = gbuf::IsoContours(f, r, pad);
       ASSERT_EQ(cs.size(), 1u);
       ASSERT_TRUE(cs[0].closed);
       ExpectWellFormed(cs, f, r, pad);
@@ -197,7 +197,7 @@ TEST(Contours, CircleOfADistanceFieldWithinTheInterpolationBound) {
         EXPECT_LE((p - c).norm(), r + 1e-12);
         EXPECT_GE((p - c).norm(), r - delta - 1e-12);
       }
-      const double area = cam::SignedArea(cs[0]);
+      const double area = gbuf::SignedArea(cs[0]);
       EXPECT_GT(area, 0) << "CCW around the low disc";
       EXPECT_LE(area, kPi * r * r + 1e-9);
       EXPECT_GE(area, kPi * r * r - 2 * kPi * r * (r - rho));
@@ -212,14 +212,14 @@ TEST(Contours, HighIslandGivesAClockwiseInnerLoop) {
     const double d = std::hypot(x, y);
     return std::max(r1 - d, d - r2);
   });
-  const auto cs = cam::IsoContours(f, 0, true);
+  const auto cs = gbuf::IsoContours(f, 0, true);
   ASSERT_EQ(cs.size(), 2u);
   ExpectWellFormed(cs, f, 0, true);
   auto tol = [&](double r) {
     const double delta = h * h / (8 * (r - h));
     return 2 * kPi * (r + delta) * (2 * delta + h * h / (2 * (r - delta)));
   };
-  const double a0 = cam::SignedArea(cs[0]), a1 = cam::SignedArea(cs[1]);
+  const double a0 = gbuf::SignedArea(cs[0]), a1 = gbuf::SignedArea(cs[1]);
   const double outer = std::max(a0, a1), inner = std::min(a0, a1);
   EXPECT_NEAR(outer, kPi * r2 * r2, tol(r2));
   EXPECT_NEAR(inner, -kPi * r1 * r1, tol(r1));
@@ -234,18 +234,18 @@ TEST(Contours, PocketTouchingTheBorderIsOneClosedLoop) {
   Raster<double> f(g, 1.0);
   for (int j = 0; j < 3; ++j)
     for (int i = 0; i < 4; ++i) f.at(i, j) = 0;
-  const auto loops = cam::IsoContours(f, 0.5, true);
+  const auto loops = gbuf::IsoContours(f, 0.5, true);
   ASSERT_EQ(loops.size(), 1u);
   EXPECT_TRUE(loops[0].closed);
   ExpectWellFormed(loops, f, 0.5, true);
-  EXPECT_NEAR(cam::SignedArea(loops[0]), 12 * h * h - h * h / 2, 1e-12);
+  EXPECT_NEAR(gbuf::SignedArea(loops[0]), 12 * h * h - h * h / 2, 1e-12);
   double minX = kInf, minY = kInf;
   for (const auto& p : loops[0].pts) minX = std::min(minX, p.x()), minY = std::min(minY, p.y());
   EXPECT_EQ(minX, g.x0);
   EXPECT_EQ(minY, g.y0);
 
   // Without padding: one open chain, low side on the left, from the bottom row to the left column.
-  const auto open = cam::IsoContours(f, 0.5, false);
+  const auto open = gbuf::IsoContours(f, 0.5, false);
   ASSERT_EQ(open.size(), 1u);
   EXPECT_FALSE(open[0].closed);
   ExpectWellFormed(open, f, 0.5, false);
@@ -259,18 +259,18 @@ TEST(Contours, SaddleIsResolvedByTheMeanOfTheCorners) {
   const double h = 1;
   Raster<double> f(Grid{0, 0, h, 2, 2}, 1.0);
   f.at(0, 0) = f.at(1, 1) = 0;
-  const auto apart = cam::IsoContours(f, 0.5, true);
+  const auto apart = gbuf::IsoContours(f, 0.5, true);
   ASSERT_EQ(apart.size(), 2u);
-  for (const auto& c : apart) EXPECT_NEAR(cam::SignedArea(c), h * h / 2, 1e-12);
-  const auto joined = cam::IsoContours(f, 0.6, true);
+  for (const auto& c : apart) EXPECT_NEAR(gbuf::SignedArea(c), h * h / 2, 1e-12);
+  const auto joined = gbuf::IsoContours(f, 0.6, true);
   ASSERT_EQ(joined.size(), 1u);
   ExpectWellFormed(joined, f, 0.6, true);
-  EXPECT_GT(cam::SignedArea(joined[0]), 0);
-  const auto again = cam::IsoContours(f, 0.5, true);
+  EXPECT_GT(gbuf::SignedArea(joined[0]), 0);
+  const auto again = gbuf::IsoContours(f, 0.5, true);
   ASSERT_EQ(again.size(), 2u);
   for (size_t k = 0; k < 2; ++k) EXPECT_EQ(again[k].pts, apart[k].pts) << "deterministic";
   // Without padding the saddle cell alone: two open chains, each cutting off one low corner.
-  const auto chains = cam::IsoContours(f, 0.5, false);
+  const auto chains = gbuf::IsoContours(f, 0.5, false);
   ASSERT_EQ(chains.size(), 2u);
   for (const auto& c : chains) {
     ASSERT_EQ(c.pts.size(), 2u);
@@ -289,23 +289,23 @@ TEST(Contours, NonFiniteValuesCountAsBelowOrAbove) {
   Raster<double> f(g, 1.0);
   f.at(1, 1) = std::numeric_limits<double>::quiet_NaN();
   f.at(5, 5) = -kInf;
-  const auto low = cam::IsoContours(f, 0.5, false);
+  const auto low = gbuf::IsoContours(f, 0.5, false);
   ASSERT_EQ(low.size(), 2u);
   ExpectWellFormed(low, f, 0.5, false);
   for (const auto& c : low) {
     EXPECT_TRUE(c.closed);
-    EXPECT_NEAR(cam::SignedArea(c), h * h / 2, 1e-12);
-    EXPECT_NEAR(cam::Length(c), 2 * std::sqrt(2.0) * h, 1e-12);
+    EXPECT_NEAR(gbuf::SignedArea(c), h * h / 2, 1e-12);
+    EXPECT_NEAR(gbuf::Length(c), 2 * std::sqrt(2.0) * h, 1e-12);
   }
-  EXPECT_EQ(cam::IsoContours(f, 0.5, false, 2.8 * h).size(), 2u);  // 2√2 ≈ 2.83 > 2.8
-  EXPECT_EQ(cam::IsoContours(f, 0.5, false, 2.9 * h).size(), 0u);
+  EXPECT_EQ(gbuf::IsoContours(f, 0.5, false, 2.8 * h).size(), 2u);  // 2√2 ≈ 2.83 > 2.8
+  EXPECT_EQ(gbuf::IsoContours(f, 0.5, false, 2.9 * h).size(), 0u);
 
   Raster<double> g0(g, 0.0);
   g0.at(3, 3) = kInf;
-  const auto island = cam::IsoContours(g0, 0.5, false);
+  const auto island = gbuf::IsoContours(g0, 0.5, false);
   ASSERT_EQ(island.size(), 1u);
-  EXPECT_NEAR(cam::SignedArea(island[0]), -h * h / 2, 1e-12);
-  EXPECT_TRUE(cam::IsoContours(g0, std::numeric_limits<double>::quiet_NaN(), true).empty());
+  EXPECT_NEAR(gbuf::SignedArea(island[0]), -h * h / 2, 1e-12);
+  EXPECT_TRUE(gbuf::IsoContours(g0, std::numeric_limits<double>::quiet_NaN(), true).empty());
 }
 
 // No timing asserts: a 2000×2000 run completes, and its loops obey the edge invariant.
@@ -313,13 +313,13 @@ TEST(Contours, LargeGridCompletes) {
   const Grid g{0, 0, 0.01, 2000, 2000};
   const Raster<double> f =
       Sample(g, [](double x, double y) { return std::sin(3 * x) * std::cos(2.5 * y); });
-  const auto cs = cam::IsoContours(f, 0.1, true);
+  const auto cs = gbuf::IsoContours(f, 0.1, true);
   ASSERT_GT(cs.size(), 10u);
   double total = 0, length = 0;
   for (const auto& c : cs) {
     ASSERT_TRUE(c.closed);
-    total += cam::SignedArea(c);
-    length += cam::Length(c);
+    total += gbuf::SignedArea(c);
+    length += gbuf::Length(c);
   }
   // Loops bound the low region, holes negative: the net area is the low pixels' area, up to a
   // band of one pitch along the contours (each pixel's square vs the contour through its cells).

@@ -1,4 +1,4 @@
-#include "cam/contours.h"
+#include "gbuf/contours.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,7 +8,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
-namespace cam {
+namespace gbuf {
 
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -310,4 +310,4 @@ double Length(const Contour& c) {
   return len;
 }
 
-}  // namespace cam
+}  // namespace gbuf

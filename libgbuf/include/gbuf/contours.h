@@ -1,7 +1,7 @@
-// Image operations on planes for the tool-path strategies: exact Euclidean distance transforms,
+// Image operations on planes (tool-path strategies, previews): exact Euclidean distance transforms,
 // binary morphology by discs, connected regions and iso-contours (marching squares).
 //
-// Conventions: a Mask is 1 inside, 0 outside, on a gbuf::Grid (values at pixel centres). Pixels
+// Conventions: a Mask is 1 inside, 0 outside, on a Grid (values at pixel centres). Pixels
 // beyond the grid are outside unless a function says otherwise. Distances and radii are in mm.
 // Contour points are in world coordinates (mm).
 #pragma once
@@ -13,15 +13,15 @@
 
 #include "gbuf/raster.h"
 
-namespace cam {
+namespace gbuf {
 
-using Mask = gbuf::Raster<uint8_t>;
+using Mask = Raster<uint8_t>;
 
 // Exact Euclidean distance (mm) from every pixel centre to the nearest centre of a pixel where
 // `m` is 0 (0 on those pixels). With `borderIsOutside`, the centres just beyond the grid (one row
 // and column around it) count as outside too. Felzenszwalb–Huttenlocher, O(n), rows then columns
 // in parallel. Where no outside pixel exists: +inf.
-gbuf::Raster<double> DistanceToOutside(const Mask& m, bool borderIsOutside);
+Raster<double> DistanceToOutside(const Mask& m, bool borderIsOutside);
 
 // Binary morphology by a disc of radius r (mm), exact on pixel centres:
 //   Dilate: 1 where some 1-pixel centre lies within r;  Erode: 1 where every centre within r is 1
@@ -35,7 +35,7 @@ Mask OpenDisc(const Mask& m, double radiusMm);
 
 // 8-connected regions of 1-pixels: label per pixel (−1 outside), labels 0..count−1 in scan order.
 struct Regions {
-  gbuf::Raster<int32_t> label;
+  Raster<int32_t> label;
   int count = 0;
   std::vector<int64_t> pixels;  // per label
 };
@@ -65,7 +65,7 @@ struct Contour {
 // first; loops left with fewer than 3 points are dropped. Open chains (only without
 // `outsideAbove`) start and end on edges of the outermost cells. Order: open chains, then loops,
 // each in scan order of their first crossing (deterministic). A non-finite level gives no contour.
-std::vector<Contour> IsoContours(const gbuf::Raster<double>& f, double level, bool outsideAbove,
+std::vector<Contour> IsoContours(const Raster<double>& f, double level, bool outsideAbove,
                                  double minLengthMm = 0);
 
 // Signed area (mm², > 0 counter-clockwise; an open contour is treated as closed) and length
@@ -73,4 +73,4 @@ std::vector<Contour> IsoContours(const gbuf::Raster<double>& f, double level, bo
 double SignedArea(const Contour& c);
 double Length(const Contour& c);
 
-}  // namespace cam
+}  // namespace gbuf

@@ -13,7 +13,7 @@
 #include <variant>
 #include <vector>
 
-namespace cam {
+namespace toolpath {
 
 struct Point3 {
   double x = 0, y = 0, z = 0;
@@ -144,7 +144,10 @@ class Toolpath {
   const Point3& start() const { return start_; }
   void set_start(Point3 p) { start_ = p; }
 
-  void Add(Move m, int32_t line = -1);
+  // Appends a move. `line`: the program line it came from (−1: none); `op`: the operation it
+  // belongs to, an index into operations() (−1: the path's current operation, see
+  // BeginOperation).
+  void Add(Move m, int32_t line = -1, int32_t op = -1);
   const std::vector<Move>& moves() const { return moves_; }
   size_t size() const { return moves_.size(); }
   bool empty() const { return moves_.empty(); }
@@ -152,12 +155,23 @@ class Toolpath {
   // Program line each move came from, when read from G-code; −1 otherwise.
   int32_t line(size_t k) const { return k < lines_.size() ? lines_[k] : -1; }
 
+  // Operations: named stretches of the path (a job's "rough", "finish"...), so a move, and a
+  // program line through Program's map, can name the operation it belongs to. Moves added
+  // after BeginOperation(name) belong to it; before any, to none (−1).
+  int32_t BeginOperation(std::string name);
+  const std::vector<std::string>& operations() const { return operations_; }
+  // The operation of move k (−1: none).
+  int32_t operation(size_t k) const { return k < ops_.size() ? ops_[k] : -1; }
+  // The operation's name, or "" for −1 / out of range.
+  const std::string& OperationName(int32_t op) const;
+
   // The tip position at the end of move k (the start of move k + 1).
   std::vector<Point3> Positions() const;
 
   ToolpathStats Stats(double rapidMmPerMin = 5000.0) const;
 
-  // Appends `other` (its moves only: its start is expected to be this path's end).
+  // Appends `other` (its moves only: its start is expected to be this path's end). Its
+  // operations are appended to this path's, and its moves keep theirs.
   void Append(const Toolpath& other);
 
   // The same program with every drilling cycle replaced by its moves (source lines kept).
@@ -165,9 +179,14 @@ class Toolpath {
   bool HasCycles() const;
 
  private:
+  void AddKeeping(Move m, int32_t line, int32_t op);  // op stored as given (−1: none)
+
   Point3 start_;
   std::vector<Move> moves_;
   std::vector<int32_t> lines_;
+  std::vector<int32_t> ops_;                // empty while no move has an operation
+  std::vector<std::string> operations_;
+  int32_t currentOp_ = -1;
 };
 
-}  // namespace cam
+}  // namespace toolpath
