@@ -57,9 +57,10 @@ gbcam_test(NAME cam_tests
   SOURCES cam/cutter_test.cpp cam/drop_cutter_test.cpp cam/inverse_offset_test.cpp
           cam/pass_sampling_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
           cam/cycle_time_test.cpp cam/feed_control_test.cpp cam/exact_offset_test.cpp
-          cam/arc_fit_test.cpp cam/strategies_test.cpp cam/mesh_sampler_test.cpp
+          cam/arc_fit_test.cpp cam/strategies_test.cpp cam/mesh_sampler_test.cpp cam/cad_meshes_test.cpp
   LIBS cam::cam postproc::postproc gbuf::io)
-target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}" GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 # The ball path's two-lane (SSE2) kernels, as a CPU without AVX2 runs them: the exact-offset tests
 # again with GBCAM_NO_AVX2 set.
 add_test(NAME ExactOffset.TwoLaneKernels COMMAND cam_tests --gtest_filter=ExactOffset.*)

@@ -142,31 +142,93 @@ Box2 SectorBox(double r0, double r1, double t0, double t1) {
   return b;
 }
 
+// A half-plane a·u + b·v ≤ c of slope vectors.
+struct HalfPlane {
+  double a = 0, b = 0, c = 0;
+};
+
+// The half-plane left of the directed line P → Q (the interior of a counter-clockwise polygon).
+HalfPlane LeftOf(const Vector2d& P, const Vector2d& Q) {
+  const double dx = Q.x() - P.x(), dy = Q.y() - P.y();
+  return {dy, -dx, dy * P.x() - dx * P.y()};
+}
+
 // Slope vectors (u, v) of a feasible contact as a convex polygon (a segment or a point allowed),
 // in a fixed buffer: each clip adds at most one vertex, and past the capacity clipping stops
-// (the polygon stays a superset: conservative).
+// (the polygon stays a superset: conservative). Each edge keeps the line it lies on (edge i runs
+// from v[i] to v[i + 1] on line ln[i]), so a clip computes its new corners as the crossing of two
+// lines, not by interpolating between corners: the corners of an unbounded set lie at ±1e12, and
+// interpolating between them puts a crossing near the origin off by ~1e-4 in slope — more than
+// the slope of a near-level sliver at a plateau's edge (CL-model issue: a flat cutter 4.9 mm low).
 struct Poly {
   static constexpr size_t kCap = 48;
   std::array<Vector2d, kCap> v;
+  std::array<HalfPlane, kCap> ln;
   size_t n = 0;
   Poly() = default;
+  // A counter-clockwise polygon from its corners (edge lines through consecutive corners).
   Poly(std::initializer_list<Vector2d> pts) {
     for (const Vector2d& q : pts) v[n++] = q;
+    for (size_t i = 0; i < n; ++i) ln[i] = LeftOf(v[i], v[(i + 1) % n]);
+  }
+  // The segment m0–m1 lying on the line a·u + b·v = c.
+  static Poly Segment(const Vector2d& m0, const Vector2d& m1, double a, double b, double c) {
+    Poly p;
+    p.n = 2;
+    p.v[0] = m0;
+    p.v[1] = m1;
+    p.ln[0] = {a, b, c};
+    p.ln[1] = {-a, -b, -c};
+    return p;
   }
   // Copies only the points in use (the buffer is large, the polygons small).
-  Poly(const Poly& o) : n(o.n) { std::copy(o.v.begin(), o.v.begin() + static_cast<std::ptrdiff_t>(n), v.begin()); }
+  Poly(const Poly& o) : n(o.n) {
+    std::copy(o.v.begin(), o.v.begin() + static_cast<std::ptrdiff_t>(n), v.begin());
+    std::copy(o.ln.begin(), o.ln.begin() + static_cast<std::ptrdiff_t>(n), ln.begin());
+  }
   Poly& operator=(const Poly& o) {
     n = o.n;
     std::copy(o.v.begin(), o.v.begin() + static_cast<std::ptrdiff_t>(n), v.begin());
+    std::copy(o.ln.begin(), o.ln.begin() + static_cast<std::ptrdiff_t>(n), ln.begin());
     return *this;
   }
   size_t size() const { return n; }
   bool empty() const { return n == 0; }
   const Vector2d& operator[](size_t i) const { return v[i]; }
-  void push_back(const Vector2d& q) { v[n++] = q; }
+  void push_back(const Vector2d& q, const HalfPlane& line) {
+    v[n] = q;
+    ln[n++] = line;
+  }
   const Vector2d* begin() const { return v.data(); }
   const Vector2d* end() const { return v.data() + n; }
 };
+
+// The slack of the constraint a·u + b·v ≤ c: the same everywhere along its line (so the relaxed
+// set is a half-plane and the clipped polygon contains the true set), relative to the constraint's
+// own numbers — kRelax covers the rounding of a, b, c (coordinate differences) for slopes up to
+// ~1e7, beyond which a profile's contact radius no longer moves.
+inline double Slack(double a, double b, double c) {
+  return kRelax * (std::fabs(c) + std::fabs(a) + std::fabs(b));
+}
+
+// Where the edge P → Q on line e crosses line k (f values: k's at P and Q). Cramer's rule on the
+// two lines when they meet at a fair angle (accurate near the origin whatever the corners'
+// magnitude); along the edge by its parameter when they are nearly parallel (where the crossing
+// is ill-conditioned on the lines but its place on the edge is not).
+inline Vector2d Crossing(const Vector2d& P, const Vector2d& Q, double fp, double fq, const HalfPlane& e,
+                         const HalfPlane& k) {
+  const double det = e.a * k.b - k.a * e.b;
+  const double ne = std::fabs(e.a) + std::fabs(e.b), nk = std::fabs(k.a) + std::fabs(k.b);
+  if (std::fabs(det) > 1e-3 * ne * nk) {
+    Vector2d x((e.c * k.b - k.c * e.b) / det, (e.a * k.c - k.a * e.c) / det);
+    // Rounding may put it a hair beyond the edge's ends: keep it on the edge's box.
+    x.x() = std::clamp(x.x(), std::min(P.x(), Q.x()), std::max(P.x(), Q.x()));
+    x.y() = std::clamp(x.y(), std::min(P.y(), Q.y()), std::max(P.y(), Q.y()));
+    return x;
+  }
+  const double s = fp / (fp - fq);
+  return P + s * (Q - P);
+}
 
 // Keeps the part of `p` where a·u + b·v ≤ c (with slack), Sutherland–Hodgman on a convex polygon.
 Poly Clip(const Poly& p, double a, double b, double c) {
@@ -174,21 +236,16 @@ Poly Clip(const Poly& p, double a, double b, double c) {
   Poly out;
   const size_t n = p.size();
   if (n == 0) return out;
-  const double base = std::fabs(c) + std::sqrt(a * a + b * b);  // coordinate differences: no overflow
-  auto f = [&](const Vector2d& q) {
-    const double s = kRelax * (std::fabs(a * q.x()) + std::fabs(b * q.y()) + base);
-    return a * q.x() + b * q.y() - c - s;
-  };
+  const HalfPlane k{a, b, c + Slack(a, b, c)};
   std::array<double, Poly::kCap> fv;
-  for (size_t i = 0; i < n; ++i) fv[i] = f(p[i]);
+  for (size_t i = 0; i < n; ++i) fv[i] = k.a * p[i].x() + k.b * p[i].y() - k.c;
   for (size_t i = 0; i < n; ++i) {
-    const Vector2d& P = p[i];
-    const Vector2d& Q = p[(i + 1) % n];
-    const double fp = fv[i], fq = fv[(i + 1) % n];
-    if (fp <= 0) out.push_back(P);
+    const size_t j = (i + 1) % n;
+    const double fp = fv[i], fq = fv[j];
+    if (fp <= 0) out.push_back(p[i], p.ln[i]);
     if ((fp <= 0) != (fq <= 0) && n > 1) {
-      const double s = fp / (fp - fq);
-      out.push_back(P + s * (Q - P));
+      // Leaving (in → out): the new edge runs along k; entering: along the old edge's line.
+      out.push_back(Crossing(p[i], p[j], fp, fq, p.ln[i], k), fp <= 0 ? k : p.ln[i]);
     }
   }
   return out;
@@ -203,30 +260,55 @@ PolyReach Reach(const Poly& p) {
   PolyReach r;
   for (const Vector2d& q : p) r.gmax = std::max(r.gmax, q.norm());
   const size_t n = p.size();
-  // Rounding of the distance to the origin: absolute in slope units, plus what far vertices
-  // (slopes up to 1e12 for unbounded sets) carry.
-  const double tiny = 1e-9 + 1e-15 * r.gmax;
-  // Distance to the origin, and whether the origin is strictly inside (either winding).
-  double dmin = kInf;
-  bool pos = n >= 3, neg = n >= 3;
-  for (size_t i = 0; i < n; ++i) {
-    const Vector2d& a = p[i];
-    const Vector2d ab = p[(i + 1) % n] - a;
-    const double L2 = ab.squaredNorm();
-    const double s = L2 > 0 ? std::clamp(-a.dot(ab) / L2, 0.0, 1.0) : 0.0;
-    dmin = std::min(dmin, (a + s * ab).norm());
-    const double cr = ab.x() * (-a.y()) - ab.y() * (-a.x());
-    if (!(cr > tiny * std::sqrt(L2))) pos = false;
-    if (!(cr < -tiny * std::sqrt(L2))) neg = false;
+  if (n == 0) return r;
+  // Distances from the origin come from each edge's own line (|c| / |(a, b)|), not from its
+  // corners: an unbounded set has corners at ±1e12, and projecting the origin onto an edge
+  // through one of them loses ~1e-4 in slope — it made near-level slopes look like slope 0
+  // (and dropped the directions of the corners near the origin).
+  auto segDist = [&](size_t i) {
+    const Vector2d& P = p[i];
+    const Vector2d& Q = p[(i + 1) % n];
+    double d = std::min(P.norm(), Q.norm());
+    const Vector2d pq = Q - P;
+    const double L2 = pq.squaredNorm();
+    const HalfPlane& l = p.ln[i];
+    const double ab2 = l.a * l.a + l.b * l.b;
+    if (L2 > 0 && ab2 > 0) {
+      const Vector2d foot = (l.c / ab2) * Vector2d(l.a, l.b);
+      const double t = (foot - P).dot(pq);
+      if (t >= 0 && t <= L2) d = std::min(d, std::fabs(l.c) / std::sqrt(ab2));
+    }
+    return d;
+  };
+  // The origin inside (every edge's line has it on its inner side) and how deep: a polygon that
+  // only touches the origin (a level neighbour: slope 0 on its boundary) holds it within its
+  // slack, ~kRelax; deeper than kInside it holds every direction around it.
+  constexpr double kInside = 8 * kRelax;
+  bool inside = n >= 3, strictly = n >= 3;
+  for (size_t i = 0; i < n && inside; ++i) {
+    const HalfPlane& l = p.ln[i];
+    const double ab = std::sqrt(l.a * l.a + l.b * l.b);
+    if (!(ab > 0)) continue;  // a corner repeated by a clip through it: no edge
+    const double dist = l.c / ab;
+    if (dist < 0) inside = false;
+    if (!(dist > kInside)) strictly = false;
   }
-  if (pos || neg) return r;  // gmin 0, every direction
-  r.gmin = dmin <= tiny ? 0 : dmin;
+  if (strictly) return r;  // gmin 0, every direction
+  double dmin = 0;
+  if (!inside) {
+    dmin = kInf;
+    if (n == 1) dmin = p[0].norm();
+    for (size_t i = 0; i + (n == 2 ? 1 : 0) < n && n >= 2; ++i) dmin = std::min(dmin, segDist(i));
+  }
+  r.gmin = dmin;
   // The origin is outside or on the boundary: the polygon lies in a half-plane through it, and
-  // its directions span at most π around the mean direction of its vertices.
+  // its directions span at most π around the mean direction of its corners (a corner at the
+  // origin itself has none).
+  constexpr double kAtOrigin = 1e-15;
   Vector2d c(0, 0);
   int far = 0;
   for (const Vector2d& q : p)
-    if (q.norm() > tiny) {
+    if (q.norm() > kAtOrigin) {
       c += q / q.norm();
       ++far;
     }
@@ -234,7 +316,7 @@ PolyReach Reach(const Poly& p) {
   const double base = std::atan2(c.y(), c.x());
   double lo = 0, hi = 0;
   for (const Vector2d& q : p) {
-    if (q.norm() <= tiny) continue;
+    if (q.norm() <= kAtOrigin) continue;
     const double a = std::atan2(c.x() * q.y() - c.y() * q.x(), c.dot(q));
     lo = std::min(lo, a);
     hi = std::max(hi, a);
@@ -1193,51 +1275,24 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     const int32_t n0 = nstart[static_cast<size_t>(v)], n1 = nstart[static_cast<size_t>(v) + 1];
     const Vector3d& p = mesh.vertices[static_cast<size_t>(v)];
     // The slope polygon {m : m·(w − p)_xy ≤ −(w − p)_z for every neighbour w}, clipped from a huge
-    // box in plain arrays (as Clip, with its slack; past the capacity a constraint is left out:
-    // a superset, conservative).
-    // A clip of an n-gon keeps at most 2n corners (n for a convex one, rounding aside): room for
-    // 2·kMax, with no clip started past kMax − 2 corners.
+    // box (Clip: corners as crossings of lines, one slack per line; past the capacity a
+    // constraint is left out: a superset, conservative).
     constexpr int kMax = 32;
-    double bufx[2][2 * kMax], bufy[2][2 * kMax], f[2 * kMax];
-    double* qx = bufx[0];
-    double* qy = bufy[0];
-    int n = 4;
-    qx[0] = -big, qy[0] = -big, qx[1] = big, qy[1] = -big, qx[2] = big, qy[2] = big, qx[3] = -big, qy[3] = big;
-    int cur = 0;
-    for (int32_t k = n0; k < n1 && n > 0; ++k) {
-      if (n + 2 > kMax) break;
+    Poly P{{-big, -big}, {big, -big}, {big, big}, {-big, big}};
+    for (int32_t k = n0; k < n1 && !P.empty(); ++k) {
+      if (P.size() + 2 > static_cast<size_t>(kMax)) break;
       const Vector3d w = mesh.vertices[static_cast<size_t>(nlist[static_cast<size_t>(k)])] - p;
       const double a = w.x(), b = w.y(), c = -w.z();
-      // The slack's scale: |a| + |b| ≥ |(a, b)| (more slack than the norm, no root).
-      const double base = std::fabs(c) + std::fabs(a) + std::fabs(b);
+      const double cr = c + Slack(a, b, c);
       int inside = 0;
-      for (int i = 0; i < n; ++i) {
-        f[i] = a * qx[i] + b * qy[i] - c - kRelax * (std::fabs(a * qx[i]) + std::fabs(b * qy[i]) + base);
-        inside += f[i] <= 0;
-      }
-      if (inside == n) continue;  // the constraint does not cut
+      for (size_t i = 0; i < P.size(); ++i) inside += a * P[i].x() + b * P[i].y() - cr <= 0;
+      if (inside == static_cast<int>(P.size())) continue;  // the constraint does not cut
       if (inside == 0) return false;
-      // Branch-free: every corner and every crossing is written, the count moves past the kept.
-      double* ox = bufx[1 - cur];
-      double* oy = bufy[1 - cur];
-      int m = 0;
-      for (int i = 0; i < n; ++i) {
-        const int j = i + 1 == n ? 0 : i + 1;
-        const bool in = f[i] <= 0;
-        ox[m] = qx[i];
-        oy[m] = qy[i];
-        m += in;
-        const double s = f[i] / (f[i] - f[j]);
-        ox[m] = qx[i] + s * (qx[j] - qx[i]);
-        oy[m] = qy[i] + s * (qy[j] - qy[i]);
-        m += in != (f[j] <= 0);
-      }
-      cur = 1 - cur;
-      qx = ox;
-      qy = oy;
-      n = m;
+      P = Clip(P, a, b, c);
     }
+    const int n = static_cast<int>(P.size());
     if (n == 0) return false;
+    const Poly& Q = P;
     // In unit normals n = (m, 1)/|(m, 1)| the offset is r·n_xy and each polygon edge is a minor
     // great-circle arc; an arc's extreme x (or y) is at a polygon vertex or at the circle's own
     // extreme ±ĉ, ĉ = e_x minus its component along the circle's axis k, where ±ĉ lies on the arc.
@@ -1251,8 +1306,9 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     };
     std::array<Vector3d, 2 * kMax> un;
     for (int k = 0; k < n; ++k) {
-      const double s = 1 / std::sqrt(1 + qx[k] * qx[k] + qy[k] * qy[k]);
-      un[static_cast<size_t>(k)] = Vector3d(s * qx[k], s * qy[k], s);
+      const double qx = Q[static_cast<size_t>(k)].x(), qy = Q[static_cast<size_t>(k)].y();
+      const double s = 1 / std::sqrt(1 + qx * qx + qy * qy);
+      un[static_cast<size_t>(k)] = Vector3d(s * qx, s * qy, s);
       add(un[static_cast<size_t>(k)]);
     }
     // A short arc stays within its sagitta r(1 − cos(φ/2)) of its chord, whose projection lies in
@@ -1959,7 +2015,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
           const double sag = arcPoints(m0, m1, Vector2d(b.x(), b.y()), true, q);
           L.AddHull(q, sag + pad);
         } else {
-          DisplacementBoxes(prof, Poly{m0, m1}, h, boxes);
+          DisplacementBoxes(prof, Poly::Segment(m0, m1, ed.x(), ed.y(), -ed.z()), h, boxes);
         }
       }
     } else {

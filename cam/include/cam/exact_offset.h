@@ -23,7 +23,14 @@
 // number of samples times the primitives that really compete there. Exactly horizontal interior
 // edges and vertices of flat regions are skipped: their contacts are ties that the facets and the
 // region's boundary already give (the facet inside test is watertight on shared edges).
-// The feasible sets are relaxed by 1e-9 (relative) so rounding never drops a real contact.
+// The feasible sets are relaxed by 1e-9 (relative) so rounding never drops a real contact: each
+// constraint by one slack along its whole line, so the computed slope polygon contains the true
+// one. Its corners are crossings of lines (never interpolated between the ±1e12 corners of an
+// unbounded set) and its distances to slope 0 come from its edges' lines: the contact radius
+// jumps where the profile is straight (a flat bottom at slope 0, a cone's flank at its slope),
+// so a slope polygon rounded by 1e-4 — what interpolation gave — moved a flat cutter's contact
+// at a plateau's corner from the bottom to the rim (4.9 mm low on a CAD export; tests in
+// tests/cam/cad_meshes_test.cpp).
 //
 // Skipped work, exactly:
 //   * the hidden side of closed solids: where the mesh is closed and consistently oriented (every
