@@ -2,6 +2,7 @@
 gbcam_add_module(NAME cam ALIAS cam::cam
   SOURCES
     src/arc_fit.cpp
+    src/cl_model.cpp
     src/cutter.cpp
     src/cycle_time.cpp
     src/drop_cutter.cpp

@@ -24,13 +24,17 @@ MODULES = {
     "gbuf_image": (["libgbuf/image"], {"base", "gbuf", "gbuf_io", "gbuf_image"}, {"Eigen", "OpenImageIO"}),
     "gbuf_csgmesh": (["libgbuf/csgmesh"], {"base", "gbuf", "gbuf_csgmesh"}, {"Eigen", "CGAL", "boost"}),
     "gbuf": (["libgbuf/include", "libgbuf/src"], {"base", "gbuf"}, {"Eigen", "tbb"}),
-    "jobs": (["cam/jobs"], {"base", "gbuf", "gbuf_io", "gbuf_csgmesh", "toolpath", "cam", "postproc", "jobs"},
-             {"Eigen", "tbb"}),
+    "jobs": (["cam/jobs"], {"base", "gbuf", "gbuf_io", "gbuf_image", "gbuf_csgmesh", "toolpath", "cam", "postproc", "jobs"},
+             {"Eigen", "tbb", "toml++"}),
     "cam": (["cam/include", "cam/src"], {"base", "gbuf", "toolpath", "cam"}, {"Eigen", "tbb"}),
     "postproc": (["postproc"], {"base", "toolpath", "postproc"}, set()),
     "machines_sim": (["machines/sim"], {"base", "toolpath", "machines", "postproc", "machines_sim"},
                      {"modbus", "libserialport"}),
     "machines": (["machines"], {"base", "toolpath", "machines"}, {"modbus", "libserialport"}),
+    # The command line parses, prints and writes: it reaches the CAM kernels only through the
+    # runner (cam/jobs), whose headers bring the value types it returns.
+    "app": (["app"], {"base", "gbuf", "gbuf_io", "gbuf_image", "gbuf_csgmesh", "toolpath", "jobs", "postproc",
+                      "render", "machines", "machines_sim", "app"}, {"CLI", "nlohmann", "Eigen"}),
     "render": (["render"], {"base", "gbuf", "gbuf_io", "gbuf_image", "render"}, {"Eigen", "tbb", "OpenImageIO", "toml++"}),
 }
 # Never in a public header (include/ folders): heavy types stay behind flat arrays and Raster<T>.

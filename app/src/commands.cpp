@@ -1,5 +1,6 @@
 #include "commands.h"
 
+#include <algorithm>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -8,28 +9,40 @@
 #include <functional>
 #include <sstream>
 
-#include "cam/drop_cutter.h"
-#include "cam/exact_offset.h"
-#include "cam/inverse_offset.h"
-#include "demo_part.h"
 #include "gbuf/base/number_format.h"
-#include "gbuf/file_io.h"
-#include "gbuf/image_io.h"
 #include "gbuf/csg.h"
 #include "gbuf/csg_mesh.h"
+#include "gbuf/file_io.h"
+#include "gbuf/image_io.h"
+#include "gbuf/image_ops.h"
 #include "gbuf/mesh_io.h"
+#include "gbuf/rasterize.h"
 #include "gbuf/volume.h"
 #include "gbuf/volume_io.h"
-#include "gbuf/rasterize.h"
-#include "job.h"
-#include "pipeline.h"
-#include "verify_job.h"
-#include "machine_file.h"
+#include "jobs/cl_map.h"
+#include "jobs/demo_part.h"
+#include "jobs/job.h"
+#include "jobs/machine_file.h"
+#include "jobs/part.h"
+#include "jobs/runner.h"
+#include "jobs/tool_library.h"
+#include "job_outputs.h"
 #include "postproc/dialect.h"
 #include "postproc/gcode_reader.h"
 #include "postproc/gcode_writer.h"
+#include "progress.h"
+#include "jobs/verify.h"
 
 namespace app {
+
+using jobs::LoadMachine;
+using jobs::LoadToolLibrary;
+using jobs::Part;
+using jobs::PartKind;
+using jobs::PartKindName;
+using jobs::RenderPart;
+using jobs::ResolveTool;
+using jobs::ToolLibrary;
 
 int Fail(const std::string& message) {
   std::fprintf(stderr, "gbcam: %s\n", message.c_str());
@@ -64,7 +77,7 @@ gbuf::Status CheckPlacement(const PartArgs& a) {
 gbuf::Expected<Part> Load(const PartArgs& a) {
   if (auto e = CheckPlacement(a); !e.ok()) return e;
   if (!std::isnan(a.iso) && !std::isfinite(a.iso)) return gbuf::Status{gbuf::ErrorCode::kInvalidArgument, "--iso must be a finite value"};
-  auto p = LoadPart(a.path, a.Placement(), !a.keepHoles, a.iso);
+  auto p = jobs::LoadPart(a.path, a.Placement(), !a.keepHoles, a.iso);
   if (!p) return p;
   for (const auto& w : p->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.path.c_str(), w.c_str());
   return p;
@@ -78,12 +91,14 @@ gbuf::Grid SampleGrid(const GridArg& g, const gbuf::Bbox3& bb, double pitch) {
 
 }  // namespace
 
+// The same placement a job file's [job] up/scale/fit gives (jobs::PartRef): --fit also moves the
+// part to the origin, in every command.
 gbuf::Placement PartArgs::Placement() const {
-  gbuf::Placement p;
-  p.up = up == "y" ? gbuf::UpAxis::kY : gbuf::UpAxis::kZ;
-  p.scale = scale;
-  p.fitMm = fitMm;
-  return p;
+  jobs::PartRef r;
+  r.up = up;
+  r.scale = scale;
+  r.fitMm = fitMm;
+  return r.Placement();
 }
 
 std::string ParseGridArg(const std::string& s, GridArg& out) {
@@ -127,8 +142,7 @@ int RunCl(const ClArgs& a) {
   const double hd = a.depthPitchMm ? *a.depthPitchMm : a.pitchMm;
   if (auto e = CheckPitch(hd, "--depth-pitch"); !e.empty()) return Fail(e);
   if (a.out.empty() == a.csv.empty()) return Fail("give exactly one of --out FILE.exr or --csv FILE.csv");
-  if (a.method != "fast" && a.method != "brute" && a.method != "exact")
-    return Fail("--method must be 'fast', 'brute' or 'exact', got '" + a.method + "'");
+  if (!(a.exactFn >= 8 && a.exactFn <= 1024)) return Fail("--exact-fn must be in [8, 1024], got " + gbuf::FormatFixed(a.exactFn, 3));
   std::optional<ToolLibrary> lib;
   if (!a.toolLibrary.empty()) {
     auto l = LoadToolLibrary(a.toolLibrary);
@@ -140,117 +154,52 @@ int RunCl(const ClArgs& a) {
   if (a.floorZ && !std::isfinite(*a.floorZ)) return Fail("--floor must be a finite height in mm");
   auto part = Load(a.part);
   if (!part) return Fail(part.status());
-  const gbuf::Bbox3& bb = part->stats.bounds;
-  const double floorZ = a.floorZ ? *a.floorZ : bb.min.z();
-  const gbuf::Grid g = SampleGrid(a.grid, bb, a.pitchMm);
-  if (auto s = g.Validate(int64_t{64} << 20); !s.ok()) return Fail(s);
-
-  gbuf::Raster<double> cl, lo, hi;  // value and its certified interval [lo, hi]
-  // Without triangles (CSG, volume) the CL is the dilation of the part's own G-buffer.
-  std::string method = a.method;
-  const bool mesh = part->kind == PartKind::kMesh;
-  if (!mesh && method != "brute") {
-    std::fprintf(stderr, "gbcam: note: a %s part has no triangles for --method %s: CL by inverse offset of its direct G-buffer (--method brute)\n",
-                 PartKindName(part->kind), method.c_str());
-    method = "brute";
-  }
-  if (!a.interval.empty() && !HasConservativePlane(*part))
-    return Fail("--interval needs a conservative max plane: meshes, volumes and CSG trees without polyhedra have one, this part has none");
-  // A depth grid over the CL grid plus a halo of `radius`, aligned so that CL samples fall on
-  // depth pixel centres whenever the depth pitch divides the CL pitch.
-  auto depthGrid = [&](double radius) {
-    const int halo = static_cast<int>(std::ceil(radius / hd)) + 1;
-    auto count = [&](int n) { return static_cast<int>(std::ceil((n - 1) * a.pitchMm / hd - 1e-9)) + 2 * halo + 1; };
-    return gbuf::Grid::FromSampleOrigin(g.cx(0) - halo * hd, g.cy(0) - halo * hd, hd, count(g.nx), count(g.ny));
-  };
-  Progress pr = Progress::ForTerminal();
-  const auto t0 = std::chrono::steady_clock::now();
-  const char* what = method == "exact" ? "exact drop-cutter (per point)"
-                     : method == "fast" ? "exact inverse offset (triangle-major)"
-                                          : "brute-force inverse offset of the depth buffer";
-  pr.Stage(std::string(what) + " on " + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " samples");
-  std::string note;
-  if (method == "exact" || method == "fast") {
-    if (method == "exact") {
-      const cam::DropCutterOracle oracle(part->mesh, tool->profile);
-      cl = cam::DropCutterGrid(oracle, g, floorZ);
-    } else {
-      cam::ExactOffsetStats st;
-      cl = cam::InverseOffsetExact(part->mesh, tool->profile, g, floorZ, &st);
-      note = "; kept " + std::to_string(st.facets) + " facets, " + std::to_string(st.edges) + " of " +
-             std::to_string(st.edges + st.edgesSkipped) + " edges, " + std::to_string(st.vertices) +
-             " vertices; " + std::to_string(st.facetEvals + st.edgeEvals + st.vertexEvals) + " evaluations; " +
-             std::to_string(st.hidden) + " on the hidden side of closed shells and " + std::to_string(st.occluded) +
-             " under higher samples skipped";
-    }
-    if (!a.interval.empty()) {
-      // Both evaluate the same closed forms against the mesh: the interval is the rounding bound.
-      const double e = cam::ExactOffsetRoundingBound(part->mesh, tool->profile);
-      lo = cl.Clone();
-      hi = cl.Clone();
-      for (double& v : lo.values()) v = std::max(floorZ, v - e);
-      for (double& v : hi.values()) v += e;
-    }
+  jobs::ClMapRequest rq;
+  rq.part = &*part;
+  rq.tool = *tool;
+  if (a.cl.empty()) {
+    rq.kind = part->kind == PartKind::kVolume ? cam::ClKind::kCertified : cam::ClKind::kExact;
   } else {
-    // Depth buffer over the CL grid plus the tool radius, aligned so that CL samples fall on
-    // depth pixel centres whenever the depth pitch divides the CL pitch. The point samples are
-    // true surface points (cl_lo = the sampled CL, never above exact); the conservative max plane
-    // with the tool widened by the cell's half diagonal never lets the tool below exact (cl_hi).
-    const gbuf::Grid dg = depthGrid(tool->radius());
-    if (auto s = dg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
-    gbuf::GBuffer buf = RenderPart(*part, dg);
-    if (hd == a.pitchMm) {
-      auto r = cam::InverseOffsetBruteForce(buf.depth, tool->profile, g, floorZ);
-      if (!r) return Fail(r.status());
-      cl = std::move(r).value();
-    } else {
-      cl = cam::InverseOffsetBruteForceAnyGrid(buf.depth, tool->profile, g, floorZ);
-    }
-    if (!a.interval.empty()) {
-      lo = cl.Clone();
-      RenderPartInto(*part, dg, buf, nullptr, true);
-      const cam::Profile wide =
-          tool->profile.Dilate(hd * std::sqrt(0.5) + 2 * gbuf::kConservativeSlackMm);
-      hi = cam::InverseOffsetBruteForceAnyGrid(buf.depthHi, wide, g, floorZ);
-    }
+    auto k = cam::ParseClKind(a.cl);
+    if (!k) return Fail(gbuf::Status(k.status().code(), "--cl: " + k.status().message()));
+    rq.kind = *k;
   }
-  // Shank and holder rings, where wider than what is below them: flat discs lifted by their
-  // heights (exact inverse offset whatever the method), so the tip never lets them touch.
-  int64_t ringLimited = 0;
-  {
-    std::vector<std::pair<double, double>> rings;  // radius, lift
-    double below = tool->radius();
-    if (tool->HasShank() && tool->shankRadius() > below) {
-      rings.emplace_back(tool->shankRadius(), tool->fluteLengthMm);
-      below = tool->shankRadius();
-    }
-    if (tool->HasHolder() && 0.5 * tool->holderDiameterMm > below)
-      rings.emplace_back(0.5 * tool->holderDiameterMm, tool->reachMm);
-    for (const auto& [radius, lift] : rings) {
-      gbuf::Raster<double> ring;
-      if (mesh) {
-        ring = cam::InverseOffsetExact(part->mesh, cam::Profile::Flat(radius), g, floorZ + lift);
-      } else {
-        // The flat ring over the part's G-buffer, with a halo of its radius.
-        const gbuf::Grid rg = depthGrid(radius);
-        if (auto s = rg.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
-        ring = cam::InverseOffsetBruteForceAnyGrid(RenderPart(*part, rg).depth, cam::Profile::Flat(radius), g, floorZ + lift);
-      }
-      for (size_t k = 0; k < cl.values().size(); ++k) {
-        const double z = ring.values()[k] - lift;
-        if (z > cl.values()[k]) {
-          ++ringLimited;
-          cl.values()[k] = z;
-        }
-        if (!lo.empty()) lo.values()[k] = std::max(lo.values()[k], z);
-        if (!hi.empty()) hi.values()[k] = std::max(hi.values()[k], z);
-      }
-    }
-    if (!rings.empty())
-      note += "; shank/holder raise " + std::to_string(ringLimited) + " samples";
-  }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (a.oracle && rq.kind != cam::ClKind::kExact) return Fail("--oracle computes the exact CL per point: use it with --cl exact");
+  const gbuf::Bbox3& bb = part->stats.bounds;
+  rq.floorZ = a.floorZ ? *a.floorZ : bb.min.z();
+  rq.grid = SampleGrid(a.grid, bb, a.pitchMm);
+  if (auto s = rq.grid.Validate(int64_t{64} << 20); !s.ok()) return Fail(s);
+  rq.depthPitchMm = hd;
+  rq.exactFn = a.exactFn;
+  rq.oracle = a.oracle;
+  rq.interval = !a.interval.empty();
+  const gbuf::Grid& g = rq.grid;
+  Progress pr = Progress::ForTerminal();
+  Stopwatch sw;
+  const char* what = rq.oracle ? "exact drop-cutter (per point, the reference)"
+                     : rq.kind == cam::ClKind::kExact ? "exact inverse offset (triangle-major)"
+                     : rq.kind == cam::ClKind::kCertified ? "certified inverse offset of the conservative depth plane"
+                                                          : "inverse offset of the point-sampled depth (baseline)";
+  pr.Stage(std::string(what) + " on " + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " samples");
+  auto res = jobs::ComputeClMap(rq);
+  if (!res) return Fail(res->notes.empty() ? res.status() : res.status());
+  const double seconds = sw.Seconds();
   pr.Done(seconds);
+  const gbuf::Raster<double>& cl = res->cl;
+  std::string note;
+  if (rq.kind == cam::ClKind::kExact && !rq.oracle) {
+    const cam::ExactOffsetStats& st = res->stats;
+    note = "; kept " + std::to_string(st.facets) + " facets, " + std::to_string(st.edges) + " of " +
+           std::to_string(st.edges + st.edgesSkipped) + " edges, " + std::to_string(st.vertices) +
+           " vertices; " + std::to_string(st.facetEvals + st.edgeEvals + st.vertexEvals) + " evaluations; " +
+           std::to_string(st.hidden) + " on the hidden side of closed shells and " + std::to_string(st.occluded) +
+           " under higher samples skipped";
+  }
+  if (part->kind == PartKind::kCsg && res->meshTriangles > 0)
+    note += "; on a CGAL mesh of the CSG part (" + std::to_string(res->meshTriangles) + " triangles), " +
+            (res->meshDeltaMm > 0 ? "the tool held its tessellation bound " + gbuf::FormatFixed(res->meshDeltaMm, 4) + " mm off it"
+                                  : std::string("exact: the part has no curved faces"));
+  if (res->shankRing || res->holderRing) note += "; shank/holder raise " + std::to_string(res->ringRaised) + " samples";
 
   gbuf::Status w;
   if (!a.csv.empty()) {
@@ -273,6 +222,7 @@ int RunCl(const ClArgs& a) {
   std::string intervalNote;
   if (!a.interval.empty()) {
     // The certified interval as two planes, and its width's statistics.
+    const gbuf::Raster<double>&lo = res->lo, &hi = res->hi;
     std::vector<double> ws(lo.values().size());
     for (size_t k = 0; k < ws.size(); ++k) ws[k] = hi.values()[k] - lo.values()[k];
     std::sort(ws.begin(), ws.end());
@@ -286,13 +236,16 @@ int RunCl(const ClArgs& a) {
     zlo = std::min(zlo, v);
     zhi = std::max(zhi, v);
   }
-  const std::string depthNote = a.method == "brute" ? ", depth pitch " + gbuf::FormatFixed(hd, 6) + " mm" : "";
-  std::printf("cl %s %d x %d samples at %s mm (%s%s): tip z %s .. %s mm in %s s (%s samples/s%s%s) -> %s\n",
-              tool->Spec().c_str(), g.nx, g.ny, gbuf::FormatFixed(a.pitchMm, 6).c_str(),
-              a.method.c_str(), depthNote.c_str(), gbuf::FormatFixed(zlo, 4).c_str(),
+  const std::string depthNote = rq.kind != cam::ClKind::kExact ? ", depth pitch " + gbuf::FormatFixed(hd, 6) + " mm" : "";
+  std::printf("cl %s %d x %d samples at %s mm (%s%s%s): tip z %s .. %s mm in %s s (%s samples/s%s%s) -> %s\n",
+              tool->Spec().c_str(), g.nx, g.ny, gbuf::FormatFixed(a.pitchMm, 6).c_str(), cam::ClKindName(rq.kind),
+              rq.oracle ? ", per-point oracle" : "", depthNote.c_str(), gbuf::FormatFixed(zlo, 4).c_str(),
               gbuf::FormatFixed(zhi, 4).c_str(), gbuf::FormatFixed(seconds, 3).c_str(),
               gbuf::FormatFixed(static_cast<double>(g.size()) / std::max(seconds, 1e-9), 0).c_str(),
               note.c_str(), intervalNote.c_str(), (a.csv.empty() ? a.out : a.csv).c_str());
+  std::printf("bound  %s (below by at most %s mm, above by at most %s mm)\n", res->bound.what.c_str(),
+              std::isfinite(res->bound.belowMm) ? gbuf::FormatFixed(res->bound.belowMm, 9).c_str() : "unbounded",
+              std::isfinite(res->bound.aboveMm) ? gbuf::FormatFixed(res->bound.aboveMm, 9).c_str() : "unbounded");
   return 0;
 }
 
@@ -313,146 +266,144 @@ gbuf::Status ResolveTarget(const std::string& dialectArg, const std::string& mac
   return {};
 }
 
-void PrintSummary(const MillJob& job, const MillOutcome& o) {
-  std::printf("part      %s: %lld triangles, %lld boundary edges, bbox %s x %s x %s mm\n",
-              job.part.source.c_str(), static_cast<long long>(job.part.stats.triangles),
-              static_cast<long long>(job.part.stats.boundaryEdges),
-              gbuf::FormatFixed(job.part.stats.bounds.size().x(), 2).c_str(),
-              gbuf::FormatFixed(job.part.stats.bounds.size().y(), 2).c_str(),
-              gbuf::FormatFixed(job.part.stats.bounds.size().z(), 2).c_str());
-  std::printf("tool      %s, step-over %s mm (%d passes), pitch %s mm\n", job.tool.Spec().c_str(),
-              gbuf::FormatFixed(o.raster.stepoverUsedMm, 4).c_str(), o.raster.passes,
-              gbuf::FormatFixed(job.pitchMm, 4).c_str());
-  std::printf("toolpath  %lld moves, %s mm cutting, %s mm rapid, %s s planned (%s s at programmed feed)\n",
-              static_cast<long long>(o.stats.moves), gbuf::FormatFixed(o.stats.feedLengthMm, 1).c_str(),
-              gbuf::FormatFixed(o.stats.rapidLengthMm, 1).c_str(), gbuf::FormatFixed(o.cycle.totalS, 1).c_str(),
-              gbuf::FormatFixed(o.stats.naiveTimeS, 1).c_str());
-  std::printf("verify    max gouge %s mm (tolerance %s), leftover max %s / p95 %s mm, %lld rapids into stock\n",
-              gbuf::FormatFixed(o.deviation.maxGougeMm, 5).c_str(), gbuf::FormatFixed(o.gougeTolMm, 5).c_str(),
-              gbuf::FormatFixed(o.deviation.maxLeftoverMm, 4).c_str(),
-              gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(),
-              static_cast<long long>(o.sweep.rapidsIntoStock.size()));
-  std::printf("accuracy  %s CL vs exact drop-cutter (%d points): above by max %s / p99 %s mm, below by max %s mm\n",
-              o.clModeName.c_str(), o.oracleSamples,
-              gbuf::FormatFixed(o.clAboveMaxMm, 4).c_str(), gbuf::FormatFixed(o.clAboveP99Mm, 4).c_str(),
-              gbuf::FormatFixed(o.clBelowMaxMm, 5).c_str());
-  for (const auto& [role, path] : o.outputs.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
-}
-
-// Exit status 3: the program was written, but its own verification found a gouge beyond the
-// tolerance or a rapid through material — it should not be run as it is.
-int Mill(MillJob job) {
-  Progress pr = Progress::ForTerminal();
-  auto r = app::RunMill(job, pr);
+// Runs a job and writes what it returns. Exit 3: the programs were written, but an operation's
+// verification failed (a gouge beyond the tolerance or a collision): they should not be run.
+int RunAndWrite(const jobs::JobSpec& job, const std::string& outDir, const std::string& banner) {
+  for (const auto& w : job.part.warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", job.part.source.c_str(), w.c_str());
+  Outputs files;
+  auto r = RunJobInto(job, outDir, files, Progress::ForTerminal().enabled());
   if (!r) return Fail(r.status());
-  for (const auto& w : r->warnings) std::fprintf(stderr, "gbcam: warning: %s\n", w.c_str());
-  PrintSummary(job, *r);
-  if (r->VerificationFailed()) {
-    std::fprintf(stderr, "gbcam: verification failed: max gouge %s mm at (%s, %s) beyond the %s mm tolerance on %lld pixels, %zu rapids through material; the program was written but should not be run\n",
-                 gbuf::FormatFixed(r->deviation.maxGougeMm, 4).c_str(), gbuf::FormatFixed(r->deviation.gougeX, 3).c_str(),
-                 gbuf::FormatFixed(r->deviation.gougeY, 3).c_str(), gbuf::FormatFixed(r->gougeTolMm, 4).c_str(),
-                 static_cast<long long>(r->deviation.gougePixels), r->sweep.rapidsIntoStock.size());
+  if (!banner.empty()) std::printf("%s\n", banner.c_str());
+  PrintJobSummary(job, *r, files);
+  if (r->Failed()) {
+    for (const auto& o : r->ops)
+      for (const auto& why : o.verdict.why) std::fprintf(stderr, "gbcam: operation '%s' failed: %s\n", o.name.c_str(), why.c_str());
+    std::fprintf(stderr, "gbcam: verification failed (see report.json); the programs were written but should not be run\n");
     return 3;
   }
   return 0;
 }
+
+// The flags a job file would ignore (the job says them): an error, not silently dropped.
+const char* kPartFlags[] = {"--tool", "--tool-library", "--stepover", "--pitch", "--cl", "--exact-fn", "--verify-pitch",
+                            "--machine", "--stock-to-leave", "--feed", "--plunge-feed", "--rpm", "--clearance",
+                            "--stock-above", "--stock-margin", "--chord-tol", "--simplify-tol", "--arc-tol", "--one-way",
+                            "--no-rough", "--finish", "--rough-tool", "--rough-stepdown", "--rough-stepover", "--rough-allowance",
+                            "--up", "--scale", "--fit", "--keep-holes", "--iso"};
 
 }  // namespace
 
-// gbcam mill JOB.toml: the job's operations in order, each verified on the stock the earlier ones
-// left. Exit 3 when an operation's verification fails (programs written, not to be run).
-int MillJobFile(const MillArgs& a) {
-  auto job = LoadJob(a.part.path, a.dialect);
-  if (!job) return Fail(job.status());
-  Progress pr = Progress::ForTerminal();
-  auto r = RunJob(*job, a.out, pr);
-  if (!r) return Fail(r.status());
-  for (const auto& w : job->part.warnings) std::fprintf(stderr, "gbcam: warning: %s\n", w.c_str());
-  for (const auto& w : r->warnings) std::fprintf(stderr, "gbcam: warning: %s\n", w.c_str());
-  std::printf("job       %s: %s, %zu operations, grid %d x %d at %s mm, verified at %s mm\n", job->name.c_str(),
-              job->part.source.c_str(), job->ops.size(), r->grid.nx, r->grid.ny, gbuf::FormatFixed(r->grid.h, 3).c_str(),
-              gbuf::FormatFixed(r->verifyGrid.h, 3).c_str());
-  bool failed = false;
-  for (size_t i = 0; i < r->ops.size(); ++i) {
-    const auto& op = job->ops[i];
-    const auto& o = r->ops[i];
-    const bool bad = o.Failed(r->gougeTolMm);
-    failed = failed || bad;
-    std::printf("op %zu     %-14s %-13s %-22s %7lld moves %8.1f s  gouge %s mm  leftover p95 %s mm  %s%s\n", i + 1, op.name.c_str(),
-                StrategyName(op.strategy), op.tool.Spec().c_str(), static_cast<long long>(o.stats.moves), o.cycle.totalS,
-                gbuf::FormatFixed(o.deviation.maxGougeMm, 4).c_str(), gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(),
-                bad ? "FAILED" : "ok", o.collisions.empty() ? "" : (" (" + std::to_string(o.collisions.size()) + " collisions)").c_str());
-  }
-  std::printf("total     %lld moves, %s s planned\n", static_cast<long long>(r->stats.moves), gbuf::FormatFixed(r->cycle.totalS, 1).c_str());
-  for (const auto& [role, path] : r->outputs.files) std::printf("wrote     %-22s %s\n", role.c_str(), path.c_str());
-  if (failed) {
-    std::fprintf(stderr, "gbcam: verification failed for an operation (see report.json); the programs were written but should not be run\n");
-    return 3;
-  }
-  return 0;
-}
-
 int RunMill(const MillArgs& a) {
-  if (a.out.empty()) return Fail("--out DIR is required");
-  if (IsJobFile(a.part.path)) return MillJobFile(a);
-  std::optional<ToolLibrary> lib;
-  if (!a.toolLibrary.empty()) {
-    auto l = LoadToolLibrary(a.toolLibrary);
-    if (!l) return Fail(l.status());
-    lib = std::move(*l);
+  if (jobs::IsJobFile(a.part.path)) {
+    for (const std::string& g : a.given)
+      for (const char* f : kPartFlags)
+        if (g == f) return Fail(g + " is not used with a job file (" + a.part.path + " says it); set it in the job");
+    if (!a.printJob.empty()) return Fail("--print-job writes the job of a part and flags; " + a.part.path + " is a job already");
+    if (a.out.empty()) return Fail("--out DIR is required");
+    auto job = jobs::LoadJob(a.part.path, a.dialect);
+    if (!job) return Fail(job.status());
+    return RunAndWrite(*job, a.out, "");
   }
-  auto tool = ResolveTool(a.tool, lib ? &*lib : nullptr);
-  if (!tool) return Fail(tool.status());
-  MillJob job;
-  job.tool = *tool;
-  job.pitchMm = a.pitchMm;
-  job.stepoverMm = a.stepoverMm;
-  job.stockToLeaveMm = a.stockToLeaveMm;
-  job.feedMmPerMin = a.feed;
-  job.plungeMmPerMin = a.plunge;
-  job.spindleRpm = a.rpm;
-  job.clearanceMm = a.clearance;
-  job.stockAboveMm = a.stockAbove;
-  job.chordTolMm = a.chordTol;
-  job.simplifyTolMm = a.simplifyTol;
-  job.zigzag = !a.oneWay;
-  if (auto s = ResolveTarget(a.dialect, a.machine, job.dialect, job.machine); !s.ok()) return Fail(s);
-  job.outDir = a.out;
-  job.verifyPitchMm = a.verifyPitch;
-  if (a.clMode != "certified" && a.clMode != "sampled" && a.clMode != "exact")
-    return Fail("--cl must be 'certified', 'sampled' or 'exact', got '" + a.clMode + "'");
-  job.clMode = a.clMode == "sampled" ? ClMode::kSampled : a.clMode == "exact" ? ClMode::kExact : ClMode::kCertified;
+  if (a.out.empty() && a.printJob.empty()) return Fail("--out DIR is required");
+  if (auto e = CheckPlacement(a.part); !e.ok()) return Fail(e);
+  jobs::MillOptions o;
+  o.part.path = a.part.path;
+  o.part.up = a.part.up;
+  o.part.scale = a.part.scale;
+  o.part.fitMm = a.part.fitMm;
+  o.part.keepHoles = a.part.keepHoles;
+  o.part.iso = a.part.iso;
+  o.tool = a.tool;
+  o.toolLibrary = a.toolLibrary;
+  o.stepoverMm = a.stepoverMm;
+  o.pitchMm = a.pitchMm;
+  o.stockToLeaveMm = a.stockToLeaveMm;
+  o.feed = a.feed;
+  o.plunge = a.plunge;
+  o.rpm = a.rpm;
+  o.clearance = a.clearance;
+  o.stockAbove = a.stockAbove;
+  o.stockMargin = a.stockMargin;
+  o.chordTol = a.chordTol;
+  o.simplifyTol = a.simplifyTol;
+  o.arcTol = a.arcTol;
+  o.verifyPitch = a.verifyPitch;
+  o.cl = a.clMode;
+  o.exactFn = a.exactFn;
+  o.oneWay = a.oneWay;
+  o.rough = !a.noRough;
+  o.finish = a.finish;
+  for (const std::string& g : a.given) {
+    o.rpmGiven = o.rpmGiven || g == "--rpm";
+    o.feedGiven = o.feedGiven || g == "--feed";
+    o.plungeGiven = o.plungeGiven || g == "--plunge-feed";
+  }
+  o.roughTool = a.roughTool;
+  o.roughStepdownMm = a.roughStepdown;
+  o.roughStepoverMm = a.roughStepover;
+  o.roughAllowanceMm = a.roughAllowance;
+  o.dialect = a.dialect;
+  o.machine = a.machine;
+  // The flags' own checks first (named as flags, in the ranges of the job keys they set): a bad
+  // --stepover should not wait for a mesh, nor be reported as a line of a job file not written.
+  auto given = [&a](const char* flag) { return std::find(a.given.begin(), a.given.end(), flag) != a.given.end(); };
+  struct Range {
+    double v;
+    const char* flag;
+    double lo, hi;
+    bool check;
+  };
+  for (const Range& r : {Range{a.pitchMm, "--pitch", 0.005, 10, true}, {a.stepoverMm, "--stepover", 0.001, 1000, true},
+                         {a.feed, "--feed", 1, 1e6, true}, {a.plunge, "--plunge-feed", 1, 1e6, true},
+                         {a.rpm, "--rpm", 1, 1e6, true}, {a.clearance, "--clearance", 0.1, 1000, true},
+                         {a.stockToLeaveMm, "--stock-to-leave", 0, 100, true}, {a.stockAbove, "--stock-above", 0, 1000, true},
+                         {a.stockMargin, "--stock-margin", 0, 1000, true}, {a.chordTol, "--chord-tol", 0, 1, true},
+                         {a.simplifyTol, "--simplify-tol", 0, 1, true}, {a.arcTol, "--arc-tol", 0, 1, true},
+                         {a.verifyPitch, "--verify-pitch", 0.005, 10, given("--verify-pitch")},
+                         {a.roughStepdown, "--rough-stepdown", 0.001, 1000, given("--rough-stepdown")},
+                         {a.roughStepover, "--rough-stepover", 0.001, 1000, given("--rough-stepover")},
+                         {a.roughAllowance, "--rough-allowance", 0, 100, true}})
+    if (r.check && !(r.v >= r.lo && r.v <= r.hi))
+      return Fail(std::string(r.flag) + " must be in [" + gbuf::FormatFixed(r.lo, 6) + ", " + gbuf::FormatFixed(r.hi, 6) +
+                  "], got " + gbuf::FormatFixed(r.v, 6));
   if (!(a.exactFn >= 8 && a.exactFn <= 1024)) return Fail("--exact-fn must be in [8, 1024], got " + gbuf::FormatFixed(a.exactFn, 3));
-  job.exactFn = a.exactFn;
-  // Parameters first: a bad --stepover should not wait for a large mesh to load.
-  if (auto s = ValidateMillJob(job); !s.ok()) return Fail(s);
-  auto part = Load(a.part);
-  if (!part) return Fail(part.status());
-  job.part = std::move(part).value();
-  return Mill(std::move(job));
+  if (!a.clMode.empty())
+    if (auto k = cam::ParseClKind(a.clMode); !k) return Fail("--cl: " + k.status().message());
+  // The job, as the file --print-job writes; run from that text, so both give the same programs.
+  const std::string printDir = a.printJob.empty() || a.printJob == "-" ? "" : std::filesystem::path(a.printJob).parent_path().string();
+  auto text = jobs::MillJobToml(o, a.printJob.empty() || a.printJob == "-" ? "" : (printDir.empty() ? "." : printDir));
+  if (!text) return Fail(text.status());
+  if (!a.printJob.empty()) {
+    if (a.printJob == "-") {
+      std::fputs(text->c_str(), stdout);
+    } else {
+      if (auto s = gbuf::WriteFileAtomic(a.printJob, *text); !s.ok()) return Fail(s);
+      std::printf("wrote     job           %s (gbcam mill %s --out DIR runs it)\n", a.printJob.c_str(), a.printJob.c_str());
+    }
+    if (a.out.empty()) return 0;
+  }
+  auto runText = a.printJob.empty() || a.printJob == "-" ? text : jobs::MillJobToml(o, "");
+  if (!runText) return Fail(runText.status());
+  auto job = jobs::ParseJob(*runText, "mill.job.toml", "");
+  if (!job) return Fail(job.status());
+  return RunAndWrite(*job, a.out, "");
 }
 
 int RunDemo(const DemoArgs& a) {
-  std::string dialect;
-  std::optional<postproc::Machine> machine;
-  if (auto s = ResolveTarget(a.dialect, a.machine, dialect, machine); !s.ok()) return Fail(s);
   if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
-  std::error_code ec;
-  std::filesystem::create_directories(a.out, ec);
-  if (ec) return Fail(a.out + ": cannot create the output folder: " + ec.message());
-  MillJob job;
-  job.part = MakePart(DemoPart(0.5), "built-in demo relief (90 x 60 mm plate)");
+  if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);
+  auto text = jobs::DemoJobToml(a.pitchMm, a.dialect, a.machine);
+  if (!text) return Fail(text.status());
+  auto job = jobs::ParseJob(*text, "demo.job.toml", "");
+  if (!job) return Fail(job.status());
   const std::string stl = a.out + "/part.stl";
-  if (auto s = gbuf::WriteStlBinary(job.part.mesh, stl); !s.ok()) return Fail(s);
-  job.tool = cam::MakeBall(6);
-  job.pitchMm = a.pitchMm;
-  job.stepoverMm = 0.6;
-  job.dialect = dialect;
-  job.machine = machine;
-  job.outDir = a.out;
-  std::printf("gbcam demo: ball-end raster finish of a sculpted relief -> %s\n", a.out.c_str());
-  const int rc = Mill(std::move(job));
-  if (rc == 0) std::printf("wrote     %-13s %s\n", "part_stl", stl.c_str());
+  if (auto s = gbuf::WriteStlBinary(job->part.mesh, stl); !s.ok()) return Fail(s);
+  if (auto s = gbuf::WriteFileAtomic(a.out + "/job.toml", *text); !s.ok()) return Fail(s);
+  const int rc = RunAndWrite(*job, a.out, "gbcam demo: a sculpted relief from a block — roughing, then a ball-end raster finish -> " + a.out);
+  if (rc == 0 || rc == 3) {
+    std::printf("wrote     %-22s %s\n", "part_stl", stl.c_str());
+    std::printf("wrote     %-22s %s\n", "job", (a.out + "/job.toml").c_str());
+  }
   return rc;
 }
 
@@ -491,8 +442,12 @@ int RunPost(const PostArgs& a) {
 }
 
 int RunVerify(const VerifyArgs& a) {
+  using jobs::AddToolArg;
+  using jobs::ParseStockSpec;
+  using jobs::StockSpec;
+  using jobs::VerifyRun;
   if (a.out.empty()) return Fail("--out DIR is required");
-  VerifyJob job;
+  jobs::VerifyJob job;
   job.programPath = a.program;
   if (!postproc::FindDialect(a.from)) return Fail("unknown --from dialect '" + a.from + "' (" + postproc::DialectList() + ")");
   job.from = a.from;
@@ -556,10 +511,50 @@ int RunVerify(const VerifyArgs& a) {
     if (!part) return Fail(part.status());
     job.part = std::move(part).value();
   }
-  job.outDir = a.out;
+  if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);
   Progress pr = Progress::ForTerminal();
-  auto r = app::RunVerify(job, pr);
+  auto r = jobs::RunVerify(job, [&](const std::string& stage, bool done, double seconds) {
+    if (done) pr.Done(seconds);
+    else pr.Stage(stage);
+  });
   if (!r) return Fail(r.status());
+  // What the verification returned, written.
+  Outputs files;
+  {
+    const std::string d = a.out + "/";
+    auto write = [&](const std::string& role, const std::string& name, const std::string& text) {
+      files.Add(role, d + name);
+      return gbuf::WriteFileAtomic(d + name, text);
+    };
+    gbuf::Status w;
+    if (!r->rescheduledText.empty()) w = write("rescheduled", r->rescheduledName, r->rescheduledText);
+    if (w.ok()) {
+      files.Add("machined_png", d + "machined.png");
+      w = gbuf::WriteRgbPng(gbuf::ShadeHeightfield(r->machined, gbuf::kNoHit), d + "machined.png");
+    }
+    if (w.ok()) {
+      files.Add("stock_exr", d + "stock.exr");
+      w = gbuf::WritePlaneExr(r->machined, "stock", d + "stock.exr");
+    }
+    if (w.ok() && r->program.hasPart) {
+      const double range = r->deviationRangeMm;
+      files.Add("deviation_png", d + "deviation.png");
+      w = gbuf::WriteRgbPng(gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r->deviation, range, &r->machined, gbuf::kNoHit), range,
+                                                      "deviation mm"),
+                            d + "deviation.png");
+      if (w.ok()) {
+        files.Add("deviation_exr", d + "deviation.exr");
+        w = gbuf::WritePlaneExr(r->deviation, "deviation", d + "deviation.exr");
+      }
+    }
+    if (w.ok()) w = write("loads_csv", "loads.csv", r->loadsCsv);
+    if (w.ok()) w = write("load_svg", "load.svg", r->loadSvg);
+    if (w.ok()) {
+      files.Add("report", d + "report.json");
+      w = gbuf::WriteFileAtomic(d + "report.json", VerifyReportJson(job, *r, files));
+    }
+    if (!w.ok()) return Fail(w);
+  }
   const VerifyRun& v = r->program;
   for (const auto& w : v.warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.program.c_str(), w.c_str());
   std::printf("program   %s: %d lines, %zu moves (read as %s)\n", a.program.c_str(), v.lines, v.toolpath.size(), a.from.c_str());
@@ -592,10 +587,10 @@ int RunVerify(const VerifyArgs& a) {
     const VerifyRun& w = *r->rescheduled;
     std::printf("feed      rescheduled -> %s: load within 15%% of target on %s%% of cutting time (as programmed %s%%); "
                 "%s s planned\n",
-                r->outputs.files.at("rescheduled").c_str(), gbuf::FormatFixed(100 * w.adherenceFine->Fraction(), 1).c_str(),
+                RoleOf(files, "rescheduled").c_str(), gbuf::FormatFixed(100 * w.adherenceFine->Fraction(), 1).c_str(),
                 gbuf::FormatFixed(100 * v.adherenceFine->Fraction(), 1).c_str(), gbuf::FormatFixed(w.time.totalS, 1).c_str());
   }
-  for (const auto& [role, path] : r->outputs.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
+  for (const auto& [role, path] : files.files) std::printf("wrote     %-13s %s\n", role.c_str(), path.c_str());
   if (v.Failed()) {
     std::fprintf(stderr, "gbcam: verification failed: %zu collisions, %lld px gouged beyond %s mm\n", v.sim.collisions.size(),
                  static_cast<long long>(v.deviation.gougePixels), gbuf::FormatFixed(job.gougeTolMm, 4).c_str());
@@ -685,7 +680,7 @@ int RunTessellate(const TessellateArgs& a) {
     if (!m) return Fail(m.status());
     mesh = std::move(m).value();
     how = std::to_string(st.booleans) + " booleans (CGAL corefinement) in " + gbuf::FormatFixed(st.seconds, 2) + " s";
-  } else if (part->kind == PartKind::kMesh) {
+  } else if (part->kind == jobs::PartKind::kMesh) {
     mesh = part->mesh;
     how = "the mesh as loaded";
   } else {

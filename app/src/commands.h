@@ -45,7 +45,9 @@ struct ClArgs {
   std::optional<double> depthPitchMm;  // unset: same as pitch
   GridArg grid;
   std::optional<double> floorZ;
-  std::string method = "fast";
+  std::string cl;           // exact | certified | sampled; empty: the part's best
+  bool oracle = false;      // exact by per-point drop-cutter (the reference)
+  double exactFn = 96;
   std::string toolLibrary;  // TOML file; --tool may then name a tool or T<N>
   std::string out, csv, interval;
 };
@@ -56,15 +58,21 @@ struct MillArgs {
   std::string tool = "ball:6";
   std::string toolLibrary;
   double stepoverMm = 0.5, pitchMm = 0.2, stockToLeaveMm = 0;
-  double feed = 1200, plunge = 300, rpm = 12000, clearance = 5, stockAbove = 1;
-  double chordTol = 0.002, simplifyTol = 0.002;
+  double feed = 1200, plunge = 300, rpm = 12000, clearance = 5, stockAbove = 1, stockMargin = 2;
+  double chordTol = 0.002, simplifyTol = 0.002, arcTol = 0.005;
   double verifyPitch = 0;
-  std::string clMode = "certified";
+  std::string clMode;  // empty: the part's best
   double exactFn = 96;
   bool oneWay = false;
+  bool noRough = false;
+  std::string finish = "raster";
+  std::string roughTool;
+  double roughStepdown = 0, roughStepover = 0, roughAllowance = 0.3;
   std::string dialect;  // empty: the machine's, else linuxcnc
   std::string machine;  // built-in name or TOML file; empty: no limits
   std::string out;
+  std::string printJob;  // write the job file instead of running it ("-": stdout)
+  std::vector<std::string> given;  // the options given on the command line (a job file takes none)
 };
 int RunMill(const MillArgs& a);
 

@@ -9,6 +9,10 @@ namespace {
 
 const char* kDialectHelp =
     "G-code dialect: linuxcnc (default), grbl, fanuc, haas, mach3, marlin (default with --machine: the machine's)";
+const char* kClHelp =
+    "CL model: exact (default for meshes and CSG parts: exact drop-cutter on the mesh, a CSG part on its CGAL mesh with the tool held its tessellation bound off it), certified (default for volumes: a conservative depth plane, never below exact, stands off steep faces), sampled (point samples: may gouge between them; the baseline)";
+const char* kToolDefaultsHelp =
+    "Defaults: flute length 3 x D, shank = D, holder diameter max(32 mm, 3 x D), reach (tip to holder) the stock's height + the clearance; shank and holder are always checked";
 const char* kMachineHelp =
     "Machine to check travel, feed and spindle limits against: haas-vf2, cnc3018, generic, or a TOML file (samples/machines/)";
 
@@ -44,34 +48,45 @@ int main(int argc, char** argv) {
   c->add_option("--tool-library", cl.toolLibrary, "TOML tool library (samples/tools/library.toml): --tool may then be a tool's name or T<N>");
   c->add_option("--grid", gridArg, "X0,Y0,NX,NY: sample (i,j) at (X0+i*pitch, Y0+j*pitch); default: the part's XY bounding box");
   c->add_option("--floor", cl.floorZ, "Height where the tool touches nothing (default: the part's lowest z)");
-  c->add_option("--depth-pitch", cl.depthPitchMm, "Pitch of the depth buffer the brute-force offset samples (default: --pitch)");
-  c->add_option("--method", cl.method, "fast (default): exact inverse offset, triangle-major, equal to drop-cutter at every sample; brute: dilation of the point-sampled depth buffer (may gouge between samples); exact: per-point drop-cutter against every triangle (slow, the reference)");
-  c->add_option("--interval", cl.interval, "Also write FILE.exr with channels cl_lo, cl_hi: the certified interval of each sample (fast/exact: the rounding bound; brute: point samples below, conservative max plane with the widened tool above)");
+  c->add_option("--cl", cl.cl, kClHelp);
+  c->add_flag("--oracle", cl.oracle, "With --cl exact: per-point drop-cutter against every triangle instead of the grid engine (slow: the reference the engine is tested against)");
+  c->add_option("--exact-fn", cl.exactFn, "--cl exact on a CSG part: fragments per circle of its CGAL mesh (default 96)");
+  c->add_option("--depth-pitch", cl.depthPitchMm, "--cl certified or sampled: pitch of the depth plane the offset dilates (default: --pitch)");
+  c->add_option("--interval", cl.interval, "Also write FILE.exr with channels cl_lo, cl_hi: where exact drop-cutter on the part lies at each sample (exact: the rounding bound, and 2x the tessellation bound below on a CSG mesh; certified/sampled: the point samples' CL below, the conservative plane's above)");
   c->add_option("--out", cl.out, "Output FILE.exr (float channel 'cl')");
   c->add_option("--csv", cl.csv, "Output FILE.csv: header x,y,z then one row per sample, y outer, x inner, 9 decimals");
 
   app::MillArgs mill;
-  auto* m = cli.add_subcommand("mill", "Raster-finish a part (G-buffer, CL, path, verified G-code, pictures, report.json), or run a job file (JOB.toml: roughing, raster, waterline, steep_shallow, rest and pencil operations, each verified on the stock the previous left; see samples/README.md)");
+  auto* m = cli.add_subcommand("mill", "Machine a part from a block (G-buffer, CL, z-level roughing to a stock to leave, then a raster finish; verified G-code, pictures, report.json), or run a job file (JOB.toml: roughing, raster, waterline, steep_shallow, rest and pencil operations, each verified on the stock the previous left; see samples/README.md). --print-job writes the job the flags make");
   AddPart(m, mill.part);
-  m->add_option("--tool", mill.tool, "Tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D, or a library tool's name or T<N> (default ball:6)");
+  m->add_option("--tool", mill.tool, std::string("Finishing tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D, then ,flutes=N ,flute=L ,shank=D ,reach=L ,holder=D, or a library tool's name or T<N> (default ball:6). ") + kToolDefaultsHelp);
   m->add_option("--tool-library", mill.toolLibrary, "TOML tool library (samples/tools/library.toml)");
-  m->add_option("--stepover", mill.stepoverMm, "Distance between passes, mm (default 0.5; never exceeded)");
-  m->add_option("--pitch", mill.pitchMm, "G-buffer and CL sampling pitch, mm (default 0.2)");
-  m->add_option("--cl", mill.clMode, "certified (default): CL never below exact drop-cutter, a gouge-free path; sampled: point-sampled CL, faster and tighter, may gouge between samples; exact: exact drop-cutter and exact move checks against the part's mesh (a CSG part meshed at --exact-fn, the tool held its tessellation bound off it), gouge-free and tight, slower");
-  m->add_option("--exact-fn", mill.exactFn, "--cl exact on a CSG part: fragments per circle of its mesh (default 96)");
+  m->add_option("--stepover", mill.stepoverMm, "Finish: distance between passes, mm (default 0.5; never exceeded)");
+  m->add_option("--pitch", mill.pitchMm, "G-buffer and CL map pitch, mm (default 0.2; at most each tool's radius)");
+  m->add_option("--cl", mill.clMode, kClHelp);
+  m->add_option("--exact-fn", mill.exactFn, "Exact CL on a CSG part: fragments per circle of its CGAL mesh (default 96)");
   m->add_option("--verify-pitch", mill.verifyPitch, "Pitch of the independent verification grid, mm (default: --pitch, centres offset from the CL samples)");
   m->add_option("--dialect", mill.dialect, kDialectHelp);
   m->add_option("--machine", mill.machine, kMachineHelp);
-  m->add_option("--out", mill.out, "Output folder (created if missing)")->required();
-  m->add_option("--stock-to-leave", mill.stockToLeaveMm, "Material left on the part surface, mm (default 0)");
+  m->add_option("--out", mill.out, "Output folder (created if missing)");
+  m->add_option("--print-job", mill.printJob, "Write the job file these flags make (FILE, or - for stdout); with --out it also runs it");
+  m->add_option("--stock-to-leave", mill.stockToLeaveMm, "Material the finish leaves on the part surface, mm (default 0)");
   m->add_option("--feed", mill.feed, "Cutting feed, mm/min (default 1200)");
   m->add_option("--plunge-feed", mill.plunge, "Entry and downward feed, mm/min (default 300)");
-  m->add_option("--rpm", mill.rpm, "Spindle speed, rpm (default 12000)");
+  m->add_option("--rpm", mill.rpm, "Spindle speed, rpm (default 12000, within the --machine's spindle range)");
   m->add_option("--clearance", mill.clearance, "Safe Z above the stock top, mm (default 5)");
-  m->add_option("--stock-above", mill.stockAbove, "Box stock top above the part's top, mm (default 1)");
-  m->add_option("--chord-tol", mill.chordTol, "Largest rise of the CL above a chord before it is refined, mm (default 0.002)");
+  m->add_option("--stock-above", mill.stockAbove, "Box stock: its top above the part's top, mm (default 1)");
+  m->add_option("--stock-margin", mill.stockMargin, "Box stock: beyond the part in X and Y, mm (default 2)");
+  m->add_option("--chord-tol", mill.chordTol, "Deepest cut into the part a straight move may make before it is refined, mm (default 0.002)");
   m->add_option("--simplify-tol", mill.simplifyTol, "One-sided simplification tolerance, mm (default 0.002)");
-  m->add_flag("--one-way", mill.oneWay, "Cut every pass in +X with a retract between (default: zig-zag)");
+  m->add_option("--arc-tol", mill.arcTol, "Arc fitting tolerance, one-sided, mm (default 0.005; 0: no arcs)");
+  m->add_flag("--one-way", mill.oneWay, "Finish: cut every pass in +X with a retract between (default: zig-zag)");
+  m->add_flag("--no-rough", mill.noRough, "Skip the roughing operation (the finish then cuts from the full block)");
+  m->add_option("--finish", mill.finish, "The finish: raster (default: passes along X at --stepover), steep_shallow (waterline on faces steeper than 45 degrees, level by level from the top, then the raster on the rest: for a tool whose flutes are shorter than the part's walls), waterline. A finishing --tool without flute= is taken with flutes as long as the stock is tall (written in the job: --print-job shows it)");
+  m->add_option("--rough-tool", mill.roughTool, "Roughing tool (default: the finishing tool)");
+  m->add_option("--rough-stepdown", mill.roughStepdown, "Roughing: depth per level, mm (default half the roughing tool's diameter; at most its flute length)");
+  m->add_option("--rough-stepover", mill.roughStepover, "Roughing: distance between rings, mm (default 40% of its diameter)");
+  m->add_option("--rough-allowance", mill.roughAllowance, "Roughing: material it leaves for the finish, radial and axial, mm (default 0.3)");
 
   app::DemoArgs demo;
   auto* d = cli.add_subcommand("demo", "The whole chain on a built-in sample part (no input needed)");
@@ -135,6 +150,8 @@ int main(int argc, char** argv) {
 
   try {
     cli.parse(argc, argv);
+    for (const auto* o : m->get_options())
+      if (o->count() > 0 && !o->get_lnames().empty()) mill.given.push_back("--" + o->get_lnames().front());
   } catch (const CLI::ParseError& e) {
     const int rc = cli.exit(e);
     return rc == 0 ? 0 : 2;

@@ -1,9 +1,11 @@
-// report.json (the only translation unit that includes nlohmann/json: ~7 CPU-s to compile).
+// report.json (the only translation unit that includes nlohmann/json: ~7 CPU-s to compile). The
+// job report's schema: cam/jobs/REPORT.md.
 #include <nlohmann/json.hpp>
 
-#include "job.h"
-#include "pipeline.h"
-#include "verify_job.h"
+#include <cmath>
+
+#include "job_outputs.h"
+#include "jobs/verify.h"
 
 namespace app {
 
@@ -15,121 +17,10 @@ Json Bbox(const gbuf::Bbox3& b) {
   return Json{{"min", {b.min.x(), b.min.y(), b.min.z()}}, {"max", {b.max.x(), b.max.y(), b.max.z()}}};
 }
 
+// A figure that may be unbounded: null with the reason instead of a number that means nothing.
+Json Bound(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
 }  // namespace
-
-const char* PartKindName(PartKind k) {
-  return k == PartKind::kCsg ? "csg" : k == PartKind::kVolume ? "volume" : "mesh";
-}
-
-std::string MillReportJson(const MillJob& job, const MillOutcome& out) {
-  const gbuf::MeshStats& ms = job.part.asRead;  // the file's own figures
-  Json j;
-  j["gbcam_version"] = GBCAM_VERSION;
-  j["part"] = {{"source", job.part.source},
-               {"format", job.part.format},
-               {"kind", PartKindName(job.part.kind)},
-               {"bbox", Bbox(ms.bounds)},
-               {"triangles", ms.triangles},
-               {"vertices", ms.vertices},
-               {"boundary_edges", ms.boundaryEdges},
-               {"non_manifold_edges", ms.nonManifoldEdges},
-               {"degenerate_triangles", ms.degenerateTriangles},
-               {"closed", ms.closed()},
-               {"holes_capped", job.part.holesCapped},
-               {"triangles_machined", job.part.stats.triangles},
-               {"warnings", job.part.warnings}};
-  if (job.part.volume)
-    j["part"]["volume"] = {{"samples", {job.part.volume->nx, job.part.volume->ny, job.part.volume->nz}},
-                           {"spacing_mm", {job.part.volume->spacing.x(), job.part.volume->spacing.y(), job.part.volume->spacing.z()}},
-                           {"iso", job.part.volume->iso}};
-  j["warnings"] = out.warnings;
-  j["grid"] = {{"x0", out.grid.x0},
-               {"y0", out.grid.y0},
-               {"pitch_mm", out.grid.h},
-               {"nx", out.grid.nx},
-               {"ny", out.grid.ny},
-               {"convention", "pixel (i,j) centre = (x0+(i+0.5)*pitch, y0+(j+0.5)*pitch)"},
-               {"pixels_hit", out.render.pixelsHit},
-               {"back_facing_pixels", out.render.backFacingPixels},
-               {"edge_on_triangles", out.render.trianglesEdgeOn}};
-  j["tool"] = {{"spec", job.tool.Spec()},
-               {"diameter_mm", job.tool.diameterMm},
-               {"stock_to_leave_mm", job.stockToLeaveMm}};
-  j["strategy"] = {{"name", "raster"},
-                   {"direction", "x"},
-                   {"zigzag", job.zigzag},
-                   {"stepover_requested_mm", job.stepoverMm},
-                   {"stepover_used_mm", out.raster.stepoverUsedMm},
-                   {"passes", out.raster.passes},
-                   {"cl_method", out.clModeName == "exact"
-                                     ? "exact: drop-cutter and move checks against the part's mesh (cam::MeshSampler)"
-                                     : out.clCertified
-                                     ? "certified: brute-force inverse offset of the conservative max plane, tool widened by the cell half diagonal"
-                                     : "sampled: brute-force inverse offset of the point-sampled depth"},
-                   {"cl_evaluations", out.raster.sampling.evaluations},
-                   {"refined_intervals", out.raster.sampling.refinements},
-                   {"steps", out.raster.sampling.steps},
-                   {"points_before_simplification", out.raster.sampling.pointsBefore},
-                   {"points_after_simplification", out.raster.sampling.pointsAfter},
-                   {"chord_tol_mm", job.chordTolMm},
-                   {"simplify_tol_mm", job.simplifyTolMm}};
-  j["toolpath"] = {{"moves", out.stats.moves},
-                   {"feed_moves", out.stats.feeds},
-                   {"rapid_moves", out.stats.rapids},
-                   {"length_mm", out.stats.feedLengthMm},
-                   {"rapid_length_mm", out.stats.rapidLengthMm},
-                   {"naive_time_s", out.stats.naiveTimeS},
-                   {"cycle_time_s", out.cycle.totalS},
-                   {"cycle_time_model", "planner of machine '" + (job.machine ? job.machine->name : std::string("generic")) +
-                                            "' (acceleration, junction deviation, look-ahead), see gbcam verify"}};
-  j["program"] = {{"dialect", job.dialect},
-                  {"machine", job.machine ? job.machine->name : "generic"},
-                  {"lines", out.programLines},
-                  {"bytes", out.programBytes}};
-  Json rapids = Json::array();
-  for (int64_t m : out.sweep.rapidsIntoStock) rapids.push_back(m);
-  j["verification"] = {
-      {"pitch_mm", out.verifyGrid.h},
-      {"grid", {{"x0", out.verifyGrid.x0}, {"y0", out.verifyGrid.y0}, {"nx", out.verifyGrid.nx}, {"ny", out.verifyGrid.ny}}},
-      {"passed", !out.VerificationFailed()},
-      {"stock", {{"kind", "box"}, {"top_mm", ms.bounds.max.z() + job.stockAboveMm}}},
-      {"pixels_compared", out.deviation.pixels},
-      {"max_gouge_mm", out.deviation.maxGougeMm},
-      {"max_gouge_at", {out.deviation.gougeX, out.deviation.gougeY}},
-      {"gouge_tolerance_mm", out.gougeTolMm},
-      {"gouge_pixels", out.deviation.gougePixels},
-      {"max_leftover_mm", out.deviation.maxLeftoverMm},
-      {"p95_leftover_mm", out.deviation.p95LeftoverMm},
-      {"mean_leftover_mm", out.deviation.meanLeftoverMm},
-      {"rapids_into_stock", rapids},
-      {"swept_segments", out.sweep.segments},
-      {"envelope_evaluations", out.sweep.pixelUpdates},
-      {"deviation_picture_range_mm", out.deviationRangeMm}};
-  j["accuracy"] = {
-      {"note", "verification runs on its own grid, offset from the CL samples; cl_vs_exact_drop_cutter "
-               "compares the path's CL model with exact drop-cutter on the mesh at random points"},
-      {"cl_mode", out.clModeName},
-      {"cl_vs_exact_drop_cutter",
-       {{"samples", out.oracleSamples},
-        {"above_max_mm", out.clAboveMaxMm},
-        {"above_p99_mm", out.clAboveP99Mm},
-        {"below_max_mm", out.clBelowMaxMm},
-        {"below_p99_mm", out.clBelowP99Mm}}},
-      {"path_chord_tolerance_mm", job.chordTolMm},
-      {"simplification_tolerance_mm", job.simplifyTolMm}};
-  Json t = Json::object();
-  double total = 0;
-  for (const auto& [k, v] : out.timings) {
-    t[k] = v;
-    total += v;
-  }
-  t["total"] = total;
-  j["timings_s"] = t;
-  Json o = Json::object();
-  for (const auto& [k, v] : out.outputs.files) o[k] = v;
-  j["outputs"] = o;
-  return j.dump(2) + "\n";
-}
 
 namespace {
 
@@ -152,7 +43,7 @@ Json ToolJson(int number, const cam::Cutter& c) {
 }
 
 // The figures of one verified program.
-Json RunJson(const VerifyJob& job, const VerifyRun& r) {
+Json RunJson(const jobs::VerifyJob& job, const jobs::VerifyRun& r) {
   Json j;
   const toolpath::ToolpathStats st = r.toolpath.Stats(job.machine.rapidMmPerMin);
   j["program"] = {{"path", r.path}, {"lines", r.lines}, {"moves", st.moves}, {"feed_length_mm", st.feedLengthMm},
@@ -236,7 +127,7 @@ Json RunJson(const VerifyJob& job, const VerifyRun& r) {
 
 }  // namespace
 
-std::string VerifyReportJson(const VerifyJob& job, const VerifyOutcome& out) {
+std::string VerifyReportJson(const jobs::VerifyJob& job, const jobs::VerifyOutcome& out, const Outputs& files) {
   Json j;
   j["gbcam_version"] = GBCAM_VERSION;
   j["command"] = "verify";
@@ -306,7 +197,7 @@ std::string VerifyReportJson(const VerifyJob& job, const VerifyOutcome& out) {
   t["total"] = total;
   j["timings_s"] = t;
   Json o = Json::object();
-  for (const auto& [k, v] : out.outputs.files) o[k] = v;
+  for (const auto& [k, v] : files.files) o[k] = v;
   j["outputs"] = o;
   return j.dump(2) + "\n";
 }
@@ -315,8 +206,9 @@ namespace {
 
 Json Deviation(const cam::DeviationStats& d, double tol) {
   return Json{{"pixels", d.pixels},
+              {"pixels_compared", d.pixels},
               {"max_gouge_mm", d.maxGougeMm},
-              {"gouge_at", {d.gougeX, d.gougeY}},
+              {"max_gouge_at", {d.gougeX, d.gougeY}},
               {"gouge_pixels", d.gougePixels},
               {"gouge_tolerance_mm", tol},
               {"max_leftover_mm", d.maxLeftoverMm},
@@ -324,36 +216,92 @@ Json Deviation(const cam::DeviationStats& d, double tol) {
               {"mean_leftover_mm", d.meanLeftoverMm}};
 }
 
+Json Timings(const std::vector<std::pair<std::string, double>>& t) {
+  Json j = Json::object();
+  double total = 0;
+  for (const auto& [k, v] : t) {
+    j[k] = j.contains(k) ? j[k].get<double>() + v : v;
+    total += v;
+  }
+  j["total"] = total;
+  return j;
+}
+
+Json ToolOf(const cam::Cutter& c, int number) {
+  return Json{{"number", number},
+              {"spec", c.Spec()},
+              {"diameter_mm", c.diameterMm},
+              {"flute_length_mm", Bound(c.fluteLengthMm)},
+              {"shank_diameter_mm", 2 * c.shankRadius()},
+              {"reach_mm", Bound(c.reachMm)},
+              {"holder_diameter_mm", c.holderDiameterMm},
+              {"shank_checked", c.HasShank()},
+              {"holder_checked", c.HasHolder()}};
+}
+
 }  // namespace
 
-std::string JobReportJson(const JobSpec& job, const JobOutcome& out) {
+std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files, double wallS) {
+  const gbuf::MeshStats& ms = job.part.asRead;  // the file's own figures
   Json j;
   j["gbcam_version"] = GBCAM_VERSION;
   j["job"] = {{"file", job.path}, {"name", job.name}, {"dialect", job.dialect},
-              {"machine", job.machine ? job.machine->name : std::string("generic")}};
-  j["part"] = {{"source", job.part.source}, {"format", job.part.format}, {"kind", PartKindName(job.part.kind)},
-               {"bbox", Bbox(job.part.stats.bounds)}, {"triangles", job.part.stats.triangles}, {"warnings", job.part.warnings}};
-  j["stock"] = {{"top_mm", out.stockTop}, {"floor_mm", out.floorZ}, {"safe_z_mm", out.safeZ}};
-  j["grid"] = {{"pitch_mm", out.grid.h}, {"nx", out.grid.nx}, {"ny", out.grid.ny},
-               {"verify_pitch_mm", out.verifyGrid.h}, {"verify_nx", out.verifyGrid.nx}, {"verify_ny", out.verifyGrid.ny},
-               {"cl_method", out.clCertified ? "certified (conservative max plane, tool widened by the cell half diagonal)" : "point-sampled"}};
-  j["warnings"] = out.warnings;
+              {"machine", job.machine ? job.machine->name : std::string("generic")},
+              {"pitch_mm", job.pitchMm}, {"verify_pitch_mm", r.verifyGrid.h},
+              {"chord_tolerance_mm", job.chordTolMm}, {"simplify_tolerance_mm", job.simplifyTolMm},
+              {"arc_tolerance_mm", job.arcTolMm}};
+  j["part"] = {{"source", job.part.source},
+               {"format", job.part.format},
+               {"kind", jobs::PartKindName(job.part.kind)},
+               {"bbox", Bbox(job.part.stats.bounds)},
+               {"triangles", ms.triangles},
+               {"vertices", ms.vertices},
+               {"boundary_edges", ms.boundaryEdges},
+               {"non_manifold_edges", ms.nonManifoldEdges},
+               {"degenerate_triangles", ms.degenerateTriangles},
+               {"closed", ms.closed()},
+               {"holes_capped", job.part.holesCapped},
+               {"triangles_machined", job.part.stats.triangles},
+               {"warnings", job.part.warnings}};
+  if (job.part.volume)
+    j["part"]["volume"] = {{"samples", {job.part.volume->nx, job.part.volume->ny, job.part.volume->nz}},
+                           {"spacing_mm", {job.part.volume->spacing.x(), job.part.volume->spacing.y(), job.part.volume->spacing.z()}},
+                           {"iso", job.part.volume->iso}};
+  j["stock"] = {{"kind", "box"}, {"top_mm", r.stockTop}, {"floor_mm", r.floorZ}, {"safe_z_mm", r.safeZ}};
+  j["warnings"] = r.warnings;
+  j["grid"] = {{"x0", r.grid.x0},
+               {"y0", r.grid.y0},
+               {"pitch_mm", r.grid.h},
+               {"nx", r.grid.nx},
+               {"ny", r.grid.ny},
+               {"convention", "pixel (i,j) centre = (x0+(i+0.5)*pitch, y0+(j+0.5)*pitch)"},
+               {"pixels_hit", r.render.pixelsHit},
+               {"back_facing_pixels", r.render.backFacingPixels},
+               {"edge_on_triangles", r.render.trianglesEdgeOn},
+               {"verify_pitch_mm", r.verifyGrid.h},
+               {"verify_nx", r.verifyGrid.nx},
+               {"verify_ny", r.verifyGrid.ny}};
   Json ops = Json::array();
-  for (size_t i = 0; i < out.ops.size(); ++i) {
-    const OperationSpec& op = job.ops[i];
-    const OperationOutcome& o = out.ops[i];
+  for (size_t i = 0; i < r.ops.size(); ++i) {
+    const jobs::OperationSpec& op = job.ops[i];
+    const jobs::OperationResult& o = r.ops[i];
     Json e;
-    e["name"] = op.name;
-    e["strategy"] = StrategyName(op.strategy);
-    e["tool"] = {{"number", op.toolNumber}, {"spec", op.tool.Spec()}, {"diameter_mm", op.tool.diameterMm}};
+    e["name"] = o.name;
+    e["strategy"] = jobs::StrategyName(o.strategy);
+    e["tool"] = ToolOf(o.tool, o.toolNumber);
+    e["cl"] = {{"kind", cam::ClKindName(o.clKind)},
+               {"below_exact_at_most_mm", Bound(o.clBound.belowMm)},
+               {"above_exact_at_most_mm", Bound(o.clBound.aboveMm)},
+               {"bound", o.clBound.what},
+               {"pitch_mm", o.pitchMm}};
     e["parameters"] = {{"stepover_mm", op.stepoverMm}, {"stepdown_mm", op.stepdownMm}, {"stock_to_leave_mm", op.stockToLeaveMm},
                        {"stock_to_leave_axial_mm", op.stockToLeaveAxialMm}, {"angle_deg", op.angleDeg},
                        {"pattern", op.zigzag ? "zigzag" : "oneway"}, {"direction", op.climb ? "climb" : "conventional"},
                        {"scallop_mm", op.scallopMm}, {"feed_mm_min", op.feed}, {"plunge_mm_min", op.plunge}, {"rpm", op.rpm}};
-    e["program"] = o.program;
+    e["program"] = RoleOf(files, o.tag + "-program");
     e["moves"] = o.stats.moves;
-    e["program_lines"] = o.programLines;
-    e["program_bytes"] = o.programBytes;
+    e["program_lines"] = static_cast<int64_t>(o.program.lines.size());
+    e["program_bytes"] = static_cast<int64_t>(o.programText.size());
     e["arcs"] = o.stats.arcs;
     e["feed_length_mm"] = o.stats.feedLengthMm;
     e["rapid_length_mm"] = o.stats.rapidLengthMm;
@@ -361,58 +309,115 @@ std::string JobReportJson(const JobSpec& job, const JobOutcome& out) {
     e["naive_time_s"] = o.stats.naiveTimeS;
     e["removed_mm3"] = o.removedMm3;
     e["output_quality"] = {{"moves_without_arcs", o.unfittedMoves}, {"bytes_without_arcs", o.unfittedBytes},
-                           {"moves", o.stats.moves}, {"bytes", o.programBytes},
+                           {"moves", o.stats.moves}, {"bytes", static_cast<int64_t>(o.programText.size())},
                            {"arc_tolerance_mm", job.arcTolMm}, {"simplify_tolerance_mm", job.simplifyTolMm},
                            {"pass_points_before_simplification", o.raster.sampling.pointsBefore},
                            {"pass_points_after_simplification", o.raster.sampling.pointsAfter}};
     e["linking"] = {{"runs", o.link.runs}, {"stay_down", o.link.stayDown}, {"retracts", o.link.retracts}, {"air_mm", o.link.airMm},
                     {"moves_before_arcs", o.link.movesBeforeArcs}, {"arc_moves_in", o.link.arcs.movesIn},
                     {"arc_moves_out", o.link.arcs.movesOut}, {"arcs", o.link.arcs.arcs}, {"arc_max_deviation_mm", o.link.arcs.maxDeviationMm}};
-    switch (op.strategy) {
-      case Strategy::kRaster:
-      case Strategy::kSteepShallow:
-      case Strategy::kRest:
+    switch (o.strategy) {
+      case jobs::Strategy::kRaster:
+      case jobs::Strategy::kSteepShallow:
+      case jobs::Strategy::kRest:
         e["raster"] = {{"passes", o.raster.passes}, {"min_step_mm", o.raster.minStepMm}, {"max_step_mm", o.raster.maxStepMm},
-                       {"cl_evaluations", o.raster.sampling.evaluations}};
+                       {"cl_evaluations", o.raster.sampling.evaluations}, {"cl_map_samples", o.raster.mapSamples},
+                       {"chord_checks", o.raster.sampling.chordChecks}, {"refined_intervals", o.raster.sampling.refinements},
+                       {"steps", o.raster.sampling.steps}};
         break;
       default: break;
     }
-    if (op.strategy == Strategy::kWaterline || op.strategy == Strategy::kSteepShallow || op.strategy == Strategy::kRest)
+    if (o.strategy == jobs::Strategy::kWaterline || o.strategy == jobs::Strategy::kSteepShallow || o.strategy == jobs::Strategy::kRest)
       e["waterline"] = {{"levels", o.waterline.levels}, {"flat_levels", o.waterline.flatLevels}, {"contours", o.waterline.contours},
                         {"refinements", o.waterline.refinements}, {"unresolved", o.waterline.unresolved}};
-    if (op.strategy == Strategy::kRoughing)
+    if (o.strategy == jobs::Strategy::kRoughing)
       e["roughing"] = {{"levels", o.roughing.levels}, {"rings", o.roughing.rings}, {"entries", o.roughing.entries},
                        {"helix_entries", o.roughing.helixEntries}, {"ramp_entries", o.roughing.rampEntries},
                        {"plunge_entries", o.roughing.plungeEntries}};
-    if (op.strategy == Strategy::kPencil || op.strategy == Strategy::kRest)
+    if (o.strategy == jobs::Strategy::kPencil || o.strategy == jobs::Strategy::kRest)
       e["pencil"] = {{"crease_pixels", o.pencil.creasePixels}, {"chains", o.pencil.chains}};
-    if (op.strategy == Strategy::kRest)
+    if (o.strategy == jobs::Strategy::kRest)
       e["rest"] = {{"region_pixels", o.restPixels},
                    {"previously_over_0_5mm_pixels", o.restThickPixels},
                    {"there_max_leftover_normal_mm", o.restAfterMaxNormalMm},
                    {"there_p99_leftover_normal_mm", o.restAfterP99NormalMm},
                    {"there_max_leftover_vertical_mm", o.restAfterMaxVerticalMm},
-                   {"previous_deviation_png", i > 0 ? out.ops[i - 1].deviationPng : std::string()},
-                   {"deviation_png", o.deviationPng}};
+                   {"previous_deviation_png", i > 0 ? RoleOf(files, r.ops[i - 1].tag + "-deviation_png") : std::string()},
+                   {"deviation_png", RoleOf(files, o.tag + "-deviation_png")}};
     Json col = Json::array();
     for (const auto& c : o.collisions)
       col.push_back({{"kind", cam::CollisionKindName(c.kind)}, {"move", c.move}, {"at", {c.x, c.y}}, {"depth_mm", c.depthMm}});
-    e["verification"] = Deviation(o.deviation, out.gougeTolMm);
+    e["verification"] = Deviation(o.deviation, r.gougeTolMm);
     e["verification"]["collisions"] = col;
-    e["verification"]["passed"] = !o.Failed(out.gougeTolMm);
-    e["verification"]["deviation_png"] = o.deviationPng;
+    e["verification"]["passed"] = o.verdict.passed;
+    e["verification"]["why"] = o.verdict.why;
+    e["verification"]["deviation_png"] = RoleOf(files, o.tag + "-deviation_png");
     e["verification"]["deviation_range_mm"] = o.deviationRangeMm;
-    e["verification"]["stock_exr"] = o.stockExr;
+    e["verification"]["stock_exr"] = RoleOf(files, o.tag + "-stock_exr");
     e["notes"] = o.notes;
-    e["seconds"] = o.seconds;
+    e["timings_s"] = Timings(o.timings);
+    double seconds = 0;
+    for (const auto& [k, v] : o.timings) seconds += v;
+    e["seconds"] = seconds;
     ops.push_back(e);
   }
   j["operations"] = ops;
-  j["total"] = {{"moves", out.stats.moves}, {"time_s", out.cycle.totalS}, {"feed_length_mm", out.stats.feedLengthMm},
-                {"passed", !out.Failed()}};
-  Json o = Json::object();
-  for (const auto& [role, path] : out.outputs.files) o[role] = path;
-  j["outputs"] = o;
+  // The finish (the last operation) and the job as a whole, under the keys scripts read.
+  const jobs::OperationResult& last = r.ops.back();
+  j["tool"] = ToolOf(last.tool, last.toolNumber);
+  j["tool"]["stock_to_leave_mm"] = job.ops.back().stockToLeaveMm;
+  j["toolpath"] = {{"moves", r.stats.moves},
+                   {"feed_moves", r.stats.feeds},
+                   {"rapid_moves", r.stats.rapids},
+                   {"length_mm", r.stats.feedLengthMm},
+                   {"rapid_length_mm", r.stats.rapidLengthMm},
+                   {"naive_time_s", r.stats.naiveTimeS},
+                   {"cycle_time_s", r.cycle.totalS},
+                   {"cycle_time_model", "planner of machine '" + (job.machine ? job.machine->name : std::string("generic")) +
+                                            "' (acceleration, junction deviation, look-ahead), see gbcam verify"}};
+  j["program"] = {{"dialect", job.dialect},
+                  {"machine", job.machine ? job.machine->name : "generic"},
+                  {"lines", static_cast<int64_t>(r.program.lines.size())},
+                  {"bytes", static_cast<int64_t>(r.programText.size())}};
+  Json rapids = Json::array();
+  for (const auto& o : r.ops)
+    for (const auto& c : o.collisions)
+      if (c.kind == cam::Collision::Kind::kRapid) rapids.push_back(c.move);
+  j["verification"] = Deviation(last.deviation, r.gougeTolMm);
+  j["verification"]["pitch_mm"] = r.verifyGrid.h;
+  j["verification"]["grid"] = {{"x0", r.verifyGrid.x0}, {"y0", r.verifyGrid.y0}, {"nx", r.verifyGrid.nx}, {"ny", r.verifyGrid.ny}};
+  j["verification"]["passed"] = !r.Failed();
+  j["verification"]["stock"] = {{"kind", "box"}, {"top_mm", r.stockTop}};
+  j["verification"]["rapids_into_stock"] = rapids;
+  j["verification"]["deviation_picture_range_mm"] = r.deviationRangeMm;
+  Json acc = {{"note", "verification runs on its own grid, offset from the CL samples; cl_vs_exact_drop_cutter "
+                       "compares the last operation's CL model with exact drop-cutter on the mesh at random points"},
+              {"cl_mode", cam::ClKindName(last.clKind)},
+              {"cl_bound", last.clBound.what},
+              {"path_chord_tolerance_mm", job.chordTolMm},
+              {"simplification_tolerance_mm", job.simplifyTolMm}};
+  if (r.oracleSamples > 0)
+    acc["cl_vs_exact_drop_cutter"] = {{"samples", r.oracleSamples},
+                                      {"above_max_mm", r.clAboveMaxMm},
+                                      {"above_p99_mm", r.clAboveP99Mm},
+                                      {"below_max_mm", r.clBelowMaxMm},
+                                      {"below_p99_mm", r.clBelowP99Mm}};
+  else
+    acc["cl_vs_exact_drop_cutter"] = {{"samples", 0}, {"not_run", "the part has no triangles to run exact drop-cutter on (a CSG or volume part)"}};
+  j["accuracy"] = acc;
+  j["total"] = {{"moves", r.stats.moves}, {"time_s", r.cycle.totalS}, {"feed_length_mm", r.stats.feedLengthMm}, {"passed", !r.Failed()}};
+  Json t = Timings(r.timings);
+  for (const auto& o : r.ops)
+    for (const auto& [k, v] : o.timings) t[k] = t.contains(k) ? t[k].get<double>() + v : v;
+  double total = 0;
+  for (auto it = t.begin(); it != t.end(); ++it)
+    if (it.key() != "total") total += it.value().get<double>();
+  t["total"] = total;
+  t["wall"] = wallS;
+  j["timings_s"] = t;
+  Json out = Json::object();
+  for (const auto& [role, path] : files.files) out[role] = path;
+  j["outputs"] = out;
   return j.dump(2) + "\n";
 }
 

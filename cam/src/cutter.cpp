@@ -340,6 +340,7 @@ gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec) {
     return Status(ErrorCode::kUnknownTool,
                   "tool '" + std::string(spec) + "': unknown tool kind '" + std::string(kind) + "'" + usage);
   }
+  c.reachMm = std::numeric_limits<double>::quiet_NaN();  // auto unless reach= is given
   // key=value options after the first comma.
   std::string_view rest = comma == std::string_view::npos ? std::string_view{} : spec.substr(comma + 1);
   while (comma != std::string_view::npos) {
@@ -374,11 +375,24 @@ gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec) {
     if (next == std::string_view::npos) break;
     rest = rest.substr(next + 1);
   }
-  if (std::isfinite(c.reachMm) && std::isfinite(c.fluteLengthMm) && c.reachMm < c.fluteLengthMm)
+  // Defaults: every tool has flutes of a length and a holder (a real tool is never infinitely
+  // long), so shank and holder are always checked. The reach, when not given, is long enough for
+  // the stock it cuts (WithReach: the job's stock height plus the clearance).
+  if (!std::isfinite(c.fluteLengthMm))
+    c.fluteLengthMm = std::isfinite(c.reachMm) ? std::min(c.reachMm, DefaultFluteLengthMm(c.diameterMm))
+                                               : DefaultFluteLengthMm(c.diameterMm);
+  if (!(c.holderDiameterMm > 0)) c.holderDiameterMm = DefaultHolderDiameterMm(c.diameterMm);
+  if (std::isfinite(c.reachMm) && c.reachMm < c.fluteLengthMm)
     return BadTool(spec, "reach (tip to holder) is shorter than the flute length");
-  if (c.holderDiameterMm > 0 && !std::isfinite(c.reachMm))
-    return BadTool(spec, "a holder needs reach= (tip to holder face)");
-  if (std::isfinite(c.reachMm) && !std::isfinite(c.fluteLengthMm)) c.fluteLengthMm = c.reachMm;
+  return c;
+}
+
+double DefaultFluteLengthMm(double diameterMm) { return 3 * diameterMm; }
+double DefaultHolderDiameterMm(double diameterMm) { return std::max(32.0, 3 * diameterMm); }
+
+Cutter WithReach(Cutter c, double stockHeightMm, double clearanceMm) {
+  if (!std::isnan(c.reachMm)) return c;
+  c.reachMm = std::max(c.fluteLengthMm, stockHeightMm + clearanceMm);
   return c;
 }
 

@@ -41,7 +41,7 @@ DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen
   Eigen::Vector3d n = (b - a).cross(c - a);
   if (n.z() != 0) {
     if (n.z() < 0) n = -n;
-    const double nxy = std::hypot(n.x(), n.y());
+    const double nxy = std::sqrt(n.x() * n.x() + n.y() * n.y());
     const double slope = nxy / n.z();
     const double rho = prof.RhoAtSlope(slope);
     const double cx = nxy > 0 ? px - rho * n.x() / nxy : px;
@@ -51,7 +51,7 @@ DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen
       // facet a contact that rounding put a hair outside would otherwise extrapolate far away.
       const double zc = a.z() - (n.x() * (cx - a.x()) + n.y() * (cy - a.y())) / n.z();
       const double lo = std::min({a.z(), b.z(), c.z()}), hi = std::max({a.z(), b.z(), c.z()});
-      best = {std::clamp(zc, lo, hi) - prof.Height(rho), ContactKind::kFacet, -1};
+      best = {std::clamp(zc, lo, hi) - prof.Height(rho), ContactKind::kFacet, -1, cx, cy};
     }
   }
   // Edges, with z negated: the highest touching tip is minus the lower envelope.
@@ -61,7 +61,10 @@ DropResult DropOnTriangle(const Profile& prof, double px, double py, const Eigen
     const EnvelopeHit h = SegmentLowerEnvelope(prof, px, py, *v[k], *v[(k + 1) % 3]);
     if (-h.value > best.z) {
       const bool atVertex = h.s == 0.0 || h.s == 1.0;
-      best = {-h.value, atVertex ? ContactKind::kVertex : ContactKind::kEdge, -1};
+      const Eigen::Vector3d& e0 = *v[k];
+      const Eigen::Vector3d& e1 = *v[(k + 1) % 3];
+      best = {-h.value, atVertex ? ContactKind::kVertex : ContactKind::kEdge, -1, e0.x() + h.s * (e1.x() - e0.x()),
+              e0.y() + h.s * (e1.y() - e0.y())};
     }
   }
   return best;

@@ -202,16 +202,15 @@ double MeshSampler::TriangleGouge(const Tri& t, const Vector3d& a, const Vector3
   return best;
 }
 
-double MeshSampler::ChordGouge(const Vector3d& a, const Vector3d& b) const {
+std::vector<std::pair<double, int32_t>>& MeshSampler::Candidates(const Vector3d& a, const Vector3d& b, double over) const {
+  thread_local std::vector<std::pair<double, int32_t>> cand;
+  cand.clear();
   const double R = prof_.radius();
   const double x0 = std::min(a.x(), b.x()), x1 = std::max(a.x(), b.x());
   const double y0 = std::min(a.y(), b.y()), y1 = std::max(a.y(), b.y());
   const double zlo = std::min(a.z(), b.z());
-  if (bins_.empty() || !bins_.Meets(x0, y0, x1, y1, R)) return 0;
+  if (bins_.empty() || !bins_.Meets(x0, y0, x1, y1, R)) return cand;
   const double tip = prof_.TipHeight();
-  // Candidates with their bounds zmax − t(box distance) − lowest chord height, best first.
-  thread_local std::vector<std::pair<double, int32_t>> cand;
-  cand.clear();
   int i0, i1, j0, j1;
   bins_.Range(x0, y0, x1, y1, R, i0, i1, j0, j1);
   for (int j = j0; j <= j1; ++j)
@@ -220,19 +219,108 @@ double MeshSampler::ChordGouge(const Vector3d& a, const Vector3d& b) const {
       for (int32_t k = bins_.start[cell]; k < bins_.start[cell + 1]; ++k) {
         const int32_t idx = bins_.items[static_cast<size_t>(k)];
         const Tri& t = tris_[static_cast<size_t>(idx)];
-        if (t.zmax - tip - zlo <= 0) break;
+        if (t.zmax - tip - zlo <= over) break;  // the rest of the cell is lower still
         const double d = BoxDistance(x0, y0, x1, y1, t.x0, t.y0, t.x1, t.y1);
         if (d > R) continue;
         const double U = t.zmax - prof_.Height(d) - zlo;
-        if (U > 0) cand.emplace_back(U, idx);
+        if (U > over) cand.emplace_back(U, idx);
       }
     }
   std::sort(cand.begin(), cand.end(), [](const auto& p, const auto& q) {
     return p.first != q.first ? p.first > q.first : p.second < q.second;
   });
+  return cand;
+}
+
+bool MeshSampler::TriangleExceeds(const Tri& t, const Vector3d& a, const Vector3d& b, double tol) const {
+  const Vector2d A(a.x(), a.y()), D(b.x() - a.x(), b.y() - a.y());
+  const double dz = b.z() - a.z();
+  auto g = [&](double s) {
+    return DropOnTriangle(prof_, A.x() + s * D.x(), A.y() + s * D.y(), t.a, t.b, t.c).z - (a.z() + s * dz);
+  };
+  if (!(D.squaredNorm() > 0)) return DropOnTriangle(prof_, a.x(), a.y(), t.a, t.b, t.c).z - std::min(a.z(), b.z()) > tol;
+  const Vector3d* v[3] = {&t.a, &t.b, &t.c};
+  double lo, hi;
+  ReachInterval(A, D, v, prof_.radius(), lo, hi);
+  lo = std::max(lo, 0.0);
+  hi = std::min(hi, 1.0);
+  if (!(lo <= hi)) return false;
+  double r = 0, tc = 0;
+  if (lo == 0 && hi == 1 && prof_.IsAxisArc(&r, &tc)) {
+    // A ball in reach all along: the cut g(s) is concave, and the tool's drop on the triangle is
+    // differentiable where its contact (unique: t is strictly convex) lies inside the rim, with
+    // gradient −t'(ρ)·(p − q)/ρ, t'(ρ) = ρ/√(r² − ρ²). The tangents of g at both ends bound it
+    // from above; when their meeting is under tol the triangle is cleared with two drops.
+    const DropResult d0 = DropOnTriangle(prof_, a.x(), a.y(), t.a, t.b, t.c);
+    const DropResult d1 = DropOnTriangle(prof_, b.x(), b.y(), t.a, t.b, t.c);
+    const double g0 = d0.z - a.z(), g1 = d1.z - b.z();
+    if (g0 > tol || g1 > tol) return true;
+    auto slope = [&](const DropResult& d, double px, double py, double& out) {
+      const double ex = px - d.cx, ey = py - d.cy, rho2 = ex * ex + ey * ey;
+      if (!(rho2 < r * r * (1 - 1e-6))) return false;  // at the rim: no tangent
+      const double k = 1 / std::sqrt(r * r - rho2);   // t'(ρ)/ρ
+      out = -k * (ex * D.x() + ey * D.y()) - dz;       // dg/ds: the drop's rise minus the chord's
+      return true;
+    };
+    double s0, s1;
+    if (std::isfinite(g0) && std::isfinite(g1) && slope(d0, a.x(), a.y(), s0) && slope(d1, b.x(), b.y(), s1)) {
+      // max over s ∈ [0, 1] of min(g0 + s0·s, g1 + s1·(s − 1)); a margin of 1e-9 mm for rounding.
+      double bound;
+      if (s0 <= 0) bound = g0;
+      else if (s1 >= 0) bound = g1;
+      else {
+        const double x = std::clamp((g1 - s1 - g0) / (s0 - s1), 0.0, 1.0);
+        bound = g0 + s0 * x;
+      }
+      if (bound + 1e-9 <= tol) return false;
+    }
+  }
+  double glo = g(lo), ghi = g(hi);
+  if (glo > tol || ghi > tol) return true;
+  // As TriangleGouge, down to the same nanometre bracket; cleared as soon as the concave bound
+  // of the cut is under tol.
+  const double minWidth = 1e-9 / std::sqrt(D.squaredNorm() + dz * dz);
+  if (hi - lo <= minWidth) return false;
+  double x1 = hi - kPhi * (hi - lo), x2 = lo + kPhi * (hi - lo);
+  double g1 = g(x1), g2 = g(x2);
+  for (int it = 0; it < 100; ++it) {
+    if (g1 > tol || g2 > tol) return true;
+    if (ConcaveBound(lo, glo, x1, g1, x2, g2, hi, ghi) <= tol) return false;
+    if (hi - lo <= minWidth) break;
+    if (g1 < g2) {
+      lo = x1;
+      glo = g1;
+      x1 = x2;
+      g1 = g2;
+      x2 = lo + kPhi * (hi - lo);
+      g2 = g(x2);
+    } else {
+      hi = x2;
+      ghi = g2;
+      x2 = x1;
+      g2 = g1;
+      x1 = hi - kPhi * (hi - lo);
+      g1 = g(x1);
+    }
+  }
+  return false;  // converged with every value found at most tol (as ChordGouge's best ≤ tol)
+}
+
+bool MeshSampler::ChordWithin(const Vector3d& a, const Vector3d& b, double tolMm) const {
+  int32_t last = -1;
+  for (const auto& [U, idx] : Candidates(a, b, tolMm)) {
+    (void)U;
+    if (idx == last) continue;  // the same triangle from another cell
+    last = idx;
+    if (TriangleExceeds(tris_[static_cast<size_t>(idx)], a, b, tolMm)) return false;
+  }
+  return true;
+}
+
+double MeshSampler::ChordGouge(const Vector3d& a, const Vector3d& b) const {
   double best = 0;
   int32_t last = -1;
-  for (const auto& [U, idx] : cand) {
+  for (const auto& [U, idx] : Candidates(a, b, 0)) {
     if (U <= best + kGougeTolMm) break;
     if (idx == last) continue;  // the same triangle from another cell
     last = idx;

@@ -25,7 +25,7 @@ void Refine(const ClSampler& cl, const Eigen::Vector2d& a, const Eigen::Vector2d
     return Eigen::Vector3d(xy.x(), xy.y(), x.z);
   };
   ++st.chordChecks;
-  if (cl.ChordGouge(at(p), at(q)) <= opt.chordTolMm) {
+  if (cl.ChordWithin(at(p), at(q), opt.chordTolMm)) {
     out.push_back(q);
     return;
   }
@@ -92,23 +92,32 @@ std::vector<size_t> SimplifyOneSided(const std::vector<double>& s, const std::ve
   return keep;
 }
 
+int PassIntervals(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double pitchMm) {
+  return std::max(1, static_cast<int>(std::ceil((b - a).norm() / pitchMm - 1e-9)));
+}
+
 std::vector<Eigen::Vector3d> SamplePass(const ClSampler& cl, const Eigen::Vector2d& a,
                                         const Eigen::Vector2d& b, const PassSampling& opt,
-                                        PassStats* stats) {
+                                        PassStats* stats, const std::vector<double>* uniform) {
   PassStats st;
   const double len = (b - a).norm();
   const Eigen::Vector2d dir = len > 0 ? Eigen::Vector2d((b - a) / len) : Eigen::Vector2d(1, 0);
-  const int n = std::max(1, static_cast<int>(std::ceil(len / opt.pitchMm - 1e-9)));
+  const int n = PassIntervals(a, b, opt.pitchMm);
+  if (uniform && uniform->size() != static_cast<size_t>(n) + 1) uniform = nullptr;
+  // The uniform samples: from the caller's CL map where it has them, else from the model.
+  auto sampleAt = [&](int k, const Eigen::Vector2d& p) {
+    if (uniform) return (*uniform)[static_cast<size_t>(k)];
+    ++st.evaluations;
+    return cl.At(p.x(), p.y());
+  };
   std::vector<Sample> raw;
   raw.reserve(static_cast<size_t>(n) + 1);
-  Sample prev{0, cl.At(a.x(), a.y())};
-  ++st.evaluations;
+  Sample prev{0, sampleAt(0, a)};
   raw.push_back(prev);
   for (int k = 1; k <= n; ++k) {
     const double s = k == n ? len : len * k / n;
     const Eigen::Vector2d p = a + s * dir;
-    const Sample cur{s, cl.At(p.x(), p.y())};
-    ++st.evaluations;
+    const Sample cur{s, sampleAt(k, p)};
     if (len > 0) Refine(cl, a, dir, prev, cur, opt, st, raw);
     prev = cur;
   }

@@ -65,7 +65,55 @@ struct Seg {
   int32_t load;  // index into SimResult::moves
   bool rapid;
   bool spindleOff;
+  // A level arc in XY (a.z == b.z) from a to b about (cx, cy): swept exactly, since the tool's
+  // lowest point over a pixel is then z + t(distance from the pixel to the arc). Its angles:
+  // from a0 through `sweep` radians (> 0 counter-clockwise, < 0 clockwise).
+  bool arc = false;
+  double cx = 0, cy = 0, r = 0, a0 = 0, sweep = 0;
 };
+
+// Whether the direction v from an arc's centre lies within the arc (by cross products: no
+// angles per pixel). A clockwise arc from a to b is the counter-clockwise one from b to a.
+bool InArc(const Seg& s, double vx, double vy) {
+  double ux = s.a.x() - s.cx, uy = s.a.y() - s.cy, wx = s.b.x() - s.cx, wy = s.b.y() - s.cy;
+  if (s.sweep < 0) {
+    std::swap(ux, wx);
+    std::swap(uy, wy);
+  }
+  auto cr = [](double ax, double ay, double bx, double by) { return ax * by - ay * bx; };
+  if (std::fabs(s.sweep) <= M_PI) return cr(ux, uy, vx, vy) >= 0 && cr(vx, vy, wx, wy) >= 0;
+  return !(cr(wx, wy, vx, vy) > 0 && cr(vx, vy, ux, uy) > 0);  // not inside the complement (< π)
+}
+
+// Distance in XY from p to a level arc segment, and the arc parameter (0 at a, 1 at b) of the
+// nearest point (only whether it is an end or inside: 0, 1 or 0.5).
+double ArcDistance(const Seg& s, double px, double py, double* t = nullptr) {
+  const double dx = px - s.cx, dy = py - s.cy;
+  if ((dx != 0 || dy != 0) && InArc(s, dx, dy)) {
+    if (t) *t = 0.5;
+    return std::fabs(std::sqrt(dx * dx + dy * dy) - s.r);
+  }
+  const double ax = px - s.a.x(), ay = py - s.a.y(), bx = px - s.b.x(), by = py - s.b.y();
+  const double da = ax * ax + ay * ay, db = bx * bx + by * by;
+  if (t) *t = da <= db ? 0 : 1;
+  return std::sqrt(std::min(da, db));
+}
+
+// The segment's XY bounding box (an arc's: its ends and the circle's axis extremes it passes).
+void SegBox(const Seg& s, double& x0, double& y0, double& x1, double& y1) {
+  x0 = std::min(s.a.x(), s.b.x()), x1 = std::max(s.a.x(), s.b.x());
+  y0 = std::min(s.a.y(), s.b.y()), y1 = std::max(s.a.y(), s.b.y());
+  if (!s.arc) return;
+  for (int k = 0; k < 4; ++k) {
+    const double ang = k * 0.5 * M_PI;
+    double rel = s.sweep < 0 ? s.a0 - ang : ang - s.a0;
+    rel = std::fmod(rel, 2 * M_PI);
+    if (rel < 0) rel += 2 * M_PI;
+    if (rel > std::fabs(s.sweep)) continue;
+    const double x = s.cx + s.r * std::cos(ang), y = s.cy + s.r * std::sin(ang);
+    x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+  }
+}
 
 // What one band saw of one segment.
 struct Rec {
@@ -106,6 +154,7 @@ void Span(double a, double b, double origin, double h, int lim0, int lim1, int& 
 
 // The highest tip z along s while pixel p is within r of the tool's axis; −∞ if never.
 double HighestWithin(const Seg& s, double px, double py, double r) {
+  if (s.arc) return ArcDistance(s, px, py) <= r ? s.a.z() : -kInf;
   const double dx = s.b.x() - s.a.x(), dy = s.b.y() - s.a.y(), ex = s.a.x() - px, ey = s.a.y() - py;
   const double A = dx * dx + dy * dy, B = dx * ex + dy * ey, C = ex * ex + ey * ey - r * r;
   if (A == 0) return C <= 0 ? std::max(s.a.z(), s.b.z()) : -kInf;
@@ -125,8 +174,10 @@ void CheckDisc(const Raster<double>& stock, const Seg& s, const Disc& d, double 
   const Grid& g = stock.grid();
   const double r = d.prof.radius();
   int i0, i1, j0, j1;
-  Span(std::min(s.a.x(), s.b.x()) - r, std::max(s.a.x(), s.b.x()) + r, g.x0, g.h, 0, g.nx - 1, i0, i1);
-  Span(std::min(s.a.y(), s.b.y()) - r, std::max(s.a.y(), s.b.y()) + r, g.y0, g.h, ja, jb, j0, j1);
+  double bx0, by0, bx1, by1;
+  SegBox(s, bx0, by0, bx1, by1);
+  Span(bx0 - r, bx1 + r, g.x0, g.h, 0, g.nx - 1, i0, i1);
+  Span(by0 - r, by1 + r, g.y0, g.h, ja, jb, j0, j1);
   const double zLow = std::min(s.a.z(), s.b.z()) + d.offset;
   ColRec best{segIndex, kind, tol, 0, 0};
   bool any = false;
@@ -135,7 +186,13 @@ void CheckDisc(const Raster<double>& stock, const Seg& s, const Disc& d, double 
     for (int i = i0; i <= i1; ++i) {
       if (row[i] - zLow <= best.depth) continue;  // cannot beat the best (nor the tolerance)
       if (row[i] <= HighestWithin(s, g.cx(i), g.cy(j), cutRadius) + fluteLength + tol) continue;
-      const double env = SegmentLowerEnvelope(d.prof, g.cx(i), g.cy(j), s.a, s.b).value + d.offset;
+      double env;
+      if (s.arc) {
+        const double rho = ArcDistance(s, g.cx(i), g.cy(j));
+        env = rho <= r ? s.a.z() + d.prof.Height(rho) + d.offset : kInf;
+      } else {
+        env = SegmentLowerEnvelope(d.prof, g.cx(i), g.cy(j), s.a, s.b).value + d.offset;
+      }
       if (row[i] - env > best.depth) {
         best.depth = row[i] - env;
         best.x = g.cx(i);
@@ -162,7 +219,9 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
   for (size_t k = 0; k < segs.size(); ++k) {
     const Seg& s = segs[k];
     int jlo, jhi;
-    const double ylo = std::min(s.a.y(), s.b.y()) - reach, yhi = std::max(s.a.y(), s.b.y()) + reach;
+    double bx0, by0, bx1, by1;
+    SegBox(s, bx0, by0, bx1, by1);
+    const double ylo = by0 - reach, yhi = by1 + reach;
     if (!(yhi >= g.y0) || !(ylo <= g.y0 + g.ny * g.h)) continue;  // off the grid, or NaN
     Span(ylo, yhi, g.y0, g.h, 0, g.ny - 1, jlo, jhi);
     if (jhi < jlo) continue;
@@ -191,8 +250,10 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
         CheckDisc(stock, s, tg.holder, R, tg.cutter->fluteLengthMm, jb0, jb1, opt.collisionTolMm,
                   Collision::Kind::kHolder, k, myCols);
       int i0, i1, ja, jb;
-      Span(std::min(s.a.x(), s.b.x()) - R, std::max(s.a.x(), s.b.x()) + R, g.x0, g.h, 0, g.nx - 1, i0, i1);
-      Span(std::min(s.a.y(), s.b.y()) - R, std::max(s.a.y(), s.b.y()) + R, g.y0, g.h, jb0, jb1, ja, jb);
+      double bx0, by0, bx1, by1;
+      SegBox(s, bx0, by0, bx1, by1);
+      Span(bx0 - R, bx1 + R, g.x0, g.h, 0, g.nx - 1, i0, i1);
+      Span(by0 - R, by1 + R, g.y0, g.h, jb0, jb1, ja, jb);
       const double dx = s.b.x() - s.a.x(), dy = s.b.y() - s.a.y(), L2 = dx * dx + dy * dy;
       const double L = std::sqrt(L2);
       const double nx = L > 0 ? -dy / L : 0, ny = L > 0 ? dx / L : 0;  // unit normal, left of travel
@@ -211,10 +272,17 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
           // The swept tool is nowhere above this pixel lower than the move's low end plus the
           // profile at the pixel's distance from the move: material already below that stays.
           const double px = g.cx(i);
-          const double t = L2 > 0 ? std::clamp(((px - s.a.x()) * dx + (py - s.a.y()) * dy) / L2, 0.0, 1.0) : 0.0;
-          const double rho = std::hypot(px - s.a.x() - t * dx, py - s.a.y() - t * dy);
+          double t = 0, rho;
+          if (s.arc) {
+            rho = ArcDistance(s, px, py, &t);
+          } else {
+            t = L2 > 0 ? std::clamp(((px - s.a.x()) * dx + (py - s.a.y()) * dy) / L2, 0.0, 1.0) : 0.0;
+            const double qx = px - s.a.x() - t * dx, qy = py - s.a.y() - t * dy;
+            rho = std::sqrt(qx * qx + qy * qy);
+          }
           if (rho > R || row[i] <= zLow + prof.Height(rho)) continue;
-          const double env = SegmentLowerEnvelope(prof, px, py, s.a, s.b).value;
+          // A level arc: the lowest point of the tool over the pixel is exact in closed form.
+          const double env = s.arc ? s.a.z() + prof.Height(rho) : SegmentLowerEnvelope(prof, px, py, s.a, s.b).value;
           ++local;
           const double d = row[i] - env;
           if (!(d > 0)) continue;
@@ -230,7 +298,9 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
             throughFloor = true;
           }
           if (d > opt.cutTolMm) {
-            const double off = (px - s.a.x()) * nx + (py - s.a.y()) * ny;
+            // Across the travel (left of it positive): an arc's radial offset, turned to its side.
+            const double off = s.arc ? (s.sweep > 0 ? 1.0 : -1.0) * (s.r - std::hypot(px - s.cx, py - s.cy))
+                                     : (px - s.a.x()) * nx + (py - s.a.y()) * ny;
             rec.offMin = std::min(rec.offMin, off);
             rec.offMax = std::max(rec.offMax, off);
             // Axial depth: the column goes from the envelope up to where the material was; its
@@ -431,9 +501,49 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
     } else if (auto* a = std::get_if<Arc>(&m)) {
       L.lengthMm = ArcLength(cur, *a);
       L.feedMmPerMin = a->feedMmPerMin;
-      const std::vector<Point3> pts = ArcPoints(cur, *a, opt.arcChordTolMm, kMaxArcChords);
       const PlaneCoords s = ToPlane(cur, a->plane), c = ToPlane(a->center, a->plane);
       const double r = std::hypot(s.u - c.u, s.v - c.v);
+      if (a->plane == toolpath::Plane::kXY && a->turns == 1 && a->to.z == cur.z && r > 0) {
+        // A level arc: one exact segment.
+        Seg sg;
+        sg.a = {cur.x, cur.y, cur.z};
+        sg.b = {a->to.x, a->to.y, a->to.z};
+        sg.load = load;
+        sg.rapid = false;
+        sg.spindleOff = !spindleOn;
+        sg.arc = true;
+        sg.cx = a->center.x;
+        sg.cy = a->center.y;
+        sg.r = r;
+        sg.a0 = std::atan2(cur.y - a->center.y, cur.x - a->center.x);
+        sg.sweep = (a->clockwise ? -1 : 1) * ArcSweep(cur, *a);
+        segs.push_back(sg);
+        res.moves.push_back(L);
+        loadMove.push_back(L.move);
+        if (L.feedMmPerMin > 0) res.moves.back().timeS = L.lengthMm / L.feedMmPerMin * 60;
+        cur = EndOf(m, cur);
+        continue;
+      }
+      // Other arcs (helical, or in a vertical plane) as chords. Chords stand inside the arc by
+      // their sagitta along its normal; on an arc in a vertical plane (G18/G19) that is
+      // sagitta / cos(slope) in z, so a steep arc beside a wall would show a gouge the arc never
+      // cuts. The sagitta is cut by the cosine of the steepest tangent (at an end, or vertical
+      // where the arc passes level with its centre).
+      std::vector<Point3> pts = ArcPoints(cur, *a, opt.arcChordTolMm, kMaxArcChords);
+      if (a->plane != toolpath::Plane::kXY && r > 0) {
+        // The arc's lowest |z − z_centre| over its chord points (each within the sagitta of the
+        // arc): where the tangent is steepest.
+        const double zc = a->center.z;
+        double mz = std::fabs(cur.z - zc), prev = cur.z - zc;
+        for (const Point3& q : pts) {
+          const double d = q.z - zc;
+          mz = (d < 0) != (prev < 0) ? 0.0 : std::min(mz, std::fabs(d));
+          prev = d;
+        }
+        mz = std::max(0.0, mz - opt.arcChordTolMm);
+        const double sag = opt.arcChordTolMm * std::max(mz / r, 1e-3);
+        if (sag < opt.arcChordTolMm) pts = ArcPoints(cur, *a, sag, kMaxArcChords);
+      }
       const double step = ArcSweep(cur, *a) / static_cast<double>(pts.size());
       res.maxSagittaMm = std::max(res.maxSagittaMm, r * (1 - std::cos(0.5 * std::min(step, 3.14159265358979323846))));
       Point3 p = cur;

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <map>
 
@@ -264,6 +265,39 @@ std::vector<Contour> OffsetRings(const gbuf::Raster<double>& D, double firstOffs
   return rings;
 }
 
+std::vector<double> FlatHeights(const gbuf::Raster<double>& clMap, const Bounds2& region, double bottomZ, double topZ,
+                                double minAreaMm2) {
+  const gbuf::Grid& g = clMap.grid();
+  std::map<int64_t, std::pair<int64_t, double>> hist;  // 1 µm buckets: count, highest value
+  for (int j = 1; j + 1 < g.ny; ++j)
+    for (int i = 1; i + 1 < g.nx; ++i) {
+      const double v = clMap.at(i, j);
+      // The bottom itself is the floor around the part (the fixture), not a flat of it.
+      if (!std::isfinite(v) || v < bottomZ || v > topZ) continue;
+      if (!InBounds(region, g.cx(i), g.cy(j))) continue;
+      if (std::abs(clMap.at(i + 1, j) - v) > 1e-5 || std::abs(clMap.at(i - 1, j) - v) > 1e-5 ||
+          std::abs(clMap.at(i, j + 1) - v) > 1e-5 || std::abs(clMap.at(i, j - 1) - v) > 1e-5)
+        continue;
+      auto& e = hist[static_cast<int64_t>(std::floor(v * 1000))];
+      ++e.first;
+      e.second = e.first == 1 ? v : std::max(e.second, v);
+    }
+  const int64_t need = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(minAreaMm2 / (g.h * g.h))));
+  std::vector<double> out;
+  for (auto it = hist.begin(); it != hist.end(); ++it) {
+    int64_t c = it->second.first;
+    double hi = it->second.second;
+    auto nx = std::next(it);  // a flat straddling two buckets
+    const bool pair = nx != hist.end() && nx->first == it->first + 1;
+    if (pair) c += nx->second.first, hi = std::max(hi, nx->second.second);
+    if (c >= need) {
+      out.push_back(hi);
+      if (pair) ++it;
+    }
+  }
+  return out;
+}
+
 gbuf::Expected<std::vector<Run>> Waterline(const ClSampler& cl, const gbuf::Raster<double>& clMap,
                                            const WaterlineParams& p, WaterlineStats* st) {
   GBUF_RETURN_IF_ERROR(Positive(p.stepdownMm, "waterline step-down"));
@@ -281,41 +315,14 @@ gbuf::Expected<std::vector<Run>> Waterline(const ClSampler& cl, const gbuf::Rast
   };
   std::vector<Level> levels;
   for (double z = p.bottomZ + 1e-9; z < p.topZ - 1e-9; z += p.stepdownMm) levels.push_back({z, false});
-  if (p.floorStepoverMm > 0) {
-    std::map<int64_t, std::pair<int64_t, double>> hist;  // 1 µm buckets: count, highest value
-    for (int j = 0; j < g.ny; ++j)
-      for (int i = 0; i < g.nx; ++i) {
-        const double v = clMap.at(i, j);
-        // The bottom itself is the floor around the part (the fixture), not a flat of it.
-        if (!std::isfinite(v) || v < p.bottomZ + 1e-6 || v > p.topZ + 1e-3) continue;
-        if (!InBounds(p.region, g.cx(i), g.cy(j))) continue;
-        // Flat here: the four neighbours at the same height (to 1e-5 mm).
-        bool flat = i > 0 && j > 0 && i + 1 < g.nx && j + 1 < g.ny;
-        for (int k = 0; k < 4 && flat; ++k) {
-          const int di = k == 0 ? 1 : k == 1 ? -1 : 0, dj = k == 2 ? 1 : k == 3 ? -1 : 0;
-          flat = std::abs(clMap.at(i + di, j + dj) - v) <= 1e-5;
-        }
-        if (!flat) continue;
-        auto& e = hist[static_cast<int64_t>(std::floor(v * 1000))];
-        ++e.first;
-        e.second = e.first == 1 ? v : std::max(e.second, v);
-      }
-    const int64_t need = static_cast<int64_t>(std::ceil(p.flatMinAreaMm2 / (g.h * g.h)));
-    for (auto it = hist.begin(); it != hist.end(); ++it) {
-      int64_t c = it->second.first;
-      double hi = it->second.second;
-      auto nx = std::next(it);  // a flat straddling two buckets
-      if (nx != hist.end() && nx->first == it->first + 1) c += nx->second.first, hi = std::max(hi, nx->second.second);
-      if (c >= need) {
-        const double z = hi + 1e-9;
-        bool dup = false;
-        for (const Level& l : levels)
-          if (l.flat && std::abs(l.z - z) < 2e-3) dup = true;
-        if (!dup) levels.push_back({z, true});
-        if (nx != hist.end() && nx->first == it->first + 1) ++it;
-      }
+  if (p.floorStepoverMm > 0)
+    for (double v : FlatHeights(clMap, p.region, p.bottomZ + 1e-6, p.topZ + p.flatAboveTopMm, p.flatMinAreaMm2)) {
+      const double z = v + 1e-9;
+      bool dup = false;
+      for (const Level& l : levels)
+        if (l.flat && std::abs(l.z - z) < 2e-3) dup = true;
+      if (!dup) levels.push_back({z, true});
     }
-  }
   std::sort(levels.begin(), levels.end(), [](const Level& a, const Level& b) { return a.z > b.z; });
 
   std::vector<Run> runs;
@@ -408,6 +415,18 @@ gbuf::Expected<std::vector<Run>> Roughing(const ClSampler& cl, const gbuf::Raste
   std::vector<double> levels;
   for (double z = p.topZ - p.stepdownMm; z > bottom + 1e-9; z -= p.stepdownMm) levels.push_back(z);
   levels.push_back(bottom + 1e-9);
+  if (p.flatMinAreaMm2 > 0) {
+    // A level on each flat below the stock top (1e-9 above it, so the tool stands on the flat), in
+    // place of a step-down level within 1e-3 mm of it.
+    for (double v : FlatHeights(clMap, p.region, bottom + 1e-6, p.topZ - 1e-3, p.flatMinAreaMm2)) {
+      const double z = v + 1e-9;
+      bool dup = false;
+      for (double& l : levels)
+        if (std::abs(l - z) < 1e-3) l = std::max(l, z), dup = true;
+      if (!dup) levels.push_back(z), ++rs.flatLevels;
+    }
+    std::sort(levels.begin(), levels.end(), std::greater<>());
+  }
   const double tanA = std::tan(p.rampAngleDeg * M_PI / 180.0);
 
   std::vector<Run> runs;

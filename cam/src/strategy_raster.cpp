@@ -86,6 +86,11 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
   // Tiny guard so passes on the region's edge do not fall outside it by rounding.
   const double guard = 1e-9 * (1 + std::abs(n0) + std::abs(n1));
   n0 += guard, n1 -= guard;
+  // Passes along X on the rows of the CL map (its pitch the sampling pitch, the angle 0).
+  const gbuf::Raster<double>* map = p.clMap;
+  const bool onRows = map && !map->empty() && std::fmod(p.angleDeg, 360.0) == 0 &&
+                      std::fabs(map->grid().h - p.sampling.pitchMm) <= 1e-12 * p.sampling.pitchMm;
+  const gbuf::Grid* mg = onRows ? &map->grid() : nullptr;  // null again when the passes cannot follow the rows
 
   // Pass positions along n.
   std::vector<double> pos;
@@ -132,6 +137,41 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
     if (cnt > 1'000'000) return Status(ErrorCode::kTooLarge, "raster needs more than 1e6 passes; raise the step-over");
     for (int k = 0; k <= cnt; ++k) pos.push_back(k == cnt ? n1 : n0 + (n1 - n0) * k / cnt);
   }
+  if (onRows) {
+    // Each pass on a row of the map, no farther from the one before than its own step (the
+    // step-over, or the constant-scallop step): the first on the first row in the region, each
+    // next on the last row within its step of the previous pass, the last row of the region
+    // closing. A step under one row pitch cannot be kept on rows: then the passes stay where
+    // they are and sample the model.
+    const int jlo = std::max(0, static_cast<int>(std::ceil((n0 - mg->y0) / mg->h - 0.5 - 1e-9)));
+    const int jhi = std::min(mg->ny - 1, static_cast<int>(std::floor((n1 - mg->y0) / mg->h - 0.5 + 1e-9)));
+    std::vector<double> rows;
+    bool fits = jlo <= jhi;
+    if (fits) {
+      int j = jlo;
+      rows.push_back(mg->cy(j));
+      for (size_t k = 1; k < pos.size() && j < jhi; ++k) {
+        // A fixed step-over: the requested one (the even division of the region is for passes
+        // off the rows); constant scallop: each pass's own step.
+        const double step = p.scallopMm > 0 ? pos[k] - pos[k - 1] : p.stepoverMm;
+        const int m = static_cast<int>(std::floor(step / mg->h + 1e-9));
+        if (m < 1) {
+          fits = false;
+          break;
+        }
+        j = std::min(jhi, j + m);
+        rows.push_back(mg->cy(j));
+        // Passes the snapping fell behind by: keep stepping at the last step until the region ends.
+        if (k + 1 == pos.size())
+          while (j < jhi) {
+            j = std::min(jhi, j + m);
+            rows.push_back(mg->cy(j));
+          }
+      }
+    }
+    if (fits) pos = std::move(rows);
+    else mg = nullptr;
+  }
 
   // Each pass: the line n = pos[k] clipped to the region, split where the mask forbids.
   struct Span {
@@ -155,6 +195,10 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
     };
     clip(o.x(), d.x(), b.x0, b.x1);
     clip(o.y(), d.y(), b.y0, b.y1);
+    if (mg) {  // ends on the map's columns, inside the region
+      lo = mg->cx(std::max(0, static_cast<int>(std::ceil((lo - mg->x0) / mg->h - 0.5 - 1e-9))));
+      hi = mg->cx(std::min(mg->nx - 1, static_cast<int>(std::floor((hi - mg->x0) / mg->h - 0.5 + 1e-9))));
+    }
     if (!(hi > lo)) continue;
     if (!p.mask) {
       spans.push_back({o + lo * d, o + hi * d, static_cast<int>(k)});
@@ -169,8 +213,12 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
       const bool ok = MaskAt(*p.mask, xy.x(), xy.y());
       if (ok && !in) start = s, in = true;
       if ((!ok || q == steps) && in) {
-        const double end = ok ? s : lo + (hi - lo) * (q - 1) / steps;
-        if (end - start >= p.sampling.minPitchMm) spans.push_back({o + start * d, o + end * d, static_cast<int>(k)});
+        double a0 = start, a1 = ok ? s : lo + (hi - lo) * (q - 1) / steps;
+        if (mg) {  // inward onto the map's columns
+          a0 = mg->cx(std::max(0, static_cast<int>(std::ceil((a0 - mg->x0) / mg->h - 0.5 - 1e-9))));
+          a1 = mg->cx(std::min(mg->nx - 1, static_cast<int>(std::floor((a1 - mg->x0) / mg->h - 0.5 + 1e-9))));
+        }
+        if (a1 - a0 >= p.sampling.minPitchMm) spans.push_back({o + a0 * d, o + a1 * d, static_cast<int>(k)});
         in = false;
       }
     }
@@ -178,13 +226,28 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
 
   std::vector<Run> runs(spans.size());
   std::vector<PassStats> ps(spans.size());
+  std::vector<int64_t> mapRead(spans.size(), 0);
   tbb::parallel_for(size_t{0}, spans.size(), [&](size_t k) {
     const Span& sp = spans[k];
     // Zig-zag: odd passes backwards. One-way: climb keeps the uncut side (+n, where the next
     // pass goes) on the right of travel: travel along −d (right of −d is +n); conventional +d.
     bool reverse = p.zigzag ? (sp.pass % 2 == 1) : p.climb;
     const Eigen::Vector2d a = reverse ? sp.b : sp.a, e = reverse ? sp.a : sp.b;
-    runs[k].pts = SamplePass(cl, a, e, p.sampling, &ps[k]);
+    std::vector<double> uniform;
+    if (mg) {
+      const int j = gbuf::ClampIndex(std::round((a.y() - mg->y0) / mg->h - 0.5), 0, mg->ny - 1);
+      const int ia = gbuf::ClampIndex(std::round((a.x() - mg->x0) / mg->h - 0.5), 0, mg->nx - 1);
+      const int ie = gbuf::ClampIndex(std::round((e.x() - mg->x0) / mg->h - 0.5), 0, mg->nx - 1);
+      const int n = PassIntervals(a, e, p.sampling.pitchMm);
+      if (std::abs(ie - ia) == n) {
+        const int step = ie >= ia ? 1 : -1;
+        for (int q = 0; q <= n; ++q) uniform.push_back(map->at(ia + step * q, j));
+        for (double v : uniform)
+          if (std::isnan(v)) uniform.clear();  // outside the map's mask: ask the model
+      }
+    }
+    runs[k].pts = SamplePass(cl, a, e, p.sampling, &ps[k], uniform.empty() ? nullptr : &uniform);
+    mapRead[k] = static_cast<int64_t>(uniform.size());
     runs[k].reversible = p.zigzag;
     runs[k].kind = "pass";
   });
@@ -199,6 +262,7 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
     }
     if (pos.size() < 2) st->minStepMm = 0;
     for (const PassStats& s : ps) st->sampling.Add(s);
+    for (int64_t v : mapRead) st->mapSamples += v;
   }
   return runs;
 }

@@ -64,17 +64,29 @@ const std::vector<Machine>& All() {
 
 const char* kAxis[3] = {"X", "Y", "Z"};
 
-Status Outside(size_t move, int axis, double v, const Machine& m) {
-  return {ErrorCode::kMachineLimit,
-          "move " + std::to_string(move) + " takes " + kAxis[axis] + " to " + gbuf::FormatFixed(v, 4) +
-              " mm, outside the travel of machine '" + m.name + "' (" + gbuf::FormatFixed(m.minMm[axis], 4) +
-              " .. " + gbuf::FormatFixed(m.maxMm[axis], 4) + " mm)"};
-}
+// The program's extent so far along each axis. Its coordinates are the work offset's (G54..):
+// the operator sets the offset so the program lies within the travel, so what the machine
+// limits is the extent — the range each axis spans — against the length of its travel.
+struct Extent {
+  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+};
 
-Status CheckPoint(const toolpath::Point3& p, size_t move, const Machine& m) {
+Status CheckPoint(const toolpath::Point3& p, size_t move, const Machine& m, Extent& e) {
   const double v[3] = {p.x, p.y, p.z};
-  for (int a = 0; a < 3; ++a)
-    if (!(v[a] >= m.minMm[a] && v[a] <= m.maxMm[a])) return Outside(move, a, v[a], m);
+  for (int a = 0; a < 3; ++a) {
+    if (!std::isfinite(v[a]))
+      return {ErrorCode::kMachineLimit, "move " + std::to_string(move) + " takes " + kAxis[a] + " to a value that is not finite"};
+    e.lo[a] = std::min(e.lo[a], v[a]);
+    e.hi[a] = std::max(e.hi[a], v[a]);
+    const double travel = m.maxMm[a] - m.minMm[a];
+    if (e.hi[a] - e.lo[a] > travel + 1e-9 * (1 + travel))
+      return {ErrorCode::kMachineLimit,
+              "move " + std::to_string(move) + " takes " + kAxis[a] + " to " + gbuf::FormatFixed(v[a], 4) +
+                  " mm: the program spans " + kAxis[a] + " " + gbuf::FormatFixed(e.lo[a], 4) + " .. " +
+                  gbuf::FormatFixed(e.hi[a], 4) + " mm (" + gbuf::FormatFixed(e.hi[a] - e.lo[a], 4) +
+                  " mm), more than the travel of machine '" + m.name + "' (" + gbuf::FormatFixed(m.minMm[a], 4) +
+                  " .. " + gbuf::FormatFixed(m.maxMm[a], 4) + " mm: " + gbuf::FormatFixed(travel, 4) + " mm)"};
+  }
   return {};
 }
 
@@ -88,8 +100,8 @@ Status CheckFeed(double f, size_t move, const Machine& m) {
 
 // The points of an arc farthest along each in-plane axis: its ends and the circle's quadrant
 // points inside the sweep.
-Status CheckArc(const toolpath::Point3& from, const toolpath::Arc& a, size_t move, const Machine& m) {
-  GBUF_RETURN_IF_ERROR(CheckPoint(a.to, move, m));
+Status CheckArc(const toolpath::Point3& from, const toolpath::Arc& a, size_t move, const Machine& m, Extent& ext) {
+  GBUF_RETURN_IF_ERROR(CheckPoint(a.to, move, m, ext));
   const toolpath::PlaneCoords s = toolpath::ToPlane(from, a.plane), c = toolpath::ToPlane(a.center, a.plane),
                          e = toolpath::ToPlane(a.to, a.plane);
   const double r = std::hypot(s.u - c.u, s.v - c.v);
@@ -102,7 +114,7 @@ Status CheckArc(const toolpath::Point3& from, const toolpath::Arc& a, size_t mov
     if (d < 0) d += 2 * std::numbers::pi;
     if (d > sweep) continue;
     const double w = s.w + (e.w - s.w) * (sweep > 0 ? d / sweep : 0);
-    GBUF_RETURN_IF_ERROR(CheckPoint(toolpath::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), w, a.plane), move, m));
+    GBUF_RETURN_IF_ERROR(CheckPoint(toolpath::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), w, a.plane), move, m, ext));
   }
   return {};
 }
@@ -130,19 +142,20 @@ std::vector<std::string> MachineNames() {
 
 Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m) {
   toolpath::Point3 cur = tp.start();
+  Extent ext;
   for (size_t k = 0; k < tp.moves().size(); ++k) {
     const toolpath::Move& mv = tp.moves()[k];
     if (auto* r = std::get_if<toolpath::Rapid>(&mv)) {
-      RETURN_FOR_MOVE(k, CheckPoint(r->to, k, m));
+      RETURN_FOR_MOVE(k, CheckPoint(r->to, k, m, ext));
     } else if (auto* f = std::get_if<toolpath::Feed>(&mv)) {
-      RETURN_FOR_MOVE(k, CheckPoint(f->to, k, m));
+      RETURN_FOR_MOVE(k, CheckPoint(f->to, k, m, ext));
       RETURN_FOR_MOVE(k, CheckFeed(f->feedMmPerMin, k, m));
     } else if (auto* a = std::get_if<toolpath::Arc>(&mv)) {
-      RETURN_FOR_MOVE(k, CheckArc(cur, *a, k, m));
+      RETURN_FOR_MOVE(k, CheckArc(cur, *a, k, m, ext));
       RETURN_FOR_MOVE(k, CheckFeed(a->feedMmPerMin, k, m));
     } else if (auto* d = std::get_if<toolpath::Drill>(&mv)) {
       for (const toolpath::Move& e : toolpath::ExpandDrill(cur, *d)) {
-        RETURN_FOR_MOVE(k, CheckPoint(toolpath::EndOf(e, cur), k, m));
+        RETURN_FOR_MOVE(k, CheckPoint(toolpath::EndOf(e, cur), k, m, ext));
       }
       RETURN_FOR_MOVE(k, CheckFeed(d->feedMmPerMin, k, m));
     } else if (auto* s = std::get_if<toolpath::Spindle>(&mv)) {

@@ -19,7 +19,8 @@
 #include "../compare.h"
 #include "../rs274.h"
 #include "../test_meshes.h"
-#include "pipeline.h"
+#include "job_outputs.h"
+#include "jobs/job.h"
 #include "postproc/gcode_reader.h"
 #include "postproc/gcode_writer.h"
 #include "gbuf/mesh_io.h"
@@ -100,6 +101,7 @@ void ExpectRs274MatchesOurReader(const std::string& program) {
   tol.mm = tol.arcCentreMm = 5e-5 + 1e-9;  // rs274 prints 4 decimals of the values both read
   tol.feed = 5e-5 + 1e-9;
   tol.seconds = 5e-5 + 1e-9;
+  tol.commandedAxesOnly = true;  // rs274 starts at the origin; the first retract names Z only
   cmp::ExpectSame(rs274::Motions(ours->toolpath), run.motions, tol);
   EXPECT_GT(run.motions.size(), 20u);
 }
@@ -236,9 +238,9 @@ TEST(Cli, ClCsvFollowsTheContractAndBruteForceNeverExceedsExact) {
   const fs::path dir = TempDir("cl");
   const std::string part = SmallPart(dir);
   const std::string grid = " --grid 2.5,1.25,9,7 --pitch 1.5 --floor -1 --tool ball:3";
-  ASSERT_EQ(RunCmd("cl " + part + grid + " --method brute --csv " + (dir / "b.csv").string()).rc, 0);
-  ASSERT_EQ(RunCmd("cl " + part + grid + " --method exact --csv " + (dir / "e.csv").string()).rc, 0);
-  ASSERT_EQ(RunCmd("cl " + part + grid + " --method brute --depth-pitch 0.25 --csv " + (dir / "f.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --cl sampled --csv " + (dir / "b.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --cl exact --oracle --csv " + (dir / "e.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --cl sampled --depth-pitch 0.25 --csv " + (dir / "f.csv").string()).rc, 0);
   auto rows = [](const std::string& text) {
     std::vector<std::array<double, 3>> v;
     std::istringstream in(text);
@@ -273,8 +275,9 @@ TEST(Cli, ClCsvFollowsTheContractAndBruteForceNeverExceedsExact) {
   EXPECT_LT(errFine, errCoarse) << "a finer depth pitch must bring brute force closer to exact";
 }
 
-// The default (fast) method is exact at every sample, for every tool spec: held to the per-point
-// oracle (--method exact) within the 1e-4 mm; --interval writes cl_lo/cl_hi that hold it.
+// The default CL model (--cl exact, the grid engine) is exact at every sample, for every tool spec:
+// held to the per-point oracle (--cl exact --oracle) within the 1e-4 mm; --interval writes
+// cl_lo/cl_hi that hold it.
 TEST(Cli, ClFastEqualsExactForEveryToolSpec) {
   const fs::path dir = TempDir("clfast");
   const std::string part = SmallPart(dir);
@@ -294,9 +297,9 @@ TEST(Cli, ClFastEqualsExactForEveryToolSpec) {
     const auto f = RunCmd("cl " + part + grid + " --csv " + (dir / "f.csv").string() +
                           " --interval " + (dir / "i.exr").string());
     ASSERT_EQ(f.rc, 0) << spec << f.err;
-    EXPECT_NE(f.out.find("(fast)"), std::string::npos) << f.out;
+    EXPECT_NE(f.out.find("(exact)"), std::string::npos) << f.out;
     EXPECT_NE(f.out.find("interval width"), std::string::npos) << f.out;
-    ASSERT_EQ(RunCmd("cl " + part + grid + " --method exact --csv " + (dir / "e.csv").string()).rc, 0);
+    ASSERT_EQ(RunCmd("cl " + part + grid + " --cl exact --oracle --csv " + (dir / "e.csv").string()).rc, 0);
     const auto zf = rows(Slurp((dir / "f.csv").string())), ze = rows(Slurp((dir / "e.csv").string()));
     ASSERT_EQ(zf.size(), 45u * 41u);
     ASSERT_EQ(ze.size(), zf.size());
@@ -312,11 +315,11 @@ TEST(Cli, ClFastEqualsExactForEveryToolSpec) {
       EXPECT_GE(hi->values()[k], ze[k] - 1e-9) << spec;
     }
   }
-  // The brute method's interval: point samples below, the conservative plane above.
+  // The sampled model's interval: point samples below, the conservative plane above.
   const std::string grid = " --grid -1,-1,45,41 --pitch 0.37 --floor -1 --tool ball:6";
-  ASSERT_EQ(RunCmd("cl " + part + grid + " --method brute --csv " + (dir / "b.csv").string() +
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --cl sampled --csv " + (dir / "b.csv").string() +
                    " --interval " + (dir / "ib.exr").string()).rc, 0);
-  ASSERT_EQ(RunCmd("cl " + part + grid + " --method exact --csv " + (dir / "e.csv").string()).rc, 0);
+  ASSERT_EQ(RunCmd("cl " + part + grid + " --cl exact --oracle --csv " + (dir / "e.csv").string()).rc, 0);
   const auto ze = rows(Slurp((dir / "e.csv").string()));
   auto lo = gbuf::ReadPlaneExr((dir / "ib.exr").string(), "cl_lo");
   auto hi = gbuf::ReadPlaneExr((dir / "ib.exr").string(), "cl_hi");
@@ -346,18 +349,19 @@ TEST(Cli, BunnyScaledTo100MmRunsThroughCl) {
 TEST(Cli, MillProgramsMatchRs274CanonicalMovesMoveByMove) {
   GBCAM_NEED_PEER(rs274::Available(), "rs274 (Debian linuxcnc-uspace)");
   const fs::path dir = TempDir("canon");
-  auto part = gbuf::ReadMesh(SmallPart(dir));
-  ASSERT_TRUE(part.ok());
-  app::MillJob job;
-  job.part = app::MakePart(part->mesh, "small");
-  job.tool = cam::MakeBall(4);
-  job.stepoverMm = 0.8;
-  job.pitchMm = 0.2;
-  job.outDir = (dir / "out").string();
-  app::Progress quiet(false);
-  auto r = app::RunMill(job, quiet);
+  jobs::MillOptions o;
+  o.part.path = SmallPart(dir);
+  o.tool = "ball:4";
+  o.stepoverMm = 0.8;
+  o.pitchMm = 0.2;
+  auto text = jobs::MillJobToml(o);
+  ASSERT_TRUE(text.ok()) << text.status().ToString();
+  auto job = jobs::ParseJob(*text, "mill.job.toml");
+  ASSERT_TRUE(job.ok()) << job.status().ToString();
+  app::Outputs files;
+  auto r = app::RunJobInto(*job, (dir / "out").string(), files);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  const rs274::Run run = rs274::Execute(r->outputs.files.at("program"));
+  const rs274::Run run = rs274::Execute(app::RoleOf(files, "program"));
   EXPECT_EQ(run.rc, 0) << run.errors;
   EXPECT_EQ(run.errors, "");
   auto prog = postproc::WriteProgram(r->toolpath, *postproc::FindDialect("linuxcnc"));
@@ -366,6 +370,7 @@ TEST(Cli, MillProgramsMatchRs274CanonicalMovesMoveByMove) {
   tol.mm = tol.arcCentreMm = 1e-4 + 1e-9;
   tol.feed = 0.05 + 5e-5;
   tol.seconds = 5e-4;
+  tol.commandedAxesOnly = true;  // rs274 starts at the origin; the first retract names Z only
   cmp::ExpectSame(rs274::Motions(prog->said.path), run.motions, tol);
   EXPECT_GT(run.motions.size(), 100u);
 }
@@ -393,10 +398,19 @@ TEST(Cli, PostReadsStrictlyAndWritesAnotherDialect) {
 TEST(Cli, MachineProfilesRefuseWhatTheMachineCannotDo) {
   const fs::path dir = TempDir("machine");
   const std::string part = SmallPart(dir);
-  // The 3018's spindle tops out at 10000 rpm; the default is 12000.
-  const Result slow = RunCmd("mill " + part + " --machine cnc3018 --out " + (dir / "a").string());
+  // The 3018's spindle tops out at 10000 rpm and its feed at 1000 mm/min: the defaults (12000,
+  // 1200) are brought within them, a value given is kept and refused.
+  const Result slow = RunCmd("mill " + part + " --machine cnc3018 --rpm 12000 --out " + (dir / "a").string());
   EXPECT_NE(slow.rc, 0);
   EXPECT_NE(slow.err.find("10000 rpm"), std::string::npos) << slow.err;
+  const Result fast = RunCmd("mill " + part + " --machine cnc3018 --feed 1200 --out " + (dir / "a").string());
+  EXPECT_NE(fast.rc, 0);
+  EXPECT_NE(fast.err.find("1000 mm/min"), std::string::npos) << fast.err;
+  EXPECT_FALSE(fs::exists(dir / "a"/ "program.nc"));
+  const Result dflt = RunCmd("mill " + part + " --machine cnc3018 --print-job -");
+  EXPECT_EQ(dflt.rc, 0) << dflt.err;
+  EXPECT_NE(dflt.out.find("rpm = 10000"), std::string::npos) << dflt.out;
+  EXPECT_NE(dflt.out.find("feed = 1000\n"), std::string::npos) << dflt.out;
   // Within its limits it runs, in its dialect.
   const Result ok = RunCmd("mill " + part + " --machine cnc3018 --rpm 9000 --feed 900 --out " + (dir / "b").string());
   EXPECT_EQ(ok.rc, 0) << ok.err;
@@ -465,7 +479,10 @@ TEST(Cli, CsgPartRunsThroughGbufferClAndTessellate) {
   // the pocket wall its rim still rests on the top (10); outside the plate it rests on it too.
   r = RunCmd("cl " + part + " --tool flat:4 --pitch 0.5 --grid 10,10,1,1 --csv " + (dir / "a.csv").string());
   ASSERT_EQ(r.rc, 0) << r.err;
-  EXPECT_NE(r.err.find("direct G-buffer"), std::string::npos) << r.err;
+  // Exact CL on the CGAL mesh of the tree, which for boxes alone is the part itself.
+  EXPECT_NE(r.out.find("(exact)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("CGAL mesh of the CSG part"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("exact: the part has no curved faces"), std::string::npos) << r.out;
   r = RunCmd("cl " + part + " --tool flat:4 --pitch 0.5 --grid 6,10,1,1 --csv " + (dir / "b.csv").string());
   ASSERT_EQ(r.rc, 0) << r.err;
   auto z = [](const std::string& csv) {
@@ -494,9 +511,9 @@ TEST(Cli, CsgPartRunsThroughGbufferClAndTessellate) {
   EXPECT_FALSE(fs::exists(dir / "x.png"));
 }
 
-// An OpenSCAD model exported by openscad and milled from its .csg: a certified CL (the
-// horizontally grown conservative plane), no gouge on the verification grid, rs274 accepts it.
-TEST(Cli, OpenScadCsgIsMilledCertifiedAndRs274AcceptsIt) {
+// An OpenSCAD model exported by openscad and milled from its .csg: the exact CL on its CGAL mesh
+// (the tool held the tessellation bound off it), no gouge on the verification grid, rs274 accepts it.
+TEST(Cli, OpenScadCsgIsMilledExactAndRs274AcceptsIt) {
   GBCAM_NEED_PEER(std::string(GBCAM_OPENSCAD).size() > 0, "openscad");
   const fs::path dir = TempDir("scad");
   const std::string csg = (dir / "bracket.csg").string();
@@ -506,7 +523,7 @@ TEST(Cli, OpenScadCsgIsMilledCertifiedAndRs274AcceptsIt) {
   const auto report = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
   EXPECT_EQ(report["part"]["kind"], "csg");
   EXPECT_EQ(report["part"]["format"], "openscad-csg");
-  EXPECT_EQ(report["accuracy"]["cl_mode"], "certified");
+  EXPECT_EQ(report["accuracy"]["cl_mode"], "exact");
   EXPECT_TRUE(report["verification"]["passed"].get<bool>());
   EXPECT_EQ(report["verification"]["gouge_pixels"].get<int>(), 0);
   EXPECT_GT(report["verification"]["pixels_compared"].get<int>(), 30000);

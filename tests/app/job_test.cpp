@@ -17,7 +17,8 @@
 #include "../rs274.h"
 #include "cam/strategies.h"
 #include "commands.h"
-#include "job.h"
+#include "job_outputs.h"
+#include "jobs/job.h"
 
 namespace fs = std::filesystem;
 
@@ -37,17 +38,21 @@ fs::path TempDir(const std::string& name) {
 }
 
 struct Ran {
-  app::JobSpec spec;
-  app::JobOutcome out;
+  jobs::JobSpec spec;
+  jobs::JobResult out;
+  app::Outputs files;
+  std::string File(const std::string& role) const { return app::RoleOf(files, role); }
 };
 
-Ran RunSample(const std::string& name, bool keepMaps = false) {
-  auto spec = app::LoadJob(Sample(name), "");
+Ran RunSample(const std::string& name) {
+  Ran r;
+  auto spec = jobs::LoadJob(Sample(name), "");
   EXPECT_TRUE(spec.ok()) << spec.status().ToString();
-  app::Progress quiet(false);
-  auto out = app::RunJob(*spec, TempDir(name).string(), quiet, keepMaps);
+  auto out = app::RunJobInto(*spec, TempDir(name).string(), r.files);
   EXPECT_TRUE(out.ok()) << out.status().ToString();
-  return {std::move(*spec), std::move(*out)};
+  r.spec = std::move(*spec);
+  r.out = std::move(*out);
+  return r;
 }
 
 nlohmann::json ReadJson(const std::string& path) {
@@ -67,7 +72,7 @@ TEST(Jobs, EverySampleRunsVerifiesAndRs274AcceptsEveryProgram) {
     SCOPED_TRACE(name);
     Ran r = RunSample(name);
     ASSERT_EQ(r.out.ops.size(), r.spec.ops.size());
-    const nlohmann::json rep = ReadJson(r.out.outputs.files.at("report"));
+    const nlohmann::json rep = ReadJson(r.File("report"));
     ASSERT_EQ(rep["operations"].size(), r.spec.ops.size());
     for (size_t i = 0; i < r.out.ops.size(); ++i) {
       const auto& o = r.out.ops[i];
@@ -80,14 +85,14 @@ TEST(Jobs, EverySampleRunsVerifiesAndRs274AcceptsEveryProgram) {
       EXPECT_GT(o.stats.moves, 10);
       EXPECT_EQ(e["moves"].get<int64_t>(), o.stats.moves);
       if (rs274::Available()) {
-        const rs274::Run run = rs274::Execute(o.program);
-        EXPECT_EQ(run.rc, 0) << o.program << ": " << run.errors;
-        EXPECT_EQ(run.errors, "") << o.program;
+        const rs274::Run run = rs274::Execute(r.File(o.tag + "-program"));
+        EXPECT_EQ(run.rc, 0) << r.File(o.tag + "-program") << ": " << run.errors;
+        EXPECT_EQ(run.errors, "") << r.File(o.tag + "-program");
         EXPECT_GT(run.motions.size(), 10u);
       }
     }
     if (rs274::Available()) {
-      const rs274::Run run = rs274::Execute(r.out.outputs.files.at("program"));
+      const rs274::Run run = rs274::Execute(r.File("program"));
       EXPECT_EQ(run.rc, 0) << run.errors;
     }
   }
@@ -112,14 +117,14 @@ double CavityWallDistance(double x, double y) {
 // there; above 30 the slab is as thick as it is tall). The report's own figure (which finds the
 // wall by probing the part) must agree.
 TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftHalfAMillimetre) {
-  Ran r = RunSample("mould", true);
+  Ran r = RunSample("mould");
   ASSERT_EQ(r.out.ops.size(), 3u);
   const auto& big = r.out.ops[1].deviationMap;
   const auto& rest = r.out.ops[2].deviationMap;
   ASSERT_FALSE(big.empty());
   const gbuf::Grid& g = big.grid();
   const gbuf::Raster<double>& slope = r.out.slope;  // the part's slope on the verification grid
-  const gbuf::Raster<double>& part = r.out.part;
+  const gbuf::Raster<double>& part = r.out.partDepth;
   int64_t region = 0, wallPx = 0;
   double worst = 0, wx = 0, wy = 0;
   for (int j = 0; j < g.ny; ++j)
@@ -144,7 +149,7 @@ TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftH
   EXPECT_GE(r.out.ops[2].deviation.maxGougeMm, -r.out.gougeTolMm);
   // The report names both maps and the region's figures, and agrees (it probes the part for the
   // wall; this test knows where the walls are: the two may differ by the slab rule's 0.005).
-  const nlohmann::json rep = ReadJson(r.out.outputs.files.at("report"));
+  const nlohmann::json rep = ReadJson(r.File("report"));
   const auto& e = rep["operations"][2]["rest"];
   EXPECT_TRUE(fs::exists(e["previous_deviation_png"].get<std::string>()));
   EXPECT_TRUE(fs::exists(e["deviation_png"].get<std::string>()));
@@ -161,7 +166,7 @@ TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftH
 // the exact CL, which holds the tool the mesh's tessellation bound δ off the part everywhere, so
 // the floors end δ high (to 1e-3 mm).
 TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
-  Ran r = RunSample("bracket", true);
+  Ran r = RunSample("bracket");
   ASSERT_EQ(r.out.ops.size(), 2u);
   const auto& after = r.out.ops[1].deviationMap;
   const auto& rough = r.out.ops[0].deviationMap;
@@ -203,7 +208,7 @@ TEST(Jobs, BadJobFilesNameTheKeyAndLine) {
   fs::copy_file(std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml", d / "bracket.toml");
   auto write = [&](const std::string& text) {
     std::ofstream(d / "job.toml") << text;
-    return app::LoadJob((d / "job.toml").string(), "");
+    return jobs::LoadJob((d / "job.toml").string(), "");
   };
   const std::string head = "[job]\npart = \"bracket.toml\"\n";
   auto a = write(head + "[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\nstepovr = 1\n");
@@ -255,9 +260,9 @@ TEST(Jobs, BadJobFilesNameTheKeyAndLine) {
 // the cusps' height above the valleys: max − min of (machined − part) over a window, times
 // cos α. The cusp's flanks rise at s/(2r)/cos α there, so a half-pixel miss loses < 0.002 mm.
 TEST(Jobs, ChamferScallopsMatchTheFormulaAndConstantScallopStaysUnder) {
-  Ran r = RunSample("chamfer", true);
+  Ran r = RunSample("chamfer");
   ASSERT_EQ(r.out.ops.size(), 2u);
-  const nlohmann::json rep = ReadJson(r.out.outputs.files.at("report"));
+  const nlohmann::json rep = ReadJson(r.File("report"));
   struct Window {
     double x0, y0, x1, y1, slopeDeg;
   };

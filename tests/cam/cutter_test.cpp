@@ -81,7 +81,19 @@ TEST(ParseToolSpec, AcceptsFlatAndBall) {
   ASSERT_TRUE(b.ok());
   EXPECT_EQ(b->kind, cam::CutterKind::kBall);
   EXPECT_EQ(b->diameterMm, 6);
-  EXPECT_EQ(b->Spec(), "ball:6");
+  // Every tool has flutes of a length and a holder (3 x D, max(32 mm, 3 x D)); the reach is auto
+  // until the stock is known (WithReach).
+  EXPECT_EQ(b->Spec(), "ball:6,flute=18,holder=32");
+  EXPECT_EQ(b->fluteLengthMm, 18);
+  EXPECT_EQ(b->holderDiameterMm, 32);
+  EXPECT_TRUE(b->ReachAuto());
+  EXPECT_TRUE(b->HasShank());
+  EXPECT_FALSE(b->HasHolder());  // not until the reach is known
+  const cam::Cutter placed = cam::WithReach(*b, 80, 5);
+  EXPECT_EQ(placed.reachMm, 85);  // the holder clears an 80 mm stock by the clearance
+  EXPECT_TRUE(placed.HasHolder());
+  EXPECT_EQ(cam::WithReach(*cam::ParseToolSpec("ball:6,reach=40"), 80, 5).reachMm, 40);  // a given reach stays
+  EXPECT_EQ(cam::WithReach(*b, 2, 5).reachMm, 18);  // never below the flutes
   auto f = cam::ParseToolSpec("flat:3.175");
   ASSERT_TRUE(f.ok());
   EXPECT_EQ(f->radius(), 1.5875);
@@ -107,7 +119,8 @@ TEST(ParseToolSpec, EveryKindRoundTrips) {
   EXPECT_EQ(h->fluteLengthMm, 18);
   EXPECT_EQ(h->shankRadius(), 4);
   EXPECT_TRUE(h->HasShank() && h->HasHolder());
-  EXPECT_FALSE(cam::ParseToolSpec("ball:6")->HasShank());
+  // A reach shorter than the default flutes shortens them (the tool is that long).
+  EXPECT_EQ(cam::ParseToolSpec("ball:6,reach=12")->fluteLengthMm, 12);
 }
 
 TEST(ParseToolSpec, RejectsWithTheReason) {
@@ -122,7 +135,7 @@ TEST(ParseToolSpec, RejectsWithTheReason) {
                      C{"foo:1:2:3:4", gbuf::ErrorCode::kUnknownTool}, C{"bull:6:1:2:3:4:5", gbuf::ErrorCode::kUnknownTool},
                      C{"bull:6:3", gbuf::ErrorCode::kInvalidArgument}, C{"vee:6:200", gbuf::ErrorCode::kInvalidArgument},
                      C{"ball:6,flutes=2.5", gbuf::ErrorCode::kInvalidArgument}, C{"ball:6,color=3", gbuf::ErrorCode::kUnknownTool},
-                     C{"ball:6,holder=30", gbuf::ErrorCode::kInvalidArgument}, C{"ball:6,flute", gbuf::ErrorCode::kUnknownTool}}) {
+                     C{"ball:6,flute=20,reach=10", gbuf::ErrorCode::kInvalidArgument}, C{"ball:6,flute", gbuf::ErrorCode::kUnknownTool}}) {
     auto r = cam::ParseToolSpec(c.spec);
     ASSERT_FALSE(r.ok()) << c.spec;
     EXPECT_EQ(r.status().code(), c.code) << c.spec << ": " << r.status().ToString();

@@ -323,3 +323,26 @@ TEST(GcodeWriter, DrillingStartsAboveTheRetractPlaneEverywhere) {
     EXPECT_LT(rise, cycle) << name << ": rise to R before the cycle\n" << p;
   }
 }
+
+// An operation that starts with a Z-only retract leaves X and Y where the previous one ended: in
+// the joined path the retract's X, Y are that end (the machine's position), not the operation's
+// own start, so the simulator and the said path see the move the machine makes.
+TEST(GcodeWriter, AppendedRetractKeepsTheMachinesPosition) {
+  Toolpath a(Point3{0, 0, 10});
+  a.Add(Feed{{7, 3, 10}, 900});
+  Toolpath b(Point3{-2, -2, 10});
+  b.Add(Rapid{{-2, -2, 20}, kAxisZ});  // written as "G0 Z20"
+  b.Add(Rapid{{-2, -2, 20}});
+  b.Add(Feed{{-2, -2, 5}, 300, kAxisZ});
+  Toolpath job(Point3{0, 0, 10});
+  job.Append(a);
+  job.Append(b);
+  const auto& r = std::get<Rapid>(job.moves()[1]);
+  EXPECT_EQ(r.to.x, 7);
+  EXPECT_EQ(r.to.y, 3);
+  EXPECT_EQ(r.to.z, 20);
+  const auto& f = std::get<Feed>(job.moves()[3]);  // after X, Y were commanded: b's own values
+  EXPECT_EQ(f.to.x, -2);
+  EXPECT_EQ(f.to.y, -2);
+  EXPECT_EQ(f.to.z, 5);
+}

@@ -1,4 +1,6 @@
-// Machine profiles: the post refuses what leaves the envelope or exceeds a limit, naming the move.
+// Machine profiles: the post refuses what cannot fit the travel or exceeds a limit, naming the
+// move. Program coordinates are work coordinates (G54..): the travel limits the range each axis
+// spans, wherever the work offset puts it.
 #include <gtest/gtest.h>
 
 #include "postproc/gcode_writer.h"
@@ -20,12 +22,18 @@ TEST(Machine, EnvelopeFeedAndSpindleLimitsNameTheMove) {
   tp.Add(Feed{{60, 10, 0}, 500});
   EXPECT_TRUE(postproc::CheckMachine(tp, m).ok());
 
-  Toolpath far = tp;
-  far.Add(Feed{{60, 55, 0}, 500});
+  Toolpath shifted = tp;  // Y 10 .. 55 spans 45 mm of the 50: a work offset fits it
+  shifted.Add(Feed{{60, 55, 0}, 500});
+  EXPECT_TRUE(postproc::CheckMachine(shifted, m).ok());
+  Toolpath far = tp;  // Y 10 .. 61 spans 51 mm: no offset fits it
+  far.Add(Feed{{60, 61, 0}, 500});
   auto s = postproc::CheckMachine(far, m);
   EXPECT_EQ(s.code(), gbuf::ErrorCode::kMachineLimit);
   EXPECT_NE(s.message().find("move 2"), std::string::npos) << s.message();
-  EXPECT_NE(s.message().find("Y"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("spans Y 10 .. 61 mm (51 mm)"), std::string::npos) << s.message();
+  Toolpath deep = tp;  // Z 20 .. -31 spans 51 mm of the 50
+  deep.Add(Feed{{60, 10, -31}, 500});
+  EXPECT_NE(postproc::CheckMachine(deep, m).message().find(" Z "), std::string::npos);
 
   Toolpath fast = tp;
   fast.Add(Feed{{70, 10, 0}, 1500});
@@ -39,8 +47,11 @@ TEST(Machine, EnvelopeFeedAndSpindleLimitsNameTheMove) {
 TEST(Machine, ArcsAreCheckedAtTheirTrueExtremes) {
   postproc::Machine m;
   m.name = "test";
-  m.minMm[1] = -4.5;  // a half circle of radius 5 below y = 0 reaches y = −5 between its ends
-  Toolpath tp({0, 0, 0});
+  m.minMm[1] = 0, m.maxMm[1] = 5.5;  // 5.5 mm of Y travel
+  // From y = 1 to (0,0), then a half circle of radius 5 about (5,0): counter-clockwise it reaches
+  // y = −5 between its ends (span −5 .. 1: 6 mm), clockwise y = +5 (span 0 .. 5: 5 mm).
+  Toolpath tp({0, 1, 0});
+  tp.Add(Rapid{{0, 1, 0}});
   tp.Add(Rapid{{0, 0, 0}});
   Arc a;
   a.to = {10, 0, 0};
@@ -51,7 +62,8 @@ TEST(Machine, ArcsAreCheckedAtTheirTrueExtremes) {
   auto s = postproc::CheckMachine(tp, m);
   EXPECT_EQ(s.code(), gbuf::ErrorCode::kMachineLimit) << "the arc's lowest point is outside";
   a.clockwise = true;  // through (5, +5): inside
-  Toolpath ok({0, 0, 0});
+  Toolpath ok({0, 1, 0});
+  ok.Add(Rapid{{0, 1, 0}});
   ok.Add(Rapid{{0, 0, 0}});
   ok.Add(a);
   EXPECT_TRUE(postproc::CheckMachine(ok, m).ok());
@@ -62,7 +74,7 @@ TEST(Machine, ThePostRefusesAProgramThatLeavesTheEnvelope) {
   ASSERT_NE(vf2, nullptr);
   postproc::PostOptions o;
   o.machine = vf2;
-  // The sample path goes to Z 25: above the VF-2's Z 0 at the spindle's home.
+  // The sample path runs the spindle at 12000 rpm: above the VF-2's 8100.
   auto p = postproc::WriteProgram(samplepath::Plain(), *postproc::FindDialect("haas"), o);
   ASSERT_FALSE(p.ok());
   EXPECT_EQ(p.status().code(), gbuf::ErrorCode::kMachineLimit);

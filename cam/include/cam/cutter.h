@@ -89,7 +89,8 @@ enum class CutterKind { kFlat, kBall, kBull, kVee, kTaperBall };
 // A cutter: its cutting profile, and what carries it. Above the flutes (tip + fluteLengthMm) the
 // tool does not cut: a shank of shankDiameterMm up to the holder face (tip + reachMm), then the
 // holder of holderDiameterMm. Material there is a collision. Lengths left at +∞ are not known,
-// and what depends on them is not checked (reports say so).
+// and what depends on them is not checked (reports say so); ParseToolSpec always gives a flute
+// length and a holder, and a reach of NaN ("auto") that WithReach fixes for the stock at hand.
 struct Cutter {
   CutterKind kind = CutterKind::kBall;
   double diameterMm = 6;
@@ -99,7 +100,7 @@ struct Cutter {
   int flutes = 2;             // for chip load (feed per tooth)
   double fluteLengthMm = std::numeric_limits<double>::infinity();
   double shankDiameterMm = 0;  // 0: the cutting diameter
-  double reachMm = std::numeric_limits<double>::infinity();  // tip to holder face
+  double reachMm = std::numeric_limits<double>::infinity();  // tip to holder face; NaN: auto (WithReach)
   double holderDiameterMm = 0;  // 0: no holder given
   Profile profile;
 
@@ -107,6 +108,7 @@ struct Cutter {
   double shankRadius() const { return 0.5 * (shankDiameterMm > 0 ? shankDiameterMm : diameterMm); }
   bool HasShank() const { return std::isfinite(fluteLengthMm); }
   bool HasHolder() const { return holderDiameterMm > 0 && std::isfinite(reachMm); }
+  bool ReachAuto() const { return std::isnan(reachMm); }
   std::string Spec() const;  // the form ParseToolSpec reads: "ball:6", "bull:10:1,flutes=4,flute=22"
 };
 
@@ -114,7 +116,16 @@ struct Cutter {
 //   flat:D   ball:D   bull:D:CORNER_RADIUS   vee:D:INCLUDED_ANGLE[:TIP_DIAMETER]
 //   taperball:D:HALF_ANGLE:BALL_DIAMETER
 // Keys: flutes=N, flute=LENGTH, shank=DIAMETER, reach=LENGTH (tip to holder), holder=DIAMETER.
+// Defaults: flute = DefaultFluteLengthMm(D) (or the reach, if shorter), shank = D,
+// holder = DefaultHolderDiameterMm(D), reach = auto (NaN until WithReach).
 gbuf::Expected<Cutter> ParseToolSpec(std::string_view spec);
+
+double DefaultFluteLengthMm(double diameterMm);      // 3·D
+double DefaultHolderDiameterMm(double diameterMm);   // max(32 mm, 3·D): a collet nut
+// The tool with an auto reach made long enough for a stock `stockHeightMm` tall: the holder face
+// `clearanceMm` above the stock's top when the tip is at its floor (never below the flutes).
+// A given reach is kept.
+Cutter WithReach(Cutter c, double stockHeightMm, double clearanceMm);
 
 Cutter MakeFlat(double diameterMm);
 Cutter MakeBall(double diameterMm);

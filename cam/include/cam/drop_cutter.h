@@ -24,6 +24,7 @@ struct DropResult {
   double z;  // tip height; the floor when nothing is touched
   ContactKind contact = ContactKind::kNone;
   int32_t triangle = -1;
+  double cx = 0, cy = 0;  // DropOnTriangle: where on the triangle the tool touches (XY)
 };
 
 // Point (x, y) inside or on the XY projection of triangle abc (either winding). Each edge's

@@ -29,6 +29,11 @@ class ClSampler {
   // How deep the tool, moved straight from tip position a to b, cuts into the part model
   // (≥ 0; 0 = the move is safe). Exact against the sampler's model.
   virtual double ChordGouge(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const = 0;
+  // Whether that move cuts at most `tolMm` into the part model: the decision a path needs, which
+  // may stop as soon as it is known (exact models bound each triangle's cut and stop there).
+  virtual bool ChordWithin(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tolMm) const {
+    return ChordGouge(a, b) <= tolMm;
+  }
 };
 
 // CL at one point from the depth plane (brute force over the footprint).
@@ -79,6 +84,10 @@ class LiftedSampler final : public ClSampler {
     const Eigen::Vector3d up(0, 0, lift_);
     return base_.ChordGouge(a + up, b + up);
   }
+  bool ChordWithin(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tolMm) const override {
+    const Eigen::Vector3d up(0, 0, lift_);
+    return base_.ChordWithin(a + up, b + up, tolMm);
+  }
 
  private:
   const ClSampler& base_;
@@ -99,6 +108,11 @@ class MaxSampler final : public ClSampler {
     double g = 0;
     for (const ClSampler* s : parts_) g = std::max(g, s->ChordGouge(a, b));
     return g;
+  }
+  bool ChordWithin(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tolMm) const override {
+    for (const ClSampler* s : parts_)
+      if (!s->ChordWithin(a, b, tolMm)) return false;
+    return true;
   }
 
  private:

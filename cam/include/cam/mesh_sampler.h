@@ -44,6 +44,10 @@ class MeshSampler final : public ClSampler {
   MeshSampler(const gbuf::Mesh& mesh, Profile prof, double floorZ);
   double At(double x, double y) const override;
   double ChordGouge(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const override;
+  // The same decision as ChordGouge(a, b) <= tol, stopped as soon as it is known: a triangle is
+  // cleared once the concave bound of its cut is under tol, and the move fails at the first
+  // position found cutting deeper than tol.
+  bool ChordWithin(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tolMm) const override;
 
   const Profile& profile() const { return prof_; }
   double floorZ() const { return floor_; }
@@ -56,6 +60,11 @@ class MeshSampler final : public ClSampler {
   };
   // max over s of Drop_T(c(s)) − z(s) for one triangle, or `best` when it cannot beat it.
   double TriangleGouge(const Tri& t, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double best) const;
+  // Whether the cut of one triangle along a → b exceeds tol (the same search, stopped early).
+  bool TriangleExceeds(const Tri& t, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double tol) const;
+  // Triangles whose bound zmax − t(box distance) − lowest chord height exceeds `over`, highest
+  // bound first (thread-local storage).
+  std::vector<std::pair<double, int32_t>>& Candidates(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double over) const;
 
   const gbuf::Mesh& mesh_;
   Profile prof_;

@@ -27,7 +27,7 @@ struct PassSampling {
 };
 
 struct PassStats {
-  int64_t evaluations = 0;  // CL samples taken
+  int64_t evaluations = 0;  // CL samples asked of the model (not those read off a map)
   int64_t chordChecks = 0;  // exact chord sweeps
   int64_t refinements = 0;  // intervals split
   int64_t steps = 0;        // intervals turned into a level move plus a vertical
@@ -42,10 +42,15 @@ struct PassStats {
   }
 };
 
-// Tip positions from (a) to (b) in XY along the CL surface of `cl`.
+// Tip positions from (a) to (b) in XY along the CL surface of `cl`: uniform samples
+// PassIntervals(a, b, pitch) + 1 of them, every chord between them checked and refined. With
+// `uniform` (that many CL values at the uniform samples, e.g. read off an exact CL map whose
+// samples they are), those values are used instead of asking `cl` (refinement still asks it).
 std::vector<Eigen::Vector3d> SamplePass(const ClSampler& cl, const Eigen::Vector2d& a,
                                         const Eigen::Vector2d& b, const PassSampling& opt,
-                                        PassStats* stats);
+                                        PassStats* stats, const std::vector<double>* uniform = nullptr);
+// The number of uniform intervals SamplePass takes from a to b.
+int PassIntervals(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double pitchMm);
 
 // One-sided simplification of a polyline given as (position along the pass, z): a point is
 // dropped only if the new chord stays on or above every point it replaces and at most `tol`

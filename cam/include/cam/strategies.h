@@ -76,10 +76,15 @@ struct RasterParams {
   double scallopRadiusMm = 0;
   double scallopMaxSlopeDeg = 80;
   const gbuf::Raster<double>* slope = nullptr;
+  // The CL model's map on a grid of the sampling pitch (ClModel::Map). With it, passes along X
+  // (angle 0) are placed on its rows, start and end on its columns, and read their samples off
+  // it instead of asking the model point by point (chords are still checked against the model).
+  const gbuf::Raster<double>* clMap = nullptr;
 };
 
 struct RasterStats {
   int passes = 0;
+  int64_t mapSamples = 0;  // pass samples read off the CL map
   double minStepMm = 0, maxStepMm = 0;
   PassStats sampling;
 };
@@ -101,6 +106,7 @@ struct WaterlineParams {
   double chordTolMm = 0.002;
   double floorStepoverMm = 0;    // > 0: flat levels of the CL map cleared with rings this far apart
   double flatMinAreaMm2 = 1;     // a flat level needs at least this much area at one height
+  double flatAboveTopMm = 1e-3;  // flats up to topZ + this count (the CL model's bound above)
   const gbuf::Mask* mask = nullptr;    // tip positions allowed (steep areas); nullptr: everywhere
   double minLoopMm = 0;          // shorter contours are dropped
 };
@@ -132,10 +138,20 @@ struct RoughingParams {
   double toolRadiusMm = 0;
   double chordTolMm = 0.002;
   const gbuf::Raster<double>* stock = nullptr;  // material top before the operation (kNoHit: none)
+  // Flat levels: each flat of the CL map (the part's horizontal faces plus the axial stock, at
+  // least this much area) gets a level of its own just above it, so the allowance left on the
+  // top and the pocket floors is the axial stock, not up to a step-down. 0: step-downs only.
+  double flatMinAreaMm2 = 1;
 };
 
+// The heights of the CL map's flats: samples whose four neighbours stand at the same height
+// (1e-5 mm), in bottomZ < z <= topZ within `region`, grouped by 1 µm, at least minAreaMm2 of them
+// at one height; each height is the group's highest sample. Ascending.
+std::vector<double> FlatHeights(const gbuf::Raster<double>& clMap, const Bounds2& region, double bottomZ, double topZ,
+                                double minAreaMm2);
+
 struct RoughingStats {
-  int levels = 0;
+  int levels = 0, flatLevels = 0;
   int64_t rings = 0, entries = 0, helixEntries = 0, rampEntries = 0, plungeEntries = 0;
 };
 

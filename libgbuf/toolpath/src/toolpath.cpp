@@ -198,9 +198,22 @@ void Toolpath::Append(const Toolpath& other) {
   const int32_t base = static_cast<int32_t>(operations_.size());
   operations_.insert(operations_.end(), other.operations_.begin(), other.operations_.end());
   if (other.currentOp_ >= 0) currentOp_ = base + other.currentOp_;
+  // A move that commands some axes only leaves the others where the machine is: until `other`
+  // commands an axis, that is this path's end, not `other`'s start.
+  Point3 p = start_;
+  for (const Move& m : moves_) p = EndOf(m, p);
+  auto fill = [&p](Point3& to, uint8_t axes) {
+    if (!(axes & kAxisX)) to.x = p.x;
+    if (!(axes & kAxisY)) to.y = p.y;
+    if (!(axes & kAxisZ)) to.z = p.z;
+  };
   for (size_t k = 0; k < other.moves_.size(); ++k) {
     const int32_t op = other.operation(k);
-    AddKeeping(other.moves_[k], other.line(k), op < 0 ? -1 : base + op);
+    Move m = other.moves_[k];
+    if (auto* r = std::get_if<Rapid>(&m)) fill(r->to, r->axes);
+    if (auto* f = std::get_if<Feed>(&m)) fill(f->to, f->axes);
+    p = EndOf(m, p);
+    AddKeeping(std::move(m), other.line(k), op < 0 ? -1 : base + op);
   }
 }
 

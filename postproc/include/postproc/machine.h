@@ -47,8 +47,10 @@ struct Machine {
 const Machine* FindMachine(std::string_view name);
 std::vector<std::string> MachineNames();
 
-// The first move that leaves the envelope or exceeds a limit: kMachineLimit naming the move's
-// index, the axis or word, the value and the limit. Arcs are checked at their true extremes.
+// The first move that exceeds a limit: kMachineLimit naming the move's index, the axis or word,
+// the value and the limit. The program's coordinates are work coordinates (G54..): the travel
+// limits the range each axis spans (the work offset places it), not the values. Arcs count at
+// their true extremes.
 gbuf::Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m);
 
 }  // namespace postproc

@@ -171,7 +171,8 @@ class Toolpath {
   ToolpathStats Stats(double rapidMmPerMin = 5000.0) const;
 
   // Appends `other` (its moves only: its start is expected to be this path's end). Its
-  // operations are appended to this path's, and its moves keep theirs.
+  // operations are appended to this path's, and its moves keep theirs. An axis a move of `other`
+  // does not command (a Z-only retract) takes this path's position, as on the machine.
   void Append(const Toolpath& other);
 
   // The same program with every drilling cycle replaced by its moves (source lines kept).

@@ -1,10 +1,10 @@
-#include "demo_part.h"
+#include "jobs/demo_part.h"
 
 #include <cmath>
 #include <utility>
 #include <vector>
 
-namespace app {
+namespace jobs {
 
 namespace {
 constexpr double kWidth = 90, kDepth = 60;
@@ -62,4 +62,4 @@ gbuf::Mesh DemoPart(double cellMm) {
   return m;
 }
 
-}  // namespace app
+}  // namespace jobs

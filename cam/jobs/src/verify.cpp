@@ -1,7 +1,8 @@
-#include "verify_job.h"
+#include "jobs/verify.h"
 
 #include <algorithm>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -9,14 +10,14 @@
 #include <functional>
 
 #include "gbuf/base/number_format.h"
+#include "gbuf/contours.h"
 #include "gbuf/file_io.h"
 #include "gbuf/image_io.h"
-#include "gbuf/image_ops.h"
 #include "gbuf/rasterize.h"
 #include "postproc/gcode_reader.h"
 #include "postproc/gcode_writer.h"
 
-namespace app {
+namespace jobs {
 
 using gbuf::ErrorCode;
 using gbuf::FormatFixed;
@@ -24,6 +25,18 @@ using gbuf::Raster;
 using gbuf::Status;
 
 namespace {
+
+// Runs one stage: progress (when given), timing entry in `out.timings`.
+template <class Out, class F>
+auto Timed(Out& out, const ProgressFn& pr, const std::string& key, const std::string& what, F&& f) {
+  if (pr) pr(what, false, 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = f();
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (pr) pr(what, true, s);
+  out.timings.emplace_back(key, s);
+  return r;
+}
 
 bool Num(std::string_view s, double& v) {
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
@@ -97,54 +110,32 @@ namespace {
 
 
 // The pixels where leftover is scallop: cut by the program, and farther than the largest tool
-// radius (Chebyshev distance, in pixels) from any part pixel the program left uncut — the band
-// beside uncut stock is the tool's flank, not a cusp between passes. 0: counted, −1: not.
+// radius from any part pixel the program left uncut — the band beside uncut stock is the tool's
+// flank, not a cusp between passes. 0: counted, −1: not. (Exact Euclidean distance, gbuf/contours.h.)
 Raster<int32_t> ScallopMask(const Raster<int32_t>& owner, const Raster<double>& stock0, const Raster<double>& part,
                             const cam::ToolTable& tools) {
   const gbuf::Grid& g = owner.grid();
   double R = tools.fallback ? tools.fallback->radius() : 0;
   for (const auto& [n, c] : tools.tools) R = std::max(R, c.radius());
-  const int r = static_cast<int>(std::ceil(R / g.h));
-  // Two-pass Chebyshev distance to the nearest uncut part pixel.
-  constexpr int kFar = 1 << 29;
-  Raster<int32_t> d(g, kFar);
+  // 0 where the part was left uncut (the pixels the distance is measured to), 1 elsewhere.
+  gbuf::Mask open(g, 1);
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i)
-      if (owner.at(i, j) < 0 && part.at(i, j) != gbuf::kNoHit && stock0.at(i, j) != gbuf::kNoHit) d.at(i, j) = 0;
-  for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i) {
-      int v = d.at(i, j);
-      if (i > 0) v = std::min(v, d.at(i - 1, j) + 1);
-      if (j > 0) {
-        v = std::min(v, d.at(i, j - 1) + 1);
-        if (i > 0) v = std::min(v, d.at(i - 1, j - 1) + 1);
-        if (i + 1 < g.nx) v = std::min(v, d.at(i + 1, j - 1) + 1);
-      }
-      d.at(i, j) = v;
-    }
-  for (int j = g.ny - 1; j >= 0; --j)
-    for (int i = g.nx - 1; i >= 0; --i) {
-      int v = d.at(i, j);
-      if (i + 1 < g.nx) v = std::min(v, d.at(i + 1, j) + 1);
-      if (j + 1 < g.ny) {
-        v = std::min(v, d.at(i, j + 1) + 1);
-        if (i + 1 < g.nx) v = std::min(v, d.at(i + 1, j + 1) + 1);
-        if (i > 0) v = std::min(v, d.at(i - 1, j + 1) + 1);
-      }
-      d.at(i, j) = v;
-    }
+      if (owner.at(i, j) < 0 && part.at(i, j) != gbuf::kNoHit && stock0.at(i, j) != gbuf::kNoHit) open.at(i, j) = 0;
+  const Raster<double> d = gbuf::DistanceToOutside(open, false);
   Raster<int32_t> mask(g, -1);
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i)
-      if (owner.at(i, j) >= 0 && d.at(i, j) > r) mask.at(i, j) = 0;
+      if (owner.at(i, j) >= 0 && d.at(i, j) > R) mask.at(i, j) = 0;
   return mask;
 }
 
 // Reads, simulates, compares and times one program from `stock0`.
 gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string& from, const std::string& path,
+                                        const std::string& text,
                                         const Raster<double>& stock0,
                                         const Raster<double>* part, double floorZ, Raster<double>& machined,
-                                        Raster<double>* deviation, Progress& pr,
+                                        Raster<double>* deviation, const ProgressFn& pr,
                                         std::vector<std::pair<std::string, double>>& timings, const std::string& tag,
                                         const std::function<toolpath::Toolpath(const toolpath::Toolpath&)>& fix = {}) {
   VerifyRun run;
@@ -152,12 +143,10 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
   struct T {
     std::vector<std::pair<std::string, double>>& timings;
   } t{timings};
-  auto text = gbuf::ReadFileBytes(path);
-  if (!text) return text.status();
   postproc::ReaderOptions ro;
   ro.dialect = postproc::FindDialect(from);
   ro.start = job.start;
-  auto read = Timed(t, pr, tag + "read", "reading " + path, [&] { return postproc::ReadGcode(*text, path, ro); });
+  auto read = Timed(t, pr, tag + "read", "reading " + path, [&] { return postproc::ReadGcode(text, path, ro); });
   if (!read) return read.status();
   run.toolpath = fix ? fix(read->toolpath) : std::move(read->toolpath);
   run.lines = read->lines;
@@ -190,13 +179,6 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
   return run;
 }
 
-Status EnsureFolder(const std::string& dir) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec || !std::filesystem::is_directory(dir))
-    return {ErrorCode::kFileWrite, "cannot create the output folder: " + ec.message(), {dir}};
-  return {};
-}
 
 // loads.csv: one row per motion move.
 std::string LoadsCsv(const VerifyRun& r) {
@@ -309,14 +291,8 @@ std::string LoadSvg(const VerifyRun& a, const VerifyRun* b, const std::optional<
 
 }  // namespace
 
-gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
+gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& pr) {
   VerifyOutcome out;
-  GBUF_RETURN_IF_ERROR(EnsureFolder(job.outDir));
-  auto file = [&](const std::string& role, const std::string& name) {
-    const std::string p = (std::filesystem::path(job.outDir) / name).string();
-    out.outputs.files[role] = p;
-    return p;
-  };
   if (job.tools.tools.empty() && !job.tools.fallback)
     return Status(ErrorCode::kInvalidArgument, "--tool SPEC is required (N=SPEC for each tool number)");
 
@@ -372,8 +348,11 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
   }
   const Raster<double>* part = job.part ? &partDepth : nullptr;
 
-  Raster<double> machined, deviation;
-  auto run = VerifyProgram(job, job.from, job.programPath, stock0, part, floorZ, machined, &deviation, pr, out.timings, "");
+  Raster<double>& machined = out.machined;
+  Raster<double>& deviation = out.deviation;
+  auto programText = gbuf::ReadFileBytes(job.programPath);
+  if (!programText) return programText.status();
+  auto run = VerifyProgram(job, job.from, job.programPath, *programText, stock0, part, floorZ, machined, &deviation, pr, out.timings, "");
   if (!run) return run.status();
   out.program = std::move(run).value();
   if (Status mc = postproc::CheckMachine(out.program.toolpath, job.machine); !mc.ok()) {
@@ -404,10 +383,9 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
                               : FormatFixed(job.feedControl->value, 4) + " mm chip load")};
     auto prog = postproc::WriteProgram(fc->program, *d, po);
     if (!prog) return prog.status();
-    const std::string rpath = file("rescheduled", "rescheduled" + std::string(dialectName == "linuxcnc" ? ".ngc"
-                                                                               : dialectName == "marlin" ? ".gcode"
-                                                                                                          : ".nc"));
-    GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(rpath, prog->Text()));
+    out.rescheduledName = "rescheduled" + std::string(dialectName == "linuxcnc" ? ".ngc" : dialectName == "marlin" ? ".gcode" : ".nc");
+    out.rescheduledText = prog->Text();
+    const std::string& rpath = out.rescheduledName;
     // Dialects that change tools by hand (grbl, Marlin: M0 and a comment) write no T word, so the
     // program read back does not say which tool cuts where; the writer's line -> move map does.
     std::vector<int> toolAt(fc->program.size(), -1);
@@ -434,8 +412,8 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
       }
       return tp;
     };
-    auto r2 = VerifyProgram(job, dialectName, rpath, stock0, part, floorZ, m2, nullptr, pr, out.timings, "rescheduled_",
-                            restoreTools);
+    auto r2 = VerifyProgram(job, dialectName, rpath, out.rescheduledText, stock0, part, floorZ, m2, nullptr, pr, out.timings,
+                            "rescheduled_", restoreTools);
     if (!r2) return r2.status();
     out.rescheduled = std::move(r2).value();
     const cam::FeedControlOptions& o = *job.feedControl;
@@ -451,27 +429,13 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& pr) {
     }
   }
 
-  Status written = Timed(out, pr, "pictures", "writing pictures and tables", [&]() -> Status {
-    GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(machined, gbuf::kNoHit), file("machined_png", "machined.png")));
-    GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(machined, "stock", file("stock_exr", "stock.exr")));
-    if (part) {
-      const cam::DeviationStats& d = out.program.deviation;
-      const double range = std::max({-d.maxGougeMm, d.p95LeftoverMm, 0.01});
-      out.deviationRangeMm = range;
-      const Raster<gbuf::Rgb8> pic = gbuf::ColorizeDeviation(deviation, range, &machined, gbuf::kNoHit);
-      GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::WithDeviationLegend(pic, range, "deviation mm"),
-                                             file("deviation_png", "deviation.png")));
-      GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(deviation, "deviation", file("deviation_exr", "deviation.exr")));
-    }
-    GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(file("loads_csv", "loads.csv"), LoadsCsv(out.program)));
-    GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(
-        file("load_svg", "load.svg"), LoadSvg(out.program, out.rescheduled ? &*out.rescheduled : nullptr, job.feedControl)));
-    return {};
-  });
-  GBUF_RETURN_IF_ERROR(written);
-  const std::string report = file("report", "report.json");
-  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(report, VerifyReportJson(job, out)));
+  if (part) {
+    const cam::DeviationStats& d = out.program.deviation;
+    out.deviationRangeMm = std::max({-d.maxGougeMm, d.p95LeftoverMm, 0.01});
+  }
+  out.loadsCsv = LoadsCsv(out.program);
+  out.loadSvg = LoadSvg(out.program, out.rescheduled ? &*out.rescheduled : nullptr, job.feedControl);
   return out;
 }
 
-}  // namespace app
+}  // namespace jobs

@@ -4,7 +4,7 @@
 
 #include "gbuf/mesh.h"
 
-namespace app {
+namespace jobs {
 
 // Height of the relief's top surface at (x, y), mm; the plate spans [0, 90] × [0, 60].
 double DemoReliefHeight(double x, double y);
@@ -12,4 +12,4 @@ double DemoReliefHeight(double x, double y);
 // Closed mesh of the relief: the top surface sampled every `cellMm`, four walls and a bottom.
 gbuf::Mesh DemoPart(double cellMm = 0.5);
 
-}  // namespace app
+}  // namespace jobs

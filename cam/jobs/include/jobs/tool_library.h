@@ -24,7 +24,7 @@
 #include "cam/cutter.h"
 #include "gbuf/base/status.h"
 
-namespace app {
+namespace jobs {
 
 struct ToolLibrary {
   std::map<int, cam::Cutter> byNumber;
@@ -37,4 +37,4 @@ gbuf::Expected<ToolLibrary> LoadToolLibrary(const std::string& path);
 // A tool from `spec`: "T<N>" or a name from the library when one is given, else a spec.
 gbuf::Expected<cam::Cutter> ResolveTool(const std::string& spec, const ToolLibrary* library);
 
-}  // namespace app
+}  // namespace jobs

@@ -1,5 +1,5 @@
 // Reading a TOML file with errors that name the file, line and column (toml++; included only by
-// the translation units that read TOML: job.cpp, machine_file.cpp, tool_library.cpp).
+// the translation units that read TOML: job_file.cpp, machine_file.cpp, tool_library.cpp).
 #pragma once
 
 #include <toml++/toml.h>
@@ -9,7 +9,16 @@
 #include "gbuf/base/status.h"
 #include "gbuf/file_io.h"
 
-namespace app {
+namespace jobs {
+
+inline gbuf::Expected<toml::table> ParseTomlText(const std::string& text, const std::string& path) {
+  try {
+    return toml::parse(text, std::string_view(path));
+  } catch (const toml::parse_error& e) {
+    return gbuf::Status(gbuf::ErrorCode::kSyntax, std::string(e.description()),
+                        gbuf::SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
+  }
+}
 
 inline gbuf::Expected<toml::table> ReadTomlFile(const std::string& path) {
   auto bytes = gbuf::ReadFileBytes(path);
@@ -22,4 +31,4 @@ inline gbuf::Expected<toml::table> ReadTomlFile(const std::string& path) {
   }
 }
 
-}  // namespace app
+}  // namespace jobs

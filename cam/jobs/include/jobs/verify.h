@@ -12,12 +12,14 @@
 #include "cam/cycle_time.h"
 #include "cam/feed_control.h"
 #include "cam/simulate.h"
-#include "pipeline.h"
+#include "gbuf/raster.h"
+#include "jobs/part.h"
+#include "jobs/runner.h"
+#include "jobs/tool_library.h"
 #include "postproc/dialect.h"
 #include "postproc/machine.h"
-#include "tool_library.h"
 
-namespace app {
+namespace jobs {
 
 struct StockSpec {
   enum class Kind { kBox, kMesh, kSaved };
@@ -47,7 +49,6 @@ struct VerifyJob {
   std::string dialect;  // of the rescheduled program: empty → the machine's
   std::optional<cam::FeedControlOptions> feedControl;
   std::optional<toolpath::Point3> start;
-  std::string outDir;
 };
 
 // One program, verified.
@@ -78,11 +79,16 @@ struct VerifyOutcome {
   double deviationRangeMm = 0;
   std::string machineCheck;  // the first move beyond the machine's travel or limits; empty: none
   std::vector<std::pair<std::string, double>> timings;
-  Outputs outputs;
+  // What app/ writes: the machined stock and the deviation (with a part), the rescheduled program
+  // (with feed control) as text and its file name, the loads table and plot.
+  gbuf::Raster<double> machined, deviation;
+  std::string rescheduledName, rescheduledText;
+  std::string loadsCsv, loadSvg;
 };
 
-gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, Progress& progress);
+// Reads the program (the strict reader, as `from` reads it), simulates it on the stock, compares
+// with the part, plans its time, and with feed control writes the rescheduled program as text,
+// reads that back and verifies it the same way. Writes no file.
+gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& progress = {});
 
-std::string VerifyReportJson(const VerifyJob& job, const VerifyOutcome& out);
-
-}  // namespace app
+}  // namespace jobs

@@ -1,5 +1,5 @@
 // The only translation unit that includes toml++ for machine files.
-#include "machine_file.h"
+#include "jobs/machine_file.h"
 
 #include "toml_file.h"
 
@@ -8,7 +8,7 @@
 #include "gbuf/file_io.h"
 #include "postproc/dialect.h"
 
-namespace app {
+namespace jobs {
 
 using gbuf::ErrorCode;
 using gbuf::SourceLoc;
@@ -118,4 +118,4 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
   return m;
 }
 
-}  // namespace app
+}  // namespace jobs

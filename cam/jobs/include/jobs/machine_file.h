@@ -7,10 +7,10 @@
 #include "gbuf/base/status.h"
 #include "postproc/machine.h"
 
-namespace app {
+namespace jobs {
 
 // A built-in profile by name, or a TOML file. Unknown keys and bad values are errors naming the
 // key and its line.
 gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath);
 
-}  // namespace app
+}  // namespace jobs

@@ -1,5 +1,5 @@
 // toml++ for tool libraries (machine_file.cpp holds the other use).
-#include "tool_library.h"
+#include "jobs/tool_library.h"
 
 #include "toml_file.h"
 
@@ -8,7 +8,7 @@
 #include "gbuf/base/number_format.h"
 #include "gbuf/file_io.h"
 
-namespace app {
+namespace jobs {
 
 using gbuf::ErrorCode;
 using gbuf::SourceLoc;
@@ -119,4 +119,4 @@ gbuf::Expected<cam::Cutter> ResolveTool(const std::string& spec, const ToolLibra
   return cam::ParseToolSpec(spec);
 }
 
-}  // namespace app
+}  // namespace jobs

@@ -1,0 +1,105 @@
+#include "job_outputs.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+
+#include "gbuf/base/number_format.h"
+#include "gbuf/file_io.h"
+#include "gbuf/image_io.h"
+#include "gbuf/image_ops.h"
+
+namespace app {
+
+std::string RoleOf(const Outputs& files, const std::string& role) {
+  for (const auto& [r, p] : files.files)
+    if (r == role) return p;
+  return "";
+}
+
+gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r, const std::string& dir, double wallS,
+                             Outputs& files) {
+  const std::string d = dir + "/";
+  const std::string ext = std::filesystem::path(jobs::ProgramFileName(job.dialect)).extension().string();
+  for (const jobs::OperationResult& o : r.ops) {
+    if (!o.noCut) {
+      GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(d + o.tag + ext, o.programText));
+      files.Add(o.tag + "-program", d + o.tag + ext);
+    }
+    if (!o.deviationMap.empty()) {
+      GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
+          gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(o.deviationMap, o.deviationRangeMm, &o.stockAfter, gbuf::kNoHit),
+                                    o.deviationRangeMm, "after " + o.name + ", mm"),
+          d + o.tag + "-deviation.png"));
+      files.Add(o.tag + "-deviation_png", d + o.tag + "-deviation.png");
+      GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(o.stockAfter, "stock", d + o.tag + "-stock.exr"));
+      files.Add(o.tag + "-stock_exr", d + o.tag + "-stock.exr");
+    }
+  }
+  const std::string prog = d + jobs::ProgramFileName(job.dialect);
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(prog, r.programText));
+  files.Add("program", prog);
+  const gbuf::Bbox3& bb = job.part.stats.bounds;
+  GBUF_RETURN_IF_ERROR(gbuf::WriteGBufferExr(r.gbuffer, d + "gbuffer.exr"));
+  files.Add("gbuffer", d + "gbuffer.exr");
+  GBUF_RETURN_IF_ERROR(gbuf::WriteDepthPng16(r.gbuffer.depth, bb.min.z(), bb.max.z(), gbuf::kNoHit, d + "depth.png"));
+  files.Add("depth_png", d + "depth.png");
+  GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(r.gbuffer.depth, gbuf::kNoHit), d + "part.png"));
+  files.Add("part_png", d + "part.png");
+  GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(r.stock, gbuf::kNoHit), d + "machined.png"));
+  files.Add("machined_png", d + "machined.png");
+  if (!r.deviation.empty()) {
+    GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
+        gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r.deviation, r.deviationRangeMm, &r.stock, gbuf::kNoHit),
+                                  r.deviationRangeMm, "deviation mm"),
+        d + "deviation.png"));
+    files.Add("deviation_png", d + "deviation.png");
+  }
+  GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(r.stock, "stock", d + "stock.exr"));
+  files.Add("stock_exr", d + "stock.exr");
+  files.Add("report", d + "report.json");
+  return gbuf::WriteFileAtomic(d + "report.json", JobReportJson(job, r, files, wallS));
+}
+
+gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::string& dir, Outputs& files, bool progress) {
+  GBUF_RETURN_IF_ERROR(EnsureDir(dir));
+  Progress pr(progress);
+  jobs::RunOptions ro;
+  ro.keepMaps = true;
+  ro.progress = [&](const std::string& stage, bool done, double seconds) {
+    if (done) pr.Done(seconds);
+    else pr.Stage(stage);
+  };
+  Stopwatch sw;
+  auto r = jobs::RunJob(job, ro);
+  if (!r) return r.status();
+  GBUF_RETURN_IF_ERROR(WriteJobOutputs(job, *r, dir, sw.Seconds(), files));
+  return r;
+}
+
+void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files) {
+  const gbuf::MeshStats& ps = job.part.stats;
+  std::printf("part      %s (%s): %lld triangles, bbox %s x %s x %s mm\n", job.part.source.c_str(), jobs::PartKindName(job.part.kind),
+              static_cast<long long>(ps.triangles), gbuf::FormatFixed(ps.bounds.size().x(), 2).c_str(),
+              gbuf::FormatFixed(ps.bounds.size().y(), 2).c_str(), gbuf::FormatFixed(ps.bounds.size().z(), 2).c_str());
+  std::printf("job       %s: %zu operations, grid %d x %d at %s mm, verified at %s mm, stock top %s mm\n", job.name.c_str(),
+              job.ops.size(), r.grid.nx, r.grid.ny, gbuf::FormatFixed(r.grid.h, 3).c_str(),
+              gbuf::FormatFixed(r.verifyGrid.h, 3).c_str(), gbuf::FormatFixed(r.stockTop, 3).c_str());
+  for (size_t i = 0; i < r.ops.size(); ++i) {
+    const auto& o = r.ops[i];
+    std::printf("op %zu     %-12s %-13s %-22s cl %-9s %7lld moves %8.1f s  gouge %s mm  leftover p95 %s mm  %s\n", i + 1,
+                o.name.c_str(), jobs::StrategyName(o.strategy), o.tool.Spec().c_str(), cam::ClKindName(o.clKind),
+                static_cast<long long>(o.stats.moves), o.cycle.totalS, gbuf::FormatFixed(o.deviation.maxGougeMm, 4).c_str(),
+                gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(), o.verdict.passed ? "passed" : "FAILED");
+  }
+  std::printf("total     %lld moves, %s mm cutting, %s s planned (%s s at programmed feed)\n", static_cast<long long>(r.stats.moves),
+              gbuf::FormatFixed(r.stats.feedLengthMm, 1).c_str(), gbuf::FormatFixed(r.cycle.totalS, 1).c_str(),
+              gbuf::FormatFixed(r.stats.naiveTimeS, 1).c_str());
+  if (r.oracleSamples > 0)
+    std::printf("accuracy  %s CL vs exact drop-cutter (%d points): above by max %s / p99 %s mm, below by max %s mm\n",
+                cam::ClKindName(r.ops.back().clKind), r.oracleSamples, gbuf::FormatFixed(r.clAboveMaxMm, 4).c_str(),
+                gbuf::FormatFixed(r.clAboveP99Mm, 4).c_str(), gbuf::FormatFixed(r.clBelowMaxMm, 5).c_str());
+  for (const auto& [role, path] : files.files) std::printf("wrote     %-22s %s\n", role.c_str(), path.c_str());
+}
+
+}  // namespace app

@@ -1,0 +1,37 @@
+// What a job run leaves on disk (programs, pictures, stocks, report.json) and prints: app/ only
+// writes what the runner returned (jobs/runner.h).
+#pragma once
+
+#include <string>
+
+#include "gbuf/base/status.h"
+#include "jobs/job.h"
+#include "jobs/runner.h"
+#include "jobs/verify.h"
+#include "progress.h"
+
+namespace app {
+
+// Writes every output into `dir` (each through a temporary file and a rename) and lists them in
+// `files` (role -> path). `wallS`: the run's wall time, for the report.
+gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r, const std::string& dir, double wallS,
+                             Outputs& files);
+
+// Runs `job` and writes its outputs into `dir` (created): what `gbcam mill` does, for tests and
+// embedding. `progress`: stage lines on stderr.
+gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::string& dir, Outputs& files,
+                                           bool progress = false);
+
+// The run in a few lines on stdout.
+void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files);
+
+// The path written for `role`, or "".
+std::string RoleOf(const Outputs& files, const std::string& role);
+
+// report.json of a job run (report.cpp; the schema is in cam/jobs/REPORT.md).
+std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files, double wallS);
+
+// report.json of `gbcam verify` (report.cpp).
+std::string VerifyReportJson(const jobs::VerifyJob& job, const jobs::VerifyOutcome& out, const Outputs& files);
+
+}  // namespace app

@@ -1,0 +1,126 @@
+// The one runner: every operation of a job, in order, on the stock the previous ones left, each
+// verified on an independent grid, returned as values (programs with their line → move →
+// operation map, stocks, deviation maps, loads, timings). It writes no file: app/ writes what it
+// returns. `gbcam mill PART`, `gbcam mill JOB.toml` and `gbcam demo` all run through it.
+//
+// Per operation: the CL model of its kind (cam/cl_model.h) for its tool (cutter offset by the
+// stock to leave, shank and holder rings, and where the tool reaches deeper than its flutes
+// below the stock, the shank and holder kept out of the stock the earlier operations left), its
+// CL map on the operation's grid (the exact inverse offset for the exact model), the strategy's
+// runs (every chord checked against the model), linking, arc fitting, the post, and the
+// simulation of the program on the verification stock (exact sweep; collisions of shank, holder,
+// rapids, the floor).
+//
+// Threads: the kernels run on all cores (oneTBB); the runner itself is sequential.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "cam/cl_model.h"
+#include "cam/cycle_time.h"
+#include "cam/simulate.h"
+#include "cam/strategies.h"
+#include "cam/verify.h"
+#include "gbuf/gbuffer.h"
+#include "jobs/job.h"
+#include "postproc/machine.h"
+#include "toolpath/program.h"
+#include "toolpath/toolpath.h"
+
+namespace jobs {
+
+// Progress of long work: a stage starting (done = false) or ending (done = true, seconds).
+using ProgressFn = std::function<void(const std::string& stage, bool done, double seconds)>;
+
+struct RunOptions {
+  ProgressFn progress;   // may be empty
+  bool keepMaps = false;  // each operation's deviation map and stock stay in its result
+};
+
+// What an operation was to achieve and whether it did (the honest verdict: a gouge fails it, and
+// so does a collision).
+struct Verdict {
+  bool passed = true;
+  std::vector<std::string> why;  // one line per reason it failed (empty when passed)
+};
+
+struct OperationResult {
+  std::string name, tag;  // tag: "01-rough" (program and picture names)
+  Strategy strategy = Strategy::kRaster;
+  cam::Cutter tool;       // as run (reach fixed for the stock)
+  int toolNumber = 1;
+  cam::ClKind clKind = cam::ClKind::kExact;
+  cam::ClBound clBound;
+  double pitchMm = 0;
+  toolpath::Toolpath toolpath;
+  toolpath::Program program;  // in the job's dialect
+  std::string programText;
+  toolpath::ToolpathStats stats;
+  cam::CycleTime cycle;
+  int64_t unfittedMoves = 0, unfittedBytes = 0;  // the same program without arc fitting
+  cam::LinkStats link;
+  cam::RasterStats raster;
+  cam::WaterlineStats waterline;
+  cam::RoughingStats roughing;
+  cam::PencilStats pencil;
+  int64_t restPixels = 0;
+  int64_t restThickPixels = 0;
+  double restAfterMaxNormalMm = 0, restAfterP99NormalMm = 0, restAfterMaxVerticalMm = 0;
+  double removedMm3 = 0;
+  cam::DeviationStats deviation;  // after this operation
+  std::vector<cam::Collision> collisions;
+  std::vector<cam::MoveLoad> loads;  // per move of `toolpath`
+  double deviationRangeMm = 0;       // ± range of the deviation picture's colours
+  gbuf::Raster<double> deviationMap;  // machined − part on the verification grid (keepMaps)
+  gbuf::Raster<double> stockAfter;    // the verification stock after this operation (keepMaps)
+  Verdict verdict;
+  std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
+  std::vector<std::string> notes;
+  bool noCut = false;  // rest or pencil found nothing to do: no program
+};
+
+struct JobResult {
+  gbuf::Grid grid, verifyGrid;
+  gbuf::GBuffer gbuffer;            // the part's G-buffer on `grid` (pictures, gbuffer.exr)
+  gbuf::RenderStats render;
+  gbuf::Raster<double> partDepth;   // the part on the verification grid
+  gbuf::Raster<double> slope;       // its slope, degrees from horizontal (keepMaps)
+  gbuf::Raster<double> stock;       // the verification stock after every operation
+  gbuf::Raster<double> deviation;   // machined − part after every operation
+  double stockTop = 0, floorZ = 0, safeZ = 0;
+  double gougeTolMm = 0;
+  double deviationRangeMm = 0;
+  std::vector<OperationResult> ops;
+  toolpath::Toolpath toolpath;      // every operation, each move with its operation
+  toolpath::Program program;
+  std::string programText;
+  toolpath::ToolpathStats stats;
+  cam::CycleTime cycle;
+  // CL of the last operation's model against exact drop-cutter on the part's mesh at random
+  // points (only where the part has triangles).
+  int oracleSamples = 0;
+  double clAboveMaxMm = 0, clAboveP99Mm = 0, clBelowMaxMm = 0, clBelowP99Mm = 0;
+  std::vector<std::string> warnings;
+  std::vector<std::pair<std::string, double>> timings;
+  bool Failed() const {
+    for (const auto& o : ops)
+      if (!o.verdict.passed) return true;
+    return false;
+  }
+};
+
+// Runs every operation. Bad parameters and impossible operations are errors (the operation
+// named); a verification that finds a gouge or a collision is a result with a failed verdict.
+gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt = {});
+
+// The planner model of a machine profile (cam does not see postproc::Machine).
+cam::Kinematics KinematicsOf(const postproc::Machine& m);
+
+// program.ngc (LinuxCNC), program.gcode (Marlin), program.nc (the others).
+std::string ProgramFileName(const std::string& dialect);
+
+}  // namespace jobs

@@ -1,0 +1,575 @@
+// Job files: parsing (toml++), writing (every key explicit) and the default mill job (job.h).
+#include "toml_file.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include "gbuf/base/number_format.h"
+#include "gbuf/file_io.h"
+#include "jobs/demo_part.h"
+#include "jobs/job.h"
+#include "jobs/machine_file.h"
+#include "jobs/tool_library.h"
+#include "postproc/dialect.h"
+
+namespace jobs {
+
+using gbuf::ErrorCode;
+using gbuf::SourceLoc;
+using gbuf::Status;
+
+const char* StrategyName(Strategy s) {
+  switch (s) {
+    case Strategy::kRaster: return "raster";
+    case Strategy::kWaterline: return "waterline";
+    case Strategy::kSteepShallow: return "steep_shallow";
+    case Strategy::kRoughing: return "roughing";
+    case Strategy::kRest: return "rest";
+    case Strategy::kPencil: return "pencil";
+  }
+  return "?";
+}
+
+gbuf::Placement PartRef::Placement() const {
+  gbuf::Placement p;
+  p.up = up == "y" ? gbuf::UpAxis::kY : gbuf::UpAxis::kZ;
+  p.scale = scale;
+  p.fitMm = fitMm;
+  p.toOrigin = fitMm > 0;
+  return p;
+}
+
+const std::vector<JobKey>& JobKeys() {
+  // clang-format off
+  static const std::vector<JobKey> kKeys = {
+      {"job", "part", "", "(required)", "path", "the part: a mesh (STL, OBJ, OFF, PLY), a CSG tree (.csg, .toml) or a volume (.nrrd, .nhdr), relative to the job file; builtin:relief for the demo part"},
+      {"job", "up", "", "z", "z | y", "the axis that points up in the part file"},
+      {"job", "scale", "", "1", "[1e-6, 1e6]", "scale applied after up"},
+      {"job", "fit", "mm", "0 (none)", "[0, 1e5]", "scale so the largest extent is this long, and move the part to the origin"},
+      {"job", "keep_holes", "", "false", "true | false", "machine an open mesh as it is (default: each hole capped)"},
+      {"job", "iso", "", "halfway between the smallest and largest sample", "any", "volumes: the solid is where the samples are >= iso"},
+      {"job", "name", "", "the job file's folder", "text", "the job's name in reports and programs"},
+      {"job", "pitch", "mm", "0.2", "[0.005, 10]", "G-buffer and CL map pitch (each operation's pitch must be at most its tool's radius)"},
+      {"job", "verify_pitch", "mm", "the pitch", "[0.005, 10]", "pitch of the verification grid, its centres offset from every CL sample"},
+      {"job", "dialect", "", "the machine's, else linuxcnc", "linuxcnc grbl fanuc haas mach3 marlin", "G-code dialect"},
+      {"job", "machine", "", "none (no limits)", "haas-vf2 cnc3018 generic router-600 or a TOML file", "machine profile: travel, feed and spindle limits, planner"},
+      {"job", "tool_library", "", "none", "TOML file", "tools by name or T<N>"},
+      {"job", "chord_tolerance", "mm", "0.002", "[0, 1]", "deepest cut into the part a straight move may make"},
+      {"job", "simplify_tolerance", "mm", "0.002", "[0, 1]", "one-sided simplification: a chord at most this above the samples it replaces"},
+      {"job", "arc_tolerance", "mm", "0.005", "[0, 1]", "arc fitting, one-sided (0: no arcs)"},
+      {"job", "clearance", "mm", "5", "[0.1, 1000]", "safe Z above the stock's top"},
+      {"job", "exact_fn", "", "96", "[8, 1024]", "exact CL on a CSG part: fragments per circle of its CGAL mesh"},
+      {"stock", "margin", "mm", "2", "[0, 1000]", "box stock: beyond the part in X and Y"},
+      {"stock", "above", "mm", "1", "[0, 1000]", "box stock: its top above the part's top"},
+      {"stock", "box", "mm", "from margin and above", "[x0, y0, z0, x1, y1, z1]", "box stock by its corners"},
+      {"operation", "name", "", "the strategy", "text", "the operation's name (programs 01-NAME.ngc, ...)"},
+      {"operation", "strategy", "", "(required)", "raster waterline steep_shallow roughing rest pencil", "what the operation does"},
+      {"operation", "tool", "", "(required)", "spec, library name or T<N>", "flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D [,flutes=N,flute=L,shank=D,reach=L,holder=D]"},
+      {"operation", "tool_number", "", "the library's, else one per distinct tool", "[0, 99999]", "T number in the program"},
+      {"operation", "feed", "mm/min", "1200", "[1, 1e6]", "cutting feed"},
+      {"operation", "plunge_feed", "mm/min", "300", "[1, 1e6]", "entry and downward feed"},
+      {"operation", "rpm", "rpm", "12000", "[1, 1e6]", "spindle speed"},
+      {"operation", "cl", "", "the part's best: exact (mesh, CSG), certified (volume)", "exact certified sampled", "the CL model"},
+      {"operation", "pitch", "mm", "the job's", "[0.005, 10]", "this operation's CL pitch"},
+      {"operation", "stepover", "mm", "40% D (roughing), 10% D (others)", "[0.001, D]", "distance between passes"},
+      {"operation", "stepdown", "mm", "50% D (roughing), 5% D (waterline)", "[0.001, 1000]", "distance between levels"},
+      {"operation", "stock_to_leave", "mm", "0", "[0, 100]", "material left on the part (radial for roughing)"},
+      {"operation", "stock_to_leave_axial", "mm", "stock_to_leave", "[0, 100]", "roughing: material left on floors"},
+      {"operation", "angle", "deg", "0", "[-360, 360]", "raster: pass direction from +X"},
+      {"operation", "pattern", "", "zigzag", "zigzag oneway", "raster: pass order"},
+      {"operation", "direction", "", "climb", "climb conventional", "one-way rasters, waterline, roughing"},
+      {"operation", "scallop", "mm", "0 (fixed step)", "[0, 10]", "constant scallop target (ball or bull)"},
+      {"operation", "steep_angle", "deg", "45", "[1, 89]", "steep_shallow, rest: raster below, waterline above"},
+      {"operation", "overlap", "mm", "1", "[0, 100]", "steep_shallow, rest: overlap of the two regions"},
+      {"operation", "floors", "", "true", "true | false", "waterline: clear flat levels"},
+      {"operation", "entry", "", "helix", "helix ramp plunge", "roughing: how the tool enters a level"},
+      {"operation", "ramp_angle", "deg", "3", "[0.1, 90]", "roughing: helix and ramp descent"},
+      {"operation", "helix_radius", "mm", "40% of the tool radius", "[0, 1000]", "roughing: helix radius (0: default)"},
+      {"operation", "plunge", "", "false", "true | false", "roughing: the tool may plunge straight into material"},
+      {"operation", "threshold", "mm", "0.05", "[0.001, 100]", "rest: material above the part that counts"},
+      {"operation", "pencil", "", "true", "true | false", "rest: pencil passes along the creases too"},
+      {"operation", "pencil_kink", "deg", "20", "[1, 179]", "pencil: creases where the CL surface folds by more than this"},
+  };
+  // clang-format on
+  return kKeys;
+}
+
+namespace {
+
+SourceLoc At(const std::string& path, const toml::node& n) {
+  return SourceLoc{path, static_cast<int>(n.source().begin.line), static_cast<int>(n.source().begin.column)};
+}
+
+std::string KeysOf(const std::string& table) {
+  std::string out;
+  for (const JobKey& k : JobKeys())
+    if (k.table == table) out += (out.empty() ? "" : " ") + k.key;
+  return out;
+}
+
+// Typed reads with errors naming the key and its line.
+struct Reader {
+  const std::string& path;
+  Status Num(const toml::node& v, const std::string& key, double& out, double lo, double hi) const {
+    std::optional<double> d = v.value<double>();
+    if (!d || !std::isfinite(*d) || *d < lo || *d > hi)
+      return Status(ErrorCode::kInvalidArgument,
+                    "'" + key + "' must be a number in [" + gbuf::FormatFixed(lo, 4) + ", " + gbuf::FormatFixed(hi, 4) + "]", At(path, v));
+    out = *d;
+    return {};
+  }
+  Status Str(const toml::node& v, const std::string& key, std::string& out) const {
+    std::optional<std::string> s = v.value<std::string>();
+    if (!s || s->empty()) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be a non-empty string", At(path, v));
+    out = *s;
+    return {};
+  }
+  Status Bool(const toml::node& v, const std::string& key, bool& out) const {
+    std::optional<bool> b = v.value<bool>();
+    if (!b) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be true or false", At(path, v));
+    out = *b;
+    return {};
+  }
+  Status Choice(const toml::node& v, const std::string& key, std::string& out, std::initializer_list<const char*> options) const {
+    GBUF_RETURN_IF_ERROR(Str(v, key, out));
+    std::string list;
+    for (const char* o : options) {
+      if (out == o) return {};
+      list += std::string(list.empty() ? "" : ", ") + o;
+    }
+    return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be one of " + list + ", got '" + out + "'", At(path, v));
+  }
+};
+
+std::string Resolve(const std::string& jobPath, const std::string& p) {
+  const std::filesystem::path q(p);
+  if (q.is_absolute() || jobPath.empty()) return p;
+  return (std::filesystem::path(jobPath).parent_path() / q).lexically_normal().string();
+}
+
+}  // namespace
+
+bool IsJobFile(const std::string& path) {
+  auto t = ReadTomlFile(path);
+  return t && (t->contains("job") || t->contains("operation"));
+}
+
+gbuf::Expected<JobSpec> LoadJob(const std::string& path, const std::string& dialectOverride) {
+  auto bytes = gbuf::ReadFileBytes(path);
+  if (!bytes) return bytes.status();
+  return ParseJob(*bytes, path, dialectOverride);
+}
+
+gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& path, const std::string& dialectOverride) {
+  auto parsed = ParseTomlText(text, path);
+  if (!parsed) return parsed.status();
+  const toml::table& t = *parsed;
+  const Reader rd{path};
+  JobSpec job;
+  job.path = path;
+  job.name = std::filesystem::path(path).parent_path().filename().string();
+  for (auto&& [k, v] : t)
+    if (k.str() != "job" && k.str() != "stock" && k.str() != "operation")
+      return Status(ErrorCode::kInvalidArgument, "unknown key '" + std::string(k.str()) + "' (a job has [job], [stock] and [[operation]])", At(path, v));
+  const toml::table* jt = t["job"].as_table();
+  if (!jt) return Status(ErrorCode::kInvalidArgument, "no [job] table", SourceLoc{path, 1, 1});
+  std::string dialect;
+  PartRef& pr = job.partRef;
+  SourceLoc pitchAt = At(path, *jt);
+  for (auto&& [k, v] : *jt) {
+    const std::string key(k.str());
+    Status st_;
+    if (key == "part") { st_ = rd.Str(v, key, pr.path); }
+    else if (key == "name") { st_ = rd.Str(v, key, job.name); }
+    else if (key == "pitch") { st_ = rd.Num(v, key, job.pitchMm, 0.005, 10); pitchAt = At(path, v); }
+    else if (key == "verify_pitch") { st_ = rd.Num(v, key, job.verifyPitchMm, 0.005, 10); }
+    else if (key == "dialect") { st_ = rd.Str(v, key, dialect); }
+    else if (key == "machine") { st_ = rd.Str(v, key, job.machineName); }
+    else if (key == "tool_library") { st_ = rd.Str(v, key, job.toolLibraryPath); }
+    else if (key == "chord_tolerance") { st_ = rd.Num(v, key, job.chordTolMm, 0, 1); }
+    else if (key == "simplify_tolerance") { st_ = rd.Num(v, key, job.simplifyTolMm, 0, 1); }
+    else if (key == "arc_tolerance") { st_ = rd.Num(v, key, job.arcTolMm, 0, 1); }
+    else if (key == "clearance") { st_ = rd.Num(v, key, job.clearanceMm, 0.1, 1000); }
+    else if (key == "exact_fn") { st_ = rd.Num(v, key, job.exactFn, 8, 1024); }
+    else if (key == "up") { st_ = rd.Choice(v, key, pr.up, {"z", "y"}); }
+    else if (key == "scale") { st_ = rd.Num(v, key, pr.scale, 1e-6, 1e6); }
+    else if (key == "fit") { st_ = rd.Num(v, key, pr.fitMm, 0, 1e5); }
+    else if (key == "keep_holes") { st_ = rd.Bool(v, key, pr.keepHoles); }
+    else if (key == "iso") { st_ = rd.Num(v, key, pr.iso, -1e30, 1e30); }
+    else return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [job] (" + KeysOf("job") + ")", At(path, v));
+    GBUF_RETURN_IF_ERROR(st_);
+  }
+  if (pr.path.empty()) return Status(ErrorCode::kInvalidArgument, "[job] needs 'part' (a mesh, CSG or volume file)", At(path, *jt));
+  if (const toml::node* st = t.get("stock")) {
+    const toml::table* s = st->as_table();
+    if (!s) return Status(ErrorCode::kInvalidArgument, "'stock' must be a table", At(path, *st));
+    for (auto&& [k, v] : *s) {
+      const std::string key(k.str());
+      Status st_;
+      if (key == "margin") { st_ = rd.Num(v, key, job.stockMarginMm, 0, 1000); }
+      else if (key == "above") { st_ = rd.Num(v, key, job.stockAboveMm, 0, 1000); }
+      else if (key == "box") {
+        const toml::array* a = v.as_array();
+        std::array<double, 6> b{};
+        if (!a || a->size() != 6) return Status(ErrorCode::kInvalidArgument, "'box' must be [x0, y0, z0, x1, y1, z1]", At(path, v));
+        for (size_t i = 0; i < 6; ++i) GBUF_RETURN_IF_ERROR(rd.Num(*a->get(i), "box", b[i], -1e6, 1e6));
+        if (!(b[3] > b[0] && b[4] > b[1] && b[5] > b[2]))
+          return Status(ErrorCode::kInvalidArgument, "'box' corners must satisfy x0 < x1, y0 < y1, z0 < z1", At(path, v));
+        job.stockBox = b;
+      } else {
+        return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [stock] (" + KeysOf("stock") + ")", At(path, v));
+      }
+      GBUF_RETURN_IF_ERROR(st_);
+    }
+  }
+  std::optional<ToolLibrary> lib;
+  if (!job.toolLibraryPath.empty()) {
+    auto l = LoadToolLibrary(Resolve(path, job.toolLibraryPath));
+    if (!l) return l.status();
+    lib = std::move(*l);
+  }
+  if (!job.machineName.empty()) {
+    const std::string r = Resolve(path, job.machineName);
+    std::error_code ec;
+    auto mm = LoadMachine(std::filesystem::exists(r, ec) ? r : job.machineName);
+    if (!mm) return mm.status();
+    job.machine = *mm;
+  }
+  job.dialect = !dialectOverride.empty() ? dialectOverride : !dialect.empty() ? dialect : job.machine ? job.machine->dialect : "linuxcnc";
+  if (!postproc::FindDialect(job.dialect))
+    return Status(ErrorCode::kInvalidArgument, "unknown dialect '" + job.dialect + "' (" + postproc::DialectList() + ")", At(path, *jt));
+
+  const toml::array* ops = t["operation"].as_array();
+  if (!ops || ops->empty()) return Status(ErrorCode::kInvalidArgument, "no [[operation]] table", SourceLoc{path, 1, 1});
+  int nextNumber = 1;
+  if (lib)
+    for (const auto& [n, c] : lib->byNumber) nextNumber = std::max(nextNumber, n + 1);
+  std::vector<SourceLoc> opAt;
+  for (const toml::node& node : *ops) {
+    const toml::table* ot = node.as_table();
+    if (!ot) return Status(ErrorCode::kInvalidArgument, "'operation' must be a table ([[operation]])", At(path, node));
+    OperationSpec op;
+    std::string strategy, pattern, direction, entry;
+    std::optional<double> number;
+    bool stepoverGiven = false, stepdownGiven = false;
+    SourceLoc pitchKey = At(path, node);
+    for (auto&& [k, v] : *ot) {
+      const std::string key(k.str());
+      double d = 0;
+      Status st_;
+      if (key == "name") { st_ = rd.Str(v, key, op.name); }
+      else if (key == "strategy") { st_ = rd.Choice(v, key, strategy, {"raster", "waterline", "steep_shallow", "roughing", "rest", "pencil"}); }
+      else if (key == "tool") { st_ = rd.Str(v, key, op.toolText); }
+      else if (key == "tool_number") { st_ = rd.Num(v, key, d, 0, 99999); number = d; }
+      else if (key == "feed") { st_ = rd.Num(v, key, op.feed, 1, 1e6); }
+      else if (key == "plunge_feed") { st_ = rd.Num(v, key, op.plunge, 1, 1e6); }
+      else if (key == "rpm") { st_ = rd.Num(v, key, op.rpm, 1, 1e6); }
+      else if (key == "stepover") { st_ = rd.Num(v, key, op.stepoverMm, 0.001, 1000); stepoverGiven = true; }
+      else if (key == "stepdown") { st_ = rd.Num(v, key, op.stepdownMm, 0.001, 1000); stepdownGiven = true; }
+      else if (key == "stock_to_leave") { st_ = rd.Num(v, key, op.stockToLeaveMm, 0, 100); }
+      else if (key == "stock_to_leave_axial") { st_ = rd.Num(v, key, op.stockToLeaveAxialMm, 0, 100); }
+      else if (key == "angle") { st_ = rd.Num(v, key, op.angleDeg, -360, 360); }
+      else if (key == "pattern") { st_ = rd.Choice(v, key, pattern, {"zigzag", "oneway"}); }
+      else if (key == "direction") { st_ = rd.Choice(v, key, direction, {"climb", "conventional"}); }
+      else if (key == "scallop") { st_ = rd.Num(v, key, op.scallopMm, 0, 10); }
+      else if (key == "steep_angle") { st_ = rd.Num(v, key, op.steepAngleDeg, 1, 89); }
+      else if (key == "overlap") { st_ = rd.Num(v, key, op.overlapMm, 0, 100); }
+      else if (key == "floors") { st_ = rd.Bool(v, key, op.floors); }
+      else if (key == "entry") { st_ = rd.Choice(v, key, entry, {"helix", "ramp", "plunge"}); }
+      else if (key == "ramp_angle") { st_ = rd.Num(v, key, op.rampAngleDeg, 0.1, 90); }
+      else if (key == "helix_radius") { st_ = rd.Num(v, key, op.helixRadiusMm, 0, 1000); }
+      else if (key == "plunge") { st_ = rd.Bool(v, key, op.toolPlunges); }
+      else if (key == "threshold") { st_ = rd.Num(v, key, op.restThresholdMm, 0.001, 100); }
+      else if (key == "pencil") { st_ = rd.Bool(v, key, op.pencil); }
+      else if (key == "pencil_kink") { st_ = rd.Num(v, key, op.pencilKinkDeg, 1, 179); }
+      else if (key == "pitch") { st_ = rd.Num(v, key, op.pitchMm, 0.005, 10); pitchKey = At(path, v); }
+      else if (key == "cl") {
+        std::string m;
+        st_ = rd.Choice(v, key, m, {"exact", "certified", "sampled"});
+        if (st_.ok()) op.cl = *cam::ParseClKind(m);
+      }
+      else return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [[operation]] (" + KeysOf("operation") + ")", At(path, v));
+      GBUF_RETURN_IF_ERROR(st_);
+    }
+    const SourceLoc here = At(path, node);
+    if (strategy.empty()) return Status(ErrorCode::kInvalidArgument, "[[operation]] needs 'strategy'", here);
+    if (op.toolText.empty()) return Status(ErrorCode::kInvalidArgument, "[[operation]] needs 'tool'", here);
+    op.strategy = strategy == "raster" ? Strategy::kRaster : strategy == "waterline" ? Strategy::kWaterline
+                : strategy == "steep_shallow" ? Strategy::kSteepShallow : strategy == "roughing" ? Strategy::kRoughing
+                : strategy == "rest" ? Strategy::kRest : Strategy::kPencil;
+    auto c = ResolveTool(op.toolText, lib ? &*lib : nullptr);
+    if (!c) return Status(c.status().code(), c.status().message(), here);
+    op.tool = *c;
+    const std::string& tool = op.toolText;
+    if (number) {
+      op.toolNumber = static_cast<int>(*number);
+    } else if (lib && tool.find(':') == std::string::npos) {
+      op.toolNumber = tool[0] == 'T' || tool[0] == 't' ? std::stoi(tool.substr(1)) : lib->numberOfName.at(tool);
+    } else {
+      // A spec: the number of an earlier operation with the same tool, else the next free one.
+      op.toolNumber = 0;
+      for (const auto& o : job.ops)
+        if (o.tool.Spec() == op.tool.Spec()) op.toolNumber = o.toolNumber;
+      if (op.toolNumber == 0) op.toolNumber = nextNumber++;
+    }
+    op.zigzag = pattern != "oneway";
+    op.climb = direction != "conventional";
+    op.entry = entry == "ramp" ? cam::Entry::kRamp : entry == "plunge" ? cam::Entry::kPlunge : cam::Entry::kHelix;
+    if (op.name.empty()) op.name = strategy;
+    if (op.stockToLeaveAxialMm < 0) op.stockToLeaveAxialMm = op.stockToLeaveMm;
+    // Defaults by strategy where the file is silent.
+    const double D = op.tool.diameterMm;
+    if (!stepoverGiven) op.stepoverMm = op.strategy == Strategy::kRoughing ? 0.4 * D : 0.1 * D;
+    if (!stepdownGiven) op.stepdownMm = op.strategy == Strategy::kRoughing ? 0.5 * D : 0.05 * D;
+    if (op.stepoverMm > D)
+      return Status(ErrorCode::kInvalidArgument, "stepover " + gbuf::FormatFixed(op.stepoverMm, 3) + " mm exceeds the tool diameter " + gbuf::FormatFixed(D, 3) + " mm", here);
+    if (op.scallopMm > 0 && op.tool.kind != cam::CutterKind::kBall && op.tool.kind != cam::CutterKind::kBull)
+      return Status(ErrorCode::kInvalidArgument, "'scallop' (constant scallop) needs a ball or bull tool", here);
+    if (op.strategy == Strategy::kRoughing && op.tool.kind != cam::CutterKind::kFlat && op.tool.kind != cam::CutterKind::kBull &&
+        op.tool.kind != cam::CutterKind::kBall)
+      return Status(ErrorCode::kInvalidArgument, "roughing needs a flat, bull or ball tool", here);
+    if (op.strategy == Strategy::kRoughing && op.stepdownMm > op.tool.fluteLengthMm)
+      return Status(ErrorCode::kInvalidArgument, "stepdown " + gbuf::FormatFixed(op.stepdownMm, 3) + " mm is deeper than the flutes of " +
+                                                     op.tool.Spec() + ": the shank would cut", here);
+    if (op.strategy == Strategy::kRest && job.ops.empty())
+      return Status(ErrorCode::kInvalidArgument, "a rest operation needs an earlier operation (it machines what that one left)", here);
+    // Every operation's pitch against its own tool: a coarser pitch misses features between samples.
+    const double pitch = op.pitchMm > 0 ? op.pitchMm : job.pitchMm;
+    if (pitch > op.tool.radius())
+      return Status(ErrorCode::kInvalidArgument, "pitch " + gbuf::FormatFixed(pitch, 4) + " mm (" + (op.pitchMm > 0 ? "the operation's" : "the job's") +
+                                                     ") is coarser than the radius of tool " + op.tool.Spec() + " of operation '" + op.name + "'",
+                    op.pitchMm > 0 ? pitchKey : pitchAt);
+    opAt.push_back(here);
+    job.ops.push_back(op);
+  }
+  if (pr.path == "builtin:relief") {
+    job.part = MakePart(DemoPart(0.25), "built-in demo relief (90 x 60 mm plate)");
+  } else {
+    auto part = LoadPart(Resolve(path, pr.path), pr.Placement(), !pr.keepHoles, pr.iso);
+    if (!part) return part.status();
+    job.part = std::move(part).value();
+  }
+  for (size_t i = 0; i < job.ops.size(); ++i)
+    if (job.ops[i].cl == cam::ClKind::kExact && job.part.kind == PartKind::kVolume)
+      return Status(ErrorCode::kInvalidArgument, "operation '" + job.ops[i].name + "': cl = \"exact\" needs a mesh or CSG part, not a volume", opAt[i]);
+  return job;
+}
+
+namespace {
+
+// The shortest decimal that reads back as the same double (never exponent notation in TOML
+// when it can be avoided: fixed for the magnitudes jobs use).
+std::string Num(double v) {
+  if (v == std::floor(v) && std::fabs(v) < 1e15) return gbuf::FormatFixed(v, 1);
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed);
+  return std::string(buf, r.ptr);
+}
+
+std::string Quote(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') o += '\\';
+    o += c;
+  }
+  return o + "\"";
+}
+
+std::string Rel(const std::string& p, const std::string& relativeTo) {
+  if (relativeTo.empty() || p.empty() || p.rfind("builtin:", 0) == 0) return p;
+  std::error_code ec;
+  const std::filesystem::path abs = std::filesystem::absolute(p, ec);
+  const std::filesystem::path base = std::filesystem::absolute(relativeTo, ec);
+  return abs.lexically_normal().lexically_relative(base.lexically_normal()).string();
+}
+
+}  // namespace
+
+std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
+  // Paths in `job` are relative to job.path's folder; written relative to `relativeTo`.
+  auto path = [&](const std::string& p) {
+    if (p.empty() || p.rfind("builtin:", 0) == 0) return p;
+    return relativeTo.empty() ? p : Rel(Resolve(job.path, p), relativeTo);
+  };
+  std::string s = "# gbcam job: every key explicit (gbcam mill JOB.toml --out DIR runs it)\n[job]\n";
+  s += "name = " + Quote(job.name) + "\n";
+  s += "part = " + Quote(path(job.partRef.path)) + "\n";
+  s += "up = " + Quote(job.partRef.up) + "\n";
+  s += "scale = " + Num(job.partRef.scale) + "\n";
+  s += "fit = " + Num(job.partRef.fitMm) + "\n";
+  s += std::string("keep_holes = ") + (job.partRef.keepHoles ? "true" : "false") + "\n";
+  if (!std::isnan(job.partRef.iso)) s += "iso = " + Num(job.partRef.iso) + "\n";
+  s += "pitch = " + Num(job.pitchMm) + "\n";
+  s += "verify_pitch = " + Num(job.verifyPitchMm > 0 ? job.verifyPitchMm : job.pitchMm) + "\n";
+  s += "dialect = " + Quote(job.dialect) + "\n";
+  if (!job.machineName.empty()) {
+    std::error_code ec;
+    const std::string r = Resolve(job.path, job.machineName);
+    s += "machine = " + Quote(std::filesystem::exists(r, ec) ? path(job.machineName) : job.machineName) + "\n";
+  }
+  if (!job.toolLibraryPath.empty()) s += "tool_library = " + Quote(path(job.toolLibraryPath)) + "\n";
+  s += "chord_tolerance = " + Num(job.chordTolMm) + "\n";
+  s += "simplify_tolerance = " + Num(job.simplifyTolMm) + "\n";
+  s += "arc_tolerance = " + Num(job.arcTolMm) + "\n";
+  s += "clearance = " + Num(job.clearanceMm) + "\n";
+  s += "exact_fn = " + Num(job.exactFn) + "\n";
+  s += "\n[stock]\n";
+  if (job.stockBox) {
+    const auto& b = *job.stockBox;
+    s += "box = [" + Num(b[0]) + ", " + Num(b[1]) + ", " + Num(b[2]) + ", " + Num(b[3]) + ", " + Num(b[4]) + ", " + Num(b[5]) + "]\n";
+  } else {
+    s += "margin = " + Num(job.stockMarginMm) + "\nabove = " + Num(job.stockAboveMm) + "\n";
+  }
+  for (const OperationSpec& op : job.ops) {
+    s += "\n[[operation]]\n";
+    s += "name = " + Quote(op.name) + "\n";
+    s += std::string("strategy = ") + Quote(StrategyName(op.strategy)) + "\n";
+    s += "tool = " + Quote(op.toolText.empty() ? op.tool.Spec() : op.toolText) + "\n";
+    s += "tool_number = " + std::to_string(op.toolNumber) + "\n";
+    s += "feed = " + Num(op.feed) + "\nplunge_feed = " + Num(op.plunge) + "\nrpm = " + Num(op.rpm) + "\n";
+    if (op.cl) s += std::string("cl = ") + Quote(cam::ClKindName(*op.cl)) + "\n";
+    if (op.pitchMm > 0) s += "pitch = " + Num(op.pitchMm) + "\n";
+    s += "stepover = " + Num(op.stepoverMm) + "\nstepdown = " + Num(op.stepdownMm) + "\n";
+    s += "stock_to_leave = " + Num(op.stockToLeaveMm) + "\nstock_to_leave_axial = " + Num(op.stockToLeaveAxialMm) + "\n";
+    s += "angle = " + Num(op.angleDeg) + "\n";
+    s += std::string("pattern = ") + (op.zigzag ? "\"zigzag\"" : "\"oneway\"") + "\n";
+    s += std::string("direction = ") + (op.climb ? "\"climb\"" : "\"conventional\"") + "\n";
+    s += "scallop = " + Num(op.scallopMm) + "\nsteep_angle = " + Num(op.steepAngleDeg) + "\noverlap = " + Num(op.overlapMm) + "\n";
+    s += std::string("floors = ") + (op.floors ? "true" : "false") + "\n";
+    s += std::string("entry = ") + (op.entry == cam::Entry::kRamp ? "\"ramp\"" : op.entry == cam::Entry::kPlunge ? "\"plunge\"" : "\"helix\"") + "\n";
+    s += "ramp_angle = " + Num(op.rampAngleDeg) + "\nhelix_radius = " + Num(op.helixRadiusMm) + "\n";
+    s += std::string("plunge = ") + (op.toolPlunges ? "true" : "false") + "\n";
+    s += "threshold = " + Num(op.restThresholdMm) + "\n";
+    s += std::string("pencil = ") + (op.pencil ? "true" : "false") + "\n";
+    s += "pencil_kink = " + Num(op.pencilKinkDeg) + "\n";
+  }
+  return s;
+}
+
+gbuf::Expected<std::string> MillJobToml(const MillOptions& o, const std::string& relativeTo) {
+  JobSpec job;
+  job.path = "";  // paths as given (relative to the working folder)
+  job.name = std::filesystem::path(o.part.path).stem().string();
+  job.partRef = o.part;
+  job.pitchMm = o.pitchMm;
+  job.verifyPitchMm = o.verifyPitch;
+  job.machineName = o.machine;
+  job.toolLibraryPath = o.toolLibrary;
+  // The dialect: the flag's, else the machine's (ParseJob resolves it; written explicitly here).
+  if (!o.dialect.empty()) {
+    job.dialect = o.dialect;
+  } else if (!o.machine.empty()) {
+    auto m = LoadMachine(o.machine);
+    if (!m) return m.status();
+    job.dialect = m->dialect;
+  }
+  // Defaults within the machine's limits (a 10 000 rpm, 1000 mm/min router gets those); a value
+  // given on the command line is kept, and the post refuses it if the machine cannot.
+  double rpm = o.rpm, feed = o.feed, plunge = o.plunge;
+  if (!o.machine.empty()) {
+    auto m = LoadMachine(o.machine);
+    if (!m) return m.status();
+    if (!o.rpmGiven) rpm = std::clamp(rpm, m->minRpm, m->maxRpm);
+    if (!o.feedGiven) feed = std::min(feed, m->maxFeedMmPerMin);
+    if (!o.plungeGiven) plunge = std::min(plunge, feed);
+  }
+  job.chordTolMm = o.chordTol;
+  job.simplifyTolMm = o.simplifyTol;
+  job.arcTolMm = o.arcTol;
+  job.clearanceMm = o.clearance;
+  job.exactFn = o.exactFn;
+  job.stockMarginMm = o.stockMargin;
+  job.stockAboveMm = o.stockAbove;
+  std::optional<cam::ClKind> cl;
+  if (!o.cl.empty()) {
+    auto k = cam::ParseClKind(o.cl);
+    if (!k) return k.status();
+    cl = *k;
+  }
+  std::optional<ToolLibrary> lib;
+  if (!o.toolLibrary.empty()) {
+    auto l = LoadToolLibrary(o.toolLibrary);
+    if (!l) return l.status();
+    lib = std::move(*l);
+  }
+  auto finishTool = ResolveTool(o.tool, lib ? &*lib : nullptr);
+  if (!finishTool) return finishTool.status();
+  // A finishing tool given without its flute length (a spec with no flute=): flutes as long as
+  // the stock is tall, written into the job (so --print-job shows it). A real tool shorter than
+  // the part's walls would rub its shank on what the roughing leaves on them; with flute= the
+  // verification checks exactly that.
+  std::string finishText = o.tool;
+  if (!lib && o.tool.find("flute=") == std::string::npos && o.part.path.rfind("builtin:", 0) != 0) {
+    auto part = LoadPart(o.part.path, o.part.Placement(), !o.part.keepHoles, o.part.iso);
+    if (!part) return part.status();
+    const double height = part->stats.bounds.size().z() + o.stockAbove;
+    if (height > finishTool->fluteLengthMm) {
+      finishText += ",flute=" + Num(std::ceil(height));
+      auto t = ResolveTool(finishText, nullptr);
+      if (!t) return t.status();
+      finishTool = std::move(t);
+    }
+  }
+  if (o.rough) {
+    OperationSpec r;
+    r.name = "rough";
+    r.strategy = Strategy::kRoughing;
+    // Roughing with the finishing tool by default: the same tool (its flutes as the finish has them).
+    r.toolText = o.roughTool.empty() ? finishText : o.roughTool;
+    auto rt = ResolveTool(r.toolText, lib ? &*lib : nullptr);
+    if (!rt) return rt.status();
+    r.tool = *rt;
+    r.toolNumber = 1;
+    const double D = rt->diameterMm;
+    r.stepdownMm = o.roughStepdownMm > 0 ? o.roughStepdownMm : 0.5 * D;
+    r.stepoverMm = o.roughStepoverMm > 0 ? o.roughStepoverMm : 0.4 * D;
+    r.stockToLeaveMm = r.stockToLeaveAxialMm = o.roughAllowanceMm + o.stockToLeaveMm;
+    r.feed = feed;
+    r.plunge = plunge;
+    r.rpm = rpm;
+    r.cl = cl;
+    job.ops.push_back(r);
+  }
+  OperationSpec f;
+  f.name = "finish";
+  if (o.finish == "raster") f.strategy = Strategy::kRaster;
+  else if (o.finish == "waterline") f.strategy = Strategy::kWaterline;
+  else if (o.finish == "steep_shallow") f.strategy = Strategy::kSteepShallow;
+  else return Status(ErrorCode::kInvalidArgument, "--finish must be steep_shallow, raster or waterline, got '" + o.finish + "'");
+  f.toolText = finishText;
+  f.tool = *finishTool;
+  f.toolNumber = o.rough && job.ops[0].toolText == finishText ? 1 : static_cast<int>(job.ops.size()) + 1;
+  f.stepoverMm = o.stepoverMm;
+  f.stepdownMm = 0.05 * finishTool->diameterMm;
+  f.stockToLeaveMm = f.stockToLeaveAxialMm = o.stockToLeaveMm;
+  f.zigzag = !o.oneWay;
+  f.feed = feed;
+  f.plunge = plunge;
+  f.rpm = rpm;
+  f.cl = cl;
+  job.ops.push_back(f);
+  return JobToml(job, relativeTo);
+}
+
+gbuf::Expected<std::string> DemoJobToml(double pitchMm, const std::string& dialect, const std::string& machine) {
+  MillOptions o;
+  o.part.path = "builtin:relief";
+  o.tool = "ball:6";
+  o.roughTool = "flat:6";
+  o.stepoverMm = 0.6;
+  o.pitchMm = pitchMm;
+  o.dialect = dialect;
+  o.machine = machine;
+  auto text = MillJobToml(o);
+  if (!text) return text;
+  // Its name, not the part path's stem.
+  const std::string from = "name = \"relief\"";
+  if (const size_t at = text->find(from); at != std::string::npos) text->replace(at, from.size(), "name = \"demo\"");
+  return text;
+}
+
+}  // namespace jobs
