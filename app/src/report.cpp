@@ -349,6 +349,9 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
       col.push_back({{"kind", cam::CollisionKindName(c.kind)}, {"move", c.move}, {"at", {c.x, c.y}}, {"depth_mm", c.depthMm}});
     e["verification"] = Deviation(o.deviation, r.gougeTolMm);
     e["verification"]["collisions"] = col;
+    if (o.flatPixels > 0)
+      e["verification"]["flats"] = {{"pixels", o.flatPixels}, {"max_leftover_mm", o.flatMaxLeftoverMm},
+                                    {"allowed_mm", o.flatAllowedMm}, {"max_at", {o.flatX, o.flatY}}};
     e["verification"]["passed"] = o.verdict.passed;
     e["verification"]["why"] = o.verdict.why;
     e["verification"]["deviation_png"] = RoleOf(files, o.tag + "-deviation_png");

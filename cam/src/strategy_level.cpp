@@ -179,6 +179,50 @@ std::vector<std::vector<Eigen::Vector2d>> MaskPieces(const std::vector<Eigen::Ve
   return out;
 }
 
+// The stretches of closed ring `pts` whose points lie where `reach` is set (the tool touches
+// material there), each with whether it is the whole ring (still closed). Without a stock
+// (`clip` false) the ring is one closed stretch.
+std::vector<std::pair<std::vector<Eigen::Vector2d>, bool>> ReachPieces(const std::vector<Eigen::Vector2d>& pts,
+                                                                         const Mask& reach, bool clip) {
+  std::vector<std::pair<std::vector<Eigen::Vector2d>, bool>> out;
+  if (!clip) {
+    out.emplace_back(pts, true);
+    return out;
+  }
+  const gbuf::Grid& g = reach.grid();
+  auto in = [&](const Eigen::Vector2d& q) {
+    const int i = std::clamp(static_cast<int>(std::floor((q.x() - g.x0) / g.h)), 0, g.nx - 1);
+    const int j = std::clamp(static_cast<int>(std::floor((q.y() - g.y0) / g.h)), 0, g.ny - 1);
+    return reach.at(i, j) != 0;
+  };
+  const size_t n = pts.size();
+  size_t start = n;  // a point out of reach, where the stretches begin
+  for (size_t k = 0; k < n; ++k)
+    if (!in(pts[k])) {
+      start = k;
+      break;
+    }
+  if (start == n) {
+    out.emplace_back(pts, true);
+    return out;
+  }
+  std::vector<Eigen::Vector2d> cur;
+  for (size_t m = 1; m <= n; ++m) {
+    const Eigen::Vector2d& q = pts[(start + m) % n];
+    if (in(q)) {
+      // The stretch starts and ends one point out of reach, so the cut covers its whole span.
+      if (cur.empty()) cur.push_back(pts[(start + m - 1) % n]);
+      cur.push_back(q);
+    } else if (!cur.empty()) {
+      cur.push_back(q);
+      out.emplace_back(std::move(cur), false);
+      cur.clear();
+    }
+  }
+  if (!cur.empty()) out.emplace_back(std::move(cur), false);
+  return out;
+}
+
 // True when no stock stands above z within r of xy (the tool would enter air).
 bool StockBelow(const gbuf::Raster<double>* stock, const Eigen::Vector2d& c, double R, double z) {
   if (!stock) return false;
@@ -442,7 +486,12 @@ gbuf::Expected<std::vector<Run>> Roughing(const ClSampler& cl, const gbuf::Raste
     if (p.stock) {
       Mask mat(p.stock->grid(), 0);
       for (size_t k = 0; k < mat.values().size(); ++k) mat.values()[k] = p.stock->values()[k] > z + 1e-3;
-      reach = ResampleMask(DilateDisc(mat, p.toolRadiusMm + p.stock->grid().h), g);
+      // Dilated on the CL grid, which reaches beyond the stock's own grid by the tool radius:
+      // a ring outside the stock that clears its edge must see the material it reaches.
+      // (Grown first on the stock's grid, so a sliver of material between the CL grid's pixel
+      // centres still lands on one.)
+      const double hs = p.stock->grid().h;
+      reach = DilateDisc(ResampleMask(DilateDisc(mat, 0.75 * g.h + hs), g), p.toolRadiusMm + hs + g.h);
     }
     bool any = false;
     for (size_t k = 0; k < free.values().size() && !any; ++k) any = free.values()[k] && reach.values()[k];
@@ -532,7 +581,19 @@ gbuf::Expected<std::vector<Run>> Roughing(const ClSampler& cl, const gbuf::Raste
       for (const Contour* r : rl) {
         ++rs.rings;
         SafeStats ss;
-        auto pieces = SafePieces(cl, r->pts, true, z, p.chordTolMm, ss);
+        // With the stock known, only the stretches of the ring where the tool reaches material
+        // are cut (rest roughing: a smaller tool after a larger one cuts what the larger left,
+        // not air around the whole part).
+        std::vector<std::vector<Eigen::Vector2d>> pieces;
+        bool wholeRing = false;  // one piece that is the whole ring, still closed
+        for (auto& inReach : ReachPieces(r->pts, reach, p.stock != nullptr)) {
+          const bool closedIn = inReach.second;
+          auto safe = SafePieces(cl, std::move(inReach.first), closedIn, z, p.chordTolMm, ss);
+          // SafePieces closes a loop that survived whole (its last point is its first); a ring cut
+          // once comes back as one open piece, and a ramp along it must not close it.
+          wholeRing = closedIn && safe.size() == 1 && (safe.front().front() - safe.front().back()).norm() < 1e-9;
+          for (auto& q : safe) pieces.push_back(std::move(q));
+        }
         for (auto& piece : pieces) {
           const Eigen::Vector3d s(piece.front().x(), piece.front().y(), z);
           const bool joinable = cl.ChordGouge(run.pts.back(), s) <= p.chordTolMm &&
@@ -542,7 +603,7 @@ gbuf::Expected<std::vector<Run>> Roughing(const ClSampler& cl, const gbuf::Raste
             run = Run{};
             run.kind = "ring";
             run.group = group;
-            const bool closedPiece = pieces.size() == 1;
+            const bool closedPiece = wholeRing && pieces.size() == 1;
             GBUF_RETURN_IF_ERROR(enter(piece.front(), 0, piece, closedPiece, run));
           }
           for (const auto& q : piece) run.pts.emplace_back(q.x(), q.y(), z);

@@ -94,14 +94,33 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
 
   // Pass positions along n.
   std::vector<double> pos;
+  // Constant scallop: the step from the pass at `at`, the smallest the steepest slopes in the
+  // band it would cover allow (one bin of margin), per bin of one pixel across the passes.
+  std::vector<double> binMax;
+  double bw = 1;
+  auto scallopStep = [&](double at) {
+    // Aim at 90% of the target: the CL model's own variation along a pass (its certified
+    // offset moves with the samples' place in their cells) adds up to a few % on steep faces.
+    const double aim = 0.9 * p.scallopMm;
+    const int nb = static_cast<int>(binMax.size());
+    double step = std::min(p.stepoverMm, ScallopStep(p.scallopRadiusMm, aim, 0));
+    for (int it = 0; it < 3; ++it) {
+      const int k0 = std::max(0, static_cast<int>(std::floor((at - n0) / bw)) - 1);
+      const int k1 = std::min(nb - 1, static_cast<int>(std::floor((at + step - n0) / bw)) + 1);
+      double worst = 0;
+      for (int k = k0; k <= k1; ++k) worst = std::max(worst, binMax[static_cast<size_t>(k)]);
+      step = std::min(step, ScallopStep(p.scallopRadiusMm, aim, worst));
+    }
+    return std::max(step, p.sampling.minPitchMm);
+  };
   if (p.scallopMm > 0) {
     // Steepest slope in bins of one pixel across the passes (inside the region and mask).
     const gbuf::Raster<double>& sl = *p.slope;
     const gbuf::Grid& g = sl.grid();
-    const double bw = g.h;
+    bw = g.h;
     const int nb = std::max(1, static_cast<int>(std::ceil((n1 - n0) / bw)) + 1);
     if (nb > 10'000'000) return Status(ErrorCode::kTooLarge, "raster region too wide for its pixel pitch");
-    std::vector<double> binMax(static_cast<size_t>(nb), 0.0);
+    binMax.assign(static_cast<size_t>(nb), 0.0);
     for (int j = 0; j < g.ny; ++j)
       for (int i = 0; i < g.nx; ++i) {
         const double a = sl.at(i, j);
@@ -115,20 +134,7 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
     double at = n0;
     pos.push_back(at);
     while (at < n1) {
-      // The step: the smallest the slopes in the band it would cover allow (one bin of margin).
-      // Aim at 90% of the target: the CL model's own variation along a pass (its certified
-      // offset moves with the samples' place in their cells) adds up to a few % on steep faces.
-      const double aim = 0.9 * p.scallopMm;
-      double step = std::min(p.stepoverMm, ScallopStep(p.scallopRadiusMm, aim, 0));
-      for (int it = 0; it < 3; ++it) {
-        const int k0 = std::max(0, static_cast<int>(std::floor((at - n0) / bw)) - 1);
-        const int k1 = std::min(nb - 1, static_cast<int>(std::floor((at + step - n0) / bw)) + 1);
-        double worst = 0;
-        for (int k = k0; k <= k1; ++k) worst = std::max(worst, binMax[static_cast<size_t>(k)]);
-        step = std::min(step, ScallopStep(p.scallopRadiusMm, aim, worst));
-      }
-      step = std::max(step, p.sampling.minPitchMm);
-      at = std::min(n1, at + step);
+      at = std::min(n1, at + scallopStep(at));
       pos.push_back(at);
       if (pos.size() > 1'000'000) return Status(ErrorCode::kTooLarge, "constant scallop needs more than 1e6 passes");
     }
@@ -150,10 +156,15 @@ gbuf::Expected<std::vector<Run>> RasterPasses(const ClSampler& cl, const RasterP
     if (fits) {
       int j = jlo;
       rows.push_back(mg->cy(j));
-      for (size_t k = 1; k < pos.size() && j < jhi; ++k) {
-        // A fixed step-over: the requested one (the even division of the region is for passes
-        // off the rows); constant scallop: each pass's own step.
-        const double step = p.scallopMm > 0 ? pos[k] - pos[k - 1] : p.stepoverMm;
+      // Constant scallop: each next row within the step the row the pass is on allows.
+      while (p.scallopMm > 0 && j < jhi && fits) {
+        const int m = static_cast<int>(std::floor(scallopStep(mg->cy(j)) / mg->h + 1e-9));
+        if (m < 1) fits = false;
+        else rows.push_back(mg->cy(j = std::min(jhi, j + m)));
+      }
+      for (size_t k = 1; p.scallopMm <= 0 && k < pos.size() && j < jhi; ++k) {
+        // The requested step-over (the even division of the region is for passes off the rows).
+        const double step = p.stepoverMm;
         const int m = static_cast<int>(std::floor(step / mg->h + 1e-9));
         if (m < 1) {
           fits = false;

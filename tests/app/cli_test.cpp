@@ -575,14 +575,16 @@ TEST(Cli, MillRunsAJobFile) {
   const fs::path dir = TempDir("job");
   const Result r = RunCmd("mill " PROJECT_SOURCE "/samples/bracket/job.toml --dialect grbl --out " + (dir / "out").string());
   ASSERT_EQ(r.rc, 0) << r.err;
-  EXPECT_NE(r.out.find("op 1     rough          roughing"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("op 2     walls-floors   waterline"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("op 1     rough        roughing"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("op 2     rest-rough   roughing"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("op 3     walls-floors waterline"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(dir / "out" / "01-rough.nc"));
-  EXPECT_TRUE(fs::exists(dir / "out" / "02-walls-floors.nc"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "02-rest-rough.nc"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "03-walls-floors.nc"));
   EXPECT_TRUE(fs::exists(dir / "out" / "program.nc"));
   const auto rep = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
   EXPECT_EQ(rep["job"]["dialect"], "grbl");
-  EXPECT_EQ(rep["operations"].size(), 2u);
+  EXPECT_EQ(rep["operations"].size(), 3u);
   EXPECT_TRUE(rep["total"]["passed"].get<bool>());
 
   fs::copy_file(PROJECT_SOURCE "/samples/bracket/bracket.toml", dir / "bracket.toml");

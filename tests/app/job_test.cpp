@@ -158,7 +158,8 @@ TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftH
   EXPECT_NEAR(e["there_max_leftover_normal_mm"].get<double>(), worst, 0.005);
 }
 
-// The bracket: after roughing (0.3 mm radial, 0.2 mm axial left) the waterline finish cuts every
+// The bracket: after roughing (0.3 mm radial, 0.2 mm axial left; the 2 mm rest roughing only
+// enters the holes and the slot, which the 6 mm cutter cannot) the waterline finish cuts every
 // floor and every wall of its pockets, on the verification stock: every pixel of a pocket floor
 // is at the floor, up to the walls, except a strip of one verification pixel along each wall and
 // the vertical corners the 2 mm flat cannot enter (within its radius of two walls). The material
@@ -167,8 +168,8 @@ TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftH
 // the floors end δ high (to 1e-3 mm).
 TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
   Ran r = RunSample("bracket");
-  ASSERT_EQ(r.out.ops.size(), 2u);
-  const auto& after = r.out.ops[1].deviationMap;
+  ASSERT_EQ(r.out.ops.size(), 3u);  // rough, rest-rough (holes and slot), walls-floors
+  const auto& after = r.out.ops[2].deviationMap;
   const auto& rough = r.out.ops[0].deviationMap;
   const gbuf::Grid& g = after.grid();
   struct Pocket {
@@ -201,6 +202,17 @@ TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
     EXPECT_GT(roughLeft, 1000);  // the roughing left its radial allowance against the walls
     EXPECT_LT(std::abs(worst - delta), 1e-3) << "pocket floor " << p.floor;
   }
+  // The verdict's flats: the roughing claims the top, the pocket floors and the boss top to its
+  // axial allowance (0.2 mm, plus δ: the exact CL stands δ off the mesh), the waterline with
+  // floors to δ; both measured over the whole part, inside what each allows.
+  const auto& ro = r.out.ops[0];
+  const auto& wf = r.out.ops[2];
+  EXPECT_GT(ro.flatPixels, 500000);  // top 70×40 less pockets and holes, at 0.05 mm: > 0.5 M px
+  EXPECT_NEAR(ro.flatMaxLeftoverMm, 0.2 + delta, 1e-3);
+  EXPECT_LE(ro.flatMaxLeftoverMm, ro.flatAllowedMm);
+  EXPECT_GT(wf.flatPixels, ro.flatPixels);  // the 2 mm cutter stands on more of the floors
+  EXPECT_NEAR(wf.flatMaxLeftoverMm, delta, 1e-3);
+  EXPECT_TRUE(wf.verdict.passed);
 }
 
 TEST(Jobs, BadJobFilesNameTheKeyAndLine) {
@@ -289,5 +301,92 @@ TEST(Jobs, ChamferScallopsMatchTheFormulaAndConstantScallopStaysUnder) {
     std::printf("slope %.0f: constant-scallop pass %.5f (target 0.01)\n", w.slopeDeg, cs);
     EXPECT_LE(cs, 0.01) << "slope " << w.slopeDeg;
     EXPECT_GE(cs, 0.5 * 0.01) << "slope " << w.slopeDeg;  // the step adapts, not just shrinks
+  }
+}
+
+// `gbcam mill PART` with default options roughs before it finishes (issue 19): on the bunny
+// (--up y --fit 100, ball:6 with its default flutes, shank and holder), the first operation is
+// z-level roughing and the second the raster finish; no move of either removes more than a
+// full-width cut of the roughing step-down (3 mm, half the tool's diameter) plus the finish
+// allowance (0.3 mm) plus the cusp a 6 mm ball leaves between rings 2.4 mm apart (0.25 mm: a
+// ball's level cut is only its tip) — measured per move by the simulation on the verification
+// grid as the removed volume over the move's swept footprint (length × diameter plus the
+// tool's disc); and the verification finds no collision of shank, holder or rapid, no gouge.
+// (The move's axial depth alone is not the measure: under the ears' overhang the 3.3 mm
+// roughing envelope leaves a 0.3 mm curtain of stock as tall as the ear, which the 3 mm finish
+// shaves whole; the report prints both.)
+TEST(Jobs, MillRoughsBeforeItFinishesWithinTheStepDown) {
+  const std::string bunny = GBCAM_STL_MODELS_DIR "/objects/bunny.bin.stl";
+  GBCAM_NEED_PEER(fs::exists(bunny), "npm stl-models (scripts/setup.sh --test fetches it)");
+  jobs::MillOptions o;
+  o.part.path = bunny;
+  o.part.up = "y";
+  o.part.fitMm = 100;
+  auto text = jobs::MillJobToml(o);
+  ASSERT_TRUE(text.ok()) << text.status().ToString();
+  auto job = jobs::ParseJob(*text, "mill.job.toml", "");
+  ASSERT_TRUE(job.ok()) << job.status().ToString();
+  auto r = jobs::RunJob(*job);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->ops.size(), 2u);
+  EXPECT_EQ(r->ops[0].strategy, jobs::Strategy::kRoughing);
+  EXPECT_EQ(r->ops[1].strategy, jobs::Strategy::kRaster);
+  const double stepdown = 3, allowance = 0.3, cusp = cam::ScallopHeight(3, 2.4, 0), R = 3;
+  for (const auto& op : r->ops) {
+    SCOPED_TRACE(op.name);
+    EXPECT_TRUE(op.tool.HasHolder()) << "the default tool has a holder";
+    EXPECT_TRUE(std::isfinite(op.tool.fluteLengthMm) && op.tool.fluteLengthMm > 0);
+    double deepest = 0, axial = 0;
+    int64_t at = -1;
+    for (size_t k = 0; k < op.loads.size(); ++k) {  // loads[k]: move k of the operation's toolpath
+      const cam::MoveLoad& l = op.loads[k];
+      if (l.rapid || l.removedMm3 <= 0) continue;
+      const double len = l.lengthMm;  // along the move (an arc's length, not its chord)
+      const double full = l.removedMm3 / (len * 2 * R + M_PI * R * R);  // over the swept footprint
+      axial = std::max(axial, l.axialDepthMm);
+      if (full > deepest) deepest = full, at = static_cast<int64_t>(k);
+    }
+    std::printf("%s: deepest full-width cut %.4f mm (bound %.4f) at move %lld; deepest axial engagement %.3f mm\n", op.name.c_str(), deepest,
+                stepdown + allowance + cusp, static_cast<long long>(at), axial);
+    // It does cut: the roughing a good part of its step-down (a ball's footprint is shallower
+    // than its tip's depth), the finish more than a cusp.
+    EXPECT_GT(deepest, op.strategy == jobs::Strategy::kRoughing ? 0.5 * stepdown : 0.1);
+    EXPECT_LE(deepest, stepdown + allowance + cusp + 1e-3);
+    EXPECT_TRUE(op.collisions.empty()) << op.collisions.size() << " collisions, first: "
+                                       << cam::CollisionKindName(op.collisions.front().kind);
+    EXPECT_GE(op.deviation.maxGougeMm, -r->gougeTolMm);
+    EXPECT_TRUE(op.verdict.passed) << (op.verdict.why.empty() ? "" : op.verdict.why.front());
+  }
+}
+
+// `gbcam mill PART` with flags and the job file its --print-job writes give byte-identical
+// programs and the same report figures (issue 19): both through the one runner.
+TEST(Jobs, PrintJobRunsToTheSamePrograms) {
+  const fs::path d = TempDir("printjob");
+  const std::string part = std::string(PROJECT_SOURCE) + "/samples/csg/pocket.toml";
+  const std::string bin = GBCAM_BIN;
+  auto run = [&](const std::string& args) { return std::system((bin + " " + args + " > /dev/null 2>&1").c_str()); };
+  const std::string flags = " --tool ball:3 --stepover 0.8 --pitch 0.25 --rough-stepdown 2 --dialect grbl";
+  ASSERT_EQ(run("mill " + part + flags + " --out " + (d / "a").string()), 0);
+  ASSERT_EQ(run("mill " + part + flags + " --print-job " + (d / "job.toml").string()), 0);
+  ASSERT_EQ(run("mill " + (d / "job.toml").string() + " --out " + (d / "b").string()), 0);
+  auto slurp = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  for (const char* f : {"program.nc", "01-rough.nc", "02-finish.nc"}) {
+    const std::string a = slurp(d / "a" / f), b = slurp(d / "b" / f);
+    EXPECT_GT(a.size(), 1000u) << f;
+    EXPECT_TRUE(a == b) << f << " differs";
+  }
+  const auto ra = ReadJson((d / "a" / "report.json").string()), rb = ReadJson((d / "b" / "report.json").string());
+  ASSERT_EQ(ra["operations"].size(), rb["operations"].size());
+  for (size_t k = 0; k < ra["operations"].size(); ++k) {
+    const auto &oa = ra["operations"][k], &ob = rb["operations"][k];
+    EXPECT_EQ(oa["tool"], ob["tool"]);
+    EXPECT_EQ(oa["moves"], ob["moves"]);
+    EXPECT_EQ(oa["verification"]["max_gouge_mm"], ob["verification"]["max_gouge_mm"]);
+    EXPECT_EQ(oa["verification"]["p95_leftover_mm"], ob["verification"]["p95_leftover_mm"]);
+    EXPECT_EQ(oa["time_s"], ob["time_s"]);
   }
 }

@@ -450,11 +450,61 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     }
     if (!madeRuns.ok()) return fail(madeRuns);
 
+    // The flats the operation claims and the most it left on them (OperationResult::flatPixels).
+    auto checkFlats = [&](const gbuf::Raster<double>& dev) {
+      const bool claims = op.strategy == Strategy::kRaster || op.strategy == Strategy::kSteepShallow ||
+                          op.strategy == Strategy::kRoughing || (op.strategy == Strategy::kWaterline && op.floors);
+      if (!claims || kind == cam::ClKind::kSampled || !std::isfinite(oo.clBound.aboveMm)) return;
+      // The cusp a step-over s leaves on a flat: the corner arc's, beyond the flat bottom's width.
+      const double R = tool.radius();
+      double rc = 0;
+      if (tool.kind == cam::CutterKind::kBall) rc = R;
+      else if (tool.kind == cam::CutterKind::kBull) rc = tool.cornerRadiusMm;
+      else if (tool.kind != cam::CutterKind::kFlat) return;
+      // Rings (roughing, waterline floors) are offsets of the free region: where it has a concave
+      // corner, successive rings lie up to step / sin(θ/2) apart along its bisector (√2 × at
+      // 90°); twice the step covers corners down to 60°. Raster passes are the step apart.
+      const bool rings = op.strategy == Strategy::kRoughing || op.strategy == Strategy::kWaterline;
+      const double step = rings ? 2 * op.stepoverMm + hp : op.stepoverMm;
+      double cusp = cam::ScallopHeight(rc, std::max(0.0, step - 2 * (R - rc)), 0);
+      if (op.scallopMm > 0 && !rough) cusp = std::min(cusp, op.scallopMm);
+      const double allowance = rough && !roughBall ? op.stockToLeaveAxialMm : op.stockToLeaveMm;
+      const double above = oo.clBound.aboveMm + 1e-3;
+      oo.flatAllowedMm = allowance + cusp + job.chordTolMm + job.simplifyTolMm + job.arcTolMm + above;
+      needMap();
+      const gbuf::Grid& vg = dev.grid();
+      gbuf::Mask flat(vg, 0);
+      for (int j = 0; j < vg.ny; ++j)
+        for (int i = 0; i < vg.nx; ++i) {
+          const double a = slopeV.at(i, j), d = dev.at(i, j), zp = out.partDepth.at(i, j);
+          if (std::isnan(d) || std::isnan(a) || a > 0.5 || zp == gbuf::kNoHit) continue;
+          // The CL samples of the cell around the pixel: all on the face (plus the allowance).
+          const double u = (vg.cx(i) - grid.x0) / grid.h - 0.5, v = (vg.cy(j) - grid.y0) / grid.h - 0.5;
+          const int i0 = static_cast<int>(std::floor(u)), j0 = static_cast<int>(std::floor(v));
+          bool on = true;
+          for (int dj = 0; dj <= 1 && on; ++dj)
+            for (int di = 0; di <= 1 && on; ++di)
+              on = grid.contains(i0 + di, j0 + dj) && clMap.at(i0 + di, j0 + dj) <= zp + allowance + above;
+          flat.at(i, j) = on;
+        }
+      // At least 1 mm across (the flat levels need 1 mm² of area), the tool's rim off its edges.
+      const gbuf::Mask core = gbuf::ErodeDisc(flat, std::max(0.5, 2 * vg.h));
+      for (int j = 0; j < vg.ny; ++j)
+        for (int i = 0; i < vg.nx; ++i) {
+          if (!core.at(i, j) || !flat.at(i, j)) continue;
+          ++oo.flatPixels;
+          const double d = dev.at(i, j);
+          if (d > oo.flatMaxLeftoverMm) oo.flatMaxLeftoverMm = d, oo.flatX = vg.cx(i), oo.flatY = vg.cy(j);
+        }
+    };
+
     // Deviation after this operation: statistics, the map; for rest operations, how the region
     // the earlier operations left thick (> 0.5 mm) came out.
     auto measure = [&]() {
       gbuf::Raster<double> dev;
       oo.deviation = cam::MeasureDeviation(stock, out.partDepth, vregion, out.gougeTolMm, &dev);
+      // What the operation was to achieve on the flats it claims (see OperationResult).
+      checkFlats(dev);
       oo.deviationRangeMm = std::max({-oo.deviation.maxGougeMm, oo.deviation.p95LeftoverMm, 0.005});
       if (op.strategy == Strategy::kRest && !prevDev.empty()) {
         // Along the surface normal: the vertical deviation × cos slope, or against a wall the
@@ -500,7 +550,12 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         oo.deviationMap = std::move(dev);
         oo.stockAfter = stock.Clone();
       }
-      // The verdict: a gouge beyond the tolerance fails the operation, and so does a collision.
+      // The verdict: a gouge beyond the tolerance fails the operation, and so does a collision,
+      // and so does material left on a flat the operation claims beyond what it allows.
+      if (oo.flatPixels > 0 && oo.flatMaxLeftoverMm > oo.flatAllowedMm)
+        oo.verdict.why.push_back("flats left " + gbuf::FormatFixed(oo.flatMaxLeftoverMm, 4) + " mm at (" + gbuf::FormatFixed(oo.flatX, 3) + ", " +
+                                 gbuf::FormatFixed(oo.flatY, 3) + "), more than the " + gbuf::FormatFixed(oo.flatAllowedMm, 4) +
+                                 " mm the operation allows there (allowance, cusp, tolerances)");
       if (oo.deviation.gougePixels > 0)
         oo.verdict.why.push_back("gouge: " + gbuf::FormatFixed(-oo.deviation.maxGougeMm, 4) + " mm below the part at (" +
                                  gbuf::FormatFixed(oo.deviation.gougeX, 3) + ", " + gbuf::FormatFixed(oo.deviation.gougeY, 3) +

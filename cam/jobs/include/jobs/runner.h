@@ -72,6 +72,17 @@ struct OperationResult {
   double restAfterMaxNormalMm = 0, restAfterP99NormalMm = 0, restAfterMaxVerticalMm = 0;
   double removedMm3 = 0;
   cam::DeviationStats deviation;  // after this operation
+  // The flat faces the operation claims to finish (roughing: to its axial allowance): where
+  // the part is level, the tool stands on it (its CL there is the face plus the allowance,
+  // within the model's bound) and the flat is at least 1 mm across. The most material left
+  // there, against what the operation allows: the allowance, the cusp of its step-over on a
+  // flat (rings: of twice it, for the corners of the offsets), the chord, simplification and
+  // arc tolerances and the CL bound. flatPixels = 0: the
+  // operation claims no flat (a waterline without floors, rest, pencil, a cutter with no
+  // closed-form cusp).
+  int64_t flatPixels = 0;
+  double flatMaxLeftoverMm = 0, flatAllowedMm = 0;
+  double flatX = 0, flatY = 0;  // where the most is left
   std::vector<cam::Collision> collisions;
   std::vector<cam::MoveLoad> loads;  // per move of `toolpath`
   double deviationRangeMm = 0;       // ± range of the deviation picture's colours
