@@ -19,10 +19,10 @@ MODULES = {
     "cam": (["cam/include", "cam/src"], {"base", "gbuf", "toolpath", "cam"}, {"Eigen", "tbb"}),
     "postproc": (["postproc"], {"base", "toolpath", "postproc"}, set()),
     "machines": (["machines"], {"base", "machines"}, {"modbus", "libserialport"}),
-    "render": (["render"], {"base", "gbuf", "render"}, {"Eigen", "tbb", "OpenImageIO"}),
+    "render": (["render"], {"base", "gbuf", "render"}, {"Eigen", "tbb", "OpenImageIO", "toml++"}),
 }
 # Never in a public header (include/ folders): heavy types stay behind flat arrays and Raster<T>.
-PRIVATE_ONLY = {"OpenImageIO", "OpenMesh", "CGAL", "modbus", "libserialport"}
+PRIVATE_ONLY = {"OpenImageIO", "OpenMesh", "CGAL", "modbus", "libserialport", "toml++"}
 INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^>"]+)[>"]')
 
 

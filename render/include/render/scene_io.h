@@ -1,0 +1,34 @@
+// The scene file: TOML (toml++, private to this unit). Every key is listed in
+// samples/render/README.md; an unknown key, a missing one or a bad value is an error naming the
+// file, line and column. Mesh files are read by libgbuf (STL, OBJ, OFF, PLY in double precision;
+// an OpenSCAD .csg tree is meshed by CGAL at its own $fn), relative to the scene file's folder.
+//
+//   [render]   mode = "exact" | "mc:N", aa = 2, exposure = 0, background = [r, g, b], buffer = true
+//   [camera]   type = "perspective" | "ortho", eye, target, up = [0, 0, 1],
+//              fov_deg (perspective: across the width) | width (ortho: scene units),
+//              resolution = [w, h]
+//   [[object]] mesh = "FILE" | vertices = [[x, y, z], ...] + triangles = [[i, j, k], ...] (0-based),
+//              transform = { up = "z" | "y", scale = s | [sx, sy, sz], rotate_deg = [ax, ay, az],
+//                            translate = [x, y, z] } (applied in that order) or a 3×4 / 4×4
+//              row-major matrix, diffuse = [r, g, b] (or one number), specular, exponent
+//              (an integer), or constant = [r, g, b]; camera_visible = true; name
+//   [[light]]  type = "point" (position, intensity) | "linear" (a, b, intensity per unit length)
+//              | "area" (vertices, radiance); colours are one number or [r, g, b]
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include "render/scene.h"
+
+namespace render {
+
+gbuf::Expected<Scene> ReadScene(const std::string& path);
+
+// `name` is used in messages; relative mesh paths are resolved against `baseDir`.
+gbuf::Expected<Scene> ParseScene(std::string_view text, const std::string& name, const std::string& baseDir);
+
+// "exact" or "mc:N" (N ≥ 1 light samples per shaded point and light) into settings.
+gbuf::Status ParseShadeMode(const std::string& text, RenderSettings& settings);
+
+}  // namespace render

@@ -1,0 +1,632 @@
+#include "render/light_clip.h"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "gbuf/predicates.h"
+
+namespace render {
+
+namespace {
+
+using gbuf::ErrorCode;
+using gbuf::Status;
+
+constexpr double kHalfEps = std::numeric_limits<double>::epsilon() * 0.5;
+
+int Orient(const Vec2& a, const Vec2& b, const Vec2& c) {
+  return gbuf::Orient2dSign(a.x, a.y, b.x, b.y, c.x, c.y);
+}
+
+// Sign of d0·(d1×d2) with d_k = x_k − p, i.e. which side of the triangle's plane p lies on, with
+// Shewchuk's orient3d filter bound for once-rounded differences ((7 + 56ε)ε times the permanent):
+// 0 when the rounded value cannot decide, which the callers treat as "p on the plane".
+int TripleSign(const Vec3& d0, const Vec3& d1, const Vec3& d2) {
+  const double det = d0.dot(d1.cross(d2));
+  const double perm =
+      (std::fabs(d1.y() * d2.z()) + std::fabs(d1.z() * d2.y())) * std::fabs(d0.x()) +
+      (std::fabs(d1.z() * d2.x()) + std::fabs(d1.x() * d2.z())) * std::fabs(d0.y()) +
+      (std::fabs(d1.x() * d2.y()) + std::fabs(d1.y() * d2.x())) * std::fabs(d0.z());
+  const double bound = (7.0 + 56.0 * kHalfEps) * kHalfEps * perm;
+  if (det > bound) return 1;
+  if (-det > bound) return -1;
+  return 0;
+}
+
+bool IsZero(const Vec3& v) { return v.x() == 0 && v.y() == 0 && v.z() == 0; }
+
+bool SegmentsTouch(const Vec2& a, const Vec2& b, const Vec2& c, const Vec2& d) {
+  const int o1 = Orient(a, b, c), o2 = Orient(a, b, d), o3 = Orient(c, d, a), o4 = Orient(c, d, b);
+  if (o1 * o2 > 0 || o3 * o4 > 0) return false;
+  if (o1 == 0 && o2 == 0) {  // collinear: overlap of the boxes
+    return std::max(std::min(a.x, b.x), std::min(c.x, d.x)) <= std::min(std::max(a.x, b.x), std::max(c.x, d.x)) &&
+           std::max(std::min(a.y, b.y), std::min(c.y, d.y)) <= std::min(std::max(a.y, b.y), std::max(c.y, d.y));
+  }
+  return true;
+}
+
+std::string Fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+}  // namespace
+
+gbuf::Expected<AreaLightFrame> MakeAreaLightFrame(const Light& light) {
+  const auto& v = light.vertices;
+  const size_t n = v.size();
+  if (n < 3)
+    return Status{ErrorCode::kInvalidArgument,
+                  "an area light needs at least 3 vertices, got " + std::to_string(n)};
+  for (const Vec3& p : v)
+    if (!p.allFinite()) return Status{ErrorCode::kNonFinite, "an area light vertex is not finite"};
+  Vec3 c = Vec3::Zero();
+  for (const Vec3& p : v) c += p;
+  c /= static_cast<double>(n);
+  // Newell's normal about the centroid: twice the area times the right-hand normal of the order.
+  Vec3 nn = Vec3::Zero();
+  double size = 0;
+  size_t longest = 0;
+  double longestLen = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const Vec3& a = v[i];
+    const Vec3& b = v[(i + 1) % n];
+    nn += (a - c).cross(b - c);
+    size = std::max(size, (a - c).norm());
+    const double len = (b - a).norm();
+    if (len > longestLen) {
+      longestLen = len;
+      longest = i;
+    }
+  }
+  const double twiceArea = nn.norm();
+  if (!(twiceArea > 1e-12 * size * size))
+    return Status{ErrorCode::kInvalidArgument, "the area light's polygon has zero area"};
+  AreaLightFrame f;
+  f.normal = nn / twiceArea;
+  f.origin = c;
+  // Planarity: every vertex within 1e-9 of the polygon's size from the plane (the closed forms
+  // integrate over a planar polygon; a warped one has no single answer).
+  for (size_t i = 0; i < n; ++i) {
+    const double off = std::fabs(f.normal.dot(v[i] - c));
+    if (off > 1e-9 * size)
+      return Status{ErrorCode::kInvalidArgument, "the area light's polygon is not planar: vertex " +
+                                                     std::to_string(i + 1) + " lies " + Fmt(off) +
+                                                     " off its plane"};
+  }
+  const Vec3 edge = v[(longest + 1) % n] - v[longest];
+  f.e1 = (edge - f.normal * f.normal.dot(edge)).normalized();
+  f.e2 = f.normal.cross(f.e1);
+  f.polygon.reserve(n);
+  for (const Vec3& p : v) f.polygon.push_back({f.e1.dot(p - c), f.e2.dot(p - c)});
+  double a2 = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const Vec2& a = f.polygon[i];
+    const Vec2& b = f.polygon[(i + 1) % n];
+    a2 += a.x * b.y - a.y * b.x;
+  }
+  f.area = 0.5 * a2;
+  // Simple polygon: no two edges meet except neighbours at their shared vertex.
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j) {
+      const bool adjacent = j == i + 1 || (i == 0 && j == n - 1);
+      const Vec2 &a = f.polygon[i], &b = f.polygon[(i + 1) % n], &c2 = f.polygon[j], &d = f.polygon[(j + 1) % n];
+      if (adjacent) {
+        // Neighbours may only share their vertex: not fold back along each other.
+        const Vec2& shared = (j == i + 1) ? b : a;
+        const Vec2& other1 = (j == i + 1) ? a : b;
+        const Vec2& other2 = (j == i + 1) ? d : c2;
+        if (Orient(other1, shared, other2) == 0 &&
+            ((other1.x - shared.x) * (other2.x - shared.x) + (other1.y - shared.y) * (other2.y - shared.y)) > 0)
+          return Status{ErrorCode::kInvalidArgument, "the area light's polygon folds back at vertex " +
+                                                         std::to_string((j == i + 1 ? j : i) + 1)};
+        continue;
+      }
+      if (SegmentsTouch(a, b, c2, d))
+        return Status{ErrorCode::kInvalidArgument, "the area light's polygon is not simple: edges " +
+                                                       std::to_string(i + 1) + " and " +
+                                                       std::to_string(j + 1) + " meet"};
+    }
+  if (!(f.area > 0))
+    return Status{ErrorCode::kInvalidArgument, "the area light's polygon has zero area"};
+  f.x0 = f.x1 = f.polygon[0].x;
+  f.y0 = f.y1 = f.polygon[0].y;
+  for (const Vec2& p : f.polygon) {
+    f.x0 = std::min(f.x0, p.x);
+    f.x1 = std::max(f.x1, p.x);
+    f.y0 = std::min(f.y0, p.y);
+    f.y1 = std::max(f.y1, p.y);
+  }
+  f.radiance = light.radiance;
+  return f;
+}
+
+gbuf::Expected<LinearLightFrame> MakeLinearLightFrame(const Light& light) {
+  if (!light.a.allFinite() || !light.b.allFinite())
+    return Status{ErrorCode::kNonFinite, "a linear light's end is not finite"};
+  const Vec3 d = light.b - light.a;
+  const double len = d.norm();
+  if (!(len > 1e-12 * std::max(light.a.norm(), light.b.norm())) || !(len > 0))
+    return Status{ErrorCode::kInvalidArgument, "a linear light has zero length (a == b)"};
+  LinearLightFrame f;
+  f.a = light.a;
+  f.u = d / len;
+  f.length = len;
+  f.intensity = light.intensity;
+  return f;
+}
+
+namespace {
+
+// Splits every segment where another crosses it and keeps the pieces with the visible region V
+// (inside the light, outside every occluder) on exactly one side; see the header.
+void VisibleBoundary(ClipScratch& s) {
+  auto& segs = s.segs;
+  auto& out = s.out;
+  out.clear();
+  const int n = static_cast<int>(segs.size());
+  if (s.skip.size() < static_cast<size_t>(n)) s.skip.assign(static_cast<size_t>(n), 0);
+  for (int i = 0; i < n; ++i) {
+    const ClipScratch::Seg e = segs[i];
+    const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y;
+    if (ex == 0 && ey == 0) continue;
+    const double len2 = ex * ex + ey * ey;
+    const double exmin = std::min(e.a.x, e.b.x), exmax = std::max(e.a.x, e.b.x);
+    const double eymin = std::min(e.a.y, e.b.y), eymax = std::max(e.a.y, e.b.y);
+    auto param = [&](const Vec2& q) { return ((q.x - e.a.x) * ex + (q.y - e.a.y) * ey) / len2; };
+    auto& splits = s.splits;
+    splits.clear();
+    splits.push_back(0);
+    splits.push_back(1);
+    s.coll.clear();
+    for (int j = 0; j < n; ++j) {
+      if (j == i) continue;
+      const ClipScratch::Seg& f = segs[j];
+      if (std::max(f.a.x, f.b.x) < exmin || std::min(f.a.x, f.b.x) > exmax ||
+          std::max(f.a.y, f.b.y) < eymin || std::min(f.a.y, f.b.y) > eymax)
+        continue;
+      const int o1 = Orient(e.a, e.b, f.a), o2 = Orient(e.a, e.b, f.b);
+      if (o1 == 0 && o2 == 0) {
+        const double fx = f.b.x - f.a.x, fy = f.b.y - f.a.y;
+        if (fx == 0 && fy == 0) continue;
+        const double ta = param(f.a), tb = param(f.b);
+        const double lo = std::min(ta, tb), hi = std::max(ta, tb);
+        if (hi <= 0 || lo >= 1) continue;
+        if (ta > 0 && ta < 1) splits.push_back(ta);
+        if (tb > 0 && tb < 1) splits.push_back(tb);
+        s.coll.push_back({j, (fx * ex + fy * ey) > 0 ? 1 : -1, lo, hi});
+        continue;
+      }
+      if (o1 * o2 > 0) continue;
+      const int o3 = Orient(f.a, f.b, e.a), o4 = Orient(f.a, f.b, e.b);
+      if (o3 * o4 > 0) continue;
+      double t;
+      if (o1 == 0) {
+        t = param(f.a);
+      } else if (o2 == 0) {
+        t = param(f.b);
+      } else if (o3 == 0) {
+        t = 0;
+      } else if (o4 == 0) {
+        t = 1;
+      } else {
+        const double fx = f.b.x - f.a.x, fy = f.b.y - f.a.y;
+        t = ((f.a.x - e.a.x) * fy - (f.a.y - e.a.y) * fx) / (ex * fy - ey * fx);
+      }
+      if (t > 0 && t < 1) splits.push_back(t);
+    }
+    std::sort(splits.begin(), splits.end());
+    splits.erase(std::unique(splits.begin(), splits.end()), splits.end());
+    for (size_t k = 0; k + 1 < splits.size(); ++k) {
+      const double t0 = splits[k], t1 = splits[k + 1];
+      const double tm = 0.5 * (t0 + t1);
+      int dl = e.light, dw = 1 - e.light;
+      bool representative = true;
+      const uint32_t stamp = ++s.skipStamp;
+      if (stamp == 0) {  // wrapped: start the marks afresh
+        std::fill(s.skip.begin(), s.skip.end(), 0);
+        s.skipStamp = 1;
+      }
+      s.skip[static_cast<size_t>(i)] = s.skipStamp;
+      for (const auto& c : s.coll) {
+        if (!(tm > c.lo && tm < c.hi)) continue;
+        if (c.j < i) {
+          representative = false;
+          break;
+        }
+        s.skip[static_cast<size_t>(c.j)] = s.skipStamp;
+        if (segs[c.j].light) {
+          dl += c.dir;
+        } else {
+          dw += c.dir;
+        }
+      }
+      if (!representative) continue;
+      const Vec2 m{e.a.x + tm * ex, e.a.y + tm * ey};
+      // Winding numbers just right of the piece: crossings of the ray from m along the right
+      // normal (ey, −ex), in the frame (t along the ray, u along the edge), which is right-handed.
+      int lr = 0, wr = 0;
+      for (int j = 0; j < n; ++j) {
+        if (s.skip[static_cast<size_t>(j)] == s.skipStamp) continue;
+        const ClipScratch::Seg& f = segs[j];
+        const double ua = (f.a.x - m.x) * ex + (f.a.y - m.y) * ey;
+        const double ub = (f.b.x - m.x) * ex + (f.b.y - m.y) * ey;
+        int dir;
+        if (ua <= 0 && ub > 0) {
+          dir = 1;
+        } else if (ub <= 0 && ua > 0) {
+          dir = -1;
+        } else {
+          continue;
+        }
+        const double ta = (f.a.x - m.x) * ey - (f.a.y - m.y) * ex;
+        const double tb = (f.b.x - m.x) * ey - (f.b.y - m.y) * ex;
+        const double tc = ta + (tb - ta) * (-ua / (ub - ua));
+        if (tc > 0) {
+          if (f.light) {
+            lr += dir;
+          } else {
+            wr += dir;
+          }
+        }
+      }
+      const int ll = lr + dl, wl = wr + dw;
+      const bool vl = ll > 0 && wl <= 0, vr = lr > 0 && wr <= 0;
+      if (vl == vr) continue;
+      const Vec2 pa = t0 == 0 ? e.a : Vec2{e.a.x + t0 * ex, e.a.y + t0 * ey};
+      const Vec2 pb = t1 == 1 ? e.b : Vec2{e.a.x + t1 * ex, e.a.y + t1 * ey};
+      if (vl) {
+        out.push_back({pa, pb, e.light});
+      } else {
+        out.push_back({pb, pa, e.light});
+      }
+    }
+  }
+}
+
+struct ClipVertex {
+  Vec3 d;
+  uint8_t on;  // bit j: lies on side plane j of the pyramid (0: x ≥ x0, 1: x ≤ x1, 2: y ≥ y0, 3: y ≤ y1)
+};
+
+}  // namespace
+
+void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
+                 std::span<const int32_t> candidates, const ShadePoint& q, ClipScratch& s,
+                 std::vector<EdgeRay>& visible, Vec3& foot, ClipStats* stats,
+                 std::vector<EdgeRay>* unoccluded) {
+  visible.clear();
+  if (unoccluded) unoccluded->clear();
+  const Vec3 dp = q.p - light.origin;
+  const double h = light.normal.dot(dp);
+  foot = -h * light.normal;
+  if (stats) stats->candidates += static_cast<int64_t>(candidates.size());
+  if (!(h > 0)) return;  // behind the light (or on its plane)
+  const double px = light.e1.dot(dp), py = light.e2.dot(dp);
+  // The light relative to p's foot, clipped to the horizon N·ω ≥ 0, i.e. gx x + gy y ≥ c.
+  const double gx = q.n.dot(light.e1), gy = q.n.dot(light.e2), gc = h * q.n.dot(light.normal);
+  auto& poly = s.poly;
+  poly.clear();
+  const size_t nv = light.polygon.size();
+  for (size_t i = 0; i < nv; ++i) {
+    const Vec2 a{light.polygon[i].x - px, light.polygon[i].y - py};
+    const Vec2 b{light.polygon[(i + 1) % nv].x - px, light.polygon[(i + 1) % nv].y - py};
+    const double fa = gx * a.x + gy * a.y - gc, fb = gx * b.x + gy * b.y - gc;
+    if (fa >= 0) poly.push_back(a);
+    if ((fa >= 0) != (fb >= 0)) {
+      const double t = fa / (fa - fb);
+      poly.push_back({a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)});
+    }
+  }
+  if (poly.size() < 3) return;
+  auto lift = [&](const Vec2& v) -> Vec3 { return v.x * light.e1 + v.y * light.e2 + foot; };
+  if (unoccluded)
+    for (size_t i = 0; i < poly.size(); ++i) unoccluded->push_back({lift(poly[i]), lift(poly[(i + 1) % poly.size()])});
+  double bx0 = poly[0].x, bx1 = poly[0].x, by0 = poly[0].y, by1 = poly[0].y;
+  for (const Vec2& v : poly) {
+    bx0 = std::min(bx0, v.x);
+    bx1 = std::max(bx1, v.x);
+    by0 = std::min(by0, v.y);
+    by1 = std::max(by1, v.y);
+  }
+  auto& segs = s.segs;
+  segs.clear();
+  for (size_t i = 0; i < poly.size(); ++i) segs.push_back({poly[i], poly[(i + 1) % poly.size()], 1});
+  const size_t lightSegs = segs.size();
+
+  // Half-spaces m·d + off ≥ 0 (d = x − p) of the region where an occluder can hide light:
+  // the pyramid from p over the box (its four sides also imply "toward the light"), p's
+  // horizon, and the near side of the light plane.
+  const Vec3& nl = light.normal;
+  const Vec3 planeM[6] = {h * light.e1 + bx0 * nl, -h * light.e1 - bx1 * nl, h * light.e2 + by0 * nl,
+                          -h * light.e2 - by1 * nl, q.n, nl};
+  const double planeOff[6] = {0, 0, 0, 0, 0, h};
+  auto project = [&](const Vec3& d, uint8_t on, bool& ok) -> Vec2 {
+    const double a = -nl.dot(d);
+    if (!(a > 0)) {
+      ok = false;
+      return {};
+    }
+    const double k = h / a;
+    Vec2 r{k * light.e1.dot(d), k * light.e2.dot(d)};
+    // A vertex cut by a side plane lies on the box's edge: put it there exactly.
+    if (on & 1) r.x = bx0;
+    if (on & 2) r.x = bx1;
+    if (on & 4) r.y = by0;
+    if (on & 8) r.y = by1;
+    return r;
+  };
+
+  uint32_t stamp = ++s.stamp;
+  if (stamp >= (1u << 31)) {
+    std::fill(s.mark.begin(), s.mark.end(), 0);
+    s.stamp = stamp = 1;
+  }
+  s.inside.clear();
+  int64_t occluders = 0;
+  ClipVertex bufA[12], bufB[12];
+  for (const int32_t t : candidates) {
+    if (t == q.ownTriangle) continue;
+    if (IsZero(geom.normals[static_cast<size_t>(t)])) continue;
+    const Vec3 d[3] = {geom.v(t, 0) - q.p, geom.v(t, 1) - q.p, geom.v(t, 2) - q.p};
+    double f[6][3];
+    bool allIn = true, out = false;
+    for (int j = 0; j < 6 && !out; ++j) {
+      for (int k = 0; k < 3; ++k) f[j][k] = planeM[j].dot(d[k]) + planeOff[j];
+      if (f[j][0] <= 0 && f[j][1] <= 0 && f[j][2] <= 0) out = true;
+      if (f[j][0] <= 0 || f[j][1] <= 0 || f[j][2] <= 0) allIn = false;
+    }
+    if (out) continue;
+    const int side = TripleSign(d[0], d[1], d[2]);
+    if (side == 0) continue;                                        // edge-on from p
+    if (geom.closed[static_cast<size_t>(t)] && side < 0) continue;  // faces p: not an exit face
+    const int facing = -side;  // orientation of the projection (see the derivation in the notes)
+    if (allIn) {
+      bool ok = true;
+      ClipScratch::Inside in{t, facing, {project(d[0], 0, ok), project(d[1], 0, ok), project(d[2], 0, ok)}};
+      if (!ok) continue;
+      s.inside.push_back(in);
+      s.mark[static_cast<size_t>(t)] = (stamp << 1) | (facing > 0 ? 1u : 0u);
+      ++occluders;
+      continue;
+    }
+    // Sutherland–Hodgman against the planes the triangle crosses.
+    ClipVertex* cur = bufA;
+    ClipVertex* nxt = bufB;
+    int nc = 3;
+    for (int k = 0; k < 3; ++k) cur[k] = {d[k], 0};
+    for (int j = 0; j < 6 && nc >= 3; ++j) {
+      if (f[j][0] > 0 && f[j][1] > 0 && f[j][2] > 0) continue;
+      int nn = 0;
+      for (int k = 0; k < nc; ++k) {
+        const ClipVertex& a = cur[k];
+        const ClipVertex& b = cur[(k + 1) % nc];
+        const double fa = planeM[j].dot(a.d) + planeOff[j], fb = planeM[j].dot(b.d) + planeOff[j];
+        if (fa >= 0) nxt[nn++] = a;
+        if ((fa >= 0) != (fb >= 0)) {
+          const double tt = fa / (fa - fb);
+          nxt[nn++] = {a.d + tt * (b.d - a.d),
+                       static_cast<uint8_t>((a.on & b.on) | (j < 4 ? (1u << j) : 0u))};
+        }
+      }
+      std::swap(cur, nxt);
+      nc = nn;
+    }
+    if (nc < 3) continue;
+    Vec2 pq[12];
+    bool ok = true;
+    for (int k = 0; k < nc; ++k) pq[k] = project(cur[k].d, cur[k].on, ok);
+    if (!ok) continue;
+    ++occluders;
+    for (int k = 0; k < nc; ++k) {
+      const Vec2& a = pq[k];
+      const Vec2& b = pq[(k + 1) % nc];
+      if (a.x == b.x && a.y == b.y) continue;
+      if (facing > 0) {
+        segs.push_back({a, b, 0});
+      } else {
+        segs.push_back({b, a, 0});
+      }
+    }
+  }
+  // Inside triangles: only the outline of each run facing p the same way is projected.
+  for (const auto& in : s.inside) {
+    for (int k = 0; k < 3; ++k) {
+      const int32_t nb = geom.neighbors[static_cast<size_t>(in.tri)][k];
+      if (nb >= 0) {
+        const uint32_t m = s.mark[static_cast<size_t>(nb)];
+        if ((m >> 1) == stamp && ((m & 1u) != 0) == (in.facing > 0)) continue;
+      }
+      const Vec2& a = in.q[k];
+      const Vec2& b = in.q[(k + 1) % 3];
+      if (in.facing > 0) {
+        segs.push_back({a, b, 0});
+      } else {
+        segs.push_back({b, a, 0});
+      }
+    }
+  }
+  if (stats) {
+    stats->occluders += occluders;
+    stats->edges += static_cast<int64_t>(segs.size() - lightSegs);
+  }
+  if (segs.size() == lightSegs) {  // nothing in the way: the clipped light itself
+    for (const auto& e : segs) visible.push_back({lift(e.a), lift(e.b)});
+    if (stats) stats->pieces += static_cast<int64_t>(segs.size());
+    return;
+  }
+  VisibleBoundary(s);
+  for (const auto& e : s.out) visible.push_back({lift(e.a), lift(e.b)});
+  if (stats) stats->pieces += static_cast<int64_t>(s.out.size());
+}
+
+void ClipRegionToHemisphere(const std::vector<EdgeRay>& in, const Vec3& w, const Vec3& foot,
+                            std::vector<EdgeRay>& out) {
+  out.clear();
+  const double fl = foot.norm();
+  if (!(fl > 0)) return;
+  const Vec3 nl = -foot / fl;
+  // Direction of the dividing line with the kept side on its left as seen from p (left of a
+  // direction d on the plane is nl × d for a viewer on the nl side).
+  const Vec3 line = w.cross(nl);
+  struct Cross {
+    double s;
+    bool exit;
+    Vec3 c;
+  };
+  thread_local std::vector<Cross> xs;
+  xs.clear();
+  for (const EdgeRay& e : in) {
+    const double fa = w.dot(e.a), fb = w.dot(e.b);
+    const bool ia = fa >= 0, ib = fb >= 0;
+    if (ia && ib) {
+      out.push_back(e);
+      continue;
+    }
+    if (!ia && !ib) continue;
+    const double t = fa / (fa - fb);
+    const Vec3 c = e.a + t * (e.b - e.a);
+    if (ia) {
+      out.push_back({e.a, c});
+      xs.push_back({line.dot(c), true, c});
+    } else {
+      out.push_back({c, e.b});
+      xs.push_back({line.dot(c), false, c});
+    }
+  }
+  std::sort(xs.begin(), xs.end(), [](const Cross& a, const Cross& b) { return a.s < b.s; });
+  // Along the line, the region begins at an exit and ends at the next entry.
+  const Cross* open = nullptr;
+  for (const Cross& x : xs) {
+    if (x.exit) {
+      open = &x;
+    } else if (open) {
+      out.push_back({open->c, x.c});
+      open = nullptr;
+    }
+  }
+}
+
+void VisibleSegment(const LinearLightFrame& light, const SceneGeometry& geom,
+                    std::span<const int32_t> candidates, const ShadePoint& q, ClipScratch& s,
+                    std::vector<std::array<double, 2>>& visible, ClipStats* stats) {
+  visible.clear();
+  if (stats) stats->candidates += static_cast<int64_t>(candidates.size());
+  const Vec3 pa = light.a - q.p;
+  const Vec3 pb = pa + light.length * light.u;
+  // Horizon: N·(pa + t û) ≥ 0.
+  double t0 = 0, t1 = light.length;
+  const double g0 = q.n.dot(pa), gu = q.n.dot(light.u);
+  if (gu == 0) {
+    if (!(g0 > 0)) return;
+  } else if (gu > 0) {
+    t0 = std::max(t0, -g0 / gu);
+  } else {
+    t1 = std::min(t1, -g0 / gu);
+  }
+  if (!(t1 > t0)) return;
+  const Vec3 nf = pa.cross(pb);
+  const double nn = nf.squaredNorm();
+  if (!(nn > 0)) return;  // p on the light's line
+  auto& iv = s.intervals;
+  iv.clear();
+  int64_t occluders = 0;
+  for (const int32_t t : candidates) {
+    if (t == q.ownTriangle) continue;
+    if (IsZero(geom.normals[static_cast<size_t>(t)])) continue;
+    const Vec3 d[3] = {geom.v(t, 0) - q.p, geom.v(t, 1) - q.p, geom.v(t, 2) - q.p};
+    const double sf[3] = {nf.dot(d[0]), nf.dot(d[1]), nf.dot(d[2])};
+    if ((sf[0] > 0 && sf[1] > 0 && sf[2] > 0) || (sf[0] < 0 && sf[1] < 0 && sf[2] < 0)) continue;
+    if (sf[0] == 0 && sf[1] == 0 && sf[2] == 0) continue;  // in the light's plane through p
+    const int side = TripleSign(d[0], d[1], d[2]);
+    if (side == 0) continue;
+    if (geom.closed[static_cast<size_t>(t)] && side < 0) continue;
+    // The cut of the triangle by the plane through p and the light.
+    Vec3 cut[3];
+    int nc = 0;
+    for (int k = 0; k < 3 && nc < 3; ++k) {
+      const int k1 = (k + 1) % 3;
+      if (sf[k] == 0) cut[nc++] = d[k];
+      if ((sf[k] > 0 && sf[k1] < 0) || (sf[k] < 0 && sf[k1] > 0)) {
+        const double tt = sf[k] / (sf[k] - sf[k1]);
+        cut[nc++] = d[k] + tt * (d[k1] - d[k]);
+      }
+    }
+    if (nc < 2) continue;
+    // Barycentric (α, β) on the plane: X = α·pa + β·pb; the triangle p–A–B is α, β ≥ 0, α+β ≤ 1.
+    auto coords = [&](const Vec3& x, double& al, double& be) {
+      al = x.cross(pb).dot(nf) / nn;
+      be = pa.cross(x).dot(nf) / nn;
+    };
+    double a0, b0, a1, b1;
+    coords(cut[0], a0, b0);
+    coords(cut[1], a1, b1);
+    // Liang–Barsky on λ ∈ [0, 1] for the three constraints.
+    double lo = 0, hi = 1;
+    auto clipc = [&](double v0, double v1) {  // keep v(λ) = v0 + λ (v1 − v0) ≥ 0
+      if (v0 >= 0 && v1 >= 0) return;
+      if (v0 < 0 && v1 < 0) {
+        lo = 1;
+        hi = 0;
+        return;
+      }
+      const double lam = v0 / (v0 - v1);
+      if (v0 < 0) {
+        lo = std::max(lo, lam);
+      } else {
+        hi = std::min(hi, lam);
+      }
+    };
+    clipc(a0, a1);
+    clipc(b0, b1);
+    clipc(1 - a0 - b0, 1 - a1 - b1);
+    if (!(hi > lo)) continue;
+    const double al0 = a0 + lo * (a1 - a0), be0 = b0 + lo * (b1 - b0);
+    const double al1 = a0 + hi * (a1 - a0), be1 = b0 + hi * (b1 - b0);
+    const double s0 = al0 + be0, s1 = al1 + be1;
+    if (!(s0 > 0) || !(s1 > 0)) continue;  // reaches p itself
+    double u0 = light.length * (be0 / s0), u1 = light.length * (be1 / s1);
+    if (u0 > u1) std::swap(u0, u1);
+    u0 = std::max(u0, t0);
+    u1 = std::min(u1, t1);
+    ++occluders;
+    if (u1 > u0) iv.push_back({u0, u1});
+  }
+  if (stats) {
+    stats->occluders += occluders;
+    stats->edges += occluders;
+  }
+  std::sort(iv.begin(), iv.end());
+  double cur = t0;
+  for (const auto& b : iv) {
+    if (b[0] > cur) visible.push_back({cur, b[0]});
+    cur = std::max(cur, b[1]);
+    if (cur >= t1) break;
+  }
+  if (cur < t1) visible.push_back({cur, t1});
+  if (stats) stats->pieces += static_cast<int64_t>(visible.size());
+}
+
+bool SegmentHitsTriangle(const SceneGeometry& geom, int32_t t, const Vec3& p, const Vec3& d) {
+  const Vec3& v0 = geom.v(t, 0);
+  const Vec3 e1 = geom.v(t, 1) - v0, e2 = geom.v(t, 2) - v0;
+  const Vec3 pv = d.cross(e2);
+  const double det = e1.dot(pv);
+  if (det == 0) return false;
+  const double inv = 1.0 / det;
+  const Vec3 tv = p - v0;
+  const double u = tv.dot(pv) * inv;
+  if (u < 0 || u > 1) return false;
+  const Vec3 qv = tv.cross(e1);
+  const double v = d.dot(qv) * inv;
+  if (v < 0 || u + v > 1) return false;
+  const double s = e2.dot(qv) * inv;
+  return s > 1e-9 && s < 1 - 1e-9;
+}
+
+}  // namespace render
