@@ -249,7 +249,11 @@ void VisibleBoundary(ClipScratch& s) {
       if (!representative) continue;
       const Vec2 m{e.a.x + tm * ex, e.a.y + tm * ey};
       // Winding numbers just right of the piece: crossings of the ray from m along the right
-      // normal (ey, −ex), in the frame (t along the ray, u along the edge), which is right-handed.
+      // normal (ey, −ex), i.e. of the line through m perpendicular to e, on e's right. An edge
+      // crosses that line when its ends straddle it (half-open rule on u, the coordinate along
+      // e); on which side of e it crosses is decided exactly from the orientation of its ends
+      // against e (no edge crosses e inside the piece, or it would have split it), so two nearly
+      // coincident edges always see each other on consistent sides and leave at most a sliver.
       int lr = 0, wr = 0;
       for (int j = 0; j < n; ++j) {
         if (s.skip[static_cast<size_t>(j)] == s.skipStamp) continue;
@@ -264,10 +268,21 @@ void VisibleBoundary(ClipScratch& s) {
         } else {
           continue;
         }
-        const double ta = (f.a.x - m.x) * ey - (f.a.y - m.y) * ex;
-        const double tb = (f.b.x - m.x) * ey - (f.b.y - m.y) * ex;
-        const double tc = ta + (tb - ta) * (-ua / (ub - ua));
-        if (tc > 0) {
+        const int oa = Orient(e.a, e.b, f.a), ob = Orient(e.a, e.b, f.b);
+        int side;
+        if (oa <= 0 && ob <= 0) {
+          side = -1;
+        } else if (oa >= 0 && ob >= 0) {
+          side = 1;
+        } else {
+          // f crosses e's line at tx, outside the piece: at m's perpendicular it is on the side
+          // of its end that lies toward m from that crossing.
+          const double fx = f.b.x - f.a.x, fy = f.b.y - f.a.y;
+          const double tx = ((f.a.x - e.a.x) * fy - (f.a.y - e.a.y) * fx) / (ex * fy - ey * fx);
+          const bool aBehind = ua <= 0;  // f.a lies at u ≤ 0 (behind m along e)
+          side = (tx > tm) == aBehind ? oa : ob;
+        }
+        if (side < 0) {
           if (f.light) {
             lr += dir;
           } else {
@@ -409,8 +424,14 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
         const double fa = planeM[j].dot(a.d) + planeOff[j], fb = planeM[j].dot(b.d) + planeOff[j];
         if (fa >= 0) nxt[nn++] = a;
         if ((fa >= 0) != (fb >= 0)) {
-          const double tt = fa / (fa - fb);
-          nxt[nn++] = {a.d + tt * (b.d - a.d),
+          // Interpolated from the lexicographically smaller end, so the two triangles that share
+          // an edge (and run it in opposite directions) cut it at bit-identical points.
+          const bool fromA = std::lexicographical_compare(a.d.data(), a.d.data() + 3, b.d.data(), b.d.data() + 3);
+          const ClipVertex& lo = fromA ? a : b;
+          const ClipVertex& hi = fromA ? b : a;
+          const double flo = fromA ? fa : fb, fhi = fromA ? fb : fa;
+          const double tt = flo / (flo - fhi);
+          nxt[nn++] = {lo.d + tt * (hi.d - lo.d),
                        static_cast<uint8_t>((a.on & b.on) | (j < 4 ? (1u << j) : 0u))};
         }
       }
