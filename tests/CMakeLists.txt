@@ -80,3 +80,8 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
+
+# The photoreal renderer (issue 21): closed forms, light clipping, ray-oriented buffers, scenes.
+gbcam_test(NAME render_tests
+  SOURCES render/light_test.cpp
+  LIBS render::render)

@@ -19,6 +19,9 @@ using gbuf::Status;
 constexpr double kHalfEps = std::numeric_limits<double>::epsilon() * 0.5;
 
 int Orient(const Vec2& a, const Vec2& b, const Vec2& c) {
+  // Three points on one axis-parallel line are exactly collinear: the light's box edges and the
+  // occluder vertices snapped onto them are the common case, and skip the exact fallback.
+  if ((a.x == b.x && b.x == c.x) || (a.y == b.y && b.y == c.y)) return 0;
   return gbuf::Orient2dSign(a.x, a.y, b.x, b.y, c.x, c.y);
 }
 
