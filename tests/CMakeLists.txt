@@ -83,5 +83,5 @@ add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layerin
 
 # The photoreal renderer (issue 21): closed forms, light clipping, ray-oriented buffers, scenes.
 gbcam_test(NAME render_tests
-  SOURCES render/light_test.cpp
+  SOURCES render/light_test.cpp render/buffer_test.cpp render/render_test.cpp
   LIBS render::render)
