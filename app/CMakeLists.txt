@@ -1,8 +1,9 @@
 # gbcam_app — the pipelines behind the subcommands, as a library the tests can call.
 gbcam_add_module(NAME gbcam_app ALIAS gbcam::app
   SOURCES src/commands.cpp src/demo_part.cpp src/job.cpp src/machine_file.cpp src/pipeline.cpp src/report.cpp src/tool_library.cpp src/verify_job.cpp
+          src/render_cmd.cpp src/preview_cmd.cpp
   PUBLIC_DEPS cam::cam postproc::postproc
-  PRIVATE_DEPS nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+  PRIVATE_DEPS nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus render::render)
 target_include_directories(gbcam_app PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>)
 target_compile_definitions(gbcam_app PUBLIC GBCAM_VERSION="${PROJECT_VERSION}")
 

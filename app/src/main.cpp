@@ -4,6 +4,8 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "preview_cmd.h"
+#include "render_cmd.h"
 
 namespace {
 
@@ -131,6 +133,30 @@ int main(int argc, char** argv) {
   ts->add_option("--out", tess.out, "Output FILE.stl")->required();
   ts->add_option("--fn", tess.fn, "Fragments per circle for every curved primitive (default: each node's $fn/$fa/$fs)");
 
+  app::RenderArgs rnd;
+  auto* rc = cli.add_subcommand("render", "Render a photoreal scene file (TOML: camera, objects, point/linear/area lights; samples/render/README.md) with exact soft shadows (light clipping on the ray-oriented buffer) or Monte Carlo light samples");
+  rc->add_option("scene", rnd.scene, "Scene file (.toml)")->required();
+  rc->add_option("--out", rnd.outs, "Image: FILE.exr or FILE.pfm (linear float RGB radiance) or FILE.png (sRGB, exposure then clip); repeat for several")->required()->allow_extra_args(false);
+  rc->add_option("--mode", rnd.mode, "exact (light clipping and closed forms, no sampling) or mc:N (N stratified light samples per shaded point); default: the scene's [render] mode, else exact");
+  rc->add_option("--aa", rnd.aa, "Sub-samples per pixel side (the pixel is their mean: a box filter); default: the scene's, else 2");
+  rc->add_option("--exposure", rnd.exposure, "PNG exposure in stops (linear value times 2^EV before the sRGB curve); default: the scene's, else 0");
+  rc->add_flag("--no-buffer", rnd.noBuffer, "Test every polygon at every point instead of the ray-oriented buffer's candidates (the baseline it is measured against; slow)");
+
+  app::PreviewArgs pv;
+  auto* pc = cli.add_subcommand("preview", "Picture of a part or machined stock without a scene file: --style photo puts it on a floor under a default panel light (exact soft shadows)");
+  AddPart(pc, pv.part);
+  pc->add_option("--style", pv.style, "photo (photoreal, analytic soft shadows)");
+  pc->add_option("--light", pv.light, "panel (default: a rectangle light above the part), tube (a linear light there) or point");
+  pc->add_option("--size", pv.size, "WIDTHxHEIGHT in pixels (default 800x600)");
+  pc->add_option("--azimuth", pv.azimuthDeg, "Camera direction about +Z from +X, degrees (default -60)");
+  pc->add_option("--elevation", pv.elevationDeg, "Camera height above the horizon, degrees (default 35)");
+  pc->add_option("--fill", pv.fill, "Strength of a dim fill panel from the other side, relative to the key light (default 0.25; 0: none)");
+  pc->add_flag("--no-floor", pv.noFloor, "No floor under the part");
+  pc->add_option("--out", pv.render.outs, "Image: FILE.png (tone-mapped), FILE.exr or FILE.pfm (linear float); repeat for several")->required()->allow_extra_args(false);
+  pc->add_option("--mode", pv.render.mode, "exact (default) or mc:N");
+  pc->add_option("--aa", pv.render.aa, "Sub-samples per pixel side (default 2)");
+  pc->add_option("--exposure", pv.render.exposure, "PNG exposure in stops (default 0: an unshadowed floor facing up shows its albedo)");
+
   cli.add_subcommand("errors", "List gbcam's error codes");
 
   try {
@@ -152,5 +178,7 @@ int main(int argc, char** argv) {
   if (v->parsed()) return app::RunVerify(ver);
   if (phc->parsed()) return app::RunPhantom(ph);
   if (ts->parsed()) return app::RunTessellate(tess);
+  if (rc->parsed()) return app::RunRender(rnd);
+  if (pc->parsed()) return app::RunPreview(pv);
   return app::RunErrors();
 }

@@ -137,6 +137,9 @@ gbuf::Expected<AreaLightFrame> MakeAreaLightFrame(const Light& light) {
     }
   if (!(f.area > 0))
     return Status{ErrorCode::kInvalidArgument, "the area light's polygon has zero area"};
+  f.convex = true;
+  for (size_t i = 0; i < n; ++i)
+    if (Orient(f.polygon[i], f.polygon[(i + 1) % n], f.polygon[(i + 2) % n]) < 0) f.convex = false;
   f.x0 = f.x1 = f.polygon[0].x;
   f.y0 = f.y1 = f.polygon[0].y;
   for (const Vec2& p : f.polygon) {
@@ -167,13 +170,71 @@ gbuf::Expected<LinearLightFrame> MakeLinearLightFrame(const Light& light) {
 namespace {
 
 // Splits every segment where another crosses it and keeps the pieces with the visible region V
-// (inside the light, outside every occluder) on exactly one side; see the header.
-void VisibleBoundary(ClipScratch& s) {
+// (inside the light, outside every occluder) on exactly one side; see the header. All segments
+// lie in the box [bx0, bx1] × [by0, by1] (up to rounding), which a uniform grid buckets.
+void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double by1) {
   auto& segs = s.segs;
   auto& out = s.out;
   out.clear();
   const int n = static_cast<int>(segs.size());
   if (s.skip.size() < static_cast<size_t>(n)) s.skip.assign(static_cast<size_t>(n), 0);
+  if (s.seen.size() < static_cast<size_t>(n)) s.seen.assign(static_cast<size_t>(n), 0);
+  // Grid: ~n/2 cells (one cell below 32 edges: plain pairwise tests).
+  int gn = n <= 32 ? 1 : std::clamp(static_cast<int>(std::sqrt(0.5 * n)), 2, 64);
+  const double cw = (bx1 - bx0) / gn, ch = (by1 - by0) / gn;
+  if (!(cw > 0) || !(ch > 0)) gn = 1;
+  auto colOf = [&](double x) { return gn == 1 ? 0 : std::clamp(static_cast<int>(std::floor((x - bx0) / cw)), 0, gn - 1); };
+  auto rowOf = [&](double y) { return gn == 1 ? 0 : std::clamp(static_cast<int>(std::floor((y - by0) / ch)), 0, gn - 1); };
+  auto& start = s.cellStart;
+  auto& items = s.cellItems;
+  start.assign(static_cast<size_t>(gn * gn + 1), 0);
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int j = 0; j < n; ++j) {
+      const ClipScratch::Seg& f = segs[j];
+      const int c0 = colOf(std::min(f.a.x, f.b.x)), c1 = colOf(std::max(f.a.x, f.b.x));
+      const int r0 = rowOf(std::min(f.a.y, f.b.y)), r1 = rowOf(std::max(f.a.y, f.b.y));
+      for (int r = r0; r <= r1; ++r)
+        for (int c = c0; c <= c1; ++c) {
+          const size_t cell = static_cast<size_t>(r * gn + c);
+          if (pass == 0) {
+            ++start[cell + 1];
+          } else {
+            items[static_cast<size_t>(start[cell]++)] = j;
+          }
+        }
+    }
+    if (pass == 0) {
+      for (size_t c = 0; c + 1 < start.size(); ++c) start[c + 1] += start[c];
+      items.resize(static_cast<size_t>(start.back()));
+    } else {
+      for (size_t c = start.size() - 1; c > 0; --c) start[c] = start[c - 1];  // undo the fill's shift
+      start[0] = 0;
+    }
+  }
+  auto nextStamp = [](std::vector<uint32_t>& marks, uint32_t& stamp) {
+    if (++stamp == 0) {
+      std::fill(marks.begin(), marks.end(), 0);
+      stamp = 1;
+    }
+    return stamp;
+  };
+  // Visits each edge in the cells [c0, c1] × [r0, r1] once (per stamp).
+  auto forCells = [&](int c0, int c1, int r0, int r1, uint32_t stamp, auto&& fn) {
+    c0 = std::max(c0, 0);
+    r0 = std::max(r0, 0);
+    c1 = std::min(c1, gn - 1);
+    r1 = std::min(r1, gn - 1);
+    for (int r = r0; r <= r1; ++r)
+      for (int c = c0; c <= c1; ++c) {
+        const size_t cell = static_cast<size_t>(r * gn + c);
+        for (int32_t k = start[cell]; k < start[cell + 1]; ++k) {
+          const int32_t j = items[static_cast<size_t>(k)];
+          if (s.seen[static_cast<size_t>(j)] == stamp) continue;
+          s.seen[static_cast<size_t>(j)] = stamp;
+          fn(j);
+        }
+      }
+  };
   for (int i = 0; i < n; ++i) {
     const ClipScratch::Seg e = segs[i];
     const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y;
@@ -187,27 +248,27 @@ void VisibleBoundary(ClipScratch& s) {
     splits.push_back(0);
     splits.push_back(1);
     s.coll.clear();
-    for (int j = 0; j < n; ++j) {
-      if (j == i) continue;
+    forCells(colOf(exmin) - 1, colOf(exmax) + 1, rowOf(eymin) - 1, rowOf(eymax) + 1, nextStamp(s.seen, s.seenStamp), [&](int32_t j) {
+      if (j == i) return;
       const ClipScratch::Seg& f = segs[j];
       if (std::max(f.a.x, f.b.x) < exmin || std::min(f.a.x, f.b.x) > exmax ||
           std::max(f.a.y, f.b.y) < eymin || std::min(f.a.y, f.b.y) > eymax)
-        continue;
+        return;
       const int o1 = Orient(e.a, e.b, f.a), o2 = Orient(e.a, e.b, f.b);
       if (o1 == 0 && o2 == 0) {
         const double fx = f.b.x - f.a.x, fy = f.b.y - f.a.y;
-        if (fx == 0 && fy == 0) continue;
+        if (fx == 0 && fy == 0) return;
         const double ta = param(f.a), tb = param(f.b);
         const double lo = std::min(ta, tb), hi = std::max(ta, tb);
-        if (hi <= 0 || lo >= 1) continue;
+        if (hi <= 0 || lo >= 1) return;
         if (ta > 0 && ta < 1) splits.push_back(ta);
         if (tb > 0 && tb < 1) splits.push_back(tb);
         s.coll.push_back({j, (fx * ex + fy * ey) > 0 ? 1 : -1, lo, hi});
-        continue;
+        return;
       }
-      if (o1 * o2 > 0) continue;
+      if (o1 * o2 > 0) return;
       const int o3 = Orient(f.a, f.b, e.a), o4 = Orient(f.a, f.b, e.b);
-      if (o3 * o4 > 0) continue;
+      if (o3 * o4 > 0) return;
       double t;
       if (o1 == 0) {
         t = param(f.a);
@@ -222,7 +283,7 @@ void VisibleBoundary(ClipScratch& s) {
         t = ((f.a.x - e.a.x) * fy - (f.a.y - e.a.y) * fx) / (ex * fy - ey * fx);
       }
       if (t > 0 && t < 1) splits.push_back(t);
-    }
+    });
     std::sort(splits.begin(), splits.end());
     splits.erase(std::unique(splits.begin(), splits.end()), splits.end());
     for (size_t k = 0; k + 1 < splits.size(); ++k) {
@@ -230,19 +291,15 @@ void VisibleBoundary(ClipScratch& s) {
       const double tm = 0.5 * (t0 + t1);
       int dl = e.light, dw = 1 - e.light;
       bool representative = true;
-      const uint32_t stamp = ++s.skipStamp;
-      if (stamp == 0) {  // wrapped: start the marks afresh
-        std::fill(s.skip.begin(), s.skip.end(), 0);
-        s.skipStamp = 1;
-      }
-      s.skip[static_cast<size_t>(i)] = s.skipStamp;
+      const uint32_t skipStamp = nextStamp(s.skip, s.skipStamp);
+      s.skip[static_cast<size_t>(i)] = skipStamp;
       for (const auto& c : s.coll) {
         if (!(tm > c.lo && tm < c.hi)) continue;
         if (c.j < i) {
           representative = false;
           break;
         }
-        s.skip[static_cast<size_t>(c.j)] = s.skipStamp;
+        s.skip[static_cast<size_t>(c.j)] = skipStamp;
         if (segs[c.j].light) {
           dl += c.dir;
         } else {
@@ -257,9 +314,18 @@ void VisibleBoundary(ClipScratch& s) {
       // e); on which side of e it crosses is decided exactly from the orientation of its ends
       // against e (no edge crosses e inside the piece, or it would have split it), so two nearly
       // coincident edges always see each other on consistent sides and leave at most a sliver.
+      // Only the cells along the ray up to the box's edge can hold such edges.
+      const double rx = ey, ry = -ex;
+      double sExit = std::numeric_limits<double>::infinity();
+      if (rx > 0) sExit = std::min(sExit, (bx1 - m.x) / rx);
+      if (rx < 0) sExit = std::min(sExit, (bx0 - m.x) / rx);
+      if (ry > 0) sExit = std::min(sExit, (by1 - m.y) / ry);
+      if (ry < 0) sExit = std::min(sExit, (by0 - m.y) / ry);
+      if (!(sExit >= 0) || !std::isfinite(sExit)) sExit = 0;
+      const Vec2 xq{m.x + sExit * rx, m.y + sExit * ry};
       int lr = 0, wr = 0;
-      for (int j = 0; j < n; ++j) {
-        if (s.skip[static_cast<size_t>(j)] == s.skipStamp) continue;
+      auto crossing = [&](int32_t j) {
+        if (s.skip[static_cast<size_t>(j)] == skipStamp) return;
         const ClipScratch::Seg& f = segs[j];
         const double ua = (f.a.x - m.x) * ex + (f.a.y - m.y) * ey;
         const double ub = (f.b.x - m.x) * ex + (f.b.y - m.y) * ey;
@@ -269,7 +335,7 @@ void VisibleBoundary(ClipScratch& s) {
         } else if (ub <= 0 && ua > 0) {
           dir = -1;
         } else {
-          continue;
+          return;
         }
         const int oa = Orient(e.a, e.b, f.a), ob = Orient(e.a, e.b, f.b);
         int side;
@@ -292,6 +358,26 @@ void VisibleBoundary(ClipScratch& s) {
             wr += dir;
           }
         }
+      };
+      const uint32_t rayStamp = nextStamp(s.seen, s.seenStamp);
+      if (gn == 1) {
+        forCells(0, 0, 0, 0, rayStamp, crossing);
+      } else {
+        // The cells the segment m → xq passes, column by column, padded by one cell.
+        const int c0 = colOf(std::min(m.x, xq.x)), c1 = colOf(std::max(m.x, xq.x));
+        for (int c = c0; c <= c1; ++c) {
+          double ya, yb;
+          if (rx == 0) {
+            ya = m.y;
+            yb = xq.y;
+          } else {
+            const double xa = std::max(std::min(m.x, xq.x), bx0 + c * cw);
+            const double xb = std::min(std::max(m.x, xq.x), bx0 + (c + 1) * cw);
+            ya = m.y + (xa - m.x) / rx * ry;
+            yb = m.y + (xb - m.x) / rx * ry;
+          }
+          forCells(c - 1, c + 1, rowOf(std::min(ya, yb)) - 1, rowOf(std::max(ya, yb)) + 1, rayStamp, crossing);
+        }
       }
       const int ll = lr + dl, wl = wr + dw;
       const bool vl = ll > 0 && wl <= 0, vr = lr > 0 && wr <= 0;
@@ -309,8 +395,25 @@ void VisibleBoundary(ClipScratch& s) {
 
 struct ClipVertex {
   Vec3 d;
-  uint8_t on;  // bit j: lies on side plane j of the pyramid (0: x ≥ x0, 1: x ≤ x1, 2: y ≥ y0, 3: y ≤ y1)
+  uint8_t on;    // bit j: lies on side plane j of the pyramid (0: x ≥ x0, 1: x ≤ x1, 2: y ≥ y0, 3: y ≤ y1)
+  int8_t label;  // the edge that starts here: 0..2 the triangle's edge k, 3 + j a cut by plane j
 };
+
+// Winding number of the occluder edges (segs[from..]) about q, by crossings of the ray +x with the
+// half-open rule and exact side tests (q must lie on no edge).
+int WindingAt(const std::vector<ClipScratch::Seg>& segs, size_t from, const Vec2& q) {
+  int w = 0;
+  for (size_t k = from; k < segs.size(); ++k) {
+    const Vec2& a = segs[k].a;
+    const Vec2& b = segs[k].b;
+    if (a.y <= q.y && b.y > q.y) {
+      if (Orient(a, b, q) > 0) ++w;
+    } else if (b.y <= q.y && a.y > q.y) {
+      if (Orient(a, b, q) < 0) --w;
+    }
+  }
+  return w;
+}
 
 }  // namespace
 
@@ -385,7 +488,9 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
     std::fill(s.mark.begin(), s.mark.end(), 0);
     s.stamp = stamp = 1;
   }
-  s.inside.clear();
+  s.polys.clear();
+  s.verts.clear();
+  s.labels.clear();
   int64_t occluders = 0;
   ClipVertex bufA[12], bufB[12];
   for (const int32_t t : candidates) {
@@ -393,31 +498,22 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
     if (IsZero(geom.normals[static_cast<size_t>(t)])) continue;
     const Vec3 d[3] = {geom.v(t, 0) - q.p, geom.v(t, 1) - q.p, geom.v(t, 2) - q.p};
     double f[6][3];
-    bool allIn = true, out = false;
+    bool out = false;
     for (int j = 0; j < 6 && !out; ++j) {
       for (int k = 0; k < 3; ++k) f[j][k] = planeM[j].dot(d[k]) + planeOff[j];
       if (f[j][0] <= 0 && f[j][1] <= 0 && f[j][2] <= 0) out = true;
-      if (f[j][0] <= 0 || f[j][1] <= 0 || f[j][2] <= 0) allIn = false;
     }
     if (out) continue;
     const int side = TripleSign(d[0], d[1], d[2]);
     if (side == 0) continue;                                        // edge-on from p
     if (geom.closed[static_cast<size_t>(t)] && side < 0) continue;  // faces p: not an exit face
     const int facing = -side;  // orientation of the projection (see the derivation in the notes)
-    if (allIn) {
-      bool ok = true;
-      ClipScratch::Inside in{t, facing, {project(d[0], 0, ok), project(d[1], 0, ok), project(d[2], 0, ok)}};
-      if (!ok) continue;
-      s.inside.push_back(in);
-      s.mark[static_cast<size_t>(t)] = (stamp << 1) | (facing > 0 ? 1u : 0u);
-      ++occluders;
-      continue;
-    }
-    // Sutherland–Hodgman against the planes the triangle crosses.
+    // Sutherland–Hodgman against the planes the triangle crosses, labelling each edge with the
+    // triangle edge or plane it lies on.
     ClipVertex* cur = bufA;
     ClipVertex* nxt = bufB;
     int nc = 3;
-    for (int k = 0; k < 3; ++k) cur[k] = {d[k], 0};
+    for (int k = 0; k < 3; ++k) cur[k] = {d[k], 0, static_cast<int8_t>(k)};
     for (int j = 0; j < 6 && nc >= 3; ++j) {
       if (f[j][0] > 0 && f[j][1] > 0 && f[j][2] > 0) continue;
       int nn = 0;
@@ -435,7 +531,8 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
           const double flo = fromA ? fa : fb, fhi = fromA ? fb : fa;
           const double tt = flo / (flo - fhi);
           nxt[nn++] = {lo.d + tt * (hi.d - lo.d),
-                       static_cast<uint8_t>((a.on & b.on) | (j < 4 ? (1u << j) : 0u))};
+                       static_cast<uint8_t>((a.on & b.on) | (j < 4 ? (1u << j) : 0u)),
+                       static_cast<int8_t>(fa >= 0 ? 3 + j : a.label)};
         }
       }
       std::swap(cur, nxt);
@@ -447,28 +544,29 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
     for (int k = 0; k < nc; ++k) pq[k] = project(cur[k].d, cur[k].on, ok);
     if (!ok) continue;
     ++occluders;
+    s.polys.push_back({t, facing, static_cast<int32_t>(s.verts.size()), nc});
     for (int k = 0; k < nc; ++k) {
-      const Vec2& a = pq[k];
-      const Vec2& b = pq[(k + 1) % nc];
-      if (a.x == b.x && a.y == b.y) continue;
-      if (facing > 0) {
-        segs.push_back({a, b, 0});
-      } else {
-        segs.push_back({b, a, 0});
-      }
+      s.verts.push_back(pq[k]);
+      s.labels.push_back(cur[k].label);
     }
+    s.mark[static_cast<size_t>(t)] = (stamp << 1) | (facing > 0 ? 1u : 0u);
   }
-  // Inside triangles: only the outline of each run facing p the same way is projected.
-  for (const auto& in : s.inside) {
-    for (int k = 0; k < 3; ++k) {
-      const int32_t nb = geom.neighbors[static_cast<size_t>(in.tri)][k];
-      if (nb >= 0) {
-        const uint32_t m = s.mark[static_cast<size_t>(nb)];
-        if ((m >> 1) == stamp && ((m & 1u) != 0) == (in.facing > 0)) continue;
+  // Only the outline of each run facing p the same way is projected: a piece of a triangle edge
+  // whose neighbour across it was kept with the same facing cancels with the neighbour's.
+  for (const auto& pl : s.polys) {
+    for (int k = 0; k < pl.count; ++k) {
+      const int8_t lab = s.labels[static_cast<size_t>(pl.first + k)];
+      if (lab < 3) {
+        const int32_t nb = geom.neighbors[static_cast<size_t>(pl.tri)][lab];
+        if (nb >= 0) {
+          const uint32_t m = s.mark[static_cast<size_t>(nb)];
+          if ((m >> 1) == stamp && ((m & 1u) != 0) == (pl.facing > 0)) continue;
+        }
       }
-      const Vec2& a = in.q[k];
-      const Vec2& b = in.q[(k + 1) % 3];
-      if (in.facing > 0) {
+      const Vec2& a = s.verts[static_cast<size_t>(pl.first + k)];
+      const Vec2& b = s.verts[static_cast<size_t>(pl.first + (k + 1) % pl.count)];
+      if (a.x == b.x && a.y == b.y) continue;
+      if (pl.facing > 0) {
         segs.push_back({a, b, 0});
       } else {
         segs.push_back({b, a, 0});
@@ -484,7 +582,33 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
     if (stats) stats->pieces += static_cast<int64_t>(segs.size());
     return;
   }
-  VisibleBoundary(s);
+  if (light.convex) {
+    // All or nothing when no occluder edge reaches into the (convex) light: an edge outside or on
+    // the closed half-plane beyond some light edge cannot. Then the winding number at the light's
+    // centroid (strictly inside, on no such edge) decides.
+    bool reaches = false;
+    for (size_t k = lightSegs; k < segs.size() && !reaches; ++k) {
+      bool separated = false;
+      for (size_t i = 0; i < lightSegs && !separated; ++i)
+        separated = Orient(segs[i].a, segs[i].b, segs[k].a) <= 0 && Orient(segs[i].a, segs[i].b, segs[k].b) <= 0;
+      reaches = !separated;
+    }
+    if (!reaches) {
+      Vec2 c{0, 0};
+      for (const Vec2& v : poly) {
+        c.x += v.x;
+        c.y += v.y;
+      }
+      c.x /= static_cast<double>(poly.size());
+      c.y /= static_cast<double>(poly.size());
+      if (WindingAt(segs, lightSegs, c) <= 0) {
+        for (size_t i = 0; i < lightSegs; ++i) visible.push_back({lift(segs[i].a), lift(segs[i].b)});
+        if (stats) stats->pieces += static_cast<int64_t>(lightSegs);
+      }
+      return;
+    }
+  }
+  VisibleBoundary(s, bx0, bx1, by0, by1);
   for (const auto& e : s.out) visible.push_back({lift(e.a), lift(e.b)});
   if (stats) stats->pieces += static_cast<int64_t>(s.out.size());
 }

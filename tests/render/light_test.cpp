@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <numbers>
+#include <random>
 
 #include "reference.h"
 #include "render/geometry.h"
@@ -248,6 +249,42 @@ TEST(LightClip, PenumbraOfHardCasesMatchesBruteForce) {
     }
     EXPECT_GE(checked, 4) << cs.name << ": too few penumbra points";
   }
+}
+
+TEST(LightClip, ManyOverlappingOccludersMatchBruteForce) {
+  // 36 random triangles between the floor and the light: more than 32 projected edges, so the
+  // arrangement runs on its uniform grid. Same reference and tolerance as the hard cases.
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<gbuf::Mesh> meshes;
+  for (int k = 0; k < 36; ++k) {
+    const Vec3 c(-0.2 + 2.4 * u(rng), -0.2 + 1.9 * u(rng), 1.2 + 1.8 * u(rng));
+    meshes.push_back(TriMesh({c + Vec3(0.25 * u(rng), 0.25 * u(rng), 0.2 * u(rng) - 0.1),
+                              c + Vec3(-0.25 * u(rng), 0.1 * u(rng), 0.2 * u(rng) - 0.1),
+                              c + Vec3(0.1 * u(rng), -0.25 * u(rng), 0.2 * u(rng) - 0.1)}));
+  }
+  const Occluders occ = MakeOccluders(meshes);
+  const Occluders none = MakeOccluders({});
+  refq::LightChart chart;
+  chart.o = Vec3(0, 0, 4);
+  chart.eu = Vec3::UnitX();
+  chart.ev = Vec3::UnitY();
+  chart.uBreaks = {0, 2};
+  chart.chords = [](double) { return std::vector<std::array<double, 2>>{{0, 1.5}}; };
+  int checked = 0;
+  for (const Vec3& p : {Vec3(0.9, 0.7, 0), Vec3(0.3, 1.1, 0.2)}) {
+    render::ClipStats st;
+    const double f = ExactForm(DownRect(), occ, p, {0, 0, 1}, &st);
+    const double f0 = ExactForm(DownRect(), none, p, {0, 0, 1});
+    ASSERT_GT(st.edges, 32);
+    ASSERT_GT(f, 0.02 * f0);
+    ASSERT_LT(f, 0.98 * f0);
+    const double ref = refq::BruteForce(chart, occ.tris, p, [&](const Vec3& l) { return refq::FormFactorKernel(p, Vec3(0, 0, 1), Vec3(0, 0, -1), l); },
+                                        [](double) { return std::vector<double>{}; }, 1e-12);
+    EXPECT_NEAR(f, ref, 1e-9) << p.transpose() << " edges " << st.edges;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 2);
 }
 
 TEST(LightClip, ClosedMeshUsesFewerEdges) {

@@ -14,10 +14,16 @@
 //
 // Polygon and edge reduction: on a closed, consistently wound mesh only the faces p sees from
 // behind are used (every ray from p that crosses the solid leaves it through one of them), and
-// a run of such faces lying wholly inside the pyramid is projected as its outline only: an edge
-// shared by two of them facing p the same way cancels and is never projected; for open meshes
-// both sides are used and an edge shared by faces facing p oppositely (a silhouette edge as seen
-// from p) is kept. ClipStats::edges counts what was projected.
+// a run of such faces is projected as its outline only: the piece of an edge shared by two of
+// them facing p the same way cancels and is never projected (both cut it at bit-identical
+// points), so what remains is the run's silhouette as seen from p and its cut by the pyramid;
+// for open meshes both sides are used and an edge shared by faces facing p oppositely (a
+// silhouette edge as seen from p) is kept. ClipStats::edges counts what was projected.
+//
+// Cost: the arrangement is bucketed in a uniform grid over the light's box (about n/2 cells for
+// n edges), so splits and crossing counts visit the edges near a piece and along its ray only;
+// for a convex light with no occluder edge reaching into it, one winding number decides between
+// full light and umbra.
 //
 // Robustness (choice: floating point with exact predicates, no integer snapping). Topology is
 // decided with the exact orientation predicate (gbuf::Orient2dSign) on the projected points;
@@ -59,6 +65,7 @@ struct AreaLightFrame {
   std::vector<Vec2> polygon;  // (e1, e2) coordinates relative to origin, counter-clockwise
   double x0 = 0, x1 = 0, y0 = 0, y1 = 0;  // bounding box of the polygon
   double area = 0;
+  bool convex = false;  // every turn left (exactly): enables the all-or-nothing shortcut
   Rgb radiance{0, 0, 0};
 };
 
@@ -102,12 +109,17 @@ struct ClipScratch {
   };
   std::vector<Seg> segs, out;
   std::vector<double> splits;
-  struct Inside {
+  struct Poly {
     int32_t tri;
     int32_t facing;  // +1: projects counter-clockwise, −1 clockwise
-    Vec2 q[3];
+    int32_t first, count;  // into verts / labels
   };
-  std::vector<Inside> inside;
+  std::vector<Poly> polys;
+  std::vector<Vec2> verts;
+  std::vector<int8_t> labels;  // per vertex, the edge that starts there: 0..2 the triangle's, 3 + j plane j
+  std::vector<int32_t> cellStart, cellItems;  // the arrangement's uniform grid
+  std::vector<uint32_t> seen;
+  uint32_t seenStamp = 0;
   struct Coll {
     int32_t j, dir;
     double lo, hi;

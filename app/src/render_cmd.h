@@ -1,0 +1,29 @@
+// gbcam render: a photoreal scene file to images (render::Render), and the render-and-write
+// step `gbcam preview --style photo` shares. Parsing lives in main.cpp; the work in render/.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace render {
+struct Scene;
+}
+
+namespace app {
+
+struct RenderArgs {
+  std::string scene;
+  std::vector<std::string> outs;   // .exr / .pfm (linear float) or .png (tone-mapped)
+  std::string mode;                // "" = the scene's; "exact" or "mc:N"
+  std::optional<int> aa;           // sub-samples per pixel side
+  std::optional<double> exposure;  // stops, PNG only
+  bool noBuffer = false;           // every polygon a candidate (the buffer's baseline)
+};
+int RunRender(const RenderArgs& a);
+
+// Applies the overrides, renders (progress on a terminal), writes every output and prints one
+// summary line. Returns the exit status.
+int RenderAndWrite(render::Scene& scene, const RenderArgs& overrides, const std::string& what);
+
+}  // namespace app
