@@ -22,6 +22,9 @@ int Orient(const Vec2& a, const Vec2& b, const Vec2& c) {
   // Three points on one axis-parallel line are exactly collinear: the light's box edges and the
   // occluder vertices snapped onto them are the common case, and skip the exact fallback.
   if ((a.x == b.x && b.x == c.x) || (a.y == b.y && b.y == c.y)) return 0;
+  // A repeated point (edges of one outline share their ends) is collinear too; without these
+  // tests every neighbouring pair would take the exact fallback.
+  if ((c.x == a.x && c.y == a.y) || (c.x == b.x && c.y == b.y) || (a.x == b.x && a.y == b.y)) return 0;
   return gbuf::Orient2dSign(a.x, a.y, b.x, b.y, c.x, c.y);
 }
 
@@ -107,6 +110,19 @@ gbuf::Expected<AreaLightFrame> MakeAreaLightFrame(const Light& light) {
   f.e2 = f.normal.cross(f.e1);
   f.polygon.reserve(n);
   for (const Vec3& p : v) f.polygon.push_back({f.e1.dot(p - c), f.e2.dot(p - c)});
+  // Edges parallel to e1 or e2 up to rounding are made exactly so (a rectangle's sides come
+  // out of the frame transform a few ulps off axis): the pyramid's sides are cut along the
+  // axes, and occluder vertices snapped onto them are then exactly collinear with the light's
+  // edges instead of an ulp away.
+  for (size_t i = 0; i < n; ++i) {
+    Vec2& a = f.polygon[i];
+    Vec2& b = f.polygon[(i + 1) % n];
+    if (std::fabs(b.y - a.y) <= 1e-12 * size) {
+      b.y = a.y;
+    } else if (std::fabs(b.x - a.x) <= 1e-12 * size) {
+      b.x = a.x;
+    }
+  }
   double a2 = 0;
   for (size_t i = 0; i < n; ++i) {
     const Vec2& a = f.polygon[i];
@@ -179,8 +195,8 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
   const int n = static_cast<int>(segs.size());
   if (s.skip.size() < static_cast<size_t>(n)) s.skip.assign(static_cast<size_t>(n), 0);
   if (s.seen.size() < static_cast<size_t>(n)) s.seen.assign(static_cast<size_t>(n), 0);
-  // Grid: ~n/2 cells (one cell below 32 edges: plain pairwise tests).
-  int gn = n <= 32 ? 1 : std::clamp(static_cast<int>(std::sqrt(0.5 * n)), 2, 64);
+  // Grid: ~n cells (one cell below 32 edges: plain pairwise tests).
+  int gn = n <= 32 ? 1 : std::clamp(static_cast<int>(std::sqrt(1.0 * n)), 2, 128);
   const double cw = (bx1 - bx0) / gn, ch = (by1 - by0) / gn;
   if (!(cw > 0) || !(ch > 0)) gn = 1;
   auto colOf = [&](double x) { return gn == 1 ? 0 : std::clamp(static_cast<int>(std::floor((x - bx0) / cw)), 0, gn - 1); };
@@ -248,7 +264,9 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
     splits.push_back(0);
     splits.push_back(1);
     s.coll.clear();
-    forCells(colOf(exmin) - 1, colOf(exmax) + 1, rowOf(eymin) - 1, rowOf(eymax) + 1, nextStamp(s.seen, s.seenStamp), [&](int32_t j) {
+    // Two edges that meet share the cell of their meeting point (the cell of a point is a
+    // monotone function of it, and both boxes hold it), so e's own cells suffice.
+    forCells(colOf(exmin), colOf(exmax), rowOf(eymin), rowOf(eymax), nextStamp(s.seen, s.seenStamp), [&](int32_t j) {
       if (j == i) return;
       const ClipScratch::Seg& f = segs[j];
       if (std::max(f.a.x, f.b.x) < exmin || std::min(f.a.x, f.b.x) > exmax ||
@@ -308,35 +326,51 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
       }
       if (!representative) continue;
       const Vec2 m{e.a.x + tm * ex, e.a.y + tm * ey};
-      // Winding numbers just right of the piece: crossings of the ray from m along the right
-      // normal (ey, −ex), i.e. of the line through m perpendicular to e, on e's right. An edge
-      // crosses that line when its ends straddle it (half-open rule on u, the coordinate along
-      // e); on which side of e it crosses is decided exactly from the orientation of its ends
-      // against e (no edge crosses e inside the piece, or it would have split it), so two nearly
-      // coincident edges always see each other on consistent sides and leave at most a sliver.
-      // Only the cells along the ray up to the box's edge can hold such edges.
-      const double rx = ey, ry = -ex;
-      double sExit = std::numeric_limits<double>::infinity();
-      if (rx > 0) sExit = std::min(sExit, (bx1 - m.x) / rx);
-      if (rx < 0) sExit = std::min(sExit, (bx0 - m.x) / rx);
-      if (ry > 0) sExit = std::min(sExit, (by1 - m.y) / ry);
-      if (ry < 0) sExit = std::min(sExit, (by0 - m.y) / ry);
-      if (!(sExit >= 0) || !std::isfinite(sExit)) sExit = 0;
-      const Vec2 xq{m.x + sExit * rx, m.y + sExit * ry};
+      // Winding numbers just right of the piece: crossings of an axis-parallel ray from m into
+      // e's right half-plane (the axis closest to e's right normal (ey, −ex)). Its line meets e's
+      // line only at m, so a crossing lies on the ray exactly when it lies right of e, and that is
+      // decided exactly from the orientation of the crossing edge's ends against e (no edge
+      // crosses e inside the piece, or it would have split it): two nearly coincident edges see
+      // each other on consistent sides and leave at most a sliver. Which edges straddle the ray's
+      // line is a half-open comparison of one coordinate, the same bits for edges sharing an end.
+      // Only the grid row (or column) of m, from m on, can hold such edges.
+      // Any axis direction d with d·(ey, −ex) > 0 points into e's right half-plane; of those
+      // within 60° of the normal (one or two: the nearest axis is within 45°) take the one with
+      // fewer grid cells to the box's edge. A ray nearly along e would meet an edge that crosses
+      // e's line just beyond the piece almost where it meets e's line, and the two parameters
+      // that decide its side would then differ by rounding only.
+      const int r0 = rowOf(m.y), c0 = colOf(m.x);
+      int bestCells = std::numeric_limits<int>::max();
+      bool alongX = true;
+      double rs = 1;
+      auto consider = [&](bool ax, double sgn) {
+        const int cells = ax ? (sgn > 0 ? gn - c0 : c0 + 1) : (sgn > 0 ? gn - r0 : r0 + 1);
+        if (cells < bestCells) {
+          bestCells = cells;
+          alongX = ax;
+          rs = sgn;
+        }
+      };
+      if (2 * std::fabs(ey) >= std::fabs(ex)) consider(true, ey > 0 ? 1 : -1);
+      if (2 * std::fabs(ex) >= std::fabs(ey)) consider(false, -ex > 0 ? 1 : -1);
+      const double mc = alongX ? m.y : m.x;  // the ray's line: that coordinate = mc
       int lr = 0, wr = 0;
       auto crossing = [&](int32_t j) {
         if (s.skip[static_cast<size_t>(j)] == skipStamp) return;
         const ClipScratch::Seg& f = segs[j];
-        const double ua = (f.a.x - m.x) * ex + (f.a.y - m.y) * ey;
-        const double ub = (f.b.x - m.x) * ex + (f.b.y - m.y) * ey;
-        int dir;
-        if (ua <= 0 && ub > 0) {
+        const double ca = alongX ? f.a.y : f.a.x, cb = alongX ? f.b.y : f.b.x;
+        int dir;  // +1 when f crosses the line upward (in the ray's frame, which is right-handed)
+        if (ca <= mc && cb > mc) {
           dir = 1;
-        } else if (ub <= 0 && ua > 0) {
+        } else if (cb <= mc && ca > mc) {
           dir = -1;
         } else {
           return;
         }
+        // The frames (+x, +y) and (−y, +x), (−x, −y), (+y, −x) are right-handed: for a ray along
+        // +x an upward edge counts +1; along +y the "up" coordinate is −x, so the sign flips.
+        if (!alongX) dir = -dir;
+        if (rs < 0) dir = -dir;
         const int oa = Orient(e.a, e.b, f.a), ob = Orient(e.a, e.b, f.b);
         int side;
         if (oa <= 0 && ob <= 0) {
@@ -344,12 +378,12 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
         } else if (oa >= 0 && ob >= 0) {
           side = 1;
         } else {
-          // f crosses e's line at tx, outside the piece: at m's perpendicular it is on the side
-          // of its end that lies toward m from that crossing.
+          // f crosses e's line at λy and the ray's line at λx (parameters along f): the crossing
+          // with the ray's line is on the side of f.a exactly when it comes before λy.
           const double fx = f.b.x - f.a.x, fy = f.b.y - f.a.y;
-          const double tx = ((f.a.x - e.a.x) * fy - (f.a.y - e.a.y) * fx) / (ex * fy - ey * fx);
-          const bool aBehind = ua <= 0;  // f.a lies at u ≤ 0 (behind m along e)
-          side = (tx > tm) == aBehind ? oa : ob;
+          const double ly = ((e.a.x - f.a.x) * ey - (e.a.y - f.a.y) * ex) / (fx * ey - fy * ex);
+          const double lx = (mc - ca) / (cb - ca);
+          side = lx < ly ? oa : ob;
         }
         if (side < 0) {
           if (f.light) {
@@ -362,21 +396,17 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
       const uint32_t rayStamp = nextStamp(s.seen, s.seenStamp);
       if (gn == 1) {
         forCells(0, 0, 0, 0, rayStamp, crossing);
+      } else if (alongX) {
+        if (rs > 0) {
+          forCells(c0, gn - 1, r0, r0, rayStamp, crossing);
+        } else {
+          forCells(0, c0, r0, r0, rayStamp, crossing);
+        }
       } else {
-        // The cells the segment m → xq passes, column by column, padded by one cell.
-        const int c0 = colOf(std::min(m.x, xq.x)), c1 = colOf(std::max(m.x, xq.x));
-        for (int c = c0; c <= c1; ++c) {
-          double ya, yb;
-          if (rx == 0) {
-            ya = m.y;
-            yb = xq.y;
-          } else {
-            const double xa = std::max(std::min(m.x, xq.x), bx0 + c * cw);
-            const double xb = std::min(std::max(m.x, xq.x), bx0 + (c + 1) * cw);
-            ya = m.y + (xa - m.x) / rx * ry;
-            yb = m.y + (xb - m.x) / rx * ry;
-          }
-          forCells(c - 1, c + 1, rowOf(std::min(ya, yb)) - 1, rowOf(std::max(ya, yb)) + 1, rayStamp, crossing);
+        if (rs > 0) {
+          forCells(c0, c0, r0, gn - 1, rayStamp, crossing);
+        } else {
+          forCells(c0, c0, 0, r0, rayStamp, crossing);
         }
       }
       const int ll = lr + dl, wl = wr + dw;
@@ -493,21 +523,60 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
   s.labels.clear();
   int64_t occluders = 0;
   ClipVertex bufA[12], bufB[12];
+  // Each vertex is offset, tested and projected once per point (about six triangles share it).
+  if (s.vcache.size() < geom.vertices.size()) s.vcache.resize(geom.vertices.size());
+  if (++s.vstamp == 0) {
+    for (auto& c : s.vcache) c.stamp = 0;
+    s.vstamp = 1;
+  }
+  const uint32_t vstamp = s.vstamp;
+  auto vertex = [&](int32_t vi) -> ClipScratch::VertexCache& {
+    ClipScratch::VertexCache& c = s.vcache[static_cast<size_t>(vi)];
+    if (c.stamp != vstamp) {
+      c.stamp = vstamp;
+      c.projected = 0;
+      c.d = geom.vertices[static_cast<size_t>(vi)] - q.p;
+      for (int j = 0; j < 6; ++j) c.f[j] = planeM[j].dot(c.d) + planeOff[j];
+    }
+    return c;
+  };
   for (const int32_t t : candidates) {
     if (t == q.ownTriangle) continue;
     if (IsZero(geom.normals[static_cast<size_t>(t)])) continue;
-    const Vec3 d[3] = {geom.v(t, 0) - q.p, geom.v(t, 1) - q.p, geom.v(t, 2) - q.p};
-    double f[6][3];
-    bool out = false;
+    const auto& tri = geom.triangles[static_cast<size_t>(t)];
+    ClipScratch::VertexCache* vc[3] = {&vertex(tri[0]), &vertex(tri[1]), &vertex(tri[2])};
+    bool out = false, allIn = true;
     for (int j = 0; j < 6 && !out; ++j) {
-      for (int k = 0; k < 3; ++k) f[j][k] = planeM[j].dot(d[k]) + planeOff[j];
-      if (f[j][0] <= 0 && f[j][1] <= 0 && f[j][2] <= 0) out = true;
+      const double f0 = vc[0]->f[j], f1 = vc[1]->f[j], f2 = vc[2]->f[j];
+      if (f0 <= 0 && f1 <= 0 && f2 <= 0) out = true;
+      if (f0 <= 0 || f1 <= 0 || f2 <= 0) allIn = false;
     }
     if (out) continue;
+    const Vec3 d[3] = {vc[0]->d, vc[1]->d, vc[2]->d};
     const int side = TripleSign(d[0], d[1], d[2]);
     if (side == 0) continue;                                        // edge-on from p
     if (geom.closed[static_cast<size_t>(t)] && side < 0) continue;  // faces p: not an exit face
     const int facing = -side;  // orientation of the projection (see the derivation in the notes)
+    if (allIn) {  // wholly inside: its own three vertices, projected once per point
+      bool ok = true;
+      for (int k = 0; k < 3 && ok; ++k) {
+        if (vc[k]->projected == 0) {
+          bool pok = true;
+          vc[k]->q = project(vc[k]->d, 0, pok);
+          vc[k]->projected = pok ? 1 : -1;
+        }
+        ok = vc[k]->projected > 0;
+      }
+      if (!ok) continue;
+      ++occluders;
+      s.polys.push_back({t, facing, static_cast<int32_t>(s.verts.size()), 3});
+      for (int k = 0; k < 3; ++k) {
+        s.verts.push_back(vc[k]->q);
+        s.labels.push_back(static_cast<int8_t>(k));
+      }
+      s.mark[static_cast<size_t>(t)] = (stamp << 1) | (facing > 0 ? 1u : 0u);
+      continue;
+    }
     // Sutherland–Hodgman against the planes the triangle crosses, labelling each edge with the
     // triangle edge or plane it lies on.
     ClipVertex* cur = bufA;
@@ -515,7 +584,7 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
     int nc = 3;
     for (int k = 0; k < 3; ++k) cur[k] = {d[k], 0, static_cast<int8_t>(k)};
     for (int j = 0; j < 6 && nc >= 3; ++j) {
-      if (f[j][0] > 0 && f[j][1] > 0 && f[j][2] > 0) continue;
+      if (vc[0]->f[j] > 0 && vc[1]->f[j] > 0 && vc[2]->f[j] > 0) continue;
       int nn = 0;
       for (int k = 0; k < nc; ++k) {
         const ClipVertex& a = cur[k];

@@ -91,12 +91,14 @@ gbuf::Expected<Scene> PreviewScene(const gbuf::Mesh& part, const PreviewOptions&
   cam.eye = c + dist * Dir(o.azimuthDeg, o.elevationDeg);
   cam.up = Vec3::UnitZ();
   if (std::fabs(Dir(o.azimuthDeg, o.elevationDeg).z()) > 0.999) cam.up = Vec3::UnitY();
-  // Key light: at 1.3 diagonals from the centre, above and to the side of the camera.
+  // Key light: at 1.6 diagonals from the centre, above and to the side of the camera; a panel
+  // of 0.45 × 0.3 diagonals (its penumbrae about a fifth of the shadow's length: soft, and the
+  // pyramid from a point to it stays narrow enough that the clipping per point stays cheap).
   const Vec3 ldir = Dir(o.azimuthDeg + o.lightAzimuthDeg, o.lightElevationDeg);
-  const Vec3 lc = c + 1.3 * d * ldir;
+  const Vec3 lc = c + 1.6 * d * ldir;
   const Vec3 up = Vec3::UnitZ();
   if (o.light == PreviewLight::kPanel) {
-    Light l = Panel(lc, c, 0.8 * d, 0.5 * d);
+    Light l = Panel(lc, c, 0.45 * d, 0.3 * d);
     l.radiance = Rgb::Constant(1.0 / FormFactorAt(l, floorCentre, up));
     s.lights.push_back(l);
   } else if (o.light == PreviewLight::kTube) {
@@ -105,9 +107,9 @@ gbuf::Expected<Scene> PreviewScene(const gbuf::Mesh& part, const PreviewOptions&
     side.normalize();
     Light l;
     l.type = LightType::kLinear;
-    l.a = lc - 0.6 * d * side;
-    l.b = lc + 0.6 * d * side;
-    const double e = SegmentCosine(floorCentre, l.a, side, 0, 1.2 * d, up);
+    l.a = lc - 0.4 * d * side;
+    l.b = lc + 0.4 * d * side;
+    const double e = SegmentCosine(floorCentre, l.a, side, 0, 0.8 * d, up);
     l.intensity = Rgb::Constant(std::numbers::pi / e);
     s.lights.push_back(l);
   } else {
@@ -119,9 +121,14 @@ gbuf::Expected<Scene> PreviewScene(const gbuf::Mesh& part, const PreviewOptions&
     s.lights.push_back(l);
   }
   if (o.fill > 0) {
-    const Vec3 fdir = Dir(o.azimuthDeg - 100, 40);
-    Light f = Panel(c + 1.6 * d * fdir, c, 1.2 * d, 1.2 * d);
-    f.radiance = Rgb::Constant(o.fill / FormFactorAt(f, floorCentre, up));
+    // Fill: a point light at the eye. Its shadows fall exactly behind what the camera sees, so
+    // they never show, and it costs one shadow ray per point (a fill panel would double the
+    // clipping work for light the eye reads only as "not black").
+    Light f;
+    f.type = LightType::kPoint;
+    f.position = cam.eye;
+    const Vec3 w = cam.eye - floorCentre;
+    f.intensity = Rgb::Constant(o.fill * std::numbers::pi * w.squaredNorm() / (w.normalized().dot(up)));
     s.lights.push_back(f);
   }
   s.settings.aa = 2;

@@ -170,6 +170,14 @@ TEST_P(BufferTest, ConservativeAndEqualToEveryPolygon) {
     const render::Rgb a = sh.value()->Shade(q, view, mat, render::ShadeMode::kExact, 1, 0, s1);
     const render::Rgb b = all.value()->Shade(q, view, mat, render::ShadeMode::kExact, 1, 0, s2);
     EXPECT_NEAR(a[0], b[0], 1e-12 * (1 + std::fabs(b[0])));
+    // And it agrees with 1024 stratified light samples (whose error at a penumbra point is ~1%
+    // of the unshadowed value; 5% catches a misclassified piece of the boundary, which costs
+    // whole strips of the light: measured 3x on the bunny before the fix in the arrangement).
+    const render::Rgb mc = sh.value()->Shade(q, view, mat, render::ShadeMode::kMonteCarlo, 1024, 9, s1);
+    const double full = light.type == render::LightType::kPoint ? 0 : std::fabs(b[0]) + 1e-3;
+    if (light.type != render::LightType::kPoint) {
+      EXPECT_NEAR(a[0], mc[0], 0.05 * full + 1e-6) << q.p.transpose();
+    }
   }
   EXPECT_EQ(missed, 0);
   EXPECT_GT(shadowed, 10);  // the points do test shadows
@@ -198,6 +206,53 @@ TEST(RayBuffer, ClosedMeshPolygonReduction) {
   }
   EXPECT_EQ(sh.value()->buffer(0).Stored(), facing);
   EXPECT_GE(g.size() - facing, 2 * (47 + 39));  // at least the bottom fan (172 triangles) is gone
+}
+
+gbuf::Expected<gbuf::Mesh> Bunny() {
+  auto mf = gbuf::ReadMesh(std::string(GBCAM_STL_MODELS_DIR) + "/objects/bunny.bin.stl");
+  if (!mf) return mf.status();
+  gbuf::Placement pl;
+  pl.up = gbuf::UpAxis::kY;
+  pl.fitMm = 100;
+  return gbuf::CapHoles(gbuf::Place(mf->mesh, pl));
+}
+
+TEST(RayBuffer, BunnyShadowAgreesWithMonteCarlo) {
+  // Floor points across the capped (closed) bunny's shadow under the preview's tilted panel:
+  // thousands of occluders per point whose outline runs along the pyramid's sides. Exact against
+  // 1024 stratified samples, 0.02 absolute (the light shows 1 on an unshadowed floor; the
+  // sampling error is ~0.005). Regression: a light edge a few ulps off its axis and a crossing
+  // ray nearly along the edge once let 4.6% of these points see strips of hidden light.
+  auto bunny = Bunny();
+#ifdef GBCAM_PEERS_REQUIRED
+  ASSERT_TRUE(bunny.ok()) << bunny.status().ToString();
+#else
+  if (!bunny.ok()) GTEST_SKIP() << "npm stl-models missing";
+#endif
+  render::PreviewOptions o = render::DefaultPreviewOptions();
+  o.fill = 0;
+  o.floor = false;
+  auto s = render::PreviewScene(*bunny, o);
+  ASSERT_TRUE(s.ok());
+  auto sh = render::Shader::Create(*s, true);
+  ASSERT_TRUE(sh.ok());
+  render::ShadeScratch sc(sh.value()->geometry().size());
+  render::Material m;
+  m.diffuse = render::Rgb(1, 1, 1);
+  const gbuf::Bbox3 bb = bunny->Bounds();
+  int shadowed = 0;
+  for (int i = 0; i < 12; ++i)
+    for (int j = 0; j < 12; ++j) {
+      render::ShadePoint q;
+      q.p = Vec3(bb.min.x() - 60 + (bb.max.x() - bb.min.x() + 60) * (i + 0.5) / 12,
+                 bb.min.y() - 20 + (bb.max.y() - bb.min.y() + 40) * (j + 0.5) / 12, bb.min.z());
+      q.n = Vec3(0, 0, 1);
+      const double ex = sh.value()->Shade(q, q.n, m, render::ShadeMode::kExact, 1, 0, sc)[0];
+      const double mc = sh.value()->Shade(q, q.n, m, render::ShadeMode::kMonteCarlo, 1024, 5, sc)[0];
+      EXPECT_NEAR(ex, mc, 0.02) << q.p.transpose();
+      shadowed += ex < 0.5 ? 1 : 0;
+    }
+  EXPECT_GT(shadowed, 20);
 }
 
 TEST(RayBuffer, BunnyCandidatesDropTenfold) {

@@ -20,7 +20,7 @@
 // for open meshes both sides are used and an edge shared by faces facing p oppositely (a
 // silhouette edge as seen from p) is kept. ClipStats::edges counts what was projected.
 //
-// Cost: the arrangement is bucketed in a uniform grid over the light's box (about n/2 cells for
+// Cost: the arrangement is bucketed in a uniform grid over the light's box (about n cells for
 // n edges), so splits and crossing counts visit the edges near a piece and along its ray only;
 // for a convex light with no occluder edge reaching into it, one winding number decides between
 // full light and umbra.
@@ -118,6 +118,15 @@ struct ClipScratch {
   std::vector<Vec2> verts;
   std::vector<int8_t> labels;  // per vertex, the edge that starts there: 0..2 the triangle's, 3 + j plane j
   std::vector<int32_t> cellStart, cellItems;  // the arrangement's uniform grid
+  struct VertexCache {  // per vertex and point: offset from p, plane values, projection
+    uint32_t stamp = 0;
+    int8_t projected = 0;  // 0 not yet, 1 ok, −1 not projectable
+    Vec3 d;
+    double f[6];
+    Vec2 q;
+  };
+  std::vector<VertexCache> vcache;
+  uint32_t vstamp = 0;
   std::vector<uint32_t> seen;
   uint32_t seenStamp = 0;
   struct Coll {

@@ -21,7 +21,7 @@ struct PreviewOptions {
   double elevationDeg = 35;  // above the horizon
   double lightAzimuthDeg = 50;    // light direction relative to the camera's
   double lightElevationDeg = 55;
-  double fill = 0.25;        // a dim panel from the opposite side, relative strength (0: none)
+  double fill = 0.25;        // a dim point light at the eye (its shadows are hidden), relative strength
   bool floor = true;         // a floor under the part (catches its shadow)
   Material part;             // default: light steel, Lambert 0.72 plus a Phong lobe 0.2 / 40
 };
