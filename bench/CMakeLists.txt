@@ -28,3 +28,6 @@ add_executable(mesh_sampler_bench mesh_sampler_bench.cpp)
 target_link_libraries(mesh_sampler_bench PRIVATE cam::cam gbcam_flags)
 target_compile_definitions(mesh_sampler_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+# Photoreal renderer (issue 21): exact soft shadows against its Monte Carlo mode (plain main).
+add_executable(render_bench render_bench.cpp)
+target_link_libraries(render_bench PRIVATE render::render TBB::tbb gbcam_flags)

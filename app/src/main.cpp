@@ -150,12 +150,12 @@ int main(int argc, char** argv) {
   pc->add_option("--size", pv.size, "WIDTHxHEIGHT in pixels (default 800x600)");
   pc->add_option("--azimuth", pv.azimuthDeg, "Camera direction about +Z from +X, degrees (default -60)");
   pc->add_option("--elevation", pv.elevationDeg, "Camera height above the horizon, degrees (default 35)");
-  pc->add_option("--fill", pv.fill, "Strength of a dim fill light at the camera (its shadows stay hidden behind what is seen), relative to the key light (default 0.25; 0: none)");
+  pc->add_option("--fill", pv.fill, "Strength of a dim fill light at the camera (its shadows stay hidden behind what is seen), relative to the key light (default 0.2; 0: none)");
   pc->add_flag("--no-floor", pv.noFloor, "No floor under the part");
   pc->add_option("--out", pv.render.outs, "Image: FILE.png (tone-mapped), FILE.exr or FILE.pfm (linear float); repeat for several")->required()->allow_extra_args(false);
   pc->add_option("--mode", pv.render.mode, "exact (default) or mc:N");
   pc->add_option("--aa", pv.render.aa, "Sub-samples per pixel side (default 2)");
-  pc->add_option("--exposure", pv.render.exposure, "PNG exposure in stops (default 0: an unshadowed floor facing up shows its albedo)");
+  pc->add_option("--exposure", pv.render.exposure, "PNG exposure in stops (default 0: a surface at the part's centre turned to the light shows its albedo)");
 
   cli.add_subcommand("errors", "List gbcam's error codes");
 

@@ -17,7 +17,7 @@ struct PreviewArgs {
   std::string light = "panel";   // panel | tube | point
   std::string size = "800x600";  // WxH pixels
   double azimuthDeg = -60, elevationDeg = 35;
-  double fill = 0.25;
+  double fill = 0.2;
   bool noFloor = false;
   RenderArgs render;             // outs, mode, aa, exposure
 };

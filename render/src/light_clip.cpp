@@ -261,8 +261,8 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
     auto param = [&](const Vec2& q) { return ((q.x - e.a.x) * ex + (q.y - e.a.y) * ey) / len2; };
     auto& splits = s.splits;
     splits.clear();
-    splits.push_back(0);
-    splits.push_back(1);
+    splits.push_back({0, e.a});
+    splits.push_back({1, e.b});
     s.coll.clear();
     // Two edges that meet share the cell of their meeting point (the cell of a point is a
     // monotone function of it, and both boxes hold it), so e's own cells suffice.
@@ -279,33 +279,37 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
         const double ta = param(f.a), tb = param(f.b);
         const double lo = std::min(ta, tb), hi = std::max(ta, tb);
         if (hi <= 0 || lo >= 1) return;
-        if (ta > 0 && ta < 1) splits.push_back(ta);
-        if (tb > 0 && tb < 1) splits.push_back(tb);
+        if (ta > 0 && ta < 1) splits.push_back({ta, f.a});
+        if (tb > 0 && tb < 1) splits.push_back({tb, f.b});
         s.coll.push_back({j, (fx * ex + fy * ey) > 0 ? 1 : -1, lo, hi});
         return;
       }
       if (o1 * o2 > 0) return;
       const int o3 = Orient(f.a, f.b, e.a), o4 = Orient(f.a, f.b, e.b);
       if (o3 * o4 > 0) return;
-      double t;
+      Vec2 x;
       if (o1 == 0) {
-        t = param(f.a);
+        x = f.a;
       } else if (o2 == 0) {
-        t = param(f.b);
-      } else if (o3 == 0) {
-        t = 0;
-      } else if (o4 == 0) {
-        t = 1;
+        x = f.b;
+      } else if (o3 == 0 || o4 == 0) {
+        return;  // f passes through an end of e: no split of e
       } else {
-        const double fx = f.b.x - f.a.x, fy = f.b.y - f.a.y;
-        t = ((f.a.x - e.a.x) * fy - (f.a.y - e.a.y) * fx) / (ex * fy - ey * fx);
+        // A proper crossing: the point from the lower-numbered edge's own parametrization, so
+        // f, when it is the one asking, gets the same bits.
+        const ClipScratch::Seg& g0 = segs[std::min(i, j)];
+        const ClipScratch::Seg& g1 = segs[std::max(i, j)];
+        const double ax = g0.b.x - g0.a.x, ay = g0.b.y - g0.a.y, bx = g1.b.x - g1.a.x, by = g1.b.y - g1.a.y;
+        const double u = ((g1.a.x - g0.a.x) * by - (g1.a.y - g0.a.y) * bx) / (ax * by - ay * bx);
+        x = Vec2{g0.a.x + u * ax, g0.a.y + u * ay};
       }
-      if (t > 0 && t < 1) splits.push_back(t);
+      const double t = param(x);
+      if (t > 0 && t < 1) splits.push_back({t, x});
     });
-    std::sort(splits.begin(), splits.end());
-    splits.erase(std::unique(splits.begin(), splits.end()), splits.end());
+    std::sort(splits.begin(), splits.end(), [](const ClipScratch::Split& a, const ClipScratch::Split& b) { return a.t < b.t; });
+    splits.erase(std::unique(splits.begin(), splits.end(), [](const ClipScratch::Split& a, const ClipScratch::Split& b) { return a.t == b.t; }), splits.end());
     for (size_t k = 0; k + 1 < splits.size(); ++k) {
-      const double t0 = splits[k], t1 = splits[k + 1];
+      const double t0 = splits[k].t, t1 = splits[k + 1].t;
       const double tm = 0.5 * (t0 + t1);
       int dl = e.light, dw = 1 - e.light;
       bool representative = true;
@@ -325,7 +329,7 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
         }
       }
       if (!representative) continue;
-      const Vec2 m{e.a.x + tm * ex, e.a.y + tm * ey};
+      const Vec2 m{0.5 * (splits[k].p.x + splits[k + 1].p.x), 0.5 * (splits[k].p.y + splits[k + 1].p.y)};
       // Winding numbers just right of the piece: crossings of an axis-parallel ray from m into
       // e's right half-plane (the axis closest to e's right normal (ey, −ex)). Its line meets e's
       // line only at m, so a crossing lies on the ray exactly when it lies right of e, and that is
@@ -412,8 +416,7 @@ void VisibleBoundary(ClipScratch& s, double bx0, double bx1, double by0, double 
       const int ll = lr + dl, wl = wr + dw;
       const bool vl = ll > 0 && wl <= 0, vr = lr > 0 && wr <= 0;
       if (vl == vr) continue;
-      const Vec2 pa = t0 == 0 ? e.a : Vec2{e.a.x + t0 * ex, e.a.y + t0 * ey};
-      const Vec2 pb = t1 == 1 ? e.b : Vec2{e.a.x + t1 * ex, e.a.y + t1 * ey};
+      const Vec2 pa = splits[k].p, pb = splits[k + 1].p;
       if (vl) {
         out.push_back({pa, pb, e.light});
       } else {
@@ -491,12 +494,13 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
   const size_t lightSegs = segs.size();
 
   // Half-spaces m·d + off ≥ 0 (d = x − p) of the region where an occluder can hide light:
-  // the pyramid from p over the box (its four sides also imply "toward the light"), p's
-  // horizon, and the near side of the light plane.
+  // the pyramid from p over the box (its four sides also imply "toward the light") and the near
+  // side of the light plane.
   const Vec3& nl = light.normal;
-  const Vec3 planeM[6] = {h * light.e1 + bx0 * nl, -h * light.e1 - bx1 * nl, h * light.e2 + by0 * nl,
-                          -h * light.e2 - by1 * nl, q.n, nl};
-  const double planeOff[6] = {0, 0, 0, 0, 0, h};
+  constexpr int kPlanes = 5;
+  const Vec3 planeM[kPlanes] = {h * light.e1 + bx0 * nl, -h * light.e1 - bx1 * nl, h * light.e2 + by0 * nl,
+                                -h * light.e2 - by1 * nl, nl};
+  const double planeOff[kPlanes] = {0, 0, 0, 0, h};
   auto project = [&](const Vec3& d, uint8_t on, bool& ok) -> Vec2 {
     const double a = -nl.dot(d);
     if (!(a > 0)) {
@@ -536,7 +540,7 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
       c.stamp = vstamp;
       c.projected = 0;
       c.d = geom.vertices[static_cast<size_t>(vi)] - q.p;
-      for (int j = 0; j < 6; ++j) c.f[j] = planeM[j].dot(c.d) + planeOff[j];
+      for (int j = 0; j < kPlanes; ++j) c.f[j] = planeM[j].dot(c.d) + planeOff[j];
     }
     return c;
   };
@@ -546,7 +550,7 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
     const auto& tri = geom.triangles[static_cast<size_t>(t)];
     ClipScratch::VertexCache* vc[3] = {&vertex(tri[0]), &vertex(tri[1]), &vertex(tri[2])};
     bool out = false, allIn = true;
-    for (int j = 0; j < 6 && !out; ++j) {
+    for (int j = 0; j < kPlanes && !out; ++j) {
       const double f0 = vc[0]->f[j], f1 = vc[1]->f[j], f2 = vc[2]->f[j];
       if (f0 <= 0 && f1 <= 0 && f2 <= 0) out = true;
       if (f0 <= 0 || f1 <= 0 || f2 <= 0) allIn = false;
@@ -583,7 +587,7 @@ void VisibleArea(const AreaLightFrame& light, const SceneGeometry& geom,
     ClipVertex* nxt = bufB;
     int nc = 3;
     for (int k = 0; k < 3; ++k) cur[k] = {d[k], 0, static_cast<int8_t>(k)};
-    for (int j = 0; j < 6 && nc >= 3; ++j) {
+    for (int j = 0; j < kPlanes && nc >= 3; ++j) {
       if (vc[0]->f[j] > 0 && vc[1]->f[j] > 0 && vc[2]->f[j] > 0) continue;
       int nn = 0;
       for (int k = 0; k < nc; ++k) {

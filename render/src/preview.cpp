@@ -48,9 +48,9 @@ double FormFactorAt(const Light& l, const Vec3& p, const Vec3& n) {
 
 PreviewOptions DefaultPreviewOptions() {
   PreviewOptions o;
-  o.part.diffuse = Rgb(0.72, 0.74, 0.78);
-  o.part.specular = Rgb(0.2, 0.2, 0.2);
-  o.part.exponent = 40;
+  o.part.diffuse = Rgb(0.52, 0.54, 0.58);  // light steel: a bluish grey with a broad sheen
+  o.part.specular = Rgb(0.25, 0.25, 0.25);
+  o.part.exponent = 60;
   return o;
 }
 
@@ -74,10 +74,9 @@ gbuf::Expected<Scene> PreviewScene(const gbuf::Mesh& part, const PreviewOptions&
     const double z = bb.min.z(), r = 2.0 * d;
     fl.mesh.vertices = {{c.x() - r, c.y() - r, z}, {c.x() + r, c.y() - r, z}, {c.x() + r, c.y() + r, z}, {c.x() - r, c.y() + r, z}};
     fl.mesh.triangles = {{0, 1, 2}, {0, 2, 3}};
-    fl.material.diffuse = Rgb(0.55, 0.55, 0.55);
+    fl.material.diffuse = Rgb(0.5, 0.48, 0.45);
     s.objects.push_back(std::move(fl));
   }
-  const Vec3 floorCentre(c.x(), c.y(), bb.min.z());
   // Camera: the bounding sphere fills 90% of the smaller field of view.
   Camera& cam = s.camera;
   cam.type = CameraType::kPerspective;
@@ -96,10 +95,11 @@ gbuf::Expected<Scene> PreviewScene(const gbuf::Mesh& part, const PreviewOptions&
   // pyramid from a point to it stays narrow enough that the clipping per point stays cheap).
   const Vec3 ldir = Dir(o.azimuthDeg + o.lightAzimuthDeg, o.lightElevationDeg);
   const Vec3 lc = c + 1.6 * d * ldir;
-  const Vec3 up = Vec3::UnitZ();
+  // Strength: a surface at the part's centre turned to the light shows its albedo (so faces lit
+  // head-on are not clipped at exposure 0), i.e. it receives irradiance π.
   if (o.light == PreviewLight::kPanel) {
     Light l = Panel(lc, c, 0.45 * d, 0.3 * d);
-    l.radiance = Rgb::Constant(1.0 / FormFactorAt(l, floorCentre, up));
+    l.radiance = Rgb::Constant(1.0 / FormFactorAt(l, c, ldir));
     s.lights.push_back(l);
   } else if (o.light == PreviewLight::kTube) {
     Vec3 side = ldir.cross(Vec3::UnitZ());
@@ -109,26 +109,25 @@ gbuf::Expected<Scene> PreviewScene(const gbuf::Mesh& part, const PreviewOptions&
     l.type = LightType::kLinear;
     l.a = lc - 0.4 * d * side;
     l.b = lc + 0.4 * d * side;
-    const double e = SegmentCosine(floorCentre, l.a, side, 0, 0.8 * d, up);
+    const double e = SegmentCosine(c, l.a, side, 0, 0.8 * d, ldir);
     l.intensity = Rgb::Constant(std::numbers::pi / e);
     s.lights.push_back(l);
   } else {
     Light l;
     l.type = LightType::kPoint;
     l.position = lc;
-    const Vec3 w = lc - floorCentre;
-    l.intensity = Rgb::Constant(std::numbers::pi * w.squaredNorm() / (w.normalized().dot(up)));
+    l.intensity = Rgb::Constant(std::numbers::pi * (lc - c).squaredNorm());
     s.lights.push_back(l);
   }
   if (o.fill > 0) {
-    // Fill: a point light at the eye. Its shadows fall exactly behind what the camera sees, so
-    // they never show, and it costs one shadow ray per point (a fill panel would double the
-    // clipping work for light the eye reads only as "not black").
+    // Fill: a point light at the eye, `fill` times as strong for a surface facing it. Its shadows
+    // fall exactly behind what the camera sees, so they never show, and it costs one shadow ray
+    // per point (a fill panel would double the clipping work for light the eye reads only as
+    // "not black").
     Light f;
     f.type = LightType::kPoint;
     f.position = cam.eye;
-    const Vec3 w = cam.eye - floorCentre;
-    f.intensity = Rgb::Constant(o.fill * std::numbers::pi * w.squaredNorm() / (w.normalized().dot(up)));
+    f.intensity = Rgb::Constant(o.fill * std::numbers::pi * (cam.eye - c).squaredNorm());
     s.lights.push_back(f);
   }
   s.settings.aa = 2;

@@ -65,6 +65,17 @@ gbuf::Expected<std::unique_ptr<Shader>> Shader::Create(const Scene& scene, bool 
   const auto t0 = Clock::now();
   auto sh = std::unique_ptr<Shader>(new Shader());
   sh->geom_ = BuildGeometry(scene);
+  gbuf::Bbox3 bb;
+  double far = 0;
+  for (const Vec3& v : sh->geom_.vertices) {
+    bb.Add(v);
+    far = std::max(far, v.cwiseAbs().maxCoeff());
+  }
+  for (const Light& l : scene.lights) {
+    for (const Vec3& v : {l.position, l.a, l.b}) far = std::max(far, v.cwiseAbs().maxCoeff());
+    for (const Vec3& v : l.vertices) far = std::max(far, v.cwiseAbs().maxCoeff());
+  }
+  sh->lift_ = 1e-9 * bb.diagonal() + 4e-13 * far;
   for (size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
     LightData d;
@@ -98,9 +109,11 @@ gbuf::Expected<std::unique_ptr<Shader>> Shader::Create(const Scene& scene, bool 
   return sh;
 }
 
-Rgb Shader::Shade(const ShadePoint& q, const Vec3& toViewer, const Material& m, ShadeMode mode,
+Rgb Shader::Shade(const ShadePoint& q0, const Vec3& toViewer, const Material& m, ShadeMode mode,
                   int samples, uint64_t seed, ShadeScratch& s, ShadeStats* stats) const {
   if (m.kind == MaterialKind::kConstant) return m.constant;
+  ShadePoint q = q0;
+  q.p += lift_ * q.n;  // see liftDistance()
   Rgb out(0, 0, 0);
   const bool spec = m.HasSpecular();
   const int n = m.exponent;

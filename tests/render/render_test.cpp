@@ -440,11 +440,12 @@ TEST(Heightfield, ClosedSolidWithTheRightVolume) {
 }
 
 TEST(Preview, LightStrengthShowsTheAlbedo) {
-  // The preview's key light is scaled so an unshadowed floor facing up at the part's centre
-  // receives radiance equal to its albedo, and the fill adds its fraction on top.
+  // The key light is scaled so a surface at the part's centre turned to it shows its albedo;
+  // the fill (at the eye) so one turned to the eye shows fill × albedo.
   gbuf::Mesh part;
   part.vertices = {{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}, {5, 5, 8}};
   part.triangles = {{0, 1, 4}, {1, 2, 4}, {2, 3, 4}, {3, 0, 4}, {0, 2, 1}, {0, 3, 2}};
+  const Vec3 c(5, 5, 4);
   for (auto kind : {render::PreviewLight::kPanel, render::PreviewLight::kTube, render::PreviewLight::kPoint}) {
     render::PreviewOptions o = render::DefaultPreviewOptions();
     o.light = kind;
@@ -452,18 +453,30 @@ TEST(Preview, LightStrengthShowsTheAlbedo) {
     o.height = 30;
     auto s = render::PreviewScene(part, o);
     ASSERT_TRUE(s.ok()) << s.status().ToString();
-    render::Scene floorOnly = *s;
-    floorOnly.objects.erase(floorOnly.objects.begin());  // the part away: nothing shadows the floor
-    auto sh = render::Shader::Create(floorOnly, true);
-    ASSERT_TRUE(sh.ok());
-    render::ShadeScratch sc(sh.value()->geometry().size());
-    render::ShadePoint q;
-    q.p = Vec3(5, 5, 0);
-    q.n = Vec3(0, 0, 1);
+    ASSERT_EQ(s->lights.size(), 2u);
+    render::Scene bare = *s;
+    bare.objects.clear();
+    bare.objects.push_back(s->objects.back());  // the floor only: nothing shadows c
     render::Material m;
     m.diffuse = Rgb(0.5, 0.5, 0.5);
-    const double v = sh.value()->Shade(q, q.n, m, render::ShadeMode::kExact, 1, 0, sc)[0];
-    EXPECT_NEAR(v, 0.5 * (1 + o.fill), 1e-9);
+    // Toward the key light's centre.
+    const render::Light& key = s->lights[0];
+    Vec3 lc = key.position;
+    if (kind == render::PreviewLight::kPanel) lc = 0.25 * (key.vertices[0] + key.vertices[1] + key.vertices[2] + key.vertices[3]);
+    if (kind == render::PreviewLight::kTube) lc = 0.5 * (key.a + key.b);
+    for (int which = 0; which < 2; ++which) {
+      render::Scene one = bare;
+      one.lights = {s->lights[static_cast<size_t>(which)]};
+      auto sh = render::Shader::Create(one, true);
+      ASSERT_TRUE(sh.ok());
+      render::ShadeScratch sc(sh.value()->geometry().size());
+      render::ShadePoint q;
+      q.p = c;
+      q.n = (which == 0 ? lc - c : s->camera.eye - c).normalized();
+      const double v = sh.value()->Shade(q, q.n, m, render::ShadeMode::kExact, 1, 0, sc)[0];
+      // 1e-7 relative: the shaded point is lifted 1e-9 of the scene off its surface (liftDistance).
+      EXPECT_NEAR(v, which == 0 ? 0.5 : 0.5 * o.fill, 1e-7 * v) << static_cast<int>(kind) << " light " << which;
+    }
     auto img = render::Render(*s);
     ASSERT_TRUE(img.ok());
     EXPECT_GT(img->at(20, 15).matrix().norm(), 0.05);  // the part is in view and lit

@@ -2,9 +2,11 @@
 //
 // Area lights. The light polygon is taken into a 2-D frame on its plane, centred on the foot of
 // the shaded point p, and clipped to p's horizon (the half-plane where N·ω ≥ 0). Each candidate
-// triangle is clipped in 3-D to the pyramid from p over the clipped light's bounding box, to
-// p's horizon and to the near side of the light plane (only that part can hide light), then
-// projected centrally from p onto the light plane. The visible region is
+// triangle is clipped in 3-D to the pyramid from p over the clipped light's bounding box and to
+// the near side of the light plane (only that part can hide light), then projected centrally
+// from p onto the light plane. (Not to p's horizon as well: cuts along the horizon would run
+// within rounding of the light's own horizon edge, and what lies below it projects outside the
+// clipped light anyway.) The visible region is
 //     V = { points of the clipped light covered by no projected occluder },
 // found as an arrangement of segments: every light and occluder edge is split where another
 // crosses it, and each piece is kept where V lies on exactly one side of it. Which side is
@@ -30,10 +32,13 @@
 // shared vertices project to bit-identical points, so shared and overlapping edges are exactly
 // collinear and are handled by a symbolic rule (a piece lying on several collinear edges is
 // decided once, by the lowest-numbered one, with the winding on each side counted from the
-// directions of all of them). Intersection points are rounded; where an occluder edge runs
-// within rounding of another edge without being bit-identical (vertices cut by the pyramid's
-// sides are snapped exactly onto them), the pieces kept on either side form a sliver of that
-// width, so the error stays at the rounding of the coordinates. A triangle whose plane passes
+// directions of all of them). Intersection points are rounded, but each is computed once per
+// pair (by a formula that does not depend on which edge asks) and both edges end their pieces
+// at that same point, so the kept pieces always close up; where an occluder edge runs within
+// rounding of another edge without being bit-identical (vertices cut by the pyramid's sides are
+// snapped exactly onto them), both see each other on consistent sides (exact predicates on
+// their ends) and the pieces kept on either side enclose a sliver of that width, so the error
+// stays at the rounding of the coordinates. A triangle whose plane passes
 // through p within the rounding bound of the orientation test is seen edge-on and skipped.
 // Clipper 1 (integer coordinates) was not used: scaling to 2^62 would still round every
 // projected vertex, and its per-call allocations cost more than the whole arrangement here.
@@ -108,7 +113,11 @@ struct ClipScratch {
     int32_t light;  // 1: a light edge, 0: an occluder edge
   };
   std::vector<Seg> segs, out;
-  std::vector<double> splits;
+  struct Split {
+    double t;  // along the edge
+    Vec2 p;    // the point itself: shared, bit for bit, by the two edges that meet there
+  };
+  std::vector<Split> splits;
   struct Poly {
     int32_t tri;
     int32_t facing;  // +1: projects counter-clockwise, −1 clockwise

@@ -21,16 +21,17 @@ struct PreviewOptions {
   double elevationDeg = 35;  // above the horizon
   double lightAzimuthDeg = 50;    // light direction relative to the camera's
   double lightElevationDeg = 55;
-  double fill = 0.25;        // a dim point light at the eye (its shadows are hidden), relative strength
+  double fill = 0.2;         // a dim point light at the eye (its shadows are hidden), relative strength
   bool floor = true;         // a floor under the part (catches its shadow)
-  Material part;             // default: light steel, Lambert 0.72 plus a Phong lobe 0.2 / 40
+  Material part;             // default: light steel, Lambert 0.52–0.58 plus a Phong lobe 0.25 / 60
 };
 
 PreviewOptions DefaultPreviewOptions();
 
 // The scene: camera fitted to the part's bounding sphere, light sized and placed from the part's
-// bounding box, its strength set so an unshadowed floor facing straight up at the part's centre
-// shows its albedo (exposure 0 is a good exposure). Fails for an empty mesh or bad options.
+// bounding box, its strength set so a surface at the part's centre turned to the light shows its
+// albedo, and the fill so one turned to the eye shows `fill` times it (exposure 0 clips nothing
+// lit head-on). Fails for an empty mesh or bad options.
 gbuf::Expected<Scene> PreviewScene(const gbuf::Mesh& part, const PreviewOptions& options);
 
 // The closed solid under a height field (a stock): the top surface through the samples at pixel

@@ -69,12 +69,18 @@ class Shader {
   // Radiance leaving q.p toward the viewer (toViewer: unit, from the point to the eye) for
   // material m under every light. q.n must be unit and on the viewer's side. Constant materials
   // return their colour. `seed` drives the Monte Carlo samples (ignored in exact mode).
+  // Self-occlusion: a point computed on a triangle lies within rounding of the planes of the
+  // triangles around it, and one that is an ulp behind a neighbour it touches (a shared edge
+  // through a pixel centre) would see that neighbour cover half its sky. So the point is lifted
+  // along q.n by liftDistance() (1e-9 of the scene's size, plus 4e-13 of its largest coordinate)
+  // before lights are clipped or sampled: 6 orders above the rounding, 9 below the geometry.
   Rgb Shade(const ShadePoint& q, const Vec3& toViewer, const Material& m, ShadeMode mode,
             int samples, uint64_t seed, ShadeScratch& scratch, ShadeStats* stats = nullptr) const;
 
   const SceneGeometry& geometry() const { return geom_; }
   const RayBuffer& buffer(size_t light) const { return *buffers_[light]; }
   double buildSeconds() const { return buildSeconds_; }
+  double liftDistance() const { return lift_; }
 
  private:
   struct LightData {
@@ -88,6 +94,7 @@ class Shader {
   std::vector<LightData> lights_;
   std::vector<std::unique_ptr<RayBuffer>> buffers_;
   double buildSeconds_ = 0;
+  double lift_ = 0;
 };
 
 struct RenderStats {
