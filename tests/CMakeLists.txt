@@ -85,3 +85,7 @@ add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layerin
 gbcam_test(NAME render_tests
   SOURCES render/light_test.cpp render/buffer_test.cpp render/render_test.cpp
   LIBS render::render)
+# gbcam render / preview --style photo from the command line (issue 21).
+gbcam_test(NAME render_cli_tests SOURCES app/render_cli_test.cpp LIBS render::render)
+add_dependencies(render_cli_tests gbcam)
+target_compile_definitions(render_cli_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")

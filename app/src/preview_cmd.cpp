@@ -44,6 +44,7 @@ gbuf::Expected<gbuf::Mesh> PartMesh(const PartArgs& a) {
 }
 
 int RunPhotoPreview(const PreviewArgs& a) {
+  if (std::string e = CheckRenderArgs(a.render); !e.empty()) return Fail(e);
   render::PreviewOptions o = render::DefaultPreviewOptions();
   if (a.light == "panel") {
     o.light = render::PreviewLight::kPanel;

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "commands.h"
@@ -17,19 +18,28 @@ int FailStatus(const gbuf::Status& s) { return Fail(s.ToString()); }
 
 }  // namespace
 
-int RenderAndWrite(render::Scene& scene, const RenderArgs& a, const std::string& what) {
-  if (a.outs.empty()) return Fail("--out FILE is required (.exr, .pfm or .png)");
-  if (!a.mode.empty())
-    if (gbuf::Status s = render::ParseShadeMode(a.mode, scene.settings); !s.ok()) return Fail("--mode: " + s.message());
-  if (a.aa) scene.settings.aa = *a.aa;
-  if (a.exposure) scene.settings.exposureStops = *a.exposure;
-  if (a.noBuffer) scene.settings.useBuffer = false;
+std::string CheckRenderArgs(const RenderArgs& a) {
+  if (a.outs.empty()) return "--out FILE is required (.exr, .pfm or .png)";
   for (const std::string& out : a.outs) {
     const auto dot = out.rfind('.');
     const std::string ext = dot == std::string::npos ? "" : out.substr(dot);
     if (ext != ".exr" && ext != ".pfm" && ext != ".png")
-      return Fail("--out " + out + ": the image type comes from the extension: .exr, .pfm or .png");
+      return "--out " + out + ": the image type comes from the extension: .exr, .pfm or .png";
   }
+  render::RenderSettings probe;
+  if (!a.mode.empty())
+    if (gbuf::Status s = render::ParseShadeMode(a.mode, probe); !s.ok()) return "--mode: " + s.message();
+  if (a.aa && (*a.aa < 1 || *a.aa > 16)) return "--aa must be 1..16 sub-samples per pixel side";
+  if (a.exposure && !std::isfinite(*a.exposure)) return "--exposure must be a finite number of stops";
+  return "";
+}
+
+int RenderAndWrite(render::Scene& scene, const RenderArgs& a, const std::string& what) {
+  if (std::string e = CheckRenderArgs(a); !e.empty()) return Fail(e);
+  if (!a.mode.empty()) render::ParseShadeMode(a.mode, scene.settings);
+  if (a.aa) scene.settings.aa = *a.aa;
+  if (a.exposure) scene.settings.exposureStops = *a.exposure;
+  if (a.noBuffer) scene.settings.useBuffer = false;
   const bool tty = ::isatty(2) != 0;
   int lastPct = -1;
   render::Progress progress = [&](double f) {
@@ -61,6 +71,7 @@ int RenderAndWrite(render::Scene& scene, const RenderArgs& a, const std::string&
 }
 
 int RunRender(const RenderArgs& a) {
+  if (std::string e = CheckRenderArgs(a); !e.empty()) return Fail(e);  // before the scene's meshes load
   auto scene = render::ReadScene(a.scene);
   if (!scene) return FailStatus(scene.status());
   return RenderAndWrite(*scene, a, a.scene);

@@ -22,6 +22,9 @@ struct RenderArgs {
 };
 int RunRender(const RenderArgs& a);
 
+// "" or the message for an --out, --mode, --aa or --exposure a render cannot take.
+std::string CheckRenderArgs(const RenderArgs& a);
+
 // Applies the overrides, renders (progress on a terminal), writes every output and prints one
 // summary line. Returns the exit status.
 int RenderAndWrite(render::Scene& scene, const RenderArgs& overrides, const std::string& what);

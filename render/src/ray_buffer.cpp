@@ -48,6 +48,24 @@ struct Bins {
   }
 };
 
+// Bins at the quantiles of the values they will hold: equal counts per bin whatever the spread
+// (a floor far wider than the part would otherwise squeeze the part into a few uniform bins).
+// Monotone, so a bound in a lower bin is never above a value in a higher one.
+struct QuantileBins {
+  std::vector<double> edges;  // count − 1 increasing thresholds
+  int n = 1;
+  void Set(std::vector<double> values, int count) {
+    n = count;
+    edges.clear();
+    if (values.empty()) return;
+    std::sort(values.begin(), values.end());
+    for (int k = 1; k < count; ++k) edges.push_back(values[values.size() * static_cast<size_t>(k) / static_cast<size_t>(count)]);
+  }
+  int operator()(double v) const {
+    return static_cast<int>(std::upper_bound(edges.begin(), edges.end(), v) - edges.begin());
+  }
+};
+
 double WrapTwoPi(double a) {
   a = std::fmod(a, kTwoPi);
   if (a < 0) a += kTwoPi;
@@ -192,7 +210,6 @@ class AreaBuffer final : public RayBuffer {
     std::vector<Vec3> lv;
     for (const Vec2& p : l.polygon) lv.push_back(l.origin + p.x * l.e1 + p.y * l.e2);
     std::vector<std::pair<Entry, int>> kept;
-    double lo[4] = {kPi, kPi, kPi, kPi}, hi[4] = {0, 0, 0, 0};
     for (int32_t t = 0; t < g.size(); ++t) {
       if (Degenerate(g, t)) continue;
       if (FacesAwayFromAll(g, t, lv.data(), static_cast<int>(lv.size()))) continue;
@@ -217,17 +234,16 @@ class AreaBuffer final : public RayBuffer {
         }
       }
       double m[4] = {kPi, kPi, kPi, kPi};
-      for (int k = 0; k < nc; ++k) {
-        const double a4[4] = {Angles(c[k], 0), Angles(c[k], 1), Angles(c[k], 2), Angles(c[k], 3)};
-        for (int i = 0; i < 4; ++i) {
-          m[i] = std::min(m[i], a4[i]);
-          hi[i] = std::max(hi[i], a4[i]);
-        }
-      }
-      for (int i = 0; i < 4; ++i) lo[i] = std::min(lo[i], m[i]);
+      for (int k = 0; k < nc; ++k)
+        for (int i = 0; i < 4; ++i) m[i] = std::min(m[i], Angles(c[k], i));
       kept.push_back({Entry{t, Down(m[0]), Down(m[1]), Down(m[2]), Down(m[3])}, t});
     }
-    for (int i = 0; i < 3; ++i) bins_[i].Set(lo[i], hi[i], kBins);
+    for (int i = 0; i < 3; ++i) {
+      std::vector<double> vals;
+      vals.reserve(kept.size());
+      for (const auto& [e, t] : kept) vals.push_back(i == 0 ? e.au : i == 1 ? e.bu : e.av);
+      bins_[i].Set(std::move(vals), kBins);
+    }
     std::vector<std::pair<int32_t, Entry>> items;
     items.reserve(kept.size());
     for (const auto& [e, t] : kept) {
@@ -238,6 +254,12 @@ class AreaBuffer final : public RayBuffer {
     }
     stored_ = static_cast<int64_t>(kept.size());
     cells_.Build(static_cast<size_t>(kBins) * kBins * kBins, items);
+    // Each cell sorted by its fourth bound, so a query stops at the first entry above the point's:
+    // the entries that pass the three binned bounds and fail only this one (a strip of the scene
+    // along the light's x axis beyond the point) are never read.
+    for (size_t c = 0; c + 1 < cells_.offset.size(); ++c)
+      std::sort(cells_.entries.begin() + cells_.offset[c], cells_.entries.begin() + cells_.offset[c + 1],
+                [](const Entry& a, const Entry& b) { return a.bv < b.bv; });
   }
 
   // The four ray angles of a point (X, Y, z) in the light's frame.
@@ -269,10 +291,11 @@ class AreaBuffer final : public RayBuffer {
           ml &= ml - 1;
           const size_t cell = static_cast<size_t>((j * kBins + k) * kBins + c);
           const int32_t e0 = cells_.offset[cell], e1 = cells_.offset[cell + 1];
-          n += e1 - e0;
           for (int32_t e = e0; e < e1; ++e) {
             const Entry& en = cells_.entries[static_cast<size_t>(e)];
-            if (en.au <= a[0] && en.bu <= a[1] && en.av <= a[2] && en.bv <= a[3]) out.push_back(en.tri);
+            if (en.bv > a[3]) break;
+            ++n;
+            if (en.au <= a[0] && en.bu <= a[1] && en.av <= a[2]) out.push_back(en.tri);
           }
         }
       }
@@ -284,7 +307,7 @@ class AreaBuffer final : public RayBuffer {
 
  private:
   AreaLightFrame l_;
-  Bins bins_[3];
+  QuantileBins bins_[3];
   uint64_t maskK_[kBins] = {};
   std::vector<uint64_t> maskL_ = std::vector<uint64_t>(static_cast<size_t>(kBins) * kBins, 0);
   Cells<Entry> cells_;
@@ -312,7 +335,6 @@ class LinearBuffer final : public RayBuffer {
     };
     std::vector<Kept> kept;
     std::vector<std::array<double, 2>> arcs;
-    double aLo = kPi, aHi = 0, bLo = kPi, bHi = 0;
     for (int32_t t = 0; t < g.size(); ++t) {
       if (Degenerate(g, t) || FacesAwayFromAll(g, t, ends, 2)) continue;
       const Cyl c = CylBounds(g, t, l.a, l.u, e1_, e2_);
@@ -320,15 +342,18 @@ class LinearBuffer final : public RayBuffer {
       const double be = MinAngle(c.rMin, c.rMax, l.length - c.sMin);
       kept.push_back({t, c, al, be});
       if (!c.full) arcs.push_back({c.phiLo, c.phiSpan});
-      aLo = std::min(aLo, al);
-      bLo = std::min(bLo, be);
-      aHi = std::max(aHi, MaxAngle(c.rMin, c.rMax, c.sMin));
-      bHi = std::max(bHi, MaxAngle(c.rMin, c.rMax, l.length - c.sMax));
     }
     CoveredArc(arcs, start_, span_);
     phiBins_.Set(0, span_, kSectors);
-    aBins_.Set(aLo, aHi, kBins);
-    bBins_.Set(bLo, bHi, kBins);
+    {
+      std::vector<double> av, bv;
+      for (const Kept& k : kept) {
+        av.push_back(k.al);
+        bv.push_back(k.be);
+      }
+      aBins_.Set(std::move(av), kBins);
+      bBins_.Set(std::move(bv), kBins);
+    }
     std::vector<std::pair<int32_t, Entry>> items;
     for (const Kept& k : kept) {
       Entry e{k.tri, 0, 0, Down(k.al), Down(k.be)};
@@ -389,7 +414,8 @@ class LinearBuffer final : public RayBuffer {
   LinearLightFrame l_;
   Vec3 e1_, e2_;
   double start_ = 0, span_ = kTwoPi;
-  Bins phiBins_, aBins_, bBins_;
+  Bins phiBins_;
+  QuantileBins aBins_, bBins_;
   std::vector<uint64_t> mask_ = std::vector<uint64_t>(static_cast<size_t>(kSectors) * kBins, 0);
   Cells<Entry> cells_;
   std::vector<Entry> global_;

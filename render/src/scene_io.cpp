@@ -213,16 +213,18 @@ Status ParseTransform(const Ctx& cx, const toml::node& n, gbuf::Affine3& out) {
   return {};
 }
 
-gbuf::Expected<gbuf::Mesh> LoadMeshFile(const Ctx& cx, const toml::node& n, const std::string& file) {
+gbuf::Expected<gbuf::Mesh> LoadMeshFile(const Ctx& cx, const toml::node& n, const std::string& file, double fn) {
   std::filesystem::path p(file);
   if (p.is_relative() && !cx.baseDir.empty()) p = std::filesystem::path(cx.baseDir) / p;
   const std::string path = p.string();
   std::string ext = p.extension().string();
   for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  if (ext == ".csg") {
+  if (ext == ".csg" || ext == ".toml") {  // a CSG part (OpenSCAD export or gbcam's TOML), meshed by CGAL
     auto tree = gbuf::ReadCsg(path);
     if (!tree) return tree.status();
-    auto mesh = gbuf::CsgToMesh(*tree);
+    gbuf::CsgMeshOptions mo;
+    mo.fn = fn;
+    auto mesh = gbuf::CsgToMesh(*tree, mo);
     if (!mesh) return mesh.status();
     return std::move(mesh.value());
   }
@@ -234,8 +236,13 @@ gbuf::Expected<gbuf::Mesh> LoadMeshFile(const Ctx& cx, const toml::node& n, cons
 }
 
 Status ParseObject(const Ctx& cx, const toml::table& t, size_t index, Object& o) {
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"name", "mesh", "vertices", "triangles", "transform", "diffuse", "specular",
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"name", "mesh", "fn", "vertices", "triangles", "transform", "diffuse", "specular",
                                          "exponent", "constant", "camera_visible"}, "[[object]]"));
+  double fn = 64;  // CSG parts: fragments per circle of their mesh
+  if (auto n = t.get("fn")) {
+    GBUF_RETURN_IF_ERROR(GetNumber(cx, *n, "fn", fn));
+    if (!(fn >= 3 && fn <= 1000)) return cx.Err(*n, "fn must be 3..1000 fragments per circle");
+  }
   o.name = "object " + std::to_string(index + 1);
   if (auto n = t.get("name")) GBUF_RETURN_IF_ERROR(GetString(cx, *n, "name", o.name));
   const toml::node* meshNode = t.get("mesh");
@@ -246,7 +253,7 @@ Status ParseObject(const Ctx& cx, const toml::table& t, size_t index, Object& o)
     std::string file;
     GBUF_RETURN_IF_ERROR(GetString(cx, *meshNode, "mesh", file));
     if (!t.get("name")) o.name = file;
-    auto m = LoadMeshFile(cx, *meshNode, file);
+    auto m = LoadMeshFile(cx, *meshNode, file, fn);
     if (!m) {
       const Status& s = m.status();
       // Keep the mesh reader's own location (file:line); add where the scene named it.

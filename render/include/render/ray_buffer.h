@@ -24,7 +24,8 @@
 // angles of x are at most p's. Each polygon (clipped to z ≥ 0) is scan-converted into both
 // views at once and stored at the cell of its four minima (exact: angles of a convex polygon
 // seen from a point outside it are extreme at vertices); the buffer is (α_u, β_u, α_v) with
-// α_u, β_u the row and α_v the occupancy mask, and β_v is tested per entry.
+// α_u, β_u the row and α_v the occupancy mask (bins at the quantiles of the stored bounds), and
+// each cell is sorted by β_v so a query reads only its entries with β_v at most the point's.
 //
 // Point light: directions about the light (φ about an axis perpendicular to the scene's
 // direction, θ from it), each polygon in every cell of its angular box; a query reads one cell.
@@ -36,7 +37,7 @@
 // the light from p is in it (held against a brute-force oracle in tests/render).
 //
 // Every entry also keeps its exact bounds, so a query returns the polygons whose conservative
-// shadow volume contains p (ListedCount: everything in the cells visited). Threads: built once,
+// shadow volume contains p (`listed`: the entries the query read to find them). Threads: built once,
 // then queried concurrently (const).
 #pragma once
 

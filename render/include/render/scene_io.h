@@ -1,13 +1,16 @@
 // The scene file: TOML (toml++, private to this unit). Every key is listed in
 // samples/render/README.md; an unknown key, a missing one or a bad value is an error naming the
 // file, line and column. Mesh files are read by libgbuf (STL, OBJ, OFF, PLY in double precision;
-// an OpenSCAD .csg tree is meshed by CGAL at its own $fn), relative to the scene file's folder.
+// a CSG part — OpenSCAD's .csg export or gbcam's .toml tree — is meshed by CGAL at `fn`
+// fragments per circle, default 64), relative to the scene file's folder. Volume parts are not
+// read (mesh their iso-surface first).
 //
 //   [render]   mode = "exact" | "mc:N", aa = 2, exposure = 0, background = [r, g, b], buffer = true
 //   [camera]   type = "perspective" | "ortho", eye, target, up = [0, 0, 1],
 //              fov_deg (perspective: across the width) | width (ortho: scene units),
 //              resolution = [w, h]
-//   [[object]] mesh = "FILE" | vertices = [[x, y, z], ...] + triangles = [[i, j, k], ...] (0-based),
+//   [[object]] mesh = "FILE" (fn = 64 for CSG parts) | vertices = [[x, y, z], ...] +
+//              triangles = [[i, j, k], ...] (0-based),
 //              transform = { up = "z" | "y", scale = s | [sx, sy, sz], rotate_deg = [ax, ay, az],
 //                            translate = [x, y, z] } (applied in that order) or a 3×4 / 4×4
 //              row-major matrix, diffuse = [r, g, b] (or one number), specular, exponent

@@ -1,0 +1,164 @@
+// gbcam render and gbcam preview --style photo, run as a user runs them (issue 21): the sample
+// scenes render, every output format is written, bad input is one line and a non-zero exit,
+// and the Monte Carlo mode of the command converges to the exact one.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "render/image_io.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int rc;
+  std::string out, err;
+};
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+fs::path TempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("gbcam-render-cli-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+Result Gbcam(const std::string& args) {
+  const fs::path errFile = fs::temp_directory_path() / ("gbcam-render-cli-err-" + std::to_string(::getpid()));
+  const std::string cmd = std::string(GBCAM_BIN) + " " + args + " 2>" + errFile.string() + " </dev/null";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
+  const int status = ::pclose(p);
+  Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, Slurp(errFile.string())};
+  fs::remove(errFile);
+  return r;
+}
+
+const std::string kSamples = std::string(PROJECT_SOURCE) + "/samples/render/";
+
+TEST(RenderCli, SampleScenesRenderInEveryFormat) {
+  const fs::path d = TempDir("formats");
+  for (const char* scene : {"bracket-panel", "bracket-tube", "bracket-point"}) {
+    // A small copy of each sample (resolution and aa overridden) keeps the test cheap.
+    const Result r = Gbcam("render " + kSamples + scene + ".toml --aa 1 --out " + (d / (std::string(scene) + ".exr")).string() +
+                           " --out " + (d / (std::string(scene) + ".png")).string() + " --out " + (d / (std::string(scene) + ".pfm")).string());
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_NE(r.out.find("render 480 x 360"), std::string::npos) << r.out;
+    auto exr = render::ReadImage((d / (std::string(scene) + ".exr")).string());
+    auto pfm = render::ReadImage((d / (std::string(scene) + ".pfm")).string());
+    ASSERT_TRUE(exr.ok() && pfm.ok());
+    EXPECT_EQ(exr->rgb, pfm->rgb);  // both hold the same linear float radiance
+    // The PNG is the EXR tone-mapped (exposure 0): check a few pixels against ToneMap8.
+    auto png = render::ReadImage((d / (std::string(scene) + ".png")).string());
+    ASSERT_TRUE(png.ok());
+    double lit = 0;
+    for (size_t k = 0; k < exr->rgb.size(); k += 997) {
+      EXPECT_NEAR(png->rgb[k] * 255.0, render::ToneMap8(exr->rgb[k], 0), 0.51) << scene << " " << k;
+      lit = std::max(lit, static_cast<double>(exr->rgb[k]));
+    }
+    EXPECT_GT(lit, 0.3) << scene;
+  }
+  fs::remove_all(d);
+}
+
+TEST(RenderCli, MonteCarloModeConvergesToExact) {
+  // The same scene at 64 × 48 by the command: exact, then mc:1024; mean absolute difference over
+  // the picture below 1% of its mean (stratified sampling error ~0.2% at 1024 samples).
+  const fs::path d = TempDir("mc");
+  const std::string scene = (d / "s.toml").string();
+  {
+    std::ifstream in(kSamples + "bracket-panel.toml");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string t = ss.str();
+    t.replace(t.find("resolution = [480, 360]"), 23, "resolution = [64, 48]");
+    t.replace(t.find("mesh = \"../bracket/bracket.toml\""), 32, "mesh = \"" + std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml\"");
+    std::ofstream out(scene);
+    out << t;
+  }
+  ASSERT_EQ(Gbcam("render " + scene + " --out " + (d / "exact.exr").string()).rc, 0);
+  const Result mc = Gbcam("render " + scene + " --mode mc:1024 --out " + (d / "mc.exr").string());
+  ASSERT_EQ(mc.rc, 0) << mc.err;
+  EXPECT_NE(mc.out.find("monte carlo 1024 samples"), std::string::npos);
+  auto a = render::ReadImage((d / "exact.exr").string());
+  auto b = render::ReadImage((d / "mc.exr").string());
+  ASSERT_TRUE(a.ok() && b.ok());
+  double diff = 0, mean = 0;
+  for (size_t k = 0; k < a->rgb.size(); ++k) {
+    diff += std::fabs(a->rgb[k] - b->rgb[k]);
+    mean += a->rgb[k];
+  }
+  EXPECT_LT(diff, 0.01 * mean);
+  fs::remove_all(d);
+}
+
+TEST(RenderCli, PreviewOfAPartAndOfAStock) {
+  const fs::path d = TempDir("preview");
+  const Result r = Gbcam("preview " + std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml --style photo --size 96x72 --aa 1 --out " +
+                         (d / "p.png").string());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(fs::exists(d / "p.png"));
+  for (const char* light : {"tube", "point"}) {
+    const Result t = Gbcam("preview " + std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml --style photo --light " + light +
+                           " --size 48x36 --aa 1 --out " + (d / "t.exr").string());
+    EXPECT_EQ(t.rc, 0) << t.err;
+  }
+  // A stock height field as `mill` and `verify` save it (`stock` plane of an EXR).
+  const Result g = Gbcam("verify " + std::string(PROJECT_SOURCE) + "/samples/programs/pocket.ngc --stock box:0,0,0,50,40,10 --tool flat:6 --pitch 0.5 --out " +
+                         (d / "v").string());
+  ASSERT_EQ(g.rc, 0) << g.err;
+  const Result s = Gbcam("preview " + (d / "v" / "stock.exr").string() + " --style photo --size 64x48 --aa 1 --out " + (d / "s.png").string());
+  EXPECT_EQ(s.rc, 0) << s.err;
+  EXPECT_TRUE(fs::exists(d / "s.png"));
+  fs::remove_all(d);
+}
+
+TEST(RenderCli, BadInputIsOneLineAndNonZero) {
+  const fs::path d = TempDir("bad");
+  const std::string scene = (d / "bad.toml").string();
+  {
+    std::ofstream f(scene);
+    f << "[camera]\neye = [0, 0, 1]\ntarget = [0, 0, 0]\nfov_deg = 30\nresolution = [4, 4]\nbogus = 1\n";
+  }
+  Result r = Gbcam("render " + scene + " --out " + (d / "x.png").string());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("bad.toml:6:1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("unknown key 'bogus'"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(d / "x.png"));
+  r = Gbcam("render " + kSamples + "bracket-point.toml --out " + (d / "x.bmp").string());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find(".exr, .pfm or .png"), std::string::npos) << r.err;
+  r = Gbcam("render " + kSamples + "bracket-point.toml --mode mc:zero --out " + (d / "x.png").string());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("mc:N"), std::string::npos) << r.err;
+  r = Gbcam("render " + (d / "missing.toml").string() + " --out " + (d / "x.png").string());
+  EXPECT_EQ(r.rc, 1);
+  r = Gbcam("preview " + std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml --style sketch --out " + (d / "x.png").string());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("--style"), std::string::npos) << r.err;
+  r = Gbcam("preview " + std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml --size 10 --out " + (d / "x.png").string());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("--size"), std::string::npos) << r.err;
+  EXPECT_EQ(Gbcam("render --help").rc, 0);
+  EXPECT_EQ(Gbcam("preview --help").rc, 0);
+  fs::remove_all(d);
+}
+
+}  // namespace
