@@ -306,11 +306,11 @@ void Run(const Scenario& sc) {
     std::exit(1);
   }
   const double np = static_cast<double>(sub.size());
-  std::printf("\n| occluder search (every 16th point, %zu) | candidates per point | occluders reached | edges projected | time per point, µs |\n", sub.size());
-  std::printf("| --- | ---: | ---: | ---: | ---: |\n");
-  std::printf("| ray-oriented buffer | %.1f | %.1f | %.1f | %.2f |\n", sa.clip.candidates / np, sa.clip.occluders / np,
+  std::printf("\n| occluder search (every 16th point, %zu) | cell entries read per point | candidates per point | occluders reached | edges projected | time per point, µs |\n", sub.size());
+  std::printf("| --- | ---: | ---: | ---: | ---: | ---: |\n");
+  std::printf("| ray-oriented buffer | %.1f | %.1f | %.1f | %.1f | %.2f |\n", sa.listed / np, sa.clip.candidates / np, sa.clip.occluders / np,
               sa.clip.edges / np, 1e6 * ta.wall * tbb::info::default_concurrency() / np);
-  std::printf("| every polygon | %.1f | %.1f | %.1f | %.2f |\n", sb.clip.candidates / np, sb.clip.occluders / np,
+  std::printf("| every polygon | %.1f | %.1f | %.1f | %.1f | %.2f |\n", sb.listed / np, sb.clip.candidates / np, sb.clip.occluders / np,
               sb.clip.edges / np, 1e6 * tb.wall * tbb::info::default_concurrency() / np);
   std::printf("\ncandidates %.0fx fewer, time per point %.1fx lower, results equal to %.1e; buffer: %lld polygons stored after reduction, %lld entries, built in %.3f s\n",
               sb.clip.candidates / std::max(1.0, static_cast<double>(sa.clip.candidates)), tb.wall / ta.wall, maxd,

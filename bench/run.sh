@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench mesh_sampler_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench mesh_sampler_bench render_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
@@ -24,6 +24,9 @@ echo "$out5"
 cmd6="$build/bench/mesh_sampler_bench"
 out6=$($cmd6 2>&1) || { echo "$out6"; exit 1; }
 echo "$out6"
+cmd7="$build/bench/render_bench"
+out7=$($cmd7 2>&1) || { echo "$out7"; exit 1; }
+echo "$out7"
 cmd2="$build/bench/sweep_bench"
 out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
 out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
@@ -36,7 +39,7 @@ echo "$out2"
   echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
   echo "- machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/{print $2}') GiB"
   echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\`, \`csg_bench\`, \`arcfit_bench\`, \`mesh_sampler_bench\` and \`sweep_bench\`)"
+  echo "- command: \`bench/run.sh\` (runs \`inverse_offset_bench --benchmark_repetitions=1\`, \`exact_offset_bench\`, \`csg_bench\`, \`arcfit_bench\`, \`mesh_sampler_bench\`, \`render_bench\` and \`sweep_bench\`)"
   echo
   echo "## Inverse offset (issue 2 baseline): brute force over the point-sampled depth buffer"
   echo
@@ -171,4 +174,12 @@ echo "$out2"
   echo "upper envelope of 3 mm spherical caps, one per pixel, so it is curved nearly everywhere); arcs"
   echo "cut the moves ~3x at the same tolerance with no added gouge, the bytes less (an arc block is"
   echo "longer). Deviations add up when the two run one after the other ((e): up to 2 x tol)."
+  echo
+  echo "$out7"
+  echo
+  echo "Reading it: the exact mode has no sampling error (its row is the reference's own noise); Monte"
+  echo "Carlo's falls as N^-1/2 to N^-3/4 and costs N shadow rays a point, so the exact pass, at the"
+  echo "cost of a few dozen light samples, is below the error of 256 (acceptance of issue 21). The"
+  echo "buffer hands the clipper only the polygons whose shadow volume may reach the point: hundreds"
+  echo "to thousands of times fewer candidates than the polygon count, and the exact result unchanged."
 } > bench/RESULTS.md

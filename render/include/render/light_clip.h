@@ -10,9 +10,11 @@
 //     V = { points of the clipped light covered by no projected occluder },
 // found as an arrangement of segments: every light and occluder edge is split where another
 // crosses it, and each piece is kept where V lies on exactly one side of it. Which side is
-// decided by winding numbers (crossing counts along the piece's normal), so overlapping shadows
-// fuse without building a polygon union, and no loop needs to be traced: the integrals of
-// light_integrals.h are sums over the kept pieces.
+// decided by winding numbers (crossings of an axis-parallel ray from the piece's middle into its
+// right side, within 60° of its normal), so overlapping shadows fuse without building a polygon
+// union, and no loop needs to be traced: the integrals of light_integrals.h are sums over the
+// kept pieces. The light's edges within rounding of an axis of its frame are made exactly
+// axis-parallel, and occluder vertices cut by the pyramid's sides are snapped onto them.
 //
 // Polygon and edge reduction: on a closed, consistently wound mesh only the faces p sees from
 // behind are used (every ray from p that crosses the solid leaves it through one of them), and
@@ -38,8 +40,11 @@
 // rounding of another edge without being bit-identical (vertices cut by the pyramid's sides are
 // snapped exactly onto them), both see each other on consistent sides (exact predicates on
 // their ends) and the pieces kept on either side enclose a sliver of that width, so the error
-// stays at the rounding of the coordinates. A triangle whose plane passes
-// through p within the rounding bound of the orientation test is seen edge-on and skipped.
+// stays at the rounding of the coordinates. A triangle whose plane passes through p within the
+// rounding bound of the orientation test is seen edge-on and skipped; points computed on a
+// surface are lifted off it by the caller first (Shader::Shade), so a neighbour they touch is
+// never seen from behind by rounding. Measured: a brute-force quadrature of the visible light
+// agrees to 1e-17 where it converges (tests/render/light_test.cpp).
 // Clipper 1 (integer coordinates) was not used: scaling to 2^62 would still round every
 // projected vertex, and its per-call allocations cost more than the whole arrangement here.
 //
