@@ -38,6 +38,10 @@ gbuf::Expected<gbuf::Mesh> PartMesh(const PartArgs& a) {
   auto part = LoadPart(a.path, a.Placement(), !a.keepHoles, a.iso);
   if (!part) return part.status();
   for (const auto& w : part->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.path.c_str(), w.c_str());
+  if (part->kind == PartKind::kVolume)
+    return gbuf::Status{gbuf::ErrorCode::kUnsupported,
+                        "a photo preview needs triangles and a volume part has none (mesh its iso-surface first)",
+                        gbuf::SourceLoc{a.path}};
   ExactMesh em;
   GBUF_RETURN_IF_ERROR(MakeExactMesh(*part, 96, em));
   return *em.mesh;
