@@ -32,6 +32,7 @@ add_subdirectory(libgbuf)
 add_subdirectory(cam)
 add_subdirectory(postproc)
 add_subdirectory(cam/jobs)
+add_subdirectory(render)
 add_subdirectory(app)
 
 if(GBCAM_BUILD_TESTS)

@@ -82,3 +82,12 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
 # The check can fail: includes planted across each layer, on a copy of the tree.
 add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/test_check_layering.py)
+
+# The photoreal renderer (issue 21): closed forms, light clipping, ray-oriented buffers, scenes.
+gbcam_test(NAME render_tests
+  SOURCES render/light_test.cpp render/buffer_test.cpp render/render_test.cpp
+  LIBS render::render)
+# gbcam render / preview --style photo from the command line (issue 21).
+gbcam_test(NAME render_cli_tests SOURCES app/render_cli_test.cpp LIBS render::render)
+add_dependencies(render_cli_tests gbcam)
+target_compile_definitions(render_cli_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
