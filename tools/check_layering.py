@@ -35,6 +35,8 @@ MODULES = {
 }
 # Never in a public header (include/ folders): heavy types stay behind flat arrays and Raster<T>.
 PRIVATE_ONLY = {"OpenImageIO", "OpenMesh", "CGAL", "modbus", "libserialport", "toml++"}
+# POSIX header folders (<sys/socket.h>, <netinet/tcp.h> for sockets in machines/).
+POSIX_DIRS = {"sys", "netinet", "arpa", "net"}
 INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^>"]+)[>"]')
 
 
@@ -105,7 +107,7 @@ def main(argv):
                             errors.append(f"{where}: module '{mod}' may not include '{name}' "
                                           f"(module '{target}')")
                         continue
-                    posix = name.endswith(".h") and ("/" not in name or name.startswith("sys/"))
+                    posix = name.endswith(".h") and ("/" not in name or name.split("/")[0] in POSIX_DIRS)
                     if is_std(name) or (mod != "base" and posix and name != "zlib.h"):
                         # std headers; POSIX C headers (<unistd.h>, <sys/mman.h>) outside the
                         # header-only base

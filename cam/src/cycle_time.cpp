@@ -206,6 +206,8 @@ CycleTime PlanCycleTime(const Toolpath& tp, const Kinematics& k) {
     out.naiveS += extraS[m];
   }
   out.blocks = static_cast<int64_t>(blocks.size());
+  out.moveBlocks.assign(moves.size(), 0);
+  for (const Block& bl : blocks) ++out.moveBlocks[bl.move];
   return out;
 }
 

@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "gbuf/base/number_format.h"
 #include "gbuf/base/units.h"
@@ -136,6 +137,50 @@ class Reader {
     result_.inch = inch_;
     Backfill();
     return std::move(result_);
+  }
+
+  // One line for LineReader: its moves are taken out of the result afterwards.
+  Status Step(std::string_view line, int lineNo) {
+    if (ended_) return Err(ErrorCode::kGcodeUnsupported, lineNo, 1, "a line after the program end (M2/M30)");
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    Block b;
+    b.line = lineNo;
+    GBUF_RETURN_IF_ERROR(Lex(line, b));
+    return Execute(b);
+  }
+  std::vector<toolpath::Move> TakeMoves() {
+    std::vector<toolpath::Move> m(result_.toolpath.moves().begin(), result_.toolpath.moves().end());
+    result_.toolpath = toolpath::Toolpath(result_.toolpath.start());
+    return m;
+  }
+  bool Ended() const { return ended_; }
+
+  ModalState State() const {
+    ModalState m;
+    m.inch = inch_;
+    m.absolute = absolute_;
+    m.arcAbsolute = arcAbsolute_;
+    m.plane = plane_ / 10;
+    m.coord = coord_;
+    m.coordSet = coordSet_;
+    m.motion = motion_;
+    m.motionSet = motionSet_;
+    m.motionLine = motionLine_;
+    m.feedMmPerMin = feed_;
+    m.rpm = rpm_;
+    m.spindle = spindle_;
+    m.mist = mist_;
+    m.flood = flood_;
+    m.tool = tool_;
+    m.toolLength = toolLength_;
+    m.toolLengthH = toolLengthH_;
+    m.pathMode = pathMode_;
+    m.pathP = pathP_;
+    m.pathQ = pathQ_;
+    m.returnToInitial = returnToInitial_;
+    m.pos = {pos_[0], pos_[1], pos_[2]};
+    m.maxZ = maxZ_;
+    return m;
   }
 
  private:
@@ -398,6 +443,8 @@ class Reader {
     if (m7) Add(toolpath::Coolant{toolpath::CoolantMode::kMist}, b.line);
     if (m8) Add(toolpath::Coolant{toolpath::CoolantMode::kFlood}, b.line);
     if (m[kMCoolant] == 9) Add(toolpath::Coolant{toolpath::CoolantMode::kOff}, b.line);
+    mist_ = (mist_ || m7) && m[kMCoolant] != 9;
+    flood_ = (flood_ || m8) && m[kMCoolant] != 9;
     if (dwellHere) {
       double seconds = 0;
       if (dwellS) {
@@ -421,6 +468,16 @@ class Reader {
                    GName(g[kGCoord]) + ": its work offset lives in the controller and is not known here; "
                    "program in one coordinate system");
       coord_ = c;
+      coordSet_ = true;
+    }
+    if (g[kGToolLength] >= 0) {
+      toolLength_ = g[kGToolLength] == 430;
+      toolLengthH_ = toolLength_ && W('H') ? static_cast<int>(W('H')->value) : toolLength_ ? std::max(tool_, 0) : 0;
+    }
+    if (g[kGPath] >= 0) {
+      pathMode_ = g[kGPath];
+      pathP_ = W('P') && g[kGPath] == 640 ? W('P')->value : -1;
+      pathQ_ = W('Q') && g[kGPath] == 640 ? W('Q')->value : -1;
     }
     if (g[kGDistance] >= 0) absolute_ = g[kGDistance] == 900;
     if (g[kGArcDistance] >= 0) arcAbsolute_ = g[kGArcDistance] == 901;
@@ -434,6 +491,8 @@ class Reader {
       modeChanged_ = wasCycle && g[kGMotion] != motion_;
       cycleEntered_ = g[kGMotion] >= 810 && g[kGMotion] <= 830 && g[kGMotion] != motion_;
       motion_ = g[kGMotion];
+      motionSet_ = true;
+      motionLine_ = b.line;
     } else {
       modeChanged_ = cycleEntered_ = false;
     }
@@ -444,6 +503,7 @@ class Reader {
       result_.programEnd = true;
       ended_ = true;
     }
+    if (!std::isnan(pos_[2])) maxZ_ = std::max(maxZ_, pos_[2]);
     return {};
   }
 
@@ -672,6 +732,9 @@ class Reader {
   bool sawPercent_ = false, ended_ = false;
   bool inSeries_ = false, modeChanged_ = false, cycleEntered_ = false;
   int64_t noPoint_ = 0;
+  bool coordSet_ = false, motionSet_ = false, mist_ = false, flood_ = false, toolLength_ = false;
+  int motionLine_ = 0, toolLengthH_ = 0, pathMode_ = 0;
+  double pathP_ = -1, pathQ_ = -1, maxZ_ = -1e300;
   double firstKnown_[3] = {kNaN, kNaN, kNaN};  // the value each axis first had (or was assumed to)
   double seriesIl_ = 0;
 };
@@ -682,5 +745,31 @@ gbuf::Expected<ReadResult> ReadGcode(std::string_view text, const std::string& n
   Reader r(text, name, opt);
   return r.Run();
 }
+
+struct LineReader::Impl {
+  Impl(const std::string& n, const ReaderOptions& o) : name(n), opt(o), reader(std::make_unique<Reader>("", name, opt)) {}
+  std::string name;
+  ReaderOptions opt;
+  std::unique_ptr<Reader> reader;
+};
+
+LineReader::LineReader(const std::string& name, const ReaderOptions& opt) : impl_(new Impl(name, opt)) {}
+LineReader::~LineReader() { delete impl_; }
+
+gbuf::Status LineReader::Read(std::string_view line, int lineNo, std::vector<toolpath::Move>& moves) {
+  // Validate-then-execute as a whole: a block that fails part-way leaves the state it found.
+  Reader backup(*impl_->reader);
+  gbuf::Status s = impl_->reader->Step(line, lineNo);
+  if (!s.ok()) {
+    impl_->reader = std::make_unique<Reader>(backup);
+    moves.clear();
+    return s;
+  }
+  moves = impl_->reader->TakeMoves();
+  return s;
+}
+
+ModalState LineReader::State() const { return impl_->reader->State(); }
+bool LineReader::ended() const { return impl_->reader->Ended(); }
 
 }  // namespace postproc

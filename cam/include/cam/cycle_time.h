@@ -37,6 +37,8 @@ struct CycleTime {
   double totalS = 0;
   double naiveS = 0;                  // length / feed (capped by the axis rates), rapids at the rapid rate, dwells
   std::vector<double> moveS;          // planned time of each program move (0 for non-motion)
+  std::vector<int32_t> moveBlocks;    // planner blocks of each program move (a sender maps a
+                                      // controller's planner fill back to the line it executes)
   int64_t blocks = 0;
   double peakMmPerS = 0;              // highest speed reached
   // For tests and plots: each block's exit speed (mm/s), in order.

@@ -41,6 +41,33 @@ struct ReaderOptions {
   double workOffsets[6][3] = {};
 };
 
+// The modal state a reader (or a controller) carries from block to block.
+struct ModalState {
+  bool inch = false;         // G20 (positions below are mm all the same)
+  bool absolute = true;      // G90 (false: G91)
+  bool arcAbsolute = false;  // G90.1 (false: G91.1, centres relative to the start)
+  int plane = 17;            // 17, 18 or 19
+  int coord = 0;             // 0..5: G54..G59
+  bool coordSet = false;     // the program chose its work coordinate system
+  int motion = 800;          // G-code × 10 (0, 10, 20, 30, 810, 820, 830); 800: none (G80)
+  bool motionSet = false;    // some block gave a motion word
+  int motionLine = 0;        // the last line that gave a motion word explicitly
+  double feedMmPerMin = 0;
+  double rpm = 0;
+  toolpath::SpindleDir spindle = toolpath::SpindleDir::kOff;
+  bool mist = false, flood = false;
+  int tool = -1;             // T selected (−1: none)
+  bool toolLength = false;   // G43 active
+  int toolLengthH = 0;
+  int pathMode = 0;          // 0: never set; 610 (G61), 611 (G61.1), 640 (G64)
+  double pathP = -1, pathQ = -1;  // G64 P/Q as written (−1: absent)
+  bool returnToInitial = true;    // G98 (false: G99)
+  // The tool tip after the last block, mm, in the reader's absolute coordinates (work offsets
+  // applied); NaN on an axis no block has put anywhere yet.
+  toolpath::Point3 pos;
+  double maxZ = -1e300;      // the highest Z the program has been at (its clearance), mm
+};
+
 struct ReadResult {
   toolpath::Toolpath toolpath;  // canonical moves in mm; toolpath.line(k) is the program line of move k
   std::vector<std::string> warnings;
@@ -51,5 +78,26 @@ struct ReadResult {
 
 gbuf::Expected<ReadResult> ReadGcode(std::string_view text, const std::string& name,
                                      const ReaderOptions& opt = {});
+
+// The same reader one line at a time (a controller's view: a simulator feeds it each line it
+// receives). Read() validates the whole block before anything changes, as ReadGcode does; on an
+// error the state is as before the line. After a program end (M2/M30) ended() is true and further
+// lines are refused; make a new reader to start over.
+class LineReader {
+ public:
+  LineReader(const std::string& name, const ReaderOptions& opt);
+  ~LineReader();
+  LineReader(const LineReader&) = delete;
+  LineReader& operator=(const LineReader&) = delete;
+
+  // Reads one line (`lineNo` for messages); the canonical moves it makes replace `moves`.
+  gbuf::Status Read(std::string_view line, int lineNo, std::vector<toolpath::Move>& moves);
+  ModalState State() const;
+  bool ended() const;
+
+ private:
+  struct Impl;
+  Impl* impl_;
+};
 
 }  // namespace postproc

@@ -48,7 +48,16 @@ namespace gbuf {
   X(kGcodeBadValue, 27, "G-code: a value out of range (negative feed, fractional tool...)") \
   X(kGcodeAxesWithoutMotion, 28, "G-code: axis words with no motion mode to use them")   \
   X(kGcodeUnusedWord, 29, "G-code: a word no command of its block uses")                 \
-  X(kOutOfRange, 30, "a coordinate beyond the supported range (±1e12 mm)")
+  X(kOutOfRange, 30, "a coordinate beyond the supported range (±1e12 mm)")               \
+  X(kLinkOpen, 31, "a link to a controller or device cannot be opened or configured")    \
+  X(kTimeout, 32, "a controller or device did not answer within its time limit")          \
+  X(kLinkLost, 33, "the link to a controller or device was closed or lost")               \
+  X(kControllerError, 34, "the controller refused a line (grbl error:N)")                 \
+  X(kControllerAlarm, 35, "the controller raised an alarm and stopped")                   \
+  X(kProtocol, 36, "a peer answered what its protocol does not allow")                    \
+  X(kModbusException, 37, "a Modbus device answered with an exception")                   \
+  X(kDeviceFault, 38, "a device reports a fault (a drive trip, a controller in error)")   \
+  X(kCancelled, 39, "stopped by the user")
 
 enum class ErrorCode : int {
 #define GBUF_X(name, num, text) name = num,
