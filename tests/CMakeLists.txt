@@ -81,3 +81,9 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
 # The check can fail: includes planted across each layer, on a copy of the tree.
 add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/test_check_layering.py)
+
+# machines: links, the grbl streamer and the Modbus devices against the simulators (machines/sim)
+# and Debian's Modbus peers (mbpoll, socat, python3-pymodbus).
+gbcam_test(NAME machines_tests
+  SOURCES machines/stream_test.cpp
+  LIBS machines::machines machines::sim postproc::postproc)

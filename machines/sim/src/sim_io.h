@@ -1,0 +1,26 @@
+// Transport pieces the simulators share: a pseudo-terminal pair with its device linked at a
+// path, and a listening TCP socket.
+#pragma once
+
+#include <string>
+#include <utility>
+
+#include "gbuf/base/status.h"
+
+namespace machines::sim {
+
+// The master side stays with the simulator; hosts open the slave (at slavePath, or through the
+// symlink at linkPath). The simulator keeps a slave descriptor open in raw mode, so the line
+// discipline never echoes or translates and a host closing its side does not end the pty.
+struct PtyPair {
+  int master = -1;
+  int slaveKeep = -1;
+  std::string slavePath, linkPath;
+  gbuf::Status Open(const std::string& link);
+  void Close();
+};
+
+// A non-blocking listening socket on HOST:PORT (port 0: a free one). Returns fd and port.
+gbuf::Expected<std::pair<int, int>> ListenOn(const std::string& host, int port);
+
+}  // namespace machines::sim
