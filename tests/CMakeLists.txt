@@ -85,5 +85,5 @@ add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_D
 # machines: links, the grbl streamer and the Modbus devices against the simulators (machines/sim)
 # and Debian's Modbus peers (mbpoll, socat, python3-pymodbus).
 gbcam_test(NAME machines_tests
-  SOURCES machines/stream_test.cpp
+  SOURCES machines/stream_test.cpp machines/fault_test.cpp
   LIBS machines::machines machines::sim postproc::postproc)

@@ -143,6 +143,7 @@ class StreamRun {
       entries_.push_back({*t, line});
     }
     res_.resumeLine = o_.firstLine;
+    refused_.assign(entries_.size(), false);
     return {};
   }
 
@@ -255,6 +256,7 @@ class StreamRun {
     if (r.kind == ReplyKind::kError) {
       res_.errors.push_back({e.line, r.code, GrblErrorText(r.code)});
       if (!firstError_) firstError_ = s.entry + 1;  // 1-based, so 0 means none
+      refused_[s.entry] = true;  // a refused line put nothing in the planner
     }
   }
 
@@ -295,6 +297,9 @@ class StreamRun {
 
   // ---- connecting -------------------------------------------------------------------------
   Status Connect() {
+    // Bytes from before this session (a controller still answering an earlier sender) are not
+    // replies to us. A board that resets on open prints its banner only after its bootloader.
+    link_.DiscardInput();
     const auto t0 = Clock::now();
     // Wait for a banner (a board that resets on open) or a status report (one that does not).
     while (Since(t0) < o_.connectWaitS && !hasStatus_) {
@@ -584,6 +589,7 @@ class StreamRun {
   // ---- where the machine is in the program ------------------------------------------------
   int BlocksOf(size_t entry) const {
     const Entry& e = entries_[entry];
+    if (refused_[entry]) return 0;
     if (e.line == 0) return 1;  // preamble lines: at most one approach move each
     if (static_cast<size_t>(e.line) <= o_.lineBlocks.size()) return o_.lineBlocks[static_cast<size_t>(e.line) - 1];
     return 1;
@@ -663,6 +669,7 @@ class StreamRun {
   StreamResult res_;
 
   std::vector<Entry> entries_;
+  std::vector<bool> refused_;  // per entry: answered error:N
   size_t programBegin_ = 0;
   std::deque<Sent> inflight_;
   int inflightBytes_ = 0;

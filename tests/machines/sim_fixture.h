@@ -52,3 +52,65 @@ inline std::string TempPath(const std::string& stem) {
 }
 
 }  // namespace machines_test
+
+namespace machines_test {
+
+// A job with modal state worth rebuilding: spindle and coolant on, passes at two feeds with
+// retracts between them, explicit arcs, an incremental section, a dwell. Lines: about 5 + n.
+inline toolpath::Program RichProgram(int n) {
+  toolpath::Program p;
+  p.operations = {"rough", "finish"};
+  auto add = [&](const std::string& s, int op) {
+    p.lines.push_back(s);
+    p.moveOfLine.push_back(static_cast<int32_t>(p.lines.size()) - 1);
+    p.operationOfLine.push_back(op);
+  };
+  char buf[96];
+  add("(rich test program)", -1);
+  add("G21 G90 G17 G94 G91.1", -1);
+  add("G0 Z5", 0);
+  add("S12000 M3", 0);
+  add("M8", 0);
+  add("G4 P0.2", 0);
+  add("G0 X0 Y0", 0);
+  add("G1 Z-1 F1500", 0);
+  double x = 0, y = 0, cy = 0;  // cy: where the last line left the tool in Y
+  int k = 0;
+  while (static_cast<int>(p.lines.size()) < n) {
+    ++k;
+    const int op = k * 2 < n ? 0 : 1;
+    if (k % 97 == 0) {
+      // Retract, move over, plunge at another feed.
+      add("G0 Z5", op);
+      y += 2;
+      cy = y;
+      std::snprintf(buf, sizeof buf, "G0 X%.3f Y%.3f", x, cy);
+      add(buf, op);
+      add(op == 0 ? "G1 Z-1 F800" : "G1 Z-0.5 F800", op);
+      add(op == 0 ? "F1500" : "F2400", op);
+    } else if (k % 41 == 0) {
+      // A half circle of radius 1 in XY, its motion word on the line.
+      std::snprintf(buf, sizeof buf, "G2 X%.3f Y%.3f I1 J0", x + 2, cy);
+      x += 2;
+      add(buf, op);
+    } else if (k % 173 == 0) {
+      add("G91", op);
+      add("G1 X0.5 Y0.25", op);
+      add("G1 X0.5 Y-0.25", op);
+      add("G90", op);
+      x += 1;
+    } else {
+      x += 0.5;
+      cy = std::round((y + 0.3 * std::sin(k * 0.3)) * 1000) / 1000;
+      std::snprintf(buf, sizeof buf, "G1 X%.3f Y%.3f", x, cy);
+      add(buf, op);
+    }
+  }
+  add("G0 Z5", 1);
+  add("M9", 1);
+  add("M5", 1);
+  add("M2", -1);
+  return p;
+}
+
+}  // namespace machines_test

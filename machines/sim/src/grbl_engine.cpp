@@ -130,6 +130,7 @@ struct Action {
 struct LineRec {
   int64_t seq = 0;
   std::string raw;
+  ExecutedLine trace;
   int64_t blocksLeft = 0;
   bool done = false;      // its reply went out
   bool rejected = false;  // error:N (not run)
@@ -157,6 +158,7 @@ struct GrblEngine::Impl {
   double txFreeAt = 0;
   bool hostActive = false;
   std::string stalledRealtime;
+  int64_t faultLines = 0;  // program lines received (what fault LINE numbers count)
 
   // RX buffer and line buffer.
   std::deque<char> rx;
@@ -366,6 +368,8 @@ struct GrblEngine::Impl {
       if (recs.front().rejected) {
         ++e.stats_.linesRejected;
       } else {
+        recs.front().trace.text = recs.front().raw;
+        e.trace_.push_back(std::move(recs.front().trace));
         e.executed_.push_back(std::move(recs.front().raw));
         ++e.stats_.linesExecuted;
       }
@@ -625,9 +629,12 @@ struct GrblEngine::Impl {
   // One line has arrived complete.
   void Line(std::string raw, bool overflow) {
     const int64_t seq = ++e.stats_.linesReceived;
-    // Faults that fire on reading the line.
+    // Faults count the lines a program sends: the host's own '$' commands do not count.
+    const std::string stripped0 = Strip(raw);
+    const bool system = !stripped0.empty() && stripped0[0] == '$';
+    if (!system) ++faultLines;
     for (Fault& f : faults) {
-      if (f.fired || f.line != seq) continue;
+      if (system || f.fired || f.line != faultLines) continue;
       if (f.kind == FaultKind::kStall) {
         f.fired = true;
         ++e.stats_.faultsFired;
@@ -635,6 +642,7 @@ struct GrblEngine::Impl {
         e.stalled_ = true;
         // The line is read after the stall: put it back.
         --e.stats_.linesReceived;
+        --faultLines;
         f.line = -1;  // fired; the re-read must not fire it again
         rx.push_front('\n');
         for (auto it = raw.rbegin(); it != raw.rend(); ++it) rx.push_front(*it);
@@ -652,7 +660,7 @@ struct GrblEngine::Impl {
         return;
       }
     }
-    const std::string stripped = Strip(raw);
+    const std::string& stripped = stripped0;
     if (overflow) return Reject(seq, std::move(raw), 11);
     if (stripped.empty()) return Accept(seq, std::move(raw));
     if (stripped[0] == '$') return SystemCommand(seq, std::move(raw), stripped);
@@ -722,6 +730,15 @@ struct GrblEngine::Impl {
     LineRec rec;
     rec.seq = seq;
     rec.raw = std::move(raw);
+    rec.trace.end = ms.pos;
+    rec.trace.feedMmPerMin = ms.feedMmPerMin;
+    rec.trace.rpm = ms.rpm;
+    rec.trace.spindle = ms.spindle;
+    rec.trace.flood = ms.flood;
+    rec.trace.inch = ms.inch;
+    rec.trace.absolute = ms.absolute;
+    rec.trace.plane = ms.plane;
+    rec.trace.motion = ms.motion;
     for (const Action& a : acts) rec.blocksLeft += static_cast<int64_t>(a.blocks.size());
     recs.push_back(std::move(rec));
     if (acts.empty()) {
@@ -812,6 +829,16 @@ struct GrblEngine::Impl {
     LineRec rec;
     rec.seq = seq;
     rec.raw = std::move(raw);
+    const postproc::ModalState ms = reader->State();
+    rec.trace.end = ms.pos;
+    rec.trace.feedMmPerMin = ms.feedMmPerMin;
+    rec.trace.rpm = ms.rpm;
+    rec.trace.spindle = ms.spindle;
+    rec.trace.flood = ms.flood;
+    rec.trace.inch = ms.inch;
+    rec.trace.absolute = ms.absolute;
+    rec.trace.plane = ms.plane;
+    rec.trace.motion = ms.motion;
     rec.done = true;
     rec.rejected = checkMode;  // check mode runs nothing
     recs.push_back(std::move(rec));
@@ -1068,10 +1095,10 @@ double GrblEngine::NextOutputTime() const { return impl_->tx.empty() ? kInf : im
 
 void GrblEngine::HostDisconnected(double t) {
   (void)t;
-  impl_->wire.clear();
+  // Bytes the host wrote before it went arrive (a socket delivers what was sent before its FIN);
+  // replies have nobody to go to.
   impl_->tx.clear();
-  impl_->wireFreeAt = impl_->txFreeAt = now_;
-  impl_->dropHold.clear();
+  impl_->txFreeAt = now_;
   impl_->hostActive = false;
 }
 

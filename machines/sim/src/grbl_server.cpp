@@ -44,6 +44,9 @@ struct GrblServer::Impl {
   std::string linkPath;
   bool usePty = false;
   std::string out;  // replies not yet taken by the OS
+  // After a dropped link, replies to lines the old host sent must not reach a new one: output is
+  // discarded until a host writes again.
+  bool muted = false;
 
   Impl(const GrblSimConfig& c, std::vector<Fault> f) : cfg(c), engine(c, std::move(f)) {}
   ~Impl() {
@@ -57,6 +60,7 @@ struct GrblServer::Impl {
   void DropHost(double v, const std::function<void(const std::string&)>& log) {
     engine.HostDisconnected(v);
     out.clear();
+    muted = true;
     if (usePty) {
       pty.Close();
       if (Status s = pty.Open(linkPath); !s.ok() && log) log("cannot reopen the pty: " + s.message());
@@ -135,7 +139,7 @@ Status GrblServer::Serve(const std::atomic<bool>& stop, const std::function<void
   };
   auto flush = [&] {
     const int fd = m.HostFd();
-    if (fd < 0) {
+    if (fd < 0 || m.muted) {
       m.out.clear();
       return;
     }
@@ -169,7 +173,10 @@ Status GrblServer::Serve(const std::atomic<bool>& stop, const std::function<void
       }
       break;
     }
-    if (got) graceSpent = false;
+    if (got) {
+      graceSpent = false;
+      m.muted = false;
+    }
     return got;
   };
 
@@ -242,6 +249,11 @@ void GrblServer::Stop() {
 std::vector<std::string> GrblServer::ExecutedLines() {
   std::lock_guard<std::mutex> lock(impl_->mu);
   return impl_->engine.executedLines();
+}
+
+std::vector<ExecutedLine> GrblServer::ExecutedTrace() {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->engine.executedTrace();
 }
 
 GrblSimStats GrblServer::Stats() {

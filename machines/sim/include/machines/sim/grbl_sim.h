@@ -96,6 +96,17 @@ struct GrblSimStats {
   int64_t faultsFired = 0;
 };
 
+// An executed line with the program state it ran in (the parser's, after the line): what a
+// resumed job must reproduce line for line.
+struct ExecutedLine {
+  std::string text;
+  toolpath::Point3 end;  // tool tip after the line, mm
+  double feedMmPerMin = 0, rpm = 0;
+  toolpath::SpindleDir spindle = toolpath::SpindleDir::kOff;
+  bool flood = false, inch = false, absolute = true;
+  int plane = 17, motion = 0;
+};
+
 // The controller without transport: bytes in with virtual times, bytes out with release times.
 class GrblEngine {
  public:
@@ -116,7 +127,7 @@ class GrblEngine {
   // Bytes the controller has finished sending by virtual time t; when the next are due.
   std::string TakeOutput(double t);
   double NextOutputTime() const;
-  // The link dropped: bytes on the wire are lost; the controller keeps running.
+  // The link dropped: replies not yet sent are lost; the controller keeps running.
   void HostDisconnected(double t);
 
   // For the server's host grace (see the header): the host could send now, and the planner would
@@ -132,6 +143,7 @@ class GrblEngine {
   double now() const { return now_; }
   const GrblSimStats& stats() const { return stats_; }
   const std::vector<std::string>& executedLines() const { return executed_; }
+  const std::vector<ExecutedLine>& executedTrace() const { return trace_; }
   GrblState state() const { return state_; }
   toolpath::Point3 position() const;
 
@@ -143,6 +155,7 @@ class GrblEngine {
   GrblState state_ = GrblState::kIdle;
   GrblSimStats stats_;
   std::vector<std::string> executed_;
+  std::vector<ExecutedLine> trace_;
   friend struct Impl;
 };
 
@@ -166,6 +179,7 @@ class GrblServer {
   void Stop();
 
   std::vector<std::string> ExecutedLines();
+  std::vector<ExecutedLine> ExecutedTrace();
   GrblSimStats Stats();
 
  private:
