@@ -114,7 +114,23 @@ class StreamRun {
   struct Entry {
     std::string text;  // as sent, without the newline
     int line = 0;      // program line; 0 for preamble lines
+    bool hasAxis = false;  // an X, Y or Z word outside comments
   };
+  static bool HasAxisWord(const std::string& t) {
+    bool paren = false;
+    for (char c : t) {
+      if (paren) {
+        paren = c != ')';
+      } else if (c == '(') {
+        paren = true;
+      } else if (c == ';') {
+        break;
+      } else if (c == 'X' || c == 'Y' || c == 'Z' || c == 'x' || c == 'y' || c == 'z') {
+        return true;
+      }
+    }
+    return false;
+  }
   struct Sent {
     bool command;  // one of ours ($$, $X, $C, $H), not a stream entry
     size_t entry;  // index into entries_ (stream lines) or commands_
@@ -130,7 +146,7 @@ class StreamRun {
     for (const std::string& p : o_.preamble) {
       auto t = PrepareLine(p, o_.stripComments);
       if (!t) return Status(ErrorCode::kInvalidArgument, "resume preamble line '" + p + "': " + t.status().message());
-      entries_.push_back({*t, 0});
+      entries_.push_back({*t, 0, HasAxisWord(*t)});
     }
     programBegin_ = entries_.size();
     for (int line = o_.firstLine; line <= n; ++line) {
@@ -140,7 +156,7 @@ class StreamRun {
         return LineStatus(ErrorCode::kInvalidArgument, line,
                           "the line is " + std::to_string(t->size() + 1) + " bytes with its newline, more than grbl's " +
                               std::to_string(o_.rxBufferBytes) + "-byte receive buffer holds");
-      entries_.push_back({*t, line});
+      entries_.push_back({*t, line, HasAxisWord(*t)});
     }
     res_.resumeLine = o_.firstLine;
     refused_.assign(entries_.size(), false);
@@ -534,26 +550,26 @@ class StreamRun {
     res_.positionLost = AlarmLosesPosition(res_.alarm);
     // The alarm stopped the machine; the last status before it tells what ran (a report taken
     // earlier names an earlier line: safe).
-    res_.resumeLine = ResumeLineFor(snapshotAcked_, snapshotQueued_);
+    res_.resumeLine = LineOfEntry(SafeExecutingEntry());
     res_.resumeExact = false;
     // grbl waits for a reset after a limit alarm ("[MSG:Reset to continue]").
     const int before = banners_;
     if (Realtime(Realtime::kSoftReset).ok())
       (void)WaitUntil([&] { return banners_ > before; }, o_.resetTimeoutS, false, "banner after the reset");
-    const size_t at = ExecutingEntry(snapshotAcked_, snapshotQueued_);
+    const size_t at = SafeExecutingEntry();
     std::string msg = "ALARM:" + std::to_string(res_.alarm) + " (" + GrblAlarmText(res_.alarm) + ")";
-    msg += res_.positionLost ? "; home the machine ($H, or --home), then resume"
-                             : "; unlock it ($X, or --unlock), then resume";
+    msg += res_.positionLost ? "; home the machine ($H, or send with --home)"
+                             : "; unlock it ($X, or send with --unlock)";
     return Annotate(EntryStatus(ErrorCode::kControllerAlarm, std::min(at, entries_.size() - 1), msg));
   }
 
   Status Stall() {
     res_.reason = StopReason::kStall;
-    res_.resumeLine = ResumeLineFor(snapshotAcked_, -1);
+    res_.resumeLine = LineOfEntry(SafeExecutingEntry());
     // A controller that froze may wake up: hold and reset, so it does not resume on its own.
     (void)Realtime(Realtime::kFeedHold);
     (void)Realtime(Realtime::kSoftReset);
-    const size_t at = ExecutingEntry(snapshotAcked_, snapshotQueued_);
+    const size_t at = SafeExecutingEntry();
     return Annotate(EntryStatus(ErrorCode::kTimeout, std::min(at, entries_.size() - 1),
                                 "the controller stopped answering (no byte for " + Fixed1(o_.silenceTimeoutS) +
                                     " s, status queries included)"));
@@ -572,8 +588,8 @@ class StreamRun {
 
   Status Halted(StopReason why, ErrorCode code, const std::string& msg) {
     res_.reason = why;
-    res_.resumeLine = ResumeLineFor(snapshotAcked_, snapshotQueued_);
-    const size_t at = ExecutingEntry(snapshotAcked_, snapshotQueued_);
+    res_.resumeLine = LineOfEntry(SafeExecutingEntry());
+    const size_t at = SafeExecutingEntry();
     return Annotate(EntryStatus(code, std::min(at, entries_.size() - 1), msg));
   }
 
@@ -590,9 +606,17 @@ class StreamRun {
   int BlocksOf(size_t entry) const {
     const Entry& e = entries_[entry];
     if (refused_[entry]) return 0;
-    if (e.line == 0) return 1;  // preamble lines: at most one approach move each
-    if (static_cast<size_t>(e.line) <= o_.lineBlocks.size()) return o_.lineBlocks[static_cast<size_t>(e.line) - 1];
-    return 1;
+    if (e.line > 0 && static_cast<size_t>(e.line) <= o_.lineBlocks.size()) return o_.lineBlocks[static_cast<size_t>(e.line) - 1];
+    // Unknown: one block if the line names an axis. Counting too few blocks only moves the
+    // estimate earlier (safe); counting a block for a line without motion would move it later.
+    return e.hasAxis ? 1 : 0;
+  }
+
+  // The first entry that may not have run, from everything known: the last status report's
+  // planner fill (exact when it was taken) and, since then, the planner's size (it holds at most
+  // 15 blocks, so the executing block is among the last 15 acknowledged). Both are lower bounds.
+  size_t SafeExecutingEntry() const {
+    return std::max(ExecutingEntry(snapshotAcked_, snapshotQueued_), ExecutingEntry(acked_, kGrblPlannerBlocks));
   }
 
   // The first entry not executed to its end, given that `acked` entries were answered and the
@@ -609,8 +633,9 @@ class StreamRun {
     return 0;
   }
 
-  int ResumeLineFor(size_t acked, int queued) const {
-    size_t i = ExecutingEntry(acked, queued);
+  int ResumeLineFor(size_t acked, int queued) const { return LineOfEntry(ExecutingEntry(acked, queued)); }
+
+  int LineOfEntry(size_t i) const {
     // A preamble line is not a program line: resume where the program part began.
     while (i < entries_.size() && entries_[i].line == 0) ++i;
     if (i >= entries_.size()) return static_cast<int>(prog_.lines.size()) + 1;
@@ -644,7 +669,7 @@ class StreamRun {
     p.lastLine = static_cast<int>(prog_.lines.size());
     p.linesSent = linesSent_;
     p.linesAcked = res_.linesAcked;
-    const size_t at = ExecutingEntry(snapshotAcked_, snapshotQueued_);
+    const size_t at = SafeExecutingEntry();
     p.executingLine = at < entries_.size() && entries_[at].line > 0 ? entries_[at].line : 0;
     if (final && res_.reason == StopReason::kCompleted) p.executingLine = p.lastLine;
     p.elapsedS = Since(start_);

@@ -112,6 +112,7 @@ struct Block {
   double entryMax = 0;  // junction limit with the block before it (0: from rest)
   bool rapid = false;
   int64_t line = 0;     // sequence number of its line
+  int64_t programLine = 0;  // its line among the program lines received (what faults count)
 };
 
 enum class Act { kBlocks, kSync, kDwell, kSpindle, kCoolant, kPause, kProgramEnd, kHome };
@@ -151,7 +152,8 @@ struct GrblEngine::Impl {
   };
   std::deque<WireByte> wire;
   double wireFreeAt = 0;
-  int64_t wireLines = 0;  // line ends that have arrived (for drop-bytes)
+  int64_t wireLines = 0;  // program lines whose end has arrived (for drop-bytes)
+  bool wireAtLineStart = true, wireSystemLine = false;
   std::string dropHold;   // bytes of the line a drop-bytes fault waits to cut
   bool holding = false;
   std::deque<std::pair<std::string, double>> tx;
@@ -329,7 +331,7 @@ struct GrblEngine::Impl {
     if (e.stats_.firstBlockS < 0) e.stats_.firstBlockS = e.now_;
     // An alarm fault fires when its line starts to move.
     for (Fault& f : faults)
-      if (!f.fired && f.kind == FaultKind::kAlarm && f.line == b.line) {
+      if (!f.fired && f.kind == FaultKind::kAlarm && f.line == b.programLine) {
         f.fired = true;
         ++e.stats_.faultsFired;
         RaiseAlarm(f.arg > 0 ? f.arg : 1, true);
@@ -559,10 +561,15 @@ struct GrblEngine::Impl {
       }
       return;
     }
-    // drop-bytes: the bytes of the chosen line wait here until its line end, then lose N.
+    // drop-bytes: the bytes of the chosen line wait here until its line end, then lose N. Lines
+    // are counted as faults count them: the host's '$' commands do not count.
     const bool eol = b == '\n' || b == '\r';
+    if (wireAtLineStart && b != ' ' && b != '\t' && !eol) {
+      wireAtLineStart = false;
+      wireSystemLine = b == '$';
+    }
     for (Fault& f : faults) {
-      if (f.fired || f.kind != FaultKind::kDropBytes || wireLines + 1 != f.line) continue;
+      if (wireSystemLine || f.fired || f.kind != FaultKind::kDropBytes || wireLines + 1 != f.line) continue;
       dropHold += static_cast<char>(b);
       if (eol) {
         f.fired = true;
@@ -571,12 +578,17 @@ struct GrblEngine::Impl {
         e.stats_.bytesDropped += static_cast<int64_t>(n);
         dropHold.resize(dropHold.size() - n);
         ++wireLines;
+        wireAtLineStart = true;
         for (char c : dropHold) ToRx(static_cast<uint8_t>(c));
         dropHold.clear();
       }
       return;
     }
-    if (eol) ++wireLines;
+    if (eol) {
+      if (!wireSystemLine) ++wireLines;  // an empty line counts too, as the parser counts it
+      wireAtLineStart = true;
+      wireSystemLine = false;
+    }
     ToRx(b);
   }
 
@@ -769,6 +781,7 @@ struct GrblEngine::Impl {
     bl.vNom = rapid || !(feed > 0) ? vmax : std::min(feed / 60.0, vmax);
     bl.rapid = rapid;
     bl.line = seq;
+    bl.programLine = faultLines;
     if (acts.empty() || acts.back().kind != Act::kBlocks) acts.push_back(Action{});
     acts.back().blocks.push_back(bl);
   }
