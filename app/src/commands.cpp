@@ -25,6 +25,7 @@
 #include "pipeline.h"
 #include "verify_job.h"
 #include "machine_file.h"
+#include "machines_cmds.h"
 #include "postproc/dialect.h"
 #include "postproc/gcode_reader.h"
 #include "postproc/gcode_writer.h"
@@ -451,8 +452,9 @@ int RunDemo(const DemoArgs& a) {
   job.machine = machine;
   job.outDir = a.out;
   std::printf("gbcam demo: ball-end raster finish of a sculpted relief -> %s\n", a.out.c_str());
-  const int rc = Mill(std::move(job));
+  int rc = Mill(std::move(job));
   if (rc == 0) std::printf("wrote     %-13s %s\n", "part_stl", stl.c_str());
+  if (rc == 0) rc = StreamDemoProgram(a.out, a.out + "/program.ngc", dialect);
   return rc;
 }
 

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "machines_cmds.h"
 
 namespace {
 
@@ -131,6 +132,61 @@ int main(int argc, char** argv) {
   ts->add_option("--out", tess.out, "Output FILE.stl")->required();
   ts->add_option("--fn", tess.fn, "Fragments per circle for every curved primitive (default: each node's $fn/$fa/$fs)");
 
+  app::SendArgs send;
+  auto* sd = cli.add_subcommand("send", "Stream a G-code program to a grbl controller (serial port, pty or TCP) or to the PLC job link, one ok/error per line; exit 0 when every line was acknowledged, 4 when the job stopped (the message names the line, its move and why, and the line to resume at)");
+  sd->add_option("program", send.program, "G-code program to send")->required();
+  sd->add_option("--to", send.to, "grbl:/dev/ttyUSB0[@115200[:8N1]] (serial or pty), grbl+tcp://HOST:PORT, plc+tcp://HOST:PORT or plc:/dev/ttyUSB0[@19200[:8N1]] (Modbus job link)")->required();
+  sd->add_flag("--check", send.check, "Dry run in grbl's check mode ($C): every line parsed, nothing moves; reports every error");
+  sd->add_option("--from-line", send.fromLine, "Resume at this line: first rebuild the modal state (units, distance mode, plane, work offset, tool, spindle with S, coolant, feed) and approach (safe Z, then XY, then down)");
+  sd->add_option("--safe-z", send.safeZ, "Resume: height to travel at, mm in work coordinates (default: the program's highest Z before the line)");
+  sd->add_option("--spin-up", send.spinUpS, "Resume: seconds to dwell after starting the spindle (default 3)");
+  sd->add_option("--from", send.from, "Dialect the program was written for (default grbl; plc targets linuxcnc)");
+  sd->add_option("--machine", send.machine, "Machine profile for the time estimate (acceleration, look-ahead): a built-in name or a TOML file");
+  sd->add_flag("--unlock", send.unlock, "The controller is in alarm: unlock it ($X) before sending (only where the position is known)");
+  sd->add_flag("--home", send.home, "The controller is in alarm: home it ($H) before sending");
+  sd->add_flag("--send-response", send.sendResponse, "One line per reply instead of character counting (slower; for controllers that do not count)");
+  sd->add_flag("--strip-comments", send.stripComments, "Send lines without comments (grbl takes '?', '!', '~' and non-ASCII bytes as real-time commands even inside comments)");
+  sd->add_flag("--keep-going", send.keepGoing, "Do not stop at the first error:N (the default stops, holds and resets so nothing after it runs)");
+  sd->add_option("--baud", send.baud, "Serial baud rate when --to gives none (default 115200)");
+  sd->add_option("--timeout-scale", send.timeoutScale, "Multiply every time limit (slow radio or network bridges; default 1)");
+
+  app::ControllerSimArgs sim;
+  auto* cs = cli.add_subcommand("controller-sim", "Run a simulated controller for tests and demos: grbl (127-byte RX buffer, planner, virtual clock, injectable faults) or modbus (a spindle VFD and a PLC job controller); until Ctrl-C");
+  cs->require_subcommand(1);
+  auto* csg = cs->add_subcommand("grbl", "A simulated grbl 1.1 controller on a pty or a TCP port");
+  auto* csm = cs->add_subcommand("modbus", "A simulated Modbus server: the VFD (unit 1) and the PLC job controller (unit 2), Modbus TCP or RTU on a pty");
+  for (auto* c : {csg, csm}) {
+    c->add_option("--listen", sim.listen, "[HOST:]PORT to listen on (default host 127.0.0.1: loopback unless told otherwise)");
+    c->add_option("--pty", sim.pty, "Create a pseudo-terminal and link it at PATH (send with --to grbl:PATH)");
+    c->add_option("--duration", sim.duration, "Stop after this many seconds (default: run until interrupted)");
+    c->add_option("--time-scale", sim.timeScale, "Machine seconds per real second (default 1)");
+  }
+  csg->add_option("--log", sim.log, "Write the executed lines to FILE (rewritten atomically as it grows)");
+  csg->add_option("--fault", sim.faults, "Inject a fault (repeatable): drop-bytes:LINE[:N], alarm:LINE[:CODE], error:LINE[:CODE], disconnect:LINE, stall:LINE[:SECONDS]");
+  csg->add_option("--baud", sim.baud, "Simulated line rate (default 115200; 8N1: 10 bits a byte)");
+  csg->add_option("--status-mask", sim.statusMask, "grbl $10 (default 1; 3 adds the planner and RX fill, Bf)");
+  csg->add_flag("--homing", sim.homing, "Homing enabled ($22=1): the controller starts in alarm until $H or $X");
+  csg->add_option("--accel", sim.accel, "Acceleration, mm/s^2 (default 500)");
+  csg->add_option("--max-rate", sim.maxRate, "Maximum rate, mm/min (default 5000)");
+  csm->add_option("--vfd", sim.vfd, "The drive's register map: a preset (gs20, yl620, generic) or a TOML file (samples/machines/vfd-*.toml)");
+  csm->add_option("--vfd-unit", sim.vfdUnit, "Unit id of the VFD (default 1)");
+  csm->add_option("--plc-unit", sim.plcUnit, "Unit id of the PLC job controller (default 2)");
+
+  app::SpindleArgs sp;
+  auto* spc = cli.add_subcommand("spindle", "Control a spindle VFD over Modbus RTU or TCP: start at an rpm, stop, read its status");
+  spc->add_option("--to", sp.to, "modbus+tcp://HOST:PORT or modbus:/dev/ttyUSB0[@19200[:8N1]]")->required();
+  spc->add_option("--vfd", sp.vfd, "Register map: a preset (gs20, yl620, generic) or a TOML file (samples/machines/vfd-*.toml)");
+  spc->add_option("--unit", sp.unit, "Modbus unit id (slave address) of the drive (default 1)");
+  spc->add_option("--rpm", sp.rpm, "Run at this speed");
+  spc->add_flag("--ccw", sp.ccw, "Run counter-clockwise (reverse)");
+  spc->add_flag("--stop", sp.stop, "Stop the spindle");
+  spc->add_flag("--status", sp.status, "Read and print the drive's status, output frequency, current and fault code");
+  spc->add_flag("--reset-fault", sp.resetFault, "Clear a drive fault");
+  spc->add_flag("--wait", sp.wait, "With --rpm: wait until the drive reports the speed (within 2 %)");
+  spc->add_option("--wait-timeout", sp.waitS, "Seconds --wait may take (default 20)");
+  spc->add_option("--baud", sp.baud, "Serial baud rate when --to gives none (default 19200)");
+  spc->add_option("--timeout", sp.timeoutS, "Seconds to wait for each Modbus reply (default 0.5)");
+
   cli.add_subcommand("errors", "List gbcam's error codes");
 
   try {
@@ -152,5 +208,15 @@ int main(int argc, char** argv) {
   if (v->parsed()) return app::RunVerify(ver);
   if (phc->parsed()) return app::RunPhantom(ph);
   if (ts->parsed()) return app::RunTessellate(tess);
+  if (sd->parsed()) return app::RunSend(send);
+  if (csg->parsed()) {
+    sim.kind = "grbl";
+    return app::RunControllerSim(sim);
+  }
+  if (csm->parsed()) {
+    sim.kind = "modbus";
+    return app::RunControllerSim(sim);
+  }
+  if (spc->parsed()) return app::RunSpindle(sp);
   return app::RunErrors();
 }

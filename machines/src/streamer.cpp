@@ -86,6 +86,8 @@ gbuf::Expected<std::string> PrepareLine(const std::string& line, bool strip) {
 void Streamer::SendRealtime(Realtime r) {
   std::lock_guard<std::mutex> lock(realtimeMutex_);
   realtimeQueue_ += static_cast<char>(static_cast<uint8_t>(r));
+  if (r == Realtime::kFeedHold) userHold_ = true;
+  if (r == Realtime::kCycleStart) userHold_ = false;
 }
 
 // One run of Stream(): the state of the conversation with the controller.
@@ -435,6 +437,7 @@ class StreamRun {
                            Status(ErrorCode::kProtocol, "an 'ok' came with no line waiting for it: the controller read "
                                                         "more lines than were sent (a line broken in two on the wire)"));
       if (firstError_ && o_.stopOnError) return ErrorStop();
+      if (Status s = Paused(); !s.ok()) return LinkLost(s);
       // Watchdogs.
       if (Since(lastRx_) > o_.silenceTimeoutS) return Stall();
       if (Status s = IdleWatch(); !s.ok()) return s;
@@ -442,6 +445,16 @@ class StreamRun {
     }
     // Every line answered: let the machine finish what its planner holds.
     return Finish();
+  }
+
+  // A hold nobody here asked for is the program's own pause (M0): resume it if told to.
+  Status Paused() {
+    paused_ = hasStatus_ && status_.state == GrblState::kHold && status_.subState == 0 && !owner_.userHold_.load();
+    if (paused_ && o_.resumePauses && Since(lastResume_) > 2 * o_.statusIntervalS) {
+      lastResume_ = Clock::now();
+      return Realtime(Realtime::kCycleStart);
+    }
+    return {};
   }
 
   // A line unanswered while the controller is Idle (or Check) was lost.
@@ -491,6 +504,7 @@ class StreamRun {
         return Halted(StopReason::kReset, ErrorCode::kControllerAlarm,
                       "the controller restarted before the job ended; its planner and position are lost");
       if (Since(lastRx_) > o_.silenceTimeoutS) return Stall();
+      if (Status s = Paused(); !s.ok()) return LinkLost(s);
       if (res_.statusReports > seen && status_.state == GrblState::kIdle &&
           (!status_.hasBuffer || status_.plannerFree >= kGrblPlannerBlocks))
         return {};
@@ -682,6 +696,7 @@ class StreamRun {
     p.bytesInFlight = inflightBytes_;
     p.status = status_;
     p.hasStatus = hasStatus_;
+    p.paused = paused_;
     progress_(p);
   }
 
@@ -710,7 +725,8 @@ class StreamRun {
   int statusMask_ = -1;
   bool reportInches_ = false;
   StatusReport status_;
-  bool hasStatus_ = false, sawBf_ = false;
+  bool hasStatus_ = false, sawBf_ = false, paused_ = false;
+  Clock::time_point lastResume_{};
   size_t snapshotAcked_ = 0;
   int snapshotQueued_ = -1;
   Clock::time_point start_, streamStart_, lastRx_, lastPoll_{}, lastAckAt_, lastStatusAt_, lastProgress_{};

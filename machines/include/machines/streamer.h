@@ -50,6 +50,10 @@ struct StreamOptions {
   bool unlock = false;  // the controller is in alarm: send $X (position not vouched for)
   bool home = false;    // the controller is in alarm: home it ($H) before streaming
   bool stripComments = false;  // send lines without comments and trailing blanks
+  // A program pause (M0, e.g. grbl's tool change) holds the machine until cycle start. false:
+  // wait for the operator (StreamProgress::paused says so); true: send cycle start at once (a
+  // simulation or an unattended test).
+  bool resumePauses = false;
   // Lines sent before the first program line and not counted as program lines: the modal state
   // of a resumed job (postproc::PlanResume).
   std::vector<std::string> preamble;
@@ -102,6 +106,7 @@ struct StreamProgress {
   int bytesInFlight = 0;
   StatusReport status;  // the latest report
   bool hasStatus = false;
+  bool paused = false;  // the program paused the machine (M0): it waits for cycle start
 };
 using ProgressFn = std::function<void(const StreamProgress&)>;
 
@@ -152,6 +157,7 @@ class Streamer {
 
  private:
   std::atomic<bool> cancel_{false};
+  std::atomic<bool> userHold_{false};  // a feed hold the caller sent (not the program's pause)
   std::mutex realtimeMutex_;
   std::string realtimeQueue_;
 
