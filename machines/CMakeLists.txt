@@ -4,7 +4,7 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 gbcam_add_module(NAME gbcam_machines ALIAS machines::machines
-  SOURCES src/link.cpp src/grbl.cpp src/streamer.cpp
+  SOURCES src/link.cpp src/grbl.cpp src/streamer.cpp src/modbus.cpp src/vfd.cpp src/plc.cpp
   PUBLIC_DEPS gbuf::toolpath
   PRIVATE_DEPS PkgConfig::MODBUS)
 

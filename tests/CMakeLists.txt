@@ -84,6 +84,28 @@ add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_D
 
 # machines: links, the grbl streamer and the Modbus devices against the simulators (machines/sim)
 # and Debian's Modbus peers (mbpoll, socat, python3-pymodbus).
+find_program(GBCAM_MBPOLL mbpoll)
+find_program(GBCAM_SOCAT socat)
+# pymodbus from Debian's python3 (a pyenv or venv python elsewhere on PATH would lack it); its
+# server module needs python3-serial and python3-serial-asyncio.
+find_program(GBCAM_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+set(GBCAM_PYMODBUS_PYTHON "")
+if(GBCAM_DEBIAN_PYTHON3)
+  execute_process(COMMAND ${GBCAM_DEBIAN_PYTHON3} -c "import pymodbus.server" RESULT_VARIABLE pymodbus_rc OUTPUT_QUIET ERROR_QUIET)
+  if(pymodbus_rc EQUAL 0)
+    set(GBCAM_PYMODBUS_PYTHON ${GBCAM_DEBIAN_PYTHON3})
+  endif()
+endif()
+if(GBCAM_REQUIRE_PEERS)
+  if(NOT GBCAM_MBPOLL OR NOT GBCAM_SOCAT)
+    message(FATAL_ERROR "mbpoll or socat not found: install them (scripts/setup.sh --test)")
+  endif()
+  if(NOT GBCAM_PYMODBUS_PYTHON)
+    message(FATAL_ERROR "/usr/bin/python3 cannot import pymodbus.server: install python3-pymodbus python3-serial python3-serial-asyncio (scripts/setup.sh --test)")
+  endif()
+endif()
 gbcam_test(NAME machines_tests
-  SOURCES machines/stream_test.cpp machines/fault_test.cpp
+  SOURCES machines/stream_test.cpp machines/fault_test.cpp machines/modbus_test.cpp
   LIBS machines::machines machines::sim postproc::postproc)
+target_compile_definitions(machines_tests PRIVATE GBCAM_MBPOLL="${GBCAM_MBPOLL}" GBCAM_SOCAT="${GBCAM_SOCAT}"
+  GBCAM_PYMODBUS_PYTHON="${GBCAM_PYMODBUS_PYTHON}" GBCAM_TEST_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}")

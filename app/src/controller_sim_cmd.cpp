@@ -8,7 +8,9 @@
 
 #include "gbuf/file_io.h"
 #include "machines/link.h"
+#include "machine_file.h"
 #include "machines/sim/grbl_sim.h"
+#include "machines/sim/modbus_sim.h"
 #include "machines_cmds.h"
 
 namespace app {
@@ -59,7 +61,10 @@ int RunGrblSim(const ControllerSimArgs& a) {
   }
   machines::sim::GrblServer server(cfg, faults);
   std::string where;
-  if (!a.pty.empty()) {
+  if (!a.serial.empty()) {
+    if (auto s = server.OpenDevice(a.serial, a.baud); !s.ok()) return Fail(s.ToString());
+    where = "serial device " + a.serial + ": send with --to grbl:" + a.serial;
+  } else if (!a.pty.empty()) {
     if (auto s = server.OpenPty(a.pty); !s.ok()) return Fail(s.ToString());
     where = "pty " + server.ptyPath() + " (linked at " + a.pty + "): send with --to grbl:" + a.pty;
   } else {
@@ -110,12 +115,68 @@ int RunGrblSim(const ControllerSimArgs& a) {
   return 0;
 }
 
+int RunModbusSim(const ControllerSimArgs& a) {
+  machines::sim::ModbusSimConfig cfg;
+  auto map = LoadVfdMap(a.vfd);
+  if (!map) return Fail(map.status().ToString());
+  cfg.vfd = *map;
+  cfg.vfdUnit = a.vfdUnit;
+  cfg.plcUnit = a.plcUnit;
+  cfg.timeScale = a.timeScale;
+  cfg.refuseMultiWrite = a.refuseMultiWrite;
+  if (a.vfdUnit < 1 || a.vfdUnit > 247 || a.plcUnit < 1 || a.plcUnit > 247 || a.vfdUnit == a.plcUnit)
+    return Fail("--vfd-unit and --plc-unit must be different unit ids in 1..247");
+  if (!(a.timeScale > 0) || a.timeScale > 1000) return Fail("--time-scale must be in (0, 1000]");
+  machines::sim::ModbusSimServer server(cfg);
+  std::string where;
+  if (!a.serial.empty()) {
+    if (auto s = server.OpenDevice(a.serial, a.baud); !s.ok()) return Fail(s.ToString());
+    where = "RTU on " + a.serial + " (8N1): --to modbus:" + a.serial;
+  } else if (!a.pty.empty()) {
+    if (auto s = server.OpenPty(a.pty); !s.ok()) return Fail(s.ToString());
+    where = "RTU on pty " + server.ptyPath() + " (linked at " + a.pty + ", 8N1): --to modbus:" + a.pty;
+  } else {
+    std::string host;
+    int port = 0;
+    if (auto s = ParseListen(a.listen, host, port); !s.ok()) return Fail(s.ToString());
+    if (auto s = server.ListenTcp(host, port); !s.ok()) return Fail(s.ToString());
+    where = "TCP " + host + ":" + std::to_string(server.port()) + ": --to modbus+tcp://" + host + ":" + std::to_string(server.port());
+  }
+  std::printf("controller-sim modbus: VFD '%s' at unit %d, PLC job controller at unit %d; %s\n", cfg.vfd.name.c_str(),
+              cfg.vfdUnit, cfg.plcUnit, where.c_str());
+  std::fflush(stdout);
+  gStop.store(false);
+  std::signal(SIGINT, OnStop);
+  std::signal(SIGTERM, OnStop);
+  std::atomic<bool> stop{false};
+  std::thread t([&] {
+    (void)server.Serve(stop, [](const std::string& m) {
+      std::printf("event     %s\n", m.c_str());
+      std::fflush(stdout);
+    });
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!gStop.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (a.duration > 0 && std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() >= a.duration) break;
+  }
+  stop.store(true);
+  t.join();
+  const auto st = server.Stats();
+  std::printf("stats     %lld requests, %lld replies, %lld exceptions, %lld frames for other units skipped, %lld bad frames; "
+              "PLC ran %zu blocks\n",
+              static_cast<long long>(st.requests), static_cast<long long>(st.replies), static_cast<long long>(st.exceptions),
+              static_cast<long long>(st.otherUnitFrames), static_cast<long long>(st.badFrames), server.PlcExecutedLines().size());
+  return 0;
+}
+
 }  // namespace
 
 int RunControllerSim(const ControllerSimArgs& a) {
-  if (a.pty.empty() == a.listen.empty()) return Fail("give exactly one of --listen [HOST:]PORT and --pty PATH");
+  if ((a.pty.empty() ? 0 : 1) + (a.listen.empty() ? 0 : 1) + (a.serial.empty() ? 0 : 1) != 1)
+    return Fail("give exactly one of --listen [HOST:]PORT, --pty PATH and --serial DEVICE");
   if (a.kind == "grbl") return RunGrblSim(a);
-  if (a.kind == "modbus") return Fail("controller-sim modbus: not built yet");
+  if (a.kind == "modbus") return RunModbusSim(a);
   return Fail("controller-sim: unknown kind '" + a.kind + "' (grbl or modbus)");
 }
 

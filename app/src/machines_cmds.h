@@ -15,7 +15,7 @@ namespace app {
 struct SendArgs {
   std::string program;
   std::string to;
-  std::string from;           // dialect the program was written for (default grbl; plc targets: linuxcnc)
+  std::string from;           // dialect the program was written for (default grbl)
   std::string machine;        // profile for the time estimate (acceleration, look-ahead)
   bool check = false;         // grbl $C dry run
   int fromLine = 0;           // resume at this line, modal state rebuilt first
@@ -27,6 +27,7 @@ struct SendArgs {
   bool keepGoing = false;     // do not stop at the first error (check mode never stops)
   int baud = 115200;
   double timeoutScale = 1;    // multiplies every time limit (slow links, radio bridges)
+  int plcUnit = 2;            // plc targets: the controller's Modbus unit id
 };
 int RunSend(const SendArgs& a);
 
@@ -34,6 +35,7 @@ struct ControllerSimArgs {
   std::string kind;    // grbl | modbus
   std::string listen;  // [HOST:]PORT (default host 127.0.0.1)
   std::string pty;     // path to link the pty at
+  std::string serial;  // an existing serial device (a socat pty end, an adapter)
   std::string log;     // executed-line log (grbl), rewritten atomically as it grows
   std::vector<std::string> faults;
   int baud = 115200;
@@ -43,14 +45,15 @@ struct ControllerSimArgs {
   double accel = 500, maxRate = 5000;
   double duration = 0;  // seconds; 0: until interrupted
   // modbus
-  std::string vfd = "gs20";  // preset or TOML register map
+  std::string vfd = "generic";  // preset or TOML register map
   int vfdUnit = 1, plcUnit = 2;
+  bool refuseMultiWrite = false;  // the VFD answers function 16 with "illegal function"
 };
 int RunControllerSim(const ControllerSimArgs& a);
 
 struct SpindleArgs {
   std::string to;
-  std::string vfd = "gs20";  // preset name or TOML register map
+  std::string vfd = "generic";  // preset name or TOML register map
   int unit = 1;
   std::optional<double> rpm;
   bool ccw = false;

@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
   sd->add_option("--from-line", send.fromLine, "Resume at this line: first rebuild the modal state (units, distance mode, plane, work offset, tool, spindle with S, coolant, feed) and approach (safe Z, then XY, then down)");
   sd->add_option("--safe-z", send.safeZ, "Resume: height to travel at, mm in work coordinates (default: the program's highest Z before the line)");
   sd->add_option("--spin-up", send.spinUpS, "Resume: seconds to dwell after starting the spindle (default 3)");
-  sd->add_option("--from", send.from, "Dialect the program was written for (default grbl; plc targets linuxcnc)");
+  sd->add_option("--from", send.from, "Dialect the program was written for (default grbl)");
   sd->add_option("--machine", send.machine, "Machine profile for the time estimate (acceleration, look-ahead): a built-in name or a TOML file");
   sd->add_flag("--unlock", send.unlock, "The controller is in alarm: unlock it ($X) before sending (only where the position is known)");
   sd->add_flag("--home", send.home, "The controller is in alarm: home it ($H) before sending");
@@ -148,6 +148,7 @@ int main(int argc, char** argv) {
   sd->add_flag("--strip-comments", send.stripComments, "Send lines without comments (grbl takes '?', '!', '~' and non-ASCII bytes as real-time commands even inside comments)");
   sd->add_flag("--keep-going", send.keepGoing, "Do not stop at the first error:N (the default stops, holds and resets so nothing after it runs)");
   sd->add_option("--baud", send.baud, "Serial baud rate when --to gives none (default 115200)");
+  sd->add_option("--plc-unit", send.plcUnit, "plc targets: Modbus unit id of the job controller (default 2)");
   sd->add_option("--timeout-scale", send.timeoutScale, "Multiply every time limit (slow radio or network bridges; default 1)");
 
   app::ControllerSimArgs sim;
@@ -158,6 +159,7 @@ int main(int argc, char** argv) {
   for (auto* c : {csg, csm}) {
     c->add_option("--listen", sim.listen, "[HOST:]PORT to listen on (default host 127.0.0.1: loopback unless told otherwise)");
     c->add_option("--pty", sim.pty, "Create a pseudo-terminal and link it at PATH (send with --to grbl:PATH)");
+    c->add_option("--serial", sim.serial, "Serve on an existing serial device (one end of a socat pty pair, a null-modem or RS-485 adapter)");
     c->add_option("--duration", sim.duration, "Stop after this many seconds (default: run until interrupted)");
     c->add_option("--time-scale", sim.timeScale, "Machine seconds per real second (default 1)");
   }
@@ -168,14 +170,16 @@ int main(int argc, char** argv) {
   csg->add_flag("--homing", sim.homing, "Homing enabled ($22=1): the controller starts in alarm until $H or $X");
   csg->add_option("--accel", sim.accel, "Acceleration, mm/s^2 (default 500)");
   csg->add_option("--max-rate", sim.maxRate, "Maximum rate, mm/min (default 5000)");
-  csm->add_option("--vfd", sim.vfd, "The drive's register map: a preset (gs20, yl620, generic) or a TOML file (samples/machines/vfd-*.toml)");
+  csm->add_option("--vfd", sim.vfd, "The drive's register map: a preset (generic: the default, gs20, yl620) or a TOML file (samples/machines/vfd-*.toml)");
   csm->add_option("--vfd-unit", sim.vfdUnit, "Unit id of the VFD (default 1)");
   csm->add_option("--plc-unit", sim.plcUnit, "Unit id of the PLC job controller (default 2)");
+  csm->add_option("--baud", sim.baud, "Baud rate of --serial (default 115200)");
+  csm->add_flag("--refuse-multi-write", sim.refuseMultiWrite, "The VFD answers 'write multiple registers' (function 16) with exception 1, as drives that take only 03/06 do");
 
   app::SpindleArgs sp;
   auto* spc = cli.add_subcommand("spindle", "Control a spindle VFD over Modbus RTU or TCP: start at an rpm, stop, read its status");
   spc->add_option("--to", sp.to, "modbus+tcp://HOST:PORT or modbus:/dev/ttyUSB0[@19200[:8N1]]")->required();
-  spc->add_option("--vfd", sp.vfd, "Register map: a preset (gs20, yl620, generic) or a TOML file (samples/machines/vfd-*.toml)");
+  spc->add_option("--vfd", sp.vfd, "Register map: a preset (generic: the default, gs20, yl620) or a TOML file (samples/machines/vfd-*.toml)");
   spc->add_option("--unit", sp.unit, "Modbus unit id (slave address) of the drive (default 1)");
   spc->add_option("--rpm", sp.rpm, "Run at this speed");
   spc->add_flag("--ccw", sp.ccw, "Run counter-clockwise (reverse)");

@@ -1,6 +1,7 @@
 // gbcam send: stream a program to a grbl controller (serial, pty or TCP) or to the PLC-style job
 // link, with progress, an ETA from the cycle-time model, and resume from a line.
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -14,6 +15,8 @@
 #include "gbuf/file_io.h"
 #include "machine_file.h"
 #include "machines/link.h"
+#include "machines/modbus.h"
+#include "machines/plc.h"
 #include "machines/streamer.h"
 #include "machines_cmds.h"
 #include "pipeline.h"
@@ -136,7 +139,8 @@ class Keyboard {
   std::thread thread_;
 };
 
-int SendToPlc(const SendArgs& a, const machines::Target& target, const SendProgram& sp);
+int SendToPlc(const SendArgs& a, const machines::Target& target, const SendProgram& sp, const std::vector<std::string>& preamble,
+              int firstLine);
 
 }  // namespace
 
@@ -155,7 +159,7 @@ int RunSend(const SendArgs& a) {
     if (!m) return Fail(m.status().ToString());
     machine = *m;
   }
-  const std::string from = !a.from.empty() ? a.from : target->protocol == machines::Protocol::kGrbl ? "grbl" : "linuxcnc";
+  const std::string from = !a.from.empty() ? a.from : "grbl";
   if (!postproc::FindDialect(from)) return Fail("unknown --from dialect '" + from + "' (" + postproc::DialectList() + ")");
   auto sp = LoadSendProgram(a.program, from, machine);
   if (!sp) return Fail(sp.status().ToString());
@@ -181,11 +185,7 @@ int RunSend(const SendArgs& a) {
                 sp->program.lines.size(), preamble.size());
     for (const std::string& l : preamble) std::printf("          %s\n", l.c_str());
   }
-  if (target->protocol == machines::Protocol::kPlc) {
-    SendArgs b = a;
-    (void)b;
-    return SendToPlc(a, *target, *sp);
-  }
+  if (target->protocol == machines::Protocol::kPlc) return SendToPlc(a, *target, *sp, preamble, firstLine);
 
   auto link = machines::OpenTarget(*target, 5.0 * a.timeoutScale);
   if (!link) return Fail(link.status().ToString());
@@ -245,11 +245,50 @@ int RunSend(const SendArgs& a) {
 
 namespace {
 
-int SendToPlc(const SendArgs& a, const machines::Target& target, const SendProgram& sp) {
-  (void)a;
-  (void)target;
-  (void)sp;
-  return Fail("plc targets are not built yet");
+int SendToPlc(const SendArgs& a, const machines::Target& target, const SendProgram& sp, const std::vector<std::string>& preamble,
+              int firstLine) {
+  if (a.check) return Fail("--check is grbl's check mode; the PLC job link has none");
+  machines::ModbusOptions mo;
+  mo.unit = a.plcUnit;
+  mo.responseTimeoutS = 0.5 * a.timeoutScale;
+  auto client = machines::ModbusClient::Open(target, mo);
+  if (!client) return Fail(client.status().ToString());
+  if (a.unlock) {
+    if (auto s = machines::SendPlcCommand(**client, machines::plc::kReset); !s.ok()) return Fail(s.ToString());
+  }
+  machines::PlcStreamOptions po;
+  po.preamble = preamble;
+  po.firstLine = firstLine;
+  po.lineSeconds = sp.lineSeconds;
+  po.stallTimeoutS *= a.timeoutScale;
+  std::printf("send      %s -> %s (PLC job link), %zu lines\n", a.program.c_str(), (*client)->Describe().c_str(),
+              sp.program.lines.size() - static_cast<size_t>(firstLine) + 1);
+  std::fflush(stdout);
+  gCancel.store(false);
+  auto previous = std::signal(SIGINT, OnInterrupt);
+  const bool tty = ::isatty(2) != 0;
+  double lastPrint = -1;
+  const auto t0 = std::chrono::steady_clock::now();
+  const machines::PlcStreamResult r = machines::StreamToPlc(
+      **client, sp.program, a.program, po, &gCancel, [&](const machines::PlcStatus& st, int line) {
+        const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (tty ? t - lastPrint < 0.25 : t - lastPrint < 10) return;
+        lastPrint = t;
+        std::fprintf(stderr, tty ? "\r[gbcam] send  line %d/%zu  %s  queue %d/%d free  X%.3f Y%.3f Z%.3f   " : "[gbcam] send  line %d/%zu  %s  queue %d/%d free  X%.3f Y%.3f Z%.3f\n",
+                     line, sp.program.lines.size(), machines::PlcStateName(st.state), st.freeSlots, st.capacity,
+                     st.posMm[0], st.posMm[1], st.posMm[2]);
+      });
+  if (tty && lastPrint >= 0) std::fprintf(stderr, "\n");
+  std::signal(SIGINT, previous);
+  if (!r.status.ok()) {
+    std::printf("stopped   after %.1f s: %lld blocks queued, %lld completed\n", r.elapsedS, static_cast<long long>(r.linesQueued),
+                static_cast<long long>(r.linesCompleted));
+    Fail(r.status.ToString());
+    return r.linesQueued == 0 ? 1 : 4;
+  }
+  std::printf("done      %lld blocks queued and completed in %.1f s (%lld times the queue was full)\n",
+              static_cast<long long>(r.linesQueued), r.elapsedS, static_cast<long long>(r.busyRetries));
+  return 0;
 }
 
 }  // namespace

@@ -2,6 +2,6 @@
 # Modbus server acting as a spindle VFD and a PLC-style controller. Uses postproc's strict reader
 # to know what a line does.
 gbcam_add_module(NAME gbcam_machines_sim ALIAS machines::sim
-  SOURCES src/grbl_engine.cpp src/grbl_server.cpp src/sim_io.cpp
+  SOURCES src/grbl_engine.cpp src/grbl_server.cpp src/sim_io.cpp src/modbus_sim.cpp
   PUBLIC_DEPS machines::machines gbuf::toolpath
   PRIVATE_DEPS postproc::postproc PkgConfig::MODBUS)

@@ -61,7 +61,9 @@ struct GrblServer::Impl {
     engine.HostDisconnected(v);
     out.clear();
     muted = true;
-    if (usePty) {
+    if (usePty && pty.device) {
+      if (log) log("link dropped (fault): replies muted until the host writes again");
+    } else if (usePty) {
       pty.Close();
       if (Status s = pty.Open(linkPath); !s.ok() && log) log("cannot reopen the pty: " + s.message());
       if (log) log("link dropped (fault); new pty " + pty.slavePath);
@@ -91,6 +93,13 @@ Status GrblServer::OpenPty(const std::string& linkPath) {
   impl_->linkPath = linkPath;
   GBUF_RETURN_IF_ERROR(impl_->pty.Open(linkPath));
   ptyPath_ = impl_->pty.slavePath;
+  return {};
+}
+
+Status GrblServer::OpenDevice(const std::string& path, int baud) {
+  impl_->usePty = true;
+  GBUF_RETURN_IF_ERROR(impl_->pty.OpenDevice(path, baud));
+  ptyPath_ = path;
   return {};
 }
 

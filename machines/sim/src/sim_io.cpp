@@ -56,6 +56,26 @@ Status PtyPair::Open(const std::string& link) {
   return {};
 }
 
+Status PtyPair::OpenDevice(const std::string& path, int baud) {
+  Close();
+  device = true;
+  slavePath = path;
+  master = ::open(path.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+  if (master < 0) return Status(ErrorCode::kLinkOpen, path + ": cannot open: " + std::strerror(errno));
+  termios t{};
+  if (::tcgetattr(master, &t) != 0) {
+    Close();
+    return Status(ErrorCode::kLinkOpen, path + ": not a serial device");
+  }
+  ::cfmakeraw(&t);
+  t.c_cflag |= CLOCAL | CREAD;
+  const speed_t sp = baud >= 115200 ? B115200 : baud >= 57600 ? B57600 : baud >= 38400 ? B38400 : baud >= 19200 ? B19200 : B9600;
+  ::cfsetispeed(&t, sp);
+  ::cfsetospeed(&t, sp);
+  ::tcsetattr(master, TCSANOW, &t);
+  return {};
+}
+
 void PtyPair::Close() {
   if (master >= 0) ::close(master);
   if (slaveKeep >= 0) ::close(slaveKeep);

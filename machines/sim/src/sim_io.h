@@ -16,7 +16,10 @@ struct PtyPair {
   int master = -1;
   int slaveKeep = -1;
   std::string slavePath, linkPath;
+  bool device = false;  // an existing serial device (a socat pty end, an RS-485 adapter), not our pty
   gbuf::Status Open(const std::string& link);
+  // Serves on an existing serial device instead, in raw mode at `baud` 8N1 (a pty ignores it).
+  gbuf::Status OpenDevice(const std::string& path, int baud);
   void Close();
 };
 

@@ -169,6 +169,8 @@ class GrblServer {
   gbuf::Status ListenTcp(const std::string& host, int port);
   // A pseudo-terminal; its device path is linked (symlink) at `linkPath` when given.
   gbuf::Status OpenPty(const std::string& linkPath);
+  // An existing serial device (one end of a socat pty pair, a null-modem cable).
+  gbuf::Status OpenDevice(const std::string& path, int baud);
   int port() const { return port_; }
   const std::string& ptyPath() const { return ptyPath_; }  // the slave device (/dev/pts/N)
 
