@@ -67,7 +67,7 @@ set_tests_properties(ExactOffset.TwoLaneKernels PROPERTIES ENVIRONMENT GBCAM_NO_
 
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp
-          postproc/rs274_test.cpp postproc/machine_test.cpp
+          postproc/rs274_test.cpp postproc/machine_test.cpp postproc/resume_test.cpp
   LIBS postproc::postproc)
 target_compile_definitions(postproc_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 

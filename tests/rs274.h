@@ -23,6 +23,7 @@ struct Run {
   std::string errors;      // lines that are neither canonical calls nor "executing"
   toolpath::Toolpath motions;   // Rapid / Feed / Arc / Dwell, in order
   std::vector<std::string> events;  // "tool 1", "spindle cw 12000", "spindle off", "flood", ...
+  std::vector<double> toolLengthZ;  // each USE_TOOL_LENGTH_OFFSET's Z offset, mm, in order
 };
 
 inline std::vector<double> Args(const std::string& s) {
@@ -109,6 +110,12 @@ inline Run Execute(const std::string& programPath) {
       r.events.push_back(name == "FLOOD_ON" ? "flood" : "mist");
     } else if (name == "FLOOD_OFF") {
       r.events.push_back("coolant off");
+    } else if (name == "USE_TOOL_LENGTH_OFFSET") {
+      // "(x y z, ...)": blanks inside the first triple; its third value is Z.
+      std::istringstream in(m[2].str());
+      double x = 0, y = 0, z = 0;
+      in >> x >> y >> z;
+      r.toolLengthZ.push_back(z * unit);
     } else if (name == "PROGRAM_END") {
       break;
     }

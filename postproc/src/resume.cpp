@@ -1,5 +1,6 @@
 #include "postproc/resume.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "gbuf/base/number_format.h"
@@ -161,13 +162,17 @@ gbuf::Expected<ResumePlan> PlanResume(std::string_view text, const std::string& 
   if (s.coordSet) add("G" + std::to_string(54 + s.coord));
   if (s.arcAbsolute && d->arcDistanceWords) add("G90.1");
   if (!modal.empty()) pre.push_back(modal);
-  if (s.pathMode == 610) pre.push_back("G61");
-  if (s.pathMode == 611) pre.push_back("G61.1");
+  // The path mode the program set, unless the dialect's own preamble already says it.
+  auto once = [&](const std::string& l) {
+    if (std::find(pre.begin(), pre.end(), l) == pre.end()) pre.push_back(l);
+  };
+  if (s.pathMode == 610) once("G61");
+  if (s.pathMode == 611) once("G61.1");
   if (s.pathMode == 640) {
     std::string g = "G64";
     if (s.pathP >= 0) g += " P" + words.Len(s.inch ? s.pathP * gbuf::kMmPerInch : s.pathP);
     if (s.pathQ >= 0) g += " Q" + words.Len(s.inch ? s.pathQ * gbuf::kMmPerInch : s.pathQ);
-    pre.push_back(g);
+    once(g);
   }
   if (!s.returnToInitial && d->cannedDrilling) pre.push_back("G99");
   // Work coordinates of where the tool stood before the line.
