@@ -105,7 +105,8 @@ if(GBCAM_REQUIRE_PEERS)
   endif()
 endif()
 gbcam_test(NAME machines_tests
-  SOURCES machines/stream_test.cpp machines/fault_test.cpp machines/modbus_test.cpp
+  SOURCES machines/stream_test.cpp machines/fault_test.cpp machines/modbus_test.cpp machines/protocol_test.cpp
+          machines/engine_test.cpp machines/streamer_test.cpp
   LIBS machines::machines machines::sim postproc::postproc)
 target_compile_definitions(machines_tests PRIVATE GBCAM_MBPOLL="${GBCAM_MBPOLL}" GBCAM_SOCAT="${GBCAM_SOCAT}"
   GBCAM_PYMODBUS_PYTHON="${GBCAM_PYMODBUS_PYTHON}" GBCAM_TEST_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}")
