@@ -42,6 +42,11 @@ extern "C" void OnInterrupt(int) {
 
 std::string Clock(double s) {
   if (!(s >= 0) || !std::isfinite(s)) return "--:--";
+  if (s < 60) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f s", s);
+    return b;
+  }
   const long t = std::lround(s);
   char b[32];
   if (t >= 3600) {

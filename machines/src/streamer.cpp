@@ -243,6 +243,14 @@ class StreamRun {
       case ReplyKind::kSetting:
         settings_.emplace_back(r.code, r.text);
         break;
+      case ReplyKind::kFeedback:
+        // "[VER:1.1h.20190830:]" from $I: the firmware version.
+        if (r.text.rfind("[VER:", 0) == 0) {
+          const std::string v = r.text.substr(5);
+          const size_t dot2 = v.find('.', v.find('.') + 1);
+          res_.firmware = v.substr(0, std::min(dot2, v.find(':')));
+        }
+        break;
       case ReplyKind::kOther:
         if (!r.text.empty() && garbage_.empty() && banners_ == 0 && !hasStatus_) garbage_ = r.text.substr(0, 60);
         break;
@@ -339,7 +347,9 @@ class StreamRun {
       }
       GBUF_RETURN_IF_ERROR(WaitForState([](const StatusReport&) { return true; }, o_.commandTimeoutS, "status report"));
     }
-    // Settings: $10 says whether status reports carry the planner fill, $13 the report units.
+    // Build info ($I) names the firmware; settings ($$): $10 says whether status reports carry
+    // the planner fill, $13 the report units.
+    GBUF_RETURN_IF_ERROR(Command("$I", o_.commandTimeoutS, false));
     GBUF_RETURN_IF_ERROR(Command("$$", o_.commandTimeoutS, false));
     for (const auto& [num, val] : settings_) {
       if (num == 10) statusMask_ = std::atoi(val.c_str());

@@ -222,6 +222,8 @@ TEST(Cli, DemoAloneWritesAVerifiedProgramThatRs274Accepts) {
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("program.ngc"), std::string::npos);
   EXPECT_NE(r.out.find("report.json"), std::string::npos);
+  // The demo ends by streaming its program into the simulated grbl controller.
+  EXPECT_NE(r.out.find("the executed-line log equals the program"), std::string::npos) << r.out;
   int rc = -1;
   EXPECT_EQ(Rs274Errors((dir / "program.ngc").string(), &rc), "");
   EXPECT_EQ(rc, 0);

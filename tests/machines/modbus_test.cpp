@@ -15,6 +15,7 @@
 #include <thread>
 #include <unistd.h>
 
+#include "../child_process.h"
 #include "../peers.h"
 #include "machines/modbus.h"
 #include "machines/plc.h"
@@ -23,8 +24,6 @@
 #include "postproc/dialect.h"
 #include "postproc/resume.h"
 #include "sim_fixture.h"
-
-extern char** environ;
 
 using namespace machines;
 using namespace machines::sim;
@@ -52,53 +51,7 @@ ShellRun Sh(const std::string& cmd) {
   return r;
 }
 
-// A background peer process this test started (killed by its pid when the test ends).
-class Child {
- public:
-  explicit Child(std::vector<std::string> argv) {
-    int fds[2];
-    if (::pipe(fds) != 0) return;
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
-    posix_spawn_file_actions_adddup2(&fa, fds[1], 2);
-    posix_spawn_file_actions_addclose(&fa, fds[0]);
-    std::vector<char*> args;
-    for (std::string& a : argv) args.push_back(a.data());
-    args.push_back(nullptr);
-    if (posix_spawn(&pid_, args[0], &fa, nullptr, args.data(), environ) != 0) pid_ = -1;
-    posix_spawn_file_actions_destroy(&fa);
-    ::close(fds[1]);
-    out_ = fds[0];
-    ::fcntl(out_, F_SETFL, O_NONBLOCK);
-  }
-  ~Child() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGTERM);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    if (out_ >= 0) ::close(out_);
-  }
-  // Waits (at most `seconds`) for a line containing `text` in its output.
-  bool WaitFor(const std::string& text, double seconds) {
-    const auto t0 = std::chrono::steady_clock::now();
-    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < seconds) {
-      char buf[256];
-      const ssize_t n = ::read(out_, buf, sizeof buf);
-      if (n > 0) output_.append(buf, static_cast<size_t>(n));
-      if (output_.find(text) != std::string::npos) return true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return false;
-  }
-  const std::string& output() const { return output_; }
-  bool started() const { return pid_ > 0; }
-
- private:
-  pid_t pid_ = -1;
-  int out_ = -1;
-  std::string output_;
-};
+using testproc::Child;
 
 bool WaitForPath(const std::string& p, double seconds) {
   const auto t0 = std::chrono::steady_clock::now();
