@@ -14,12 +14,17 @@ want_tests=0
 # openimageio-tools: libopenimageio-dev's CMake config names /usr/bin/iconvert etc. as imported
 # targets and find_package fails when they are missing (the -dev package does not depend on them).
 pkgs=(cmake g++ make pkg-config libeigen3-dev libtbb-dev libopenimageio-dev openimageio-tools
-      libcli11-dev nlohmann-json3-dev libtomlplusplus-dev zlib1g-dev libcgal-dev python3)
+      libcli11-dev nlohmann-json3-dev libtomlplusplus-dev zlib1g-dev libcgal-dev python3
+      libmodbus-dev)
 if [ $want_tests = 1 ]; then
   # libopenmesh-dev: an independent mesh reader the tests hold ours against.
   # linuxcnc-uspace: ships rs274, LinuxCNC's own interpreter, which must accept our programs.
   # openscad: exports the .scad test models to .csg and STL for the CSG cross-checks.
   pkgs+=(libgtest-dev libopenmesh-dev linuxcnc-uspace openscad)
+  # Modbus peers: mbpoll (a master) and socat (pty pairs for RTU) against the simulated server,
+  # python3-pymodbus as a drive the VFD driver controls (its server needs python3-serial and
+  # python3-serial-asyncio, which it only recommends).
+  pkgs+=(mbpoll socat python3-pymodbus python3-serial python3-serial-asyncio)
   # npm fetches the test meshes; a Node.js from elsewhere may already provide it (and conflict
   # with Debian's npm package), so ask for the package only when the command is missing.
   command -v npm >/dev/null 2>&1 || pkgs+=(npm)

@@ -22,6 +22,12 @@ PLANTS = [
     ("libgbuf/toolpath/src/toolpath.cpp", '#include "gbuf/grid.h"', "module 'toolpath' may not include 'gbuf/grid.h'"),
     ("libgbuf/include/gbuf/grid.h", "#include <OpenImageIO/imageio.h>", "module 'gbuf' may not include <OpenImageIO/imageio.h>"),
     ("libgbuf/image/include/gbuf/image_io.h", "#include <OpenImageIO/imageio.h>", "in a public header"),
+    # machines/ streams lines and knows no geometry and no dialect; libmodbus stays private.
+    ("machines/src/streamer.cpp", '#include "postproc/gcode_reader.h"', "module 'machines' may not include 'postproc/gcode_reader.h'"),
+    ("machines/src/streamer.cpp", '#include "gbuf/mesh.h"', "module 'machines' may not include 'gbuf/mesh.h'"),
+    ("machines/include/machines/modbus.h", "#include <modbus/modbus.h>", "in a public header"),
+    ("machines/sim/src/grbl_engine.cpp", '#include "cam/cycle_time.h"', "module 'machines_sim' may not include 'cam/cycle_time.h'"),
+    ("postproc/src/resume.cpp", '#include "machines/streamer.h"', "module 'postproc' may not include 'machines/streamer.h'"),
 ]
 
 

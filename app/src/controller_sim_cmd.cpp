@@ -105,10 +105,11 @@ int RunGrblSim(const ControllerSimArgs& a) {
   const auto lines = server.ExecutedLines();
   if (!a.log.empty()) WriteLog(a.log, lines);
   const auto st = server.Stats();
-  std::printf("stats     %lld lines received, %lld executed, %lld refused, %lld aborted; %lld bytes (%lld dropped); "
+  std::printf("stats     %lld lines received, %lld executed, %lld refused, %lld aborted, %lld checked ($C); %lld bytes (%lld dropped); "
               "max RX %d bytes, max planner %d blocks; %.1f s machine time; planner starved %lld times (%.3f s)\n",
               static_cast<long long>(st.linesReceived), static_cast<long long>(st.linesExecuted),
               static_cast<long long>(st.linesRejected), static_cast<long long>(st.linesAborted),
+              static_cast<long long>(st.linesChecked),
               static_cast<long long>(st.bytesReceived), static_cast<long long>(st.bytesDropped), st.maxRxBytes,
               st.maxPlannerBlocks, st.virtualS, static_cast<long long>(st.starvations), st.starvedS);
   if (!a.log.empty()) std::printf("wrote     %-13s %s (%zu executed lines)\n", "log", a.log.c_str(), lines.size());

@@ -25,6 +25,7 @@ struct SendArgs {
   bool sendResponse = false;  // one line per reply instead of character counting
   bool stripComments = false;
   bool keepGoing = false;     // do not stop at the first error (check mode never stops)
+  bool autoResume = false;    // send cycle start at program pauses (M0): simulators only
   int baud = 115200;
   double timeoutScale = 1;    // multiplies every time limit (slow links, radio bridges)
   int plcUnit = 2;            // plc targets: the controller's Modbus unit id

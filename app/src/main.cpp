@@ -146,6 +146,7 @@ int main(int argc, char** argv) {
   sd->add_flag("--home", send.home, "The controller is in alarm: home it ($H) before sending");
   sd->add_flag("--send-response", send.sendResponse, "One line per reply instead of character counting (slower; for controllers that do not count)");
   sd->add_flag("--strip-comments", send.stripComments, "Send lines without comments (grbl takes '?', '!', '~' and non-ASCII bytes as real-time commands even inside comments)");
+  sd->add_flag("--auto-resume", send.autoResume, "Answer program pauses (M0, e.g. grbl tool changes) with cycle start at once: for a simulated controller, never where a tool change needs hands");
   sd->add_flag("--keep-going", send.keepGoing, "Do not stop at the first error:N (the default stops, holds and resets so nothing after it runs)");
   sd->add_option("--baud", send.baud, "Serial baud rate when --to gives none (default 115200)");
   sd->add_option("--plc-unit", send.plcUnit, "plc targets: Modbus unit id of the job controller (default 2)");

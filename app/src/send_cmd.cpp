@@ -60,7 +60,7 @@ std::string Clock(double s) {
 // A progress line: rewritten in place on a terminal, a plain line every 10 s otherwise.
 class SendProgress {
  public:
-  SendProgress() : tty_(::isatty(2) != 0) {}
+  explicit SendProgress(bool announcePauses) : tty_(::isatty(2) != 0), announcePauses_(announcePauses) {}
   void operator()(const machines::StreamProgress& p) {
     const int total = std::max(1, p.lastLine - p.firstLine + 1);
     const int done = std::clamp((p.executingLine > 0 ? p.executingLine : p.firstLine) - p.firstLine, 0, total);
@@ -72,11 +72,11 @@ class SendProgress {
                   std::max(p.executingLine, p.firstLine), p.lastLine, Clock(p.elapsedS).c_str(),
                   p.etaS >= 0 ? Clock(p.etaS).c_str() : "?", state.c_str(), p.status.feed,
                   std::max(0.0, p.status.spindleRpm));
-    if (p.paused && !pauseShown_) {
+    if (p.paused && !pauseShown_ && announcePauses_) {
       pauseShown_ = true;
-      std::fprintf(stderr, "%s[gbcam] the program paused the machine (M0, e.g. a tool change) near line %d: press ~ (or r) "
+      std::fprintf(stderr, "%s[gbcam] the program paused the machine (M0, e.g. a tool change) at line %d: press ~ (or r) "
                            "here or cycle start on the machine to continue\n", tty_ && shown_ ? "\n" : "",
-                   p.executingLine);
+                   p.pausedLine);
     }
     if (!p.paused) pauseShown_ = false;
     if (tty_) {
@@ -93,7 +93,7 @@ class SendProgress {
   }
 
  private:
-  bool tty_;
+  bool tty_, announcePauses_;
   bool shown_ = false, pauseShown_ = false;
   double lastPlain_ = 0;
 };
@@ -201,6 +201,7 @@ int RunSend(const SendArgs& a) {
   o.unlock = a.unlock;
   o.home = a.home;
   o.stripComments = a.stripComments;
+  o.resumePauses = a.autoResume;
   o.preamble = preamble;
   o.firstLine = firstLine;
   o.lineSeconds = sp->lineSeconds;
@@ -210,16 +211,18 @@ int RunSend(const SendArgs& a) {
                     &o.commandTimeoutS, &o.homeTimeoutS, &o.holdTimeoutS})
     *t *= a.timeoutScale;
 
+  double plannedS = 0;  // the model's time for the lines this send covers
+  for (size_t l = static_cast<size_t>(firstLine); l <= sp->lineSeconds.size(); ++l) plannedS += sp->lineSeconds[l - 1];
   std::printf("send      %s -> %s, %s%s, %zu lines%s\n", a.program.c_str(), (*link)->Describe().c_str(),
               a.sendResponse ? "send-response" : "character counting", a.check ? ", check mode ($C)" : "",
               sp->program.lines.size() - static_cast<size_t>(firstLine) + 1,
-              sp->plannedS > 0 ? (", planned " + Clock(sp->plannedS)).c_str() : "");
+              plannedS > 0 ? (", planned " + Clock(plannedS)).c_str() : "");
   std::fflush(stdout);
   machines::Streamer streamer;
   gStreamer.store(&streamer);
   gCancel.store(false);
   auto previous = std::signal(SIGINT, OnInterrupt);
-  SendProgress progress;
+  SendProgress progress(!a.autoResume);
   machines::StreamResult r;
   {
     Keyboard keys(streamer);
@@ -266,6 +269,7 @@ int SendToPlc(const SendArgs& a, const machines::Target& target, const SendProgr
   po.firstLine = firstLine;
   po.lineSeconds = sp.lineSeconds;
   po.stallTimeoutS *= a.timeoutScale;
+  po.resumePauses = a.autoResume;
   std::printf("send      %s -> %s (PLC job link), %zu lines\n", a.program.c_str(), (*client)->Describe().c_str(),
               sp.program.lines.size() - static_cast<size_t>(firstLine) + 1);
   std::fflush(stdout);

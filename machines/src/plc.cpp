@@ -225,6 +225,11 @@ PlcStreamResult StreamToPlc(ModbusClient& c, const toolpath::Program& program, c
                                "ALARM:" + std::to_string(last.alarm) + " (" + GrblAlarmText(last.alarm) + ")"),
                     last.executing);
     if (next >= blocks.size() && last.completed >= blocks.size() && last.state == plc::kIdle) return finish({}, 0);
+    if (last.state == plc::kHeld && opt.resumePauses) {
+      if (Status s2 = SendPlcCommand(c, plc::kResume); !s2.ok()) return finish(s2, last.executing);
+      lastProgress = Clock::now();
+    }
+    if (last.state == plc::kHeld) lastProgress = Clock::now();  // waiting for the operator is not a stall
     if (last.state == plc::kRunning && Since(lastProgress) > opt.stallTimeoutS)
       return finish(lineStatus(ErrorCode::kTimeout, last.executing,
                                "the PLC made no progress for " + std::to_string(opt.stallTimeoutS) + " s"),

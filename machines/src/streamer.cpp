@@ -707,6 +707,7 @@ class StreamRun {
     p.status = status_;
     p.hasStatus = hasStatus_;
     p.paused = paused_;
+    if (paused_ && acked_ < entries_.size()) p.pausedLine = entries_[acked_].line;
     progress_(p);
   }
 

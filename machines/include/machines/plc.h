@@ -78,6 +78,9 @@ struct PlcStreamOptions {
   // runs is a stall.
   double stallTimeoutS = 30;
   std::vector<double> lineSeconds;  // ETA, as for the grbl streamer
+  // The controller held by the program (M0): resume it at once (simulators; see
+  // StreamOptions::resumePauses). Otherwise it waits for the operator.
+  bool resumePauses = false;
 };
 
 struct PlcStreamResult {

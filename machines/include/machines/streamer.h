@@ -107,6 +107,7 @@ struct StreamProgress {
   StatusReport status;  // the latest report
   bool hasStatus = false;
   bool paused = false;  // the program paused the machine (M0): it waits for cycle start
+  int pausedLine = 0;   // the line that paused it (the first one not yet answered)
 };
 using ProgressFn = std::function<void(const StreamProgress&)>;
 

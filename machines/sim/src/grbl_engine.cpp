@@ -135,6 +135,7 @@ struct LineRec {
   int64_t blocksLeft = 0;
   bool done = false;      // its reply went out
   bool rejected = false;  // error:N (not run)
+  bool uncounted = false; // a '$' command or a check-mode line: neither run nor refused
 };
 
 }  // namespace
@@ -367,7 +368,9 @@ struct GrblEngine::Impl {
 
   void Retire() {
     while (!recs.empty() && recs.front().done && recs.front().blocksLeft <= 0) {
-      if (recs.front().rejected) {
+      if (recs.front().uncounted) {
+        // a system command or a line checked in check mode
+      } else if (recs.front().rejected) {
         ++e.stats_.linesRejected;
       } else {
         recs.front().trace.text = recs.front().raw;
@@ -854,6 +857,8 @@ struct GrblEngine::Impl {
     rec.trace.motion = ms.motion;
     rec.done = true;
     rec.rejected = checkMode;  // check mode runs nothing
+    rec.uncounted = checkMode;
+    if (checkMode) ++e.stats_.linesChecked;
     recs.push_back(std::move(rec));
     Send("ok");
     Retire();
@@ -879,6 +884,7 @@ struct GrblEngine::Impl {
       rec.raw = raw;
       rec.done = true;
       rec.rejected = true;  // a system command is not a program line that ran
+      rec.uncounted = true;
       recs.push_back(std::move(rec));
       Send("ok");
       Retire();
@@ -938,6 +944,7 @@ struct GrblEngine::Impl {
       rec.seq = seq;
       rec.raw = raw;
       rec.rejected = true;
+      rec.uncounted = true;
       recs.push_back(std::move(rec));
       Sync();
       return;

@@ -82,7 +82,7 @@ gbuf::Expected<Fault> ParseFault(const std::string& spec);
 
 struct GrblSimStats {
   int64_t bytesReceived = 0, bytesDropped = 0, realtimeBytes = 0;
-  int64_t linesReceived = 0, linesExecuted = 0, linesRejected = 0, linesAborted = 0;
+  int64_t linesReceived = 0, linesExecuted = 0, linesRejected = 0, linesAborted = 0, linesChecked = 0;
   int64_t blocksExecuted = 0;
   int maxRxBytes = 0, maxPlannerBlocks = 0;
   // Planner starvation while the job ran: the planner empty with no sync command (dwell,
