@@ -67,7 +67,7 @@ std::vector<postproc::ModalState> ReferenceStates(const toolpath::Program& prog)
 
 GrblSimConfig Machine() {
   GrblSimConfig c;
-  c.timeScale = 40;
+  c.timeScale = 100;  // a 3000-line job of ~60 s machine time in ~0.6 s
   c.accelMmPerS2 = 1000;
   c.maxRateMmPerMin = 8000;
   c.statusMask = 3;

@@ -78,11 +78,11 @@ void ExpectWholeProgram(const StreamRunResult& r, const toolpath::Program& prog)
 
 // Acceptance: 50 000 lines at a simulated 115 200 baud (11 520 bytes/s, ~1 MB: ~90 s of wire
 // time) with no lost or repeated line and a planner that never runs empty while lines remain —
-// measured on the simulator's virtual clock, which runs 40x faster than real time here so the
+// measured on the simulator's virtual clock, which runs 60x faster than real time here so the
 // test takes seconds (the clock waits for the host instead of counting its scheduling delays).
 TEST(Stream, FiftyThousandLinesOverPty) {
   const toolpath::Program prog = WaveProgram(50000);
-  const StreamRunResult r = StreamThrough(Via::kPty, prog, FastMachine(40));
+  const StreamRunResult r = StreamThrough(Via::kPty, prog, FastMachine(60));
   ExpectWholeProgram(r, prog);
   EXPECT_EQ(r.stats.starvations, 0) << "starved " << r.stats.starvedS << " s (longest " << r.stats.longestStarveS << " s)";
   // The wire alone takes bytes / 11 520 s; the machine cannot finish sooner.
@@ -96,7 +96,7 @@ TEST(Stream, FiftyThousandLinesOverPty) {
 
 TEST(Stream, FiftyThousandLinesOverTcp) {
   const toolpath::Program prog = WaveProgram(50000);
-  const StreamRunResult r = StreamThrough(Via::kTcp, prog, FastMachine(40));
+  const StreamRunResult r = StreamThrough(Via::kTcp, prog, FastMachine(60));
   ExpectWholeProgram(r, prog);
   EXPECT_EQ(r.stats.starvations, 0) << "starved " << r.stats.starvedS << " s (longest " << r.stats.longestStarveS << " s)";
   std::printf("tcp: %zu lines, %.1f s virtual, %.1f s wall, max RX %d, max planner %d\n", prog.lines.size(),

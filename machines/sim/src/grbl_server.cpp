@@ -30,6 +30,10 @@ using Clock = std::chrono::steady_clock;
 constexpr double kMaxStepVirtualS = 0.05;
 // Longest real wait in one poll: the loop also watches the stall timer and `stop`.
 constexpr double kMaxPollRealS = 0.005;
+// One turn of the loop when the machine is busy: replies due are written, host bytes read.
+// 0.5 ms real is 20 ms of machine time at a time scale of 40, well inside what the planner
+// (15 blocks) and the RX buffer hold for a host to answer.
+constexpr double kTickRealS = 0.0005;
 
 }  // namespace
 
@@ -141,8 +145,9 @@ Status GrblServer::Serve(const std::atomic<bool>& stop, const std::function<void
         if (log) log("stalled for " + std::to_string(st) + " s (fault)");
       }
       if (m.engine.TakeDisconnectRequest()) m.DropHost(v, log);
-      // Replies go out at once, so the host can answer them before the clock moves on.
-      if (!o.empty() || v >= target) break;
+      // Replies go out once per turn of the loop (every kTickRealS at most): a host then reads
+      // several at a time, as it does from a real serial line, instead of waking for each.
+      if (v >= target) break;
     }
     return waitHost;
   };
@@ -195,6 +200,11 @@ Status GrblServer::Serve(const std::atomic<bool>& stop, const std::function<void
       const int c = ::accept4(m.listenFd, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
       if (c >= 0) {
         if (m.clientFd >= 0) {
+          // The host before may have just left: read it first, so its close is seen.
+          std::lock_guard<std::mutex> lock(m.mu);
+          readHost();
+        }
+        if (m.clientFd >= 0) {
           ::close(c);
         } else {
           const int one = 1;
@@ -214,7 +224,7 @@ Status GrblServer::Serve(const std::atomic<bool>& stop, const std::function<void
       flush();
       hostFd = m.HostFd();
       const double next = std::min(m.engine.NextEventTime(), m.engine.NextOutputTime());
-      if (std::isfinite(next)) wait = std::clamp((next - v) / S, 0.0, kMaxPollRealS);
+      if (std::isfinite(next)) wait = std::clamp((next - v) / S, kTickRealS, kMaxPollRealS);
     }
     if (waitHost) {
       // The host grace: wait (real time) for the host rather than let the planner run dry on a
