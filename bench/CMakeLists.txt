@@ -28,3 +28,7 @@ add_executable(mesh_sampler_bench mesh_sampler_bench.cpp)
 target_link_libraries(mesh_sampler_bench PRIVATE cam::cam gbuf::io gbcam_flags)
 target_compile_definitions(mesh_sampler_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+# Streaming throughput and planner starvation on the simulated grbl: character counting against
+# send-response (plain main; machine time from the simulator's virtual clock).
+add_executable(streaming_bench streaming_bench.cpp)
+target_link_libraries(streaming_bench PRIVATE machines::machines machines::sim gbcam_flags)
