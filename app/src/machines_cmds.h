@@ -29,6 +29,7 @@ struct SendArgs {
   int baud = 115200;
   double timeoutScale = 1;    // multiplies every time limit (slow links, radio bridges)
   int plcUnit = 2;            // plc targets: the controller's Modbus unit id
+  std::string dtr, rts;       // serial modem lines after opening: on, off, or "" to keep them
 };
 int RunSend(const SendArgs& a);
 
@@ -65,6 +66,7 @@ struct SpindleArgs {
   double waitS = 20;
   int baud = 19200;
   double timeoutS = 0.5;    // per Modbus request
+  bool rs485 = false;       // ask the serial driver for RS-485 mode (direction switching)
 };
 int RunSpindle(const SpindleArgs& a);
 

@@ -149,6 +149,8 @@ int main(int argc, char** argv) {
   sd->add_flag("--auto-resume", send.autoResume, "Answer program pauses (M0, e.g. grbl tool changes) with cycle start at once: for a simulated controller, never where a tool change needs hands");
   sd->add_flag("--keep-going", send.keepGoing, "Do not stop at the first error:N (the default stops, holds and resets so nothing after it runs)");
   sd->add_option("--baud", send.baud, "Serial baud rate when --to gives none (default 115200)");
+  sd->add_option("--dtr", send.dtr, "Serial: set DTR on or off after opening (many Arduino grbl boards reset when DTR rises; default: as the driver leaves it)");
+  sd->add_option("--rts", send.rts, "Serial: set RTS on or off after opening");
   sd->add_option("--plc-unit", send.plcUnit, "plc targets: Modbus unit id of the job controller (default 2)");
   sd->add_option("--timeout-scale", send.timeoutScale, "Multiply every time limit (slow radio or network bridges; default 1)");
 
@@ -191,6 +193,7 @@ int main(int argc, char** argv) {
   spc->add_option("--wait-timeout", sp.waitS, "Seconds --wait may take (default 20)");
   spc->add_option("--baud", sp.baud, "Serial baud rate when --to gives none (default 19200)");
   spc->add_option("--timeout", sp.timeoutS, "Seconds to wait for each Modbus reply (default 0.5)");
+  spc->add_flag("--rs485", sp.rs485, "RTU: put the serial driver in RS-485 mode (adapters that switch direction by RTS)");
 
   cli.add_subcommand("errors", "List gbcam's error codes");
 

@@ -8,6 +8,7 @@
 #include <poll.h>
 #include <termios.h>
 #include <thread>
+#include <tuple>
 #include <unistd.h>
 
 #include "cam/cycle_time.h"
@@ -109,7 +110,8 @@ class Keyboard {
     t.c_cc[VTIME] = 0;
     if (::tcsetattr(0, TCSANOW, &t) != 0) return;
     active_ = true;
-    std::fprintf(stderr, "[gbcam] keys: space/! hold, ~ resume, +/- feed 10%%, 0 feed 100%%, q stop\n");
+    std::fprintf(stderr, "[gbcam] keys: space/! hold, ~ resume, +/- feed 10%%, 0 feed 100%%, ]/[ spindle 10%%, = spindle 100%%, "
+                         "1/5/2 rapids 100/50/25%%, q stop\n");
     thread_ = std::thread([this] { Loop(); });
   }
   ~Keyboard() {
@@ -132,6 +134,12 @@ class Keyboard {
         case '+': s_.SendRealtime(Realtime::kFeedPlus10); break;
         case '-': s_.SendRealtime(Realtime::kFeedMinus10); break;
         case '0': s_.SendRealtime(Realtime::kFeed100); break;
+        case ']': s_.SendRealtime(Realtime::kSpindlePlus10); break;
+        case '[': s_.SendRealtime(Realtime::kSpindleMinus10); break;
+        case '=': s_.SendRealtime(Realtime::kSpindle100); break;
+        case '1': s_.SendRealtime(Realtime::kRapid100); break;
+        case '5': s_.SendRealtime(Realtime::kRapid50); break;
+        case '2': s_.SendRealtime(Realtime::kRapid25); break;
         case 'q': s_.Cancel(); break;
         default: break;
       }
@@ -192,6 +200,11 @@ int RunSend(const SendArgs& a) {
   }
   if (target->protocol == machines::Protocol::kPlc) return SendToPlc(a, *target, *sp, preamble, firstLine);
 
+  for (const auto& [arg, line, name] : {std::tuple{&a.dtr, &target->serial.dtr, "--dtr"}, std::tuple{&a.rts, &target->serial.rts, "--rts"}}) {
+    if (arg->empty()) continue;
+    if (*arg != "on" && *arg != "off") return Fail(std::string(name) + " must be on or off, got '" + *arg + "'");
+    *line = *arg == "on" ? machines::SerialOptions::Line::kOn : machines::SerialOptions::Line::kOff;
+  }
   auto link = machines::OpenTarget(*target, 5.0 * a.timeoutScale);
   if (!link) return Fail(link.status().ToString());
   machines::StreamOptions o;

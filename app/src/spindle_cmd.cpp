@@ -50,6 +50,7 @@ int RunSpindle(const SpindleArgs& a) {
   machines::ModbusOptions mo;
   mo.unit = a.unit;
   mo.responseTimeoutS = a.timeoutS;
+  mo.rs485 = a.rs485;
   auto client = machines::ModbusClient::Open(*target, mo);
   if (!client) return Fail(client.status().ToString());
   machines::Vfd vfd(**client, *map);

@@ -150,7 +150,6 @@ class StreamRun {
       if (!t) return Status(ErrorCode::kInvalidArgument, "resume preamble line '" + p + "': " + t.status().message());
       entries_.push_back({*t, 0, HasAxisWord(*t)});
     }
-    programBegin_ = entries_.size();
     for (int line = o_.firstLine; line <= n; ++line) {
       auto t = PrepareLine(prog_.lines[static_cast<size_t>(line) - 1], o_.stripComments);
       if (!t) return LineStatus(ErrorCode::kInvalidArgument, line, t.status().message());
@@ -222,7 +221,6 @@ class StreamRun {
         status_ = r.status;
         hasStatus_ = true;
         ++res_.statusReports;
-        if (r.status.hasBuffer) sawBf_ = true;
         snapshotAcked_ = acked_;
         snapshotQueued_ = r.status.hasBuffer ? std::max(0, kGrblPlannerBlocks - r.status.plannerFree) : -1;
         if (r.status.state == GrblState::kIdle && r.status.hasBuffer && r.status.plannerFree >= kGrblPlannerBlocks)
@@ -348,12 +346,11 @@ class StreamRun {
       GBUF_RETURN_IF_ERROR(WaitForState([](const StatusReport&) { return true; }, o_.commandTimeoutS, "status report"));
     }
     // Build info ($I) names the firmware; settings ($$): $10 says whether status reports carry
-    // the planner fill, $13 the report units.
+    // the planner fill.
     GBUF_RETURN_IF_ERROR(Command("$I", o_.commandTimeoutS, false));
     GBUF_RETURN_IF_ERROR(Command("$$", o_.commandTimeoutS, false));
     for (const auto& [num, val] : settings_) {
       if (num == 10) statusMask_ = std::atoi(val.c_str());
-      if (num == 13) reportInches_ = std::atoi(val.c_str()) != 0;
     }
     if (statusMask_ >= 0 && !(statusMask_ & 2))
       res_.settingsNote = "status reports carry no planner fill ($10=" + std::to_string(statusMask_) +
@@ -406,7 +403,6 @@ class StreamRun {
 
   // ---- streaming ------------------------------------------------------------------------
   Status Stream() {
-    streamStart_ = Clock::now();
     size_t next = 0;
     const size_t stop = entries_.size();
     lastAckAt_ = Clock::now();
@@ -721,7 +717,6 @@ class StreamRun {
 
   std::vector<Entry> entries_;
   std::vector<bool> refused_;  // per entry: answered error:N
-  size_t programBegin_ = 0;
   std::deque<Sent> inflight_;
   int inflightBytes_ = 0;
   size_t acked_ = 0;  // entries answered, in order
@@ -734,13 +729,12 @@ class StreamRun {
   std::string rxText_, garbage_;
   std::vector<std::pair<int, std::string>> settings_;
   int statusMask_ = -1;
-  bool reportInches_ = false;
   StatusReport status_;
-  bool hasStatus_ = false, sawBf_ = false, paused_ = false;
+  bool hasStatus_ = false, paused_ = false;
   Clock::time_point lastResume_{};
   size_t snapshotAcked_ = 0;
   int snapshotQueued_ = -1;
-  Clock::time_point start_, streamStart_, lastRx_, lastPoll_{}, lastAckAt_, lastStatusAt_, lastProgress_{};
+  Clock::time_point start_, lastRx_, lastPoll_{}, lastAckAt_, lastStatusAt_, lastProgress_{};
   std::optional<Clock::time_point> idleSince_;
 };
 
