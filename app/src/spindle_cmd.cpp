@@ -75,7 +75,9 @@ int RunSpindle(const SpindleArgs& a) {
       if (!st) return FailVfd(st.status(), *map);
       if (st->fault) {
         PrintStatus(*st, *map);
-        return Fail("the drive reports a fault (code " + std::to_string(st->faultCode) + ") while spinning up");
+        return Fail(gbuf::Status(gbuf::ErrorCode::kDeviceFault, (*client)->Describe() + ": the drive reports a fault (code " +
+                                                                     std::to_string(st->faultCode) + ") while spinning up")
+                        .ToString());
       }
       if (st->hasOutput && std::fabs(st->outputRpm - want) <= 0.02 * want) {
         std::printf("spindle   at speed after %.1f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
@@ -92,7 +94,13 @@ int RunSpindle(const SpindleArgs& a) {
     auto st = vfd.ReadStatus();
     if (!st) return FailVfd(st.status(), *map);
     PrintStatus(*st, *map);
-    if (st->fault) return 4;
+    if (st->fault) {
+      Fail(gbuf::Status(gbuf::ErrorCode::kDeviceFault, (*client)->Describe() + ": the drive reports a fault" +
+                                                           (st->hasFaultCode ? " (code " + std::to_string(st->faultCode) + ")" : "") +
+                                                           "; clear its cause, then --reset-fault")
+               .ToString());
+      return 4;
+    }
   }
   if ((*client)->retries() > 0)
     std::printf("modbus    %lld requests, %lld retried\n", static_cast<long long>((*client)->requests()),
