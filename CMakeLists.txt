@@ -33,6 +33,7 @@ add_subdirectory(cam)
 add_subdirectory(postproc)
 add_subdirectory(cam/jobs)
 add_subdirectory(render)
+add_subdirectory(machines)
 add_subdirectory(app)
 
 if(GBCAM_BUILD_TESTS)

@@ -31,3 +31,7 @@ target_compile_definitions(mesh_sampler_bench PRIVATE
 # Photoreal renderer (issue 21): exact soft shadows against its Monte Carlo mode (plain main).
 add_executable(render_bench render_bench.cpp)
 target_link_libraries(render_bench PRIVATE render::render TBB::tbb gbcam_flags)
+# Streaming throughput and planner starvation on the simulated grbl: character counting against
+# send-response (plain main; machine time from the simulator's virtual clock).
+add_executable(streaming_bench streaming_bench.cpp)
+target_link_libraries(streaming_bench PRIVATE machines::machines machines::sim gbcam_flags)
