@@ -13,9 +13,24 @@ option(GBCAM_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(GBCAM_BUILD_BENCH "Build the Google Benchmark targets in bench/" OFF)
 option(GBCAM_STRICT "Treat warnings as errors (top-level builds only)" OFF)
 option(GBCAM_DEBUG_CHECKS "Enable costly GBUF_DCHECKs (sanitizer lane)" OFF)
+# Sanitizer lane (scripts/sanitize.sh): "address,undefined" or "thread", on every target.
+set(GBCAM_SANITIZE "" CACHE STRING "Sanitizers for every target (-fsanitize=...), empty for none")
+# libFuzzer targets in tests/fuzz (clang only); every library is built with coverage for them.
+option(GBCAM_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GbcamHelpers)
+if(GBCAM_SANITIZE)
+  # Recover from nothing: a UBSan finding fails the test like an ASan one does.
+  add_compile_options(-fsanitize=${GBCAM_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${GBCAM_SANITIZE})
+endif()
+if(GBCAM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "GBCAM_FUZZ needs clang (CXX=clang++): libFuzzer is clang's")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Dependencies: Debian packages only (see scripts/setup.sh). Always CONFIG mode: a later
 # find_package(CGAL) would otherwise shadow the config packages with its Find modules.
@@ -36,6 +51,10 @@ add_subdirectory(app)
 if(GBCAM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(GBCAM_FUZZ)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
 endif()
 if(GBCAM_BUILD_BENCH)
   add_subdirectory(bench)

@@ -65,6 +65,10 @@ target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 add_test(NAME ExactOffset.TwoLaneKernels COMMAND cam_tests --gtest_filter=ExactOffset.*)
 set_tests_properties(ExactOffset.TwoLaneKernels PROPERTIES ENVIRONMENT GBCAM_NO_AVX2=1 TIMEOUT 600)
 
+# Independent references for every cutter (closed forms, the tool sampled as points, stamping)
+# and planted formula errors they must reject: shares no code with cam's profile functions.
+gbcam_test(NAME cam_reference_tests SOURCES cam/independent_cutter_test.cpp LIBS cam::cam gbuf::io)
+
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp
           postproc/rs274_test.cpp postproc/machine_test.cpp
