@@ -82,6 +82,12 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
   GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
+# Nothing lost on a kill: gbcam mill interrupted by SIGTERM/SIGINT mid-run.
+gbcam_test(NAME app_interrupt_tests SOURCES app/interrupt_test.cpp LIBS postproc::postproc)
+add_dependencies(app_interrupt_tests gbcam)
+target_compile_definitions(app_interrupt_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
 # The check can fail: includes planted across each layer, on a copy of the tree.
 add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/test_check_layering.py)

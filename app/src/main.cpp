@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "gbuf/file_io.h"
 
 namespace {
 
@@ -24,6 +25,8 @@ void AddPart(CLI::App* sub, app::PartArgs& p) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGINT/SIGTERM/SIGHUP: remove the outputs being written, say which finished (gbuf/file_io.h).
+  gbuf::InstallInterruptCleanup("gbcam");
   CLI::App cli{"gbcam " GBCAM_VERSION " - CAM/NC machining on G-buffers (all lengths in mm, feeds in mm/min)"};
   cli.set_version_flag("--version", std::string("gbcam ") + GBCAM_VERSION);
   cli.require_subcommand(1);

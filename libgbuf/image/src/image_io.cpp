@@ -34,16 +34,18 @@ Status WriteImage(const std::string& path, int w, int h, int nch, OIIO::TypeDesc
                   const void* data, OIIO::ImageSpec spec) {
   const std::string tmp = TempPathFor(path);
   auto out = OIIO::ImageOutput::create(path);  // format from the real extension
-  if (!out)
+  if (!out) {
+    DiscardTempFile(tmp);
     return {ErrorCode::kFileWrite, "no image writer for this file type: " + OIIO::geterror(),
             SourceLoc{path}};
+  }
   spec.width = w;
   spec.height = h;
   spec.nchannels = nch;
   spec.set_format(type);
   if (!out->open(tmp, spec) || !out->write_image(type, data) || !out->close()) {
     std::string why = out->geterror();
-    std::remove(tmp.c_str());
+    DiscardTempFile(tmp);
     return {ErrorCode::kFileWrite, "cannot write image: " + why, SourceLoc{path}};
   }
   return CommitTempFile(tmp, path);
