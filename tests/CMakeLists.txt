@@ -75,6 +75,11 @@ gbcam_test(NAME postproc_tests
   LIBS postproc::postproc)
 target_compile_definitions(postproc_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 
+# Every dialect's program read back by rs274 against the input toolpath's geometry, planted
+# post errors, and rs274 as a differential peer of the reader.
+gbcam_test(NAME postproc_reference_tests SOURCES postproc/post_vs_input_test.cpp LIBS postproc::postproc)
+target_compile_definitions(postproc_reference_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+
 gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_test.cpp app/job_test.cpp
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)

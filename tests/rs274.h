@@ -53,7 +53,9 @@ inline Run Execute(const std::string& programPath) {
   // "   12 N..... STRAIGHT_FEED(...)", or "   12 N120   STRAIGHT_FEED(...)" when the block has N.
   const std::regex canon(R"(^\s*\d+ N[.0-9 ]+ ([A-Z0-9_]+)\((.*)\)\s*$)");
   toolpath::Plane plane = toolpath::Plane::kXY;
-  double feed = 0, rpm = 0;
+  // The feed as the program gave it, in the units in force when it moves: LinuxCNC executes F
+  // before G20/G21 in a block ("G20 F10" is 10 in/min), so it is converted at each motion.
+  double feedRaw = 0, rpm = 0;
   double unit = 1;  // canonical calls come in the program's units: inch → mm here
   toolpath::Point3 pos{0, 0, 0};
   while (std::getline(in, line)) {
@@ -70,7 +72,8 @@ inline Run Execute(const std::string& programPath) {
       continue;
     }
     std::vector<double> a = args;
-    if (name == "STRAIGHT_TRAVERSE" || name == "STRAIGHT_FEED" || name == "ARC_FEED" || name == "SET_FEED_RATE")
+    const double feed = feedRaw * unit;
+    if (name == "STRAIGHT_TRAVERSE" || name == "STRAIGHT_FEED" || name == "ARC_FEED")
       for (size_t k = 0; k < std::min<size_t>(a.size(), 6); ++k) a[k] *= (name == "ARC_FEED" && k == 4) ? 1 : unit;
     if (name == "STRAIGHT_TRAVERSE") {
       pos = {a[0], a[1], a[2]};
@@ -93,7 +96,7 @@ inline Run Execute(const std::string& programPath) {
     } else if (name == "DWELL") {
       r.motions.Add(toolpath::Dwell{args[0]});
     } else if (name == "SET_FEED_RATE") {
-      feed = a[0];
+      feedRaw = a[0];
     } else if (name == "SELECT_PLANE") {
       plane = m[2] == "CANON_PLANE_XY" ? toolpath::Plane::kXY : m[2] == "CANON_PLANE_XZ" ? toolpath::Plane::kXZ : toolpath::Plane::kYZ;
     } else if (name == "CHANGE_TOOL") {

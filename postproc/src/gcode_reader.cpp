@@ -664,7 +664,10 @@ class Reader {
   int motion_ = 800;  // LinuxCNC starts with no motion mode (G80)
   int plane_ = 170;
   int coord_ = 0;
-  bool absolute_ = true, arcAbsolute_ = false, inch_ = false, returnToInitial_ = true;
+  // returnToInitial_: LinuxCNC's interpreter starts in G99 (rs274 retracts a cycle to R when the
+  // program says neither G98 nor G99: tests/postproc/post_vs_input_test.cpp); also the lower
+  // retract is the one verification must assume for a controller whose default it does not know.
+  bool absolute_ = true, arcAbsolute_ = false, inch_ = false, returnToInitial_ = false;
   double feed_ = 0, rpm_ = 0;
   int tool_ = -1;
   toolpath::SpindleDir spindle_ = toolpath::SpindleDir::kOff;
