@@ -26,11 +26,12 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-// n equal pieces of an arc (the helix axis moves linearly with the angle).
+// n equal pieces of an arc (the helix axis moves linearly with the angle; so does the radius
+// when the end's differs from the start's, as LinuxCNC moves on such an arc: a spiral).
 std::vector<toolpath::Arc> SplitArc(const Point3& from, const toolpath::Arc& a, int64_t n) {
   const toolpath::PlaneCoords s = toolpath::ToPlane(from, a.plane), c = toolpath::ToPlane(a.center, a.plane),
                          e = toolpath::ToPlane(a.to, a.plane);
-  const double r = std::hypot(s.u - c.u, s.v - c.v);
+  const double r0 = std::hypot(s.u - c.u, s.v - c.v), r1 = std::hypot(e.u - c.u, e.v - c.v);
   const double a0 = std::atan2(s.v - c.v, s.u - c.u);
   const double sweep = toolpath::ArcSweep(from, a), dir = a.clockwise ? -1 : 1;
   std::vector<toolpath::Arc> out;
@@ -38,7 +39,7 @@ std::vector<toolpath::Arc> SplitArc(const Point3& from, const toolpath::Arc& a, 
     toolpath::Arc p = a;
     p.turns = 1;
     if (k < n) {
-      const double ang = a0 + dir * sweep * k / n;
+      const double ang = a0 + dir * sweep * k / n, r = r0 + (r1 - r0) * static_cast<double>(k) / n;
       p.to = toolpath::FromPlane(c.u + r * std::cos(ang), c.v + r * std::sin(ang), s.w + (e.w - s.w) * k / n, a.plane);
     }
     out.push_back(p);
@@ -118,8 +119,14 @@ PostedPath PrepareForDialect(const toolpath::Toolpath& tp, const Dialect& dialec
       const double r = std::hypot(s.u - c.u, s.v - c.v);
       const double sweep = toolpath::ArcSweep(cur, *a);
       const double sagitta = sweep >= kPi ? r : r * (1 - std::cos(sweep / 2));
+      // An arc whose end radius differs from its start's (a reader takes up to LinuxCNC's
+      // t_abs, 2·0.01·√2 mm in G21 but 2·0.001·√2 in in G20) is posted as chords of the
+      // spiral when the difference exceeds half the output units' t_abs: written as an arc it
+      // could be refused (an inch program's arc read back in mm was, found by fuzzing).
+      const double tAbsMm = opt.inch ? 2 * 0.001 * std::sqrt(2.0) * gbuf::kMmPerInch : 2 * 0.01 * std::sqrt(2.0);
+      const bool radiiAgree = std::abs(std::hypot(e.u - c.u, e.v - c.v) - r) <= 0.5 * tAbsMm;
       const bool expressible = d.arcs != ArcFormat::kNone && (d.arcsInAllPlanes || a->plane == toolpath::Plane::kXY) &&
-                               (d.helicalArcs || e.w == s.w) && r <= d.maxArcRadiusMm;
+                               (d.helicalArcs || e.w == s.w) && r <= d.maxArcRadiusMm && radiiAgree;
       if (!expressible) {
         const int64_t n = ChordCount(cur, *a, opt.arcChordTolMm);
         if (n > kMaxChordsPerArc) {
