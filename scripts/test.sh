@@ -6,3 +6,5 @@ scripts/setup.sh --test
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 python3 tools/check_layering.py
 ctest --test-dir "$build" --output-on-failure -j "$(nproc)"
+# The sanitizer lane: ASan + UBSan (with the fuzz targets' short runs) and TSan on a subset.
+scripts/sanitize.sh

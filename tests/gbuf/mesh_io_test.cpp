@@ -89,7 +89,8 @@ INSTANTIATE_TEST_SUITE_P(
         BrokenCase{"broken/fourVertices.ascii.stl", ErrorCode::kBadFace, ":7:"},
         BrokenCase{"broken/quad.ascii.stl", ErrorCode::kBadFace, "more than 3 vertices"},
         BrokenCase{"broken/twoVertices.ascii.stl", ErrorCode::kBadFace, "has 2 vertices"},
-        BrokenCase{"broken/missingNormal.ascii.stl", ErrorCode::kSyntax, "facet normal"},
+        // "facet normal" with no numbers: the geometry is intact, other readers take it.
+        BrokenCase{"broken/missingNormal.ascii.stl", ErrorCode::kOk, "'facet normal' with no numbers"},
         BrokenCase{"broken/missingEndsolid.ascii.stl", ErrorCode::kSyntax, "endsolid"},
         BrokenCase{"misc/faceless.ascii.stl", ErrorCode::kNoTriangles, "no triangle"},
         BrokenCase{"broken/notANumberNormal.ascii.stl", ErrorCode::kOk, "NaN"},
@@ -310,6 +311,28 @@ TEST(MeshFormatSniffing, UnknownExtensionsAreReadByContent) {
   ASSERT_TRUE(o.ok()) << o.status().ToString();
   EXPECT_EQ(o->format, "obj");
   EXPECT_EQ(o->mesh.triangles.size(), 2u);
+}
+
+// A facet whose normal has no numbers reads as the same triangle as with its normal given, with
+// one warning that counts such facets; a normal cut short (one or two numbers) is still an error.
+TEST(StlReader, MissingFacetNormalNumbersAreReadWithAWarning) {
+  auto facet = [](const char* normal) {
+    return std::string("facet normal") + normal + "\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0.5\nendloop\nendfacet\n";
+  };
+  const std::string with = "solid s\n" + facet(" 0 -0.447 0.894") + facet(" 0 -0.447 0.894") + "endsolid s\n";
+  const std::string without = "solid s\n" + facet("") + facet(" 0 -0.447 0.894") + "endsolid s\n";
+  auto a = ParseMesh(with, "with.stl", MeshFormat::kStl), b = ParseMesh(without, "without.stl", MeshFormat::kStl);
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  EXPECT_EQ(a->mesh.vertices, b->mesh.vertices);
+  EXPECT_EQ(a->mesh.triangles, b->mesh.triangles);
+  EXPECT_TRUE(a->warnings.empty());
+  ASSERT_EQ(b->warnings.size(), 1u);
+  EXPECT_NE(b->warnings[0].find("1 facets have 'facet normal' with no numbers"), std::string::npos) << b->warnings[0];
+  auto cut = ParseMesh("solid s\n" + facet(" 0 1") + "endsolid s\n", "cut.stl", MeshFormat::kStl);
+  ASSERT_FALSE(cut.ok());
+  EXPECT_EQ(cut.status().code(), ErrorCode::kSyntax);
+  EXPECT_EQ(cut.status().loc().line, 3) << cut.status().ToString();
 }
 
 TEST(StlReader, AsciiWithByteOrderMarkOrLeadingBlanks) {

@@ -208,6 +208,7 @@ Expected<MeshFile> ParseStlAscii(std::string_view data, const std::string& name)
   GBUF_RETURN_IF_ERROR(Expect(c, "solid", " at the start of an ASCII STL"));
   std::string solidName(c.RestOfLine());
   NormalCheck normals;
+  int64_t missingNormals = 0;  // "facet normal" with no numbers: other readers take it, so do we
   int solids = 1;
   for (;;) {
     const Token t = c.Next();
@@ -233,8 +234,14 @@ Expected<MeshFile> ParseStlAscii(std::string_view data, const std::string& name)
       return c.Error(ErrorCode::kSyntax, t, "expected 'facet' or 'endsolid', found " + Quote(t.text));
     const Token facetTok = t;
     GBUF_RETURN_IF_ERROR(Expect(c, "normal", " after 'facet'"));
-    double n[3];
-    GBUF_RETURN_IF_ERROR(ReadNumbers(c, n, 3, "facet normal"));
+    double n[3] = {0, 0, 0};
+    TextCursor ahead = c;
+    const bool noNormal = IEquals(ahead.Next().text, "outer");
+    if (noNormal) {
+      ++missingNormals;  // the geometry is in the vertices; the normal is recomputed anyway
+    } else {
+      GBUF_RETURN_IF_ERROR(ReadNumbers(c, n, 3, "facet normal"));
+    }
     GBUF_RETURN_IF_ERROR(Expect(c, "outer", " after the facet normal"));
     GBUF_RETURN_IF_ERROR(Expect(c, "loop", " after 'outer'"));
     Eigen::Vector3d v[3];
@@ -259,12 +266,16 @@ Expected<MeshFile> ParseStlAscii(std::string_view data, const std::string& name)
                      "facet has " + std::to_string(count) +
                          " vertices; an STL facet is exactly one triangle");
     GBUF_RETURN_IF_ERROR(Expect(c, "endfacet", " after 'endloop'"));
-    normals.Add(Eigen::Vector3d(n[0], n[1], n[2]), v[0], v[1], v[2]);
+    if (!noNormal) normals.Add(Eigen::Vector3d(n[0], n[1], n[2]), v[0], v[1], v[2]);
     const int32_t base = static_cast<int32_t>(f.mesh.vertices.size());
     for (auto& x : v) f.mesh.vertices.push_back(x);
     f.mesh.triangles.push_back({base, base + 1, base + 2});
   }
   if (solids > 1) f.warnings.push_back(std::to_string(solids) + " solids in one file; all are read");
+  if (missingNormals > 0)
+    f.warnings.push_back(std::to_string(missingNormals) +
+                         " facets have 'facet normal' with no numbers; normals are recomputed from "
+                         "the vertex order");
   normals.Report(f);
   return f;
 }

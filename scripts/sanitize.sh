@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# The sanitizer lane: scripts/test.sh runs it after the main suite (alone: scripts/sanitize.sh,
+# after scripts/setup.sh --test). Two clang builds of the libraries and a subset of the suites:
+#   build-asan/  AddressSanitizer + UndefinedBehaviorSanitizer (no recovery: any finding fails),
+#                with libFuzzer coverage. Runs every fuzz target's ctest entries (each seed and
+#                regression input once, then GBCAM_FUZZ_SECONDS of fresh fuzzing) and the suites
+#                in ASAN_SUITES.
+#   build-tsan/  ThreadSanitizer: the threaded kernels (TBB row bands of the exact inverse
+#                offset, drop-cutter grids, rasterizers, the simulation) in TSAN_FILTER.
+# Why a subset: a sanitizer build of everything costs about twice the normal build on CI's two
+# cores, and CI's whole run must stay under 30 minutes; the subset covers every parser (fuzzed),
+# every cutter and post (the independent references drive cam and postproc end to end) and the
+# threaded kernels. Timings: README "Developers".
+# GBCAM_SANITIZE_SKIP=1 skips the lane (a quick local run of scripts/test.sh).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+if [ "${GBCAM_SANITIZE_SKIP:-0}" = 1 ]; then
+  echo "[sanitize] skipped (GBCAM_SANITIZE_SKIP=1)"
+  exit 0
+fi
+command -v clang++ >/dev/null || { echo "[sanitize] clang++ missing: scripts/setup.sh --test installs clang" >&2; exit 1; }
+asan=${GBCAM_ASAN_BUILD_DIR:-$root/build-asan}
+tsan=${GBCAM_TSAN_BUILD_DIR:-$root/build-tsan}
+models=${GBCAM_BUILD_DIR:-$root/build}/_deps/stl-models
+jobs=$(nproc)
+# -O1 -g1: fast enough to run the suites, line tables for the reports; assertions stay on.
+common=(-DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DGBCAM_BUILD_TESTS=ON
+        -DGBCAM_REQUIRE_PEERS=ON "-DGBCAM_STL_MODELS_DIR=$models")
+
+# Suites run under ASan + UBSan, whole: every parser's own tests, the posts against the input,
+# the independent cutter references, and the kill test (signal handler and temporaries).
+ASAN_SUITES=(gbuf_tests csg_io_tests volume_tests postproc_tests postproc_reference_tests cam_reference_tests
+             app_interrupt_tests)
+# Threaded kernels under TSan (cam_tests' threaded paths, a filter over its test names).
+TSAN_FILTER='ExactOffset.EqualsTheOracleOnRandomPartsForEveryCutter:ExactOffset.HardCasesAgainstTheOracle:ExactOffset.AWindowEqualsTheWholeGridThere:InverseOffset.*:CertifiedInverseOffset.*:Sweep.*:Simulate.PerMoveFiguresAreThoseOfTheSequentialSimulation:Simulate.RectangularPocketVolumeIsAnalytic'
+
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+t0=$(date +%s)
+echo "[sanitize] ASan + UBSan build in $asan"
+CXX=clang++ cmake -S "$root" -B "$asan" "${common[@]}" -DGBCAM_SANITIZE=address,undefined -DGBCAM_FUZZ=ON >/dev/null
+cmake --build "$asan" -j "$jobs" --target "${ASAN_SUITES[@]}" mesh_fuzz gcode_fuzz csg_fuzz nrrd_fuzz app_toml_fuzz
+t1=$(date +%s)
+ctest --test-dir "$asan" -L fuzz --output-on-failure -j "$jobs"
+for s in "${ASAN_SUITES[@]}"; do
+  echo "[sanitize] $s (ASan + UBSan)"
+  "$asan/tests/$s" --gtest_brief=1
+done
+t2=$(date +%s)
+
+echo "[sanitize] TSan build in $tsan"
+CXX=clang++ cmake -S "$root" -B "$tsan" "${common[@]}" -DGBCAM_SANITIZE=thread >/dev/null
+cmake --build "$tsan" -j "$jobs" --target cam_tests
+t3=$(date +%s)
+# TBB's own synchronisation is not instrumented (Debian's libtbb is built without TSan): its
+# hand-offs are declared in tsan.supp, nothing of ours is suppressed.
+TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$root/scripts/tsan.supp" \
+  "$tsan/tests/cam_tests" --gtest_brief=1 "--gtest_filter=$TSAN_FILTER"
+t4=$(date +%s)
+echo "[sanitize] passed: ASan+UBSan build $((t1 - t0)) s, run $((t2 - t1)) s; TSan build $((t3 - t2)) s, run $((t4 - t3)) s"
