@@ -176,6 +176,10 @@ int main() {
       {"(h) FitArcs 0.01: arcs + one-sided lines", 0, 0.01, true},
   };
 
+  std::printf("## Arc fitting against one-sided line simplification\n\n"
+              "A raster finish of the bunny (X passes, XZ arcs), each variant's moves sampled every 5 um and "
+              "compared with the raw certified CL chain (checked: no move below it); programs written with the "
+              "linuxcnc dialect. One thread for the fitting.\n\n");
   std::printf("Bunny 100 mm (%zu triangles), 6 mm ball, depth pitch %.2f mm (%d x %d px, rendered in %.2f s), "
               "%d passes at step-over %.3f mm, CL pitch %.2f mm, chord tol %.3f mm: %lld raw points "
               "(%lld CL samples, %lld chord checks, %lld steps) sampled in %.1f s on %u cores.\n\n",
@@ -239,5 +243,6 @@ int main() {
       return 1;
     }
   }
+  std::printf("\n");
   return 0;
 }

@@ -10,6 +10,8 @@
 // for the direct method, err_* is against a render with a 1e-12 regularization tolerance.
 #include <benchmark/benchmark.h>
 
+#include "bench_report.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -117,6 +119,8 @@ void BM_Direct(benchmark::State& st) {
   gbuf::CsgTree fine = Tree(m);
   fine.eps = 1e-12;
   Errors(m, h, b.depth, gbuf::RenderCsg(fine, g).depth, false, st);
+  // The regularization moves a surface by at most 1e-9 of the part's size (a 1e-5 mm margin here).
+  bench::Check(st, st.counters["err_max_mm"] <= 1e-5, "direct depth moved by the regularization tolerance");
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
 
@@ -137,6 +141,8 @@ void BM_Cgal(benchmark::State& st) {
   }
   st.counters["triangles"] = static_cast<double>(tris);
   Errors(m, h, b.depth, gbuf::RenderCsg(Tree(m), g).depth, true, st);
+  // CGAL's mesh lies within the tessellation bound of the exact solid at every pixel.
+  bench::Check(st, st.counters["out_of_bound_px"] == 0, "CGAL mesh depth outside the tessellation bound");
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
 
@@ -178,4 +184,14 @@ BENCHMARK(BM_OpenScadStl)->Apply(Args);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  bench::MarkdownReporter md(
+      "Parts from CSG: the direct G-buffer against the CGAL mesh and OpenSCAD's STL",
+      "The OpenSCAD models of samples/csg/ (args: model 0 bracket, 1 flange, 2 housing; pitch in um). "
+      "`BM_Direct`: the G-buffer rendered from the exact primitives (err_* against a render with a 1e-12 "
+      "regularization tolerance; checked within 1e-5 mm). `BM_Cgal`: CsgToMesh (CGAL corefinement) then the "
+      "mesh rasterizer (checked: every pixel within the tessellation bound). `BM_OpenScadStl`: OpenSCAD's own "
+      "STL export, timed as a process, read and rasterized (out_of_bound_px reported). err_*: |depth - direct "
+      "depth| over the pixels either hits. Every method one call per configuration.");
+  return bench::Main(argc, argv, md);
+}

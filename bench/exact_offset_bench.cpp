@@ -5,8 +5,10 @@
 //
 // Counters: px/s = CL samples per second (all cores); err_max/err_p99 in mm against the per-point
 // oracle on a subsample of ~4000 touching samples (the oracle is slow by design);
-// oracle_px/s = the oracle's own rate on that subsample. One iteration each (brute force at
-// 0.05 mm takes tens of seconds).
+// oracle_px/s = the oracle's own rate on that subsample. Checks before a time is reported: the
+// exact method equals the oracle within ExactOffsetRoundingBound; brute force is never above it
+// (point samples only lose contacts). Both methods one timed call each, both warmed up by one
+// untimed call in main (brute force at 0.05 mm takes tens of seconds).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -17,6 +19,7 @@
 #include <memory>
 #include <string>
 
+#include "bench_report.h"
 #include "cam/drop_cutter.h"
 #include "cam/exact_offset.h"
 #include "cam/inverse_offset.h"
@@ -70,9 +73,10 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// Errors of `cl` against the oracle on every k-th touching sample.
+// Errors of `cl` against the oracle on every k-th touching sample; the most `cl` is above the
+// oracle goes to `above`.
 void Errors(const Part& p, const cam::Profile& prof, const gbuf::Raster<double>& cl,
-            benchmark::State& st) {
+            benchmark::State& st, double* above = nullptr) {
   const gbuf::Grid& g = cl.grid();
   const cam::DropCutterOracle oracle(p.mesh, prof);
   const int64_t step = std::max<int64_t>(1, g.size() / 4000);
@@ -83,6 +87,7 @@ void Errors(const Part& p, const cam::Profile& prof, const gbuf::Raster<double>&
   for (int64_t k = 0; k < g.size(); k += step, ++n) {
     const int i = static_cast<int>(k % g.nx), j = static_cast<int>(k / g.nx);
     const double x = oracle.At(g.cx(i), g.cy(j), floorZ).z;
+    if (above) *above = std::max(*above, cl.at(i, j) - x);
     if (x <= floorZ) continue;
     e.push_back(std::fabs(x - cl.at(i, j)));
   }
@@ -113,6 +118,9 @@ void BM_Fast(benchmark::State& st) {
                  static_cast<long long>(es.vertexEvals), static_cast<long long>(g.size()));
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
   Errors(p, prof, cl, st);
+  const double bound = cam::ExactOffsetRoundingBound(p.mesh, prof);
+  bench::Check(st, st.counters["err_max_mm"] <= bound,
+               "exact inverse offset off the oracle by " + std::to_string(st.counters["err_max_mm"].value) + " mm");
 }
 
 void BM_BruteForce(benchmark::State& st) {
@@ -127,20 +135,22 @@ void BM_BruteForce(benchmark::State& st) {
     cl = std::move(cam::InverseOffsetBruteForce(buf.depth, prof, g, p.bb.min.z())).value();
   }
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
-  Errors(p, prof, cl, st);
+  double above = 0;
+  Errors(p, prof, cl, st, &above);
+  bench::Check(st, above <= cam::ExactOffsetRoundingBound(p.mesh, prof),
+               "brute force above exact drop-cutter by " + std::to_string(above) + " mm");
 }
 
 // Registered in main, each configuration's two methods back to back (this VM's speed drifts by
-// ±15% over minutes: a ratio of two runs minutes apart would carry that drift). The fast method
-// repeats for half a second (the mean per call, as a job that computes CL after CL sees it);
-// brute force at 0.05 mm takes tens of seconds: one call.
+// ±15% over minutes: a ratio of two runs minutes apart would carry that drift). Both one call,
+// timed the same way (brute force at 0.05 mm takes tens of seconds).
 void RegisterPairs() {
   for (int part : {0, 1})
     for (int tool = 0; tool < 5; ++tool)
       for (int um : {500, 200, 100, 50}) {
         benchmark::RegisterBenchmark("BM_Fast", BM_Fast)
             ->Args({part, tool, um})
-            ->MinTime(0.5)
+            ->Iterations(1)
             ->Unit(benchmark::kMillisecond)
             ->UseRealTime();
         benchmark::RegisterBenchmark("BM_BruteForce", BM_BruteForce)
@@ -152,16 +162,16 @@ void RegisterPairs() {
 }
 
 // Scaling with the tool radius in pixels: a 64 x 64 CL window on the bunny's back (x 40..,
-// y 40..), 6 mm ball, pitch 3/N mm for a radius of N pixels. Arg: N; the second arg picks the
-// method (0 fast, 1 brute force).
-void BM_RadiusPx(benchmark::State& st) {
+// y 40..), 6 mm ball, pitch 3/N mm for a radius of N pixels. Arg: N. BM_RadiusPxFast: the exact
+// method; BM_RadiusPxBrute: brute force.
+void RadiusPx(benchmark::State& st, bool fast) {
   const Part& p = GetPart(0);
   const cam::Profile prof = Tool(0);
   const double h = 3.0 / static_cast<double>(st.range(0));
   const gbuf::Grid g = gbuf::Grid::FromSampleOrigin(40, 40, h, 64, 64);
   gbuf::Raster<double> cl;
   for (auto _ : st) {
-    if (st.range(1) == 0) {
+    if (fast) {
       cl = cam::InverseOffsetExact(p.mesh, prof, g, p.bb.min.z());
     } else {
       const int halo = static_cast<int>(std::ceil(prof.radius() / h)) + 1;
@@ -171,13 +181,21 @@ void BM_RadiusPx(benchmark::State& st) {
   }
   st.counters["radius_px"] = static_cast<double>(st.range(0));
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(g.size()), benchmark::Counter::kIsIterationInvariantRate);
-  Errors(p, prof, cl, st);
+  double above = 0;
+  Errors(p, prof, cl, st, &above);
+  const double bound = cam::ExactOffsetRoundingBound(p.mesh, prof);
+  if (fast)
+    bench::Check(st, st.counters["err_max_mm"] <= bound, "exact inverse offset off the oracle");
+  else
+    bench::Check(st, above <= bound, "brute force above exact drop-cutter");
 }
-BENCHMARK(BM_RadiusPx)
-    ->ArgsProduct({{10, 20, 40, 80, 160, 200}, {0, 1}})
-    ->Iterations(1)
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+void BM_RadiusPxFast(benchmark::State& st) { RadiusPx(st, true); }
+void BM_RadiusPxBrute(benchmark::State& st) { RadiusPx(st, false); }
+void RegisterRadius() {
+  for (int n : {10, 20, 40, 80, 160, 200})
+    for (auto [name, fn] : {std::pair{"BM_RadiusPxFast", &BM_RadiusPxFast}, std::pair{"BM_RadiusPxBrute", &BM_RadiusPxBrute}})
+      benchmark::RegisterBenchmark(name, fn)->Arg(n)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+}
 
 }  // namespace
 
@@ -185,13 +203,26 @@ BENCHMARK(BM_RadiusPx)
 // start and the allocator's first page faults.
 int main(int argc, char** argv) {
   RegisterPairs();
+  RegisterRadius();
+  bench::MarkdownReporter md(
+      "Exact inverse offset against brute force",
+      "The exact inverse offset (`BM_Fast`, triangle-major, feasible regions) against the brute-force "
+      "baseline (`BM_BruteForce`, dilation of the point-sampled depth buffer at the same pitch), each "
+      "configuration's two methods back to back. Args: part (0 the bunny fitted to 100 mm, 1 the gearwheel "
+      "fitted to 60 mm, npm stl-models), tool (6 mm: 0 ball, 1 flat, 2 bull with a 1 mm corner, 3 vee 90 deg, "
+      "4 tapered ball 10 deg with a 2 mm ball), pitch in um. err_* against the per-point oracle on ~4000 "
+      "samples (checked: the exact method within its rounding bound, brute force never above). "
+      "`BM_RadiusPx*/N`: a 64 x 64 window of the bunny, 6 mm ball, tool radius N pixels. Every row one call "
+      "after one untimed call of each method.");
+  md.AddRatio("BM_Fast", "BM_BruteForce");
+  md.AddRatio("BM_RadiusPxFast", "BM_RadiusPxBrute");
   benchmark::Initialize(&argc, argv);
   const Part& p = GetPart(0);
   const gbuf::Grid g = GridFor(p, 0.5);
   (void)cam::InverseOffsetExact(p.mesh, Tool(0), g, p.bb.min.z());
   const gbuf::GBuffer buf = gbuf::RenderMesh(p.mesh, g);
   (void)cam::InverseOffsetBruteForce(buf.depth, Tool(0), g, p.bb.min.z());
-  benchmark::RunSpecifiedBenchmarks();
+  benchmark::RunSpecifiedBenchmarks(&md);
   benchmark::Shutdown();
-  return 0;
+  return bench::ExitCode();
 }

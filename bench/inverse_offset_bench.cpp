@@ -13,6 +13,7 @@
 #include <memory>
 #include <thread>
 
+#include "bench_report.h"
 #include "cam/drop_cutter.h"
 #include "cam/inverse_offset.h"
 #include "gbuf/mesh_io.h"
@@ -113,6 +114,11 @@ void BM_BunnyBruteForce(benchmark::State& st) {
     benchmark::DoNotOptimize(cl.values().data());
   }
   Errors(cl, ref, st);
+  // Point sampling only loses contacts: never above exact drop-cutter (rounding aside).
+  double above = 0;
+  for (int64_t k = 0; k < ref.grid.size(); ++k)
+    above = std::max(above, cl.values()[static_cast<size_t>(k)] - ref.exact.values()[static_cast<size_t>(k)]);
+  bench::Check(st, above <= 1e-9, "brute force above exact drop-cutter by " + std::to_string(above) + " mm");
   st.counters["depth_pitch_mm"] = hd;
   st.counters["radius_px"] = 3.0 / hd;
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(ref.grid.size()), benchmark::Counter::kIsIterationInvariantRate);
@@ -140,6 +146,7 @@ void BM_BunnyCertified(benchmark::State& st) {
   for (int64_t k = 0; k < ref.grid.size(); ++k)
     below = std::max(below, ref.exact.values()[static_cast<size_t>(k)] - cl.values()[static_cast<size_t>(k)]);
   st.counters["below_max_mm"] = below;
+  bench::Check(st, below <= 1e-9, "certified CL below exact drop-cutter by " + std::to_string(below) + " mm");
   st.counters["depth_pitch_mm"] = hd;
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(ref.grid.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
@@ -150,7 +157,16 @@ void BM_BunnyExactOracle(benchmark::State& st) {
   const Reference& ref = GetReference();
   const cam::DropCutterOracle oracle(GetBunny().mesh, kBall);
   const gbuf::Grid sub = ref.grid.Sub(ref.grid.nx / 4, ref.grid.ny / 4, ref.grid.nx / 2, 16);
-  for (auto _ : st) benchmark::DoNotOptimize(cam::DropCutterGrid(oracle, sub, ref.floor).values().data());
+  gbuf::Raster<double> out;
+  for (auto _ : st) {
+    out = cam::DropCutterGrid(oracle, sub, ref.floor);
+    benchmark::DoNotOptimize(out.values().data());
+  }
+  // The reference grid was computed by the same oracle: the window must be the same bits.
+  bool same = true;
+  for (int j = 0; j < sub.ny; ++j)
+    for (int i = 0; i < sub.nx; ++i) same = same && out.at(i, j) == ref.exact.at(ref.grid.nx / 4 + i, ref.grid.ny / 4 + j);
+  bench::Check(st, same, "the oracle's window differs from the reference grid");
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(sub.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_BunnyExactOracle)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -174,6 +190,10 @@ void BM_BruteForceRadiusPx(benchmark::State& st) {
   double worst = 0;
   for (int64_t k = 0; k < cl.size(); ++k)
     worst = std::max(worst, std::fabs(exact.values()[static_cast<size_t>(k)] - out.values()[static_cast<size_t>(k)]));
+  double above = 0;
+  for (int64_t k = 0; k < cl.size(); ++k)
+    above = std::max(above, out.values()[static_cast<size_t>(k)] - exact.values()[static_cast<size_t>(k)]);
+  bench::Check(st, above <= 1e-9, "brute force above exact drop-cutter by " + std::to_string(above) + " mm");
   st.counters["radius_px"] = static_cast<double>(st.range(0));
   st.counters["err_max_mm"] = worst;
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(cl.size()), benchmark::Counter::kIsIterationInvariantRate);
@@ -182,4 +202,16 @@ BENCHMARK(BM_BruteForceRadiusPx)->Arg(5)->Arg(10)->Arg(20)->Arg(40)->Arg(80)->Un
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  bench::MarkdownReporter md(
+      "Inverse offset: brute force over the point-sampled depth buffer, certified CL, exact oracle",
+      "Stanford bunny (npm stl-models) rotated Y-up to Z-up and fitted to 100 mm, 6 mm ball. "
+      "`BM_BunnyBruteForce/N`: CL grid 0.5 mm over the whole bunny, depth pitch 0.5/N mm; err_* against "
+      "exact drop-cutter at every grid point where the tool touches the part (checked: never above exact). "
+      "`BM_BunnyCertified/N`: the certified CL of `gbcam mill` (conservative max plane, tool widened by the "
+      "cell's half diagonal) at the same depth pitches: checked never below exact (`below_max_mm`), err_* is "
+      "how far above. `BM_BunnyExactOracle`: exact drop-cutter itself on a window. "
+      "`BM_BruteForceRadiusPx/N`: a 64 x 64 CL window, tool radius N pixels (pitch 3/N mm). px/s: CL samples "
+      "per second on all cores. Each configuration: Google Benchmark's automatic iteration count.");
+  return bench::Main(argc, argv, md);
+}

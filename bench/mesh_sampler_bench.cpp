@@ -70,6 +70,11 @@ int main() {
   int64_t exactCut = 0;
   for (double g : exact) exactCut += g > tol;
 
+  std::printf("## The exact move check against sampling the CL along a move\n\n"
+              "Bunny fitted to 100 mm, 6 mm ball, random moves of 0.1 to 2 mm with both ends on the exact CL. "
+              "`exact`: MeshSampler::ChordGouge; `sampled k`: max over k + 1 evenly spaced positions of At - z "
+              "(checked: never deeper than exact, as every sample is a real gouge). Point rows: the pruned At "
+              "against the oracle (checked: equal). One thread, each method over the same moves in turn.\n\n");
   std::printf("| method | us/move | moves > %.3f mm | missed | below exact max mm | below exact p99 mm |\n", tol);
   std::printf("|---|---|---|---|---|---|\n");
   std::printf("| exact (ChordGouge) | %.1f | %lld | 0 | 0 | 0 |\n", exactUs, static_cast<long long>(exactCut));
@@ -92,6 +97,11 @@ int main() {
       missed += exact[k] > tol && !(got[k] > tol);
       under[k] = std::max(0.0, exact[k] - got[k]);
     }
+    for (int k = 0; k < n; ++k)
+      if (got[k] > exact[k] + cam::MeshSampler::kGougeTolMm + 1e-9) {
+        std::fprintf(stderr, "bench: sampled gouge %.9g above the exact %.9g on move %d\n", got[k], exact[k], k);
+        return 1;
+      }
     std::sort(under.begin(), under.end());
     std::printf("| sampled %d | %.1f | %lld | %lld | %.4f | %.4f |\n", ks, us, static_cast<long long>(cut),
                 static_cast<long long>(missed), under.back(), under[static_cast<size_t>(0.99 * (n - 1))]);
@@ -109,10 +119,15 @@ int main() {
   const double orUs = 1e6 * Seconds(t0) / np;
   double d = 0;
   for (int k = 0; k < np; ++k) d = std::max(d, std::fabs(za[k] - zo[k]));
+  if (d > 1e-9) {
+    std::fprintf(stderr, "bench: MeshSampler::At differs from the oracle by %.3g mm\n", d);
+    return 1;
+  }
   std::printf("\n| point method | us/point | max diff mm |\n|---|---|---|\n");
   std::printf("| MeshSampler::At (pruned) | %.2f | %.1e |\n", atUs, d);
   std::printf("| DropCutterOracle::At | %.2f | 0 |\n", orUs);
   std::printf("\nbunny %zu triangles, 6 mm ball, %d moves (0.1-2 mm), sampler built in %.0f ms, one thread\n",
               mesh.triangles.size(), n, 1e3 * buildS);
+  std::printf("\n");
   return 0;
 }

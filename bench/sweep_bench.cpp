@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <memory>
 
+#include "bench_report.h"
 #include "cam/drop_cutter.h"
 #include "cam/simulate.h"
 #include "gbuf/mesh_io.h"
@@ -106,11 +107,15 @@ void BM_SweepExact(benchmark::State& st) {
     benchmark::DoNotOptimize(s.values().data());
   }
   Errors(s, c, st);
+  // The result does not depend on the schedule: the same bits as the untimed reference run.
+  bench::Check(st, std::equal(s.values().begin(), s.values().end(), c.exact.values().begin()),
+               "the exact sweep differs from its own reference run");
   st.counters["updates/s"] = benchmark::Counter(static_cast<double>(updates), benchmark::Counter::kIsIterationInvariantRate);
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(c.grid.size()), benchmark::Counter::kIsIterationInvariantRate);
   st.counters["moves"] = static_cast<double>(c.program.size());
 }
-BENCHMARK(BM_SweepExact)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
+// Both sides one timed call, after GetCase's untimed exact run started the thread pool.
+BENCHMARK(BM_SweepExact)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 
 // Baseline: stamps every step = pitch × arg / 4 mm along each move (arg 1: pitch / 4 ... 8: 2 × pitch).
 void BM_SweepSampledPositions(benchmark::State& st) {
@@ -170,6 +175,9 @@ void BM_SweepSampledPositions(benchmark::State& st) {
     benchmark::DoNotOptimize(s.values().data());
   }
   Errors(s, c, st);
+  // Every stamp is a real position of the tool, so stamping never cuts below the exact envelope.
+  bench::Check(st, st.counters["below_exact_mm"] <= 1e-9,
+               "stamping cut below the exact sweep by " + std::to_string(st.counters["below_exact_mm"].value) + " mm");
   st.counters["step_mm"] = step;
   st.counters["updates/s"] = benchmark::Counter(static_cast<double>(updates.load()), benchmark::Counter::kIsIterationInvariantRate);
   st.counters["px/s"] = benchmark::Counter(static_cast<double>(c.grid.size()), benchmark::Counter::kIsIterationInvariantRate);
@@ -178,4 +186,17 @@ BENCHMARK(BM_SweepSampledPositions)->Arg(16)->Arg(8)->Arg(4)->Arg(2)->Arg(1)->Un
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  GetCase();  // the program, the part and the untimed exact reference run
+  bench::MarkdownReporter md(
+      "Exact sweep against stamping the tool at sampled positions",
+      "A zig-zag over the whole bunny (fitted to 100 mm) through exact drop-cutter CL points: 6 mm ball, "
+      "rows 1 mm apart, CL every 0.5 mm, box stock, verification pixels 0.05 mm. `BM_SweepExact`: "
+      "`cam::Simulate`, the lower envelope of the swept tool at every pixel centre with the per-move load "
+      "figures (checked: the same bits as the untimed reference run); its updates are envelope evaluations. "
+      "`BM_SweepSampledPositions/N`: the tool stamped every N/4 x pitch along each move (step_mm), min over "
+      "stamps, same bands and threads (checked: never below exact); its updates are stamp-pixel evaluations. "
+      "err_*: how far the machined surface is above the exact one over the cut pixels (material the "
+      "baseline forgets); gouge_err_mm: how much shallower its deepest gouge is. Both one timed call each.");
+  return bench::Main(argc, argv, md);
+}

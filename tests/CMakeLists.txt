@@ -41,6 +41,7 @@ gbcam_test(NAME gbuf_tests
 target_compile_definitions(gbuf_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 # CSG readers, the CGAL mesh path and volumes: executables of their own (each links libgbuf).
 gbcam_test(NAME csg_io_tests SOURCES gbuf/csg_io_test.cpp LIBS gbuf::gbuf gbuf::io)
+target_compile_definitions(csg_io_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 gbcam_test(NAME csg_mesh_tests SOURCES gbuf/csg_mesh_test.cpp LIBS gbuf::gbuf gbuf::io gbuf::csgmesh)
 target_compile_definitions(csg_mesh_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 gbcam_test(NAME volume_tests SOURCES gbuf/volume_test.cpp LIBS gbuf::gbuf gbuf::io)

@@ -4,6 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+
+// A program path from CMake's find_program: empty, or "...-NOTFOUND", when it was not found.
+inline bool PeerFound(const std::string& path) {
+  return !path.empty() && path.find("NOTFOUND") == std::string::npos;
+}
+
 #ifdef GBCAM_PEERS_REQUIRED
 #define GBCAM_NEED_PEER(available, what) \
   if (!(available)) FAIL() << "required test peer missing: " << (what)

@@ -562,17 +562,18 @@ Node CompileNode(const CsgNode& n, const Affine3& parent, int sign, double eps, 
           p.bh = std::max(std::sqrt(area / std::max<double>(1, p.tris.size())), 1e-6);
           p.bx0 = wb.min.x();
           p.by0 = wb.min.y();
-          p.bnx = std::min(4096, static_cast<int>(wb.size().x() / p.bh) + 1);
-          p.bny = std::min(4096, static_cast<int>(wb.size().y() / p.bh) + 1);
+          // Cell indices are clamped in double before the cast: a coordinate of 1e32 would
+          // overflow int (undefined behaviour; found by the CSG fuzzer).
+          auto cellOf = [&](double v, int n) { return static_cast<int>(std::clamp(v / p.bh, 0.0, n - 1.0)); };
+          p.bnx = cellOf(wb.size().x(), 4096) + 1;
+          p.bny = cellOf(wb.size().y(), 4096) + 1;
           p.bins.assign(static_cast<size_t>(p.bnx) * p.bny, {});
           for (int32_t t = 0; t < static_cast<int32_t>(p.tris.size()); ++t) {
             const auto& w = p.tris[static_cast<size_t>(t)];
             const double x0 = std::min({w[0].x(), w[1].x(), w[2].x()}), x1 = std::max({w[0].x(), w[1].x(), w[2].x()});
             const double y0 = std::min({w[0].y(), w[1].y(), w[2].y()}), y1 = std::max({w[0].y(), w[1].y(), w[2].y()});
-            const int i0 = std::clamp(static_cast<int>((x0 - p.bx0) / p.bh), 0, p.bnx - 1);
-            const int i1 = std::clamp(static_cast<int>((x1 - p.bx0) / p.bh), 0, p.bnx - 1);
-            const int j0 = std::clamp(static_cast<int>((y0 - p.by0) / p.bh), 0, p.bny - 1);
-            const int j1 = std::clamp(static_cast<int>((y1 - p.by0) / p.bh), 0, p.bny - 1);
+            const int i0 = cellOf(x0 - p.bx0, p.bnx), i1 = cellOf(x1 - p.bx0, p.bnx);
+            const int j0 = cellOf(y0 - p.by0, p.bny), j1 = cellOf(y1 - p.by0, p.bny);
             for (int j = j0; j <= j1; ++j)
               for (int i = i0; i <= i1; ++i) p.bins[static_cast<size_t>(j) * p.bnx + i].push_back(t);
           }
@@ -936,8 +937,9 @@ void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
     }
     case CsgNode::Kind::kPolyhedron: {
       if (p.bins.empty()) return;
-      const int i = static_cast<int>(std::floor((x - p.bx0) / p.bh)), j = static_cast<int>(std::floor((y - p.by0) / p.bh));
-      if (i < 0 || j < 0 || i >= p.bnx || j >= p.bny) return;
+      const double fi = std::floor((x - p.bx0) / p.bh), fj = std::floor((y - p.by0) / p.bh);
+      if (!(fi >= 0 && fj >= 0 && fi < p.bnx && fj < p.bny)) return;  // (before the cast: no overflow)
+      const int i = static_cast<int>(fi), j = static_cast<int>(fj);
       // Crossings with their direction: upward faces end an inside run, downward ones start it.
       struct Hit {
         double z;

@@ -15,6 +15,7 @@
 #include <regex>
 #include <sstream>
 
+#include "../cam/independent_reference.h"
 #include "../peers.h"
 #include "../compare.h"
 #include "../rs274.h"
@@ -156,10 +157,14 @@ TEST(Cli, BadInputGivesOneLineErrorAndNonZeroExit) {
   for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().filename(), "small.stl") << e.path();
 }
 
-// --cl exact: the path's CL model is exact drop-cutter itself, so at the random check points it
-// equals the oracle (to rounding: the same closed forms in another order), the verification finds
-// no gouge, and it leaves no more than the certified model does (which stands h·(½ + √½) off
-// steep faces).
+// --cl exact: the path's CL model is exact drop-cutter itself. The report's own check (its CL at
+// random points against the oracle) compares cam's DropOnTriangle with itself, so the program is
+// also held to an independent reference: every feed move's end, read back from program.ngc, is
+// never below sampled drop-cutter of the nominal ball on the part's triangles
+// (tests/cam/independent_reference.h: each sample a real contact, so a lower bound) by more than
+// the program's rounding (4 decimals: 5e-5 mm), and the ends on the surface match it within
+// 1e-4 mm. The verification finds no gouge, and it leaves no more than the certified model does
+// (which stands h·(½ + √½) off steep faces).
 TEST(Cli, MillExactClEqualsDropCutterAndLeavesLessThanCertified) {
   const fs::path dir = TempDir("mill-exact");
   const std::string part = SmallPart(dir);
@@ -177,6 +182,24 @@ TEST(Cli, MillExactClEqualsDropCutterAndLeavesLessThanCertified) {
   EXPECT_GE(ex["verification"]["max_gouge_mm"].get<double>(), -ex["verification"]["gouge_tolerance_mm"].get<double>());
   EXPECT_GT(ce["accuracy"]["cl_vs_exact_drop_cutter"]["above_max_mm"].get<double>(), 0.01);  // the certified model's margin
   EXPECT_LE(ex["verification"]["p95_leftover_mm"].get<double>(), ce["verification"]["p95_leftover_mm"].get<double>());
+  {
+    auto mesh = gbuf::ReadMesh(part);
+    ASSERT_TRUE(mesh.ok());
+    const ref::Part refPart(mesh->mesh, 0.5);
+    auto prog = postproc::ReadGcode(Slurp((dir / "exact" / "program.ngc").string()), "program.ngc");
+    ASSERT_TRUE(prog.ok()) << prog.status().ToString();
+    int ends = 0, onSurface = 0;
+    double below = 0;
+    for (const toolpath::Move& mv : prog->toolpath.moves()) {
+      const auto* f = std::get_if<toolpath::Feed>(&mv);
+      if (!f || (++ends % 7) != 0) continue;  // every 7th end: the reference is slow by design
+      const double want = ref::DropCutter(ref::Ball(2), refPart, f->to.x, f->to.y, -100);
+      below = std::max(below, want - f->to.z);
+      onSurface += std::abs(f->to.z - want) <= 1e-4;
+    }
+    EXPECT_LE(below, 5e-5 + 1e-6) << "a feed move ends below the part's real contact height";
+    EXPECT_GT(onSurface, ends / 7 / 2) << "most feed ends lie on the exact CL";
+  }
   const Result bad = RunCmd("mill " + part + " --cl exactly --out " + (dir / "bad").string());
   EXPECT_NE(bad.rc, 0);
   EXPECT_NE(bad.err.find("--cl"), std::string::npos) << bad.err;
@@ -497,7 +520,7 @@ TEST(Cli, CsgPartRunsThroughGbufferClAndTessellate) {
 // An OpenSCAD model exported by openscad and milled from its .csg: a certified CL (the
 // horizontally grown conservative plane), no gouge on the verification grid, rs274 accepts it.
 TEST(Cli, OpenScadCsgIsMilledCertifiedAndRs274AcceptsIt) {
-  GBCAM_NEED_PEER(std::string(GBCAM_OPENSCAD).size() > 0, "openscad");
+  GBCAM_NEED_PEER(PeerFound(GBCAM_OPENSCAD), "openscad");
   const fs::path dir = TempDir("scad");
   const std::string csg = (dir / "bracket.csg").string();
   ASSERT_EQ(std::system((std::string(GBCAM_OPENSCAD) + " -o " + csg + " " + PROJECT_SOURCE + "/samples/csg/bracket.scad 2>/dev/null").c_str()), 0);

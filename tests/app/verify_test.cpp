@@ -337,7 +337,8 @@ TEST(Verify, HolderRingKeepsTheTipHigh) {
   EXPECT_NEAR(z[1], 10, 1e-9);  // x = 15: the holder (r 15) reaches x = 30
   EXPECT_NEAR(z[2], 10, 1e-9);  // x = 20
   const Result mill = Gbcam("mill " + part + tool + " --stepover 2 --pitch 0.5 --out " + (dir / "m").string());
-  ASSERT_EQ(mill.rc == 0 || mill.rc == 3, true) << mill.err;
+  // The mill's own verification must pass (exit 3 would be a gouge or a rapid through material).
+  ASSERT_EQ(mill.rc, 0) << mill.err;
   auto prog = postproc::ReadGcode(Slurp(dir / "m" / "program.ngc"), "program.ngc");
   ASSERT_TRUE(prog.ok()) << prog.status().ToString();
   int near = 0;

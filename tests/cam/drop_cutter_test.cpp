@@ -117,7 +117,6 @@ TEST(DropCutter, RandomTrianglesAgainstDenseSampling) {
       if (k % 4 == 2) c = Eigen::Vector3d(a.x() + 1e-3, a.y() + 2e-3, a.z() + 2);  // 89.9°
       const double px = u(rng), py = u(rng);
       const double exact = cam::DropOnTriangle(p, px, py, a, b, c).z;
-      const double coarse = DenseDrop(p, px, py, a, b, c, 200);
       const double dense = DenseDrop(p, px, py, a, b, c, 800);
       if (std::isinf(dense)) continue;
       ++touched;
@@ -127,9 +126,8 @@ TEST(DropCutter, RandomTrianglesAgainstDenseSampling) {
       // (first order at the tool's rim, where the maximum may sit) and leaves it within the
       // 3-D sample spacing of these triangles (edges ≤ 6.5 mm / 800).
       EXPECT_LE(exact - dense, 0.011) << "no contact that high, triangle " << k;
-      if (!std::isinf(coarse)) {
-        EXPECT_LE(exact - dense, exact - coarse + 1e-12) << k;
-      }
+      // (A check that 200 samples per side do worse than 800 was dropped: that grid is a subset
+      // of this one, so it could not fail.)
     }
     EXPECT_GT(touched, 150);
   }

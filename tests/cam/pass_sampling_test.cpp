@@ -6,6 +6,7 @@
 
 #include "../test_meshes.h"
 #include "cam/pass_sampling.h"
+#include "independent_reference.h"
 #include "gbuf/rasterize.h"
 
 TEST(SimplifyOneSided, EveryDroppedPointIsUnderItsChordWithinTolerance) {
@@ -66,6 +67,29 @@ TEST(SamplePass, StepsAreCertifiedNotChorded) {
   EXPECT_GE(st.steps, 2);  // up the near wall, down the far one
   for (size_t k = 0; k + 1 < pts.size(); ++k)
     EXPECT_LE(cl.ChordGouge(pts[k], pts[k + 1]), opt.chordTolMm + 1e-9) << "segment " << k;
+  // Judged independently of the sampler that certified it: the sampler's part is the depth
+  // buffer's point samples, so stamp the nominal ball (tests/cam/independent_reference.h, no cam
+  // code) along every accepted segment and require each depth sample within reach to stay below
+  // the swept tool but for the chord tolerance. Stamps are real tool positions (the swept tool
+  // is never above them by more than the stamping's loss, < 1e-7 mm with its refinement).
+  const ref::Tool ball = ref::Ball(3);
+  const gbuf::Grid& dg = b.depth.grid();
+  double deepest = 0;
+  for (int j = 0; j < dg.ny; ++j) {
+    const double y = dg.y0 + (j + 0.5) * dg.h;
+    if (std::abs(y - 10) > 3) continue;
+    for (int i = 0; i < dg.nx; ++i) {
+      const double x = dg.x0 + (i + 0.5) * dg.h, z = b.depth.at(i, j);
+      if (!std::isfinite(z)) continue;
+      double low = INFINITY;
+      for (size_t k = 0; k + 1 < pts.size(); ++k) {
+        if (std::min(pts[k].x(), pts[k + 1].x()) > x + 3 || std::max(pts[k].x(), pts[k + 1].x()) < x - 3) continue;
+        low = std::min(low, ref::SweptLowest(ball, pts[k], pts[k + 1], x, y, 200));
+      }
+      deepest = std::max(deepest, z - low);
+    }
+  }
+  EXPECT_LE(deepest, opt.chordTolMm + 1e-7) << "the certified pass cuts a depth sample deeper than its tolerance";
   // The naive path, chords between the uniform samples, gouges the block by millimetres.
   double naive = 0;
   for (double x = 0; x < 40; x += 0.5)

@@ -323,8 +323,21 @@ TEST(Simulate, RapidIntoStockAndCutsWithTheSpindleStopped) {
   EXPECT_EQ(r->collisions[0].kind, cam::Collision::Kind::kRapid);
   EXPECT_EQ(r->collisions[0].line, 3);
   // Descending from Z12 at X-10 to Z9 at X60, the tip is at 9.43 over the block's edge at X50.
-  EXPECT_GT(r->collisions[0].depthMm, 0.5);
-  EXPECT_LT(r->collisions[0].depthMm, 1.0);
+  // The cut's depth, by brute force: at the pixel centres next to the edge (x 49.95 and inward,
+  // y ±0.05), the lowest point of the 6 mm ball stamped every 1e-5 mm of the rapid (tip x from
+  // 46 to 54, where it reaches them) below the top at 10. Stamping is never below the exact
+  // envelope and above it by at most (3/70 + ~0.1)·0.5e-5 mm: 1e-5 covers it.
+  double deepest = 0;
+  for (double px = 49.95; px > 48; px -= 0.1)
+    for (double py : {-0.05, 0.05}) {
+      double low = 10;
+      for (double tx = 46; tx <= 54; tx += 1e-5) {
+        const double rho = std::hypot(px - tx, py);
+        if (rho <= 3) low = std::min(low, 12 - 3 * (tx + 10) / 70 + 3 - std::sqrt(9 - rho * rho));
+      }
+      deepest = std::max(deepest, 10 - low);
+    }
+  EXPECT_NEAR(r->collisions[0].depthMm, deepest, 1e-5) << "closed-form-ish depth " << deepest;
   EXPECT_EQ(r->collisions[1].kind, cam::Collision::Kind::kSpindleOff);
   EXPECT_EQ(r->collisions[1].line, 7);
   // The ball's bottom runs along y = 10, between pixel rows 0.05 mm away: 1 − 0.05²/(2R).

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <string>
 
+#include "../peers.h"
 #include "gbuf/csg.h"
 #include "gbuf/file_io.h"
 
@@ -740,7 +741,7 @@ TEST(CsgTomlErrors, SyntaxErrorGivesLine) {
 // ---- Live OpenSCAD export ------------------------------------------------------------------
 
 TEST(OpenScadCsg, ParsesWhatOpenScadExports) {
-  if (!std::filesystem::exists("/usr/bin/openscad")) GTEST_SKIP() << "no /usr/bin/openscad";
+  GBCAM_NEED_PEER(PeerFound(GBCAM_OPENSCAD), "openscad (Debian openscad)");
   const std::string dir = TempDir("openscad");
   Write(dir + "/in.scad",
         "difference() { cube([40, 30, 5]); translate([20, 15, -1]) cylinder(h = 7, r = 4, $fn = 32); }\n"
@@ -749,7 +750,7 @@ TEST(OpenScadCsg, ParsesWhatOpenScadExports) {
         "  linear_extrude(height = 3) polygon([[0, 0], [5, 0], [0, 4]]);\n"
         "for (i = [0 : 1]) translate([i * 3, -10, 0]) sphere(r = 1);\n");
   const std::string cmd =
-      "/usr/bin/openscad -o '" + dir + "/out.csg' '" + dir + "/in.scad' > '" + dir + "/openscad.log' 2>&1";
+      std::string(GBCAM_OPENSCAD) + " -o '" + dir + "/out.csg' '" + dir + "/in.scad' > '" + dir + "/openscad.log' 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << "see " << dir << "/openscad.log";
   auto r = gbuf::ReadCsg(dir + "/out.csg");  // parse and validate
   ASSERT_PARSED(r);

@@ -733,7 +733,7 @@ StlInfo RunOpenScad(const std::string& name, const std::string& scad) {
 }
 
 TEST(CsgMesh, MatchesOpenScad) {
-  GBCAM_NEED_PEER(!std::string(GBCAM_OPENSCAD).empty(), "openscad (found at configure time)");
+  GBCAM_NEED_PEER(PeerFound(GBCAM_OPENSCAD), "openscad (found at configure time)");
   // The STL has ~6 significant digits: 1e-3 relative on the volume.
   const StlInfo diff = RunOpenScad("diff",
                                    "difference() { cube([10, 10, 10]); translate([5, 5, -1]) "

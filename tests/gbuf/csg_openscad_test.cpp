@@ -30,7 +30,7 @@ struct Model {
 // are required) without it.
 bool Export(const std::string& name, Model& m) {
   const std::string openscad = GBCAM_OPENSCAD;
-  if (openscad.empty()) return false;
+  if (!PeerFound(openscad)) return false;
   m.dir = (std::filesystem::path(testing::TempDir()) / ("csg_" + name)).string();
   std::filesystem::create_directories(m.dir);
   const std::string scad = std::string(PROJECT_SOURCE) + "/samples/csg/" + name + ".scad";
