@@ -24,6 +24,11 @@ if(GBCAM_SANITIZE)
   # Recover from nothing: a UBSan finding fails the test like an ASan one does.
   add_compile_options(-fsanitize=${GBCAM_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${GBCAM_SANITIZE})
+  if(GBCAM_SANITIZE MATCHES "thread")
+    # Debian's oneTBB is not built with TSan, which then reports every hand-off as a race: the
+    # threaded kernels run on a std::thread stand-in for the TBB calls gbcam makes (see there).
+    include_directories(BEFORE ${CMAKE_CURRENT_SOURCE_DIR}/tests/tsan)
+  endif()
 endif()
 if(GBCAM_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

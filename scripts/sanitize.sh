@@ -5,8 +5,9 @@
 #                with libFuzzer coverage. Runs every fuzz target's ctest entries (each seed and
 #                regression input once, then GBCAM_FUZZ_SECONDS of fresh fuzzing) and the suites
 #                in ASAN_SUITES.
-#   build-tsan/  ThreadSanitizer: the threaded kernels (TBB row bands of the exact inverse
-#                offset, drop-cutter grids, rasterizers, the simulation) in TSAN_FILTER.
+#   build-tsan/  ThreadSanitizer: the threaded kernels (the row bands of the exact inverse
+#                offset, drop-cutter grids, rasterizers, the simulation) in TSAN_FILTER, on a
+#                std::thread stand-in for oneTBB (tests/tsan/tbb/shim.h says why).
 # Why a subset: a sanitizer build of everything costs about twice the normal build on CI's two
 # cores, and CI's whole run must stay under 30 minutes; the subset covers every parser (fuzzed),
 # every cutter and post (the independent references drive cam and postproc end to end) and the
@@ -53,9 +54,9 @@ echo "[sanitize] TSan build in $tsan"
 CXX=clang++ cmake -S "$root" -B "$tsan" "${common[@]}" -DGBCAM_SANITIZE=thread >/dev/null
 cmake --build "$tsan" -j "$jobs" --target cam_tests
 t3=$(date +%s)
-# TBB's own synchronisation is not instrumented (Debian's libtbb is built without TSan): its
-# hand-offs are declared in tsan.supp, nothing of ours is suppressed.
-TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$root/scripts/tsan.supp" \
+# Debian's libtbb is not built with TSan: this build runs the kernels on the std::thread stand-in
+# in tests/tsan/tbb (CMakeLists.txt), which TSan sees through. Nothing is suppressed.
+TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
   "$tsan/tests/cam_tests" --gtest_brief=1 "--gtest_filter=$TSAN_FILTER"
 t4=$(date +%s)
 echo "[sanitize] passed: ASan+UBSan build $((t1 - t0)) s, run $((t2 - t1)) s; TSan build $((t3 - t2)) s, run $((t4 - t3)) s"
