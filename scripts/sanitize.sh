@@ -38,6 +38,8 @@ TSAN_FILTER='ExactOffset.EqualsTheOracleOnRandomPartsForEveryCutter:ExactOffset.
 
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# The same checks on fewer sample points where a test's reference is costly (cam_reference_tests).
+export GBCAM_SANITIZER_LANE=1
 t0=$(date +%s)
 echo "[sanitize] ASan + UBSan build in $asan"
 CXX=clang++ cmake -S "$root" -B "$asan" "${common[@]}" -DGBCAM_SANITIZE=address,undefined -DGBCAM_FUZZ=ON >/dev/null

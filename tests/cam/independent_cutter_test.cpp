@@ -13,8 +13,10 @@
 // verification agree with each other: no gouge), and that the references here reject it.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <string>
 #include <vector>
@@ -43,6 +45,10 @@ using cam::Profile;
 using Kind = cam::ProfileSegment::Kind;
 
 constexpr double kDeg = std::numbers::pi / 180;
+
+// The sanitizer lane (scripts/sanitize.sh sets GBCAM_SANITIZER_LANE) runs the same checks on a
+// quarter of the sample points: under ASan the sampled reference costs ten times as much.
+int Fewer(int n) { return std::getenv("GBCAM_SANITIZER_LANE") ? std::max(2, n / 4) : n; }
 
 // A tool under test: the same nominal dimensions as cam's Profile and as the reference's Tool.
 struct Case {
@@ -261,7 +267,7 @@ TEST(IndependentCutter, DenseSamplingAgreesWithEveryEngineForAllSixProfiles) {
       const gbuf::Raster<double> exact = cam::InverseOffsetExact(mesh, c.prof, grid, floorZ);
       Agreement agree;
       std::uniform_int_distribution<int> ui(0, grid.nx - 1), uj(0, grid.ny - 1);
-      const int points = partName == "gearwheel" ? 12 : 24;
+      const int points = Fewer(partName == "gearwheel" ? 12 : 24);
       for (int n = 0; n < points; ++n) {
         const int i = ui(rng), j = uj(rng);
         const double x = grid.x0 + (i + 0.5) * grid.h, y = grid.y0 + (j + 0.5) * grid.h;
@@ -366,7 +372,7 @@ TEST(IndependentCutter, PlantedFormulaErrorsAreRejected) {
     const cam::DropCutterOracle oracle(terrain, mu.prof);
     std::mt19937_64 rng(7);
     std::uniform_real_distribution<double> u(-6, 6);
-    for (int n = 0; n < 16; ++n) {
+    for (int n = 0; n < Fewer(16); ++n) {
       const double x = u(rng), y = u(rng);
       const double want = ref::DropCutter(mu.tool, part, x, y, -100);
       const double got = oracle.At(x, y, -100).z;
