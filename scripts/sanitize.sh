@@ -33,7 +33,8 @@ common=(-DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DGBCAM_BUILD
 # the independent cutter references, and the kill test (signal handler and temporaries).
 ASAN_SUITES=(gbuf_tests csg_io_tests volume_tests postproc_tests postproc_reference_tests cam_reference_tests
              app_interrupt_tests)
-# Threaded kernels under TSan (cam_tests' threaded paths, a filter over its test names).
+# Threaded kernels under TSan (cam_threaded_tests: cam_tests' files with the threaded paths,
+# built in the TSan build only; a filter over their test names).
 TSAN_FILTER='ExactOffset.EqualsTheOracleOnRandomPartsForEveryCutter:ExactOffset.HardCasesAgainstTheOracle:ExactOffset.AWindowEqualsTheWholeGridThere:InverseOffset.*:CertifiedInverseOffset.*:Sweep.*:Simulate.PerMoveFiguresAreThoseOfTheSequentialSimulation:Simulate.RectangularPocketVolumeIsAnalytic'
 
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
@@ -54,11 +55,11 @@ t2=$(date +%s)
 
 echo "[sanitize] TSan build in $tsan"
 CXX=clang++ cmake -S "$root" -B "$tsan" "${common[@]}" -DGBCAM_SANITIZE=thread >/dev/null
-cmake --build "$tsan" -j "$jobs" --target cam_tests
+cmake --build "$tsan" -j "$jobs" --target cam_threaded_tests
 t3=$(date +%s)
 # Debian's libtbb is not built with TSan: this build runs the kernels on the std::thread stand-in
 # in tests/tsan/tbb (CMakeLists.txt), which TSan sees through. Nothing is suppressed.
 TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-  "$tsan/tests/cam_tests" --gtest_brief=1 "--gtest_filter=$TSAN_FILTER"
+  "$tsan/tests/cam_threaded_tests" --gtest_brief=1 "--gtest_filter=$TSAN_FILTER"
 t4=$(date +%s)
 echo "[sanitize] passed: ASan+UBSan build $((t1 - t0)) s, run $((t2 - t1)) s; TSan build $((t3 - t2)) s, run $((t4 - t3)) s"

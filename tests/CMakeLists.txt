@@ -70,6 +70,15 @@ set_tests_properties(ExactOffset.TwoLaneKernels PROPERTIES ENVIRONMENT GBCAM_NO_
 # and planted formula errors they must reject: shares no code with cam's profile functions.
 gbcam_test(NAME cam_reference_tests SOURCES cam/independent_cutter_test.cpp LIBS cam::cam gbuf::io)
 
+# The TSan lane (scripts/sanitize.sh): the threaded kernels' tests alone, so the sanitized build
+# compiles four test files, not cam_tests' twelve.
+if(GBCAM_SANITIZE MATCHES "thread")
+  gbcam_test(NAME cam_threaded_tests
+    SOURCES cam/exact_offset_test.cpp cam/inverse_offset_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
+    LIBS cam::cam postproc::postproc gbuf::io)
+  target_compile_definitions(cam_threaded_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+endif()
+
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp
           postproc/rs274_test.cpp postproc/machine_test.cpp
