@@ -28,6 +28,11 @@ if(GBCAM_SANITIZE)
     # Debian's oneTBB is not built with TSan, which then reports every hand-off as a race: the
     # threaded kernels run on a std::thread stand-in for the TBB calls gbcam makes (see there).
     include_directories(BEFORE ${CMAKE_CURRENT_SOURCE_DIR}/tests/tsan)
+    # clang 14's TSan crashes at start-up on IFUNC resolvers (target_clones runs its resolver
+    # before the TSan runtime is up: measured, a one-function program segfaults). The TSan build
+    # drops the attribute: each function then has its default body (the same source; the AVX2
+    # clone is a code-generation variant, and the explicit AVX2 kernels still run).
+    add_compile_options("-Dtarget_clones(...)=")
   endif()
 endif()
 if(GBCAM_FUZZ)
