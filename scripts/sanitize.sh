@@ -29,10 +29,14 @@ jobs=$(nproc)
 common=(-DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DGBCAM_BUILD_TESTS=ON
         -DGBCAM_REQUIRE_PEERS=ON "-DGBCAM_STL_MODELS_DIR=$models")
 
-# Suites run under ASan + UBSan, whole: every parser's own tests, the posts against the input,
-# the independent cutter references, and the kill test (signal handler and temporaries).
+# Suites run under ASan + UBSan: every parser's own tests, the posts against the input, the
+# independent cutter references, and the kill test (signal handler and temporaries). gbuf_tests
+# runs its readers, rasterizer and image tests only: its brute-force CSG oracle tests take tens of
+# CPU minutes under ASan (measured), and csg_fuzz covers that code.
 ASAN_SUITES=(gbuf_tests csg_io_tests volume_tests postproc_tests postproc_reference_tests cam_reference_tests
              app_interrupt_tests)
+GBUF_FILTER='FormatFixed.*:Orient2d.*:StlReader.*:MissingFile.*:ObjReader.*:OffReader.*:PlyReader.*:MeshFormatSniffing.*:MeshReaders.*:MeshReadersVsOpenMesh.*:AnalyzeMesh.*:CapHoles.*:RenderMesh.*:Grid.*:RenderConservativeMax.*:ImageIo.*:LargeAlloc.*:*StlCorpus*'
+
 # Threaded kernels under TSan (cam_threaded_tests: cam_tests' files with the threaded paths,
 # built in the TSan build only; a filter over their test names).
 TSAN_FILTER='ExactOffset.EqualsTheOracleOnRandomPartsForEveryCutter:ExactOffset.HardCasesAgainstTheOracle:ExactOffset.AWindowEqualsTheWholeGridThere:InverseOffset.*:CertifiedInverseOffset.*:Sweep.*:Simulate.PerMoveFiguresAreThoseOfTheSequentialSimulation:Simulate.RectangularPocketVolumeIsAnalytic'
@@ -49,7 +53,9 @@ t1=$(date +%s)
 ctest --test-dir "$asan" -L fuzz --output-on-failure -j "$jobs"
 for s in "${ASAN_SUITES[@]}"; do
   echo "[sanitize] $s (ASan + UBSan)"
-  "$asan/tests/$s" --gtest_brief=1
+  filter='*'
+  [ "$s" = gbuf_tests ] && filter=$GBUF_FILTER
+  "$asan/tests/$s" --gtest_brief=1 "--gtest_filter=$filter"
 done
 t2=$(date +%s)
 
