@@ -25,6 +25,8 @@ if [ $want_tests = 1 ]; then
   # python3-pymodbus as a drive the VFD driver controls (its server needs python3-serial and
   # python3-serial-asyncio, which it only recommends).
   pkgs+=(mbpoll socat python3-pymodbus python3-serial python3-serial-asyncio)
+  # clang: libFuzzer and the sanitizer lane (scripts/sanitize.sh).
+  pkgs+=(clang)
   # npm fetches the test meshes; a Node.js from elsewhere may already provide it (and conflict
   # with Debian's npm package), so ask for the package only when the command is missing.
   command -v npm >/dev/null 2>&1 || pkgs+=(npm)

@@ -41,6 +41,7 @@ gbcam_test(NAME gbuf_tests
 target_compile_definitions(gbuf_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 # CSG readers, the CGAL mesh path and volumes: executables of their own (each links libgbuf).
 gbcam_test(NAME csg_io_tests SOURCES gbuf/csg_io_test.cpp LIBS gbuf::gbuf gbuf::io)
+target_compile_definitions(csg_io_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 gbcam_test(NAME csg_mesh_tests SOURCES gbuf/csg_mesh_test.cpp LIBS gbuf::gbuf gbuf::io gbuf::csgmesh)
 target_compile_definitions(csg_mesh_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 gbcam_test(NAME volume_tests SOURCES gbuf/volume_test.cpp LIBS gbuf::gbuf gbuf::io)
@@ -66,17 +67,41 @@ target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}" GBCAM_
 add_test(NAME ExactOffset.TwoLaneKernels COMMAND cam_tests --gtest_filter=ExactOffset.*)
 set_tests_properties(ExactOffset.TwoLaneKernels PROPERTIES ENVIRONMENT GBCAM_NO_AVX2=1 TIMEOUT 600)
 
+# Independent references for every cutter (closed forms, the tool sampled as points, stamping)
+# and planted formula errors they must reject: shares no code with cam's profile functions.
+gbcam_test(NAME cam_reference_tests SOURCES cam/independent_cutter_test.cpp LIBS cam::cam gbuf::io)
+
+# The TSan lane (scripts/sanitize.sh): the threaded kernels' tests alone, so the sanitized build
+# compiles four test files, not cam_tests' twelve.
+if(GBCAM_SANITIZE MATCHES "thread")
+  gbcam_test(NAME cam_threaded_tests
+    SOURCES cam/exact_offset_test.cpp cam/inverse_offset_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
+    LIBS cam::cam postproc::postproc gbuf::io)
+  target_compile_definitions(cam_threaded_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+endif()
+
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp
           postproc/rs274_test.cpp postproc/machine_test.cpp postproc/resume_test.cpp
   LIBS postproc::postproc)
 target_compile_definitions(postproc_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 
+# Every dialect's program read back by rs274 against the input toolpath's geometry, planted
+# post errors, and rs274 as a differential peer of the reader.
+gbcam_test(NAME postproc_reference_tests SOURCES postproc/post_vs_input_test.cpp LIBS postproc::postproc)
+target_compile_definitions(postproc_reference_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+
 gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_test.cpp app/job_test.cpp app/machines_cli_test.cpp
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)
 target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}"
   GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+
+# Nothing lost on a kill: gbcam mill interrupted by SIGTERM/SIGINT mid-run.
+gbcam_test(NAME app_interrupt_tests SOURCES app/interrupt_test.cpp LIBS postproc::postproc)
+add_dependencies(app_interrupt_tests gbcam)
+target_compile_definitions(app_interrupt_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
