@@ -41,6 +41,7 @@ gbcam_test(NAME gbuf_tests
 target_compile_definitions(gbuf_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 # CSG readers, the CGAL mesh path and volumes: executables of their own (each links libgbuf).
 gbcam_test(NAME csg_io_tests SOURCES gbuf/csg_io_test.cpp LIBS gbuf::gbuf gbuf::io)
+target_compile_definitions(csg_io_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 gbcam_test(NAME csg_mesh_tests SOURCES gbuf/csg_mesh_test.cpp LIBS gbuf::gbuf gbuf::io gbuf::csgmesh)
 target_compile_definitions(csg_mesh_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 gbcam_test(NAME volume_tests SOURCES gbuf/volume_test.cpp LIBS gbuf::gbuf gbuf::io)
@@ -66,19 +67,80 @@ target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}" GBCAM_
 add_test(NAME ExactOffset.TwoLaneKernels COMMAND cam_tests --gtest_filter=ExactOffset.*)
 set_tests_properties(ExactOffset.TwoLaneKernels PROPERTIES ENVIRONMENT GBCAM_NO_AVX2=1 TIMEOUT 600)
 
+# Independent references for every cutter (closed forms, the tool sampled as points, stamping)
+# and planted formula errors they must reject: shares no code with cam's profile functions.
+gbcam_test(NAME cam_reference_tests SOURCES cam/independent_cutter_test.cpp LIBS cam::cam gbuf::io)
+
+# The TSan lane (scripts/sanitize.sh): the threaded kernels' tests alone, so the sanitized build
+# compiles four test files, not cam_tests' twelve.
+if(GBCAM_SANITIZE MATCHES "thread")
+  gbcam_test(NAME cam_threaded_tests
+    SOURCES cam/exact_offset_test.cpp cam/inverse_offset_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
+    LIBS cam::cam postproc::postproc gbuf::io)
+  target_compile_definitions(cam_threaded_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+endif()
+
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp
-          postproc/rs274_test.cpp postproc/machine_test.cpp
+          postproc/rs274_test.cpp postproc/machine_test.cpp postproc/resume_test.cpp
   LIBS postproc::postproc)
 target_compile_definitions(postproc_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 
-gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_test.cpp app/job_test.cpp
+# Every dialect's program read back by rs274 against the input toolpath's geometry, planted
+# post errors, and rs274 as a differential peer of the reader.
+gbcam_test(NAME postproc_reference_tests SOURCES postproc/post_vs_input_test.cpp LIBS postproc::postproc)
+target_compile_definitions(postproc_reference_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
+
+gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_test.cpp app/job_test.cpp app/machines_cli_test.cpp
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)
 target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}"
   GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
+# Nothing lost on a kill: gbcam mill interrupted by SIGTERM/SIGINT mid-run.
+gbcam_test(NAME app_interrupt_tests SOURCES app/interrupt_test.cpp LIBS postproc::postproc)
+add_dependencies(app_interrupt_tests gbcam)
+target_compile_definitions(app_interrupt_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
 # The check can fail: includes planted across each layer, on a copy of the tree.
 add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/test_check_layering.py)
+
+# The photoreal renderer (issue 21): closed forms, light clipping, ray-oriented buffers, scenes.
+gbcam_test(NAME render_tests
+  SOURCES render/light_test.cpp render/buffer_test.cpp render/render_test.cpp
+  LIBS render::render)
+# gbcam render / preview --style photo from the command line (issue 21).
+gbcam_test(NAME render_cli_tests SOURCES app/render_cli_test.cpp LIBS render::render)
+add_dependencies(render_cli_tests gbcam)
+target_compile_definitions(render_cli_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+# machines: links, the grbl streamer and the Modbus devices against the simulators (machines/sim)
+# and Debian's Modbus peers (mbpoll, socat, python3-pymodbus).
+find_program(GBCAM_MBPOLL mbpoll)
+find_program(GBCAM_SOCAT socat)
+# pymodbus from Debian's python3 (a pyenv or venv python elsewhere on PATH would lack it); its
+# server module needs python3-serial and python3-serial-asyncio.
+find_program(GBCAM_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+set(GBCAM_PYMODBUS_PYTHON "")
+if(GBCAM_DEBIAN_PYTHON3)
+  execute_process(COMMAND ${GBCAM_DEBIAN_PYTHON3} -c "import pymodbus.server" RESULT_VARIABLE pymodbus_rc OUTPUT_QUIET ERROR_QUIET)
+  if(pymodbus_rc EQUAL 0)
+    set(GBCAM_PYMODBUS_PYTHON ${GBCAM_DEBIAN_PYTHON3})
+  endif()
+endif()
+if(GBCAM_REQUIRE_PEERS)
+  if(NOT GBCAM_MBPOLL OR NOT GBCAM_SOCAT)
+    message(FATAL_ERROR "mbpoll or socat not found: install them (scripts/setup.sh --test)")
+  endif()
+  if(NOT GBCAM_PYMODBUS_PYTHON)
+    message(FATAL_ERROR "/usr/bin/python3 cannot import pymodbus.server: install python3-pymodbus python3-serial python3-serial-asyncio (scripts/setup.sh --test)")
+  endif()
+endif()
+gbcam_test(NAME machines_tests
+  SOURCES machines/stream_test.cpp machines/fault_test.cpp machines/modbus_test.cpp machines/protocol_test.cpp
+          machines/engine_test.cpp machines/streamer_test.cpp
+  LIBS machines::machines machines::sim postproc::postproc)
+target_compile_definitions(machines_tests PRIVATE GBCAM_MBPOLL="${GBCAM_MBPOLL}" GBCAM_SOCAT="${GBCAM_SOCAT}"
+  GBCAM_PYMODBUS_PYTHON="${GBCAM_PYMODBUS_PYTHON}" GBCAM_TEST_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}")

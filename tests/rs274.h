@@ -23,6 +23,7 @@ struct Run {
   std::string errors;      // lines that are neither canonical calls nor "executing"
   toolpath::Toolpath motions;   // Rapid / Feed / Arc / Dwell, in order
   std::vector<std::string> events;  // "tool 1", "spindle cw 12000", "spindle off", "flood", ...
+  std::vector<double> toolLengthZ;  // each USE_TOOL_LENGTH_OFFSET's Z offset, mm, in order
 };
 
 inline std::vector<double> Args(const std::string& s) {
@@ -53,7 +54,9 @@ inline Run Execute(const std::string& programPath) {
   // "   12 N..... STRAIGHT_FEED(...)", or "   12 N120   STRAIGHT_FEED(...)" when the block has N.
   const std::regex canon(R"(^\s*\d+ N[.0-9 ]+ ([A-Z0-9_]+)\((.*)\)\s*$)");
   toolpath::Plane plane = toolpath::Plane::kXY;
-  double feed = 0, rpm = 0;
+  // The feed as the program gave it, in the units in force when it moves: LinuxCNC executes F
+  // before G20/G21 in a block ("G20 F10" is 10 in/min), so it is converted at each motion.
+  double feedRaw = 0, rpm = 0;
   double unit = 1;  // canonical calls come in the program's units: inch → mm here
   toolpath::Point3 pos{0, 0, 0};
   while (std::getline(in, line)) {
@@ -70,7 +73,8 @@ inline Run Execute(const std::string& programPath) {
       continue;
     }
     std::vector<double> a = args;
-    if (name == "STRAIGHT_TRAVERSE" || name == "STRAIGHT_FEED" || name == "ARC_FEED" || name == "SET_FEED_RATE")
+    const double feed = feedRaw * unit;
+    if (name == "STRAIGHT_TRAVERSE" || name == "STRAIGHT_FEED" || name == "ARC_FEED")
       for (size_t k = 0; k < std::min<size_t>(a.size(), 6); ++k) a[k] *= (name == "ARC_FEED" && k == 4) ? 1 : unit;
     if (name == "STRAIGHT_TRAVERSE") {
       pos = {a[0], a[1], a[2]};
@@ -93,7 +97,7 @@ inline Run Execute(const std::string& programPath) {
     } else if (name == "DWELL") {
       r.motions.Add(toolpath::Dwell{args[0]});
     } else if (name == "SET_FEED_RATE") {
-      feed = a[0];
+      feedRaw = a[0];
     } else if (name == "SELECT_PLANE") {
       plane = m[2] == "CANON_PLANE_XY" ? toolpath::Plane::kXY : m[2] == "CANON_PLANE_XZ" ? toolpath::Plane::kXZ : toolpath::Plane::kYZ;
     } else if (name == "CHANGE_TOOL") {
@@ -109,6 +113,12 @@ inline Run Execute(const std::string& programPath) {
       r.events.push_back(name == "FLOOD_ON" ? "flood" : "mist");
     } else if (name == "FLOOD_OFF") {
       r.events.push_back("coolant off");
+    } else if (name == "USE_TOOL_LENGTH_OFFSET") {
+      // "(x y z, ...)": blanks inside the first triple; its third value is Z.
+      std::istringstream in(m[2].str());
+      double x = 0, y = 0, z = 0;
+      in >> x >> y >> z;
+      r.toolLengthZ.push_back(z * unit);
     } else if (name == "PROGRAM_END") {
       break;
     }

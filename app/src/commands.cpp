@@ -27,6 +27,7 @@
 #include "jobs/runner.h"
 #include "jobs/tool_library.h"
 #include "job_outputs.h"
+#include "machines_cmds.h"
 #include "postproc/dialect.h"
 #include "postproc/gcode_reader.h"
 #include "postproc/gcode_writer.h"
@@ -399,11 +400,12 @@ int RunDemo(const DemoArgs& a) {
   const std::string stl = a.out + "/part.stl";
   if (auto s = gbuf::WriteStlBinary(job->part.mesh, stl); !s.ok()) return Fail(s);
   if (auto s = gbuf::WriteFileAtomic(a.out + "/job.toml", *text); !s.ok()) return Fail(s);
-  const int rc = RunAndWrite(*job, a.out, "gbcam demo: a sculpted relief from a block — roughing, then a ball-end raster finish -> " + a.out);
+  int rc = RunAndWrite(*job, a.out, "gbcam demo: a sculpted relief from a block — roughing, then a ball-end raster finish -> " + a.out);
   if (rc == 0 || rc == 3) {
     std::printf("wrote     %-22s %s\n", "part_stl", stl.c_str());
     std::printf("wrote     %-22s %s\n", "job", (a.out + "/job.toml").c_str());
   }
+  if (rc == 0) rc = StreamDemoProgram(a.out, a.out + "/" + jobs::ProgramFileName(job->dialect), job->dialect);
   return rc;
 }
 

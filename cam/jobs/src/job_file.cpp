@@ -1,5 +1,5 @@
 // Job files: parsing (toml++), writing (every key explicit) and the default mill job (job.h).
-#include "toml_file.h"
+#include "jobs/toml_file.h"
 
 #include <algorithm>
 #include <charconv>

@@ -1,7 +1,7 @@
 // The only translation unit that includes toml++ for machine files.
 #include "jobs/machine_file.h"
 
-#include "toml_file.h"
+#include "jobs/toml_file.h"
 
 #include <filesystem>
 

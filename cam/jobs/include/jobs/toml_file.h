@@ -1,5 +1,6 @@
 // Reading a TOML file with errors that name the file, line and column (toml++; included only by
-// the translation units that read TOML: job_file.cpp, machine_file.cpp, tool_library.cpp).
+// the translation units that read TOML: job_file.cpp, machine_file.cpp, tool_library.cpp, and
+// app/src/vfd_file.cpp for VFD register maps).
 #pragma once
 
 #include <toml++/toml.h>
@@ -10,6 +11,11 @@
 #include "gbuf/file_io.h"
 
 namespace jobs {
+
+// Where a TOML node was read (file:line:col).
+inline gbuf::SourceLoc TomlLoc(const std::string& path, const toml::node& n) {
+  return gbuf::SourceLoc{path, static_cast<int>(n.source().begin.line), static_cast<int>(n.source().begin.column)};
+}
 
 inline gbuf::Expected<toml::table> ParseTomlText(const std::string& text, const std::string& path) {
   try {
