@@ -31,6 +31,7 @@ find_package(ZLIB REQUIRED)
 add_subdirectory(libgbuf)
 add_subdirectory(cam)
 add_subdirectory(postproc)
+add_subdirectory(render)
 add_subdirectory(app)
 
 if(GBCAM_BUILD_TESTS)

@@ -125,6 +125,24 @@ struct TessellateArgs {
 int RunTessellate(const TessellateArgs& a);
 int RunErrors();
 
+// gbcam preview: a picture of a part (or a job's part) from any view; --style picks the
+// renderer (npr: line drawings of profile, crease, boundary, contour and hatch lines).
+struct PreviewArgs {
+  PartArgs part;                 // a part file or a JOB.toml
+  std::string style = "npr";
+  std::string view = "iso";      // top, front, side, iso, camera:EX,EY,EZ,TX,TY,TZ[,FOV]
+  double fovDeg = 0;             // named views: 0 orthographic, else perspective
+  std::string lines = "profile,crease,boundary";
+  std::string fill = "toon";     // toon, white, tone
+  int widthPx = 1200, heightPx = 0;
+  double creaseDeg = 30;
+  double contourMm = 0;          // 0: automatic
+  double hatchPx = 3.5;
+  std::string program;           // G-code drawn over the part
+  std::string out;               // FILE.png or FILE.svg
+};
+int RunPreview(const PreviewArgs& a);
+
 // "gbcam: <message>" on stderr; returns 1.
 int Fail(const std::string& message);
 

@@ -19,6 +19,7 @@
 #include "gbuf/image_ops.h"
 #include "gbuf/rasterize.h"
 #include "demo_part.h"
+#include "drawings_glue.h"
 #include "machine_file.h"
 #include "postproc/dialect.h"
 #include "postproc/gcode_writer.h"
@@ -759,6 +760,7 @@ gbuf::Expected<JobOutcome> RunJob(const JobSpec& job, const std::string& outDir,
   GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["program"], prog->Text()));
   GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(partPicture, gbuf::kNoHit), out.outputs.files["part_png"] = dir + "part.png"));
   GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(stock, gbuf::kNoHit), out.outputs.files["machined_png"] = dir + "machined.png"));
+  GBUF_RETURN_IF_ERROR(WriteJobDrawings(job, out, partV, outDir, pr));
   out.outputs.files["report"] = dir + "report.json";
   GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["report"], JobReportJson(job, out)));
   if (keepMaps) {

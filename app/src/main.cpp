@@ -131,6 +131,22 @@ int main(int argc, char** argv) {
   ts->add_option("--out", tess.out, "Output FILE.stl")->required();
   ts->add_option("--fn", tess.fn, "Fragments per circle for every curved primitive (default: each node's $fn/$fa/$fs)");
 
+  app::PreviewArgs pv;
+  auto* pvc = cli.add_subcommand("preview", "Draw a part (or a job's part) from any view: NPR line drawings of profiles, creases, boundaries, contour lines and hatching, as PNG or SVG");
+  AddPart(pvc, pv.part);
+  pvc->add_option("--style", pv.style, "Renderer: npr (line drawing, default)");
+  pvc->add_option("--view", pv.view, "top, front, side, iso (default) or camera:EX,EY,EZ,TX,TY,TZ[,FOV] (eye and target in mm, FOV degrees; none: orthographic)");
+  pvc->add_option("--fov", pv.fovDeg, "Named views: perspective with this vertical field of view in degrees (default 0: orthographic)");
+  pvc->add_option("--lines", pv.lines, "Lines to draw, comma-separated: profile, crease, boundary, contour, hatch, all, none (default profile,crease,boundary)");
+  pvc->add_option("--fill", pv.fill, "Surface fill under the lines: toon (shading bands, default), tone (grey shading) or white");
+  pvc->add_option("--width", pv.widthPx, "Picture width in pixels (default 1200)");
+  pvc->add_option("--height", pv.heightPx, "Picture height in pixels (default: from the part's aspect)");
+  pvc->add_option("--crease", pv.creaseDeg, "Crease angle, degrees: surfaces bending more get a crease line (default 30)");
+  pvc->add_option("--contour", pv.contourMm, "Contour interval, mm (default 0: about 20 levels over the visible height)");
+  pvc->add_option("--hatch-spacing", pv.hatchPx, "Spacing of the densest hatching, pixels (default 3.5)");
+  pvc->add_option("--program", pv.program, "G-code program (LinuxCNC words) to draw over the part: cuts blue, plunges orange, rapids red dashed, hidden parts faint");
+  pvc->add_option("--out", pv.out, "Output FILE.png (the picture) or FILE.svg (the lines as polylines)")->required();
+
   cli.add_subcommand("errors", "List gbcam's error codes");
 
   try {
@@ -152,5 +168,6 @@ int main(int argc, char** argv) {
   if (v->parsed()) return app::RunVerify(ver);
   if (phc->parsed()) return app::RunPhantom(ph);
   if (ts->parsed()) return app::RunTessellate(tess);
+  if (pvc->parsed()) return app::RunPreview(pv);
   return app::RunErrors();
 }

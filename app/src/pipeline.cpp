@@ -14,6 +14,7 @@
 #include "cam/drop_cutter.h"
 #include "cam/inverse_offset.h"
 #include "cam/mesh_sampler.h"
+#include "drawings_glue.h"
 #include "gbuf/base/number_format.h"
 #include "gbuf/csg_io.h"
 #include "gbuf/csg_mesh.h"
@@ -516,6 +517,7 @@ gbuf::Expected<MillOutcome> RunMill(const MillJob& job, Progress& pr) {
     return {};
   });
   GBUF_RETURN_IF_ERROR(written);
+  GBUF_RETURN_IF_ERROR(WriteMillDrawings(job.part, gb.depth, stock, dev, out.deviationRangeMm, bb.min.z(), *tp, job.outDir, out.outputs, pr));
   out.toolpath = std::move(tp).value();
   file("report", "report.json");
   GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["report"], MillReportJson(job, out)));

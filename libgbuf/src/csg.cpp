@@ -95,6 +95,22 @@ struct Iv {
 };
 using Ivs = std::vector<Iv>;
 
+// The world line a pixel looks along: o + t·d. The tool-axis render's lines are vertical,
+// (x, y, 0) + z·(0, 0, 1) with t = z, and keep their own arithmetic (and the polyhedra's XY bins);
+// a view's lines (RenderCsgView in perspective) are general, d pointing toward the viewer.
+struct Line {
+  Vector3d o = Vector3d::Zero(), d = Vector3d::UnitZ();
+  bool vertical = true;
+  double x = 0, y = 0;  // vertical lines: where they stand
+  static Line Vertical(double x, double y) {
+    Line l;
+    l.o = Vector3d(x, y, 0);
+    l.x = x;
+    l.y = y;
+    return l;
+  }
+};
+
 // ---- 2-D shapes: inside tests grown by g (g < 0 shrinks), boundary crossings of a line. ----
 
 // Distance from p to segment ab.
@@ -758,15 +774,25 @@ void UprightIntervals(const Prim& p, int32_t id, const Vector3d& o, const Vector
   }
 }
 
-void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
+// Intervals of a general line through a polyhedron: each triangle projected on the plane
+// across the line (every vertex by the same arithmetic, so the watertight coverage rule of the
+// rasterizer holds on the projection), crossings sorted by the winding of the solid.
+void PolyhedronAlongLine(const Prim& p, int32_t id, const Line& L, Ivs& out);
+
+void PrimIntervals(const Prim& p, int32_t id, const Line& L, Ivs& out,
                    std::vector<double>& t) {
   out.clear();
   t.clear();
-  // The world line (x, y, z) in local coordinates: o + z·d.
-  const Vector3d o = p.toLocal(Vector3d(x, y, 0));
-  const Vector3d d = p.toLocal.A.col(2);
+  const double x = L.x, y = L.y;
+  // The world line in local coordinates: o + t·d (t = z for the vertical lines).
+  const Vector3d o = L.vertical ? p.toLocal(Vector3d(x, y, 0)) : p.toLocal(L.o);
+  const Vector3d d = L.vertical ? Vector3d(p.toLocal.A.col(2)) : Vector3d(p.toLocal.A * L.d);
   const double g = p.g;
-  if (p.upright && p.hg != 0) {
+  if (!L.vertical && p.kind == CsgNode::Kind::kPolyhedron) {
+    PolyhedronAlongLine(p, id, L, out);
+    return;
+  }
+  if (p.upright && p.hg != 0 && L.vertical) {
     UprightIntervals(p, id, o, d, out, t);
     return;
   }
@@ -974,6 +1000,47 @@ void PrimIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out,
   }
 }
 
+void PolyhedronAlongLine(const Prim& p, int32_t id, const Line& L, Ivs& out) {
+  const Vector3d dn = L.d.normalized();
+  const Vector3d e1 = (std::fabs(dn.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY()).cross(dn).normalized();
+  const Vector3d e2 = dn.cross(e1);
+  struct Hit {
+    double t;
+    int dir;
+    int32_t tri;
+  };
+  thread_local std::vector<Hit> hits;  // reused: this runs per pixel
+  hits.clear();
+  for (int32_t tIdx = 0; tIdx < static_cast<int32_t>(p.tris.size()); ++tIdx) {
+    const auto& w = p.tris[static_cast<size_t>(tIdx)];
+    Eigen::Vector2d q[3];
+    for (int k = 0; k < 3; ++k) {
+      const Vector3d r = w[k] - L.o;
+      q[k] = Eigen::Vector2d(e1.dot(r), e2.dot(r));
+    }
+    if (!CoversPoint(q[0].x(), q[0].y(), q[1].x(), q[1].y(), q[2].x(), q[2].y(), 0, 0)) continue;
+    const Vector3d n = (w[1] - w[0]).cross(w[2] - w[0]);
+    const double nd = n.dot(L.d);
+    if (nd == 0) continue;
+    // Along +t a face whose outward normal points along d is left, one against it entered.
+    hits.push_back({n.dot(w[0] - L.o) / nd, nd > 0 ? -1 : +1, tIdx});
+  }
+  std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) { return a.t < b.t; });
+  int wind = 0;
+  double start = 0;
+  int32_t sTri = -1;
+  for (const Hit& hh : hits) {
+    const int before = wind;
+    wind += hh.dir;
+    if (before <= 0 && wind > 0) {
+      start = hh.t;
+      sTri = hh.tri;
+    } else if (before > 0 && wind <= 0 && hh.t > start) {
+      out.push_back({start, hh.t, id, id, sTri, hh.tri});
+    }
+  }
+}
+
 // ---- Booleans on sorted, disjoint interval lists, regularized by eps. ----
 // Removes cracks and skins thinner than kThin·eps: coincident faces, each moved by ±eps by the
 // growth of its operand, leave slivers of 2·eps.
@@ -1065,23 +1132,44 @@ struct Scratch {
   }
 };
 
-void Eval(const Compiled& c, const Node& n, double x, double y, Ivs& out, Scratch& s, size_t depth) {
+// Does the line meet the box grown by e? (Slab test; a line parallel to a slab must lie in it.)
+bool LineMeetsBox(const Line& L, const Bbox3& b, double e) {
+  double t0 = -kInf, t1 = kInf;
+  for (int k = 0; k < 3; ++k) {
+    const double lo = b.min[k] - e, hi = b.max[k] + e;
+    if (L.d[k] == 0) {
+      if (L.o[k] < lo || L.o[k] > hi) return false;
+      continue;
+    }
+    double a = (lo - L.o[k]) / L.d[k], c = (hi - L.o[k]) / L.d[k];
+    if (a > c) std::swap(a, c);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, c);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
+void Eval(const Compiled& c, const Node& n, const Line& L, Ivs& out, Scratch& s, size_t depth) {
   out.clear();
   const double e = c.eps + std::fabs(c.offset) + std::fabs(c.hoffset);  // bounds are of the un-grown solid
-  if (n.bounds.empty || x < n.bounds.min.x() - e || x > n.bounds.max.x() + e ||
-      y < n.bounds.min.y() - e || y > n.bounds.max.y() + e)
+  const double x = L.x, y = L.y;
+  if (n.bounds.empty) return;
+  if (L.vertical ? (x < n.bounds.min.x() - e || x > n.bounds.max.x() + e || y < n.bounds.min.y() - e ||
+                    y > n.bounds.max.y() + e)
+                 : !LineMeetsBox(L, n.bounds, e + 1e-9 * (1 + n.bounds.diagonal())))
     return;
   if (n.prim >= 0) {
     ++s.tests;
-    PrimIntervals(c.prims[static_cast<size_t>(n.prim)], n.prim, x, y, out, s.t);
+    PrimIntervals(c.prims[static_cast<size_t>(n.prim)], n.prim, L, out, s.t);
     return;
   }
   if (n.children.empty()) return;
-  Eval(c, n.children[0], x, y, out, s, depth + 2);
+  Eval(c, n.children[0], L, out, s, depth + 2);
   for (size_t k = 1; k < n.children.size(); ++k) {
     if (out.empty() && n.kind != CsgNode::Kind::kUnion) return;
     Ivs& kid = s.at(depth);
-    Eval(c, n.children[k], x, y, kid, s, depth + 2);
+    Eval(c, n.children[k], L, kid, s, depth + 2);
     Ivs& tmp = s.at(depth + 1);
     if (n.kind == CsgNode::Kind::kUnion) Union(out, kid, tmp);
     else if (n.kind == CsgNode::Kind::kIntersection) Intersect(out, kid, tmp);
@@ -1169,7 +1257,7 @@ std::vector<std::pair<double, double>> CsgIntervalsAt(const CsgTree& tree, doubl
   const Compiled c = Compile(tree);
   Scratch s;
   Ivs out;
-  Eval(c, c.root, x, y, out, s, 0);
+  Eval(c, c.root, Line::Vertical(x, y), out, s, 0);
   std::vector<std::pair<double, double>> r;
   for (const Iv& v : out) r.emplace_back(v.lo, v.hi);
   return r;
@@ -1243,7 +1331,7 @@ GBuffer RenderCompiled(const Compiled& c, const Grid& grid, int32_t objectId, Cs
     int64_t h = 0;
     for (int i = 0; i < grid.nx; ++i) {
       const double x = grid.cx(i), y = grid.cy(j);
-      Eval(c, c.root, x, y, out, s, 0);
+      Eval(c, c.root, Line::Vertical(x, y), out, s, 0);
       if (out.empty()) continue;
       const Iv& top = out.back();
       if (!std::isfinite(top.hi)) continue;
@@ -1252,6 +1340,55 @@ GBuffer RenderCompiled(const Compiled& c, const Grid& grid, int32_t objectId, Cs
       const Prim& p = c.prims[static_cast<size_t>(top.phi)];
       Vector3d n = PrimNormal(p, Vector3d(x, y, top.hi), top.shi);
       if (n.z() < 0) n = -n;  // the top surface faces up
+      buf.normal.at(i, j) = Normal3f{static_cast<float>(n.x()), static_cast<float>(n.y()), static_cast<float>(n.z())};
+      buf.object.at(i, j) = objectId;
+      buf.face.at(i, j) = top.phi;
+    }
+    hits += h;
+    tests += s.tests;
+  });
+  if (stats) {
+    stats->pixels = grid.size();
+    stats->pixelsHit = hits;
+    stats->primitives = static_cast<int64_t>(c.prims.size());
+    stats->primitiveTests = tests;
+  }
+  return buf;
+}
+
+// Perspective: pixel (u, v) looks along eye + t·R(−u, −v, 1), t the view z; what lies nearer
+// than the near distance is cut away (a solid reaching it shows the cut, facing the viewer).
+GBuffer RenderCompiledPerspective(const Compiled& c, const ViewRays& rays, const Grid& grid, int32_t objectId,
+                                  CsgRenderStats* stats) {
+  GBuffer buf = GBuffer::Empty(grid);
+  std::atomic<int64_t> hits{0}, tests{0};
+  const double tMax = -rays.nearMm;
+  tbb::parallel_for(0, grid.ny, [&](int j) {
+    Scratch s;
+    Ivs out;
+    int64_t h = 0;
+    Line L;
+    L.vertical = false;
+    L.o = rays.origin;
+    for (int i = 0; i < grid.nx; ++i) {
+      const double u = grid.cx(i), v = grid.cy(j);
+      L.d = rays.R * Vector3d(-u, -v, 1);
+      Eval(c, c.root, L, out, s, 0);
+      size_t k = out.size();
+      while (k > 0 && !(out[k - 1].lo < tMax)) --k;
+      if (k == 0) continue;
+      const Iv& top = out[k - 1];
+      if (!std::isfinite(top.lo) && !std::isfinite(top.hi)) continue;
+      const bool cut = top.hi >= tMax;
+      const double t = cut ? tMax : top.hi;
+      Vector3d n(0, 0, 1);
+      if (!cut) {
+        const Prim& p = c.prims[static_cast<size_t>(top.phi)];
+        n = rays.R.transpose() * PrimNormal(p, L.o + t * L.d, top.shi);
+        if (n.dot(Vector3d(-u, -v, 1)) < 0) n = -n;  // the surface seen faces the viewer
+      }
+      ++h;
+      buf.depth.at(i, j) = t;
       buf.normal.at(i, j) = Normal3f{static_cast<float>(n.x()), static_cast<float>(n.y()), static_cast<float>(n.z())};
       buf.object.at(i, j) = objectId;
       buf.face.at(i, j) = top.phi;
@@ -1278,6 +1415,22 @@ bool HasPolyhedron(const CsgNode& n) {
 }  // namespace
 
 bool CsgHasConservativePlane(const CsgTree& tree) { return !HasPolyhedron(tree.root); }
+
+GBuffer RenderCsgView(const CsgTree& tree, const ViewRays& rays, const Grid& grid, int32_t objectId,
+                      CsgRenderStats* stats) {
+  if (rays.IsTopOrtho()) return RenderCsg(tree, grid, objectId, stats);
+  if (!rays.perspective) {
+    // Orthographic: the tree in the view frame, rendered along its −z (exact: the primitives take
+    // any affine frame), so the view's depth is the top of the transformed solid.
+    CsgTree t = tree;
+    Affine3 toView;
+    toView.A = rays.R.transpose();
+    toView.b = -(toView.A * rays.origin);
+    t.root.transform = toView * t.root.transform;
+    return RenderCsg(t, grid, objectId, stats);
+  }
+  return RenderCompiledPerspective(Compile(tree), rays, grid, objectId, stats);
+}
 
 bool RenderCsgConservativeMaxInto(const CsgTree& tree, GBuffer& buf) {
   if (HasPolyhedron(tree.root)) return false;

@@ -389,4 +389,184 @@ GBuffer RenderVolume(const Volume& v, const Grid& grid, int32_t objectId,
   return buf;
 }
 
+namespace {
+
+// g(s) = c0 + c1 s + c2 s² + c3 s³ (Horner).
+inline double Cubic(const double c[4], double s) { return ((c[3] * s + c[2]) * s + c[1]) * s + c[0]; }
+
+// The first s in [0, len] where the cubic reaches 0 from below (g(0) < 0 assumed), or −1: the
+// derivative's roots split [0, len] into monotone pieces, and the first piece whose end is ≥ 0 holds
+// the crossing, found by bisection to the last bits.
+double FirstRise(const double c[4], double len) {
+  double cuts[4] = {0, len, len, len};
+  int n = 1;
+  const double a = 3 * c[3], b = 2 * c[2], cc = c[1];
+  auto keep = [&](double r) {
+    if (r > 0 && r < len) cuts[n++] = r;
+  };
+  if (a == 0) {
+    if (b != 0) keep(-cc / b);
+  } else {
+    const double disc = b * b - 4 * a * cc;
+    if (disc >= 0) {
+      const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+      keep(q / a);
+      if (q != 0) keep(cc / q);
+    }
+  }
+  if (n == 3 && cuts[2] < cuts[1]) std::swap(cuts[1], cuts[2]);  // at most two roots
+  cuts[n++] = len;
+  for (int k = 0; k + 1 < n; ++k) {
+    double lo = cuts[k], hi = cuts[k + 1];
+    if (!(Cubic(c, hi) >= 0)) continue;
+    if (Cubic(c, lo) >= 0) return lo;
+    for (int it = 0; it < 200 && hi - lo > 0; ++it) {
+      const double m = 0.5 * (lo + hi);
+      if (m <= lo || m >= hi) break;
+      (Cubic(c, m) >= 0 ? hi : lo) = m;
+    }
+    return hi;
+  }
+  return -1;
+}
+
+}  // namespace
+
+GBuffer RenderVolumeView(const Volume& v, const ViewRays& rays, const Grid& grid, int32_t objectId,
+                         VolumeRenderStats* stats) {
+  if (rays.IsTopOrtho()) return RenderVolume(v, grid, objectId, stats);
+  GBuffer buf = GBuffer::Empty(grid);
+  VolumeRenderStats total;
+  total.pixels = grid.empty() ? 0 : grid.size();
+  if (grid.empty() || v.nx < 2 || v.ny < 2 || v.nz < 2) {
+    if (stats) *stats = total;
+    return buf;
+  }
+  GBUF_CHECK(ValidLattice(v));
+  const int n[3] = {v.nx, v.ny, v.nz};
+  const int64_t stride[3] = {1, v.nx, static_cast<int64_t>(v.nx) * v.ny};
+  const float* val = v.values.data();
+  std::atomic<int64_t> hits{0}, cells{0};
+  tbb::parallel_for(0, grid.ny, [&](int j) {
+    int64_t rowHits = 0, rowCells = 0;
+    for (int i = 0; i < grid.nx; ++i) {
+      const double u = grid.cx(i), w = grid.cy(j);
+      // The view line o + s·d, s growing away from the viewer (view z = −s), in lattice indices.
+      const Eigen::Vector3d ov = rays.perspective ? Eigen::Vector3d::Zero() : Eigen::Vector3d(u, w, 0);
+      const Eigen::Vector3d dv = rays.perspective ? Eigen::Vector3d(u, w, -1) : Eigen::Vector3d(0, 0, -1);
+      const Eigen::Vector3d qo = (rays.ToWorld(ov) - v.origin).cwiseQuotient(v.spacing);
+      const Eigen::Vector3d dq = (rays.R * dv).cwiseQuotient(v.spacing);
+      double s0 = rays.perspective ? rays.nearMm : -INFINITY, s1 = INFINITY;
+      int entryAxis = -1;  // the lattice face the line enters by (−1: the near plane or none)
+      bool miss = false;
+      for (int k = 0; k < 3 && !miss; ++k) {
+        const double hi = n[k] - 1;
+        if (dq[k] == 0) {
+          miss = !(qo[k] >= 0 && qo[k] <= hi);
+          continue;
+        }
+        double a = (0 - qo[k]) / dq[k], b = (hi - qo[k]) / dq[k];
+        if (a > b) std::swap(a, b);
+        if (a > s0) {
+          s0 = a;
+          entryAxis = k;
+        }
+        s1 = std::min(s1, b);
+      }
+      if (miss || !(s0 <= s1)) continue;
+      int c[3], step[3];
+      double tNext[3], tDelta[3];
+      for (int k = 0; k < 3; ++k) {
+        const double q = qo[k] + s0 * dq[k];
+        c[k] = std::clamp(static_cast<int>(std::floor(q)), 0, n[k] - 2);
+        step[k] = dq[k] > 0 ? 1 : dq[k] < 0 ? -1 : 0;
+        tNext[k] = dq[k] > 0 ? (c[k] + 1 - qo[k]) / dq[k] : dq[k] < 0 ? (c[k] - qo[k]) / dq[k] : INFINITY;
+        tDelta[k] = dq[k] != 0 ? std::fabs(1 / dq[k]) : INFINITY;
+      }
+      double sHit = -1;
+      bool atEntry = false;
+      int64_t hitCell = -1;
+      double sa = s0;
+      for (;;) {
+        const double sb = std::min({tNext[0], tNext[1], tNext[2], s1});
+        ++rowCells;
+        const int64_t base = c[0] * stride[0] + c[1] * stride[1] + c[2] * stride[2];
+        double k8[8];
+        double mx = -INFINITY;
+        for (int m = 0; m < 8; ++m) {
+          k8[m] = val[base + ((m & 1) ? stride[0] : 0) + ((m & 2) ? stride[1] : 0) + ((m & 4) ? stride[2] : 0)];
+          mx = std::max(mx, k8[m]);
+        }
+        if (mx >= v.iso) {
+          // The trilinear interpolant along the piece is a cubic in s' = s − sa: expand it in the
+          // monomials 1, x, y, z, xy, xz, yz, xyz of the cell fractions, each linear in s'.
+          const double x0 = qo[0] + sa * dq[0] - c[0], y0 = qo[1] + sa * dq[1] - c[1], z0 = qo[2] + sa * dq[2] - c[2];
+          const double x1 = dq[0], y1 = dq[1], z1 = dq[2];
+          const double k0 = k8[0], kx = k8[1] - k8[0], ky = k8[2] - k8[0], kz = k8[4] - k8[0];
+          const double kxy = k8[3] - k8[2] - k8[1] + k8[0], kxz = k8[5] - k8[4] - k8[1] + k8[0];
+          const double kyz = k8[6] - k8[4] - k8[2] + k8[0];
+          const double kxyz = k8[7] - k8[6] - k8[5] - k8[3] + k8[4] + k8[2] + k8[1] - k8[0];
+          double cf[4] = {k0 - v.iso + kx * x0 + ky * y0 + kz * z0, kx * x1 + ky * y1 + kz * z1, 0, 0};
+          auto prod2 = [&](double a0, double a1, double b0, double b1, double k) {
+            cf[0] += k * a0 * b0;
+            cf[1] += k * (a0 * b1 + a1 * b0);
+            cf[2] += k * a1 * b1;
+          };
+          prod2(x0, x1, y0, y1, kxy);
+          prod2(x0, x1, z0, z1, kxz);
+          prod2(y0, y1, z0, z1, kyz);
+          const double p0 = x0 * y0, p1 = x0 * y1 + x1 * y0, p2 = x1 * y1;
+          cf[0] += kxyz * p0 * z0;
+          cf[1] += kxyz * (p0 * z1 + p1 * z0);
+          cf[2] += kxyz * (p1 * z1 + p2 * z0);
+          cf[3] += kxyz * p2 * z1;
+          if (sa == s0 && cf[0] >= 0) {
+            sHit = s0;
+            atEntry = true;
+          } else {
+            const double r = FirstRise(cf, sb - sa);
+            if (r >= 0) sHit = sa + r;
+          }
+          if (sHit >= 0 || atEntry) {
+            hitCell = base;
+            break;
+          }
+        }
+        if (sb >= s1) break;
+        int k = 0;
+        if (tNext[1] < tNext[k]) k = 1;
+        if (tNext[2] < tNext[k]) k = 2;
+        c[k] += step[k];
+        if (c[k] < 0 || c[k] > n[k] - 2) break;
+        tNext[k] += tDelta[k];
+        sa = sb;
+      }
+      if (hitCell < 0) continue;
+      const Eigen::Vector3d pv = ov + sHit * dv;
+      Eigen::Vector3d nv(0, 0, 1);
+      if (atEntry && entryAxis >= 0) {
+        Eigen::Vector3d nw = Eigen::Vector3d::Zero();
+        nw[entryAxis] = dq[entryAxis] > 0 ? -1 : 1;  // the lattice face the line enters by
+        nv = rays.DirToView(nw);
+      } else if (!atEntry) {
+        const Eigen::Vector3d g = v.Gradient(rays.ToWorld(pv));
+        const double len = g.norm();
+        if (len > 0 && std::isfinite(len)) nv = rays.DirToView(-g / len);
+      }
+      if (nv.dot(rays.TowardViewer(u, w)) < 0) nv = -nv;
+      buf.depth.at(i, j) = pv.z();
+      buf.normal.at(i, j) = Normal3f{static_cast<float>(nv.x()), static_cast<float>(nv.y()), static_cast<float>(nv.z())};
+      buf.object.at(i, j) = objectId;
+      buf.face.at(i, j) = hitCell <= std::numeric_limits<int32_t>::max() ? static_cast<int32_t>(hitCell) : kNoObject;
+      ++rowHits;
+    }
+    hits += rowHits;
+    cells += rowCells;
+  });
+  total.pixelsHit = hits;
+  total.cellsVisited = cells;
+  if (stats) *stats = total;
+  return buf;
+}
+
 }  // namespace gbuf

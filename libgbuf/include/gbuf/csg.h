@@ -38,6 +38,7 @@
 #include "gbuf/base/status.h"
 #include "gbuf/gbuffer.h"
 #include "gbuf/mesh.h"
+#include "gbuf/view_rays.h"
 
 namespace gbuf {
 
@@ -134,6 +135,17 @@ struct CsgRenderStats {
 // parallel; the result does not depend on the schedule.
 GBuffer RenderCsg(const CsgTree& tree, const Grid& grid, int32_t objectId = 0,
                   CsgRenderStats* stats = nullptr);
+
+// The G-buffer of the tree seen through `rays` (view_rays.h) on the image-plane `grid`: depth =
+// view z of the nearest surface (the top view is RenderCsg itself, bit for bit), normal in the
+// view frame facing the viewer, object, face = the bounding primitive's id. Orthographic views
+// render the tree mapped into the view frame (exact); perspective views intersect each pixel's
+// ray with every primitive in its frame (exact for the analytic primitives; polyhedra by their
+// triangles projected across the ray, with the rasterizer's watertight rule, at a cost of every
+// triangle per pixel). A solid that reaches the near distance is shown cut there (normal +z).
+// Threads: rows in parallel; the result does not depend on the schedule.
+GBuffer RenderCsgView(const CsgTree& tree, const ViewRays& rays, const Grid& grid, int32_t objectId = 0,
+                      CsgRenderStats* stats = nullptr);
 
 // The conservative max plane (depthHi): for every pixel cell, a height the solid never exceeds
 // above it — the top of the solid grown horizontally by the cell's half diagonal (hoffset), at

@@ -23,6 +23,7 @@
 #include "gbuf/gbuffer.h"
 #include "gbuf/mesh.h"
 #include "gbuf/rasterize.h"  // kConservativeSlackMm
+#include "gbuf/view_rays.h"
 
 namespace gbuf {
 
@@ -74,6 +75,17 @@ struct VolumeRenderStats {
 // Pixels outside the lattice, or whose ray misses the solid, keep GBuffer::Empty's values.
 GBuffer RenderVolume(const Volume& v, const Grid& grid, int32_t objectId = 0,
                      VolumeRenderStats* stats = nullptr);
+
+// The G-buffer of the iso-surface seen through `rays` (view_rays.h) on the image-plane `grid`:
+// along each pixel's line the interpolant is a cubic within each lattice cell (trilinear in
+// coordinates linear along the line), so the cells are walked from the viewer's side (3-D DDA,
+// cells whose eight samples are all below iso skipped) and the first rise through iso is solved
+// on the cubic's monotone pieces by bisection to the last bits. depth = view z of the hit,
+// normal = −∇ in the view frame (facing the viewer), or the lattice face (the near plane) where
+// the solid is cut by it; face = the cell's lowest sample index. The top view is RenderVolume
+// itself. Lattices with fewer than 2 samples on an axis show nothing in other views.
+GBuffer RenderVolumeView(const Volume& v, const ViewRays& rays, const Grid& grid, int32_t objectId = 0,
+                         VolumeRenderStats* stats = nullptr);
 
 // The conservative max plane (depthHi): for every pixel cell (closed square), the highest z of
 // the solid above it, plus kConservativeSlackMm. Exact for the trilinear solid: at a fixed z the

@@ -1,0 +1,298 @@
+#include "render/drawings.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace render {
+
+using gbuf::Rgb8;
+
+namespace {
+
+class Clock {
+ public:
+  double Lap() {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - t_).count();
+    t_ = now;
+    return s;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point t_ = std::chrono::steady_clock::now();
+};
+
+Rgb8 Scale(Rgb8 c, double f) {
+  f = std::clamp(f, 0.0, 1.0);
+  return {static_cast<uint8_t>(std::lround(c[0] * f)), static_cast<uint8_t>(std::lround(c[1] * f)),
+          static_cast<uint8_t>(std::lround(c[2] * f))};
+}
+
+Rgb8 Mix(Rgb8 a, Rgb8 b, double t) {
+  t = std::clamp(t, 0.0, 1.0);
+  Rgb8 o;
+  for (size_t c = 0; c < 3; ++c) o[c] = static_cast<uint8_t>(std::lround(a[c] + (b[c] - a[c]) * t));
+  return o;
+}
+
+// A hypsometric palette, low to high (the tints of a topographic map).
+Rgb8 Hypsometric(double t) {
+  static const Rgb8 stops[] = {{64, 128, 96}, {142, 180, 110}, {222, 214, 150}, {196, 150, 100}, {150, 110, 90}, {240, 236, 230}};
+  constexpr int n = sizeof stops / sizeof stops[0];
+  t = std::clamp(t, 0.0, 1.0) * (n - 1);
+  const int k = std::min(n - 2, static_cast<int>(t));
+  return Mix(stops[k], stops[k + 1], t - k);
+}
+
+// Text with a white box behind it, top-left at (x, y) counted from the picture's top.
+void Label(gbuf::Raster<Rgb8>& img, int x, int y, const std::string& text, int scale = 2) {
+  const int w = gbuf::TextWidth(text, scale), h = 7 * scale;
+  for (int r = y - scale; r < y + h + scale; ++r)
+    for (int c = x - scale; c < x + w + scale; ++c) {
+      const int j = img.ny() - 1 - r;
+      if (c >= 0 && c < img.nx() && j >= 0 && j < img.ny()) img.at(c, j) = {255, 255, 255};
+    }
+  gbuf::DrawText(img, x, y, text, {20, 22, 28}, scale);
+}
+
+std::string Fixed(double v, int decimals) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", decimals, v);
+  return b;
+}
+
+int DecimalsFor(double step) {
+  int d = 0;
+  while (d < 6 && std::fabs(step * std::pow(10, d) - std::round(step * std::pow(10, d))) > 1e-9) ++d;
+  return d;
+}
+
+// The height range of what a view sees (world z).
+bool VisibleZRange(const ViewBuffer& vb, double& lo, double& hi) {
+  lo = INFINITY, hi = -INFINITY;
+  const Eigen::RowVector3d zr = vb.view.rays.R.row(2);
+  for (int j = 0; j < vb.grid().ny; ++j)
+    for (int i = 0; i < vb.grid().nx; ++i)
+      if (vb.hit(i, j)) {
+        const double z = zr.dot(vb.ViewPoint(i, j)) + vb.view.rays.origin.z();
+        lo = std::min(lo, z), hi = std::max(hi, z);
+      }
+  return lo <= hi;
+}
+
+}  // namespace
+
+gbuf::Expected<uint8_t> ParseLineKinds(const std::string& text) {
+  uint8_t bits = 0;
+  size_t start = 0;
+  while (start <= text.size()) {
+    const size_t comma = text.find(',', start);
+    const std::string w = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (w == "profile") bits |= Bit(LineKind::kProfile);
+    else if (w == "crease") bits |= Bit(LineKind::kCrease);
+    else if (w == "boundary") bits |= Bit(LineKind::kBoundary);
+    else if (w == "contour") bits |= Bit(LineKind::kContour);
+    else if (w == "hatch") bits |= Bit(LineKind::kHatch);
+    else if (w == "all")
+      bits |= Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kBoundary) | Bit(LineKind::kContour) |
+              Bit(LineKind::kHatch);
+    else if (w == "none") {
+    } else
+      return gbuf::Status(gbuf::ErrorCode::kInvalidArgument,
+                          "unknown line kind '" + w + "' in '" + text + "' (profile, crease, boundary, contour, hatch, all, none)");
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return bits;
+}
+
+Drawing DrawNpr(const ViewBuffer& vb, const NprStyle& style, const std::vector<PathPolyline>& paths,
+                const gbuf::Raster<Rgb8>* fill) {
+  Drawing d;
+  d.styles = style.styles;
+  d.background = style.background;
+  Clock clock;
+  const EdgeMaps edges = DetectEdges(vb, style.edges);
+  d.timings.edges = clock.Lap();
+  const uint8_t pixelKinds = style.lines & (Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kBoundary));
+  if (pixelKinds) d.lines = ChainLinePixels(edges.lines, pixelKinds);
+  d.timings.chain = clock.Lap();
+  if (style.lines & Bit(LineKind::kContour)) {
+    ContourParams cp = style.contours;
+    if (!(cp.intervalMm > 0)) {
+      double lo, hi;
+      cp.intervalMm = VisibleZRange(vb, lo, hi) ? NiceInterval(hi - lo, 20) : 1;
+    }
+    d.contourIntervalMm = cp.intervalMm;
+    std::vector<Polyline> c = ContourLines(vb, edges, cp);
+    d.lines.insert(d.lines.end(), std::make_move_iterator(c.begin()), std::make_move_iterator(c.end()));
+  }
+  d.timings.contours = clock.Lap();
+  const bool needTone = (style.lines & Bit(LineKind::kHatch)) || (!fill && style.fill != Fill::kWhite);
+  gbuf::Raster<float> tone;
+  if (needTone) tone = Tone(vb, style.tone);
+  d.timings.tone = clock.Lap();
+  if (style.lines & Bit(LineKind::kHatch)) {
+    std::vector<Polyline> h = HatchLines(vb, edges, tone, style.hatch);
+    d.lines.insert(d.lines.end(), std::make_move_iterator(h.begin()), std::make_move_iterator(h.end()));
+  }
+  d.timings.hatch = clock.Lap();
+  if (fill) {
+    d.image = fill->Clone();
+  } else if (style.fill == Fill::kToon) {
+    ToonParams tp = style.toon;
+    tp.background = style.background;
+    d.image = ToonShade(vb, tone, tp);
+  } else {
+    d.image = gbuf::Raster<Rgb8>(vb.grid(), style.background);
+    if (style.fill == Fill::kTone)
+      for (size_t k = 0; k < d.image.values().size(); ++k)
+        if (vb.gb.depth.values()[k] != gbuf::kNoHit) {
+          const uint8_t v = static_cast<uint8_t>(std::lround(110 + 140 * tone.values()[k]));
+          d.image.values()[k] = {v, v, v};
+        }
+  }
+  d.timings.fill = clock.Lap();
+  if (!paths.empty()) {
+    std::vector<Polyline> p = ProjectPaths(vb, paths);
+    d.lines.insert(d.lines.end(), std::make_move_iterator(p.begin()), std::make_move_iterator(p.end()));
+  }
+  d.timings.paths = clock.Lap();
+  DrawPolylines(d.image, d.lines, d.styles);
+  d.timings.draw = clock.Lap();
+  return d;
+}
+
+Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalMm, const std::string& title) {
+  const ViewBuffer vb = HeightFieldView(z, empty);
+  double lo, hi;
+  if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
+  NprStyle st;
+  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kContour);
+  st.contours.intervalMm = intervalMm > 0 ? intervalMm : NiceInterval(hi - lo, 20);
+  st.contours.baseMm = 0;
+  const gbuf::Raster<float> tone = Tone(vb, st.tone);
+  gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
+  for (size_t k = 0; k < fill.values().size(); ++k) {
+    const double v = vb.gb.depth.values()[k];
+    if (v == gbuf::kNoHit) continue;
+    fill.values()[k] = Scale(Hypsometric(hi > lo ? (v - lo) / (hi - lo) : 0.5), 0.62 + 0.38 * tone.values()[k]);
+  }
+  Drawing d = DrawNpr(vb, st, {}, &fill);
+  d.title = title;
+  const int dec = DecimalsFor(d.contourIntervalMm);
+  Label(d.image, 8, 8, title);
+  Label(d.image, 8, 28, "contours every " + Fixed(d.contourIntervalMm, dec) + " mm, z " + Fixed(lo, 2) + " to " + Fixed(hi, 2) + " mm", 1);
+  return d;
+}
+
+namespace {
+
+void DeviationFill(const ViewBuffer& vb, const gbuf::Raster<float>& tone, const gbuf::Raster<double>& dev,
+                   double range, bool byWorldXY, gbuf::Raster<Rgb8>& fill) {
+  const gbuf::Grid& dg = dev.grid();
+  for (int j = 0; j < vb.grid().ny; ++j)
+    for (int i = 0; i < vb.grid().nx; ++i) {
+      if (!vb.hit(i, j)) continue;
+      int di = i, dj = j;
+      double upness = 1;
+      if (byWorldXY) {
+        const Eigen::Vector3d w = vb.WorldPoint(i, j);
+        di = static_cast<int>(std::floor((w.x() - dg.x0) / dg.h));
+        dj = static_cast<int>(std::floor((w.y() - dg.y0) / dg.h));
+        const gbuf::Normal3f& n = vb.gb.normal.at(i, j);
+        upness = (vb.view.rays.R.row(2) * Eigen::Vector3d(n.x, n.y, n.z))(0);
+      }
+      const double v = dg.contains(di, dj) ? dev.at(di, dj) : NAN;
+      Rgb8 c = upness > 0.2 && std::isfinite(v) ? gbuf::DivergingColor(v, range, {200, 200, 200}) : Rgb8{196, 198, 204};
+      fill.at(i, j) = Scale(c, 0.58 + 0.42 * tone.at(i, j));
+    }
+}
+
+}  // namespace
+
+Drawing DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation, double rangeMm,
+                         const std::vector<PathPolyline>& paths, double contourMm, const std::string& title) {
+  const ViewBuffer vb = HeightFieldView(machined, gbuf::kNoHit);
+  double lo, hi;
+  if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
+  NprStyle st;
+  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kContour);
+  st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
+  st.styles.at(LineKind::kContour).color = {70, 70, 70};
+  st.styles.at(LineKind::kContour).opacity = 0.55;
+  const gbuf::Raster<float> tone = Tone(vb, st.tone);
+  gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
+  DeviationFill(vb, tone, deviation, rangeMm, deviation.grid().nx != machined.grid().nx || deviation.grid().ny != machined.grid().ny ||
+                                                  deviation.grid().x0 != machined.grid().x0 || deviation.grid().y0 != machined.grid().y0 ||
+                                                  deviation.grid().h != machined.grid().h,
+                fill);
+  Drawing d = DrawNpr(vb, st, paths, &fill);
+  d.title = title;
+  Label(d.image, 8, 8, title);
+  Label(d.image, 8, 28, "machined surface: contours every " + Fixed(d.contourIntervalMm, DecimalsFor(d.contourIntervalMm)) +
+                            " mm; path: cuts blue, plunges orange, rapids red dashed", 1);
+  return d;
+}
+
+gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation,
+                                               double rangeMm, double floorZ, const std::vector<PathPolyline>& paths,
+                                               const CameraSpec& camera, int widthPx, double contourMm,
+                                               const std::string& title) {
+  const gbuf::Mesh mesh = HeightFieldMesh(machined, gbuf::kNoHit, floorZ, 400);
+  if (mesh.triangles.empty()) return gbuf::Status(gbuf::ErrorCode::kEmptyRegion, "the machined surface is empty");
+  auto view = FrameView(camera, mesh.Bounds(), widthPx);
+  if (!view) return view.status();
+  auto vbx = RenderView({ViewObject{&mesh, nullptr, nullptr, 0}}, *view);
+  if (!vbx) return vbx.status();
+  const ViewBuffer& vb = *vbx;
+  double lo, hi;
+  if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
+  NprStyle st;
+  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kContour);
+  st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
+  st.styles.at(LineKind::kContour).color = {70, 70, 70};
+  st.styles.at(LineKind::kContour).opacity = 0.55;
+  const gbuf::Raster<float> tone = Tone(vb, st.tone);
+  gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
+  DeviationFill(vb, tone, deviation, rangeMm, true, fill);
+  Drawing d = DrawNpr(vb, st, paths, &fill);
+  d.title = title;
+  Label(d.image, 8, 8, title);
+  return d;
+}
+
+gbuf::Raster<Rgb8> Sheet(const std::vector<const gbuf::Raster<Rgb8>*>& panels, const std::vector<std::string>& captions,
+                         const std::vector<std::string>& title) {
+  constexpr int kGap = 16, kScale = 2, kLine = 7 * kScale + 8;
+  int w = kGap, hPanels = 0;
+  for (const auto* p : panels) {
+    w += p->nx() + kGap;
+    hPanels = std::max(hPanels, p->ny());
+  }
+  for (const auto& t : title) w = std::max(w, gbuf::TextWidth(t, kScale) + 2 * kGap);
+  const int top = kGap + static_cast<int>(title.size()) * kLine;
+  const int H = top + hPanels + kGap + (captions.empty() ? 0 : kLine) + kGap;
+  gbuf::Raster<Rgb8> sheet(gbuf::Grid{0, 0, 1, w, H}, {255, 255, 255});
+  for (size_t k = 0; k < title.size(); ++k) gbuf::DrawText(sheet, kGap, kGap + static_cast<int>(k) * kLine, title[k], {20, 22, 28}, kScale);
+  int x = kGap;
+  for (size_t k = 0; k < panels.size(); ++k) {
+    const auto& p = *panels[k];
+    // Rows counted from the top: panel row r (from its top) goes to sheet row top + r.
+    for (int r = 0; r < p.ny(); ++r) {
+      const int js = H - 1 - (top + r), jp = p.ny() - 1 - r;
+      for (int c = 0; c < p.nx(); ++c) sheet.at(x + c, js) = p.at(c, jp);
+    }
+    if (k < captions.size()) gbuf::DrawText(sheet, x, top + hPanels + kGap / 2, captions[k], {60, 64, 76}, kScale);
+    x += p.nx() + kGap;
+  }
+  return sheet;
+}
+
+gbuf::Raster<Rgb8> WithLegend(const gbuf::Raster<Rgb8>& img, double rangeMm, const std::string& title) {
+  return gbuf::WithDeviationLegend(img, rangeMm, title);
+}
+
+}  // namespace render
