@@ -28,3 +28,8 @@ add_executable(mesh_sampler_bench mesh_sampler_bench.cpp)
 target_link_libraries(mesh_sampler_bench PRIVATE cam::cam gbuf::io gbcam_flags)
 target_compile_definitions(mesh_sampler_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+# NPR operators per megapixel on one thread beside the view's G-buffer (issue 20; plain main).
+add_executable(npr_bench npr_bench.cpp)
+target_link_libraries(npr_bench PRIVATE render::render gbuf::io TBB::tbb gbcam_flags)
+target_compile_definitions(npr_bench PRIVATE GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models"
+  GBCAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GBCAM_OPENSCAD="${GBCAM_OPENSCAD_BENCH}")

@@ -78,6 +78,14 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
   GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
+# CSG trees and volumes from any view (gbuf/view_rays.h; issue 20).
+gbcam_test(NAME gbuf_view_tests SOURCES gbuf/view_rays_test.cpp LIBS gbuf::gbuf)
+
+# render/: views from any camera and NPR line drawings (issue 20).
+gbcam_test(NAME render_npr_tests SOURCES render/ground_truth_test.cpp
+  LIBS render::render gbuf::io gbuf::image)
+target_compile_definitions(render_npr_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}" PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
 # The check can fail: includes planted across each layer, on a copy of the tree.
 add_test(NAME layering.FailsOnPlantedIncludes COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/test_check_layering.py)

@@ -116,9 +116,10 @@ gbuf::Status WriteMillDrawings(const Part& part, const gbuf::Raster<double>& par
   GBUF_RETURN_IF_ERROR(WritePng(devImg, dir + "/drawing-deviation.png", "drawing_deviation_png", outputs));
   render::CameraSpec cam;
   cam.kind = render::ViewKind::kIso;
-  auto mach = render::MachinedSurfaceDrawing(m, dv, rangeMm, floorZ, paths, cam, 1200, 0, "machined stock, deviation colours");
+  auto mach = render::MachinedSurfaceDrawing(m, dv, rangeMm, floorZ, paths, cam, 1200, 0, "machined stock: deviation colours");
   if (!mach) return mach.status();
-  GBUF_RETURN_IF_ERROR(WritePng(mach->image, dir + "/drawing-machined-iso.png", "drawing_machined_iso_png", outputs));
+  GBUF_RETURN_IF_ERROR(WritePng(render::WithLegend(mach->image, rangeMm, "deviation mm"), dir + "/drawing-machined-iso.png",
+                                "drawing_machined_iso_png", outputs));
   auto withPath = PartIso(part, paths, 900);
   if (!withPath) return withPath.status();
   const auto& st = tp.Stats();

@@ -111,7 +111,9 @@ int RunPreviewNpr(const PreviewArgs& a) {
   for (int k = 0; k < render::kLineKinds; ++k)
     if (counts[k]) std::printf(" %s %d", render::LineKindName(static_cast<render::LineKind>(k)), counts[k]);
   if (d.contourIntervalMm > 0) std::printf(" (contours every %s mm)", gbuf::FormatFixed(d.contourIntervalMm, 4).c_str());
-  std::printf("\ntime      view %.3f s, operators %.3f s, drawing %.3f s\n", tView, d.timings.Operators(), d.timings.draw + d.timings.paths);
+  const render::NprTimings& t = d.timings;
+  std::printf("\ntime      view %.3f s, operators %.3f s (edges %.3f, chaining %.3f, contours %.3f, tone %.3f, hatching %.3f, fill %.3f), drawing %.3f s\n",
+              tView, t.Operators(), t.edges, t.chain, t.contours, t.tone, t.hatch, t.fill, t.draw + t.paths);
   std::printf("wrote     %s\n", a.out.c_str());
   return 0;
 }

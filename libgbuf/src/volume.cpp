@@ -483,7 +483,7 @@ GBuffer RenderVolumeView(const Volume& v, const ViewRays& rays, const Grid& grid
         tNext[k] = dq[k] > 0 ? (c[k] + 1 - qo[k]) / dq[k] : dq[k] < 0 ? (c[k] - qo[k]) / dq[k] : INFINITY;
         tDelta[k] = dq[k] != 0 ? std::fabs(1 / dq[k]) : INFINITY;
       }
-      double sHit = -1;
+      double sHit = 0;
       bool atEntry = false;
       int64_t hitCell = -1;
       double sa = s0;
@@ -520,14 +520,15 @@ GBuffer RenderVolumeView(const Volume& v, const ViewRays& rays, const Grid& grid
           cf[1] += kxyz * (p0 * z1 + p1 * z0);
           cf[2] += kxyz * (p1 * z1 + p2 * z0);
           cf[3] += kxyz * p2 * z1;
+          bool found = false;
           if (sa == s0 && cf[0] >= 0) {
             sHit = s0;
-            atEntry = true;
+            atEntry = found = true;
           } else {
             const double r = FirstRise(cf, sb - sa);
-            if (r >= 0) sHit = sa + r;
+            if (r >= 0) sHit = sa + r, found = true;  // (orthographic s may be negative)
           }
-          if (sHit >= 0 || atEntry) {
+          if (found) {
             hitCell = base;
             break;
           }

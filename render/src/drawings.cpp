@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cctype>
 #include <cstdio>
+#include <cstring>
 
 namespace render {
 
@@ -46,8 +48,24 @@ Rgb8 Hypsometric(double t) {
   return Mix(stops[k], stops[k + 1], t - k);
 }
 
+// The text as gbuf::DrawText's font can draw it: lower case; ',' and ';' as ' /', '_' as '-', other
+// characters it lacks as spaces.
+std::string Printable(const std::string& text) {
+  std::string o;
+  for (char c : text) {
+    const unsigned char u = static_cast<unsigned char>(c);
+    if (std::isupper(u)) o += static_cast<char>(std::tolower(u));
+    else if (std::islower(u) || std::isdigit(u) || std::strchr(" .-+:/()%=", c)) o += c;
+    else if (c == ',' || c == ';') o += " /";
+    else if (c == '_') o += '-';
+    else o += ' ';
+  }
+  return o;
+}
+
 // Text with a white box behind it, top-left at (x, y) counted from the picture's top.
-void Label(gbuf::Raster<Rgb8>& img, int x, int y, const std::string& text, int scale = 2) {
+void Label(gbuf::Raster<Rgb8>& img, int x, int y, const std::string& raw, int scale = 2) {
+  const std::string text = Printable(raw);
   const int w = gbuf::TextWidth(text, scale), h = 7 * scale;
   for (int r = y - scale; r < y + h + scale; ++r)
     for (int c = x - scale; c < x + w + scale; ++c) {
@@ -184,7 +202,7 @@ Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalM
   d.title = title;
   const int dec = DecimalsFor(d.contourIntervalMm);
   Label(d.image, 8, 8, title);
-  Label(d.image, 8, 28, "contours every " + Fixed(d.contourIntervalMm, dec) + " mm, z " + Fixed(lo, 2) + " to " + Fixed(hi, 2) + " mm", 1);
+  Label(d.image, 8, 28, "contours every " + Fixed(d.contourIntervalMm, dec) + " mm - z " + Fixed(lo, 2) + " to " + Fixed(hi, 2) + " mm", 1);
   return d;
 }
 
@@ -213,6 +231,19 @@ void DeviationFill(const ViewBuffer& vb, const gbuf::Raster<float>& tone, const 
 
 }  // namespace
 
+namespace {
+
+// Tool paths over a coloured surface: thin and half transparent, so the colours stay readable.
+void QuietPaths(LineStyles& st) {
+  st.at(LineKind::kPathCut).widthPx = 0.6;
+  st.at(LineKind::kPathCut).opacity = 0.4;
+  st.at(LineKind::kPathCut).color = {10, 40, 110};
+  st.at(LineKind::kPathPlunge).opacity = 0.8;
+  st.at(LineKind::kPathRapid).opacity = 0.8;
+}
+
+}  // namespace
+
 Drawing DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation, double rangeMm,
                          const std::vector<PathPolyline>& paths, double contourMm, const std::string& title) {
   const ViewBuffer vb = HeightFieldView(machined, gbuf::kNoHit);
@@ -223,6 +254,7 @@ Drawing DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raste
   st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
   st.styles.at(LineKind::kContour).color = {70, 70, 70};
   st.styles.at(LineKind::kContour).opacity = 0.55;
+  QuietPaths(st.styles);
   const gbuf::Raster<float> tone = Tone(vb, st.tone);
   gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
   DeviationFill(vb, tone, deviation, rangeMm, deviation.grid().nx != machined.grid().nx || deviation.grid().ny != machined.grid().ny ||
@@ -233,7 +265,7 @@ Drawing DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raste
   d.title = title;
   Label(d.image, 8, 8, title);
   Label(d.image, 8, 28, "machined surface: contours every " + Fixed(d.contourIntervalMm, DecimalsFor(d.contourIntervalMm)) +
-                            " mm; path: cuts blue, plunges orange, rapids red dashed", 1);
+                            " mm - path: cuts blue / plunges orange / rapids red dashed", 1);
   return d;
 }
 
@@ -251,16 +283,36 @@ gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machi
   double lo, hi;
   if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
   NprStyle st;
-  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kContour);
-  st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
+  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease);
   st.styles.at(LineKind::kContour).color = {70, 70, 70};
   st.styles.at(LineKind::kContour).opacity = 0.55;
+  QuietPaths(st.styles);
   const gbuf::Raster<float> tone = Tone(vb, st.tone);
   gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
   DeviationFill(vb, tone, deviation, rangeMm, true, fill);
   Drawing d = DrawNpr(vb, st, paths, &fill);
+  // Contour lines on the machined top only (not on the block's walls): cells whose corners all
+  // face up.
+  EdgeMaps edges = DetectEdges(vb, st.edges);
+  const Eigen::RowVector3d up = vb.view.rays.R.row(2);
+  for (int j = 0; j + 1 < vb.grid().ny; ++j)
+    for (int i = 0; i + 1 < vb.grid().nx; ++i) {
+      uint8_t& b = edges.breaks.at(i, j);
+      if (!(b & kCellOk)) continue;
+      for (const auto& [a, c] : {std::pair{i, j}, {i + 1, j}, {i, j + 1}, {i + 1, j + 1}}) {
+        const gbuf::Normal3f& n = vb.gb.normal.at(a, c);
+        if (up.dot(Eigen::Vector3d(n.x, n.y, n.z)) < 0.2) b &= static_cast<uint8_t>(~kCellOk);
+      }
+    }
+  ContourParams cp;
+  cp.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
+  d.contourIntervalMm = cp.intervalMm;
+  std::vector<Polyline> contours = ContourLines(vb, edges, cp);
+  DrawPolylines(d.image, contours, d.styles);
+  d.lines.insert(d.lines.end(), contours.begin(), contours.end());
   d.title = title;
   Label(d.image, 8, 8, title);
+  Label(d.image, 8, 28, "contours every " + Fixed(cp.intervalMm, DecimalsFor(cp.intervalMm)) + " mm", 1);
   return d;
 }
 
@@ -272,11 +324,12 @@ gbuf::Raster<Rgb8> Sheet(const std::vector<const gbuf::Raster<Rgb8>*>& panels, c
     w += p->nx() + kGap;
     hPanels = std::max(hPanels, p->ny());
   }
-  for (const auto& t : title) w = std::max(w, gbuf::TextWidth(t, kScale) + 2 * kGap);
+  for (const auto& t : title) w = std::max(w, gbuf::TextWidth(Printable(t), kScale) + 2 * kGap);
   const int top = kGap + static_cast<int>(title.size()) * kLine;
   const int H = top + hPanels + kGap + (captions.empty() ? 0 : kLine) + kGap;
   gbuf::Raster<Rgb8> sheet(gbuf::Grid{0, 0, 1, w, H}, {255, 255, 255});
-  for (size_t k = 0; k < title.size(); ++k) gbuf::DrawText(sheet, kGap, kGap + static_cast<int>(k) * kLine, title[k], {20, 22, 28}, kScale);
+  for (size_t k = 0; k < title.size(); ++k)
+    gbuf::DrawText(sheet, kGap, kGap + static_cast<int>(k) * kLine, Printable(title[k]), {20, 22, 28}, kScale);
   int x = kGap;
   for (size_t k = 0; k < panels.size(); ++k) {
     const auto& p = *panels[k];
@@ -285,7 +338,7 @@ gbuf::Raster<Rgb8> Sheet(const std::vector<const gbuf::Raster<Rgb8>*>& panels, c
       const int js = H - 1 - (top + r), jp = p.ny() - 1 - r;
       for (int c = 0; c < p.nx(); ++c) sheet.at(x + c, js) = p.at(c, jp);
     }
-    if (k < captions.size()) gbuf::DrawText(sheet, x, top + hPanels + kGap / 2, captions[k], {60, 64, 76}, kScale);
+    if (k < captions.size()) gbuf::DrawText(sheet, x, top + hPanels + kGap / 2, Printable(captions[k]), {60, 64, 76}, kScale);
     x += p.nx() + kGap;
   }
   return sheet;

@@ -23,14 +23,19 @@ uint64_t IsoSegments::Key(int edge, int i, int j, int64_t level) const {
 
 void IsoSegments::Cell(int i, int j, const double c[4], double value, int64_t level) {
   if (level <= -(int64_t{1} << 33) || level >= (int64_t{1} << 33)) return;
-  const int mask = (c[0] >= value) | (c[1] >= value) << 1 | (c[2] >= value) << 2 | (c[3] >= value) << 3;
+  // A corner within kOnLevel of the level (in the field's units: levels are integers) counts as on
+  // it, i.e. above: a flat face at a level, whose samples scatter by rounding around it, then
+  // lies wholly above instead of speckling, and its rim carries the line.
+  constexpr double kOnLevel = 1e-7;
+  const double v = value - kOnLevel;
+  const int mask = (c[0] >= v) | (c[1] >= v) << 1 | (c[2] >= v) << 2 | (c[3] >= v) << 3;
   if (mask == 0 || mask == 15) return;
   // Corner positions; edge k joins corners k and k + 1 (mod 4): 0 bottom, 1 right, 2 top, 3 left.
   const float px[4] = {i + 0.5f, i + 1.5f, i + 1.5f, i + 0.5f};
   const float py[4] = {j + 0.5f, j + 0.5f, j + 1.5f, j + 1.5f};
   auto cross = [&](int e) {
     const int a = e, b = (e + 1) & 3;
-    const double t = std::clamp((value - c[a]) / (c[b] - c[a]), 0.0, 1.0);
+    const double t = std::clamp((v - c[a]) / (c[b] - c[a]), 0.0, 1.0);
     return Eigen::Vector2f(static_cast<float>(px[a] + t * (px[b] - px[a])), static_cast<float>(py[a] + t * (py[b] - py[a])));
   };
   auto seg = [&](int e0, int e1) {
@@ -45,7 +50,7 @@ void IsoSegments::Cell(int i, int j, const double c[4], double value, int64_t le
     return;
   }
   // Saddle (0101 or 1010): cut off each corner of the kind the centre is not.
-  const bool centreAbove = 0.25 * (c[0] + c[1] + c[2] + c[3]) >= value;
+  const bool centreAbove = 0.25 * (c[0] + c[1] + c[2] + c[3]) >= v;
   for (int k = 0; k < 4; ++k) {
     const bool above = (mask >> k) & 1;
     if (above != centreAbove) seg((k + 3) & 3, k);  // the two edges at corner k
@@ -58,29 +63,29 @@ std::vector<Chain> IsoSegments::Chains() {
   if (n == 0) return out;
   // Open addressing: key -> up to two segment ends (segment·2 + end).
   size_t cap = 16;
-  while (cap < 4 * n) cap <<= 1;
+  int bits = 4;
+  while (cap < 4 * n) cap <<= 1, ++bits;
+  // Key 0 never occurs (it would be edge 0 at level −2^33, which Cell drops): it marks a free slot.
   struct Slot {
     uint64_t key = 0;
     int32_t e0 = -1, e1 = -1;
-    bool used = false;
   };
-  std::vector<Slot> table(cap);
+  gbuf::LargeVector<Slot> table(cap);
   auto slotOf = [&](uint64_t key) -> Slot& {
-    uint64_t x = key * 0x9E3779B97F4A7C15ull;  // Fibonacci hashing of the exact key
-    size_t h = static_cast<size_t>(x >> 20) & (cap - 1);
-    while (table[h].used && table[h].key != key) h = (h + 1) & (cap - 1);
+    // Fibonacci hashing: the top bits of the product mix every bit of the key.
+    size_t h = static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
+    while (table[h].key != 0 && table[h].key != key) h = (h + 1) & (cap - 1);
     return table[h];
   };
   for (size_t s = 0; s < n; ++s)
     for (int end = 0; end < 2; ++end) {
       Slot& sl = slotOf(end ? segs_[s].kb : segs_[s].ka);
-      sl.used = true;
       sl.key = end ? segs_[s].kb : segs_[s].ka;
       const int32_t v = static_cast<int32_t>(2 * s + end);
       if (sl.e0 < 0) sl.e0 = v;
       else if (sl.e1 < 0) sl.e1 = v;
     }
-  std::vector<uint8_t> used(n, 0);
+  gbuf::LargeVector<uint8_t> used(n, 0);
   // The other segment end sharing the crossing of segment end `v` (−1: none).
   auto partner = [&](int32_t v) {
     const Seg& s = segs_[static_cast<size_t>(v / 2)];

@@ -7,6 +7,8 @@
 
 #include <Eigen/Core>
 
+#include "gbuf/large_alloc.h"
+
 namespace render::detail {
 
 struct Chain {
@@ -36,7 +38,7 @@ class IsoSegments {
   // Crossing key: the cell edge (horizontal edges 2·index, vertical 2·index + 1) and the level.
   uint64_t Key(int edge, int i, int j, int64_t level) const;
   int nx_;
-  std::vector<Seg> segs_;
+  gbuf::LargeVector<Seg> segs_;
 };
 
 }  // namespace render::detail

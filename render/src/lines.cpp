@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "gbuf/large_alloc.h"
+
 namespace render {
 
 using Eigen::Vector2f;
@@ -13,37 +15,6 @@ namespace {
 // 8-neighbour offsets in cyclic order starting north (P2 .. P9 of Zhang and Suen), y up.
 constexpr int kDx[8] = {0, 1, 1, 1, 0, -1, -1, -1};
 constexpr int kDy[8] = {1, 1, 0, -1, -1, -1, 0, 1};
-
-// Zhang–Suen thinning of the pixels where `set` is 1, iterating over the remaining candidates.
-void Thin(gbuf::Raster<uint8_t>& set, std::vector<int64_t>& cand) {
-  const gbuf::Grid& g = set.grid();
-  auto px = [&](int i, int j) -> int { return g.contains(i, j) ? set.at(i, j) : 0; };
-  std::vector<int64_t> del;
-  for (int it = 0; it < 64; ++it) {
-    bool changed = false;
-    for (int step = 0; step < 2; ++step) {
-      del.clear();
-      for (int64_t k : cand) {
-        const int i = static_cast<int>(k % g.nx), j = static_cast<int>(k / g.nx);
-        if (!set.at(i, j)) continue;
-        int p[8], b = 0, a = 0;
-        for (int d = 0; d < 8; ++d) b += p[d] = px(i + kDx[d], j + kDy[d]);
-        for (int d = 0; d < 8; ++d) a += !p[d] && p[(d + 1) & 7];
-        if (b < 2 || b > 6 || a != 1) continue;
-        // p[0] = N (P2), p[2] = E (P4), p[4] = S (P6), p[6] = W (P8).
-        if (step == 0 ? (p[0] && p[2] && p[4]) || (p[2] && p[4] && p[6])
-                      : (p[0] && p[2] && p[6]) || (p[0] && p[4] && p[6]))
-          continue;
-        del.push_back(k);
-      }
-      for (int64_t k : del) set.values()[static_cast<size_t>(k)] = 0;
-      changed |= !del.empty();
-    }
-    if (!changed) break;
-    cand.erase(std::remove_if(cand.begin(), cand.end(), [&](int64_t k) { return !set.values()[static_cast<size_t>(k)]; }),
-               cand.end());
-  }
-}
 
 // The kind a pixel is drawn as: profile before boundary before crease.
 int PixelKind(uint8_t bits, uint8_t kinds) {
@@ -99,63 +70,120 @@ void Smooth(std::vector<Vector2f>& p, bool closed) {
 
 }  // namespace
 
-gbuf::Raster<uint8_t> ThinLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds) {
-  const gbuf::Grid& g = lines.grid();
-  gbuf::Raster<uint8_t> out(g, 0);
-  for (LineKind kind : {LineKind::kProfile, LineKind::kBoundary, LineKind::kCrease}) {
-    if (!(kinds & Bit(kind))) continue;
-    gbuf::Raster<uint8_t> set(g, 0);
-    std::vector<int64_t> cand;
-    for (int64_t k = 0; k < g.size(); ++k)
-      if (PixelKind(lines.values()[static_cast<size_t>(k)], kinds) == static_cast<int>(kind)) {
-        set.values()[static_cast<size_t>(k)] = 1;
-        cand.push_back(k);
-      }
-    Thin(set, cand);
-    for (int64_t k : cand)
-      if (set.values()[static_cast<size_t>(k)]) out.values()[static_cast<size_t>(k)] = static_cast<uint8_t>(1 + static_cast<int>(kind));
+namespace {
+
+// The thinned line pixels in one byte each: bits 0–2 the kind's tag (1 + kind, 0: none), bits 3–6
+// the number of 8-neighbours of the same kind (set by Degrees), bit 7 "traced".
+constexpr uint8_t kTagMask = 7, kSeen = 0x80;
+
+struct TagPlane {
+  gbuf::Raster<uint8_t> tag;
+  std::vector<int64_t> pix[3];  // per kind (profile, boundary, crease order of PixelKind), pixel indices
+  int nx = 0, ny = 0;
+  bool On(int i, int j, uint8_t t) const {
+    return i >= 0 && j >= 0 && i < nx && j < ny && (tag.values()[static_cast<size_t>(j) * nx + i] & kTagMask) == t;
   }
-  return out;
+};
+
+int Slot(LineKind k) { return k == LineKind::kProfile ? 0 : k == LineKind::kBoundary ? 1 : 2; }
+
+// Zhang–Suen thinning of one kind's pixels, iterating over its remaining candidates only.
+void ThinKind(TagPlane& tp, LineKind kind) {
+  const uint8_t t = static_cast<uint8_t>(1 + static_cast<int>(kind));
+  std::vector<int64_t>& cand = tp.pix[Slot(kind)];
+  uint8_t* tag = tp.tag.values().data();
+  std::vector<int64_t> del;
+  for (int it = 0; it < 64; ++it) {
+    bool changed = false;
+    for (int step = 0; step < 2; ++step) {
+      del.clear();
+      for (int64_t k : cand) {
+        if ((tag[k] & kTagMask) != t) continue;
+        const int i = static_cast<int>(k % tp.nx), j = static_cast<int>(k / tp.nx);
+        int p[8], b = 0, a = 0;
+        for (int d = 0; d < 8; ++d) b += p[d] = tp.On(i + kDx[d], j + kDy[d], t);
+        for (int d = 0; d < 8; ++d) a += !p[d] && p[(d + 1) & 7];
+        if (b < 2 || b > 6 || a != 1) continue;
+        // p[0] = N (P2), p[2] = E (P4), p[4] = S (P6), p[6] = W (P8).
+        if (step == 0 ? (p[0] && p[2] && p[4]) || (p[2] && p[4] && p[6])
+                      : (p[0] && p[2] && p[6]) || (p[0] && p[4] && p[6]))
+          continue;
+        del.push_back(k);
+      }
+      for (int64_t k : del) tag[k] = 0;
+      changed |= !del.empty();
+    }
+    if (!changed) break;
+    cand.erase(std::remove_if(cand.begin(), cand.end(), [&](int64_t k) { return (tag[k] & kTagMask) != t; }), cand.end());
+  }
+}
+
+TagPlane Thinned(const gbuf::Raster<uint8_t>& lines, uint8_t kinds) {
+  const gbuf::Grid& g = lines.grid();
+  TagPlane tp;
+  tp.nx = g.nx;
+  tp.ny = g.ny;
+  tp.tag = gbuf::Raster<uint8_t>(g, 0);
+  const uint8_t* in = lines.values().data();
+  uint8_t* tag = tp.tag.values().data();
+  const uint8_t want = kinds & (Bit(LineKind::kProfile) | Bit(LineKind::kBoundary) | Bit(LineKind::kCrease));
+  for (int64_t k = 0; k < g.size(); ++k) {
+    if (!(in[k] & want)) continue;
+    const int kind = PixelKind(in[k], kinds);
+    tag[k] = static_cast<uint8_t>(1 + kind);
+    tp.pix[Slot(static_cast<LineKind>(kind))].push_back(k);
+  }
+  for (LineKind kind : {LineKind::kProfile, LineKind::kBoundary, LineKind::kCrease}) ThinKind(tp, kind);
+  return tp;
+}
+
+}  // namespace
+
+gbuf::Raster<uint8_t> ThinLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds) {
+  TagPlane tp = Thinned(lines, kinds);
+  return std::move(tp.tag);
 }
 
 std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds, double simplifyPx) {
-  const gbuf::Grid& g = lines.grid();
-  const gbuf::Raster<uint8_t> thin = ThinLinePixels(lines, kinds);
+  TagPlane tp = Thinned(lines, kinds);
+  uint8_t* tagv = tp.tag.values().data();
+  const int nx = tp.nx;
+  auto at = [&](int i, int j) -> uint8_t& { return tagv[static_cast<size_t>(j) * nx + i]; };
   std::vector<Polyline> out;
   for (LineKind kind : {LineKind::kProfile, LineKind::kBoundary, LineKind::kCrease}) {
-    if (!(kinds & Bit(kind))) continue;
-    const uint8_t tag = static_cast<uint8_t>(1 + static_cast<int>(kind));
-    auto on = [&](int i, int j) { return g.contains(i, j) && thin.at(i, j) == tag; };
-    std::vector<int64_t> pix;
-    for (int64_t k = 0; k < g.size(); ++k)
-      if (thin.values()[static_cast<size_t>(k)] == tag) pix.push_back(k);
+    const uint8_t t = static_cast<uint8_t>(1 + static_cast<int>(kind));
+    auto on = [&](int i, int j) { return tp.On(i, j, t); };
+    auto deg = [&](int i, int j) { return (at(i, j) >> 3) & 15; };
+    auto seen = [&](int i, int j) { return (at(i, j) & kSeen) != 0; };
+    auto mark = [&](int i, int j) { at(i, j) |= kSeen; };
+    std::vector<int64_t>& pix = tp.pix[Slot(kind)];
+    pix.erase(std::remove_if(pix.begin(), pix.end(), [&](int64_t k) { return (tagv[k] & kTagMask) != t; }), pix.end());
     if (pix.empty()) continue;
-    gbuf::Raster<uint8_t> deg(g, 0), seen(g, 0);
     for (int64_t k : pix) {
-      const int i = static_cast<int>(k % g.nx), j = static_cast<int>(k / g.nx);
+      const int i = static_cast<int>(k % nx), j = static_cast<int>(k / nx);
       int n = 0;
       for (int d = 0; d < 8; ++d) n += on(i + kDx[d], j + kDy[d]);
-      deg.at(i, j) = static_cast<uint8_t>(n);
+      at(i, j) = static_cast<uint8_t>(t | n << 3);
     }
-    // Walks from (i, j) (already in the chain) through unseen pixels, 4-neighbours first, until a
-    // dead end or a junction (which ends the chain and stays available to other chains).
+    // Walks from (i, j) (already in the chain) through untraced pixels, 4-neighbours first,
+    // until a dead end or a junction (which ends the chain and stays available to its other
+    // branches).
     auto walk = [&](int i, int j, std::vector<Eigen::Vector2i>& chain) {
       while (true) {
         int ni = -1, nj = -1;
         for (int pass = 0; pass < 2 && ni < 0; ++pass)
           for (int d = pass; d < 8; d += 2) {  // pass 0: N, E, S, W; pass 1: the diagonals
             const int a = i + kDx[d], b = j + kDy[d];
-            if (on(a, b) && !seen.at(a, b)) {
+            if (on(a, b) && !seen(a, b)) {
               ni = a, nj = b;
               break;
             }
           }
         if (ni < 0) {
-          // A dead end next to a junction already seen: end the chain on it.
+          // A dead end next to a junction already traced: end the chain on it.
           for (int d = 0; d < 8; ++d) {
             const int a = i + kDx[d], b = j + kDy[d];
-            if (on(a, b) && deg.at(a, b) >= 3 && chain.size() >= 2 &&
-                !(chain[chain.size() - 2] == Eigen::Vector2i(a, b))) {
+            if (on(a, b) && deg(a, b) >= 3 && chain.size() >= 2 && !(chain[chain.size() - 2] == Eigen::Vector2i(a, b))) {
               chain.emplace_back(a, b);
               break;
             }
@@ -163,8 +191,8 @@ std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_
           return;
         }
         chain.emplace_back(ni, nj);
-        if (deg.at(ni, nj) >= 3) return;  // leave the junction unseen for its other branches
-        seen.at(ni, nj) = 1;
+        if (deg(ni, nj) >= 3) return;
+        mark(ni, nj);
         i = ni, j = nj;
       }
     };
@@ -179,7 +207,8 @@ std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_
       else if (pl.pts.size() > 4) {
         // A loop: simplify as two halves so both ends stay.
         const size_t h = pl.pts.size() / 2;
-        std::vector<Vector2f> a(pl.pts.begin(), pl.pts.begin() + static_cast<std::ptrdiff_t>(h + 1)), b(pl.pts.begin() + static_cast<std::ptrdiff_t>(h), pl.pts.end());
+        std::vector<Vector2f> a(pl.pts.begin(), pl.pts.begin() + static_cast<std::ptrdiff_t>(h + 1)),
+            b(pl.pts.begin() + static_cast<std::ptrdiff_t>(h), pl.pts.end());
         b.push_back(pl.pts.front());
         a = Simplify(a, simplifyPx);
         b = Simplify(b, simplifyPx);
@@ -190,29 +219,30 @@ std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_
       out.push_back(std::move(pl));
     };
     // End points first, then the branches of junctions, then what is left (loops).
+    std::vector<Eigen::Vector2i> chain;
     for (int pass = 0; pass < 3; ++pass)
       for (int64_t k : pix) {
-        const int i = static_cast<int>(k % g.nx), j = static_cast<int>(k / g.nx);
-        const int d0 = deg.at(i, j);
-        if (pass == 0 && !(d0 == 1 && !seen.at(i, j))) continue;
+        const int i = static_cast<int>(k % nx), j = static_cast<int>(k / nx);
+        const int d0 = deg(i, j);
+        if (pass == 0 && !(d0 == 1 && !seen(i, j))) continue;
         if (pass == 1 && d0 < 3) continue;
-        if (pass == 2 && seen.at(i, j)) continue;
+        if (pass == 2 && seen(i, j)) continue;
         if (pass == 1) {
-          seen.at(i, j) = 1;
+          mark(i, j);
           for (int d = 0; d < 8; ++d) {
             const int a = i + kDx[d], b = j + kDy[d];
-            if (!on(a, b) || seen.at(a, b)) continue;
-            std::vector<Eigen::Vector2i> chain{{i, j}, {a, b}};
-            if (deg.at(a, b) < 3) {
-              seen.at(a, b) = 1;
+            if (!on(a, b) || seen(a, b)) continue;
+            chain.assign({{i, j}, {a, b}});
+            if (deg(a, b) < 3) {
+              mark(a, b);
               walk(a, b, chain);
             }
             emit(chain, false);
           }
           continue;
         }
-        seen.at(i, j) = 1;
-        std::vector<Eigen::Vector2i> chain{{i, j}};
+        mark(i, j);
+        chain.assign({{i, j}});
         walk(i, j, chain);
         bool closed = false;
         if (pass == 2 && chain.size() >= 3) {
@@ -317,7 +347,7 @@ double DashOf(const LineStyle& st, bool hidden) { return st.dashPx > 0 ? st.dash
 void DrawPolylines(gbuf::Raster<gbuf::Rgb8>& img, const std::vector<Polyline>& lines, const LineStyles& styles) {
   const gbuf::Grid& g = img.grid();
   if (g.empty()) return;
-  std::vector<float> cov(static_cast<size_t>(g.size()), 0.0f);
+  gbuf::LargeVector<float> cov(static_cast<size_t>(g.size()), 0.0f);
   for (LineKind kind : kOrder)
     for (int hiddenPass = 1; hiddenPass >= 0; --hiddenPass) {
       const bool hidden = hiddenPass == 1;

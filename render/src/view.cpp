@@ -193,9 +193,11 @@ gbuf::Expected<View> FrameView(const CameraSpec& spec, const gbuf::Bbox3& bounds
 // ---------------------------------------------------------------------------------------------
 // Smooth patches.
 
-std::vector<int32_t> SmoothPatches(const gbuf::Mesh& mesh, double angleDeg, int32_t* count) {
-  const size_t nt = mesh.triangles.size();
-  // Weld bit-identical vertices: rank of each vertex among the sorted coordinates.
+namespace {
+
+// Bit-identical vertices welded: each vertex's representative (the first of its coordinates in
+// sorted order).
+std::vector<int32_t> WeldIds(const gbuf::Mesh& mesh) {
   std::vector<int32_t> order(mesh.vertices.size());
   std::iota(order.begin(), order.end(), 0);
   auto less = [&](int32_t a, int32_t b) {
@@ -208,6 +210,14 @@ std::vector<int32_t> SmoothPatches(const gbuf::Mesh& mesh, double angleDeg, int3
   std::vector<int32_t> weld(mesh.vertices.size());
   for (size_t k = 0; k < order.size(); ++k)
     weld[static_cast<size_t>(order[k])] = (k > 0 && !less(order[k - 1], order[k])) ? weld[static_cast<size_t>(order[k - 1])] : order[k];
+  return weld;
+}
+
+}  // namespace
+
+std::vector<int32_t> SmoothPatches(const gbuf::Mesh& mesh, double angleDeg, int32_t* count) {
+  const size_t nt = mesh.triangles.size();
+  const std::vector<int32_t> weld = WeldIds(mesh);
   std::vector<Vector3d> normal(nt);
   std::vector<uint8_t> ok(nt, 0);
   for (size_t t = 0; t < nt; ++t) {
@@ -281,6 +291,7 @@ struct Part {
   gbuf::GBuffer gb;
   gbuf::Raster<int32_t> patch;
   gbuf::Raster<uint8_t> back;
+  gbuf::Raster<gbuf::Normal3f> shade;  // empty: the normals
   std::vector<uint8_t> smooth;
   int64_t triangles = 0;
 };
@@ -295,6 +306,29 @@ gbuf::Expected<Part> RenderMeshView(const gbuf::Mesh& mesh, const View& view, in
   int32_t patches = 0;
   const std::vector<int32_t> patchOf = SmoothPatches(mesh, opt.smoothAngleDeg, &patches);
   part.smooth.assign(static_cast<size_t>(patches), 1);
+  // Vertex normals per (welded vertex, patch): the area-weighted normals of the patch's triangles
+  // around it (the cross product's length is twice the area).
+  const std::vector<int32_t> weld = WeldIds(mesh);
+  std::vector<std::array<int64_t, 3>> corners;  // (welded vertex, patch, triangle·3 + k)
+  corners.reserve(3 * mesh.triangles.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      corners.push_back({weld[static_cast<size_t>(mesh.triangles[t][static_cast<size_t>(k)])], patchOf[t], static_cast<int64_t>(3 * t + k)});
+  std::sort(corners.begin(), corners.end());
+  std::vector<Vector3d> cornerN(3 * mesh.triangles.size(), Vector3d::Zero());
+  for (size_t a = 0; a < corners.size();) {
+    size_t b = a;
+    Vector3d sum = Vector3d::Zero();
+    while (b < corners.size() && corners[b][0] == corners[a][0] && corners[b][1] == corners[a][1]) {
+      const int t = static_cast<int>(corners[b][2] / 3);
+      sum += (mesh.v(t, 1) - mesh.v(t, 0)).cross(mesh.v(t, 2) - mesh.v(t, 0));
+      ++b;
+    }
+    const double len = sum.norm();
+    const Vector3d n = len > 0 ? Vector3d(sum / len) : Vector3d::Zero();
+    for (size_t c = a; c < b; ++c) cornerN[static_cast<size_t>(corners[c][2])] = n;
+    a = b;
+  }
   gbuf::Mesh vm;
   vm.vertices.reserve(mesh.vertices.size());
   for (const Vector3d& p : mesh.vertices) vm.vertices.push_back(rays.ToView(p));
@@ -363,6 +397,7 @@ gbuf::Expected<Part> RenderMeshView(const gbuf::Mesh& mesh, const View& view, in
   part.triangles = rs.trianglesDrawn;
   part.patch = gbuf::Raster<int32_t>(view.grid, gbuf::kNoObject);
   part.back = gbuf::Raster<uint8_t>(view.grid, 0);
+  part.shade = gbuf::Raster<gbuf::Normal3f>(view.grid, gbuf::Normal3f{});
   // World normals per triangle, for perspective (the rasterizer's are of the projected triangles).
   std::vector<Vector3d> worldN;
   if (rays.perspective) {
@@ -389,11 +424,29 @@ gbuf::Expected<Part> RenderMeshView(const gbuf::Mesh& mesh, const View& view, in
         n = gbuf::Normal3f{static_cast<float>(wn.x()), static_cast<float>(wn.y()), static_cast<float>(wn.z())};
         toViewer = Vector3d(-g.cx(i), -g.cy(j), 1);
       }
-      if (n.x * toViewer.x() + n.y * toViewer.y() + n.z * toViewer.z() < 0) {
+      const bool backSide = n.x * toViewer.x() + n.y * toViewer.y() + n.z * toViewer.z() < 0;
+      if (backSide) {
         n = gbuf::Normal3f{-n.x, -n.y, -n.z};
         part.back.at(i, j) = 1;
       }
       part.patch.at(i, j) = patchOf[static_cast<size_t>(f)];
+      // The shading normal: barycentric weights of the pixel's surface point in its triangle.
+      {
+        const Vector3d w = rays.ToWorld(rays.ViewPoint(g.cx(i), g.cy(j), z));
+        const Vector3d& A = mesh.v(f, 0);
+        const Vector3d e1 = mesh.v(f, 1) - A, e2 = mesh.v(f, 2) - A, r = w - A;
+        const double d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2), r1 = r.dot(e1), r2 = r.dot(e2);
+        const double den = d11 * d22 - d12 * d12;
+        double b1 = den > 0 ? (d22 * r1 - d12 * r2) / den : 0, b2 = den > 0 ? (d11 * r2 - d12 * r1) / den : 0;
+        b1 = std::clamp(b1, 0.0, 1.0), b2 = std::clamp(b2, 0.0, 1.0 - b1);
+        const size_t c0 = 3 * static_cast<size_t>(f);
+        Vector3d sn = (1 - b1 - b2) * cornerN[c0] + b1 * cornerN[c0 + 1] + b2 * cornerN[c0 + 2];
+        const double len = sn.norm();
+        sn = len > 0 ? Vector3d(rays.DirToView(sn / len)) : Vector3d(n.x, n.y, n.z);
+        if (backSide) sn = -sn;
+        if (sn.dot(toViewer) < 0) sn = Vector3d(n.x, n.y, n.z);  // past the silhouette: the face's own
+        part.shade.at(i, j) = gbuf::Normal3f{static_cast<float>(sn.x()), static_cast<float>(sn.y()), static_cast<float>(sn.z())};
+      }
     }
   return part;
 }
@@ -426,6 +479,7 @@ gbuf::Expected<ViewBuffer> RenderView(const std::vector<ViewObject>& objects, co
   vb.gb = gbuf::GBuffer::Empty(view.grid);
   vb.patch = gbuf::Raster<int32_t>(view.grid, gbuf::kNoObject);
   vb.back = gbuf::Raster<uint8_t>(view.grid, 0);
+  vb.shade = gbuf::Raster<gbuf::Normal3f>(view.grid, gbuf::Normal3f{});
   ViewStats st;
   st.pixels = view.grid.size();
   for (size_t k = 0; k < objects.size(); ++k) {
@@ -456,6 +510,7 @@ gbuf::Expected<ViewBuffer> RenderView(const std::vector<ViewObject>& objects, co
         vb.gb.face.at(i, j) = part.gb.face.at(i, j);
         vb.patch.at(i, j) = part.patch.at(i, j) + offset;
         vb.back.at(i, j) = part.back.at(i, j);
+        vb.shade.at(i, j) = part.shade.empty() ? part.gb.normal.at(i, j) : part.shade.at(i, j);
       }
   }
   for (int j = 0; j < view.grid.ny; ++j)

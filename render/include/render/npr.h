@@ -79,6 +79,9 @@ struct EdgeMaps {
   gbuf::Raster<uint8_t> breaks;
 };
 constexpr uint8_t kBreakRight = 1, kBreakUp = 2;
+// Also in `breaks`: the cell between the centres of (i, j), (i+1, j), (i, j+1) and (i+1, j+1)
+// has all four hit and no break between them (contour and hatch lines may cross it).
+constexpr uint8_t kCellOk = 4;
 
 // Profile, crease and boundary pixels. A line between two pixels is given to the nearer one
 // (the occluding side of a profile, the pixel nearer the viewer at a crease), so lines are one

@@ -102,6 +102,12 @@ struct ViewBuffer {
   // Per patch id: 1 when the patch is a smooth patch of a mesh (its creases are exactly its
   // boundaries), 0 for CSG primitives and volumes (creases come from the normals alone).
   std::vector<uint8_t> smoothPatch;
+  // Shading normals (view frame, toward the viewer): on meshes the vertex normals of each smooth
+  // patch (area-weighted face normals around the vertex) interpolated across the triangle, so
+  // tone, toon bands and hatching do not show the facets; elsewhere the normal plane itself.
+  // Empty when it would equal `normal`. Lines always use the geometric normals.
+  gbuf::Raster<gbuf::Normal3f> shade;
+  const gbuf::Raster<gbuf::Normal3f>& ShadingNormals() const { return shade.empty() ? gb.normal : shade; }
 
   const gbuf::Grid& grid() const { return view.grid; }
   bool hit(int i, int j) const { return gb.depth.at(i, j) != gbuf::kNoHit; }
