@@ -82,7 +82,7 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
 gbcam_test(NAME gbuf_view_tests SOURCES gbuf/view_rays_test.cpp LIBS gbuf::gbuf)
 
 # render/: views from any camera and NPR line drawings (issue 20).
-gbcam_test(NAME render_npr_tests SOURCES render/ground_truth_test.cpp
+gbcam_test(NAME render_npr_tests SOURCES render/ground_truth_test.cpp render/view_test.cpp render/npr_ops_test.cpp
   LIBS render::render gbuf::io gbuf::image)
 target_compile_definitions(render_npr_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}" PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 

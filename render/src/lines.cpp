@@ -116,6 +116,28 @@ void ThinKind(TagPlane& tp, LineKind kind) {
     if (!changed) break;
     cand.erase(std::remove_if(cand.begin(), cand.end(), [&](int64_t k) { return (tag[k] & kTagMask) != t; }), cand.end());
   }
+  // Zhang–Suen leaves staircase corners (a pixel whose neighbours touch each other anyway): drop a
+  // pixel of two or three neighbours that form one 8-connected group without it, so every curve
+  // pixel has exactly two neighbours and the tracer sees no false junctions.
+  for (int pass = 0; pass < 4; ++pass) {
+    bool changed = false;
+    for (int64_t k : cand) {
+      if ((tag[k] & kTagMask) != t) continue;
+      const int i = static_cast<int>(k % tp.nx), j = static_cast<int>(k / tp.nx);
+      int p[8], b = 0;
+      for (int d = 0; d < 8; ++d) b += p[d] = tp.On(i + kDx[d], j + kDy[d], t);
+      if (b < 2 || b > 3) continue;
+      // Groups around the ring: runs of set neighbours, joined across an unset diagonal whose two
+      // side neighbours are set (they touch).
+      int runs = 0, joins = 0;
+      for (int d = 0; d < 8; ++d) runs += p[d] && !p[(d + 7) & 7];
+      for (int d = 1; d < 8; d += 2) joins += !p[d] && p[d - 1] && p[(d + 1) & 7];
+      if (runs - joins != 1) continue;
+      tag[k] = 0;
+      changed = true;
+    }
+    if (!changed) break;
+  }
 }
 
 TagPlane Thinned(const gbuf::Raster<uint8_t>& lines, uint8_t kinds) {

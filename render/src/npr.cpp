@@ -302,6 +302,7 @@ std::vector<Polyline> HatchLines(const ViewBuffer& vb, const EdgeMaps& edges, co
   // pixel across the lines, so the finest lines are spacingPx apart there. f is measured in
   // finest steps (levels are integers).
   const double finest = p.spacingPx * c * foot;
+  const double spacing2 = p.spacingPx * p.spacingPx;
   const double kHalfSqrt2 = std::sqrt(0.5);
   const uint8_t* cells = edges.breaks.values().data();
   const float* t = tone.values().data();
@@ -332,8 +333,9 @@ std::vector<Polyline> HatchLines(const ViewBuffer& vb, const EdgeMaps& edges, co
         const double grad2 = gx * gx + gy * gy;
         const double dark = (top - tc) / top;
         // Level m keeps every 2^(levels−m)-th finest line, 2^(levels−m)/grad pixels apart on
-        // screen; the tone asks for spacingPx·2^(levels·(1−dark)): keep m ≤ mAllowed.
-        const double mAllowed = -0.5 * std::log2(grad2) + levels * dark;
+        // screen; the tone asks for at least spacingPx·2^(levels·(1−dark)):
+        // m ≤ levels·dark − log2(spacingPx·grad) (on a plane facing the viewer grad = 1/spacingPx).
+        const double mAllowed = levels * dark - 0.5 * std::log2(grad2 * spacing2);
         if (!(mAllowed >= 0)) continue;
         const int m = std::min(levels, static_cast<int>(mAllowed));
         const double step = static_cast<double>(int64_t{1} << (levels - m));
