@@ -5,6 +5,7 @@ option(GBCAM_REQUIRE_PEERS "Fail when a test peer (rs274, OpenMesh, npm test mes
 set(GBCAM_STL_MODELS_DIR "${CMAKE_BINARY_DIR}/_deps/stl-models" CACHE PATH "npm stl-models package folder")
 find_program(GBCAM_RS274 rs274)
 find_program(GBCAM_OPENSCAD openscad)
+find_program(GBCAM_CHROMIUM chromium)
 find_package(OpenMesh CONFIG QUIET)
 if(GBCAM_REQUIRE_PEERS)
   if(NOT GBCAM_RS274)
@@ -12,6 +13,9 @@ if(GBCAM_REQUIRE_PEERS)
   endif()
   if(NOT GBCAM_OPENSCAD)
     message(FATAL_ERROR "openscad not found: install openscad (scripts/setup.sh --test)")
+  endif()
+  if(NOT GBCAM_CHROMIUM)
+    message(FATAL_ERROR "chromium not found: install chromium (scripts/setup.sh --test)")
   endif()
   if(NOT TARGET OpenMeshCore)
     message(FATAL_ERROR "OpenMesh not found: install libopenmesh-dev (scripts/setup.sh --test)")
@@ -82,9 +86,16 @@ target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GB
 gbcam_test(NAME gbuf_view_tests SOURCES gbuf/view_rays_test.cpp LIBS gbuf::gbuf)
 
 # render/: views from any camera and NPR line drawings (issue 20).
-gbcam_test(NAME render_npr_tests SOURCES render/ground_truth_test.cpp render/view_test.cpp render/npr_ops_test.cpp
-  LIBS render::render gbuf::io gbuf::image)
-target_compile_definitions(render_npr_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}" PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+gbcam_test(NAME render_npr_tests
+  SOURCES render/ground_truth_test.cpp render/view_test.cpp render/npr_ops_test.cpp render/svg_chromium_test.cpp
+  LIBS render::render gbuf::io gbuf::image OpenImageIO::OpenImageIO)
+target_compile_definitions(render_npr_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}" GBCAM_CHROMIUM="${GBCAM_CHROMIUM}"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+
+# gbcam preview and the drawings mill runs write (issue 20), through the command line.
+gbcam_test(NAME preview_cli_tests SOURCES app/preview_test.cpp LIBS nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO)
+add_dependencies(preview_cli_tests gbcam)
+target_compile_definitions(preview_cli_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
 
 add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layering.py)
 # The check can fail: includes planted across each layer, on a copy of the tree.

@@ -35,15 +35,26 @@ gbuf::Status WritePng(const gbuf::Raster<gbuf::Rgb8>& img, const std::string& pa
   return {};
 }
 
-gbuf::Expected<render::Drawing> PartIso(const Part& part, const std::vector<render::PathPolyline>& paths, int widthPx) {
+// The part from the iso view, rendered once per run: its drawings (with and without a path) are
+// drawn on this buffer.
+// Framed on the part and the cuts of `paths` (rapids up to the safe height left out), so the
+// whole tool path shows on its sheet.
+gbuf::Expected<render::ViewBuffer> PartIsoView(const Part& part, int widthPx,
+                                               const std::vector<std::vector<render::PathPolyline>>& paths = {}) {
   render::CameraSpec cam;
   cam.kind = render::ViewKind::kIso;
-  auto view = render::FrameView(cam, part.stats.bounds, widthPx);
+  gbuf::Bbox3 b = part.stats.bounds;
+  for (const auto& ps : paths)
+    for (const auto& p : ps)
+      if (p.kind != render::PathKind::kRapid)
+        for (const auto& q : p.pts) b.Add(q);
+  auto view = render::FrameView(cam, b, widthPx);
   if (!view) return view.status();
-  auto vb = render::RenderView({PartObject(part)}, *view);
-  if (!vb) return vb.status();
-  render::NprStyle st;
-  render::Drawing d = render::DrawNpr(*vb, st, paths);
+  return render::RenderView({PartObject(part)}, *view);
+}
+
+render::Drawing PartDrawing(const render::ViewBuffer& vb, const Part& part, const std::vector<render::PathPolyline>& paths) {
+  render::Drawing d = render::DrawNpr(vb, render::NprStyle{}, paths);
   d.title = "gbcam: " + part.source;
   return d;
 }
@@ -103,28 +114,29 @@ gbuf::Status WriteMillDrawings(const Part& part, const gbuf::Raster<double>& par
   Stopwatch sw;
   pr.Stage("drawing the part, its contour map and the machined surface (NPR)");
   const std::vector<render::PathPolyline> paths = PathPolylines(tp);
-  auto iso = PartIso(part, {}, 1200);
-  if (!iso) return iso.status();
-  GBUF_RETURN_IF_ERROR(WritePng(iso->image, dir + "/drawing-part-iso.png", "drawing_part_iso_png", outputs));
-  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(outputs.files["drawing_part_iso_svg"] = dir + "/drawing-part-iso.svg", iso->ToSvg()));
+  auto vb = PartIsoView(part, 1000, {paths});
+  if (!vb) return vb.status();
+  const render::Drawing iso = PartDrawing(*vb, part, {});
+  GBUF_RETURN_IF_ERROR(WritePng(iso.image, dir + "/drawing-part-iso.png", "drawing_part_iso_png", outputs));
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(outputs.files["drawing_part_iso_svg"] = dir + "/drawing-part-iso.svg", iso.ToSvg()));
   const gbuf::Raster<double> depth = Downsample(partDepth, 1200);
   const render::Drawing map = render::ContourMap(depth, gbuf::kNoHit, 0, "part: topographic map");
   GBUF_RETURN_IF_ERROR(WritePng(map.image, dir + "/drawing-contours.png", "drawing_contours_png", outputs));
   const gbuf::Raster<double> m = Downsample(machined, 1000), dv = Downsample(deviation, 1000);
-  const render::Drawing dev = render::DeviationDrawing(m, dv, rangeMm, paths, 0, "machined: deviation and tool path");
-  const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(dev.image, rangeMm, "deviation mm");
+  auto dev = render::DeviationDrawing(m, dv, rangeMm, floorZ, paths, 1000, 0, "machined: deviation and tool path");
+  if (!dev) return dev.status();
+  const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(dev->image, rangeMm, "deviation mm");
   GBUF_RETURN_IF_ERROR(WritePng(devImg, dir + "/drawing-deviation.png", "drawing_deviation_png", outputs));
   render::CameraSpec cam;
   cam.kind = render::ViewKind::kIso;
-  auto mach = render::MachinedSurfaceDrawing(m, dv, rangeMm, floorZ, paths, cam, 1200, 0, "machined stock: deviation colours");
+  auto mach = render::MachinedSurfaceDrawing(m, dv, rangeMm, floorZ, paths, cam, 1000, 0, "machined stock: deviation colours");
   if (!mach) return mach.status();
   GBUF_RETURN_IF_ERROR(WritePng(render::WithLegend(mach->image, rangeMm, "deviation mm"), dir + "/drawing-machined-iso.png",
                                 "drawing_machined_iso_png", outputs));
-  auto withPath = PartIso(part, paths, 900);
-  if (!withPath) return withPath.status();
+  const render::Drawing withPath = PartDrawing(*vb, part, paths);
   const auto& st = tp.Stats();
   const gbuf::Raster<gbuf::Rgb8> sheet = render::Sheet(
-      {&withPath->image, &devImg}, {"part and tool path (cuts blue, plunges orange, rapids red)", "machined surface: deviation, contours"},
+      {&withPath.image, &devImg}, {"part and tool path (cuts blue, plunges orange, rapids red)", "machined surface: deviation, contours"},
       {"gbcam setup sheet: " + part.source,
        std::to_string(st.moves) + " moves, feed " + gbuf::FormatFixed(st.feedLengthMm / 1000, 2) + " m, rapids " +
            gbuf::FormatFixed(st.rapidLengthMm / 1000, 2) + " m; deviation colours +/- " + Range(rangeMm) + " mm"});
@@ -137,10 +149,13 @@ gbuf::Status WriteJobDrawings(const JobSpec& job, JobOutcome& out, const gbuf::R
                               const std::string& dir, Progress& pr) {
   Stopwatch sw;
   pr.Stage("drawing the part and a setup sheet per operation (NPR)");
-  auto iso = PartIso(job.part, {}, 1200);
-  if (!iso) return iso.status();
-  GBUF_RETURN_IF_ERROR(WritePng(iso->image, dir + "/drawing-part-iso.png", "drawing_part_iso_png", out.outputs));
-  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["drawing_part_iso_svg"] = dir + "/drawing-part-iso.svg", iso->ToSvg()));
+  std::vector<std::vector<render::PathPolyline>> opPaths;
+  for (const OperationOutcome& oo : out.ops) opPaths.push_back(PathPolylines(oo.toolpath));
+  auto vb = PartIsoView(job.part, 1000, opPaths);
+  if (!vb) return vb.status();
+  const render::Drawing iso = PartDrawing(*vb, job.part, {});
+  GBUF_RETURN_IF_ERROR(WritePng(iso.image, dir + "/drawing-part-iso.png", "drawing_part_iso_png", out.outputs));
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(out.outputs.files["drawing_part_iso_svg"] = dir + "/drawing-part-iso.svg", iso.ToSvg()));
   const render::Drawing map = render::ContourMap(Downsample(partV, 1200), gbuf::kNoHit, 0, "part: topographic map");
   GBUF_RETURN_IF_ERROR(WritePng(map.image, dir + "/drawing-contours.png", "drawing_contours_png", out.outputs));
   // The compared region: the stock's XY box, as the job measures it.
@@ -157,15 +172,15 @@ gbuf::Status WriteJobDrawings(const JobSpec& job, JobOutcome& out, const gbuf::R
     gbuf::Raster<double> dev;
     cam::MeasureDeviation(*stock, partV, region, out.gougeTolMm, &dev);
     const double range = oo.deviationRangeMm > 0 ? oo.deviationRangeMm : 0.05;
-    const std::vector<render::PathPolyline> paths = PathPolylines(oo.toolpath);
-    auto withPath = PartIso(job.part, paths, 900);
-    if (!withPath) return withPath.status();
-    const render::Drawing d = render::DeviationDrawing(Downsample(*stock, 900), Downsample(dev, 900), range, paths, 0,
-                                                       "after " + op.name);
-    const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(d.image, range, "deviation mm");
+    const std::vector<render::PathPolyline>& paths = opPaths[k];
+    const render::Drawing withPath = PartDrawing(*vb, job.part, paths);
+    auto d = render::DeviationDrawing(Downsample(*stock, 1000), Downsample(dev, 1000), range, out.floorZ, paths, 900, 0,
+                                      "after " + op.name);
+    if (!d) return d.status();
+    const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(d->image, range, "deviation mm");
     const std::string stem = oo.stockExr.substr(0, oo.stockExr.size() - std::string("-stock.exr").size());
     const gbuf::Raster<gbuf::Rgb8> sheet = render::Sheet(
-        {&withPath->image, &devImg}, {"part and tool path (cuts blue, plunges orange, rapids red)", "after the operation: deviation, contours"},
+        {&withPath.image, &devImg}, {"part and tool path (cuts blue, plunges orange, rapids red)", "after the operation: deviation, contours"},
         {"operation " + std::to_string(k + 1) + ": " + op.name + " (" + StrategyName(op.strategy) + ", " + op.tool.Spec() + ")",
          std::to_string(oo.stats.moves) + " moves, " + gbuf::FormatFixed(oo.cycle.totalS, 1) + " s planned; max gouge " +
              gbuf::FormatFixed(oo.deviation.maxGougeMm, 4) + " mm, leftover p95 " + gbuf::FormatFixed(oo.deviation.p95LeftoverMm, 4) + " mm"});

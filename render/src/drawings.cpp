@@ -208,22 +208,31 @@ Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalM
 
 namespace {
 
+// The deviation at world (x, y): bilinear between the four nearest centres where all four are
+// finite, else the nearest centre's value.
+double DeviationAt(const gbuf::Raster<double>& dev, double x, double y) {
+  const gbuf::Grid& g = dev.grid();
+  const double fx = (x - g.x0) / g.h - 0.5, fy = (y - g.y0) / g.h - 0.5;
+  const int i = static_cast<int>(std::floor(fx)), j = static_cast<int>(std::floor(fy));
+  const double tx = fx - i, ty = fy - j;
+  if (g.contains(i, j) && g.contains(i + 1, j + 1)) {
+    const double a = dev.at(i, j), b = dev.at(i + 1, j), c = dev.at(i, j + 1), d = dev.at(i + 1, j + 1);
+    if (std::isfinite(a) && std::isfinite(b) && std::isfinite(c) && std::isfinite(d))
+      return (1 - ty) * ((1 - tx) * a + tx * b) + ty * ((1 - tx) * c + tx * d);
+  }
+  const int ni = static_cast<int>(std::lround(fx)), nj = static_cast<int>(std::lround(fy));
+  return g.contains(ni, nj) ? dev.at(ni, nj) : NAN;
+}
+
 void DeviationFill(const ViewBuffer& vb, const gbuf::Raster<float>& tone, const gbuf::Raster<double>& dev,
-                   double range, bool byWorldXY, gbuf::Raster<Rgb8>& fill) {
-  const gbuf::Grid& dg = dev.grid();
+                   double range, gbuf::Raster<Rgb8>& fill) {
   for (int j = 0; j < vb.grid().ny; ++j)
     for (int i = 0; i < vb.grid().nx; ++i) {
       if (!vb.hit(i, j)) continue;
-      int di = i, dj = j;
-      double upness = 1;
-      if (byWorldXY) {
-        const Eigen::Vector3d w = vb.WorldPoint(i, j);
-        di = static_cast<int>(std::floor((w.x() - dg.x0) / dg.h));
-        dj = static_cast<int>(std::floor((w.y() - dg.y0) / dg.h));
-        const gbuf::Normal3f& n = vb.gb.normal.at(i, j);
-        upness = (vb.view.rays.R.row(2) * Eigen::Vector3d(n.x, n.y, n.z))(0);
-      }
-      const double v = dg.contains(di, dj) ? dev.at(di, dj) : NAN;
+      const Eigen::Vector3d w = vb.WorldPoint(i, j);
+      const gbuf::Normal3f& n = vb.gb.normal.at(i, j);
+      const double upness = (vb.view.rays.R.row(2) * Eigen::Vector3d(n.x, n.y, n.z))(0);
+      const double v = DeviationAt(dev, w.x(), w.y());
       Rgb8 c = upness > 0.2 && std::isfinite(v) ? gbuf::DivergingColor(v, range, {200, 200, 200}) : Rgb8{196, 198, 204};
       fill.at(i, j) = Scale(c, 0.58 + 0.42 * tone.at(i, j));
     }
@@ -244,28 +253,14 @@ void QuietPaths(LineStyles& st) {
 
 }  // namespace
 
-Drawing DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation, double rangeMm,
-                         const std::vector<PathPolyline>& paths, double contourMm, const std::string& title) {
-  const ViewBuffer vb = HeightFieldView(machined, gbuf::kNoHit);
-  double lo, hi;
-  if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
-  NprStyle st;
-  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kContour);
-  st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
-  st.styles.at(LineKind::kContour).color = {70, 70, 70};
-  st.styles.at(LineKind::kContour).opacity = 0.55;
-  QuietPaths(st.styles);
-  const gbuf::Raster<float> tone = Tone(vb, st.tone);
-  gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
-  DeviationFill(vb, tone, deviation, rangeMm, deviation.grid().nx != machined.grid().nx || deviation.grid().ny != machined.grid().ny ||
-                                                  deviation.grid().x0 != machined.grid().x0 || deviation.grid().y0 != machined.grid().y0 ||
-                                                  deviation.grid().h != machined.grid().h,
-                fill);
-  Drawing d = DrawNpr(vb, st, paths, &fill);
-  d.title = title;
-  Label(d.image, 8, 8, title);
-  Label(d.image, 8, 28, "machined surface: contours every " + Fixed(d.contourIntervalMm, DecimalsFor(d.contourIntervalMm)) +
-                            " mm - path: cuts blue / plunges orange / rapids red dashed", 1);
+gbuf::Expected<Drawing> DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation,
+                                         double rangeMm, double floorZ, const std::vector<PathPolyline>& paths,
+                                         int widthPx, double contourMm, const std::string& title) {
+  CameraSpec top;
+  top.kind = ViewKind::kTop;
+  auto d = MachinedSurfaceDrawing(machined, deviation, rangeMm, floorZ, paths, top, widthPx, contourMm, title);
+  if (d) Label(d->image, 8, 28, "contours every " + Fixed(d->contourIntervalMm, DecimalsFor(d->contourIntervalMm)) +
+                                    " mm - path: cuts blue / plunges orange / rapids red dashed", 1);
   return d;
 }
 
@@ -273,7 +268,7 @@ gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machi
                                                double rangeMm, double floorZ, const std::vector<PathPolyline>& paths,
                                                const CameraSpec& camera, int widthPx, double contourMm,
                                                const std::string& title) {
-  const gbuf::Mesh mesh = HeightFieldMesh(machined, gbuf::kNoHit, floorZ, 400);
+  const gbuf::Mesh mesh = HeightFieldMesh(machined, gbuf::kNoHit, floorZ, camera.kind == ViewKind::kTop ? 600 : 320);
   if (mesh.triangles.empty()) return gbuf::Status(gbuf::ErrorCode::kEmptyRegion, "the machined surface is empty");
   auto view = FrameView(camera, mesh.Bounds(), widthPx);
   if (!view) return view.status();
@@ -289,7 +284,7 @@ gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machi
   QuietPaths(st.styles);
   const gbuf::Raster<float> tone = Tone(vb, st.tone);
   gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
-  DeviationFill(vb, tone, deviation, rangeMm, true, fill);
+  DeviationFill(vb, tone, deviation, rangeMm, fill);
   Drawing d = DrawNpr(vb, st, paths, &fill);
   // Contour lines on the machined top only (not on the block's walls): cells whose corners all
   // face up.
@@ -312,7 +307,7 @@ gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machi
   d.lines.insert(d.lines.end(), contours.begin(), contours.end());
   d.title = title;
   Label(d.image, 8, 8, title);
-  Label(d.image, 8, 28, "contours every " + Fixed(cp.intervalMm, DecimalsFor(cp.intervalMm)) + " mm", 1);
+  if (camera.kind != ViewKind::kTop) Label(d.image, 8, 28, "contours every " + Fixed(cp.intervalMm, DecimalsFor(cp.intervalMm)) + " mm", 1);
   return d;
 }
 

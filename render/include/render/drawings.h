@@ -70,9 +70,12 @@ Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalM
 
 // The machined surface from the top in deviation colours (−range red: gouge, 0 white, +range blue:
 // material left), shaded by its tone, its contour lines, profile lines at walls, and the tool path
-// over it. `deviation` is on the machined plane's grid (NaN or ±∞: no colour).
-Drawing DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation, double rangeMm,
-                         const std::vector<PathPolyline>& paths, double contourMm, const std::string& title);
+// over it, `widthPx` wide (the plane is drawn as a mesh of at most 600 cells a side, the deviation
+// interpolated bilinearly, so a coarse verification grid still gives a readable picture).
+// `deviation` is in world XY like `machined` (NaN or ±∞: no colour).
+gbuf::Expected<Drawing> DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation,
+                                         double rangeMm, double floorZ, const std::vector<PathPolyline>& paths,
+                                         int widthPx, double contourMm, const std::string& title);
 
 // The same from a view (an iso view of the stock block): the machined plane as a mesh down to
 // floorZ, coloured where the view sees its top by the deviation under it.
