@@ -22,6 +22,10 @@ PLANTS = [
     ("libgbuf/toolpath/src/toolpath.cpp", '#include "gbuf/grid.h"', "module 'toolpath' may not include 'gbuf/grid.h'"),
     ("libgbuf/include/gbuf/grid.h", "#include <OpenImageIO/imageio.h>", "module 'gbuf' may not include <OpenImageIO/imageio.h>"),
     ("libgbuf/image/include/gbuf/image_io.h", "#include <OpenImageIO/imageio.h>", "in a public header"),
+    # render/ sees cam results as values only: never cam, toolpath or postproc.
+    ("render/src/npr.cpp", '#include "cam/cutter.h"', "module 'render' may not include 'cam/cutter.h'"),
+    ("render/src/lines.cpp", '#include "toolpath/toolpath.h"', "module 'render' may not include 'toolpath/toolpath.h'"),
+    ("render/include/render/view.h", '#include "postproc/dialect.h"', "module 'render' may not include 'postproc/dialect.h'"),
 ]
 
 

@@ -139,6 +139,7 @@ struct PreviewArgs {
   double contourMm = 0;          // 0: automatic
   double hatchPx = 3.5;
   std::string program;           // G-code drawn over the part
+  std::vector<std::string> lineStyles;  // KIND=WIDTH[:RRGGBB[:OPACITY]]
   std::string out;               // FILE.png or FILE.svg
 };
 int RunPreview(const PreviewArgs& a);

@@ -144,6 +144,7 @@ int main(int argc, char** argv) {
   pvc->add_option("--crease", pv.creaseDeg, "Crease angle, degrees: surfaces bending more get a crease line (default 30)");
   pvc->add_option("--contour", pv.contourMm, "Contour interval, mm (default 0: about 20 levels over the visible height)");
   pvc->add_option("--hatch-spacing", pv.hatchPx, "Spacing of the densest hatching, pixels (default 3.5)");
+  pvc->add_option("--line-style", pv.lineStyles, "Width and colour of a line kind: KIND=WIDTH[:RRGGBB[:OPACITY]] (pixels, hex, 0..1), e.g. profile=3:1a1a80; kinds profile, crease, boundary, contour, hatch, path-cut, path-rapid, path-plunge (repeat)");
   pvc->add_option("--program", pv.program, "G-code program (LinuxCNC words) to draw over the part: cuts blue, plunges orange, rapids red dashed, hidden parts faint");
   pvc->add_option("--out", pv.out, "Output FILE.png (the picture) or FILE.svg (the lines as polylines)")->required();
 

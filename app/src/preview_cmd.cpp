@@ -61,6 +61,8 @@ int RunPreviewNpr(const PreviewArgs& a) {
   if (!(a.creaseDeg > 0 && a.creaseDeg < 180)) return Fail("--crease must be in (0, 180) degrees, got " + gbuf::FormatFixed(a.creaseDeg, 3));
   if (!(a.contourMm >= 0) || !std::isfinite(a.contourMm)) return Fail("--contour must be >= 0 mm (0: automatic)");
   if (!(a.hatchPx >= 1 && a.hatchPx <= 100)) return Fail("--hatch-spacing must be in [1, 100] pixels");
+  for (const std::string& ls : a.lineStyles)
+    if (auto s = render::ApplyLineStyle(ls, st.styles); !s.ok()) return FailStatus(s);
   st.edges.creaseAngleDeg = a.creaseDeg;
   st.contours.intervalMm = a.contourMm;
   st.hatch.spacingPx = a.hatchPx;

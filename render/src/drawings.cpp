@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cctype>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 namespace render {
@@ -124,6 +125,46 @@ gbuf::Expected<uint8_t> ParseLineKinds(const std::string& text) {
     start = comma + 1;
   }
   return bits;
+}
+
+gbuf::Status ApplyLineStyle(const std::string& spec, LineStyles& styles) {
+  auto bad = [&](const std::string& why) {
+    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "line style '" + spec + "': " + why +
+                                                               " (KIND=WIDTH[:RRGGBB[:OPACITY]])");
+  };
+  const size_t eq = spec.find('=');
+  if (eq == std::string::npos) return bad("no '='");
+  const std::string kind = spec.substr(0, eq);
+  int k = -1;
+  for (int c = 0; c < kLineKinds; ++c)
+    if (kind == LineKindName(static_cast<LineKind>(c))) k = c;
+  if (k < 0) return bad("unknown line kind '" + kind + "'");
+  std::vector<std::string> f;
+  size_t start = eq + 1;
+  while (true) {
+    const size_t colon = spec.find(':', start);
+    f.push_back(spec.substr(start, colon == std::string::npos ? std::string::npos : colon - start));
+    if (colon == std::string::npos) break;
+    start = colon + 1;
+  }
+  if (f.size() > 3) return bad("too many fields");
+  LineStyle st = styles.of[static_cast<size_t>(k)];
+  char* end = nullptr;
+  const double w = std::strtod(f[0].c_str(), &end);
+  if (f[0].empty() || *end || !(w > 0 && w <= 50)) return bad("width '" + f[0] + "' is not a number in (0, 50] pixels");
+  st.widthPx = w;
+  if (f.size() > 1 && !f[1].empty()) {
+    if (f[1].size() != 6 || f[1].find_first_not_of("0123456789abcdefABCDEF") != std::string::npos)
+      return bad("colour '" + f[1] + "' is not 6 hex digits");
+    for (int c = 0; c < 3; ++c) st.color[static_cast<size_t>(c)] = static_cast<uint8_t>(std::stoi(f[1].substr(2 * c, 2), nullptr, 16));
+  }
+  if (f.size() > 2) {
+    const double o = std::strtod(f[2].c_str(), &end);
+    if (f[2].empty() || *end || !(o >= 0 && o <= 1)) return bad("opacity '" + f[2] + "' is not in [0, 1]");
+    st.opacity = o;
+  }
+  styles.of[static_cast<size_t>(k)] = st;
+  return {};
 }
 
 Drawing DrawNpr(const ViewBuffer& vb, const NprStyle& style, const std::vector<PathPolyline>& paths,

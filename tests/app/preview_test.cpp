@@ -95,13 +95,14 @@ TEST(Preview, WritesPngAndSvgOfAPartFromAnyView) {
     EXPECT_GT(im.Count(Dark), 300) << view;  // the profile lines
   }
   const std::string svg = (d / "p.svg").string();
-  const Result r = Gbcam(Pocket() + " --lines profile,crease,contour,hatch --fov 30 --out " + svg);
+  const Result r = Gbcam(Pocket() + " --lines profile,crease,contour,hatch --fov 30 --line-style profile=3:1a1a80 --out " + svg);
   ASSERT_EQ(r.rc, 0) << r.err;
   const std::string text = Slurp(svg);
   EXPECT_EQ(text.rfind("<?xml", 0), 0u);
   for (const char* g : {"<g id=\"profile\"", "<g id=\"crease\"", "<g id=\"contour\"", "<g id=\"hatch\""})
     EXPECT_NE(text.find(g), std::string::npos) << g;
   EXPECT_NE(r.out.find("perspective 30 deg"), std::string::npos) << r.out;
+  EXPECT_NE(text.find("<g id=\"profile\" fill=\"none\" stroke=\"#1a1a80\" stroke-width=\"3.00\""), std::string::npos);
 }
 
 TEST(Preview, DrawsAJobsPartAndAProgramOverIt) {
@@ -131,6 +132,7 @@ TEST(Preview, BadInputIsAOneLineErrorAndWritesNothing) {
                        Bad{Pocket() + " --fov 180 --out " + out, "field of view"},
                        Bad{Pocket() + " --width 3 --out " + out, "picture size"},
                        Bad{Pocket() + " --style oil --out " + out, "unknown --style 'oil'"},
+                       Bad{Pocket() + " --line-style profile=wide --out " + out, "width 'wide'"},
                        Bad{Pocket() + " --out " + (d / "x.jpg").string(), ".png or .svg"},
                        Bad{"preview " + (d / "missing.stl").string() + " --out " + out, "missing.stl"},
                        Bad{Pocket() + " --program " + (d / "none.ngc").string() + " --out " + out, "none.ngc"}}) {

@@ -543,6 +543,27 @@ TEST(Lines, ParseLineKindsNamesTheUnknownWord) {
   EXPECT_NE(bad.status().message().find("'silhouette'"), std::string::npos);
 }
 
+TEST(Lines, LineStylesParseAndNameTheBadField) {
+  render::LineStyles st = render::LineStyles::Default();
+  ASSERT_TRUE(render::ApplyLineStyle("profile=3:1a1a80", st).ok());
+  EXPECT_EQ(st.at(LineKind::kProfile).widthPx, 3);
+  EXPECT_EQ(st.at(LineKind::kProfile).color, (gbuf::Rgb8{0x1a, 0x1a, 0x80}));
+  ASSERT_TRUE(render::ApplyLineStyle("path-rapid=1.5::0.25", st).ok());
+  EXPECT_EQ(st.at(LineKind::kPathRapid).opacity, 0.25);
+  EXPECT_EQ(st.at(LineKind::kPathRapid).color, render::LineStyles::Default().at(LineKind::kPathRapid).color);
+  for (const char* bad : {"profile", "outline=2", "profile=0", "profile=x", "profile=2:12345", "profile=2:zzzzzz", "profile=2:000000:2",
+                          "profile=2:000000:1:9"})
+    EXPECT_EQ(render::ApplyLineStyle(bad, st).code(), gbuf::ErrorCode::kInvalidArgument) << bad;
+  EXPECT_NE(render::ApplyLineStyle("crease=2:abc", st).message().find("'abc'"), std::string::npos);
+}
+
+TEST(MeshView, NonFiniteVerticesAreRefused) {
+  gbuf::Mesh m = testmesh::Box({0, 0, 0}, {1, 1, 1});
+  m.vertices[3].y() = NAN;
+  auto vb = render::RenderView({{&m, nullptr, nullptr, 0}}, render::TopView(gbuf::Grid{0, 0, 0.1, 10, 10}));
+  EXPECT_EQ(vb.status().code(), gbuf::ErrorCode::kNonFinite);
+}
+
 // A path passing behind a box is split into visible and hidden runs where the box covers it; a
 // tool tip lying on the surface stays visible.
 TEST(Lines, PathsBehindThePartAreHidden) {

@@ -58,6 +58,11 @@ struct Drawing {
 // error names the unknown word.
 gbuf::Expected<uint8_t> ParseLineKinds(const std::string& text);
 
+// Sets one kind's style from "KIND=WIDTH[:RRGGBB[:OPACITY]]" (width in pixels > 0 and ≤ 50, the
+// colour as 6 hex digits, opacity in [0, 1]), e.g. "profile=3:1a1a80" or "hatch=0.5::0.4" (an
+// empty colour keeps it). Kinds as LineKindName spells them. The error names the bad field.
+gbuf::Status ApplyLineStyle(const std::string& spec, LineStyles& styles);
+
 // The line drawing of a view: the fill (white, toon bands, or grey tone; `fill` overrides it
 // with a picture of its own, on the view's grid), the chosen lines, the paths over them.
 Drawing DrawNpr(const ViewBuffer& vb, const NprStyle& style, const std::vector<PathPolyline>& paths = {},
