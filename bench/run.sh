@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench mesh_sampler_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench mesh_sampler_bench npr_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
@@ -24,6 +24,9 @@ echo "$out5"
 cmd6="$build/bench/mesh_sampler_bench"
 out6=$($cmd6 2>&1) || { echo "$out6"; exit 1; }
 echo "$out6"
+cmd7="$build/bench/npr_bench"
+out7=$($cmd7 2>&1) || { echo "$out7"; exit 1; }
+echo "$out7"
 cmd2="$build/bench/sweep_bench"
 out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
 out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
@@ -171,4 +174,14 @@ echo "$out2"
   echo "upper envelope of 3 mm spherical caps, one per pixel, so it is curved nearly everywhere); arcs"
   echo "cut the moves ~3x at the same tolerance with no added gouge, the bytes less (an arc block is"
   echo "longer). Deviations add up when the two run one after the other ((e): up to 2 x tol)."
+  echo
+  echo "## NPR operators (issue 20) beside the view's G-buffer"
+  echo
+  echo "\`npr_bench\`: gearwheel (mesh) and flange (exact CSG), iso views 640/1280/2560 px and perspective 35° at"
+  echo "1280, every line kind on. Operators on ONE thread (oneTBB limited to 1), timed in thread CPU time; the"
+  echo "G-buffer in wall time on 1 thread and on all cores; median of 5 alternated rounds. No time is printed"
+  echo "unless the line pixels reach precision and recall 0.9 within one pixel against the object-space ground"
+  echo "truth (tests/render/npr_oracle.h). The issue asks all operators under 50 ms per megapixel on one core."
+  echo
+  echo "$out7"
 } > bench/RESULTS.md

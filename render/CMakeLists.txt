@@ -8,4 +8,4 @@ gbcam_add_module(NAME gbcam_render ALIAS render::render
     src/npr.cpp
     src/view.cpp
   PUBLIC_DEPS gbuf::gbuf
-  PRIVATE_DEPS TBB::tbb)
+)
