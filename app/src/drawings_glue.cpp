@@ -53,8 +53,13 @@ gbuf::Expected<render::ViewBuffer> PartIsoView(const Part& part, int widthPx,
   return render::RenderView({PartObject(part)}, *view);
 }
 
+// Profile, crease and boundary lines and the part's contour lines (off its walls) over toon
+// bands; with a tool path over it, the contours stay out of its way.
 render::Drawing PartDrawing(const render::ViewBuffer& vb, const Part& part, const std::vector<render::PathPolyline>& paths) {
-  render::Drawing d = render::DrawNpr(vb, render::NprStyle{}, paths);
+  render::NprStyle st;
+  if (paths.empty()) st.lines |= render::Bit(render::LineKind::kContour);
+  st.contours.maxSlopeDeg = 80;
+  render::Drawing d = render::DrawNpr(vb, st, paths);
   d.title = "gbcam: " + part.source;
   return d;
 }

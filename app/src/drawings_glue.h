@@ -27,7 +27,8 @@ std::vector<render::PathPolyline> PathPolylines(const toolpath::Toolpath& tp);
 render::ViewObject PartObject(const Part& part, int32_t id = 0);
 
 // Drawings of a mill run (also the demo's), into `dir`, registered in `outputs`:
-//   drawing-part-iso.png/.svg  line drawing of the part (profile, crease, boundary lines, toon fill)
+//   drawing-part-iso.png/.svg  line drawing of the part (profile, crease, boundary and contour
+//                              lines off its walls, toon fill)
 //   drawing-part-top.png       the same from the top, with contour lines
 //   drawing-contours.png       topographic map of the part (its tool-axis depth plane)
 //   drawing-deviation.png      the machined surface from the top in deviation colours, its

@@ -327,20 +327,10 @@ gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machi
   gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
   DeviationFill(vb, tone, deviation, rangeMm, fill);
   Drawing d = DrawNpr(vb, st, paths, &fill);
-  // Contour lines on the machined top only (not on the block's walls): cells whose corners all
-  // face up.
-  EdgeMaps edges = DetectEdges(vb, st.edges);
-  const Eigen::RowVector3d up = vb.view.rays.R.row(2);
-  for (int j = 0; j + 1 < vb.grid().ny; ++j)
-    for (int i = 0; i + 1 < vb.grid().nx; ++i) {
-      uint8_t& b = edges.breaks.at(i, j);
-      if (!(b & kCellOk)) continue;
-      for (const auto& [a, c] : {std::pair{i, j}, {i + 1, j}, {i, j + 1}, {i + 1, j + 1}}) {
-        const gbuf::Normal3f& n = vb.gb.normal.at(a, c);
-        if (up.dot(Eigen::Vector3d(n.x, n.y, n.z)) < 0.2) b &= static_cast<uint8_t>(~kCellOk);
-      }
-    }
+  // Contour lines on the machined top only, not on the block's walls.
+  const EdgeMaps edges = DetectEdges(vb, st.edges);
   ContourParams cp;
+  cp.maxSlopeDeg = 78;
   cp.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
   d.contourIntervalMm = cp.intervalMm;
   std::vector<Polyline> contours = ContourLines(vb, edges, cp);

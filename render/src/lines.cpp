@@ -166,7 +166,8 @@ gbuf::Raster<uint8_t> ThinLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t
   return std::move(tp.tag);
 }
 
-std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds, double simplifyPx) {
+std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds, double simplifyPx,
+                                      double minLengthPx) {
   TagPlane tp = Thinned(lines, kinds);
   uint8_t* tagv = tp.tag.values().data();
   const int nx = tp.nx;
@@ -220,6 +221,11 @@ std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_
     };
     auto emit = [&](std::vector<Eigen::Vector2i>& chain, bool closed) {
       if (chain.size() < 2) return;
+      if (!closed) {
+        double len = 0;
+        for (size_t k = 1; k < chain.size(); ++k) len += (chain[k] - chain[k - 1]).cast<double>().norm();
+        if (len < minLengthPx) return;
+      }
       Polyline pl;
       pl.kind = kind;
       pl.closed = closed;

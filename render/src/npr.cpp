@@ -238,6 +238,12 @@ std::vector<Polyline> ContourLines(const ViewBuffer& vb, const EdgeMaps& edges, 
   const size_t nx = static_cast<size_t>(g.nx);
   std::vector<double> f0(nx), b0(nx), f1(nx), b1(nx);
   const uint8_t* cells = edges.breaks.values().data();
+  // Steep cells: a corner's normal less upward (world z) than cos(maxSlope).
+  const bool slopeLimit = p.maxSlopeDeg < 90;
+  const double minUp = std::cos(std::clamp(p.maxSlopeDeg, 0.0, 90.0) * M_PI / 180);
+  const Eigen::RowVector3d up = vb.view.rays.R.row(2);
+  const gbuf::Normal3f* normal = vb.gb.normal.values().data();
+  auto steep = [&](size_t k) { return up.x() * normal[k].x + up.y() * normal[k].y + up.z() * normal[k].z < minUp; };
   detail::IsoSegments iso(g.nx);
   if (g.ny > 0) rows.Row(0, f0.data(), b0.data());
   for (int j = 0; j + 1 < g.ny; ++j) {
@@ -245,6 +251,10 @@ std::vector<Polyline> ContourLines(const ViewBuffer& vb, const EdgeMaps& edges, 
     const uint8_t* cr = cells + static_cast<size_t>(j) * nx;
     for (int i = 0; i + 1 < g.nx; ++i) {
       if (!(cr[i] & kCellOk)) continue;
+      if (slopeLimit) {
+        const size_t k = static_cast<size_t>(j) * nx + static_cast<size_t>(i);
+        if (steep(k) || steep(k + 1) || steep(k + nx) || steep(k + nx + 1)) continue;
+      }
       const double q0 = b0[static_cast<size_t>(i)], q1 = b0[static_cast<size_t>(i + 1)], q2 = b1[static_cast<size_t>(i + 1)],
                    q3 = b1[static_cast<size_t>(i)];
       const double lo = std::min({q0, q1, q2, q3}), hi = std::max({q0, q1, q2, q3});

@@ -143,6 +143,7 @@ GBuffer RenderCsg(const CsgTree& tree, const Grid& grid, int32_t objectId = 0,
 // ray with every primitive in its frame (exact for the analytic primitives; polyhedra by their
 // triangles projected across the ray, with the rasterizer's watertight rule, at a cost of every
 // triangle per pixel). A solid that reaches the near distance is shown cut there (normal +z).
+// `rays` must pass ViewRays::Validate (render::RenderView checks it).
 // Threads: rows in parallel; the result does not depend on the schedule.
 GBuffer RenderCsgView(const CsgTree& tree, const ViewRays& rays, const Grid& grid, int32_t objectId = 0,
                       CsgRenderStats* stats = nullptr);

@@ -83,7 +83,8 @@ GBuffer RenderVolume(const Volume& v, const Grid& grid, int32_t objectId = 0,
 // on the cubic's monotone pieces by bisection to the last bits. depth = view z of the hit,
 // normal = −∇ in the view frame (facing the viewer), or the lattice face (the near plane) where
 // the solid is cut by it; face = the cell's lowest sample index. The top view is RenderVolume
-// itself. Lattices with fewer than 2 samples on an axis show nothing in other views.
+// itself. Lattices with fewer than 2 samples on an axis show nothing in other views. `rays` must
+// pass ViewRays::Validate (render::RenderView checks it). Threads: rows in parallel (oneTBB).
 GBuffer RenderVolumeView(const Volume& v, const ViewRays& rays, const Grid& grid, int32_t objectId = 0,
                          VolumeRenderStats* stats = nullptr);
 

@@ -23,8 +23,10 @@ namespace render {
 // first of profile, boundary, crease it carries, each kind's pixels are thinned to 8-connected
 // curves one pixel wide (Zhang–Suen), traced between end points and junctions (loops closed),
 // smoothed (two passes of a 1-2-1 filter, ends fixed) and simplified (Douglas–Peucker,
-// `simplifyPx`). Isolated pixels are dropped.
-std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds, double simplifyPx = 0.3);
+// `simplifyPx`). Isolated pixels and open chains shorter than `minLengthPx` (specks, not lines)
+// are dropped.
+std::vector<Polyline> ChainLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds, double simplifyPx = 0.3,
+                                      double minLengthPx = 2.5);
 
 // The thinned pixels ChainLinePixels traces (one kind per pixel, value 1 + kind; 0: none).
 gbuf::Raster<uint8_t> ThinLinePixels(const gbuf::Raster<uint8_t>& lines, uint8_t kinds);

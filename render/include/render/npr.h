@@ -94,6 +94,10 @@ struct ContourParams {
   double baseMm = 0;       // levels at baseMm + k·intervalMm
   int indexEvery = 5;      // every n-th level (k divisible by n) is an index contour (0: none)
   double indexWidth = 1.8; // its widthScale
+  // Cells whose surface is steeper than this (degrees from horizontal, at any corner) get no
+  // contour line: 90 draws them on walls too (where they bunch into bands), less keeps a map
+  // of the slopes and floors only.
+  double maxSlopeDeg = 90;
 };
 // Iso-lines of the world height (z) of what the view sees, by marching squares on the cells
 // between pixel centres whose four corners are hit and continuous (no break between them), each
