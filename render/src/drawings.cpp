@@ -294,14 +294,49 @@ void QuietPaths(LineStyles& st) {
 
 }  // namespace
 
+namespace {
+
+// The machined surface as a view buffer sees it: deviation colours shaded by the tone, profile and
+// crease lines, contour lines on its top (not on the block's walls), the paths.
+Drawing SurfaceDrawing(const ViewBuffer& vb, const gbuf::Raster<double>& deviation, double rangeMm,
+                       const std::vector<PathPolyline>& paths, double contourMm, const std::string& title) {
+  double lo, hi;
+  if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
+  NprStyle st;
+  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kContour);
+  st.contours.maxSlopeDeg = 78;
+  st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
+  st.styles.at(LineKind::kContour).color = {70, 70, 70};
+  st.styles.at(LineKind::kContour).opacity = 0.55;
+  QuietPaths(st.styles);
+  const gbuf::Raster<float> tone = Tone(vb, st.tone);
+  gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
+  DeviationFill(vb, tone, deviation, rangeMm, fill);
+  Drawing d = DrawNpr(vb, st, paths, &fill);
+  d.title = title;
+  Label(d.image, 8, 8, title);
+  return d;
+}
+
+}  // namespace
+
 gbuf::Expected<Drawing> DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation,
                                          double rangeMm, double floorZ, const std::vector<PathPolyline>& paths,
                                          int widthPx, double contourMm, const std::string& title) {
-  CameraSpec top;
-  top.kind = ViewKind::kTop;
-  auto d = MachinedSurfaceDrawing(machined, deviation, rangeMm, floorZ, paths, top, widthPx, contourMm, title);
-  if (d) Label(d->image, 8, 28, "contours every " + Fixed(d->contourIntervalMm, DecimalsFor(d->contourIntervalMm)) +
-                                    " mm - path: cuts blue / plunges orange / rapids red dashed", 1);
+  Drawing d;
+  if (std::max(machined.nx(), machined.ny()) >= 0.6 * widthPx) {
+    // Fine enough to draw pixel for pixel: the plane is its own top view.
+    d = SurfaceDrawing(HeightFieldView(machined, gbuf::kNoHit), deviation, rangeMm, paths, contourMm, title);
+  } else {
+    // Coarse: drawn as a mesh (bilinear between the samples) at the asked width.
+    CameraSpec top;
+    top.kind = ViewKind::kTop;
+    auto m = MachinedSurfaceDrawing(machined, deviation, rangeMm, floorZ, paths, top, widthPx, contourMm, title);
+    if (!m) return m.status();
+    d = std::move(m).value();
+  }
+  Label(d.image, 8, 28, "contours every " + Fixed(d.contourIntervalMm, DecimalsFor(d.contourIntervalMm)) +
+                            " mm - path: cuts blue / plunges orange / rapids red dashed", 1);
   return d;
 }
 
@@ -313,32 +348,11 @@ gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machi
   if (mesh.triangles.empty()) return gbuf::Status(gbuf::ErrorCode::kEmptyRegion, "the machined surface is empty");
   auto view = FrameView(camera, mesh.Bounds(), widthPx);
   if (!view) return view.status();
-  auto vbx = RenderView({ViewObject{&mesh, nullptr, nullptr, 0}}, *view);
-  if (!vbx) return vbx.status();
-  const ViewBuffer& vb = *vbx;
-  double lo, hi;
-  if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
-  NprStyle st;
-  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease);
-  st.styles.at(LineKind::kContour).color = {70, 70, 70};
-  st.styles.at(LineKind::kContour).opacity = 0.55;
-  QuietPaths(st.styles);
-  const gbuf::Raster<float> tone = Tone(vb, st.tone);
-  gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
-  DeviationFill(vb, tone, deviation, rangeMm, fill);
-  Drawing d = DrawNpr(vb, st, paths, &fill);
-  // Contour lines on the machined top only, not on the block's walls.
-  const EdgeMaps edges = DetectEdges(vb, st.edges);
-  ContourParams cp;
-  cp.maxSlopeDeg = 78;
-  cp.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
-  d.contourIntervalMm = cp.intervalMm;
-  std::vector<Polyline> contours = ContourLines(vb, edges, cp);
-  DrawPolylines(d.image, contours, d.styles);
-  d.lines.insert(d.lines.end(), contours.begin(), contours.end());
-  d.title = title;
-  Label(d.image, 8, 8, title);
-  if (camera.kind != ViewKind::kTop) Label(d.image, 8, 28, "contours every " + Fixed(cp.intervalMm, DecimalsFor(cp.intervalMm)) + " mm", 1);
+  auto vb = RenderView({ViewObject{&mesh, nullptr, nullptr, 0}}, *view);
+  if (!vb) return vb.status();
+  Drawing d = SurfaceDrawing(*vb, deviation, rangeMm, paths, contourMm, title);
+  if (camera.kind != ViewKind::kTop)
+    Label(d.image, 8, 28, "contours every " + Fixed(d.contourIntervalMm, DecimalsFor(d.contourIntervalMm)) + " mm", 1);
   return d;
 }
 

@@ -75,8 +75,9 @@ Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalM
 
 // The machined surface from the top in deviation colours (−range red: gouge, 0 white, +range blue:
 // material left), shaded by its tone, its contour lines, profile lines at walls, and the tool path
-// over it, `widthPx` wide (the plane is drawn as a mesh of at most 600 cells a side, the deviation
-// interpolated bilinearly, so a coarse verification grid still gives a readable picture).
+// over it: pixel for pixel (the picture as large as the plane: downsample a fine plane first)
+// when the plane has at least 0.6·widthPx samples along its longer side, else `widthPx` wide as a mesh of at most 600 cells a side with the deviation interpolated
+// bilinearly (so a coarse verification grid still gives a readable picture).
 // `deviation` is in world XY like `machined` (NaN or ±∞: no colour).
 gbuf::Expected<Drawing> DeviationDrawing(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& deviation,
                                          double rangeMm, double floorZ, const std::vector<PathPolyline>& paths,
