@@ -229,7 +229,12 @@ Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalM
   double lo, hi;
   if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
   NprStyle st;
-  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kContour);
+  st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kContour);
+  // A sampled height field's normals are central differences, which smear a sharp edge (a wall,
+  // a groove's rim) over two pixels, so the normal test alone draws it only where the sampling
+  // happens to fall right (dashes); the secants' angle finds it wherever it is. Walls and creases
+  // are one kind of edge here (EdgeParams::creasesAsProfiles).
+  st.edges.depthCreases = st.edges.creasesAsProfiles = true;
   st.contours.intervalMm = intervalMm > 0 ? intervalMm : NiceInterval(hi - lo, 20);
   st.contours.baseMm = 0;
   const gbuf::Raster<float> tone = Tone(vb, st.tone);
@@ -298,11 +303,12 @@ namespace {
 
 // The machined surface as a view buffer sees it: deviation colours shaded by the tone, profile and
 // crease lines, contour lines on its top (not on the block's walls), the paths.
-Drawing SurfaceDrawing(const ViewBuffer& vb, const gbuf::Raster<double>& deviation, double rangeMm,
+Drawing SurfaceDrawing(const ViewBuffer& vb, bool heightField, const gbuf::Raster<double>& deviation, double rangeMm,
                        const std::vector<PathPolyline>& paths, double contourMm, const std::string& title) {
   double lo, hi;
   if (!VisibleZRange(vb, lo, hi)) lo = hi = 0;
   NprStyle st;
+  st.edges.depthCreases = st.edges.creasesAsProfiles = heightField;  // as in ContourMap
   st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kContour);
   st.contours.maxSlopeDeg = 78;
   st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
@@ -326,7 +332,7 @@ gbuf::Expected<Drawing> DeviationDrawing(const gbuf::Raster<double>& machined, c
   Drawing d;
   if (std::max(machined.nx(), machined.ny()) >= 0.6 * widthPx) {
     // Fine enough to draw pixel for pixel: the plane is its own top view.
-    d = SurfaceDrawing(HeightFieldView(machined, gbuf::kNoHit), deviation, rangeMm, paths, contourMm, title);
+    d = SurfaceDrawing(HeightFieldView(machined, gbuf::kNoHit), true, deviation, rangeMm, paths, contourMm, title);
   } else {
     // Coarse: drawn as a mesh (bilinear between the samples) at the asked width.
     CameraSpec top;
@@ -350,7 +356,7 @@ gbuf::Expected<Drawing> MachinedSurfaceDrawing(const gbuf::Raster<double>& machi
   if (!view) return view.status();
   auto vb = RenderView({ViewObject{&mesh, nullptr, nullptr, 0}}, *view);
   if (!vb) return vb.status();
-  Drawing d = SurfaceDrawing(*vb, deviation, rangeMm, paths, contourMm, title);
+  Drawing d = SurfaceDrawing(*vb, false, deviation, rangeMm, paths, contourMm, title);
   if (camera.kind != ViewKind::kTop)
     Label(d.image, 8, 28, "contours every " + Fixed(d.contourIntervalMm, DecimalsFor(d.contourIntervalMm)) + " mm", 1);
   return d;

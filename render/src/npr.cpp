@@ -167,6 +167,11 @@ EdgeMaps DetectEdges(const ViewBuffer& vb, const EdgeParams& p) {
         }
       }
   }
+  if (p.creasesAsProfiles) {
+    const uint8_t crease = Bit(LineKind::kCrease), profile = Bit(LineKind::kProfile);
+    for (uint8_t& l : e.lines.values())
+      if (l & crease) l = static_cast<uint8_t>((l & ~crease) | profile);
+  }
   // Cells (between the centres of (i, j), (i+1, j), (i, j+1), (i+1, j+1)) on one continuous surface.
   const int nx = g.nx;
   for (int j = 0; j + 1 < g.ny; ++j) {

@@ -5,6 +5,7 @@
 // and the SVG text.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <regex>
@@ -58,6 +59,72 @@ gbuf::CsgTree Sphere(const Vector3d& c, double r) {
   t.root.r = r;
   t.root.transform = gbuf::Affine3::Translate(c.x(), c.y(), c.z());
   return t;
+}
+
+// A height field's sharp edges are unbroken lines. A flat disc (z = 6, radius 30) with a
+// half-torus groove (tube radius 2.5 round a circle of radius 22), sampled at 0.1 mm: at both
+// rims (radius 19.5 and 24.5) the surface turns vertical, so from the top each rim is a crease,
+// and the disc's edge is a profile. Where a pixel row crosses a rim the sampled surface looks like
+// a step there and like a bend between, so the profile and crease tests take turns along it; the
+// map's lines must still follow each circle all round: the drawn profile and crease segments near
+// each circle add up to at least 97% of its circumference (dashes lose a quarter or more), every
+// sample of the circle (every 0.5°) lies within 2 pixels of a segment (the line sits on the pixel
+// next to the edge, up to a pixel off it, and the chained outline cuts the stairs of a circle's
+// pixels by up to about half a pixel more), and every drawn vertex lies within 2 pixels of one of
+// the three circles (nothing else is an edge).
+TEST(HeightFields, SharpRimsOfAGrooveAreUnbrokenLinesInTheContourMap) {
+  const gbuf::Grid g{0, 0, 0.1, 640, 640};
+  gbuf::Raster<double> z(g, 6.0);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const double rho = std::hypot(g.cx(i) - 32, g.cy(j) - 32), d = rho - 22;
+      if (std::fabs(d) < 2.5) z.at(i, j) = 6 - std::sqrt(6.25 - d * d);
+      if (rho > 30) z.at(i, j) = gbuf::kNoHit;
+    }
+  const render::Drawing map = render::ContourMap(z, gbuf::kNoHit, 0.5, "groove");
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> segs;
+  for (const render::Polyline& l : map.lines) {
+    if (l.kind != LineKind::kProfile && l.kind != LineKind::kCrease) continue;
+    for (size_t k = 0; k < l.pts.size(); ++k) {
+      const size_t n = k + 1 < l.pts.size() ? k + 1 : (l.closed ? 0 : k);
+      segs.push_back({l.pts[k].cast<double>(), l.pts[n].cast<double>()});
+    }
+  }
+  ASSERT_FALSE(segs.empty());
+  auto segDist = [](const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    const Eigen::Vector2d ab = b - a;
+    const double t = ab.squaredNorm() > 0 ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+    return (a + t * ab - p).norm();
+  };
+  // Circles in pixel coordinates: centre (320, 320), radii in pixels.
+  for (double radiusPx : {195.0, 245.0, 300.0}) {
+    double length = 0;
+    for (const auto& [s0, s1] : segs) {
+      const double r0 = std::hypot(s0.x() - 320, s0.y() - 320), r1 = std::hypot(s1.x() - 320, s1.y() - 320);
+      if (std::fabs(r0 - radiusPx) <= 2 && std::fabs(r1 - radiusPx) <= 2) length += (s1 - s0).norm();
+    }
+    EXPECT_GE(length, 0.97 * 2 * M_PI * radiusPx) << "radius " << radiusPx << " px";
+    int far = 0;
+    double worst = 0;
+    for (int k = 0; k < 720; ++k) {
+      const double a = k * M_PI / 360;
+      const Eigen::Vector2d p(320 + radiusPx * std::cos(a), 320 + radiusPx * std::sin(a));
+      double best = INFINITY;
+      for (const auto& [s0, s1] : segs) best = std::min(best, segDist(p, s0, s1));
+      worst = std::max(worst, best);
+      far += best > 2;
+    }
+    EXPECT_EQ(far, 0) << "radius " << radiusPx << " px: " << far << " of 720 samples off the lines (worst " << worst << " px)";
+  }
+  int stray = 0;
+  for (const render::Polyline& l : map.lines) {
+    if (l.kind != LineKind::kProfile && l.kind != LineKind::kCrease) continue;
+    for (const auto& q : l.pts) {
+      const double rho = std::hypot(q.x() - 320.0, q.y() - 320.0);
+      stray += std::min({std::fabs(rho - 195), std::fabs(rho - 245), std::fabs(rho - 300)}) > 2;
+    }
+  }
+  EXPECT_EQ(stray, 0);
 }
 
 // ---- Profiles ----

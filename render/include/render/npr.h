@@ -63,6 +63,11 @@ struct EdgeParams {
   // angle between the secants to the two neighbours): catches creases a flat-shaded normal plane
   // misses (off by default: the normals of every part kind are exact here).
   bool depthCreases = false;
+  // Crease pixels given to the profile kind: for a sampled height field seen from the top, which
+  // cannot tell a wall from a slope steeper than its pitch resolves. Along a steep rim (a groove's
+  // edge, where the surface turns vertical) the profile test fires where a row crosses the rim and
+  // the crease test between, so two kinds would chain into dashes; one kind chains into one line.
+  bool creasesAsProfiles = false;
   bool objectBoundaries = true;
   // Patch boundaries (a mesh's smooth patches, a CSG tree's primitives) drawn where the normals
   // differ by at least this (degrees), so two primitives of a union that share a plane draw no
