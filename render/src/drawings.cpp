@@ -237,6 +237,7 @@ Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalM
   st.edges.depthCreases = st.edges.creasesAsProfiles = true;
   st.contours.intervalMm = intervalMm > 0 ? intervalMm : NiceInterval(hi - lo, 20);
   st.contours.baseMm = 0;
+  st.contours.edgeClearancePx = 2.5;
   const gbuf::Raster<float> tone = Tone(vb, st.tone);
   gbuf::Raster<Rgb8> fill(vb.grid(), st.background);
   for (size_t k = 0; k < fill.values().size(); ++k) {
@@ -311,6 +312,7 @@ Drawing SurfaceDrawing(const ViewBuffer& vb, bool heightField, const gbuf::Raste
   st.edges.depthCreases = st.edges.creasesAsProfiles = heightField;  // as in ContourMap
   st.lines = Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kContour);
   st.contours.maxSlopeDeg = 78;
+  st.contours.edgeClearancePx = 2.5;
   st.contours.intervalMm = contourMm > 0 ? contourMm : NiceInterval(hi - lo, 12);
   st.styles.at(LineKind::kContour).color = {70, 70, 70};
   st.styles.at(LineKind::kContour).opacity = 0.55;

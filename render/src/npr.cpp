@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 
+#include "gbuf/contours.h"
 #include "gbuf/large_alloc.h"
 #include "iso_segments.h"
 
@@ -249,6 +250,15 @@ std::vector<Polyline> ContourLines(const ViewBuffer& vb, const EdgeMaps& edges, 
   const Eigen::RowVector3d up = vb.view.rays.R.row(2);
   const gbuf::Normal3f* normal = vb.gb.normal.values().data();
   auto steep = [&](size_t k) { return up.x() * normal[k].x + up.y() * normal[k].y + up.z() * normal[k].z < minUp; };
+  // Pixels too near an edge line (EdgeParams' kinds): a disc dilation of the line pixels.
+  gbuf::Mask nearEdge;
+  if (p.edgeClearancePx > 0) {
+    gbuf::Mask lineMask(g, 0);
+    const uint8_t edgeKinds = Bit(LineKind::kProfile) | Bit(LineKind::kCrease) | Bit(LineKind::kBoundary);
+    for (size_t k = 0; k < lineMask.values().size(); ++k) lineMask.values()[k] = (edges.lines.values()[k] & edgeKinds) != 0;
+    nearEdge = gbuf::DilateDisc(lineMask, p.edgeClearancePx * g.h);
+  }
+  const uint8_t* near = nearEdge.empty() ? nullptr : nearEdge.values().data();
   detail::IsoSegments iso(g.nx);
   if (g.ny > 0) rows.Row(0, f0.data(), b0.data());
   for (int j = 0; j + 1 < g.ny; ++j) {
@@ -259,6 +269,10 @@ std::vector<Polyline> ContourLines(const ViewBuffer& vb, const EdgeMaps& edges, 
       if (slopeLimit) {
         const size_t k = static_cast<size_t>(j) * nx + static_cast<size_t>(i);
         if (steep(k) || steep(k + 1) || steep(k + nx) || steep(k + nx + 1)) continue;
+      }
+      if (near) {
+        const size_t k = static_cast<size_t>(j) * nx + static_cast<size_t>(i);
+        if (near[k] | near[k + 1] | near[k + nx] | near[k + nx + 1]) continue;
       }
       const double q0 = b0[static_cast<size_t>(i)], q1 = b0[static_cast<size_t>(i + 1)], q2 = b1[static_cast<size_t>(i + 1)],
                    q3 = b1[static_cast<size_t>(i)];

@@ -398,6 +398,59 @@ TEST(Contours, AFlatFaceOnALevelDoesNotSpeckle) {
   (void)oc;
 }
 
+// Contours keep clear of edge lines by ContourParams::edgeClearancePx. A plane rising 0.05 mm per
+// mm along x (a contour every 0.02 mm: one every 4 pixels at 0.1 mm pitch, straight lines x = const)
+// with a 3 mm step up at x = 32.13: the step's profile pixels are a column next to it, and without
+// the clearance contours run within 2 pixels of them (at x = 32.0 and 32.4). With a
+// clearance of 2.5 pixels no contour point comes within 2.5 − √2/2 pixels of a line pixel's centre
+// (the cell's corners are all farther than 2.5: a point inside the cell is at most half its
+// diagonal nearer), while the contours 4 or more pixels away are exactly the ones drawn without
+// the clearance (the same points, compared bit for bit).
+TEST(Contours, EdgeClearanceKeepsContoursOffTheWallsOnly) {
+  const gbuf::Grid g{0, 0, 0.1, 640, 200};
+  gbuf::Raster<double> z(g, 0.0);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) z.at(i, j) = 0.05 * g.cx(i) + (g.cx(i) > 32.13 ? 3 : 0);
+  const render::ViewBuffer vb = render::HeightFieldView(z);
+  const render::EdgeMaps e = render::DetectEdges(vb, {});
+  std::vector<Eigen::Vector2d> linePx;
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i)
+      if (e.lines.at(i, j) & Bit(LineKind::kProfile)) linePx.push_back({i + 0.5, j + 0.5});
+  ASSERT_GE(linePx.size(), static_cast<size_t>(g.ny));  // the step is drawn
+  auto nearest = [&](const Eigen::Vector2f& q) {
+    double best = INFINITY;
+    for (const auto& c : linePx) best = std::min(best, (q.cast<double>() - c).norm());
+    return best;
+  };
+  render::ContourParams cp;
+  cp.intervalMm = 0.02;
+  const std::vector<render::Polyline> all = render::ContourLines(vb, e, cp);
+  cp.edgeClearancePx = 2.5;
+  const std::vector<render::Polyline> clear = render::ContourLines(vb, e, cp);
+  std::set<std::pair<float, float>> farAll, farClear;
+  int64_t tooNear = 0, points = 0;
+  for (const auto& pl : clear)
+    for (const auto& q : pl.pts) {
+      ++points;
+      const double d = nearest(q);
+      tooNear += d < 2.5 - std::sqrt(0.5);
+      if (d >= 4) farClear.insert({q.x(), q.y()});
+    }
+  int64_t nearWithout = 0;
+  for (const auto& pl : all)
+    for (const auto& q : pl.pts) {
+      const double d = nearest(q);
+      nearWithout += d < 2;
+      if (d >= 4) farAll.insert({q.x(), q.y()});
+    }
+  EXPECT_GT(nearWithout, 100);  // the case tests something
+  EXPECT_GT(points, 1000);
+  EXPECT_EQ(tooNear, 0);
+  EXPECT_GT(farAll.size(), 1000u);
+  EXPECT_TRUE(farAll == farClear) << farAll.size() << " points 4+ px off the wall without clearance, " << farClear.size() << " with";
+}
+
 // A sphere (exact CSG) from the top: the contour at height z is the circle of radius
 // sqrt(R² − (z − c)²); marching squares' linear interpolation keeps each point within 0.05 pixel
 // of it where the level's circle is larger than 10 pixels.

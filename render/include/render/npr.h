@@ -103,6 +103,12 @@ struct ContourParams {
   // contour line: 90 draws them on walls too (where they bunch into bands), less keeps a map
   // of the slopes and floors only.
   double maxSlopeDeg = 90;
+  // Cells with a corner within this many pixels of a profile, crease or boundary pixel get no
+  // contour line (0: none kept clear). Where a wall is drawn, the levels it spans would bunch
+  // beside its line, and on a steep fillet at its foot they come and go with the slope limit
+  // (dashes along the wall); a map shows the wall by its line, as a cliff is drawn on a
+  // topographic map.
+  double edgeClearancePx = 0;
 };
 // Iso-lines of the world height (z) of what the view sees, by marching squares on the cells
 // between pixel centres whose four corners are hit and continuous (no break between them), each
