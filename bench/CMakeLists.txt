@@ -35,3 +35,8 @@ target_link_libraries(render_bench PRIVATE render::render TBB::tbb gbcam_flags)
 # send-response (plain main; machine time from the simulator's virtual clock).
 add_executable(streaming_bench streaming_bench.cpp)
 target_link_libraries(streaming_bench PRIVATE machines::machines machines::sim gbcam_flags)
+# NPR operators per megapixel on one thread beside the view's G-buffer (issue 20; plain main).
+add_executable(npr_bench npr_bench.cpp)
+target_link_libraries(npr_bench PRIVATE render::render gbuf::io TBB::tbb gbcam_flags)
+target_compile_definitions(npr_bench PRIVATE GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models"
+  GBCAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GBCAM_OPENSCAD="${GBCAM_OPENSCAD_BENCH}")

@@ -21,6 +21,7 @@ benches=(
   "sweep_bench"
   "render_bench"
   "streaming_bench"
+  "npr_bench"
 )
 
 selected=("$@")

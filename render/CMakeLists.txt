@@ -1,6 +1,12 @@
-# render::render — the photoreal renderer (issue 21): scene, light clipping, ray-oriented buffers.
+# render::render — views (G-buffers from any camera) and NPR line drawings (issue 20), the
+# photoreal renderer: scene, light clipping, ray-oriented buffers (issue 21).
 gbcam_add_module(NAME gbcam_render ALIAS render::render
   SOURCES
+    src/drawings.cpp
+    src/iso_segments.cpp
+    src/lines.cpp
+    src/npr.cpp
+    src/view.cpp
     src/geometry.cpp
     src/image_io.cpp
     src/light_clip.cpp
@@ -11,4 +17,4 @@ gbcam_add_module(NAME gbcam_render ALIAS render::render
     src/scene.cpp
     src/scene_io.cpp
   PUBLIC_DEPS gbuf::gbuf gbuf::io gbuf::base
-  PRIVATE_DEPS TBB::tbb OpenImageIO::OpenImageIO tomlplusplus::tomlplusplus)
+  PRIVATE_DEPS gbuf::csgmesh TBB::tbb OpenImageIO::OpenImageIO tomlplusplus::tomlplusplus)

@@ -20,7 +20,8 @@ if [ $want_tests = 1 ]; then
   # libopenmesh-dev: an independent mesh reader the tests hold ours against.
   # linuxcnc-uspace: ships rs274, LinuxCNC's own interpreter, which must accept our programs.
   # openscad: exports the .scad test models to .csg and STL for the CSG cross-checks.
-  pkgs+=(libgtest-dev libopenmesh-dev linuxcnc-uspace openscad)
+  # chromium: renders the NPR drawings' SVG headless, held against their PNG (render tests).
+  pkgs+=(libgtest-dev libopenmesh-dev linuxcnc-uspace openscad chromium)
   # Modbus peers: mbpoll (a master) and socat (pty pairs for RTU) against the simulated server,
   # python3-pymodbus as a drive the VFD driver controls (its server needs python3-serial and
   # python3-serial-asyncio, which it only recommends).

@@ -34,8 +34,8 @@ MODULES = {
     # The command line parses, prints and writes: it reaches the CAM kernels only through the
     # runner (cam/jobs), whose headers bring the value types it returns.
     "app": (["app"], {"base", "gbuf", "gbuf_io", "gbuf_image", "gbuf_csgmesh", "toolpath", "jobs", "postproc",
-                      "render", "machines", "machines_sim", "app"}, {"CLI", "nlohmann", "Eigen"}),
-    "render": (["render"], {"base", "gbuf", "gbuf_io", "gbuf_image", "render"}, {"Eigen", "tbb", "OpenImageIO", "toml++"}),
+                      "render", "machines", "machines_sim", "app"}, {"CLI", "nlohmann", "Eigen", "toml++"}),
+    "render": (["render"], {"base", "gbuf", "gbuf_io", "gbuf_image", "gbuf_csgmesh", "render"}, {"Eigen", "tbb", "OpenImageIO", "toml++"}),
 }
 # Never in a public header (include/ folders): heavy types stay behind flat arrays and Raster<T>.
 PRIVATE_ONLY = {"OpenImageIO", "OpenMesh", "CGAL", "modbus", "libserialport", "toml++"}

@@ -28,6 +28,10 @@ PLANTS = [
     ("machines/include/machines/modbus.h", "#include <modbus/modbus.h>", "in a public header"),
     ("machines/sim/src/grbl_engine.cpp", '#include "cam/cycle_time.h"', "module 'machines_sim' may not include 'cam/cycle_time.h'"),
     ("postproc/src/resume.cpp", '#include "machines/streamer.h"', "module 'postproc' may not include 'machines/streamer.h'"),
+    # render/ sees cam results as values only: never cam, toolpath or postproc.
+    ("render/src/npr.cpp", '#include "cam/cutter.h"', "module 'render' may not include 'cam/cutter.h'"),
+    ("render/src/lines.cpp", '#include "toolpath/toolpath.h"', "module 'render' may not include 'toolpath/toolpath.h'"),
+    ("render/include/render/view.h", '#include "postproc/dialect.h"', "module 'render' may not include 'postproc/dialect.h'"),
 ]
 
 

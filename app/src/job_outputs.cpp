@@ -8,6 +8,7 @@
 #include "gbuf/file_io.h"
 #include "gbuf/image_io.h"
 #include "gbuf/image_ops.h"
+#include "drawings_glue.h"
 
 namespace app {
 
@@ -18,7 +19,7 @@ std::string RoleOf(const Outputs& files, const std::string& role) {
 }
 
 gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r, const std::string& dir, double wallS,
-                             Outputs& files) {
+                             Outputs& files, Progress* progress) {
   const std::string d = dir + "/";
   const std::string ext = std::filesystem::path(jobs::ProgramFileName(job.dialect)).extension().string();
   for (const jobs::OperationResult& o : r.ops) {
@@ -57,6 +58,8 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
   }
   GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(r.stock, "stock", d + "stock.exr"));
   files.Add("stock_exr", d + "stock.exr");
+  Progress quiet(false);
+  GBUF_RETURN_IF_ERROR(WriteJobDrawings(job, r, dir, files, progress ? *progress : quiet));
   files.Add("report", d + "report.json");
   return gbuf::WriteFileAtomic(d + "report.json", JobReportJson(job, r, files, wallS));
 }
@@ -73,7 +76,7 @@ gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::
   Stopwatch sw;
   auto r = jobs::RunJob(job, ro);
   if (!r) return r.status();
-  GBUF_RETURN_IF_ERROR(WriteJobOutputs(job, *r, dir, sw.Seconds(), files));
+  GBUF_RETURN_IF_ERROR(WriteJobOutputs(job, *r, dir, sw.Seconds(), files, &pr));
   return r;
 }
 

@@ -14,8 +14,9 @@ namespace app {
 
 // Writes every output into `dir` (each through a temporary file and a rename) and lists them in
 // `files` (role -> path). `wallS`: the run's wall time, for the report.
+// The NPR drawings too (drawings_glue.h): `progress` (may be null) gets their stage line.
 gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r, const std::string& dir, double wallS,
-                             Outputs& files);
+                             Outputs& files, Progress* progress = nullptr);
 
 // Runs `job` and writes its outputs into `dir` (created): what `gbcam mill` does, for tests and
 // embedding. `progress`: stage lines on stderr.

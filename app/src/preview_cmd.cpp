@@ -61,15 +61,16 @@ int RunPhotoPreview(const PreviewArgs& a) {
   }
   int w = 0, h = 0;
   char tail = 0;
-  if (std::sscanf(a.size.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 16384 || h > 16384)
-    return Fail("--size must be WIDTHxHEIGHT in pixels (1..16384), got '" + a.size + "'");
+  const std::string size = a.size.empty() ? "800x600" : a.size;
+  if (std::sscanf(size.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 16384 || h > 16384)
+    return Fail("--size must be WIDTHxHEIGHT in pixels (1..16384), got '" + size + "'");
   o.width = w;
   o.height = h;
   if (!std::isfinite(a.azimuthDeg) || !(a.elevationDeg > -90 && a.elevationDeg < 90))
     return Fail("--azimuth must be finite and --elevation in (-90, 90) degrees");
   o.azimuthDeg = a.azimuthDeg;
   o.elevationDeg = a.elevationDeg;
-  o.fill = a.fill;
+  o.fill = a.fillLight;
   o.floor = !a.noFloor;
   auto mesh = PartMesh(a.part);
   if (!mesh) return FailStatus(mesh.status());
@@ -81,8 +82,9 @@ int RunPhotoPreview(const PreviewArgs& a) {
 }  // namespace
 
 int RunPreview(const PreviewArgs& a) {
+  if (a.style == "npr") return RunPreviewNpr(a);
   if (a.style == "photo") return RunPhotoPreview(a);
-  return Fail("--style must be 'photo', got '" + a.style + "'");
+  return Fail("--style must be 'npr' or 'photo', got '" + a.style + "'");
 }
 
 }  // namespace app

@@ -34,7 +34,7 @@ namespace {
 std::atomic<machines::Streamer*> gStreamer{nullptr};
 std::atomic<bool> gCancel{false};
 
-extern "C" void OnInterrupt(int) {
+extern "C" void SendOnInterrupt(int) {
   gCancel.store(true);
   if (machines::Streamer* s = gStreamer.load()) s->Cancel();
   std::signal(SIGINT, SIG_DFL);  // a second Ctrl-C ends the process at once
@@ -233,7 +233,7 @@ int RunSend(const SendArgs& a) {
   machines::Streamer streamer;
   gStreamer.store(&streamer);
   gCancel.store(false);
-  auto previous = std::signal(SIGINT, OnInterrupt);
+  auto previous = std::signal(SIGINT, SendOnInterrupt);
   SendProgress progress(!a.autoResume);
   machines::StreamResult r;
   {
@@ -286,7 +286,7 @@ int SendToPlc(const SendArgs& a, const machines::Target& target, const jobs::Sen
               sp.program.lines.size() - static_cast<size_t>(firstLine) + 1);
   std::fflush(stdout);
   gCancel.store(false);
-  auto previous = std::signal(SIGINT, OnInterrupt);
+  auto previous = std::signal(SIGINT, SendOnInterrupt);
   const bool tty = ::isatty(2) != 0;
   double lastPrint = -1;
   const auto t0 = std::chrono::steady_clock::now();

@@ -1,10 +1,14 @@
-// Reads VFD register maps (TOML through jobs/toml_file.h, errors with file:line:col).
+// Reads VFD register maps (TOML through toml++, errors with file:line:col): the one TOML file
+// format app/ owns, because a VFD map is a machines/ value and machines/ reads no files.
 #include "vfd_file.h"
 
+#include <cmath>
 #include <filesystem>
 #include <optional>
 
-#include "jobs/toml_file.h"
+#include <toml++/toml.h>
+
+#include "gbuf/file_io.h"
 
 namespace app {
 
@@ -14,7 +18,27 @@ using gbuf::Status;
 
 namespace {
 
-SourceLoc At(const std::string& path, const toml::node& n) { return jobs::TomlLoc(path, n); }
+SourceLoc At(const std::string& path, const toml::node& n) {
+  return SourceLoc{path, static_cast<int>(n.source().begin.line), static_cast<int>(n.source().begin.column)};
+}
+
+Status Number(const std::string& path, const toml::node& n, const std::string& key, double& out) {
+  const std::optional<double> v = n.value<double>();
+  if (!v || !std::isfinite(*v)) return {ErrorCode::kInvalidArgument, "'" + key + "' must be a number", At(path, n)};
+  out = *v;
+  return {};
+}
+
+gbuf::Expected<toml::table> ReadToml(const std::string& path) {
+  auto bytes = gbuf::ReadFileBytes(path);
+  if (!bytes) return bytes.status();
+  try {
+    return toml::parse(*bytes, std::string_view(path));
+  } catch (const toml::parse_error& e) {
+    return Status(ErrorCode::kSyntax, std::string(e.description()),
+                  SourceLoc{path, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
+  }
+}
 
 }  // namespace
 
@@ -27,7 +51,7 @@ gbuf::Expected<machines::VfdMap> LoadVfdMap(const std::string& nameOrPath) {
     return Status(ErrorCode::kInvalidArgument, "'" + nameOrPath + "' is neither a built-in VFD map (" + names + ") nor a map file");
   }
   const std::string& path = nameOrPath;
-  auto parsed = jobs::ReadTomlFile(path);
+  auto parsed = ReadToml(path);
   if (!parsed) return parsed.status();
   const toml::table& t = *parsed;
   machines::VfdMap m;

@@ -11,6 +11,7 @@
 
 #include "gbuf/csg.h"
 #include "gbuf/csg_io.h"
+#include "gbuf/csg_mesh.h"
 #include "gbuf/file_io.h"
 #include "gbuf/mesh_io.h"
 #include "render/light_clip.h"

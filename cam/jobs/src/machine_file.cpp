@@ -1,7 +1,7 @@
 // The only translation unit that includes toml++ for machine files.
 #include "jobs/machine_file.h"
 
-#include "jobs/toml_file.h"
+#include "toml_file.h"
 
 #include <filesystem>
 
@@ -21,11 +21,7 @@ SourceLoc At(const std::string& path, const toml::node& n) {
 }
 
 Status Number(const std::string& path, const toml::node& n, const std::string& key, double& out) {
-  const std::optional<double> v = n.value<double>();
-  if (!v || !std::isfinite(*v))
-    return {ErrorCode::kInvalidArgument, "'" + key + "' must be a number", At(path, n)};
-  out = *v;
-  return {};
+  return TomlNumber(path, n, key, out);
 }
 
 }  // namespace

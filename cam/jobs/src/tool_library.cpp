@@ -1,7 +1,7 @@
 // toml++ for tool libraries (machine_file.cpp holds the other use).
 #include "jobs/tool_library.h"
 
-#include "jobs/toml_file.h"
+#include "toml_file.h"
 
 #include <cmath>
 
