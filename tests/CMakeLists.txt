@@ -85,6 +85,12 @@ add_test(NAME layering COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/check_layerin
 gbcam_test(NAME render_tests
   SOURCES render/light_test.cpp render/buffer_test.cpp render/render_test.cpp
   LIBS render::render)
+# The cross scan buffer (issue 22) against exact polygon booleans (Clipper 1 on scaled integers:
+# libpolyclipping-dev, a test peer).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(POLYCLIPPING REQUIRED IMPORTED_TARGET polyclipping)
+gbcam_test(NAME xscan_tests SOURCES render/cross_scan_test.cpp
+  LIBS render::render PkgConfig::POLYCLIPPING TBB::tbb)
 # gbcam render / preview --style photo from the command line (issue 21).
 gbcam_test(NAME render_cli_tests SOURCES app/render_cli_test.cpp LIBS render::render)
 add_dependencies(render_cli_tests gbcam)

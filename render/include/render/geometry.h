@@ -10,6 +10,11 @@
 
 namespace render {
 
+// A point or vector in a 2-D frame (a light's plane, an image's pixel coordinates).
+struct Vec2 {
+  double x = 0, y = 0;
+};
+
 struct SceneGeometry {
   // Every object's vertices, welded per object (bit-identical coordinates merged, so shared
   // vertices project to bit-identical points and shared edges cancel exactly in the clipper).

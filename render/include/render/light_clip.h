@@ -65,10 +65,6 @@
 
 namespace render {
 
-struct Vec2 {
-  double x = 0, y = 0;
-};
-
 // A planar area light in its own frame: normal points to the emitting side, polygon CCW about it.
 struct AreaLightFrame {
   Vec3 origin, e1, e2, normal;
