@@ -138,7 +138,10 @@ int main(int argc, char** argv) {
   rc->add_option("scene", rnd.scene, "Scene file (.toml)")->required();
   rc->add_option("--out", rnd.outs, "Image: FILE.exr or FILE.pfm (linear float RGB radiance) or FILE.png (sRGB, exposure then clip); repeat for several")->required()->allow_extra_args(false);
   rc->add_option("--mode", rnd.mode, "exact (light clipping and closed forms, no sampling) or mc:N (N stratified light samples per shaded point); default: the scene's [render] mode, else exact");
-  rc->add_option("--aa", rnd.aa, "Sub-samples per pixel side (the pixel is their mean: a box filter); default: the scene's, else 2");
+  rc->add_option("--aa", rnd.aa, "Anti-aliasing: exact (the cross scan buffer: every visible piece's exact area in each pixel, point-light shadows in two passes) or ss:N (N = K*K sub-samples per pixel, their mean; a bare K means K x K); default: the scene's, else exact");
+  rc->add_option("--filter", rnd.filter, "Pixel filter of --aa exact: box (the pixel's square, default) or tent (1-|dx|)(1-|dy|) over 2 x 2 pixels, integrated exactly");
+  rc->add_option("--zoom", rnd.zoom, "Re-render from the cross scan buffer at this scale (output pixels per camera pixel, e.g. 8), without redoing visibility; with --crop, only that window");
+  rc->add_option("--crop", rnd.crop, "X,Y,W,H: the window (in the camera's pixels, from the top left) to re-render from the buffer");
   rc->add_option("--exposure", rnd.exposure, "PNG exposure in stops (linear value times 2^EV before the sRGB curve); default: the scene's, else 0");
   rc->add_flag("--no-buffer", rnd.noBuffer, "Test every polygon at every point instead of the ray-oriented buffer's candidates (the baseline it is measured against; slow)");
 
@@ -154,7 +157,8 @@ int main(int argc, char** argv) {
   pc->add_flag("--no-floor", pv.noFloor, "No floor under the part");
   pc->add_option("--out", pv.render.outs, "Image: FILE.png (tone-mapped), FILE.exr or FILE.pfm (linear float); repeat for several")->required()->allow_extra_args(false);
   pc->add_option("--mode", pv.render.mode, "exact (default) or mc:N");
-  pc->add_option("--aa", pv.render.aa, "Sub-samples per pixel side (default 2)");
+  pc->add_option("--aa", pv.render.aa, "exact (default: exact coverage by the cross scan buffer) or ss:N (N sub-samples per pixel)");
+  pc->add_option("--filter", pv.render.filter, "Pixel filter of --aa exact: box (default) or tent");
   pc->add_option("--exposure", pv.render.exposure, "PNG exposure in stops (default 0: a surface at the part's centre turned to the light shows its albedo)");
 
   cli.add_subcommand("errors", "List gbcam's error codes");

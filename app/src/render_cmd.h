@@ -16,13 +16,17 @@ struct RenderArgs {
   std::string scene;
   std::vector<std::string> outs;   // .exr / .pfm (linear float) or .png (tone-mapped)
   std::string mode;                // "" = the scene's; "exact" or "mc:N"
-  std::optional<int> aa;           // sub-samples per pixel side
+  std::string aa;                  // "" = the scene's; "exact", "ss:N" or K (K x K)
+  std::string filter;              // "" = the scene's; "box" or "tent"
+  std::optional<double> zoom;      // re-render from the buffer at this scale (exact only)
+  std::string crop;                // "X,Y,W,H" in the camera's pixels: the window re-rendered
   std::optional<double> exposure;  // stops, PNG only
   bool noBuffer = false;           // every polygon a candidate (the buffer's baseline)
 };
 int RunRender(const RenderArgs& a);
 
-// "" or the message for an --out, --mode, --aa or --exposure a render cannot take.
+// "" or the message for an --out, --mode, --aa, --filter, --zoom, --crop or --exposure a render
+// cannot take.
 std::string CheckRenderArgs(const RenderArgs& a);
 
 // Applies the overrides, renders (progress on a terminal), writes every output and prints one

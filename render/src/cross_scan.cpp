@@ -150,6 +150,11 @@ struct Bound {
   int32_t isHi;
 };
 
+struct HiddenRun {
+  int32_t tri;
+  size_t bot, top;  // bound indices
+};
+
 class RowScanner {
  public:
   RowScanner(const Prepared& pr, int width, bool recordHidden) : pr_(pr), width_(width), recordHidden_(recordHidden) {}
@@ -241,6 +246,14 @@ class RowScanner {
   }
 
   void Cell(int c, int r, const CellTri* L, size_t k, RowOut& out);
+  // Joins trapezoids of one triangle in consecutive slabs whose shared side matches bit for bit
+  // and whose bottom and top continue on exactly one line each (exact orientation test): the
+  // union is then exactly one trapezoid. Fewer pieces, the same region.
+  void Merge(std::vector<LocalPiece>& pieces);
+  // A triangle hidden all over the cell: its slab pieces replaced by its one clipped polygon.
+  void MergeHidden(int c, int r, const CellTri* L, size_t k);
+  // The polygon of triangle L's part in the cell (lower chain, then upper chain back).
+  void CellPolygon(const CellTri& L, double X0, double X1, double Y0, double Y1, std::vector<Vec2>& poly);
 
   const Prepared& pr_;
   int width_;
@@ -254,9 +267,84 @@ class RowScanner {
   std::vector<int32_t> active_, survivors_, order_;
   std::vector<double> depthAt_;
   std::vector<Vec2> lower_, upper_, poly_, polyB_, local_;
+  std::vector<double> xs_;
+  std::vector<HiddenRun> hruns_;
   std::vector<LocalPiece> cellPieces_, cellHidden_;
   std::vector<Vec2> cellPoints_;
 };
+
+void RowScanner::CellPolygon(const CellTri& L, double X0, double X1, double Y0, double Y1, std::vector<Vec2>& poly) {
+  const Tri& T = pr_.tris[static_cast<size_t>(L.t)];
+  poly.clear();
+  const double xa = std::max(X0, L.xl), xb = std::min(X1, L.xr);
+  if (!(xa < xb)) return;
+  xs_.clear();
+  xs_.push_back(xa);
+  xs_.push_back(xb);
+  for (int j = 0; j < 3; ++j)
+    if (T.v[j].x > xa && T.v[j].x < xb && T.v[j].y >= Y0 && T.v[j].y <= Y1) xs_.push_back(T.v[j].x);
+  for (int j = 0; j < 3; ++j) {
+    const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
+    if (e.horizontal) continue;
+    for (const double Y : {Y0, Y1})
+      if (e.ymin < Y && Y < e.ymax) {
+        const double x = e.XAt(Y);
+        if (x > xa && x < xb) xs_.push_back(x);
+      }
+  }
+  std::sort(xs_.begin(), xs_.end());
+  xs_.erase(std::unique(xs_.begin(), xs_.end()), xs_.end());
+  upper_.clear();
+  for (const double x : xs_) {
+    poly.push_back({x, Lo(T, x, Y0, Y1)});
+    upper_.push_back({x, Hi(T, x, Y0, Y1)});
+  }
+  for (size_t i = upper_.size(); i-- > 0;) poly.push_back(upper_[i]);
+}
+
+void RowScanner::Merge(std::vector<LocalPiece>& pieces) {
+  if (pieces.size() < 2) return;
+  auto pt = [&](const LocalPiece& p, int i) -> Vec2& { return cellPoints_[static_cast<size_t>(p.first + i)]; };
+  auto collinear = [](const Vec2& a, const Vec2& b, const Vec2& c) { return gbuf::Orient2dSign(a.x, a.y, b.x, b.y, c.x, c.y) == 0; };
+  size_t n = 0;
+  for (size_t i = 0; i < pieces.size(); ++i) {
+    const LocalPiece& P = pieces[i];
+    bool merged = false;
+    if (P.count == 4 && pt(P, 0).x == pt(P, 3).x && pt(P, 1).x == pt(P, 2).x) {
+      // The joined pieces come from the slab just before; look back a little way only.
+      for (size_t j = n, seen = 0; j-- > 0 && seen < 32; ++seen) {
+        LocalPiece& Q = pieces[j];
+        if (Q.tri != P.tri || Q.count != 4) continue;
+        if (!Same(pt(Q, 1), pt(P, 0)) || !Same(pt(Q, 2), pt(P, 3))) continue;
+        if (!collinear(pt(Q, 0), pt(Q, 1), pt(P, 1)) || !collinear(pt(Q, 3), pt(Q, 2), pt(P, 2))) continue;
+        pt(Q, 1) = pt(P, 1);
+        pt(Q, 2) = pt(P, 2);
+        Q.area += P.area;
+        Q.mx += P.mx;
+        Q.my += P.my;
+        merged = true;
+        break;
+      }
+    }
+    if (!merged) pieces[n++] = P;
+  }
+  pieces.resize(n);
+}
+
+void RowScanner::MergeHidden(int c, int r, const CellTri* L, size_t k) {
+  const double X0 = c, X1 = c + 1.0, Y0 = r, Y1 = r + 1.0;
+  for (size_t i = 0; i < k; ++i) {
+    const int32_t t = L[i].t;
+    bool visible = false, hidden = false;
+    for (const LocalPiece& p : cellPieces_) visible = visible || p.tri == t;
+    for (const LocalPiece& p : cellHidden_) hidden = hidden || p.tri == t;
+    if (visible || !hidden) continue;
+    cellHidden_.erase(std::remove_if(cellHidden_.begin(), cellHidden_.end(), [t](const LocalPiece& p) { return p.tri == t; }),
+                      cellHidden_.end());
+    CellPolygon(L[i], X0, X1, Y0, Y1, poly_);
+    AddPoly(t, poly_.data(), static_cast<int>(poly_.size()), X0, Y0, true);
+  }
+}
 
 void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
   const double X0 = c, X1 = c + 1.0, Y0 = r, Y1 = r + 1.0;
@@ -363,16 +451,33 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
         return a.tri < b.tri;
       });
       active_.clear();
+      hruns_.clear();
       int32_t runTri = -1;
       size_t runBot = 0, runTop = 0;
       auto flush = [&] {
         if (runTri >= 0) Trap(runTri, xa, xb, bounds_[runBot], bounds_[runTop], X0, Y0, false);
         runTri = -1;
       };
+      // Hidden parts: one trapezoid per run of consecutive spans in which a triangle lies under
+      // another (closed when it shows, leaves the span set, or a depth split cuts the slab).
+      auto closeHidden = [&](int32_t tri) {
+        for (size_t h = 0; h < hruns_.size(); ++h)
+          if (hruns_[h].tri == tri) {
+            Trap(tri, xa, xb, bounds_[hruns_[h].bot], bounds_[hruns_[h].top], X0, Y0, true);
+            hruns_[h] = hruns_.back();
+            hruns_.pop_back();
+            return;
+          }
+      };
+      auto closeAllHidden = [&] {
+        for (const HiddenRun& h : hruns_) Trap(h.tri, xa, xb, bounds_[h.bot], bounds_[h.top], X0, Y0, true);
+        hruns_.clear();
+      };
       for (size_t i = 0; i + 1 < bounds_.size(); ++i) {
         const Bound& b = bounds_[i];
         if (b.isHi) {
           active_.erase(std::find(active_.begin(), active_.end(), b.tri));
+          if (recordHidden_) closeHidden(b.tri);
         } else {
           active_.insert(std::lower_bound(active_.begin(), active_.end(), b.tri), b.tri);
         }
@@ -438,13 +543,25 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
             runBot = i;
             runTop = i + 1;
           }
-          if (recordHidden_)
-            for (const int32_t h : active_)
-              if (h != vis) Trap(h, xa, xb, b, top, X0, Y0, true);
+          if (recordHidden_) {
+            closeHidden(vis);
+            for (const int32_t h : active_) {
+              if (h == vis) continue;
+              bool open = false;
+              for (HiddenRun& run : hruns_)
+                if (run.tri == h) {
+                  run.top = i + 1;
+                  open = true;
+                  break;
+                }
+              if (!open) hruns_.push_back({h, i, i + 1});
+            }
+          }
           continue;
         }
         // Interpenetrating triangles: the region of the span where each survivor is nearest.
         flush();
+        if (recordHidden_) closeAllHidden();
         ++out.st.splits;
         for (const int32_t sj : survivors_) {
           const Tri& A = pr_.tris[static_cast<size_t>(active_[static_cast<size_t>(sj)])];
@@ -471,9 +588,11 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
         }
       }
       flush();
+      if (recordHidden_) closeAllHidden();
     }
   }
 
+  Merge(cellPieces_);
   // Fragments: the cell's pieces grouped by triangle.
   order_.resize(cellPieces_.size());
   std::iota(order_.begin(), order_.end(), 0);
@@ -508,6 +627,10 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
   }
   out.st.fragments += nf;
   out.counts[static_cast<size_t>(c)] = nf;
+  if (!cellHidden_.empty()) {
+    MergeHidden(c, r, L, k);
+    Merge(cellHidden_);
+  }
   for (const LocalPiece& p : cellHidden_) {
     XsPiece xp;
     xp.first = static_cast<int64_t>(out.points.size());
@@ -698,6 +821,27 @@ void ClipHalfPlane(const std::vector<Vec2>& in, double a, double b, double c, st
       out.push_back({P.x + t * (Q.x - P.x), P.y + t * (Q.y - P.y)});
     }
   }
+  if (out.size() < 3) out.clear();
+}
+
+void ConvexHull(const Vec2* p, int n, std::vector<Vec2>& out) {
+  std::vector<Vec2> pts(p, p + n);
+  std::sort(pts.begin(), pts.end(), Less);
+  pts.erase(std::unique(pts.begin(), pts.end(), Same), pts.end());
+  out.clear();
+  if (pts.size() < 3) return;
+  out.resize(2 * pts.size());
+  size_t k = 0;
+  auto turn = [](const Vec2& a, const Vec2& b, const Vec2& c) { return gbuf::Orient2dSign(a.x, a.y, b.x, b.y, c.x, c.y); };
+  for (size_t i = 0; i < pts.size(); ++i) {  // lower hull
+    while (k >= 2 && turn(out[k - 2], out[k - 1], pts[i]) <= 0) --k;
+    out[k++] = pts[i];
+  }
+  for (size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {  // upper hull
+    while (k >= t && turn(out[k - 2], out[k - 1], pts[i]) <= 0) --k;
+    out[k++] = pts[i];
+  }
+  out.resize(k - 1);
   if (out.size() < 3) out.clear();
 }
 

@@ -42,6 +42,14 @@ SceneGeometry BuildGeometry(const Scene& scene) {
       g.neighbors.push_back(nb);
       g.object.push_back(static_cast<int32_t>(oi));
       g.closed.push_back(closed ? 1 : 0);
+      std::array<Vec2, 3> uv{};
+      const Object& obj = scene.objects[oi];
+      if (obj.uv.size() == obj.mesh.vertices.size())  // welding keeps the triangles and their order
+        for (int k = 0; k < 3; ++k) {
+          const auto& w = obj.uv[static_cast<size_t>(obj.mesh.triangles[t][k])];
+          uv[static_cast<size_t>(k)] = {w.x(), w.y()};
+        }
+      g.uv.push_back(uv);
       const Vec3& a = welded.vertices[tri[0]];
       const Vec3 n = (welded.vertices[tri[1]] - a).cross(welded.vertices[tri[2]] - a);
       const double len = n.norm();

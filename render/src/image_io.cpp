@@ -93,4 +93,41 @@ gbuf::Expected<Image> ReadImage(const std::string& path) {
   return img;
 }
 
+double SrgbEotf(double v) {
+  if (!(v > 0)) return 0;
+  if (v <= 0.04045) return v / 12.92;
+  return std::pow((v + 0.055) / 1.055, 2.4);
+}
+
+gbuf::Expected<std::shared_ptr<const Texture>> ReadTexture(const std::string& path) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) return Status{ErrorCode::kFileOpen, "cannot open texture: " + OIIO::geterror(), SourceLoc{path}};
+  const OIIO::ImageSpec spec = in->spec();
+  if (spec.width < 1 || spec.height < 1 || spec.nchannels < 1)
+    return Status{ErrorCode::kUnsupported, "texture has no pixels", SourceLoc{path}};
+  if (static_cast<int64_t>(spec.width) * spec.height > (int64_t{1} << 28))
+    return Status{ErrorCode::kUnsupported, "texture larger than 2^28 texels", SourceLoc{path}};
+  std::vector<float> all(static_cast<size_t>(spec.width) * spec.height * spec.nchannels);
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()))
+    return Status{ErrorCode::kFileRead, "cannot read texture: " + in->geterror(), SourceLoc{path}};
+  in->close();
+  const bool integer = spec.format.basetype == OIIO::TypeDesc::UINT8 || spec.format.basetype == OIIO::TypeDesc::UINT16 ||
+                       spec.format.basetype == OIIO::TypeDesc::INT8 || spec.format.basetype == OIIO::TypeDesc::INT16;
+  const std::string cs = spec.get_string_attribute("oiio:ColorSpace");
+  const bool srgb = integer && cs != "Linear" && cs != "linear";
+  auto tex = std::make_shared<Texture>();
+  tex->path = path;
+  tex->width = spec.width;
+  tex->height = spec.height;
+  tex->rgb.resize(static_cast<size_t>(spec.width) * spec.height * 3);
+  const int nc = spec.nchannels;
+  for (size_t p = 0; p < static_cast<size_t>(spec.width) * spec.height; ++p)
+    for (int c = 0; c < 3; ++c) {
+      const float v = all[p * static_cast<size_t>(nc) + static_cast<size_t>(nc >= 3 ? c : 0)];
+      if (!std::isfinite(v)) return Status{ErrorCode::kNonFinite, "texture has a non-finite texel", SourceLoc{path}};
+      tex->rgb[3 * p + static_cast<size_t>(c)] = srgb ? static_cast<float>(SrgbEotf(v)) : v;
+    }
+  return std::shared_ptr<const Texture>(std::move(tex));
+}
+
 }  // namespace render

@@ -11,8 +11,10 @@
 #include <cmath>
 #include <numbers>
 
+#include "camera_frame.h"
 #include "gbuf/gbuffer.h"
 #include "gbuf/rasterize.h"
+#include "render/exact_render.h"
 
 namespace render {
 
@@ -52,6 +54,20 @@ bool Blocked(const SceneGeometry& g, const std::vector<int32_t>& cand, int32_t o
   for (const int32_t t : cand)
     if (t != own && SegmentHitsTriangle(g, t, p, d)) return true;
   return false;
+}
+
+// The texel of triangle t's texture at point p on it (barycentric (u, v)).
+Rgb TexelAt(const SceneGeometry& g, int32_t t, const Vec3& p, const Texture& tex) {
+  const Vec3 a = g.v(t, 0), e1 = g.v(t, 1) - a, e2 = g.v(t, 2) - a, w = p - a;
+  const double g00 = e1.dot(e1), g01 = e1.dot(e2), g11 = e2.dot(e2), det = g00 * g11 - g01 * g01;
+  double bs = 0, bt = 0;
+  if (det > 0) {
+    bs = (g11 * w.dot(e1) - g01 * w.dot(e2)) / det;
+    bt = (g00 * w.dot(e2) - g01 * w.dot(e1)) / det;
+  }
+  const auto& uv = g.uv[static_cast<size_t>(t)];
+  return tex.At(uv[0].x + bs * (uv[1].x - uv[0].x) + bt * (uv[2].x - uv[0].x),
+                uv[0].y + bs * (uv[1].y - uv[0].y) + bt * (uv[2].y - uv[0].y));
 }
 
 double PhongWeight(const Vec3& r, const Vec3& w, double len, int n) {
@@ -109,160 +125,145 @@ gbuf::Expected<std::unique_ptr<Shader>> Shader::Create(const Scene& scene, bool 
   return sh;
 }
 
-Rgb Shader::Shade(const ShadePoint& q0, const Vec3& toViewer, const Material& m, ShadeMode mode,
-                  int samples, uint64_t seed, ShadeScratch& s, ShadeStats* stats) const {
+Rgb Shader::Shade(const ShadePoint& q, const Vec3& toViewer, const Material& m, ShadeMode mode, int samples,
+                  uint64_t seed, ShadeScratch& s, ShadeStats* stats) const {
   if (m.kind == MaterialKind::kConstant) return m.constant;
-  ShadePoint q = q0;
-  q.p += lift_ * q.n;  // see liftDistance()
   Rgb out(0, 0, 0);
   const bool spec = m.HasSpecular();
-  const int n = m.exponent;
-  const Vec3 refl = 2.0 * q.n.dot(toViewer) * q.n - toViewer;
-  const double specNorm = (n + 2) * kInvTwoPi;
   for (size_t li = 0; li < lights_.size(); ++li) {
-    const LightData& L = lights_[li];
-    int64_t listed = 0;
-    buffers_[li]->Candidates(q.p, s.candidates, &listed);
-    if (stats) {
-      ++stats->points;
-      stats->listed += listed;
-    }
-    Rng rng{seed * 0x2545f4914f6cdd1dull + li * 0x9e3779b97f4a7c15ull + 1};
-    if (L.type == LightType::kPoint) {
-      const Vec3 w = L.position - q.p;
-      const double r2 = w.squaredNorm(), r = std::sqrt(r2);
-      const double cp = q.n.dot(w) / r;
-      if (stats) {
-        stats->clip.candidates += static_cast<int64_t>(s.candidates.size());
-        ++stats->shadowRays;
-      }
-      if (!(cp > 0) || Blocked(geom_, s.candidates, q.ownTriangle, q.p, w)) continue;
-      out += L.intensity * (m.diffuse * (kInvPi * cp / r2));
-      if (spec) out += L.intensity * m.specular * (specNorm * PhongWeight(refl, w, r, n) * cp / r2);
-      continue;
-    }
-    if (L.type == LightType::kArea) {
-      const AreaLightFrame& a = L.area;
-      if (mode == ShadeMode::kExact) {
-        Vec3 foot;
-        VisibleArea(a, geom_, s.candidates, q, s.clip, s.visible, foot, stats ? &stats->clip : nullptr);
-        if (s.visible.empty()) continue;
-        const double cosInt = CosineIntegral(s.visible, q.n);
-        out += a.radiance * m.diffuse * (kInvPi * cosInt);
-        if (spec) {
-          bool inside = true;
-          for (const EdgeRay& e : s.visible)
-            if (refl.dot(e.a) < 0 || refl.dot(e.b) < 0) {
-              inside = false;
-              break;
-            }
-          const std::vector<EdgeRay>* region = &s.visible;
-          if (!inside) {
-            ClipRegionToHemisphere(s.visible, refl, foot, s.spec);
-            region = &s.spec;
-          }
-          if (!region->empty())
-            out += a.radiance * m.specular * (specNorm * PhongCosine(*region, refl, q.n, n, foot, s.work));
-        }
-        continue;
-      }
-      // Monte Carlo: nx × ny stratified (jittered) points on the light's bounding rectangle,
-      // those outside the polygon weigh 0; estimator (area of the rectangle / count) Σ f L cos cos / r².
-      const int nx = std::max(1, static_cast<int>(std::floor(std::sqrt(static_cast<double>(samples)))));
-      const int ny = std::max(1, samples / nx);
-      const double bw = a.x1 - a.x0, bh = a.y1 - a.y0;
-      double sumD = 0, sumS = 0;
-      if (stats) stats->clip.candidates += static_cast<int64_t>(s.candidates.size());
-      for (int ix = 0; ix < nx; ++ix)
-        for (int iy = 0; iy < ny; ++iy) {
-          const double X = a.x0 + bw * (ix + rng.Uniform()) / nx;
-          const double Y = a.y0 + bh * (iy + rng.Uniform()) / ny;
-          if (!InsidePolygon(a.polygon, X, Y)) continue;
-          const Vec3 w = a.origin + X * a.e1 + Y * a.e2 - q.p;
-          const double r2 = w.squaredNorm(), r = std::sqrt(r2);
-          const double cp = q.n.dot(w) / r, cl = -a.normal.dot(w) / r;
-          if (!(cp > 0) || !(cl > 0)) continue;
-          if (stats) ++stats->shadowRays;
-          if (Blocked(geom_, s.candidates, q.ownTriangle, q.p, w)) continue;
-          const double gt = cp * cl / r2;
-          sumD += gt;
-          if (spec) sumS += gt * PhongWeight(refl, w, r, n);
-        }
-      const double scale = bw * bh / (nx * ny);
-      out += a.radiance * m.diffuse * (kInvPi * sumD * scale);
-      if (spec) out += a.radiance * m.specular * (specNorm * sumS * scale);
-      continue;
-    }
-    const LinearLightFrame& ln = L.linear;
-    if (mode == ShadeMode::kExact) {
-      VisibleSegment(ln, geom_, s.candidates, q, s.clip, s.intervals, stats ? &stats->clip : nullptr);
-      double d = 0, sp = 0;
-      for (const auto& iv : s.intervals) {
-        d += SegmentCosine(q.p, ln.a, ln.u, iv[0], iv[1], q.n);
-        if (spec) sp += SegmentPhongCosine(q.p, ln.a, ln.u, iv[0], iv[1], refl, q.n, n);
-      }
-      out += L.intensity * m.diffuse * (kInvPi * d);
-      if (spec) out += L.intensity * m.specular * (specNorm * sp);
-      continue;
-    }
-    // Monte Carlo: `samples` jittered strata along the segment; estimator (length / N) Σ f I cos / r².
-    const int ns = std::max(1, samples);
-    double sumD = 0, sumS = 0;
-    if (stats) stats->clip.candidates += static_cast<int64_t>(s.candidates.size());
-    for (int k = 0; k < ns; ++k) {
-      const double t = ln.length * (k + rng.Uniform()) / ns;
-      const Vec3 w = ln.a + t * ln.u - q.p;
-      const double r2 = w.squaredNorm(), r = std::sqrt(r2);
-      const double cp = q.n.dot(w) / r;
-      if (!(cp > 0)) continue;
-      if (stats) ++stats->shadowRays;
-      if (Blocked(geom_, s.candidates, q.ownTriangle, q.p, w)) continue;
-      sumD += cp / r2;
-      if (spec) sumS += cp / r2 * PhongWeight(refl, w, r, n);
-    }
-    const double scale = ln.length / ns;
-    out += L.intensity * m.diffuse * (kInvPi * sumD * scale);
-    if (spec) out += L.intensity * m.specular * (specNorm * sumS * scale);
+    const LightTerms t = ShadeLight(li, q, toViewer, m, mode, samples, seed, s, stats);
+    out += m.diffuse * t.diffuse;
+    if (spec) out += m.specular * t.specular;
   }
   return out;
 }
 
-namespace {
-
-struct CameraFrame {
-  Vec3 eye, fwd, right, up;
-  bool ortho = false;
-  double halfW = 0, halfH = 0;  // screen extents: scene units (ortho) or tan (perspective)
-
-  void Ray(double sx, double sy, Vec3& o, Vec3& d) const {
-    if (ortho) {
-      o = eye + sx * right + sy * up;
-      d = fwd;
-    } else {
-      o = eye;
-      d = (fwd + sx * right + sy * up).normalized();
+Shader::LightTerms Shader::ShadeLight(size_t li, const ShadePoint& q0, const Vec3& toViewer, const Material& m,
+                                      ShadeMode mode, int samples, uint64_t seed, ShadeScratch& s, ShadeStats* stats,
+                                      bool occlusion) const {
+  LightTerms out;
+  if (m.kind == MaterialKind::kConstant) return out;
+  ShadePoint q = q0;
+  q.p += lift_ * q.n;  // see liftDistance()
+  const bool spec = m.HasSpecular();
+  const int n = m.exponent;
+  const Vec3 refl = 2.0 * q.n.dot(toViewer) * q.n - toViewer;
+  const double specNorm = (n + 2) * kInvTwoPi;
+  const LightData& L = lights_[li];
+  if (L.type == LightType::kPoint && !occlusion) {
+    const Vec3 w = L.position - q.p;
+    const double r2 = w.squaredNorm(), r = std::sqrt(r2);
+    const double cp = q.n.dot(w) / r;
+    if (!(cp > 0)) return out;
+    out.diffuse = L.intensity * (kInvPi * cp / r2);
+    if (spec) out.specular = L.intensity * (specNorm * PhongWeight(refl, w, r, n) * cp / r2);
+    return out;
+  }
+  int64_t listed = 0;
+  buffers_[li]->Candidates(q.p, s.candidates, &listed);
+  if (stats) {
+    ++stats->points;
+    stats->listed += listed;
+  }
+  Rng rng{seed * 0x2545f4914f6cdd1dull + li * 0x9e3779b97f4a7c15ull + 1};
+  if (L.type == LightType::kPoint) {
+    const Vec3 w = L.position - q.p;
+    const double r2 = w.squaredNorm(), r = std::sqrt(r2);
+    const double cp = q.n.dot(w) / r;
+    if (stats) {
+      stats->clip.candidates += static_cast<int64_t>(s.candidates.size());
+      ++stats->shadowRays;
     }
+    if (!(cp > 0) || Blocked(geom_, s.candidates, q.ownTriangle, q.p, w)) return out;
+    out.diffuse = L.intensity * (kInvPi * cp / r2);
+    if (spec) out.specular = L.intensity * (specNorm * PhongWeight(refl, w, r, n) * cp / r2);
+    return out;
   }
-  double Forward(const Vec3& x) const { return fwd.dot(x - eye); }
-  Vec3 ToScreen(const Vec3& x) const {
-    const Vec3 v = x - eye;
-    const double zf = fwd.dot(v);
-    if (ortho) return {right.dot(v), up.dot(v), -zf};
-    return {right.dot(v) / zf, up.dot(v) / zf, 1.0 / zf};  // 1/z is affine over a screen triangle
+  if (L.type == LightType::kArea) {
+    const AreaLightFrame& a = L.area;
+    if (mode == ShadeMode::kExact) {
+      Vec3 foot;
+      VisibleArea(a, geom_, s.candidates, q, s.clip, s.visible, foot, stats ? &stats->clip : nullptr);
+      if (s.visible.empty()) return out;
+      const double cosInt = CosineIntegral(s.visible, q.n);
+      out.diffuse = a.radiance * (kInvPi * cosInt);
+      if (spec) {
+        bool inside = true;
+        for (const EdgeRay& e : s.visible)
+          if (refl.dot(e.a) < 0 || refl.dot(e.b) < 0) {
+            inside = false;
+            break;
+          }
+        const std::vector<EdgeRay>* region = &s.visible;
+        if (!inside) {
+          ClipRegionToHemisphere(s.visible, refl, foot, s.spec);
+          region = &s.spec;
+        }
+        if (!region->empty()) out.specular = a.radiance * (specNorm * PhongCosine(*region, refl, q.n, n, foot, s.work));
+      }
+      return out;
+    }
+    // Monte Carlo: nx × ny stratified (jittered) points on the light's bounding rectangle,
+    // those outside the polygon weigh 0; estimator (area of the rectangle / count) Σ f L cos cos / r².
+    const int nx = std::max(1, static_cast<int>(std::floor(std::sqrt(static_cast<double>(samples)))));
+    const int ny = std::max(1, samples / nx);
+    const double bw = a.x1 - a.x0, bh = a.y1 - a.y0;
+    double sumD = 0, sumS = 0;
+    if (stats) stats->clip.candidates += static_cast<int64_t>(s.candidates.size());
+    for (int ix = 0; ix < nx; ++ix)
+      for (int iy = 0; iy < ny; ++iy) {
+        const double X = a.x0 + bw * (ix + rng.Uniform()) / nx;
+        const double Y = a.y0 + bh * (iy + rng.Uniform()) / ny;
+        if (!InsidePolygon(a.polygon, X, Y)) continue;
+        const Vec3 w = a.origin + X * a.e1 + Y * a.e2 - q.p;
+        const double r2 = w.squaredNorm(), r = std::sqrt(r2);
+        const double cp = q.n.dot(w) / r, cl = -a.normal.dot(w) / r;
+        if (!(cp > 0) || !(cl > 0)) continue;
+        if (stats) ++stats->shadowRays;
+        if (Blocked(geom_, s.candidates, q.ownTriangle, q.p, w)) continue;
+        const double gt = cp * cl / r2;
+        sumD += gt;
+        if (spec) sumS += gt * PhongWeight(refl, w, r, n);
+      }
+    const double scale = bw * bh / (nx * ny);
+    out.diffuse = a.radiance * (kInvPi * sumD * scale);
+    if (spec) out.specular = a.radiance * (specNorm * sumS * scale);
+    return out;
   }
-};
-
-CameraFrame MakeCamera(const Camera& c) {
-  CameraFrame f;
-  f.eye = c.eye;
-  f.fwd = (c.target - c.eye).normalized();
-  f.right = f.fwd.cross(c.up).normalized();
-  f.up = f.right.cross(f.fwd);
-  f.ortho = c.type == CameraType::kOrtho;
-  f.halfW = f.ortho ? 0.5 * c.widthUnits : std::tan(0.5 * c.fovDeg * std::numbers::pi / 180.0);
-  f.halfH = f.halfW * c.height / c.width;
-  return f;
+  const LinearLightFrame& ln = L.linear;
+  if (mode == ShadeMode::kExact) {
+    VisibleSegment(ln, geom_, s.candidates, q, s.clip, s.intervals, stats ? &stats->clip : nullptr);
+    double d = 0, sp = 0;
+    for (const auto& iv : s.intervals) {
+      d += SegmentCosine(q.p, ln.a, ln.u, iv[0], iv[1], q.n);
+      if (spec) sp += SegmentPhongCosine(q.p, ln.a, ln.u, iv[0], iv[1], refl, q.n, n);
+    }
+    out.diffuse = L.intensity * (kInvPi * d);
+    if (spec) out.specular = L.intensity * (specNorm * sp);
+    return out;
+  }
+  // Monte Carlo: `samples` jittered strata along the segment; estimator (length / N) Σ f I cos / r².
+  const int ns = std::max(1, samples);
+  double sumD = 0, sumS = 0;
+  if (stats) stats->clip.candidates += static_cast<int64_t>(s.candidates.size());
+  for (int k = 0; k < ns; ++k) {
+    const double t = ln.length * (k + rng.Uniform()) / ns;
+    const Vec3 w = ln.a + t * ln.u - q.p;
+    const double r2 = w.squaredNorm(), r = std::sqrt(r2);
+    const double cp = q.n.dot(w) / r;
+    if (!(cp > 0)) continue;
+    if (stats) ++stats->shadowRays;
+    if (Blocked(geom_, s.candidates, q.ownTriangle, q.p, w)) continue;
+    sumD += cp / r2;
+    if (spec) sumS += cp / r2 * PhongWeight(refl, w, r, n);
+  }
+  const double scale = ln.length / ns;
+  out.diffuse = L.intensity * (kInvPi * sumD * scale);
+  if (spec) out.specular = L.intensity * (specNorm * sumS * scale);
+  return out;
 }
+
+namespace {
 
 // The camera-visible triangles in screen space (x, y on the image plane, z larger = nearer),
 // clipped to the near plane; source[k] is the geometry triangle of screen triangle k.
@@ -310,6 +311,26 @@ ScreenMesh BuildScreenMesh(const Scene& scene, const SceneGeometry& g, const Cam
 
 gbuf::Expected<Image> Render(const Scene& scene, const Progress& progress, RenderStats* stats) {
   GBUF_RETURN_IF_ERROR(ValidateScene(scene));
+  if (scene.settings.antiAlias == AntiAlias::kExact) {
+    ExactStats es;
+    auto img = RenderExact(scene, progress, &es);
+    if (!img) return img.status();
+    if (stats) {
+      RenderStats& st = *stats;
+      st = RenderStats{};
+      st.pixels = static_cast<int64_t>(img->width) * img->height;
+      st.subSamples = es.eye.fragments;
+      st.hitSamples = es.shaded;
+      st.triangles = es.eye.triangles;
+      st.cameraTriangles = es.eye.triangles;
+      st.shade = es.shade;
+      st.prepareSeconds = es.prepareSeconds + es.lightSeconds;
+      st.visibilitySeconds = es.scanSeconds;
+      st.shadeSeconds = es.shadeSeconds;
+      st.exactStats = std::make_shared<const ExactStats>(es);
+    }
+    return img;
+  }
   RenderStats st;
   const auto t0 = Clock::now();
   auto created = Shader::Create(scene, scene.settings.useBuffer);
@@ -320,7 +341,9 @@ gbuf::Expected<Image> Render(const Scene& scene, const Progress& progress, Rende
     st.stored.push_back(shader.buffer(i).Stored());
     st.entries.push_back(shader.buffer(i).Entries());
   }
-  const CameraFrame cam = MakeCamera(scene.camera);
+  gbuf::Bbox3 box;
+  for (const Vec3& v : g.vertices) box.Add(v);
+  const CameraFrame cam = MakeCamera(scene.camera, box);
   const ScreenMesh sm = BuildScreenMesh(scene, g, cam);
   st.prepareSeconds = Since(t0);
   st.triangles = g.size();
@@ -384,7 +407,19 @@ gbuf::Expected<Image> Render(const Scene& scene, const Progress& progress, Rende
               q.ownTriangle = t;
               const Material& mat = scene.objects[static_cast<size_t>(g.object[static_cast<size_t>(t)])].material;
               const uint64_t seed = (static_cast<uint64_t>(r) * w + x) * static_cast<uint64_t>(aa * aa) + sy * aa + sx;
-              sum += shader.Shade(q, -d, mat, mode, samples, seed, sc, &ss);
+              if (mat.texture) {
+                // The texel under the sub-sample multiplies the albedo (or constant colour).
+                const Rgb texel = TexelAt(g, t, q.p, *mat.texture);
+                if (mat.kind == MaterialKind::kConstant) {
+                  sum += mat.constant * texel;
+                } else {
+                  Material m2 = mat;
+                  m2.diffuse = mat.diffuse * texel;
+                  sum += shader.Shade(q, -d, m2, mode, samples, seed, sc, &ss);
+                }
+              } else {
+                sum += shader.Shade(q, -d, mat, mode, samples, seed, sc, &ss);
+              }
               ++hits;
             }
           sum /= static_cast<double>(aa * aa);

@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -18,6 +19,12 @@ bool Finite(const Rgb& c) { return c.allFinite(); }
 bool InUnit(const Rgb& c) { return (c >= 0).all() && (c <= 1).all(); }
 
 }  // namespace
+
+float Texture::MaxValue() const {
+  float m = 0;
+  for (const float v : rgb) m = std::max(m, v);
+  return m;
+}
 
 Status ValidateScene(const Scene& s) {
   const Camera& c = s.camera;
@@ -36,6 +43,10 @@ Status ValidateScene(const Scene& s) {
     return {ErrorCode::kInvalidArgument, "camera: fov_deg must be in (0, 180)"};
   const RenderSettings& r = s.settings;
   if (r.aa < 1 || r.aa > 16) return {ErrorCode::kInvalidArgument, "render: aa must be 1..16 (sub-samples per pixel side)"};
+  if (r.filter == PixelFilter::kTent && r.antiAlias != AntiAlias::kExact)
+    return {ErrorCode::kInvalidArgument, "render: the tent filter needs exact anti-aliasing (aa = \"exact\")"};
+  if (r.shadowResolution < 0 || r.shadowResolution > 8192)
+    return {ErrorCode::kInvalidArgument, "render: shadow_resolution must be 0 (automatic) or 1..8192"};
   if (r.samples < 1 || r.samples > (1 << 20))
     return {ErrorCode::kInvalidArgument, "render: Monte Carlo samples must be 1..1048576"};
   if (!std::isfinite(r.exposureStops)) return {ErrorCode::kNonFinite, "render: exposure must be finite"};
@@ -54,6 +65,22 @@ Status ValidateScene(const Scene& s) {
           return {ErrorCode::kBadIndex, who + "triangle " + std::to_string(t + 1) + " refers to vertex " +
                                             std::to_string(o.mesh.triangles[t][k]) + " of " + std::to_string(nv)};
     const Material& m = o.material;
+    if (!o.uv.empty() && o.uv.size() != o.mesh.vertices.size())
+      return {ErrorCode::kInvalidArgument, who + "uv has " + std::to_string(o.uv.size()) + " entries for " +
+                                               std::to_string(o.mesh.vertices.size()) + " vertices"};
+    for (const auto& uv : o.uv)
+      if (!uv.allFinite()) return {ErrorCode::kNonFinite, who + "a texture coordinate is not finite"};
+    if (m.texture) {
+      if (o.uv.empty()) return {ErrorCode::kInvalidArgument, who + "a texture needs uv (one [u, v] per vertex)"};
+      if (m.texture->width < 1 || m.texture->height < 1 ||
+          m.texture->rgb.size() != static_cast<size_t>(m.texture->width) * m.texture->height * 3)
+        return {ErrorCode::kInvalidArgument, who + "texture " + m.texture->path + " has no texels"};
+      for (const float v : m.texture->rgb)
+        if (!std::isfinite(v) || v < 0)
+          return {ErrorCode::kInvalidArgument, who + "texture " + m.texture->path + " has a negative or non-finite texel"};
+      if (m.kind == MaterialKind::kLambert && ((m.diffuse * m.texture->MaxValue()) > 1).any())
+        return {ErrorCode::kInvalidArgument, who + "diffuse times the texture's largest texel must be <= 1 (an albedo)"};
+    }
     if (m.kind == MaterialKind::kConstant) {
       if (!Finite(m.constant) || (m.constant < 0).any())
         return {ErrorCode::kInvalidArgument, who + "constant colour must be finite and >= 0"};

@@ -13,6 +13,7 @@
 #include "gbuf/csg_io.h"
 #include "gbuf/file_io.h"
 #include "gbuf/mesh_io.h"
+#include "render/image_io.h"
 #include "render/light_clip.h"
 
 namespace render {
@@ -101,17 +102,37 @@ Status GetString(const Ctx& cx, const toml::node& n, const std::string& key, std
 }
 
 Status ParseRender(const Ctx& cx, const toml::table& t, RenderSettings& r) {
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"mode", "aa", "exposure", "background", "buffer"}, "[render]"));
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"mode", "aa", "filter", "shadow_resolution", "exposure", "background", "buffer"}, "[render]"));
   if (auto n = t.get("mode")) {
     std::string m;
     GBUF_RETURN_IF_ERROR(GetString(cx, *n, "mode", m));
     if (auto s = ParseShadeMode(m, r); !s.ok()) return cx.Err(*n, s.message());
   }
-  if (auto n = t.get("aa")) GBUF_RETURN_IF_ERROR(GetInt(cx, *n, "aa", r.aa));
+  if (auto n = t.get("aa")) {
+    std::string a;
+    if (n->is_string()) {
+      GBUF_RETURN_IF_ERROR(GetString(cx, *n, "aa", a));
+    } else {
+      int k = 0;
+      GBUF_RETURN_IF_ERROR(GetInt(cx, *n, "aa", k));
+      a = std::to_string(k);
+    }
+    if (auto s = ParseAntiAlias(a, r); !s.ok()) return cx.Err(*n, s.message());
+  }
+  if (auto n = t.get("filter")) {
+    std::string f;
+    GBUF_RETURN_IF_ERROR(GetString(cx, *n, "filter", f));
+    if (auto s = ParseFilter(f, r); !s.ok()) return cx.Err(*n, s.message());
+  }
+  if (auto n = t.get("shadow_resolution")) {
+    GBUF_RETURN_IF_ERROR(GetInt(cx, *n, "shadow_resolution", r.shadowResolution));
+    if (r.shadowResolution < 0 || r.shadowResolution > 8192) return cx.Err(*n, "shadow_resolution must be 0 (automatic) or 1..8192");
+  }
+  if (r.filter == PixelFilter::kTent && r.antiAlias != AntiAlias::kExact)
+    return cx.Err(*t.get("filter"), "the tent filter needs aa = \"exact\"");
   if (auto n = t.get("exposure")) GBUF_RETURN_IF_ERROR(GetNumber(cx, *n, "exposure", r.exposureStops));
   if (auto n = t.get("background")) GBUF_RETURN_IF_ERROR(GetRgb(cx, *n, "background", r.background));
   if (auto n = t.get("buffer")) GBUF_RETURN_IF_ERROR(GetBool(cx, *n, "buffer", r.useBuffer));
-  if (r.aa < 1 || r.aa > 16) return cx.Err(*t.get("aa"), "aa must be 1..16");
   return {};
 }
 
@@ -236,8 +257,8 @@ gbuf::Expected<gbuf::Mesh> LoadMeshFile(const Ctx& cx, const toml::node& n, cons
 }
 
 Status ParseObject(const Ctx& cx, const toml::table& t, size_t index, Object& o) {
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"name", "mesh", "fn", "vertices", "triangles", "transform", "diffuse", "specular",
-                                         "exponent", "constant", "camera_visible"}, "[[object]]"));
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"name", "mesh", "fn", "vertices", "triangles", "uv", "texture", "transform", "diffuse",
+                                         "specular", "exponent", "constant", "camera_visible"}, "[[object]]"));
   double fn = 64;  // CSG parts: fragments per circle of their mesh
   if (auto n = t.get("fn")) {
     GBUF_RETURN_IF_ERROR(GetNumber(cx, *n, "fn", fn));
@@ -286,6 +307,37 @@ Status ParseObject(const Ctx& cx, const toml::table& t, size_t index, Object& o)
       o.mesh.triangles.push_back(ids);
     }
     if (o.mesh.triangles.empty()) return cx.Err(*tn, "an object needs at least one triangle", ErrorCode::kNoTriangles);
+  }
+  if (auto n = t.get("uv")) {
+    if (meshNode) return cx.Err(*n, "uv is given per vertex of an inline mesh ('vertices'), not for a mesh file");
+    const toml::array* ua = n->as_array();
+    if (!ua) return cx.Err(*n, "uv must be an array of [u, v], one per vertex");
+    for (const toml::node& e : *ua) {
+      const toml::array* pa = e.as_array();
+      if (!pa || pa->size() != 2) return cx.Err(e, "a texture coordinate is [u, v]");
+      Eigen::Vector2d w;
+      GBUF_RETURN_IF_ERROR(GetNumber(cx, *pa->get(0), "u", w.x()));
+      GBUF_RETURN_IF_ERROR(GetNumber(cx, *pa->get(1), "v", w.y()));
+      o.uv.push_back(w);
+    }
+    if (o.uv.size() != o.mesh.vertices.size())
+      return cx.Err(*n, "uv has " + std::to_string(o.uv.size()) + " entries for " + std::to_string(o.mesh.vertices.size()) +
+                            " vertices");
+  }
+  if (auto n = t.get("texture")) {
+    std::string file;
+    GBUF_RETURN_IF_ERROR(GetString(cx, *n, "texture", file));
+    if (!t.get("uv")) return cx.Err(*n, "a texture needs uv (one [u, v] per vertex)");
+    std::filesystem::path p(file);
+    if (p.is_relative() && !cx.baseDir.empty()) p = std::filesystem::path(cx.baseDir) / p;
+    auto tex = ReadTexture(p.string());
+    if (!tex) {
+      const Status& s = tex.status();
+      return Status{s.code(), (s.loc().empty() ? "" : s.loc().ToString() + ": ") + s.message(), cx.Loc(*n)};
+    }
+    o.material.texture = std::move(tex.value());
+    // Unless given, the albedo a texture multiplies is 1 (the texture is the albedo).
+    if (!t.get("diffuse")) o.material.diffuse = Rgb(1, 1, 1);
   }
   if (auto n = t.get("transform")) {
     gbuf::Affine3 m;
@@ -370,6 +422,46 @@ Status ParseLight(const Ctx& cx, const toml::table& t, Light& l) {
 }
 
 }  // namespace
+
+Status ParseAntiAlias(const std::string& text, RenderSettings& settings) {
+  if (text == "exact") {
+    settings.antiAlias = AntiAlias::kExact;
+    return {};
+  }
+  auto number = [](const std::string& num, long& v) {
+    char* end = nullptr;
+    v = std::strtol(num.c_str(), &end, 10);
+    return !num.empty() && end && *end == '\0';
+  };
+  long v = 0;
+  if (text.rfind("ss:", 0) == 0 && number(text.substr(3), v) && v >= 1 && v <= 256) {
+    const long k = std::lround(std::sqrt(static_cast<double>(v)));
+    if (k * k == v) {
+      settings.antiAlias = AntiAlias::kSupersample;
+      settings.aa = static_cast<int>(k);
+      return {};
+    }
+  } else if (number(text, v) && v >= 1 && v <= 16) {
+    settings.antiAlias = AntiAlias::kSupersample;
+    settings.aa = static_cast<int>(v);
+    return {};
+  }
+  return {ErrorCode::kInvalidArgument,
+          "aa must be \"exact\", \"ss:N\" with N a square 1, 4, 9, ..., 256 (sub-samples per pixel) or K in 1..16 "
+          "(K x K sub-samples), got \"" + text + "\""};
+}
+
+Status ParseFilter(const std::string& text, RenderSettings& settings) {
+  if (text == "box") {
+    settings.filter = PixelFilter::kBox;
+    return {};
+  }
+  if (text == "tent") {
+    settings.filter = PixelFilter::kTent;
+    return {};
+  }
+  return {ErrorCode::kInvalidArgument, "filter must be \"box\" or \"tent\", got \"" + text + "\""};
+}
 
 Status ParseShadeMode(const std::string& text, RenderSettings& settings) {
   if (text == "exact") {

@@ -44,6 +44,7 @@ render::Scene TopDown(int res, double width, int aa) {
   s.camera.widthUnits = width;
   s.camera.width = s.camera.height = res;
   s.settings.aa = aa;
+  s.settings.antiAlias = render::AntiAlias::kSupersample;  // these tests know the sub-sample points
   return s;
 }
 

@@ -119,7 +119,13 @@ void PolygonMoments(const Vec2* p, int n, double& area, double& mx, double& my);
 void PolygonBilinearMoments(const Vec2* p, int n, Vec2 o, double m[4]);
 // Keeps the part of a convex polygon where a·x + b·y + c ≥ 0 (`out` must not alias `in`).
 void ClipHalfPlane(const std::vector<Vec2>& in, double a, double b, double c, std::vector<Vec2>& out);
-// The intersection of two convex polygons (either orientation; `out` counter-clockwise).
+// The convex hull of points (exact orientation tests; collinear points dropped), counter-
+// clockwise. A polygon that is convex only up to rounding (its points mapped through a
+// projection) becomes exactly convex, so each edge's line bounds it: clipping by a tiny edge of a
+// slightly reflex polygon would cut it.
+void ConvexHull(const Vec2* p, int n, std::vector<Vec2>& out);
+// The intersection of two convex polygons (either orientation; `out` counter-clockwise). b must
+// be convex exactly (ConvexHull) for the result to be exact to rounding.
 void IntersectConvex(const Vec2* a, int na, const Vec2* b, int nb, std::vector<Vec2>& out,
                      std::vector<Vec2>& scratch);
 // The parts of a convex polygon in the unit cells [ix, ix + 1] × [iy, iy + 1] it overlaps with

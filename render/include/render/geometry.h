@@ -26,6 +26,8 @@ struct SceneGeometry {
   std::vector<int32_t> object;   // index into Scene::objects
   std::vector<uint8_t> closed;   // 1: the triangle's object is a closed, consistently wound mesh
   std::vector<Vec3> normals;     // unit geometric normals (right-hand rule); zero if degenerate
+  // Texture coordinates at each triangle's corners (from Object::uv; zeros where it has none).
+  std::vector<std::array<Vec2, 3>> uv;
   int64_t degenerate = 0;        // triangles of zero area (never occlude, never seen)
 
   int32_t size() const { return static_cast<int32_t>(triangles.size()); }

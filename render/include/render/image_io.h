@@ -10,6 +10,7 @@
 //         visibly flat white, nothing is silently compressed).
 #pragma once
 
+#include <memory>
 #include <string>
 
 #include "render/renderer.h"
@@ -25,5 +26,12 @@ gbuf::Status WriteImage(const Image& img, const std::string& path, double exposu
 
 // Reads a linear float image back (.exr or .pfm), 3 channels, row 0 at the top.
 gbuf::Expected<Image> ReadImage(const std::string& path);
+
+double SrgbEotf(double encoded);  // the inverse of SrgbOetf
+
+// Reads an image as a texture (any format OpenImageIO reads: PNG, JPEG, TIFF, EXR, ...): 8- and
+// 16-bit integer files are sRGB-encoded (decoded with the sRGB EOTF unless the file says it is
+// linear), float files are linear. Grey images give three equal channels; alpha is ignored.
+gbuf::Expected<std::shared_ptr<const Texture>> ReadTexture(const std::string& path);
 
 }  // namespace render

@@ -74,8 +74,23 @@ class Shader {
   // through a pixel centre) would see that neighbour cover half its sky. So the point is lifted
   // along q.n by liftDistance() (1e-9 of the scene's size, plus 4e-13 of its largest coordinate)
   // before lights are clipped or sampled: 6 orders above the rounding, 9 below the geometry.
+  // Equals Σ over lights of m.diffuse ⊙ terms.diffuse + m.specular ⊙ terms.specular (ShadeLight).
   Rgb Shade(const ShadePoint& q, const Vec3& toViewer, const Material& m, ShadeMode mode,
             int samples, uint64_t seed, ShadeScratch& scratch, ShadeStats* stats = nullptr) const;
+
+  // One light's contribution at q as factors of the material's colours: the radiance is
+  // albedo ⊙ diffuse + k_s ⊙ specular, so a texture can vary the albedo over a piece. Only
+  // m.exponent and whether m has a specular lobe are read. occlusion = false: a point light
+  // is taken unshadowed (the two-pass shadows of the cross scan buffer decide where it is hidden).
+  struct LightTerms {
+    Rgb diffuse{0, 0, 0}, specular{0, 0, 0};
+  };
+  LightTerms ShadeLight(size_t light, const ShadePoint& q, const Vec3& toViewer, const Material& m, ShadeMode mode,
+                        int samples, uint64_t seed, ShadeScratch& scratch, ShadeStats* stats = nullptr,
+                        bool occlusion = true) const;
+  size_t lightCount() const { return lights_.size(); }
+  LightType lightType(size_t i) const { return lights_[i].type; }
+  const Vec3& lightPosition(size_t i) const { return lights_[i].position; }
 
   const SceneGeometry& geometry() const { return geom_; }
   const RayBuffer& buffer(size_t light) const { return *buffers_[light]; }
@@ -97,12 +112,15 @@ class Shader {
   double lift_ = 0;
 };
 
+struct ExactStats;
+
 struct RenderStats {
-  int64_t pixels = 0, subSamples = 0, hitSamples = 0;
+  int64_t pixels = 0, subSamples = 0, hitSamples = 0;  // exact: fragments, fragments shaded
   int64_t triangles = 0, cameraTriangles = 0;
   std::vector<int64_t> stored, entries;  // per light: polygons after reduction, buffer entries
   ShadeStats shade;
   double prepareSeconds = 0, visibilitySeconds = 0, shadeSeconds = 0;
+  std::shared_ptr<const ExactStats> exactStats;  // exact anti-aliasing: its own figures
 };
 
 // fraction in [0, 1], called on the calling thread between bands of rows.

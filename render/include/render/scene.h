@@ -16,10 +16,13 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
+
+#include <cmath>
 
 #include "gbuf/base/status.h"
 #include "gbuf/mesh.h"
@@ -41,12 +44,40 @@ struct Camera {
 
 enum class MaterialKind { kLambert, kConstant };
 
+// An image texture: linear RGB texels (row 0 at the top of the image). Texture coordinates:
+// (u, v) = (0, 0) is the bottom-left corner of the image and (1, 1) its top-right one; the image
+// repeats outside [0, 1]². Texel (i, j) (column i, row j from the top) is the square
+// [i/W, (i+1)/W] × [1 − (j+1)/H, 1 − j/H] of (u, v), one colour all over it ("nearest texel"):
+// the function the exact filter integrates.
+struct Texture {
+  std::string path;  // for messages
+  int width = 0, height = 0;
+  std::vector<float> rgb;  // 3 per texel, row-major
+  Rgb Texel(int64_t i, int64_t j) const {  // wraps (repeat)
+    i %= width;
+    j %= height;
+    if (i < 0) i += width;
+    if (j < 0) j += height;
+    const size_t k = 3 * (static_cast<size_t>(j) * static_cast<size_t>(width) + static_cast<size_t>(i));
+    return {rgb[k], rgb[k + 1], rgb[k + 2]};
+  }
+  // The texel whose square holds (u, v).
+  Rgb At(double u, double v) const {
+    return Texel(static_cast<int64_t>(std::floor(u * width)), static_cast<int64_t>(std::floor((1 - v) * height)));
+  }
+  float MaxValue() const;
+};
+
 struct Material {
   MaterialKind kind = MaterialKind::kLambert;
   Rgb diffuse{0.8, 0.8, 0.8};  // Lambert albedo ρ, each in [0, 1]
   Rgb specular{0, 0, 0};       // k_s of the modified Phong lobe, each in [0, 1]
   int exponent = 0;            // Phong exponent n, an integer in [0, kMaxPhongExponent]
   Rgb constant{0, 0, 0};       // kConstant: the colour shown, as it is
+  // Optional: multiplies `diffuse` (Lambert) or `constant` texel by texel, over the object's
+  // per-vertex (u, v). The cross scan renderer integrates it exactly over each visible piece;
+  // the supersampled one reads the texel at each sub-sample.
+  std::shared_ptr<const Texture> texture;
   bool HasSpecular() const { return kind == MaterialKind::kLambert && (specular > 0).any(); }
 };
 
@@ -56,6 +87,7 @@ constexpr int kMaxPhongExponent = 10000;
 struct Object {
   std::string name;        // for messages: the file or "object N"
   gbuf::Mesh mesh;         // world coordinates (the transform already applied)
+  std::vector<Eigen::Vector2d> uv;  // texture coordinates per mesh vertex (empty: none)
   Material material;
   bool cameraVisible = true;  // false: hidden from the camera, still casts shadows
 };
@@ -77,10 +109,25 @@ enum class ShadeMode {
   kMonteCarlo,  // N stratified light samples per shaded point, same candidate occluders
 };
 
+// Primary visibility and the pixel filter.
+enum class AntiAlias {
+  kExact,        // the cross scan buffer: each visible piece's exact area, shaded once per
+                 // triangle and pixel; point lights' shadows by two passes (render/exact_render.h)
+  kSupersample,  // aa × aa sub-samples per pixel, each shaded (shadow rays for point lights)
+};
+enum class PixelFilter {
+  kBox,   // the pixel's square
+  kTent,  // (1 − |dx|)(1 − |dy|) over the 2 × 2 pixels about the centre (exact mode only)
+};
+
 struct RenderSettings {
   ShadeMode mode = ShadeMode::kExact;
   int samples = 64;          // kMonteCarlo: light samples per shaded point and light
-  int aa = 2;                // primary visibility: aa × aa sub-samples per pixel (box filter)
+  AntiAlias antiAlias = AntiAlias::kExact;
+  int aa = 2;                // kSupersample: aa × aa sub-samples per pixel (box filter)
+  PixelFilter filter = PixelFilter::kBox;
+  int shadowResolution = 0;  // exact: pixels per side of each cube face of a point light's view
+                             // (0: from the image size); any value gives the same shadows
   double exposureStops = 0;  // PNG only: the linear value is multiplied by 2^exposure
   Rgb background{0, 0, 0};   // radiance where no object is seen
   bool useBuffer = true;     // false: every polygon is a candidate (the baseline of the buffer)

@@ -5,7 +5,8 @@
 // fragments per circle, default 64), relative to the scene file's folder. Volume parts are not
 // read (mesh their iso-surface first).
 //
-//   [render]   mode = "exact" | "mc:N", aa = 2, exposure = 0, background = [r, g, b], buffer = true
+//   [render]   mode = "exact" | "mc:N", aa = "exact" | "ss:N" | K (K × K), filter = "box" | "tent",
+//              shadow_resolution = 0, exposure = 0, background = [r, g, b], buffer = true
 //   [camera]   type = "perspective" | "ortho", eye, target, up = [0, 0, 1],
 //              fov_deg (perspective: across the width) | width (ortho: scene units),
 //              resolution = [w, h]
@@ -14,7 +15,9 @@
 //              transform = { up = "z" | "y", scale = s | [sx, sy, sz], rotate_deg = [ax, ay, az],
 //                            translate = [x, y, z] } (applied in that order) or a 3×4 / 4×4
 //              row-major matrix, diffuse = [r, g, b] (or one number), specular, exponent
-//              (an integer), or constant = [r, g, b]; camera_visible = true; name
+//              (an integer), or constant = [r, g, b]; texture = "FILE" (multiplies diffuse or
+//              constant) with uv = [[u, v], ...] (one per vertex of an inline mesh);
+//              camera_visible = true; name
 //   [[light]]  type = "point" (position, intensity) | "linear" (a, b, intensity per unit length)
 //              | "area" (vertices, radiance); colours are one number or [r, g, b]
 #pragma once
@@ -33,5 +36,12 @@ gbuf::Expected<Scene> ParseScene(std::string_view text, const std::string& name,
 
 // "exact" or "mc:N" (N ≥ 1 light samples per shaded point and light) into settings.
 gbuf::Status ParseShadeMode(const std::string& text, RenderSettings& settings);
+
+// Anti-aliasing: "exact" (the cross scan buffer), "ss:N" (N = K² sub-samples per pixel, K in
+// 1..16) or "K" (K × K sub-samples, the older form) into settings.
+gbuf::Status ParseAntiAlias(const std::string& text, RenderSettings& settings);
+
+// Pixel filter: "box" or "tent" into settings.
+gbuf::Status ParseFilter(const std::string& text, RenderSettings& settings);
 
 }  // namespace render
