@@ -91,6 +91,10 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(POLYCLIPPING REQUIRED IMPORTED_TARGET polyclipping)
 gbcam_test(NAME xscan_tests SOURCES render/cross_scan_test.cpp
   LIBS render::render PkgConfig::POLYCLIPPING TBB::tbb)
+# Rendering from the buffer: a 10^5-triangle part, two-pass shadows, textures, the tent filter,
+# 8x re-rendering and the scene keys, against the same booleans and the tests' own projection.
+gbcam_test(NAME exact_render_tests SOURCES render/exact_render_test.cpp
+  LIBS render::render PkgConfig::POLYCLIPPING)
 # gbcam render / preview --style photo from the command line (issue 21).
 gbcam_test(NAME render_cli_tests SOURCES app/render_cli_test.cpp LIBS render::render)
 add_dependencies(render_cli_tests gbcam)

@@ -215,8 +215,11 @@ gbuf::Expected<std::unique_ptr<ExactRenderer>> ExactRenderer::Create(const Scene
   st.culled = im.eye.culled;
   st.prepareSeconds = Since(t0);
   const auto t1 = Clock::now();
+  // Constant materials ignore light: a scene of them only needs no light view at all.
+  bool lit = false;
+  for (const Object& o : scene.objects) lit = lit || o.material.kind != MaterialKind::kConstant;
   for (size_t li = 0; li < scene.lights.size(); ++li)
-    if (scene.lights[li].type == LightType::kPoint) {
+    if (lit && scene.lights[li].type == LightType::kPoint) {
       im.pointLights.push_back(li);
       im.BuildHidden(li, st);
     }

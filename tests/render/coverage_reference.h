@@ -80,18 +80,27 @@ inline std::vector<std::pair<int, double>> PixelAreas(const std::vector<Tri2>& t
   };
   std::vector<std::pair<int, double>> out;
   const double cx[4] = {px, px + 1, px + 1, px}, cy[4] = {py, py, py + 1, py + 1};
+  // Each candidate's part in the pixel, once: the candidates by bounding box that miss the
+  // pixel drop out, and an occluder needs only its part in the pixel (what it hides of t lies
+  // in t ∩ pixel), so the pairs below are the triangles that really share the pixel.
+  std::vector<int> live;
+  std::vector<Paths> inPixel;
   for (const int ti : cand) {
+    Paths in;
+    Clipper c;
+    c.AddPath(pixel, ptSubject, true);
+    c.AddPath(triPath(tris[static_cast<size_t>(ti)]), ptClip, true);
+    c.Execute(ctIntersection, in, pftNonZero, pftNonZero);
+    if (in.empty()) continue;
+    live.push_back(ti);
+    inPixel.push_back(std::move(in));
+  }
+  for (size_t li = 0; li < live.size(); ++li) {
+    const int ti = live[li];
     const Tri2& t = tris[static_cast<size_t>(ti)];
-    Paths inPixel;
-    {
-      Clipper c;
-      c.AddPath(pixel, ptSubject, true);
-      c.AddPath(triPath(t), ptClip, true);
-      c.Execute(ctIntersection, inPixel, pftNonZero, pftNonZero);
-    }
-    if (inPixel.empty()) continue;
     Paths occ;
-    for (const int si : cand) {
+    for (size_t lj = 0; lj < live.size(); ++lj) {
+      const int si = live[lj];
       if (si == ti) continue;
       const Tri2& s = tris[static_cast<size_t>(si)];
       const double a = s.depth[0] - t.depth[0], b = s.depth[1] - t.depth[1], c0 = s.depth[2] - t.depth[2];
@@ -113,13 +122,13 @@ inline std::vector<std::pair<int, double>> PixelAreas(const std::vector<Tri2>& t
       }
       Paths region;
       if (allPos || allZero) {
-        region.push_back(triPath(s));
+        region = inPixel[lj];
       } else {
         Path h;
         for (const P2& q : HalfPlaneInBox(a, b, c0, px, py)) h.push_back(ToInt(q.x, q.y, px, py));
         if (!Orientation(h)) ReversePath(h);
         Clipper c;
-        c.AddPath(triPath(s), ptSubject, true);
+        c.AddPaths(inPixel[lj], ptSubject, true);
         c.AddPath(h, ptClip, true);
         c.Execute(ctIntersection, region, pftNonZero, pftNonZero);
       }
@@ -127,10 +136,10 @@ inline std::vector<std::pair<int, double>> PixelAreas(const std::vector<Tri2>& t
     }
     Paths vis;
     if (occ.empty()) {
-      vis = inPixel;
+      vis = inPixel[li];
     } else {
       Clipper c;
-      c.AddPaths(inPixel, ptSubject, true);
+      c.AddPaths(inPixel[li], ptSubject, true);
       c.AddPaths(occ, ptClip, true);
       c.Execute(ctDifference, vis, pftNonZero, pftNonZero);
     }
