@@ -31,3 +31,13 @@ target_compile_definitions(mesh_sampler_bench PRIVATE
 # Photoreal renderer (issue 21): exact soft shadows against its Monte Carlo mode (plain main).
 add_executable(render_bench render_bench.cpp)
 target_link_libraries(render_bench PRIVATE render::render TBB::tbb gbcam_flags)
+# Cross scan buffer (issue 22): exact anti-aliasing against 16/64/256-sample supersampling, both
+# against exact polygon booleans (Clipper 1, the tests' reference; plain main).
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(BENCH_POLYCLIPPING QUIET IMPORTED_TARGET polyclipping)
+endif()
+if(TARGET PkgConfig::BENCH_POLYCLIPPING)
+  add_executable(xscan_bench xscan_bench.cpp)
+  target_link_libraries(xscan_bench PRIVATE render::render PkgConfig::BENCH_POLYCLIPPING gbcam_flags)
+endif()

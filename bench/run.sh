@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench mesh_sampler_bench render_bench
+cmake --build "$build" -j "$(nproc)" --target inverse_offset_bench sweep_bench exact_offset_bench csg_bench arcfit_bench mesh_sampler_bench render_bench xscan_bench
 cmd="$build/bench/inverse_offset_bench --benchmark_repetitions=1"
 out=$($cmd 2>&1) || { echo "$out"; exit 1; }
 out=$(echo "$out" | grep -v "Library was built as DEBUG")
@@ -27,6 +27,9 @@ echo "$out6"
 cmd7="$build/bench/render_bench"
 out7=$($cmd7 2>&1) || { echo "$out7"; exit 1; }
 echo "$out7"
+cmd8="$build/bench/xscan_bench"
+out8=$($cmd8 2>&1) || { echo "$out8"; exit 1; }
+echo "$out8"
 cmd2="$build/bench/sweep_bench"
 out2=$($cmd2 2>&1) || { echo "$out2"; exit 1; }
 out2=$(echo "$out2" | grep -v "Library was built as DEBUG")
@@ -182,4 +185,13 @@ echo "$out2"
   echo "cost of a few dozen light samples, is below the error of 256 (acceptance of issue 21). The"
   echo "buffer hands the clipper only the polygons whose shadow volume may reach the point: hundreds"
   echo "to thousands of times fewer candidates than the polygon count, and the exact result unchanged."
+  echo
+  echo "## Cross scan buffer (issue 22): exact anti-aliasing against 16/64/256-sample supersampling"
+  echo
+  echo "\`build/bench/xscan_bench\`: constant materials, no light; error per pixel against exact polygon"
+  echo "booleans (Clipper 1, the tests' reference); the whole render timed, three alternated runs, the fastest kept."
+  echo
+  echo '```'
+  echo "$out8"
+  echo '```'
 } > bench/RESULTS.md
