@@ -162,3 +162,69 @@ TEST(RenderCli, BadInputIsOneLineAndNonZero) {
 }
 
 }  // namespace
+
+namespace {
+
+// The textured sample (issue 22) at 96 x 72, its paths made absolute, in a temporary folder.
+std::string SmallTexturedScene(const fs::path& d) {
+  std::string t = Slurp(kSamples + "bracket-textured.toml");
+  t.replace(t.find("resolution = [480, 360]"), 23, "resolution = [96, 72]");
+  t.replace(t.find("mesh = \"../bracket/bracket.toml\""), 32, "mesh = \"" + std::string(PROJECT_SOURCE) + "/samples/bracket/bracket.toml\"");
+  t.replace(t.find("texture = \"checker.png\""), 23, "texture = \"" + kSamples + "checker.png\"");
+  const std::string scene = (d / "t.toml").string();
+  std::ofstream(scene) << t;
+  return scene;
+}
+
+}  // namespace
+
+TEST(RenderCli, AntiAliasExactOrSupersampledAndZoomFromTheBuffer) {
+  const fs::path d = TempDir("aa");
+  const std::string scene = SmallTexturedScene(d);
+  const Result ex = Gbcam("render " + scene + " --aa exact --out " + (d / "exact.exr").string());
+  ASSERT_EQ(ex.rc, 0) << ex.err;
+  EXPECT_NE(ex.out.find("exact coverage (cross scan buffer, box filter)"), std::string::npos) << ex.out;
+  EXPECT_NE(ex.out.find("two-pass shadows"), std::string::npos) << ex.out;
+  const Result ss = Gbcam("render " + scene + " --aa ss:16 --out " + (d / "ss.exr").string());
+  ASSERT_EQ(ss.rc, 0) << ss.err;
+  EXPECT_NE(ss.out.find("16 sub-samples per pixel"), std::string::npos) << ss.out;
+  auto a = render::ReadImage((d / "exact.exr").string());
+  auto b = render::ReadImage((d / "ss.exr").string());
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->rgb.size(), b->rgb.size());
+  double diff = 0, mean = 0;
+  for (size_t k = 0; k < a->rgb.size(); ++k) {
+    diff += std::fabs(a->rgb[k] - b->rgb[k]);
+    mean += a->rgb[k];
+  }
+  // 4 x 4 point samples misplace coverage on every edge and texel boundary (the floor's far
+  // checker has several texels a pixel): a few % of the mean; a wrong texture, shadow or
+  // coverage in either path would be tens of %. Measured: 1.45e-2.
+  std::printf("[exact vs ss:16] mean |diff| %.3g of the mean\n", diff / mean);
+  EXPECT_LT(diff, 0.05 * mean);
+  // A window re-rendered at 2x from the buffer: its size, and its mean close to the same window
+  // of the 1x picture (the box filter's averages of the finer pixels are the coarse pixels).
+  const Result z = Gbcam("render " + scene + " --zoom 2 --crop 10,8,40,30 --out " + (d / "zoom.exr").string());
+  ASSERT_EQ(z.rc, 0) << z.err;
+  EXPECT_NE(z.out.find("re-rendered from the buffer"), std::string::npos) << z.out;
+  auto zi = render::ReadImage((d / "zoom.exr").string());
+  ASSERT_TRUE(zi.ok());
+  ASSERT_EQ(zi->width, 80);
+  ASSERT_EQ(zi->height, 60);
+  double zs = 0, cs = 0;
+  for (int y = 0; y < 30; ++y)
+    for (int x = 0; x < 40; ++x) cs += a->at(10 + x, 8 + y)[1];
+  for (int y = 0; y < 60; ++y)
+    for (int x = 0; x < 80; ++x) zs += zi->at(x, y)[1] / 4;
+  // Only the shading points differ (one per fragment at each scale): well under 1%.
+  EXPECT_NEAR(zs, cs, 0.01 * cs);
+  // Bad input: one line naming the value, exit 1, nothing written.
+  const Result bad = Gbcam("render " + scene + " --aa ss:15 --out " + (d / "bad.png").string());
+  EXPECT_EQ(bad.rc, 1);
+  EXPECT_NE(bad.err.find("ss:15"), std::string::npos) << bad.err;
+  const Result badZoom = Gbcam("render " + scene + " --aa ss:16 --zoom 2 --out " + (d / "bad.png").string());
+  EXPECT_EQ(badZoom.rc, 1);
+  EXPECT_NE(badZoom.err.find("--aa exact"), std::string::npos) << badZoom.err;
+  EXPECT_FALSE(fs::exists(d / "bad.png"));
+  fs::remove_all(d);
+}
