@@ -20,6 +20,8 @@ if [ $want_tests = 1 ]; then
   # linuxcnc-uspace: ships rs274, LinuxCNC's own interpreter, which must accept our programs.
   # openscad: exports the .scad test models to .csg and STL for the CSG cross-checks.
   pkgs+=(libgtest-dev libopenmesh-dev linuxcnc-uspace openscad)
+  # libpolyclipping-dev: Clipper 1, the exact polygon booleans the cross scan buffer is checked against.
+  pkgs+=(libpolyclipping-dev)
   # npm fetches the test meshes; a Node.js from elsewhere may already provide it (and conflict
   # with Debian's npm package), so ask for the package only when the command is missing.
   command -v npm >/dev/null 2>&1 || pkgs+=(npm)
