@@ -40,3 +40,13 @@ add_executable(npr_bench npr_bench.cpp)
 target_link_libraries(npr_bench PRIVATE render::render gbuf::io TBB::tbb gbcam_flags)
 target_compile_definitions(npr_bench PRIVATE GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models"
   GBCAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GBCAM_OPENSCAD="${GBCAM_OPENSCAD_BENCH}")
+# Cross scan buffer (issue 22): exact anti-aliasing against 16/64/256-sample supersampling, both
+# against exact polygon booleans (Clipper 1, the tests' reference; plain main).
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(BENCH_POLYCLIPPING QUIET IMPORTED_TARGET polyclipping)
+endif()
+if(TARGET PkgConfig::BENCH_POLYCLIPPING)
+  add_executable(xscan_bench xscan_bench.cpp)
+  target_link_libraries(xscan_bench PRIVATE render::render PkgConfig::BENCH_POLYCLIPPING gbcam_flags)
+endif()

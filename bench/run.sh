@@ -22,6 +22,7 @@ benches=(
   "render_bench"
   "streaming_bench"
   "npr_bench"
+  "xscan_bench"
 )
 
 selected=("$@")

@@ -7,6 +7,9 @@ gbcam_add_module(NAME gbcam_render ALIAS render::render
     src/lines.cpp
     src/npr.cpp
     src/view.cpp
+    src/camera_frame.cpp
+    src/cross_scan.cpp
+    src/exact_render.cpp
     src/geometry.cpp
     src/image_io.cpp
     src/light_clip.cpp

@@ -28,6 +28,8 @@ if [ $want_tests = 1 ]; then
   pkgs+=(mbpoll socat python3-pymodbus python3-serial python3-serial-asyncio)
   # clang: libFuzzer and the sanitizer lane (scripts/sanitize.sh).
   pkgs+=(clang)
+  # libpolyclipping-dev: Clipper 1, the exact polygon booleans the cross scan buffer is checked against.
+  pkgs+=(libpolyclipping-dev)
   # npm fetches the test meshes; a Node.js from elsewhere may already provide it (and conflict
   # with Debian's npm package), so ask for the package only when the command is missing.
   command -v npm >/dev/null 2>&1 || pkgs+=(npm)
