@@ -12,6 +12,8 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <array>
+#include <random>
 #include <regex>
 #include <sstream>
 
@@ -171,7 +173,8 @@ TEST(Cli, MillExactClEqualsDropCutterAndLeavesLessThanCertified) {
   const fs::path dir = TempDir("mill-exact");
   const std::string part = SmallPart(dir);
   auto run = [&](const std::string& mode) {
-    const Result r = RunCmd("mill " + part + " --tool ball:4 --stepover 0.5 --pitch 0.2 --cl " + mode + " --out " + (dir / mode).string());
+    // The finish alone (--no-rough): every feed end of the program is then a finishing CL point.
+    const Result r = RunCmd("mill " + part + " --tool ball:4 --stepover 0.5 --pitch 0.2 --no-rough --cl " + mode + " --out " + (dir / mode).string());
     EXPECT_EQ(r.rc, 0) << r.err;
     return nlohmann::json::parse(Slurp((dir / mode / "report.json").string()));
   };
@@ -620,4 +623,80 @@ TEST(Cli, MillRunsAJobFile) {
   EXPECT_NE(bad.err.find("step_down"), std::string::npos) << bad.err;
   EXPECT_EQ(std::count(bad.err.begin(), bad.err.end(), '\n'), 1) << bad.err;
   EXPECT_FALSE(fs::exists(dir / "bad"));
+}
+
+// `gbcam cl` on each samples/csg model (exported by openscad) and on a .csg plate with a bolt hole
+// narrower than the tool (issue 18): at 150 random samples the CL is never below the exact
+// drop-cutter of a fine CGAL mesh of the part (`gbcam tessellate --fn 192`) by more than the
+// stated δ of its own mesh (96 fragments per circle) plus the fine mesh's own bound; and it is no
+// more than those bounds plus the reference's sampling slack above it. The reference is
+// tests/cam/independent_reference.h (the tool sampled as points: it approaches the true CL from
+// below by at most ~1e-3 mm at these settings). Over the 0.9 mm bolt hole, the 1 mm ball sinks
+// only the closed-form 0.5 − √(0.5² − 0.45²) = 0.282 mm below the top: it never enters a hole it
+// does not fit (point sampling dropped it 16.7 mm into such holes).
+TEST(Cli, ClOnCsgPartsNeverBelowAFineMeshAndNeverEntersAHoleItDoesNotFit) {
+  GBCAM_NEED_PEER(PeerFound(GBCAM_OPENSCAD), "openscad");
+  const fs::path dir = TempDir("clcsg");
+  std::ofstream(dir / "bolt.scad") << "difference() { cube([20, 20, 10]); translate([10, 10, -1]) cylinder(r = 0.45, h = 12, $fn = 96); }\n";
+  struct Case {
+    std::string scad, grid;  // grid: "" the part's box, else X0,Y0,NX,NY
+  };
+  const Case cases[] = {{std::string(PROJECT_SOURCE) + "/samples/csg/bracket.scad", ""},
+                        {std::string(PROJECT_SOURCE) + "/samples/csg/flange.scad", ""},
+                        {std::string(PROJECT_SOURCE) + "/samples/csg/housing.scad", ""},
+                        {(dir / "bolt.scad").string(), "0,0,41,41"}};  // a sample at (10, 10)
+  std::mt19937 rng(7);
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.scad);
+    const std::string stem = (dir / fs::path(c.scad).stem()).string();
+    ASSERT_EQ(std::system((std::string(GBCAM_OPENSCAD) + " -o " + stem + ".csg " + c.scad + " 2>/dev/null").c_str()), 0);
+    const Result cl = RunCmd("cl " + stem + ".csg --tool ball:1 --pitch 0.5 --csv " + stem + ".csv" + (c.grid.empty() ? "" : " --grid " + c.grid));
+    ASSERT_EQ(cl.rc, 0) << cl.err;
+    // δ as the command states it ("the tool held its tessellation bound D mm off it").
+    std::smatch m;
+    ASSERT_TRUE(std::regex_search(cl.out, m, std::regex("tessellation bound ([0-9.]+) mm"))) << cl.out;
+    const double delta = std::stod(m[1]);
+    const Result fine = RunCmd("tessellate " + stem + ".csg --fn 192 --out " + stem + "-fine.stl");
+    ASSERT_EQ(fine.rc, 0) << fine.err;
+    std::smatch mf;
+    const std::string fineText = fine.out + fine.err;
+    const double deltaFine = std::regex_search(fineText, mf, std::regex("bound ([0-9.]+) mm")) ? std::stod(mf[1]) : delta;
+    auto mesh = gbuf::ReadMesh(stem + "-fine.stl");
+    ASSERT_TRUE(mesh.ok()) << mesh.status().ToString();
+    const ref::Part part(mesh->mesh, 0.5);
+    const double floorZ = mesh->mesh.Bounds().min.z();
+    std::ifstream in(stem + ".csv");
+    std::string line;
+    std::getline(in, line);  // header
+    std::vector<std::array<double, 3>> rows;
+    while (std::getline(in, line)) {
+      std::array<double, 3> r{};
+      ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf", &r[0], &r[1], &r[2]), 3) << line;
+      rows.push_back(r);
+    }
+    ASSERT_GT(rows.size(), 150u);
+    double below = 0, above = 0;
+    std::uniform_int_distribution<size_t> pick(0, rows.size() - 1);
+    for (int k = 0; k < 150; ++k) {
+      const auto& r = rows[pick(rng)];
+      const double want = ref::DropCutter(ref::Ball(0.5), part, r[0], r[1], floorZ);
+      below = std::max(below, want - r[2]);
+      above = std::max(above, r[2] - want);
+    }
+    std::printf("%s: δ %.4f (fine %.4f): CL below the fine mesh's by at most %.5f, above by at most %.5f mm\n",
+                fs::path(c.scad).filename().c_str(), delta, deltaFine, below, above);
+    EXPECT_LE(below, delta + deltaFine + 1e-6);
+    EXPECT_LE(above, 2 * delta + 2 * deltaFine + 2e-3);
+    if (fs::path(c.scad).stem() == "bolt") {
+      // The sample at the hole's centre (10, 10): sample (20, 20) of the grid from (0, 0).
+      bool seen = false;
+      for (const auto& r : rows)
+        if (std::abs(r[0] - 10) < 1e-9 && std::abs(r[1] - 10) < 1e-9) {
+          seen = true;
+          const double sink = 0.5 - std::sqrt(0.25 - 0.45 * 0.45);
+          EXPECT_NEAR(r[2], 10 - sink, delta + 1e-6) << "the ball over the 0.9 mm hole";
+        }
+      EXPECT_TRUE(seen);
+    }
+  }
 }

@@ -131,7 +131,7 @@ TEST(Preview, BadInputIsAOneLineErrorAndWritesNothing) {
                        Bad{Pocket() + " --fill glossy --out " + out, "--fill"},
                        Bad{Pocket() + " --fov 180 --out " + out, "field of view"},
                        Bad{Pocket() + " --width 3 --out " + out, "picture size"},
-                       Bad{Pocket() + " --style oil --out " + out, "unknown --style 'oil'"},
+                       Bad{Pocket() + " --style oil --out " + out, "--style must be 'npr' or 'photo', got 'oil'"},
                        Bad{Pocket() + " --line-style profile=wide --out " + out, "width 'wide'"},
                        Bad{Pocket() + " --out " + (d / "x.jpg").string(), ".png or .svg"},
                        Bad{"preview " + (d / "missing.stl").string() + " --out " + out, "missing.stl"},

@@ -281,8 +281,8 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     // the stock's top (a through hole under uncut stock), a shank wider than the cutter and the
     // holder as flat rings on the current stock, widened by a verification pixel's half
     // diagonal (the stock is known at pixel centres), lifted by the flute length and the reach.
-    // (A shank as wide as the cutter continues its cylinder: what it meets, the verification
-    // reports move by move.)
+    // A shank as wide as the cutter counts too: above the flutes it meets the stock a wall's
+    // allowance leaves (a 30 mm wall roughed to 0.3 mm, finished with 12 mm of flutes).
     double stockTopNow = sz0;
     for (double v : stock.values())
       if (v != gbuf::kNoHit) stockTopNow = std::max(stockTopNow, v);
@@ -294,7 +294,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       stockRings.push_back(std::make_unique<cam::LiftedClModel>(*stockRings.back(), lift));
       withStock.push_back(stockRings.back().get());
     };
-    if (tool.HasShank() && tool.shankRadius() > tool.radius() && stockTopNow - sz0 > tool.fluteLengthMm)
+    if (tool.HasShank() && tool.shankRadius() >= tool.radius() && stockTopNow - sz0 > tool.fluteLengthMm)
       stockRing(tool.shankRadius(), tool.fluteLengthMm);
     if (tool.HasHolder() && stockTopNow - sz0 > tool.reachMm) stockRing(0.5 * tool.holderDiameterMm, tool.reachMm);
     const cam::MaxClModel clWithStock(withStock);
