@@ -29,12 +29,13 @@ jobs=$(nproc)
 common=(-DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" -DGBCAM_BUILD_TESTS=ON
         -DGBCAM_REQUIRE_PEERS=ON "-DGBCAM_STL_MODELS_DIR=$models")
 
-# Suites run under ASan + UBSan: every parser's own tests, the posts against the input, the
-# independent cutter references, and the kill test (signal handler and temporaries). gbuf_tests
+# Suites run under ASan + UBSan: every parser's own tests, the posts against the input and the
+# independent cutter references. (The kill test runs in the main suite only: under ASan it would
+# build the whole command line — renderer, machine link, CGAL — a second time, which CI's 30
+# minutes cannot hold.) gbuf_tests
 # runs its readers, rasterizer and image tests only: its brute-force CSG oracle tests take tens of
 # CPU minutes under ASan (measured), and csg_fuzz covers that code.
-ASAN_SUITES=(gbuf_tests csg_io_tests volume_tests postproc_tests postproc_reference_tests cam_reference_tests
-             app_interrupt_tests)
+ASAN_SUITES=(gbuf_tests csg_io_tests volume_tests postproc_tests postproc_reference_tests cam_reference_tests)
 GBUF_FILTER='FormatFixed.*:Orient2d.*:StlReader.*:MissingFile.*:ObjReader.*:OffReader.*:PlyReader.*:MeshFormatSniffing.*:MeshReaders.*:MeshReadersVsOpenMesh.*:AnalyzeMesh.*:CapHoles.*:RenderMesh.*:Grid.*:RenderConservativeMax.*:ImageIo.*:LargeAlloc.*:*StlCorpus*'
 
 # Threaded kernels under TSan (cam_threaded_tests: cam_tests' files with the threaded paths,
