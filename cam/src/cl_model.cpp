@@ -65,6 +65,15 @@ gbuf::Raster<double> ClModel::Map(const gbuf::Grid& grid, const gbuf::Mask* wher
   return out;
 }
 
+gbuf::Raster<double> ClModel::MapWindow(const gbuf::Grid& grid, const GridWindow& win) const {
+  gbuf::Raster<double> out(grid.Sub(win.i0, win.j0, win.nx, win.ny), std::nan(""));
+  tbb::parallel_for(0, win.ny, [&](int j) {
+    double* row = out.row(j);
+    for (int i = 0; i < win.nx; ++i) row[i] = At(grid.cx(win.i0 + i), grid.cy(win.j0 + j));
+  });
+  return out;
+}
+
 // ---- exact ----
 
 MeshClModel::MeshClModel(const gbuf::Mesh& mesh, Profile prof, double floorZ, double deltaMm)
@@ -83,6 +92,10 @@ gbuf::Raster<double> MeshClModel::Map(const gbuf::Grid& grid, const gbuf::Mask* 
   gbuf::Raster<double> out = InverseOffsetExact(mesh_, prof_, grid, floor_);
   MaskOut(out, where);
   return out;
+}
+
+gbuf::Raster<double> MeshClModel::MapWindow(const gbuf::Grid& grid, const GridWindow& win) const {
+  return InverseOffsetExactWindow(mesh_, prof_, grid, win, floor_);
 }
 
 ClBound MeshClModel::bound() const {
@@ -157,6 +170,12 @@ gbuf::Raster<double> LiftedClModel::Map(const gbuf::Grid& grid, const gbuf::Mask
   return m;
 }
 
+gbuf::Raster<double> LiftedClModel::MapWindow(const gbuf::Grid& grid, const GridWindow& win) const {
+  gbuf::Raster<double> m = base_.MapWindow(grid, win);
+  for (double& v : m.values()) v -= lift_;  // as Map
+  return m;
+}
+
 double MaxClModel::At(double x, double y) const {
   double z = -kInf;
   for (const ClModel* s : parts_) z = std::max(z, s->At(x, y));
@@ -173,6 +192,19 @@ gbuf::Raster<double> MaxClModel::Map(const gbuf::Grid& grid, const gbuf::Mask* w
   gbuf::Raster<double> out;
   for (const ClModel* s : parts_) {
     gbuf::Raster<double> m = s->Map(grid, where);
+    if (out.empty()) {
+      out = std::move(m);
+      continue;
+    }
+    for (size_t k = 0; k < out.values().size(); ++k) out.values()[k] = std::max(out.values()[k], m.values()[k]);
+  }
+  return out;
+}
+
+gbuf::Raster<double> MaxClModel::MapWindow(const gbuf::Grid& grid, const GridWindow& win) const {
+  gbuf::Raster<double> out;
+  for (const ClModel* s : parts_) {
+    gbuf::Raster<double> m = s->MapWindow(grid, win);
     if (out.empty()) {
       out = std::move(m);
       continue;

@@ -527,16 +527,41 @@ inline int FloorClamped(double t, int lo, int hi) {
   return i - (i > t);
 }
 
+// The samples one call computes: columns [0, nx) and rows [0, ny) of its output are columns
+// [di, di + nx) and rows [dj, dj + ny) of the whole grid (x0, y0, h) — a window, for tiles. Every
+// coordinate is the whole grid's, x0 + (di + i + ½)·h (di + ½ is exact, so it equals Grid::cx of the
+// whole grid to the last bit), and every index range is found in the whole grid's indices and then
+// shifted, so a window's samples get the values the whole map gives them.
+struct Lattice {
+  double x0 = 0, y0 = 0, h = 1;  // the whole grid: corner of its pixel (0, 0), pitch
+  int nx = 0, ny = 0;            // the window's size
+  int di = 0, dj = 0;            // the window's first column and row in the whole grid
+  double hx = 0.5, hy = 0.5;     // di + ½, dj + ½
+  Lattice(const gbuf::Grid& g, int i0, int j0, int w, int hgt)
+      : x0(g.x0), y0(g.y0), h(g.h), nx(w), ny(hgt), di(i0), dj(j0), hx(i0 + 0.5), hy(j0 + 0.5) {}
+  bool empty() const { return nx <= 0 || ny <= 0; }
+  double cx(int i) const { return x0 + (static_cast<double>(i) + hx) * h; }
+  double cy(int j) const { return y0 + (static_cast<double>(j) + hy) * h; }
+  // The whole grid's first sample (Grid::cx(0), Grid::cy(0)): where index ranges are measured from.
+  double c0x() const { return x0 + (0 + 0.5) * h; }
+  double c0y() const { return y0 + (0 + 0.5) * h; }
+  // ⌈t⌉ / ⌊t⌋ of a whole-grid index t as a window column or row, clamped as for the whole grid.
+  int CeilCol(double t) const { return CeilClamped(t, di, di + nx) - di; }
+  int FloorCol(double t) const { return FloorClamped(t, di - 1, di + nx - 1) - di; }
+  int CeilRow(double t) const { return CeilClamped(t, dj, dj + ny) - dj; }
+  int FloorRow(double t) const { return FloorClamped(t, dj - 1, dj + ny - 1) - dj; }
+};
+
 // Pixel index range [i0, i1] of sample x-coordinates in [xlo, xhi].
-inline void Cols(const gbuf::Grid& g, double xlo, double xhi, int& i0, int& i1) {
-  const double c0 = g.cx(0);
-  i0 = CeilClamped((xlo - c0) / g.h, 0, g.nx);
-  i1 = FloorClamped((xhi - c0) / g.h, -1, g.nx - 1);
+inline void Cols(const Lattice& g, double xlo, double xhi, int& i0, int& i1) {
+  const double c0 = g.c0x();
+  i0 = g.CeilCol((xlo - c0) / g.h);
+  i1 = g.FloorCol((xhi - c0) / g.h);
 }
-inline void Rows(const gbuf::Grid& g, double ylo, double yhi, int& j0, int& j1) {
-  const double c0 = g.cy(0);
-  j0 = CeilClamped((ylo - c0) / g.h, 0, g.ny);
-  j1 = FloorClamped((yhi - c0) / g.h, -1, g.ny - 1);
+inline void Rows(const Lattice& g, double ylo, double yhi, int& j0, int& j1) {
+  const double c0 = g.c0y();
+  j0 = g.CeilRow((ylo - c0) / g.h);
+  j1 = g.FloorRow((yhi - c0) / g.h);
 }
 
 // Lanes of doubles and their masks (GCC vector extensions): four for AVX2, two for SSE2. The
@@ -577,11 +602,11 @@ const bool kAvx2 = UseAvx2();
 // Vertex spheres of a ball-like tool along one row: row[i] = max(row[i], base + √(r2 − d²)) where
 // d² = (x0 + (i + ½)h − vx)² + dy2 < lim (inside the rim; the rim band is the caller's). Branch-free
 // so it vectorizes; an AVX2 clone where the CPU has it.
-inline __attribute__((always_inline)) void SphereRowBody(double* row, int lo, int hi, double x0, double h, double vx,
+inline __attribute__((always_inline)) void SphereRowBody(double* row, int lo, int hi, double x0, double h, double hx, double vx,
                                                                   double dy2, double base, double r2, double lim) {
   constexpr double kNegInf = -std::numeric_limits<double>::infinity();
   for (int i = lo; i <= hi; ++i) {
-    const double dx = x0 + (static_cast<double>(i) + 0.5) * h - vx;
+    const double dx = x0 + (static_cast<double>(i) + hx) * h - vx;
     const double d2 = dx * dx + dy2;
     double m = r2 - d2;
     m = m > 0 ? m : 0;
@@ -591,14 +616,14 @@ inline __attribute__((always_inline)) void SphereRowBody(double* row, int lo, in
     row[i] = v > o ? v : o;
   }
 }
-__attribute__((target_clones("avx2", "default"))) void SphereRowWide(double* row, int lo, int hi, double x0, double h, double vx,
+__attribute__((target_clones("avx2", "default"))) void SphereRowWide(double* row, int lo, int hi, double x0, double h, double hx, double vx,
                                                                   double dy2, double base, double r2, double lim) {
-  SphereRowBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim);
+  SphereRowBody(row, lo, hi, x0, h, hx, vx, dy2, base, r2, lim);
 }
 // Short spans inline (a call and the vector loop's set-up cost more than they save there).
-inline void SphereRow(double* row, int lo, int hi, double x0, double h, double vx,
+inline void SphereRow(double* row, int lo, int hi, double x0, double h, double hx, double vx,
                                                                   double dy2, double base, double r2, double lim) {
-  (hi - lo < 8) ? SphereRowBody(row, lo, hi, x0, h, vx, dy2, base, r2, lim) : SphereRowWide(row, lo, hi, x0, h, vx, dy2, base, r2, lim);
+  (hi - lo < 8) ? SphereRowBody(row, lo, hi, x0, h, hx, vx, dy2, base, r2, lim) : SphereRowWide(row, lo, hi, x0, h, hx, vx, dy2, base, r2, lim);
 }
 
 
@@ -765,7 +790,7 @@ struct BallVertex {
 
 // row[i] = max(row[i], a.z + m·u_c + r'/S − t_c) over [lo, hi] where the edge is the contact
 // strictly inside the rim (w² < lim); the rim band is the caller's. Branch-free.
-inline __attribute__((always_inline)) bool BallEdgeRowBody(double* row, int lo, int hi, double x0, double h,
+inline __attribute__((always_inline)) bool BallEdgeRowBody(double* row, int lo, int hi, double x0, double h, double hx,
                                                                     double Y, const BallEdge& E, double r2, double tc,
                                                                     double lim, double limHi) {
   int rim = 0;
@@ -773,7 +798,7 @@ inline __attribute__((always_inline)) bool BallEdgeRowBody(double* row, int lo, 
   const double ux = E.ux, uy = E.uy, ax = E.ax, az = E.az, m = E.m, mS = E.mS, invS = E.invS, lxy = E.lxy;
   const double uY = Y * uy, wY = Y * ux;
   for (int i = lo; i <= hi; ++i) {
-    const double X = (x0 + (static_cast<double>(i) + 0.5) * h) - ax;
+    const double X = (x0 + (static_cast<double>(i) + hx) * h) - ax;
     const double u = X * ux + uY, w = wY - X * uy;
     const double w2 = w * w;
     double q = r2 - w2;
@@ -801,8 +826,9 @@ struct EdgeGrid {
   double* rows;
   ptrdiff_t stride;
   int nx;
-  double gx0, gy0, h, c0x, invh;  // origin, pitch, first column's x and 1/h
+  double gx0, gy0, h, c0x, invh;  // the whole grid's origin, pitch, first column's x and 1/h
   double r2, tc, lim, limHi, tiny;
+  const Lattice* lat;  // the window: di + ½, dj + ½ and the column clamps
 };
 template <class L>
 inline __attribute__((always_inline)) uint32_t BallEdgeRowsT(const EdgeGrid& G, const BallEdge& E, int j0, int j1,
@@ -813,11 +839,11 @@ inline __attribute__((always_inline)) uint32_t BallEdgeRowsT(const EdgeGrid& G, 
   const double ux = E.ux, uy = E.uy, ax = E.ax, lxy = E.lxy;
   V lane;
   M step;
-  for (int k = 0; k < N; ++k) lane[k] = k + 0.5, step[k] = k;
+  for (int k = 0; k < N; ++k) lane[k] = k + G.lat->hx, step[k] = k;
   uint32_t rims = 0;
   int64_t n = 0;
   for (int j = j0; j <= j1; ++j) {
-    const double Y = G.gy0 + (j + 0.5) * G.h - E.ay;  // as grid.cy(j) − ay
+    const double Y = G.gy0 + (static_cast<double>(j) + G.lat->hy) * G.h - E.ay;  // as grid.cy(j) − ay
     double xlo = -kInf, xhi = kInf;
     if (ux != 0) {
       double a = (E.u0 - Y * uy) * E.iux, b = (E.u1 - Y * uy) * E.iux;
@@ -836,8 +862,8 @@ inline __attribute__((always_inline)) uint32_t BallEdgeRowsT(const EdgeGrid& G, 
       continue;
     }
     if (!(xlo <= xhi)) continue;
-    const int i0 = CeilClamped((ax + xlo - G.tiny - G.c0x) * G.invh, 0, G.nx);
-    const int i1 = FloorClamped((ax + xhi + G.tiny - G.c0x) * G.invh, -1, G.nx - 1);
+    const int i0 = G.lat->CeilCol((ax + xlo - G.tiny - G.c0x) * G.invh);
+    const int i1 = G.lat->FloorCol((ax + xhi + G.tiny - G.c0x) * G.invh);
     if (i0 > i1) continue;
     n += i1 - i0 + 1;
     double* row = G.rows + j * G.stride;
@@ -860,7 +886,7 @@ inline __attribute__((always_inline)) uint32_t BallEdgeRowsT(const EdgeGrid& G, 
       StoreMax(row + i, ok, v);
     }
     int rims1 = AnyLane<N>(rim);
-    if (i <= i1) rims1 |= BallEdgeRowBody(row, i, i1, G.gx0, G.h, Y, E, G.r2, G.tc, G.lim, G.limHi);  // the row's end
+    if (i <= i1) rims1 |= BallEdgeRowBody(row, i, i1, G.gx0, G.h, G.lat->hx, Y, E, G.r2, G.tc, G.lim, G.limHi);  // the row's end
     if (rims1) {
       rims |= 1u << (j - j0);
       lo[j - j0] = i0;
@@ -903,8 +929,8 @@ inline double FacetPlane(const Facet& F, double A, double x) {
 // and written back unchanged; the row is this band's): four with AVX2, two with SSE2.
 template <class L>
 inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_t stride, int nx, double gx0,
-                                                          double gy0, double h, const Facet& F, int j0, int j1,
-                                                          int i0, int i1) {
+                                                          double gy0, double h, double hx, double hy, const Facet& F,
+                                                          int j0, int j1, int i0, int i1) {
   using V = typename L::V;
   using M = typename L::M;
   constexpr int N = L::N;
@@ -915,10 +941,10 @@ inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_
   const V d0 = GBCAM_SPLAT(F.dl[0]), d1 = GBCAM_SPLAT(F.dl[1]), d2 = GBCAM_SPLAT(F.dl[2]);
   V lane;
   M step;
-  for (int k = 0; k < N; ++k) lane[k] = k + 0.5, step[k] = k;
+  for (int k = 0; k < N; ++k) lane[k] = k + hx, step[k] = k;
   uint32_t near = 0;
   for (int j = j0; j <= j1; ++j) {
-    const double y = gy0 + (j + 0.5) * h - oy;  // the contact's y (as grid.cy(j) − oy)
+    const double y = gy0 + (static_cast<double>(j) + hy) * h - oy;  // the contact's y (as grid.cy(j) − oy)
     const V A = GBCAM_SPLAT(F.a.z() + F.Ay * (y - F.a.y()));
     const V r0 = GBCAM_SPLAT(F.ex[0] * (y - F.a.y())), r1 = GBCAM_SPLAT(F.ex[1] * (y - F.b.y())), r2 = GBCAM_SPLAT(F.ex[2] * (y - F.c.y()));
     double* row = rows + j * stride;
@@ -940,7 +966,7 @@ inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_
     }
     int ambs = AnyLane<N>(amb);
     for (; i <= i1; ++i) {  // the row's last columns
-      const double x = gx0 + (i + 0.5) * h;
+      const double x = gx0 + (static_cast<double>(i) + hx) * h;
       const int side = FacetSide(F, x - ox, y);
       ambs |= side == 0;
       if (side > 0) row[i] = std::max(row[i], FacetPlane(F, A[0], x));
@@ -950,18 +976,18 @@ inline __attribute__((always_inline)) uint32_t FacetRowsT(double* rows, ptrdiff_
   return near;
 }
 __attribute__((target("avx2"))) uint32_t FacetRowsAvx2(double* rows, ptrdiff_t stride, int nx, double gx0,
-                                                       double gy0, double h, const Facet& F, int j0, int j1, int i0,
-                                                       int i1) {
-  return FacetRowsT<Lanes4>(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1);
+                                                       double gy0, double h, double hx, double hy, const Facet& F,
+                                                       int j0, int j1, int i0, int i1) {
+  return FacetRowsT<Lanes4>(rows, stride, nx, gx0, gy0, h, hx, hy, F, j0, j1, i0, i1);
 }
-uint32_t FacetRowsSse2(double* rows, ptrdiff_t stride, int nx, double gx0, double gy0, double h, const Facet& F,
-                       int j0, int j1, int i0, int i1) {
-  return FacetRowsT<Lanes2>(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1);
+uint32_t FacetRowsSse2(double* rows, ptrdiff_t stride, int nx, double gx0, double gy0, double h, double hx, double hy,
+                       const Facet& F, int j0, int j1, int i0, int i1) {
+  return FacetRowsT<Lanes2>(rows, stride, nx, gx0, gy0, h, hx, hy, F, j0, j1, i0, i1);
 }
-inline uint32_t FacetRows(double* rows, ptrdiff_t stride, int nx, double gx0, double gy0, double h, const Facet& F,
-                          int j0, int j1, int i0, int i1) {
-  return kAvx2 ? FacetRowsAvx2(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1)
-               : FacetRowsSse2(rows, stride, nx, gx0, gy0, h, F, j0, j1, i0, i1);
+inline uint32_t FacetRows(double* rows, ptrdiff_t stride, int nx, double gx0, double gy0, double h, double hx, double hy,
+                          const Facet& F, int j0, int j1, int i0, int i1) {
+  return kAvx2 ? FacetRowsAvx2(rows, stride, nx, gx0, gy0, h, hx, hy, F, j0, j1, i0, i1)
+               : FacetRowsSse2(rows, stride, nx, gx0, gy0, h, hx, hy, F, j0, j1, i0, i1);
 }
 
 // min(row[lo..hi]). Branch-free, in four independent minima (a single running minimum is one
@@ -1003,13 +1029,13 @@ __attribute__((target_clones("avx2", "default"))) void TileMinRow(const double* 
 // (d² < lim) could rise, base + √(r2 − d²) > row[i] − slack, by √(r2 − d²) > t ⟺ t < 0 or
 // t² < r2 − d²; bit 1 when some sample lies in the rim band d² ∈ [lim, limHi]. The slack (far above
 // the rounding of t and of the squares) makes a span without bit 0 one that SphereRow leaves as it is.
-inline __attribute__((always_inline)) int SphereRowTestBody(const double* row, int lo, int hi, double x0, double h,
+inline __attribute__((always_inline)) int SphereRowTestBody(const double* row, int lo, int hi, double x0, double h, double hx,
                                                             double vx, double dy2, double base, double r2, double lim,
                                                             double limHi, double slack) {
   int up = 0, rim = 0;
   const double b = base + slack;
   for (int i = lo; i <= hi; ++i) {
-    const double dx = x0 + (static_cast<double>(i) + 0.5) * h - vx;
+    const double dx = x0 + (static_cast<double>(i) + hx) * h - vx;
     const double d2 = dx * dx + dy2;
     const double t = row[i] - b;
     up |= (d2 < lim) & ((t < 0) | (t * t < r2 - d2));
@@ -1026,7 +1052,8 @@ inline __attribute__((always_inline)) int SphereRowTestBody(const double* row, i
 struct SphereRows {
   double* rows;
   ptrdiff_t stride;
-  double x0, y0, h, tc, r2, lim, limHi, tiny;  // grid origin, pitch; tool and tolerances
+  double x0, y0, h, tc, r2, lim, limHi, tiny;  // the whole grid's origin, pitch; tool and tolerances
+  double hx, hy;                                // the window's di + ½, dj + ½
 };
 __attribute__((target_clones("avx2", "default"))) int64_t SphereRowsOf(const SphereRows& S, double vx, double vy,
                                                                         double vz, int j0, int j1, int blo, int bhi,
@@ -1035,7 +1062,7 @@ __attribute__((target_clones("avx2", "default"))) int64_t SphereRowsOf(const Sph
   int64_t cv = 0;
   const double base = vz - S.tc;
   for (int j = j0; j <= j1; ++j) {
-    const double py = S.y0 + (static_cast<double>(j) + 0.5) * S.h;  // as grid.cy(j)
+    const double py = S.y0 + (static_cast<double>(j) + S.hy) * S.h;  // as grid.cy(j)
     const double dy = py - vy, dy2 = dy * dy;
     if (dy2 > S.limHi) continue;
     double* row = S.rows + j * S.stride;
@@ -1044,8 +1071,8 @@ __attribute__((target_clones("avx2", "default"))) int64_t SphereRowsOf(const Sph
     if (RowMinBody(row, blo, bhi) >= top) continue;
     cv += bhi - blo + 1;
     // Most rows that pass hold no sample the sphere raises: the root-free test first.
-    const int test = SphereRowTestBody(row, blo, bhi, S.x0, S.h, vx, dy2, base, S.r2, S.lim, S.limHi, S.tiny);
-    if (test & 1) SphereRowBody(row, blo, bhi, S.x0, S.h, vx, dy2, base, S.r2, S.lim);
+    const int test = SphereRowTestBody(row, blo, bhi, S.x0, S.h, S.hx, vx, dy2, base, S.r2, S.lim, S.limHi, S.tiny);
+    if (test & 1) SphereRowBody(row, blo, bhi, S.x0, S.h, S.hx, vx, dy2, base, S.r2, S.lim);
     if (test & 2) rim(ctx, j);
   }
   return cv;
@@ -1075,12 +1102,12 @@ bool FlatInterior(const gbuf::Mesh& mesh, const Vec<Half>& halves, size_t s, siz
 
 // Items listed in the bands of rows their y-range meets (CSR).
 template <class Items, class YRange>
-std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, const Items& items,
+std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const Lattice& grid, int nb, const Items& items,
                                                                 YRange yrange, const Vec<int32_t>* only = nullptr) {
   // `only`: the items to list (by index), instead of all (or all kept).
-  const double c0 = grid.cy(0), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
+  const double c0 = grid.c0y(), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
   auto bandsOf = [&](double ylo, double yhi, int& b0, int& b1) {
-    const int j0 = CeilClamped((ylo - c0) * inv, 0, grid.ny), j1 = FloorClamped((yhi - c0) * inv, -1, grid.ny - 1);
+    const int j0 = grid.CeilRow((ylo - c0) * inv), j1 = grid.FloorRow((yhi - c0) * inv);
     b0 = j0 / kBandRows;
     b1 = j1 < 0 ? -1 : j1 / kBandRows;
   };
@@ -1101,12 +1128,12 @@ std::pair<Vec<int32_t>, Vec<int32_t>> BinBands(const gbuf::Grid& grid, int nb, c
 // The items of `srcs`, reordered by the first band of rows they meet (a counting sort), so the
 // items a band visits lie together in memory.
 template <class T, class YRange>
-Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<T>*>& srcs, YRange yrange) {
-  const double c0 = grid.cy(0), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
+Vec<T> GatherByBand(const Lattice& grid, int nb, const std::vector<const Vec<T>*>& srcs, YRange yrange) {
+  const double c0 = grid.c0y(), inv = 1 / grid.h;  // padded ranges: a rounded reciprocal is fine
   auto firstBand = [&](const T& it) {
     double ylo, yhi;
     yrange(it, ylo, yhi);
-    const int j0 = CeilClamped((ylo - c0) * inv, 0, grid.ny), j1 = FloorClamped((yhi - c0) * inv, -1, grid.ny - 1);
+    const int j0 = grid.CeilRow((ylo - c0) * inv), j1 = grid.FloorRow((yhi - c0) * inv);
     return j0 > j1 ? nb : j0 / kBandRows;
   };
   // Item q of the sources taken as one list.
@@ -1126,7 +1153,7 @@ Vec<T> GatherByBand(const gbuf::Grid& grid, int nb, const std::vector<const Vec<
 }
 
 // The ball path of InverseOffsetExact from the topology on: edges, vertices, bands, raster.
-void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid, double floorZ,
+void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const Lattice& grid, double floorZ,
                 // facetsIn/facetT hold kDeferred facets that buildFacet(k) fills in place (pass 2).
                 const Vec<Facet>& facetsIn, const Vec<int32_t>& facetT, const Vec<std::array<double, 2>>& facetYR,
                 const std::function<void(int)>& buildFacet,
@@ -1152,15 +1179,15 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
   const int ntx = (grid.nx + kTile - 1) / kTile;
   // Columns of [xlo, xhi] by a multiplication (every caller's range carries a margin far above
   // its rounding).
-  const double c0x = grid.cx(0), invh = 1 / h;
+  const double c0x = grid.c0x(), invh = 1 / h;
   auto ColsF = [&](double xlo, double xhi, int& i0, int& i1) {
-    i0 = CeilClamped((xlo - c0x) * invh, 0, grid.nx);
-    i1 = FloorClamped((xhi - c0x) * invh, -1, grid.nx - 1);
+    i0 = grid.CeilCol((xlo - c0x) * invh);
+    i1 = grid.FloorCol((xhi - c0x) * invh);
   };
-  const double c0y = grid.cy(0);
+  const double c0y = grid.c0y();
   auto RowsF = [&](double ylo, double yhi, int& j0, int& j1) {
-    j0 = CeilClamped((ylo - c0y) * invh, 0, grid.ny);
-    j1 = FloorClamped((yhi - c0y) * invh, -1, grid.ny - 1);
+    j0 = grid.CeilRow((ylo - c0y) * invh);
+    j1 = grid.FloorRow((yhi - c0y) * invh);
   };
 
   // ---- Which way each primitive faces, and the flat ties. ----
@@ -1424,7 +1451,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
       const FacetContact& f = F.f;
       auto scan = [&](int ja, int jb, int ia, int ib) {
         cf += static_cast<int64_t>(jb - ja + 1) * (ib - ia + 1);
-        uint32_t near = FacetRows(out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, F, ja, jb, ia, ib);
+        uint32_t near = FacetRows(out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, grid.hx, grid.hy, F, ja, jb, ia, ib);
         while (near) {
           const int j = ja + __builtin_ctz(near);
           near &= near - 1;
@@ -1464,7 +1491,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     }
     // Edges: two slabs per row, the closed form in one branch-free pass (BallEdgeRows), the rim
     // band through the oracle's own envelope.
-    const EdgeGrid edgeGrid{out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, c0x, invh, r2, tc, lim, limHi, tiny};
+    const EdgeGrid edgeGrid{out.row(0), grid.nx, grid.nx, grid.x0, grid.y0, h, c0x, invh, r2, tc, lim, limHi, tiny, &grid};
     for (int32_t k = eb.first[static_cast<size_t>(band)]; k < eb.first[static_cast<size_t>(band) + 1]; ++k) {
       const BallEdge& E = edges[static_cast<size_t>(eb.second[static_cast<size_t>(k)])];
       int j0, j1;
@@ -1493,7 +1520,7 @@ void BallOffset(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& g
     // Vertices last, when most samples hold their final value: culled by the tiles, then by rows.
     RefreshTiles(band);
     const double* tm = &tileMin[static_cast<size_t>(band) * static_cast<size_t>(ntx)];
-    const SphereRows sphereRows{out.row(0), grid.nx, grid.x0, grid.y0, h, tc, r2, lim, limHi, tiny};
+    const SphereRows sphereRows{out.row(0), grid.nx, grid.x0, grid.y0, h, tc, r2, lim, limHi, tiny, grid.hx, grid.hy};
     for (int32_t k = vb.first[static_cast<size_t>(band)]; k < vb.first[static_cast<size_t>(band) + 1]; ++k) {
       const BallVertex& V = verts[static_cast<size_t>(vb.second[static_cast<size_t>(k)])];
       int j0, j1;
@@ -1743,8 +1770,14 @@ double ExactOffsetRoundingBound(const gbuf::Mesh& mesh, const Profile& prof) {
 gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& prof,
                                         const gbuf::Grid& grid, double floorZ,
                                         ExactOffsetStats* stats) {
+  return InverseOffsetExactWindow(mesh, prof, grid, GridWindow{0, 0, grid.nx, grid.ny}, floorZ, stats);
+}
+
+gbuf::Raster<double> InverseOffsetExactWindow(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& whole,
+                                              const GridWindow& win, double floorZ, ExactOffsetStats* stats) {
+  const Lattice grid(whole, win.i0, win.j0, win.nx, win.ny);
   // Filled with floorZ where first touched: by the ball path's bands, else here.
-  gbuf::Raster<double> out(grid, gbuf::Raster<double>::NoFill{});
+  gbuf::Raster<double> out(whole.Sub(win.i0, win.j0, win.nx, win.ny), gbuf::Raster<double>::NoFill{});
   const bool ballPath = prof.IsAxisArc() && prof.Kinks().empty();  // a full ball: BallOffset
   if (!ballPath || grid.empty() || mesh.triangles.empty())
     tbb::parallel_for(0, grid.ny, [&](int j) { std::fill(out.row(j), out.row(j) + grid.nx, floorZ); });
@@ -1777,7 +1810,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
     const int nbt = (grid.ny + kBandRows - 1) / kBandRows;
     const double gx0 = grid.cx(0) - R - pad, gx1 = grid.cx(grid.nx - 1) + R + pad;
     const double gy0 = grid.cy(0) - R - pad, gy1 = grid.cy(grid.ny - 1) + R + pad;
-    const double c0 = grid.cy(0), inv = 1 / grid.h;
+    const double c0 = grid.c0y(), inv = 1 / grid.h;
     Vec<int32_t> band(ntri);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, ntri, 4096), [&](const tbb::blocked_range<size_t>& rg) {
       for (size_t k = rg.begin(); k < rg.end(); ++k) {
@@ -1789,7 +1822,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
           band[k] = -1;
           continue;
         }
-        band[k] = std::clamp(CeilClamped((ylo - c0) * inv, 0, grid.ny) / kBandRows, 0, nbt - 1);
+        band[k] = std::clamp(grid.CeilRow((ylo - c0) * inv) / kBandRows, 0, nbt - 1);
       }
     });
     ParallelBuckets(ntri, static_cast<size_t>(nbt), tris, [&](size_t k, auto&& emit) {
@@ -2262,7 +2295,7 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
           // Ball-like: the interior in one branch-free pass, the rim band (where the oracle's own
           // rounding decides reach) through eval.
           cv += hi - lo + 1;
-          SphereRow(row, lo, hi, grid.x0, h, V.p.x(), dy2, V.p.z() - arcTc, arcR * arcR, R2 * (1 - 1e-9));
+          SphereRow(row, lo, hi, grid.x0, h, grid.hx, V.p.x(), dy2, V.p.z() - arcTc, arcR * arcR, R2 * (1 - 1e-9));
           if (dy2 > R2 * (1 + 1e-9)) continue;
           const double xa = std::sqrt(std::max(0.0, R2 * (1 - 1e-9) - dy2)) * (1 - 1e-12);
           const double xb = std::sqrt(R2 * (1 + 1e-9) - dy2) * (1 + 1e-12) + 1e-12 * (1 + std::fabs(V.p.x()));

@@ -35,6 +35,7 @@
 #include <vector>
 
 #include "cam/cutter.h"
+#include "cam/exact_offset.h"
 #include "cam/inverse_offset.h"
 #include "gbuf/base/status.h"
 #include "gbuf/contours.h"
@@ -67,6 +68,10 @@ class ClModel : public ClSampler {
   // same grid), only there and NaN elsewhere. The default samples At in parallel; the exact model
   // runs the exact inverse offset.
   virtual gbuf::Raster<double> Map(const gbuf::Grid& grid, const gbuf::Mask* where = nullptr) const;
+  // The samples of window `win` of `grid` as Map(grid) gives them, to the last bit (a tile of a map
+  // computed in pieces; the raster's grid is grid.Sub of the window). The default samples At at the
+  // whole grid's coordinates; the exact model runs the exact inverse offset on the window.
+  virtual gbuf::Raster<double> MapWindow(const gbuf::Grid& grid, const GridWindow& win) const;
 };
 
 // Exact: drop-cutter against a mesh. `prof` is the tool as it should be kept off the mesh (the
@@ -79,6 +84,7 @@ class MeshClModel final : public ClModel {
   double At(double x, double y) const override;
   double ChordGouge(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const override;
   gbuf::Raster<double> Map(const gbuf::Grid& grid, const gbuf::Mask* where = nullptr) const override;
+  gbuf::Raster<double> MapWindow(const gbuf::Grid& grid, const GridWindow& win) const override;
   ClKind kind() const override { return ClKind::kExact; }
   ClBound bound() const override;
 
@@ -117,6 +123,7 @@ class LiftedClModel final : public ClModel {
   double At(double x, double y) const override { return base_.At(x, y) - lift_; }
   double ChordGouge(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const override;
   gbuf::Raster<double> Map(const gbuf::Grid& grid, const gbuf::Mask* where = nullptr) const override;
+  gbuf::Raster<double> MapWindow(const gbuf::Grid& grid, const GridWindow& win) const override;
   ClKind kind() const override { return base_.kind(); }
   ClBound bound() const override { return base_.bound(); }
 
@@ -133,6 +140,7 @@ class MaxClModel final : public ClModel {
   double At(double x, double y) const override;
   double ChordGouge(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const override;
   gbuf::Raster<double> Map(const gbuf::Grid& grid, const gbuf::Mask* where = nullptr) const override;
+  gbuf::Raster<double> MapWindow(const gbuf::Grid& grid, const GridWindow& win) const override;
   ClKind kind() const override;
   ClBound bound() const override;
 

@@ -86,6 +86,25 @@ gbuf::Raster<double> InverseOffsetExact(const gbuf::Mesh& mesh, const Profile& p
                                         const gbuf::Grid& grid, double floorZ,
                                         ExactOffsetStats* stats = nullptr);
 
+// Columns [i0, i0 + nx) and rows [j0, j0 + ny) of a grid: a tile of a map computed in pieces.
+struct GridWindow {
+  int i0 = 0, j0 = 0, nx = 0, ny = 0;
+};
+
+// The samples of `win` (a window inside `grid`) as InverseOffsetExact(mesh, prof, grid, …) gives
+// them, to the last bit: every coordinate is the whole grid's (x0 + (i0 + i + ½)·h), every index
+// range is found in the whole grid's indices, and each sample is the max over the primitives that
+// reach it, whatever else the call computes. Only the triangles within the tool's reach of the
+// window are set up (so the work and memory follow the window: O(window samples + triangles in
+// reach), plus a pass over `mesh`). Pass the whole mesh: the set-up's tolerances follow its largest
+// |coordinate|, and the hidden side of closed shells is culled only when every triangle is in
+// reach (culling changes the work, not the values; tests hold windows to the whole map). The
+// raster's grid is grid.Sub(i0, j0, nx, ny): its origin is rounded, its values are at the whole
+// grid's sample coordinates.
+gbuf::Raster<double> InverseOffsetExactWindow(const gbuf::Mesh& mesh, const Profile& prof, const gbuf::Grid& grid,
+                                              const GridWindow& win, double floorZ,
+                                              ExactOffsetStats* stats = nullptr);
+
 // The rounding bound of a CL value from InverseOffsetExact or the oracle, mm: both evaluate the
 // same closed forms on coordinates of magnitude up to `scale` (the mesh's largest |coordinate|
 // plus the tool radius). The certified interval of the exact method is [cl − e, cl + e].

@@ -147,6 +147,139 @@ Status WriteRgbPng(const Raster<Rgb8>& img, const std::string& path) {
   return WriteImage(path, g.nx, g.ny, 3, OIIO::TypeDesc::UINT8, px.data(), spec);
 }
 
+// ---- streaming one-plane EXR ----
+
+struct PlaneExrWriter::Impl {
+  std::string path, tmp;
+  std::unique_ptr<OIIO::ImageOutput> out;
+  bool open = false;
+  ~Impl() {
+    if (open) {
+      out->close();
+      std::remove(tmp.c_str());
+    }
+  }
+};
+
+PlaneExrWriter::~PlaneExrWriter() = default;
+
+Expected<std::unique_ptr<PlaneExrWriter>> PlaneExrWriter::Open(
+    const std::string& path, const Grid& grid, const std::string& channel,
+    const std::vector<std::pair<std::string, std::string>>& attributes) {
+  GBUF_RETURN_IF_ERROR(grid.Validate());
+  std::unique_ptr<PlaneExrWriter> w(new PlaneExrWriter());
+  w->impl_ = std::make_unique<Impl>();
+  Impl& I = *w->impl_;
+  I.path = path;
+  I.tmp = TempPathFor(path);
+  I.out = OIIO::ImageOutput::create(path);
+  if (!I.out)
+    return Status(ErrorCode::kFileWrite, "no image writer for this file type: " + OIIO::geterror(), SourceLoc{path});
+  OIIO::ImageSpec spec(grid.nx, grid.ny, 2, OIIO::TypeDesc::FLOAT);
+  spec.channelnames = {channel, channel + ".residual"};
+  PutGrid(spec, grid);
+  for (const auto& [k, v] : attributes) spec.attribute(k, v);
+  spec.attribute("compression", "zip");
+  if (!I.out->open(I.tmp, spec)) {
+    std::remove(I.tmp.c_str());
+    return Status(ErrorCode::kFileWrite, "cannot write image: " + I.out->geterror(), SourceLoc{path});
+  }
+  I.open = true;
+  w->nx_ = grid.nx;
+  w->ny_ = grid.ny;
+  return w;
+}
+
+Status PlaneExrWriter::WriteRawRows(const float* pairs, int n) {
+  Impl& I = *impl_;
+  if (!I.open) return {ErrorCode::kFileWrite, "image already closed", SourceLoc{I.path}};
+  if (n < 0 || nextFileRow_ + n > ny_) return {ErrorCode::kInvalidArgument, "more rows than the image has", SourceLoc{I.path}};
+  if (n > 0 && !I.out->write_scanlines(nextFileRow_, nextFileRow_ + n, 0, OIIO::TypeDesc::FLOAT, pairs))
+    return {ErrorCode::kFileWrite, "cannot write image: " + I.out->geterror(), SourceLoc{I.path}};
+  nextFileRow_ += n;
+  return {};
+}
+
+Status PlaneExrWriter::WriteRows(int j0, const Raster<double>& strip) {
+  const Grid& s = strip.grid();
+  if (s.nx != nx_ || j0 < 0 || j0 + s.ny != ny_ - nextFileRow_)
+    return {ErrorCode::kInvalidArgument, "rows out of order or of the wrong width (want the rows just below those written)",
+            SourceLoc{impl_->path}};
+  std::vector<float> px(static_cast<size_t>(s.size()) * 2);
+  for (int j = 0; j < s.ny; ++j)  // file order: the strip's highest row first
+    for (int i = 0; i < s.nx; ++i) {
+      const double v = strip.at(i, j);
+      const float hi = static_cast<float>(v);  // as WritePlanesExr
+      const size_t k = (static_cast<size_t>(s.ny - 1 - j) * s.nx + i) * 2;
+      px[k] = hi;
+      px[k + 1] = std::isfinite(v) && std::isfinite(hi) ? static_cast<float>(v - static_cast<double>(hi)) : 0.0f;
+    }
+  return WriteRawRows(px.data(), s.ny);
+}
+
+Status PlaneExrWriter::Close() {
+  Impl& I = *impl_;
+  if (!I.open) return {ErrorCode::kFileWrite, "image already closed", SourceLoc{I.path}};
+  if (nextFileRow_ != ny_)
+    return {ErrorCode::kFileWrite, "image closed with " + std::to_string(ny_ - nextFileRow_) + " rows unwritten", SourceLoc{I.path}};
+  I.open = false;
+  if (!I.out->close()) {
+    std::remove(I.tmp.c_str());
+    return {ErrorCode::kFileWrite, "cannot write image: " + I.out->geterror(), SourceLoc{I.path}};
+  }
+  return CommitTempFile(I.tmp, I.path);
+}
+
+struct PlaneExrReader::Impl {
+  std::unique_ptr<OIIO::ImageInput> in;
+  std::string path;
+  int ch = 0;
+  std::vector<float> row;
+};
+
+PlaneExrReader::~PlaneExrReader() = default;
+
+Expected<std::unique_ptr<PlaneExrReader>> PlaneExrReader::Open(const std::string& path, const std::string& channel) {
+  std::unique_ptr<PlaneExrReader> r(new PlaneExrReader());
+  r->impl_ = std::make_unique<Impl>();
+  Impl& I = *r->impl_;
+  I.path = path;
+  I.in = OIIO::ImageInput::open(path);
+  if (!I.in) return Status(ErrorCode::kFileOpen, "cannot open image: " + OIIO::geterror(), {path});
+  const OIIO::ImageSpec& spec = I.in->spec();
+  int ch = -1, res = -1;
+  for (int k = 0; k < spec.nchannels; ++k) {
+    if (spec.channelnames[static_cast<size_t>(k)] == channel) ch = k;
+    if (spec.channelnames[static_cast<size_t>(k)] == channel + ".residual") res = k;
+  }
+  if (ch < 0 || res != ch + 1)
+    return Status(ErrorCode::kFileRead, "no channels '" + channel + "' and '" + channel + ".residual' side by side", {path});
+  I.ch = ch;
+  auto attr = [&](const char* name, double& v) {
+    const std::string s = spec.get_string_attribute(name);
+    return !s.empty() && std::from_chars(s.data(), s.data() + s.size(), v).ec == std::errc();
+  };
+  Grid& g = r->grid_;
+  if (!attr("gbcam:x0", g.x0) || !attr("gbcam:y0", g.y0) || !attr("gbcam:pitch", g.h))
+    return Status(ErrorCode::kFileRead, "image has no gbcam grid attributes", {path});
+  g.nx = spec.width;
+  g.ny = spec.height;
+  GBUF_RETURN_IF_ERROR(g.Validate());
+  return r;
+}
+
+std::string PlaneExrReader::Attribute(const std::string& name) const {
+  return impl_->in->spec().get_string_attribute(name);
+}
+
+Status PlaneExrReader::ReadRawRow(int fileRow, float* pairs) {
+  Impl& I = *impl_;
+  if (fileRow < 0 || fileRow >= grid_.ny) return {ErrorCode::kInvalidArgument, "row outside the image", {I.path}};
+  if (!I.in->read_scanlines(0, 0, fileRow, fileRow + 1, 0, I.ch, I.ch + 2, OIIO::TypeDesc::FLOAT, pairs))
+    return {ErrorCode::kFileRead, "cannot read image: " + I.in->geterror(), {I.path}};
+  return {};
+}
+
 Expected<Raster<double>> ReadPlaneExr(const std::string& path, const std::string& channel) {
   auto in = OIIO::ImageInput::open(path);
   if (!in) return Status(ErrorCode::kFileOpen, "cannot open image: " + OIIO::geterror(), {path});
