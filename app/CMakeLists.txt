@@ -1,6 +1,6 @@
 # gbcam_app — the pipelines behind the subcommands, as a library the tests can call.
 gbcam_add_module(NAME gbcam_app ALIAS gbcam::app
-  SOURCES src/commands.cpp src/job_outputs.cpp src/report.cpp
+  SOURCES src/commands.cpp src/cl_tiles.cpp src/job_outputs.cpp src/report.cpp
   PUBLIC_DEPS cam::jobs cam::cam postproc::postproc gbuf::io gbuf::image gbuf::csgmesh
   PRIVATE_DEPS nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 target_include_directories(gbcam_app PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>)

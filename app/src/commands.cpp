@@ -20,6 +20,7 @@
 #include "gbuf/volume.h"
 #include "gbuf/volume_io.h"
 #include "jobs/cl_map.h"
+#include "jobs/cl_tiles.h"
 #include "jobs/demo_part.h"
 #include "jobs/job.h"
 #include "jobs/machine_file.h"
@@ -165,14 +166,16 @@ int RunCl(const ClArgs& a) {
     rq.kind = *k;
   }
   if (a.oracle && rq.kind != cam::ClKind::kExact) return Fail("--oracle computes the exact CL per point: use it with --cl exact");
-  const gbuf::Bbox3& bb = part->stats.bounds;
-  rq.floorZ = a.floorZ ? *a.floorZ : bb.min.z();
-  rq.grid = SampleGrid(a.grid, bb, a.pitchMm);
-  if (auto s = rq.grid.Validate(int64_t{64} << 20); !s.ok()) return Fail(s);
   rq.depthPitchMm = hd;
   rq.exactFn = a.exactFn;
   rq.oracle = a.oracle;
   rq.interval = !a.interval.empty();
+  const gbuf::Bbox3& bb = part->stats.bounds;
+  rq.floorZ = a.floorZ ? *a.floorZ : bb.min.z();
+  rq.grid = SampleGrid(a.grid, bb, a.pitchMm);
+  // The memory budget decides whether the map goes in tiles (app/src/cl_tiles.cpp); the old size
+  // cap stands only where tiles do not apply.
+  if (int rc = RunClTiles(a, rq, *tool); rc >= 0) return rc;
   const gbuf::Grid& g = rq.grid;
   Progress pr = Progress::ForTerminal();
   Stopwatch sw;
@@ -246,6 +249,8 @@ int RunCl(const ClArgs& a) {
   std::printf("bound  %s (below by at most %s mm, above by at most %s mm)\n", res->bound.what.c_str(),
               std::isfinite(res->bound.belowMm) ? gbuf::FormatFixed(res->bound.belowMm, 9).c_str() : "unbounded",
               std::isfinite(res->bound.aboveMm) ? gbuf::FormatFixed(res->bound.aboveMm, 9).c_str() : "unbounded");
+  std::printf("checksum %016llx (of the map's doubles, as tiled runs print it)\n",
+              static_cast<unsigned long long>(jobs::MapChecksum(cl)));
   return 0;
 }
 

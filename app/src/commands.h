@@ -50,8 +50,24 @@ struct ClArgs {
   double exactFn = 96;
   std::string toolLibrary;  // TOML file; --tool may then name a tool or T<N>
   std::string out, csv, interval;
+  std::string memLimit;     // --mem-limit SIZE; empty: jobs::DefaultMemLimitBytes()
+  std::string tile, tiles;  // --tile I,J --tiles NX,NY: one tile job
 };
 int RunCl(const ClArgs& a);
+}  // namespace app
+namespace jobs { struct ClMapRequest; }
+namespace cam { class Cutter; }
+namespace app {
+// The map in tiles when the budget asks for it or a tile job is given: the exit status, or −1
+// when the map goes in one piece (RunCl's own path; the budget allows it).
+int RunClTiles(const ClArgs& a, const jobs::ClMapRequest& rq, const cam::Cutter& tool);
+
+// gbcam cl-merge: tile jobs' outputs into the whole map (app/src/cl_tiles.cpp).
+struct ClMergeArgs {
+  std::vector<std::string> tiles;
+  std::string out;
+};
+int RunClMerge(const ClMergeArgs& a);
 
 struct MillArgs {
   PartArgs part;

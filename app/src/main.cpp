@@ -54,6 +54,9 @@ int main(int argc, char** argv) {
   c->add_option("--depth-pitch", cl.depthPitchMm, "--cl certified or sampled: pitch of the depth plane the offset dilates (default: --pitch)");
   c->add_option("--interval", cl.interval, "Also write FILE.exr with channels cl_lo, cl_hi: where exact drop-cutter on the part lies at each sample (exact: the rounding bound, and 2x the tessellation bound below on a CSG mesh; certified/sampled: the point samples' CL below, the conservative plane's above)");
   c->add_option("--out", cl.out, "Output FILE.exr (float channel 'cl')");
+  c->add_option("--mem-limit", cl.memLimit, "Memory budget, e.g. 256M or 2G (default: a quarter of the machine's memory): a larger map is computed tile by tile (each tile with a halo of the tool's reach) and written to --out a strip at a time; the same map to the last bit (--cl exact)");
+  c->add_option("--tile", cl.tile, "With --tiles: compute only tile I,J (from 0,0 at the lowest x, y) and write it to --out with its place in the map: a tile job; gbcam cl-merge assembles them");
+  c->add_option("--tiles", cl.tiles, "With --tile: the split NX,NY of the grid into near-equal tiles");
   c->add_option("--csv", cl.csv, "Output FILE.csv: header x,y,z then one row per sample, y outer, x inner, 9 decimals");
 
   app::MillArgs mill;
@@ -129,6 +132,11 @@ int main(int argc, char** argv) {
   v->add_option("--start", ver.start, "X,Y,Z where the tool is when the program starts (default: where the program first puts each axis)");
   v->add_option("--out", ver.out, "Output folder: report.json, deviation.png, machined.png, stock.exr, loads.csv, load.svg")->required();
 
+  app::ClMergeArgs clm;
+  auto* cm = cli.add_subcommand("cl-merge", "Assemble the tiles of gbcam cl --tile I,J --tiles NX,NY (every tile once, any order) into the whole CL map, identical to the map computed in one piece");
+  cm->add_option("tiles", clm.tiles, "Tile files (tile_*.exr)")->required();
+  cm->add_option("--out", clm.out, "Output FILE.exr")->required();
+
   app::PartArgs info;
   auto* i = cli.add_subcommand("info", "Read a part and report it: a mesh's topology (triangles, holes, defects), a CSG tree's primitives and tessellation bound, a volume's lattice");
   AddPart(i, info);
@@ -162,6 +170,7 @@ int main(int argc, char** argv) {
   }
   if (g->parsed()) return app::RunGbuffer(gb);
   if (c->parsed()) return app::RunCl(cl);
+  if (cm->parsed()) return app::RunClMerge(clm);
   if (m->parsed()) return app::RunMill(mill);
   if (d->parsed()) return app::RunDemo(demo);
   if (i->parsed()) return app::RunInfo(info);
