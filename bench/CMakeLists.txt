@@ -28,3 +28,9 @@ add_executable(mesh_sampler_bench mesh_sampler_bench.cpp)
 target_link_libraries(mesh_sampler_bench PRIVATE cam::cam gbuf::io gbcam_flags)
 target_compile_definitions(mesh_sampler_bench PRIVATE
   GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")
+# Checksums of the exact offset per part and cutter, to diff before and after a change that must
+# keep the arithmetic (issue 19's split by phase; plain main).
+add_executable(exact_offset_checksum exact_offset_checksum.cpp)
+target_link_libraries(exact_offset_checksum PRIVATE cam::cam gbuf::io gbcam_flags)
+target_compile_definitions(exact_offset_checksum PRIVATE
+  GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")

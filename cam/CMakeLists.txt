@@ -1,4 +1,13 @@
 # cam::cam — cutters, drop-cutter oracle, inverse offset, strategies, verification.
+# The exact inverse offset, one file per phase (the list of phases: src/exact_offset/context.h).
+set(GBCAM_EXACT_OFFSET_SOURCES
+  src/exact_offset/setup.cpp
+  src/exact_offset/regions.cpp
+  src/exact_offset/ball.cpp
+  src/exact_offset/ball_raster.cpp
+  src/exact_offset/general.cpp
+  src/exact_offset/lanes.cpp
+  src/exact_offset/driver.cpp)
 gbcam_add_module(NAME cam ALIAS cam::cam
   SOURCES
     src/arc_fit.cpp
@@ -7,7 +16,7 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/cycle_time.cpp
     src/drop_cutter.cpp
     src/envelope.cpp
-    src/exact_offset.cpp
+    ${GBCAM_EXACT_OFFSET_SOURCES}
     src/feed_control.cpp
     src/inverse_offset.cpp
     src/linking.cpp
@@ -22,5 +31,5 @@ gbcam_add_module(NAME cam ALIAS cam::cam
   PUBLIC_DEPS gbuf::gbuf gbuf::toolpath
   PRIVATE_DEPS TBB::tbb)
 # The exact offset's inner loops take square roots of clamped, non-negative values: without errno
-# the compiler can vectorize them.
-set_source_files_properties(src/exact_offset.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
+# the compiler can vectorize them (every file of the exact offset, as when it was one).
+set_source_files_properties(${GBCAM_EXACT_OFFSET_SOURCES} PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
