@@ -423,9 +423,9 @@ void BallPath::Run() {
           for (int k = 0; k < 3; ++k) SetFlag(vertOcc, static_cast<size_t>(mesh.triangles[t][k]), 1);
       }
     });
-    auto keepIf = [](Vec<int32_t>& v, auto out) {  // drops the items `out` names; returns how many
+    auto keepIf = [](Vec<int32_t>& v, auto drop) {  // drops the items `drop` names; returns how many
       Vec<int32_t> kept, none;
-      ParallelSplit(v.size(), [&](size_t q) { return out(v[q]) ? 0 : 1; }, kept, none);
+      ParallelSplit(v.size(), [&](size_t q) { return drop(v[q]) ? 0 : 1; }, kept, none);
       for (int32_t& q : kept) q = v[static_cast<size_t>(q)];
       const int64_t dropped = static_cast<int64_t>(v.size() - kept.size());
       v.swap(kept);

@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-#include "exact_offset/context.h"
+#include "context.h"
 
 namespace cam::exact {
 

@@ -214,25 +214,25 @@ void GeneralBand::RasterEdge(const Edge& E) {
     const double py = grid.cy(j);
     double* row = out.row(j);
     for (int32_t bi = E.reg0; bi < E.reg1; ++bi) {
-    const Region& rg = E.ar->regions[static_cast<size_t>(bi)];
-    double xlo, xhi;
-    if (!PolySpan(&E.ar->pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
-    int i0, i1;
-    Cols(grid, xlo, xhi, i0, i1);
-    for (int i = i0; i <= i1; ++i) {
-      const double px = grid.cx(i);
-      const double s = std::clamp(((px - Eax) * Eex + (py - Eay) * Eey) / L2, 0.0, 1.0);
-      const double qx = Eax + s * Eex - px, qy = Eay + s * Eey - py;
-      const double d2 = qx * qx + qy * qy;
-      // The envelope decides reach at the rim itself (its own rounding): pre-test with slack.
-      if (d2 > R2 * (1 + 1e-9)) continue;
-      const double tAt = axisArc ? arcTc - std::sqrt(std::max(0.0, arcR * arcR - std::min(d2, R2)))
-                                 : prof.Height(std::min(std::sqrt(d2), R));
-      if (E.zmax - tAt <= row[i]) continue;
-      ++ce;
-      const EnvelopeHit hit = SegmentLowerEnvelope(prof, px, py, E.na, E.nb);
-      if (-hit.value > row[i]) row[i] = -hit.value;
-    }
+      const Region& rg = E.ar->regions[static_cast<size_t>(bi)];
+      double xlo, xhi;
+      if (!PolySpan(&E.ar->pts[static_cast<size_t>(rg.p0)], rg.p1 - rg.p0, rg.e, py, xlo, xhi)) continue;
+      int i0, i1;
+      Cols(grid, xlo, xhi, i0, i1);
+      for (int i = i0; i <= i1; ++i) {
+        const double px = grid.cx(i);
+        const double s = std::clamp(((px - Eax) * Eex + (py - Eay) * Eey) / L2, 0.0, 1.0);
+        const double qx = Eax + s * Eex - px, qy = Eay + s * Eey - py;
+        const double d2 = qx * qx + qy * qy;
+        // The envelope decides reach at the rim itself (its own rounding): pre-test with slack.
+        if (d2 > R2 * (1 + 1e-9)) continue;
+        const double tAt = axisArc ? arcTc - std::sqrt(std::max(0.0, arcR * arcR - std::min(d2, R2)))
+                                   : prof.Height(std::min(std::sqrt(d2), R));
+        if (E.zmax - tAt <= row[i]) continue;
+        ++ce;
+        const EnvelopeHit hit = SegmentLowerEnvelope(prof, px, py, E.na, E.nb);
+        if (-hit.value > row[i]) row[i] = -hit.value;
+      }
     }
   }
 }
