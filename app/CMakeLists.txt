@@ -1,6 +1,6 @@
 # gbcam_app — the pipelines behind the subcommands, as a library the tests can call.
 gbcam_add_module(NAME gbcam_app ALIAS gbcam::app
-  SOURCES src/commands.cpp src/job_outputs.cpp src/report.cpp src/render_cmd.cpp src/preview_cmd.cpp src/preview_npr.cpp src/drawings_glue.cpp
+  SOURCES src/commands.cpp src/cl_tiles.cpp src/job_outputs.cpp src/report.cpp src/render_cmd.cpp src/preview_cmd.cpp src/preview_npr.cpp src/drawings_glue.cpp
           src/send_cmd.cpp src/controller_sim_cmd.cpp src/spindle_cmd.cpp src/demo_stream.cpp src/vfd_file.cpp
   PUBLIC_DEPS cam::jobs cam::cam postproc::postproc gbuf::io gbuf::image gbuf::csgmesh machines::machines machines::sim render::render
   PRIVATE_DEPS nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)

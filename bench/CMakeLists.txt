@@ -50,3 +50,9 @@ if(TARGET PkgConfig::BENCH_POLYCLIPPING)
   add_executable(xscan_bench xscan_bench.cpp)
   target_link_libraries(xscan_bench PRIVATE render::render PkgConfig::BENCH_POLYCLIPPING gbcam_flags)
 endif()
+# Checksums of the exact offset per part and cutter, to diff before and after a change that must
+# keep the arithmetic (issue 19's split by phase; plain main).
+add_executable(exact_offset_checksum exact_offset_checksum.cpp)
+target_link_libraries(exact_offset_checksum PRIVATE cam::cam gbuf::io gbcam_flags)
+target_compile_definitions(exact_offset_checksum PRIVATE
+  GBCAM_STL_MODELS_DIR="${CMAKE_BINARY_DIR}/_deps/stl-models")

@@ -173,3 +173,5 @@ gbcam_test(NAME machines_tests
   LIBS machines::machines machines::sim postproc::postproc)
 target_compile_definitions(machines_tests PRIVATE GBCAM_MBPOLL="${GBCAM_MBPOLL}" GBCAM_SOCAT="${GBCAM_SOCAT}"
   GBCAM_PYMODBUS_PYTHON="${GBCAM_PYMODBUS_PYTHON}" GBCAM_TEST_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}")
+# The CL map in tiles under a memory budget, against the map in one piece (issue 19, item 5).
+gbcam_test(NAME tiles_tests SOURCES jobs/cl_tiles_test.cpp LIBS cam::jobs gbuf::image gbuf::io)
