@@ -4,7 +4,7 @@
 //
 // Setup: bunny (npm stl-models) rotated Y-up to Z-up and scaled to 100 mm, 6 mm ball, point-
 // sampled depth buffer at 0.1 mm (DepthBufferSampler), passes along X at constant Y every 0.5 mm
-// (spread evenly over the part's box as RasterFinishX does), CL every 0.1 mm, chords certified to
+// (spread evenly over the part's box as RasterPasses does), CL every 0.1 mm, chords certified to
 // 0.002 mm, without simplification (simplifyTolMm = 0): that chain is the reference every
 // variant is measured against. Deviation is measured independently of the fitter: every output
 // move is sampled every 5 µm (arcs through toolpath::ArcPointsN) and compared with the raw chain's
@@ -139,7 +139,7 @@ int main() {
   const double renderS = Seconds(t0);
   const cam::DepthBufferSampler cl(depth.depth, ball, bb.min.z());
 
-  // Raw passes, as RasterFinishX spreads them, without simplification.
+  // Raw passes, as RasterPasses spreads them, without simplification.
   cam::PassSampling ps;
   ps.pitchMm = 0.1;
   ps.chordTolMm = 0.002;

@@ -22,7 +22,6 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/linking.cpp
     src/mesh_sampler.cpp
     src/pass_sampling.cpp
-    src/raster_finish.cpp
     src/simulate.cpp
     src/strategy_level.cpp
     src/strategy_raster.cpp

@@ -219,9 +219,13 @@ gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, co
       std::vector<Eigen::Vector3d> chain(r.pts.begin() + static_cast<long>(pc.i), r.pts.begin() + static_cast<long>(pc.j) + 1);
       ArcFitOptions ao = p.arcs;
       if (pc.plane == Plane::kXY && !ao.accept) {
+        // The arc as chords of sagitta 1e-6 mm, each checked against the model: the arc bulges
+        // past its chords by at most that, which on a wall as steep as 84° moves the cut by
+        // under 1e-5 mm (the margin the runner keeps below the tolerance it verifies). At 1e-4
+        // a level arc on the relief's steep flank cut 4e-6 mm beyond the tolerance.
         ao.accept = [&](const Point3& from, const Arc& arc) {
           Point3 a = from;
-          for (const Point3& q : ArcPoints(from, arc, 1e-4, 4096)) {
+          for (const Point3& q : ArcPoints(from, arc, 1e-6, 1 << 16)) {
             if (cl.ChordGouge({a.x, a.y, a.z}, {q.x, q.y, q.z}) > p.chordTolMm) return false;
             a = q;
           }

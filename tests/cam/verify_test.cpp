@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "../test_meshes.h"
-#include "cam/raster_finish.h"
+#include "cam/strategies.h"
 #include "cam/verify.h"
 #include "gbuf/rasterize.h"
 
@@ -112,17 +112,19 @@ cam::DeviationStats FlatFloorScallop(double R, double s, double h, double gridSh
                                         static_cast<int>(38 / h) + 1, static_cast<int>(38 / h) + 1);
   const gbuf::GBuffer b = gbuf::RenderMesh(part, g);
   const cam::DepthBufferSampler cl(b.depth, Profile::Ball(R), 0);
-  cam::RasterFinishParams p;
-  p.xMin = 0;
-  p.xMax = 30;
-  p.yMin = 0;
-  p.yMax = 30;
+  cam::RasterParams p;
+  p.region = {0, 0, 30, 30};
   p.stepoverMm = s;
   p.sampling.pitchMm = h;
   p.sampling.minPitchMm = h / 8;
   p.sampling.chordTolMm = chordTol;
-  p.safeZ = 12;
-  auto tp = cam::RasterFinishX(cl, p);
+  p.sampling.simplifyTolMm = 0;
+  auto runs = cam::RasterPasses(cl, p);
+  EXPECT_TRUE(runs.ok()) << runs.status().ToString();
+  cam::LinkParams lp;
+  lp.safeZ = 12;
+  lp.chordTolMm = chordTol;
+  auto tp = cam::LinkRuns(std::move(*runs), cl, lp);
   EXPECT_TRUE(tp.ok()) << tp.status().ToString();
   gbuf::Raster<double> stock = cam::BoxStock(g, 0, 0, 30, 30, 6);
   cam::SweepToolpath(stock, *tp, Profile::Ball(R));

@@ -131,6 +131,11 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   // Numeric tolerance of "no gouge": the chord tolerance the paths were certified to, plus 1 nm
   // of rounding (values of a few hundred mm carry ~1e-13 mm of error per operation).
   out.gougeTolMm = job.chordTolMm + 1e-6;
+  // The moves are checked 10 nm tighter than the tolerance the verification holds them to: the
+  // move check's search for a chord's deepest cut against the mesh (golden section under a
+  // concave bound) can stop that close below the true deepest point (the relief's 30° raster:
+  // a chord accepted at 0.002 cut 0.0020042 on the verification grid).
+  const double checkTolMm = std::max(0.0, job.chordTolMm - 1e-5);
   const bool conservative = HasConservativePlane(job.part);
 
   // The part on the job's grid (pictures and the default CL models) and on the verification grid.
@@ -281,8 +286,12 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     // the stock's top (a through hole under uncut stock), a shank wider than the cutter and the
     // holder as flat rings on the current stock, widened by a verification pixel's half
     // diagonal (the stock is known at pixel centres), lifted by the flute length and the reach.
-    // A shank as wide as the cutter counts too: above the flutes it meets the stock a wall's
-    // allowance leaves (a 30 mm wall roughed to 0.3 mm, finished with 12 mm of flutes).
+    // A shank as wide as the cutter counts too where the operation does not go down level by
+    // level (raster, pencil): above the flutes it meets the stock a wall's allowance leaves (a
+    // 30 mm wall roughed to 0.3 mm, rastered with 12 mm of flutes). Level by level (waterline,
+    // roughing, steep_shallow, rest) the flutes clear a wall's stock before the shank comes
+    // down beside it, and a ring on the stock before the operation would hold the tool off
+    // every wall an earlier tool left cusps on.
     double stockTopNow = sz0;
     for (double v : stock.values())
       if (v != gbuf::kNoHit) stockTopNow = std::max(stockTopNow, v);
@@ -294,8 +303,14 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       stockRings.push_back(std::make_unique<cam::LiftedClModel>(*stockRings.back(), lift));
       withStock.push_back(stockRings.back().get());
     };
-    if (tool.HasShank() && tool.shankRadius() >= tool.radius() && stockTopNow - sz0 > tool.fluteLengthMm)
-      stockRing(tool.shankRadius(), tool.fluteLengthMm);
+    // (As wide as the cutter, the ring is narrowed by two of its pixel widenings: the shank slides
+    // along a wall the cutter finishes, tangent to it, and must not be lifted off it.)
+    const bool notByLevels = op.strategy == Strategy::kRaster || op.strategy == Strategy::kPencil;
+    if (tool.HasShank() && (tool.shankRadius() > tool.radius() || (notByLevels && tool.shankRadius() == tool.radius())) &&
+        stockTopNow - sz0 > tool.fluteLengthMm) {
+      const double ringR = tool.shankRadius() > tool.radius() ? tool.shankRadius() : tool.radius() - 2 * hd;
+      if (ringR > 0) stockRing(ringR, tool.fluteLengthMm);
+    }
     if (tool.HasHolder() && stockTopNow - sz0 > tool.reachMm) stockRing(0.5 * tool.holderDiameterMm, tool.reachMm);
     const cam::MaxClModel clWithStock(withStock);
     const cam::ClModel& cl = stockRings.empty() ? tm->model() : static_cast<const cam::ClModel&>(clWithStock);
@@ -306,7 +321,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     cam::PassSampling ps;
     ps.pitchMm = hp;
     ps.minPitchMm = hp / 8;
-    ps.chordTolMm = job.chordTolMm;
+    ps.chordTolMm = checkTolMm;
     ps.simplifyTolMm = job.simplifyTolMm;
     std::vector<cam::Run> runs;
     auto add = [&](gbuf::Expected<std::vector<cam::Run>> r, int groupOffset) -> Status {
@@ -355,7 +370,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       wp.bottomZ = bb.min.z();
       wp.stepdownMm = op.stepdownMm;
       wp.climb = op.climb;
-      wp.chordTolMm = job.chordTolMm;
+      wp.chordTolMm = checkTolMm;
       wp.floorStepoverMm = op.floors ? op.stepoverMm : 0;
       // The part's top is a flat too, at most the CL model's bound above it.
       if (std::isfinite(oo.clBound.aboveMm)) wp.flatAboveTopMm = std::max(wp.flatAboveTopMm, oo.clBound.aboveMm + 1e-3);
@@ -410,7 +425,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         rp.helixRadiusMm = op.helixRadiusMm;
         rp.toolPlunges = op.toolPlunges;
         rp.toolRadiusMm = tool.radius();
-        rp.chordTolMm = job.chordTolMm;
+        rp.chordTolMm = checkTolMm;
         rp.stock = &stock;
         madeRuns = add(timed("toolpath", [&] { return cam::Roughing(cl, clMap, rp, &oo.roughing); }), 0);
         break;
@@ -432,7 +447,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
           cam::PencilParams pp;
           pp.region = region;
           pp.minKinkDeg = op.pencilKinkDeg;
-          pp.chordTolMm = job.chordTolMm;
+          pp.chordTolMm = checkTolMm;
           pp.mask = &tip;
           madeRuns = add(timed("toolpath", [&] { return cam::Pencil(cl, clMap, pp, &oo.pencil); }), 1000000);
         }
@@ -443,7 +458,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         cam::PencilParams pp;
         pp.region = region;
         pp.minKinkDeg = op.pencilKinkDeg;
-        pp.chordTolMm = job.chordTolMm;
+        pp.chordTolMm = checkTolMm;
         madeRuns = add(timed("toolpath", [&] { return cam::Pencil(cl, clMap, pp, &oo.pencil); }), 0);
         break;
       }
@@ -557,9 +572,9 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
                                  gbuf::FormatFixed(oo.flatY, 3) + "), more than the " + gbuf::FormatFixed(oo.flatAllowedMm, 4) +
                                  " mm the operation allows there (allowance, cusp, tolerances)");
       if (oo.deviation.gougePixels > 0)
-        oo.verdict.why.push_back("gouge: " + gbuf::FormatFixed(-oo.deviation.maxGougeMm, 4) + " mm below the part at (" +
+        oo.verdict.why.push_back("gouge: " + gbuf::FormatFixed(-oo.deviation.maxGougeMm, 6) + " mm below the part at (" +
                                  gbuf::FormatFixed(oo.deviation.gougeX, 3) + ", " + gbuf::FormatFixed(oo.deviation.gougeY, 3) +
-                                 "), beyond the tolerance " + gbuf::FormatFixed(out.gougeTolMm, 4) + " mm");
+                                 "), beyond the tolerance " + gbuf::FormatFixed(out.gougeTolMm, 6) + " mm");
       // Collisions by kind: how many moves, and the deepest.
       std::map<int, std::pair<int64_t, const cam::Collision*>> byKind;
       for (const auto& c : oo.collisions) {
@@ -597,7 +612,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     lp.spindleRpm = op.rpm;
     lp.toolNumber = op.toolNumber;
     lp.toolDescription = tool.Spec();
-    lp.chordTolMm = job.chordTolMm;
+    lp.chordTolMm = checkTolMm;
     lp.stock = &stock;
     lp.profile = tool.profile;
     lp.stayDownMaxMm = rough ? 4 * op.stepoverMm + tool.diameterMm : std::max(2 * op.stepoverMm, 4 * hp) + 1;
