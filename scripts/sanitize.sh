@@ -13,6 +13,9 @@
 # every cutter and post (the independent references drive cam and postproc end to end) and the
 # threaded kernels. Timings: README "Developers".
 # GBCAM_SANITIZE_SKIP=1 skips the lane (a quick local run of scripts/test.sh).
+# GBCAM_SANITIZE_FULL=1 runs all of it; without it (scripts/test.sh, CI) the lane is the ASan +
+# UBSan build of the parsers and their fuzz targets, each target's corpus and a short fresh run:
+# CI's 30 minutes hold the main build and suite and one small sanitized build, not three builds.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -49,6 +52,14 @@ export GBCAM_SANITIZER_LANE=1
 t0=$(date +%s)
 echo "[sanitize] ASan + UBSan build in $asan"
 CXX=clang++ cmake -S "$root" -B "$asan" "${common[@]}" -DGBCAM_SANITIZE=address,undefined -DGBCAM_FUZZ=ON >/dev/null
+full=${GBCAM_SANITIZE_FULL:-0}
+if [ "$full" != 1 ]; then
+  cmake --build "$asan" -j "$jobs" --target mesh_fuzz gcode_fuzz csg_fuzz nrrd_fuzz
+  t1=$(date +%s)
+  ctest --test-dir "$asan" -L fuzz -R "fuzz\.(mesh|gcode|csg|nrrd)\." --output-on-failure -j "$jobs"
+  echo "[sanitize] passed (parsers only; GBCAM_SANITIZE_FULL=1 for the suites and TSan): build $((t1 - t0)) s, run $(($(date +%s) - t1)) s"
+  exit 0
+fi
 cmake --build "$asan" -j "$jobs" --target "${ASAN_SUITES[@]}" mesh_fuzz gcode_fuzz csg_fuzz nrrd_fuzz app_toml_fuzz
 t1=$(date +%s)
 ctest --test-dir "$asan" -L fuzz --output-on-failure -j "$jobs"

@@ -694,7 +694,11 @@ TEST(Cli, ClOnCsgPartsNeverBelowAFineMeshAndNeverEntersAHoleItDoesNotFit) {
         if (std::abs(r[0] - 10) < 1e-9 && std::abs(r[1] - 10) < 1e-9) {
           seen = true;
           const double sink = 0.5 - std::sqrt(0.25 - 0.45 * 0.45);
-          EXPECT_NEAR(r[2], 10 - sink, delta + 1e-6) << "the ball over the 0.9 mm hole";
+          // Never lower than the round hole allows; higher by about 0.001 mm: the tool is held δ
+          // off along the contact normal, 64° from vertical (δ / cos 64° = 2.3 δ), and the mesh's
+          // 96-gon has its apothem 0.00024 mm inside the circle (×2.06 in the sink).
+          EXPECT_GE(r[2], 10 - sink - 1e-6) << "the ball over the 0.9 mm hole";
+          EXPECT_LE(r[2], 10 - sink + 2.3 * delta + 2.1 * 0.45 * (1 - std::cos(M_PI / 96)) + 3e-4) << "the ball over the 0.9 mm hole";
         }
       EXPECT_TRUE(seen);
     }
