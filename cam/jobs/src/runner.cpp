@@ -286,11 +286,22 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     // the stock's top (a through hole under uncut stock), a shank wider than the cutter and the
     // holder as flat rings on the current stock, widened by a verification pixel's half
     // diagonal (the stock is known at pixel centres), lifted by the flute length and the reach.
-    // (A shank as wide as the cutter continues its cylinder: what it meets — the stock a wall's
+    // A shank as wide as the cutter continues its cylinder: what it meets — the stock a wall's
     // allowance leaves above the flutes — the verification reports move by move; a tool whose
     // flutes are shorter than the walls it finishes wants a neck, as samples/bracket and
-    // samples/mould use. A ring on the stock before the operation would hold such a tool off
+    // samples/mould use. (A ring on the stock before the operation would hold such a tool off
     // every wall an earlier tool left cusps on, though its flutes clear them level by level.)
+    double stockTopNow = sz0;
+    for (double v : stock.values())
+      if (v != gbuf::kNoHit) stockTopNow = std::max(stockTopNow, v);
+    std::vector<std::unique_ptr<cam::ClModel>> stockRings;
+    std::vector<const cam::ClModel*> withStock{&tm->model()};
+    const double hd = out.verifyGrid.h * std::sqrt(0.5);
+    auto stockRing = [&](double radius, double lift) {
+      stockRings.push_back(std::make_unique<cam::DepthClModel>(stock, cam::Profile::Flat(radius), sz0, cam::ClKind::kCertified, hd));
+      stockRings.push_back(std::make_unique<cam::LiftedClModel>(*stockRings.back(), lift));
+      withStock.push_back(stockRings.back().get());
+    };
     if (tool.HasShank() && tool.shankRadius() > tool.radius() && stockTopNow - sz0 > tool.fluteLengthMm)
       stockRing(tool.shankRadius(), tool.fluteLengthMm);
     if (tool.HasHolder() && stockTopNow - sz0 > tool.reachMm) stockRing(0.5 * tool.holderDiameterMm, tool.reachMm);
