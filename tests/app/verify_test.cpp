@@ -319,9 +319,10 @@ TEST(Verify, HolderRingKeepsTheTipHigh) {
   m = testmesh::Concat(m, testmesh::Box({30, 19, 0}, {32, 21, 30}));
   const std::string part = (dir / "pillar.stl").string();
   ASSERT_TRUE(gbuf::WriteStlBinary(m, part).ok());
-  // A necked ball (the shank 0.1 mm inside the cutter): its 12 mm of flutes are shorter than the
-  // 30 mm pillar, whose 0.3 mm roughing allowance a full-width shank would meet.
-  const std::string tool = " --tool ball:6,flute=12,shank=5.8,reach=20,holder=30";
+  // A necked ball (a 5 mm neck behind the 6 mm cutter): its 12 mm of flutes are shorter than the
+  // 30 mm pillar, whose 0.3 mm roughing allowance a full-width shank would meet above them (the
+  // raster does not clear the wall from the top down, so the neck must clear the allowance).
+  const std::string tool = " --tool ball:6,flute=12,shank=5,reach=20,holder=30";
   const Result r = Gbcam("cl " + part + tool + " --grid 10,20,3,1 --pitch 5 --floor -5 --csv " + (dir / "c.csv").string());
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("shank/holder raise"), std::string::npos) << r.out;
