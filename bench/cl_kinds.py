@@ -8,7 +8,7 @@ after the other in one run, and prints a markdown table per part: wall time per 
 report.json's timings_s), the finish's leftover p95 and max gouge on the verification grid, the
 CL against exact drop-cutter at the report's 400 random points (mesh parts), and the verdict.
 
-  bench/cl_kinds.py [BUILD_DIR]      (default build/; needs build/_deps/stl-models)
+  bench/cl_kinds.py [BUILD_DIR [PART ...]]   (default build/, both parts; PART: bunny, bracket)
 """
 import json
 import os
@@ -27,6 +27,8 @@ parts = [
     ("bracket (CSG, 70 x 40 x 12 mm)", [os.path.join(root, "samples", "bracket", "bracket.toml"), "--tool", "ball:2",
                                         "--stepover", "0.2", "--pitch", "0.1"]),
 ]
+if len(sys.argv) > 2:
+    parts = [p for p in parts if p[0].split()[0] in sys.argv[2:]]
 kinds = ["exact", "certified", "sampled"]
 stages = ["gbuffer", "cl_map", "toolpath", "link", "post", "verify", "oracle"]
 
