@@ -518,6 +518,14 @@ int RunVerify(const VerifyArgs& a) {
     if (!part) return Fail(part.status());
     job.part = std::move(part).value();
   }
+  job.memLimitBytes = jobs::DefaultMemLimitBytes();
+  if (!a.memLimit.empty()) {
+    auto m = jobs::ParseMemSize(a.memLimit);
+    if (!m) return Fail(m.status());
+    job.memLimitBytes = *m;
+  }
+  job.stockExrPath = a.out + "/stock.exr";
+  job.deviationExrPath = a.out + "/deviation.exr";
   if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);
   Progress pr = Progress::ForTerminal();
   auto r = jobs::RunVerify(job, [&](const std::string& stage, bool done, double seconds) {
@@ -534,24 +542,27 @@ int RunVerify(const VerifyArgs& a) {
       return gbuf::WriteFileAtomic(d + name, text);
     };
     gbuf::Status w;
+    // In strips the stock and the deviation were written a strip at a time, with their pictures.
+    const bool strips = r->strips > 1;
     if (!r->rescheduledText.empty()) w = write("rescheduled", r->rescheduledName, r->rescheduledText);
     if (w.ok()) {
       files.Add("machined_png", d + "machined.png");
-      w = gbuf::WriteRgbPng(gbuf::ShadeHeightfield(r->machined, gbuf::kNoHit), d + "machined.png");
+      if (!strips) r->machinedPicture = gbuf::ShadeHeightfield(r->machined, gbuf::kNoHit);
+      w = gbuf::WriteRgbPng(r->machinedPicture, d + "machined.png");
     }
     if (w.ok()) {
       files.Add("stock_exr", d + "stock.exr");
-      w = gbuf::WritePlaneExr(r->machined, "stock", d + "stock.exr");
+      if (!strips) w = gbuf::WritePlaneExr(r->machined, "stock", d + "stock.exr");
     }
     if (w.ok() && r->program.hasPart) {
       const double range = r->deviationRangeMm;
       files.Add("deviation_png", d + "deviation.png");
-      w = gbuf::WriteRgbPng(gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r->deviation, range, &r->machined, gbuf::kNoHit), range,
-                                                      "deviation mm"),
+      if (!strips) r->deviationPicture = gbuf::ColorizeDeviation(r->deviation, range, &r->machined, gbuf::kNoHit);
+      w = gbuf::WriteRgbPng(gbuf::WithDeviationLegend(r->deviationPicture, range, "deviation mm"),
                             d + "deviation.png");
       if (w.ok()) {
         files.Add("deviation_exr", d + "deviation.exr");
-        w = gbuf::WritePlaneExr(r->deviation, "deviation", d + "deviation.exr");
+        if (!strips) w = gbuf::WritePlaneExr(r->deviation, "deviation", d + "deviation.exr");
       }
     }
     if (w.ok()) w = write("loads_csv", "loads.csv", r->loadsCsv);
@@ -567,6 +578,10 @@ int RunVerify(const VerifyArgs& a) {
   std::printf("program   %s: %d lines, %zu moves (read as %s)\n", a.program.c_str(), v.lines, v.toolpath.size(), a.from.c_str());
   std::printf("stock     %s on %d x %d px at %s mm; %s mm^3 removed\n", a.stock.c_str(), r->grid.nx, r->grid.ny,
               gbuf::FormatFixed(r->grid.h, 4).c_str(), gbuf::FormatFixed(v.sim.removedMm3, 1).c_str());
+  if (r->strips > 1)
+    std::printf("memory    in %d strips of %d rows (halo %d rows): about %lld MiB held, --mem-limit %lld MiB\n", r->strips,
+                r->stripRows, r->haloRows, static_cast<long long>(r->estimatedBytes >> 20),
+                static_cast<long long>(r->budgetBytes >> 20));
   if (v.hasPart)
     std::printf("deviation max gouge %s mm at (%s, %s) (%lld px beyond %s mm, %zu regions), leftover max %s / p95 %s mm\n",
                 gbuf::FormatFixed(v.deviation.maxGougeMm, 4).c_str(), gbuf::FormatFixed(v.deviation.gougeX, 3).c_str(),

@@ -125,6 +125,7 @@ struct VerifyArgs {
   std::optional<double> minFeed, maxFeed, airFeed;
   double pieceMm = 1.0;
   std::string start;                 // X,Y,Z
+  std::string memLimit;              // --mem-limit SIZE; empty: jobs::DefaultMemLimitBytes()
   std::string out;
 };
 int RunVerify(const VerifyArgs& a);

@@ -136,6 +136,7 @@ int main(int argc, char** argv) {
   v->add_option("--air-feed", ver.airFeed, "Feed where the tool cuts nothing, mm/min (default: --max-feed)");
   v->add_option("--piece", ver.pieceMm, "Longest piece feed control splits moves into, mm (default 1)");
   v->add_option("--start", ver.start, "X,Y,Z where the tool is when the program starts (default: where the program first puts each axis)");
+  v->add_option("--mem-limit", ver.memLimit, "Memory budget, e.g. 256M or 2G (default: a quarter of the machine's memory): a larger verification runs in strips of rows (each with a halo of the largest tool radius), writing stock.exr and deviation.exr a strip at a time; the same figures as in one piece");
   v->add_option("--out", ver.out, "Output folder: report.json, deviation.png, machined.png, stock.exr, loads.csv, load.svg")->required();
 
   app::ClMergeArgs clm;

@@ -145,6 +145,11 @@ std::string VerifyReportJson(const jobs::VerifyJob& job, const jobs::VerifyOutco
                 {"volume_mm3", out.stockVolumeMm3},
                 {"below_part_pixels", out.stockBelowPartPixels},
                 {"part_outside_stock_pixels", out.partOutsideStockPixels}};
+  j["memory"] = {{"budget_bytes", out.budgetBytes},
+                 {"estimated_bytes", out.estimatedBytes},
+                 {"strips", out.strips},
+                 {"strip_rows", out.strips > 1 ? Json(out.stripRows) : Json(nullptr)},
+                 {"halo_rows", out.strips > 1 ? Json(out.haloRows) : Json(nullptr)}};
   if (job.part)
     j["part"] = {{"source", job.part->source}, {"triangles", job.part->stats.triangles}, {"warnings", job.part->warnings}};
   else

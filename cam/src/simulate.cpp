@@ -6,6 +6,8 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <optional>
 
 #include "cam/envelope.h"
 #include "gbuf/base/number_format.h"
@@ -57,7 +59,7 @@ const char* CollisionKindName(Collision::Kind k) {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int kBand = 16;
+constexpr int kBand = kSimBandRows;
 constexpr int kMaxArcChords = 1 << 20;
 
 struct Seg {
@@ -119,6 +121,7 @@ void SegBox(const Seg& s, double& x0, double& y0, double& x1, double& y1) {
 struct Rec {
   int32_t seg;
   double vol, depth, offMin, offMax;
+  int32_t band = 0;  // of the whole grid: sums over bands run in band order, whatever the strips
 };
 struct ColRec {
   int32_t seg;
@@ -169,34 +172,37 @@ double HighestWithin(const Seg& s, double px, double py, double r) {
 // Material the disc (shank or holder bottom) swept along s runs into, within rows [ja, jb]: at a
 // pixel, material above the highest point the flutes reach there during the move (they clear
 // what they pass through first: a plunge cuts its own way) and above the disc's lowest point.
-void CheckDisc(const Raster<double>& stock, const Seg& s, const Disc& d, double cutRadius, double fluteLength,
-               int ja, int jb, double tol, Collision::Kind kind, int32_t segIndex, std::vector<ColRec>& out) {
-  const Grid& g = stock.grid();
+void CheckDisc(const Raster<double>& stock, const Grid& g, int row0, const Seg& s, const Disc& d, double cutRadius,
+               double fluteLength, int ja, int jb, double tol, Collision::Kind kind, int32_t segIndex,
+               std::vector<ColRec>& out) {
   const double r = d.prof.radius();
   int i0, i1, j0, j1;
   double bx0, by0, bx1, by1;
   SegBox(s, bx0, by0, bx1, by1);
   Span(bx0 - r, bx1 + r, g.x0, g.h, 0, g.nx - 1, i0, i1);
-  Span(by0 - r, by1 + r, g.y0, g.h, ja, jb, j0, j1);
+  Span(by0 - r, by1 + r, g.y0, g.h, ja + row0, jb + row0, j0, j1);
+  j0 -= row0;
+  j1 -= row0;
   const double zLow = std::min(s.a.z(), s.b.z()) + d.offset;
   ColRec best{segIndex, kind, tol, 0, 0};
   bool any = false;
   for (int j = j0; j <= j1; ++j) {
     const double* row = stock.row(j);
+    const double py = g.cy(row0 + j);
     for (int i = i0; i <= i1; ++i) {
       if (row[i] - zLow <= best.depth) continue;  // cannot beat the best (nor the tolerance)
-      if (row[i] <= HighestWithin(s, g.cx(i), g.cy(j), cutRadius) + fluteLength + tol) continue;
+      if (row[i] <= HighestWithin(s, g.cx(i), py, cutRadius) + fluteLength + tol) continue;
       double env;
       if (s.arc) {
-        const double rho = ArcDistance(s, g.cx(i), g.cy(j));
+        const double rho = ArcDistance(s, g.cx(i), py);
         env = rho <= r ? s.a.z() + d.prof.Height(rho) + d.offset : kInf;
       } else {
-        env = SegmentLowerEnvelope(d.prof, g.cx(i), g.cy(j), s.a, s.b).value + d.offset;
+        env = SegmentLowerEnvelope(d.prof, g.cx(i), py, s.a, s.b).value + d.offset;
       }
       if (row[i] - env > best.depth) {
         best.depth = row[i] - env;
         best.x = g.cx(i);
-        best.y = g.cy(j);
+        best.y = py;
         any = true;
       }
     }
@@ -206,10 +212,11 @@ void CheckDisc(const Raster<double>& stock, const Seg& s, const Disc& d, double 
 
 // Sweeps one operation's segments (one tool) over the stock, band by band in parallel, each band
 // taking the segments in order.
-void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector<Seg>& segs,
-                const std::vector<int64_t>& loadMove, const ToolGeom& tg, const SimOptions& opt,
-                std::vector<Rec>& recs, std::vector<ColRec>& cols, int64_t& updates) {
-  const Grid& g = stock.grid();
+void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const Grid& whole, int row0,
+                const std::vector<Seg>& segs, const std::vector<int64_t>& loadMove, const ToolGeom& tg,
+                const SimOptions& opt, int coreLo, int coreHi, std::vector<Rec>& recs, std::vector<ColRec>& cols,
+                int64_t& updates) {
+  const Grid& g = stock.grid();  // the strip's extent; its coordinates are the whole grid's
   const Profile& prof = tg.cutter->profile;
   const double R = prof.radius();
   const double reach = std::max({R, tg.shank.on ? tg.shank.prof.radius() : 0.0,
@@ -222,8 +229,10 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
     double bx0, by0, bx1, by1;
     SegBox(s, bx0, by0, bx1, by1);
     const double ylo = by0 - reach, yhi = by1 + reach;
-    if (!(yhi >= g.y0) || !(ylo <= g.y0 + g.ny * g.h)) continue;  // off the grid, or NaN
-    Span(ylo, yhi, g.y0, g.h, 0, g.ny - 1, jlo, jhi);
+    if (!(yhi >= whole.y0 + row0 * whole.h) || !(ylo <= whole.y0 + (row0 + g.ny) * whole.h)) continue;  // off, or NaN
+    Span(ylo, yhi, whole.y0, whole.h, row0, row0 + g.ny - 1, jlo, jhi);
+    jlo -= row0;
+    jhi -= row0;
     if (jhi < jlo) continue;
     for (int b = jlo / kBand; b <= jhi / kBand; ++b) bins[static_cast<size_t>(b)].push_back(static_cast<int32_t>(k));
   }
@@ -244,20 +253,22 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
       const Seg& s = segs[static_cast<size_t>(k)];
       const double zLow = std::min(s.a.z(), s.b.z());
       if (tg.shank.on && bandMax > zLow + tg.shank.offset + opt.collisionTolMm)
-        CheckDisc(stock, s, tg.shank, R, tg.cutter->fluteLengthMm, jb0, jb1, opt.collisionTolMm,
+        CheckDisc(stock, whole, row0, s, tg.shank, R, tg.cutter->fluteLengthMm, jb0, jb1, opt.collisionTolMm,
                   Collision::Kind::kShank, k, myCols);
       if (tg.holder.on && bandMax > zLow + tg.holder.offset + opt.collisionTolMm)
-        CheckDisc(stock, s, tg.holder, R, tg.cutter->fluteLengthMm, jb0, jb1, opt.collisionTolMm,
+        CheckDisc(stock, whole, row0, s, tg.holder, R, tg.cutter->fluteLengthMm, jb0, jb1, opt.collisionTolMm,
                   Collision::Kind::kHolder, k, myCols);
       int i0, i1, ja, jb;
       double bx0, by0, bx1, by1;
       SegBox(s, bx0, by0, bx1, by1);
-      Span(bx0 - R, bx1 + R, g.x0, g.h, 0, g.nx - 1, i0, i1);
-      Span(by0 - R, by1 + R, g.y0, g.h, jb0, jb1, ja, jb);
+      Span(bx0 - R, bx1 + R, whole.x0, whole.h, 0, g.nx - 1, i0, i1);
+      Span(by0 - R, by1 + R, whole.y0, whole.h, jb0 + row0, jb1 + row0, ja, jb);
+      ja -= row0;
+      jb -= row0;
       const double dx = s.b.x() - s.a.x(), dy = s.b.y() - s.a.y(), L2 = dx * dx + dy * dy;
       const double L = std::sqrt(L2);
       const double nx = L > 0 ? -dy / L : 0, ny = L > 0 ? dx / L : 0;  // unit normal, left of travel
-      Rec rec{k, 0, 0, kInf, -kInf};
+      Rec rec{k, 0, 0, kInf, -kInf, (row0 + jb0) / kBand};
       ColRec rapid{k, s.spindleOff && !s.rapid ? Collision::Kind::kSpindleOff : Collision::Kind::kRapid,
                    opt.collisionTolMm, 0, 0};
       ColRec floorCol{k, Collision::Kind::kFloor, opt.collisionTolMm, 0, 0};
@@ -266,12 +277,12 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
       for (int j = ja; j <= jb; ++j) {
         double* row = stock.row(j);
         int32_t* own = owner ? owner->row(j) : nullptr;
-        const double py = g.cy(j);
+        const double py = whole.cy(row0 + j);
         for (int i = i0; i <= i1; ++i) {
           if (row[i] == kNoHit) continue;
           // The swept tool is nowhere above this pixel lower than the move's low end plus the
           // profile at the pixel's distance from the move: material already below that stays.
-          const double px = g.cx(i);
+          const double px = whole.cx(i);
           double t = 0, rho;
           if (s.arc) {
             rho = ArcDistance(s, px, py, &t);
@@ -321,11 +332,16 @@ void SweepBands(Raster<double>& stock, Raster<int32_t>* owner, const std::vector
       if (crash) myCols.push_back(rapid);
       if (throughFloor) myCols.push_back(floorCol);
     }
-    total += local;
+    if (jb0 >= coreLo && jb0 < coreHi) total += local;
   });
   updates += total.load();
-  for (auto& v : bandRecs) recs.insert(recs.end(), v.begin(), v.end());
-  for (auto& v : bandCols) cols.insert(cols.end(), v.begin(), v.end());
+  // What the bands of the strip's own rows saw (a halo band is swept for the state it leaves, and
+  // counted by the strip that owns it).
+  for (int b = 0; b < nb; ++b) {
+    if (b * kBand < coreLo || b * kBand >= coreHi) continue;
+    recs.insert(recs.end(), bandRecs[static_cast<size_t>(b)].begin(), bandRecs[static_cast<size_t>(b)].end());
+    cols.insert(cols.end(), bandCols[static_cast<size_t>(b)].begin(), bandCols[static_cast<size_t>(b)].end());
+  }
 }
 
 // Slope of the profile at ρ (+∞ at and beyond the rim, where the side is vertical).
@@ -358,11 +374,35 @@ void FinishLoad(MoveLoad& L, const Cutter& c, double widthMm) {
 
 }  // namespace
 
-gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& program, const ToolTable& tools,
-                                   const SimOptions& opt) {
-  const Grid& g = stock.grid();
-  SimResult res;
-  if (opt.trackOwner) res.owner = Raster<int32_t>(g, -1);
+// One operation of the plan: its tool, its segments, its loads [firstLoad, endLoad), and what the
+// strips swept so far recorded of each segment.
+struct PlannedOp {
+  Operation op;
+  const Cutter* cutter = nullptr;
+  std::vector<Seg> segs;
+  size_t firstLoad = 0, endLoad = 0;
+  std::vector<Rec> recs;  // what each band of each strip saw of each segment
+  std::vector<ColRec> cols;
+  std::optional<DeviationAccumulator> deviation;
+};
+
+struct TiledSimulation::Impl {
+  SimOptions opt;
+  SimResult res;  // moves (nominal figures), segments, maxSagittaMm; the rest filled by Finish
+  std::vector<int64_t> loadMove;
+  std::vector<PlannedOp> ops;
+  double h = 0;
+};
+
+TiledSimulation::TiledSimulation() : impl_(std::make_unique<Impl>()) {}
+TiledSimulation::~TiledSimulation() = default;
+
+gbuf::Expected<std::unique_ptr<TiledSimulation>> TiledSimulation::Plan(const Toolpath& program, const ToolTable& tools,
+                                                                       const SimOptions& opt) {
+  std::unique_ptr<TiledSimulation> sim(new TiledSimulation());
+  Impl& P = *sim->impl_;
+  P.opt = opt;
+  SimResult& res = P.res;
   const auto& moves = program.moves();
 
   // The tool before the first change: the fallback, else the first change's tool.
@@ -390,7 +430,6 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
   bool spindleOn = false;
   Point3 cur = program.start();
   std::vector<Seg> segs;
-  std::vector<int64_t> loadMove;  // per load: its program move (for the owner raster)
   size_t opFirstLoad = 0;
   Operation op;
   op.tool = firstTool;
@@ -400,59 +439,21 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
   auto flush = [&](int64_t endMove) -> void {
     op.endMove = endMove;
     res.segments += static_cast<int64_t>(segs.size());
-    if (cutter && !segs.empty()) {
-      const ToolGeom tg = GeomOf(*cutter);
-      res.shankChecked = res.shankChecked || tg.shank.on;
-      res.holderChecked = res.holderChecked || tg.holder.on;
-      std::vector<Rec> recs;
-      std::vector<ColRec> cols;
-      SweepBands(stock, opt.trackOwner ? &res.owner : nullptr, segs, loadMove, tg, opt, recs, cols, res.pixelUpdates);
-      // Per segment over the bands, then per move.
-      std::vector<double> vol(segs.size(), 0), depth(segs.size(), 0), omin(segs.size(), kInf), omax(segs.size(), -kInf);
-      for (const Rec& r : recs) {
-        const size_t k = static_cast<size_t>(r.seg);
-        vol[k] += r.vol;
-        depth[k] = std::max(depth[k], r.depth);
-        omin[k] = std::min(omin[k], r.offMin);
-        omax[k] = std::max(omax[k], r.offMax);
+    if (res.moves.size() > opFirstLoad) {  // operations that move the tool
+      PlannedOp po;
+      po.op = op;
+      po.cutter = cutter;
+      po.firstLoad = opFirstLoad;
+      po.endLoad = res.moves.size();
+      po.segs = std::move(segs);
+      const size_t n = po.segs.size();
+      if (cutter) {
+        const ToolGeom tg = GeomOf(*cutter);
+        res.shankChecked = res.shankChecked || (tg.shank.on && n > 0);
+        res.holderChecked = res.holderChecked || (tg.holder.on && n > 0);
       }
-      const double h2 = g.h * g.h;
-      std::vector<double> width(res.moves.size() - opFirstLoad, 0);
-      for (size_t k = 0; k < segs.size(); ++k) {
-        MoveLoad& L = res.moves[static_cast<size_t>(segs[k].load)];
-        L.removedMm3 += vol[k] * h2;
-        L.axialDepthMm = std::max(L.axialDepthMm, depth[k]);
-        const bool vertical = segs[k].a.x() == segs[k].b.x() && segs[k].a.y() == segs[k].b.y();
-        // Across the travel: from the first to the last lowered pixel cell (centres ± h/2).
-        double w = omax[k] >= omin[k] ? omax[k] - omin[k] + g.h : 0;
-        if (vertical && vol[k] > 0) w = kInf;  // a plunge engages all around: the cutting diameter
-        double& wl = width[static_cast<size_t>(segs[k].load) - opFirstLoad];
-        wl = std::max(wl, w);
-      }
-      for (size_t l = opFirstLoad; l < res.moves.size(); ++l) {
-        MoveLoad& L = res.moves[l];
-        FinishLoad(L, *cutter, width[l - opFirstLoad]);
-        op.removedMm3 += L.removedMm3;
-        if (L.removedMm3 > 0) op.cuttingTimeS += L.timeS;
-        op.maxMrrMm3PerMin = std::max(op.maxMrrMm3PerMin, L.mrrMm3PerMin);
-      }
-      // Collisions: the deepest per move and kind.
-      std::sort(cols.begin(), cols.end(), [&](const ColRec& a, const ColRec& b) {
-        const int32_t la = segs[static_cast<size_t>(a.seg)].load, lb = segs[static_cast<size_t>(b.seg)].load;
-        return la != lb ? la < lb : a.kind != b.kind ? a.kind < b.kind : a.depth > b.depth;
-      });
-      for (size_t c = 0; c < cols.size(); ++c) {
-        const int32_t load = segs[static_cast<size_t>(cols[c].seg)].load;
-        if (c > 0 && segs[static_cast<size_t>(cols[c - 1].seg)].load == load && cols[c - 1].kind == cols[c].kind) continue;
-        const MoveLoad& L = res.moves[static_cast<size_t>(load)];
-        res.collisions.push_back({cols[c].kind, L.move, L.line, cols[c].x, cols[c].y, cols[c].depth});
-      }
+      P.ops.push_back(std::move(po));
     }
-    for (size_t l = opFirstLoad; l < res.moves.size(); ++l)
-      if (!res.moves[l].rapid) op.feedTimeS += res.moves[l].timeS;
-    res.removedMm3 += op.removedMm3;
-    if (opt.part) op.deviation = MeasureDeviation(stock, *opt.part, opt.region, opt.gougeTolMm);
-    if (res.moves.size() > opFirstLoad) res.operations.push_back(op);  // operations that move the tool
     segs.clear();
     opFirstLoad = res.moves.size();
   };
@@ -486,7 +487,7 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
     MoveLoad L;
     L.move = static_cast<int64_t>(k);
     L.line = program.line(k);
-    L.op = static_cast<int32_t>(res.operations.size());
+    L.op = static_cast<int32_t>(P.ops.size());
     L.rpm = spindleOn ? rpm : 0;
     const int32_t load = static_cast<int32_t>(res.moves.size());
     if (auto* r = std::get_if<Rapid>(&m)) {
@@ -519,7 +520,7 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
         sg.sweep = (a->clockwise ? -1 : 1) * ArcSweep(cur, *a);
         segs.push_back(sg);
         res.moves.push_back(L);
-        loadMove.push_back(L.move);
+        P.loadMove.push_back(L.move);
         if (L.feedMmPerMin > 0) res.moves.back().timeS = L.lengthMm / L.feedMmPerMin * 60;
         cur = EndOf(m, cur);
         continue;
@@ -573,55 +574,183 @@ gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& progra
     }
     if (!std::holds_alternative<Drill>(m) && L.feedMmPerMin > 0) L.timeS = L.lengthMm / L.feedMmPerMin * 60;
     res.moves.push_back(L);
-    loadMove.push_back(L.move);
+    P.loadMove.push_back(L.move);
     cur = EndOf(m, cur);
   }
   flush(static_cast<int64_t>(moves.size()));
+  return sim;
+}
+
+void TiledSimulation::Sweep(Raster<double>& stock, Raster<int32_t>* owner, const Grid& whole, int row0, int coreLo,
+                            int coreHi, const Raster<double>* part) {
+  Impl& P = *impl_;
+  P.h = stock.grid().h;
+  for (PlannedOp& po : P.ops) {
+    if (po.cutter && !po.segs.empty()) {
+      SweepBands(stock, owner, whole, row0, po.segs, P.loadMove, GeomOf(*po.cutter), P.opt, coreLo, coreHi, po.recs,
+                 po.cols, P.res.pixelUpdates);
+    }
+    if (part) {
+      if (!po.deviation) po.deviation.emplace(P.opt.gougeTolMm);
+      po.deviation->Add(stock, *part, P.opt.region, coreLo, coreHi, whole, row0);
+    }
+  }
+}
+
+SimResult TiledSimulation::Finish() {
+  Impl& P = *impl_;
+  SimResult res = std::move(P.res);
+  const double h2 = P.h * P.h;
+  for (PlannedOp& po : P.ops) {
+    Operation op = po.op;
+    const std::vector<Seg>& segs = po.segs;
+    if (po.cutter && !segs.empty()) {
+      // Per segment over the bands (in band order), then per move.
+      std::stable_sort(po.recs.begin(), po.recs.end(),
+                       [](const Rec& a, const Rec& b) { return a.seg != b.seg ? a.seg < b.seg : a.band < b.band; });
+      std::vector<double> vol(segs.size(), 0), depth(segs.size(), 0), omin(segs.size(), kInf), omax(segs.size(), -kInf);
+      for (const Rec& r : po.recs) {
+        const size_t k = static_cast<size_t>(r.seg);
+        vol[k] += r.vol;
+        depth[k] = std::max(depth[k], r.depth);
+        omin[k] = std::min(omin[k], r.offMin);
+        omax[k] = std::max(omax[k], r.offMax);
+      }
+      std::vector<double> width(po.endLoad - po.firstLoad, 0);
+      for (size_t k = 0; k < segs.size(); ++k) {
+        MoveLoad& L = res.moves[static_cast<size_t>(segs[k].load)];
+        L.removedMm3 += vol[k] * h2;
+        L.axialDepthMm = std::max(L.axialDepthMm, depth[k]);
+        const bool vertical = segs[k].a.x() == segs[k].b.x() && segs[k].a.y() == segs[k].b.y();
+        // Across the travel: from the first to the last lowered pixel cell (centres ± h/2).
+        double w = omax[k] >= omin[k] ? omax[k] - omin[k] + P.h : 0;
+        if (vertical && vol[k] > 0) w = kInf;  // a plunge engages all around: the cutting diameter
+        double& wl = width[static_cast<size_t>(segs[k].load) - po.firstLoad];
+        wl = std::max(wl, w);
+      }
+      for (size_t l = po.firstLoad; l < po.endLoad; ++l) {
+        MoveLoad& L = res.moves[l];
+        FinishLoad(L, *po.cutter, width[l - po.firstLoad]);
+        op.removedMm3 += L.removedMm3;
+        if (L.removedMm3 > 0) op.cuttingTimeS += L.timeS;
+        op.maxMrrMm3PerMin = std::max(op.maxMrrMm3PerMin, L.mrrMm3PerMin);
+      }
+      // Collisions: the deepest per move and kind (of equal depths, the lowest y, then x: the
+      // same whichever strips found them).
+      std::vector<ColRec>& cols = po.cols;
+      std::sort(cols.begin(), cols.end(), [&](const ColRec& a, const ColRec& b) {
+        const int32_t la = segs[static_cast<size_t>(a.seg)].load, lb = segs[static_cast<size_t>(b.seg)].load;
+        if (la != lb) return la < lb;
+        if (a.kind != b.kind) return a.kind < b.kind;
+        if (a.depth != b.depth) return a.depth > b.depth;
+        return a.y != b.y ? a.y < b.y : a.x < b.x;
+      });
+      for (size_t c = 0; c < cols.size(); ++c) {
+        const int32_t load = segs[static_cast<size_t>(cols[c].seg)].load;
+        if (c > 0 && segs[static_cast<size_t>(cols[c - 1].seg)].load == load && cols[c - 1].kind == cols[c].kind) continue;
+        const MoveLoad& L = res.moves[static_cast<size_t>(load)];
+        res.collisions.push_back({cols[c].kind, L.move, L.line, cols[c].x, cols[c].y, cols[c].depth});
+      }
+    }
+    for (size_t l = po.firstLoad; l < po.endLoad; ++l)
+      if (!res.moves[l].rapid) op.feedTimeS += res.moves[l].timeS;
+    res.removedMm3 += op.removedMm3;
+    if (po.deviation) op.deviation = po.deviation->Finish();
+    res.operations.push_back(op);
+  }
+  P.ops.clear();
   return res;
+}
+
+gbuf::Expected<SimResult> Simulate(Raster<double>& stock, const Toolpath& program, const ToolTable& tools,
+                                   const SimOptions& opt) {
+  auto plan = TiledSimulation::Plan(program, tools, opt);
+  if (!plan) return plan.status();
+  Raster<int32_t> owner;
+  if (opt.trackOwner) owner = Raster<int32_t>(stock.grid(), -1);
+  (*plan)->Sweep(stock, opt.trackOwner ? &owner : nullptr, stock.grid(), 0, 0, stock.grid().ny, opt.part);
+  SimResult res = (*plan)->Finish();
+  res.owner = std::move(owner);
+  return res;
+}
+
+void AppendGougePixels(const Raster<double>& dev, const Raster<int32_t>* owner, int rowLo, int rowHi, const Grid& g,
+                       int row0, double tolMm, std::vector<GougePixel>& out) {
+  for (int j = rowLo; j < rowHi; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const double d = dev.at(i, j);
+      if (!(d < -tolMm)) continue;
+      out.push_back({(static_cast<int64_t>(row0) + j) * g.nx + i, -d, owner && !owner->empty() ? owner->at(i, j) : -1,
+                     g.cx(i), g.cy(row0 + j)});
+    }
+}
+
+std::vector<Gouge> GougeRegions(std::vector<GougePixel> px, int64_t gridNx, size_t maxCount) {
+  std::sort(px.begin(), px.end(), [](const GougePixel& a, const GougePixel& b) { return a.index < b.index; });
+  const size_t n = px.size();
+  std::vector<size_t> parent(n);
+  for (size_t k = 0; k < n; ++k) parent[k] = k;
+  auto find = [&](size_t k) {
+    while (parent[k] != k) k = parent[k] = parent[parent[k]];
+    return k;
+  };
+  auto at = [&](int64_t index) -> size_t {  // position of a pixel by its index, n if absent
+    auto it = std::lower_bound(px.begin(), px.end(), index, [](const GougePixel& a, int64_t v) { return a.index < v; });
+    return it != px.end() && it->index == index ? static_cast<size_t>(it - px.begin()) : n;
+  };
+  // 8-connected: join each pixel with its neighbours already seen (left, and the three below).
+  for (size_t k = 0; k < n; ++k) {
+    const int64_t i = px[k].index % gridNx, j = px[k].index / gridNx;
+    const int64_t nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
+    for (const auto& q : nb) {
+      if (q[0] < 0 || q[0] >= gridNx || q[1] < 0) continue;
+      const size_t m = at(q[1] * gridNx + q[0]);
+      if (m == n) continue;
+      const size_t a = find(k), b = find(m);
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);  // the root is the region's first pixel
+    }
+  }
+  std::vector<Gouge> out;
+  std::vector<size_t> slot(n, SIZE_MAX);
+  std::vector<int64_t> first;
+  for (size_t k = 0; k < n; ++k) {  // in row-major order: of equal depths the first is kept
+    const size_t r = find(k);
+    if (slot[r] == SIZE_MAX) {
+      slot[r] = out.size();
+      Gouge gg;
+      gg.x0 = gg.x1 = px[k].x;
+      gg.y0 = gg.y1 = px[k].y;
+      out.push_back(gg);
+      first.push_back(px[k].index);
+    }
+    Gouge& gg = out[slot[r]];
+    ++gg.pixels;
+    gg.x0 = std::min(gg.x0, px[k].x);
+    gg.x1 = std::max(gg.x1, px[k].x);
+    gg.y0 = std::min(gg.y0, px[k].y);
+    gg.y1 = std::max(gg.y1, px[k].y);
+    if (px[k].depthMm > gg.depthMm) {
+      gg.depthMm = px[k].depthMm;
+      gg.x = px[k].x;
+      gg.y = px[k].y;
+      gg.move = px[k].move;
+    }
+  }
+  std::vector<size_t> order(out.size());
+  for (size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return out[a].depthMm != out[b].depthMm ? out[a].depthMm > out[b].depthMm : first[a] < first[b];
+  });
+  std::vector<Gouge> sorted;
+  for (size_t k = 0; k < order.size() && k < maxCount; ++k) sorted.push_back(out[order[k]]);
+  return sorted;
 }
 
 std::vector<Gouge> FindGouges(const Raster<double>& dev, const Raster<int32_t>* owner, double tolMm,
                               size_t maxCount) {
-  const Grid& g = dev.grid();
-  std::vector<Gouge> out;
-  Raster<uint8_t> seen(g, 0);
-  std::vector<std::pair<int, int>> stack;
-  for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i) {
-      if (seen.at(i, j) || !(dev.at(i, j) < -tolMm)) continue;
-      Gouge gg;
-      gg.x0 = gg.x1 = g.cx(i);
-      gg.y0 = gg.y1 = g.cy(j);
-      stack.assign(1, {i, j});
-      seen.at(i, j) = 1;
-      while (!stack.empty()) {
-        const auto [a, b] = stack.back();
-        stack.pop_back();
-        ++gg.pixels;
-        const double d = -dev.at(a, b);
-        gg.x0 = std::min(gg.x0, g.cx(a));
-        gg.x1 = std::max(gg.x1, g.cx(a));
-        gg.y0 = std::min(gg.y0, g.cy(b));
-        gg.y1 = std::max(gg.y1, g.cy(b));
-        if (d > gg.depthMm) {
-          gg.depthMm = d;
-          gg.x = g.cx(a);
-          gg.y = g.cy(b);
-          gg.move = owner && !owner->empty() ? owner->at(a, b) : -1;
-        }
-        for (int nb = -1; nb <= 1; ++nb)
-          for (int na = -1; na <= 1; ++na) {
-            const int u = a + na, v = b + nb;
-            if (u < 0 || v < 0 || u >= g.nx || v >= g.ny || seen.at(u, v) || !(dev.at(u, v) < -tolMm)) continue;
-            seen.at(u, v) = 1;
-            stack.push_back({u, v});
-          }
-      }
-      out.push_back(gg);
-    }
-  std::sort(out.begin(), out.end(), [](const Gouge& a, const Gouge& b) { return a.depthMm > b.depthMm; });
-  if (out.size() > maxCount) out.resize(maxCount);
-  return out;
+  std::vector<GougePixel> px;
+  AppendGougePixels(dev, owner, 0, dev.grid().ny, dev.grid(), 0, tolMm, px);
+  return GougeRegions(std::move(px), dev.grid().nx, maxCount);
 }
 
 }  // namespace cam

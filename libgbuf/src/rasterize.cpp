@@ -37,7 +37,8 @@ struct Tri {
   double ymin, ymax, xmin, xmax;
 };
 
-void DrawTri(const Tri& t, const Grid& g, int j0, int j1, int32_t object, GBuffer& buf) {
+// Rows [j0, j1) of grid g; `buf` holds g's rows from `row0` on (its row j − row0 is g's row j).
+void DrawTri(const Tri& t, const Grid& g, int j0, int j1, int32_t object, GBuffer& buf, int row0) {
   // Candidate pixel ranges, widened by one: the exact test decides, rounding here cannot drop one.
   const int i0 = ClampedFloor((t.xmin - g.x0) / g.h - 0.5, 0, g.nx - 1);
   const int i1 = ClampedCeil((t.xmax - g.x0) / g.h - 0.5, -1, g.nx - 1);
@@ -45,7 +46,8 @@ void DrawTri(const Tri& t, const Grid& g, int j0, int j1, int32_t object, GBuffe
   const int jb = ClampedCeil((t.ymax - g.y0) / g.h - 0.5, j0 - 1, j1 - 1);
   for (int j = ja; j <= jb; ++j) {
     const double py = g.cy(j);
-    double* drow = buf.depth.row(j);
+    const int bj = j - row0;
+    double* drow = buf.depth.row(bj);
     for (int i = i0; i <= i1; ++i) {
       const double px = g.cx(i);
       if (!EdgeCovers(t.ax, t.ay, t.bx, t.by, px, py) ||
@@ -61,9 +63,9 @@ void DrawTri(const Tri& t, const Grid& g, int j0, int j1, int32_t object, GBuffe
                               : std::max({t.az, t.bz, t.cz});
       if (z > drow[i]) {
         drow[i] = z;
-        buf.normal.at(i, j) = t.n;
-        buf.face.at(i, j) = t.face;
-        buf.object.at(i, j) = object;
+        buf.normal.at(i, bj) = t.n;
+        buf.face.at(i, bj) = t.face;
+        buf.object.at(i, bj) = object;
       }
     }
   }
@@ -83,8 +85,12 @@ bool CoversPoint(double ax, double ay, double bx, double by, double cx, double c
          EdgeCovers(cx, cy, ax, ay, px, py);
 }
 
-void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt, RenderStats* stats) {
-  const Grid& g = buf.grid;
+namespace {
+
+// Renders rows [row0, row0 + buf's rows) of grid g into buf (pixel centres g's).
+void RenderRowsInto(const Mesh& mesh, const Grid& g, int row0, GBuffer& buf, const RenderOptions& opt,
+                    RenderStats* stats) {
+  const int rows = buf.grid.ny;
   std::vector<Tri> tris;
   tris.reserve(mesh.triangles.size());
   int64_t edgeOn = 0;
@@ -106,31 +112,32 @@ void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt, Re
           static_cast<int32_t>(f),
           std::min({a.y(), b.y(), c.y()}), std::max({a.y(), b.y(), c.y()}),
           std::min({a.x(), b.x(), c.x()}), std::max({a.x(), b.x(), c.x()})};
-    if (t.xmax < g.x0 || t.xmin > g.x1() || t.ymax < g.y0 || t.ymin > g.y1()) continue;
+    if (t.xmax < g.x0 || t.xmin > g.x1() || t.ymax < g.y0 + row0 * g.h || t.ymin > g.y0 + (row0 + rows) * g.h) continue;
     tris.push_back(t);
   }
 
   // Bin triangles into bands of rows; bands are independent, so they run in parallel.
   constexpr int kBand = 32;
-  const int nb = (g.ny + kBand - 1) / kBand;
+  // (Bands of the buffer's rows; a pixel sees its triangles in index order whatever the bands.)
+  const int nb = (rows + kBand - 1) / kBand;
   std::vector<std::vector<int32_t>> bins(static_cast<size_t>(nb));
   for (size_t k = 0; k < tris.size(); ++k) {
-    const int b0 = ClampedFloor((tris[k].ymin - g.y0) / g.h - 0.5, 0, g.ny - 1) / kBand;
-    const int b1 = ClampedCeil((tris[k].ymax - g.y0) / g.h - 0.5, 0, g.ny - 1) / kBand;
+    const int b0 = (ClampedFloor((tris[k].ymin - g.y0) / g.h - 0.5, row0, row0 + rows - 1) - row0) / kBand;
+    const int b1 = (ClampedCeil((tris[k].ymax - g.y0) / g.h - 0.5, row0, row0 + rows - 1) - row0) / kBand;
     for (int b = b0; b <= b1; ++b) bins[static_cast<size_t>(b)].push_back(static_cast<int32_t>(k));
   }
   tbb::parallel_for(0, nb, [&](int b) {
-    const int j0 = b * kBand, j1 = std::min(g.ny, j0 + kBand);
+    const int j0 = row0 + b * kBand, j1 = row0 + std::min(rows, b * kBand + kBand);
     for (int32_t k : bins[static_cast<size_t>(b)])
-      DrawTri(tris[static_cast<size_t>(k)], g, j0, j1, opt.objectId, buf);
+      DrawTri(tris[static_cast<size_t>(k)], g, j0, j1, opt.objectId, buf, row0);
   });
 
   RenderStats s;
-  s.pixels = g.size();
+  s.pixels = buf.grid.size();
   s.trianglesDrawn = static_cast<int64_t>(tris.size());
   s.trianglesEdgeOn = edgeOn;
   bool first = true;
-  for (int j = 0; j < g.ny; ++j)
+  for (int j = 0; j < rows; ++j)
     for (int i = 0; i < g.nx; ++i) {
       const double z = buf.depth.at(i, j);
       if (z == kNoHit) continue;
@@ -141,6 +148,18 @@ void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt, Re
       first = false;
     }
   if (stats) *stats = s;
+}
+
+}  // namespace
+
+void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt, RenderStats* stats) {
+  RenderRowsInto(mesh, buf.grid, 0, buf, opt, stats);
+}
+
+GBuffer RenderMeshRows(const Mesh& mesh, const Grid& whole, int row0, int rows, const RenderOptions& opt) {
+  GBuffer buf = GBuffer::Empty(whole.Sub(0, row0, whole.nx, rows));
+  RenderRowsInto(mesh, whole, row0, buf, opt, nullptr);
+  return buf;
 }
 
 namespace {

@@ -357,3 +357,76 @@ TEST(Verify, HolderRingKeepsTheTipHigh) {
   }
   EXPECT_GT(near, 10);
 }
+
+// Under a memory budget too small for the grid in one piece, the verification runs in strips of
+// rows and gives every figure of the run in one piece: the same doubles in report.json (gouge
+// regions that cross strips merged, collisions, per-move loads, deviation, scallop, the mean and
+// the exact 95th percentile), the same loads.csv and pictures, and stock.exr / deviation.exr equal
+// pixel for pixel — for a box stock and for the saved stock a second program carries on from. Reference:
+// the same command without the budget (one piece); no tolerance, since strips use the whole grid's
+// pixel centres and sum rows in order.
+TEST(Verify, InStripsUnderAMemoryBudgetGivesEveryFigureOfOnePiece) {
+  const fs::path dir = TempDir("strips");
+  // A dome on a plate; a box edge at a pixel centre (y1 = 40.05 with pitch 0.1 from 0: centres at
+  // k·0.1 + 0.05), where a strip's own rounding of its origin would drop a row.
+  const std::string part = (dir / "dome.stl").string();
+  ASSERT_TRUE(gbuf::WriteStlBinary(testmesh::Concat(testmesh::Box({0, 0, 0}, {50, 40, 5}),
+                                                    testmesh::Sphere({25, 20, 5}, 12, 24, 48)),
+                                   part)
+                  .ok());
+  // Raster passes in x over the dome at a fixed height (they dip into it: gouge regions that span
+  // many strips), a diagonal plunge line, and a short flute (shank collisions).
+  std::ostringstream p;
+  p << "G21 G90\nS9000 M3\nG0 X-5 Y0 Z14\n";
+  for (int k = 0; k <= 40; ++k) p << "G1 X" << (k % 2 ? -5 : 55) << " Y" << k << " Z" << (k % 3 ? 14 : 12.5) << " F900\nG1 Y" << k + 1 << "\n";
+  p << "G0 Z30\nG0 X5 Y5\nG1 Z4.7 F300\nG1 X45 Y35 Z4.9 F900\nG0 Z30\nM30\n";
+  std::ofstream(dir / "a.ngc") << p.str();
+  std::ofstream(dir / "b.ngc") << "G21 G90\nS9000 M3\nG0 X-5 Y3 Z11\nG1 X55 Y37 F900\nG0 Z30\nM30\n";
+  const std::string args = " --part " + part + " --stock box:0,0,0,50,40.05,18 --tool ball:6,flute=3 --pitch 0.1";
+  // One piece: ~64 MiB + 112 B × 0.2 Mpx; the budget fits the program and a few strips of rows.
+  const Result one = Gbcam("verify " + (dir / "a.ngc").string() + args + " --out " + (dir / "one").string());
+  const Result strips = Gbcam("verify " + (dir / "a.ngc").string() + args + " --mem-limit 78M --out " + (dir / "strips").string());
+  ASSERT_EQ(one.rc, 3) << one.err;  // it gouges, and the shank meets the stock
+  ASSERT_EQ(strips.rc, 3) << strips.err;
+  Json a = Report(dir / "one"), b = Report(dir / "strips");
+  ASSERT_GT(b["memory"]["strips"].get<int>(), 3) << b["memory"].dump();
+  EXPECT_EQ(a["memory"]["strips"].get<int>(), 1);
+  EXPECT_GT(a["gouges"].size(), 0u);
+  EXPECT_GT(a["collisions"].size(), 0u);
+  for (Json* j : {&a, &b})
+    for (const char* k : {"timings_s", "outputs", "memory"}) j->erase(k);
+  EXPECT_EQ(a.dump(), b.dump());
+  EXPECT_EQ(Slurp(dir / "one" / "loads.csv"), Slurp(dir / "strips" / "loads.csv"));
+  // The pictures, made a strip at a time, byte for byte.
+  EXPECT_EQ(Slurp(dir / "one" / "machined.png"), Slurp(dir / "strips" / "machined.png"));
+  EXPECT_EQ(Slurp(dir / "one" / "deviation.png"), Slurp(dir / "strips" / "deviation.png"));
+  auto samePlanes = [&](const std::string& x, const std::string& y, const std::string& ch) {
+    auto p1 = gbuf::ReadPlaneExr(x, ch), p2 = gbuf::ReadPlaneExr(y, ch);
+    ASSERT_TRUE(p1.ok() && p2.ok());
+    ASSERT_EQ(p1->values().size(), p2->values().size());
+    size_t differ = 0;
+    for (size_t i = 0; i < p1->values().size(); ++i) {
+      const double u = p1->values()[i], v = p2->values()[i];
+      if (!(u == v || (std::isnan(u) && std::isnan(v)))) ++differ;
+    }
+    EXPECT_EQ(differ, 0u) << x;
+  };
+  samePlanes((dir / "one" / "stock.exr").string(), (dir / "strips" / "stock.exr").string(), "stock");
+  samePlanes((dir / "one" / "deviation.exr").string(), (dir / "strips" / "deviation.exr").string(), "deviation");
+  // A second program on the saved stock, read a strip at a time.
+  const std::string saved = " --part " + part + " --stock " + (dir / "one" / "stock.exr").string() + " --tool ball:6,flute=3";
+  const Result one2 = Gbcam("verify " + (dir / "b.ngc").string() + saved + " --out " + (dir / "one2").string());
+  const Result strips2 = Gbcam("verify " + (dir / "b.ngc").string() + saved + " --mem-limit 78M --out " + (dir / "strips2").string());
+  ASSERT_EQ(one2.rc, strips2.rc) << one2.err << strips2.err;
+  Json c = Report(dir / "one2"), d = Report(dir / "strips2");
+  ASSERT_GT(d["memory"]["strips"].get<int>(), 3);
+  EXPECT_GT(c["removed_volume_mm3"].get<double>(), 100);
+  for (Json* j : {&c, &d})
+    for (const char* k : {"timings_s", "outputs", "memory"}) j->erase(k);
+  EXPECT_EQ(c.dump(), d.dump());
+  samePlanes((dir / "one2" / "deviation.exr").string(), (dir / "strips2" / "deviation.exr").string(), "deviation");
+  // A budget too small even for strips is refused up front with the number it needs.
+  const Result tiny = Gbcam("verify " + (dir / "a.ngc").string() + args + " --mem-limit 65M --out " + (dir / "tiny").string());
+  EXPECT_EQ(tiny.rc, 1);
+  EXPECT_NE(tiny.err.find("needs at least"), std::string::npos) << tiny.err;
+}

@@ -231,3 +231,26 @@ TEST(RenderConservativeMax, NeverBelowTheSurfaceOverEachCell) {
   EXPECT_GT(sampled, 300);
   EXPECT_EQ(tight, sampled);
 }
+
+// A strip of rows rendered alone equals those rows of the whole buffer bit for bit (depth,
+// normal, face), on a grid whose origin and pitch make a strip's own rounded origin differ from
+// the whole grid's pixel centres (0.05 mm from −2.0000001): the strip uses the whole grid's
+// centres. Strips start anywhere, not only on band boundaries. Reference: RenderMesh of the whole.
+TEST(RenderMesh, RowsOfAStripEqualTheWholeBufferBitForBit) {
+  const gbuf::Mesh m = testmesh::Concat(testmesh::Sphere({3, 2, 1}, 4, 20, 40), testmesh::Box({-1.5, -1.9, -3}, {9, 7.3, 0.5}));
+  const Grid g{-2.0000001, -1.9999999, 0.05, 230, 197};
+  const gbuf::GBuffer whole = gbuf::RenderMesh(m, g);
+  int64_t hit = 0;
+  for (const auto& [r0, n] : std::vector<std::pair<int, int>>{{0, 197}, {0, 1}, {37, 45}, {81, 100}, {196, 1}, {150, 47}}) {
+    const gbuf::GBuffer s = gbuf::RenderMeshRows(m, g, r0, n);
+    ASSERT_EQ(s.grid.ny, n);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        ASSERT_EQ(s.depth.at(i, j), whole.depth.at(i, r0 + j)) << i << "," << r0 + j;
+        ASSERT_EQ(s.face.at(i, j), whole.face.at(i, r0 + j));
+        ASSERT_EQ(s.normal.at(i, j).z, whole.normal.at(i, r0 + j).z);
+        hit += s.depth.at(i, j) != kNoHit;
+      }
+  }
+  EXPECT_GT(hit, 30000);  // the part covers most of each strip
+}

@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -123,6 +124,39 @@ struct SimResult {
 gbuf::Expected<SimResult> Simulate(gbuf::Raster<double>& stock, const toolpath::Toolpath& tp, const ToolTable& tools,
                                    const SimOptions& opt = {});
 
+// The same simulation a strip of rows at a time, for a grid too large for memory (a
+// verification in tiles): Plan reads the program once; Sweep runs every operation, in order, over
+// one strip of whole rows (each pixel's result depends only on the moves and that pixel, so a strip
+// needs no halo for itself; a caller that needs neighbours, e.g. the scallop mask, sweeps halo
+// rows too and marks them as not its own); Finish gives the per-move loads, collisions and
+// per-operation figures over every strip's own rows. Each strip's row 0 must be a row of the whole
+// grid that is a multiple of kSimBandRows, and its own rows [coreLo, coreHi) multiples of it from
+// there (or the strip's end): the bands of rows the sweep runs in parallel are then the whole
+// grid's, and a band is counted by exactly one strip. Strips may come in any order. The loads
+// summed over strips are those of Simulate but for the order of the sums (last-bit
+// differences); every pixel's result is Simulate's to the last bit (pixel centres are the whole
+// grid's).
+constexpr int kSimBandRows = 16;
+class TiledSimulation {
+ public:
+  // Fails as Simulate does (kUnknownTool). opt.part is not used: Sweep takes each strip's part.
+  static gbuf::Expected<std::unique_ptr<TiledSimulation>> Plan(const toolpath::Toolpath& tp, const ToolTable& tools,
+                                                               const SimOptions& opt);
+  ~TiledSimulation();
+  // Lowers `stock` (a strip of whole rows; its row 0 is row `row0` of `whole`, whose pixel
+  // centres it uses) by every operation; with `owner`, writes the move that last lowered each
+  // pixel; with `part` (the strip's), adds the strip's own rows to each operation's deviation.
+  void Sweep(gbuf::Raster<double>& stock, gbuf::Raster<int32_t>* owner, const gbuf::Grid& whole, int row0, int coreLo,
+             int coreHi, const gbuf::Raster<double>* part);
+  // The result over the strips swept (owner empty). Call once.
+  SimResult Finish();
+
+ private:
+  TiledSimulation();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 // Gouges as regions: 8-connected pixels deeper than `tolMm` below the part, deepest first, at
 // most `maxCount`; each names its deepest pixel and the move that cut it (from `owner`).
 struct Gouge {
@@ -132,6 +166,20 @@ struct Gouge {
   double x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // bounding box of the region's pixel centres
   int64_t move = -1;
 };
+// The same from strips: the pixels deeper than `tolMm` of rows [rowLo, rowHi) of a strip whose
+// row 0 is row `row0` of `whole`, appended to `out`; then the regions of all of them
+// (gridNx: the whole grid's width). FindGouges is these two over one strip. Of equal depths in a
+// region its first pixel in row-major order is named; of regions of equal depth the one that
+// starts first comes first.
+struct GougePixel {
+  int64_t index;  // row-major in the whole grid
+  double depthMm;
+  int32_t move;
+  double x, y;
+};
+void AppendGougePixels(const gbuf::Raster<double>& deviation, const gbuf::Raster<int32_t>* owner, int rowLo, int rowHi,
+                       const gbuf::Grid& whole, int row0, double tolMm, std::vector<GougePixel>& out);
+std::vector<Gouge> GougeRegions(std::vector<GougePixel> pixels, int64_t gridNx, size_t maxCount);
 std::vector<Gouge> FindGouges(const gbuf::Raster<double>& deviation, const gbuf::Raster<int32_t>* owner,
                               double tolMm, size_t maxCount);
 

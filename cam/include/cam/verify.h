@@ -21,6 +21,9 @@ namespace cam {
 
 gbuf::Raster<double> BoxStock(const gbuf::Grid& g, double x0, double y0, double x1, double y1,
                               double zTop);
+// Rows [row0, row0 + rows) of BoxStock(whole, …), pixel centres the whole grid's.
+gbuf::Raster<double> BoxStockRows(const gbuf::Grid& whole, int row0, int rows, double x0, double y0, double x1,
+                                  double y1, double zTop);
 
 struct SweepOptions {
   double arcChordTolMm = 0.001;
@@ -48,6 +51,33 @@ struct DeviationStats {
   double maxLeftoverMm = 0;
   double p95LeftoverMm = 0;
   double meanLeftoverMm = 0;
+};
+
+// The statistics gathered strip by strip (a verification in tiles): Add each strip's rows, in
+// any order of strips, then Finish. The maximum gouge's place is the first of equal depths in
+// row-major order of the whole grid, whatever the strip order; the mean sums each row, then the
+// rows in order (the same whatever the strip order); the 95th percentile keeps every
+// compared pixel's leftover (8 bytes a pixel) so it is exact, not estimated.
+class DeviationAccumulator {
+ public:
+  explicit DeviationAccumulator(double gougeTolMm) : gougeTolMm_(gougeTolMm) {}
+  // Rows [rowLo, rowHi) of `machined` and `part` (a strip of whole rows whose row 0 is row
+  // `row0` of `whole`: pixel centres are the whole grid's). With `deviation`, writes d there (NaN
+  // where not compared); with `cutBy`, only pixels some move cut count.
+  void Add(const gbuf::Raster<double>& machined, const gbuf::Raster<double>& part, const Region& region, int rowLo,
+           int rowHi, const gbuf::Grid& whole, int row0, gbuf::Raster<double>* deviation = nullptr,
+           const gbuf::Raster<int32_t>* cutBy = nullptr);
+  DeviationStats Finish();
+  void Reserve(int64_t pixels) { left_.reserve(static_cast<size_t>(pixels)); }
+  // Bytes held per compared pixel (the leftovers for the exact percentile).
+  static constexpr int64_t kBytesPerPixel = 8;
+
+ private:
+  double gougeTolMm_;
+  DeviationStats st_;
+  int64_t gougeIndex_ = -1;  // row-major index of the maximum gouge in the whole grid
+  std::vector<double> left_;
+  std::vector<double> rowSum_;  // per row of the whole grid, summed left to right
 };
 
 // Deviation plane (NaN outside the compared pixels) and its statistics.

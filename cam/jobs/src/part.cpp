@@ -242,6 +242,11 @@ gbuf::GBuffer RenderPart(const Part& part, const gbuf::Grid& grid, gbuf::RenderS
   return b;
 }
 
+gbuf::GBuffer RenderPartRows(const Part& part, const gbuf::Grid& whole, int row0, int rows) {
+  if (part.kind == PartKind::kMesh) return gbuf::RenderMeshRows(part.mesh, whole, row0, rows);
+  return RenderPart(part, whole.Sub(0, row0, whole.nx, rows));
+}
+
 struct PartTopProbe::Index {
   cam::TriangleBins bins;
 };

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
+#include <memory>
 
 #include "gbuf/base/number_format.h"
 #include "gbuf/contours.h"
@@ -109,14 +110,20 @@ Status AddToolArg(const std::string& arg, cam::ToolTable& tools, const ToolLibra
 namespace {
 
 
+// The largest radius of any tool the table holds (the scallop mask's reach), mm.
+double LargestToolRadius(const cam::ToolTable& tools) {
+  double R = tools.fallback ? tools.fallback->radius() : 0;
+  for (const auto& [n, c] : tools.tools) R = std::max(R, c.radius());
+  return R;
+}
+
 // The pixels where leftover is scallop: cut by the program, and farther than the largest tool
 // radius from any part pixel the program left uncut — the band beside uncut stock is the tool's
 // flank, not a cusp between passes. 0: counted, −1: not. (Exact Euclidean distance, gbuf/contours.h.)
 Raster<int32_t> ScallopMask(const Raster<int32_t>& owner, const Raster<double>& stock0, const Raster<double>& part,
                             const cam::ToolTable& tools) {
   const gbuf::Grid& g = owner.grid();
-  double R = tools.fallback ? tools.fallback->radius() : 0;
-  for (const auto& [n, c] : tools.tools) R = std::max(R, c.radius());
+  const double R = LargestToolRadius(tools);
   // 0 where the part was left uncut (the pixels the distance is measured to), 1 elsewhere.
   gbuf::Mask open(g, 1);
   for (int j = 0; j < g.ny; ++j)
@@ -289,6 +296,212 @@ std::string LoadSvg(const VerifyRun& a, const VerifyRun* b, const std::optional<
   return out + "</svg>\n";
 }
 
+// What every verification ends with: the machine's limits, the deviation's colour range, the
+// loads table and plot.
+void FinishOutcome(const VerifyJob& job, VerifyOutcome& out) {
+  if (Status mc = postproc::CheckMachine(out.program.toolpath, job.machine); !mc.ok()) {
+    out.machineCheck = mc.message();
+    // Name the program line, as post does.
+    if (const int64_t k = mc.move(); k >= 0 && static_cast<size_t>(k) < out.program.toolpath.size() &&
+                                     out.program.toolpath.line(static_cast<size_t>(k)) > 0)
+      out.machineCheck = "line " + std::to_string(out.program.toolpath.line(static_cast<size_t>(k))) + ": " + mc.message();
+  }
+  if (out.program.hasPart) {
+    const cam::DeviationStats& d = out.program.deviation;
+    out.deviationRangeMm = std::max({-d.maxGougeMm, d.p95LeftoverMm, 0.01});
+  }
+  out.loadsCsv = LoadsCsv(out.program);
+  out.loadSvg = LoadSvg(out.program, out.rescheduled ? &*out.rescheduled : nullptr, job.feedControl);
+}
+
+// The verification in strips of rows (see VerifyJob::memLimitBytes): the same figures as in one
+// piece, one strip of stock, part and owner in memory at a time.
+gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::Grid& g, double floorZ,
+                                             const std::optional<Part>& stockMesh,
+                                             std::unique_ptr<gbuf::PlaneExrReader> saved, int64_t estimateOnePiece,
+                                             const ProgressFn& pr) {
+  VerifyOutcome out;
+  out.grid = g;
+  out.floorZ = floorZ;
+  out.budgetBytes = job.memLimitBytes;
+  if (job.feedControl)
+    return Status(ErrorCode::kTooLarge, "--feed-control needs the stock in one piece: about " +
+                                            std::to_string(estimateOnePiece >> 20) + " MiB, over --mem-limit " +
+                                            std::to_string(job.memLimitBytes >> 20) + " MiB");
+  if (job.stockExrPath.empty() || job.deviationExrPath.empty())
+    return Status(ErrorCode::kInvalidArgument, "a verification in strips writes its stock and deviation as it goes: "
+                                               "give both output paths");
+  VerifyRun& run = out.program;
+  run.path = job.programPath;
+  auto text = gbuf::ReadFileBytes(job.programPath);
+  if (!text) return text.status();
+  postproc::ReaderOptions ro;
+  ro.dialect = postproc::FindDialect(job.from);
+  ro.start = job.start;
+  auto read = Timed(out, pr, "read", "reading " + job.programPath, [&] { return postproc::ReadGcode(*text, job.programPath, ro); });
+  if (!read) return read.status();
+  run.toolpath = std::move(read->toolpath);
+  run.lines = read->lines;
+  run.warnings = read->warnings;
+  text = std::string();
+
+  cam::SimOptions so;
+  so.arcChordTolMm = job.arcChordTolMm;
+  so.rapidMmPerMin = job.machine.rapidMmPerMin;
+  so.gougeTolMm = job.gougeTolMm;
+  so.floorZ = floorZ;
+  auto plan = cam::TiledSimulation::Plan(run.toolpath, job.tools, so);
+  if (!plan) return plan.status();
+  int ops = 0;
+  for (const toolpath::Move& m : run.toolpath.moves()) ops += std::holds_alternative<toolpath::ToolChange>(m) ? 1 : 0;
+  // Strips: multiples of the simulation's bands, with a halo of the largest tool radius and a pixel.
+  const int band = cam::kSimBandRows;
+  const double R = LargestToolRadius(job.tools);
+  const int halo = (static_cast<int>(std::ceil((R + g.h) / g.h)) + band - 1) / band * band;
+  const int64_t held = kVerifyFixedBytes + static_cast<int64_t>(run.toolpath.size()) * 256 +
+                       (job.part ? g.size() * cam::DeviationAccumulator::kBytesPerPixel * (2 + std::max(ops, 1)) : 0);
+  const int64_t perRow = static_cast<int64_t>(g.nx) * kVerifyStripBytesPerPixel;
+  const int64_t rows = (job.memLimitBytes - held) / perRow - 2 * halo;
+  if (rows < band)
+    return Status(ErrorCode::kTooLarge,
+                  "verification of " + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " px needs at least " +
+                      std::to_string((held + (band + 2 * halo) * perRow) >> 20) + " MiB in strips (" +
+                      std::to_string(estimateOnePiece >> 20) + " MiB in one piece), over --mem-limit " +
+                      std::to_string(job.memLimitBytes >> 20) + " MiB");
+  const int stripRows = static_cast<int>(std::min<int64_t>(rows / band * band, (g.ny + band - 1) / band * band));
+  const int strips = (g.ny + stripRows - 1) / stripRows;
+  out.strips = strips;
+  out.stripRows = stripRows;
+  out.haloRows = halo;
+  out.estimatedBytes = held + (stripRows + 2 * halo) * perRow;
+
+  auto stockOut = gbuf::PlaneExrWriter::Open(job.stockExrPath, g, "stock");
+  if (!stockOut) return stockOut.status();
+  std::unique_ptr<gbuf::PlaneExrWriter> devOut;
+  if (job.part) {
+    auto w = gbuf::PlaneExrWriter::Open(job.deviationExrPath, g, "deviation");
+    if (!w) return w.status();
+    devOut = std::move(*w);
+  }
+  out.machinedPicture = Raster<gbuf::Rgb8>(g, gbuf::Rgb8{});
+  cam::DeviationAccumulator devAcc(job.gougeTolMm), scallopAcc(job.gougeTolMm);
+  std::vector<cam::GougePixel> gougePx;
+  double volume = 0;
+  std::vector<float> pairs(static_cast<size_t>(g.nx) * 2);
+  const auto t0 = std::chrono::steady_clock::now();
+  // From the top strip down: the files are written highest row first.
+  for (int s = strips - 1; s >= 0; --s) {
+    if (pr) pr("strip " + std::to_string(strips - s) + " of " + std::to_string(strips) + " (rows " +
+                   std::to_string(s * stripRows) + " .. " + std::to_string(std::min(g.ny, (s + 1) * stripRows) - 1) +
+                   ", halo " + std::to_string(halo) + ")",
+               false, 0);
+    const auto ts = std::chrono::steady_clock::now();
+    const int c0 = s * stripRows, c1 = std::min(g.ny, c0 + stripRows);
+    const int a = std::max(0, c0 - halo), b = std::min(g.ny, c1 + halo);
+    const gbuf::Grid sg = g.Sub(0, a, g.nx, b - a);  // its extent; coordinates are g's
+    const int lo = c0 - a, hi = c1 - a;
+    Raster<double> stock0;
+    if (saved) {
+      stock0 = Raster<double>(sg, gbuf::kNoHit);
+      for (int j = a; j < b; ++j) {
+        GBUF_RETURN_IF_ERROR(saved->ReadRawRow(g.ny - 1 - j, pairs.data()));
+        double* row = stock0.row(j - a);
+        for (int i = 0; i < g.nx; ++i) {
+          const float v = pairs[2 * static_cast<size_t>(i)], r = pairs[2 * static_cast<size_t>(i) + 1];
+          row[i] = v == -std::numeric_limits<float>::infinity() ? gbuf::kNoHit
+                                                                 : static_cast<double>(v) + static_cast<double>(r);
+        }
+      }
+    } else if (stockMesh) {
+      stock0 = std::move(RenderPartRows(*stockMesh, g, a, b - a).depth);
+    } else {
+      const StockSpec& sp = job.stock;
+      stock0 = cam::BoxStockRows(g, a, b - a, sp.box[0], sp.box[1], sp.box[3], sp.box[4], sp.box[5]);
+    }
+    for (int j = lo; j < hi; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const double z = stock0.at(i, j);
+        if (z != gbuf::kNoHit) volume += z - (std::isfinite(floorZ) ? std::min(floorZ, z) : z);
+      }
+    Raster<double> part;
+    if (job.part) {
+      part = std::move(RenderPartRows(*job.part, g, a, b - a).depth);
+      for (int j = lo; j < hi; ++j)
+        for (int i = 0; i < g.nx; ++i) {
+          const double zp = part.at(i, j), zs = stock0.at(i, j);
+          if (zp == gbuf::kNoHit) continue;
+          if (zs == gbuf::kNoHit) ++out.partOutsideStockPixels;
+          else if (zs < zp - job.gougeTolMm) ++out.stockBelowPartPixels;
+        }
+    }
+    Raster<double> machined = stock0.Clone();
+    Raster<int32_t> owner(sg, -1);
+    (*plan)->Sweep(machined, &owner, g, a, lo, hi, job.part ? &part : nullptr);
+    auto rowsOf = [&](const Raster<double>& r) {
+      Raster<double> core(g.Sub(0, c0, g.nx, c1 - c0), 0.0);
+      for (int j = lo; j < hi; ++j) std::copy(r.row(j), r.row(j) + g.nx, core.row(j - lo));
+      return core;
+    };
+    GBUF_RETURN_IF_ERROR((*stockOut)->WriteRows(c0, rowsOf(machined)));
+    {
+      // Shading looks at a pixel's neighbours: the halo holds them, as the whole grid would.
+      const Raster<gbuf::Rgb8> shaded = gbuf::ShadeHeightfield(machined, gbuf::kNoHit);
+      for (int j = lo; j < hi; ++j) std::copy(shaded.row(j), shaded.row(j) + g.nx, out.machinedPicture.row(c0 + j - lo));
+    }
+    if (job.part) {
+      Raster<double> dev(sg, std::numeric_limits<double>::quiet_NaN());
+      devAcc.Add(machined, part, so.region, lo, hi, g, a, &dev);
+      const Raster<int32_t> mask = ScallopMask(owner, stock0, part, job.tools);
+      scallopAcc.Add(machined, part, so.region, lo, hi, g, a, nullptr, &mask);
+      cam::AppendGougePixels(dev, &owner, lo, hi, g, a, job.gougeTolMm, gougePx);
+      GBUF_RETURN_IF_ERROR(devOut->WriteRows(c0, rowsOf(dev)));
+    }
+    if (pr) pr("", true, std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count());
+  }
+  out.timings.emplace_back("simulate", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  GBUF_RETURN_IF_ERROR((*stockOut)->Close());
+  if (devOut) GBUF_RETURN_IF_ERROR(devOut->Close());
+  out.stockVolumeMm3 = volume * g.h * g.h;
+  run.sim = (*plan)->Finish();
+  if (job.part) {
+    run.hasPart = true;
+    run.deviation = devAcc.Finish();
+    run.scallop = scallopAcc.Finish();
+    run.gouges = cam::GougeRegions(std::move(gougePx), g.nx, 50);
+    // deviation.png's colours need the range, known now: the two files read back a strip at a time
+    // (a row of halo either side for the shading).
+    const double range = std::max({-run.deviation.maxGougeMm, run.deviation.p95LeftoverMm, 0.01});
+    auto sr = gbuf::PlaneExrReader::Open(job.stockExrPath, "stock");
+    if (!sr) return sr.status();
+    auto dr = gbuf::PlaneExrReader::Open(job.deviationExrPath, "deviation");
+    if (!dr) return dr.status();
+    out.deviationPicture = Raster<gbuf::Rgb8>(g, gbuf::Rgb8{});
+    auto readRow = [&](gbuf::PlaneExrReader& rd, int j, double* row, bool stock) -> Status {
+      GBUF_RETURN_IF_ERROR(rd.ReadRawRow(g.ny - 1 - j, pairs.data()));
+      for (int i = 0; i < g.nx; ++i) {
+        const float v = pairs[2 * static_cast<size_t>(i)], r = pairs[2 * static_cast<size_t>(i) + 1];
+        row[i] = stock && v == -std::numeric_limits<float>::infinity() ? gbuf::kNoHit
+                                                                        : static_cast<double>(v) + static_cast<double>(r);
+      }
+      return {};
+    };
+    for (int c0 = 0; c0 < g.ny; c0 += stripRows) {
+      const int c1 = std::min(g.ny, c0 + stripRows), a = std::max(0, c0 - 1), b = std::min(g.ny, c1 + 1);
+      const gbuf::Grid sg = g.Sub(0, a, g.nx, b - a);
+      Raster<double> z(sg, 0.0), dv(sg, 0.0);
+      for (int j = a; j < b; ++j) {
+        GBUF_RETURN_IF_ERROR(readRow(**sr, j, z.row(j - a), true));
+        GBUF_RETURN_IF_ERROR(readRow(**dr, j, dv.row(j - a), false));
+      }
+      const Raster<gbuf::Rgb8> col = gbuf::ColorizeDeviation(dv, range, &z, gbuf::kNoHit);
+      for (int j = c0; j < c1; ++j) std::copy(col.row(j - a), col.row(j - a) + g.nx, out.deviationPicture.row(j));
+    }
+  }
+  run.time = Timed(out, pr, "cycle_time", "planning cycle time (" + job.machine.name + ")",
+                   [&] { return cam::PlanCycleTime(run.toolpath, KinematicsOf(job.machine)); });
+  return out;
+}
+
 }  // namespace
 
 gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& pr) {
@@ -300,6 +513,41 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
   Raster<double> stock0;
   double floorZ = -std::numeric_limits<double>::infinity();
   const StockSpec& sp = job.stock;
+  if (job.memLimitBytes > 0) {
+    // Beyond the budget: the same verification in strips.
+    gbuf::Grid g;
+    std::optional<Part> stockMesh;
+    std::unique_ptr<gbuf::PlaneExrReader> saved;
+    if (sp.kind == StockSpec::Kind::kSaved) {
+      auto rd = gbuf::PlaneExrReader::Open(sp.path, "stock");
+      if (!rd) return rd.status();
+      g = (*rd)->grid();
+      if (job.pitchMm > 0 && std::fabs(g.h - job.pitchMm) > 1e-9 * job.pitchMm)
+        return Status(ErrorCode::kInvalidArgument, "saved stock " + sp.path + " has pitch " + FormatFixed(g.h, 6) +
+                                                       " mm; give --pitch " + FormatFixed(g.h, 6) + " or leave it out");
+      saved = std::move(*rd);
+    } else if (!(job.pitchMm > 0)) {
+      return Status(ErrorCode::kInvalidArgument, "--pitch MM is required (> 0)");
+    } else if (sp.kind == StockSpec::Kind::kBox) {
+      g = gbuf::Grid::Covering(sp.box[0], sp.box[1], sp.box[3], sp.box[4], job.pitchMm);
+      floorZ = sp.box[2];
+    } else {
+      auto m = LoadPart(sp.path, gbuf::Placement{});
+      if (!m) return m.status();
+      const gbuf::Bbox3 bb = m->stats.bounds;
+      g = gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), job.pitchMm);
+      floorZ = bb.min.z();
+      stockMesh = std::move(*m);
+    }
+    if (job.stockFloorZ) floorZ = *job.stockFloorZ;
+    GBUF_RETURN_IF_ERROR(g.Validate(int64_t{1} << 34));
+    const int64_t onePiece = kVerifyFixedBytes + g.size() * kVerifyBytesPerPixel;
+    if (onePiece > job.memLimitBytes) {
+      auto t = RunVerifyTiled(job, g, floorZ, stockMesh, std::move(saved), onePiece, pr);
+      if (t) FinishOutcome(job, *t);
+      return t;
+    }
+  }
   if (sp.kind == StockSpec::Kind::kSaved) {
     auto s = gbuf::ReadPlaneExr(sp.path, "stock");
     if (!s) return s.status();
@@ -328,6 +576,8 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
   if (job.stockFloorZ) floorZ = *job.stockFloorZ;
   out.grid = stock0.grid();
   out.floorZ = floorZ;
+  out.budgetBytes = job.memLimitBytes;
+  out.estimatedBytes = kVerifyFixedBytes + out.grid.size() * kVerifyBytesPerPixel;
   {
     double v = 0;
     for (double z : stock0.values())
@@ -355,13 +605,6 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
   auto run = VerifyProgram(job, job.from, job.programPath, *programText, stock0, part, floorZ, machined, &deviation, pr, out.timings, "");
   if (!run) return run.status();
   out.program = std::move(run).value();
-  if (Status mc = postproc::CheckMachine(out.program.toolpath, job.machine); !mc.ok()) {
-    out.machineCheck = mc.message();
-    // Name the program line, as post does.
-    if (const int64_t k = mc.move(); k >= 0 && static_cast<size_t>(k) < out.program.toolpath.size() &&
-                                     out.program.toolpath.line(static_cast<size_t>(k)) > 0)
-      out.machineCheck = "line " + std::to_string(out.program.toolpath.line(static_cast<size_t>(k))) + ": " + mc.message();
-  }
 
   // Feed control: a new program, written, read back and verified like the first.
   if (job.feedControl) {
@@ -429,12 +672,7 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
     }
   }
 
-  if (part) {
-    const cam::DeviationStats& d = out.program.deviation;
-    out.deviationRangeMm = std::max({-d.maxGougeMm, d.p95LeftoverMm, 0.01});
-  }
-  out.loadsCsv = LoadsCsv(out.program);
-  out.loadSvg = LoadSvg(out.program, out.rescheduled ? &*out.rescheduled : nullptr, job.feedControl);
+  FinishOutcome(job, out);
   return out;
 }
 

@@ -27,6 +27,10 @@ void RenderMeshInto(const Mesh& mesh, GBuffer& buf, const RenderOptions& opt = {
 GBuffer RenderMesh(const Mesh& mesh, const Grid& grid, const RenderOptions& opt = {},
                    RenderStats* stats = nullptr);
 
+// Rows [row0, row0 + rows) of RenderMesh(mesh, whole), pixel for pixel (the whole grid's pixel
+// centres): a strip of a G-buffer too large to hold. Its grid is whole.Sub(0, row0, nx, rows).
+GBuffer RenderMeshRows(const Mesh& mesh, const Grid& whole, int row0, int rows, const RenderOptions& opt = {});
+
 // Conservative max plane: for every pixel *cell* (the closed square, not its centre), the
 // highest z of the mesh above it — each triangle is clipped in 3-D to the cell's prism and its
 // highest clipped vertex kept, so vertical walls and slivers count too. A surface point whose XY

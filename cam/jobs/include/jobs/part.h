@@ -58,6 +58,11 @@ gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& pl
 bool RenderPartInto(const Part& part, const gbuf::Grid& grid, gbuf::GBuffer& out,
                     gbuf::RenderStats* stats, bool conservative);
 gbuf::GBuffer RenderPart(const Part& part, const gbuf::Grid& grid, gbuf::RenderStats* stats = nullptr);
+// Rows [row0, row0 + rows) of RenderPart(part, whole) (a strip; grid whole.Sub(0, row0, nx, rows)).
+// A mesh's strip is the whole buffer's rows to the last bit (the whole grid's pixel centres); a
+// CSG tree's or a volume's is rendered on the strip's own grid, whose pixel centres may differ from
+// the whole grid's by an ulp of the coordinate.
+gbuf::GBuffer RenderPartRows(const Part& part, const gbuf::Grid& whole, int row0, int rows);
 bool HasConservativePlane(const Part& part);
 Part MakePart(gbuf::Mesh mesh, std::string source);
 

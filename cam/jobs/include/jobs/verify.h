@@ -12,6 +12,7 @@
 #include "cam/cycle_time.h"
 #include "cam/feed_control.h"
 #include "cam/simulate.h"
+#include "gbuf/image_ops.h"
 #include "gbuf/raster.h"
 #include "jobs/part.h"
 #include "jobs/runner.h"
@@ -49,7 +50,24 @@ struct VerifyJob {
   std::string dialect;  // of the rescheduled program: empty → the machine's
   std::optional<cam::FeedControlOptions> feedControl;
   std::optional<toolpath::Point3> start;
+  // Memory budget, bytes (0: none). A verification whose grids exceed it runs in strips of whole
+  // rows, each with a halo of the largest tool radius (what the scallop mask looks at), and writes
+  // the machined stock and the deviation to `stockExrPath` and `deviationExrPath` a strip at a
+  // time (both required then; VerifyOutcome::machined and ::deviation stay empty). Feed control
+  // needs the stock in one piece and is refused beyond the budget.
+  int64_t memLimitBytes = 0;
+  std::string stockExrPath, deviationExrPath;
 };
+
+// What a verification holds, bytes: in one piece (per pixel of the grid: the stock before and
+// after, the part's G-buffer while rendered, the owner, the deviation and its statistics, the
+// scallop mask and its distance transform, the pictures; measured on the bunny at 0.05 mm:
+// 126 B a pixel with the program, rounded down for the program's share), and in strips (per pixel
+// of a strip with its halo, and 8 B a compared pixel of the whole grid for each exact 95th
+// percentile kept: the program's, the scallop's and each operation's).
+constexpr int64_t kVerifyBytesPerPixel = 112;
+constexpr int64_t kVerifyStripBytesPerPixel = 104;
+constexpr int64_t kVerifyFixedBytes = int64_t{64} << 20;
 
 // One program, verified.
 struct VerifyRun {
@@ -79,9 +97,15 @@ struct VerifyOutcome {
   double deviationRangeMm = 0;
   std::string machineCheck;  // the first move beyond the machine's travel or limits; empty: none
   std::vector<std::pair<std::string, double>> timings;
+  // How it ran: 1 strip (in one piece), or strips of `stripRows` rows with `haloRows` either side.
+  int strips = 1, stripRows = 0, haloRows = 0;
+  int64_t budgetBytes = 0, estimatedBytes = 0;  // the budget and what the run was estimated to hold
   // What app/ writes: the machined stock and the deviation (with a part), the rescheduled program
   // (with feed control) as text and its file name, the loads table and plot.
   gbuf::Raster<double> machined, deviation;
+  // In strips (machined and deviation empty): the pictures, made a strip at a time — machined.png's
+  // shaded stock, and deviation.png's colours (range deviationRangeMm) before its legend.
+  gbuf::Raster<gbuf::Rgb8> machinedPicture, deviationPicture;
   std::string rescheduledName, rescheduledText;
   std::string loadsCsv, loadSvg;
 };
