@@ -314,6 +314,16 @@ void FinishOutcome(const VerifyJob& job, VerifyOutcome& out) {
   out.loadSvg = LoadSvg(out.program, out.rescheduled ? &*out.rescheduled : nullptr, job.feedControl);
 }
 
+// Row j of a plane written by PlaneExrWriter (value + residual; −∞ is kNoHit, as ReadPlaneExr).
+Status ReadPlaneRow(gbuf::PlaneExrReader& rd, const gbuf::Grid& g, int j, std::vector<float>& pairs, double* row) {
+  GBUF_RETURN_IF_ERROR(rd.ReadRawRow(g.ny - 1 - j, pairs.data()));
+  for (int i = 0; i < g.nx; ++i) {
+    const float v = pairs[2 * static_cast<size_t>(i)], r = pairs[2 * static_cast<size_t>(i) + 1];
+    row[i] = v == -std::numeric_limits<float>::infinity() ? gbuf::kNoHit : static_cast<double>(v) + static_cast<double>(r);
+  }
+  return {};
+}
+
 // The verification in strips of rows (see VerifyJob::memLimitBytes): the same figures as in one
 // piece, one strip of stock, part and owner in memory at a time.
 gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::Grid& g, double floorZ,
@@ -403,15 +413,7 @@ gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::G
     Raster<double> stock0;
     if (saved) {
       stock0 = Raster<double>(sg, gbuf::kNoHit);
-      for (int j = a; j < b; ++j) {
-        GBUF_RETURN_IF_ERROR(saved->ReadRawRow(g.ny - 1 - j, pairs.data()));
-        double* row = stock0.row(j - a);
-        for (int i = 0; i < g.nx; ++i) {
-          const float v = pairs[2 * static_cast<size_t>(i)], r = pairs[2 * static_cast<size_t>(i) + 1];
-          row[i] = v == -std::numeric_limits<float>::infinity() ? gbuf::kNoHit
-                                                                 : static_cast<double>(v) + static_cast<double>(r);
-        }
-      }
+      for (int j = a; j < b; ++j) GBUF_RETURN_IF_ERROR(ReadPlaneRow(*saved, g, j, pairs, stock0.row(j - a)));
     } else if (stockMesh) {
       stock0 = std::move(RenderPartRows(*stockMesh, g, a, b - a).depth);
     } else {
@@ -476,22 +478,13 @@ gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::G
     auto dr = gbuf::PlaneExrReader::Open(job.deviationExrPath, "deviation");
     if (!dr) return dr.status();
     out.deviationPicture = Raster<gbuf::Rgb8>(g, gbuf::Rgb8{});
-    auto readRow = [&](gbuf::PlaneExrReader& rd, int j, double* row, bool stock) -> Status {
-      GBUF_RETURN_IF_ERROR(rd.ReadRawRow(g.ny - 1 - j, pairs.data()));
-      for (int i = 0; i < g.nx; ++i) {
-        const float v = pairs[2 * static_cast<size_t>(i)], r = pairs[2 * static_cast<size_t>(i) + 1];
-        row[i] = stock && v == -std::numeric_limits<float>::infinity() ? gbuf::kNoHit
-                                                                        : static_cast<double>(v) + static_cast<double>(r);
-      }
-      return {};
-    };
     for (int c0 = 0; c0 < g.ny; c0 += stripRows) {
       const int c1 = std::min(g.ny, c0 + stripRows), a = std::max(0, c0 - 1), b = std::min(g.ny, c1 + 1);
       const gbuf::Grid sg = g.Sub(0, a, g.nx, b - a);
       Raster<double> z(sg, 0.0), dv(sg, 0.0);
       for (int j = a; j < b; ++j) {
-        GBUF_RETURN_IF_ERROR(readRow(**sr, j, z.row(j - a), true));
-        GBUF_RETURN_IF_ERROR(readRow(**dr, j, dv.row(j - a), false));
+        GBUF_RETURN_IF_ERROR(ReadPlaneRow(**sr, g, j, pairs, z.row(j - a)));
+        GBUF_RETURN_IF_ERROR(ReadPlaneRow(**dr, g, j, pairs, dv.row(j - a)));
       }
       const Raster<gbuf::Rgb8> col = gbuf::ColorizeDeviation(dv, range, &z, gbuf::kNoHit);
       for (int j = c0; j < c1; ++j) std::copy(col.row(j - a), col.row(j - a) + g.nx, out.deviationPicture.row(j));
