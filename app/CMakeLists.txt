@@ -9,3 +9,6 @@ target_compile_definitions(gbcam_app PUBLIC GBCAM_VERSION="${PROJECT_VERSION}")
 
 add_executable(gbcam src/main.cpp)
 target_link_libraries(gbcam PRIVATE gbcam_app CLI11::CLI11 gbcam_flags)
+
+# Issue 26: gbcam keys (the file-key reference), --json summaries, report.html.
+target_sources(gbcam_app PRIVATE src/keys_cmd.cpp src/report_html.cpp)

@@ -175,3 +175,11 @@ target_compile_definitions(machines_tests PRIVATE GBCAM_MBPOLL="${GBCAM_MBPOLL}"
   GBCAM_PYMODBUS_PYTHON="${GBCAM_PYMODBUS_PYTHON}" GBCAM_TEST_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}")
 # The CL map in tiles under a memory budget, against the map in one piece (issue 19, item 5).
 gbcam_test(NAME tiles_tests SOURCES jobs/cl_tiles_test.cpp LIBS cam::jobs gbuf::image gbuf::io)
+
+# Issue 26: progress under a pty, --json against report.json, report.html in headless Chromium,
+# and the key reference (docs/keys.md) against the job and scene readers.
+gbcam_test(NAME app_report_tests SOURCES app/report_test.cpp
+  LIBS cam::jobs render::render nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO)
+add_dependencies(app_report_tests gbcam)
+target_compile_definitions(app_report_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_CHROMIUM="${GBCAM_CHROMIUM}"
+  PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")

@@ -79,8 +79,11 @@ int RunClTiles(const ClArgs& a, const jobs::ClMapRequest& rq, const cam::Cutter&
   if (!split) return Fail(split.status().message());
   pr.Stage("exact inverse offset on " + std::to_string(rq.grid.nx) + " x " + std::to_string(rq.grid.ny) + " samples in " +
            std::to_string(split->nx) + " x " + std::to_string(split->ny) + " tiles (" + why + ")");
-  auto r = jobs::WriteClMapTiled(rq, *split, a.out);
-  if (!r) return Fail(r.status().message());
+  auto r = [&] {
+    CooperativeInterrupt ctrlC;  // Ctrl-C stops between tiles
+    return jobs::WriteClMapTiled(rq, *split, a.out, {}, &pr);
+  }();
+  if (!r) return FailWith(r.status());
   pr.Done(sw.Seconds());
   Print(*r, tool, rq.grid, sw.Seconds(),
         std::to_string(split->nx) + " x " + std::to_string(split->ny) + " tiles under " + std::to_string(budget >> 20) +

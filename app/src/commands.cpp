@@ -46,14 +46,28 @@ using jobs::RenderPart;
 using jobs::ResolveTool;
 using jobs::ToolLibrary;
 
+LastFailure& LastFailureRecord() {
+  static LastFailure f;
+  return f;
+}
+
 int Fail(const std::string& message) {
   std::fprintf(stderr, "gbcam: %s\n", message.c_str());
+  if (LastFailureRecord().message.empty()) LastFailureRecord().message = message;
+  return 1;
+}
+
+int FailWith(const gbuf::Status& s) {
+  LastFailureRecord() = {s.ToString(), gbuf::ErrorCodeName(s.code()), static_cast<int>(s.code())};
+  std::fprintf(stderr, "gbcam: %s\n", s.ToString().c_str());
+  // Stopped by Ctrl-C at a boundary (progress.h): say what finished, end as the signal would.
+  if (s.code() == gbuf::ErrorCode::kCancelled && CancelFlag().load()) gbuf::EndAfterCooperativeInterrupt();
   return 1;
 }
 
 namespace {
 
-int Fail(const gbuf::Status& s) { return app::Fail(s.ToString()); }
+int Fail(const gbuf::Status& s) { return FailWith(s); }
 
 bool ParseNum(std::string_view s, double& v) {
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
@@ -544,9 +558,9 @@ int RunVerify(const VerifyArgs& a) {
       w = gbuf::WritePlaneExr(r->machined, "stock", d + "stock.exr");
     }
     if (w.ok() && r->program.hasPart) {
-      const double range = r->deviationRangeMm;
+      const gbuf::DeviationScale sc = HonestScale(r->deviationRangeMm, job.gougeTolMm, r->program.deviation);
       files.Add("deviation_png", d + "deviation.png");
-      w = gbuf::WriteRgbPng(gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r->deviation, range, &r->machined, gbuf::kNoHit), range,
+      w = gbuf::WriteRgbPng(gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r->deviation, sc, &r->machined, gbuf::kNoHit), sc,
                                                       "deviation mm"),
                             d + "deviation.png");
       if (w.ok()) {
@@ -558,7 +572,8 @@ int RunVerify(const VerifyArgs& a) {
     if (w.ok()) w = write("load_svg", "load.svg", r->loadSvg);
     if (w.ok()) {
       files.Add("report", d + "report.json");
-      w = gbuf::WriteFileAtomic(d + "report.json", VerifyReportJson(job, *r, files));
+      LastReportJson() = VerifyReportJson(job, *r, files);
+      w = gbuf::WriteFileAtomic(d + "report.json", LastReportJson());
     }
     if (!w.ok()) return Fail(w);
   }
@@ -700,8 +715,25 @@ int RunTessellate(const TessellateArgs& a) {
   return 0;
 }
 
+const std::vector<ExitCode>& ExitCodes() {
+  // Stable: scripts test these numbers. A new status gets a new number, never a reused one.
+  static const std::vector<ExitCode> kCodes = {
+      {0, "ok", "the command did what it was asked"},
+      {1, "failed", "bad input or a failure: one line on stderr names the file, line, value or step (with --json: \"error\")"},
+      {2, "usage", "the command line does not parse (unknown option, missing argument)"},
+      {3, "verification_failed", "mill, demo, verify: the programs were written but their verification failed (a gouge, a collision, flats left): do not run them"},
+      {4, "stopped", "send, spindle: the controller or drive stopped the job (error, alarm, fault); the message names the line and where to resume"},
+      {130, "interrupted", "ended by SIGINT (Ctrl-C): 128 + 2 to a shell; stderr names the outputs that finished, no partial file is left"},
+      {143, "terminated", "ended by SIGTERM: 128 + 15; as above"},
+      {129, "hangup", "ended by SIGHUP: 128 + 1; as above"},
+  };
+  return kCodes;
+}
+
 int RunErrors() {
-  std::printf("code  name               meaning\n");
+  std::printf("exit  name                 meaning\n");
+  for (const ExitCode& e : ExitCodes()) std::printf("%-5d %-20s %s\n", e.status, e.name, e.meaning);
+  std::printf("\ncode  name               meaning (the error codes a failure names; --json gives them as error.code)\n");
 #define GBUF_X(name, num, text) \
   std::printf("E%-4d %-18s %s\n", num, gbuf::ErrorCodeName(gbuf::ErrorCode::name).c_str(), text);
   GBUF_ERROR_CODES(GBUF_X)

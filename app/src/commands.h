@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "gbuf/base/status.h"
 #include "gbuf/mesh.h"
 
 namespace app {
@@ -147,9 +148,28 @@ struct TessellateArgs {
   double fn = 0;
 };
 int RunTessellate(const TessellateArgs& a);
+// gbcam errors: the error codes and the exit statuses (stable numbers, for scripts).
+struct ExitCode {
+  int status;
+  const char* name;
+  const char* meaning;
+};
+const std::vector<ExitCode>& ExitCodes();
 int RunErrors();
 
 // "gbcam: <message>" on stderr; returns 1.
 int Fail(const std::string& message);
+
+// The same for a status (file:line:col and code); a status of ErrorCode::kCancelled after a
+// Ctrl-C (progress.h CancelFlag) ends the process as the signal does, naming what finished.
+int FailWith(const gbuf::Status& s);
+
+// The first failure a command reported, for --json (message; code name and number when a
+// status gave it).
+struct LastFailure {
+  std::string message, code;
+  int number = 0;
+};
+LastFailure& LastFailureRecord();
 
 }  // namespace app

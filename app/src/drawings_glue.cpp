@@ -131,13 +131,20 @@ gbuf::Status WriteJobDrawings(const jobs::JobSpec& job, const jobs::JobResult& r
     const gbuf::Raster<double> m = Downsample(r.stock, 1000), dv = Downsample(r.deviation, 1000);
     auto dev = render::DeviationDrawing(m, dv, rangeMm, r.floorZ, paths, 1000, 0, "machined: deviation and tool path");
     if (!dev) return dev.status();
-    const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(dev->image, rangeMm, "deviation mm");
+    // The drawings colour linearly: the legend says what they clip and the true extremes.
+    gbuf::DeviationScale sc;
+    sc.rangeMm = rangeMm;
+    if (r.ops.back().deviation.pixels > 0) {
+      sc.minMm = r.ops.back().deviation.maxGougeMm;
+      sc.maxMm = r.ops.back().deviation.maxLeftoverMm;
+    }
+    const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(dev->image, sc, "deviation mm");
     GBUF_RETURN_IF_ERROR(WritePng(devImg, dir + "/drawing-deviation.png", "drawing_deviation_png", files));
     render::CameraSpec cam;
     cam.kind = render::ViewKind::kIso;
     auto mach = render::MachinedSurfaceDrawing(m, dv, rangeMm, r.floorZ, paths, cam, 1000, 0, "machined stock: deviation colours");
     if (!mach) return mach.status();
-    GBUF_RETURN_IF_ERROR(WritePng(render::WithLegend(mach->image, rangeMm, "deviation mm"), dir + "/drawing-machined-iso.png",
+    GBUF_RETURN_IF_ERROR(WritePng(render::WithLegend(mach->image, sc, "deviation mm"), dir + "/drawing-machined-iso.png",
                                   "drawing_machined_iso_png", files));
     const render::Drawing withPath = PartDrawing(*vb, part, paths);
     const gbuf::Raster<gbuf::Rgb8> sheet = render::Sheet(
@@ -158,7 +165,13 @@ gbuf::Status WriteJobDrawings(const jobs::JobSpec& job, const jobs::JobResult& r
     auto d = render::DeviationDrawing(Downsample(o.stockAfter, 1000), Downsample(o.deviationMap, 1000), range, r.floorZ, opPaths[k], 900,
                                       0, "after " + o.name);
     if (!d) return d.status();
-    const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(d->image, range, "deviation mm");
+    gbuf::DeviationScale sc;
+    sc.rangeMm = range;
+    if (o.deviation.pixels > 0) {
+      sc.minMm = o.deviation.maxGougeMm;
+      sc.maxMm = o.deviation.maxLeftoverMm;
+    }
+    const gbuf::Raster<gbuf::Rgb8> devImg = render::WithLegend(d->image, sc, "deviation mm");
     const gbuf::Raster<gbuf::Rgb8> sheet = render::Sheet(
         {&withPath.image, &devImg}, {"part and tool path (cuts blue, plunges orange, rapids red)", "after the operation: deviation, contours"},
         {"operation " + std::to_string(k + 1) + ": " + o.name + " (" + jobs::StrategyName(o.strategy) + ", " + o.tool.Spec() + ")",

@@ -18,6 +18,18 @@ std::string RoleOf(const Outputs& files, const std::string& role) {
   return "";
 }
 
+gbuf::DeviationScale HonestScale(double rangeMm, double gougeTolMm, const cam::DeviationStats& d) {
+  gbuf::DeviationScale s;
+  s.rangeMm = rangeMm;
+  s.gougeTolMm = gougeTolMm;
+  s.gougeMaxMm = -d.maxGougeMm;
+  if (d.pixels > 0) {
+    s.minMm = d.maxGougeMm;
+    s.maxMm = d.maxLeftoverMm;
+  }
+  return s;
+}
+
 gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r, const std::string& dir, double wallS,
                              Outputs& files, Progress* progress) {
   const std::string d = dir + "/";
@@ -28,9 +40,10 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
       files.Add(o.tag + "-program", d + o.tag + ext);
     }
     if (!o.deviationMap.empty()) {
+      const gbuf::DeviationScale sc = HonestScale(o.deviationRangeMm, r.gougeTolMm, o.deviation);
       GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
-          gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(o.deviationMap, o.deviationRangeMm, &o.stockAfter, gbuf::kNoHit),
-                                    o.deviationRangeMm, "after " + o.name + ", mm"),
+          gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(o.deviationMap, sc, &o.stockAfter, gbuf::kNoHit), sc,
+                                    "after " + o.name + ", mm"),
           d + o.tag + "-deviation.png"));
       files.Add(o.tag + "-deviation_png", d + o.tag + "-deviation.png");
       GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(o.stockAfter, "stock", d + o.tag + "-stock.exr"));
@@ -50,9 +63,9 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
   GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(gbuf::ShadeHeightfield(r.stock, gbuf::kNoHit), d + "machined.png"));
   files.Add("machined_png", d + "machined.png");
   if (!r.deviation.empty()) {
+    const gbuf::DeviationScale sc = HonestScale(r.deviationRangeMm, r.gougeTolMm, r.ops.back().deviation);
     GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
-        gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r.deviation, r.deviationRangeMm, &r.stock, gbuf::kNoHit),
-                                  r.deviationRangeMm, "deviation mm"),
+        gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r.deviation, sc, &r.stock, gbuf::kNoHit), sc, "deviation mm"),
         d + "deviation.png"));
     files.Add("deviation_png", d + "deviation.png");
   }
@@ -60,8 +73,11 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
   files.Add("stock_exr", d + "stock.exr");
   Progress quiet(false);
   GBUF_RETURN_IF_ERROR(WriteJobDrawings(job, r, dir, files, progress ? *progress : quiet));
+  files.Add("report_html", d + "report.html");
   files.Add("report", d + "report.json");
-  return gbuf::WriteFileAtomic(d + "report.json", JobReportJson(job, r, files, wallS));
+  LastReportJson() = JobReportJson(job, r, files, wallS);
+  GBUF_RETURN_IF_ERROR(gbuf::WriteFileAtomic(d + "report.html", JobReportHtml(r, files, LastReportJson())));
+  return gbuf::WriteFileAtomic(d + "report.json", LastReportJson());
 }
 
 gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::string& dir, Outputs& files, bool progress) {
@@ -69,12 +85,12 @@ gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::
   Progress pr(progress);
   jobs::RunOptions ro;
   ro.keepMaps = true;
-  ro.progress = [&](const std::string& stage, bool done, double seconds) {
-    if (done) pr.Done(seconds);
-    else pr.Stage(stage);
-  };
+  ro.reporter = &pr;
   Stopwatch sw;
-  auto r = jobs::RunJob(job, ro);
+  auto r = [&] {
+    CooperativeInterrupt ctrlC;  // Ctrl-C stops between operations and their stages
+    return jobs::RunJob(job, ro);
+  }();
   if (!r) return r.status();
   GBUF_RETURN_IF_ERROR(WriteJobOutputs(job, *r, dir, sw.Seconds(), files, &pr));
   return r;
@@ -82,18 +98,24 @@ gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::
 
 void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files) {
   const gbuf::MeshStats& ps = job.part.stats;
-  std::printf("part      %s (%s): %lld triangles, bbox %s x %s x %s mm\n", job.part.source.c_str(), jobs::PartKindName(job.part.kind),
-              static_cast<long long>(ps.triangles), gbuf::FormatFixed(ps.bounds.size().x(), 2).c_str(),
+  // A CSG tree or a volume has no triangles of its own: say what it is, not "0 triangles".
+  const std::string what = job.part.kind == jobs::PartKind::kMesh ? std::to_string(ps.triangles) + " triangles"
+                           : job.part.kind == jobs::PartKind::kCsg ? std::string("a CSG tree, rendered from its primitives")
+                                                                   : std::string("a volume, rendered from its samples");
+  std::printf("part      %s (%s): %s, bbox %s x %s x %s mm\n", job.part.source.c_str(), jobs::PartKindName(job.part.kind),
+              what.c_str(), gbuf::FormatFixed(ps.bounds.size().x(), 2).c_str(),
               gbuf::FormatFixed(ps.bounds.size().y(), 2).c_str(), gbuf::FormatFixed(ps.bounds.size().z(), 2).c_str());
   std::printf("job       %s: %zu operations, grid %d x %d at %s mm, verified at %s mm, stock top %s mm\n", job.name.c_str(),
               job.ops.size(), r.grid.nx, r.grid.ny, gbuf::FormatFixed(r.grid.h, 3).c_str(),
               gbuf::FormatFixed(r.verifyGrid.h, 3).c_str(), gbuf::FormatFixed(r.stockTop, 3).c_str());
   for (size_t i = 0; i < r.ops.size(); ++i) {
     const auto& o = r.ops[i];
+    const bool compared = o.deviation.pixels > 0;  // else no figure: the check had nothing to compare
     std::printf("op %zu     %-12s %-13s %-22s cl %-9s %7lld moves %8.1f s  gouge %s mm  leftover p95 %s mm  %s\n", i + 1,
                 o.name.c_str(), jobs::StrategyName(o.strategy), o.tool.Spec().c_str(), cam::ClKindName(o.clKind),
-                static_cast<long long>(o.stats.moves), o.cycle.totalS, gbuf::FormatFixed(o.deviation.maxGougeMm, 4).c_str(),
-                gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(), o.verdict.passed ? "passed" : "FAILED");
+                static_cast<long long>(o.stats.moves), o.cycle.totalS,
+                compared ? gbuf::FormatFixed(o.deviation.maxGougeMm, 4).c_str() : "- (nothing compared)",
+                compared ? gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str() : "-", o.verdict.passed ? "passed" : "FAILED");
   }
   std::printf("total     %lld moves, %s mm cutting, %s s planned (%s s at programmed feed)\n", static_cast<long long>(r.stats.moves),
               gbuf::FormatFixed(r.stats.feedLengthMm, 1).c_str(), gbuf::FormatFixed(r.cycle.totalS, 1).c_str(),

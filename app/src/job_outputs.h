@@ -5,12 +5,17 @@
 #include <string>
 
 #include "gbuf/base/status.h"
+#include "gbuf/image_ops.h"
 #include "jobs/job.h"
 #include "jobs/runner.h"
 #include "jobs/verify.h"
 #include "progress.h"
 
 namespace app {
+
+// The deviation pictures' scale (issue 26): leftover linear to `rangeMm`, gouges beyond the
+// tolerance on their own logarithmic scale to the deepest, the true extremes for the legend.
+gbuf::DeviationScale HonestScale(double rangeMm, double gougeTolMm, const cam::DeviationStats& d);
 
 // Writes every output into `dir` (each through a temporary file and a rename) and lists them in
 // `files` (role -> path). `wallS`: the run's wall time, for the report.
@@ -31,6 +36,18 @@ std::string RoleOf(const Outputs& files, const std::string& role);
 
 // report.json of a job run (report.cpp; the schema is in cam/jobs/REPORT.md).
 std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files, double wallS);
+
+// The report a command wrote last (report.json's text), for --json: stdout then holds the same
+// object plus "command" and "exit_code".
+std::string& LastReportJson();
+
+// The --json summary of a command (report.cpp): the report it wrote, if any, else its exit
+// status, failure and printed lines; always "command" and "exit_code".
+std::string CommandJson(const std::string& command, int exitCode, const std::string& printed);
+
+// report.html of a job run (report_html.cpp): one self-contained page (pictures as data: URIs,
+// plots as inline SVG) built from report.json's text and the run's per-move loads.
+std::string JobReportHtml(const jobs::JobResult& r, const Outputs& files, const std::string& reportJson);
 
 // report.json of `gbcam verify` (report.cpp).
 std::string VerifyReportJson(const jobs::VerifyJob& job, const jobs::VerifyOutcome& out, const Outputs& files);

@@ -1,9 +1,14 @@
 // gbcam: the command line. The only translation unit that includes CLI11 (~12 CPU-s to compile).
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
+
 #include <cstdio>
 
 #include "commands.h"
+#include "job_outputs.h"
+#include "keys_cmd.h"
+#include "progress.h"
 #include "preview_cmd.h"
 #include "render_cmd.h"
 #include "machines_cmds.h"
@@ -29,6 +34,11 @@ void AddPart(CLI::App* sub, app::PartArgs& p) {
   sub->add_flag("--keep-holes", p.keepHoles, "Machine an open mesh as it is, so the tool may dive through its holes (default: each hole is capped by a fan from its boundary's centroid)");
 }
 
+int Dispatch(CLI::App& cli, app::GbufferArgs& gb, app::ClArgs& cl, app::ClMergeArgs& clm, app::MillArgs& mill,
+             app::DemoArgs& demo, app::PartArgs& info, app::PostArgs& post, app::VerifyArgs& ver, app::PhantomArgs& ph,
+             app::TessellateArgs& tess, app::RenderArgs& rnd, app::PreviewArgs& pv, app::SendArgs& send,
+             app::ControllerSimArgs& sim, app::SpindleArgs& sp, app::KeysArgs& keys);
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -37,6 +47,12 @@ int main(int argc, char** argv) {
   CLI::App cli{"gbcam " GBCAM_VERSION " - CAM/NC machining on G-buffers (all lengths in mm, feeds in mm/min)"};
   cli.set_version_flag("--version", std::string("gbcam ") + GBCAM_VERSION);
   cli.require_subcommand(1);
+  // Every command takes these, before or after its name (fallthrough to the main parser).
+  cli.fallthrough();
+  bool quiet = false, verbose = false, json = false;
+  cli.add_flag("--quiet,-q", quiet, "No progress on stderr (errors and warnings still)");
+  cli.add_flag("--verbose,-v", verbose, "More progress detail on stderr (each stage's time)");
+  cli.add_flag("--json", json, "A machine-readable summary on stdout: the report's keys (mill, demo, verify: report.json's object) plus command, exit_code, exit and error; the text for people goes to stderr. Exit statuses: gbcam errors");
   std::string gridArg;
 
   app::GbufferArgs gb;
@@ -262,7 +278,11 @@ int main(int argc, char** argv) {
   spc->add_option("--timeout", sp.timeoutS, "Seconds to wait for each Modbus reply (default 0.5)");
   spc->add_flag("--rs485", sp.rs485, "RTU: put the serial driver in RS-485 mode (adapters that switch direction by RTS)");
 
-  cli.add_subcommand("errors", "List gbcam's error codes");
+  cli.add_subcommand("errors", "List gbcam's exit statuses and error codes (stable numbers, for scripts)");
+
+  app::KeysArgs keys;
+  auto* ky = cli.add_subcommand("keys", "The reference of every job-file and scene-file key (unit, default, range) as Markdown, from the readers' own tables (docs/keys.md)");
+  ky->add_option("--out", keys.out, "Write it to FILE (default: stdout)");
 
   try {
     cli.parse(argc, argv);
@@ -276,6 +296,66 @@ int main(int argc, char** argv) {
     app::GridArg& target = g->parsed() ? gb.grid : cl.grid;
     if (std::string err = app::ParseGridArg(gridArg, target); !err.empty()) return app::Fail(err);
   }
+  app::Settings().verbosity = quiet ? app::Verbosity::kQuiet : verbose ? app::Verbosity::kVerbose : app::Verbosity::kNormal;
+  app::Settings().json = json;
+  // --json: what the command prints for people is captured (and passed on to stderr), and stdout
+  // gets the summary alone.
+  int jsonFd = -1;
+  std::FILE* captured = nullptr;
+  if (json) {
+    std::fflush(stdout);
+    captured = std::tmpfile();
+    jsonFd = captured ? ::dup(1) : -1;
+    if (jsonFd < 0 || ::dup2(::fileno(captured), 1) < 0) return app::Fail("--json: cannot capture stdout");
+  }
+  std::string command;
+  for (const auto* s : cli.get_subcommands()) {
+    command = s->get_name();
+    for (const auto* t : s->get_subcommands()) command += " " + t->get_name();
+  }
+  const int status = Dispatch(cli, gb, cl, clm, mill, demo, info, post, ver, ph, tess, rnd, pv, send, sim, sp, keys);
+  if (json) {
+    std::fflush(stdout);
+    std::string printed;
+    std::rewind(captured);
+    char buf[4096];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, captured)) > 0) printed.append(buf, n);
+    std::fputs(printed.c_str(), stderr);
+    ::dup2(jsonFd, 1);
+    ::close(jsonFd);
+    const std::string summary = app::CommandJson(command, status, printed);
+    std::fwrite(summary.data(), 1, summary.size(), stdout);
+    std::fflush(stdout);
+  }
+  return status;
+}
+
+namespace {
+
+int Dispatch(CLI::App& cli, app::GbufferArgs& gb, app::ClArgs& cl, app::ClMergeArgs& clm, app::MillArgs& mill,
+             app::DemoArgs& demo, app::PartArgs& info, app::PostArgs& post, app::VerifyArgs& ver, app::PhantomArgs& ph,
+             app::TessellateArgs& tess, app::RenderArgs& rnd, app::PreviewArgs& pv, app::SendArgs& send,
+             app::ControllerSimArgs& sim, app::SpindleArgs& sp, app::KeysArgs& keys) {
+  auto* g = cli.get_subcommand("gbuffer");
+  auto* c = cli.get_subcommand("cl");
+  auto* cm = cli.get_subcommand("cl-merge");
+  auto* m = cli.get_subcommand("mill");
+  auto* d = cli.get_subcommand("demo");
+  auto* i = cli.get_subcommand("info");
+  auto* pp = cli.get_subcommand("post");
+  auto* v = cli.get_subcommand("verify");
+  auto* phc = cli.get_subcommand("phantom");
+  auto* ts = cli.get_subcommand("tessellate");
+  auto* rc = cli.get_subcommand("render");
+  auto* pc = cli.get_subcommand("preview");
+  auto* sd = cli.get_subcommand("send");
+  auto* cs = cli.get_subcommand("controller-sim");
+  auto* csg = cs->get_subcommand("grbl");
+  auto* csm = cs->get_subcommand("modbus");
+  auto* spc = cli.get_subcommand("spindle");
+  auto* ky = cli.get_subcommand("keys");
+  if (ky->parsed()) return app::RunKeys(keys);
   if (g->parsed()) return app::RunGbuffer(gb);
   if (c->parsed()) return app::RunCl(cl);
   if (cm->parsed()) return app::RunClMerge(clm);
@@ -300,3 +380,5 @@ int main(int argc, char** argv) {
   if (spc->parsed()) return app::RunSpindle(sp);
   return app::RunErrors();
 }
+
+}  // namespace

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "commands.h"
 #include "job_outputs.h"
 #include "jobs/verify.h"
 
@@ -205,6 +206,17 @@ std::string VerifyReportJson(const jobs::VerifyJob& job, const jobs::VerifyOutco
 namespace {
 
 Json Deviation(const cam::DeviationStats& d, double tol) {
+  if (d.pixels == 0)  // nothing compared: no figure, the reason
+    return Json{{"pixels", 0},
+                {"pixels_compared", 0},
+                {"max_gouge_mm", nullptr},
+                {"max_gouge_at", nullptr},
+                {"gouge_pixels", 0},
+                {"gouge_tolerance_mm", tol},
+                {"max_leftover_mm", nullptr},
+                {"p95_leftover_mm", nullptr},
+                {"mean_leftover_mm", nullptr},
+                {"not_run", "no pixel of the part lies inside the verified region"}};
   return Json{{"pixels", d.pixels},
               {"pixels_compared", d.pixels},
               {"max_gouge_mm", d.maxGougeMm},
@@ -263,6 +275,15 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
                {"holes_capped", job.part.holesCapped},
                {"triangles_machined", job.part.stats.triangles},
                {"warnings", job.part.warnings}};
+  if (job.part.kind != jobs::PartKind::kMesh) {
+    // A CSG tree or a volume has no triangles of its own: no mesh figures (not zeros).
+    for (const char* k : {"triangles", "vertices", "boundary_edges", "non_manifold_edges", "degenerate_triangles", "closed",
+                          "triangles_machined"})
+      j["part"][k] = nullptr;
+    j["part"]["triangles_why"] = job.part.kind == jobs::PartKind::kCsg
+                                     ? "a CSG tree: rendered from its primitives, no triangles of its own (the exact CL meshes it with CGAL)"
+                                     : "a volume: rendered from its samples, no triangles of its own";
+  }
   if (job.part.volume)
     j["part"]["volume"] = {{"samples", {job.part.volume->nx, job.part.volume->ny, job.part.volume->nz}},
                            {"spacing_mm", {job.part.volume->spacing.x(), job.part.volume->spacing.y(), job.part.volume->spacing.z()}},
@@ -421,6 +442,47 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
   Json out = Json::object();
   for (const auto& [role, path] : files.files) out[role] = path;
   j["outputs"] = out;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace app
+
+namespace app {
+
+std::string& LastReportJson() {
+  static std::string s;
+  return s;
+}
+
+std::string CommandJson(const std::string& command, int exitCode, const std::string& printed) {
+  Json j;
+  if (!LastReportJson().empty()) {
+    j = Json::parse(LastReportJson(), nullptr, false);
+    if (j.is_discarded() || !j.is_object()) j = Json::object();
+  } else {
+    j["gbcam_version"] = GBCAM_VERSION;
+    // What the command printed for people, one entry a line (its figures and the files it wrote).
+    Json lines = Json::array();
+    size_t at = 0;
+    while (at < printed.size()) {
+      const size_t nl = printed.find('\n', at);
+      const std::string line = printed.substr(at, nl == std::string::npos ? std::string::npos : nl - at);
+      if (!line.empty()) lines.push_back(line);
+      if (nl == std::string::npos) break;
+      at = nl + 1;
+    }
+    j["printed"] = lines;
+  }
+  j["command"] = command;
+  j["exit_code"] = exitCode;
+  for (const ExitCode& e : ExitCodes())
+    if (e.status == exitCode) j["exit"] = e.name;
+  const LastFailure& f = LastFailureRecord();
+  if (exitCode != 0 && !f.message.empty())
+    j["error"] = {{"message", f.message}, {"code", f.code.empty() ? Json(nullptr) : Json(f.code)},
+                  {"number", f.code.empty() ? Json(nullptr) : Json(f.number)}};
+  else
+    j["error"] = nullptr;
   return j.dump(2) + "\n";
 }
 

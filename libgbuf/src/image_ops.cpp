@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "gbuf/base/units.h"
 
@@ -188,6 +191,111 @@ Raster<Rgb8> ColorizeDeviation(const Raster<double>& dev, double range, const Ra
       }
       out.at(i, j) = c;
     }
+  return out;
+}
+
+}  // namespace gbuf
+
+namespace gbuf {
+
+namespace {
+
+// Fraction (0..1] of the gouge colour for a gouge |v| beyond the tolerance on the own scale:
+// 0.35 at the tolerance (visibly red), 1 at the deepest, logarithmic between.
+double GougeFraction(double depth, const DeviationScale& s) {
+  const double u = std::log(depth / s.gougeTolMm) / std::log(s.gougeMaxMm / s.gougeTolMm);
+  return 0.35 + 0.65 * std::clamp(u, 0.0, 1.0);
+}
+
+std::string Mm(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, std::fabs(v) >= 100 ? "%+.1f" : std::fabs(v) >= 1 ? "%+.2f" : "%+.3f", v);
+  return buf;
+}
+
+}  // namespace
+
+Rgb8 DeviationColor(double v, const DeviationScale& s, Rgb8 none) {
+  if (!std::isfinite(v) || !(s.rangeMm > 0)) return none;
+  if (v >= 0 || !s.OwnGougeScale()) return DivergingColor(v, s.rangeMm, none);
+  const double depth = -v;
+  if (depth <= s.gougeTolMm) return DivergingColor(-0.2 * depth / s.gougeTolMm, 1.0, none);  // within tolerance: near white
+  return DivergingColor(-GougeFraction(depth, s), 1.0, none);
+}
+
+Raster<Rgb8> ColorizeDeviation(const Raster<double>& dev, const DeviationScale& sc, const Raster<double>* shadeZ, double empty) {
+  Raster<Rgb8> out(dev.grid(), Rgb8{40, 44, 52});
+  const double az = DegToRad(315.0), el = DegToRad(45.0);
+  const double lx = std::sin(az) * std::cos(el), ly = std::cos(az) * std::cos(el), lz = std::sin(el);
+  for (int j = 0; j < dev.ny(); ++j)
+    for (int i = 0; i < dev.nx(); ++i) {
+      Rgb8 c = DeviationColor(dev.at(i, j), sc);
+      if (shadeZ && std::isfinite(dev.at(i, j)) && shadeZ->at(i, j) != empty) {
+        const double k = 0.55 + 0.45 * Lambert(*shadeZ, i, j, empty, lx, ly, lz);
+        c = {ToByte(c[0] * k), ToByte(c[1] * k), ToByte(c[2] * k)};
+      }
+      out.at(i, j) = c;
+    }
+  return out;
+}
+
+Raster<Rgb8> WithDeviationLegend(const Raster<Rgb8>& img, const DeviationScale& s, const std::string& title) {
+  const Rgb8 bg{40, 44, 52}, fg{230, 232, 236};
+  const int scale = img.ny() >= 700 ? 2 : 1;
+  const double R = s.rangeMm;
+  // The lines under the bar: the true extremes and what the colours clip.
+  std::vector<std::string> notes = {"blue: left", s.OwnGougeScale() ? "red: gouge (log)" : "red: gouge"};
+  if (std::isfinite(s.maxMm)) notes.push_back("max left " + Mm(std::max(0.0, s.maxMm)));
+  if (std::isfinite(s.minMm)) notes.push_back("max gouge " + Mm(std::min(0.0, s.minMm)));
+  if (std::isfinite(s.maxMm) && s.maxMm > R) notes.push_back("clipped: left above " + Mm(R));
+  if (std::isfinite(s.minMm) && !s.OwnGougeScale() && s.minMm < -R) notes.push_back("clipped: gouge below " + Mm(-R));
+  // Tick labels: leftover half linear, gouge half linear or logarithmic.
+  std::vector<std::pair<double, std::string>> ticks;  // (position 0 top .. 1 bottom, label)
+  ticks.push_back({0.0, Mm(R)});
+  ticks.push_back({0.25, Mm(0.5 * R)});
+  ticks.push_back({0.5, "0"});
+  if (s.OwnGougeScale()) {
+    ticks.push_back({0.5 + 0.5 * 0.35, Mm(-s.gougeTolMm)});
+    ticks.push_back({0.5 + 0.5 * 0.675, Mm(-std::sqrt(s.gougeTolMm * s.gougeMaxMm))});
+    ticks.push_back({1.0, Mm(-s.gougeMaxMm)});
+  } else {
+    ticks.push_back({0.75, Mm(-0.5 * R)});
+    ticks.push_back({1.0, Mm(-R)});
+  }
+  const int barW = 18 * scale, x0off = 12 * scale;
+  int need = TextWidth(title, scale) + 12 * scale;
+  for (const auto& n : notes) need = std::max(need, TextWidth(n, scale) + x0off + 6 * scale);
+  for (const auto& t : ticks) need = std::max(need, x0off + barW + 6 * scale + TextWidth(t.second, scale) + 6 * scale);
+  const int strip = std::max(130 * scale, need);
+  const int h = std::max(img.ny(), (60 + 10 * static_cast<int>(notes.size())) * scale + 100 * scale);
+  Grid g = img.grid();
+  g.nx = img.nx() + strip;
+  g.ny = h;
+  Raster<Rgb8> out(g, bg);
+  for (int y = 0; y < img.ny(); ++y)
+    for (int x = 0; x < img.nx(); ++x) Put(out, x, y, img.at(x, img.ny() - 1 - y));
+  const int x0 = img.nx() + x0off, top = 30 * scale;
+  const int barH = std::max(100 * scale, std::min(h - (40 + 10 * static_cast<int>(notes.size())) * scale, 400 * scale));
+  DrawText(out, img.nx() + 6 * scale, 8 * scale, title, fg, scale);
+  for (int y = 0; y < barH; ++y) {
+    const double f = static_cast<double>(y) / (barH - 1);  // 0 top .. 1 bottom
+    Rgb8 c;
+    if (f <= 0.5 || !s.OwnGougeScale()) {
+      c = DivergingColor(R * (1 - 2 * f), R);
+    } else {
+      const double u = (f - 0.5) / 0.5;  // 0 at the centre .. 1 at the bottom
+      c = u < 0.35 ? DivergingColor(-0.2 * u / 0.35, 1.0) : DivergingColor(-u, 1.0);
+    }
+    for (int x = 0; x < barW; ++x) Put(out, x0 + x, top + y, c);
+  }
+  for (const auto& [pos, label] : ticks) {
+    const int y = top + static_cast<int>(std::lround((barH - 1) * pos));
+    for (int x = 0; x < 4 * scale; ++x)
+      for (int t = 0; t < scale; ++t) Put(out, x0 + barW + x, y + t, fg);
+    DrawText(out, x0 + barW + 6 * scale, y - 3 * scale, label, fg, scale);
+  }
+  for (size_t k = 0; k < notes.size(); ++k)
+    DrawText(out, x0, top + barH + (6 + 10 * static_cast<int>(k)) * scale, notes[k], fg, scale);
   return out;
 }
 

@@ -396,4 +396,8 @@ gbuf::Raster<Rgb8> WithLegend(const gbuf::Raster<Rgb8>& img, double rangeMm, con
   return gbuf::WithDeviationLegend(img, rangeMm, title);
 }
 
+gbuf::Raster<Rgb8> WithLegend(const gbuf::Raster<Rgb8>& img, const gbuf::DeviationScale& scale, const std::string& title) {
+  return gbuf::WithDeviationLegend(img, scale, title);
+}
+
 }  // namespace render

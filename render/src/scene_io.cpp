@@ -19,6 +19,61 @@
 
 namespace render {
 
+const std::vector<SceneKey>& SceneKeys() {
+  // One line per key; the reader refuses a key that is not here (CheckKeys), and `gbcam keys`
+  // writes docs/keys.md from this table. Units: the scene's own (the camera and meshes share them).
+  // clang-format off
+  static const std::vector<SceneKey> kKeys = {
+      {"scene", "render", "", "defaults below", "table", "[render]: how the image is computed"},
+      {"scene", "camera", "", "(required)", "table", "[camera]"},
+      {"scene", "object", "", "(at least one)", "array of tables", "[[object]]: the things seen and casting shadows"},
+      {"scene", "light", "", "(at least one)", "array of tables", "[[light]]"},
+      {"render", "mode", "", "exact", "exact | mc:N (N in [1, 1048576])", "exact soft shadows (light clipping, closed forms) or N stratified Monte Carlo light samples per shaded point"},
+      {"render", "aa", "", "exact", "exact | ss:N (N a square in [1, 256]) | K (integer in [1, 16])", "anti-aliasing: the cross scan buffer's exact coverage, or N (K x K) sub-samples per pixel"},
+      {"render", "filter", "", "box", "box | tent", "pixel filter of aa = exact (tent: (1-|dx|)(1-|dy|) over 2 x 2 pixels)"},
+      {"render", "shadow_resolution", "px", "0 (automatic)", "[0, 8192]", "exact: pixels per side of each cube face of a point light's view"},
+      {"render", "exposure", "stops", "0", "any finite", "PNG only: the linear value times 2^exposure before the sRGB curve"},
+      {"render", "background", "radiance", "0", "number or [r, g, b]", "radiance where no object is seen"},
+      {"render", "buffer", "", "true", "true | false", "false: every polygon is a shadow candidate (the ray-oriented buffer's baseline)"},
+      {"camera", "type", "", "perspective", "perspective | ortho", "projection"},
+      {"camera", "eye", "units", "(required)", "[x, y, z]", "where the camera is"},
+      {"camera", "target", "units", "(required)", "[x, y, z], != eye", "the point seen at the image centre"},
+      {"camera", "up", "", "[0, 0, 1]", "[x, y, z], not along the view", "the direction that is up in the image"},
+      {"camera", "fov_deg", "deg", "(required for perspective)", "(0, 180)", "perspective: the full angle across the image width"},
+      {"camera", "width", "units", "(required for ortho)", "> 0", "ortho: the view's width"},
+      {"camera", "resolution", "px", "(required)", "[w, h], each in [1, 16384]", "image size"},
+      {"object", "name", "", "the mesh file, else object N", "text", "the object's name in messages"},
+      {"object", "mesh", "", "(mesh or vertices + triangles)", "path", "a mesh (STL, OBJ, OFF, PLY) or a CSG part (.csg, .toml: meshed by CGAL), relative to the scene file"},
+      {"object", "fn", "", "64", "[3, 1000]", "CSG parts: fragments per circle of their mesh"},
+      {"object", "vertices", "units", "(mesh or vertices + triangles)", "[[x, y, z], ...]", "an inline mesh's vertices"},
+      {"object", "triangles", "", "(with vertices)", "[[i, j, k], ...], 0-based", "an inline mesh's triangles"},
+      {"object", "uv", "", "none", "[[u, v], ...], one per vertex", "texture coordinates of an inline mesh"},
+      {"object", "texture", "", "none", "path (needs uv)", "an image multiplying diffuse or constant"},
+      {"object", "transform", "", "identity", "table (below) or 3x4 / 4x4 row-major matrix", "placement of the object"},
+      {"object", "diffuse", "albedo", "0.8", "number or [r, g, b] in [0, 1]", "Lambertian albedo (1 with a texture)"},
+      {"object", "specular", "", "0", "number or [r, g, b] in [0, 1] (needs exponent)", "Phong lobe k_s"},
+      {"object", "exponent", "", "0", "integer in [0, 10000]", "Phong exponent n"},
+      {"object", "constant", "radiance", "none", "number or [r, g, b] >= 0", "an unlit material (no diffuse, specular or exponent)"},
+      {"object", "camera_visible", "", "true", "true | false", "false: hidden from the camera, still casts shadows"},
+      {"transform", "up", "", "z", "z | y", "the axis that points up in the file (applied first)"},
+      {"transform", "scale", "", "1", "number or [sx, sy, sz], none 0", "scale (after up)"},
+      {"transform", "rotate_deg", "deg", "[0, 0, 0]", "[ax, ay, az]", "rotation about X, Y, Z (after scale)"},
+      {"transform", "translate", "units", "[0, 0, 0]", "[x, y, z]", "translation (last)"},
+      {"light point", "type", "", "(required)", "point", "a point light"},
+      {"light point", "position", "units", "(required)", "[x, y, z]", "where it is"},
+      {"light point", "intensity", "radiant intensity", "(required)", "number or [r, g, b] >= 0", "power per solid angle"},
+      {"light linear", "type", "", "(required)", "linear", "a linear (tube) light"},
+      {"light linear", "a", "units", "(required)", "[x, y, z]", "one end"},
+      {"light linear", "b", "units", "(required)", "[x, y, z], != a", "the other end"},
+      {"light linear", "intensity", "per unit length", "(required)", "number or [r, g, b] >= 0", "intensity per unit length"},
+      {"light area", "type", "", "(required)", "area", "a planar polygon light"},
+      {"light area", "vertices", "units", "(required)", "[[x, y, z], ...], planar, convex", "the polygon"},
+      {"light area", "radiance", "radiance", "(required)", "number or [r, g, b] >= 0", "emitted radiance"},
+  };
+  // clang-format on
+  return kKeys;
+}
+
 namespace {
 
 using gbuf::ErrorCode;
@@ -40,8 +95,11 @@ struct Ctx {
   }
 };
 
-// Every key of `t` must be in `allowed`.
-Status CheckKeys(const Ctx& cx, const toml::table& t, const std::set<std::string>& allowed, const std::string& where) {
+// Every key of `t` must be one of SceneKeys()'s for `table` (the schema is the reader's list).
+Status CheckKeys(const Ctx& cx, const toml::table& t, const std::string& table, const std::string& where) {
+  std::set<std::string> allowed;
+  for (const SceneKey& k : SceneKeys())
+    if (k.table == table) allowed.insert(k.key);
   for (auto&& [k, v] : t) {
     if (!allowed.count(std::string(k.str()))) {
       std::string list;
@@ -103,7 +161,7 @@ Status GetString(const Ctx& cx, const toml::node& n, const std::string& key, std
 }
 
 Status ParseRender(const Ctx& cx, const toml::table& t, RenderSettings& r) {
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"mode", "aa", "filter", "shadow_resolution", "exposure", "background", "buffer"}, "[render]"));
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, "render", "[render]"));
   if (auto n = t.get("mode")) {
     std::string m;
     GBUF_RETURN_IF_ERROR(GetString(cx, *n, "mode", m));
@@ -138,7 +196,7 @@ Status ParseRender(const Ctx& cx, const toml::table& t, RenderSettings& r) {
 }
 
 Status ParseCamera(const Ctx& cx, const toml::table& t, Camera& c) {
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"type", "eye", "target", "up", "width", "fov_deg", "resolution"}, "[camera]"));
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, "camera", "[camera]"));
   std::string type = "perspective";
   if (auto n = t.get("type")) {
     GBUF_RETURN_IF_ERROR(GetString(cx, *n, "type", type));
@@ -198,7 +256,7 @@ Status ParseTransform(const Ctx& cx, const toml::node& n, gbuf::Affine3& out) {
   }
   const toml::table* t = n.as_table();
   if (!t) return cx.Err(n, "transform must be a table { up, scale, rotate_deg, translate } or a matrix");
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, *t, {"up", "scale", "rotate_deg", "translate"}, "transform"));
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, *t, "transform", "transform"));
   gbuf::Affine3 m;
   if (auto u = t->get("up")) {
     std::string up;
@@ -258,8 +316,7 @@ gbuf::Expected<gbuf::Mesh> LoadMeshFile(const Ctx& cx, const toml::node& n, cons
 }
 
 Status ParseObject(const Ctx& cx, const toml::table& t, size_t index, Object& o) {
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"name", "mesh", "fn", "vertices", "triangles", "uv", "texture", "transform", "diffuse",
-                                         "specular", "exponent", "constant", "camera_visible"}, "[[object]]"));
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, "object", "[[object]]"));
   double fn = 64;  // CSG parts: fragments per circle of their mesh
   if (auto n = t.get("fn")) {
     GBUF_RETURN_IF_ERROR(GetNumber(cx, *n, "fn", fn));
@@ -385,7 +442,7 @@ Status ParseLight(const Ctx& cx, const toml::table& t, Light& l) {
     return {};
   };
   if (type == "point") {
-    GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"type", "position", "intensity"}, "a point light"));
+    GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, "light point", "a point light"));
     l.type = LightType::kPoint;
     GBUF_RETURN_IF_ERROR(need("position"));
     GBUF_RETURN_IF_ERROR(need("intensity"));
@@ -393,7 +450,7 @@ Status ParseLight(const Ctx& cx, const toml::table& t, Light& l) {
     GBUF_RETURN_IF_ERROR(GetRgb(cx, *t.get("intensity"), "intensity", l.intensity));
     if ((l.intensity < 0).any()) return cx.Err(*t.get("intensity"), "intensity must be >= 0");
   } else if (type == "linear") {
-    GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"type", "a", "b", "intensity"}, "a linear light"));
+    GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, "light linear", "a linear light"));
     l.type = LightType::kLinear;
     for (const char* k : {"a", "b", "intensity"}) GBUF_RETURN_IF_ERROR(need(k));
     GBUF_RETURN_IF_ERROR(GetVec3(cx, *t.get("a"), "a", l.a));
@@ -402,7 +459,7 @@ Status ParseLight(const Ctx& cx, const toml::table& t, Light& l) {
     if ((l.intensity < 0).any()) return cx.Err(*t.get("intensity"), "intensity must be >= 0");
     if (!((l.b - l.a).norm() > 0)) return cx.Err(*t.get("b"), "a linear light needs a != b");
   } else if (type == "area") {
-    GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, {"type", "vertices", "radiance"}, "an area light"));
+    GBUF_RETURN_IF_ERROR(CheckKeys(cx, t, "light area", "an area light"));
     l.type = LightType::kArea;
     GBUF_RETURN_IF_ERROR(need("vertices"));
     GBUF_RETURN_IF_ERROR(need("radiance"));
@@ -491,7 +548,7 @@ gbuf::Expected<Scene> ParseScene(std::string_view text, const std::string& name,
     return Status(ErrorCode::kSyntax, std::string(e.description()),
                   SourceLoc{name, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)});
   }
-  GBUF_RETURN_IF_ERROR(CheckKeys(cx, root, {"render", "camera", "object", "light"}, "the scene"));
+  GBUF_RETURN_IF_ERROR(CheckKeys(cx, root, "scene", "the scene"));
   Scene s;
   if (auto n = root.get("render")) {
     const toml::table* t = n->as_table();

@@ -201,7 +201,7 @@ std::string Exact(double v) {
 }  // namespace
 
 gbuf::Expected<ClTilesResult> WriteClMapTiled(const ClMapRequest& r, const TileSplit& split, const std::string& outExr,
-                                              const std::function<void(int, int)>& progress) {
+                                              const std::function<void(int, int)>& progress, gbuf::Progress* reporter) {
   auto P = Prepare(r, split);
   if (!P) return P.status();
   ClTilesResult acc = (*P)->base;
@@ -216,6 +216,12 @@ gbuf::Expected<ClTilesResult> WriteClMapTiled(const ClMapRequest& r, const TileS
       const gbuf::Raster<double> t = ComputeTile(**P, r, win, acc);
       for (int j = 0; j < win.ny; ++j) std::copy(t.row(j), t.row(j) + win.nx, strip.row(j) + win.i0);
       if (progress) progress(acc.tilesComputed, total);
+      if (reporter) {
+        reporter->Advance(acc.tilesComputed, total, "tiles");
+        if (reporter->Cancelled())
+          return Status(ErrorCode::kCancelled, "stopped by the user after " + std::to_string(acc.tilesComputed) + " of " +
+                                                   std::to_string(total) + " tiles; " + outExr + " not written");
+      }
     }
     GBUF_RETURN_IF_ERROR((*w)->WriteRows(row.j0, strip));
   }

@@ -111,6 +111,15 @@ std::string KeysOf(const std::string& table) {
   return out;
 }
 
+// The schema is the reader's list: a key JobKeys() does not document is refused before the
+// table's own reads see it (so a key cannot be accepted without its line in the reference).
+Status Documented(const std::string& path, const std::string& table, const std::string& key, const toml::node& v) {
+  for (const JobKey& k : JobKeys())
+    if (k.table == table && k.key == key) return {};
+  const std::string where = table == "operation" ? "[[operation]]" : "[" + table + "]";
+  return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in " + where + " (" + KeysOf(table) + ")", At(path, v));
+}
+
 // Typed reads with errors naming the key and its line.
 struct Reader {
   const std::string& path;
@@ -183,6 +192,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
   for (auto&& [k, v] : *jt) {
     const std::string key(k.str());
     Status st_;
+    GBUF_RETURN_IF_ERROR(Documented(path, "job", key, v));
     if (key == "part") { st_ = rd.Str(v, key, pr.path); }
     else if (key == "name") { st_ = rd.Str(v, key, job.name); }
     else if (key == "pitch") { st_ = rd.Num(v, key, job.pitchMm, 0.005, 10); pitchAt = At(path, v); }
@@ -210,6 +220,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     for (auto&& [k, v] : *s) {
       const std::string key(k.str());
       Status st_;
+      GBUF_RETURN_IF_ERROR(Documented(path, "stock", key, v));
       if (key == "margin") { st_ = rd.Num(v, key, job.stockMarginMm, 0, 1000); }
       else if (key == "above") { st_ = rd.Num(v, key, job.stockAboveMm, 0, 1000); }
       else if (key == "box") {
@@ -261,6 +272,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
       const std::string key(k.str());
       double d = 0;
       Status st_;
+      GBUF_RETURN_IF_ERROR(Documented(path, "operation", key, v));
       if (key == "name") { st_ = rd.Str(v, key, op.name); }
       else if (key == "strategy") { st_ = rd.Choice(v, key, strategy, {"raster", "waterline", "steep_shallow", "roughing", "rest", "pencil"}); }
       else if (key == "tool") { st_ = rd.Str(v, key, op.toolText); }

@@ -95,8 +95,19 @@ toolpath::Toolpath InOperation(const toolpath::Toolpath& tp, const std::string& 
 
 gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   JobResult out;
+  gbuf::Progress& rep = opt.reporter ? *opt.reporter : gbuf::NoProgress();
   auto progress = [&](const std::string& s, bool done, double sec) {
     if (opt.progress) opt.progress(s, done, sec);
+    if (done) rep.EndStep(sec);
+    else rep.Step(s);
+  };
+  // Ctrl-C (the reporter's cancel flag): checked between an operation's stages and between
+  // operations; the operations before have finished, nothing of this one is kept.
+  auto cancelled = [&](size_t oi, const std::string& during) {
+    std::string done;
+    for (const auto& o : out.ops) done += (done.empty() ? "" : ", ") + o.name;
+    return Status(ErrorCode::kCancelled, "stopped by the user " + during + " of operation " + std::to_string(oi + 1) + " (" +
+                                             job.ops[oi].name + "); operations finished before it: " + (done.empty() ? "none" : done));
   };
   if (job.ops.empty()) return Status(ErrorCode::kInvalidArgument, "the job has no operation");
   const gbuf::Bbox3 bb = job.part.stats.bounds;
@@ -217,12 +228,18 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     oo.tag = (oi + 1 < 10 ? "0" : "") + std::to_string(oi + 1) + "-" + Slug(op.name);
     const std::string what = "operation " + std::to_string(oi + 1) + "/" + std::to_string(job.ops.size()) + " " + op.name + " (" +
                              StrategyName(op.strategy) + ", " + tool.Spec() + ")";
+    if (rep.Cancelled()) return cancelled(oi, "at the start");
     progress(what, false, 0);
     Clock opClock;
+    // The stages of an operation (CL map, tool path, link, post, verification) as its progress.
+    constexpr int kStages = 5;
+    int stagesDone = 0;
     auto timed = [&](const char* key, auto&& f) {
       Clock c;
       auto r = f();
       oo.timings.emplace_back(key, c.Seconds());
+      rep.Detail(std::string(key) + " " + gbuf::FormatFixed(c.Seconds(), 2) + " s");
+      rep.Advance(std::min(++stagesDone, kStages), kStages, "stages");
       return r;
     };
     auto fail = [&](const Status& s) { return Status(s.code(), "operation '" + op.name + "': " + s.message(), s.loc()); };
@@ -616,6 +633,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     if (!rough && oi > 0) lp.stayDownMaxCutMm = std::max(lp.stayDownMaxCutMm, roughAllowanceMm + 0.05);
     lp.arcs.tolMm = job.arcTolMm;
     lp.comments = {"operation " + std::to_string(oi + 1) + ": " + op.name + " (" + StrategyName(op.strategy) + "), " + tool.Spec()};
+    if (rep.Cancelled()) return cancelled(oi, "after the tool path");
     toolpath::Toolpath unfitted;
     auto tp = timed("link", [&] { return cam::LinkRuns(std::move(runs), cl, lp, &oo.link, lp.arcs.tolMm > 0 ? &unfitted : nullptr); });
     if (!tp) return fail(tp.status());
@@ -639,6 +657,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       }
     }
 
+    if (rep.Cancelled()) return cancelled(oi, "before the verification");
     // Verification: this operation on the stock the earlier ones left.
     table.tools[op.toolNumber] = tool;
     cam::SimOptions so;

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 
 #include "gbuf/raster.h"
@@ -40,5 +41,25 @@ int TextWidth(const std::string& text, int scale = 1);
 // The deviation picture with its legend: a strip on the right with the colour bar from −range
 // (gouge, bottom) to +range (leftover, top), ticks labelled in mm, and `title` above it.
 Raster<Rgb8> WithDeviationLegend(const Raster<Rgb8>& img, double range, const std::string& title);
+
+// How a deviation picture maps machined − part to colour, and what its legend says (issue 26:
+// honest pictures). Leftover (v > 0) is linear up to `rangeMm` and saturates beyond it. Gouges
+// (v < 0) are on the same linear scale, or — when gougeMaxMm > gougeTolMm > 0 — on their own
+// logarithmic scale from the tolerance (palest red) to the deepest gouge (darkest), so a 0.6 mm
+// gouge shows beside a 5.6 mm one; within the tolerance they stay near white. `minMm`/`maxMm`
+// are the picture's true extremes (NaN: not given), which the legend prints with what it clips.
+struct DeviationScale {
+  double rangeMm = 0;
+  double gougeTolMm = 0, gougeMaxMm = 0;  // own gouge scale when gougeMaxMm > gougeTolMm > 0 (both > 0, mm deep)
+  double minMm = std::numeric_limits<double>::quiet_NaN(), maxMm = std::numeric_limits<double>::quiet_NaN();
+  bool OwnGougeScale() const { return gougeTolMm > 0 && gougeMaxMm > gougeTolMm; }
+};
+Rgb8 DeviationColor(double v, const DeviationScale& s, Rgb8 none = {40, 44, 52});
+Raster<Rgb8> ColorizeDeviation(const Raster<double>& dev, const DeviationScale& s, const Raster<double>* shadeZ = nullptr,
+                               double empty = 0);
+// The legend of that scale: the strip is as wide as its longest line (the title is never cut),
+// the gouge half labelled on its own scale, and below the bar the true extremes and what the
+// colours clip ("clipped: leftover above +0.500").
+Raster<Rgb8> WithDeviationLegend(const Raster<Rgb8>& img, const DeviationScale& s, const std::string& title);
 
 }  // namespace gbuf

@@ -79,7 +79,24 @@ void Put(const char* s) {
   }
 }
 
+// Cooperative Ctrl-C (SetCooperativeInterrupt): the first SIGINT sets this flag and returns, so
+// the work stops at its next unit boundary; a second one ends the process at once.
+std::atomic<std::atomic<bool>*> gCooperative{nullptr};
+
+void EndInterrupted(int sig);
+
 extern "C" void OnInterrupt(int sig) {
+  std::atomic<bool>* flag = gCooperative.load();
+  if (sig == SIGINT && flag && !flag->load()) {
+    flag->store(true);
+    Put(gProgram);
+    Put(": stopping at the next tile, move or operation boundary (Ctrl-C again to stop now)\n");
+    return;
+  }
+  EndInterrupted(sig);
+}
+
+void EndInterrupted(int sig) {
   int removed = 0;
   for (Slot& s : gSlots)
     if (s.state.load() == 2 && ::unlink(s.path) == 0) ++removed;
@@ -102,6 +119,14 @@ extern "C" void OnInterrupt(int sig) {
 }
 
 }  // namespace
+
+void SetCooperativeInterrupt(std::atomic<bool>* flag) { gCooperative.store(flag); }
+
+void EndAfterCooperativeInterrupt() {
+  gCooperative.store(nullptr);
+  EndInterrupted(SIGINT);  // outside the handler SIGINT is not blocked: the raise ends the process
+  ::_exit(128 + SIGINT);
+}
 
 void InstallInterruptCleanup(const char* program) {
   gProgram = program;

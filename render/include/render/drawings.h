@@ -97,5 +97,8 @@ gbuf::Raster<gbuf::Rgb8> Sheet(const std::vector<const gbuf::Raster<gbuf::Rgb8>*
 
 // A copy of `img` with the deviation legend strip (gbuf::WithDeviationLegend).
 gbuf::Raster<gbuf::Rgb8> WithLegend(const gbuf::Raster<gbuf::Rgb8>& img, double rangeMm, const std::string& title);
+// The same with the true extremes and what the colours clip (gbuf::DeviationScale; the drawings
+// colour linearly, so give no own gouge scale here).
+gbuf::Raster<gbuf::Rgb8> WithLegend(const gbuf::Raster<gbuf::Rgb8>& img, const gbuf::DeviationScale& scale, const std::string& title);
 
 }  // namespace render

@@ -24,10 +24,20 @@
 
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "render/scene.h"
 
 namespace render {
+
+// One scene-file key: its table ("scene" for the top level, "render", "camera", "object",
+// "transform" for an object's transform table, "light point", "light linear", "light area"),
+// name, unit, default, range and meaning. The reader accepts exactly these keys (an unknown
+// one is an error listing them) and `gbcam keys` writes docs/keys.md from the same table.
+struct SceneKey {
+  std::string table, key, unit, def, range, what;
+};
+const std::vector<SceneKey>& SceneKeys();
 
 gbuf::Expected<Scene> ReadScene(const std::string& path);
 

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "cam/exact_offset.h"
+#include "gbuf/base/progress.h"
 #include "gbuf/base/status.h"
 #include "gbuf/grid.h"
 #include "jobs/cl_map.h"
@@ -76,9 +77,13 @@ uint64_t MapChecksum(const gbuf::Raster<double>& wholeMap);
 
 // The whole map of r (r.interval and r.oracle unsupported) in the tiles of `split`, written to
 // `outExr` a strip of tiles at a time (the highest first), the grid in the header as
-// WritePlaneExr writes it. `progress(done, total)` after each tile.
+// WritePlaneExr writes it. `progress(done, total)` after each tile; `reporter` (may be null)
+// hears each tile as Advance(done, total, "tiles") and is asked Cancelled() between tiles: a
+// cancelled map returns ErrorCode::kCancelled and leaves no output (the file is written whole or
+// not at all).
 gbuf::Expected<ClTilesResult> WriteClMapTiled(const ClMapRequest& r, const TileSplit& split, const std::string& outExr,
-                                              const std::function<void(int, int)>& progress = {});
+                                              const std::function<void(int, int)>& progress = {},
+                                              gbuf::Progress* reporter = nullptr);
 
 // One tile job: tile (I, J) of `split`, written to `outExr` as its own plane with its place in the
 // whole map in the header (gbcam:tile, gbcam:tiles, gbcam:window, gbcam:whole_*).

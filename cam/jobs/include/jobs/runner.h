@@ -25,6 +25,7 @@
 #include "cam/simulate.h"
 #include "cam/strategies.h"
 #include "cam/verify.h"
+#include "gbuf/base/progress.h"
 #include "gbuf/gbuffer.h"
 #include "jobs/job.h"
 #include "postproc/machine.h"
@@ -38,6 +39,9 @@ using ProgressFn = std::function<void(const std::string& stage, bool done, doubl
 
 struct RunOptions {
   ProgressFn progress;   // may be empty
+  // Steps, their stages and details, and the cancel flag (gbuf/base/progress.h; not owned, may
+  // be null). Cancelled: the run returns ErrorCode::kCancelled naming the operations finished.
+  gbuf::Progress* reporter = nullptr;
   bool keepMaps = false;  // each operation's deviation map and stock stay in its result
 };
 

@@ -10,6 +10,7 @@
 // Threads: TempPathFor, CommitTempFile and DiscardTempFile may be called from any thread.
 #pragma once
 
+#include <atomic>
 #include <string>
 #include <string_view>
 
@@ -36,6 +37,16 @@ void DiscardTempFile(const std::string& tmpPath);
 // Installs the SIGINT/SIGTERM/SIGHUP handler described above; `program` starts its message
 // ("gbcam: interrupted by SIGTERM; finished: out/a.ngc, out/report.json"). Call once, early.
 void InstallInterruptCleanup(const char* program);
+
+// Cooperative Ctrl-C for work that checks a cancel flag between its units (gbuf/base/progress.h):
+// while `flag` is set here, the first SIGINT only sets *flag (and says so on stderr), so the work
+// stops at its next boundary with ErrorCode::kCancelled; a second SIGINT, SIGTERM and SIGHUP act
+// as above at once. nullptr turns it off. The flag must outlive its registration.
+void SetCooperativeInterrupt(std::atomic<bool>* flag);
+
+// After work stopped for a cooperative SIGINT: the handler's own ending (temporaries removed,
+// the finished outputs named, the process ended by SIGINT). Does not return.
+[[noreturn]] void EndAfterCooperativeInterrupt();
 
 // The temporaries registered now (for tests).
 int PendingTempFiles();
