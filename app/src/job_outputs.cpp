@@ -43,7 +43,7 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
       const gbuf::DeviationScale sc = HonestScale(o.deviationRangeMm, r.gougeTolMm, o.deviation);
       GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
           gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(o.deviationMap, sc, &o.stockAfter, gbuf::kNoHit), sc,
-                                    "after " + o.name + ", mm"),
+                                    "after " + o.name + " (mm)"),
           d + o.tag + "-deviation.png"));
       files.Add(o.tag + "-deviation_png", d + o.tag + "-deviation.png");
       GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(o.stockAfter, "stock", d + o.tag + "-stock.exr"));

@@ -251,14 +251,15 @@ std::string JobReportHtml(const jobs::JobResult& r, const Outputs& files, const 
     double t = 0;
     for (const auto& o : r.ops)
       for (const auto& m : o.loads) {
+        if (m.rapid) continue;  // rapids have no programmed feed: the plot runs along the cutting time
         t += m.timeS;
         x.push_back(t);
-        feed.push_back(m.rapid ? 0 : m.feedMmPerMin);
-        mrr.push_back(m.rapid ? 0 : m.mrrMm3PerMin);
+        feed.push_back(m.feedMmPerMin);
+        mrr.push_back(m.mrrMm3PerMin);
       }
     h += "<h2>Load and feed along the program</h2>\n" +
          LinePlot(x, {{mrr, "removal rate, mm^3/min", "#c0392b"}, {feed, "programmed feed, mm/min", "#2e6cc0"}},
-                  "time along the program at the programmed feeds, s", "load and feed");
+                  "cutting time along the program at the programmed feeds (rapids left out), s", "load and feed");
   }
   h += "<h2>Deviation</h2>\n<p>After every operation, on the verification grid: max gouge " + JF(j["verification"]["max_gouge_mm"], 4) +
        " mm, leftover max " + JF(j["verification"]["max_leftover_mm"], 4) + " / p95 " + JF(j["verification"]["p95_leftover_mm"], 4) +

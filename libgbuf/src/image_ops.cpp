@@ -246,7 +246,7 @@ Raster<Rgb8> WithDeviationLegend(const Raster<Rgb8>& img, const DeviationScale& 
   // The lines under the bar: the true extremes and what the colours clip.
   std::vector<std::string> notes = {"blue: left", s.OwnGougeScale() ? "red: gouge (log)" : "red: gouge"};
   if (std::isfinite(s.maxMm)) notes.push_back("max left " + Mm(std::max(0.0, s.maxMm)));
-  if (std::isfinite(s.minMm)) notes.push_back("max gouge " + Mm(std::min(0.0, s.minMm)));
+  if (std::isfinite(s.minMm)) notes.push_back(s.minMm < 0 ? "max gouge " + Mm(s.minMm) : std::string("no gouge"));
   if (std::isfinite(s.maxMm) && s.maxMm > R) notes.push_back("clipped: left above " + Mm(R));
   if (std::isfinite(s.minMm) && !s.OwnGougeScale() && s.minMm < -R) notes.push_back("clipped: gouge below " + Mm(-R));
   // Tick labels: leftover half linear, gouge half linear or logarithmic.
