@@ -69,6 +69,18 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
         d + "deviation.png"));
     files.Add("deviation_png", d + "deviation.png");
   }
+  if (!r.deviationNormal.empty()) {
+    const jobs::NormalDeviationStats& n = r.ops.back().normal;
+    cam::DeviationStats as;
+    as.pixels = n.pixels;
+    as.maxGougeMm = n.maxGougeMm;
+    as.maxLeftoverMm = n.maxLeftoverMm;
+    const gbuf::DeviationScale sc = HonestScale(std::max({-n.maxGougeMm, n.p95LeftoverMm, 0.005}), r.gougeTolMm, as);
+    GBUF_RETURN_IF_ERROR(gbuf::WriteRgbPng(
+        gbuf::WithDeviationLegend(gbuf::ColorizeDeviation(r.deviationNormal, sc, &r.stock, gbuf::kNoHit), sc, "normal deviation mm"),
+        d + "deviation-normal.png"));
+    files.Add("deviation_normal_png", d + "deviation-normal.png");
+  }
   GBUF_RETURN_IF_ERROR(gbuf::WritePlaneExr(r.stock, "stock", d + "stock.exr"));
   files.Add("stock_exr", d + "stock.exr");
   Progress quiet(false);

@@ -3,7 +3,9 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <string>
 
 #include "commands.h"
 #include "job_outputs.h"
@@ -289,6 +291,15 @@ int main(int argc, char** argv) {
     for (const auto* o : m->get_options())
       if (o->count() > 0 && !o->get_lnames().empty()) mill.given.push_back("--" + o->get_lnames().front());
   } catch (const CLI::ParseError& e) {
+    const bool wantsJson = std::any_of(argv + 1, argv + argc, [](const char* s) { return std::string(s) == "--json"; });
+    if (wantsJson && e.get_exit_code() != 0) {
+      // The usage message for people on stderr, the summary on stdout.
+      std::fprintf(stderr, "gbcam: %s\n", e.what());
+      app::LastFailureRecord().message = e.what();
+      const std::string summary = app::CommandJson(argc > 1 ? argv[1] : "", 2, "");
+      std::fwrite(summary.data(), 1, summary.size(), stdout);
+      return 2;
+    }
     const int rc = cli.exit(e);
     return rc == 0 ? 0 : 2;
   }

@@ -228,6 +228,18 @@ Json Deviation(const cam::DeviationStats& d, double tol) {
               {"mean_leftover_mm", d.meanLeftoverMm}};
 }
 
+// The deviation along the part's normal (jobs::NormalDeviation), when the job asks for it.
+Json NormalJson(const jobs::NormalDeviationStats& n) {
+  if (n.pixels == 0) return Json{{"pixels", 0}, {"not_run", "no pixel of the part lies inside the verified region"}};
+  return Json{{"method", "distance from each machined point to the part's sampled surface (two triangles per cell), "
+                         "signed as the vertical deviation; exact within a window of 8 pixels, an upper bound beyond"},
+              {"pixels", n.pixels},
+              {"max_gouge_mm", n.maxGougeMm},
+              {"max_leftover_mm", n.maxLeftoverMm},
+              {"p95_leftover_mm", n.p95LeftoverMm},
+              {"upper_bound_pixels", n.cappedPixels}};
+}
+
 Json Timings(const std::vector<std::pair<std::string, double>>& t) {
   Json j = Json::object();
   double total = 0;
@@ -373,6 +385,7 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
     if (o.flatPixels > 0)
       e["verification"]["flats"] = {{"pixels", o.flatPixels}, {"max_leftover_mm", o.flatMaxLeftoverMm},
                                     {"allowed_mm", o.flatAllowedMm}, {"max_at", {o.flatX, o.flatY}}};
+    if (o.normal.measured) e["verification"]["normal_deviation"] = NormalJson(o.normal);
     e["verification"]["passed"] = o.verdict.passed;
     e["verification"]["why"] = o.verdict.why;
     e["verification"]["deviation_png"] = RoleOf(files, o.tag + "-deviation_png");
@@ -414,6 +427,7 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
   j["verification"]["stock"] = {{"kind", "box"}, {"top_mm", r.stockTop}};
   j["verification"]["rapids_into_stock"] = rapids;
   j["verification"]["deviation_picture_range_mm"] = r.deviationRangeMm;
+  if (last.normal.measured) j["verification"]["normal_deviation"] = NormalJson(last.normal);
   Json acc = {{"note", "verification runs on its own grid, offset from the CL samples; cl_vs_exact_drop_cutter "
                        "compares the last operation's CL model with exact drop-cutter on the mesh at random points"},
               {"cl_mode", cam::ClKindName(last.clKind)},

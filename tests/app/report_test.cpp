@@ -2,10 +2,15 @@
 // --quiet), --json against report.json, report.html in headless Chromium (no console error, every
 // picture decoded, a screenshot that shows them), and the key reference against the readers.
 #include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -16,9 +21,12 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "../peers.h"
+#include "gbuf/raster.h"
 #include "jobs/job.h"
+#include "jobs/runner.h"
 #include "render/scene_io.h"
 
 namespace {
@@ -102,6 +110,65 @@ TEST(Progress, OnATerminalABarWithRateAndEtaAndNothingWithQuiet) {
   fs::remove_all(d);
 }
 
+// Ctrl-C during a job: the first SIGINT lets the runner stop at the next stage boundary of the
+// operation under way; the process then ends by SIGINT (as a shell expects), says which
+// operation it stopped in and which finished, and leaves no file (a job's outputs are written
+// once every operation ran).
+TEST(Progress, CtrlCStopsBetweenStagesAndSaysWhatFinished) {
+  const fs::path d = Dir("ctrlc");
+  fs::copy_file(PROJECT_SOURCE "/samples/chamfer/chamfer.toml", d / "chamfer.toml", fs::copy_options::overwrite_existing);
+  // Three operations of about a second each at this pitch.
+  std::ofstream(d / "job.toml") << "[job]\npart = \"chamfer.toml\"\npitch = 0.1\nverify_pitch = 0.05\n[stock]\nmargin = 0\nabove = 0.5\n"
+                                   "[[operation]]\nname = \"a\"\nstrategy = \"raster\"\ntool = \"ball:6\"\nstepover = 0.5\n"
+                                   "[[operation]]\nname = \"b\"\nstrategy = \"raster\"\ntool = \"ball:6\"\nstepover = 0.4\n"
+                                   "[[operation]]\nname = \"c\"\nstrategy = \"raster\"\ntool = \"ball:4\"\nstepover = 0.3\n";
+  const fs::path err = d / "err.txt", out = d / "out";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 2);
+    const int nul = ::open("/dev/null", O_WRONLY);
+    ::dup2(nul, 1);
+    ::execl(GBCAM_BIN, GBCAM_BIN, "mill", (d / "job.toml").c_str(), "--out", out.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  int status = 0;
+  bool ended = false;
+  while (Slurp(err).find("[gbcam] operation 2/3 b") == std::string::npos && elapsed() < 60) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) {
+      ended = true;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ASSERT_FALSE(ended) << "the job ended before the signal: " << Slurp(err);
+  ::kill(pid, SIGINT);
+  while (::waitpid(pid, &status, WNOHANG) != pid) {
+    if (elapsed() > 90) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      FAIL() << "gbcam did not stop after Ctrl-C";
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const std::string text = Slurp(err);
+  ASSERT_TRUE(WIFSIGNALED(status)) << text;
+  EXPECT_EQ(WTERMSIG(status), SIGINT);
+  EXPECT_NE(text.find("gbcam: stopping at the next tile, move or operation boundary"), std::string::npos) << text;
+  EXPECT_NE(text.find("stopped by the user"), std::string::npos) << text;
+  EXPECT_NE(text.find("of operation 2 (b); operations finished before it: a"), std::string::npos) << text;
+  EXPECT_NE(text.find("gbcam: interrupted by SIGINT; no output finished"), std::string::npos) << text;
+  EXPECT_EQ(text.find("[gbcam] operation 3/3"), std::string::npos) << "it went on after Ctrl-C:\n" << text;
+  size_t files = 0;
+  if (fs::exists(out))
+    for ([[maybe_unused]] const auto& e : fs::directory_iterator(out)) ++files;
+  EXPECT_EQ(files, 0u);
+  fs::remove_all(d);
+}
+
 // The same job with --json, not on a terminal: plain progress lines on stderr, and stdout is one
 // JSON object equal to report.json plus the command's exit fields. The output folder is kept for
 // the Chromium test below.
@@ -147,6 +214,12 @@ TEST(Json, StdoutIsTheReportAndProgressIsPlainLines) {
   EXPECT_EQ(b["exit"], "failed");
   EXPECT_EQ(b["error"]["code"], "file_open");
   EXPECT_NE(b["error"]["message"].get<std::string>().find("missing.stl"), std::string::npos);
+  // A command line that does not parse: exit 2, and still JSON.
+  const Out usage = Sh(std::string(GBCAM_BIN) + " mill --no-such-flag --json", d);
+  EXPECT_EQ(usage.status, 2);
+  const Json u = Json::parse(usage.out, nullptr, false);
+  ASSERT_FALSE(u.is_discarded()) << usage.out;
+  EXPECT_EQ(u["exit"], "usage");
   // gbcam errors documents each exit status it can return.
   const Out e = Sh(std::string(GBCAM_BIN) + " errors", d);
   for (const char* s : {"\n0     ok", "\n1     failed", "\n2     usage", "\n3     verification_failed", "\n4     stopped", "\n130   interrupted"})
@@ -218,6 +291,61 @@ TEST(ReportHtml, OpensInChromiumWithNoConsoleErrorAndShowsThePictures) {
   std::printf("report.html screenshot %d x %d: %lld picture-like pixels (%.1f%%)\n", w, h, static_cast<long long>(picturePx),
               100.0 * static_cast<double>(picturePx) / (static_cast<double>(w) * h));
   EXPECT_GT(static_cast<double>(picturePx), 0.03 * w * h);
+}
+
+// Deviation along the normal against closed forms: a machined surface d above a plane tilted by
+// alpha lies d cos(alpha) off it; leftover standing against a wall is as thick as it is wide.
+TEST(NormalDeviation, PlaneAndWallAgainstClosedForms) {
+  const double h = 0.05;
+  const gbuf::Grid g{-2, -1, h, 80, 40};
+  const double alpha = 30 * M_PI / 180, d = 0.2;
+  gbuf::Raster<double> part(g, 0.0), stock(g, 0.0), vert(g, 0.0);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      part.at(i, j) = g.cx(i) * std::tan(alpha);
+      stock.at(i, j) = part.at(i, j) + d;
+      vert.at(i, j) = d;
+    }
+  jobs::NormalDeviationStats st;
+  const gbuf::Raster<double> n = jobs::NormalDeviation(vert, stock, part, 8, &st);
+  // The samples of a plane, joined into triangles, are the plane: exact up to rounding (a few
+  // ulps of the coordinates, ~1e-15 mm; 1e-9 leaves room and still fails any sampling error,
+  // which here would be ~1e-3).
+  const double exact = d * std::cos(alpha), tol = 1e-9;
+  const int mid = g.nx / 2;
+  // Away from the grid's edge (where the foot point's samples lie outside it), every pixel.
+  for (int j = 10; j < g.ny - 10; ++j)
+    for (int i = 10; i < g.nx - 10; ++i) ASSERT_NEAR(n.at(i, j), exact, tol) << i << "," << j;
+  EXPECT_NEAR(n.at(mid, g.ny / 2), exact, tol);
+  EXPECT_GT(d - n.at(mid, g.ny / 2), 0.02) << "the vertical figure, not the normal one";
+  EXPECT_EQ(st.cappedPixels, 0);
+  EXPECT_EQ(st.pixels, static_cast<int64_t>(g.nx) * g.ny);
+  // A gouge: the sign follows the vertical deviation.
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) stock.at(i, j) = part.at(i, j) - d, vert.at(i, j) = -d;
+  const gbuf::Raster<double> ng = jobs::NormalDeviation(vert, stock, part, 8, &st);
+  EXPECT_NEAR(ng.at(mid, g.ny / 2), -exact, tol);
+  EXPECT_LT(st.maxGougeMm, -exact + tol);
+  EXPECT_GE(st.maxGougeMm, -d) << "never beyond the vertical gouge";
+  // A 10 mm wall at x = 0 (part 10 high for x < 0, 0 beyond) with 0.15 mm left standing against
+  // it: the machined top at x in (0, 0.15) is 10 above the floor vertically, x off the wall along
+  // its normal (the sampled wall is a facet across the pitch between two samples: within h / 2).
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const double x = g.cx(i);
+      part.at(i, j) = x < 0 ? 10 : 0;
+      stock.at(i, j) = x < 0.15 ? 10 : 0;
+      vert.at(i, j) = stock.at(i, j) - part.at(i, j);
+    }
+  const gbuf::Raster<double> nw = jobs::NormalDeviation(vert, stock, part, 8, &st);
+  for (int i = 0; i < g.nx; ++i) {
+    const double x = g.cx(i);
+    if (x > 0 && x < 0.15) {
+      EXPECT_DOUBLE_EQ(vert.at(i, 5), 10.0);
+      EXPECT_NEAR(nw.at(i, 5), x, h / 2 + 1e-12) << x;
+    }
+  }
+  EXPECT_LE(st.maxLeftoverMm, 0.15 + h / 2);
 }
 
 // The key reference: generated from the readers' tables, equal to docs/keys.md, and every key it

@@ -63,6 +63,7 @@ const std::vector<JobKey>& JobKeys() {
       {"job", "arc_tolerance", "mm", "0.005", "[0, 1]", "arc fitting, one-sided (0: no arcs)"},
       {"job", "clearance", "mm", "5", "[0.1, 1000]", "safe Z above the stock's top"},
       {"job", "exact_fn", "", "96", "[8, 1024]", "exact CL on a CSG part: fragments per circle of its CGAL mesh"},
+      {"job", "deviation_normal", "", "false", "true | false", "also measure the deviation along the part's normal (deviation-normal.png, verification.normal_deviation), beside the vertical one"},
       {"stock", "margin", "mm", "2", "[0, 1000]", "box stock: beyond the part in X and Y"},
       {"stock", "above", "mm", "1", "[0, 1000]", "box stock: its top above the part's top"},
       {"stock", "box", "mm", "from margin and above", "[x0, y0, z0, x1, y1, z1]", "box stock by its corners"},
@@ -205,6 +206,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     else if (key == "arc_tolerance") { st_ = rd.Num(v, key, job.arcTolMm, 0, 1); }
     else if (key == "clearance") { st_ = rd.Num(v, key, job.clearanceMm, 0.1, 1000); }
     else if (key == "exact_fn") { st_ = rd.Num(v, key, job.exactFn, 8, 1024); }
+    else if (key == "deviation_normal") { st_ = rd.Bool(v, key, job.deviationNormal); }
     else if (key == "up") { st_ = rd.Choice(v, key, pr.up, {"z", "y"}); }
     else if (key == "scale") { st_ = rd.Num(v, key, pr.scale, 1e-6, 1e6); }
     else if (key == "fit") { st_ = rd.Num(v, key, pr.fitMm, 0, 1e5); }
@@ -429,6 +431,7 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
   s += "arc_tolerance = " + Num(job.arcTolMm) + "\n";
   s += "clearance = " + Num(job.clearanceMm) + "\n";
   s += "exact_fn = " + Num(job.exactFn) + "\n";
+  if (job.deviationNormal) s += "deviation_normal = true\n";
   s += "\n[stock]\n";
   if (job.stockBox) {
     const auto& b = *job.stockBox;

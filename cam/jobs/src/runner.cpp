@@ -93,6 +93,76 @@ toolpath::Toolpath InOperation(const toolpath::Toolpath& tp, const std::string& 
 
 }  // namespace
 
+namespace {
+
+// Squared distance from p to triangle abc (Ericson, Real-Time Collision Detection, 5.1.5: the
+// closest point by the Voronoi region of p).
+double PointTriangleDist2(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return ap.squaredNorm();
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return bp.squaredNorm();
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (ap - ab * (d1 / (d1 - d3))).squaredNorm();
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return cp.squaredNorm();
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (ap - ac * (d2 / (d2 - d6))).squaredNorm();
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) return (bp - (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))).squaredNorm();
+  const double den = 1 / (va + vb + vc);
+  return (ap - ab * (vb * den) - ac * (vc * den)).squaredNorm();
+}
+
+}  // namespace
+
+gbuf::Raster<double> NormalDeviation(const gbuf::Raster<double>& vertical, const gbuf::Raster<double>& stock,
+                                     const gbuf::Raster<double>& part, int maxWindowPx, NormalDeviationStats* stats) {
+  const gbuf::Grid& g = vertical.grid();
+  const double h = g.h;
+  gbuf::Raster<double> out(g, std::nan(""));
+  NormalDeviationStats st;
+  st.measured = true;
+  std::vector<double> left;
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const double d = vertical.at(i, j);
+      if (std::isnan(d)) continue;
+      // Coordinates relative to the pixel, so the sums stay small.
+      const Eigen::Vector3d p(0, 0, stock.at(i, j));
+      const int need = static_cast<int>(std::ceil(std::fabs(d) / h));
+      const int w = std::min(need, maxWindowPx);
+      double best2 = d * d;
+      // The part's surface: the samples joined into two triangles per cell (a wall becomes a
+      // facet one pitch wide).
+      for (int jj = std::max(0, j - w); jj < std::min(g.ny - 1, j + w); ++jj)
+        for (int ii = std::max(0, i - w); ii < std::min(g.nx - 1, i + w); ++ii) {
+          const double z00 = part.at(ii, jj), z10 = part.at(ii + 1, jj), z01 = part.at(ii, jj + 1), z11 = part.at(ii + 1, jj + 1);
+          if (!std::isfinite(z00) || !std::isfinite(z10) || !std::isfinite(z01) || !std::isfinite(z11)) continue;
+          const double x0 = (ii - i) * h, y0 = (jj - j) * h;
+          const Eigen::Vector3d a(x0, y0, z00), b(x0 + h, y0, z10), c(x0, y0 + h, z01), e(x0 + h, y0 + h, z11);
+          best2 = std::min({best2, PointTriangleDist2(p, a, b, e), PointTriangleDist2(p, a, e, c)});
+        }
+      const double best = std::sqrt(best2);
+      const double n = d < 0 ? -best : best;
+      out.at(i, j) = n;
+      ++st.pixels;
+      st.cappedPixels += need > maxWindowPx;
+      st.maxGougeMm = std::min(st.maxGougeMm, n);
+      if (n > 0) left.push_back(n);
+      st.maxLeftoverMm = std::max(st.maxLeftoverMm, n);
+    }
+  if (!left.empty()) {
+    std::sort(left.begin(), left.end());
+    st.p95LeftoverMm = left[static_cast<size_t>(0.95 * static_cast<double>(left.size() - 1))];
+  }
+  if (stats) *stats = st;
+  return out;
+}
+
 gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   JobResult out;
   gbuf::Progress& rep = opt.reporter ? *opt.reporter : gbuf::NoProgress();
@@ -567,6 +637,10 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
           oo.restAfterMaxNormalMm = normal.back();
           oo.restAfterP99NormalMm = normal[static_cast<size_t>(0.99 * static_cast<double>(normal.size() - 1))];
         }
+      }
+      if (job.deviationNormal) {
+        // 8 pixels: exact for deviations up to 8 pitches, an upper bound (counted) beyond.
+        out.deviationNormal = NormalDeviation(dev, stock, out.partDepth, 8, &oo.normal);
       }
       prevDev = dev.Clone();
       out.deviation = dev.Clone();

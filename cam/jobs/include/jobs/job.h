@@ -80,6 +80,8 @@ struct JobSpec {
   double chordTolMm = 0.002, simplifyTolMm = 0.002, arcTolMm = 0.005;
   double clearanceMm = 5;
   double exactFn = 96;  // fragments per circle of the mesh the exact CL machines a CSG part on
+  // Also measure the deviation along the part's normal (issue 26), beside the vertical one.
+  bool deviationNormal = false;
   double stockMarginMm = 2, stockAboveMm = 1;
   std::optional<std::array<double, 6>> stockBox;
   std::vector<OperationSpec> ops;

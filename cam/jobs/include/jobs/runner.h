@@ -52,6 +52,22 @@ struct Verdict {
   std::vector<std::string> why;  // one line per reason it failed (empty when passed)
 };
 
+// Deviation along the part's normal (issue 26): at each compared pixel p of `vertical`
+// (machined − part, NaN where not compared), the distance from the machined point (p, stock(p))
+// to the part's sampled surface — its samples joined into two triangles per cell, so a plane is
+// exact at any slope and a wall is a facet one pitch wide (within pitch / 2) — signed as the
+// vertical deviation (negative: a gouge). The nearest surface point lies within |vertical|, so a
+// window of that radius is exact against the sampled surface; the window is capped at
+// `maxWindowPx` pixels, where the value is an upper bound (counted in `cappedPixels`).
+struct NormalDeviationStats {
+  bool measured = false;
+  int64_t pixels = 0;
+  double maxGougeMm = 0;     // most negative, ≤ 0
+  double maxLeftoverMm = 0;
+  double p95LeftoverMm = 0;
+  int64_t cappedPixels = 0;  // upper bounds (the window cap reached)
+};
+
 struct OperationResult {
   std::string name, tag;  // tag: "01-rough" (program and picture names)
   Strategy strategy = Strategy::kRaster;
@@ -90,6 +106,8 @@ struct OperationResult {
   std::vector<cam::Collision> collisions;
   std::vector<cam::MoveLoad> loads;  // per move of `toolpath`
   double deviationRangeMm = 0;       // ± range of the deviation picture's colours
+  // With JobSpec::deviationNormal: the deviation along the part's normal (NormalDeviation).
+  NormalDeviationStats normal;
   gbuf::Raster<double> deviationMap;  // machined − part on the verification grid (keepMaps)
   gbuf::Raster<double> stockAfter;    // the verification stock after this operation (keepMaps)
   Verdict verdict;
@@ -106,6 +124,7 @@ struct JobResult {
   gbuf::Raster<double> slope;       // its slope, degrees from horizontal (keepMaps)
   gbuf::Raster<double> stock;       // the verification stock after every operation
   gbuf::Raster<double> deviation;   // machined − part after every operation
+  gbuf::Raster<double> deviationNormal;  // with JobSpec::deviationNormal: along the normal, after every operation
   double stockTop = 0, floorZ = 0, safeZ = 0;
   double gougeTolMm = 0;
   double deviationRangeMm = 0;
@@ -127,6 +146,9 @@ struct JobResult {
     return false;
   }
 };
+
+gbuf::Raster<double> NormalDeviation(const gbuf::Raster<double>& vertical, const gbuf::Raster<double>& stock,
+                                     const gbuf::Raster<double>& part, int maxWindowPx, NormalDeviationStats* stats);
 
 // Runs every operation. Bad parameters and impossible operations are errors (the operation
 // named); a verification that finds a gouge or a collision is a result with a failed verdict.
