@@ -38,7 +38,8 @@ inline std::atomic<bool>& CancelFlag() {
 
 // Progress of long work on stderr (the library reports through gbuf::Progress): on a terminal a
 // bar rewritten in place with the step's units done, their rate and an ETA; otherwise plain lines
-// (a step's start, its progress at most every 5 s, its end); nothing with --quiet. --verbose adds
+// for the steps that last more than a second (their progress at most every 5 s once a second has
+// passed, their end); nothing with --quiet. --verbose adds
 // the details the library reports (each stage's seconds). Stage/Done are the older names of
 // Step/EndStep.
 class Progress : public gbuf::Progress {
@@ -57,9 +58,11 @@ class Progress : public gbuf::Progress {
 
   // Steps nest (a CSG mesh made inside an operation): the inner one's end restores the outer.
   void Step(const std::string& what) override {
-    steps_.push_back({what, Clock::now(), Clock::now()});
+    const auto now = Clock::now();
+    steps_.push_back({what, now, now - std::chrono::seconds(5)});
+    // Plain lines are for steps longer than a second (a log of a script's run stays short): the
+    // first says so once a second has passed, from Advance or the step's end.
     if (mode_ == Mode::kBar) std::fprintf(stderr, "\r\033[K[gbcam] %s ...", what.c_str());
-    if (mode_ == Mode::kLines) std::fprintf(stderr, "[gbcam] %s ...\n", what.c_str());
     std::fflush(stderr);
   }
   void Advance(int64_t done, int64_t total, const char* unit) override {
@@ -68,7 +71,7 @@ class Progress : public gbuf::Progress {
     const auto now = Clock::now();
     // A bar redraws at most 10 times a second; plain lines come every 5 s (the end says the rest).
     if (mode_ == Mode::kBar ? now - st.lastDraw < std::chrono::milliseconds(100) && done < total
-                            : now - st.lastDraw < std::chrono::seconds(5) || done >= total)
+                            : now - st.t0 < std::chrono::seconds(1) || now - st.lastDraw < std::chrono::seconds(5) || done >= total)
       return;
     st.lastDraw = now;
     const double s = std::chrono::duration<double>(now - st.t0).count();
@@ -93,7 +96,7 @@ class Progress : public gbuf::Progress {
     const std::string what = steps_.back().what;
     steps_.pop_back();
     if (mode_ == Mode::kBar) std::fprintf(stderr, "\r\033[K[gbcam] %s ... %.2f s\n", what.c_str(), seconds);
-    if (mode_ == Mode::kLines) std::fprintf(stderr, "[gbcam] %s: done in %.2f s\n", what.c_str(), seconds);
+    if (mode_ == Mode::kLines && seconds >= 1) std::fprintf(stderr, "[gbcam] %s: done in %.2f s\n", what.c_str(), seconds);
     if (mode_ == Mode::kBar && !steps_.empty()) std::fprintf(stderr, "[gbcam] %s ...", steps_.back().what.c_str());
     std::fflush(stderr);
   }

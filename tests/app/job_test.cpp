@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -74,6 +75,15 @@ TEST(Jobs, EverySampleRunsVerifiesAndRs274AcceptsEveryProgram) {
     ASSERT_EQ(r.out.ops.size(), r.spec.ops.size());
     const nlohmann::json rep = ReadJson(r.File("report"));
     ASSERT_EQ(rep["operations"].size(), r.spec.ops.size());
+    // Each sample writes report.html too (issue 26; tests/app/report_test.cpp opens one in
+    // Chromium): listed in the report, self-contained, naming every operation and its verdict.
+    ASSERT_FALSE(r.File("report_html").empty());
+    std::ifstream html(r.File("report_html"));
+    const std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(rep["outputs"]["report_html"].get<std::string>(), r.File("report_html"));
+    EXPECT_NE(page.find("src=\"data:image/png;base64,"), std::string::npos);
+    EXPECT_EQ(page.find("src=\"http"), std::string::npos);
+    for (const auto& op : r.spec.ops) EXPECT_NE(page.find("<td>" + op.name + "</td>"), std::string::npos) << op.name;
     for (size_t i = 0; i < r.out.ops.size(); ++i) {
       const auto& o = r.out.ops[i];
       const auto& e = rep["operations"][i];

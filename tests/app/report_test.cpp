@@ -130,14 +130,15 @@ TEST(Progress, CtrlCStopsBetweenStagesAndSaysWhatFinished) {
     ::dup2(fd, 2);
     const int nul = ::open("/dev/null", O_WRONLY);
     ::dup2(nul, 1);
-    ::execl(GBCAM_BIN, GBCAM_BIN, "mill", (d / "job.toml").c_str(), "--out", out.c_str(), static_cast<char*>(nullptr));
+    ::execl(GBCAM_BIN, GBCAM_BIN, "mill", (d / "job.toml").c_str(), "--out", out.c_str(), "--verbose", static_cast<char*>(nullptr));
     ::_exit(127);
   }
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   int status = 0;
   bool ended = false;
-  while (Slurp(err).find("[gbcam] operation 2/3 b") == std::string::npos && elapsed() < 60) {
+  // --verbose: each stage's time, so the first operation's verification says it has finished.
+  while (Slurp(err).find("[gbcam]   verify ") == std::string::npos && elapsed() < 60) {
     if (::waitpid(pid, &status, WNOHANG) == pid) {
       ended = true;
       break;
@@ -159,9 +160,9 @@ TEST(Progress, CtrlCStopsBetweenStagesAndSaysWhatFinished) {
   EXPECT_EQ(WTERMSIG(status), SIGINT);
   EXPECT_NE(text.find("gbcam: stopping at the next tile, move or operation boundary"), std::string::npos) << text;
   EXPECT_NE(text.find("stopped by the user"), std::string::npos) << text;
-  EXPECT_NE(text.find("of operation 2 (b); operations finished before it: a"), std::string::npos) << text;
+  EXPECT_TRUE(std::regex_search(text, std::regex(R"(of operation ([23]) \((b|c)\); operations finished before it: a(, b)?\n)"))) << text;
   EXPECT_NE(text.find("gbcam: interrupted by SIGINT; no output finished"), std::string::npos) << text;
-  EXPECT_EQ(text.find("[gbcam] operation 3/3"), std::string::npos) << "it went on after Ctrl-C:\n" << text;
+  EXPECT_EQ(text.find("[gbcam] drawing"), std::string::npos) << "it went on after Ctrl-C:\n" << text;
   size_t files = 0;
   if (fs::exists(out))
     for ([[maybe_unused]] const auto& e : fs::directory_iterator(out)) ++files;
@@ -185,9 +186,13 @@ TEST(Json, StdoutIsTheReportAndProgressIsPlainLines) {
   const fs::path d = JsonRunDir();
   const Out r = Sh(std::string(GBCAM_BIN) + " mill " + (d / "job.toml").string() + " --json --out " + (d / "out").string(), d);
   ASSERT_EQ(r.status, 0) << r.err;
-  // Not a terminal: lines, no carriage returns.
-  EXPECT_TRUE(std::regex_search(r.err, std::regex(R"(\n\[gbcam\] operation 1/2 a \(raster, ball:6[^\n]*\) \.\.\.\n)"))) << r.err;
-  EXPECT_TRUE(std::regex_search(r.err, std::regex(R"(\n\[gbcam\] operation 2/2 b \(raster[^\n]*\): done in [0-9.]+ s\n)"))) << r.err;
+  // Not a terminal: plain lines for the steps longer than a second (the drawings take a few
+  // seconds; these operations a fraction of one), no carriage returns.
+  EXPECT_TRUE(std::regex_search(r.err, std::regex(R"((^|\n)\[gbcam\] drawing the part[^\n]*: done in [0-9.]+ s\n)"))) << r.err;
+  for (const std::string& line : {std::string("[gbcam] operation 1/2 a"), std::string("[gbcam] operation 2/2 b")})
+    if (const size_t at = r.err.find(line); at != std::string::npos) {
+      EXPECT_NE(r.err.find(": done in ", at), std::string::npos) << "a step's line only when it lasted a second:\n" << r.err;
+    }
   EXPECT_EQ(r.err.find('\r'), std::string::npos);
   // The summary for people went to stderr too.
   EXPECT_NE(r.err.find("op 1"), std::string::npos);
