@@ -63,6 +63,7 @@ const std::vector<JobKey>& JobKeys() {
       {"job", "arc_tolerance", "mm", "0.005", "[0, 1]", "arc fitting, one-sided (0: no arcs)"},
       {"job", "clearance", "mm", "5", "[0.1, 1000]", "safe Z above the stock's top"},
       {"job", "exact_fn", "", "96", "[8, 1024]", "exact CL on a CSG part: fragments per circle of its CGAL mesh"},
+      {"job", "deviation_normal", "", "false", "true | false", "also measure the deviation along the part's normal (deviation-normal.png, verification.normal_deviation), beside the vertical one"},
       {"stock", "margin", "mm", "2", "[0, 1000]", "box stock: beyond the part in X and Y"},
       {"stock", "above", "mm", "1", "[0, 1000]", "box stock: its top above the part's top"},
       {"stock", "box", "mm", "from margin and above", "[x0, y0, z0, x1, y1, z1]", "box stock by its corners"},
@@ -109,6 +110,15 @@ std::string KeysOf(const std::string& table) {
   for (const JobKey& k : JobKeys())
     if (k.table == table) out += (out.empty() ? "" : " ") + k.key;
   return out;
+}
+
+// The schema is the reader's list: a key JobKeys() does not document is refused before the
+// table's own reads see it (so a key cannot be accepted without its line in the reference).
+Status Documented(const std::string& path, const std::string& table, const std::string& key, const toml::node& v) {
+  for (const JobKey& k : JobKeys())
+    if (k.table == table && k.key == key) return {};
+  const std::string where = table == "operation" ? "[[operation]]" : "[" + table + "]";
+  return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in " + where + " (" + KeysOf(table) + ")", At(path, v));
 }
 
 // Typed reads with errors naming the key and its line.
@@ -183,6 +193,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
   for (auto&& [k, v] : *jt) {
     const std::string key(k.str());
     Status st_;
+    GBUF_RETURN_IF_ERROR(Documented(path, "job", key, v));
     if (key == "part") { st_ = rd.Str(v, key, pr.path); }
     else if (key == "name") { st_ = rd.Str(v, key, job.name); }
     else if (key == "pitch") { st_ = rd.Num(v, key, job.pitchMm, 0.005, 10); pitchAt = At(path, v); }
@@ -195,6 +206,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     else if (key == "arc_tolerance") { st_ = rd.Num(v, key, job.arcTolMm, 0, 1); }
     else if (key == "clearance") { st_ = rd.Num(v, key, job.clearanceMm, 0.1, 1000); }
     else if (key == "exact_fn") { st_ = rd.Num(v, key, job.exactFn, 8, 1024); }
+    else if (key == "deviation_normal") { st_ = rd.Bool(v, key, job.deviationNormal); }
     else if (key == "up") { st_ = rd.Choice(v, key, pr.up, {"z", "y"}); }
     else if (key == "scale") { st_ = rd.Num(v, key, pr.scale, 1e-6, 1e6); }
     else if (key == "fit") { st_ = rd.Num(v, key, pr.fitMm, 0, 1e5); }
@@ -210,6 +222,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     for (auto&& [k, v] : *s) {
       const std::string key(k.str());
       Status st_;
+      GBUF_RETURN_IF_ERROR(Documented(path, "stock", key, v));
       if (key == "margin") { st_ = rd.Num(v, key, job.stockMarginMm, 0, 1000); }
       else if (key == "above") { st_ = rd.Num(v, key, job.stockAboveMm, 0, 1000); }
       else if (key == "box") {
@@ -261,6 +274,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
       const std::string key(k.str());
       double d = 0;
       Status st_;
+      GBUF_RETURN_IF_ERROR(Documented(path, "operation", key, v));
       if (key == "name") { st_ = rd.Str(v, key, op.name); }
       else if (key == "strategy") { st_ = rd.Choice(v, key, strategy, {"raster", "waterline", "steep_shallow", "roughing", "rest", "pencil"}); }
       else if (key == "tool") { st_ = rd.Str(v, key, op.toolText); }
@@ -417,6 +431,7 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
   s += "arc_tolerance = " + Num(job.arcTolMm) + "\n";
   s += "clearance = " + Num(job.clearanceMm) + "\n";
   s += "exact_fn = " + Num(job.exactFn) + "\n";
+  if (job.deviationNormal) s += "deviation_normal = true\n";
   s += "\n[stock]\n";
   if (job.stockBox) {
     const auto& b = *job.stockBox;

@@ -51,6 +51,18 @@ std::string Lower(std::string s) {
 
 }  // namespace
 
+gbuf::DeviationScale HonestScale(double rangeMm, double gougeTolMm, const cam::DeviationStats& d) {
+  gbuf::DeviationScale s;
+  s.rangeMm = rangeMm;
+  s.gougeTolMm = gougeTolMm;
+  s.gougeMaxMm = -d.maxGougeMm;
+  if (d.pixels > 0) {
+    s.minMm = d.maxGougeMm;
+    s.maxMm = d.maxLeftoverMm;
+  }
+  return s;
+}
+
 gbuf::Expected<StockSpec> ParseStockSpec(const std::string& s) {
   StockSpec sp;
   sp.text = s;
@@ -296,6 +308,9 @@ std::string LoadSvg(const VerifyRun& a, const VerifyRun* b, const std::optional<
   return out + "</svg>\n";
 }
 
+// The deviation picture's linear range: the deepest gouge or the 95th percentile of leftover.
+double DeviationRange(const cam::DeviationStats& d) { return std::max({-d.maxGougeMm, d.p95LeftoverMm, 0.01}); }
+
 // What every verification ends with: the machine's limits, the deviation's colour range, the
 // loads table and plot.
 void FinishOutcome(const VerifyJob& job, VerifyOutcome& out) {
@@ -308,7 +323,7 @@ void FinishOutcome(const VerifyJob& job, VerifyOutcome& out) {
   }
   if (out.program.hasPart) {
     const cam::DeviationStats& d = out.program.deviation;
-    out.deviationRangeMm = std::max({-d.maxGougeMm, d.p95LeftoverMm, 0.01});
+    out.deviationRangeMm = DeviationRange(d);
   }
   out.loadsCsv = LoadsCsv(out.program);
   out.loadSvg = LoadSvg(out.program, out.rescheduled ? &*out.rescheduled : nullptr, job.feedControl);
@@ -472,7 +487,7 @@ gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::G
     run.gouges = cam::GougeRegions(std::move(gougePx), g.nx, 50);
     // deviation.png's colours need the range, known now: the two files read back a strip at a time
     // (a row of halo either side for the shading).
-    const double range = std::max({-run.deviation.maxGougeMm, run.deviation.p95LeftoverMm, 0.01});
+    const gbuf::DeviationScale scale = HonestScale(DeviationRange(run.deviation), job.gougeTolMm, run.deviation);
     auto sr = gbuf::PlaneExrReader::Open(job.stockExrPath, "stock");
     if (!sr) return sr.status();
     auto dr = gbuf::PlaneExrReader::Open(job.deviationExrPath, "deviation");
@@ -486,7 +501,7 @@ gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::G
         GBUF_RETURN_IF_ERROR(ReadPlaneRow(**sr, g, j, pairs, z.row(j - a)));
         GBUF_RETURN_IF_ERROR(ReadPlaneRow(**dr, g, j, pairs, dv.row(j - a)));
       }
-      const Raster<gbuf::Rgb8> col = gbuf::ColorizeDeviation(dv, range, &z, gbuf::kNoHit);
+      const Raster<gbuf::Rgb8> col = gbuf::ColorizeDeviation(dv, scale, &z, gbuf::kNoHit);
       for (int j = c0; j < c1; ++j) std::copy(col.row(j - a), col.row(j - a) + g.nx, out.deviationPicture.row(j));
     }
   }

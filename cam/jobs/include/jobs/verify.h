@@ -110,6 +110,10 @@ struct VerifyOutcome {
   std::string loadsCsv, loadSvg;
 };
 
+// The deviation pictures' scale (issue 26): leftover linear to `rangeMm`, gouges beyond the
+// tolerance on their own logarithmic scale to the deepest, the true extremes for the legend.
+gbuf::DeviationScale HonestScale(double rangeMm, double gougeTolMm, const cam::DeviationStats& d);
+
 // Reads the program (the strict reader, as `from` reads it), simulates it on the stock, compares
 // with the part, plans its time, and with feed control writes the rescheduled program as text,
 // reads that back and verifies it the same way. Writes no file.
