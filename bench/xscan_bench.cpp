@@ -19,6 +19,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <numbers>
 #include <random>
@@ -262,7 +263,22 @@ render::Image RenderOrDie(const render::Scene& s, double& secs) {
 
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  // Optional arguments: scene names to run (substrings; all when none), and --profile N: no
+  // table, no reference, the exact (or with --ss K, the K x K supersampled) render N times and
+  // its phase times and counts, for a profiler to look at one path alone.
+  std::vector<std::string> only;
+  int profile = 0, profileK = 0;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--profile" && i + 1 < argc) {
+      profile = std::max(1, std::atoi(argv[++i]));
+    } else if (a == "--ss" && i + 1 < argc) {
+      profileK = std::max(1, std::atoi(argv[++i]));
+    } else {
+      only.push_back(a);
+    }
+  }
   struct Named {
     const char* name;
     render::Scene scene;
@@ -273,6 +289,38 @@ int main() {
   std::printf("|---|---|---|---|---|---|---|---|\n");
   bool allCheaper = true;
   for (auto& [name, base] : scenes) {
+    if (!only.empty() && std::none_of(only.begin(), only.end(), [&](const std::string& o) { return std::string(name).find(o) != std::string::npos; }))
+      continue;
+    if (profile > 0) {
+      render::Scene s = base;
+      if (profileK > 0) {
+        s.settings.antiAlias = render::AntiAlias::kSupersample;
+        s.settings.aa = profileK;
+      } else {
+        s.settings.antiAlias = render::AntiAlias::kExact;
+      }
+      double total = 0, best = 1e30;
+      render::RenderStats st;
+      for (int rep = 0; rep < profile; ++rep) {
+        const auto t0 = Clock::now();
+        auto img = render::Render(s, {}, &st);
+        const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
+        if (!img) return 1;
+        total += secs;
+        best = std::min(best, secs);
+      }
+      std::printf("%s: %d renders, mean %.4f s, best %.4f s; prepare %.4f visibility %.4f shade %.4f", name, profile,
+                  total / profile, best, st.prepareSeconds, st.visibilitySeconds, st.shadeSeconds);
+      if (st.exactStats) {
+        const render::XsStats& x = st.exactStats->eye;
+        std::printf("; cells %lld shared %lld slabs %lld crossings %lld splits %lld pieces %lld fragments %lld",
+                    static_cast<long long>(x.cells), static_cast<long long>(x.sharedCells), static_cast<long long>(x.slabs),
+                    static_cast<long long>(x.crossings), static_cast<long long>(x.splits), static_cast<long long>(x.pieces),
+                    static_cast<long long>(x.fragments));
+      }
+      std::printf("\n");
+      continue;
+    }
     int64_t tris = 0;
     for (const auto& o : base.objects) tris += static_cast<int64_t>(o.mesh.triangles.size());
     const std::vector<Rgb> ref = Reference(base);

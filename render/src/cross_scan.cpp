@@ -157,7 +157,8 @@ struct HiddenRun {
 
 class RowScanner {
  public:
-  RowScanner(const Prepared& pr, int width, bool recordHidden) : pr_(pr), width_(width), recordHidden_(recordHidden) {}
+  RowScanner(const Prepared& pr, int width, bool recordHidden, bool keepPieces)
+      : pr_(pr), width_(width), recordHidden_(recordHidden), keepPieces_(keepPieces), slotOf_(pr.tris.size(), -1) {}
 
   void Row(int r, const int32_t* tris, size_t n, RowOut& out) {
     const double Y0 = r, Y1 = r + 1.0;
@@ -214,6 +215,15 @@ class RowScanner {
   }
 
   void AddPoly(int32_t tri, const Vec2* p, int np, double X0, double Y0, bool hidden) {
+    if (!hidden && !keepPieces_) {
+      // Fragments only: the polygon's moments go straight into its triangle's sums.
+      local_.resize(static_cast<size_t>(np));
+      for (int i = 0; i < np; ++i) local_[static_cast<size_t>(i)] = {p[i].x - X0, p[i].y - Y0};
+      double a, mx, my;
+      PolygonMoments(local_.data(), np, a, mx, my);
+      if (a > 0) Accumulate(tri, a, mx, my);
+      return;
+    }
     // Drop exact repeats (zero-height sides) so every edge of a piece has a direction.
     const int32_t first = static_cast<int32_t>(cellPoints_.size());
     for (int i = 0; i < np; ++i) {
@@ -240,12 +250,37 @@ class RowScanner {
     (hidden ? cellHidden_ : cellPieces_).push_back({tri, first, count, a, mx + X0 * a, my + Y0 * a});
   }
 
+  // Adds a piece's area and first moments (relative to the cell's corner) to its triangle's sums.
+  void Accumulate(int32_t tri, double a, double mx, double my) {
+    const size_t i = static_cast<size_t>(slotOf_[static_cast<size_t>(tri)]);
+    accA_[i] += a;
+    accX_[i] += mx;
+    accY_[i] += my;
+    ++accN_[i];
+  }
+
   void Trap(int32_t tri, double xa, double xb, const Bound& bot, const Bound& top, double X0, double Y0, bool hidden) {
+    if (!hidden && !keepPieces_) {
+      // A trapezoid with vertical sides at xa < xb: height h and mid-line s (relative to the
+      // cell's corner) linear in x. Area w·(h0 + h1)/2, ∫x = ∫(xa + u)·h, ∫y = ∫h·s.
+      const double w = xb - xa;
+      const double h0 = top.ya - bot.ya, h1 = top.yb - bot.yb;
+      const double s0 = 0.5 * ((top.ya - Y0) + (bot.ya - Y0)), s1 = 0.5 * ((top.yb - Y0) + (bot.yb - Y0));
+      const double a = 0.5 * w * (h0 + h1);
+      if (!(a > 0)) return;
+      const double u0 = xa - X0;
+      const double mx = u0 * a + w * w * (h0 + 2 * h1) / 6;
+      const double my = w * (2 * h0 * s0 + h0 * s1 + h1 * s0 + 2 * h1 * s1) / 6;
+      Accumulate(tri, a, mx, my);
+      return;
+    }
     const Vec2 p[4] = {{xa, bot.ya}, {xb, bot.yb}, {xb, top.yb}, {xa, top.ya}};
     AddPoly(tri, p, 4, X0, Y0, hidden);
   }
 
   void Cell(int c, int r, const CellTri* L, size_t k, RowOut& out);
+  // The cell's visible pieces as they are, grouped into fragments by triangle.
+  void EmitPieces(int c, RowOut& out);
   // Joins trapezoids of one triangle in consecutive slabs whose shared side matches bit for bit
   // and whose bottom and top continue on exactly one line each (exact orientation test): the
   // union is then exactly one trapezoid. Fewer pieces, the same region.
@@ -258,6 +293,12 @@ class RowScanner {
   const Prepared& pr_;
   int width_;
   bool recordHidden_;
+  bool keepPieces_;
+  // Fragments only: per triangle of the cell (slotOf_ maps a triangle to its place in the
+  // cell's list, set for the cell's triangles only), the sums of its pieces.
+  std::vector<int32_t> slotOf_;
+  std::vector<double> accA_, accX_, accY_;
+  std::vector<int32_t> accN_;
   std::vector<std::pair<int, CellTri>> entries_;
   std::vector<int32_t> colStart_, fill_;
   std::vector<CellTri> sorted_;
@@ -349,6 +390,13 @@ void RowScanner::MergeHidden(int c, int r, const CellTri* L, size_t k) {
 void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
   const double X0 = c, X1 = c + 1.0, Y0 = r, Y1 = r + 1.0;
   ++out.st.cells;
+  if (!keepPieces_) {
+    accA_.assign(k, 0.0);
+    accX_.assign(k, 0.0);
+    accY_.assign(k, 0.0);
+    accN_.assign(k, 0);
+    for (size_t i = 0; i < k; ++i) slotOf_[static_cast<size_t>(L[i].t)] = static_cast<int32_t>(i);
+  }
   cellPieces_.clear();
   cellHidden_.clear();
   cellPoints_.clear();
@@ -592,6 +640,41 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
     }
   }
 
+  if (!keepPieces_) {
+    // The cell's triangles are in triangle order (row lists are built in it and the column sort
+    // is stable), so the fragments are too, as with pieces.
+    int32_t nf = 0;
+    for (size_t i = 0; i < k; ++i) {
+      if (accN_[i] == 0) continue;
+      XsFragment f;
+      f.triangle = L[i].t;
+      f.firstPiece = static_cast<int64_t>(out.pieces.size());
+      f.area = accA_[i];
+      f.centroid = {accX_[i] / f.area + X0, accY_[i] / f.area + Y0};
+      out.frags.push_back(f);
+      out.st.pieces += accN_[i];
+      ++nf;
+    }
+    out.st.fragments += nf;
+    out.counts[static_cast<size_t>(c)] = nf;
+  } else {
+    EmitPieces(c, out);
+  }
+  if (!cellHidden_.empty()) {
+    MergeHidden(c, r, L, k);
+    Merge(cellHidden_);
+  }
+  for (const LocalPiece& p : cellHidden_) {
+    XsPiece xp;
+    xp.first = static_cast<int64_t>(out.points.size());
+    xp.count = p.count;
+    xp.triangle = p.tri;
+    out.points.insert(out.points.end(), cellPoints_.begin() + p.first, cellPoints_.begin() + p.first + p.count);
+    out.hidden.push_back(xp);
+  }
+}
+
+void RowScanner::EmitPieces(int c, RowOut& out) {
   Merge(cellPieces_);
   // Fragments: the cell's pieces grouped by triangle.
   order_.resize(cellPieces_.size());
@@ -627,18 +710,6 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
   }
   out.st.fragments += nf;
   out.counts[static_cast<size_t>(c)] = nf;
-  if (!cellHidden_.empty()) {
-    MergeHidden(c, r, L, k);
-    Merge(cellHidden_);
-  }
-  for (const LocalPiece& p : cellHidden_) {
-    XsPiece xp;
-    xp.first = static_cast<int64_t>(out.points.size());
-    xp.count = p.count;
-    xp.triangle = p.tri;
-    out.points.insert(out.points.end(), cellPoints_.begin() + p.first, cellPoints_.begin() + p.first + p.count);
-    out.hidden.push_back(xp);
-  }
 }
 
 void AddStats(XsStats& a, const XsStats& b) {
@@ -742,7 +813,7 @@ CrossScanBuffer CrossScan(const XsScene& scene, const XsOptions& options, XsStat
     }
   }
   std::vector<RowOut> rows(static_cast<size_t>(nr));
-  tbb::enumerable_thread_specific<RowScanner> scanners([&] { return RowScanner(pr, W, options.recordHidden); });
+  tbb::enumerable_thread_specific<RowScanner> scanners([&] { return RowScanner(pr, W, options.recordHidden, options.pieces); });
   tbb::parallel_for(tbb::blocked_range<int>(0, nr, 1), [&](const tbb::blocked_range<int>& range) {
     RowScanner& sc = scanners.local();
     for (int i = range.begin(); i != range.end(); ++i) {

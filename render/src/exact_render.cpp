@@ -87,6 +87,9 @@ struct ExactRenderer::Impl {
   std::vector<size_t> pointLights;
   std::vector<HiddenSet> hidden;
   gbuf::Bbox3 box;
+  // Whether shading reads the visible pieces themselves (the tent filter, a texture on a
+  // camera-visible object, cuts by point-light shadows) or only each fragment's area and centroid.
+  bool needPieces = true;
 
   // Window pixel ↔ camera pixel.
   static Vec2 ToCamera(const FrameWindow& w, Vec2 p) { return {p.x / w.scale + w.origin.x, p.y / w.scale + w.origin.y}; }
@@ -224,6 +227,9 @@ gbuf::Expected<std::unique_ptr<ExactRenderer>> ExactRenderer::Create(const Scene
       im.BuildHidden(li, st);
     }
   st.lightSeconds = Since(t1);
+  bool textured = false;
+  for (const Object& o : scene.objects) textured = textured || (o.cameraVisible && o.material.texture);
+  im.needPieces = im.settings.filter == PixelFilter::kTent || textured || !im.hidden.empty();
   if (stats) *stats = st;
   return r;
 }
@@ -334,7 +340,15 @@ void ExactRenderer::Impl::ShadeFragment(const CrossScanBuffer& buf, const FrameW
     return true;
   };
   double w[9];
+  // np 0 with the box filter: the whole fragment (its area, the sum of its pieces').
   auto add = [&](const Vec2* p, int np, const Rgb& colour, bool mass) {
+    if (np == 0 && !tent) {
+      acc[0] += colour[0] * f.area;
+      acc[1] += colour[1] * f.area;
+      acc[2] += colour[2] * f.area;
+      if (mass) acc[3] += f.area;
+      return;
+    }
     Weights(p, np, px, py, tent, w, s);
     for (int k = 0; k < 9; ++k) {
       if (w[k] == 0) continue;
@@ -348,6 +362,10 @@ void ExactRenderer::Impl::ShadeFragment(const CrossScanBuffer& buf, const FrameW
   ShadePoint q;
   Vec3 toViewer;
   if (!pointAt(f.centroid, q, toViewer)) {  // seen exactly edge-on: the background shows
+    if (!tent) {
+      add(nullptr, 0, settings.background, true);
+      return;
+    }
     for (int64_t pi = 0; pi < f.pieceCount; ++pi) {
       const XsPiece& pc = buf.pieces[static_cast<size_t>(f.firstPiece + pi)];
       add(buf.points.data() + pc.first, pc.count, settings.background, true);
@@ -467,9 +485,13 @@ void ExactRenderer::Impl::ShadeFragment(const CrossScanBuffer& buf, const FrameW
       add(s.mapped.data(), cp.count, albedo * tex->Texel(cp.ix, cp.iy) * dD + ks * dS, false);
     }
   };
-  for (int64_t pi = 0; pi < f.pieceCount; ++pi) {
-    const XsPiece& pc = buf.pieces[static_cast<size_t>(f.firstPiece + pi)];
-    integrate(buf.points.data() + pc.first, pc.count, D, S, true);
+  if (!tent && !mapped) {
+    add(nullptr, 0, albedo * flatTexel * D + ks * S, true);
+  } else {
+    for (int64_t pi = 0; pi < f.pieceCount; ++pi) {
+      const XsPiece& pc = buf.pieces[static_cast<size_t>(f.firstPiece + pi)];
+      integrate(buf.points.data() + pc.first, pc.count, D, S, true);
+    }
   }
   for (int k = 0; k < nNeg + static_cast<int>(moreNegs.size()); ++k) {
     const Neg& ng = k < nNeg ? negs[k] : moreNegs[static_cast<size_t>(k - nNeg)];
@@ -583,7 +605,11 @@ gbuf::Expected<Image> ExactRenderer::Render(const FrameWindow& window, const Pro
       const int r1 = std::min(H, r0 + band);
       const auto ts = Clock::now();
       XsStats xs;
-      const CrossScanBuffer buf = Scan(tent ? std::max(0, r0 - 1) : r0, tent ? std::min(H, r1 + 1) : r1, &xs);
+      XsOptions xo;
+      xo.rowBegin = tent ? std::max(0, r0 - 1) : r0;
+      xo.rowEnd = tent ? std::min(H, r1 + 1) : r1;
+      xo.pieces = im.needPieces;
+      const CrossScanBuffer buf = CrossScan(im.eye.xs, xo, &xs);
       st.scanSeconds += Since(ts);
       st.eye.triangles = xs.triangles;
       st.eye.degenerate = xs.degenerate;

@@ -92,6 +92,10 @@ struct CrossScanBuffer {
 
 struct XsOptions {
   bool recordHidden = false;
+  // false: fragments only (area and centroid, exactly the sums over the pieces they stand for;
+  // pieceCount 0, no points), the visible pieces are not kept. For shading that needs no more
+  // (the box filter, no texture, no shadow cuts); hidden pieces are kept all the same.
+  bool pieces = true;
   int rowBegin = 0, rowEnd = -1;  // the rows to scan (−1: to the window's last)
 };
 
