@@ -93,6 +93,8 @@ Prepared Prepare(const XsScene& s, XsStats& st) {
     }
   }
   std::sort(keys.begin(), keys.end());
+  // Reserved: growing the vector edge by edge re-allocates and copies it a score of times.
+  pr.edges.reserve(keys.size());
   for (size_t i = 0; i < keys.size(); ++i) {
     if (i == 0 || keys[i].first != keys[i - 1].first) {
       const int32_t slot = keys[i].second;
@@ -157,8 +159,13 @@ struct HiddenRun {
 
 class RowScanner {
  public:
-  RowScanner(const Prepared& pr, int width, bool recordHidden, bool keepPieces)
-      : pr_(pr), width_(width), recordHidden_(recordHidden), keepPieces_(keepPieces), slotOf_(pr.tris.size(), -1) {}
+  RowScanner(const Prepared& pr, int width, const XsOptions& o)
+      : pr_(pr),
+        width_(width),
+        recordHidden_(o.recordHidden),
+        keepPieces_(o.pieces),
+        onPixel_(o.pieces ? nullptr : &o.onPixel),
+        slotOf_(pr.tris.size(), -1) {}
 
   void Row(int r, const int32_t* tris, size_t n, RowOut& out) {
     const double Y0 = r, Y1 = r + 1.0;
@@ -294,6 +301,8 @@ class RowScanner {
   int width_;
   bool recordHidden_;
   bool keepPieces_;
+  const XsOptions::PixelFn* onPixel_;  // fragments only: handed each cell's fragments, if set
+  std::vector<XsFragment> cellFrags_;
   // Fragments only: per triangle of the cell (slotOf_ maps a triangle to its place in the
   // cell's list, set for the cell's triangles only), the sums of its pieces.
   std::vector<int32_t> slotOf_;
@@ -303,6 +312,7 @@ class RowScanner {
   std::vector<int32_t> colStart_, fill_;
   std::vector<CellTri> sorted_;
   std::vector<double> events_;
+  std::vector<uint8_t> cover_;
   std::vector<int32_t> cellEdges_;
   std::vector<Bound> bounds_;
   std::vector<int32_t> active_, survivors_, order_;
@@ -446,6 +456,14 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       for (int j = 0; j < 3; ++j) {
         const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
         if (e.vertical || e.q.x <= X0 || e.p.x >= X1 || e.ymax <= Y0 || e.ymin >= Y1) continue;
+        if (!e.horizontal) {
+          // The edge's x-range within the band (a saving only: the margin keeps every edge
+          // that could meet the cell, rounding included).
+          const double ya = std::max(e.ymin, Y0), yb = std::min(e.ymax, Y1);
+          const double xa = e.XAt(ya), xb = e.XAt(yb);
+          constexpr double kMargin = 1e-6;
+          if (std::max(xa, xb) < X0 - kMargin || std::min(xa, xb) > X1 + kMargin) continue;
+        }
         cellEdges_.push_back(T.e[j]);
       }
     }
@@ -479,11 +497,34 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
     std::sort(events_.begin(), events_.end());
     events_.erase(std::unique(events_.begin(), events_.end()), events_.end());
 
+    // Triangles over the whole cell: their lower boundary (convex: the max of lines) is at or
+    // below the cell at both sides, so below it all across, and the upper one (concave) above:
+    // clamped to the band, their bounds are Y0 and Y1 everywhere, as Lo and Hi would give.
+    cover_.assign(k, 0);
+    for (size_t i = 0; i < k; ++i) {
+      if (!(L[i].xl <= X0 && L[i].xr >= X1)) continue;
+      const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
+      bool below = true, above = true;
+      for (int j = 0; j < T.nLo; ++j) {
+        const Edge& e = pr_.edges[static_cast<size_t>(T.lo[j])];
+        below = below && e.YAt(X0) < Y0 && e.YAt(X1) < Y0;
+      }
+      for (int j = 0; j < T.nHi; ++j) {
+        const Edge& e = pr_.edges[static_cast<size_t>(T.hi[j])];
+        above = above && e.YAt(X0) > Y1 && e.YAt(X1) > Y1;
+      }
+      cover_[i] = below && above;
+    }
     for (size_t s = 0; s + 1 < events_.size(); ++s) {
       const double xa = events_[s], xb = events_[s + 1];
       const double xm = 0.5 * (xa + xb);
       bounds_.clear();
       for (size_t i = 0; i < k; ++i) {
+        if (cover_[i]) {
+          bounds_.push_back({Y0, Y0, Y0, L[i].t, 0});
+          bounds_.push_back({Y1, Y1, Y1, L[i].t, 1});
+          continue;
+        }
         if (!(xm > L[i].xl && xm < L[i].xr)) continue;
         const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
         const double lm = Lo(T, xm, Y0, Y1), hm = Hi(T, xm, Y0, Y1);
@@ -643,6 +684,9 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
   if (!keepPieces_) {
     // The cell's triangles are in triangle order (row lists are built in it and the column sort
     // is stable), so the fragments are too, as with pieces.
+    const bool stream = onPixel_ && *onPixel_;
+    std::vector<XsFragment>& dst = stream ? cellFrags_ : out.frags;
+    if (stream) cellFrags_.clear();
     int32_t nf = 0;
     for (size_t i = 0; i < k; ++i) {
       if (accN_[i] == 0) continue;
@@ -651,12 +695,16 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       f.firstPiece = static_cast<int64_t>(out.pieces.size());
       f.area = accA_[i];
       f.centroid = {accX_[i] / f.area + X0, accY_[i] / f.area + Y0};
-      out.frags.push_back(f);
+      dst.push_back(f);
       out.st.pieces += accN_[i];
       ++nf;
     }
     out.st.fragments += nf;
-    out.counts[static_cast<size_t>(c)] = nf;
+    if (stream) {
+      if (nf > 0) (*onPixel_)(c, r, cellFrags_.data(), nf);
+    } else {
+      out.counts[static_cast<size_t>(c)] = nf;
+    }
   } else {
     EmitPieces(c, out);
   }
@@ -813,7 +861,7 @@ CrossScanBuffer CrossScan(const XsScene& scene, const XsOptions& options, XsStat
     }
   }
   std::vector<RowOut> rows(static_cast<size_t>(nr));
-  tbb::enumerable_thread_specific<RowScanner> scanners([&] { return RowScanner(pr, W, options.recordHidden, options.pieces); });
+  tbb::enumerable_thread_specific<RowScanner> scanners([&] { return RowScanner(pr, W, options); });
   tbb::parallel_for(tbb::blocked_range<int>(0, nr, 1), [&](const tbb::blocked_range<int>& range) {
     RowScanner& sc = scanners.local();
     for (int i = range.begin(); i != range.end(); ++i) {

@@ -598,6 +598,56 @@ gbuf::Expected<Image> ExactRenderer::Render(const FrameWindow& window, const Pro
   img.rgb.assign(static_cast<size_t>(win.width) * win.height * 3, 0.0f);
   ExactStats local;
   ExactStats& st = stats ? *stats : local;
+  if (identity && !im.needPieces) {
+    // The box filter and nothing read from the pieces: each pixel is shaded as soon as the scan
+    // has its fragments (Σ colour · area plus the background over the rest), so no buffer of
+    // them is kept. Scanning and shading are one phase here (counted as scanSeconds).
+    const int H = im.cam.height, W = im.cam.width;
+    const Rgb bg = im.settings.background;
+    tbb::enumerable_thread_specific<Scratch> scratch([&] { return Scratch(im.shader->geometry().size()); });
+    const CrossScanBuffer none;  // this path's ShadeFragment reads no pieces
+    XsOptions xo;
+    xo.pieces = false;
+    xo.onPixel = [&](int x, int y, const XsFragment* fr, int n) {
+      Scratch& sc = scratch.local();
+      double acc[4] = {0, 0, 0, 0};
+      for (int i = 0; i < n; ++i) {
+        const uint64_t seed = (static_cast<uint64_t>(y) * static_cast<uint64_t>(W) + static_cast<uint64_t>(x)) * 64u +
+                              static_cast<uint64_t>(i);
+        im.ShadeFragment(none, win, fr[i], x, y, seed, false, acc, sc);
+      }
+      const double rest = std::max(0.0, 1.0 - acc[3]);
+      const size_t o = 3 * (static_cast<size_t>(y) * W + static_cast<size_t>(x));
+      for (int c = 0; c < 3; ++c) img.rgb[o + static_cast<size_t>(c)] = static_cast<float>(acc[c] + bg[c] * rest);
+    };
+    for (size_t i = 0; i < img.rgb.size(); i += 3)
+      for (int c = 0; c < 3; ++c) img.rgb[i + static_cast<size_t>(c)] = static_cast<float>(bg[c]);
+    const int band = std::max(1, std::min(H, static_cast<int>(1'000'000 / std::max(1, W))));
+    for (int r0 = 0; r0 < H; r0 += band) {
+      const int r1 = std::min(H, r0 + band);
+      const auto ts = Clock::now();
+      xo.rowBegin = r0;
+      xo.rowEnd = r1;
+      XsStats xs;
+      CrossScan(im.eye.xs, xo, &xs);
+      st.scanSeconds += Since(ts);
+      st.eye.triangles = xs.triangles;
+      st.eye.degenerate = xs.degenerate;
+      st.eye.cells += xs.cells;
+      st.eye.sharedCells += xs.sharedCells;
+      st.eye.slabs += xs.slabs;
+      st.eye.crossings += xs.crossings;
+      st.eye.splits += xs.splits;
+      st.eye.pieces += xs.pieces;
+      st.eye.fragments += xs.fragments;
+      if (progress) progress(static_cast<double>(r1) / H);
+    }
+    for (const Scratch& sc : scratch) {
+      st.shade.Add(sc.stats);
+      st.shaded += sc.shaded;
+    }
+    return img;
+  }
   if (identity) {
     const int H = im.cam.height, W = im.cam.width;
     const int band = std::max(1, std::min(H, static_cast<int>(1'000'000 / std::max(1, W))));

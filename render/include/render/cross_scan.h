@@ -43,6 +43,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "render/geometry.h"
@@ -96,6 +97,11 @@ struct XsOptions {
   // pieceCount 0, no points), the visible pieces are not kept. For shading that needs no more
   // (the box filter, no texture, no shadow cuts); hidden pieces are kept all the same.
   bool pieces = true;
+  // With pieces = false: when set, each pixel's fragments (in triangle order, n ≥ 1) are handed
+  // to it as the scan finds them, instead of being kept in the buffer (which then holds none).
+  // Called from the scan's worker threads, once per pixel with fragments, pixels in any order.
+  using PixelFn = std::function<void(int x, int y, const XsFragment* fragments, int n)>;
+  PixelFn onPixel;
   int rowBegin = 0, rowEnd = -1;  // the rows to scan (−1: to the window's last)
 };
 

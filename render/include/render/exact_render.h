@@ -61,7 +61,8 @@ struct ExactStats {
   int64_t texelParts = 0;       // texel parts integrated
   int64_t shaded = 0;           // fragments shaded
   ShadeStats shade;
-  double prepareSeconds = 0, lightSeconds = 0, scanSeconds = 0, shadeSeconds = 0;
+  double prepareSeconds = 0, lightSeconds = 0, scanSeconds = 0, shadeSeconds = 0;  // (box filter with nothing read from
+  // the pieces: shading runs inside the scan and counts as scanSeconds)
 };
 
 class ExactRenderer {
