@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <mutex>
 #include <numbers>
 #include <random>
 
@@ -104,9 +105,56 @@ Errors Compare(const render::XsScene& scene, const render::CrossScanBuffer& b, c
 // Measured errors are ~1e-13: the reference's own integer rounding (2^-41 px per vertex).
 constexpr double kTol = 1e-6;
 
+// The fragments-only scan (XsOptions::pieces = false, kept in the buffer or handed to onPixel)
+// sums each fragment's area and first moments in closed form, the full scan from its pieces'
+// polygons: the same fragments, areas and moments to rounding. Tolerances: 1e-12 px² for the
+// area and 1e-12 px³ for the moments about the pixel's corner (each side is within a few ulps
+// of window coordinates ≤ 1e3 px per piece: 8·2^-53·1e3 ≈ 1e-12 over a pixel).
+void ExpectFragmentsOnlyAgree(const char* what, const render::XsScene& scene, const render::CrossScanBuffer& full) {
+  render::XsOptions o;
+  o.pieces = false;
+  const render::CrossScanBuffer kept = render::CrossScan(scene, o);
+  std::vector<std::vector<render::XsFragment>> streamed(static_cast<size_t>(scene.width) * scene.height);
+  std::mutex m;
+  o.onPixel = [&](int x, int y, const render::XsFragment* f, int n) {
+    std::lock_guard<std::mutex> lock(m);
+    streamed[static_cast<size_t>(y) * scene.width + x].assign(f, f + n);
+  };
+  const render::CrossScanBuffer none = render::CrossScan(scene, o);
+  EXPECT_TRUE(none.fragments.empty()) << what;
+  EXPECT_TRUE(kept.points.empty() && kept.pieces.empty()) << what;
+  double worstArea = 0, worstMoment = 0;
+  int64_t mismatched = 0;
+  for (int y = 0; y < scene.height; ++y)
+    for (int x = 0; x < scene.width; ++x) {
+      const size_t i = full.PixelIndex(x, y);
+      const auto& str = streamed[static_cast<size_t>(y) * scene.width + x];
+      const int64_t n = full.pixelStart[i + 1] - full.pixelStart[i];
+      if (kept.pixelStart[i + 1] - kept.pixelStart[i] != n || static_cast<int64_t>(str.size()) != n) {
+        ++mismatched;
+        continue;
+      }
+      for (int64_t k = 0; k < n; ++k) {
+        const render::XsFragment& a = full.fragments[static_cast<size_t>(full.pixelStart[i] + k)];
+        for (const render::XsFragment* b : {&kept.fragments[static_cast<size_t>(kept.pixelStart[i] + k)], &str[static_cast<size_t>(k)]}) {
+          if (b->triangle != a.triangle) ++mismatched;
+          worstArea = std::max(worstArea, std::fabs(b->area - a.area));
+          worstMoment = std::max({worstMoment, std::fabs(b->area * (b->centroid.x - x) - a.area * (a.centroid.x - x)),
+                                  std::fabs(b->area * (b->centroid.y - y) - a.area * (a.centroid.y - y))});
+        }
+      }
+    }
+  std::printf("[%s] fragments only: %zu fragments, max area difference %.3g, moment %.3g\n", what, kept.fragments.size(),
+              worstArea, worstMoment);
+  EXPECT_EQ(mismatched, 0) << what;
+  EXPECT_LT(worstArea, 1e-12) << what;
+  EXPECT_LT(worstMoment, 1e-12) << what;
+}
+
 void ExpectExact(const char* what, const Builder& bld, double tol = kTol) {
   render::XsStats st;
   const render::CrossScanBuffer b = render::CrossScan(bld.s, {}, &st);
+  ExpectFragmentsOnlyAgree(what, bld.s, b);
   const Errors e = Compare(bld.s, b, bld.Reference());
   EXPECT_LT(e.area, tol) << what;
   EXPECT_LT(e.value, tol) << what;
