@@ -303,8 +303,8 @@ class RowScanner {
   bool keepPieces_;
   const XsOptions::PixelFn* onPixel_;  // fragments only: handed each cell's fragments, if set
   std::vector<XsFragment> cellFrags_;
-  // Fragments only: per triangle of the cell (slotOf_ maps a triangle to its place in the
-  // cell's list, set for the cell's triangles only), the sums of its pieces.
+  // slotOf_ maps a triangle to its place in the cell's list (set for the cell's triangles
+  // only). Fragments only: per place, the sums of the triangle's pieces.
   std::vector<int32_t> slotOf_;
   std::vector<double> accA_, accX_, accY_;
   std::vector<int32_t> accN_;
@@ -313,6 +313,7 @@ class RowScanner {
   std::vector<CellTri> sorted_;
   std::vector<double> events_;
   std::vector<uint8_t> cover_;
+  std::vector<std::array<double, 3>> cellDepth_;  // per slot: the triangle's depth (a, b, c)
   std::vector<int32_t> cellEdges_;
   std::vector<Bound> bounds_;
   std::vector<int32_t> active_, survivors_, order_;
@@ -405,7 +406,12 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
     accX_.assign(k, 0.0);
     accY_.assign(k, 0.0);
     accN_.assign(k, 0);
-    for (size_t i = 0; i < k; ++i) slotOf_[static_cast<size_t>(L[i].t)] = static_cast<int32_t>(i);
+  }
+  cellDepth_.resize(k);
+  for (size_t i = 0; i < k; ++i) {
+    slotOf_[static_cast<size_t>(L[i].t)] = static_cast<int32_t>(i);
+    const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
+    cellDepth_[i] = {T.a, T.b, T.c};
   }
   cellPieces_.clear();
   cellHidden_.clear();
@@ -449,6 +455,59 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
     AddPoly(L[0].t, poly_.data(), static_cast<int>(poly_.size()), X0, Y0, false);
   } else {
     ++out.st.sharedCells;
+    // Triangles over the whole cell: their lower boundary (convex: the max of lines) is at or
+    // below the cell at both sides, so below it all across, and the upper one (concave) above:
+    // clamped to the band, their bounds are Y0 and Y1 everywhere, as Lo and Hi would give.
+    cover_.assign(k, 0);
+    for (size_t i = 0; i < k; ++i) {
+      if (!(L[i].xl <= X0 && L[i].xr >= X1)) continue;
+      const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
+      bool below = true, above = true;
+      for (int j = 0; j < T.nLo; ++j) {
+        const Edge& e = pr_.edges[static_cast<size_t>(T.lo[j])];
+        below = below && e.YAt(X0) < Y0 && e.YAt(X1) < Y0;
+      }
+      for (int j = 0; j < T.nHi; ++j) {
+        const Edge& e = pr_.edges[static_cast<size_t>(T.hi[j])];
+        above = above && e.YAt(X0) > Y1 && e.YAt(X1) > Y1;
+      }
+      cover_[i] = below && above;
+    }
+    // The nearest triangle over the whole cell, when one is: a covering triangle nearer than
+    // every other of the cell at the cell's four corners (strictly) is nearer all over it
+    // (depth is affine, so the difference is too, and the cell is convex), so the cell is its
+    // one piece and no crossing or slab needs finding. Not in a light's view, whose hidden
+    // parts are wanted.
+    int32_t front = -1;
+    if (!recordHidden_ && std::find(cover_.begin(), cover_.end(), 1) != cover_.end()) {
+      const Vec2 cn[4] = {{X0, Y0}, {X1, Y0}, {X1, Y1}, {X0, Y1}};
+      size_t best = 0;
+      double bd = -kInf;
+      for (size_t i = 0; i < k; ++i) {
+        const std::array<double, 3>& D = cellDepth_[i];
+        const double d = D[0] * cn[0].x + D[1] * cn[0].y + D[2];
+        if (d > bd) {
+          bd = d;
+          best = i;
+        }
+      }
+      if (cover_[best]) {
+        const std::array<double, 3>& B = cellDepth_[best];
+        bool nearest = true;
+        for (size_t i = 0; i < k && nearest; ++i) {
+          if (i == best) continue;
+          const std::array<double, 3>& D = cellDepth_[i];
+          for (int q = 0; q < 4 && nearest; ++q)
+            nearest = B[0] * cn[q].x + B[1] * cn[q].y + B[2] > D[0] * cn[q].x + D[1] * cn[q].y + D[2];
+        }
+        if (nearest) {
+          front = L[best].t;
+          ++out.st.slabs;
+          AddPoly(front, cn, 4, X0, Y0, false);
+        }
+      }
+    }
+    if (front < 0) {
     // Proper crossings of edges of different triangles inside the cell.
     cellEdges_.clear();
     for (size_t i = 0; i < k; ++i) {
@@ -497,32 +556,14 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
     std::sort(events_.begin(), events_.end());
     events_.erase(std::unique(events_.begin(), events_.end()), events_.end());
 
-    // Triangles over the whole cell: their lower boundary (convex: the max of lines) is at or
-    // below the cell at both sides, so below it all across, and the upper one (concave) above:
-    // clamped to the band, their bounds are Y0 and Y1 everywhere, as Lo and Hi would give.
-    cover_.assign(k, 0);
-    for (size_t i = 0; i < k; ++i) {
-      if (!(L[i].xl <= X0 && L[i].xr >= X1)) continue;
-      const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
-      bool below = true, above = true;
-      for (int j = 0; j < T.nLo; ++j) {
-        const Edge& e = pr_.edges[static_cast<size_t>(T.lo[j])];
-        below = below && e.YAt(X0) < Y0 && e.YAt(X1) < Y0;
-      }
-      for (int j = 0; j < T.nHi; ++j) {
-        const Edge& e = pr_.edges[static_cast<size_t>(T.hi[j])];
-        above = above && e.YAt(X0) > Y1 && e.YAt(X1) > Y1;
-      }
-      cover_[i] = below && above;
-    }
     for (size_t s = 0; s + 1 < events_.size(); ++s) {
       const double xa = events_[s], xb = events_[s + 1];
       const double xm = 0.5 * (xa + xb);
       bounds_.clear();
+      active_.clear();
       for (size_t i = 0; i < k; ++i) {
         if (cover_[i]) {
-          bounds_.push_back({Y0, Y0, Y0, L[i].t, 0});
-          bounds_.push_back({Y1, Y1, Y1, L[i].t, 1});
+          active_.push_back(L[i].t);
           continue;
         }
         if (!(xm > L[i].xl && xm < L[i].xr)) continue;
@@ -532,14 +573,21 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
         bounds_.push_back({Lo(T, xa, Y0, Y1), lm, Lo(T, xb, Y0, Y1), L[i].t, 0});
         bounds_.push_back({Hi(T, xa, Y0, Y1), hm, Hi(T, xb, Y0, Y1), L[i].t, 1});
       }
-      if (bounds_.empty()) continue;
+      if (bounds_.empty() && active_.empty()) continue;
       ++out.st.slabs;
+      // The triangles over the whole cell are active from the start, and instead of their
+      // bounds (Y0 and Y1 each) two of no triangle (tri −1) stand for the band's floor and
+      // ceiling: sorted first among the bounds at Y0 and at Y1 (no lower bound lies at Y1 nor
+      // upper at Y0, as a bound pair of zero height is dropped), they leave every span of
+      // positive height with the active set it had with the covering triangles' own bounds.
+      std::sort(active_.begin(), active_.end());
+      bounds_.push_back({Y0, Y0, Y0, -1, 0});
+      bounds_.push_back({Y1, Y1, Y1, -1, 1});
       std::sort(bounds_.begin(), bounds_.end(), [](const Bound& a, const Bound& b) {
         if (a.ym != b.ym) return a.ym < b.ym;
         if (a.isHi != b.isHi) return a.isHi > b.isHi;
         return a.tri < b.tri;
       });
-      active_.clear();
       hruns_.clear();
       int32_t runTri = -1;
       size_t runBot = 0, runTop = 0;
@@ -564,7 +612,9 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       };
       for (size_t i = 0; i + 1 < bounds_.size(); ++i) {
         const Bound& b = bounds_[i];
-        if (b.isHi) {
+        if (b.tri < 0) {
+          // the floor: no change to the active set (the ceiling is the last span's top)
+        } else if (b.isHi) {
           active_.erase(std::find(active_.begin(), active_.end(), b.tri));
           if (recordHidden_) closeHidden(b.tri);
         } else {
@@ -588,7 +638,8 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
             double bd = -kInf;
             best[q] = -1;
             for (size_t j = 0; j < na; ++j) {
-              const double d = pr_.tris[static_cast<size_t>(active_[j])].Depth(cn[q].x, cn[q].y);
+              const std::array<double, 3>& D = cellDepth_[static_cast<size_t>(slotOf_[static_cast<size_t>(active_[j])])];
+              const double d = D[0] * cn[q].x + D[1] * cn[q].y + D[2];
               depthAt_[4 * j + static_cast<size_t>(q)] = d;
               if (d > bd) {
                 bd = d;
@@ -678,6 +729,7 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       }
       flush();
       if (recordHidden_) closeAllHidden();
+    }
     }
   }
 
