@@ -315,6 +315,11 @@ class RowScanner {
   std::vector<uint8_t> cover_;
   std::vector<std::array<double, 3>> cellDepth_;  // per slot: the triangle's depth (a, b, c)
   std::vector<int32_t> cellEdges_;
+  struct SweepEdge {
+    const Edge* e;
+    int32_t id;
+  };
+  std::vector<SweepEdge> sweepEdges_;
   std::vector<Bound> bounds_;
   std::vector<int32_t> active_, survivors_, order_;
   std::vector<double> depthAt_;
@@ -528,11 +533,22 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
     }
     std::sort(cellEdges_.begin(), cellEdges_.end());
     cellEdges_.erase(std::unique(cellEdges_.begin(), cellEdges_.end()), cellEdges_.end());
-    for (size_t i = 0; i < cellEdges_.size(); ++i) {
-      const Edge& e = pr_.edges[static_cast<size_t>(cellEdges_[i])];
-      for (size_t j = i + 1; j < cellEdges_.size(); ++j) {
-        const Edge& f = pr_.edges[static_cast<size_t>(cellEdges_[j])];
-        if (e.q.x <= f.p.x || f.q.x <= e.p.x || e.ymax <= f.ymin || f.ymax <= e.ymin) continue;
+    // A sweep by left end: once an edge starts right of e's right end, so do all after it.
+    sweepEdges_.clear();
+    for (const int32_t id : cellEdges_) sweepEdges_.push_back({&pr_.edges[static_cast<size_t>(id)], id});
+    std::sort(sweepEdges_.begin(), sweepEdges_.end(), [](const SweepEdge& a, const SweepEdge& b) {
+      return a.e->p.x < b.e->p.x || (a.e->p.x == b.e->p.x && a.id < b.id);
+    });
+    for (size_t i = 0; i < sweepEdges_.size(); ++i) {
+      const Edge& ei = *sweepEdges_[i].e;
+      for (size_t j = i + 1; j < sweepEdges_.size(); ++j) {
+        const Edge& fj = *sweepEdges_[j].e;
+        if (ei.q.x <= fj.p.x) break;
+        if (fj.q.x <= ei.p.x || ei.ymax <= fj.ymin || fj.ymax <= ei.ymin) continue;
+        // The crossing, from the lower-numbered edge (the same whichever cell asks).
+        const bool lower = sweepEdges_[i].id < sweepEdges_[j].id;
+        const Edge& e = lower ? ei : fj;
+        const Edge& f = lower ? fj : ei;
         if (Same(e.p, f.p) || Same(e.p, f.q) || Same(e.q, f.p) || Same(e.q, f.q)) continue;
         const int o1 = gbuf::Orient2dSign(e.p.x, e.p.y, e.q.x, e.q.y, f.p.x, f.p.y);
         const int o2 = gbuf::Orient2dSign(e.p.x, e.p.y, e.q.x, e.q.y, f.q.x, f.q.y);
@@ -540,7 +556,6 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
         const int o3 = gbuf::Orient2dSign(f.p.x, f.p.y, f.q.x, f.q.y, e.p.x, e.p.y);
         const int o4 = gbuf::Orient2dSign(f.p.x, f.p.y, f.q.x, f.q.y, e.q.x, e.q.y);
         if (o3 * o4 >= 0) continue;
-        // The crossing, from the lower-numbered edge (the same whichever cell asks).
         const double dx = e.q.x - e.p.x, dy = e.q.y - e.p.y, gx = f.q.x - f.p.x, gy = f.q.y - f.p.y;
         const double den = dx * gy - dy * gx;
         const double t = ((f.p.x - e.p.x) * gy - (f.p.y - e.p.y) * gx) / den;
