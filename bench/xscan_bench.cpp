@@ -13,8 +13,8 @@
 // Before any time is reported: the exact image is within 1e-6 of the reference at every pixel
 // (it exits non-zero otherwise). Error: max and RMS per-pixel error (max over channels) against
 // the reference, over all pixels. Times: the whole render from the scene (projection, visibility,
-// shading), each variant three times in alternation, the fastest kept; wall seconds on all
-// cores. Plain main; prints a markdown table.
+// shading), each variant five times in alternation, the fastest kept; wall seconds on all
+// cores (the same oneTBB pool for both paths). Plain main; prints a markdown table.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -36,6 +36,7 @@ using render::Rgb;
 using render::Vec3;
 using Clock = std::chrono::steady_clock;
 constexpr double kPi = std::numbers::pi;
+constexpr int kReps = 5;  // rounds of all variants, alternated; the fastest of each kept
 
 // The benchmark's own camera model (pixel coordinates x right, y down; nearness affine in them).
 struct RefCam {
@@ -285,8 +286,10 @@ int main(int argc, char** argv) {
   };
   std::vector<Named> scenes{{"fan", Fan()}, {"stars", Stars()}, {"near-axis + T-junctions", NearAxis()},
                             {"slivers", Slivers()}, {"crossing", Crossing()}, {"torus 10^5", TorusScene()}};
-  std::printf("| scene | triangles | pixels | variant | wall s | max error | RMS error | time / exact |\n");
-  std::printf("|---|---|---|---|---|---|---|---|\n");
+  if (profile == 0) {
+    std::printf("| scene | triangles | pixels | variant | wall s | max error | RMS error | time / exact |\n");
+    std::printf("|---|---|---|---|---|---|---|---|\n");
+  }
   bool allCheaper = true;
   for (auto& [name, base] : scenes) {
     if (!only.empty() && std::none_of(only.begin(), only.end(), [&](const std::string& o) { return std::string(name).find(o) != std::string::npos; }))
@@ -331,7 +334,7 @@ int main(int argc, char** argv) {
       Err err;
     };
     std::vector<Variant> vs{{"exact", 0, 1e30, {}}, {"ss:16", 4, 1e30, {}}, {"ss:64", 8, 1e30, {}}, {"ss:256", 16, 1e30, {}}};
-    for (int rep = 0; rep < 3; ++rep)
+    for (int rep = 0; rep < kReps; ++rep)
       for (Variant& v : vs) {
         render::Scene s = base;
         if (v.k > 0) {
@@ -356,6 +359,6 @@ int main(int argc, char** argv) {
                   base.camera.height, v.name.c_str(), v.best, v.err.max, v.err.rms, v.best / vs[0].best);
     allCheaper = allCheaper && vs[0].best <= vs[1].best;
   }
-  std::printf("\nexact anti-aliasing no slower than ss:16 on every scene: %s\n", allCheaper ? "yes" : "NO");
+  if (profile == 0) std::printf("\nexact anti-aliasing no slower than ss:16 on every scene: %s\n", allCheaper ? "yes" : "NO");
   return 0;
 }

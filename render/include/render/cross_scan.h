@@ -20,7 +20,10 @@
 // cut by the half-planes d_a ≥ d_b into the convex region where each triangle is nearest (the
 // intersection lines become piece edges; exact depth ties go to the lower triangle index).
 // Consecutive spans with the same visible triangle are merged; a cell with one triangle gives
-// that triangle's clipped polygon as one piece. The pieces of one triangle in one pixel form
+// that triangle's clipped polygon as one piece, and so does (as the whole cell) a cell whose
+// nearest triangle covers it all (strictly nearest at its four corners; not in a view that
+// records hidden parts). Triangles that cover the whole cell take no part in a slab's sort
+// (their bounds are the band's lines). The pieces of one triangle in one pixel form
 // its fragment (area and centroid: the shading point).
 //
 // Robustness. Topology is decided with exact predicates (gbuf::Orient2dSign) on the input

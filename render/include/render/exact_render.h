@@ -8,7 +8,11 @@
 // Shading. Each fragment (a triangle's visible part in a pixel) is shaded once, at its centroid
 // on the triangle (the same Shader call as the supersampled path: light clipping and closed
 // forms, or Monte Carlo), and the pixel is Σ colour · ∫ filter over the fragment's pieces plus
-// the background over the rest: with constant materials the box-filtered pixel is exact. The
+// the background over the rest: with constant materials the box-filtered pixel is exact.
+// Where shading reads nothing but each fragment's area and centroid (the box filter, no texture
+// on a camera-visible object, no point-light shadow), Render scans fragments only
+// (XsOptions::pieces = false) and shades each pixel as the scan finds its fragments, keeping
+// no buffer. The
 // filter's integrals are exact: the box (area), or the tent (1 − |dx|)(1 − |dy|) about each
 // pixel centre (bilinear on each quarter of a pixel: moments ∫1, x, y, xy of each piece cut at
 // the centre lines), normalized by the tent's mass inside the image.
