@@ -24,8 +24,12 @@ struct Edge {
   Vec2 p, q;
   double slope = 0;     // dy/dx (unused when vertical)
   double invSlope = 0;  // dx/dy (unused when horizontal)
-  double ymin = 0, ymax = 0;
-  bool vertical = false, horizontal = false;
+  // Derived on use rather than stored: the scene's edges are touched once per render, and a
+  // smaller edge is fewer fresh pages (which cost more than the comparisons).
+  bool Vertical() const { return p.x == q.x; }
+  bool Horizontal() const { return p.y == q.y; }
+  double Ymin() const { return std::min(p.y, q.y); }
+  double Ymax() const { return std::max(p.y, q.y); }
   double YAt(double x) const { return p.y + (x - p.x) * slope; }
   double XAt(double y) const { return p.x + (y - p.y) * invSlope; }
 };
@@ -37,12 +41,8 @@ Edge MakeEdge(const Vec2& a, const Vec2& b) {
   Edge e;
   e.p = Less(a, b) ? a : b;
   e.q = Less(a, b) ? b : a;
-  e.vertical = e.p.x == e.q.x;
-  e.horizontal = e.p.y == e.q.y;
-  if (!e.vertical) e.slope = (e.q.y - e.p.y) / (e.q.x - e.p.x);
-  if (!e.horizontal) e.invSlope = (e.q.x - e.p.x) / (e.q.y - e.p.y);
-  e.ymin = std::min(e.p.y, e.q.y);
-  e.ymax = std::max(e.p.y, e.q.y);
+  if (!e.Vertical()) e.slope = (e.q.y - e.p.y) / (e.q.x - e.p.x);
+  if (!e.Horizontal()) e.invSlope = (e.q.x - e.p.x) / (e.q.y - e.p.y);
   return e;
 }
 
@@ -51,7 +51,7 @@ struct Tri {
   int32_t e[3] = {-1, -1, -1};
   int8_t nLo = 0, nHi = 0;
   int32_t lo[2] = {-1, -1}, hi[2] = {-1, -1};  // edges bounding y from below / above
-  double xmin = 0, xmax = 0, ymin = 0, ymax = 0;
+  double ymin = 0, ymax = 0;
   double a = 0, b = 0, c = 0;  // depth
   double Depth(double x, double y) const { return a * x + b * y + c; }
 };
@@ -107,13 +107,11 @@ Prepared Prepare(const XsScene& s, XsStats& st) {
   }
   for (const int32_t t : pr.live) {
     Tri& T = pr.tris[static_cast<size_t>(t)];
-    T.xmin = std::min({T.v[0].x, T.v[1].x, T.v[2].x});
-    T.xmax = std::max({T.v[0].x, T.v[1].x, T.v[2].x});
     T.ymin = std::min({T.v[0].y, T.v[1].y, T.v[2].y});
     T.ymax = std::max({T.v[0].y, T.v[1].y, T.v[2].y});
     for (int k = 0; k < 3; ++k) {
       const Edge& e = pr.edges[static_cast<size_t>(T.e[k])];
-      if (e.vertical) continue;
+      if (e.Vertical()) continue;
       const Vec2& w = T.v[(k + 2) % 3];
       // w above the edge's line (larger y): the edge bounds the triangle from below.
       if (gbuf::Orient2dSign(e.p.x, e.p.y, e.q.x, e.q.y, w.x, w.y) > 0) {
@@ -181,9 +179,9 @@ class RowScanner {
         }
       for (int k = 0; k < 3; ++k) {
         const Edge& e = pr_.edges[static_cast<size_t>(T.e[k])];
-        if (e.horizontal) continue;
+        if (e.Horizontal()) continue;
         for (const double Y : {Y0, Y1})
-          if (e.ymin < Y && Y < e.ymax) {
+          if (e.Ymin() < Y && Y < e.Ymax()) {
             const double x = e.XAt(Y);
             xl = std::min(xl, x);
             xr = std::max(xr, x);
@@ -342,9 +340,9 @@ void RowScanner::CellPolygon(const CellTri& L, double X0, double X1, double Y0, 
     if (T.v[j].x > xa && T.v[j].x < xb && T.v[j].y >= Y0 && T.v[j].y <= Y1) xs_.push_back(T.v[j].x);
   for (int j = 0; j < 3; ++j) {
     const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
-    if (e.horizontal) continue;
+    if (e.Horizontal()) continue;
     for (const double Y : {Y0, Y1})
-      if (e.ymin < Y && Y < e.ymax) {
+      if (e.Ymin() < Y && Y < e.Ymax()) {
         const double x = e.XAt(Y);
         if (x > xa && x < xb) xs_.push_back(x);
       }
@@ -428,9 +426,9 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       if (T.v[j].x > X0 && T.v[j].x < X1 && T.v[j].y >= Y0 && T.v[j].y <= Y1) events_.push_back(T.v[j].x);
     for (int j = 0; j < 3; ++j) {
       const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
-      if (e.horizontal) continue;
+      if (e.Horizontal()) continue;
       for (const double Y : {Y0, Y1})
-        if (e.ymin < Y && Y < e.ymax) {
+        if (e.Ymin() < Y && Y < e.Ymax()) {
           const double x = e.XAt(Y);
           if (x > X0 && x < X1) events_.push_back(x);
         }
@@ -519,11 +517,11 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
       for (int j = 0; j < 3; ++j) {
         const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
-        if (e.vertical || e.q.x <= X0 || e.p.x >= X1 || e.ymax <= Y0 || e.ymin >= Y1) continue;
-        if (!e.horizontal) {
+        if (e.Vertical() || e.q.x <= X0 || e.p.x >= X1 || e.Ymax() <= Y0 || e.Ymin() >= Y1) continue;
+        if (!e.Horizontal()) {
           // The edge's x-range within the band (a saving only: the margin keeps every edge
           // that could meet the cell, rounding included).
-          const double ya = std::max(e.ymin, Y0), yb = std::min(e.ymax, Y1);
+          const double ya = std::max(e.Ymin(), Y0), yb = std::min(e.Ymax(), Y1);
           const double xa = e.XAt(ya), xb = e.XAt(yb);
           constexpr double kMargin = 1e-6;
           if (std::max(xa, xb) < X0 - kMargin || std::min(xa, xb) > X1 + kMargin) continue;
@@ -544,7 +542,7 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       for (size_t j = i + 1; j < sweepEdges_.size(); ++j) {
         const Edge& fj = *sweepEdges_[j].e;
         if (ei.q.x <= fj.p.x) break;
-        if (fj.q.x <= ei.p.x || ei.ymax <= fj.ymin || fj.ymax <= ei.ymin) continue;
+        if (fj.q.x <= ei.p.x || ei.Ymax() <= fj.Ymin() || fj.Ymax() <= ei.Ymin()) continue;
         // The crossing, from the lower-numbered edge (the same whichever cell asks).
         const bool lower = sweepEdges_[i].id < sweepEdges_[j].id;
         const Edge& e = lower ? ei : fj;
