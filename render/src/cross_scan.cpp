@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
@@ -92,7 +93,8 @@ Prepared Prepare(const XsScene& s, XsStats& st) {
       keys.push_back({key, static_cast<int32_t>(3 * t + k)});
     }
   }
-  std::sort(keys.begin(), keys.end());
+  // The keys are distinct (the slot breaks ties), so the order is the same on any schedule.
+  tbb::parallel_sort(keys.begin(), keys.end());
   // Reserved: growing the vector edge by edge re-allocates and copies it a score of times.
   pr.edges.reserve(keys.size());
   for (size_t i = 0; i < keys.size(); ++i) {
