@@ -13,8 +13,9 @@
 // Before any time is reported: the exact image is within 1e-6 of the reference at every pixel
 // (it exits non-zero otherwise). Error: max and RMS per-pixel error (max over channels) against
 // the reference, over all pixels. Times: the whole render from the scene (projection, visibility,
-// shading), each variant five times in alternation, the fastest kept; wall seconds on all
-// cores (the same oneTBB pool for both paths). Plain main; prints a markdown table.
+// shading), each variant five times in alternation, then exact and ss:16 alternated up to 25
+// more times (at most 4 s), the fastest kept; wall seconds on all cores (the same oneTBB pool
+// for both paths). Plain main; prints a markdown table.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -37,6 +38,8 @@ using render::Vec3;
 using Clock = std::chrono::steady_clock;
 constexpr double kPi = std::numbers::pi;
 constexpr int kReps = 5;  // rounds of all variants, alternated; the fastest of each kept
+constexpr int kPairReps = 25;         // then at most this many more exact / ss:16 pairs,
+constexpr double kPairSeconds = 4.0;  // or until they have taken this long
 
 // The benchmark's own camera model (pixel coordinates x right, y down; nearness affine in them).
 struct RefCam {
@@ -334,8 +337,15 @@ int main(int argc, char** argv) {
       Err err;
     };
     std::vector<Variant> vs{{"exact", 0, 1e30, {}}, {"ss:16", 4, 1e30, {}}, {"ss:64", 8, 1e30, {}}, {"ss:256", 16, 1e30, {}}};
-    for (int rep = 0; rep < kReps; ++rep)
+    // kReps rounds of all variants, then (the acceptance pair) exact and ss:16 alternated on
+    // until kPairSeconds more have passed or kPairReps pairs: on a shared machine one short run
+    // in five can be one that another session's burst slowed.
+    int pairs = 0;
+    double pairSeconds = 0;
+    for (int rep = 0; rep < kReps || (pairs < kPairReps && pairSeconds < kPairSeconds); ++rep) {
+      if (rep >= kReps) ++pairs;
       for (Variant& v : vs) {
+        if (rep >= kReps && v.k != 0 && v.k != 4) continue;
         render::Scene s = base;
         if (v.k > 0) {
           s.settings.antiAlias = render::AntiAlias::kSupersample;
@@ -346,6 +356,7 @@ int main(int argc, char** argv) {
         double secs = 0;
         const render::Image img = RenderOrDie(s, secs);
         v.best = std::min(v.best, secs);
+        if (rep >= kReps) pairSeconds += secs;
         if (rep == 0) {
           v.err = Compare(img, ref);
           if (v.k == 0 && !(v.err.max < 1e-6)) {
@@ -354,6 +365,7 @@ int main(int argc, char** argv) {
           }
         }
       }
+    }
     for (const Variant& v : vs)
       std::printf("| %s | %lld | %d x %d | %s | %.4f | %.2e | %.2e | %.2f |\n", name, static_cast<long long>(tris), base.camera.width,
                   base.camera.height, v.name.c_str(), v.best, v.err.max, v.err.rms, v.best / vs[0].best);
