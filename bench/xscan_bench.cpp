@@ -13,12 +13,14 @@
 // Before any time is reported: the exact image is within 1e-6 of the reference at every pixel
 // (it exits non-zero otherwise). Error: max and RMS per-pixel error (max over channels) against
 // the reference, over all pixels. Times: the whole render from the scene (projection, visibility,
-// shading), each variant three times in alternation, the fastest kept; wall seconds on all
-// cores. Plain main; prints a markdown table.
+// shading), each variant five times in alternation, then exact and ss:16 alternated up to 25
+// more times (at most 4 s), the fastest kept; wall seconds on all cores (the same oneTBB pool
+// for both paths). Plain main; prints a markdown table.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <numbers>
 #include <random>
@@ -35,6 +37,9 @@ using render::Rgb;
 using render::Vec3;
 using Clock = std::chrono::steady_clock;
 constexpr double kPi = std::numbers::pi;
+constexpr int kReps = 5;  // rounds of all variants, alternated; the fastest of each kept
+constexpr int kPairReps = 25;         // then at most this many more exact / ss:16 pairs,
+constexpr double kPairSeconds = 4.0;  // or until they have taken this long
 
 // The benchmark's own camera model (pixel coordinates x right, y down; nearness affine in them).
 struct RefCam {
@@ -262,17 +267,66 @@ render::Image RenderOrDie(const render::Scene& s, double& secs) {
 
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  // Optional arguments: scene names to run (substrings; all when none), and --profile N: no
+  // table, no reference, the exact (or with --ss K, the K x K supersampled) render N times and
+  // its phase times and counts, for a profiler to look at one path alone.
+  std::vector<std::string> only;
+  int profile = 0, profileK = 0;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--profile" && i + 1 < argc) {
+      profile = std::max(1, std::atoi(argv[++i]));
+    } else if (a == "--ss" && i + 1 < argc) {
+      profileK = std::max(1, std::atoi(argv[++i]));
+    } else {
+      only.push_back(a);
+    }
+  }
   struct Named {
     const char* name;
     render::Scene scene;
   };
   std::vector<Named> scenes{{"fan", Fan()}, {"stars", Stars()}, {"near-axis + T-junctions", NearAxis()},
                             {"slivers", Slivers()}, {"crossing", Crossing()}, {"torus 10^5", TorusScene()}};
-  std::printf("| scene | triangles | pixels | variant | wall s | max error | RMS error | time / exact |\n");
-  std::printf("|---|---|---|---|---|---|---|---|\n");
+  if (profile == 0) {
+    std::printf("| scene | triangles | pixels | variant | wall s | max error | RMS error | time / exact |\n");
+    std::printf("|---|---|---|---|---|---|---|---|\n");
+  }
   bool allCheaper = true;
   for (auto& [name, base] : scenes) {
+    if (!only.empty() && std::none_of(only.begin(), only.end(), [&](const std::string& o) { return std::string(name).find(o) != std::string::npos; }))
+      continue;
+    if (profile > 0) {
+      render::Scene s = base;
+      if (profileK > 0) {
+        s.settings.antiAlias = render::AntiAlias::kSupersample;
+        s.settings.aa = profileK;
+      } else {
+        s.settings.antiAlias = render::AntiAlias::kExact;
+      }
+      double total = 0, best = 1e30;
+      render::RenderStats st;
+      for (int rep = 0; rep < profile; ++rep) {
+        const auto t0 = Clock::now();
+        auto img = render::Render(s, {}, &st);
+        const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
+        if (!img) return 1;
+        total += secs;
+        best = std::min(best, secs);
+      }
+      std::printf("%s: %d renders, mean %.4f s, best %.4f s; prepare %.4f visibility %.4f shade %.4f", name, profile,
+                  total / profile, best, st.prepareSeconds, st.visibilitySeconds, st.shadeSeconds);
+      if (st.exactStats) {
+        const render::XsStats& x = st.exactStats->eye;
+        std::printf("; cells %lld shared %lld slabs %lld crossings %lld splits %lld pieces %lld fragments %lld",
+                    static_cast<long long>(x.cells), static_cast<long long>(x.sharedCells), static_cast<long long>(x.slabs),
+                    static_cast<long long>(x.crossings), static_cast<long long>(x.splits), static_cast<long long>(x.pieces),
+                    static_cast<long long>(x.fragments));
+      }
+      std::printf("\n");
+      continue;
+    }
     int64_t tris = 0;
     for (const auto& o : base.objects) tris += static_cast<int64_t>(o.mesh.triangles.size());
     const std::vector<Rgb> ref = Reference(base);
@@ -283,8 +337,15 @@ int main() {
       Err err;
     };
     std::vector<Variant> vs{{"exact", 0, 1e30, {}}, {"ss:16", 4, 1e30, {}}, {"ss:64", 8, 1e30, {}}, {"ss:256", 16, 1e30, {}}};
-    for (int rep = 0; rep < 3; ++rep)
+    // kReps rounds of all variants, then (the acceptance pair) exact and ss:16 alternated on
+    // until kPairSeconds more have passed or kPairReps pairs: on a shared machine one short run
+    // in five can be one that another session's burst slowed.
+    int pairs = 0;
+    double pairSeconds = 0;
+    for (int rep = 0; rep < kReps || (pairs < kPairReps && pairSeconds < kPairSeconds); ++rep) {
+      if (rep >= kReps) ++pairs;
       for (Variant& v : vs) {
+        if (rep >= kReps && v.k != 0 && v.k != 4) continue;
         render::Scene s = base;
         if (v.k > 0) {
           s.settings.antiAlias = render::AntiAlias::kSupersample;
@@ -295,6 +356,7 @@ int main() {
         double secs = 0;
         const render::Image img = RenderOrDie(s, secs);
         v.best = std::min(v.best, secs);
+        if (rep >= kReps) pairSeconds += secs;
         if (rep == 0) {
           v.err = Compare(img, ref);
           if (v.k == 0 && !(v.err.max < 1e-6)) {
@@ -303,11 +365,12 @@ int main() {
           }
         }
       }
+    }
     for (const Variant& v : vs)
       std::printf("| %s | %lld | %d x %d | %s | %.4f | %.2e | %.2e | %.2f |\n", name, static_cast<long long>(tris), base.camera.width,
                   base.camera.height, v.name.c_str(), v.best, v.err.max, v.err.rms, v.best / vs[0].best);
     allCheaper = allCheaper && vs[0].best <= vs[1].best;
   }
-  std::printf("\nexact anti-aliasing no slower than ss:16 on every scene: %s\n", allCheaper ? "yes" : "NO");
+  if (profile == 0) std::printf("\nexact anti-aliasing no slower than ss:16 on every scene: %s\n", allCheaper ? "yes" : "NO");
   return 0;
 }

@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
@@ -24,8 +25,12 @@ struct Edge {
   Vec2 p, q;
   double slope = 0;     // dy/dx (unused when vertical)
   double invSlope = 0;  // dx/dy (unused when horizontal)
-  double ymin = 0, ymax = 0;
-  bool vertical = false, horizontal = false;
+  // Derived on use rather than stored: the scene's edges are touched once per render, and a
+  // smaller edge is fewer fresh pages (which cost more than the comparisons).
+  bool Vertical() const { return p.x == q.x; }
+  bool Horizontal() const { return p.y == q.y; }
+  double Ymin() const { return std::min(p.y, q.y); }
+  double Ymax() const { return std::max(p.y, q.y); }
   double YAt(double x) const { return p.y + (x - p.x) * slope; }
   double XAt(double y) const { return p.x + (y - p.y) * invSlope; }
 };
@@ -37,12 +42,8 @@ Edge MakeEdge(const Vec2& a, const Vec2& b) {
   Edge e;
   e.p = Less(a, b) ? a : b;
   e.q = Less(a, b) ? b : a;
-  e.vertical = e.p.x == e.q.x;
-  e.horizontal = e.p.y == e.q.y;
-  if (!e.vertical) e.slope = (e.q.y - e.p.y) / (e.q.x - e.p.x);
-  if (!e.horizontal) e.invSlope = (e.q.x - e.p.x) / (e.q.y - e.p.y);
-  e.ymin = std::min(e.p.y, e.q.y);
-  e.ymax = std::max(e.p.y, e.q.y);
+  if (!e.Vertical()) e.slope = (e.q.y - e.p.y) / (e.q.x - e.p.x);
+  if (!e.Horizontal()) e.invSlope = (e.q.x - e.p.x) / (e.q.y - e.p.y);
   return e;
 }
 
@@ -51,7 +52,7 @@ struct Tri {
   int32_t e[3] = {-1, -1, -1};
   int8_t nLo = 0, nHi = 0;
   int32_t lo[2] = {-1, -1}, hi[2] = {-1, -1};  // edges bounding y from below / above
-  double xmin = 0, xmax = 0, ymin = 0, ymax = 0;
+  double ymin = 0, ymax = 0;
   double a = 0, b = 0, c = 0;  // depth
   double Depth(double x, double y) const { return a * x + b * y + c; }
 };
@@ -92,7 +93,10 @@ Prepared Prepare(const XsScene& s, XsStats& st) {
       keys.push_back({key, static_cast<int32_t>(3 * t + k)});
     }
   }
-  std::sort(keys.begin(), keys.end());
+  // The keys are distinct (the slot breaks ties), so the order is the same on any schedule.
+  tbb::parallel_sort(keys.begin(), keys.end());
+  // Reserved: growing the vector edge by edge re-allocates and copies it a score of times.
+  pr.edges.reserve(keys.size());
   for (size_t i = 0; i < keys.size(); ++i) {
     if (i == 0 || keys[i].first != keys[i - 1].first) {
       const int32_t slot = keys[i].second;
@@ -105,13 +109,11 @@ Prepared Prepare(const XsScene& s, XsStats& st) {
   }
   for (const int32_t t : pr.live) {
     Tri& T = pr.tris[static_cast<size_t>(t)];
-    T.xmin = std::min({T.v[0].x, T.v[1].x, T.v[2].x});
-    T.xmax = std::max({T.v[0].x, T.v[1].x, T.v[2].x});
     T.ymin = std::min({T.v[0].y, T.v[1].y, T.v[2].y});
     T.ymax = std::max({T.v[0].y, T.v[1].y, T.v[2].y});
     for (int k = 0; k < 3; ++k) {
       const Edge& e = pr.edges[static_cast<size_t>(T.e[k])];
-      if (e.vertical) continue;
+      if (e.Vertical()) continue;
       const Vec2& w = T.v[(k + 2) % 3];
       // w above the edge's line (larger y): the edge bounds the triangle from below.
       if (gbuf::Orient2dSign(e.p.x, e.p.y, e.q.x, e.q.y, w.x, w.y) > 0) {
@@ -157,7 +159,13 @@ struct HiddenRun {
 
 class RowScanner {
  public:
-  RowScanner(const Prepared& pr, int width, bool recordHidden) : pr_(pr), width_(width), recordHidden_(recordHidden) {}
+  RowScanner(const Prepared& pr, int width, const XsOptions& o)
+      : pr_(pr),
+        width_(width),
+        recordHidden_(o.recordHidden),
+        keepPieces_(o.pieces),
+        onPixel_(o.pieces ? nullptr : &o.onPixel),
+        slotOf_(pr.tris.size(), -1) {}
 
   void Row(int r, const int32_t* tris, size_t n, RowOut& out) {
     const double Y0 = r, Y1 = r + 1.0;
@@ -173,9 +181,9 @@ class RowScanner {
         }
       for (int k = 0; k < 3; ++k) {
         const Edge& e = pr_.edges[static_cast<size_t>(T.e[k])];
-        if (e.horizontal) continue;
+        if (e.Horizontal()) continue;
         for (const double Y : {Y0, Y1})
-          if (e.ymin < Y && Y < e.ymax) {
+          if (e.Ymin() < Y && Y < e.Ymax()) {
             const double x = e.XAt(Y);
             xl = std::min(xl, x);
             xr = std::max(xr, x);
@@ -214,6 +222,15 @@ class RowScanner {
   }
 
   void AddPoly(int32_t tri, const Vec2* p, int np, double X0, double Y0, bool hidden) {
+    if (!hidden && !keepPieces_) {
+      // Fragments only: the polygon's moments go straight into its triangle's sums.
+      local_.resize(static_cast<size_t>(np));
+      for (int i = 0; i < np; ++i) local_[static_cast<size_t>(i)] = {p[i].x - X0, p[i].y - Y0};
+      double a, mx, my;
+      PolygonMoments(local_.data(), np, a, mx, my);
+      if (a > 0) Accumulate(tri, a, mx, my);
+      return;
+    }
     // Drop exact repeats (zero-height sides) so every edge of a piece has a direction.
     const int32_t first = static_cast<int32_t>(cellPoints_.size());
     for (int i = 0; i < np; ++i) {
@@ -240,12 +257,37 @@ class RowScanner {
     (hidden ? cellHidden_ : cellPieces_).push_back({tri, first, count, a, mx + X0 * a, my + Y0 * a});
   }
 
+  // Adds a piece's area and first moments (relative to the cell's corner) to its triangle's sums.
+  void Accumulate(int32_t tri, double a, double mx, double my) {
+    const size_t i = static_cast<size_t>(slotOf_[static_cast<size_t>(tri)]);
+    accA_[i] += a;
+    accX_[i] += mx;
+    accY_[i] += my;
+    ++accN_[i];
+  }
+
   void Trap(int32_t tri, double xa, double xb, const Bound& bot, const Bound& top, double X0, double Y0, bool hidden) {
+    if (!hidden && !keepPieces_) {
+      // A trapezoid with vertical sides at xa < xb: height h and mid-line s (relative to the
+      // cell's corner) linear in x. Area w·(h0 + h1)/2, ∫x = ∫(xa + u)·h, ∫y = ∫h·s.
+      const double w = xb - xa;
+      const double h0 = top.ya - bot.ya, h1 = top.yb - bot.yb;
+      const double s0 = 0.5 * ((top.ya - Y0) + (bot.ya - Y0)), s1 = 0.5 * ((top.yb - Y0) + (bot.yb - Y0));
+      const double a = 0.5 * w * (h0 + h1);
+      if (!(a > 0)) return;
+      const double u0 = xa - X0;
+      const double mx = u0 * a + w * w * (h0 + 2 * h1) / 6;
+      const double my = w * (2 * h0 * s0 + h0 * s1 + h1 * s0 + 2 * h1 * s1) / 6;
+      Accumulate(tri, a, mx, my);
+      return;
+    }
     const Vec2 p[4] = {{xa, bot.ya}, {xb, bot.yb}, {xb, top.yb}, {xa, top.ya}};
     AddPoly(tri, p, 4, X0, Y0, hidden);
   }
 
   void Cell(int c, int r, const CellTri* L, size_t k, RowOut& out);
+  // The cell's visible pieces as they are, grouped into fragments by triangle.
+  void EmitPieces(int c, RowOut& out);
   // Joins trapezoids of one triangle in consecutive slabs whose shared side matches bit for bit
   // and whose bottom and top continue on exactly one line each (exact orientation test): the
   // union is then exactly one trapezoid. Fewer pieces, the same region.
@@ -258,11 +300,26 @@ class RowScanner {
   const Prepared& pr_;
   int width_;
   bool recordHidden_;
+  bool keepPieces_;
+  const XsOptions::PixelFn* onPixel_;  // fragments only: handed each cell's fragments, if set
+  std::vector<XsFragment> cellFrags_;
+  // slotOf_ maps a triangle to its place in the cell's list (set for the cell's triangles
+  // only). Fragments only: per place, the sums of the triangle's pieces.
+  std::vector<int32_t> slotOf_;
+  std::vector<double> accA_, accX_, accY_;
+  std::vector<int32_t> accN_;
   std::vector<std::pair<int, CellTri>> entries_;
   std::vector<int32_t> colStart_, fill_;
   std::vector<CellTri> sorted_;
   std::vector<double> events_;
+  std::vector<uint8_t> cover_;
+  std::vector<std::array<double, 3>> cellDepth_;  // per slot: the triangle's depth (a, b, c)
   std::vector<int32_t> cellEdges_;
+  struct SweepEdge {
+    const Edge* e;
+    int32_t id;
+  };
+  std::vector<SweepEdge> sweepEdges_;
   std::vector<Bound> bounds_;
   std::vector<int32_t> active_, survivors_, order_;
   std::vector<double> depthAt_;
@@ -285,9 +342,9 @@ void RowScanner::CellPolygon(const CellTri& L, double X0, double X1, double Y0, 
     if (T.v[j].x > xa && T.v[j].x < xb && T.v[j].y >= Y0 && T.v[j].y <= Y1) xs_.push_back(T.v[j].x);
   for (int j = 0; j < 3; ++j) {
     const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
-    if (e.horizontal) continue;
+    if (e.Horizontal()) continue;
     for (const double Y : {Y0, Y1})
-      if (e.ymin < Y && Y < e.ymax) {
+      if (e.Ymin() < Y && Y < e.Ymax()) {
         const double x = e.XAt(Y);
         if (x > xa && x < xb) xs_.push_back(x);
       }
@@ -349,6 +406,18 @@ void RowScanner::MergeHidden(int c, int r, const CellTri* L, size_t k) {
 void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
   const double X0 = c, X1 = c + 1.0, Y0 = r, Y1 = r + 1.0;
   ++out.st.cells;
+  if (!keepPieces_) {
+    accA_.assign(k, 0.0);
+    accX_.assign(k, 0.0);
+    accY_.assign(k, 0.0);
+    accN_.assign(k, 0);
+  }
+  cellDepth_.resize(k);
+  for (size_t i = 0; i < k; ++i) {
+    slotOf_[static_cast<size_t>(L[i].t)] = static_cast<int32_t>(i);
+    const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
+    cellDepth_[i] = {T.a, T.b, T.c};
+  }
   cellPieces_.clear();
   cellHidden_.clear();
   cellPoints_.clear();
@@ -359,9 +428,9 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       if (T.v[j].x > X0 && T.v[j].x < X1 && T.v[j].y >= Y0 && T.v[j].y <= Y1) events_.push_back(T.v[j].x);
     for (int j = 0; j < 3; ++j) {
       const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
-      if (e.horizontal) continue;
+      if (e.Horizontal()) continue;
       for (const double Y : {Y0, Y1})
-        if (e.ymin < Y && Y < e.ymax) {
+        if (e.Ymin() < Y && Y < e.Ymax()) {
           const double x = e.XAt(Y);
           if (x > X0 && x < X1) events_.push_back(x);
         }
@@ -391,23 +460,95 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
     AddPoly(L[0].t, poly_.data(), static_cast<int>(poly_.size()), X0, Y0, false);
   } else {
     ++out.st.sharedCells;
+    // Triangles over the whole cell: their lower boundary (convex: the max of lines) is at or
+    // below the cell at both sides, so below it all across, and the upper one (concave) above:
+    // clamped to the band, their bounds are Y0 and Y1 everywhere, as Lo and Hi would give.
+    cover_.assign(k, 0);
+    for (size_t i = 0; i < k; ++i) {
+      if (!(L[i].xl <= X0 && L[i].xr >= X1)) continue;
+      const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
+      bool below = true, above = true;
+      for (int j = 0; j < T.nLo; ++j) {
+        const Edge& e = pr_.edges[static_cast<size_t>(T.lo[j])];
+        below = below && e.YAt(X0) < Y0 && e.YAt(X1) < Y0;
+      }
+      for (int j = 0; j < T.nHi; ++j) {
+        const Edge& e = pr_.edges[static_cast<size_t>(T.hi[j])];
+        above = above && e.YAt(X0) > Y1 && e.YAt(X1) > Y1;
+      }
+      cover_[i] = below && above;
+    }
+    // The nearest triangle over the whole cell, when one is: a covering triangle nearer than
+    // every other of the cell at the cell's four corners (strictly) is nearer all over it
+    // (depth is affine, so the difference is too, and the cell is convex), so the cell is its
+    // one piece and no crossing or slab needs finding. Not in a light's view, whose hidden
+    // parts are wanted.
+    int32_t front = -1;
+    if (!recordHidden_ && std::find(cover_.begin(), cover_.end(), 1) != cover_.end()) {
+      const Vec2 cn[4] = {{X0, Y0}, {X1, Y0}, {X1, Y1}, {X0, Y1}};
+      size_t best = 0;
+      double bd = -kInf;
+      for (size_t i = 0; i < k; ++i) {
+        const std::array<double, 3>& D = cellDepth_[i];
+        const double d = D[0] * cn[0].x + D[1] * cn[0].y + D[2];
+        if (d > bd) {
+          bd = d;
+          best = i;
+        }
+      }
+      if (cover_[best]) {
+        const std::array<double, 3>& B = cellDepth_[best];
+        bool nearest = true;
+        for (size_t i = 0; i < k && nearest; ++i) {
+          if (i == best) continue;
+          const std::array<double, 3>& D = cellDepth_[i];
+          for (int q = 0; q < 4 && nearest; ++q)
+            nearest = B[0] * cn[q].x + B[1] * cn[q].y + B[2] > D[0] * cn[q].x + D[1] * cn[q].y + D[2];
+        }
+        if (nearest) {
+          front = L[best].t;
+          ++out.st.slabs;
+          AddPoly(front, cn, 4, X0, Y0, false);
+        }
+      }
+    }
+    if (front < 0) {
     // Proper crossings of edges of different triangles inside the cell.
     cellEdges_.clear();
     for (size_t i = 0; i < k; ++i) {
       const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
       for (int j = 0; j < 3; ++j) {
         const Edge& e = pr_.edges[static_cast<size_t>(T.e[j])];
-        if (e.vertical || e.q.x <= X0 || e.p.x >= X1 || e.ymax <= Y0 || e.ymin >= Y1) continue;
+        if (e.Vertical() || e.q.x <= X0 || e.p.x >= X1 || e.Ymax() <= Y0 || e.Ymin() >= Y1) continue;
+        if (!e.Horizontal()) {
+          // The edge's x-range within the band (a saving only: the margin keeps every edge
+          // that could meet the cell, rounding included).
+          const double ya = std::max(e.Ymin(), Y0), yb = std::min(e.Ymax(), Y1);
+          const double xa = e.XAt(ya), xb = e.XAt(yb);
+          constexpr double kMargin = 1e-6;
+          if (std::max(xa, xb) < X0 - kMargin || std::min(xa, xb) > X1 + kMargin) continue;
+        }
         cellEdges_.push_back(T.e[j]);
       }
     }
     std::sort(cellEdges_.begin(), cellEdges_.end());
     cellEdges_.erase(std::unique(cellEdges_.begin(), cellEdges_.end()), cellEdges_.end());
-    for (size_t i = 0; i < cellEdges_.size(); ++i) {
-      const Edge& e = pr_.edges[static_cast<size_t>(cellEdges_[i])];
-      for (size_t j = i + 1; j < cellEdges_.size(); ++j) {
-        const Edge& f = pr_.edges[static_cast<size_t>(cellEdges_[j])];
-        if (e.q.x <= f.p.x || f.q.x <= e.p.x || e.ymax <= f.ymin || f.ymax <= e.ymin) continue;
+    // A sweep by left end: once an edge starts right of e's right end, so do all after it.
+    sweepEdges_.clear();
+    for (const int32_t id : cellEdges_) sweepEdges_.push_back({&pr_.edges[static_cast<size_t>(id)], id});
+    std::sort(sweepEdges_.begin(), sweepEdges_.end(), [](const SweepEdge& a, const SweepEdge& b) {
+      return a.e->p.x < b.e->p.x || (a.e->p.x == b.e->p.x && a.id < b.id);
+    });
+    for (size_t i = 0; i < sweepEdges_.size(); ++i) {
+      const Edge& ei = *sweepEdges_[i].e;
+      for (size_t j = i + 1; j < sweepEdges_.size(); ++j) {
+        const Edge& fj = *sweepEdges_[j].e;
+        if (ei.q.x <= fj.p.x) break;
+        if (fj.q.x <= ei.p.x || ei.Ymax() <= fj.Ymin() || fj.Ymax() <= ei.Ymin()) continue;
+        // The crossing, from the lower-numbered edge (the same whichever cell asks).
+        const bool lower = sweepEdges_[i].id < sweepEdges_[j].id;
+        const Edge& e = lower ? ei : fj;
+        const Edge& f = lower ? fj : ei;
         if (Same(e.p, f.p) || Same(e.p, f.q) || Same(e.q, f.p) || Same(e.q, f.q)) continue;
         const int o1 = gbuf::Orient2dSign(e.p.x, e.p.y, e.q.x, e.q.y, f.p.x, f.p.y);
         const int o2 = gbuf::Orient2dSign(e.p.x, e.p.y, e.q.x, e.q.y, f.q.x, f.q.y);
@@ -415,7 +556,6 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
         const int o3 = gbuf::Orient2dSign(f.p.x, f.p.y, f.q.x, f.q.y, e.p.x, e.p.y);
         const int o4 = gbuf::Orient2dSign(f.p.x, f.p.y, f.q.x, f.q.y, e.q.x, e.q.y);
         if (o3 * o4 >= 0) continue;
-        // The crossing, from the lower-numbered edge (the same whichever cell asks).
         const double dx = e.q.x - e.p.x, dy = e.q.y - e.p.y, gx = f.q.x - f.p.x, gy = f.q.y - f.p.y;
         const double den = dx * gy - dy * gx;
         const double t = ((f.p.x - e.p.x) * gy - (f.p.y - e.p.y) * gx) / den;
@@ -435,7 +575,12 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       const double xa = events_[s], xb = events_[s + 1];
       const double xm = 0.5 * (xa + xb);
       bounds_.clear();
+      active_.clear();
       for (size_t i = 0; i < k; ++i) {
+        if (cover_[i]) {
+          active_.push_back(L[i].t);
+          continue;
+        }
         if (!(xm > L[i].xl && xm < L[i].xr)) continue;
         const Tri& T = pr_.tris[static_cast<size_t>(L[i].t)];
         const double lm = Lo(T, xm, Y0, Y1), hm = Hi(T, xm, Y0, Y1);
@@ -443,14 +588,21 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
         bounds_.push_back({Lo(T, xa, Y0, Y1), lm, Lo(T, xb, Y0, Y1), L[i].t, 0});
         bounds_.push_back({Hi(T, xa, Y0, Y1), hm, Hi(T, xb, Y0, Y1), L[i].t, 1});
       }
-      if (bounds_.empty()) continue;
+      if (bounds_.empty() && active_.empty()) continue;
       ++out.st.slabs;
+      // The triangles over the whole cell are active from the start, and instead of their
+      // bounds (Y0 and Y1 each) two of no triangle (tri −1) stand for the band's floor and
+      // ceiling: sorted first among the bounds at Y0 and at Y1 (no lower bound lies at Y1 nor
+      // upper at Y0, as a bound pair of zero height is dropped), they leave every span of
+      // positive height with the active set it had with the covering triangles' own bounds.
+      std::sort(active_.begin(), active_.end());
+      bounds_.push_back({Y0, Y0, Y0, -1, 0});
+      bounds_.push_back({Y1, Y1, Y1, -1, 1});
       std::sort(bounds_.begin(), bounds_.end(), [](const Bound& a, const Bound& b) {
         if (a.ym != b.ym) return a.ym < b.ym;
         if (a.isHi != b.isHi) return a.isHi > b.isHi;
         return a.tri < b.tri;
       });
-      active_.clear();
       hruns_.clear();
       int32_t runTri = -1;
       size_t runBot = 0, runTop = 0;
@@ -475,7 +627,9 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       };
       for (size_t i = 0; i + 1 < bounds_.size(); ++i) {
         const Bound& b = bounds_[i];
-        if (b.isHi) {
+        if (b.tri < 0) {
+          // the floor: no change to the active set (the ceiling is the last span's top)
+        } else if (b.isHi) {
           active_.erase(std::find(active_.begin(), active_.end(), b.tri));
           if (recordHidden_) closeHidden(b.tri);
         } else {
@@ -499,7 +653,8 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
             double bd = -kInf;
             best[q] = -1;
             for (size_t j = 0; j < na; ++j) {
-              const double d = pr_.tris[static_cast<size_t>(active_[j])].Depth(cn[q].x, cn[q].y);
+              const std::array<double, 3>& D = cellDepth_[static_cast<size_t>(slotOf_[static_cast<size_t>(active_[j])])];
+              const double d = D[0] * cn[q].x + D[1] * cn[q].y + D[2];
               depthAt_[4 * j + static_cast<size_t>(q)] = d;
               if (d > bd) {
                 bd = d;
@@ -590,8 +745,51 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
       flush();
       if (recordHidden_) closeAllHidden();
     }
+    }
   }
 
+  if (!keepPieces_) {
+    // The cell's triangles are in triangle order (row lists are built in it and the column sort
+    // is stable), so the fragments are too, as with pieces.
+    const bool stream = onPixel_ && *onPixel_;
+    std::vector<XsFragment>& dst = stream ? cellFrags_ : out.frags;
+    if (stream) cellFrags_.clear();
+    int32_t nf = 0;
+    for (size_t i = 0; i < k; ++i) {
+      if (accN_[i] == 0) continue;
+      XsFragment f;
+      f.triangle = L[i].t;
+      f.firstPiece = static_cast<int64_t>(out.pieces.size());
+      f.area = accA_[i];
+      f.centroid = {accX_[i] / f.area + X0, accY_[i] / f.area + Y0};
+      dst.push_back(f);
+      out.st.pieces += accN_[i];
+      ++nf;
+    }
+    out.st.fragments += nf;
+    if (stream) {
+      if (nf > 0) (*onPixel_)(c, r, cellFrags_.data(), nf);
+    } else {
+      out.counts[static_cast<size_t>(c)] = nf;
+    }
+  } else {
+    EmitPieces(c, out);
+  }
+  if (!cellHidden_.empty()) {
+    MergeHidden(c, r, L, k);
+    Merge(cellHidden_);
+  }
+  for (const LocalPiece& p : cellHidden_) {
+    XsPiece xp;
+    xp.first = static_cast<int64_t>(out.points.size());
+    xp.count = p.count;
+    xp.triangle = p.tri;
+    out.points.insert(out.points.end(), cellPoints_.begin() + p.first, cellPoints_.begin() + p.first + p.count);
+    out.hidden.push_back(xp);
+  }
+}
+
+void RowScanner::EmitPieces(int c, RowOut& out) {
   Merge(cellPieces_);
   // Fragments: the cell's pieces grouped by triangle.
   order_.resize(cellPieces_.size());
@@ -627,18 +825,6 @@ void RowScanner::Cell(int c, int r, const CellTri* L, size_t k, RowOut& out) {
   }
   out.st.fragments += nf;
   out.counts[static_cast<size_t>(c)] = nf;
-  if (!cellHidden_.empty()) {
-    MergeHidden(c, r, L, k);
-    Merge(cellHidden_);
-  }
-  for (const LocalPiece& p : cellHidden_) {
-    XsPiece xp;
-    xp.first = static_cast<int64_t>(out.points.size());
-    xp.count = p.count;
-    xp.triangle = p.tri;
-    out.points.insert(out.points.end(), cellPoints_.begin() + p.first, cellPoints_.begin() + p.first + p.count);
-    out.hidden.push_back(xp);
-  }
 }
 
 void AddStats(XsStats& a, const XsStats& b) {
@@ -742,7 +928,7 @@ CrossScanBuffer CrossScan(const XsScene& scene, const XsOptions& options, XsStat
     }
   }
   std::vector<RowOut> rows(static_cast<size_t>(nr));
-  tbb::enumerable_thread_specific<RowScanner> scanners([&] { return RowScanner(pr, W, options.recordHidden); });
+  tbb::enumerable_thread_specific<RowScanner> scanners([&] { return RowScanner(pr, W, options); });
   tbb::parallel_for(tbb::blocked_range<int>(0, nr, 1), [&](const tbb::blocked_range<int>& range) {
     RowScanner& sc = scanners.local();
     for (int i = range.begin(); i != range.end(); ++i) {

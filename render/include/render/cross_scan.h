@@ -20,7 +20,10 @@
 // cut by the half-planes d_a ≥ d_b into the convex region where each triangle is nearest (the
 // intersection lines become piece edges; exact depth ties go to the lower triangle index).
 // Consecutive spans with the same visible triangle are merged; a cell with one triangle gives
-// that triangle's clipped polygon as one piece. The pieces of one triangle in one pixel form
+// that triangle's clipped polygon as one piece, and so does (as the whole cell) a cell whose
+// nearest triangle covers it all (strictly nearest at its four corners; not in a view that
+// records hidden parts). Triangles that cover the whole cell take no part in a slab's sort
+// (their bounds are the band's lines). The pieces of one triangle in one pixel form
 // its fragment (area and centroid: the shading point).
 //
 // Robustness. Topology is decided with exact predicates (gbuf::Orient2dSign) on the input
@@ -43,6 +46,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "render/geometry.h"
@@ -92,6 +96,15 @@ struct CrossScanBuffer {
 
 struct XsOptions {
   bool recordHidden = false;
+  // false: fragments only (area and centroid, exactly the sums over the pieces they stand for;
+  // pieceCount 0, no points), the visible pieces are not kept. For shading that needs no more
+  // (the box filter, no texture, no shadow cuts); hidden pieces are kept all the same.
+  bool pieces = true;
+  // With pieces = false: when set, each pixel's fragments (in triangle order, n ≥ 1) are handed
+  // to it as the scan finds them, instead of being kept in the buffer (which then holds none).
+  // Called from the scan's worker threads, once per pixel with fragments, pixels in any order.
+  using PixelFn = std::function<void(int x, int y, const XsFragment* fragments, int n)>;
+  PixelFn onPixel;
   int rowBegin = 0, rowEnd = -1;  // the rows to scan (−1: to the window's last)
 };
 
