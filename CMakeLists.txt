@@ -17,9 +17,14 @@ option(GBCAM_DEBUG_CHECKS "Enable costly GBUF_DCHECKs (sanitizer lane)" OFF)
 set(GBCAM_SANITIZE "" CACHE STRING "Sanitizers for every target (-fsanitize=...), empty for none")
 # libFuzzer targets in tests/fuzz (clang only); every library is built with coverage for them.
 option(GBCAM_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+# The Python module `gbcam` (python/, pybind11 from Debian's pybind11-dev).
+option(GBCAM_BUILD_PYTHON "Build the Python module gbcam (needs pybind11-dev, python3-numpy)" ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
 include(GbcamHelpers)
+# Position-independent libraries: the Python module (a shared object) links the static ones.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(GBCAM_SANITIZE)
   # Recover from nothing: a UBSan finding fails the test like an ASan one does.
   add_compile_options(-fsanitize=${GBCAM_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
@@ -60,6 +65,20 @@ add_subdirectory(cam/jobs)
 add_subdirectory(render)
 add_subdirectory(machines)
 add_subdirectory(app)
+if(GBCAM_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
+
+# The installed CMake package: find_package(gbcam) gives gbcam::<module> (cmake/gbcamConfig.cmake.in).
+include(CMakePackageConfigHelpers)
+set(GBCAM_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/gbcam)
+install(EXPORT gbcamTargets NAMESPACE gbcam:: DESTINATION ${GBCAM_CMAKE_DIR})
+configure_package_config_file(cmake/gbcamConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/gbcamConfig.cmake
+  INSTALL_DESTINATION ${GBCAM_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/gbcamConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/gbcamConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/gbcamConfigVersion.cmake
+  DESTINATION ${GBCAM_CMAKE_DIR})
 
 if(GBCAM_BUILD_TESTS)
   enable_testing()

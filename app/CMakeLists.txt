@@ -1,5 +1,6 @@
 # gbcam_app — the pipelines behind the subcommands, as a library the tests can call.
-gbcam_add_module(NAME gbcam_app ALIAS gbcam::app
+# INTERNAL: the command line's glue is not part of the installed package (its headers are in src/).
+gbcam_add_module(NAME gbcam_app ALIAS gbcam::app INTERNAL
   SOURCES src/commands.cpp src/cl_tiles.cpp src/job_outputs.cpp src/report.cpp src/render_cmd.cpp src/preview_cmd.cpp src/preview_npr.cpp src/drawings_glue.cpp
           src/send_cmd.cpp src/controller_sim_cmd.cpp src/spindle_cmd.cpp src/demo_stream.cpp src/vfd_file.cpp
   PUBLIC_DEPS cam::jobs cam::cam postproc::postproc gbuf::io gbuf::image gbuf::csgmesh machines::machines machines::sim render::render
@@ -9,3 +10,4 @@ target_compile_definitions(gbcam_app PUBLIC GBCAM_VERSION="${PROJECT_VERSION}")
 
 add_executable(gbcam src/main.cpp)
 target_link_libraries(gbcam PRIVATE gbcam_app CLI11::CLI11 gbcam_flags)
+install(TARGETS gbcam RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -12,6 +12,7 @@ add_library(gbuf_base INTERFACE)
 add_library(gbuf::base ALIAS gbuf_base)
 target_include_directories(gbuf_base INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/base/include>)
 target_compile_features(gbuf_base INTERFACE cxx_std_20)
+gbcam_install_module(gbuf_base base ${CMAKE_CURRENT_SOURCE_DIR}/base/include)
 
 add_subdirectory(toolpath)
 

@@ -16,6 +16,8 @@ want_tests=0
 pkgs=(cmake g++ make pkg-config libeigen3-dev libtbb-dev libopenimageio-dev openimageio-tools
       libcli11-dev nlohmann-json3-dev libtomlplusplus-dev zlib1g-dev libcgal-dev python3
       libmodbus-dev)
+# The Python module gbcam (python/): pybind11, NumPy for its arrays, pytest for its tests.
+pkgs+=(pybind11-dev python3-pybind11 python3-dev python3-numpy python3-pytest)
 if [ $want_tests = 1 ]; then
   # libopenmesh-dev: an independent mesh reader the tests hold ours against.
   # linuxcnc-uspace: ships rs274, LinuxCNC's own interpreter, which must accept our programs.

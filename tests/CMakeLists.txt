@@ -175,3 +175,24 @@ target_compile_definitions(machines_tests PRIVATE GBCAM_MBPOLL="${GBCAM_MBPOLL}"
   GBCAM_PYMODBUS_PYTHON="${GBCAM_PYMODBUS_PYTHON}" GBCAM_TEST_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}")
 # The CL map in tiles under a memory budget, against the map in one piece (issue 19, item 5).
 gbcam_test(NAME tiles_tests SOURCES jobs/cl_tiles_test.cpp LIBS cam::jobs gbuf::image gbuf::io)
+
+# The installed package (issue 26): `cmake --install` into a temporary prefix, a consumer project
+# built against it with find_package(gbcam) computes a CL map and checks it against a closed form,
+# and the installed Python package imports (tests/consumer/run_consumer.cmake).
+add_test(NAME Consumer.FindPackageClMap COMMAND ${CMAKE_COMMAND}
+  -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+  -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -DCXX=${CMAKE_CXX_COMPILER}
+  -DLAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER} -DPYTHON=$<$<BOOL:${GBCAM_BUILD_PYTHON}>:${GBCAM_PYTHON3}>
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+set_tests_properties(Consumer.FindPackageClMap PROPERTIES TIMEOUT 600)
+
+# The Python module (python/): its pytest suite against the build tree's package.
+if(GBCAM_BUILD_PYTHON)
+  execute_process(COMMAND ${GBCAM_PYTHON3} -c "import pytest, numpy" RESULT_VARIABLE pytest_rc OUTPUT_QUIET ERROR_QUIET)
+  if(NOT pytest_rc EQUAL 0 AND GBCAM_REQUIRE_PEERS)
+    message(FATAL_ERROR "${GBCAM_PYTHON3} cannot import pytest and numpy: install python3-pytest python3-numpy (scripts/setup.sh)")
+  endif()
+  add_test(NAME Python.pytest COMMAND ${GBCAM_PYTHON3} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 ENVIRONMENT
+    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;GBCAM_BIN=$<TARGET_FILE:gbcam>;GBCAM_STL_MODELS_DIR=${GBCAM_STL_MODELS_DIR};GBCAM_SOURCE=${PROJECT_SOURCE_DIR}")
+endif()

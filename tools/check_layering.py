@@ -35,6 +35,8 @@ MODULES = {
     # runner (cam/jobs), whose headers bring the value types it returns.
     "app": (["app"], {"base", "gbuf", "gbuf_io", "gbuf_image", "gbuf_csgmesh", "toolpath", "jobs", "postproc",
                       "render", "machines", "machines_sim", "app"}, {"CLI", "nlohmann", "Eigen", "toml++"}),
+    # The Python module (pybind11) is a front end like app/: the runner's headers and the value types.
+    "python": (["python"], {"base", "gbuf", "gbuf_io", "toolpath", "jobs", "postproc"}, {"pybind11", "Eigen"}),
     "render": (["render"], {"base", "gbuf", "gbuf_io", "gbuf_image", "gbuf_csgmesh", "render"}, {"Eigen", "tbb", "OpenImageIO", "toml++"}),
 }
 # Never in a public header (include/ folders): heavy types stay behind flat arrays and Raster<T>.

@@ -9,7 +9,7 @@ import tempfile
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CHECK = ROOT / "tools" / "check_layering.py"
-FOLDERS = ["libgbuf", "cam", "postproc", "machines", "render", "app"]
+FOLDERS = ["libgbuf", "cam", "postproc", "machines", "render", "app", "python"]
 
 # (file to plant in, include line, what the message must name)
 PLANTS = [
@@ -32,6 +32,9 @@ PLANTS = [
     ("render/src/npr.cpp", '#include "cam/cutter.h"', "module 'render' may not include 'cam/cutter.h'"),
     ("render/src/lines.cpp", '#include "toolpath/toolpath.h"', "module 'render' may not include 'toolpath/toolpath.h'"),
     ("render/include/render/view.h", '#include "postproc/dialect.h"', "module 'render' may not include 'postproc/dialect.h'"),
+    # The Python module is a front end: the runner (cam/jobs) and value types, never the kernels.
+    ("python/src/gbcam_module.cpp", '#include "cam/exact_offset.h"', "module 'python' may not include 'cam/exact_offset.h'"),
+    ("python/src/gbcam_module.cpp", "#include <OpenImageIO/imageio.h>", "module 'python' may not include <OpenImageIO/imageio.h>"),
 ]
 
 

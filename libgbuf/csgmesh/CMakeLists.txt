@@ -11,3 +11,4 @@ target_include_directories(gbuf_csgmesh
 # No -Werror here: GCC 12 warns -Wmaybe-uninitialized inside CGAL's own headers.
 target_compile_options(gbuf_csgmesh PRIVATE -Wall -Wextra -ffp-contract=off)
 target_link_libraries(gbuf_csgmesh PUBLIC gbuf::gbuf PRIVATE CGAL::CGAL)
+gbcam_install_module(gbuf_csgmesh csgmesh ${CMAKE_CURRENT_SOURCE_DIR}/include)

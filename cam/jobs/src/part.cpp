@@ -62,25 +62,46 @@ gbuf::Affine3 PlacementTransform(const gbuf::Placement& pl, const gbuf::Bbox3& r
 gbuf::Expected<Part> LoadCsgPart(const std::string& path, const gbuf::Placement& placement) {
   auto t = gbuf::ReadCsg(path);
   if (!t) return t.status();
-  gbuf::CsgTree tree = std::move(t).value();
-  const gbuf::Affine3 T = PlacementTransform(placement, gbuf::CsgBounds(tree));
-  tree.root.transform = T * tree.root.transform;
-  Part p;
-  p.source = path;
-  p.format = LowerExt(path) == ".csg" ? "openscad-csg" : "csg-toml";
-  p.kind = PartKind::kCsg;
-  p.stats.bounds = gbuf::CsgBounds(tree);
-  if (p.stats.bounds.empty)
-    return gbuf::Status(gbuf::ErrorCode::kNoTriangles, "the CSG tree of " + path + " is empty (no solid)");
-  p.asRead = p.stats;
-  p.csg = std::make_shared<const gbuf::CsgTree>(std::move(tree));
-  return p;
+  return MakeCsgPart(std::move(t).value(), placement, path, LowerExt(path) == ".csg" ? "openscad-csg" : "csg-toml");
 }
 
 gbuf::Expected<Part> LoadVolumePart(const std::string& path, const gbuf::Placement& placement, double iso) {
   auto v = gbuf::ReadNrrd(path);
   if (!v) return v.status();
-  gbuf::Volume vol = std::move(v).value();
+  return MakeVolumePart(std::move(v).value(), placement, iso, path);
+}
+
+}  // namespace
+
+gbuf::Expected<Part> MakeCsgPart(gbuf::CsgTree tree, const gbuf::Placement& placement, std::string source,
+                                 std::string format) {
+  const gbuf::Affine3 T = PlacementTransform(placement, gbuf::CsgBounds(tree));
+  tree.root.transform = T * tree.root.transform;
+  Part p;
+  p.source = std::move(source);
+  p.format = std::move(format);
+  p.kind = PartKind::kCsg;
+  p.stats.bounds = gbuf::CsgBounds(tree);
+  if (p.stats.bounds.empty)
+    return gbuf::Status(gbuf::ErrorCode::kNoTriangles, "the CSG tree of " + p.source + " is empty (no solid)");
+  p.asRead = p.stats;
+  p.csg = std::make_shared<const gbuf::CsgTree>(std::move(tree));
+  return p;
+}
+
+gbuf::Expected<Part> MakeVolumePart(gbuf::Volume vol, const gbuf::Placement& placement, double iso,
+                                    const std::string& path) {
+  if (!gbuf::ValidLattice(vol))
+    return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, path + ": the volume has no samples or not nx·ny·nz of them");
+  for (int a = 0; a < 3; ++a) {
+    if (!std::isfinite(vol.origin[a]) || !std::isfinite(vol.spacing[a]))
+      return gbuf::Status(gbuf::ErrorCode::kNonFinite, path + ": the volume's origin or spacing is not finite");
+    if (!(vol.spacing[a] > 0))
+      return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, path + ": the volume's spacing must be > 0 mm on every axis");
+  }
+  for (size_t k = 0; k < vol.values.size(); ++k)
+    if (!std::isfinite(vol.values[k]))
+      return gbuf::Status(gbuf::ErrorCode::kNonFinite, path + ": volume sample " + std::to_string(k) + " is not finite");
   if (placement.up != gbuf::UpAxis::kZ)
     return gbuf::Status(gbuf::ErrorCode::kUnsupported, path + ": --up y is not supported for volumes (resample the grid Z-up)");
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
@@ -123,8 +144,6 @@ gbuf::Expected<Part> LoadVolumePart(const std::string& path, const gbuf::Placeme
   return p;
 }
 
-}  // namespace
-
 namespace {
 // Sets fn fragments per circle on every curved primitive of a tree, except circles with an
 // explicit polygonal $fn (3 to kMaxPolygonalFn), which the part itself is.
@@ -159,6 +178,12 @@ gbuf::Status MakeExactMesh(const Part& part, double fn, ExactMesh& out) {
   return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, "exact CL needs a mesh or CSG part, not a volume (" + part.source + ")");
 }
 
+namespace {
+// Mesh statistics of p.mesh (as read: asRead), then its holes capped unless capHoles is false,
+// with a warning either way (LoadPart's rule for every mesh part).
+void AnalyzeAndCap(Part& p, bool capHoles);
+}  // namespace
+
 gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
                               bool capHoles, double iso) {
   const std::string ext = LowerExt(path);
@@ -170,9 +195,37 @@ gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& pl
   p.source = path;
   p.format = f->format;
   p.mesh = gbuf::Place(f->mesh, placement);
+  p.warnings = f->warnings;
+  AnalyzeAndCap(p, capHoles);
+  return p;
+}
+
+gbuf::Expected<Part> MakeMeshPart(gbuf::Mesh mesh, const gbuf::Placement& placement, bool capHoles,
+                                  std::string source) {
+  if (mesh.triangles.empty())
+    return gbuf::Status(gbuf::ErrorCode::kNoTriangles, source + ": the mesh has no triangles");
+  for (size_t v = 0; v < mesh.vertices.size(); ++v)
+    if (!mesh.vertices[v].allFinite())
+      return gbuf::Status(gbuf::ErrorCode::kNonFinite, source + ": vertex " + std::to_string(v) + " is not finite");
+  const int64_t nv = static_cast<int64_t>(mesh.vertices.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t)
+    for (int32_t k : mesh.triangles[t])
+      if (k < 0 || k >= nv)
+        return gbuf::Status(gbuf::ErrorCode::kInvalidArgument, source + ": triangle " + std::to_string(t) + " names vertex " +
+                                                                   std::to_string(k) + ", outside [0, " + std::to_string(nv) + ")");
+  Part p;
+  p.source = std::move(source);
+  p.format = "arrays";
+  p.mesh = gbuf::Place(mesh, placement);
+  AnalyzeAndCap(p, capHoles);
+  return p;
+}
+
+namespace {
+
+void AnalyzeAndCap(Part& p, bool capHoles) {
   p.stats = gbuf::AnalyzeMesh(p.mesh);
   p.asRead = p.stats;
-  p.warnings = f->warnings;
   if (p.stats.boundaryEdges > 0 && capHoles) {
     gbuf::CapReport cap;
     p.mesh = gbuf::CapHoles(p.mesh, &cap);
@@ -189,8 +242,9 @@ gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& pl
   }
   if (p.stats.nonManifoldEdges > 0)
     p.warnings.push_back(std::to_string(p.stats.nonManifoldEdges) + " non-manifold edges");
-  return p;
 }
+
+}  // namespace
 
 bool HasConservativePlane(const Part& part) {
   return part.kind != PartKind::kCsg || gbuf::CsgHasConservativePlane(*part.csg);

@@ -52,6 +52,23 @@ gbuf::Status MakeExactMesh(const Part& part, double fn, ExactMesh& out);
 gbuf::Expected<Part> LoadPart(const std::string& path, const gbuf::Placement& placement,
                               bool capHoles = true, double iso = std::nan(""));
 
+// A mesh part from vertices and triangles in memory (counter-clockwise seen from outside), placed
+// and capped as LoadPart does a mesh file's; `source` names it in messages. kNoTriangles for no
+// triangles, kNonFinite for a non-finite vertex, kInvalidArgument for an index out of range.
+gbuf::Expected<Part> MakeMeshPart(gbuf::Mesh mesh, const gbuf::Placement& placement, bool capHoles,
+                                  std::string source);
+// A CSG part from a tree already read (gbuf::ParseCsgToml, gbuf::ParseOpenScadCsg), placed as
+// LoadPart places a file's; `source` names it in messages, `format` is reported. kNoTriangles
+// when the tree holds no solid.
+gbuf::Expected<Part> MakeCsgPart(gbuf::CsgTree tree, const gbuf::Placement& placement, std::string source,
+                                 std::string format);
+// A volume part from a lattice (values x fastest; solid where ≥ iso; NaN iso: halfway between the
+// smallest and largest sample, with a warning), placed as LoadPart places an NRRD file's (up must
+// be Z). kInvalidArgument for a lattice without nx·ny·nz samples or a spacing ≤ 0, kNonFinite for
+// a non-finite sample, origin or spacing; kNoTriangles when no sample reaches iso.
+gbuf::Expected<Part> MakeVolumePart(gbuf::Volume vol, const gbuf::Placement& placement, double iso,
+                                    const std::string& path);
+
 // The part's G-buffer on `grid`: the mesh rasterizer, the direct CSG renderer or the volume ray
 // marcher. `conservative` adds the conservative max plane (depthHi) where the part has one
 // (meshes, volumes, CSG trees without polyhedra); false is returned where it has none.
