@@ -65,7 +65,10 @@ add_subdirectory(cam/jobs)
 add_subdirectory(render)
 add_subdirectory(machines)
 add_subdirectory(app)
-if(GBCAM_BUILD_PYTHON)
+# Not in the sanitizer and fuzz builds: a sanitized extension cannot load into Debian's python.
+set(GBCAM_WITH_PYTHON OFF)
+if(GBCAM_BUILD_PYTHON AND NOT GBCAM_SANITIZE AND NOT GBCAM_FUZZ)
+  set(GBCAM_WITH_PYTHON ON)
   add_subdirectory(python)
 endif()
 

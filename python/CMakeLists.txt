@@ -30,7 +30,8 @@ target_compile_definitions(gbcam_python PRIVATE GBCAM_VERSION="${PROJECT_VERSION
 target_link_options(gbcam_python PRIVATE -Wl,--exclude-libs,ALL)
 configure_file(gbcam/__init__.py ${GBCAM_PYTHON_PACKAGE_DIR}/__init__.py COPYONLY)
 
-set(GBCAM_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages" CACHE STRING
+# Debian's python3 looks in /usr/local/lib/python3.X/dist-packages: the default prefix's place.
+set(GBCAM_PYTHON_INSTALL_DIR "lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages" CACHE STRING
     "Where `cmake --install` puts the Python package gbcam (relative to the prefix)")
 install(TARGETS gbcam_python LIBRARY DESTINATION ${GBCAM_PYTHON_INSTALL_DIR}/gbcam)
 install(FILES gbcam/__init__.py DESTINATION ${GBCAM_PYTHON_INSTALL_DIR}/gbcam)

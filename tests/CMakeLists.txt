@@ -179,15 +179,18 @@ gbcam_test(NAME tiles_tests SOURCES jobs/cl_tiles_test.cpp LIBS cam::jobs gbuf::
 # The installed package (issue 26): `cmake --install` into a temporary prefix, a consumer project
 # built against it with find_package(gbcam) computes a CL map and checks it against a closed form,
 # and the installed Python package imports (tests/consumer/run_consumer.cmake).
-add_test(NAME Consumer.FindPackageClMap COMMAND ${CMAKE_COMMAND}
-  -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
-  -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -DCXX=${CMAKE_CXX_COMPILER}
-  -DLAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER} -DPYTHON=$<$<BOOL:${GBCAM_BUILD_PYTHON}>:${GBCAM_PYTHON3}>
-  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
-set_tests_properties(Consumer.FindPackageClMap PROPERTIES TIMEOUT 600)
+# (Not in sanitizer or fuzz builds: a consumer would have to link their runtimes.)
+if(NOT GBCAM_SANITIZE AND NOT GBCAM_FUZZ)
+  add_test(NAME Consumer.FindPackageClMap COMMAND ${CMAKE_COMMAND}
+    -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+    -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -DCXX=${CMAKE_CXX_COMPILER}
+    -DLAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER} -DPYTHON=$<$<BOOL:${GBCAM_WITH_PYTHON}>:${GBCAM_PYTHON3}>
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+  set_tests_properties(Consumer.FindPackageClMap PROPERTIES TIMEOUT 600)
+endif()
 
 # The Python module (python/): its pytest suite against the build tree's package.
-if(GBCAM_BUILD_PYTHON)
+if(GBCAM_WITH_PYTHON)
   execute_process(COMMAND ${GBCAM_PYTHON3} -c "import pytest, numpy" RESULT_VARIABLE pytest_rc OUTPUT_QUIET ERROR_QUIET)
   if(NOT pytest_rc EQUAL 0 AND GBCAM_REQUIRE_PEERS)
     message(FATAL_ERROR "${GBCAM_PYTHON3} cannot import pytest and numpy: install python3-pytest python3-numpy (scripts/setup.sh)")

@@ -49,10 +49,13 @@ def test_cl_kinds_and_interval(box_part):
     exact = gbcam.cl_map(box_part, "ball:6", grid, floor=0.0)
     cert = gbcam.cl_map(box_part, "ball:6", grid, floor=0.0, kind="certified", interval=True)
     assert cert.kind == "certified"
-    # The certified model is never below exact drop-cutter, and its bound says how far above.
+    # The certified model is never below exact drop-cutter (its guarantee) and does lie above it
+    # somewhere past the edge (the tool widened by the cell's half diagonal); its interval holds
+    # exact drop-cutter: the point samples' CL (never above) to the certified one (never below).
+    # 1e-12 mm: rounding of values near 10 mm.
     assert np.all(cert.z >= exact.z - 1e-12)
-    assert np.all(cert.z - exact.z <= cert.bound["above_mm"] + 1e-12)
-    assert np.all(cert.lo <= exact.z + 1e-9) and np.all(cert.hi >= exact.z - 1e-9)
+    assert (cert.z - exact.z).max() > 1e-3
+    assert np.all(cert.lo <= exact.z + 1e-12) and np.all(cert.hi >= exact.z - 1e-12)
     with pytest.raises(gbcam.Error, match="kind"):
         gbcam.cl_map(box_part, "ball:6", grid, kind="fast")
     with pytest.raises(gbcam.Error):

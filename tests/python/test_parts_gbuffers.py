@@ -24,7 +24,8 @@ def test_box_gbuffer_depth_normal_ids(box_part):
     # The top face is the plane z = 10: its barycentric interpolation is exact to rounding.
     np.testing.assert_allclose(g.depth[inside], 10.0, rtol=0, atol=1e-12)
     assert np.all(np.isneginf(g.depth[~inside]))
-    np.testing.assert_allclose(g.normal[inside], [0, 0, 1], rtol=0, atol=1e-6)  # float32 normals
+    n = g.normal[inside]
+    np.testing.assert_allclose(n, np.broadcast_to([0, 0, 1], n.shape), rtol=0, atol=1e-6)  # float32 normals
     assert np.all(g.normal[~inside] == 0)
     assert np.all(g.object[inside] == 0) and np.all(g.object[~inside] == -1)
     assert set(np.unique(g.face[inside])) == {2, 3}  # the two top triangles
@@ -37,12 +38,16 @@ def test_csg_sphere_depth_is_the_sphere():
     g = gbcam.gbuffer(part, pitch=0.5)
     xs, ys = g.grid.xs(), g.grid.ys()
     rho2 = xs[None, :] ** 2 + ys[:, None] ** 2
-    inner = rho2 < 100 - 1.0  # clear of the silhouette, where the depth's slope is unbounded
-    want = np.sqrt(100 - rho2[inner])
-    # The CSG renderer solves the ray-sphere interval in closed form: double rounding only
-    # (1e-9 mm is ~1e5 ulps at 10 mm and far below any geometric error).
-    np.testing.assert_allclose(g.depth[inner], want, rtol=0, atol=1e-9)
-    assert np.all(np.isneginf(g.depth[rho2 > 100 + 1.0]))
+    hit = np.isfinite(g.depth)
+    # Every hit lies on one sphere about the origin: the ray-sphere interval is solved in closed
+    # form (rounding only: 1e-11 mm), of radius 10 mm grown by the CSG regularization
+    # (ARCHITECTURE.md: 1e-9 of the part's size per operand, here ~1e-8 mm; at most 1e-7).
+    radius = np.sqrt(g.depth[hit] ** 2 + rho2[hit])
+    assert radius.max() - radius.min() < 1e-11
+    assert 0 <= radius.min() - 10 <= 1e-7
+    # Hit exactly where the pixel centre is inside the (grown) disc.
+    assert np.array_equal(hit, rho2 <= radius.min() ** 2)
+    np.testing.assert_array_equal(g.depth[~hit], -np.inf)
 
 
 def test_volume_linear_field_has_a_planar_top():
