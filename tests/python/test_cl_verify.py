@@ -142,23 +142,29 @@ def test_batch_drop_cutter_example(gbcam_bin, source_dir, stl_models, tmp_path):
     assert "CL points" in r.stdout
     pts = np.loadtxt(out)
     part = gbcam.load_part(str(gear))
-    v, _ = part.mesh()
-    # Independent lower bound: a 2 mm ball whose tip stands at z must clear every vertex, so
-    # z >= vertex z + sqrt(R^2 - rho^2) - R for each vertex within rho < R.
-    R = 2.0
-    for x, y, z in pts[:: 7]:
-        rho2 = (v[:, 0] - x) ** 2 + (v[:, 1] - y) ** 2
-        near = rho2 < R * R
-        if near.any():
-            assert z >= (v[near, 2] + np.sqrt(R * R - rho2[near]) - R).max() - 1e-9
-    # The same points as `gbcam cl` on the same grid (the example writes 6 decimals).
     b = part.bounds
     nx = int(np.floor((b["max"][0] - b["min"][0]) / 2)) + 1
     ny = int(np.floor((b["max"][1] - b["min"][1]) / 2)) + 1
     assert pts.shape == (nx * ny, 3)
+    # The same points as `gbcam cl` on the same grid (the example writes 6 decimals).
     csv = tmp_path / "cli.csv"
     c = subprocess.run([str(gbcam_bin), "cl", str(gear), "--tool", "ball:4", "--pitch", "2",
                         f"--grid={b['min'][0]!r},{b['min'][1]!r},{nx},{ny}", f"--floor={b['min'][2]!r}", "--csv", str(csv)],
                        capture_output=True, text=True, timeout=300)
     assert c.returncode == 0, c.stderr
-    np.testing.assert_allclose(pts, np.loadtxt(csv, delimiter=",", skiprows=1), rtol=0, atol=5e-7)
+    cli = np.loadtxt(csv, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(pts, cli, rtol=0, atol=5e-7)
+    # Independent lower bound (shares no code with gbcam's CL): a 2 mm ball whose tip stands at z
+    # must clear every vertex, z >= vertex z + sqrt(R^2 - rho^2) - R for each vertex at rho < R;
+    # at the sample coordinates gbcam wrote (9 decimals), with the 6 written decimals of z as the tolerance.
+    v, _ = part.mesh()
+    R = 2.0
+    touching = 0
+    for x, y, z in zip(cli[:, 0], cli[:, 1], pts[:, 2]):
+        rho2 = (v[:, 0] - x) ** 2 + (v[:, 1] - y) ** 2
+        near = rho2 < R * R
+        if near.any():
+            bound = (v[near, 2] + np.sqrt(R * R - rho2[near]) - R).max()
+            assert z >= bound - 1e-6, (x, y, z, bound)
+            touching += z <= bound + 1e-6
+    assert touching > 5  # and the bound is met with equality where the ball rests on a vertex
