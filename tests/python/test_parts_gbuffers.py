@@ -95,6 +95,14 @@ def test_bad_inputs_raise_gbcam_error(tmp_path):
         gbcam.load_part(str(tmp_path / "missing.stl"))
     with pytest.raises(gbcam.Error):
         gbcam.volume_part(np.full((2, 2, 2), np.nan, dtype=np.float32))
+    with pytest.raises(gbcam.Error, match="spacing must be > 0"):
+        gbcam.volume_part(np.ones((2, 2, 2), dtype=np.float32), spacing=(1, 0, 1), iso=0.5)
+    with pytest.raises(gbcam.Error, match="no sample reaches"):
+        gbcam.volume_part(np.zeros((2, 2, 2), dtype=np.float32), iso=0.5)
+    with pytest.raises(gbcam.Error, match="no triangles"):
+        gbcam.mesh_part(v, np.zeros((0, 3), dtype=np.int64))
+    with pytest.raises(gbcam.Error, match="empty"):  # an OpenSCAD export with no object
+        gbcam.csg_part("group();\n", format="openscad", name="nothing.csg")
     with pytest.raises(gbcam.Error, match="pitch"):
         gbcam.Grid(0, 0, -1, 10, 10)
     assert issubclass(gbcam.Error, ValueError)
