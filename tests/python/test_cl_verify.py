@@ -44,6 +44,23 @@ def test_cl_over_box_edge_matches_closed_form(box_part, spec):
     np.testing.assert_allclose(cl.z[0], want, rtol=0, atol=1e-9)
 
 
+def test_cl_of_a_csg_sphere_is_the_grown_sphere():
+    # A ball of radius R over a sphere of radius r: the tip at horizontal distance rho from the
+    # centre stands at sqrt((r + R)^2 - rho^2) - R while the contact is on the sphere. The exact
+    # CL of a CSG part runs on its CGAL mesh with the tool held its tessellation bound delta off
+    # it: never below the part's true CL, at most 2 delta above (ARCHITECTURE.md, "One CL model").
+    part = gbcam.csg_part("[part]\ncsg = { sphere = 10 }\n", name="sphere.toml")
+    cl = gbcam.cl_map(part, "ball:6", pitch=1.0)
+    delta = cl.mesh_delta_mm
+    assert 0 < delta < 0.05 and cl.mesh_triangles > 1000
+    rho2 = cl.grid.xs()[None, :] ** 2 + cl.grid.ys()[:, None] ** 2
+    on_sphere = rho2 < 99  # contact on the upper hemisphere needs rho < r + R = 13; keep clear of it
+    want = np.sqrt(169 - rho2[on_sphere]) - 3
+    got = cl.z[on_sphere]
+    assert np.all(got >= want - 1e-9) and np.all(got <= want + 2 * delta + 1e-9)
+    assert (got - want).max() > 0.1 * delta  # the tessellation's margin is really there
+
+
 def test_cl_kinds_and_interval(box_part):
     grid = gbcam.Grid.from_sample_origin(30.05, 15.0, 0.1, 170, 1)
     exact = gbcam.cl_map(box_part, "ball:6", grid, floor=0.0)
