@@ -183,3 +183,26 @@ gbcam_test(NAME app_report_tests SOURCES app/report_test.cpp
 add_dependencies(app_report_tests gbcam)
 target_compile_definitions(app_report_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_CHROMIUM="${GBCAM_CHROMIUM}"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
+# The installed package (issue 26): `cmake --install` into a temporary prefix, a consumer project
+# built against it with find_package(gbcam) computes a CL map and checks it against a closed form,
+# and the installed Python package imports (tests/consumer/run_consumer.cmake).
+# (Not in sanitizer or fuzz builds: a consumer would have to link their runtimes.)
+if(NOT GBCAM_SANITIZE AND NOT GBCAM_FUZZ)
+  add_test(NAME Consumer.FindPackageClMap COMMAND ${CMAKE_COMMAND}
+    -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+    -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -DCXX=${CMAKE_CXX_COMPILER}
+    -DLAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER} -DPYTHON=$<$<BOOL:${GBCAM_WITH_PYTHON}>:${GBCAM_PYTHON3}>
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+  set_tests_properties(Consumer.FindPackageClMap PROPERTIES TIMEOUT 600)
+endif()
+
+# The Python module (python/): its pytest suite against the build tree's package.
+if(GBCAM_WITH_PYTHON)
+  execute_process(COMMAND ${GBCAM_PYTHON3} -c "import pytest, numpy" RESULT_VARIABLE pytest_rc OUTPUT_QUIET ERROR_QUIET)
+  if(NOT pytest_rc EQUAL 0 AND GBCAM_REQUIRE_PEERS)
+    message(FATAL_ERROR "${GBCAM_PYTHON3} cannot import pytest and numpy: install python3-pytest python3-numpy (scripts/setup.sh)")
+  endif()
+  add_test(NAME Python.pytest COMMAND ${GBCAM_PYTHON3} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 ENVIRONMENT
+    "PYTHONDONTWRITEBYTECODE=1;PYTHONPATH=${CMAKE_BINARY_DIR}/python;GBCAM_BIN=$<TARGET_FILE:gbcam>;GBCAM_STL_MODELS_DIR=${GBCAM_STL_MODELS_DIR};GBCAM_SOURCE=${PROJECT_SOURCE_DIR}")
+endif()
