@@ -14,7 +14,10 @@ std::vector<Dialect> Make() {
     // blending tolerance far below the path's own, so the controller rounds no corner by more
     // than the path was computed to.
     // G91.1: arc centres incremental, whatever the machine's MDI state left behind.
-    d.preamble = {"G21 G90 G17 G94 G40 G49 G80 G91.1", "G64 P0.002"};
+    d.preamble = {"G21 G90 G17 G94 G40 G49 G80 G91.1"};
+    d.blendTolMm = 0.002;
+    // Machine Z0 is the homed top of Z on a LinuxCNC mill (HOME = 0 at the upper limit).
+    d.park = {"G53 G0 Z0"};
     d.multiTurnArcs = true;
     v.push_back(d);
   }
@@ -28,6 +31,9 @@ std::vector<Dialect> Make() {
     d.cannedDrilling = false;
     // grbl 1.1 LINE_BUFFER_SIZE is 80 bytes including the terminator.
     d.maxLineLength = 79;
+    // grbl homes Z to its top and pulls off $27 (1 mm by default): machine Z -1 is the homed
+    // position, reachable with hard limits on.
+    d.park = {"G53 G0 Z-1"};
     v.push_back(d);
   }
   {
@@ -47,6 +53,8 @@ std::vector<Dialect> Make() {
     d.arcs = ArcFormat::kR;
     d.dwell = DwellWord::kPMillis;
     d.maxLineLength = 128;
+    // Z to its reference (home) position through the point where it is: incremental Z0.
+    d.park = {"G91 G28 Z0.", "G90"};
     v.push_back(d);
   }
   {
@@ -62,6 +70,7 @@ std::vector<Dialect> Make() {
     d.decimalsMm = 3;
     d.decimalsInch = 4;
     d.forceDecimalPoint = true;
+    d.park = {"G91 G28 Z0.", "G90"};  // Haas: "G28 G91 Z0." returns Z to machine zero
     v.push_back(d);
   }
   {
@@ -69,6 +78,7 @@ std::vector<Dialect> Make() {
     d.name = "mach3";
     d.description = "Mach3/Mach4: T M6 with G43, IJK arcs, canned drilling (G4 P in seconds: Mach's default setting)";
     d.preamble = {"G21 G90 G17 G94 G40 G49 G80", "G91.1"};
+    d.park = {"G53 G0 Z0"};
     v.push_back(d);
   }
   {
@@ -87,6 +97,7 @@ std::vector<Dialect> Make() {
     d.inch = false;
     d.arcDistanceWords = false;
     d.marlinWords = true;
+    d.workOffsets = false;  // G54..G59 need CNC_COORDINATE_SYSTEMS; no G53 either: no park
     // MAX_CMD_SIZE is 96 with the terminator, and print hosts add "N123 " and "*45".
     d.maxLineLength = 80;
     v.push_back(d);

@@ -3,8 +3,11 @@
 #include <array>
 #include <charconv>
 #include <cmath>
+#include <algorithm>
 #include <limits>
+#include <map>
 #include <memory>
+#include <numbers>
 
 #include "gbuf/base/number_format.h"
 #include "gbuf/base/units.h"
@@ -34,6 +37,17 @@ struct Block {
   std::string message;  // Marlin M0/M1/M117 text
   bool percent = false;
   bool programNumber = false;
+  // Parameter assignments ("#1 = 5", "#<depth> = [#1 * 2]"): applied after the block.
+  struct Assign {
+    int number = 0;     // > 0: #number
+    std::string name;   // else #<name>
+    double value = 0;
+  };
+  std::vector<Assign> assigns;
+  // An O-word control line: "o100 sub", "o<loop> while [#1 LT 3]", "o100 call [1] [2]".
+  std::string oLabel, oKeyword;
+  std::vector<double> oArgs;
+  int oCol = 0;
 };
 
 // G codes as value·10 (G90.1 = 901), their modal groups, and the ones we refuse by name.
@@ -49,21 +63,19 @@ int GGroup(int code) {
     case 940: return kGFeedMode;
     case 200: case 210: return kGUnits;
     case 400: return kGCutterComp;
-    case 430: case 490: return kGToolLength;
+    case 430: case 431: case 490: return kGToolLength;
     case 540: case 550: case 560: case 570: case 580: case 590: return kGCoord;
     case 610: case 611: case 640: return kGPath;
     case 980: case 990: return kGRetract;
-    case 40: return kGNonModal;
+    case 40: case 280: case 281: case 300: case 301: case 520: case 530: case 920: case 921: case 922: case 923:
+      return kGNonModal;
     default: return -1;
   }
 }
 
 std::string RefusedG(int code) {
   switch (code) {
-    case 280: case 300: return " (return to a home position the program cannot know)";
-    case 530: return " (a move in machine coordinates)";
     case 410: case 420: return " (cutter radius compensation: the path must already be the tool's)";
-    case 920: return " (coordinate system shift)";
     case 100: return " (writes offset tables)";
     case 930: case 950: return " (inverse-time or per-revolution feed)";
     case 730: case 840: case 850: case 860: case 870: case 880: case 890: return " (canned cycle other than G81-G83)";
@@ -96,6 +108,7 @@ class Reader {
   Reader(std::string_view text, const std::string& name, const ReaderOptions& opt)
       : text_(text), name_(name), opt_(opt) {
     dialect_ = opt.dialect ? opt.dialect : FindDialect("linuxcnc");
+    for (int a = 0; a < 3; ++a) g28_[a] = opt.g28[a], g30_[a] = opt.g30[a];
     if (opt.start) {
       pos_ = {opt.start->x, opt.start->y, opt.start->z};
     } else {
@@ -104,29 +117,49 @@ class Reader {
   }
 
   gbuf::Expected<ReadResult> Run() {
-    int lineNo = 0;
-    size_t at = 0;
-    int afterEnd = 0;
-    while (at <= text_.size()) {
+    // The program's lines (O-word control flow jumps among them).
+    std::vector<std::string_view> lines;
+    for (size_t at = 0; at <= text_.size();) {
       const size_t nl = text_.find('\n', at);
       std::string_view line = text_.substr(at, nl == std::string_view::npos ? std::string_view::npos : nl - at);
       at = nl == std::string_view::npos ? text_.size() + 1 : nl + 1;
-      ++lineNo;
       if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+      lines.push_back(line);
+    }
+    lines_ = &lines;
+    int afterEnd = 0;
+    int64_t blocks = 0;
+    for (size_t pc = 0; pc < lines.size();) {
+      const std::string_view line = lines[pc];
+      const int lineNo = static_cast<int>(pc) + 1;
       if (ended_) {
         for (char c : line)
           if (c != ' ' && c != '\t' && c != '%') {
             ++afterEnd;
             break;
           }
+        ++pc;
         continue;
       }
+      if (++blocks > opt_.maxBlocks)
+        return Err(ErrorCode::kGcodeBadValue, lineNo, 1,
+                   "the program ran more than " + std::to_string(opt_.maxBlocks) + " blocks (a loop that does not end?)");
       Block b;
       b.line = lineNo;
       GBUF_RETURN_IF_ERROR(Lex(line, b));
-      GBUF_RETURN_IF_ERROR(Execute(b));
+      size_t next = pc + 1;
+      if (!b.oKeyword.empty()) {
+        GBUF_RETURN_IF_ERROR(Control(b, pc, next));
+      } else if (skipping_) {
+        // Inside a subroutine definition met in the flow: not executed.
+      } else {
+        GBUF_RETURN_IF_ERROR(Execute(b));
+        for (const Block::Assign& a : b.assigns) SetParam(a.number, a.name, a.value);
+      }
+      pc = next;
     }
-    result_.lines = lineNo;
+    if (!frames_.empty()) return Err(ErrorCode::kGcodeSyntax, static_cast<int>(lines.size()), 1, "the file ends inside a subroutine call");
+    result_.lines = static_cast<int>(lines.size());
     if (afterEnd > 0)
       result_.warnings.push_back(std::to_string(afterEnd) + " lines after the program end were not read");
     if (!result_.programEnd) result_.warnings.push_back("the program has no end (M2 or M30)");
@@ -135,8 +168,232 @@ class Reader {
                                  dialect_->name + " control without decimal-point input reads them in least "
                                  "increments (X10 = 0.010 mm)");
     result_.inch = inch_;
+    result_.workOffset = coordSet_ ? coord_ + 1 : 0;
+    lines_ = nullptr;
     Backfill();
     return std::move(result_);
+  }
+
+  // ---- O-word control flow ----------------------------------------------------------------
+  struct OLine {
+    std::string label, keyword;
+  };
+  // The label and keyword of an O-word line (empty keyword: none), without evaluating anything.
+  static OLine PeekO(std::string_view line) {
+    OLine o;
+    size_t i = 0;
+    auto skip = [&] {
+      while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    };
+    skip();
+    if (i < line.size() && line[i] == '/') ++i;
+    skip();
+    if (i < line.size() && (line[i] == 'N' || line[i] == 'n')) {
+      ++i;
+      while (i < line.size() && (IsDigit(line[i]) || line[i] == ' ')) ++i;
+    }
+    if (i >= line.size() || (line[i] != 'O' && line[i] != 'o')) return o;
+    ++i;
+    skip();
+    if (i < line.size() && line[i] == '<') {
+      const size_t close = line.find('>', i);
+      if (close == std::string_view::npos) return o;
+      for (size_t k = i + 1; k < close; ++k)
+        if (line[k] != ' ') o.label += static_cast<char>(std::tolower(static_cast<unsigned char>(line[k])));
+      i = close + 1;
+    } else {
+      while (i < line.size() && (IsDigit(line[i]) || line[i] == ' ')) {
+        if (line[i] != ' ') o.label += line[i];
+        ++i;
+      }
+      while (o.label.size() > 1 && o.label[0] == '0') o.label.erase(o.label.begin());
+    }
+    skip();
+    while (i < line.size() && std::isalpha(static_cast<unsigned char>(line[i])))
+      o.keyword += static_cast<char>(std::tolower(static_cast<unsigned char>(line[i++])));
+    return o;
+  }
+  // The first line after `from` with this label and one of `keywords`; lines.size() if none.
+  size_t FindO(size_t from, const std::string& label, std::initializer_list<const char*> keywords) const {
+    const auto& lines = *lines_;
+    for (size_t k = from + 1; k < lines.size(); ++k) {
+      const OLine o = PeekO(lines[k]);
+      if (o.label != label) continue;
+      for (const char* kw : keywords)
+        if (o.keyword == kw) return k;
+    }
+    return lines.size();
+  }
+  // The matching opener before `from` (endwhile → while, endrepeat → repeat).
+  size_t FindOBack(size_t from, const std::string& label, const char* keyword) const {
+    const auto& lines = *lines_;
+    for (size_t k = from; k-- > 0;) {
+      const OLine o = PeekO(lines[k]);
+      if (o.label == label && o.keyword == keyword) return k;
+    }
+    return lines.size();
+  }
+
+  struct Frame {
+    size_t returnTo = 0;
+    std::string label;
+    std::map<int, double> savedArgs;  // #1..#30 of the caller
+  };
+  struct Loop {
+    std::string label;
+    size_t start = 0;  // the while / do / repeat line
+    int64_t repeatLeft = 0;
+  };
+
+  Status Control(const Block& b, size_t pc, size_t& next) {
+    if (!lines_)
+      return Err(ErrorCode::kGcodeUnsupported, b.line, b.oCol,
+                 "O-word control flow needs the whole program (a line-by-line controller cannot jump)");
+    const std::string& kw = b.oKeyword;
+    const std::string& L = b.oLabel;
+    const size_t n = lines_->size();
+    auto missing = [&](const std::string& what) {
+      return Err(ErrorCode::kGcodeSyntax, b.line, b.oCol, "o" + L + " " + kw + " has no matching " + what);
+    };
+    if (skipping_) {
+      if (kw == "endsub" && L == skipLabel_) skipping_ = false;
+      return {};
+    }
+    if (kw == "sub") {
+      // A definition met in the flow: skip to its endsub.
+      skipping_ = true;
+      skipLabel_ = L;
+      return {};
+    }
+    if (kw == "call") {
+      size_t sub = n;
+      for (size_t k = 0; k < n && sub == n; ++k) {
+        const OLine o = PeekO((*lines_)[k]);
+        if (o.label == L && o.keyword == "sub") sub = k;
+      }
+      if (sub == n) return Err(ErrorCode::kGcodeBadValue, b.line, b.oCol, "o" + L + " call: no subroutine o" + L + " sub");
+      if (frames_.size() >= 64) return Err(ErrorCode::kGcodeBadValue, b.line, b.oCol, "subroutine calls nested deeper than 64");
+      Frame f;
+      f.returnTo = pc + 1;
+      f.label = L;
+      for (int k = 1; k <= 30; ++k)
+        if (auto it = num_.find(k); it != num_.end()) f.savedArgs[k] = it->second;
+      for (int k = 1; k <= 30; ++k) num_.erase(k);
+      for (size_t k = 0; k < b.oArgs.size(); ++k) num_[static_cast<int>(k) + 1] = b.oArgs[k];
+      frames_.push_back(std::move(f));
+      locals_.emplace_back();
+      loops_.push_back({});
+      next = sub + 1;
+      return {};
+    }
+    if (kw == "endsub" || kw == "return") {
+      if (frames_.empty()) {
+        // LinuxCNC: a return outside any call ends nothing; an endsub reached in the flow after
+        // a definition was skipped is handled above.
+        return Err(ErrorCode::kGcodeSyntax, b.line, b.oCol, "o" + L + " " + kw + " outside a subroutine call");
+      }
+      Frame f = std::move(frames_.back());
+      frames_.pop_back();
+      locals_.pop_back();
+      loops_.pop_back();
+      for (int k = 1; k <= 30; ++k) num_.erase(k);
+      for (const auto& [k, v] : f.savedArgs) num_[k] = v;
+      if (!b.oArgs.empty()) global_["_value"] = b.oArgs[0];
+      next = f.returnTo;
+      return {};
+    }
+    auto& loops = loops_.back();
+    if (kw == "if" || kw == "elseif" || kw == "else") {
+      if (kw != "if") {
+        // Reached the end of a branch that ran: on to the endif.
+        const size_t end = FindO(pc, L, {"endif"});
+        if (end == n) return missing("endif");
+        next = end + 1;
+        return {};
+      }
+      size_t at = pc;
+      bool take = b.oArgs[0] != 0;
+      while (!take) {
+        at = FindO(at, L, {"elseif", "else", "endif"});
+        if (at == n) return missing("endif");
+        const OLine o = PeekO((*lines_)[at]);
+        if (o.keyword == "endif" || o.keyword == "else") break;
+        Block eb;
+        eb.line = static_cast<int>(at) + 1;
+        GBUF_RETURN_IF_ERROR(Lex((*lines_)[at], eb));
+        take = eb.oArgs.at(0) != 0;
+      }
+      next = at + 1;
+      return {};
+    }
+    if (kw == "endif") return {};
+    if (kw == "do") {
+      loops.push_back({L, pc, 0});
+      return {};
+    }
+    if (kw == "while") {
+      // The end of a do-loop ("o101 do ... o101 while [..]"), or the head of a while-loop.
+      if (!loops.empty() && loops.back().label == L && PeekO((*lines_)[loops.back().start]).keyword == "do") {
+        if (b.oArgs[0] != 0) {
+          next = loops.back().start + 1;
+        } else {
+          loops.pop_back();
+        }
+        return {};
+      }
+      if (b.oArgs[0] != 0) {
+        if (loops.empty() || loops.back().label != L || loops.back().start != pc) loops.push_back({L, pc, 0});
+        return {};
+      }
+      if (!loops.empty() && loops.back().label == L && loops.back().start == pc) loops.pop_back();
+      const size_t end = FindO(pc, L, {"endwhile"});
+      if (end == n) return missing("endwhile");
+      next = end + 1;
+      return {};
+    }
+    if (kw == "endwhile") {
+      const size_t head = FindOBack(pc, L, "while");
+      if (head == n) return missing("while");
+      next = head;
+      return {};
+    }
+    if (kw == "repeat") {
+      const double count = std::floor(b.oArgs[0]);
+      if (count < 1) {
+        const size_t end = FindO(pc, L, {"endrepeat"});
+        if (end == n) return missing("endrepeat");
+        next = end + 1;
+        return {};
+      }
+      loops.push_back({L, pc, static_cast<int64_t>(std::min(count, 1e15))});
+      return {};
+    }
+    if (kw == "endrepeat") {
+      if (loops.empty() || loops.back().label != L) return missing("repeat");
+      if (--loops.back().repeatLeft > 0) {
+        next = loops.back().start + 1;
+      } else {
+        loops.pop_back();
+      }
+      return {};
+    }
+    if (kw == "break" || kw == "continue") {
+      while (!loops.empty() && loops.back().label != L) loops.pop_back();
+      if (loops.empty()) return Err(ErrorCode::kGcodeSyntax, b.line, b.oCol, "o" + L + " " + kw + " outside its loop");
+      const Loop lp = loops.back();
+      const std::string head = PeekO((*lines_)[lp.start]).keyword;
+      const char* endKw = head == "while" ? "endwhile" : head == "repeat" ? "endrepeat" : "while";
+      const size_t end = FindO(lp.start, L, {endKw});
+      if (end == n) return missing(endKw);
+      if (kw == "break") {
+        loops.pop_back();
+        next = end + 1;
+      } else {
+        next = end;  // the loop's end decides whether to go round again
+      }
+      return {};
+    }
+    return Err(ErrorCode::kGcodeUnsupported, b.line, b.oCol, "O-word '" + kw + "' is not supported");
   }
 
   // One line for LineReader: its moves are taken out of the result afterwards.
@@ -146,7 +403,13 @@ class Reader {
     Block b;
     b.line = lineNo;
     GBUF_RETURN_IF_ERROR(Lex(line, b));
-    return Execute(b);
+    if (!b.oKeyword.empty()) {
+      size_t next = 0;
+      return Control(b, 0, next);  // refused: no program to jump in
+    }
+    GBUF_RETURN_IF_ERROR(Execute(b));
+    for (const Block::Assign& a : b.assigns) SetParam(a.number, a.name, a.value);
+    return {};
   }
   std::vector<toolpath::Move> TakeMoves() {
     std::vector<toolpath::Move> m(result_.toolpath.moves().begin(), result_.toolpath.moves().end());
@@ -188,86 +451,399 @@ class Reader {
     return Status(c, std::move(msg), gbuf::SourceLoc{name_, line, col});
   }
 
-  // ---- lexing: words, comments, markers -------------------------------------------------
-  Status Lex(std::string_view line, Block& b) {
+  // ---- parameters and expressions (LinuxCNC's rules) ------------------------------------
+  // A parameter's value: numbered ones default to 0; a named one must have been set.
+  Status ParamValue(int line, int col, int number, const std::string& name, double& out) const {
+    if (number > 0) {
+      auto it = num_.find(number);
+      out = it == num_.end() ? 0.0 : it->second;
+      return {};
+    }
+    const std::map<std::string, double>& scope = name[0] == '_' ? global_ : locals_.back();
+    auto it = scope.find(name);
+    if (it == scope.end()) return Err(ErrorCode::kGcodeBadValue, line, col, "named parameter #<" + name + "> is not defined");
+    out = it->second;
+    return {};
+  }
+  bool ParamExists(int number, const std::string& name) const {
+    if (number > 0) return true;
+    const std::map<std::string, double>& scope = name[0] == '_' ? global_ : locals_.back();
+    return scope.count(name) > 0;
+  }
+  void SetParam(int number, const std::string& name, double v) {
+    if (number > 0) {
+      num_[number] = v;
+    } else {
+      (name[0] == '_' ? global_ : locals_.back())[name] = v;
+    }
+  }
+
+  struct Cursor {
+    std::string_view s;
     size_t i = 0;
-    auto skip = [&] {
-      while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    int line = 0;
+    void Skip() {
+      while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) ++i;
+    }
+    int Col() const { return static_cast<int>(i) + 1; }
+  };
+
+  // After '#': the parameter it names (a number, an expression, another parameter, or <name>).
+  Status ParamRef(Cursor& c, int& number, std::string& name) {
+    c.Skip();
+    number = 0;
+    name.clear();
+    const int col = c.Col();
+    if (c.i < c.s.size() && c.s[c.i] == '<') {
+      const size_t close = c.s.find('>', c.i + 1);
+      if (close == std::string_view::npos) return Err(ErrorCode::kGcodeSyntax, c.line, col, "named parameter without its closing '>'");
+      for (size_t k = c.i + 1; k < close; ++k)
+        if (c.s[k] != ' ' && c.s[k] != '\t') name += static_cast<char>(std::tolower(static_cast<unsigned char>(c.s[k])));
+      if (name.empty()) return Err(ErrorCode::kGcodeSyntax, c.line, col, "named parameter with no name");
+      c.i = close + 1;
+      return {};
+    }
+    double v = 0;
+    GBUF_RETURN_IF_ERROR(Primary(c, v));
+    const double r = std::round(v);
+    if (std::fabs(v - r) > 1e-4 || r < 1 || r > 5602)
+      return Err(ErrorCode::kGcodeBadValue, c.line, col, "parameter number " + gbuf::FormatFixed(v, 4) + " is not in 1..5602");
+    number = static_cast<int>(r);
+    return {};
+  }
+
+  // A number: optional sign, digits with at most one point; blanks may stand inside (RS274).
+  Status Number(Cursor& c, double& v, bool& point, const std::string& what) {
+    const int col = c.Col();
+    std::string num;
+    bool digit = false;
+    point = false;
+    if (c.i < c.s.size() && (c.s[c.i] == '+' || c.s[c.i] == '-')) {
+      if (c.s[c.i] == '-') num += '-';
+      ++c.i;
+      c.Skip();
+    }
+    while (c.i < c.s.size()) {
+      const char d = c.s[c.i];
+      if (IsDigit(d) || (d == '.' && !point)) {
+        digit = digit || IsDigit(d);
+        point = point || d == '.';
+        num += d;
+        ++c.i;
+      } else if (d == ' ' || d == '\t') {
+        ++c.i;
+      } else {
+        break;
+      }
+    }
+    if (!digit) return Err(ErrorCode::kGcodeSyntax, c.line, col, what + " has no number");
+    const auto conv = std::from_chars(num.data(), num.data() + num.size(), v);
+    if (conv.ec != std::errc() || !std::isfinite(v))
+      return Err(ErrorCode::kGcodeSyntax, c.line, col, "the number of " + what + " is out of range");
+    return {};
+  }
+
+  // A value: a number, #parameter, [expression], a function of one, or a sign before any.
+  Status Primary(Cursor& c, double& v) {
+    c.Skip();
+    const int col = c.Col();
+    if (c.i >= c.s.size()) return Err(ErrorCode::kGcodeSyntax, c.line, col, "a value is missing");
+    const char ch = c.s[c.i];
+    if (ch == '[') {
+      ++c.i;
+      GBUF_RETURN_IF_ERROR(Expression(c, v));
+      c.Skip();
+      if (c.i >= c.s.size() || c.s[c.i] != ']') return Err(ErrorCode::kGcodeSyntax, c.line, c.Col(), "expression without its closing ']'");
+      ++c.i;
+      return {};
+    }
+    if (ch == '#') {
+      ++c.i;
+      int number = 0;
+      std::string name;
+      GBUF_RETURN_IF_ERROR(ParamRef(c, number, name));
+      return ParamValue(c.line, col, number, name, v);
+    }
+    if ((ch == '-' || ch == '+') && c.i + 1 < c.s.size()) {
+      size_t k = c.i + 1;
+      while (k < c.s.size() && (c.s[k] == ' ' || c.s[k] == '\t')) ++k;
+      if (k < c.s.size() && (c.s[k] == '[' || c.s[k] == '#' || std::isalpha(static_cast<unsigned char>(c.s[k])))) {
+        c.i = k;
+        GBUF_RETURN_IF_ERROR(Primary(c, v));
+        if (ch == '-') v = -v;
+        return {};
+      }
+    }
+    if (std::isalpha(static_cast<unsigned char>(ch))) {
+      std::string fn;
+      while (c.i < c.s.size() && std::isalpha(static_cast<unsigned char>(c.s[c.i])))
+        fn += static_cast<char>(std::toupper(static_cast<unsigned char>(c.s[c.i++])));
+      c.Skip();
+      if (c.i >= c.s.size() || c.s[c.i] != '[')
+        return Err(ErrorCode::kGcodeSyntax, c.line, col, "function " + fn + " needs its argument in [ ]");
+      if (fn == "EXISTS") {
+        ++c.i;
+        c.Skip();
+        if (c.i >= c.s.size() || c.s[c.i] != '#') return Err(ErrorCode::kGcodeSyntax, c.line, c.Col(), "EXISTS takes a parameter");
+        ++c.i;
+        int number = 0;
+        std::string name;
+        GBUF_RETURN_IF_ERROR(ParamRef(c, number, name));
+        c.Skip();
+        if (c.i >= c.s.size() || c.s[c.i] != ']') return Err(ErrorCode::kGcodeSyntax, c.line, c.Col(), "EXISTS without its closing ']'");
+        ++c.i;
+        v = ParamExists(number, name) ? 1 : 0;
+        return {};
+      }
+      double a = 0;
+      GBUF_RETURN_IF_ERROR(Primary(c, a));
+      constexpr double kDeg = std::numbers::pi / 180;
+      if (fn == "ATAN") {
+        c.Skip();
+        if (c.i >= c.s.size() || c.s[c.i] != '/') return Err(ErrorCode::kGcodeSyntax, c.line, c.Col(), "ATAN takes [y]/[x]");
+        ++c.i;
+        double b = 0;
+        GBUF_RETURN_IF_ERROR(Primary(c, b));
+        v = std::atan2(a, b) / kDeg;
+        return {};
+      }
+      auto domain = [&](bool ok) {
+        return ok ? Status() : Err(ErrorCode::kGcodeBadValue, c.line, col, fn + " of " + gbuf::FormatFixed(a, 6) + " is undefined");
+      };
+      if (fn == "ABS") v = std::fabs(a);
+      else if (fn == "ACOS") { GBUF_RETURN_IF_ERROR(domain(a >= -1 && a <= 1)); v = std::acos(a) / kDeg; }
+      else if (fn == "ASIN") { GBUF_RETURN_IF_ERROR(domain(a >= -1 && a <= 1)); v = std::asin(a) / kDeg; }
+      else if (fn == "COS") v = std::cos(a * kDeg);
+      else if (fn == "SIN") v = std::sin(a * kDeg);
+      else if (fn == "TAN") v = std::tan(a * kDeg);
+      else if (fn == "EXP") v = std::exp(a);
+      else if (fn == "LN") { GBUF_RETURN_IF_ERROR(domain(a > 0)); v = std::log(a); }
+      else if (fn == "SQRT") { GBUF_RETURN_IF_ERROR(domain(a >= 0)); v = std::sqrt(a); }
+      else if (fn == "FIX") v = std::floor(a);
+      else if (fn == "FUP") v = std::ceil(a);
+      else if (fn == "ROUND") v = std::round(a);
+      else return Err(ErrorCode::kGcodeUnsupported, c.line, col, "function " + fn + " is not supported");
+      if (!std::isfinite(v)) return domain(false);
+      return {};
+    }
+    bool point = false;
+    return Number(c, v, point, "a value");
+  }
+
+  // Binary operators by LinuxCNC's precedence (interp_read.cc): ** above * / MOD above + -
+  // above the comparisons above AND OR XOR; equal precedence from left to right.
+  static int Precedence(const std::string& op) {
+    if (op == "**") return 6;
+    if (op == "*" || op == "/" || op == "MOD") return 5;
+    if (op == "+" || op == "-") return 4;
+    if (op == "EQ" || op == "NE" || op == "GT" || op == "GE" || op == "LT" || op == "LE") return 3;
+    if (op == "AND" || op == "OR" || op == "XOR") return 2;
+    return 0;
+  }
+  bool PeekOp(Cursor& c, std::string& op, size_t& len) const {
+    c.Skip();
+    op.clear();
+    if (c.i >= c.s.size()) return false;
+    const std::string_view r = c.s.substr(c.i);
+    if (r.substr(0, 2) == "**") { op = "**"; len = 2; return true; }
+    if (r[0] == '*' || r[0] == '/' || r[0] == '+' || r[0] == '-') { op = std::string(1, r[0]); len = 1; return true; }
+    for (const char* w : {"MOD", "AND", "XOR", "EQ", "NE", "GT", "GE", "LT", "LE", "OR"}) {
+      const size_t n = std::char_traits<char>::length(w);
+      if (r.size() < n) continue;
+      bool same = true;
+      for (size_t k = 0; k < n; ++k) same = same && std::toupper(static_cast<unsigned char>(r[k])) == w[k];
+      if (same) { op = w; len = n; return true; }
+    }
+    return false;
+  }
+  Status Apply(const std::string& op, double a, double b, int line, int col, double& v) const {
+    constexpr double kEqual = 0.0001;  // LinuxCNC's TOLERANCE_EQUAL
+    if (op == "**") v = std::pow(a, b);
+    else if (op == "*") v = a * b;
+    else if (op == "/") {
+      if (b == 0) return Err(ErrorCode::kGcodeBadValue, line, col, "division by zero");
+      v = a / b;
+    } else if (op == "MOD") {
+      if (b == 0) return Err(ErrorCode::kGcodeBadValue, line, col, "MOD by zero");
+      v = std::fmod(a, b);
+      if (v < 0) v += std::fabs(b);
+    } else if (op == "+") v = a + b;
+    else if (op == "-") v = a - b;
+    else if (op == "EQ") v = std::fabs(a - b) < kEqual;
+    else if (op == "NE") v = std::fabs(a - b) >= kEqual;
+    else if (op == "GT") v = a > b;
+    else if (op == "GE") v = a >= b;
+    else if (op == "LT") v = a < b;
+    else if (op == "LE") v = a <= b;
+    else if (op == "AND") v = (a != 0) && (b != 0);
+    else if (op == "OR") v = (a != 0) || (b != 0);
+    else v = (a != 0) != (b != 0);
+    if (!std::isfinite(v)) return Err(ErrorCode::kGcodeBadValue, line, col, "the expression's value is not finite");
+    return {};
+  }
+  // The inside of [ ]: operands and operators to the closing bracket (not consumed).
+  Status Expression(Cursor& c, double& v) {
+    std::vector<double> vals;
+    std::vector<std::pair<std::string, int>> ops;
+    double a = 0;
+    GBUF_RETURN_IF_ERROR(Primary(c, a));
+    vals.push_back(a);
+    auto reduce = [&](int prec) -> Status {
+      while (!ops.empty() && Precedence(ops.back().first) >= prec) {
+        const double y = vals.back();
+        vals.pop_back();
+        double r = 0;
+        GBUF_RETURN_IF_ERROR(Apply(ops.back().first, vals.back(), y, c.line, ops.back().second, r));
+        vals.back() = r;
+        ops.pop_back();
+      }
+      return {};
     };
-    skip();
-    if (i < line.size() && line[i] == '%') {
+    while (true) {
+      std::string op;
+      size_t len = 0;
+      if (!PeekOp(c, op, len)) break;
+      const int col = c.Col();
+      c.i += len;
+      GBUF_RETURN_IF_ERROR(reduce(Precedence(op)));
+      ops.emplace_back(op, col);
+      GBUF_RETURN_IF_ERROR(Primary(c, a));
+      vals.push_back(a);
+    }
+    GBUF_RETURN_IF_ERROR(reduce(0));
+    v = vals.back();
+    return {};
+  }
+
+  // ---- lexing: words, comments, markers -------------------------------------------------
+  // An O-word line: "o100 sub", "o<name> call [args]", "o101 while [..]"; returns false when the
+  // O word is a program number (digits alone).
+  Status LexOWord(Cursor& c, Block& b, bool& control) {
+    control = false;
+    const int col = c.Col();
+    ++c.i;  // the O
+    c.Skip();
+    std::string label;
+    if (c.i < c.s.size() && c.s[c.i] == '<') {
+      const size_t close = c.s.find('>', c.i);
+      if (close == std::string_view::npos) return Err(ErrorCode::kGcodeSyntax, b.line, col, "O-word name without its closing '>'");
+      for (size_t k = c.i + 1; k < close; ++k)
+        if (c.s[k] != ' ') label += static_cast<char>(std::tolower(static_cast<unsigned char>(c.s[k])));
+      c.i = close + 1;
+    } else {
+      while (c.i < c.s.size() && (IsDigit(c.s[c.i]) || c.s[c.i] == ' ')) {
+        if (c.s[c.i] != ' ') label += c.s[c.i];
+        ++c.i;
+      }
+      if (label.empty()) return Err(ErrorCode::kGcodeSyntax, b.line, col, "word O has no number");
+      while (label.size() > 1 && label[0] == '0') label.erase(label.begin());
+    }
+    c.Skip();
+    std::string kw;
+    while (c.i < c.s.size() && std::isalpha(static_cast<unsigned char>(c.s[c.i])))
+      kw += static_cast<char>(std::tolower(static_cast<unsigned char>(c.s[c.i++])));
+    if (kw.empty()) return {};  // a program number
+    static const char* kKeywords[] = {"sub", "endsub", "return", "call", "if", "elseif", "else", "endif", "while",
+                                      "endwhile", "do", "repeat", "endrepeat", "break", "continue"};
+    if (std::find_if(std::begin(kKeywords), std::end(kKeywords), [&](const char* k) { return kw == k; }) == std::end(kKeywords))
+      return Err(ErrorCode::kGcodeUnsupported, b.line, col, "O-word '" + kw + "' is not supported");
+    control = true;
+    b.oLabel = label;
+    b.oKeyword = kw;
+    b.oCol = col;
+    // Arguments: [expr] [expr] ... (call: up to 30; if/while/repeat/return/endsub: one).
+    while (true) {
+      c.Skip();
+      if (c.i >= c.s.size() || c.s[c.i] == ';') break;
+      if (c.s[c.i] == '(') {
+        const size_t close = c.s.find(')', c.i);
+        if (close == std::string_view::npos) return Err(ErrorCode::kGcodeSyntax, b.line, c.Col(), "comment opened with '(' is never closed");
+        c.i = close + 1;
+        continue;
+      }
+      if (c.s[c.i] != '[') return Err(ErrorCode::kGcodeSyntax, b.line, c.Col(), "O-word " + kw + ": expected [expression]");
+      double v = 0;
+      GBUF_RETURN_IF_ERROR(Primary(c, v));
+      b.oArgs.push_back(v);
+    }
+    if (kw == "call" && b.oArgs.size() > 30) return Err(ErrorCode::kGcodeBadValue, b.line, col, "a call takes at most 30 arguments");
+    const bool needsOne = kw == "if" || kw == "elseif" || kw == "while" || kw == "repeat";
+    if (needsOne && b.oArgs.size() != 1)
+      return Err(ErrorCode::kGcodeMissingWord, b.line, col, "O-word " + kw + " needs one [expression]");
+    return {};
+  }
+
+  Status Lex(std::string_view line, Block& b) {
+    Cursor c{line, 0, b.line};
+    c.Skip();
+    if (c.i < line.size() && line[c.i] == '%') {
       b.percent = true;
       return {};
     }
-    if (i < line.size() && line[i] == '/') ++i;  // block delete switch is off: run the block
+    if (c.i < line.size() && line[c.i] == '/') ++c.i;  // block delete switch is off: run the block
     bool first = true;
     while (true) {
-      skip();
-      if (i >= line.size()) break;
-      const char c = line[i];
-      const int col = static_cast<int>(i) + 1;
-      if (c == '(') {
-        const size_t close = line.find(')', i + 1);
-        const size_t nested = line.find('(', i + 1);
+      c.Skip();
+      if (c.i >= line.size()) break;
+      const char ch = line[c.i];
+      const int col = c.Col();
+      if (ch == '(') {
+        const size_t close = line.find(')', c.i + 1);
+        const size_t nested = line.find('(', c.i + 1);
         if (close == std::string_view::npos)
           return Err(ErrorCode::kGcodeSyntax, b.line, col, "comment opened with '(' is never closed");
         if (nested < close) return Err(ErrorCode::kGcodeSyntax, b.line, static_cast<int>(nested) + 1, "nested comment");
         if (!b.comment.empty()) b.comment += ' ';
-        b.comment += std::string(line.substr(i + 1, close - i - 1));
-        i = close + 1;
+        b.comment += std::string(line.substr(c.i + 1, close - c.i - 1));
+        c.i = close + 1;
         continue;
       }
-      if (c == ';') {
+      if (ch == ';') {
         if (!b.comment.empty()) b.comment += ' ';
-        std::string_view rest = line.substr(i + 1);
+        std::string_view rest = line.substr(c.i + 1);
         while (!rest.empty() && rest.front() == ' ') rest.remove_prefix(1);
         b.comment += std::string(rest);
         break;
       }
-      if (c == '#' || c == '[')
-        return Err(ErrorCode::kGcodeUnsupported, b.line, col, "parameters and expressions ('#', '[') are not supported");
-      if (c == '$') return Err(ErrorCode::kGcodeUnsupported, b.line, col, "grbl system commands ('$') are not G-code");
-      const char L = (c >= 'a' && c <= 'z') ? static_cast<char>(c - 'a' + 'A') : c;
-      if (L < 'A' || L > 'Z')
-        return Err(ErrorCode::kGcodeSyntax, b.line, col, std::string("unexpected character '") + c + "'");
-      ++i;
-      skip();
-      // Number: optional sign, digits with at most one point, at least one digit; no exponent.
-      // Blanks may stand anywhere inside (RS274, as LinuxCNC reads it: "X1 0" is X10).
-      std::string num;
-      bool digit = false, dot = false;
-      if (i < line.size() && (line[i] == '+' || line[i] == '-')) {
-        if (line[i] == '-') num += '-';
-        ++i;
-        skip();
-      }
-      while (i < line.size()) {
-        const char d = line[i];
-        if (IsDigit(d) || (d == '.' && !dot)) {
-          digit = digit || IsDigit(d);
-          dot = dot || d == '.';
-          num += d;
-          ++i;
-        } else if (d == ' ' || d == '\t') {
-          ++i;
-        } else {
-          break;
-        }
-      }
-      if (!digit) return Err(ErrorCode::kGcodeSyntax, b.line, col, std::string("word ") + L + " has no number");
-      double v = 0;
-      const auto conv = std::from_chars(num.data(), num.data() + num.size(), v);
-      if (conv.ec != std::errc() || !std::isfinite(v))
-        return Err(ErrorCode::kGcodeSyntax, b.line, col, std::string("the number of word ") + L + " is out of range");
-      if (L == 'N') {
-        if (!first) return Err(ErrorCode::kGcodeSyntax, b.line, col, "a line number (N) must come first in its block");
+      if (ch == '#') {
+        // "#1 = value": set after the block (values used in it are those before).
+        ++c.i;
+        Block::Assign a;
+        GBUF_RETURN_IF_ERROR(ParamRef(c, a.number, a.name));
+        c.Skip();
+        if (c.i >= line.size() || line[c.i] != '=')
+          return Err(ErrorCode::kGcodeSyntax, b.line, c.Col(), "a parameter at the start of a word must be set ('#1 = value')");
+        ++c.i;
+        GBUF_RETURN_IF_ERROR(Primary(c, a.value));
+        b.assigns.push_back(a);
         first = false;
         continue;
       }
+      if (ch == '$') return Err(ErrorCode::kGcodeUnsupported, b.line, col, "grbl system commands ('$') are not G-code");
+      const char L = (ch >= 'a' && ch <= 'z') ? static_cast<char>(ch - 'a' + 'A') : ch;
+      if (L < 'A' || L > 'Z')
+        return Err(ErrorCode::kGcodeSyntax, b.line, col, std::string("unexpected character '") + ch + "'");
       if (L == 'O') {
-        if (!b.words.empty() || b.programNumber)
+        if (!b.words.empty() || b.programNumber || !b.assigns.empty())
           return Err(ErrorCode::kGcodeSyntax, b.line, col, "a program number (O) must come first in its block");
+        bool control = false;
+        GBUF_RETURN_IF_ERROR(LexOWord(c, b, control));
+        if (control) return {};
         b.programNumber = true;
+        first = false;
+        continue;
+      }
+      ++c.i;
+      c.Skip();
+      double v = 0;
+      bool dot = true;
+      if (c.i < line.size() && (line[c.i] == '[' || line[c.i] == '#')) {
+        GBUF_RETURN_IF_ERROR(Primary(c, v));
+      } else {
+        GBUF_RETURN_IF_ERROR(Number(c, v, dot, std::string("word ") + L));
+      }
+      if (L == 'N') {
+        if (!first) return Err(ErrorCode::kGcodeSyntax, b.line, col, "a line number (N) must come first in its block");
         first = false;
         continue;
       }
@@ -278,7 +854,7 @@ class Reader {
       b.words.push_back({L, v, col, dot});
       // Marlin's M0/M1/M117 take the rest of the line as a message.
       if (dialect_->marlinWords && L == 'M' && (v == 0 || v == 1 || v == 117)) {
-        std::string_view rest = line.substr(i);
+        std::string_view rest = line.substr(c.i);
         while (!rest.empty() && rest.front() == ' ') rest.remove_prefix(1);
         b.message = std::string(rest);
         break;
@@ -372,13 +948,34 @@ class Reader {
     // Dialect words for the dwell: Fanuc "G4 X1.5" (seconds), Marlin "G4 S1.5".
     const Word* dwellX = dwellHere && dialect_->dwell == DwellWord::kPMillis && !W('P') ? W('X') : nullptr;
     const Word* dwellS = dwellHere && dialect_->dwell == DwellWord::kSSeconds ? W('S') : nullptr;
-    const bool axes = (W('X') && !dwellX) || W('Y') || W('Z');
+    const bool axisWords = (W('X') && !dwellX) || W('Y') || W('Z');
+    // Codes that take the axis words for themselves: G28/G30 (the intermediate point), G92 and
+    // G52 (offsets), G43.1 (the tool length): then no motion of the block uses them.
+    const int nonModal = g[kGNonModal];
+    const bool axesTaken = nonModal == 280 || nonModal == 300 || nonModal == 920 || nonModal == 520 || g[kGToolLength] == 431;
+    if (axesTaken && axisWords && g[kGMotion] >= 0)
+      return Err(ErrorCode::kGcodeModalConflict, b.line, gWord[kGMotion]->col,
+                 GName(g[kGMotion]) + " and " + GName(nonModal >= 0 && nonModal != 40 && nonModal != 530 ? nonModal : 431) +
+                     " both use the axis words");
+    if (g[kGToolLength] == 431 && (W('X') || W('Y')))
+      return Err(ErrorCode::kGcodeUnsupported, b.line, (W('X') ? W('X') : W('Y'))->col, "G43.1 takes a Z length only");
+    if (g[kGToolLength] == 431 && !W('Z'))
+      return Err(ErrorCode::kGcodeMissingWord, b.line, gWord[kGToolLength]->col, "G43.1 needs Z (the tool length)");
+    if ((nonModal == 920 || nonModal == 520) && !axisWords)
+      return Err(ErrorCode::kGcodeMissingWord, b.line, gWord[kGNonModal]->col, GName(nonModal) + " needs an axis word");
+    const bool axes = axisWords && !axesTaken;
     const int motion = g[kGMotion] >= 0 ? g[kGMotion] : motion_;
     const bool arc = motion == 20 || motion == 30;
     const bool cycle = motion >= 810 && motion <= 830;
     const bool cycleRuns = cycle && (g[kGMotion] >= 0 || axes);
     // G0/G1 alone only set the mode; G2/G3 given without axes is an error found below.
     const bool moves = (axes && motion != 800 && !cycle) || (arc && g[kGMotion] >= 0) || cycleRuns;
+    if (nonModal == 530) {
+      if (!(motion == 0 || motion == 10) || !axes)
+        return Err(ErrorCode::kGcodeBadValue, b.line, gWord[kGNonModal]->col, "G53 needs G0 or G1 with axis words");
+      if (g[kGDistance] == 910 || (g[kGDistance] < 0 && !absolute_))
+        return Err(ErrorCode::kGcodeBadValue, b.line, gWord[kGNonModal]->col, "G53 in G91 (incremental) is not allowed");
+    }
     if (axes && motion == 800) {
       const Word* a = W('X') ? W('X') : W('Y') ? W('Y') : W('Z');
       return Err(ErrorCode::kGcodeAxesWithoutMotion, b.line, a->col,
@@ -400,6 +997,11 @@ class Reader {
     if (!(dwellHere || (cycleRuns && motion == 820) || g[kGPath] == 640 || (arc && moves)))
       GBUF_RETURN_IF_ERROR(unused('P', "G4, G82, G64 or G2/G3"));
     if (g[kGToolLength] != 430) GBUF_RETURN_IF_ERROR(unused('H', "G43"));
+    if (nonModal == 281 || nonModal == 301 || nonModal == 921 || nonModal == 922 || nonModal == 923)
+      if (axisWords && !moves) {
+        const Word* a = W('X') ? W('X') : W('Y') ? W('Y') : W('Z');
+        return Err(ErrorCode::kGcodeUnusedWord, b.line, a->col, std::string("word ") + a->letter + " with no motion to use it");
+      }
     // Values. No machine travels a kilometre: larger numbers are mistakes (and would make the
     // writer's chords and the verifier's grids explode).
     const bool inchBlock = g[kGUnits] >= 0 ? g[kGUnits] == 200 : inch_;
@@ -463,7 +1065,9 @@ class Reader {
     if (g[kGPlane] >= 0) plane_ = g[kGPlane];
     if (g[kGCoord] >= 0) {
       const int c = (g[kGCoord] - 540) / 10;
-      if (c != coord_ && !opt_.workOffsetsGiven)
+      // Without the offsets, the program's one coordinate system is read as it stands (program
+      // coordinates); a change to another needs where each lies.
+      if (c != coord_ && !opt_.workOffsetsGiven && coordSet_)
         return Err(ErrorCode::kGcodeUnsupported, b.line, gWord[kGCoord]->col,
                    GName(g[kGCoord]) + ": its work offset lives in the controller and is not known here; "
                    "program in one coordinate system");
@@ -471,8 +1075,18 @@ class Reader {
       coordSet_ = true;
     }
     if (g[kGToolLength] >= 0) {
-      toolLength_ = g[kGToolLength] == 430;
-      toolLengthH_ = toolLength_ && W('H') ? static_cast<int>(W('H')->value) : toolLength_ ? std::max(tool_, 0) : 0;
+      toolLength_ = g[kGToolLength] == 430 || g[kGToolLength] == 431;
+      toolLengthH_ = g[kGToolLength] == 430 && W('H') ? static_cast<int>(W('H')->value) : toolLength_ ? std::max(tool_, 0) : 0;
+      double len = 0;
+      if (g[kGToolLength] == 430) {
+        for (const auto& [t, l] : opt_.toolLengthsMm)
+          if (t == toolLengthH_) len = l;
+      } else if (g[kGToolLength] == 431) {
+        len = W('Z')->value * k;
+      }
+      // The spindle stays where it is: the tip it is taken to hold moves by the change.
+      if (!std::isnan(pos_[2])) pos_[2] += tlo_ - len;
+      tlo_ = len;
     }
     if (g[kGPath] >= 0) {
       pathMode_ = g[kGPath];
@@ -496,9 +1110,40 @@ class Reader {
     } else {
       modeChanged_ = cycleEntered_ = false;
     }
-    if (moves) GBUF_RETURN_IF_ERROR(Motion(b, W, motion, dwellX));
-    if (m[kMStop] == 0 || m[kMStop] == 1)
-      Add(toolpath::Comment{"program pause (M" + std::to_string(m[kMStop]) + ")" + (b.message.empty() ? "" : ": " + b.message)}, b.line);
+    // Home, stored positions and axis offsets, before any motion (RS274 order).
+    if (nonModal == 280 || nonModal == 300) {
+      GBUF_RETURN_IF_ERROR(Home(b, W, nonModal == 280 ? g28_ : g30_));
+    } else if (nonModal == 281 || nonModal == 301) {
+      double* store = nonModal == 281 ? g28_ : g30_;
+      for (int a = 0; a < 3; ++a) {
+        if (std::isnan(pos_[static_cast<size_t>(a)]))
+          return Err(ErrorCode::kGcodeBadValue, b.line, gWord[kGNonModal]->col, GName(nonModal) + " stores a position not known yet");
+        store[a] = pos_[static_cast<size_t>(a)] + (a == 2 ? tlo_ : 0.0);
+      }
+    } else if (nonModal == 920 || nonModal == 520) {
+      const char letters[3] = {'X', 'Y', 'Z'};
+      for (int a = 0; a < 3; ++a) {
+        const Word* w = W(letters[a]);
+        if (!w) continue;
+        if (nonModal == 520) {
+          g92_[a] = w->value * k;
+        } else {
+          if (std::isnan(pos_[static_cast<size_t>(a)]))
+            return Err(ErrorCode::kGcodeBadValue, b.line, w->col, "G92 from a position not known yet");
+          g92_[a] = pos_[static_cast<size_t>(a)] - opt_.workOffsets[coord_][a] - w->value * k;
+        }
+        g92Saved_[a] = g92_[a];
+      }
+    } else if (nonModal == 921 || nonModal == 922) {
+      for (int a = 0; a < 3; ++a) {
+        g92_[a] = 0;
+        if (nonModal == 921) g92Saved_[a] = 0;
+      }
+    } else if (nonModal == 923) {
+      for (int a = 0; a < 3; ++a) g92_[a] = g92Saved_[a];
+    }
+    if (moves) GBUF_RETURN_IF_ERROR(Motion(b, W, motion, dwellX, nonModal == 530));
+    if (m[kMStop] == 0 || m[kMStop] == 1) Add(toolpath::Stop{m[kMStop] == 1, b.message}, b.line);
     if (m[kMStop] == 2 || m[kMStop] == 30) {
       result_.programEnd = true;
       ended_ = true;
@@ -509,8 +1154,36 @@ class Reader {
 
   // Target of a move: given words (G90 absolute in the active work offset, G91 incremental),
   // other axes where they are. Sets the mask of commanded axes.
+  // G28/G30: with axis words, a rapid to that point (in the distance mode in force), then the
+  // named axes (all, without words) rapid to the stored position, a machine position of the
+  // controlled point.
   template <class WordOf>
-  Point3 Target(const Block& b, WordOf W, const Word* notAxis, uint8_t& mask) {
+  Status Home(const Block& b, WordOf W, const double* home) {
+    uint8_t mask = 0;
+    const Point3 mid = Target(b, W, nullptr, mask);
+    if (mask) {
+      Add(toolpath::Rapid{mid, mask}, b.line);
+      pos_ = {mid.x, mid.y, mid.z};
+    }
+    const uint8_t axes = mask ? mask : static_cast<uint8_t>(toolpath::kAxesXYZ);
+    std::array<double, 3> t = pos_;
+    for (int a = 0; a < 3; ++a)
+      if (axes & (1 << a)) {
+        t[static_cast<size_t>(a)] = home[a] - (a == 2 ? tlo_ : 0.0);
+        if (std::isnan(firstKnown_[a])) firstKnown_[a] = t[static_cast<size_t>(a)];
+      }
+    Add(toolpath::Rapid{{t[0], t[1], t[2]}, axes}, b.line);
+    pos_ = t;
+    return {};
+  }
+
+  // The offset from program to absolute coordinates on axis a: the work offset and G92/G52.
+  double Off(int a) const { return opt_.workOffsets[coord_][a] + g92_[a]; }
+
+  // machine: G53, the words are machine coordinates of the controlled point (the tip is the tool
+  // length below it).
+  template <class WordOf>
+  Point3 Target(const Block& b, WordOf W, const Word* notAxis, uint8_t& mask, bool machine = false) {
     mask = 0;
     std::array<double, 3> t = pos_;
     const char letters[3] = {'X', 'Y', 'Z'};
@@ -520,7 +1193,7 @@ class Reader {
       mask |= static_cast<uint8_t>(1 << a);
       const double v = w->value * Scale();
       if (absolute_) {
-        t[static_cast<size_t>(a)] = v + opt_.workOffsets[coord_][a];
+        t[static_cast<size_t>(a)] = machine ? v - (a == 2 ? tlo_ : 0.0) : v + Off(a);
       } else {
         if (std::isnan(pos_[static_cast<size_t>(a)])) {
           result_.warnings.push_back("line " + std::to_string(b.line) + ": incremental move on " + letters[a] +
@@ -536,9 +1209,9 @@ class Reader {
   }
 
   template <class WordOf>
-  Status Motion(const Block& b, WordOf W, int motion, const Word* dwellX) {
+  Status Motion(const Block& b, WordOf W, int motion, const Word* dwellX, bool machine = false) {
     uint8_t mask = 0;
-    const Point3 to = Target(b, W, dwellX, mask);
+    const Point3 to = Target(b, W, dwellX, mask, machine);
     const int col = b.words.front().col;
     if (motion == 0) {
       Add(toolpath::Rapid{to, mask}, b.line);
@@ -607,7 +1280,7 @@ class Reader {
         return Err(ErrorCode::kGcodeMissingWord, b.line, col, std::string("an arc needs ") + offU + "/" + offV + " or R");
       const double iu = W(offU) ? W(offU)->value * k : 0, iv = W(offV) ? W(offV)->value * k : 0;
       if (arcAbsolute_) {
-        const Point3 off{opt_.workOffsets[coord_][0], opt_.workOffsets[coord_][1], opt_.workOffsets[coord_][2]};
+        const Point3 off{Off(0), Off(1), Off(2)};
         const toolpath::PlaneCoords o = toolpath::ToPlane(off, plane);
         cu = iu + o.u;
         cv = iv + o.v;
@@ -643,8 +1316,8 @@ class Reader {
     // Entering a cycle (or changing to another) takes its words anew, as LinuxCNC requires.
     if (cycleEntered_) sticky_ = {};
     const double k = Scale();
-    if (const Word* z = W('Z')) sticky_.z = z->value * k + opt_.workOffsets[coord_][2], sticky_.hasZ = true;
-    if (const Word* r = W('R')) sticky_.r = r->value * k + opt_.workOffsets[coord_][2], sticky_.hasR = true;
+    if (const Word* z = W('Z')) sticky_.z = z->value * k + Off(2), sticky_.hasZ = true;
+    if (const Word* r = W('R')) sticky_.r = r->value * k + Off(2), sticky_.hasR = true;
     if (const Word* q = W('Q')) {
       if (!(q->value > 0)) return Err(ErrorCode::kGcodeBadValue, b.line, q->col, "G83 peck Q must be > 0");
       sticky_.q = q->value * k, sticky_.hasQ = true;
@@ -661,8 +1334,8 @@ class Reader {
       return Err(ErrorCode::kGcodeBadValue, b.line, col, "the hole bottom Z is above the retract plane R");
     toolpath::Drill d;
     d.cycle = motion == 810 ? toolpath::DrillCycle::kDrill : motion == 820 ? toolpath::DrillCycle::kDwell : toolpath::DrillCycle::kPeck;
-    d.x = W('X') ? W('X')->value * k + opt_.workOffsets[coord_][0] : pos_[0];
-    d.y = W('Y') ? W('Y')->value * k + opt_.workOffsets[coord_][1] : pos_[1];
+    d.x = W('X') ? W('X')->value * k + Off(0) : pos_[0];
+    d.y = W('Y') ? W('Y')->value * k + Off(1) : pos_[1];
     d.bottomZ = sticky_.z;
     d.retractZ = sticky_.r;
     d.peckMm = motion == 830 ? sticky_.q : 0;
@@ -740,6 +1413,21 @@ class Reader {
   double pathP_ = -1, pathQ_ = -1, maxZ_ = -1e300;
   double firstKnown_[3] = {kNaN, kNaN, kNaN};  // the value each axis first had (or was assumed to)
   double seriesIl_ = 0;
+  // Parameters: numbered, global named, and one scope of local named ones per call level.
+  std::map<int, double> num_;
+  std::map<std::string, double> global_;
+  std::vector<std::map<std::string, double>> locals_ = {{}};
+  // Control flow (ReadGcode only: lines_ is set while Run() reads).
+  const std::vector<std::string_view>* lines_ = nullptr;
+  std::vector<Frame> frames_;
+  std::vector<std::vector<Loop>> loops_ = {{}};
+  bool skipping_ = false;
+  std::string skipLabel_;
+  // Offsets beyond the work offset: G92/G52 (program = absolute − work offset − g92_), the tool
+  // length offset in force (mm), G28/G30 positions.
+  double g92_[3] = {0, 0, 0}, g92Saved_[3] = {0, 0, 0};
+  double tlo_ = 0;
+  double g28_[3] = {0, 0, 0}, g30_[3] = {0, 0, 0};
 };
 
 }  // namespace

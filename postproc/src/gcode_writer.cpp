@@ -82,6 +82,27 @@ Dialect Effective(const Dialect& d, const Machine* m) {
   return e;
 }
 
+// The path with `o` subtracted from every coordinate (program zero at `o`).
+toolpath::Toolpath Shifted(const toolpath::Toolpath& tp, const Point3& o) {
+  auto sh = [&](Point3 p) { return Point3{p.x - o.x, p.y - o.y, p.z - o.z}; };
+  toolpath::Toolpath out(sh(tp.start()));
+  for (size_t k = 0; k < tp.size(); ++k) {
+    toolpath::Move m = tp.moves()[k];
+    if (auto* r = std::get_if<toolpath::Rapid>(&m)) r->to = sh(r->to);
+    if (auto* f = std::get_if<toolpath::Feed>(&m)) f->to = sh(f->to);
+    if (auto* a = std::get_if<toolpath::Arc>(&m)) {
+      a->to = sh(a->to);
+      a->center = sh(a->center);
+    }
+    if (auto* d = std::get_if<toolpath::Drill>(&m)) {
+      d->x -= o.x, d->y -= o.y, d->bottomZ -= o.z, d->retractZ -= o.z;
+      if (!std::isnan(d->initialZ)) d->initialZ -= o.z;
+    }
+    out.Add(std::move(m), tp.line(k));  // operations: the caller looks them up in `tp` by index
+  }
+  return out;
+}
+
 // No program holds an arc as more chords than this (a 1000-turn helix at 0.001 mm, say).
 constexpr int64_t kMaxChordsPerArc = 200'000;
 
@@ -414,16 +435,27 @@ class Writer {
   std::optional<std::string> axis_[3];
   std::string feed_, motion_, plane_ = "G17", retract_, drillKey_;  // retract mode: always said once
   double seriesIl_ = 0;  // initial level of the canned-cycle series in progress
+  int tool_ = -1;        // the tool in the spindle (−1: not known)
 };
 
 }  // namespace
 
 gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect& dialect, const PostOptions& opt) {
-  if (opt.machine) GBUF_RETURN_IF_ERROR(CheckMachine(tp, *opt.machine));
+  if (!(opt.workOffset >= 0 && opt.workOffset <= 6))
+    return Status(ErrorCode::kInvalidArgument, "work offset " + std::to_string(opt.workOffset) + " is not G54..G59");
+  if (opt.workOffset > 1 && !dialect.workOffsets)
+    return Status(ErrorCode::kUnsupported, dialect.name + " has no work offsets (G55..G59) in its default build; use G54");
+  const bool shift = opt.originMm.x != 0 || opt.originMm.y != 0 || opt.originMm.z != 0;
+  // `src`: the path in program coordinates (its operations stay `tp`'s: moves keep their index).
+  const toolpath::Toolpath shiftedPath = shift ? Shifted(tp, opt.originMm) : toolpath::Toolpath();
+  const toolpath::Toolpath& src = shift ? shiftedPath : tp;
+  if (opt.machine)
+    if (Status s = CheckMachine(src, *opt.machine); !s.ok())
+      return std::move(s).SetOperation(s.move() >= 0 ? tp.operation(static_cast<size_t>(s.move())) : -1);
   if (opt.inch && !dialect.inch)
     return Status(ErrorCode::kUnsupported, dialect.name + " does not take G20 (inch) in its default build; post in mm");
   const Dialect d = Effective(dialect, opt.machine);
-  const PostedPath posted = PrepareForDialect(tp, dialect, opt);
+  const PostedPath posted = PrepareForDialect(src, dialect, opt);
   if (!posted.tooLarge.empty()) return Status(ErrorCode::kTooLarge, posted.tooLarge);
   Program prog;
   Writer w(d, opt, prog);
@@ -431,12 +463,43 @@ gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect
   if (d.percentMarkers) GBUF_RETURN_IF_ERROR(w.Emit("%", -1, false));
   if (!d.programNumber.empty()) GBUF_RETURN_IF_ERROR(w.Emit(d.programNumber, -1, false));
   for (const auto& c : opt.headerComments) GBUF_RETURN_IF_ERROR(w.Emit(w.Comment(c), -1));
+  const std::string offsetName = opt.workOffset > 0 ? "G" + std::to_string(53 + opt.workOffset) : "";
+  if (opt.summary) {
+    // The tools in order of first use, the cycle time and the work offset: what the operator
+    // sets up before pressing start.
+    std::vector<int> seen;
+    for (const toolpath::Move& m : src.moves())
+      if (auto* t = std::get_if<toolpath::ToolChange>(&m); t && std::find(seen.begin(), seen.end(), t->number) == seen.end()) {
+        seen.push_back(t->number);
+        GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("T" + std::to_string(t->number) + (t->description.empty() ? "" : ": " + t->description)), -1));
+      }
+    const double rapid = opt.machine ? opt.machine->rapidMmPerMin : 5000.0;
+    const double secs = opt.cycleTimeS >= 0 ? opt.cycleTimeS : src.Stats(rapid).naiveTimeS;
+    const int total = static_cast<int>(std::lround(secs));
+    GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("cycle time " + std::to_string(total / 3600) + ":" + (total / 60 % 60 < 10 ? "0" : "") +
+                                          std::to_string(total / 60 % 60) + ":" + (total % 60 < 10 ? "0" : "") +
+                                          std::to_string(total % 60) + (opt.cycleTimeS >= 0 ? " planned" : " at programmed feeds")), -1));
+    if (!offsetName.empty()) GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("work offset " + offsetName), -1));
+  }
   for (std::string l : d.preamble) {
     if (opt.inch) {
       const size_t at = l.find("G21");
       if (at != std::string::npos) l.replace(at, 3, "G20");
     }
     GBUF_RETURN_IF_ERROR(w.Emit(l, -1));
+  }
+  if (d.blendTolMm > 0) {
+    // In the program's units: 0.002 mm is P0.00008 in G20, never P0.002 (25 times looser).
+    std::string p;
+    GBUF_RETURN_IF_ERROR(w.Length(d.blendTolMm, -1, "P", p));
+    GBUF_RETURN_IF_ERROR(w.Emit("G64 P" + p, -1));
+  }
+  if (!offsetName.empty()) {
+    if (d.workOffsets) {
+      GBUF_RETURN_IF_ERROR(w.Emit(offsetName, -1));
+    } else {
+      GBUF_RETURN_IF_ERROR(w.Emit(w.Comment("work offset G54: the controller's only coordinate system"), -1));
+    }
   }
   const toolpath::Toolpath& path = posted.path;
   prog.said.path = toolpath::Toolpath(path.start());
@@ -470,7 +533,19 @@ gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect
                          : c->mode == toolpath::CoolantMode::kMist && d.mistCoolant ? "M7"
                                                                               : "M8";
       RETURN_FOR_MOVE(mi, w.Emit(code, mi));
+    } else if (auto* st = std::get_if<toolpath::Stop>(&m)) {
+      RETURN_FOR_MOVE(mi, w.EndCycle(mi));
+      const std::string code = st->optional ? "M1" : "M0";
+      if (d.marlinWords) {
+        RETURN_FOR_MOVE(mi, w.Emit(st->message.empty() ? code : code + " " + st->message, mi));
+      } else {
+        if (!st->message.empty()) RETURN_FOR_MOVE(mi, w.Emit(w.Comment(st->message), mi));
+        RETURN_FOR_MOVE(mi, w.Emit(code, mi));
+      }
+    } else if (auto* t = std::get_if<toolpath::ToolChange>(&m); t && t->number == w.tool_) {
+      // The tool in the spindle already: no change (and every axis stays known).
     } else if (auto* t = std::get_if<toolpath::ToolChange>(&m)) {
+      w.tool_ = t->number;
       RETURN_FOR_MOVE(mi, w.EndCycle(mi));
       const std::string n = std::to_string(t->number);
       const std::string desc = t->description.empty() ? "" : " " + t->description;
@@ -505,6 +580,8 @@ gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect
     cur = toolpath::EndOf(m, cur);
   }
   GBUF_RETURN_IF_ERROR(w.EndCycle(-1));
+  if (opt.park)
+    for (const std::string& l : d.park) GBUF_RETURN_IF_ERROR(w.Emit(l, -1));
   GBUF_RETURN_IF_ERROR(w.Emit(d.programEnd, -1));
   if (d.percentMarkers) GBUF_RETURN_IF_ERROR(w.Emit("%", -1, false));
   prog.operations = tp.operations();

@@ -42,6 +42,14 @@ struct Dialect {
   std::string programNumber;     // "O1000" (Fanuc, Haas), or empty
   std::vector<std::string> preamble;  // modal set-up after the header comments
   std::string programEnd = "M30";
+  // The end-of-program park (PostOptions::park): lines written after the last move, before the
+  // program end — the spindle's Z up in machine coordinates (G53) or home through G28.
+  std::vector<std::string> park;
+  bool workOffsets = true;        // G54..G59 (Marlin: only with CNC_COORDINATE_SYSTEMS, off by default)
+  // Path blending tolerance (LinuxCNC G64 P), written after the preamble in the program's units
+  // (0: none): far below the path's own tolerance, so no corner is rounded by more than the path
+  // was computed to.
+  double blendTolMm = 0;
 
   // Blocks.
   bool lineNumbers = false;

@@ -1,10 +1,22 @@
 // Strict G-code reader: the RS274 subset the built-in dialects write, read the way a controller
 // reads it, into canonical moves — so `verify` and `post` work on anyone's program.
 //
-// Subset: G0–G3, G4, G17–G19, G20/G21, G40, G43/G49, G54–G59, G61/G61.1/G64, G80–G83, G90/G91,
-// G90.1/G91.1, G94, G98/G99; F, S, T, M0/M1/M2/M30, M3/M4/M5, M6, M7/M8/M9; comments in
-// parentheses and after ';'; N line numbers; O program numbers; '%' tape markers. Inch programs
-// (G20) are converted to mm here, once.
+// Subset: G0–G3, G4, G17–G19, G20/G21, G28/G28.1, G30/G30.1, G40, G43/G43.1/G49, G52, G53,
+// G54–G59, G61/G61.1/G64, G80–G83, G90/G91, G90.1/G91.1, G92/G92.1/G92.2/G92.3, G94, G98/G99;
+// F, S, T, H, M0/M1/M2/M30, M3/M4/M5, M6, M7/M8/M9; comments in parentheses and after ';'; N line
+// numbers; O program numbers; '%' tape markers. Inch programs (G20) are converted to mm here, once.
+//
+// As LinuxCNC runs them: numbered (#1..#5602) and named (#<local>, #<_global>) parameters,
+// expressions in [ ] (+ - * / MOD ** EQ NE GT GE LT LE AND OR XOR; ABS ACOS ASIN ATAN[y]/[x] COS
+// EXP FIX FUP ROUND LN SIN SQRT TAN EXISTS, degrees), assignments taking effect after their line;
+// O-word subroutines (sub/endsub/return/call with #1..#30 arguments, local named parameters) and
+// control flow (if/elseif/else/endif, while/endwhile, do/while, repeat/endrepeat, break,
+// continue) — in ReadGcode only, which holds the whole program (LineReader refuses them).
+// G28/G30 go through the axes' intermediate point to the stored position (ReaderOptions, or
+// G28.1/G30.1), in machine coordinates; G53 moves in machine coordinates; the tool tip's Z moves
+// by the change of the tool length offset (G43 H from ReaderOptions::toolLengthsMm, G43.1 Z, G49)
+// as LinuxCNC's does. Machine coordinates are the reader's absolute ones: the work offsets given,
+// else zero (as rs274 with an empty var file).
 //
 // Each block is validated whole before any modal state changes (as grbl does): a repeated word,
 // two words of one modal group, an unsupported code, a feed move with no feed rate, an arc whose
@@ -39,6 +51,12 @@ struct ReaderOptions {
   // that changes coordinate system is refused: its offsets live in the controller.
   bool workOffsetsGiven = false;
   double workOffsets[6][3] = {};
+  // G28 and G30 stored positions in machine coordinates, mm (LinuxCNC's #5161.., #5181..).
+  double g28[3] = {}, g30[3] = {};
+  // Tool lengths by T number for G43 H, mm (a tool not listed: 0).
+  std::vector<std::pair<int, double>> toolLengthsMm;
+  // O-word loops: the most blocks a program may execute (a loop that never ends is an error).
+  int64_t maxBlocks = 10'000'000;
 };
 
 // The modal state a reader (or a controller) carries from block to block.
@@ -74,6 +92,10 @@ struct ReadResult {
   int lines = 0;               // lines read
   bool programEnd = false;     // M2 or M30 seen
   bool inch = false;           // the program ended in G20
+  // The work coordinate system the program chose, 1..6 for G54..G59 (0: it never said). Without
+  // ReaderOptions::workOffsetsGiven, a program may choose one (its coordinates are then read as
+  // they stand: program coordinates); changing to another needs the offsets.
+  int workOffset = 0;
 };
 
 gbuf::Expected<ReadResult> ReadGcode(std::string_view text, const std::string& name,

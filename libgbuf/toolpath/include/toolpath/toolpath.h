@@ -71,6 +71,13 @@ struct ToolChange {
 struct Comment {
   std::string text;
 };
+// A program stop the program asks for (M0; M1 optional: only where the operator's optional-stop
+// switch is on), with the message a dialect may carry (Marlin's "M0 text"). Kept as a move, not
+// a comment, so a post writes it back in every dialect (a grbl tool change's pause included).
+struct Stop {
+  bool optional = false;
+  std::string message;
+};
 
 // One hole of a drilling canned cycle, with LinuxCNC's semantics (which rs274 checks). A series
 // of holes shares an initial level IL: the Z where the series began (`initialZ`; NaN means this
@@ -94,7 +101,7 @@ struct Drill {
 // LinuxCNC re-enters a peck hole this far above the last depth (0.010 inch).
 constexpr double kPeckClearanceMm = 0.254;
 
-using Move = std::variant<Rapid, Feed, Arc, Dwell, Spindle, Coolant, ToolChange, Comment, Drill>;
+using Move = std::variant<Rapid, Feed, Arc, Dwell, Spindle, Coolant, ToolChange, Comment, Drill, Stop>;
 
 bool IsMotion(const Move& m);
 
