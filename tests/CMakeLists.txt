@@ -86,7 +86,8 @@ endif()
 
 gbcam_test(NAME postproc_tests
   SOURCES postproc/gcode_writer_test.cpp postproc/gcode_reader_test.cpp postproc/round_trip_test.cpp
-          postproc/rs274_test.cpp postproc/machine_test.cpp postproc/resume_test.cpp
+          postproc/rs274_test.cpp postproc/machine_test.cpp postproc/resume_test.cpp postproc/setup_post_test.cpp
+          postproc/reader_lang_test.cpp
   LIBS postproc::postproc)
 target_compile_definitions(postproc_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 

@@ -100,6 +100,8 @@ inline void ExpectSame(const toolpath::Toolpath& want, const toolpath::Toolpath&
       EXPECT_EQ(co->mode, std::get<toolpath::Coolant>(y).mode) << what;
     } else if (auto* t = std::get_if<toolpath::ToolChange>(&x)) {
       EXPECT_EQ(t->number, std::get<toolpath::ToolChange>(y).number) << what;
+    } else if (auto* st = std::get_if<toolpath::Stop>(&x)) {
+      EXPECT_EQ(st->optional, std::get<toolpath::Stop>(y).optional) << what;
     } else if (auto* d = std::get_if<toolpath::Drill>(&x)) {
       const auto& e = std::get<toolpath::Drill>(y);
       // The series' initial level decides the G98 retract: compare it as each side resolves it.

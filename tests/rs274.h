@@ -24,6 +24,7 @@ struct Run {
   toolpath::Toolpath motions;   // Rapid / Feed / Arc / Dwell, in order
   std::vector<std::string> events;  // "tool 1", "spindle cw 12000", "spindle off", "flood", ...
   std::vector<double> toolLengthZ;  // each USE_TOOL_LENGTH_OFFSET's Z offset, mm, in order
+  std::vector<int> coordinateSystems;  // each SET_G5X_OFFSET's system (1: G54 .. 6: G59), in order
 };
 
 inline std::vector<double> Args(const std::string& s) {
@@ -34,15 +35,25 @@ inline std::vector<double> Args(const std::string& s) {
   return v;
 }
 
-inline Run Execute(const std::string& programPath) {
+// varText: the parameter file's lines ("5241 3.937" ...; values in inches, as rs274 reads them,
+// in ascending order); empty: all zero.
+// toolTable: the tool table's text (inches, as rs274 reads it); empty: the table below.
+// absolute: positions with the work offset and G92 offset in force added (rs274 prints them in
+// program coordinates), as a reader with the offsets given reads them.
+inline Run Execute(const std::string& programPath, const std::string& varText = "", const std::string& toolTable = "",
+                   bool absolute = false) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("gbcam-rs274-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   // Tool 2 is 1 inch (25.4 mm) longer than tool 1 (rs274 reads the table in inches): a post that
   // forgets a tool's new height shows up as moves 25.4 mm off.
-  std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\nT2 P2 D3 Z+1.0 ;longer test tool\n"
-                                  "T3 P3 D3 Z0\nT4 P4 D3 Z0\nT5 P5 D3 Z0\nT6 P6 D3 Z0\nT7 P7 D3 Z0\nT8 P8 D3 Z0\nT9 P9 D3 Z0\n";
-  std::ofstream(dir / "empty.var") << "";
+  if (!toolTable.empty()) {
+    std::ofstream(dir / "tool.tbl") << toolTable;
+  } else {
+    std::ofstream(dir / "tool.tbl") << "T1 P1 D6 Z0 ;test tool\nT2 P2 D3 Z+1.0 ;longer test tool\n"
+                                    "T3 P3 D3 Z0\nT4 P4 D3 Z0\nT5 P5 D3 Z0\nT6 P6 D3 Z0\nT7 P7 D3 Z0\nT8 P8 D3 Z0\nT9 P9 D3 Z0\n";
+  }
+  std::ofstream(dir / "empty.var") << varText;
   const std::string out = (dir / "out.txt").string();
   const std::string cmd = "HOME=" + dir.string() + " " GBCAM_RS274 " -g -t " + (dir / "tool.tbl").string() + " -v " +
                           (dir / "empty.var").string() + " " + programPath + " >" + out + " 2>&1 </dev/null";
@@ -59,6 +70,7 @@ inline Run Execute(const std::string& programPath) {
   double feedRaw = 0, rpm = 0;
   double unit = 1;  // canonical calls come in the program's units: inch → mm here
   toolpath::Point3 pos{0, 0, 0};
+  double g5x[3] = {0, 0, 0}, g92[3] = {0, 0, 0};
   while (std::getline(in, line)) {
     std::smatch m;
     if (line == "executing") continue;
@@ -76,6 +88,17 @@ inline Run Execute(const std::string& programPath) {
     const double feed = feedRaw * unit;
     if (name == "STRAIGHT_TRAVERSE" || name == "STRAIGHT_FEED" || name == "ARC_FEED")
       for (size_t k = 0; k < std::min<size_t>(a.size(), 6); ++k) a[k] *= (name == "ARC_FEED" && k == 4) ? 1 : unit;
+    if (absolute && (name == "STRAIGHT_TRAVERSE" || name == "STRAIGHT_FEED")) {
+      for (int k = 0; k < 3; ++k) a[static_cast<size_t>(k)] += g5x[k] + g92[k];
+    } else if (absolute && name == "ARC_FEED") {
+      const toolpath::PlaneCoords o = toolpath::ToPlane({g5x[0] + g92[0], g5x[1] + g92[1], g5x[2] + g92[2]}, plane);
+      a[0] += o.u, a[1] += o.v, a[2] += o.u, a[3] += o.v, a[5] += o.w;
+    }
+    if (name == "SET_G5X_OFFSET") {
+      for (int k = 0; k < 3; ++k) g5x[k] = args.at(static_cast<size_t>(k) + 1) * unit;
+    } else if (name == "SET_G92_OFFSET") {
+      for (int k = 0; k < 3; ++k) g92[k] = args.at(static_cast<size_t>(k)) * unit;
+    }
     if (name == "STRAIGHT_TRAVERSE") {
       pos = {a[0], a[1], a[2]};
       r.motions.Add(toolpath::Rapid{pos});
@@ -119,6 +142,10 @@ inline Run Execute(const std::string& programPath) {
       double x = 0, y = 0, z = 0;
       in >> x >> y >> z;
       r.toolLengthZ.push_back(z * unit);
+    } else if (name == "PROGRAM_STOP" || name == "OPTIONAL_PROGRAM_STOP") {
+      r.events.push_back(name == "PROGRAM_STOP" ? "stop" : "optional stop");
+    } else if (name == "SET_G5X_OFFSET") {
+      r.coordinateSystems.push_back(static_cast<int>(args.at(0)));
     } else if (name == "PROGRAM_END") {
       break;
     }
@@ -138,6 +165,7 @@ inline std::vector<std::string> Events(const toolpath::Toolpath& tp) {
                                                          std::to_string(static_cast<int>(s->rpm)));
     if (auto* c = std::get_if<toolpath::Coolant>(&m))
       e.push_back(c->mode == toolpath::CoolantMode::kOff ? "coolant off" : c->mode == toolpath::CoolantMode::kMist ? "mist" : "flood");
+    if (auto* s = std::get_if<toolpath::Stop>(&m)) e.push_back(s->optional ? "optional stop" : "stop");
   }
   return e;
 }

@@ -295,7 +295,7 @@ const char* kPartFlags[] = {"--tool", "--tool-library", "--stepover", "--pitch",
                             "--machine", "--stock-to-leave", "--feed", "--plunge-feed", "--rpm", "--clearance",
                             "--stock-above", "--stock-margin", "--chord-tol", "--simplify-tol", "--arc-tol", "--one-way",
                             "--no-rough", "--finish", "--rough-tool", "--rough-stepdown", "--rough-stepover", "--rough-allowance",
-                            "--up", "--scale", "--fit", "--keep-holes", "--iso"};
+                            "--up", "--scale", "--fit", "--keep-holes", "--iso", "--work-offset", "--origin"};
 
 }  // namespace
 
@@ -348,6 +348,8 @@ int RunMill(const MillArgs& a) {
   o.roughStepdownMm = a.roughStepdown;
   o.roughStepoverMm = a.roughStepover;
   o.roughAllowanceMm = a.roughAllowance;
+  o.workOffset = a.workOffset;
+  o.origin = a.origin;
   o.dialect = a.dialect;
   o.machine = a.machine;
   // The flags' own checks first (named as flags, in the ranges of the job keys they set): a bad
@@ -397,16 +399,16 @@ int RunMill(const MillArgs& a) {
 
 int RunDemo(const DemoArgs& a) {
   if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
-  if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);
   auto text = jobs::DemoJobToml(a.pitchMm, a.dialect, a.machine);
   if (!text) return Fail(text.status());
   auto job = jobs::ParseJob(*text, "demo.job.toml", "");
   if (!job) return Fail(job.status());
-  const std::string stl = a.out + "/part.stl";
-  if (auto s = gbuf::WriteStlBinary(job->part.mesh, stl); !s.ok()) return Fail(s);
-  if (auto s = gbuf::WriteFileAtomic(a.out + "/job.toml", *text); !s.ok()) return Fail(s);
+  // The run makes the folder (none is left when it fails); the part and the job go in after.
   int rc = RunAndWrite(*job, a.out, "gbcam demo: a sculpted relief from a block — roughing, then a ball-end raster finish -> " + a.out);
+  const std::string stl = a.out + "/part.stl";
   if (rc == 0 || rc == 3) {
+    if (auto s = gbuf::WriteStlBinary(job->part.mesh, stl); !s.ok()) return Fail(s);
+    if (auto s = gbuf::WriteFileAtomic(a.out + "/job.toml", *text); !s.ok()) return Fail(s);
     std::printf("wrote     %-22s %s\n", "part_stl", stl.c_str());
     std::printf("wrote     %-22s %s\n", "job", (a.out + "/job.toml").c_str());
   }
@@ -432,6 +434,10 @@ int RunPost(const PostArgs& a) {
   po.inch = a.inch;
   po.machine = machine ? &*machine : nullptr;
   po.headerComments = {"gbcam " GBCAM_VERSION " post: " + a.program + " (" + from->name + ") for " + dialect};
+  // What the program said is kept: its work offset (G54..G59), and a header with its tools and
+  // time; it parks where it parked (no park is added).
+  po.workOffset = read->workOffset;
+  po.summary = true;
   auto prog = postproc::WriteProgram(read->toolpath, *postproc::FindDialect(dialect), po);
   if (!prog) {
     // Name the program line the refused move came from.
@@ -518,13 +524,13 @@ int RunVerify(const VerifyArgs& a) {
     if (!part) return Fail(part.status());
     job.part = std::move(part).value();
   }
-  if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);
   Progress pr = Progress::ForTerminal();
   auto r = jobs::RunVerify(job, [&](const std::string& stage, bool done, double seconds) {
     if (done) pr.Done(seconds);
     else pr.Stage(stage);
   });
   if (!r) return Fail(r.status());
+  if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);  // after the run: a failed one leaves no folder
   // What the verification returned, written.
   Outputs files;
   {

@@ -84,6 +84,7 @@ struct MillArgs {
   std::string finish = "raster";
   std::string roughTool;
   double roughStepdown = 0, roughStepover = 0, roughAllowance = 0.3;
+  std::string workOffset = "G54", origin = "model";  // the job's [setup]
   std::string dialect;  // empty: the machine's, else linuxcnc
   std::string machine;  // built-in name or TOML file; empty: no limits
   std::string out;

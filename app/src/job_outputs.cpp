@@ -65,7 +65,7 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
 }
 
 gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::string& dir, Outputs& files, bool progress) {
-  GBUF_RETURN_IF_ERROR(EnsureDir(dir));
+  // The folder is made once there is something to write in it: a job that fails leaves none.
   Progress pr(progress);
   jobs::RunOptions ro;
   ro.keepMaps = true;
@@ -76,6 +76,7 @@ gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::
   Stopwatch sw;
   auto r = jobs::RunJob(job, ro);
   if (!r) return r.status();
+  GBUF_RETURN_IF_ERROR(EnsureDir(dir));
   GBUF_RETURN_IF_ERROR(WriteJobOutputs(job, *r, dir, sw.Seconds(), files, &pr));
   return r;
 }

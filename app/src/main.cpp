@@ -96,6 +96,8 @@ int main(int argc, char** argv) {
   m->add_option("--rough-stepdown", mill.roughStepdown, "Roughing: depth per level, mm (default half the roughing tool's diameter; at most its flute length)");
   m->add_option("--rough-stepover", mill.roughStepover, "Roughing: distance between rings, mm (default 40% of its diameter)");
   m->add_option("--rough-allowance", mill.roughAllowance, "Roughing: material it leaves for the finish, radial and axial, mm (default 0.3)");
+  m->add_option("--work-offset", mill.workOffset, "Work offset the programs run in: G54 (default) .. G59, written in every dialect that has work offsets");
+  m->add_option("--origin", mill.origin, "Program zero: model (default: the part file's coordinates), or stock-corner, stock-centre, part-centre, stock-back-right... (corner = front-left), each with -top (default) or -bottom");
 
   app::DemoArgs demo;
   auto* d = cli.add_subcommand("demo", "The whole chain on a built-in sample part (no input needed)");

@@ -62,7 +62,7 @@ int GGroup(int code) {
     case 901: case 911: return kGArcDistance;
     case 940: return kGFeedMode;
     case 200: case 210: return kGUnits;
-    case 400: return kGCutterComp;
+    case 400: case 410: case 411: case 420: case 421: return kGCutterComp;
     case 430: case 431: case 490: return kGToolLength;
     case 540: case 550: case 560: case 570: case 580: case 590: return kGCoord;
     case 610: case 611: case 640: return kGPath;
@@ -75,7 +75,6 @@ int GGroup(int code) {
 
 std::string RefusedG(int code) {
   switch (code) {
-    case 410: case 420: return " (cutter radius compensation: the path must already be the tool's)";
     case 100: return " (writes offset tables)";
     case 930: case 950: return " (inverse-time or per-revolution feed)";
     case 730: case 840: case 850: case 860: case 870: case 880: case 890: return " (canned cycle other than G81-G83)";
@@ -513,8 +512,8 @@ class Reader {
   }
 
   // A number: optional sign, digits with at most one point; blanks may stand inside (RS274).
-  Status Number(Cursor& c, double& v, bool& point, const std::string& what) {
-    const int col = c.Col();
+  Status Number(Cursor& c, double& v, bool& point, const std::string& what, int col = 0) {
+    if (col == 0) col = c.Col();
     std::string num;
     bool digit = false;
     point = false;
@@ -840,7 +839,7 @@ class Reader {
       if (c.i < line.size() && (line[c.i] == '[' || line[c.i] == '#')) {
         GBUF_RETURN_IF_ERROR(Primary(c, v));
       } else {
-        GBUF_RETURN_IF_ERROR(Number(c, v, dot, std::string("word ") + L));
+        GBUF_RETURN_IF_ERROR(Number(c, v, dot, std::string("word ") + L, col));
       }
       if (L == 'N') {
         if (!first) return Err(ErrorCode::kGcodeSyntax, b.line, col, "a line number (N) must come first in its block");
@@ -933,7 +932,7 @@ class Reader {
                      "M" + std::to_string(m[grp]) + " and M" + std::to_string(code) + " are in the same modal group");
         m[grp] = code;
       } else {
-        const std::string_view known = "XYZIJKRFSTPQH";
+        const std::string_view known = "XYZIJKRFSTPQHD";
         if (known.find(w.letter) == std::string_view::npos)
           return Err(ErrorCode::kGcodeUnsupported, b.line, w.col, std::string("word ") + w.letter + " is not supported");
         const Word*& slot = single[static_cast<size_t>(w.letter - 'A')];
@@ -997,6 +996,7 @@ class Reader {
     if (!(dwellHere || (cycleRuns && motion == 820) || g[kGPath] == 640 || (arc && moves)))
       GBUF_RETURN_IF_ERROR(unused('P', "G4, G82, G64 or G2/G3"));
     if (g[kGToolLength] != 430) GBUF_RETURN_IF_ERROR(unused('H', "G43"));
+    if (g[kGCutterComp] < 0 || g[kGCutterComp] == 400) GBUF_RETURN_IF_ERROR(unused('D', "G41/G42"));
     if (nonModal == 281 || nonModal == 301 || nonModal == 921 || nonModal == 922 || nonModal == 923)
       if (axisWords && !moves) {
         const Word* a = W('X') ? W('X') : W('Y') ? W('Y') : W('Z');
@@ -1062,7 +1062,12 @@ class Reader {
       }
       Add(toolpath::Dwell{seconds}, b.line);
     }
-    if (g[kGPlane] >= 0) plane_ = g[kGPlane];
+    if (g[kGPlane] >= 0) {
+      if (compSide_ != 0 && g[kGPlane] != 170)
+        return Err(ErrorCode::kGcodeUnsupported, b.line, gWord[kGPlane]->col, "a plane other than G17 with cutter compensation on");
+      plane_ = g[kGPlane];
+    }
+    if (g[kGCutterComp] >= 0) GBUF_RETURN_IF_ERROR(CompMode(b, W, g[kGCutterComp], gWord[kGCutterComp]->col));
     if (g[kGCoord] >= 0) {
       const int c = (g[kGCoord] - 540) / 10;
       // Without the offsets, the program's one coordinate system is read as it stands (program
@@ -1145,6 +1150,8 @@ class Reader {
     if (moves) GBUF_RETURN_IF_ERROR(Motion(b, W, motion, dwellX, nonModal == 530));
     if (m[kMStop] == 0 || m[kMStop] == 1) Add(toolpath::Stop{m[kMStop] == 1, b.message}, b.line);
     if (m[kMStop] == 2 || m[kMStop] == 30) {
+      CompFlush();
+      compSide_ = 0;
       result_.programEnd = true;
       ended_ = true;
     }
@@ -1161,10 +1168,9 @@ class Reader {
   Status Home(const Block& b, WordOf W, const double* home) {
     uint8_t mask = 0;
     const Point3 mid = Target(b, W, nullptr, mask);
-    if (mask) {
-      Add(toolpath::Rapid{mid, mask}, b.line);
-      pos_ = {mid.x, mid.y, mid.z};
-    }
+    // The intermediate point, where the tool is when no axis is named (LinuxCNC moves there too).
+    Add(toolpath::Rapid{mid, mask ? mask : static_cast<uint8_t>(toolpath::kAxesXYZ)}, b.line);
+    pos_ = {mid.x, mid.y, mid.z};
     const uint8_t axes = mask ? mask : static_cast<uint8_t>(toolpath::kAxesXYZ);
     std::array<double, 3> t = pos_;
     for (int a = 0; a < 3; ++a)
@@ -1214,10 +1220,10 @@ class Reader {
     const Point3 to = Target(b, W, dwellX, mask, machine);
     const int col = b.words.front().col;
     if (motion == 0) {
-      Add(toolpath::Rapid{to, mask}, b.line);
+      GBUF_RETURN_IF_ERROR(AddMotion(toolpath::Rapid{to, mask}, b.line, col));
     } else if (motion == 10) {
       if (!(feed_ > 0)) return Err(ErrorCode::kGcodeNoFeed, b.line, col, "G1 with no feed rate (F) set");
-      Add(toolpath::Feed{to, feed_, mask}, b.line);
+      GBUF_RETURN_IF_ERROR(AddMotion(toolpath::Feed{to, feed_, mask}, b.line, col));
     } else if (motion == 20 || motion == 30) {
       GBUF_RETURN_IF_ERROR(ArcMove(b, W, motion == 20, to, mask));
     } else {
@@ -1303,13 +1309,13 @@ class Reader {
       a.turns = static_cast<int>(p->value);
     }
     a.center = toolpath::FromPlane(cu, cv, s.w, plane);
-    Add(a, b.line);
-    return {};
+    return AddMotion(a, b.line, col);
   }
 
   template <class WordOf>
   Status Cycle(const Block& b, WordOf W, int motion) {
     const int col = b.words.front().col;
+    if (compSide_ != 0) return Err(ErrorCode::kGcodeUnsupported, b.line, col, "canned cycles with cutter compensation on");
     if (!absolute_) return Err(ErrorCode::kGcodeUnsupported, b.line, col, "canned cycles in G91 (incremental) are not supported");
     if (plane_ != 170)
       return Err(ErrorCode::kGcodeUnsupported, b.line, col, "canned cycles in " + GName(plane_) + " (only G17: drilling along Z)");
@@ -1359,7 +1365,258 @@ class Reader {
     return {};
   }
 
-  void Add(toolpath::Move m, int line) { result_.toolpath.Add(std::move(m), line); }
+  void Add(toolpath::Move m, int line) {
+    if (pending_) {
+      deferred_.emplace_back(std::move(m), line);  // after the compensated move it follows
+      return;
+    }
+    Emit(std::move(m), line);
+  }
+  void Emit(toolpath::Move m, int line) {
+    if (auto* r = std::get_if<toolpath::Rapid>(&m)) toolXY_ = {r->to.x, r->to.y};
+    if (auto* f = std::get_if<toolpath::Feed>(&m)) toolXY_ = {f->to.x, f->to.y};
+    if (auto* a = std::get_if<toolpath::Arc>(&m)) toolXY_ = {a->to.x, a->to.y};
+    if (auto* d = std::get_if<toolpath::Drill>(&m)) toolXY_ = {d->x, d->y};
+    result_.toolpath.Add(std::move(m), line);
+  }
+
+  // ---- cutter radius compensation (LinuxCNC's rules, G17) ----------------------------------
+  struct V2 {
+    double x = 0, y = 0;
+  };
+  static V2 Sub(V2 a, V2 b) { return {a.x - b.x, a.y - b.y}; }
+  static V2 AddV(V2 a, V2 b) { return {a.x + b.x, a.y + b.y}; }
+  static V2 Mul(V2 a, double k) { return {a.x * k, a.y * k}; }
+  static double Cross(V2 a, V2 b) { return a.x * b.y - a.y * b.x; }
+  static double Dot(V2 a, V2 b) { return a.x * b.x + a.y * b.y; }
+  static double Len(V2 a) { return std::hypot(a.x, a.y); }
+  static V2 Unit(V2 a) { const double l = Len(a); return l > 0 ? V2{a.x / l, a.y / l} : V2{0, 0}; }
+  static V2 Left(V2 t) { return {-t.y, t.x}; }
+
+  // One programmed move under compensation, waiting for the next (its end depends on it).
+  struct CompMove {
+    toolpath::Move move;  // as programmed (absolute coordinates)
+    int line = 0, col = 0;
+    V2 start, end;        // programmed XY
+    V2 toolStart;         // where the tool begins it
+    bool arc = false, cw = false;
+    V2 centre;
+    double offsetR = 0;   // the tool centre's radius on an arc
+  };
+  V2 Off(V2 tangent) const { return Mul(Left(tangent), compSide_ * compR_); }
+  static V2 TangentAt(const CompMove& m, V2 p) {
+    if (!m.arc) return Unit(Sub(m.end, m.start));
+    const V2 radial = Unit(Sub(p, m.centre));
+    return m.cw ? V2{radial.y, -radial.x} : V2{-radial.y, radial.x};
+  }
+  // Where the tool would end the move without a next one: square to it at its end.
+  V2 NominalEnd(const CompMove& m) const {
+    if (!m.arc) return AddV(m.end, Off(Unit(Sub(m.end, m.start))));
+    return AddV(m.centre, Mul(Unit(Sub(m.end, m.centre)), m.offsetR));
+  }
+
+  template <class WordOf>
+  Status CompMode(const Block& b, WordOf W, int code, int col) {
+    if (code == 400) {
+      CompFlush();
+      compSide_ = 0;
+      return {};
+    }
+    if (compSide_ != 0) return Err(ErrorCode::kGcodeModalConflict, b.line, col, "cutter compensation is on already (G40 first)");
+    if (plane_ != 170) return Err(ErrorCode::kGcodeUnsupported, b.line, col, "cutter compensation in " + GName(plane_) + " (only G17)");
+    double dia = 0;
+    if (code == 411 || code == 421) {
+      if (!W('D')) return Err(ErrorCode::kGcodeMissingWord, b.line, col, GName(code) + " needs D (the tool diameter)");
+      dia = W('D')->value * Scale();
+    } else {
+      const int t = W('D') ? static_cast<int>(W('D')->value) : tool_;
+      bool found = false;
+      for (const auto& [n, d] : opt_.toolDiametersMm)
+        if (n == t) dia = d, found = true;
+      if (!found)
+        return Err(ErrorCode::kGcodeBadValue, b.line, W('D') ? W('D')->col : col,
+                   GName(code) + ": tool " + std::to_string(t) + " has no diameter (give the tool table)");
+    }
+    if (!(dia >= 0)) return Err(ErrorCode::kGcodeBadValue, b.line, col, "a negative tool diameter");
+    compSide_ = code == 410 || code == 411 ? 1 : -1;
+    compR_ = dia / 2;
+    compEntry_ = true;
+    return {};
+  }
+
+  // A motion under compensation (or not).
+  Status AddMotion(toolpath::Move m, int line, int col) {
+    if (compSide_ == 0 || compR_ == 0) {
+      Add(std::move(m), line);
+      return {};
+    }
+    const Point3 to = toolpath::EndOf(m, Point3{pos_[0], pos_[1], pos_[2]});
+    for (double v : pos_)
+      if (std::isnan(v)) return Err(ErrorCode::kGcodeBadValue, line, col, "cutter compensation from a position not known yet");
+    CompMove n;
+    n.move = m;
+    n.line = line;
+    n.col = col;
+    n.start = {pos_[0], pos_[1]};
+    n.end = {to.x, to.y};
+    if (auto* a = std::get_if<toolpath::Arc>(&m)) {
+      n.arc = true;
+      n.cw = a->clockwise;
+      n.centre = {a->center.x, a->center.y};
+      const double r = Len(Sub(n.start, n.centre));
+      n.offsetR = r + compSide_ * (n.cw ? 1 : -1) * compR_;
+      if (!(n.offsetR > 0))
+        return Err(ErrorCode::kGcodeArcGeometry, line, col, "the tool's radius is larger than this inside arc's (" + gbuf::FormatFixed(r, 4) + " mm)");
+    }
+    if (Len(Sub(n.end, n.start)) == 0 && !n.arc) {
+      // Z only: it leaves X and Y where the compensated path puts them.
+      if (pending_) {
+        deferred_.emplace_back(std::move(m), line);
+      } else {
+        auto set = [&](Point3& p) { p.x = toolXY_.x, p.y = toolXY_.y; };
+        if (auto* r = std::get_if<toolpath::Rapid>(&m)) set(r->to);
+        if (auto* f = std::get_if<toolpath::Feed>(&m)) set(f->to);
+        Emit(std::move(m), line);
+      }
+      return {};
+    }
+    if (compEntry_ || !pending_) {
+      if (n.arc) return Err(ErrorCode::kGcodeUnsupported, line, col, "cutter compensation's entry move must be a line, not an arc");
+      n.toolStart = toolXY_;
+      n.start = toolXY_;  // the entry runs from where the tool is
+      if (!(Len(Sub(n.end, n.start)) > compR_))
+        return Err(ErrorCode::kGcodeBadValue, line, col, "the cutter compensation entry move is not longer than the tool radius");
+      compEntry_ = false;
+      pending_ = n;
+      return {};
+    }
+    CompMove& p = *pending_;
+    const V2 corner = p.end;
+    const V2 t1 = TangentAt(p, p.end), t2 = TangentAt(n, n.start);
+    const V2 pEnd = AddV(corner, Off(t1)), nStart = AddV(corner, Off(t2));
+    double cross = Cross(t1, t2);
+    const double dot = Dot(t1, t2);
+    if (std::fabs(cross) < 1e-9 && dot < 0) {
+      // A reversal: which side the paths part to is decided by how the arcs bend away from it
+      // (the tangents a little before the corner and a little after).
+      auto bend = [&](const CompMove& m, double sign) {
+        return m.arc ? (m.cw ? -1.0 : 1.0) * sign / Len(Sub(m.start, m.centre)) : 0.0;
+      };
+      const double d = 1e-3;
+      const V2 t1b = AddV(t1, Mul(Left(t1), -d * bend(p, 1))), t2b = AddV(t2, Mul(Left(t2), d * bend(n, 1)));
+      cross = Cross(t1b, t2b);
+    }
+    V2 end = pEnd;
+    bool arcRound = false;
+    if (std::fabs(cross) < 1e-12 && dot > 0) {
+      n.toolStart = nStart;
+    } else if (compSide_ * cross < 0 || (std::fabs(cross) < 1e-15 && dot < 0)) {
+      arcRound = true;  // outside: round the corner at the tool's radius
+      n.toolStart = nStart;
+    } else {
+      // Inside: where the two offset paths cross, the one nearest the corner.
+      V2 x;
+      if (!Intersect(p, pEnd, n, nStart, corner, x))
+        return Err(ErrorCode::kGcodeArcGeometry, n.line, n.col, "cutter compensation: the tool does not fit in this inside corner");
+      end = x;
+      n.toolStart = x;
+    }
+    EmitComp(p, end);
+    if (arcRound) {
+      toolpath::Arc r;
+      r.to = {nStart.x, nStart.y, EndZ(p)};
+      r.center = {corner.x, corner.y, 0};
+      r.clockwise = compSide_ > 0;
+      r.feedMmPerMin = feed_ > 0 ? feed_ : FeedOf(p.move);
+      Emit(r, n.line);
+    }
+    FlushDeferred();
+    pending_ = n;
+    return {};
+  }
+
+  static double FeedOf(const toolpath::Move& m) {
+    if (auto* f = std::get_if<toolpath::Feed>(&m)) return f->feedMmPerMin;
+    if (auto* a = std::get_if<toolpath::Arc>(&m)) return a->feedMmPerMin;
+    return 0;
+  }
+  static double EndZ(const CompMove& m) { return toolpath::EndOf(m.move, {}).z; }
+
+  // The offset path of each move as a line (through a point, along a direction) or a circle.
+  bool Intersect(const CompMove& p, V2 pEnd, const CompMove& n, V2 nStart, V2 corner, V2& out) const {
+    std::vector<V2> cands;
+    auto lineLine = [&](V2 a, V2 da, V2 b, V2 db) {
+      const double den = Cross(da, db);
+      if (std::fabs(den) < 1e-15) return;
+      const double t = Cross(Sub(b, a), db) / den;
+      cands.push_back(AddV(a, Mul(da, t)));
+    };
+    auto lineCircle = [&](V2 a, V2 d, V2 c, double r) {
+      d = Unit(d);
+      const V2 f = Sub(a, c);
+      const double bq = Dot(f, d), cq = Dot(f, f) - r * r, disc = bq * bq - cq;
+      if (disc < 0) return;
+      const double sq = std::sqrt(disc);
+      cands.push_back(AddV(a, Mul(d, -bq - sq)));
+      cands.push_back(AddV(a, Mul(d, -bq + sq)));
+    };
+    auto circleCircle = [&](V2 c0, double r0, V2 c1, double r1) {
+      const V2 d = Sub(c1, c0);
+      const double l = Len(d);
+      if (l == 0 || l > r0 + r1 || l < std::fabs(r0 - r1)) return;
+      const double a = (r0 * r0 - r1 * r1 + l * l) / (2 * l), h = std::sqrt(std::max(0.0, r0 * r0 - a * a));
+      const V2 m = AddV(c0, Mul(d, a / l)), u = Mul(Left(Unit(d)), h);
+      cands.push_back(AddV(m, u));
+      cands.push_back(Sub(m, u));
+    };
+    const V2 pDir = p.arc ? V2{} : Sub(pEnd, p.toolStart);
+    const V2 nDir = n.arc ? V2{} : Sub(n.end, n.start);
+    if (!p.arc && !n.arc) lineLine(p.toolStart, pDir, nStart, nDir);
+    else if (!p.arc) lineCircle(p.toolStart, pDir, n.centre, n.offsetR);
+    else if (!n.arc) lineCircle(nStart, nDir, p.centre, p.offsetR);
+    else circleCircle(p.centre, p.offsetR, n.centre, n.offsetR);
+    if (cands.empty()) return false;
+    // The crossing behind the corner along the move that ends there and ahead of it along the
+    // one that starts there (of two, the other lies beyond one of the moves); then the nearest.
+    const V2 t1 = TangentAt(p, p.end), t2 = TangentAt(n, n.start);
+    auto score = [&](V2 c) {
+      const V2 d = Sub(c, corner);
+      const double tol = 1e-9 * (1 + Len(d));
+      return (Dot(d, t1) <= tol ? 0 : 1) + (Dot(d, t2) >= -tol ? 0 : 1);
+    };
+    out = cands.front();
+    for (const V2& c : cands)
+      if (score(c) < score(out) || (score(c) == score(out) && Len(Sub(c, corner)) < Len(Sub(out, corner)))) out = c;
+    return true;
+  }
+
+  // The pending move written, ending at `end` (XY; its own Z).
+  void EmitComp(const CompMove& p, V2 end) {
+    toolpath::Move m = p.move;
+    if (auto* r = std::get_if<toolpath::Rapid>(&m)) r->to.x = end.x, r->to.y = end.y, r->axes |= toolpath::kAxisX | toolpath::kAxisY;
+    if (auto* f = std::get_if<toolpath::Feed>(&m)) f->to.x = end.x, f->to.y = end.y, f->axes |= toolpath::kAxisX | toolpath::kAxisY;
+    if (auto* a = std::get_if<toolpath::Arc>(&m)) a->to.x = end.x, a->to.y = end.y;
+    pending_.reset();
+    Emit(std::move(m), p.line);
+  }
+  void FlushDeferred() {
+    std::vector<std::pair<toolpath::Move, int>> d = std::move(deferred_);
+    deferred_.clear();
+    for (auto& [m, line] : d) {
+      auto set = [&](Point3& p) { p.x = toolXY_.x, p.y = toolXY_.y; };
+      if (auto* r = std::get_if<toolpath::Rapid>(&m); r && !(r->axes & (toolpath::kAxisX | toolpath::kAxisY))) set(r->to);
+      if (auto* f = std::get_if<toolpath::Feed>(&m); f && !(f->axes & (toolpath::kAxisX | toolpath::kAxisY))) set(f->to);
+      Emit(std::move(m), line);
+    }
+  }
+  // G40 or the end: the last move ends square to itself at its end.
+  void CompFlush() {
+    if (pending_) {
+      const CompMove p = *pending_;
+      EmitComp(p, p.arc ? NominalEnd(p) : AddV(p.end, Off(TangentAt(p, p.end))));
+    }
+    FlushDeferred();
+  }
 
   // Axes unknown at the start take the value the program first gives them (or the one an
   // incremental move from the unknown was assumed to start at).
@@ -1428,6 +1685,14 @@ class Reader {
   double g92_[3] = {0, 0, 0}, g92Saved_[3] = {0, 0, 0};
   double tlo_ = 0;
   double g28_[3] = {0, 0, 0}, g30_[3] = {0, 0, 0};
+  // Cutter compensation: side (+1 G41 left, −1 G42 right, 0 off), tool radius (mm), the move
+  // waiting for its successor, the other moves that came after it, and where the tool is.
+  int compSide_ = 0;
+  double compR_ = 0;
+  bool compEntry_ = false;
+  std::optional<CompMove> pending_;
+  std::vector<std::pair<toolpath::Move, int>> deferred_;
+  V2 toolXY_{kNaN, kNaN};
 };
 
 }  // namespace

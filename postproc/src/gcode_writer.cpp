@@ -450,7 +450,7 @@ gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect
   const toolpath::Toolpath shiftedPath = shift ? Shifted(tp, opt.originMm) : toolpath::Toolpath();
   const toolpath::Toolpath& src = shift ? shiftedPath : tp;
   if (opt.machine)
-    if (Status s = CheckMachine(src, *opt.machine); !s.ok())
+    if (Status s = CheckMachine(src, *opt.machine, opt.workOffset); !s.ok())
       return std::move(s).SetOperation(s.move() >= 0 ? tp.operation(static_cast<size_t>(s.move())) : -1);
   if (opt.inch && !dialect.inch)
     return Status(ErrorCode::kUnsupported, dialect.name + " does not take G20 (inch) in its default build; post in mm");

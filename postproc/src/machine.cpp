@@ -69,6 +69,8 @@ const char* kAxis[3] = {"X", "Y", "Z"};
 // limits is the extent — the range each axis spans — against the length of its travel.
 struct Extent {
   double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  const double* zero = nullptr;  // the work offset's zero in machine coordinates, when known
+  std::string offsetName;
 };
 
 Status CheckPoint(const toolpath::Point3& p, size_t move, const Machine& m, Extent& e) {
@@ -76,6 +78,16 @@ Status CheckPoint(const toolpath::Point3& p, size_t move, const Machine& m, Exte
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(v[a]))
       return {ErrorCode::kMachineLimit, "move " + std::to_string(move) + " takes " + kAxis[a] + " to a value that is not finite"};
+    if (e.zero) {
+      const double at = v[a] + e.zero[a];
+      const double slack = 1e-9 * (1 + std::fabs(at));
+      if (at < m.minMm[a] - slack || at > m.maxMm[a] + slack)
+        return {ErrorCode::kMachineLimit,
+                "move " + std::to_string(move) + " takes " + kAxis[a] + " to " + gbuf::FormatFixed(v[a], 4) + " mm in " +
+                    e.offsetName + ", machine " + kAxis[a] + " " + gbuf::FormatFixed(at, 4) + " mm: outside the travel of machine '" +
+                    m.name + "' (" + gbuf::FormatFixed(m.minMm[a], 4) + " .. " + gbuf::FormatFixed(m.maxMm[a], 4) + " mm)"};
+      continue;
+    }
     e.lo[a] = std::min(e.lo[a], v[a]);
     e.hi[a] = std::max(e.hi[a], v[a]);
     const double travel = m.maxMm[a] - m.minMm[a];
@@ -140,9 +152,13 @@ std::vector<std::string> MachineNames() {
     if (!st_.ok()) return std::move(st_).SetMove(static_cast<int64_t>(k)).SetOperation(tp.operation(k)); \
   } while (0)
 
-Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m) {
+Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m, int workOffset) {
   toolpath::Point3 cur = tp.start();
   Extent ext;
+  if (workOffset >= 1 && workOffset <= 6 && m.workOffsetKnown[workOffset - 1]) {
+    ext.zero = m.workOffsetMm[workOffset - 1];
+    ext.offsetName = "G" + std::to_string(53 + workOffset);
+  }
   for (size_t k = 0; k < tp.moves().size(); ++k) {
     const toolpath::Move& mv = tp.moves()[k];
     if (auto* r = std::get_if<toolpath::Rapid>(&mv)) {

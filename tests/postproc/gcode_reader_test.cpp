@@ -129,7 +129,7 @@ TEST(GcodeReader, DialectWordsForDwellAndMarlinMessages) {
   EXPECT_NEAR(Nth<toolpath::Dwell>(Read("G21\nG4 P0.5\nM30\n", "linuxcnc").toolpath, 0).seconds, 0.5, 1e-12);
   const auto m = Read("G21\nG4 S2\nM0 Change to tool 2 (3 mm) now\nM400\n", "marlin");
   EXPECT_NEAR(Nth<toolpath::Dwell>(m.toolpath, 0).seconds, 2, 1e-12);
-  EXPECT_NE(Nth<toolpath::Comment>(m.toolpath, 0).text.find("Change to tool 2 (3 mm) now"), std::string::npos);
+  EXPECT_EQ(Nth<toolpath::Stop>(m.toolpath, 0).message, "Change to tool 2 (3 mm) now");
 }
 
 TEST(GcodeReader, UnknownStartTakesTheFirstProgrammedValues) {

@@ -467,14 +467,14 @@ TEST(ReaderVsRs274, TheRejectCorpusIsRefusedByLinuxCncTooOrOnPurposeOnlyByUs) {
   const std::map<std::string, std::string> oursOnly = {
       {"13_tool_change_no_tool.ngc", "M6 with no T: LinuxCNC changes to whatever was selected (tool 0 at start)"},
       {"26_axes_without_motion.ngc", "axis words relying on the controller's start-up motion mode"},
-      {"15_unsupported_cutter_comp.ngc", "cutter compensation is not in our subset (the CL path is the tip's)"},
-      {"16_unsupported_home.ngc", "G28 moves to a position stored in the controller"},
-      {"17_unsupported_parameters.ngc", "parameters and expressions are not in our subset"},
+      {"15_cutter_comp_no_diameter.ngc", "cutter compensation needs the tool diameters, which our reader is not given here (rs274 has its table)"},
+      {"16_unsupported_offset_table.ngc", "G10 writes the controller's offset tables: not in our subset"},
+      {"17_unsupported_spindle_sync.ngc", "spindle-synchronized motion (G33) is not in our subset"},
       {"18_unsupported_axis.ngc", "rotary axes are not in our subset"},
       {"31_unsupported_incremental_cycle.ngc", "G91 canned cycles are not in our subset"},
       {"32_bad_value_arc_from_unknown.ngc", "an arc from a position nobody knows (LinuxCNC assumes 0)"},
       {"33_fanuc_dwell_not_whole_ms.ngc", "a Fanuc rule (read as LinuxCNC it is a valid dwell)"},
-      {"35_work_offset_unknown.ngc", "G55..G59 offsets live in the controller (rs274 takes its var file's zeros)"},
+      {"35_work_offset_change_unknown.ngc", "a change between G54..G59 needs offsets that live in the controller (rs274 takes its var file's zeros)"},
       {"36_too_many_turns.ngc", "more than 1000 turns: a limit of ours against runaway programs"},
   };
   int both = 0, ours = 0;

@@ -31,6 +31,7 @@ toolpath::Toolpath Expressible(const toolpath::Toolpath& tp, const postproc::Dia
   for (const auto& m : tp.moves()) {
     if (std::holds_alternative<toolpath::ToolChange>(m)) {
       out.Add(toolpath::Spindle{toolpath::SpindleDir::kOff, 0});
+      out.Add(toolpath::Stop{false, ""});  // M0: the operator changes the tool
     } else {
       out.Add(m);
     }
@@ -41,7 +42,7 @@ toolpath::Toolpath Expressible(const toolpath::Toolpath& tp, const postproc::Dia
 int Pauses(const toolpath::Toolpath& tp) {
   int n = 0;
   for (const auto& m : tp.moves())
-    if (auto* c = std::get_if<toolpath::Comment>(&m)) n += c->text.rfind("program pause", 0) == 0;
+    n += std::holds_alternative<toolpath::Stop>(m);
   return n;
 }
 

@@ -66,6 +66,11 @@ const std::vector<JobKey>& JobKeys() {
       {"stock", "margin", "mm", "2", "[0, 1000]", "box stock: beyond the part in X and Y"},
       {"stock", "above", "mm", "1", "[0, 1000]", "box stock: its top above the part's top"},
       {"stock", "box", "mm", "from margin and above", "[x0, y0, z0, x1, y1, z1]", "box stock by its corners"},
+      {"setup", "work_offset", "", "G54", "G54 .. G59", "the work offset the program runs in (written by every post that has work offsets)"},
+      {"setup", "origin", "", "model", "model | stock-* | part-*: corner front-left front-right back-left back-right centre, then -top (default) or -bottom", "program zero: the part file's coordinates, or a point of the stock or the part box"},
+      {"setup", "retract", "mm", "1", "[0, 100]", "rapids stop this far above the stock before feeding down"},
+      {"setup", "park", "", "true", "true | false", "end the program with the dialect's park (G53 Z up, or G28 on Fanuc and Haas)"},
+      {"setup", "coolant", "", "off", "flood mist off", "coolant for every operation that does not say"},
       {"operation", "name", "", "the strategy", "text", "the operation's name (programs 01-NAME.ngc, ...)"},
       {"operation", "strategy", "", "(required)", "raster waterline steep_shallow roughing rest pencil", "what the operation does"},
       {"operation", "tool", "", "(required)", "spec, library name or T<N>", "flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D [,flutes=N,flute=L,shank=D,reach=L,holder=D]"},
@@ -93,6 +98,7 @@ const std::vector<JobKey>& JobKeys() {
       {"operation", "threshold", "mm", "0.05", "[0.001, 100]", "rest: material above the part that counts"},
       {"operation", "pencil", "", "true", "true | false", "rest: pencil passes along the creases too"},
       {"operation", "pencil_kink", "deg", "20", "[1, 179]", "pencil: creases where the CL surface folds by more than this"},
+      {"operation", "coolant", "", "the [setup]'s", "flood mist off", "coolant while this operation cuts (M8, M7, none)"},
   };
   // clang-format on
   return kKeys;
@@ -153,6 +159,43 @@ std::string Resolve(const std::string& jobPath, const std::string& p) {
 
 }  // namespace
 
+int ParseWorkOffset(const std::string& s) {
+  if (s.size() == 3 && (s[0] == 'G' || s[0] == 'g') && s[1] == '5' && s[2] >= '4' && s[2] <= '9') return s[2] - '4' + 1;
+  return 0;
+}
+
+gbuf::Expected<std::array<double, 3>> OriginPoint(const std::string& origin, const std::array<double, 6>& stock,
+                                                  const std::array<double, 6>& part) {
+  if (origin == "model") return std::array<double, 3>{0, 0, 0};
+  const std::string bad = "origin '" + origin + "' names no point: model, or stock- / part- then corner, front-left, "
+                          "front-right, back-left, back-right or centre, then -top (default) or -bottom";
+  const std::array<double, 6>* box = nullptr;
+  std::string rest;
+  if (origin.rfind("stock-", 0) == 0) box = &stock, rest = origin.substr(6);
+  else if (origin.rfind("part-", 0) == 0) box = &part, rest = origin.substr(5);
+  else return Status(ErrorCode::kInvalidArgument, bad);
+  bool top = true;
+  for (const char* z : {"-top", "-bottom"}) {
+    const std::string zs(z);
+    if (rest.size() > zs.size() && rest.compare(rest.size() - zs.size(), zs.size(), zs) == 0) {
+      top = zs == "-top";
+      rest.resize(rest.size() - zs.size());
+      break;
+    }
+  }
+  const auto& b = *box;
+  const double cx = 0.5 * (b[0] + b[3]), cy = 0.5 * (b[1] + b[4]);
+  // Front is least Y (the operator stands at -Y), left least X: the corner a probe finds first.
+  std::array<double, 3> p{0, 0, top ? b[5] : b[2]};
+  if (rest == "corner" || rest == "front-left") p[0] = b[0], p[1] = b[1];
+  else if (rest == "front-right") p[0] = b[3], p[1] = b[1];
+  else if (rest == "back-left") p[0] = b[0], p[1] = b[4];
+  else if (rest == "back-right") p[0] = b[3], p[1] = b[4];
+  else if (rest == "centre" || rest == "center") p[0] = cx, p[1] = cy;
+  else return Status(ErrorCode::kInvalidArgument, bad);
+  return p;
+}
+
 bool IsJobFile(const std::string& path) {
   auto t = ReadTomlFile(path);
   return t && (t->contains("job") || t->contains("operation"));
@@ -173,8 +216,8 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
   job.path = path;
   job.name = std::filesystem::path(path).parent_path().filename().string();
   for (auto&& [k, v] : t)
-    if (k.str() != "job" && k.str() != "stock" && k.str() != "operation")
-      return Status(ErrorCode::kInvalidArgument, "unknown key '" + std::string(k.str()) + "' (a job has [job], [stock] and [[operation]])", At(path, v));
+    if (k.str() != "job" && k.str() != "stock" && k.str() != "operation" && k.str() != "setup")
+      return Status(ErrorCode::kInvalidArgument, "unknown key '" + std::string(k.str()) + "' (a job has [job], [stock], [setup] and [[operation]])", At(path, v));
   const toml::table* jt = t["job"].as_table();
   if (!jt) return Status(ErrorCode::kInvalidArgument, "no [job] table", SourceLoc{path, 1, 1});
   std::string dialect;
@@ -222,6 +265,34 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
         job.stockBox = b;
       } else {
         return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [stock] (" + KeysOf("stock") + ")", At(path, v));
+      }
+      GBUF_RETURN_IF_ERROR(st_);
+    }
+  }
+  if (const toml::node* su = t.get("setup")) {
+    const toml::table* s = su->as_table();
+    if (!s) return Status(ErrorCode::kInvalidArgument, "'setup' must be a table", At(path, *su));
+    for (auto&& [k, v] : *s) {
+      const std::string key(k.str());
+      Status st_;
+      if (key == "work_offset") {
+        std::string w;
+        st_ = rd.Choice(v, key, w, {"G54", "G55", "G56", "G57", "G58", "G59"});
+        if (st_.ok()) job.setup.workOffset = ParseWorkOffset(w);
+      } else if (key == "origin") {
+        st_ = rd.Str(v, key, job.setup.origin);
+        // Checked on unit boxes: the name is what can be wrong here.
+        if (st_.ok())
+          if (auto o = OriginPoint(job.setup.origin, {0, 0, 0, 1, 1, 1}, {0, 0, 0, 1, 1, 1}); !o)
+            st_ = Status(o.status().code(), o.status().message(), At(path, v));
+      } else if (key == "retract") {
+        st_ = rd.Num(v, key, job.setup.retractMm, 0, 100);
+      } else if (key == "park") {
+        st_ = rd.Bool(v, key, job.setup.park);
+      } else if (key == "coolant") {
+        st_ = rd.Choice(v, key, job.setup.coolant, {"flood", "mist", "off"});
+      } else {
+        return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [setup] (" + KeysOf("setup") + ")", At(path, v));
       }
       GBUF_RETURN_IF_ERROR(st_);
     }
@@ -286,6 +357,7 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
       else if (key == "threshold") { st_ = rd.Num(v, key, op.restThresholdMm, 0.001, 100); }
       else if (key == "pencil") { st_ = rd.Bool(v, key, op.pencil); }
       else if (key == "pencil_kink") { st_ = rd.Num(v, key, op.pencilKinkDeg, 1, 179); }
+      else if (key == "coolant") { st_ = rd.Choice(v, key, op.coolant, {"flood", "mist", "off"}); }
       else if (key == "pitch") { st_ = rd.Num(v, key, op.pitchMm, 0.005, 10); pitchKey = At(path, v); }
       else if (key == "cl") {
         std::string m;
@@ -424,6 +496,12 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
   } else {
     s += "margin = " + Num(job.stockMarginMm) + "\nabove = " + Num(job.stockAboveMm) + "\n";
   }
+  s += "\n[setup]\n";
+  s += "work_offset = \"G" + std::to_string(53 + job.setup.workOffset) + "\"\n";
+  s += "origin = " + Quote(job.setup.origin) + "\n";
+  s += "retract = " + Num(job.setup.retractMm) + "\n";
+  s += std::string("park = ") + (job.setup.park ? "true" : "false") + "\n";
+  s += "coolant = " + Quote(job.setup.coolant) + "\n";
   for (const OperationSpec& op : job.ops) {
     s += "\n[[operation]]\n";
     s += "name = " + Quote(op.name) + "\n";
@@ -446,6 +524,7 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
     s += "threshold = " + Num(op.restThresholdMm) + "\n";
     s += std::string("pencil = ") + (op.pencil ? "true" : "false") + "\n";
     s += "pencil_kink = " + Num(op.pencilKinkDeg) + "\n";
+    if (!op.coolant.empty()) s += "coolant = " + Quote(op.coolant) + "\n";
   }
   return s;
 }
@@ -477,6 +556,10 @@ gbuf::Expected<std::string> MillJobToml(const MillOptions& o, const std::string&
     if (!o.feedGiven) feed = std::min(feed, m->maxFeedMmPerMin);
     if (!o.plungeGiven) plunge = std::min(plunge, feed);
   }
+  job.setup.workOffset = ParseWorkOffset(o.workOffset);
+  if (job.setup.workOffset == 0) return Status(ErrorCode::kInvalidArgument, "--work-offset must be G54 .. G59, got '" + o.workOffset + "'");
+  job.setup.origin = o.origin;
+  if (auto p = OriginPoint(o.origin, {0, 0, 0, 1, 1, 1}, {0, 0, 0, 1, 1, 1}); !p) return p.status();
   job.chordTolMm = o.chordTol;
   job.simplifyTolMm = o.simplifyTol;
   job.arcTolMm = o.arcTol;

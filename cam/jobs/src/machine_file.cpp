@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "gbuf/file_io.h"
+#include "jobs/job.h"
 #include "postproc/dialect.h"
 
 namespace jobs {
@@ -99,9 +100,23 @@ gbuf::Expected<postproc::Machine> LoadMachine(const std::string& nameOrPath) {
         if (!(m.minMm[a] < m.maxMm[a]))
           return Status(ErrorCode::kInvalidArgument, "'travel." + axis + "' needs min < max", At(path, av));
       }
+    } else if (key == "work_offsets") {
+      // [work_offsets] G54 = [x, y, z]: each zero's machine position (mm), as the shop measured it.
+      const toml::table* wo = v.as_table();
+      if (!wo) return Status(ErrorCode::kInvalidArgument, "'work_offsets' must be a table of G54 .. G59 = [x, y, z]", At(path, v));
+      for (auto&& [ok, ov] : *wo) {
+        const std::string name(ok.str());
+        const int w = ParseWorkOffset(name);
+        const toml::array* r = ov.as_array();
+        if (w == 0) return Status(ErrorCode::kInvalidArgument, "unknown key 'work_offsets." + name + "' (G54 .. G59)", At(path, ov));
+        if (!r || r->size() != 3)
+          return Status(ErrorCode::kInvalidArgument, "'work_offsets." + name + "' must be [x, y, z] in mm", At(path, ov));
+        for (int a = 0; a < 3; ++a) GBUF_RETURN_IF_ERROR(Number(path, *r->get(static_cast<size_t>(a)), "work_offsets." + name, m.workOffsetMm[w - 1][a]));
+        m.workOffsetKnown[w - 1] = true;
+      }
     } else {
       return Status(ErrorCode::kInvalidArgument,
-                    "unknown key '" + key + "' (name, description, dialect, travel, max_feed_mm_per_min, "
+                    "unknown key '" + key + "' (name, description, dialect, travel, work_offsets, max_feed_mm_per_min, "
                     "rapid_mm_per_min, max_rpm, min_rpm, accel_mm_per_s2, accel_z_mm_per_s2, junction_deviation_mm, "
                     "arc_tolerance_mm, lookahead_blocks, tool_change_s, arcs, canned_cycles, mist_coolant)",
                     At(path, v));

@@ -91,6 +91,27 @@ toolpath::Toolpath InOperation(const toolpath::Toolpath& tp, const std::string& 
   return out;
 }
 
+// `tp` with coolant on after its spindle starts and off before it stops ("off": unchanged).
+toolpath::Toolpath WithCoolant(const toolpath::Toolpath& tp, const std::string& coolant) {
+  if (coolant.empty() || coolant == "off") return tp;
+  const toolpath::CoolantMode mode = coolant == "mist" ? toolpath::CoolantMode::kMist : toolpath::CoolantMode::kFlood;
+  size_t lastOff = tp.size();
+  for (size_t k = 0; k < tp.size(); ++k)
+    if (auto* sp = std::get_if<toolpath::Spindle>(&tp.moves()[k]); sp && sp->dir == toolpath::SpindleDir::kOff) lastOff = k;
+  toolpath::Toolpath out(tp.start());
+  bool on = false;
+  for (size_t k = 0; k < tp.size(); ++k) {
+    if (k == lastOff && on) out.Add(toolpath::Coolant{toolpath::CoolantMode::kOff}, tp.line(k), tp.operation(k));
+    out.Add(tp.moves()[k], tp.line(k), tp.operation(k));
+    if (auto* sp = std::get_if<toolpath::Spindle>(&tp.moves()[k]); sp && sp->dir != toolpath::SpindleDir::kOff && !on) {
+      out.Add(toolpath::Coolant{mode}, tp.line(k), tp.operation(k));
+      on = true;
+    }
+  }
+  if (on && lastOff == tp.size()) out.Add(toolpath::Coolant{toolpath::CoolantMode::kOff});
+  return out;
+}
+
 }  // namespace
 
 gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
@@ -110,6 +131,23 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   }
   out.stockTop = sz1;
   out.floorZ = sz0;
+  // Program zero (the [setup]'s origin) in the part's coordinates: the post writes every
+  // coordinate relative to it; the runner and its verification stay in the part's.
+  auto origin = OriginPoint(job.setup.origin, {sx0, sy0, sz0, sx1, sy1, sz1},
+                            {bb.min.x(), bb.min.y(), bb.min.z(), bb.max.x(), bb.max.y(), bb.max.z()});
+  if (!origin) return origin.status();
+  out.originMm = *origin;
+  auto setPost = [&](postproc::PostOptions& po, double cycleS) {
+    po.workOffset = job.setup.workOffset;
+    po.originMm = {(*origin)[0], (*origin)[1], (*origin)[2]};
+    po.summary = true;
+    po.cycleTimeS = cycleS;
+    po.park = job.setup.park;
+    po.headerComments.push_back("work offset G" + std::to_string(53 + job.setup.workOffset) + ": program zero at the " +
+                                (job.setup.origin == "model" ? std::string("part file's origin") : job.setup.origin) + " (part X" +
+                                gbuf::FormatFixed((*origin)[0], 3) + " Y" + gbuf::FormatFixed((*origin)[1], 3) + " Z" +
+                                gbuf::FormatFixed((*origin)[2], 3) + ")");
+  };
   out.safeZ = sz1 + job.clearanceMm;
   // The tools as run: an auto reach long enough for this stock.
   std::vector<cam::Cutter> tools;
@@ -599,7 +637,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     }
     cam::LinkParams lp;
     lp.safeZ = out.safeZ;
-    lp.retractClearanceMm = 1;
+    lp.retractClearanceMm = job.setup.retractMm;
     lp.feedMmPerMin = op.feed;
     lp.plungeMmPerMin = op.plunge;
     lp.spindleRpm = op.rpm;
@@ -619,13 +657,14 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     toolpath::Toolpath unfitted;
     auto tp = timed("link", [&] { return cam::LinkRuns(std::move(runs), cl, lp, &oo.link, lp.arcs.tolMm > 0 ? &unfitted : nullptr); });
     if (!tp) return fail(tp.status());
-    oo.toolpath = InOperation(*tp, op.name);
+    oo.toolpath = InOperation(WithCoolant(*tp, op.coolant.empty() ? job.setup.coolant : op.coolant), op.name);
     oo.stats = oo.toolpath.Stats(machine.rapidMmPerMin);
     oo.cycle = cam::PlanCycleTime(oo.toolpath, kin);
     postproc::PostOptions po;
     if (job.machine) po.machine = &*job.machine;
     po.headerComments = {"gbcam " GBCAM_VERSION " job " + job.name + ", operation " + std::to_string(oi + 1) + " " + op.name,
                          "part: " + job.part.source};
+    setPost(po, oo.cycle.totalS);
     auto prog = timed("post", [&] { return postproc::WriteProgram(oo.toolpath, dialect, po); });
     if (!prog) return fail(prog.status());
     oo.program = std::move(prog).value();
@@ -671,6 +710,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   postproc::PostOptions po;
   if (job.machine) po.machine = &*job.machine;
   po.headerComments = {"gbcam " GBCAM_VERSION " job " + job.name + ": all operations", "part: " + job.part.source};
+  setPost(po, out.cycle.totalS);
   auto prog = postproc::WriteProgram(out.toolpath, dialect, po);
   if (!prog) return prog.status();
   out.program = std::move(prog).value();

@@ -18,6 +18,13 @@
 // as LinuxCNC's does. Machine coordinates are the reader's absolute ones: the work offsets given,
 // else zero (as rs274 with an empty var file).
 //
+// Cutter radius compensation (G41/G42 D<tool> from ReaderOptions::toolDiametersMm, G41.1/G42.1
+// D<diameter>, G40) in G17, by LinuxCNC's rules: the entry move is a line that ends its tool
+// radius from its end point, square to itself; each later line or arc is offset by the radius;
+// at a corner the tool goes round it on an arc of the tool's radius (outside) or stops where the
+// two offset paths cross (inside); the last move before G40 ends square to itself. The moves
+// are the tool's (compensated) path.
+//
 // Each block is validated whole before any modal state changes (as grbl does): a repeated word,
 // two words of one modal group, an unsupported code, a feed move with no feed rate, an arc whose
 // radius to the end differs from the radius to the start, a word no command uses — each is an
@@ -55,6 +62,8 @@ struct ReaderOptions {
   double g28[3] = {}, g30[3] = {};
   // Tool lengths by T number for G43 H, mm (a tool not listed: 0).
   std::vector<std::pair<int, double>> toolLengthsMm;
+  // Tool diameters by T number for cutter compensation (G41/G42 D<tool>), mm.
+  std::vector<std::pair<int, double>> toolDiametersMm;
   // O-word loops: the most blocks a program may execute (a loop that never ends is an error).
   int64_t maxBlocks = 10'000'000;
 };

@@ -40,7 +40,7 @@ struct PostOptions {
   // written relative to it (the path's own stay as they are; Program::said is in program
   // coordinates).
   int workOffset = 0;
-  toolpath::Point3 originMm;
+  toolpath::Point3 originMm{};
   // The header: the tools the program uses (T number and description, in order of first use),
   // its cycle time (cycleTimeS ≥ 0: the caller's plan; else length / feed with rapids at the
   // machine's rate) and the work offset.

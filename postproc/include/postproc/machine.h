@@ -42,6 +42,11 @@ struct Machine {
   bool arcs = true;
   bool cannedCycles = true;
   bool mistCoolant = true;
+  // Where each work offset's zero (G54..G59) sits in machine coordinates, where the shop has
+  // measured it: a program in that offset is then checked point by point against the travel
+  // (machine coordinates), not only by its extent.
+  bool workOffsetKnown[6] = {false, false, false, false, false, false};
+  double workOffsetMm[6][3] = {};
 };
 
 const Machine* FindMachine(std::string_view name);
@@ -51,6 +56,8 @@ std::vector<std::string> MachineNames();
 // the value and the limit. The program's coordinates are work coordinates (G54..): the travel
 // limits the range each axis spans (the work offset places it), not the values. Arcs count at
 // their true extremes.
-gbuf::Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m);
+// workOffset 1..6 (G54..G59) with Machine::workOffsetKnown: the program's points plus that zero
+// must lie within the travel.
+gbuf::Status CheckMachine(const toolpath::Toolpath& tp, const Machine& m, int workOffset = 0);
 
 }  // namespace postproc

@@ -9,6 +9,8 @@
 //                 keep_holes, iso, name, pitch, verify_pitch, dialect, machine, tool_library,
 //                 chord_tolerance, simplify_tolerance, arc_tolerance, clearance, exact_fn
 //   [stock]       margin, above, or box = [x0, y0, z0, x1, y1, z1]
+//   [setup]       work_offset (G54..G59), origin (program zero: model, or stock|part - corner |
+//                 centre | front-left ... [- top | bottom]), retract, park, coolant
 //   [[operation]] name, strategy, tool, tool_number, feed, plunge_feed, rpm, cl, pitch and the
 //                 strategy's keys.
 // Every key is checked: an unknown key or a bad value is an error naming the file, line and key.
@@ -56,7 +58,27 @@ struct OperationSpec {
   // The CL model (cam/cl_model.h); unset: the best the part supports (exact for meshes and CSG
   // parts, certified for volumes).
   std::optional<cam::ClKind> cl;
+  std::string coolant;  // "flood", "mist", "off"; "" : the job's ([setup] coolant)
 };
+
+// Where the program's zero lies and how the machine is set up for it ([setup]).
+struct Setup {
+  int workOffset = 1;             // 1..6: G54..G59, written by every post that has work offsets
+  // Program zero: "model" (the part file's own coordinates), or a point of the stock or the part
+  // box: "stock-corner" (= front-left: least X and Y), "stock-centre", "part-back-right", ...,
+  // with "-top" (default) or "-bottom" for Z.
+  std::string origin = "model";
+  double retractMm = 1;           // rapids stop this far above the stock before feeding down
+  bool park = true;               // the dialect's end-of-program park (G53 Z up, G28)
+  std::string coolant = "off";    // flood, mist or off for every operation that does not say
+};
+
+// The program zero of `origin` in the part's coordinates: a point of the stock box or the part's
+// box (x0, y0, z0, x1, y1, z1). Errors: an origin that names no point.
+gbuf::Expected<std::array<double, 3>> OriginPoint(const std::string& origin, const std::array<double, 6>& stock,
+                                                  const std::array<double, 6>& part);
+// "G54".."G59" → 1..6; 0 for anything else.
+int ParseWorkOffset(const std::string& s);
 
 struct PartRef {
   std::string path;            // as written in the job (relative to it), or builtin:relief
@@ -82,6 +104,7 @@ struct JobSpec {
   double exactFn = 96;  // fragments per circle of the mesh the exact CL machines a CSG part on
   double stockMarginMm = 2, stockAboveMm = 1;
   std::optional<std::array<double, 6>> stockBox;
+  Setup setup;
   std::vector<OperationSpec> ops;
 };
 
@@ -134,6 +157,7 @@ struct MillOptions {
   bool rpmGiven = false;  // else the machine's spindle range is respected
   bool feedGiven = false, plungeGiven = false;  // else within the machine's feed limit
   double roughStepdownMm = 0, roughStepoverMm = 0, roughAllowanceMm = 0.3;
+  std::string workOffset = "G54", origin = "model";  // [setup]
 };
 
 // The job text `gbcam mill PART [flags]` runs (ParseJob reads it; --print-job writes it).

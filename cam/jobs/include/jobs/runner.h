@@ -14,6 +14,7 @@
 // Threads: the kernels run on all cores (oneTBB); the runner itself is sequential.
 #pragma once
 
+#include <array>
 #include <functional>
 #include <optional>
 #include <string>
@@ -103,6 +104,9 @@ struct JobResult {
   gbuf::Raster<double> stock;       // the verification stock after every operation
   gbuf::Raster<double> deviation;   // machined − part after every operation
   double stockTop = 0, floorZ = 0, safeZ = 0;
+  // Program zero in the part's coordinates ([setup] origin): the programs' coordinates are the
+  // part's minus this; everything else here stays in the part's.
+  std::array<double, 3> originMm{0, 0, 0};
   double gougeTolMm = 0;
   double deviationRangeMm = 0;
   std::vector<OperationResult> ops;
