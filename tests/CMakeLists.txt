@@ -97,6 +97,7 @@ gbcam_test(NAME postproc_reference_tests SOURCES postproc/post_vs_input_test.cpp
 target_compile_definitions(postproc_reference_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 
 gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_test.cpp app/job_test.cpp app/machines_cli_test.cpp
+  app/setup_test.cpp
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)
 target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}"

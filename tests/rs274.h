@@ -179,4 +179,12 @@ inline toolpath::Toolpath Motions(const toolpath::Toolpath& tp) {
   return out;
 }
 
+// The first `n` motions of `tp`: a program's own moves, less the end park after them (G53 G0 Z0,
+// whose position in program coordinates depends on the machine's offsets).
+inline toolpath::Toolpath Head(const toolpath::Toolpath& tp, size_t n) {
+  toolpath::Toolpath out(tp.start());
+  for (size_t k = 0; k < n && k < tp.size(); ++k) out.Add(tp.moves()[k]);
+  return out;
+}
+
 }  // namespace rs274

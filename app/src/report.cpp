@@ -268,6 +268,10 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
                            {"spacing_mm", {job.part.volume->spacing.x(), job.part.volume->spacing.y(), job.part.volume->spacing.z()}},
                            {"iso", job.part.volume->iso}};
   j["stock"] = {{"kind", "box"}, {"top_mm", r.stockTop}, {"floor_mm", r.floorZ}, {"safe_z_mm", r.safeZ}};
+  // Where the programs' zero is (their coordinates are the part's minus origin_mm).
+  j["setup"] = {{"work_offset", "G" + std::to_string(53 + job.setup.workOffset)}, {"origin", job.setup.origin},
+                {"origin_mm", {r.originMm[0], r.originMm[1], r.originMm[2]}}, {"retract_mm", job.setup.retractMm},
+                {"park", job.setup.park}, {"coolant", job.setup.coolant}};
   j["warnings"] = r.warnings;
   j["grid"] = {{"x0", r.grid.x0},
                {"y0", r.grid.y0},

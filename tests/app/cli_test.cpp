@@ -399,7 +399,10 @@ TEST(Cli, MillProgramsMatchRs274CanonicalMovesMoveByMove) {
   tol.feed = 0.05 + 5e-5;
   tol.seconds = 5e-4;
   tol.commandedAxesOnly = true;  // rs274 starts at the origin; the first retract names Z only
-  cmp::ExpectSame(rs274::Motions(prog->said.path), run.motions, tol);
+  // The file's program ends with the park (G53 G0 Z0): one traverse more.
+  const toolpath::Toolpath want = rs274::Motions(prog->said.path);
+  ASSERT_EQ(run.motions.size(), want.size() + 1);
+  cmp::ExpectSame(want, rs274::Head(run.motions, want.size()), tol);
   EXPECT_GT(run.motions.size(), 100u);
 }
 

@@ -40,7 +40,14 @@ void ExpectRs274Agrees(const jobs::JobResult& r, const std::string& program) {
   tol.mm = tol.arcCentreMm = 1e-4 + 1e-9;
   tol.feed = 0.05 + 5e-5;
   tol.seconds = 5e-4;
-  cmp::ExpectSame(rs274::Motions(r.program.said.path), run.motions, tol);
+  // The program's moves, then the park (LinuxCNC: G53 G0 Z0, one traverse in Z alone).
+  const toolpath::Toolpath want = rs274::Motions(r.program.said.path);
+  ASSERT_EQ(run.motions.size(), want.size() + 1);
+  cmp::ExpectSame(want, rs274::Head(run.motions, want.size()), tol);
+  const auto& park = std::get<toolpath::Rapid>(run.motions.moves().back());
+  const toolpath::Point3 before = toolpath::EndOf(run.motions.moves()[want.size() - 1], {});
+  EXPECT_NEAR(park.to.x, before.x, 1e-9);
+  EXPECT_NEAR(park.to.y, before.y, 1e-9);
 }
 
 struct Demo {

@@ -146,6 +146,9 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
   postproc::ReaderOptions ro;
   ro.dialect = postproc::FindDialect(from);
   ro.start = job.start;
+  // The tools' diameters for cutter compensation (G41/G42 D<tool>): the program's path is then
+  // the tool's, as the controller moves it.
+  for (const auto& [n, c] : job.tools.tools) ro.toolDiametersMm.emplace_back(n, c.diameterMm);
   auto read = Timed(t, pr, tag + "read", "reading " + path, [&] { return postproc::ReadGcode(text, path, ro); });
   if (!read) return read.status();
   run.toolpath = fix ? fix(read->toolpath) : std::move(read->toolpath);
