@@ -430,7 +430,31 @@ int RunPost(const PostArgs& a) {
   auto read = postproc::ReadGcode(*text, a.program, ro);
   if (!read) return Fail(read.status());
   for (const auto& w : read->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.program.c_str(), w.c_str());
+  // A move to a machine position (G28, G30, G53) has no place in program coordinates without
+  // the controller's offsets: written as a program move it would go somewhere else entirely.
+  // At the end (a park: no cut after it) it is dropped and the dialect's own park written.
+  bool park = false;
+  if (read->machineMoveLine > 0) {
+    toolpath::Toolpath kept(read->toolpath.start());
+    bool cutAfter = false;
+    for (size_t k = 0; k < read->toolpath.size(); ++k) {
+      const toolpath::Move& m = read->toolpath.moves()[k];
+      const bool after = read->toolpath.line(k) >= read->machineMoveLine;
+      if (after && (std::holds_alternative<toolpath::Feed>(m) || std::holds_alternative<toolpath::Arc>(m) ||
+                    std::holds_alternative<toolpath::Drill>(m)))
+        cutAfter = true;
+      if (!(after && std::holds_alternative<toolpath::Rapid>(m))) kept.Add(m, read->toolpath.line(k), read->toolpath.operation(k));
+    }
+    if (cutAfter)
+      return Fail(gbuf::Status(gbuf::ErrorCode::kUnsupported,
+                               "a move to a machine position (G28, G30 or G53) before the cutting ends cannot be rewritten "
+                               "without the controller's work offsets; remove it",
+                               gbuf::SourceLoc{a.program, read->machineMoveLine, 1}));
+    read->toolpath = std::move(kept);
+    park = true;
+  }
   postproc::PostOptions po;
+  po.park = park;  // the program parked at its end: so does the rewritten one, the dialect's way
   po.inch = a.inch;
   po.machine = machine ? &*machine : nullptr;
   po.headerComments = {"gbcam " GBCAM_VERSION " post: " + a.program + " (" + from->name + ") for " + dialect};

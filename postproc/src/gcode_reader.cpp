@@ -1147,6 +1147,12 @@ class Reader {
     } else if (nonModal == 923) {
       for (int a = 0; a < 3; ++a) g92_[a] = g92Saved_[a];
     }
+    if ((nonModal == 280 || nonModal == 300 || (nonModal == 530 && moves)) && result_.machineMoveLine == 0) {
+      result_.machineMoveLine = b.line;
+      if (!opt_.workOffsetsGiven)
+        result_.warnings.push_back("line " + std::to_string(b.line) + ": " + GName(nonModal) +
+                                   " moves to a machine position; without the work offsets it is read as if they were zero");
+    }
     if (moves) GBUF_RETURN_IF_ERROR(Motion(b, W, motion, dwellX, nonModal == 530));
     if (m[kMStop] == 0 || m[kMStop] == 1) Add(toolpath::Stop{m[kMStop] == 1, b.message}, b.line);
     if (m[kMStop] == 2 || m[kMStop] == 30) {

@@ -98,7 +98,11 @@ bool HaveRs274() { return rs274::Available(); }
 // rs274's canonical moves against our reader's reading of the same program, move by move.
 void ExpectRs274MatchesOurReader(const std::string& program) {
   const rs274::Run run = rs274::Execute(program);
-  auto ours = postproc::ReadGcode(Slurp(program), program);
+  // rs274's tool table (tests/rs274.h): tool 2 is 1 in long, so its G43 H2 moves the tip's Z in
+  // machine coordinates (the park's G53 Z0) by 25.4 mm; our reader is given the same table.
+  postproc::ReaderOptions ro;
+  ro.toolLengthsMm = {{2, 25.4}};
+  auto ours = postproc::ReadGcode(Slurp(program), program, ro);
   ASSERT_TRUE(ours.ok()) << ours.status().ToString();
   cmp::Tolerance tol;
   tol.mm = tol.arcCentreMm = 5e-5 + 1e-9;  // rs274 prints 4 decimals of the values both read

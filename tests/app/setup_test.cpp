@@ -6,13 +6,16 @@
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 
 #include "../peers.h"
 #include "../rs274.h"
+#include "jobs/helix_fit.h"
 #include "jobs/job.h"
 #include "postproc/gcode_reader.h"
 
@@ -127,6 +130,14 @@ TEST(Setup, EachMachinesSampleJobRunsInG55AndRs274TakesIt) {
     ASSERT_TRUE(fs::exists(program)) << r.out;
     const std::string text = Slurp(program);
     EXPECT_NE(text.find("G55"), std::string::npos);
+    // helical_arcs: the roughing's helix entries are G2/G3 moves that change Z.
+    bool helix = false;
+    {
+      std::istringstream lines(text);
+      const std::regex g23(R"(^(N\d+ )?(G17 )?G[23] .*Z)");
+      for (std::string l; std::getline(lines, l);) helix = helix || std::regex_search(l, g23);
+    }
+    EXPECT_TRUE(helix) << "no helical arc in " << program;
     // One tool for both operations: one change (grbl: one pause for it).
     if (m == "haas-vf2") {
       ASSERT_NE(text.find("T1 M6"), std::string::npos);
@@ -171,4 +182,51 @@ TEST(Setup, ARunThatFailsLeavesNoFolder) {
   EXPECT_NE(r.err.find("30000 rpm"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(out)) << "a failed run left " << out;
   fs::remove_all(dir);
+}
+
+// A roughing helix as the strategy samples it (48 points a turn, 1.2 mm radius, 0.4 mm a turn
+// down, two turns, then a level turn): G2/G3 helices of 180° each that pass through every point
+// they replace (the helix by hand: centre + r·(cos θ, sin θ), z linear in θ); a chain with one
+// point 1 µm off the circle is not a sampled helix there, and stays straight.
+TEST(Setup, SampledHelicesBecomeHelicalArcs) {
+  const double cx = 10, cy = 5, r = 1.2, z0 = 3, pitch = 0.4;
+  const int per = 48, turns = 2;
+  auto at = [&](int k) {
+    const double a = 2 * M_PI * k / per;
+    return toolpath::Point3{cx + r * std::cos(a), cy + r * std::sin(a), z0 - pitch * k / per};
+  };
+  toolpath::Toolpath tp(at(0));
+  for (int k = 1; k <= turns * per; ++k) tp.Add(toolpath::Feed{at(k), 400});
+  int64_t replaced = 0;
+  const toolpath::Toolpath fit = jobs::FitHelices(tp, 0.005, &replaced);
+  EXPECT_EQ(replaced, turns * per);
+  ASSERT_EQ(fit.size(), static_cast<size_t>(2 * turns));  // 180° each
+  toolpath::Point3 from = fit.start();
+  for (size_t i = 0; i < fit.size(); ++i) {
+    const auto& a = std::get<toolpath::Arc>(fit.moves()[i]);
+    EXPECT_FALSE(a.clockwise);
+    EXPECT_NEAR(a.center.x, cx, 1e-9);
+    EXPECT_NEAR(a.center.y, cy, 1e-9);
+    const toolpath::Point3 want = at(static_cast<int>((i + 1) * per / 2));
+    EXPECT_NEAR(a.to.x, want.x, 1e-12);
+    EXPECT_NEAR(a.to.y, want.y, 1e-12);
+    EXPECT_NEAR(a.to.z, want.z, 1e-12);
+    EXPECT_NEAR(toolpath::ArcSweep(from, a), M_PI, 1e-9);
+    from = a.to;
+  }
+  // The sagitta of one 7.5° chord on 1.2 mm is 2.57 µm: with a tolerance under it, no arc.
+  EXPECT_EQ(jobs::FitHelices(tp, 0.002).size(), tp.size());
+  // One point 1 µm off (radially): the helix is split around it, that point kept as a line end.
+  toolpath::Toolpath bent(at(0));
+  for (int k = 1; k <= per; ++k) {
+    toolpath::Point3 p = at(k);
+    if (k == 20) p.x += 1e-3 * std::cos(2 * M_PI * k / per), p.y += 1e-3 * std::sin(2 * M_PI * k / per);
+    bent.Add(toolpath::Feed{p, 400});
+  }
+  const toolpath::Toolpath b = jobs::FitHelices(bent, 0.005);
+  bool kept = false;
+  for (const auto& m : b.moves())
+    if (auto* f = std::get_if<toolpath::Feed>(&m)) kept = kept || std::fabs(f->to.x - (at(20).x + 1e-3 * std::cos(2 * M_PI * 20 / per))) < 1e-12;
+  EXPECT_TRUE(kept);
+  EXPECT_LT(b.size(), bent.size());  // the rest still fitted
 }

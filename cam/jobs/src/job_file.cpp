@@ -71,6 +71,7 @@ const std::vector<JobKey>& JobKeys() {
       {"setup", "retract", "mm", "1", "[0, 100]", "rapids stop this far above the stock before feeding down"},
       {"setup", "park", "", "true", "true | false", "end the program with the dialect's park (G53 Z up, or G28 on Fanuc and Haas)"},
       {"setup", "coolant", "", "off", "flood mist off", "coolant for every operation that does not say"},
+      {"setup", "helical_arcs", "", "false", "true | false", "post roughing's helix entries as G2/G3 with Z (within arc_tolerance) instead of short lines"},
       {"operation", "name", "", "the strategy", "text", "the operation's name (programs 01-NAME.ngc, ...)"},
       {"operation", "strategy", "", "(required)", "raster waterline steep_shallow roughing rest pencil", "what the operation does"},
       {"operation", "tool", "", "(required)", "spec, library name or T<N>", "flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D [,flutes=N,flute=L,shank=D,reach=L,holder=D]"},
@@ -291,6 +292,8 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
         st_ = rd.Bool(v, key, job.setup.park);
       } else if (key == "coolant") {
         st_ = rd.Choice(v, key, job.setup.coolant, {"flood", "mist", "off"});
+      } else if (key == "helical_arcs") {
+        st_ = rd.Bool(v, key, job.setup.helicalArcs);
       } else {
         return Status(ErrorCode::kInvalidArgument, "unknown key '" + key + "' in [setup] (" + KeysOf("setup") + ")", At(path, v));
       }
@@ -502,6 +505,7 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
   s += "retract = " + Num(job.setup.retractMm) + "\n";
   s += std::string("park = ") + (job.setup.park ? "true" : "false") + "\n";
   s += "coolant = " + Quote(job.setup.coolant) + "\n";
+  s += std::string("helical_arcs = ") + (job.setup.helicalArcs ? "true" : "false") + "\n";
   for (const OperationSpec& op : job.ops) {
     s += "\n[[operation]]\n";
     s += "name = " + Quote(op.name) + "\n";

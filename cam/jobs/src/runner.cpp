@@ -1,5 +1,6 @@
 // The runner: operations in order on one verification stock (runner.h).
 #include "jobs/runner.h"
+#include "jobs/helix_fit.h"
 
 #include <algorithm>
 #include <chrono>
@@ -657,6 +658,8 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     toolpath::Toolpath unfitted;
     auto tp = timed("link", [&] { return cam::LinkRuns(std::move(runs), cl, lp, &oo.link, lp.arcs.tolMm > 0 ? &unfitted : nullptr); });
     if (!tp) return fail(tp.status());
+    // Sampled helices (roughing's helix entries) as G2/G3 with Z, within the arc tolerance.
+    if (job.setup.helicalArcs && job.arcTolMm > 0) *tp = FitHelices(*tp, job.arcTolMm);
     oo.toolpath = InOperation(WithCoolant(*tp, op.coolant.empty() ? job.setup.coolant : op.coolant), op.name);
     oo.stats = oo.toolpath.Stats(machine.rapidMmPerMin);
     oo.cycle = cam::PlanCycleTime(oo.toolpath, kin);

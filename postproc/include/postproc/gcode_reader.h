@@ -105,6 +105,10 @@ struct ReadResult {
   // ReaderOptions::workOffsetsGiven, a program may choose one (its coordinates are then read as
   // they stand: program coordinates); changing to another needs the offsets.
   int workOffset = 0;
+  // The first line that moved to a machine position (G28, G30, G53; 0: none). Without the work
+  // offsets (ReaderOptions) such a move's end in program coordinates is not known: it was read
+  // with the offsets at zero, and a warning says so.
+  int machineMoveLine = 0;
 };
 
 gbuf::Expected<ReadResult> ReadGcode(std::string_view text, const std::string& name,

@@ -10,7 +10,7 @@
 //                 chord_tolerance, simplify_tolerance, arc_tolerance, clearance, exact_fn
 //   [stock]       margin, above, or box = [x0, y0, z0, x1, y1, z1]
 //   [setup]       work_offset (G54..G59), origin (program zero: model, or stock|part - corner |
-//                 centre | front-left ... [- top | bottom]), retract, park, coolant
+//                 centre | front-left ... [- top | bottom]), retract, park, coolant, helical_arcs
 //   [[operation]] name, strategy, tool, tool_number, feed, plunge_feed, rpm, cl, pitch and the
 //                 strategy's keys.
 // Every key is checked: an unknown key or a bad value is an error naming the file, line and key.
@@ -71,6 +71,9 @@ struct Setup {
   double retractMm = 1;           // rapids stop this far above the stock before feeding down
   bool park = true;               // the dialect's end-of-program park (G53 Z up, G28)
   std::string coolant = "off";    // flood, mist or off for every operation that does not say
+  // Sampled helices (roughing's helix entries) posted as G2/G3 with Z (jobs/helix_fit.h). Off
+  // by default until the whole job suite has been verified with it on.
+  bool helicalArcs = false;
 };
 
 // The program zero of `origin` in the part's coordinates: a point of the stock box or the part's
