@@ -309,7 +309,7 @@ const char* kPartFlags[] = {"--tool", "--tool-library", "--stepover", "--pitch",
                             "--machine", "--stock-to-leave", "--feed", "--plunge-feed", "--rpm", "--clearance",
                             "--stock-above", "--stock-margin", "--chord-tol", "--simplify-tol", "--arc-tol", "--one-way",
                             "--no-rough", "--finish", "--rough-tool", "--rough-stepdown", "--rough-stepover", "--rough-allowance",
-                            "--up", "--scale", "--fit", "--keep-holes", "--iso"};
+                            "--up", "--scale", "--fit", "--keep-holes", "--iso", "--work-offset", "--origin"};
 
 }  // namespace
 
@@ -362,6 +362,8 @@ int RunMill(const MillArgs& a) {
   o.roughStepdownMm = a.roughStepdown;
   o.roughStepoverMm = a.roughStepover;
   o.roughAllowanceMm = a.roughAllowance;
+  o.workOffset = a.workOffset;
+  o.origin = a.origin;
   o.dialect = a.dialect;
   o.machine = a.machine;
   // The flags' own checks first (named as flags, in the ranges of the job keys they set): a bad
@@ -411,16 +413,16 @@ int RunMill(const MillArgs& a) {
 
 int RunDemo(const DemoArgs& a) {
   if (auto e = CheckPitch(a.pitchMm, "--pitch"); !e.empty()) return Fail(e);
-  if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);
   auto text = jobs::DemoJobToml(a.pitchMm, a.dialect, a.machine);
   if (!text) return Fail(text.status());
   auto job = jobs::ParseJob(*text, "demo.job.toml", "");
   if (!job) return Fail(job.status());
-  const std::string stl = a.out + "/part.stl";
-  if (auto s = gbuf::WriteStlBinary(job->part.mesh, stl); !s.ok()) return Fail(s);
-  if (auto s = gbuf::WriteFileAtomic(a.out + "/job.toml", *text); !s.ok()) return Fail(s);
+  // The run makes the folder (none is left when it fails); the part and the job go in after.
   int rc = RunAndWrite(*job, a.out, "gbcam demo: a sculpted relief from a block — roughing, then a ball-end raster finish -> " + a.out);
+  const std::string stl = a.out + "/part.stl";
   if (rc == 0 || rc == 3) {
+    if (auto s = gbuf::WriteStlBinary(job->part.mesh, stl); !s.ok()) return Fail(s);
+    if (auto s = gbuf::WriteFileAtomic(a.out + "/job.toml", *text); !s.ok()) return Fail(s);
     std::printf("wrote     %-22s %s\n", "part_stl", stl.c_str());
     std::printf("wrote     %-22s %s\n", "job", (a.out + "/job.toml").c_str());
   }
@@ -442,10 +444,38 @@ int RunPost(const PostArgs& a) {
   auto read = postproc::ReadGcode(*text, a.program, ro);
   if (!read) return Fail(read.status());
   for (const auto& w : read->warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", a.program.c_str(), w.c_str());
+  // A move to a machine position (G28, G30, G53) has no place in program coordinates without
+  // the controller's offsets: written as a program move it would go somewhere else entirely.
+  // At the end (a park: no cut after it) it is dropped and the dialect's own park written.
+  bool park = false;
+  if (read->machineMoveLine > 0) {
+    toolpath::Toolpath kept(read->toolpath.start());
+    bool cutAfter = false;
+    for (size_t k = 0; k < read->toolpath.size(); ++k) {
+      const toolpath::Move& m = read->toolpath.moves()[k];
+      const bool after = read->toolpath.line(k) >= read->machineMoveLine;
+      if (after && (std::holds_alternative<toolpath::Feed>(m) || std::holds_alternative<toolpath::Arc>(m) ||
+                    std::holds_alternative<toolpath::Drill>(m)))
+        cutAfter = true;
+      if (!(after && std::holds_alternative<toolpath::Rapid>(m))) kept.Add(m, read->toolpath.line(k), read->toolpath.operation(k));
+    }
+    if (cutAfter)
+      return Fail(gbuf::Status(gbuf::ErrorCode::kUnsupported,
+                               "a move to a machine position (G28, G30 or G53) before the cutting ends cannot be rewritten "
+                               "without the controller's work offsets; remove it",
+                               gbuf::SourceLoc{a.program, read->machineMoveLine, 1}));
+    read->toolpath = std::move(kept);
+    park = true;
+  }
   postproc::PostOptions po;
+  po.park = park;  // the program parked at its end: so does the rewritten one, the dialect's way
   po.inch = a.inch;
   po.machine = machine ? &*machine : nullptr;
   po.headerComments = {"gbcam " GBCAM_VERSION " post: " + a.program + " (" + from->name + ") for " + dialect};
+  // What the program said is kept: its work offset (G54..G59), and a header with its tools and
+  // time; it parks where it parked (no park is added).
+  po.workOffset = read->workOffset;
+  po.summary = true;
   auto prog = postproc::WriteProgram(read->toolpath, *postproc::FindDialect(dialect), po);
   if (!prog) {
     // Name the program line the refused move came from.
@@ -540,13 +570,20 @@ int RunVerify(const VerifyArgs& a) {
   }
   job.stockExrPath = a.out + "/stock.exr";
   job.deviationExrPath = a.out + "/deviation.exr";
+  // In strips the stock and the deviation are written during the run: the folder must exist
+  // then, and is removed again if the run fails and it was made for it.
+  const bool madeOut = !std::filesystem::exists(a.out);
   if (auto s = EnsureDir(a.out); !s.ok()) return Fail(s);
   Progress pr = Progress::ForTerminal();
   auto r = jobs::RunVerify(job, [&](const std::string& stage, bool done, double seconds) {
     if (done) pr.Done(seconds);
     else pr.Stage(stage);
   });
-  if (!r) return Fail(r.status());
+  if (!r) {
+    std::error_code ec;
+    if (madeOut) std::filesystem::remove(a.out, ec);  // a failed run leaves no folder (empty: nothing was renamed in)
+    return Fail(r.status());
+  }
   // What the verification returned, written.
   Outputs files;
   {
