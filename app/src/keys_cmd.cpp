@@ -51,6 +51,7 @@ std::string KeysMarkdown() {
   const auto& jk = jobs::JobKeys();
   AppendTable(md, jk, {"job", "[job]", "The part, the grids, the post and the tolerances."});
   AppendTable(md, jk, {"stock", "[stock]", "The block the job starts from (a box)."});
+  AppendTable(md, jk, {"setup", "[setup]", "Where the program runs: the work offset, program zero, heights, park and coolant."});
   AppendTable(md, jk, {"operation", "[[operation]]", "One table per operation, run in order on the stock the previous left."});
   md += "## Scene files (`gbcam render SCENE.toml`)\n\n";
   const auto& sk = render::SceneKeys();

@@ -369,8 +369,8 @@ TEST(Keys, ReferenceIsTheReadersOwnList) {
   const std::string path = (d / "job.toml").string();
   auto parse = [&](const std::string& table, const std::string& line) {
     std::string t = "[job]\npart = \"p.stl\"\n" + std::string(table == "job" ? line + "\n" : "") + "[stock]\n" +
-                    (table == "stock" ? line + "\n" : "") + "[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\n" +
-                    (table == "operation" ? line + "\n" : "");
+                    (table == "stock" ? line + "\n" : "") + (table == "setup" ? "[setup]\n" + line + "\n" : "") +
+                    "[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\n" + (table == "operation" ? line + "\n" : "");
     if (table == "job" && line.rfind("part =", 0) == 0) t = "[job]\n" + line + "\n[[operation]]\nstrategy = \"raster\"\ntool = \"ball:6\"\n";
     if (table == "operation" && (line.rfind("strategy", 0) == 0 || line.rfind("tool =", 0) == 0))
       t = "[job]\npart = \"p.stl\"\n[[operation]]\n" + line + "\n" + (line.rfind("strategy", 0) == 0 ? "tool = \"ball:6\"\n" : "strategy = \"raster\"\n");
