@@ -21,6 +21,7 @@ gbcam_add_module(NAME cam ALIAS cam::cam
     src/inverse_offset.cpp
     src/linking.cpp
     src/mesh_sampler.cpp
+    src/ops2d.cpp
     src/pass_sampling.cpp
     src/simulate.cpp
     src/strategy_level.cpp

@@ -284,6 +284,7 @@ int RunAndWrite(const jobs::JobSpec& job, const std::string& outDir, const std::
   if (r->Failed()) {
     for (const auto& o : r->ops)
       for (const auto& why : o.verdict.why) std::fprintf(stderr, "gbcam: operation '%s' failed: %s\n", o.name.c_str(), why.c_str());
+    for (const auto& why : r->verdict.why) std::fprintf(stderr, "gbcam: the job failed: %s\n", why.c_str());
     std::fprintf(stderr, "gbcam: verification failed (see report.json); the programs were written but should not be run\n");
     return 3;
   }

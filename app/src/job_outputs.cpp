@@ -94,7 +94,12 @@ void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const O
                 o.name.c_str(), jobs::StrategyName(o.strategy), o.tool.Spec().c_str(), cam::ClKindName(o.clKind),
                 static_cast<long long>(o.stats.moves), o.cycle.totalS, gbuf::FormatFixed(o.deviation.maxGougeMm, 4).c_str(),
                 gbuf::FormatFixed(o.deviation.p95LeftoverMm, 4).c_str(), o.verdict.passed ? "passed" : "FAILED");
+    for (const auto& h : o.holes)
+      std::printf("  hole    (%s, %s) diameter %s mm, top z %s mm\n", gbuf::FormatFixed(h.x, 3).c_str(), gbuf::FormatFixed(h.y, 3).c_str(),
+                  gbuf::FormatFixed(h.diameterMm, 3).c_str(), gbuf::FormatFixed(h.topZ, 3).c_str());
   }
+  std::printf("holes     %zu through holes in the part; job verdict (holes cut through, flats within %s mm) %s\n", r.holes.size(),
+              gbuf::FormatFixed(job.leaveToleranceMm, 3).c_str(), r.verdict.passed ? "passed" : "FAILED");
   std::printf("total     %lld moves, %s mm cutting, %s s planned (%s s at programmed feed)\n", static_cast<long long>(r.stats.moves),
               gbuf::FormatFixed(r.stats.feedLengthMm, 1).c_str(), gbuf::FormatFixed(r.cycle.totalS, 1).c_str(),
               gbuf::FormatFixed(r.stats.naiveTimeS, 1).c_str());

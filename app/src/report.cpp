@@ -352,6 +352,20 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
     if (o.flatPixels > 0)
       e["verification"]["flats"] = {{"pixels", o.flatPixels}, {"max_leftover_mm", o.flatMaxLeftoverMm},
                                     {"allowed_mm", o.flatAllowedMm}, {"max_at", {o.flatX, o.flatY}}};
+    if (o.claimPixels > 0)
+      e["verification"]["claim"] = {{"what", o.claimWhat}, {"pixels", o.claimPixels}, {"max_leftover_mm", o.claimMaxLeftoverMm},
+                                    {"allowed_mm", o.claimAllowedMm}, {"max_at", {o.claimX, o.claimY}}};
+    if (!o.holes.empty()) {
+      Json hs = Json::array();
+      for (const auto& h : o.holes)
+        hs.push_back({{"at", {h.x, h.y}}, {"diameter_mm", h.diameterMm}, {"top_mm", h.topZ}, {"roundness_mm", h.roundnessMm}});
+      e["holes"] = hs;
+    }
+    if (!o.tabCentres.empty()) {
+      Json ts = Json::array();
+      for (const auto& c : o.tabCentres) ts.push_back({c.x(), c.y()});
+      e["tabs"] = ts;
+    }
     e["verification"]["passed"] = o.verdict.passed;
     e["verification"]["why"] = o.verdict.why;
     e["verification"]["deviation_png"] = RoleOf(files, o.tag + "-deviation_png");
@@ -390,6 +404,15 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
   j["verification"]["pitch_mm"] = r.verifyGrid.h;
   j["verification"]["grid"] = {{"x0", r.verifyGrid.x0}, {"y0", r.verifyGrid.y0}, {"nx", r.verifyGrid.nx}, {"ny", r.verifyGrid.ny}};
   j["verification"]["passed"] = !r.Failed();
+  // The job's own verdict (issue 24): through holes cut through, flats within what is allowed.
+  {
+    Json hs = Json::array();
+    for (const auto& h : r.holes)
+      hs.push_back({{"at", {h.x, h.y}}, {"diameter_mm", h.diameterMm}, {"top_mm", h.topZ}, {"roundness_mm", h.roundnessMm}});
+    j["verification"]["holes"] = hs;
+    j["verification"]["job"] = {{"passed", r.verdict.passed}, {"why", r.verdict.why}, {"leave_tolerance_mm", job.leaveToleranceMm},
+                                {"flat_pixels", r.flatPixels}, {"flat_max_excess_mm", r.flatMaxExcessMm}};
+  }
   j["verification"]["stock"] = {{"kind", "box"}, {"top_mm", r.stockTop}};
   j["verification"]["rapids_into_stock"] = rapids;
   j["verification"]["deviation_picture_range_mm"] = r.deviationRangeMm;

@@ -30,6 +30,12 @@ const char* StrategyName(Strategy s) {
     case Strategy::kRoughing: return "roughing";
     case Strategy::kRest: return "rest";
     case Strategy::kPencil: return "pencil";
+    case Strategy::kFacing: return "facing";
+    case Strategy::kContour: return "contour";
+    case Strategy::kPocket: return "pocket";
+    case Strategy::kDrill: return "drill";
+    case Strategy::kChamfer: return "chamfer";
+    case Strategy::kEngrave: return "engrave";
   }
   return "?";
 }
@@ -63,11 +69,12 @@ const std::vector<JobKey>& JobKeys() {
       {"job", "arc_tolerance", "mm", "0.005", "[0, 1]", "arc fitting, one-sided (0: no arcs)"},
       {"job", "clearance", "mm", "5", "[0.1, 1000]", "safe Z above the stock's top"},
       {"job", "exact_fn", "", "96", "[8, 1024]", "exact CL on a CSG part: fragments per circle of its CGAL mesh"},
+      {"job", "leave_tolerance", "mm", "0.05", "-1 or [0, 100]", "the job's verdict: every flat face at most this (plus the largest stock_to_leave) above the part, every through hole cut through (-1: not checked)"},
       {"stock", "margin", "mm", "2", "[0, 1000]", "box stock: beyond the part in X and Y"},
       {"stock", "above", "mm", "1", "[0, 1000]", "box stock: its top above the part's top"},
       {"stock", "box", "mm", "from margin and above", "[x0, y0, z0, x1, y1, z1]", "box stock by its corners"},
       {"operation", "name", "", "the strategy", "text", "the operation's name (programs 01-NAME.ngc, ...)"},
-      {"operation", "strategy", "", "(required)", "raster waterline steep_shallow roughing rest pencil", "what the operation does"},
+      {"operation", "strategy", "", "(required)", "raster waterline steep_shallow roughing rest pencil facing contour pocket drill chamfer engrave", "what the operation does"},
       {"operation", "tool", "", "(required)", "spec, library name or T<N>", "flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D [,flutes=N,flute=L,shank=D,reach=L,holder=D]"},
       {"operation", "tool_number", "", "the library's, else one per distinct tool", "[0, 99999]", "T number in the program"},
       {"operation", "feed", "mm/min", "1200", "[1, 1e6]", "cutting feed"},
@@ -93,6 +100,29 @@ const std::vector<JobKey>& JobKeys() {
       {"operation", "threshold", "mm", "0.05", "[0.001, 100]", "rest: material above the part that counts"},
       {"operation", "pencil", "", "true", "true | false", "rest: pencil passes along the creases too"},
       {"operation", "pencil_kink", "deg", "20", "[1, 179]", "pencil: creases where the CL surface folds by more than this"},
+      {"operation", "boundary", "", "none", "silhouette heights polygon holes", "where the tool may go: the part seen from above (holes filled), where its top lies in z_range, the polygon, the through holes"},
+      {"operation", "z_range", "mm", "[-1e9, 1e9]", "[lo, hi]", "boundary = heights: the part's top between these"},
+      {"operation", "polygon", "mm", "(required for boundary = polygon)", "[[x, y], ...] (3 or more)", "boundary = polygon: its corners"},
+      {"operation", "boundary_offset", "mm", "0", "[-1000, 1000]", "the boundary grown (> 0) or shrunk (< 0)"},
+      {"operation", "containment", "", "center", "center inside outside", "the tool's centre in the boundary, the whole tool inside it, or the tool touching it"},
+      {"operation", "z", "mm", "facing: the part's top; contour, pocket: the stock's floor", "any", "facing: the face; contour, pocket: the deepest level"},
+      {"operation", "overlap_pct", "%", "40", "[0, 90]", "facing: overlap of passes (stepover = (1 - overlap) x D unless given)"},
+      {"operation", "side", "", "outside", "outside inside", "contour: around the outside of the part's silhouette or along the walls inside it"},
+      {"operation", "tabs", "", "0", "[0, 100]", "contour: tabs per loop"},
+      {"operation", "tab_width", "mm", "4", "[0.1, 1000]", "contour: tab length along the loop (the tool's gap adds its diameter)"},
+      {"operation", "tab_height", "mm", "1", "[0.01, 1000]", "contour: tab height above the contour's depth"},
+      {"operation", "lead_radius", "mm", "0 (none)", "[0, 100]", "contour: lead-in and lead-out arcs"},
+      {"operation", "cycle", "", "drill", "drill peck spot", "drill: G81, G83 (peck), G82 (spot, dwell)"},
+      {"operation", "peck", "mm", "1", "[0.01, 100]", "drill, cycle = peck: G83 Q"},
+      {"operation", "dwell", "s", "0.2", "[0, 60]", "drill, cycle = spot: G82 P"},
+      {"operation", "breakthrough", "mm", "a vee drill's point length, else 0", "[0, 100]", "drill: how far below the stock's floor the tip goes (into the spoilboard; the verification allows it)"},
+      {"operation", "spot_depth", "mm", "0.5", "[0.01, 100]", "drill, cycle = spot: below each hole's top"},
+      {"operation", "hole_min", "mm", "drill, peck: tool diameter - 0.25; spot: 0", "[0, 1000]", "drill: smallest hole diameter it drills"},
+      {"operation", "hole_max", "mm", "drill, peck: tool diameter + 0.25; spot: any", "[0, 1000]", "drill: largest hole diameter it drills"},
+      {"operation", "chamfer_width", "mm", "0.5", "[0.01, 100]", "chamfer: horizontal width of the chamfer faces (the part carries them)"},
+      {"operation", "edge_z", "mm", "the part's top", "any", "chamfer: height of the edges"},
+      {"operation", "extra_depth", "mm", "1", "[0, 100]", "chamfer: the V tip this far below the chamfer's foot (deeper: the cut stays on the tool's flank)"},
+      {"operation", "path", "mm", "(required for engrave)", "[[x, y], ...] (2 or more)", "engrave: the polyline"},
   };
   // clang-format on
   return kKeys;
@@ -126,6 +156,31 @@ struct Reader {
     std::optional<std::string> s = v.value<std::string>();
     if (!s || s->empty()) return Status(ErrorCode::kInvalidArgument, "'" + key + "' must be a non-empty string", At(path, v));
     out = *s;
+    return {};
+  }
+  // [[x, y], ...] with n in [minN, maxN] (z_range: one pair given flat, [lo, hi]).
+  Status Points(const toml::node& v, const std::string& key, std::vector<std::array<double, 2>>& out, size_t minN, size_t maxN) const {
+    const toml::array* a = v.as_array();
+    const Status bad(ErrorCode::kInvalidArgument,
+                     "'" + key + "' must be " + (maxN == 1 ? std::string("[lo, hi]") : "[[x, y], ...] with at least " + std::to_string(minN) + " points"),
+                     At(path, v));
+    if (!a) return bad;
+    out.clear();
+    if (maxN == 1) {
+      if (a->size() != 2) return bad;
+      std::array<double, 2> p{};
+      for (size_t k = 0; k < 2; ++k) GBUF_RETURN_IF_ERROR(Num(*a->get(k), key, p[k], -1e9, 1e9));
+      out.push_back(p);
+      return {};
+    }
+    if (a->size() < minN || a->size() > maxN) return bad;
+    for (const toml::node& e : *a) {
+      const toml::array* q = e.as_array();
+      if (!q || q->size() != 2) return Status(ErrorCode::kInvalidArgument, "'" + key + "': each point must be [x, y]", At(path, e));
+      std::array<double, 2> p{};
+      for (size_t k = 0; k < 2; ++k) GBUF_RETURN_IF_ERROR(Num(*q->get(k), key, p[k], -1e6, 1e6));
+      out.push_back(p);
+    }
     return {};
   }
   Status Bool(const toml::node& v, const std::string& key, bool& out) const {
@@ -195,6 +250,11 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     else if (key == "arc_tolerance") { st_ = rd.Num(v, key, job.arcTolMm, 0, 1); }
     else if (key == "clearance") { st_ = rd.Num(v, key, job.clearanceMm, 0.1, 1000); }
     else if (key == "exact_fn") { st_ = rd.Num(v, key, job.exactFn, 8, 1024); }
+    else if (key == "leave_tolerance") {
+      st_ = rd.Num(v, key, job.leaveToleranceMm, -1, 100);
+      if (st_.ok() && job.leaveToleranceMm < 0 && job.leaveToleranceMm != -1)
+        st_ = Status(ErrorCode::kInvalidArgument, "'leave_tolerance' must be -1 (not checked) or in [0, 100]", At(path, v));
+    }
     else if (key == "up") { st_ = rd.Choice(v, key, pr.up, {"z", "y"}); }
     else if (key == "scale") { st_ = rd.Num(v, key, pr.scale, 1e-6, 1e6); }
     else if (key == "fit") { st_ = rd.Num(v, key, pr.fitMm, 0, 1e5); }
@@ -262,7 +322,10 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
       double d = 0;
       Status st_;
       if (key == "name") { st_ = rd.Str(v, key, op.name); }
-      else if (key == "strategy") { st_ = rd.Choice(v, key, strategy, {"raster", "waterline", "steep_shallow", "roughing", "rest", "pencil"}); }
+      else if (key == "strategy") {
+        st_ = rd.Choice(v, key, strategy, {"raster", "waterline", "steep_shallow", "roughing", "rest", "pencil", "facing", "contour", "pocket",
+                                           "drill", "chamfer", "engrave"});
+      }
       else if (key == "tool") { st_ = rd.Str(v, key, op.toolText); }
       else if (key == "tool_number") { st_ = rd.Num(v, key, d, 0, 99999); number = d; }
       else if (key == "feed") { st_ = rd.Num(v, key, op.feed, 1, 1e6); }
@@ -287,6 +350,42 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
       else if (key == "pencil") { st_ = rd.Bool(v, key, op.pencil); }
       else if (key == "pencil_kink") { st_ = rd.Num(v, key, op.pencilKinkDeg, 1, 179); }
       else if (key == "pitch") { st_ = rd.Num(v, key, op.pitchMm, 0.005, 10); pitchKey = At(path, v); }
+      else if (key == "boundary") { st_ = rd.Choice(v, key, op.boundaryKind, {"silhouette", "heights", "polygon", "holes"}); }
+      else if (key == "z_range") {
+        std::vector<std::array<double, 2>> r;
+        st_ = rd.Points(v, key, r, 1, 1);
+        if (st_.ok()) op.boundaryZLo = r[0][0], op.boundaryZHi = r[0][1];
+        if (st_.ok() && !(op.boundaryZLo <= op.boundaryZHi)) st_ = Status(ErrorCode::kInvalidArgument, "'z_range' must be [lo, hi] with lo <= hi", At(path, v));
+      }
+      else if (key == "polygon") { st_ = rd.Points(v, key, op.boundaryPolygon, 3, 100000); }
+      else if (key == "boundary_offset") { st_ = rd.Num(v, key, op.boundaryOffsetMm, -1000, 1000); }
+      else if (key == "containment") {
+        std::string c;
+        st_ = rd.Choice(v, key, c, {"center", "inside", "outside"});
+        op.containment = c == "inside" ? cam::Containment::kInside : c == "outside" ? cam::Containment::kOutside : cam::Containment::kCenter;
+      }
+      else if (key == "z") { st_ = rd.Num(v, key, op.zMm, -1e6, 1e6); }
+      else if (key == "overlap_pct") { st_ = rd.Num(v, key, op.overlapPct, 0, 90); }
+      else if (key == "side") { st_ = rd.Choice(v, key, op.side, {"outside", "inside"}); }
+      else if (key == "tabs") { st_ = rd.Num(v, key, d, 0, 100); op.tabs = static_cast<int>(d); }
+      else if (key == "tab_width") { st_ = rd.Num(v, key, op.tabWidthMm, 0.1, 1000); }
+      else if (key == "tab_height") { st_ = rd.Num(v, key, op.tabHeightMm, 0.01, 1000); }
+      else if (key == "lead_radius") { st_ = rd.Num(v, key, op.leadRadiusMm, 0, 100); }
+      else if (key == "cycle") {
+        std::string c;
+        st_ = rd.Choice(v, key, c, {"drill", "peck", "spot"});
+        op.drillCycle = c == "peck" ? cam::DrillKind::kPeck : c == "spot" ? cam::DrillKind::kSpot : cam::DrillKind::kDrill;
+      }
+      else if (key == "peck") { st_ = rd.Num(v, key, op.peckMm, 0.01, 100); }
+      else if (key == "dwell") { st_ = rd.Num(v, key, op.dwellS, 0, 60); }
+      else if (key == "breakthrough") { st_ = rd.Num(v, key, op.breakthroughMm, 0, 100); }
+      else if (key == "spot_depth") { st_ = rd.Num(v, key, op.spotDepthMm, 0.01, 100); }
+      else if (key == "hole_min") { st_ = rd.Num(v, key, op.holeMinMm, 0, 1000); }
+      else if (key == "hole_max") { st_ = rd.Num(v, key, op.holeMaxMm, 0, 1000); }
+      else if (key == "chamfer_width") { st_ = rd.Num(v, key, op.chamferWidthMm, 0.01, 100); }
+      else if (key == "edge_z") { st_ = rd.Num(v, key, op.edgeZMm, -1e6, 1e6); }
+      else if (key == "extra_depth") { st_ = rd.Num(v, key, op.extraDepthMm, 0, 100); }
+      else if (key == "path") { st_ = rd.Points(v, key, op.path, 2, 100000); }
       else if (key == "cl") {
         std::string m;
         st_ = rd.Choice(v, key, m, {"exact", "certified", "sampled"});
@@ -300,7 +399,10 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     if (op.toolText.empty()) return Status(ErrorCode::kInvalidArgument, "[[operation]] needs 'tool'", here);
     op.strategy = strategy == "raster" ? Strategy::kRaster : strategy == "waterline" ? Strategy::kWaterline
                 : strategy == "steep_shallow" ? Strategy::kSteepShallow : strategy == "roughing" ? Strategy::kRoughing
-                : strategy == "rest" ? Strategy::kRest : Strategy::kPencil;
+                : strategy == "rest" ? Strategy::kRest : strategy == "pencil" ? Strategy::kPencil
+                : strategy == "facing" ? Strategy::kFacing : strategy == "contour" ? Strategy::kContour
+                : strategy == "pocket" ? Strategy::kPocket : strategy == "drill" ? Strategy::kDrill
+                : strategy == "chamfer" ? Strategy::kChamfer : Strategy::kEngrave;
     auto c = ResolveTool(op.toolText, lib ? &*lib : nullptr);
     if (!c) return Status(c.status().code(), c.status().message(), here);
     op.tool = *c;
@@ -323,8 +425,36 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     if (op.stockToLeaveAxialMm < 0) op.stockToLeaveAxialMm = op.stockToLeaveMm;
     // Defaults by strategy where the file is silent.
     const double D = op.tool.diameterMm;
-    if (!stepoverGiven) op.stepoverMm = op.strategy == Strategy::kRoughing ? 0.4 * D : 0.1 * D;
-    if (!stepdownGiven) op.stepdownMm = op.strategy == Strategy::kRoughing ? 0.5 * D : 0.05 * D;
+    const bool clearing = op.strategy == Strategy::kRoughing || op.strategy == Strategy::kPocket;
+    if (!stepoverGiven)
+      op.stepoverMm = clearing ? 0.4 * D : op.strategy == Strategy::kFacing ? (1 - 0.01 * op.overlapPct) * D : 0.1 * D;
+    if (!stepdownGiven) op.stepdownMm = clearing || op.strategy == Strategy::kFacing || op.strategy == Strategy::kContour ? 0.5 * D : 0.05 * D;
+    // The 2-D operations' own checks.
+    if (op.boundaryKind == "polygon" && op.boundaryPolygon.empty())
+      return Status(ErrorCode::kInvalidArgument, "boundary = \"polygon\" needs 'polygon' = [[x, y], ...]", here);
+    if (!op.boundaryPolygon.empty() && op.boundaryKind != "polygon")
+      return Status(ErrorCode::kInvalidArgument, "'polygon' is given but boundary is not \"polygon\"", here);
+    if (op.strategy == Strategy::kEngrave && op.path.empty()) return Status(ErrorCode::kInvalidArgument, "engrave needs 'path' = [[x, y], ...]", here);
+    if (op.strategy == Strategy::kEngrave && std::isnan(op.zMm)) op.zMm = 0.2;
+    if (op.strategy == Strategy::kEngrave && !(op.zMm > 0))
+      return Status(ErrorCode::kInvalidArgument, "engrave: 'z' is the depth below the part's top and must be > 0", here);
+    if ((op.strategy == Strategy::kFacing || op.strategy == Strategy::kPocket || op.strategy == Strategy::kContour) &&
+        op.tool.kind != cam::CutterKind::kFlat && op.tool.kind != cam::CutterKind::kBull)
+      return Status(ErrorCode::kInvalidArgument, std::string(StrategyName(op.strategy)) + " needs a flat or bull tool", here);
+    if (op.strategy == Strategy::kChamfer && op.tool.kind != cam::CutterKind::kVee)
+      return Status(ErrorCode::kInvalidArgument, "chamfer needs a V tool (vee:D:ANGLE)", here);
+    if (op.strategy == Strategy::kDrill && op.tool.kind != cam::CutterKind::kFlat && op.tool.kind != cam::CutterKind::kVee)
+      return Status(ErrorCode::kInvalidArgument, "drill needs a flat (a flat-bottom drill) or V tool (a pointed drill, vee:D:118; a spot drill, vee:D:90)", here);
+    if (op.strategy == Strategy::kDrill) {
+      const bool spot = op.drillCycle == cam::DrillKind::kSpot;
+      if (op.holeMinMm < 0) op.holeMinMm = spot ? 0 : std::max(0.0, D - 0.25);
+      if (op.holeMaxMm < 0) op.holeMaxMm = spot ? 1000 : D + 0.25;
+      if (op.breakthroughMm < 0)
+        op.breakthroughMm = spot || op.tool.kind != cam::CutterKind::kVee ? 0 : 0.5 * D / std::tan(0.5 * op.tool.angleDeg * M_PI / 180) + 0.2;
+      if (!(op.holeMinMm <= op.holeMaxMm)) return Status(ErrorCode::kInvalidArgument, "hole_min is above hole_max", here);
+    }
+    if (op.strategy == Strategy::kContour && op.side == "inside" && op.tabs > 0)
+      return Status(ErrorCode::kInvalidArgument, "contour: tabs hold a part cut free from the outside (side = \"outside\")", here);
     if (op.stepoverMm > D)
       return Status(ErrorCode::kInvalidArgument, "stepover " + gbuf::FormatFixed(op.stepoverMm, 3) + " mm exceeds the tool diameter " + gbuf::FormatFixed(D, 3) + " mm", here);
     if (op.scallopMm > 0 && op.tool.kind != cam::CutterKind::kBall && op.tool.kind != cam::CutterKind::kBull)
@@ -417,6 +547,7 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
   s += "arc_tolerance = " + Num(job.arcTolMm) + "\n";
   s += "clearance = " + Num(job.clearanceMm) + "\n";
   s += "exact_fn = " + Num(job.exactFn) + "\n";
+  s += "leave_tolerance = " + Num(job.leaveToleranceMm) + "\n";
   s += "\n[stock]\n";
   if (job.stockBox) {
     const auto& b = *job.stockBox;
@@ -446,6 +577,46 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
     s += "threshold = " + Num(op.restThresholdMm) + "\n";
     s += std::string("pencil = ") + (op.pencil ? "true" : "false") + "\n";
     s += "pencil_kink = " + Num(op.pencilKinkDeg) + "\n";
+    auto points = [&](const std::vector<std::array<double, 2>>& v) {
+      std::string o = "[";
+      for (size_t k = 0; k < v.size(); ++k) o += (k ? ", [" : "[") + Num(v[k][0]) + ", " + Num(v[k][1]) + "]";
+      return o + "]";
+    };
+    if (!op.boundaryKind.empty()) {
+      s += "boundary = " + Quote(op.boundaryKind) + "\n";
+      if (op.boundaryKind == "heights") s += "z_range = [" + Num(op.boundaryZLo) + ", " + Num(op.boundaryZHi) + "]\n";
+      if (op.boundaryKind == "polygon") s += "polygon = " + points(op.boundaryPolygon) + "\n";
+      s += "boundary_offset = " + Num(op.boundaryOffsetMm) + "\n";
+      s += std::string("containment = ") + Quote(cam::ContainmentName(op.containment)) + "\n";
+    }
+    switch (op.strategy) {
+      case Strategy::kFacing:
+        if (!std::isnan(op.zMm)) s += "z = " + Num(op.zMm) + "\n";
+        s += "overlap_pct = " + Num(op.overlapPct) + "\n";
+        break;
+      case Strategy::kContour:
+        if (!std::isnan(op.zMm)) s += "z = " + Num(op.zMm) + "\n";
+        s += "side = " + Quote(op.side) + "\ntabs = " + std::to_string(op.tabs) + "\ntab_width = " + Num(op.tabWidthMm) +
+             "\ntab_height = " + Num(op.tabHeightMm) + "\nlead_radius = " + Num(op.leadRadiusMm) + "\n";
+        break;
+      case Strategy::kPocket:
+        if (!std::isnan(op.zMm)) s += "z = " + Num(op.zMm) + "\n";
+        break;
+      case Strategy::kDrill:
+        s += std::string("cycle = ") + Quote(cam::DrillKindName(op.drillCycle)) + "\npeck = " + Num(op.peckMm) + "\ndwell = " + Num(op.dwellS) +
+             "\nbreakthrough = " + Num(op.breakthroughMm) + "\nspot_depth = " + Num(op.spotDepthMm) + "\nhole_min = " + Num(op.holeMinMm) +
+             "\nhole_max = " + Num(op.holeMaxMm) + "\n";
+        break;
+      case Strategy::kChamfer:
+        s += "chamfer_width = " + Num(op.chamferWidthMm) + "\n";
+        if (!std::isnan(op.edgeZMm)) s += "edge_z = " + Num(op.edgeZMm) + "\n";
+        s += "extra_depth = " + Num(op.extraDepthMm) + "\n";
+        break;
+      case Strategy::kEngrave:
+        s += "z = " + Num(op.zMm) + "\npath = " + points(op.path) + "\n";
+        break;
+      default: break;
+    }
   }
   return s;
 }

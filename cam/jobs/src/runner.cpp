@@ -3,12 +3,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
+#include <optional>
 #include <cmath>
 #include <map>
 #include <memory>
 #include <random>
 
 #include "cam/drop_cutter.h"
+#include "cam/ops2d.h"
 #include "gbuf/base/number_format.h"
 #include "gbuf/contours.h"
 #include "gbuf/rasterize.h"
@@ -150,6 +153,19 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     return cam::SlopeDegrees(g);
   }();
   gbuf::Raster<double> stock = cam::BoxStock(out.verifyGrid, sx0, sy0, sx1, sy1, sz1);
+  // Holes count in the deviation (issue 24, item 4): where the part encloses no-part pixels (a
+  // through hole seen from above), the part's surface is the stock's floor, so material left
+  // there is leftover, and an undrilled hole shows. Below the floor is the spoilboard: the
+  // stock there compares as the floor.
+  const gbuf::Mask holeMaskV = cam::Enclosed(cam::Silhouette(out.partDepth));
+  out.holes = cam::FindHoles(out.partDepth);
+  gbuf::Raster<double> partForDev = out.partDepth.Clone();
+  for (size_t k = 0; k < partForDev.values().size(); ++k)
+    if (holeMaskV.values()[k]) partForDev.values()[k] = sz0;
+  gbuf::Mask excludedV(out.verifyGrid, 0);  // engraved grooves: cut below the part on purpose
+  // The job's verdict on flats: per verification pixel, the least any operation whose tool could
+  // stand on the face there allows (+inf: none could).
+  gbuf::Raster<double> jobAllowed(out.verifyGrid, std::numeric_limits<double>::infinity());
   out.timings.emplace_back("gbuffer", c0.Seconds());
   progress(st, true, c0.Seconds());
 
@@ -229,7 +245,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
 
     // The CL model: finishing tools offset by a sphere of the stock to leave; roughing widened by
     // the radial allowance and its tip raised by the axial one.
-    const bool rough = op.strategy == Strategy::kRoughing;
+    const bool rough = op.strategy == Strategy::kRoughing || op.strategy == Strategy::kPocket;
     if (rough) roughAllowanceMm = std::max({roughAllowanceMm, op.stockToLeaveMm, op.stockToLeaveAxialMm});
     // Roughing: the profile widened by the radial allowance, its tip raised by the axial one —
     // or, for a ball leaving the same both ways, the ball offset by a sphere of it (the same
@@ -259,6 +275,35 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     if (!pl) return fail(pl.status());
     const Plane& P = **pl;
     const gbuf::Grid& grid = P.grid;
+    // The operation's boundary (issue 24, item 3) as the tip positions it allows on its grid.
+    const bool bounded = !op.boundaryKind.empty();
+    gbuf::Mask tipMask;
+    if (bounded) {
+      gbuf::Mask reg;
+      if (op.boundaryKind == "silhouette") reg = cam::FillEnclosed(cam::Silhouette(P.gb.depth));
+      else if (op.boundaryKind == "heights") reg = cam::HeightBand(P.gb.depth, op.boundaryZLo, op.boundaryZHi);
+      else if (op.boundaryKind == "holes") reg = cam::Enclosed(cam::Silhouette(P.gb.depth));
+      else {
+        std::vector<Eigen::Vector2d> poly;
+        for (const auto& q : op.boundaryPolygon) poly.emplace_back(q[0], q[1]);
+        reg = cam::PolygonMask(grid, poly);
+      }
+      tipMask = cam::BoundaryTips(reg, op.boundaryOffsetMm, op.containment, tool.radius());
+      int64_t n = 0;
+      for (uint8_t v : tipMask.values()) n += v;
+      if (n == 0) return fail(Status(ErrorCode::kEmptyRegion, "the boundary (" + op.boundaryKind + ", containment " + cam::ContainmentName(op.containment) + ") leaves the tool no position"));
+      oo.notes.push_back("boundary " + op.boundaryKind + " (offset " + gbuf::FormatFixed(op.boundaryOffsetMm, 3) + " mm, containment " +
+                         cam::ContainmentName(op.containment) + "): " + gbuf::FormatFixed(static_cast<double>(n) * hp * hp, 1) + " mm² of tip positions");
+    }
+    std::vector<std::unique_ptr<gbuf::Mask>> masks;  // combined masks the strategies point at
+    auto withBoundary = [&](const gbuf::Mask* m) -> const gbuf::Mask* {
+      if (!bounded) return m;
+      if (!m) return &tipMask;
+      auto c = std::make_unique<gbuf::Mask>(m->Clone());
+      for (size_t k = 0; k < c->values().size(); ++k) c->values()[k] &= tipMask.values()[k];
+      masks.push_back(std::move(c));
+      return masks.back().get();
+    };
     cam::ClSource src;
     src.floorZ = sz0;
     src.topZ = bb.max.z();
@@ -339,7 +384,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       rp.zigzag = op.zigzag;
       rp.climb = op.climb;
       rp.sampling = ps;
-      rp.mask = mask;
+      rp.mask = withBoundary(mask);
       if (op.scallopMm > 0) {
         rp.scallopMm = op.scallopMm;
         // With a steep/shallow split the waterline takes the steep areas: the raster holds the
@@ -367,7 +412,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       wp.floorStepoverMm = op.floors ? op.stepoverMm : 0;
       // The part's top is a flat too, at most the CL model's bound above it.
       if (std::isfinite(oo.clBound.aboveMm)) wp.flatAboveTopMm = std::max(wp.flatAboveTopMm, oo.clBound.aboveMm + 1e-3);
-      wp.mask = mask;
+      wp.mask = withBoundary(mask);
       wp.minLoopMm = 2 * hp;
       return add(timed("toolpath", [&] { return cam::Waterline(cl, clMap, wp, &oo.waterline); }), group);
     };
@@ -388,6 +433,15 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
           steep.values()[k] &= within->values()[k];
         }
     };
+    // The CL map closed (+inf) outside the boundary, for z-level clearing.
+    gbuf::Raster<double> closedMap;
+    auto closedOutside = [&]() -> const gbuf::Raster<double>& {
+      closedMap = clMap.Clone();
+      for (size_t k = 0; k < closedMap.values().size(); ++k)
+        if (!tipMask.values()[k]) closedMap.values()[k] = std::numeric_limits<double>::infinity();
+      return closedMap;
+    };
+    std::optional<toolpath::Toolpath> direct;  // drilling: the cycles, not linked runs
     Status madeRuns;
     switch (op.strategy) {
       case Strategy::kRaster: madeRuns = raster(nullptr, 0); break;
@@ -420,7 +474,178 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         rp.toolRadiusMm = tool.radius();
         rp.chordTolMm = checkTolMm;
         rp.stock = &stock;
-        madeRuns = add(timed("toolpath", [&] { return cam::Roughing(cl, clMap, rp, &oo.roughing); }), 0);
+        madeRuns = add(timed("toolpath", [&] { return cam::Roughing(cl, bounded ? closedOutside() : clMap, rp, &oo.roughing); }), 0);
+        break;
+      }
+      case Strategy::kPocket: {
+        // z-level clearing inside the boundary: the CL map closed (+inf) where the boundary keeps
+        // the tool out, so every level's free region lies within it.
+        needMap();
+        cam::RoughingParams rp;
+        const double grow = tool.radius() - 0.5 * hp;
+        rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
+        rp.topZ = stockTopNow;
+        rp.bottomZ = std::isnan(op.zMm) ? sz0 : op.zMm;
+        if (!(rp.topZ > rp.bottomZ)) return fail(Status(ErrorCode::kEmptyRegion, "pocket: the stock's top is not above its depth z"));
+        rp.stepdownMm = op.stepdownMm;
+        rp.stepoverMm = op.stepoverMm;
+        rp.climb = op.climb;
+        rp.entry = op.entry;
+        rp.rampAngleDeg = op.rampAngleDeg;
+        rp.helixRadiusMm = op.helixRadiusMm;
+        rp.toolPlunges = op.toolPlunges;
+        rp.toolRadiusMm = tool.radius();
+        rp.chordTolMm = checkTolMm;
+        rp.stock = &stock;
+        madeRuns = add(timed("toolpath", [&] { return cam::Roughing(cl, bounded ? closedOutside() : clMap, rp, &oo.roughing); }), 0);
+        break;
+      }
+      case Strategy::kFacing: {
+        // Zig-zag passes at each level from the stock's top down to the face, on the part's CL
+        // raised to the level (max(part, plane): the passes ride over what stands above the face).
+        needMap();
+        const double faceZ = std::isnan(op.zMm) ? bb.max.z() : op.zMm;
+        if (!(stockTopNow > faceZ + 1e-6)) return fail(Status(ErrorCode::kEmptyRegion, "facing: no stock above the face z " + gbuf::FormatFixed(faceZ, 4)));
+        std::vector<double> levels;
+        for (double z = stockTopNow - op.stepdownMm; z > faceZ + 1e-6; z -= op.stepdownMm) levels.push_back(z);
+        levels.push_back(faceZ);
+        const gbuf::Raster<double> partMap = clMap.Clone();
+        int group = 0;
+        for (double z : levels) {
+          const cam::PlaneClModel plane(z);
+          const cam::MaxClModel both({&cl, &plane});
+          gbuf::Raster<double> levelMap = partMap.Clone();
+          for (double& v : levelMap.values()) v = std::max(v, z);
+          cam::RasterParams rp;
+          const double grow = tool.radius() - 0.5 * hp;
+          rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
+          rp.angleDeg = op.angleDeg;
+          rp.stepoverMm = op.stepoverMm;
+          rp.zigzag = op.zigzag;
+          rp.climb = op.climb;
+          rp.sampling = ps;
+          rp.mask = withBoundary(nullptr);
+          if (std::fmod(op.angleDeg, 360.0) == 0) rp.clMap = &levelMap;
+          madeRuns = add(timed("toolpath", [&] { return cam::RasterPasses(both, rp, &oo.raster); }), group++);
+          if (!madeRuns.ok()) break;
+          clMap = std::move(levelMap);  // the last level's map: the flats the facing claims
+        }
+        break;
+      }
+      case Strategy::kContour: {
+        // The waterline of the part's CL map outside (or inside) the part's silhouette, level by
+        // level from the stock's top down to the depth, tabs lifted on the levels below their top.
+        needMap();
+        const double depthZ = std::isnan(op.zMm) ? sz0 : op.zMm;
+        if (!(stockTopNow > depthZ)) return fail(Status(ErrorCode::kEmptyRegion, "contour: the stock's top is not above its depth z"));
+        const gbuf::Mask sil = cam::FillEnclosed(cam::Silhouette(P.gb.depth));
+        auto m = std::make_unique<gbuf::Mask>(grid, 0);
+        if (op.side == "outside") {
+          const gbuf::Mask near = gbuf::DilateDisc(sil, 0.5 * tool.radius());
+          for (size_t k = 0; k < m->values().size(); ++k) m->values()[k] = !near.values()[k];
+        } else {
+          *m = gbuf::ErodeDisc(sil, 0.5 * tool.radius());
+        }
+        masks.push_back(std::move(m));
+        cam::WaterlineParams wp;
+        wp.region = region;
+        const double grow = tool.radius() - 0.5 * hp;
+        wp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
+        wp.topZ = stockTopNow;
+        wp.bottomZ = depthZ;
+        wp.stepdownMm = op.stepdownMm;
+        wp.climb = op.climb;
+        wp.chordTolMm = checkTolMm;
+        wp.floorStepoverMm = 0;
+        wp.mask = withBoundary(masks.back().get());
+        wp.minLoopMm = 2 * hp;
+        std::vector<cam::Run> rs;
+        auto w = timed("toolpath", [&] { return cam::Waterline(cl, clMap, wp, &oo.waterline); });
+        if (!w) return fail(w.status());
+        rs = std::move(*w);
+        if (op.tabs > 0) {
+          cam::TabParams tp;
+          tp.count = op.tabs;
+          tp.widthMm = op.tabWidthMm;
+          tp.topZ = depthZ + op.tabHeightMm;
+          tp.toolRadiusMm = tool.radius();
+          oo.tabCentres = cam::AddTabs(rs, tp);
+          oo.notes.push_back(std::to_string(oo.tabCentres.size()) + " tabs, " + gbuf::FormatFixed(op.tabWidthMm, 2) + " mm wide, " +
+                             gbuf::FormatFixed(op.tabHeightMm, 2) + " mm high");
+        }
+        cam::AddLeads(rs, cl, op.leadRadiusMm, checkTolMm);
+        madeRuns = add(std::move(rs), 0);
+        break;
+      }
+      case Strategy::kChamfer: {
+        // One waterline of the V cutter's CL map: the tip (chamfer_width + extra_depth)/tan(half
+        // angle) below the edge, where the flank lies on the chamfer face the part carries.
+        needMap();
+        const double edgeZ = std::isnan(op.edgeZMm) ? bb.max.z() : op.edgeZMm;
+        const double tanHalf = std::tan(0.5 * tool.angleDeg * M_PI / 180);
+        const double level = edgeZ - (op.chamferWidthMm + op.extraDepthMm) / tanHalf;
+        if (tool.radius() <= op.chamferWidthMm + op.extraDepthMm)
+          return fail(Status(ErrorCode::kInvalidArgument, "chamfer: the V tool's radius must exceed chamfer_width + extra_depth"));
+        cam::WaterlineParams wp;
+        wp.region = region;
+        wp.topZ = level + 1;
+        wp.bottomZ = level;
+        wp.stepdownMm = 10;
+        wp.climb = op.climb;
+        wp.chordTolMm = checkTolMm;
+        wp.floorStepoverMm = 0;
+        wp.mask = withBoundary(nullptr);
+        wp.minLoopMm = 2 * hp;
+        madeRuns = add(timed("toolpath", [&] { return cam::Waterline(cl, clMap, wp, &oo.waterline); }), 0);
+        break;
+      }
+      case Strategy::kEngrave: {
+        std::vector<Eigen::Vector2d> pl;
+        for (const auto& q : op.path) pl.emplace_back(q[0], q[1]);
+        auto r = cam::EngraveRun(P.gb.depth, pl, op.zMm, 0.5 * hp);
+        if (!r) return fail(r.status());
+        std::vector<cam::Run> rs{std::move(*r)};
+        madeRuns = add(std::move(rs), 0);
+        break;
+      }
+      case Strategy::kDrill: {
+        // Holes found in the part's G-buffer (regions of no-part pixels the part encloses that
+        // fit a circle), those of the diameters this drill takes and inside the boundary.
+        cam::HoleSearch hs;
+        hs.minDiameterMm = op.holeMinMm;
+        hs.maxDiameterMm = op.holeMaxMm;
+        std::vector<Eigen::Vector3d> targets;
+        for (const cam::Hole& hl : cam::FindHoles(P.gb.depth, hs)) {
+          if (bounded) {
+            const int i = static_cast<int>(std::floor((hl.x - grid.x0) / grid.h)), j = static_cast<int>(std::floor((hl.y - grid.y0) / grid.h));
+            if (!grid.contains(i, j) || !tipMask.at(i, j)) continue;
+          }
+          const double bottom = op.drillCycle == cam::DrillKind::kSpot ? hl.topZ - op.spotDepthMm : sz0 - op.breakthroughMm;
+          targets.emplace_back(hl.x, hl.y, bottom);
+          oo.holes.push_back(hl);
+          oo.notes.push_back("hole at (" + gbuf::FormatFixed(hl.x, 3) + ", " + gbuf::FormatFixed(hl.y, 3) + ") diameter " +
+                             gbuf::FormatFixed(hl.diameterMm, 3) + " mm (round within " + gbuf::FormatFixed(hl.roundnessMm, 3) + "), top z " +
+                             gbuf::FormatFixed(hl.topZ, 3) + ": " + cam::DrillKindName(op.drillCycle) + " to z " + gbuf::FormatFixed(targets.back().z(), 3));
+        }
+        if (targets.empty())
+          return fail(Status(ErrorCode::kEmptyRegion, "no through hole of diameter " + gbuf::FormatFixed(op.holeMinMm, 3) + " .. " +
+                                                          gbuf::FormatFixed(op.holeMaxMm, 3) + " mm found in the part (" +
+                                                          std::to_string(out.holes.size()) + " holes of any size)"));
+        cam::DrillParams dp;
+        dp.kind = op.drillCycle;
+        dp.safeZ = out.safeZ;
+        dp.retractZ = stockTopNow + 1;
+        dp.feedMmPerMin = op.plunge;
+        dp.peckMm = op.peckMm;
+        dp.dwellS = op.dwellS;
+        dp.spindleRpm = op.rpm;
+        dp.toolNumber = op.toolNumber;
+        dp.toolDescription = tool.Spec();
+        dp.comments = {"operation " + std::to_string(oi + 1) + ": " + op.name + " (drill, " + cam::DrillKindName(op.drillCycle) + "), " + tool.Spec()};
+        auto d = cam::DrillProgram(targets, dp);
+        if (!d) return fail(d.status());
+        direct = std::move(*d);
+        madeRuns = {};
         break;
       }
       case Strategy::kRest: {
@@ -461,8 +686,13 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     // The flats the operation claims and the most it left on them (OperationResult::flatPixels).
     auto checkFlats = [&](const gbuf::Raster<double>& dev) {
       const bool claims = op.strategy == Strategy::kRaster || op.strategy == Strategy::kSteepShallow ||
-                          op.strategy == Strategy::kRoughing || (op.strategy == Strategy::kWaterline && op.floors);
-      if (!claims || kind == cam::ClKind::kSampled || !std::isfinite(oo.clBound.aboveMm)) return;
+                          op.strategy == Strategy::kRoughing || (op.strategy == Strategy::kWaterline && op.floors) ||
+                          op.strategy == Strategy::kFacing || op.strategy == Strategy::kPocket;
+      // Every operation whose tool could stand on a flat tells the job's verdict what it would
+      // allow there (issue 24: a flat no operation cut fails the job); drilling, chamfering and
+      // engraving stand on no flat.
+      if (op.strategy == Strategy::kDrill || op.strategy == Strategy::kChamfer || op.strategy == Strategy::kEngrave) return;
+      if (kind == cam::ClKind::kSampled || !std::isfinite(oo.clBound.aboveMm)) return;
       // The cusp a step-over s leaves on a flat: the corner arc's, beyond the flat bottom's width.
       const double R = tool.radius();
       double rc = 0;
@@ -472,7 +702,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       // Rings (roughing, waterline floors) are offsets of the free region: where it has a concave
       // corner, successive rings lie up to step / sin(θ/2) apart along its bisector (√2 × at
       // 90°); twice the step covers corners down to 60°. Raster passes are the step apart.
-      const bool rings = op.strategy == Strategy::kRoughing || op.strategy == Strategy::kWaterline;
+      const bool rings = op.strategy != Strategy::kRaster && op.strategy != Strategy::kSteepShallow && op.strategy != Strategy::kFacing;
       const double step = rings ? 2 * op.stepoverMm + hp : op.stepoverMm;
       double cusp = cam::ScallopHeight(rc, std::max(0.0, step - 2 * (R - rc)), 0);
       if (op.scallopMm > 0 && !rough) cusp = std::min(cusp, op.scallopMm);
@@ -497,20 +727,112 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         }
       // At least 1 mm across (the flat levels need 1 mm² of area), the tool's rim off its edges.
       const gbuf::Mask core = gbuf::ErodeDisc(flat, std::max(0.5, 2 * vg.h));
+      for (size_t k = 0; k < core.values().size(); ++k)
+        if (core.values()[k] && flat.values()[k]) jobAllowed.values()[k] = std::min(jobAllowed.values()[k], oo.flatAllowedMm);
+      if (!claims) return;
+      // The operation claims the flats within its boundary only.
+      const gbuf::Mask inside = bounded ? cam::ResampleMask(tipMask, vg) : gbuf::Mask();
       for (int j = 0; j < vg.ny; ++j)
         for (int i = 0; i < vg.nx; ++i) {
           if (!core.at(i, j) || !flat.at(i, j)) continue;
+          if (bounded && !inside.at(i, j)) continue;
           ++oo.flatPixels;
           const double d = dev.at(i, j);
           if (d > oo.flatMaxLeftoverMm) oo.flatMaxLeftoverMm = d, oo.flatX = vg.cx(i), oo.flatY = vg.cy(j);
         }
     };
 
+    // What a 2-D operation claims (OperationResult::claimPixels), measured on the verification stock.
+    auto checkClaims = [&](const gbuf::Raster<double>& dev) {
+      const gbuf::Grid& vg = dev.grid();
+      const double tolSum = job.chordTolMm + job.simplifyTolMm + job.arcTolMm + 1e-3 +
+                            (std::isfinite(oo.clBound.aboveMm) ? oo.clBound.aboveMm : 0);
+      auto claim = [&](int i, int j, double left) {
+        ++oo.claimPixels;
+        if (left > oo.claimMaxLeftoverMm || oo.claimPixels == 1) oo.claimMaxLeftoverMm = left, oo.claimX = vg.cx(i), oo.claimY = vg.cy(j);
+      };
+      const gbuf::Mask inside = bounded ? cam::ResampleMask(gbuf::DilateDisc(tipMask, tool.radius()), vg) : gbuf::Mask();
+      if (op.strategy == Strategy::kContour && op.side == "outside") {
+        // The band around the part that the tool sweeps down to the depth: from two pixels off the
+        // silhouette to two pixels short of the tool's far side, away from the tabs.
+        const double depthZ = std::isnan(op.zMm) ? sz0 : op.zMm;
+        oo.claimWhat = "the band around the part";
+        oo.claimAllowedMm = op.stockToLeaveAxialMm + tolSum;
+        const gbuf::Raster<double> dist = gbuf::DistanceToOutside(
+            [&] {
+              gbuf::Mask m = cam::FillEnclosed(cam::Silhouette(out.partDepth));
+              for (auto& v : m.values()) v = !v;
+              return m;
+            }(),
+            false);
+        const double tabReach = 0.5 * op.tabWidthMm + 2 * tool.radius();
+        for (int j = 0; j < vg.ny; ++j)
+          for (int i = 0; i < vg.nx; ++i) {
+            const double d = dist.at(i, j);
+            if (!(d >= 2 * vg.h && d <= tool.diameterMm - 2 * vg.h) || stock.at(i, j) == gbuf::kNoHit) continue;
+            if (bounded && !inside.at(i, j)) continue;
+            bool nearTab = false;
+            for (const auto& c : oo.tabCentres) nearTab |= std::hypot(vg.cx(i) - c.x(), vg.cy(j) - c.y()) < tabReach;
+            if (nearTab) continue;
+            claim(i, j, std::max(0.0, stock.at(i, j) - depthZ));
+          }
+      } else if (op.strategy == Strategy::kDrill && op.drillCycle != cam::DrillKind::kSpot) {
+        oo.claimWhat = "a drilled hole";
+        oo.claimAllowedMm = job.leaveToleranceMm >= 0 ? job.leaveToleranceMm : 0.05;
+        for (const cam::Hole& hl : oo.holes) {
+          const double r = std::min(0.5 * hl.diameterMm, tool.radius()) - 1.5 * vg.h;
+          for (int j = 0; j < vg.ny; ++j)
+            for (int i = 0; i < vg.nx; ++i)
+              if (std::hypot(vg.cx(i) - hl.x, vg.cy(j) - hl.y) <= r && stock.at(i, j) != gbuf::kNoHit) claim(i, j, std::max(0.0, stock.at(i, j) - sz0));
+        }
+      } else if (op.strategy == Strategy::kChamfer) {
+        // The chamfer faces: slope within 3° of the V's flank, between the chamfer's foot and the
+        // edge (a pixel in from each), where the tool went.
+        const double edgeZ = std::isnan(op.edgeZMm) ? bb.max.z() : op.edgeZMm;
+        const double flank = 90 - 0.5 * tool.angleDeg, tanHalf = std::tan(0.5 * tool.angleDeg * M_PI / 180);
+        oo.claimWhat = "the chamfer faces";
+        oo.claimAllowedMm = op.stockToLeaveMm + tolSum;
+        for (int j = 0; j < vg.ny; ++j)
+          for (int i = 0; i < vg.nx; ++i) {
+            const double zp = out.partDepth.at(i, j), a = slopeV.at(i, j);
+            if (zp == gbuf::kNoHit || std::isnan(a) || std::abs(a - flank) > 3) continue;
+            if (!(zp > edgeZ - op.chamferWidthMm / tanHalf + vg.h && zp < edgeZ - vg.h)) continue;
+            if (bounded && !inside.at(i, j)) continue;
+            if (!std::isnan(dev.at(i, j))) claim(i, j, std::max(0.0, dev.at(i, j)));
+          }
+      } else if (op.strategy == Strategy::kEngrave) {
+        // The groove's bottom: within a third of the tool radius of the path, cut to the depth.
+        std::vector<Eigen::Vector2d> pl;
+        for (const auto& q : op.path) pl.emplace_back(q[0], q[1]);
+        oo.claimWhat = "the engraved groove";
+        oo.claimAllowedMm = tolSum;
+        const double halfW = tool.kind == cam::CutterKind::kVee ? 0 : tool.radius() / 3;
+        for (int j = 0; j < vg.ny; ++j)
+          for (int i = 0; i < vg.nx; ++i) {
+            const double zp = out.partDepth.at(i, j);
+            if (zp == gbuf::kNoHit || stock.at(i, j) == gbuf::kNoHit) continue;
+            const double d = cam::PolylineDistance(pl, vg.cx(i), vg.cy(j));
+            if (d > std::max(halfW, 0.75 * vg.h)) continue;
+            // The groove's bottom at the tool's centre line: the surface minus the depth, plus the
+            // profile's height at this distance (0 on a flat's bottom).
+            claim(i, j, std::max(0.0, stock.at(i, j) - (zp - op.zMm + tool.profile.Height(d))));
+          }
+      }
+    };
+
     // Deviation after this operation: statistics, the map; for rest operations, how the region
     // the earlier operations left thick (> 0.5 mm) came out.
     auto measure = [&]() {
       gbuf::Raster<double> dev;
-      oo.deviation = cam::MeasureDeviation(stock, out.partDepth, vregion, out.gougeTolMm, &dev);
+      // Holes at the floor (the spoilboard below it compares as the floor); engraved grooves out.
+      gbuf::Raster<double> machined = stock.Clone();
+      for (size_t k = 0; k < machined.values().size(); ++k) {
+        double& v = machined.values()[k];
+        if (holeMaskV.values()[k] && v != gbuf::kNoHit) v = std::max(v, sz0);
+        if (excludedV.values()[k]) v = gbuf::kNoHit;
+      }
+      oo.deviation = cam::MeasureDeviation(machined, partForDev, vregion, out.gougeTolMm, &dev);
+      checkClaims(dev);
       // What the operation was to achieve on the flats it claims (see OperationResult).
       checkFlats(dev);
       oo.deviationRangeMm = std::max({-oo.deviation.maxGougeMm, oo.deviation.p95LeftoverMm, 0.005});
@@ -564,6 +886,10 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         oo.verdict.why.push_back("flats left " + gbuf::FormatFixed(oo.flatMaxLeftoverMm, 4) + " mm at (" + gbuf::FormatFixed(oo.flatX, 3) + ", " +
                                  gbuf::FormatFixed(oo.flatY, 3) + "), more than the " + gbuf::FormatFixed(oo.flatAllowedMm, 4) +
                                  " mm the operation allows there (allowance, cusp, tolerances)");
+      if (oo.claimPixels > 0 && oo.claimMaxLeftoverMm > oo.claimAllowedMm)
+        oo.verdict.why.push_back(oo.claimWhat + " left " + gbuf::FormatFixed(oo.claimMaxLeftoverMm, 4) + " mm at (" + gbuf::FormatFixed(oo.claimX, 3) +
+                                 ", " + gbuf::FormatFixed(oo.claimY, 3) + "), more than the " + gbuf::FormatFixed(oo.claimAllowedMm, 4) +
+                                 " mm the operation allows there");
       if (oo.deviation.gougePixels > 0)
         oo.verdict.why.push_back("gouge: " + gbuf::FormatFixed(-oo.deviation.maxGougeMm, 6) + " mm below the part at (" +
                                  gbuf::FormatFixed(oo.deviation.gougeX, 3) + ", " + gbuf::FormatFixed(oo.deviation.gougeY, 3) +
@@ -584,8 +910,18 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       oo.verdict.passed = oo.verdict.why.empty();
     };
 
-    size_t cuts = 0;
+    size_t cuts = direct ? 1 : 0;
     for (const auto& r : runs) cuts += r.pts.size() >= 2;
+    if (op.strategy == Strategy::kEngrave) {
+      // The groove is cut below the part on purpose: its band (the tool's radius and a pixel around
+      // the path) leaves the deviation of this and every later operation.
+      std::vector<Eigen::Vector2d> pl;
+      for (const auto& q : op.path) pl.emplace_back(q[0], q[1]);
+      const gbuf::Grid& vg = out.verifyGrid;
+      for (int j = 0; j < vg.ny; ++j)
+        for (int i = 0; i < vg.nx; ++i)
+          if (cam::PolylineDistance(pl, vg.cx(i), vg.cy(j)) <= tool.radius() + 2 * vg.h) excludedV.at(i, j) = 1;
+    }
     if (cuts == 0) {
       if (op.strategy != Strategy::kRest && op.strategy != Strategy::kPencil)
         return fail(Status(ErrorCode::kEmptyRegion, std::string("the ") + StrategyName(op.strategy) + " makes no cut: nothing of the part lies in its region"));
@@ -615,9 +951,14 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     // and a link across it would bury the shank.
     if (!rough && oi > 0) lp.stayDownMaxCutMm = std::max(lp.stayDownMaxCutMm, roughAllowanceMm + 0.05);
     lp.arcs.tolMm = job.arcTolMm;
+    // A V cutter's exact chord checks run a golden section per triangle in reach: arc fitting a
+    // chamfer's circles tried so many candidate arcs that linking took two minutes (issue 24
+    // sample); its few short loops stay straight moves.
+    if (op.strategy == Strategy::kChamfer) lp.arcs.tolMm = 0;
     lp.comments = {"operation " + std::to_string(oi + 1) + ": " + op.name + " (" + StrategyName(op.strategy) + "), " + tool.Spec()};
     toolpath::Toolpath unfitted;
-    auto tp = timed("link", [&] { return cam::LinkRuns(std::move(runs), cl, lp, &oo.link, lp.arcs.tolMm > 0 ? &unfitted : nullptr); });
+    auto tp = direct ? gbuf::Expected<toolpath::Toolpath>(std::move(*direct))
+                     : timed("link", [&] { return cam::LinkRuns(std::move(runs), cl, lp, &oo.link, lp.arcs.tolMm > 0 ? &unfitted : nullptr); });
     if (!tp) return fail(tp.status());
     oo.toolpath = InOperation(*tp, op.name);
     oo.stats = oo.toolpath.Stats(machine.rapidMmPerMin);
@@ -642,7 +983,8 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     // Verification: this operation on the stock the earlier ones left.
     table.tools[op.toolNumber] = tool;
     cam::SimOptions so;
-    so.floorZ = sz0;
+    // A through drill goes its breakthrough below the floor, into the spoilboard (the job says so).
+    so.floorZ = op.strategy == Strategy::kDrill ? sz0 - op.breakthroughMm - 1e-6 : sz0;
     so.part = &out.partDepth;
     so.region = vregion;
     so.gougeTolMm = out.gougeTolMm;
@@ -663,6 +1005,49 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     lastOp = oi;
     out.ops.push_back(std::move(oo));
     progress(what, true, opClock.Seconds());
+  }
+  // The job's verdict: every through hole cut through, every flat some tool could stand on left
+  // within what its operations allow plus leave_tolerance.
+  if (job.leaveToleranceMm >= 0) {
+    const gbuf::Grid& vg = out.verifyGrid;
+    const gbuf::Regions holeRegions = gbuf::LabelRegions(gbuf::ErodeDisc(holeMaskV, 1.5 * vg.h));
+    std::vector<double> holeLeft(static_cast<size_t>(holeRegions.count), 0);
+    std::vector<Eigen::Vector2d> holeAt(holeLeft.size());
+    std::vector<int64_t> holeN(holeLeft.size(), 0);
+    for (int j = 0; j < vg.ny; ++j)
+      for (int i = 0; i < vg.nx; ++i) {
+        const int l = holeRegions.label.at(i, j);
+        if (l < 0 || stock.at(i, j) == gbuf::kNoHit) continue;
+        const size_t L = static_cast<size_t>(l);
+        const double left = stock.at(i, j) - sz0;
+        if (left > holeLeft[L]) holeLeft[L] = left, holeAt[L] = {vg.cx(i), vg.cy(j)};
+        ++holeN[L];
+      }
+    for (size_t l = 0; l < holeLeft.size(); ++l)
+      if (holeLeft[l] > job.leaveToleranceMm)
+        out.verdict.why.push_back("a through hole is not cut through: " + gbuf::FormatFixed(holeLeft[l], 4) + " mm of material above the floor at (" +
+                                  gbuf::FormatFixed(holeAt[l].x(), 3) + ", " + gbuf::FormatFixed(holeAt[l].y(), 3) + ") (" +
+                                  gbuf::FormatFixed(static_cast<double>(holeN[l]) * vg.h * vg.h, 2) + " mm² of hole)");
+    double worst = 0;
+    Eigen::Vector2d worstAt(0, 0);
+    double worstAllowed = 0;
+    int64_t over = 0;
+    for (int j = 0; j < vg.ny; ++j)
+      for (int i = 0; i < vg.nx; ++i) {
+        const double a = jobAllowed.at(i, j);
+        if (!std::isfinite(a) || stock.at(i, j) == gbuf::kNoHit || out.partDepth.at(i, j) == gbuf::kNoHit || excludedV.at(i, j)) continue;
+        ++out.flatPixels;
+        const double excess = stock.at(i, j) - out.partDepth.at(i, j) - a - job.leaveToleranceMm;
+        if (excess > 0) ++over;
+        if (excess > worst) worst = excess, worstAt = {vg.cx(i), vg.cy(j)}, worstAllowed = a;
+      }
+    out.flatMaxExcessMm = worst;
+    if (over > 0)
+      out.verdict.why.push_back("flat faces left uncut: " + gbuf::FormatFixed(worst + worstAllowed + job.leaveToleranceMm, 4) + " mm above the part at (" +
+                                gbuf::FormatFixed(worstAt.x(), 3) + ", " + gbuf::FormatFixed(worstAt.y(), 3) + "), where the operations allow " +
+                                gbuf::FormatFixed(worstAllowed, 4) + " mm and the job " + gbuf::FormatFixed(job.leaveToleranceMm, 4) + " more (" +
+                                std::to_string(over) + " pixels of " + std::to_string(out.flatPixels) + " on flats)");
+    out.verdict.passed = out.verdict.why.empty();
   }
   out.stock = std::move(stock);
   if (opt.keepMaps) out.slope = slopeV.Clone();

@@ -148,6 +148,10 @@ Poly Clip(const Poly& p, double a, double b, double c) {
   for (size_t i = 0; i < n; ++i) {
     const size_t j = (i + 1) % n;
     const double fp = fv[i], fq = fv[j];
+    // A polygon that rounding left slightly non-convex can cross the line more than twice (a
+    // CGAL mesh of a cone frustum cut from a plate did, issue 24): past the buffer's capacity
+    // keep `p` unclipped, the superset the capacity rule above already accepts.
+    if (out.size() + 2 > Poly::kCap) return p;
     if (fp <= 0) out.push_back(p[i], p.ln[i]);
     if ((fp <= 0) != (fq <= 0) && n > 1) {
       // Leaving (in → out): the new edge runs along k; entering: along the old edge's line.

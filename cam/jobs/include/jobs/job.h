@@ -22,6 +22,7 @@
 
 #include "cam/cl_model.h"
 #include "cam/cutter.h"
+#include "cam/ops2d.h"
 #include "cam/strategies.h"
 #include "gbuf/base/status.h"
 #include "jobs/part.h"
@@ -29,7 +30,9 @@
 
 namespace jobs {
 
-enum class Strategy { kRaster, kWaterline, kSteepShallow, kRoughing, kRest, kPencil };
+enum class Strategy { kRaster, kWaterline, kSteepShallow, kRoughing, kRest, kPencil,
+                      // 2-D and drilling operations (issue 24; cam/ops2d.h)
+                      kFacing, kContour, kPocket, kDrill, kChamfer, kEngrave };
 const char* StrategyName(Strategy s);
 
 struct OperationSpec {
@@ -56,6 +59,31 @@ struct OperationSpec {
   // The CL model (cam/cl_model.h); unset: the best the part supports (exact for meshes and CSG
   // parts, certified for volumes).
   std::optional<cam::ClKind> cl;
+
+  // Boundary (issue 24, item 3): where the tool may go. kind "" (none), "silhouette" (the part
+  // as seen from above, its holes filled), "heights" (where the part's top lies in
+  // [boundaryZLo, boundaryZHi]), "polygon" (boundaryPolygon, XY mm), "holes" (the through holes
+  // found in the part); grown by boundaryOffsetMm, held to the tool by containment.
+  std::string boundaryKind;
+  double boundaryZLo = -1e9, boundaryZHi = 1e9;
+  std::vector<std::array<double, 2>> boundaryPolygon;
+  double boundaryOffsetMm = 0;
+  cam::Containment containment = cam::Containment::kCenter;
+  // facing: the face z (NaN: the part's top); contour: the depth z (NaN: the stock's floor);
+  // pocket: the deepest level (NaN: the floor); engrave: depth below the part's top (mm).
+  double zMm = std::nan("");
+  double overlapPct = 40;            // facing: overlap between passes, % of the diameter
+  std::string side = "outside";      // contour: around the outside of the silhouette or inside it
+  int tabs = 0;                      // contour: tabs per loop on the levels below the tab top
+  double tabWidthMm = 4, tabHeightMm = 1;
+  double leadRadiusMm = 0;           // contour: lead-in / lead-out arc radius (0: none)
+  cam::DrillKind drillCycle = cam::DrillKind::kDrill;
+  double peckMm = 1, dwellS = 0.2;
+  double breakthroughMm = -1;        // drill: below the stock's floor (−1: the tool's point, vee)
+  double spotDepthMm = 0.5;          // spot: below the hole's top
+  double holeMinMm = -1, holeMaxMm = -1;  // drill: hole diameters it drills (−1: the tool's ± 0.25)
+  double chamferWidthMm = 0.5, edgeZMm = std::nan(""), extraDepthMm = 1;  // chamfer
+  std::vector<std::array<double, 2>> path;  // engrave: the polyline (XY mm)
 };
 
 struct PartRef {
@@ -83,6 +111,10 @@ struct JobSpec {
   double stockMarginMm = 2, stockAboveMm = 1;
   std::optional<std::array<double, 6>> stockBox;
   std::vector<OperationSpec> ops;
+  // The job's own verdict (issue 24, item 4): every flat face of the part at most this much above
+  // it after the last operation (plus the largest stock_to_leave of the operations), and every
+  // through hole cut through. < 0: not checked.
+  double leaveToleranceMm = 0.05;
 };
 
 // Reads and checks a job file, loads its part, tool library and machine. `dialectOverride`

@@ -92,6 +92,14 @@ struct OperationResult {
   std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
   std::vector<std::string> notes;
   bool noCut = false;  // rest or pencil found nothing to do: no program
+  // What a 2-D operation claims beyond flats (issue 24): contour, the band around the part down
+  // to its depth (tabs left out); drill, the holes it drilled cut through; chamfer, the chamfer
+  // faces; engrave, the groove's bottom. claimPixels = 0: no such claim.
+  std::string claimWhat;
+  int64_t claimPixels = 0;
+  double claimMaxLeftoverMm = 0, claimAllowedMm = 0, claimX = 0, claimY = 0;
+  std::vector<cam::Hole> holes;              // drill: the holes it drilled
+  std::vector<Eigen::Vector2d> tabCentres;   // contour: where its tabs stand
 };
 
 struct JobResult {
@@ -117,7 +125,15 @@ struct JobResult {
   double clAboveMaxMm = 0, clAboveP99Mm = 0, clBelowMaxMm = 0, clBelowP99Mm = 0;
   std::vector<std::string> warnings;
   std::vector<std::pair<std::string, double>> timings;
+  // The job's own verdict (JobSpec::leaveToleranceMm): the through holes of the part (found on
+  // the verification grid) all cut through, and every flat face that some operation's tool
+  // could stand on left within what that operation allows plus the tolerance.
+  std::vector<cam::Hole> holes;
+  Verdict verdict;
+  int64_t flatPixels = 0;
+  double flatMaxExcessMm = 0;  // the most any flat pixel stands above what it is allowed
   bool Failed() const {
+    if (!verdict.passed) return true;
     for (const auto& o : ops)
       if (!o.verdict.passed) return true;
     return false;
