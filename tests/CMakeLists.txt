@@ -63,6 +63,7 @@ gbcam_test(NAME cam_tests
           cam/pass_sampling_test.cpp cam/verify_test.cpp cam/simulate_test.cpp
           cam/cycle_time_test.cpp cam/feed_control_test.cpp cam/exact_offset_test.cpp
           cam/arc_fit_test.cpp cam/strategies_test.cpp cam/mesh_sampler_test.cpp cam/cad_meshes_test.cpp
+          cam/ops2d_test.cpp
   LIBS cam::cam postproc::postproc gbuf::io)
 target_compile_definitions(cam_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}" GBCAM_OPENSCAD="${GBCAM_OPENSCAD}"
   PROJECT_SOURCE="${PROJECT_SOURCE_DIR}")
@@ -96,6 +97,7 @@ gbcam_test(NAME postproc_reference_tests SOURCES postproc/post_vs_input_test.cpp
 target_compile_definitions(postproc_reference_tests PRIVATE GBCAM_RS274="${GBCAM_RS274}")
 
 gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_test.cpp app/job_test.cpp app/machines_cli_test.cpp
+  app/ops2d_job_test.cpp
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)
 target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}"
