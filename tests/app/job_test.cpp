@@ -82,7 +82,8 @@ TEST(Jobs, EverySampleRunsVerifiesAndRs274AcceptsEveryProgram) {
       EXPECT_TRUE(e["verification"]["passed"].get<bool>());
       EXPECT_GE(o.deviation.maxGougeMm, -r.out.gougeTolMm);
       EXPECT_TRUE(o.collisions.empty());
-      EXPECT_GT(o.stats.moves, 10);
+      // A drilling operation is one canned cycle a hole (the bracket's two holes: 7 moves).
+      EXPECT_GT(o.stats.moves, o.strategy == jobs::Strategy::kDrill ? 4 : 10);
       EXPECT_EQ(e["moves"].get<int64_t>(), o.stats.moves);
       if (rs274::Available()) {
         const rs274::Run run = rs274::Execute(r.File(o.tag + "-program"));

@@ -48,7 +48,7 @@ std::string PlateJob(const std::string& dropOperation, double pitch, double veri
   return s;
 }
 
-jobs::JobResult Run(const std::string& text, const std::string& path) {
+jobs::JobResult RunText(const std::string& text, const std::string& path) {
   auto spec = jobs::ParseJob(text, path);
   EXPECT_TRUE(spec.ok()) << spec.status().ToString();
   auto out = jobs::RunJob(*spec);
@@ -91,7 +91,7 @@ TEST(Jobs, PlateSampleDrillsEveryHoleAndEveryOperationVerifiesAndRs274ReadsIt) {
       if (std::hypot(h.x - c[0], h.y - c[1]) < r->grid.h) {
         found = true;
         EXPECT_NEAR(h.diameterMm, 5, r->grid.h);
-        EXPECT_NEAR(h.topZ, 10, 1e-9);
+        EXPECT_NEAR(h.topZ, 10, 1e-6);  // CSG booleans grow each operand by 1e-9 of the size
       }
     EXPECT_TRUE(found) << c[0] << ", " << c[1];
   }
@@ -132,7 +132,7 @@ TEST(Jobs, PlateSampleDrillsEveryHoleAndEveryOperationVerifiesAndRs274ReadsIt) {
 // dome's top plus 1), 3 mm above the plate's top at 10, and the job fails on it. Coarser pitches
 // keep the test short (every tool's radius is at least 2 mm).
 TEST(Jobs, PlateWithoutItsFacingFailsItsVerdict) {
-  const jobs::JobResult r = Run(PlateJob("face", 0.4, 0.2), kPlateDir + "/job.toml");
+  const jobs::JobResult r = RunText(PlateJob("face", 0.4, 0.2), kPlateDir + "/job.toml");
   ASSERT_EQ(r.ops.size(), 5u);
   EXPECT_TRUE(r.Failed());
   EXPECT_FALSE(r.verdict.passed);
@@ -143,7 +143,7 @@ TEST(Jobs, PlateWithoutItsFacingFailsItsVerdict) {
   const gbuf::Grid& vg = r.verifyGrid;
   const int i = static_cast<int>(std::floor((65 - vg.x0) / vg.h)), j = static_cast<int>(std::floor((20 - vg.y0) / vg.h));
   EXPECT_DOUBLE_EQ(r.stock.at(i, j), 13);
-  EXPECT_DOUBLE_EQ(r.partDepth.at(i, j), 10);
+  EXPECT_NEAR(r.partDepth.at(i, j), 10, 1e-6);  // CSG booleans grow each operand by 1e-9 of the size
   // 3 mm left there, less leave_tolerance (0.05) and what the operations allow (under 0.1 mm:
   // tolerances, the CSG mesh's bound, a flat's zero cusp).
   EXPECT_GE(r.flatMaxExcessMm, 3 - 0.05 - 0.1);
@@ -156,7 +156,7 @@ TEST(Jobs, AnUndrilledHoleShowsInTheVerdict) {
   std::string text = PlateJob("", 0.4, 0.2);
   const size_t second = text.find("[[operation]]", text.find("[[operation]]") + 1);
   text.erase(second);
-  const jobs::JobResult r = Run(text, kPlateDir + "/job.toml");
+  const jobs::JobResult r = RunText(text, kPlateDir + "/job.toml");
   ASSERT_EQ(r.ops.size(), 1u);
   EXPECT_TRUE(r.ops[0].verdict.passed);
   EXPECT_FALSE(r.verdict.passed);
@@ -201,7 +201,7 @@ difference = [
     }
     return p;
   };
-  const jobs::JobResult bounded = Run(job("boundary = \"heights\"\nz_range = [5.01, 100]\n"), (d / "job.toml").string());
+  const jobs::JobResult bounded = RunText(job("boundary = \"heights\"\nz_range = [5.01, 100]\n"), (d / "job.toml").string());
   EXPECT_TRUE(bounded.ops[0].verdict.passed);
   const auto p = tips(bounded);
   ASSERT_GT(p.size(), 100u);
@@ -217,7 +217,7 @@ difference = [
   // Tips within the dome's foot plus a CL pixel (the mask is known at pixel centres).
   EXPECT_LE(farthest, foot + std::sqrt(2.0) * 0.25);
   // Without the boundary the same raster goes down the holes (the 4 mm ball fits a 5 mm hole).
-  const jobs::JobResult free = Run(job(""), (d / "job.toml").string());
+  const jobs::JobResult free = RunText(job(""), (d / "job.toml").string());
   double deepest = 1e9;
   for (const auto& q : tips(free)) deepest = std::min(deepest, q.z());
   EXPECT_LT(deepest, 1);
