@@ -5,7 +5,6 @@
 #include <cmath>
 #include <limits>
 
-#include "gbuf/rasterize.h"
 
 namespace cam {
 
