@@ -222,3 +222,30 @@ difference = [
   for (const auto& q : tips(free)) deepest = std::min(deepest, q.z());
   EXPECT_LT(deepest, 1);
 }
+
+// Engraving: a 1 mm flat along an L-shaped path 0.3 mm into a block's top (z = 10) leaves the
+// groove's bottom at 9.7 on the path, the top untouched 1 mm beside it, and passes its verdict
+// (the groove is out of the gouge check by design, and claimed to its depth).
+TEST(Jobs, EngraveCutsItsGrooveToItsDepth) {
+  const fs::path d = fs::temp_directory_path() / "gbcam-engrave";
+  fs::create_directories(d);
+  std::ofstream(d / "block.toml") << "[part]\n[part.csg]\nbox = [30, 20, 10]\n";
+  const std::string text =
+      "[job]\npart = \"block.toml\"\npitch = 0.25\nverify_pitch = 0.1\nleave_tolerance = -1\n[stock]\nmargin = 1\nabove = 0\n"
+      "[[operation]]\nname = \"engrave\"\nstrategy = \"engrave\"\ntool = \"flat:1,flute=3\"\nz = 0.3\n"
+      "path = [[5, 5], [25, 5], [25, 15]]\n";
+  const jobs::JobResult r = RunText(text, (d / "job.toml").string());
+  ASSERT_EQ(r.ops.size(), 1u);
+  const auto& o = r.ops[0];
+  EXPECT_TRUE(o.verdict.passed) << (o.verdict.why.empty() ? "" : o.verdict.why[0]);
+  EXPECT_GT(o.claimPixels, 100);
+  const gbuf::Grid& vg = r.verifyGrid;
+  auto at = [&](double x, double y) {
+    return r.stock.at(static_cast<int>(std::floor((x - vg.x0) / vg.h)), static_cast<int>(std::floor((y - vg.y0) / vg.h)));
+  };
+  // On the path (within 0.05 mm of it at these pixel centres): the flat's bottom at 9.7; the
+  // block's top 1 mm off the path untouched (CSG growth: 1e-9 of the size).
+  EXPECT_NEAR(at(15.01, 5.01), 9.7, 1e-6);
+  EXPECT_NEAR(at(25.01, 10.01), 9.7, 1e-6);
+  EXPECT_NEAR(at(15.01, 6.01), 10, 1e-6);
+}
