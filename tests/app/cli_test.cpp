@@ -606,13 +606,14 @@ TEST(Cli, MillRunsAJobFile) {
   EXPECT_NE(r.out.find("op 1     rough        roughing"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("op 2     rest-rough   roughing"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("op 3     walls-floors waterline"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("op 4     drill        drill"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(dir / "out" / "01-rough.nc"));
   EXPECT_TRUE(fs::exists(dir / "out" / "02-rest-rough.nc"));
   EXPECT_TRUE(fs::exists(dir / "out" / "03-walls-floors.nc"));
   EXPECT_TRUE(fs::exists(dir / "out" / "program.nc"));
   const auto rep = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
   EXPECT_EQ(rep["job"]["dialect"], "grbl");
-  EXPECT_EQ(rep["operations"].size(), 3u);
+  EXPECT_EQ(rep["operations"].size(), 4u);
   EXPECT_TRUE(rep["total"]["passed"].get<bool>());
 
   fs::copy_file(PROJECT_SOURCE "/samples/bracket/bracket.toml", dir / "bracket.toml");

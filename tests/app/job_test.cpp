@@ -169,7 +169,7 @@ TEST(Jobs, RestMachiningOnTheExactClLeavesUnderTwoHundredthsWhereTheBigBallLeftH
 // the floors end δ high (to 1e-3 mm).
 TEST(Jobs, WaterlineCutsEveryWallAndFloorOfThePockets) {
   Ran r = RunSample("bracket");
-  ASSERT_EQ(r.out.ops.size(), 3u);  // rough, rest-rough (holes and slot), walls-floors
+  ASSERT_EQ(r.out.ops.size(), 4u);  // rough, rest-rough (holes and slot), walls-floors, drill (the holes' skin)
   const auto& after = r.out.ops[2].deviationMap;
   const auto& rough = r.out.ops[0].deviationMap;
   const gbuf::Grid& g = after.grid();
