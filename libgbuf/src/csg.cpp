@@ -284,6 +284,74 @@ void Crossings2(const Shape2C& s, const Vector2d& ow, const Vector2d& dw, double
   }
 }
 
+// Does the segment pw + σ·Ww, |σ| ≤ 1, meet the shape (dilate) or lie in it (!dilate)? A polygon
+// or circle leaf exactly: the segment is sampled at its ends, at its candidate boundary crossings
+// and halfway between them, so every piece of it inside (outside) the leaf holds a sample. Booleans
+// by (A ∪ B) ⊕ L = A ⊕ L ∪ B ⊕ L, (A ∩ B) ⊕ L ⊆ A ⊕ L ∩ B ⊕ L, (A − B) ⊕ L ⊆ A ⊕ L − B ⊖ L and
+// the duals for ⊖ (L the segment): the points passing are a superset of S ⊕ L (dilate) or a
+// subset of S ⊖ L, exact for a leaf and for unions (dilate) or intersections (erode), and the
+// boundary of that set lies on the leaves' own swept boundaries (what LyingIntervals enumerates).
+bool SegmentInside2(const Shape2C& s, const Vector2d& pw, const Vector2d& Ww, bool dilate) {
+  if (s.kind == Shape2::Kind::kPolygon || s.kind == Shape2::Kind::kCircle) {
+    thread_local std::vector<double> c;  // reused: this runs per sample of a ray (leaves do not recurse)
+    c.clear();
+    Crossings2(s, pw, Ww, 0, c);
+    c.erase(std::remove_if(c.begin(), c.end(), [](double v) { return !(v > -1 && v < 1); }), c.end());
+    c.push_back(-1);
+    c.push_back(1);
+    std::sort(c.begin(), c.end());
+    c.erase(std::unique(c.begin(), c.end()), c.end());
+    for (size_t k = 0; k < c.size(); ++k)
+      for (int half = 0; half < 2; ++half) {
+        if (half == 1 && k + 1 == c.size()) break;
+        const double sg = half == 0 ? c[k] : 0.5 * (c[k] + c[k + 1]);
+        const bool in = Inside2(s, pw + sg * Ww, 0);
+        if (in == dilate) return dilate;
+      }
+    return !dilate;
+  }
+  const Vector2d p = s.Ainv * (pw - s.b), W = s.Ainv * Ww;
+  switch (s.kind) {
+    case Shape2::Kind::kUnion:
+      for (const auto& k : s.children)
+        if (SegmentInside2(k, p, W, dilate)) return true;
+      return false;
+    case Shape2::Kind::kIntersection:
+      for (const auto& k : s.children)
+        if (!SegmentInside2(k, p, W, dilate)) return false;
+      return !s.children.empty();
+    case Shape2::Kind::kDifference:
+      if (s.children.empty() || !SegmentInside2(s.children[0], p, W, dilate)) return false;
+      for (size_t i = 1; i < s.children.size(); ++i)
+        if (SegmentInside2(s.children[i], p, W, !dilate)) return false;
+      return true;
+    default: return false;
+  }
+}
+
+// The points of the shape's leaves (in the frame A, b above it) where a sweep of the shape along
+// the direction normal to `ell` can begin or end across a line: every polygon vertex, and the two
+// points of each circle (an ellipse under its frames) where ell·p is extreme, its tangent along
+// the sweep.
+void CriticalPoints2(const Shape2C& s, const Eigen::Matrix2d& A, const Vector2d& b, const Vector2d& ell,
+                     std::vector<Vector2d>& out) {
+  const Eigen::Matrix2d A2 = A * s.Ainv.inverse();
+  const Vector2d b2 = A * s.b + b;
+  if (s.kind == Shape2::Kind::kPolygon) {
+    for (const auto& L : s.loops)
+      for (const auto& q : L) out.push_back(A2 * q + b2);
+  } else if (s.kind == Shape2::Kind::kCircle) {
+    const Vector2d m = A2.transpose() * ell;
+    const double len = m.norm();
+    if (len > 0) {
+      const Vector2d e = s.r * (A2 * m) / len;
+      out.push_back(b2 + e);
+      out.push_back(b2 - e);
+    }
+  }
+  for (const auto& k : s.children) CriticalPoints2(k, A2, b2, ell, out);
+}
+
 // Real roots of c[0] + c[1] t + ... + c[4] t^4, polished by Newton steps.
 void QuarticRoots(const double c[5], std::vector<double>& out) {
   int deg = 4;
@@ -321,8 +389,20 @@ struct Prim {
   // the horizontal one, and a 3-D shrink lies inside the horizontal one).
   double hg = 0;
   bool upright = false;
-  double boxGrow[3] = {0, 0, 0};  // horizontal growth of a permuted box, per local axis
+  double boxGrow[3] = {0, 0, 0};  // horizontal growth of a box that is not upright, per local axis
   bool offsetGrowth = false;      // g holds an offset, not only the regularization
+  // A linear_extrude or rotate_extrude lying down (see LyingIntervals): its frame orthonormal, its
+  // local Z horizontal in the world, the horizontal growth (CsgTree::hoffset) done by a segment
+  // across the ray and a range along local Z instead of folded into g.
+  bool lying = false;
+  bool lyDilate = true;                  // grown (a positive operand) or shrunk (a subtracted one)
+  Vector2d lyN2 = Vector2d::UnitX();     // the ray's local XY direction, unit
+  Vector2d lyW2 = Vector2d::UnitY();     // the horizontal direction across it in local XY, unit
+  double lyC = 1;                        // |local XY part of the ray direction|
+  double lyR = 0;                        // half length of the segment along lyW2, mm
+  double lyAx = 0;                       // growth (or shrink) along local Z, mm
+  double lyRay = 0;                      // widening (> 0) or narrowing of the intervals along the ray, mm
+  std::vector<Vector2d> lyCrit;          // the shape's critical points as (along lyW2 or y, along the ray or x), by the first
   // Shape data.
   Vector3d lo = Vector3d::Zero(), hi = Vector3d::Zero();  // box
   double r = 0, r1 = 0, r2 = 0, z0 = 0, z1 = 0;
@@ -447,6 +527,7 @@ struct Compiled {
   double offset = 0;
   double hoffset = 0;
   double maxAniso = 1;  // largest σmax/σmin of a primitive's transform: eps moves a face ≤ eps·this
+  double cullExtra = 0; // how far a lying primitive's growth reaches beyond eps + hoffset, mm
 };
 
 // A cylinder of $fn 3..8 as OpenSCAD's polygonal prism (a linear_extrude of the n-gon, which
@@ -487,12 +568,108 @@ CsgNode PolygonalCylinder(const CsgNode& n) {
   return p;
 }
 
-Node CompileNode(const CsgNode& n, const Affine3& parent, int sign, double eps, Compiled& c) {
+// Local Z along world Z, and a similarity (a rotation, or a reflection) in XY; sxy its scale.
+bool UprightFrame(const Eigen::Matrix3d& A, double& sxy) {
+  sxy = std::sqrt(std::fabs(A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0)));
+  const double tol = 1e-12 * (1 + A.cwiseAbs().maxCoeff());
+  const bool rot = std::fabs(A(0, 0) - A(1, 1)) <= tol * (1 + sxy) && std::fabs(A(0, 1) + A(1, 0)) <= tol * (1 + sxy);
+  const bool refl = std::fabs(A(0, 0) + A(1, 1)) <= tol * (1 + sxy) && std::fabs(A(0, 1) - A(1, 0)) <= tol * (1 + sxy);
+  return std::fabs(A(0, 2)) <= tol && std::fabs(A(1, 2)) <= tol && std::fabs(A(2, 0)) <= tol &&
+         std::fabs(A(2, 1)) <= tol && (rot || refl) && sxy > 0;
+}
+
+// A primitive under x = Q·D·l + b (Q orthogonal, D a positive diagonal: a scale, then a rotation
+// or a mirror) as the same solid under Q (and b) alone, D folded into its own sizes: a
+// linear_extrude (D's XY part becomes a frame of its shape), a cylinder of equal radii (the extrude
+// of its circle, an ellipse under D), a rotate_extrude or torus scaled evenly about its axis (D's
+// radial and axial parts on its profile), a sphere scaled evenly (its rotation dropped: a sphere
+// does not change under it). False for other transforms and primitives.
+bool FoldScale(const CsgNode& n, const Affine3& T, CsgNode& out, Affine3& Tq) {
+  const Eigen::Matrix3d& A = T.A;
+  const Vector3d s(A.col(0).norm(), A.col(1).norm(), A.col(2).norm());
+  if (!(s.minCoeff() > 0)) return false;
+  for (int i = 0; i < 3; ++i)
+    for (int j = i + 1; j < 3; ++j)
+      if (std::fabs(A.col(i).dot(A.col(j))) > 1e-12 * s[i] * s[j]) return false;
+  auto same = [](double a, double b) { return std::fabs(a - b) <= 1e-12 * std::max(a, b); };
+  Tq.A = A * s.cwiseInverse().asDiagonal();
+  Tq.b = T.b;
+  out = CsgNode{};
+  out.loc = n.loc;
+  auto wrap = [](const Shape2& inner, double sx, double sy) {
+    Shape2 w;
+    w.kind = Shape2::Kind::kUnion;
+    w.A = Vector2d(sx, sy).asDiagonal();
+    w.children = {inner};
+    return w;
+  };
+  switch (n.kind) {
+    case CsgNode::Kind::kLinearExtrude:
+    case CsgNode::Kind::kCylinder: {
+      if (n.kind == CsgNode::Kind::kCylinder && n.r1 != n.r2) return false;
+      Shape2 inner = n.shape;
+      if (n.kind == CsgNode::Kind::kCylinder) {
+        inner = Shape2{};
+        inner.kind = Shape2::Kind::kCircle;
+        inner.r = n.r1;  // fn 0: exact (a $fn of 3..8 became a polygon before)
+      }
+      out.kind = CsgNode::Kind::kLinearExtrude;
+      out.h = n.h * s.z();
+      out.center = n.center;
+      out.shape = wrap(inner, s.x(), s.y());
+      return true;
+    }
+    case CsgNode::Kind::kRotateExtrude:
+      if (!same(s.x(), s.y())) return false;
+      out.kind = CsgNode::Kind::kRotateExtrude;
+      out.shape = wrap(n.shape, s.x(), s.z());
+      return true;
+    case CsgNode::Kind::kTorus:
+      if (!same(s.x(), s.y())) return false;
+      out.kind = CsgNode::Kind::kRotateExtrude;
+      out.shape.kind = Shape2::Kind::kCircle;
+      out.shape.r = n.r2;
+      out.shape.A = Vector2d(s.x(), s.z()).asDiagonal();
+      out.shape.b = Vector2d(s.x() * n.r1, 0);
+      return true;
+    case CsgNode::Kind::kSphere:
+      if (!same(s.x(), s.y()) || !same(s.x(), s.z())) return false;
+      out.kind = CsgNode::Kind::kSphere;
+      out.r = n.r * s.x();
+      Tq.A = Eigen::Matrix3d::Identity();
+      return true;
+    default: return false;
+  }
+}
+
+Node CompileNode(const CsgNode& n, const Affine3& parent, int sign, double eps, Compiled& c,
+                 bool folded = false, bool lying = false) {
   if (n.kind == CsgNode::Kind::kCylinder && Polygonal(n.fn))
     return CompileNode(PolygonalCylinder(n), parent, sign, eps, c);
   const Affine3 T = parent * n.transform;
   Node out;
   out.kind = n.kind;
+  if (IsLeaf(n.kind) && !folded && c.hoffset != 0 && c.offset == 0) {
+    // The conservative plane: a primitive that is not upright but is scaled and then turned is the
+    // same solid, D folded in, under an orthonormal frame. Where that frame stands upright the
+    // horizontal growth is the upright one (exact on horizontal faces, where the 3-D growth would
+    // raise them); where its local Z lies horizontal, LyingIntervals grows it (a linear_extrude or
+    // cylinder turned on its side, a rotate_extrude or torus with a horizontal axis). Tilted ones
+    // keep the 3-D growth: they have no horizontal planar face.
+    double sxy = 0;
+    CsgNode f;
+    Affine3 Tq;
+    if (!UprightFrame(T.A, sxy) && FoldScale(n, T, f, Tq)) {
+      const bool up = UprightFrame(Tq.A, sxy);
+      const bool flat = f.kind != CsgNode::Kind::kSphere && std::fabs(Tq.A(2, 2)) <= 1e-12;
+      if (up || flat) {
+        f.transform = Tq;
+        out = CompileNode(f, Affine3{}, sign, eps, c, true, !up);
+        out.bounds = Transformed(LeafLocalBounds(n), T);
+        return out;
+      }
+    }
+  }
   if (IsLeaf(n.kind)) {
     Prim p;
     p.kind = n.kind;
@@ -510,32 +687,20 @@ Node CompileNode(const CsgNode& n, const Affine3& parent, int sign, double eps, 
     }
     // Candidates for the grown boundary only where the growth is more than the regularization.
     p.offsetGrowth = c.offset != 0 || c.hoffset != 0;
+    const double hw = sign * c.hoffset;
     {
-      const Eigen::Matrix3d& A = T.A;
-      const double sxy = std::sqrt(std::fabs(A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0)));
-      const double tol = 1e-12 * (1 + A.cwiseAbs().maxCoeff());
-      // Local Z along world Z, and a similarity (a rotation, or a reflection) in XY.
-      const bool rot = std::fabs(A(0, 0) - A(1, 1)) <= tol * (1 + sxy) && std::fabs(A(0, 1) + A(1, 0)) <= tol * (1 + sxy);
-      const bool refl = std::fabs(A(0, 0) + A(1, 1)) <= tol * (1 + sxy) && std::fabs(A(0, 1) - A(1, 0)) <= tol * (1 + sxy);
-      p.upright = std::fabs(A(0, 2)) <= tol && std::fabs(A(1, 2)) <= tol && std::fabs(A(2, 0)) <= tol &&
-                  std::fabs(A(2, 1)) <= tol && (rot || refl) && sxy > 0 && n.kind != CsgNode::Kind::kPolyhedron;
-      const double hw = sign * c.hoffset;
-      // A box under a scaled signed permutation (a part placed Y-up, a mirrored box): grow the
-      // local axes that map to world X and Y by their own scale, not the one that maps to Z.
-      bool perm = n.kind == CsgNode::Kind::kBox && !p.upright;
-      int zAxis = -1;
-      for (int k = 0; k < 3 && perm; ++k) {
-        int nz = 0, row = -1;
-        for (int r = 0; r < 3; ++r)
-          if (std::fabs(A(r, k)) > tol) ++nz, row = r;
-        if (nz != 1) perm = false;
-        else if (row == 2) zAxis = k;
-      }
-      if (hw != 0) {
+      double sxy = 0;
+      p.upright = UprightFrame(T.A, sxy) && n.kind != CsgNode::Kind::kPolyhedron;
+      if (hw != 0 && !lying) {
         if (p.upright) {
           p.hg = hw / sxy;
-        } else if (perm && zAxis >= 0) {
-          for (int k = 0; k < 3; ++k) p.boxGrow[k] = k == zAxis ? 0 : hw / A.col(k).norm();
+        } else if (n.kind == CsgNode::Kind::kBox) {
+          // Any frame: the world disc of radius |hw| seen in the box's frame is an ellipse whose
+          // extent along local axis k is |hw|·|(A⁻¹(k,0), A⁻¹(k,1))|. Growing (shrinking) each axis
+          // by it contains (lies in) the box grown (shrunk) by the disc, and leaves every face whose
+          // normal is world vertical in place (a part placed Y-up, a box turned about Z).
+          const Eigen::Matrix3d& Ai = p.toLocal.A;
+          for (int k = 0; k < 3; ++k) p.boxGrow[k] = hw * std::hypot(Ai(k, 0), Ai(k, 1));
         } else {
           p.g += hw / smin;
         }
@@ -597,6 +762,36 @@ Node CompileNode(const CsgNode& n, const Affine3& parent, int sign, double eps, 
         break;
       }
       default: break;
+    }
+    if (lying) {
+      // The world disc of radius r = |hw| lies, in this orthonormal frame, in the plane normal to the
+      // ray direction d (world Z seen here; d_z ≈ 0). With c = |d_xy|, ŵ = ẑ × d / c (horizontal in
+      // the world) and v = d × ŵ: the disc lies in seg_ŵ(r) ⊕ seg_v(r) ⊆ seg_ŵ(r) ⊕ seg_ẑ(r + δ) ⊕
+      // seg_d(δ), δ = r·|d_z| / c (≈ 0). The regularization's eps ball is taken as 2·eps on each.
+      const Vector3d d = p.toLocal.A.col(2);
+      const double cxy = std::hypot(d.x(), d.y());
+      const double r = std::fabs(hw), delta = r * std::fabs(d.z()) / cxy, e2 = 2 * eps;
+      p.lying = true;
+      p.lyDilate = hw > 0;
+      p.lyC = cxy;
+      p.lyN2 = Vector2d(d.x(), d.y()) / cxy;
+      p.lyW2 = Vector2d(-p.lyN2.y(), p.lyN2.x());
+      p.lyR = r + (p.lyDilate ? e2 : 0);
+      p.lyRay = p.lyDilate ? delta + e2 : -delta;
+      // A revolution is swept at the ray's local z where it meets world z = 0; along the ray local
+      // z drifts by d_z·z, bounded by the primitive's world heights.
+      const Bbox3 wb = Transformed(LeafLocalBounds(n), T);
+      const double drift = n.kind == CsgNode::Kind::kRotateExtrude
+                               ? std::fabs(d.z()) * (std::max(std::fabs(wb.min.z()), std::fabs(wb.max.z())) + r + 1)
+                               : 0;
+      p.lyAx = r + delta + drift + (p.lyDilate ? e2 : 0);
+      const bool ext = n.kind == CsgNode::Kind::kLinearExtrude;
+      const Vector2d ell = ext ? p.lyN2 : Vector2d(1, 0), along = ext ? p.lyW2 : Vector2d(0, 1);
+      std::vector<Vector2d> pts;
+      CriticalPoints2(p.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), ell, pts);
+      for (const Vector2d& q : pts) p.lyCrit.emplace_back(q.dot(along), q.dot(ell));
+      std::sort(p.lyCrit.begin(), p.lyCrit.end(), [](const Vector2d& a, const Vector2d& b) { return a.x() < b.x(); });
+      c.cullExtra = std::max(c.cullExtra, delta + drift + e2);
     }
     out.prim = static_cast<int32_t>(c.prims.size());
     c.prims.push_back(std::move(p));
@@ -775,6 +970,106 @@ void UprightIntervals(const Prim& p, int32_t id, const Vector3d& o, const Vector
   }
 }
 
+// A primitive lying down (Prim::lying), grown (shrunk) by K = seg_ŵ(lyR) ⊕ seg_ẑ(lyAx) ⊕
+// seg_d(lyRay) ⊇ the world's horizontal disc (see CompileNode), along the vertical world line
+// through (x, y): in the local frame o + z·d, d ≈ (d_xy, 0).
+//  - linear_extrude, shape S × [z0, z1]: (S ⊕ seg_ŵ) × [z0 − lyAx, z1 + lyAx] (⊖ and shrunk for a
+//    subtracted one), then widened along the ray. Along the ray S ⊕ seg_ŵ changes only where the
+//    line shifted by ±ŵ·lyR crosses S's boundary or where the line meets the sweep of a critical
+//    point of S (a vertex, a circle's point with its tangent along ŵ); between those candidates one
+//    SegmentInside2 test classifies each piece. An edge of S along ŵ (a face turned horizontal)
+//    stays where it is: exact there.
+//  - rotate_extrude, profile S in (ρ, y), axis local Z: a point q is in P ⊕ (seg_ŵ ⊕ seg_ẑ) iff the
+//    rectangle [ρmin, ρmax] × [q_z ± lyAx] of the profile plane meets S, where ρ runs over the
+//    radii of the segment q ± ŵ·lyR: with τ = q_xy·d̂ and l = |q_xy·ŵ| (constant along the ray),
+//    ρmin = √(τ² + max(0, l − lyR)²), ρmax = √(τ² + (l + lyR)²). So per ray: the set I of radii
+//    whose axial segment at the ray's local z meets (lies in) S — candidates where the band's edges
+//    cross S and S's critical points in the band, classified as above — then each run [u, v] of I
+//    gives |τ| ∈ [√(u² − lmax²)⁺, √(v² − lmin²)] (grown) or [√(u² − lmin²)⁺, √(v² − lmax²)]
+//    (shrunk), in closed form. At the top of a band ρ = R (a horizontal generator, the top of a
+//    torus or of a lying cylinder) over a cell centred on it, τ = R: exact.
+void LyingIntervals(const Prim& p, int32_t id, double x, double y, Ivs& out, std::vector<double>& t) {
+  const Vector3d o = p.toLocal(Vector3d(x, y, 0));
+  const Vector3d d = p.toLocal.A.col(2);
+  const Vector2d o2(o.x(), o.y());
+  const bool dil = p.lyDilate;
+  // The critical points whose first coordinate lies within `half` of `sc`.
+  auto crit = [&](double sc, double half, auto&& take) {
+    const double lo = sc - half * (1 + 1e-12) - 1e-300, hi = sc + half * (1 + 1e-12) + 1e-300;
+    auto it = std::lower_bound(p.lyCrit.begin(), p.lyCrit.end(), lo,
+                               [](const Vector2d& a, double v) { return a.x() < v; });
+    for (; it != p.lyCrit.end() && it->x() <= hi; ++it) take(it->y());
+  };
+  thread_local Ivs raw;  // reused: this runs per pixel
+  raw.clear();
+  if (p.kind == CsgNode::Kind::kLinearExtrude) {
+    const Vector2d d2(d.x(), d.y()), W = p.lyR * p.lyW2;
+    const double zlo = dil ? p.z0 - p.lyAx : p.z0 + p.lyAx, zhi = dil ? p.z1 + p.lyAx : p.z1 - p.lyAx;
+    if (!(zlo < zhi)) return;
+    if (d.z() != 0) {
+      t.push_back((zlo - o.z()) / d.z());
+      t.push_back((zhi - o.z()) / d.z());
+    }
+    Crossings2(p.shape, o2 + W, d2, 0, t);
+    Crossings2(p.shape, o2 - W, d2, 0, t);
+    const double u0 = o2.dot(p.lyN2);
+    crit(o2.dot(p.lyW2), p.lyR, [&](double u) { t.push_back((u - u0) / p.lyC); });
+    if (t.empty()) return;
+    FromCrossings(t, [&](double z) {
+      const Vector3d q = o + z * d;
+      return q.z() >= zlo && q.z() <= zhi && SegmentInside2(p.shape, Vector2d(q.x(), q.y()), W, dil);
+    }, id, raw);
+  } else {
+    const double a0 = o.z(), R = p.lyAx;
+    thread_local std::vector<double> rc;  // candidate radii
+    rc.clear();
+    rc.push_back(0);
+    Crossings2(p.shape, Vector2d(0, a0 - R), Vector2d(1, 0), 0, rc);
+    Crossings2(p.shape, Vector2d(0, a0 + R), Vector2d(1, 0), 0, rc);
+    crit(a0, R, [&](double u) { rc.push_back(u); });
+    rc.erase(std::remove_if(rc.begin(), rc.end(), [](double v) { return !(v >= 0); }), rc.end());
+    std::sort(rc.begin(), rc.end());
+    rc.erase(std::unique(rc.begin(), rc.end()), rc.end());
+    const double tau0 = o2.dot(p.lyN2), l = std::fabs(o2.dot(p.lyW2));
+    const double lmin = std::max(0.0, l - p.lyR), lmax = l + p.lyR;
+    auto emit = [&](double u, double v) {
+      const double hi2 = dil ? v * v - lmin * lmin : v * v - lmax * lmax;
+      const double lo2 = dil ? u * u - lmax * lmax : u * u - lmin * lmin;
+      if (!(hi2 >= 0)) return;
+      const double th = std::sqrt(hi2), tl = lo2 > 0 ? std::sqrt(lo2) : 0;
+      if (tl > th) return;
+      auto push = [&](double a, double b) { raw.push_back({(a - tau0) / p.lyC, (b - tau0) / p.lyC, id, id, -1, -1}); };
+      if (tl == 0) {
+        push(-th, th);
+      } else {
+        push(-th, -tl);
+        push(tl, th);
+      }
+    };
+    bool inRun = false;
+    double runLo = 0;
+    for (size_t k = 0; k + 1 < rc.size(); ++k) {
+      const bool in = SegmentInside2(p.shape, Vector2d(0.5 * (rc[k] + rc[k + 1]), a0), Vector2d(0, R), dil);
+      if (in && !inRun) runLo = rc[k];
+      if (!in && inRun) emit(runLo, rc[k]);
+      inRun = in;
+    }
+    if (inRun) emit(runLo, rc.back());
+    std::sort(raw.begin(), raw.end(), [](const Iv& a, const Iv& b) { return a.lo < b.lo; });
+  }
+  for (const Iv& v0 : raw) {
+    Iv v = v0;
+    v.lo -= p.lyRay;
+    v.hi += p.lyRay;
+    if (!(v.lo < v.hi)) continue;
+    if (!out.empty() && v.lo <= out.back().hi) {
+      out.back().hi = std::max(out.back().hi, v.hi);
+      continue;
+    }
+    out.push_back(v);
+  }
+}
+
 // Intervals of a general line through a polyhedron: each triangle projected on the plane
 // across the line (every vertex by the same arithmetic, so the watertight coverage rule of the
 // rasterizer holds on the projection), crossings sorted by the winding of the solid.
@@ -795,6 +1090,10 @@ void PrimIntervals(const Prim& p, int32_t id, const Line& L, Ivs& out,
   }
   if (p.upright && p.hg != 0 && L.vertical) {
     UprightIntervals(p, id, o, d, out, t);
+    return;
+  }
+  if (p.lying && L.vertical) {
+    LyingIntervals(p, id, x, y, out, t);
     return;
   }
   switch (p.kind) {
@@ -1154,7 +1453,7 @@ bool LineMeetsBox(const Line& L, const Bbox3& b, double e) {
 
 void Eval(const Compiled& c, const Node& n, const Line& L, Ivs& out, Scratch& s, size_t depth) {
   out.clear();
-  const double e = c.eps + std::fabs(c.offset) + std::fabs(c.hoffset);  // bounds are of the un-grown solid
+  const double e = c.eps + std::fabs(c.offset) + std::fabs(c.hoffset) + c.cullExtra;  // bounds are of the un-grown solid
   const double x = L.x, y = L.y;
   if (n.bounds.empty) return;
   if (L.vertical ? (x < n.bounds.min.x() - e || x > n.bounds.max.x() + e || y < n.bounds.min.y() - e ||
