@@ -41,6 +41,7 @@ gbcam_test(NAME gbuf_tests
   SOURCES gbuf/number_format_test.cpp gbuf/predicates_test.cpp gbuf/mesh_io_test.cpp
           gbuf/mesh_test.cpp gbuf/rasterize_test.cpp gbuf/image_io_test.cpp
           gbuf/csg_test.cpp gbuf/large_alloc_test.cpp gbuf/contours_test.cpp
+          gbuf/csg_conservative_test.cpp
   LIBS gbuf::gbuf gbuf::io gbuf::image gbuf::csgmesh OpenImageIO::OpenImageIO)
 target_compile_definitions(gbuf_tests PRIVATE GBCAM_OPENSCAD="${GBCAM_OPENSCAD}")
 # CSG readers, the CGAL mesh path and volumes: executables of their own (each links libgbuf).

@@ -284,18 +284,18 @@ void Crossings2(const Shape2C& s, const Vector2d& ow, const Vector2d& dw, double
   }
 }
 
-// Does the segment pw + σ·Ww, |σ| ≤ 1, meet the shape (dilate) or lie in it (!dilate)? A polygon
-// or circle leaf exactly: the segment is sampled at its ends, at its candidate boundary crossings
+// Does the segment pw + σ·Ww, |σ| ≤ 1, meet the shape grown by g (dilate) or lie in it (!dilate)?
+// A polygon or circle leaf exactly: the segment is sampled at its ends, at its candidate boundary crossings
 // and halfway between them, so every piece of it inside (outside) the leaf holds a sample. Booleans
 // by (A ∪ B) ⊕ L = A ⊕ L ∪ B ⊕ L, (A ∩ B) ⊕ L ⊆ A ⊕ L ∩ B ⊕ L, (A − B) ⊕ L ⊆ A ⊕ L − B ⊖ L and
 // the duals for ⊖ (L the segment): the points passing are a superset of S ⊕ L (dilate) or a
 // subset of S ⊖ L, exact for a leaf and for unions (dilate) or intersections (erode), and the
 // boundary of that set lies on the leaves' own swept boundaries (what LyingIntervals enumerates).
-bool SegmentInside2(const Shape2C& s, const Vector2d& pw, const Vector2d& Ww, bool dilate) {
+bool SegmentInside2(const Shape2C& s, const Vector2d& pw, const Vector2d& Ww, bool dilate, double g = 0) {
   if (s.kind == Shape2::Kind::kPolygon || s.kind == Shape2::Kind::kCircle) {
     thread_local std::vector<double> c;  // reused: this runs per sample of a ray (leaves do not recurse)
     c.clear();
-    Crossings2(s, pw, Ww, 0, c);
+    Crossings2(s, pw, Ww, g, c);
     c.erase(std::remove_if(c.begin(), c.end(), [](double v) { return !(v > -1 && v < 1); }), c.end());
     c.push_back(-1);
     c.push_back(1);
@@ -305,25 +305,26 @@ bool SegmentInside2(const Shape2C& s, const Vector2d& pw, const Vector2d& Ww, bo
       for (int half = 0; half < 2; ++half) {
         if (half == 1 && k + 1 == c.size()) break;
         const double sg = half == 0 ? c[k] : 0.5 * (c[k] + c[k + 1]);
-        const bool in = Inside2(s, pw + sg * Ww, 0);
+        const bool in = Inside2(s, pw + sg * Ww, g);
         if (in == dilate) return dilate;
       }
     return !dilate;
   }
   const Vector2d p = s.Ainv * (pw - s.b), W = s.Ainv * Ww;
+  const double gl = g * s.gscale;
   switch (s.kind) {
     case Shape2::Kind::kUnion:
       for (const auto& k : s.children)
-        if (SegmentInside2(k, p, W, dilate)) return true;
+        if (SegmentInside2(k, p, W, dilate, gl)) return true;
       return false;
     case Shape2::Kind::kIntersection:
       for (const auto& k : s.children)
-        if (!SegmentInside2(k, p, W, dilate)) return false;
+        if (!SegmentInside2(k, p, W, dilate, gl)) return false;
       return !s.children.empty();
     case Shape2::Kind::kDifference:
-      if (s.children.empty() || !SegmentInside2(s.children[0], p, W, dilate)) return false;
+      if (s.children.empty() || !SegmentInside2(s.children[0], p, W, dilate, gl)) return false;
       for (size_t i = 1; i < s.children.size(); ++i)
-        if (SegmentInside2(s.children[i], p, W, !dilate)) return false;
+        if (SegmentInside2(s.children[i], p, W, !dilate, -gl)) return false;
       return true;
     default: return false;
   }
@@ -937,15 +938,10 @@ void UprightIntervals(const Prim& p, int32_t id, const Vector3d& o, const Vector
       const double a = std::max(0.0, rho - ah), b = rho + ah;
       for (double r : {a, rho, b}) Crossings2(p.shape, Vector2d(r, 0), Vector2d(0, 1), g, t);
       ProfileZs(p.shape, Eigen::Matrix2d::Identity(), Vector2d::Zero(), t);
-      thread_local std::vector<double> cross;  // reused: this runs per pixel
+      // (Sampled by SegmentInside2: a candidate crossing of the g-grown boundary is not always a
+      // crossing, and counting one as such dropped a cutter's floor near its axis.)
       auto inside = [&](double z) {
-        const bool ea = Inside2(p.shape, Vector2d(a, z), g), eb = Inside2(p.shape, Vector2d(b, z), g);
-        cross.clear();
-        Crossings2(p.shape, Vector2d(a, z), Vector2d(1, 0), g, cross);
-        bool between = false;
-        for (double c : cross)
-          if (c > 0 && c < b - a) between = true;
-        return hg > 0 ? (ea || eb || between) : (ea && eb && !between);
+        return SegmentInside2(p.shape, Vector2d(0.5 * (a + b), z), Vector2d(0.5 * (b - a), 0), hg > 0, g);
       };
       std::sort(t.begin(), t.end());
       t.erase(std::unique(t.begin(), t.end()), t.end());
