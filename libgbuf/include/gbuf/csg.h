@@ -109,9 +109,17 @@ struct CsgTree {
   // offset > 0 gives a superset of every solid whose primitives lie within `offset` of the
   // exact ones, offset < 0 a subset.
   double offset = 0;
-  // Horizontal offset, mm: as `offset` but by a horizontal disk (primitives standing upright —
-  // local Z along world Z — exactly; others by the 3-D offset, which contains it when growing
-  // and lies inside it when shrinking). Polyhedra are not offset.
+  // Horizontal offset, mm: as `offset` but by a horizontal disk, so that horizontal faces stay in
+  // place. Primitives standing upright (local Z along world Z) exactly; boxes under any frame by
+  // the disk's extent along each local axis; an extrude, cylinder of equal radii, rotate_extrude,
+  // torus or sphere that is scaled and then turned (so its local Z stands up or lies horizontal) by
+  // the same solid in an orthonormal frame, standing (the upright offset) or lying (a segment
+  // across the ray for an extrude, a radial and axial rectangle for a revolution); tilted ones and
+  // cones by the 3-D offset, which contains it when growing and lies inside it when shrinking.
+  // A shape under an uneven 2-D scale is offset through its frame, by more than the disk along
+  // its short axis: a shrunk (subtracted) elliptic cutter leaves its floor high within that excess
+  // of its walls. Polyhedra are not offset. Used with offset = 0 (as the conservative plane does):
+  // with both set the turned primitives take the 3-D offset.
   double hoffset = 0;
 };
 
@@ -150,9 +158,11 @@ GBuffer RenderCsgView(const CsgTree& tree, const ViewRays& rays, const Grid& gri
 
 // The conservative max plane (depthHi): for every pixel cell, a height the solid never exceeds
 // above it — the top of the solid grown horizontally by the cell's half diagonal (hoffset), at
-// the cell's centre, plus kConservativeSlackMm; exact on flat tops, at most the growth's effect
-// on slopes. False (and depthHi left empty) when the tree holds a polyhedron, which has no
-// horizontal offset here.
+// the cell's centre, plus kConservativeSlackMm; exact (to that slack and a few eps) on horizontal
+// faces — of upright primitives, and of every primitive under a rotation that keeps a face
+// horizontal (the axis permutations, turned about Z), curved tops with a horizontal tangent plane
+// included — at most the growth's effect on slopes. False (and depthHi left empty) when the tree
+// holds a polyhedron, which has no horizontal offset here.
 bool RenderCsgConservativeMaxInto(const CsgTree& tree, GBuffer& buf);
 bool CsgHasConservativePlane(const CsgTree& tree);  // no polyhedron in the tree
 
