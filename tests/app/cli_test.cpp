@@ -554,12 +554,16 @@ TEST(Cli, OpenScadCsgIsMilledExactAndRs274AcceptsIt) {
   const std::string csg = (dir / "bracket.csg").string();
   ASSERT_EQ(std::system((std::string(GBCAM_OPENSCAD) + " -o " + csg + " " + PROJECT_SOURCE + "/samples/csg/bracket.scad 2>/dev/null").c_str()), 0);
   const Result r = RunCmd("mill " + csg + " --tool ball:6 --stepover 1.5 --pitch 0.25 --out " + (dir / "out").string());
-  ASSERT_EQ(r.rc, 0) << r.err;
+  // The bracket's through holes: a rough and a raster leave them, and the job's verdict says so
+  // (exit 3, programs written); every operation's own verification passes.
+  ASSERT_EQ(r.rc, 3) << r.err;
+  EXPECT_NE(r.err.find("through hole is not cut through"), std::string::npos) << r.err;
   const auto report = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
   EXPECT_EQ(report["part"]["kind"], "csg");
   EXPECT_EQ(report["part"]["format"], "openscad-csg");
   EXPECT_EQ(report["accuracy"]["cl_mode"], "exact");
-  EXPECT_TRUE(report["verification"]["passed"].get<bool>());
+  for (const auto& op : report["operations"]) EXPECT_TRUE(op["verification"]["passed"].get<bool>()) << op["name"];
+  EXPECT_FALSE(report["verification"]["job"]["passed"].get<bool>());
   EXPECT_EQ(report["verification"]["gouge_pixels"].get<int>(), 0);
   EXPECT_GT(report["verification"]["pixels_compared"].get<int>(), 30000);
   GBCAM_NEED_PEER(HaveRs274(), "rs274 (Debian linuxcnc-uspace)");

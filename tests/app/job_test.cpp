@@ -4,6 +4,8 @@
 // the verification stock); bad job files name the key and line.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -378,9 +380,12 @@ TEST(Jobs, PrintJobRunsToTheSamePrograms) {
   const std::string bin = GBCAM_BIN;
   auto run = [&](const std::string& args) { return std::system((bin + " " + args + " > /dev/null 2>&1").c_str()); };
   const std::string flags = " --tool ball:3 --stepover 0.8 --pitch 0.25 --rough-stepdown 2 --dialect grbl";
-  ASSERT_EQ(run("mill " + part + flags + " --out " + (d / "a").string()), 0);
+  // The pocket's through hole is left uncut by a rough and a raster (nothing drills it): the job's
+  // verdict fails (exit 3) and says so, the same way for the flags and for the job file, and the
+  // programs are written all the same.
+  ASSERT_EQ(WEXITSTATUS(run("mill " + part + flags + " --out " + (d / "a").string())), 3);
   ASSERT_EQ(run("mill " + part + flags + " --print-job " + (d / "job.toml").string()), 0);
-  ASSERT_EQ(run("mill " + (d / "job.toml").string() + " --out " + (d / "b").string()), 0);
+  ASSERT_EQ(WEXITSTATUS(run("mill " + (d / "job.toml").string() + " --out " + (d / "b").string())), 3);
   auto slurp = [](const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), {});
