@@ -54,13 +54,13 @@ echo "[sanitize] ASan + UBSan build in $asan"
 CXX=clang++ cmake -S "$root" -B "$asan" "${common[@]}" -DGBCAM_SANITIZE=address,undefined -DGBCAM_FUZZ=ON >/dev/null
 full=${GBCAM_SANITIZE_FULL:-0}
 if [ "$full" != 1 ]; then
-  cmake --build "$asan" -j "$jobs" --target mesh_fuzz gcode_fuzz csg_fuzz nrrd_fuzz
+  cmake --build "$asan" -j "$jobs" --target mesh_fuzz gcode_fuzz csg_fuzz nrrd_fuzz grbl_fuzz
   t1=$(date +%s)
-  ctest --test-dir "$asan" -L fuzz -R "fuzz\.(mesh|gcode|csg|nrrd)\." --output-on-failure -j "$jobs"
+  ctest --test-dir "$asan" -L fuzz -R "fuzz\.(mesh|gcode|csg|nrrd|grbl)\." --output-on-failure -j "$jobs"
   echo "[sanitize] passed (parsers only; GBCAM_SANITIZE_FULL=1 for the suites and TSan): build $((t1 - t0)) s, run $(($(date +%s) - t1)) s"
   exit 0
 fi
-cmake --build "$asan" -j "$jobs" --target "${ASAN_SUITES[@]}" mesh_fuzz gcode_fuzz csg_fuzz nrrd_fuzz app_toml_fuzz
+cmake --build "$asan" -j "$jobs" --target "${ASAN_SUITES[@]}" mesh_fuzz gcode_fuzz csg_fuzz nrrd_fuzz app_toml_fuzz grbl_fuzz scene_fuzz
 t1=$(date +%s)
 ctest --test-dir "$asan" -L fuzz --output-on-failure -j "$jobs"
 for s in "${ASAN_SUITES[@]}"; do
