@@ -114,7 +114,10 @@ Status ParseStatusReport(std::string_view line, StatusReport& out) {
         r.feed = v[0], r.spindleRpm = v[1], r.hasFeed = true;
       } else if (key == "Ov") {
         double v[3];
-        if (!ParseVector(val, v, 3)) return bad("bad Ov '" + std::string(val) + "'");
+        // Percentages (grbl: feed and spindle 10..200, rapid 25, 50 or 100): a value beyond any
+        // override, or not a number an int holds, is a malformed report (found by grbl_fuzz).
+        if (!ParseVector(val, v, 3) || !(v[0] >= 0 && v[0] <= 1000 && v[1] >= 0 && v[1] <= 1000 && v[2] >= 0 && v[2] <= 1000))
+          return bad("bad Ov '" + std::string(val) + "'");
         r.ovFeed = static_cast<int>(v[0]), r.ovRapid = static_cast<int>(v[1]), r.ovSpindle = static_cast<int>(v[2]);
         r.hasOverrides = true;
       } else if (key == "Pn") {

@@ -53,7 +53,10 @@ TEST(GrblProtocol, StatusReportsAsTheInterfaceDocumentShowsThem) {
 
 TEST(GrblProtocol, MalformedStatusReportsAreNotTakenForStatus) {
   for (const char* bad : {"<Run|MPos:1,2>", "<Walk|MPos:0,0,0>", "<Idle|FS:0,0>", "<Idle|MPos:a,0,0>", "<Idle|MPos:0,0,0",
-                          "<Idle|MPos:0,0,0|Bf:15>"}) {
+                          "<Idle|MPos:0,0,0|Bf:15>",
+                          // An override no int holds (grbl_fuzz found the cast's undefined behaviour), or beyond any.
+                          "<Run|MPos:0,0,0|Ov:100,100,1888888888888888888888888888888888888888888888888888888888888800>",
+                          "<Run|MPos:0,0,0|Ov:-5,100,100>"}) {
     StatusReport s;
     EXPECT_EQ(ParseStatusReport(bad, s).code(), gbuf::ErrorCode::kProtocol) << bad;
     EXPECT_NE(ParseReply(bad).kind, ReplyKind::kStatus) << bad;
