@@ -394,6 +394,11 @@ TEST(Keys, ReferenceIsTheReadersOwnList) {
     else if (k.range.find("true") != std::string::npos) value = "true";
     else value = "\"" + k.range.substr(0, k.range.find_first_of(" |")) + "\"";
     if (k.key == "dialect" || k.key == "name") value = "\"linuxcnc\"";
+    // Keys whose range is a shape, not a word or an interval: a value of that shape.
+    if (k.key == "leave_tolerance") value = "0.05";
+    if (k.key == "z_range") value = "[0, 5]";
+    if (k.key == "polygon") value = "[[0, 0], [10, 0], [0, 10]]";
+    if (k.key == "path") value = "[[0, 0], [5, 5]]";
     const std::string err = parse(k.table, k.key + " = " + value);
     EXPECT_EQ(err.find("unknown key"), std::string::npos) << k.table << "." << k.key << " = " << value << ": " << err;
     EXPECT_EQ(err.find("'" + k.key + "' must"), std::string::npos) << k.table << "." << k.key << " = " << value << ": " << err;

@@ -163,7 +163,12 @@ TEST(Setup, EachMachinesSampleJobRunsInG55AndRs274TakesIt) {
         maxFeedZ = std::max(maxFeedZ, f->to.z);
       }
     EXPECT_LE(maxFeedZ, 1.0 + 1e-9);    // feeds start at most the retract (1 mm) above the stock top
-    EXPECT_NEAR(minZ, -13.0, 0.5);      // the stock is 13 mm tall: the deepest cut near its bottom
+    // The stock is 13 mm tall; the drill's tip goes through its floor by the 118° point's length
+    // (2.5 / tan 59° = 1.502 mm), so the holes are cut through to their full diameter.
+    // (the drill operation adds up to a verification pixel, 0.25 mm, of clearance below that).
+    const double through = -13.0 - 2.5 / std::tan(59.0 * M_PI / 180.0);
+    EXPECT_LE(minZ, through + 1e-6);
+    EXPECT_GE(minZ, through - 0.25 - 1e-6);
     fs::remove_all(out);
   }
 }

@@ -210,12 +210,12 @@ TEST(SimEngine, StatusReportsInGrblsFormat) {
 TEST(SimEngine, CheckModeParsesAndRunsNothing) {
   GrblEngine e(GrblSimConfig{}, {});
   e.PowerUp(0);
-  e.HostWrite("$C\nG1 X10 F100\nG1 X1 X2\nG28\n$C\n", 0);
+  e.HostWrite("$C\nG1 X10 F100\nG1 X1 X2\nG33 Z-5 K1\n$C\n", 0);
   e.AdvanceTo(1);
   const std::string out = e.TakeOutput(2);
   EXPECT_NE(out.find("[MSG:Enabled]"), std::string::npos);
   EXPECT_NE(out.find("error:25"), std::string::npos) << out;  // the repeated X
-  EXPECT_NE(out.find("error:20"), std::string::npos) << out;  // G28: not executed by this simulator
+  EXPECT_NE(out.find("error:20"), std::string::npos) << out;  // G33 (spindle-synchronised motion): grbl has none
   EXPECT_NE(out.find("[MSG:Disabled]"), std::string::npos);
   EXPECT_TRUE(e.executedLines().empty());
   EXPECT_EQ(e.stats().blocksExecuted, 0);

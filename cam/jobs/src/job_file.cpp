@@ -113,7 +113,7 @@ const std::vector<JobKey>& JobKeys() {
       {"operation", "polygon", "mm", "(required for boundary = polygon)", "[[x, y], ...] (3 or more)", "boundary = polygon: its corners"},
       {"operation", "boundary_offset", "mm", "0", "[-1000, 1000]", "the boundary grown (> 0) or shrunk (< 0)"},
       {"operation", "containment", "", "center", "center inside outside", "the tool's centre in the boundary, the whole tool inside it, or the tool touching it"},
-      {"operation", "z", "mm", "facing: the part's top; contour, pocket: the stock's floor", "any", "facing: the face; contour, pocket: the deepest level"},
+      {"operation", "z", "mm", "facing: the part's top; contour, pocket: the stock's floor", "[-1e6, 1e6]", "facing: the face; contour, pocket: the deepest level"},
       {"operation", "overlap_pct", "%", "40", "[0, 90]", "facing: overlap of passes (stepover = (1 - overlap) x D unless given)"},
       {"operation", "side", "", "outside", "outside inside", "contour: around the outside of the part's silhouette or along the walls inside it"},
       {"operation", "tabs", "", "0", "[0, 100]", "contour: tabs per loop"},
@@ -128,7 +128,7 @@ const std::vector<JobKey>& JobKeys() {
       {"operation", "hole_min", "mm", "drill, peck: tool diameter - 0.25; spot: 0", "[0, 1000]", "drill: smallest hole diameter it drills"},
       {"operation", "hole_max", "mm", "drill, peck: tool diameter + 0.25; spot: any", "[0, 1000]", "drill: largest hole diameter it drills"},
       {"operation", "chamfer_width", "mm", "0.5", "[0.01, 100]", "chamfer: horizontal width of the chamfer faces (the part carries them)"},
-      {"operation", "edge_z", "mm", "the part's top", "any", "chamfer: height of the edges"},
+      {"operation", "edge_z", "mm", "the part's top", "[-1e6, 1e6]", "chamfer: height of the edges"},
       {"operation", "extra_depth", "mm", "1", "[0, 100]", "chamfer: the V tip this far below the chamfer's foot (deeper: the cut stays on the tool's flank)"},
       {"operation", "path", "mm", "(required for engrave)", "[[x, y], ...] (2 or more)", "engrave: the polyline"},
   };
