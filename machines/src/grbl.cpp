@@ -99,7 +99,7 @@ Status ParseStatusReport(std::string_view line, StatusReport& out) {
       } else if (key == "Bf") {
         const size_t c = val.find(',');
         if (c == std::string_view::npos || !ParseIntT(val.substr(0, c), r.plannerFree) ||
-            !ParseIntT(val.substr(c + 1), r.rxFree))
+            !ParseIntT(val.substr(c + 1), r.rxFree) || r.plannerFree < 0 || r.rxFree < 0)  // free counts (grbl_fuzz)
           return bad("bad Bf '" + std::string(val) + "'");
         r.hasBuffer = true;
       } else if (key == "Ln") {

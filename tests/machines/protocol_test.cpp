@@ -56,7 +56,7 @@ TEST(GrblProtocol, MalformedStatusReportsAreNotTakenForStatus) {
                           "<Idle|MPos:0,0,0|Bf:15>",
                           // An override no int holds (grbl_fuzz found the cast's undefined behaviour), or beyond any.
                           "<Run|MPos:0,0,0|Ov:100,100,1888888888888888888888888888888888888888888888888888888888888800>",
-                          "<Run|MPos:0,0,0|Ov:-5,100,100>"}) {
+                          "<Run|MPos:0,0,0|Ov:-5,100,100>", "<Hold|WPos:-12.500,3.249,-10|Bf:0,-4|Ln:120>"}) {
     StatusReport s;
     EXPECT_EQ(ParseStatusReport(bad, s).code(), gbuf::ErrorCode::kProtocol) << bad;
     EXPECT_NE(ParseReply(bad).kind, ReplyKind::kStatus) << bad;
