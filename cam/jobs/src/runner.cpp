@@ -581,7 +581,10 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         if (madeRuns.ok()) madeRuns = raster(&shallow, 1);
         break;
       }
-      case Strategy::kRoughing: {
+      case Strategy::kRoughing:
+      case Strategy::kPocket: {
+        // Z-level clearing. A pocket clears inside its boundary (the CL map closed, +inf, where the
+        // boundary keeps the tool out, so every level's free region lies within it) down to its z.
         needMap();
         cam::RoughingParams rp;
         // The tip may stand beyond the stock by almost the tool radius, so the flank clears the
@@ -589,30 +592,9 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         const double grow = tool.radius() - 0.5 * hp;
         rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
         rp.topZ = stockTopNow;
-        rp.bottomZ = sz0;
-        rp.stepdownMm = op.stepdownMm;
-        rp.stepoverMm = op.stepoverMm;
-        rp.climb = op.climb;
-        rp.entry = op.entry;
-        rp.rampAngleDeg = op.rampAngleDeg;
-        rp.helixRadiusMm = op.helixRadiusMm;
-        rp.toolPlunges = op.toolPlunges;
-        rp.toolRadiusMm = tool.radius();
-        rp.chordTolMm = checkTolMm;
-        rp.stock = &stock;
-        madeRuns = add(timed("toolpath", [&] { return cam::Roughing(cl, bounded ? closedOutside() : clMap, rp, &oo.roughing); }), 0);
-        break;
-      }
-      case Strategy::kPocket: {
-        // z-level clearing inside the boundary: the CL map closed (+inf) where the boundary keeps
-        // the tool out, so every level's free region lies within it.
-        needMap();
-        cam::RoughingParams rp;
-        const double grow = tool.radius() - 0.5 * hp;
-        rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
-        rp.topZ = stockTopNow;
-        rp.bottomZ = std::isnan(op.zMm) ? sz0 : op.zMm;
-        if (!(rp.topZ > rp.bottomZ)) return fail(Status(ErrorCode::kEmptyRegion, "pocket: the stock's top is not above its depth z"));
+        rp.bottomZ = op.strategy == Strategy::kPocket && !std::isnan(op.zMm) ? op.zMm : sz0;
+        if (op.strategy == Strategy::kPocket && !(rp.topZ > rp.bottomZ))
+          return fail(Status(ErrorCode::kEmptyRegion, "pocket: the stock's top is not above its depth z"));
         rp.stepdownMm = op.stepdownMm;
         rp.stepoverMm = op.stepoverMm;
         rp.climb = op.climb;
