@@ -211,3 +211,9 @@ if(GBCAM_WITH_PYTHON)
   set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 ENVIRONMENT
     "PYTHONDONTWRITEBYTECODE=1;PYTHONPATH=${CMAKE_BINARY_DIR}/python;GBCAM_BIN=$<TARGET_FILE:gbcam>;GBCAM_STL_MODELS_DIR=${GBCAM_STL_MODELS_DIR};GBCAM_SOURCE=${PROJECT_SOURCE_DIR}")
 endif()
+
+# Every fuzz target's seeds and regressions, replayed once in this build (tests/fuzz/replay.cmake;
+# the fuzz build itself runs them under libFuzzer with ASan + UBSan).
+if(NOT GBCAM_FUZZ)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/replay.cmake)
+endif()
