@@ -28,42 +28,20 @@
 #include "postproc/gcode_writer.h"
 #include "gbuf/mesh_io.h"
 
+#include "cli_util.h"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int rc;
-  std::string out, err;
-};
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("gbcam-cli-test-" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+using clitest::Result;
+using clitest::Slurp;
 
 Result RunCmd(const std::string& args, const std::string& program = GBCAM_BIN) {
-  const fs::path errFile = fs::temp_directory_path() / ("gbcam-cli-err-" + std::to_string(::getpid()));
-  const std::string cmd = program + " " + args + " 2>" + errFile.string() + " </dev/null";
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
-  const int status = ::pclose(p);
-  Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, Slurp(errFile.string())};
-  fs::remove(errFile);
-  return r;
+  return clitest::Run(args, program, "gbcam-cli-test");
 }
+
+fs::path TempDir(const std::string& name) { return clitest::TempDir("gbcam-cli-test", name); }
 
 // Error lines (warnings about the input, e.g. an open mesh, may come first and are not errors).
 int Lines(const std::string& s) {

@@ -14,42 +14,18 @@
 
 #include "../peers.h"
 
+#include "cli_util.h"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int rc;
-  std::string out, err;
-};
+using clitest::Result;
+using clitest::Slurp;
 
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+Result Gbcam(const std::string& args) { return clitest::Run(args, GBCAM_BIN, "gbcam-preview-test"); }
 
-fs::path Dir(const std::string& name) {
-  const fs::path d = fs::path(testing::TempDir()) / ("gbcam-preview-test-" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-Result Gbcam(const std::string& args) {
-  const fs::path errFile = fs::path(testing::TempDir()) / ("gbcam-preview-err-" + std::to_string(::getpid()));
-  const std::string cmd = std::string(GBCAM_BIN) + " " + args + " 2>" + errFile.string() + " </dev/null";
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
-  const int status = ::pclose(p);
-  Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, Slurp(errFile.string())};
-  fs::remove(errFile);
-  return r;
-}
+fs::path Dir(const std::string& name) { return clitest::TempDir("gbcam-preview-test", name); }
 
 struct Image {
   int w = 0, h = 0;

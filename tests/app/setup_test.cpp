@@ -19,41 +19,18 @@
 #include "jobs/job.h"
 #include "postproc/gcode_reader.h"
 
+#include "cli_util.h"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int rc;
-  std::string out, err;
-};
+using clitest::Result;
+using clitest::Slurp;
 
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+Result Gbcam(const std::string& args) { return clitest::Run(args, GBCAM_BIN, "gbcam-setup"); }
 
-Result Gbcam(const std::string& args) {
-  const fs::path errFile = fs::temp_directory_path() / ("gbcam-setup-err-" + std::to_string(::getpid()));
-  const std::string cmd = std::string(GBCAM_BIN) + " " + args + " 2>" + errFile.string() + " </dev/null";
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = ::pclose(p);
-  Result r{WIFEXITED(st) ? WEXITSTATUS(st) : -1, out, Slurp(errFile.string())};
-  fs::remove(errFile);
-  return r;
-}
-
-fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("gbcam-setup-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  return d;
-}
+fs::path TempDir(const std::string& name) { return clitest::FreshPath("gbcam-setup", name); }
 
 const std::string kSamples = std::string(PROJECT_SOURCE) + "/samples/";
 

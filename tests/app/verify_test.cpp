@@ -21,43 +21,19 @@
 #include "gbuf/mesh_io.h"
 #include "postproc/gcode_reader.h"
 
+#include "cli_util.h"
+
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
 namespace {
 
-struct Result {
-  int rc;
-  std::string out, err;
-};
+using clitest::Result;
+using clitest::Slurp;
 
-std::string Slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+Result Gbcam(const std::string& args) { return clitest::Run(args, GBCAM_BIN, "gbcam-verify-test"); }
 
-fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("gbcam-verify-test-" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-Result Gbcam(const std::string& args) {
-  const fs::path errFile = fs::temp_directory_path() / ("gbcam-verify-err-" + std::to_string(::getpid()));
-  const std::string cmd = std::string(GBCAM_BIN) + " " + args + " 2>" + errFile.string() + " </dev/null";
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
-  const int status = ::pclose(p);
-  Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, Slurp(errFile)};
-  fs::remove(errFile);
-  return r;
-}
+fs::path TempDir(const std::string& name) { return clitest::TempDir("gbcam-verify-test", name); }
 
 Json Report(const fs::path& dir) { return Json::parse(Slurp(dir / "report.json")); }
 
