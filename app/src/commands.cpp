@@ -526,6 +526,7 @@ int RunVerify(const VerifyArgs& a) {
   std::optional<postproc::Machine> machine;
   if (auto s = ResolveTarget(a.dialect, a.machine, job.dialect, machine); !s.ok()) return Fail(s);
   job.machine = machine ? *machine : *postproc::FindMachine("generic");
+  job.origin = a.origin;
   if (!a.start.empty()) {
     double v[3];
     std::string_view rest(a.start);

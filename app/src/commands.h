@@ -127,6 +127,7 @@ struct VerifyArgs {
   std::optional<double> minFeed, maxFeed, airFeed;
   double pieceMm = 1.0;
   std::string start;                 // X,Y,Z
+  std::string origin = "model";      // --origin: model, X,Y,Z or a [setup] origin name
   std::string memLimit;              // --mem-limit SIZE; empty: jobs::DefaultMemLimitBytes()
   std::string out;
 };

@@ -155,6 +155,7 @@ int main(int argc, char** argv) {
   v->add_option("--max-feed", ver.maxFeed, "Highest cutting feed, mm/min (default: the machine's, else 5000)");
   v->add_option("--air-feed", ver.airFeed, "Feed where the tool cuts nothing, mm/min (default: --max-feed)");
   v->add_option("--piece", ver.pieceMm, "Longest piece feed control splits moves into, mm (default 1)");
+  v->add_option("--origin", ver.origin, "Where the program's zero lies on the part: model (default: the program's coordinates are the part's), X,Y,Z in the part's coordinates (mm), or as [setup] origin names it: stock-corner, stock-centre-top, part-front-left-bottom, … (stock-… needs a box stock). The program is moved there before it is simulated: a program posted with G54 on the stock's corner verifies on the part as it is");
   v->add_option("--start", ver.start, "X,Y,Z where the tool is when the program starts (default: where the program first puts each axis)");
   v->add_option("--mem-limit", ver.memLimit, "Memory budget, e.g. 256M or 2G (default: a quarter of the machine's memory): a larger verification runs in strips of rows (each with a halo of the largest tool radius), writing stock.exr and deviation.exr a strip at a time; the same figures as in one piece");
   v->add_option("--out", ver.out, "Output folder: report.json, deviation.png, machined.png, stock.exr, loads.csv, load.svg")->required();

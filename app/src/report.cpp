@@ -140,6 +140,11 @@ std::string VerifyReportJson(const jobs::VerifyJob& job, const jobs::VerifyOutco
   j["sign_convention"] = "deviation = machined - part: max_gouge_mm <= 0 is the deepest cut below the part";
   j["program"] = run["program"];
   j["program"]["read_as"] = job.from;
+  // Where the program's zero is on the part (--origin): every position below, and the pictures,
+  // are in the part's coordinates.
+  j["program"]["origin"] = job.origin;
+  j["program"]["zero_in_part_mm"] = {out.programZeroMm.x, out.programZeroMm.y, out.programZeroMm.z};
+  j["program"]["work_offset"] = out.program.workOffset > 0 ? Json("G5" + std::to_string(3 + out.program.workOffset)) : Json(nullptr);
   j["stock"] = {{"spec", job.stock.text},
                 {"grid", {{"x0", out.grid.x0}, {"y0", out.grid.y0}, {"pitch_mm", out.grid.h}, {"nx", out.grid.nx}, {"ny", out.grid.ny}}},
                 {"floor_z", std::isfinite(out.floorZ) ? Json(out.floorZ) : Json(nullptr)},

@@ -82,27 +82,6 @@ Dialect Effective(const Dialect& d, const Machine* m) {
   return e;
 }
 
-// The path with `o` subtracted from every coordinate (program zero at `o`).
-toolpath::Toolpath Shifted(const toolpath::Toolpath& tp, const Point3& o) {
-  auto sh = [&](Point3 p) { return Point3{p.x - o.x, p.y - o.y, p.z - o.z}; };
-  toolpath::Toolpath out(sh(tp.start()));
-  for (size_t k = 0; k < tp.size(); ++k) {
-    toolpath::Move m = tp.moves()[k];
-    if (auto* r = std::get_if<toolpath::Rapid>(&m)) r->to = sh(r->to);
-    if (auto* f = std::get_if<toolpath::Feed>(&m)) f->to = sh(f->to);
-    if (auto* a = std::get_if<toolpath::Arc>(&m)) {
-      a->to = sh(a->to);
-      a->center = sh(a->center);
-    }
-    if (auto* d = std::get_if<toolpath::Drill>(&m)) {
-      d->x -= o.x, d->y -= o.y, d->bottomZ -= o.z, d->retractZ -= o.z;
-      if (!std::isnan(d->initialZ)) d->initialZ -= o.z;
-    }
-    out.Add(std::move(m), tp.line(k));  // operations: the caller looks them up in `tp` by index
-  }
-  return out;
-}
-
 // No program holds an arc as more chords than this (a 1000-turn helix at 0.001 mm, say).
 constexpr int64_t kMaxChordsPerArc = 200'000;
 
@@ -447,7 +426,7 @@ gbuf::Expected<Program> WriteProgram(const toolpath::Toolpath& tp, const Dialect
     return Status(ErrorCode::kUnsupported, dialect.name + " has no work offsets (G55..G59) in its default build; use G54");
   const bool shift = opt.originMm.x != 0 || opt.originMm.y != 0 || opt.originMm.z != 0;
   // `src`: the path in program coordinates (its operations stay `tp`'s: moves keep their index).
-  const toolpath::Toolpath shiftedPath = shift ? Shifted(tp, opt.originMm) : toolpath::Toolpath();
+  const toolpath::Toolpath shiftedPath = shift ? tp.Translated({-opt.originMm.x, -opt.originMm.y, -opt.originMm.z}) : toolpath::Toolpath();
   const toolpath::Toolpath& src = shift ? shiftedPath : tp;
   if (opt.machine)
     if (Status s = CheckMachine(src, *opt.machine, opt.workOffset); !s.ok())

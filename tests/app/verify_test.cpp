@@ -80,6 +80,51 @@ TEST(Verify, PocketSampleRemovesTheAnalyticVolume) {
   EXPECT_NEAR(sum, j["removed_volume_mm3"].get<double>(), 1e-3);
 }
 
+// --origin: a program in its own coordinates (zero where a machinist set the work offset) is
+// verified on a stock that lies elsewhere in the part's coordinates. The pocket sample (zero at
+// its stock's front-left bottom corner) on the same stock moved to (-100, -200, -10) must remove
+// the same closed-form volume, whether the zero is given as a point or by name; without --origin
+// every move lies beside the moved stock and removes nothing.
+TEST(Verify, OriginPlacesAProgramInItsOwnCoordinatesOnTheStock) {
+  const std::string stock = " --stock box:-100,-200,-10,-50,-160,0 --tool flat:6 --pitch 0.05 --out ";
+  const double want = 5.0 * (600 + 300 + 9 * M_PI);  // as PocketSampleRemovesTheAnalyticVolume
+  for (const std::string origin : {"-100,-200,-10", "stock-corner-bottom", "stock-front-left-bottom"}) {
+    const fs::path dir = TempDir("origin");
+    const Result r = Gbcam("verify " + kSamples + "pocket.ngc --origin " + origin + stock + dir.string());
+    ASSERT_EQ(r.rc, 0) << origin << ": " << r.err;
+    const Json j = Report(dir);
+    EXPECT_NEAR(j["removed_volume_mm3"].get<double>(), want, want * 1e-4) << origin;
+    EXPECT_TRUE(j["collisions"].empty()) << origin;
+    EXPECT_EQ(j["program"]["zero_in_part_mm"], Json::array({-100.0, -200.0, -10.0})) << origin;
+    EXPECT_EQ(j["program"]["origin"], origin);
+  }
+  const fs::path dir = TempDir("origin");
+  const Result none = Gbcam("verify " + kSamples + "pocket.ngc" + stock + dir.string());
+  ASSERT_EQ(none.rc, 0) << none.err;
+  EXPECT_EQ(Report(dir)["removed_volume_mm3"].get<double>(), 0.0) << "without --origin the moves miss the stock";
+  // What an origin needs, said in one line naming the value.
+  for (const auto& [args, want] : std::vector<std::pair<std::string, std::string>>{
+           {"--origin 1,2" + stock, "--origin '1,2'"},
+           {"--origin 1,2,nan" + stock, "--origin '1,2,nan'"},
+           {"--origin part-centre" + stock, "needs --part"},
+           {"--origin stock-middle" + stock, "names no point"}}) {
+    const fs::path bad = TempDir("origin-bad");
+    fs::remove_all(bad);
+    const Result r = Gbcam("verify " + kSamples + "pocket.ngc " + args + bad.string());
+    EXPECT_EQ(r.rc, 1) << args;
+    EXPECT_NE(r.err.find(want), std::string::npos) << args << ": " << r.err;
+    EXPECT_FALSE(fs::exists(bad)) << "a refused run leaves no folder";
+  }
+  // A mesh stock has no corners to name.
+  const fs::path mesh = TempDir("origin-mesh");
+  std::ofstream(mesh / "stock.stl") << "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+                                       "endloop\nendfacet\nendsolid s\n";
+  const Result m = Gbcam("verify " + kSamples + "pocket.ngc --origin stock-corner --stock " + (mesh / "stock.stl").string() +
+                         " --tool flat:6 --pitch 0.05 --out " + (mesh / "out").string());
+  EXPECT_EQ(m.rc, 1);
+  EXPECT_NE(m.err.find("needs a box stock"), std::string::npos) << m.err;
+}
+
 TEST(Verify, FeedControlOnTheRoughingSampleStaysOnTargetAndRs274RunsIt) {
   const fs::path dir = TempDir("rough");
   const Result r = Gbcam("verify " + kSamples + "roughing.ngc --stock box:0,0,0,60,40,10 --tool 1=flat:10,flutes=2 " +

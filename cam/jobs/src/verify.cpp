@@ -100,6 +100,37 @@ gbuf::Expected<StockSpec> ParseStockSpec(const std::string& s) {
   return sp;
 }
 
+gbuf::Expected<toolpath::Point3> ProgramZero(const VerifyJob& job) {
+  const std::string& o = job.origin;
+  if (o.empty() || o == "model") return toolpath::Point3{};
+  if (o.find(',') != std::string::npos) {
+    double v[3];
+    std::string_view rest(o);
+    for (int k = 0; k < 3; ++k) {
+      const size_t c = rest.find(',');
+      if ((k < 2) == (c == std::string_view::npos) || !Num(rest.substr(0, c), v[k]) || std::fabs(v[k]) > 1e6)
+        return Status(ErrorCode::kInvalidArgument, "--origin '" + o + "': expected X,Y,Z in mm (within ±1e6), or model, "
+                                                       "stock-… or part-… as [setup] origin names them");
+      if (c != std::string_view::npos) rest.remove_prefix(c + 1);
+    }
+    return toolpath::Point3{v[0], v[1], v[2]};
+  }
+  std::array<double, 6> stock{}, part{};
+  if (o.rfind("stock-", 0) == 0 && job.stock.kind != StockSpec::Kind::kBox)
+    return Status(ErrorCode::kInvalidArgument, "--origin '" + o + "' needs a box stock (--stock box:X0,Y0,Z0,X1,Y1,Z1) to find its "
+                                               "corners; with a mesh or saved stock give --origin X,Y,Z");
+  if (o.rfind("part-", 0) == 0 && !job.part)
+    return Status(ErrorCode::kInvalidArgument, "--origin '" + o + "' needs --part (the point is on the part's box)");
+  if (job.stock.kind == StockSpec::Kind::kBox) std::copy(job.stock.box, job.stock.box + 6, stock.begin());
+  if (job.part) {
+    const gbuf::Bbox3& b = job.part->stats.bounds;
+    part = {b.min.x(), b.min.y(), b.min.z(), b.max.x(), b.max.y(), b.max.z()};
+  }
+  auto p = OriginPoint(o, stock, part);
+  if (!p) return Status(ErrorCode::kInvalidArgument, "--" + p.status().message());
+  return toolpath::Point3{(*p)[0], (*p)[1], (*p)[2]};
+}
+
 Status AddToolArg(const std::string& arg, cam::ToolTable& tools, const ToolLibrary* library) {
   const size_t eq = arg.find('=');
   const size_t colon = arg.find(':');
@@ -156,6 +187,7 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
                                         const Raster<double>* part, double floorZ, Raster<double>& machined,
                                         Raster<double>* deviation, const ProgressFn& pr,
                                         std::vector<std::pair<std::string, double>>& timings, const std::string& tag,
+                                        const toolpath::Point3& zero,
                                         const std::function<toolpath::Toolpath(const toolpath::Toolpath&)>& fix = {}) {
   VerifyRun run;
   run.path = path;
@@ -170,7 +202,9 @@ gbuf::Expected<VerifyRun> VerifyProgram(const VerifyJob& job, const std::string&
   for (const auto& [n, c] : job.tools.tools) ro.toolDiametersMm.emplace_back(n, c.diameterMm);
   auto read = Timed(t, pr, tag + "read", "reading " + path, [&] { return postproc::ReadGcode(text, path, ro); });
   if (!read) return read.status();
+  if (zero != toolpath::Point3{}) read->toolpath = read->toolpath.Translated(zero);
   run.toolpath = fix ? fix(read->toolpath) : std::move(read->toolpath);
+  run.workOffset = read->workOffset;
   run.lines = read->lines;
   run.warnings = read->warnings;
 
@@ -317,7 +351,12 @@ double DeviationRange(const cam::DeviationStats& d) { return std::max({-d.maxGou
 // What every verification ends with: the machine's limits, the deviation's colour range, the
 // loads table and plot.
 void FinishOutcome(const VerifyJob& job, VerifyOutcome& out) {
-  if (Status mc = postproc::CheckMachine(out.program.toolpath, job.machine); !mc.ok()) {
+  // The machine's travel, in the program's own coordinates (as the controller sees them without
+  // its work offsets).
+  const toolpath::Point3& z = out.programZeroMm;
+  const bool moved = z != toolpath::Point3{};
+  const toolpath::Toolpath asWritten = moved ? out.program.toolpath.Translated({-z.x, -z.y, -z.z}) : toolpath::Toolpath();
+  if (Status mc = postproc::CheckMachine(moved ? asWritten : out.program.toolpath, job.machine); !mc.ok()) {
     out.machineCheck = mc.message();
     // Name the program line, as post does.
     if (const int64_t k = mc.move(); k >= 0 && static_cast<size_t>(k) < out.program.toolpath.size() &&
@@ -349,6 +388,9 @@ gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::G
                                              std::unique_ptr<gbuf::PlaneExrReader> saved, int64_t estimateOnePiece,
                                              const ProgressFn& pr) {
   VerifyOutcome out;
+  auto zero = ProgramZero(job);
+  if (!zero) return zero.status();
+  out.programZeroMm = *zero;
   out.grid = g;
   out.floorZ = floorZ;
   out.budgetBytes = job.memLimitBytes;
@@ -368,7 +410,9 @@ gbuf::Expected<VerifyOutcome> RunVerifyTiled(const VerifyJob& job, const gbuf::G
   ro.start = job.start;
   auto read = Timed(out, pr, "read", "reading " + job.programPath, [&] { return postproc::ReadGcode(*text, job.programPath, ro); });
   if (!read) return read.status();
-  run.toolpath = std::move(read->toolpath);
+  run.toolpath = out.programZeroMm != toolpath::Point3{} ? read->toolpath.Translated(out.programZeroMm)
+                                                           : std::move(read->toolpath);
+  run.workOffset = read->workOffset;
   run.lines = read->lines;
   run.warnings = read->warnings;
   text = std::string();
@@ -519,6 +563,9 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
   VerifyOutcome out;
   if (job.tools.tools.empty() && !job.tools.fallback)
     return Status(ErrorCode::kInvalidArgument, "--tool SPEC is required (N=SPEC for each tool number)");
+  auto zero = ProgramZero(job);
+  if (!zero) return zero.status();
+  out.programZeroMm = *zero;
 
   // The stock and its grid.
   Raster<double> stock0;
@@ -613,7 +660,7 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
   Raster<double>& deviation = out.deviation;
   auto programText = gbuf::ReadFileBytes(job.programPath);
   if (!programText) return programText.status();
-  auto run = VerifyProgram(job, job.from, job.programPath, *programText, stock0, part, floorZ, machined, &deviation, pr, out.timings, "");
+  auto run = VerifyProgram(job, job.from, job.programPath, *programText, stock0, part, floorZ, machined, &deviation, pr, out.timings, "", out.programZeroMm);
   if (!run) return run.status();
   out.program = std::move(run).value();
 
@@ -635,6 +682,9 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
                          (job.feedControl->target == cam::FeedTarget::kRemovalRate
                               ? FormatFixed(job.feedControl->value, 1) + " mm^3/min"
                               : FormatFixed(job.feedControl->value, 4) + " mm chip load")};
+    // In the program's own coordinates and work offset, as it came.
+    po.originMm = out.programZeroMm;
+    po.workOffset = out.program.workOffset;
     auto prog = postproc::WriteProgram(fc->program, *d, po);
     if (!prog) return prog.status();
     out.rescheduledName = "rescheduled" + std::string(dialectName == "linuxcnc" ? ".ngc" : dialectName == "marlin" ? ".gcode" : ".nc");
@@ -667,7 +717,7 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
       return tp;
     };
     auto r2 = VerifyProgram(job, dialectName, rpath, out.rescheduledText, stock0, part, floorZ, m2, nullptr, pr, out.timings,
-                            "rescheduled_", restoreTools);
+                            "rescheduled_", out.programZeroMm, restoreTools);
     if (!r2) return r2.status();
     out.rescheduled = std::move(r2).value();
     const cam::FeedControlOptions& o = *job.feedControl;

@@ -239,4 +239,23 @@ Toolpath Toolpath::ExpandCycles() const {
   return out;
 }
 
+Toolpath Toolpath::Translated(const Point3& by) const {
+  auto mv = [&](Point3 p) { return Point3{p.x + by.x, p.y + by.y, p.z + by.z}; };
+  Toolpath out = *this;
+  out.start_ = mv(start_);
+  for (Move& m : out.moves_) {
+    if (auto* r = std::get_if<Rapid>(&m)) r->to = mv(r->to);
+    if (auto* f = std::get_if<Feed>(&m)) f->to = mv(f->to);
+    if (auto* a = std::get_if<Arc>(&m)) {
+      a->to = mv(a->to);
+      a->center = mv(a->center);
+    }
+    if (auto* d = std::get_if<Drill>(&m)) {
+      d->x += by.x, d->y += by.y, d->bottomZ += by.z, d->retractZ += by.z;
+      if (!std::isnan(d->initialZ)) d->initialZ += by.z;
+    }
+  }
+  return out;
+}
+
 }  // namespace toolpath

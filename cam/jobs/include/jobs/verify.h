@@ -49,7 +49,14 @@ struct VerifyJob {
   postproc::Machine machine;
   std::string dialect;  // of the rescheduled program: empty → the machine's
   std::optional<cam::FeedControlOptions> feedControl;
-  std::optional<toolpath::Point3> start;
+  std::optional<toolpath::Point3> start;  // in the program's coordinates
+  // Where the program's zero lies on the part: "model" (the program's coordinates are the
+  // part's, the default), "X,Y,Z" (mm, in the part's coordinates after its placement), or an
+  // origin as [setup] names it (stock-corner, part-centre-bottom, …: ProgramZero). The program is
+  // read in its own coordinates and moved by that point before it is simulated, so a program
+  // posted with its zero on the stock's corner (a G54 set by probing) is verified on the part
+  // and stock as they are. The machine's travel is checked in the program's coordinates.
+  std::string origin = "model";
   // Memory budget, bytes (0: none). A verification whose grids exceed it runs in strips of whole
   // rows, each with a halo of the largest tool radius (what the scallop mask looks at), and writes
   // the machined stock and the deviation to `stockExrPath` and `deviationExrPath` a strip at a
@@ -69,9 +76,14 @@ constexpr int64_t kVerifyBytesPerPixel = 112;
 constexpr int64_t kVerifyStripBytesPerPixel = 104;
 constexpr int64_t kVerifyFixedBytes = int64_t{64} << 20;
 
+// VerifyJob::origin as a point in the part's coordinates. "stock-…" needs a box stock (its
+// corners), "part-…" a part. Errors name the value and what it needs.
+gbuf::Expected<toolpath::Point3> ProgramZero(const VerifyJob& job);
+
 // One program, verified.
 struct VerifyRun {
   std::string path;
+  int workOffset = 0;  // the G54..G59 the program chose, 1..6 (0: none)
   toolpath::Toolpath toolpath;
   int lines = 0;
   std::vector<std::string> warnings;
@@ -87,6 +99,7 @@ struct VerifyRun {
 
 struct VerifyOutcome {
   gbuf::Grid grid;
+  toolpath::Point3 programZeroMm;  // ProgramZero(job): the toolpaths below are moved by it
   double floorZ = 0;
   double stockVolumeMm3 = 0;
   int64_t stockBelowPartPixels = 0;  // the stock already lacks material the part needs

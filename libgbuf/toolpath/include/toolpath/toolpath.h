@@ -182,6 +182,11 @@ class Toolpath {
   // does not command (a Z-only retract) takes this path's position, as on the machine.
   void Append(const Toolpath& other);
 
+  // The same program moved by `by` (every position, arc centre and drilling-cycle level; the
+  // start too), lines and operations kept: a program in its own coordinates (zero at the work
+  // offset) placed on the part, or back.
+  Toolpath Translated(const Point3& by) const;
+
   // The same program with every drilling cycle replaced by its moves (source lines kept).
   Toolpath ExpandCycles() const;
   bool HasCycles() const;
