@@ -647,9 +647,9 @@ int RunVerify(const VerifyArgs& a) {
   if (r->stockBelowPartPixels > 0)
     std::printf("warning   the stock lacks material the part needs on %lld px before any cut\n",
                 static_cast<long long>(r->stockBelowPartPixels));
-  std::printf("time      %s s planned (%s, %d-block look-ahead), %s s at length/feed\n",
+  std::printf("time      %s s planned (%s, %d-block look-ahead), %s s at length/feed%s\n",
               gbuf::FormatFixed(v.time.totalS, 1).c_str(), job.machine.name.c_str(), job.machine.lookaheadBlocks,
-              gbuf::FormatFixed(v.time.naiveS, 1).c_str());
+              gbuf::FormatFixed(v.time.naiveS, 1).c_str(), app::StopsNote(v.time).c_str());
   for (size_t k = 0; k < v.sim.collisions.size() && k < 10; ++k) {
     const cam::Collision& c = v.sim.collisions[k];
     std::printf("collision %s: line %d (move %lld) at (%s, %s), %s mm %s\n", cam::CollisionKindName(c.kind),

@@ -97,6 +97,15 @@ gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::
   return r;
 }
 
+std::string StopsNote(const cam::CycleTime& t) {
+  if (t.stops == 0 && t.optionalStops == 0) return "";
+  std::string s = "; ";
+  if (t.stops > 0) s += std::to_string(t.stops) + " program stop" + (t.stops == 1 ? "" : "s") + " (M0)";
+  if (t.stops > 0 && t.optionalStops > 0) s += " and ";
+  if (t.optionalStops > 0) s += std::to_string(t.optionalStops) + " optional stop" + (t.optionalStops == 1 ? "" : "s") + " (M1)";
+  return s + " wait for the operator, not timed";
+}
+
 void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files) {
   const gbuf::MeshStats& ps = job.part.stats;
   // A CSG tree or a volume has no triangles of its own: say what it is, not "0 triangles".
@@ -123,9 +132,9 @@ void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const O
   }
   std::printf("holes     %zu through holes in the part; job verdict (holes cut through, flats within %s mm) %s\n", r.holes.size(),
               gbuf::FormatFixed(job.leaveToleranceMm, 3).c_str(), r.verdict.passed ? "passed" : "FAILED");
-  std::printf("total     %lld moves, %s mm cutting, %s s planned (%s s at programmed feed)\n", static_cast<long long>(r.stats.moves),
+  std::printf("total     %lld moves, %s mm cutting, %s s planned (%s s at programmed feed)%s\n", static_cast<long long>(r.stats.moves),
               gbuf::FormatFixed(r.stats.feedLengthMm, 1).c_str(), gbuf::FormatFixed(r.cycle.totalS, 1).c_str(),
-              gbuf::FormatFixed(r.stats.naiveTimeS, 1).c_str());
+              gbuf::FormatFixed(r.stats.naiveTimeS, 1).c_str(), StopsNote(r.cycle).c_str());
   if (r.oracleSamples > 0)
     std::printf("accuracy  %s CL vs exact drop-cutter (%d points): above by max %s / p99 %s mm, below by max %s mm\n",
                 cam::ClKindName(r.ops.back().clKind), r.oracleSamples, gbuf::FormatFixed(r.clAboveMaxMm, 4).c_str(),

@@ -31,6 +31,10 @@ void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const O
 // The path written for `role`, or "".
 std::string RoleOf(const Outputs& files, const std::string& role);
 
+// "; N program stops (M0) and M optional stops (M1) wait for the operator, not timed", or "" when the
+// program has none: the cycle time a summary prints says what it leaves out.
+std::string StopsNote(const cam::CycleTime& t);
+
 // report.json of a job run (report.cpp; the schema is in cam/jobs/REPORT.md).
 std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files, double wallS);
 

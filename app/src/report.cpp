@@ -115,7 +115,10 @@ Json RunJson(const jobs::VerifyJob& job, const jobs::VerifyRun& r) {
                 {"naive_s", r.time.naiveS},
                 {"planned_over_naive", r.time.naiveS > 0 ? r.time.totalS / r.time.naiveS : 1.0},
                 {"planner_blocks", r.time.blocks},
-                {"peak_speed_mm_per_s", r.time.peakMmPerS}};
+                {"peak_speed_mm_per_s", r.time.peakMmPerS},
+                {"operator_stops", r.time.stops},
+                {"optional_stops", r.time.optionalStops},
+                {"not_timed", "the operator's time at program stops (M0, M1): manual tool changes, checks"}};
   j["sweep"] = {{"segments", r.sim.segments}, {"envelope_evaluations", r.sim.pixelUpdates},
                 {"arc_sagitta_mm", r.sim.maxSagittaMm}};
   if (r.adherence)
@@ -438,6 +441,7 @@ std::string JobReportJson(const jobs::JobSpec& job, const jobs::JobResult& r, co
                    {"rapid_length_mm", r.stats.rapidLengthMm},
                    {"naive_time_s", r.stats.naiveTimeS},
                    {"cycle_time_s", r.cycle.totalS},
+                   {"operator_stops", r.cycle.stops + r.cycle.optionalStops},
                    {"cycle_time_model", "planner of machine '" + (job.machine ? job.machine->name : std::string("generic")) +
                                             "' (acceleration, junction deviation, look-ahead), see gbcam verify"}};
   j["program"] = {{"dialect", job.dialect},

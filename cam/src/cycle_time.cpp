@@ -131,6 +131,9 @@ CycleTime PlanCycleTime(const Toolpath& tp, const Kinematics& k) {
       extraS[m] += k.toolChangeS;
     } else if (std::holds_alternative<Coolant>(mv)) {
       sync();
+    } else if (auto* st = std::get_if<toolpath::Stop>(&mv)) {
+      sync();  // the machine comes to rest
+      ++(st->optional ? out.optionalStops : out.stops);
     }
     cur = EndOf(mv, cur);
   }

@@ -123,6 +123,22 @@ TEST(CycleTime, DwellStopsAndAddsItsTime) {
   EXPECT_NEAR(t.moveS[1], 1.5, 1e-12);
 }
 
+// M0 and M1 bring the machine to rest and wait for the operator: two rest-to-rest profiles, no
+// time added for the wait, and each stop counted so a summary can say what it left out.
+TEST(CycleTime, ProgramStopsComeToRestAndAreCountedNotTimed) {
+  toolpath::Toolpath tp({0, 0, 0});
+  tp.Add(toolpath::Feed{{50, 0, 0}, 6000});
+  tp.Add(toolpath::Stop{false, "change tool"});
+  tp.Add(toolpath::Feed{{100, 0, 0}, 6000});
+  tp.Add(toolpath::Stop{true, ""});
+  tp.Add(toolpath::Feed{{150, 0, 0}, 6000});
+  const cam::CycleTime t = cam::PlanCycleTime(tp, Machine(500, 10000));
+  EXPECT_NEAR(t.totalS, 3 * Trapezoid(50, 0, 100, 0, 500), 1e-12);
+  EXPECT_EQ(t.stops, 1);
+  EXPECT_EQ(t.optionalStops, 1);
+  EXPECT_EQ(t.moveS[1], 0.0);
+}
+
 TEST(CycleTime, ArcRunsAsGrblsChords) {
   const toolpath::Point3 s{10, 0, 0};
   toolpath::Arc arc{{-10, 0, -2}, {0, 0, 0}, toolpath::Plane::kXY, false, 1, 3000};

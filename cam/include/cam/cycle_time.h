@@ -41,6 +41,9 @@ struct CycleTime {
                                       // controller's planner fill back to the line it executes)
   int64_t blocks = 0;
   double peakMmPerS = 0;              // highest speed reached
+  // Program stops the operator resumes (M0, and M1 counted as if the optional stop is on): the
+  // time they wait is the operator's, not in totalS. A manual tool change is such a stop.
+  int stops = 0, optionalStops = 0;
   // For tests and plots: each block's exit speed (mm/s), in order.
   std::vector<double> exitMmPerS;
 };
