@@ -137,7 +137,12 @@ int RunGbuffer(const GbufferArgs& a) {
   auto part = Load(a.part);
   if (!part) return Fail(part.status());
   const gbuf::Grid g = SampleGrid(a.grid, part->stats.bounds, a.pitchMm);
-  if (auto s = g.Validate(int64_t{256} << 20); !s.ok()) return Fail(s);
+  if (auto s = g.Validate(); !s.ok()) return Fail(s);
+  // The one memory budget: depth, normal, object and face per pixel, and the picture written.
+  if (auto s = jobs::CheckMemory("the G-buffer (" + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " pixels)",
+                                 (int64_t{64} << 20) + g.size() * 48, jobs::DefaultMemLimitBytes());
+      !s.ok())
+    return Fail(s);
   gbuf::RenderStats st;
   const gbuf::GBuffer buf = RenderPart(*part, g, &st);
   const std::string ext = a.out.size() >= 4 ? a.out.substr(a.out.size() - 4) : "";
@@ -288,10 +293,17 @@ gbuf::Status ResolveTarget(const std::string& dialectArg, const std::string& mac
 
 // Runs a job and writes what it returns. Exit 3: the programs were written, but an operation's
 // verification failed (a gouge beyond the tolerance or a collision): they should not be run.
-int RunAndWrite(const jobs::JobSpec& job, const std::string& outDir, const std::string& banner) {
+int RunAndWrite(const jobs::JobSpec& job, const std::string& outDir, const std::string& banner,
+                const std::string& memLimit = "") {
   for (const auto& w : job.part.warnings) std::fprintf(stderr, "gbcam: warning: %s: %s\n", job.part.source.c_str(), w.c_str());
+  int64_t budget = 0;  // 0: jobs::DefaultMemLimitBytes()
+  if (!memLimit.empty()) {
+    auto m = jobs::ParseMemSize(memLimit);
+    if (!m) return Fail(m.status());
+    budget = *m;
+  }
   Outputs files;
-  auto r = RunJobInto(job, outDir, files, Progress::ForTerminal().enabled());
+  auto r = RunJobInto(job, outDir, files, Progress::ForTerminal().enabled(), budget);
   if (!r) return Fail(r.status());
   if (!banner.empty()) std::printf("%s\n", banner.c_str());
   PrintJobSummary(job, *r, files);
@@ -323,7 +335,7 @@ int RunMill(const MillArgs& a) {
     if (a.out.empty()) return Fail("--out DIR is required");
     auto job = jobs::LoadJob(a.part.path, a.dialect);
     if (!job) return Fail(job.status());
-    return RunAndWrite(*job, a.out, "");
+    return RunAndWrite(*job, a.out, "", a.memLimit);
   }
   if (a.out.empty() && a.printJob.empty()) return Fail("--out DIR is required");
   if (auto e = CheckPlacement(a.part); !e.ok()) return Fail(e);
@@ -409,7 +421,7 @@ int RunMill(const MillArgs& a) {
   if (!runText) return Fail(runText.status());
   auto job = jobs::ParseJob(*runText, "mill.job.toml", "");
   if (!job) return Fail(job.status());
-  return RunAndWrite(*job, a.out, "");
+  return RunAndWrite(*job, a.out, "", a.memLimit);
 }
 
 int RunDemo(const DemoArgs& a) {

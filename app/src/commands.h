@@ -90,6 +90,7 @@ struct MillArgs {
   std::string machine;  // built-in name or TOML file; empty: no limits
   std::string out;
   std::string printJob;  // write the job file instead of running it ("-": stdout)
+  std::string memLimit;  // --mem-limit SIZE; empty: jobs::DefaultMemLimitBytes()
   std::vector<std::string> given;  // the options given on the command line (a job file takes none)
 };
 int RunMill(const MillArgs& a);

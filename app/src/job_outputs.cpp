@@ -80,12 +80,14 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
   return gbuf::WriteFileAtomic(d + "report.json", LastReportJson());
 }
 
-gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::string& dir, Outputs& files, bool progress) {
+gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::string& dir, Outputs& files, bool progress,
+                                           int64_t memLimitBytes) {
   // The folder is made once there is something to write in it: a job that fails leaves none.
   Progress pr(progress);
   jobs::RunOptions ro;
   ro.keepMaps = true;
   ro.reporter = &pr;
+  ro.memLimitBytes = memLimitBytes;
   Stopwatch sw;
   auto r = [&] {
     CooperativeInterrupt ctrlC;  // Ctrl-C stops between operations and their stages

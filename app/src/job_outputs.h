@@ -21,9 +21,10 @@ gbuf::Status WriteJobOutputs(const jobs::JobSpec& job, const jobs::JobResult& r,
                              Outputs& files, Progress* progress = nullptr);
 
 // Runs `job` and writes its outputs into `dir` (created): what `gbcam mill` does, for tests and
-// embedding. `progress`: stage lines on stderr.
+// embedding. `progress`: stage lines on stderr. `memLimitBytes`: the memory budget
+// (jobs::RunOptions::memLimitBytes; 0: the default).
 gbuf::Expected<jobs::JobResult> RunJobInto(const jobs::JobSpec& job, const std::string& dir, Outputs& files,
-                                           bool progress = false);
+                                           bool progress = false, int64_t memLimitBytes = 0);
 
 // The run in a few lines on stdout.
 void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const Outputs& files);

@@ -96,6 +96,7 @@ int main(int argc, char** argv) {
   m->add_option("--dialect", mill.dialect, kDialectHelp);
   m->add_option("--machine", mill.machine, kMachineHelp);
   m->add_option("--out", mill.out, "Output folder (created if missing)");
+  m->add_option("--mem-limit", mill.memLimit, "Memory budget, e.g. 2G (default: a quarter of the machine's memory): a job whose grids would exceed it is refused before it starts, saying how much it needs (the job is not tiled; gbcam cl and verify are)");
   m->add_option("--print-job", mill.printJob, "Write the job file these flags make (FILE, or - for stdout); with --out it also runs it");
   m->add_option("--stock-to-leave", mill.stockToLeaveMm, "Material the finish leaves on the part surface, mm (default 0)");
   m->add_option("--feed", mill.feed, "Cutting feed, mm/min (default 1200)");

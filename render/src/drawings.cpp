@@ -235,7 +235,8 @@ Drawing ContourMap(const gbuf::Raster<double>& z, double empty, double intervalM
   // happens to fall right (dashes); the secants' angle finds it wherever it is. Walls and creases
   // are one kind of edge here (EdgeParams::creasesAsProfiles).
   st.edges.depthCreases = st.edges.creasesAsProfiles = true;
-  st.contours.intervalMm = intervalMm > 0 ? intervalMm : NiceInterval(hi - lo, 20);
+  // A range below a nanometre is one plane sampled with rounding (a few ulps): no relief to map.
+  st.contours.intervalMm = intervalMm > 0 ? intervalMm : NiceInterval(hi - lo > 1e-6 ? hi - lo : 0, 20);
   st.contours.baseMm = 0;
   st.contours.edgeClearancePx = 2.5;
   const gbuf::Raster<float> tone = Tone(vb, st.tone);

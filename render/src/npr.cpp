@@ -202,6 +202,7 @@ namespace {
 // point), and floor(f + kOnLevel) (IsoSegments counts values within kOnLevel below a level as on
 // it). Rows are made as the cell loops reach them (two at a time), not stored for the picture.
 constexpr double kOnLevel = 1e-7;
+constexpr double kMaxLevelsPerCell = 4096;
 class FieldRows {
  public:
   FieldRows(const ViewBuffer& vb, const Eigen::Vector3d& a, double c)
@@ -278,6 +279,10 @@ std::vector<Polyline> ContourLines(const ViewBuffer& vb, const EdgeMaps& edges, 
                    q3 = b1[static_cast<size_t>(i)];
       const double lo = std::min({q0, q1, q2, q3}), hi = std::max({q0, q1, q2, q3});
       if (lo == hi) continue;  // no level between the corners
+      // Levels are counted in doubles: beyond 2^52 a level plus one is the same double, and a
+      // cell crossing more than kMaxLevelsPerCell levels would be a solid smear of lines (an
+      // interval far below the surface's relief). Neither is drawn.
+      if (!(std::fabs(lo) < 0x1p52 && std::fabs(hi) < 0x1p52) || hi - lo > kMaxLevelsPerCell) continue;
       const double c[4] = {f0[static_cast<size_t>(i)], f0[static_cast<size_t>(i + 1)], f1[static_cast<size_t>(i + 1)], f1[static_cast<size_t>(i)]};
       for (double k = lo + 1; k <= hi; ++k) iso.Cell(i, j, c, k, static_cast<int64_t>(k));
     }

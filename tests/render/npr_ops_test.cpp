@@ -734,3 +734,23 @@ TEST(Drawings, DrawNprDrawsTheKindsAskedFor) {
 }
 
 }  // namespace
+
+// A part whose seen surface is one plane (the gearwheel's top at z = 19.175383 after --fit 100,
+// with its bore), its samples differing by rounding only (a few ulps, 3.6e-15 mm): the map has
+// no level to draw and must return. (The mill's topographic map hung on it: an interval chosen
+// for a range of 1e-14 mm put the levels near 2e16, where adding one to a double changes nothing.)
+TEST(HeightFields, AContourMapOfOnePlaneWithAHoleHasNoContour) {
+  const gbuf::Grid g{-5, -5, 0.2, 550, 550};
+  gbuf::Raster<double> z(g, 19.175383);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const double rho = std::hypot(g.cx(i) - 50, g.cy(j) - 50);
+      if ((i + j) % 3 == 0) z.at(i, j) = std::nextafter(std::nextafter(19.175383, 20.0), 20.0);
+      if (rho > 50 || rho < 12) z.at(i, j) = gbuf::kNoHit;
+    }
+  const render::Drawing map = render::ContourMap(z, gbuf::kNoHit, 0, "one plane");
+  int contours = 0;
+  for (const render::Polyline& l : map.lines) contours += l.kind == LineKind::kContour;
+  EXPECT_EQ(contours, 0);
+  EXPECT_GT(map.lines.size(), 0u) << "the disc's outline and the bore are profiles";
+}

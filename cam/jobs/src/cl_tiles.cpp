@@ -51,6 +51,14 @@ int64_t DefaultMemLimitBytes() {
   return std::max<int64_t>(phys / 4, int64_t{256} << 20);
 }
 
+gbuf::Status CheckMemory(std::string_view what, int64_t needBytes, int64_t budgetBytes) {
+  if (budgetBytes <= 0 || needBytes <= budgetBytes) return {};
+  return gbuf::Status(gbuf::ErrorCode::kTooLarge,
+                      std::string(what) + ": about " + std::to_string((needBytes + (1 << 20) - 1) >> 20) +
+                          " MiB needed, over the memory budget of " + std::to_string(budgetBytes >> 20) +
+                          " MiB (--mem-limit SIZE raises it, up to what the machine has; a coarser --pitch lowers the need)");
+}
+
 cam::GridWindow TileSplit::Window(int I, int J) const {
   auto cut = [](int n, int k, int parts) { return static_cast<int>(static_cast<int64_t>(n) * k / parts); };
   const int i0 = cut(grid.nx, I, nx), i1 = cut(grid.nx, I + 1, nx);

@@ -1,5 +1,6 @@
 // The runner: operations in order on one verification stock (runner.h).
 #include "jobs/runner.h"
+#include "jobs/cl_tiles.h"
 #include "jobs/helix_fit.h"
 
 #include <algorithm>
@@ -243,14 +244,20 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   }
   const double h = job.pitchMm;
   out.grid = gbuf::Grid::Covering(sx0, sy0, sx1, sy1, h, Rmax + 2 * h);
-  GBUF_RETURN_IF_ERROR(out.grid.Validate(int64_t{64} << 20));
+  GBUF_RETURN_IF_ERROR(out.grid.Validate());
   // The verification grid is independent of every CL grid: its own pitch, and centres offset from
   // the CL samples, so a gouge between the samples a path was built on cannot hide.
   const double hv = job.verifyPitchMm > 0 ? job.verifyPitchMm : h;
   out.verifyGrid = gbuf::Grid::Covering(sx0, sy0, sx1, sy1, hv, hv);
   out.verifyGrid.x0 += 0.37 * hv;
   out.verifyGrid.y0 += 0.37 * hv;
-  GBUF_RETURN_IF_ERROR(out.verifyGrid.Validate(int64_t{64} << 20));
+  GBUF_RETURN_IF_ERROR(out.verifyGrid.Validate());
+  // The one memory budget, before any grid is allocated.
+  GBUF_RETURN_IF_ERROR(CheckMemory("the job's grids (" + std::to_string(out.grid.nx) + " x " + std::to_string(out.grid.ny) +
+                                       " CL and " + std::to_string(out.verifyGrid.nx) + " x " + std::to_string(out.verifyGrid.ny) +
+                                       " verification pixels)",
+                                   kJobFixedBytes + (out.grid.size() + out.verifyGrid.size()) * kJobBytesPerPixel,
+                                   opt.memLimitBytes > 0 ? opt.memLimitBytes : DefaultMemLimitBytes()));
   // Numeric tolerance of "no gouge": the chord tolerance the paths were certified to, plus 1 nm
   // of rounding (values of a few hundred mm carry ~1e-13 mm of error per operation).
   out.gougeTolMm = job.chordTolMm + 1e-6;
@@ -323,7 +330,12 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       RenderPartInto(job.part, p->grid, p->gb, nullptr, conservative);
     } else {
       p->grid = gbuf::Grid::Covering(sx0, sy0, sx1, sy1, pitch, Rmax + 2 * pitch);
-      GBUF_RETURN_IF_ERROR(p->grid.Validate(int64_t{64} << 20));
+      GBUF_RETURN_IF_ERROR(p->grid.Validate());
+      // An operation at its own pitch holds its maps on this grid beside the job's.
+      GBUF_RETURN_IF_ERROR(CheckMemory("an operation's grid at pitch " + gbuf::FormatFixed(pitch, 4) + " mm (" +
+                                           std::to_string(p->grid.nx) + " x " + std::to_string(p->grid.ny) + " pixels)",
+                                       kJobFixedBytes + (out.grid.size() + out.verifyGrid.size() + p->grid.size()) * kJobBytesPerPixel,
+                                       opt.memLimitBytes > 0 ? opt.memLimitBytes : DefaultMemLimitBytes()));
       RenderPartInto(job.part, p->grid, p->gb, nullptr, conservative);
     }
     p->slope = cam::SlopeDegrees(p->gb);

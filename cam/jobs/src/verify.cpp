@@ -617,7 +617,7 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
     if (!(job.pitchMm > 0)) return Status(ErrorCode::kInvalidArgument, "--pitch MM is required (> 0)");
     if (sp.kind == StockSpec::Kind::kBox) {
       const gbuf::Grid g = gbuf::Grid::Covering(sp.box[0], sp.box[1], sp.box[3], sp.box[4], job.pitchMm);
-      GBUF_RETURN_IF_ERROR(g.Validate(int64_t{1} << 28));
+      GBUF_RETURN_IF_ERROR(g.Validate());  // the memory budget (memLimitBytes > 0) was checked above
       stock0 = cam::BoxStock(g, sp.box[0], sp.box[1], sp.box[3], sp.box[4], sp.box[5]);
       floorZ = sp.box[2];
     } else {
@@ -626,7 +626,7 @@ gbuf::Expected<VerifyOutcome> RunVerify(const VerifyJob& job, const ProgressFn& 
       // A mesh, CSG or volume stock: its top surface.
       const gbuf::Bbox3 bb = m->stats.bounds;
       const gbuf::Grid g = gbuf::Grid::Covering(bb.min.x(), bb.min.y(), bb.max.x(), bb.max.y(), job.pitchMm);
-      GBUF_RETURN_IF_ERROR(g.Validate(int64_t{1} << 28));
+      GBUF_RETURN_IF_ERROR(g.Validate());  // the memory budget (memLimitBytes > 0) was checked above
       stock0 = std::move(RenderPart(*m, g).depth);
       floorZ = bb.min.z();
     }

@@ -34,6 +34,12 @@ namespace jobs {
 gbuf::Expected<int64_t> ParseMemSize(std::string_view s, std::string_view what = "--mem-limit");
 // The default budget: a quarter of the machine's physical memory (at least 256 MiB).
 int64_t DefaultMemLimitBytes();
+
+// The one memory budget every command checks before it allocates its grids (--mem-limit, else
+// DefaultMemLimitBytes()): ok when `needBytes` fits `budgetBytes`, else kTooLarge saying what
+// needs how many MiB against which budget, and what lowers the need. A command that can work in
+// tiles or strips (cl, verify) does so instead of refusing.
+gbuf::Status CheckMemory(std::string_view what, int64_t needBytes, int64_t budgetBytes);
 // Bytes the exact CL map holds per sample while computing it (the raster, the kernel's tile and
 // band state; measured on the bunny at 0.01 mm: ~17 B in one piece, rounded up), and per sample of
 // a strip waiting to be written (the doubles and the file's float pairs).

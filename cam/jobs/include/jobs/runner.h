@@ -44,7 +44,18 @@ struct RunOptions {
   // be null). Cancelled: the run returns ErrorCode::kCancelled naming the operations finished.
   gbuf::Progress* reporter = nullptr;
   bool keepMaps = false;  // each operation's deviation map and stock stay in its result
+  // The memory budget, bytes (0: DefaultMemLimitBytes()). A job whose grids would exceed it is
+  // refused before it allocates them (CheckMemory: kJobBytesPerPixel per pixel of the CL grid
+  // and of the verification grid, the part and the programs on top); the runner does not tile.
+  int64_t memLimitBytes = 0;
 };
+
+// What a job holds per pixel of its CL grid plus its verification grid: every operation's maps,
+// the stock before and after, the deviation and its statistics, the pictures. Measured: peak
+// RSS of `gbcam mill` on the bunny (ball:6, stepover 2) at pitch 0.2, 0.14 and 0.1 mm rises
+// 204–229 B per added pixel; rounded up.
+constexpr int64_t kJobBytesPerPixel = 240;
+constexpr int64_t kJobFixedBytes = int64_t{64} << 20;
 
 // What an operation was to achieve and whether it did (the honest verdict: a gouge fails it, and
 // so does a collision).
