@@ -24,6 +24,7 @@
 #include "../test_meshes.h"
 #include "job_outputs.h"
 #include "jobs/job.h"
+#include "jobs/runner.h"
 #include "postproc/gcode_reader.h"
 #include "postproc/gcode_writer.h"
 #include "gbuf/mesh_io.h"
@@ -151,6 +152,29 @@ TEST(Cli, BadInputGivesOneLineErrorAndNonZeroExit) {
 // the program's rounding (4 decimals: 5e-5 mm), and the ends on the surface match it within
 // 1e-4 mm. The verification finds no gouge, and it leaves no more than the certified model does
 // (which stands h·(½ + √½) off steep faces).
+// The one memory budget: a job whose grids exceed --mem-limit is refused before it starts (no
+// folder, one line), naming its grids and what they need: the fixed share plus
+// jobs::kJobBytesPerPixel per pixel of the CL and verification grids it names (the mould job:
+// 0.2 mm CL, 0.1 mm verification). A size --mem-limit cannot read is refused naming it.
+TEST(Cli, MemLimitRefusesAJobUpFrontSayingWhatItNeeds) {
+  const fs::path dir = TempDir("memlimit");
+  const fs::path out = dir / "out";
+  const Result r = RunCmd("mill " PROJECT_SOURCE "/samples/mould/job.toml --mem-limit 700M --out " + out.string());
+  EXPECT_EQ(r.rc, 1) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.err, m, std::regex(R"(\((\d+) x (\d+) CL and (\d+) x (\d+) verification pixels\): about (\d+) MiB needed, over the memory budget of 700 MiB)")))
+      << r.err;
+  const int64_t px = std::stoll(m[1]) * std::stoll(m[2]) + std::stoll(m[3]) * std::stoll(m[4]);
+  EXPECT_EQ(std::stoll(m[5]), (jobs::kJobFixedBytes + px * jobs::kJobBytesPerPixel + (1 << 20) - 1) >> 20);
+  // The verification grid at half the CL pitch has about three times its pixels (the CL grid has the tool's margin).
+  EXPECT_NEAR(static_cast<double>(std::stoll(m[3]) * std::stoll(m[4])) / static_cast<double>(std::stoll(m[1]) * std::stoll(m[2])), 3.0, 1.2);
+  EXPECT_EQ(Lines(r.err), 1) << r.err;
+  const Result bad = RunCmd("mill " PROJECT_SOURCE "/samples/mould/job.toml --mem-limit 12Q --out " + out.string());
+  EXPECT_EQ(bad.rc, 1);
+  EXPECT_NE(bad.err.find("--mem-limit"), std::string::npos) << bad.err;
+}
+
 TEST(Cli, MillExactClEqualsDropCutterAndLeavesLessThanCertified) {
   const fs::path dir = TempDir("mill-exact");
   const std::string part = SmallPart(dir);

@@ -56,7 +56,7 @@ gbuf::Status CheckMemory(std::string_view what, int64_t needBytes, int64_t budge
   return gbuf::Status(gbuf::ErrorCode::kTooLarge,
                       std::string(what) + ": about " + std::to_string((needBytes + (1 << 20) - 1) >> 20) +
                           " MiB needed, over the memory budget of " + std::to_string(budgetBytes >> 20) +
-                          " MiB (--mem-limit SIZE raises it, up to what the machine has; a coarser --pitch lowers the need)");
+                          " MiB (--mem-limit SIZE raises it, up to what the machine has; a coarser pitch lowers the need)");
 }
 
 cam::GridWindow TileSplit::Window(int I, int J) const {

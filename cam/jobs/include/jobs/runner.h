@@ -53,9 +53,11 @@ struct RunOptions {
 // What a job holds per pixel of its CL grid plus its verification grid: every operation's maps,
 // the stock before and after, the deviation and its statistics, the pictures. Measured: peak
 // RSS of `gbcam mill` on the bunny (ball:6, stepover 2) at pitch 0.2, 0.14 and 0.1 mm rises
-// 204–229 B per added pixel; rounded up.
+// 204–229 B per added pixel; rounded up. Held whatever the grid (the drawings' views, the thread
+// pools, the part): the gearwheel (2 444 triangles) peaks at 662 MB with 0.46 M pixels of grids,
+// the bunny (69 451) at 791 MB with as many, so about 560 MB, rounded up.
 constexpr int64_t kJobBytesPerPixel = 240;
-constexpr int64_t kJobFixedBytes = int64_t{64} << 20;
+constexpr int64_t kJobFixedBytes = int64_t{576} << 20;
 
 // What an operation was to achieve and whether it did (the honest verdict: a gouge fails it, and
 // so does a collision).
