@@ -101,6 +101,26 @@ void Put(Raster<Rgb8>& img, int x, int y, Rgb8 c) {
   if (x >= 0 && x < img.nx() && j >= 0 && j < img.ny()) img.at(x, j) = c;
 }
 
+// The one colouring loop of both deviation scales: each pixel gets colorOf(deviation) (the linear
+// map or the honest one), darkened by Lambert shading of `shadeZ` where given (a light from the
+// north-west, 45° up; 0.55 + 0.45·Lambert keeps the colours readable in the shadows).
+template <class ColorOf>
+Raster<Rgb8> ColorizeWith(const Raster<double>& dev, const Raster<double>* shadeZ, double empty, ColorOf colorOf) {
+  Raster<Rgb8> out(dev.grid(), Rgb8{40, 44, 52});
+  const double az = DegToRad(315.0), el = DegToRad(45.0);
+  const double lx = std::sin(az) * std::cos(el), ly = std::cos(az) * std::cos(el), lz = std::sin(el);
+  for (int j = 0; j < dev.ny(); ++j)
+    for (int i = 0; i < dev.nx(); ++i) {
+      Rgb8 c = colorOf(dev.at(i, j));
+      if (shadeZ && std::isfinite(dev.at(i, j)) && shadeZ->at(i, j) != empty) {
+        const double k = 0.55 + 0.45 * Lambert(*shadeZ, i, j, empty, lx, ly, lz);
+        c = {ToByte(c[0] * k), ToByte(c[1] * k), ToByte(c[2] * k)};
+      }
+      out.at(i, j) = c;
+    }
+  return out;
+}
+
 }  // namespace
 
 int TextWidth(const std::string& text, int scale) { return static_cast<int>(text.size()) * 6 * scale; }
@@ -179,19 +199,7 @@ Rgb8 DivergingColor(double v, double range, Rgb8 none) {
 
 Raster<Rgb8> ColorizeDeviation(const Raster<double>& dev, double range, const Raster<double>* shadeZ,
                                double empty) {
-  Raster<Rgb8> out(dev.grid(), Rgb8{40, 44, 52});
-  const double az = DegToRad(315.0), el = DegToRad(45.0);
-  const double lx = std::sin(az) * std::cos(el), ly = std::cos(az) * std::cos(el), lz = std::sin(el);
-  for (int j = 0; j < dev.ny(); ++j)
-    for (int i = 0; i < dev.nx(); ++i) {
-      Rgb8 c = DivergingColor(dev.at(i, j), range);
-      if (shadeZ && std::isfinite(dev.at(i, j)) && shadeZ->at(i, j) != empty) {
-        const double k = 0.55 + 0.45 * Lambert(*shadeZ, i, j, empty, lx, ly, lz);
-        c = {ToByte(c[0] * k), ToByte(c[1] * k), ToByte(c[2] * k)};
-      }
-      out.at(i, j) = c;
-    }
-  return out;
+  return ColorizeWith(dev, shadeZ, empty, [range](double v) { return DivergingColor(v, range); });
 }
 
 }  // namespace gbuf
@@ -224,19 +232,7 @@ Rgb8 DeviationColor(double v, const DeviationScale& s, Rgb8 none) {
 }
 
 Raster<Rgb8> ColorizeDeviation(const Raster<double>& dev, const DeviationScale& sc, const Raster<double>* shadeZ, double empty) {
-  Raster<Rgb8> out(dev.grid(), Rgb8{40, 44, 52});
-  const double az = DegToRad(315.0), el = DegToRad(45.0);
-  const double lx = std::sin(az) * std::cos(el), ly = std::cos(az) * std::cos(el), lz = std::sin(el);
-  for (int j = 0; j < dev.ny(); ++j)
-    for (int i = 0; i < dev.nx(); ++i) {
-      Rgb8 c = DeviationColor(dev.at(i, j), sc);
-      if (shadeZ && std::isfinite(dev.at(i, j)) && shadeZ->at(i, j) != empty) {
-        const double k = 0.55 + 0.45 * Lambert(*shadeZ, i, j, empty, lx, ly, lz);
-        c = {ToByte(c[0] * k), ToByte(c[1] * k), ToByte(c[2] * k)};
-      }
-      out.at(i, j) = c;
-    }
-  return out;
+  return ColorizeWith(dev, shadeZ, empty, [&sc](double v) { return DeviationColor(v, sc); });
 }
 
 Raster<Rgb8> WithDeviationLegend(const Raster<Rgb8>& img, const DeviationScale& s, const std::string& title) {

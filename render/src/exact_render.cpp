@@ -75,6 +75,38 @@ struct Scratch {
   explicit Scratch(int32_t triangles) : shade(triangles) {}
 };
 
+// A pixel's colour from the sum of its fragments' shading (colour v, filter mass covered): the
+// background fills the rest of the filter's mass `total` (1 for the box filter; the tent's integral
+// inside the frame, less at its edges). Both shading paths resolve here, so they write the same
+// floats (x / 1 is exact).
+inline void ResolvePixel(const double v[3], double mass, double total, const Rgb& bg, float* out) {
+  const double rest = std::max(0.0, total - mass);
+  for (int c = 0; c < 3; ++c) out[c] = static_cast<float>((v[c] + bg[c] * rest) / total);
+}
+
+// One band's scan counts added to the frame's: the input counts are the scene's, the same in every
+// band; fragments are the caller's to count (the tent scans the rows beside a band again).
+void AddBandScan(XsStats& frame, const XsStats& band) {
+  frame.triangles = band.triangles;
+  frame.degenerate = band.degenerate;
+  frame.cells += band.cells;
+  frame.sharedCells += band.sharedCells;
+  frame.slabs += band.slabs;
+  frame.crossings += band.crossings;
+  frame.splits += band.splits;
+  frame.pieces += band.pieces;
+}
+
+// The shading threads' counts added to the render's.
+void AddShadeCounts(ExactStats& st, const tbb::enumerable_thread_specific<Scratch>& scratch) {
+  for (const Scratch& sc : scratch) {
+    st.shade.Add(sc.stats);
+    st.shaded += sc.shaded;
+    st.shadowOverlaps += sc.overlaps;
+    st.texelParts += sc.texelParts;
+  }
+}
+
 }  // namespace
 
 struct ExactRenderer::Impl {
@@ -101,6 +133,13 @@ struct ExactRenderer::Impl {
                    int32_t tri, Scratch& s) const;
   void ShadeFragment(const CrossScanBuffer& buf, const FrameWindow& win, const XsFragment& f, int px, int py,
                      uint64_t seed, bool tent, double* acc, Scratch& s) const;
+  // The one shading routine of both paths: window pixel (px, py)'s n fragments `fr` (in scan
+  // order) in a frame `width` pixels wide; fragment i adds its (r, g, b, mass), or the tent's nine
+  // of them, at acc + i · accStep. The streamed path passes accStep 0 (one running sum per pixel),
+  // the buffered one a slot per fragment that its resolve pass sums. Each fragment's seed is its
+  // (pixel, index in the pixel), the same on both paths.
+  void ShadePixel(const CrossScanBuffer& buf, const FrameWindow& win, const XsFragment* fr, int64_t n, int px, int py,
+                  int width, bool tent, double* acc, size_t accStep, Scratch& s) const;
 };
 
 ExactRenderer::ExactRenderer() : impl_(std::make_unique<Impl>()) {}
@@ -500,6 +539,15 @@ void ExactRenderer::Impl::ShadeFragment(const CrossScanBuffer& buf, const FrameW
   }
 }
 
+void ExactRenderer::Impl::ShadePixel(const CrossScanBuffer& buf, const FrameWindow& win, const XsFragment* fr, int64_t n,
+                                     int px, int py, int width, bool tent, double* acc, size_t accStep, Scratch& s) const {
+  for (int64_t i = 0; i < n; ++i) {
+    const uint64_t seed = (static_cast<uint64_t>(py) * static_cast<uint64_t>(width) + static_cast<uint64_t>(px)) * 64u +
+                          static_cast<uint64_t>(i);
+    ShadeFragment(buf, win, fr[i], px, py, seed, tent, acc + static_cast<size_t>(i) * accStep, s);
+  }
+}
+
 Image ExactRenderer::Shade(const CrossScanBuffer& buf, const FrameWindow& win, int rowBegin, int rowEnd,
                            ExactStats* stats) const {
   const Impl& im = *impl_;
@@ -520,12 +568,9 @@ Image ExactRenderer::Shade(const CrossScanBuffer& buf, const FrameWindow& win, i
     for (int y = rows.begin(); y != rows.end(); ++y)
       for (int x = 0; x < W; ++x) {
         const size_t p = buf.PixelIndex(x, y);
-        for (int64_t fi = buf.pixelStart[p]; fi < buf.pixelStart[p + 1]; ++fi) {
-          const uint64_t seed = (static_cast<uint64_t>(y) * static_cast<uint64_t>(W) + static_cast<uint64_t>(x)) * 64u +
-                                static_cast<uint64_t>(fi - buf.pixelStart[p]);
-          im.ShadeFragment(buf, win, buf.fragments[static_cast<size_t>(fi)], x, y, seed, tent,
-                           acc.data() + static_cast<size_t>(fi - f0) * stride, sc);
-        }
+        const int64_t first = buf.pixelStart[p];
+        im.ShadePixel(buf, win, buf.fragments.data() + first, buf.pixelStart[p + 1] - first, x, y, W, tent,
+                      acc.data() + static_cast<size_t>(first - f0) * stride, static_cast<size_t>(stride), sc);
       }
   });
   Image img;
@@ -562,18 +607,11 @@ Image ExactRenderer::Shade(const CrossScanBuffer& buf, const FrameWindow& win, i
           }
         }
         const double total = tent ? tentMass(x, winW) * tentMass(y, winH) : 1.0;
-        const double rest = std::max(0.0, total - mass);
-        const size_t o = 3 * (static_cast<size_t>(y - r0) * W + x);
-        for (int c = 0; c < 3; ++c) img.rgb[o + static_cast<size_t>(c)] = static_cast<float>((v[c] + bg[c] * rest) / total);
+        ResolvePixel(v, mass, total, bg, img.rgb.data() + 3 * (static_cast<size_t>(y - r0) * W + x));
       }
   });
   if (stats) {
-    for (const Scratch& sc : scratch) {
-      stats->shade.Add(sc.stats);
-      stats->shaded += sc.shaded;
-      stats->shadowOverlaps += sc.overlaps;
-      stats->texelParts += sc.texelParts;
-    }
+    AddShadeCounts(*stats, scratch);
     stats->shadeSeconds += Since(t0);
   }
   return img;
@@ -609,16 +647,9 @@ gbuf::Expected<Image> ExactRenderer::Render(const FrameWindow& window, const Pro
     XsOptions xo;
     xo.pieces = false;
     xo.onPixel = [&](int x, int y, const XsFragment* fr, int n) {
-      Scratch& sc = scratch.local();
       double acc[4] = {0, 0, 0, 0};
-      for (int i = 0; i < n; ++i) {
-        const uint64_t seed = (static_cast<uint64_t>(y) * static_cast<uint64_t>(W) + static_cast<uint64_t>(x)) * 64u +
-                              static_cast<uint64_t>(i);
-        im.ShadeFragment(none, win, fr[i], x, y, seed, false, acc, sc);
-      }
-      const double rest = std::max(0.0, 1.0 - acc[3]);
-      const size_t o = 3 * (static_cast<size_t>(y) * W + static_cast<size_t>(x));
-      for (int c = 0; c < 3; ++c) img.rgb[o + static_cast<size_t>(c)] = static_cast<float>(acc[c] + bg[c] * rest);
+      im.ShadePixel(none, win, fr, n, x, y, W, false, acc, 0, scratch.local());
+      ResolvePixel(acc, acc[3], 1.0, bg, img.rgb.data() + 3 * (static_cast<size_t>(y) * W + static_cast<size_t>(x)));
     };
     for (size_t i = 0; i < img.rgb.size(); i += 3)
       for (int c = 0; c < 3; ++c) img.rgb[i + static_cast<size_t>(c)] = static_cast<float>(bg[c]);
@@ -631,21 +662,11 @@ gbuf::Expected<Image> ExactRenderer::Render(const FrameWindow& window, const Pro
       XsStats xs;
       CrossScan(im.eye.xs, xo, &xs);
       st.scanSeconds += Since(ts);
-      st.eye.triangles = xs.triangles;
-      st.eye.degenerate = xs.degenerate;
-      st.eye.cells += xs.cells;
-      st.eye.sharedCells += xs.sharedCells;
-      st.eye.slabs += xs.slabs;
-      st.eye.crossings += xs.crossings;
-      st.eye.splits += xs.splits;
-      st.eye.pieces += xs.pieces;
+      AddBandScan(st.eye, xs);
       st.eye.fragments += xs.fragments;
       if (progress) progress(static_cast<double>(r1) / H);
     }
-    for (const Scratch& sc : scratch) {
-      st.shade.Add(sc.stats);
-      st.shaded += sc.shaded;
-    }
+    AddShadeCounts(st, scratch);
     return img;
   }
   if (identity) {
@@ -661,14 +682,7 @@ gbuf::Expected<Image> ExactRenderer::Render(const FrameWindow& window, const Pro
       xo.pieces = im.needPieces;
       const CrossScanBuffer buf = CrossScan(im.eye.xs, xo, &xs);
       st.scanSeconds += Since(ts);
-      st.eye.triangles = xs.triangles;
-      st.eye.degenerate = xs.degenerate;
-      st.eye.cells += xs.cells;
-      st.eye.sharedCells += xs.sharedCells;
-      st.eye.slabs += xs.slabs;
-      st.eye.crossings += xs.crossings;
-      st.eye.splits += xs.splits;
-      st.eye.pieces += xs.pieces;
+      AddBandScan(st.eye, xs);
       const Image part = Shade(buf, win, r0, r1, &st);
       st.eye.fragments += buf.pixelStart[buf.PixelIndex(0, r1 - 1) + static_cast<size_t>(W)] - buf.pixelStart[buf.PixelIndex(0, r0)];
       std::copy(part.rgb.begin(), part.rgb.end(), img.rgb.begin() + static_cast<ptrdiff_t>(3 * static_cast<size_t>(r0) * W));

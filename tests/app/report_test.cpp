@@ -7,7 +7,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 
 #include <chrono>
@@ -23,6 +22,7 @@
 #include <string>
 #include <thread>
 
+#include "../chromium.h"
 #include "../peers.h"
 #include "gbuf/raster.h"
 #include "jobs/job.h"
@@ -231,20 +231,6 @@ TEST(Json, StdoutIsTheReportAndProgressIsPlainLines) {
     EXPECT_NE(e.out.find(s), std::string::npos) << s;
 }
 
-bool ReadRgb(const std::string& path, std::vector<uint8_t>& rgb, int& w, int& h) {
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) return false;
-  const OIIO::ImageSpec& spec = in->spec();
-  w = spec.width;
-  h = spec.height;
-  std::vector<uint8_t> all(static_cast<size_t>(w) * h * spec.nchannels);
-  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, all.data())) return false;
-  rgb.resize(static_cast<size_t>(w) * h * 3);
-  for (size_t k = 0; k < static_cast<size_t>(w) * h; ++k)
-    for (int c = 0; c < 3; ++c) rgb[3 * k + c] = all[k * spec.nchannels + std::min(c, spec.nchannels - 1)];
-  return true;
-}
-
 TEST(ReportHtml, OpensInChromiumWithNoConsoleErrorAndShowsThePictures) {
   const std::string chromium = GBCAM_CHROMIUM;
   GBCAM_NEED_PEER(!chromium.empty(), "chromium (scripts/setup.sh --test)");
@@ -265,18 +251,16 @@ TEST(ReportHtml, OpensInChromiumWithNoConsoleErrorAndShowsThePictures) {
   EXPECT_GE(pictures, 5u);
   for (const char* s : {"Load and feed along the program", "Time per operation", "Deviation", "<svg", "Tools", "ball:6", "passed"})
     EXPECT_NE(page.find(s), std::string::npos) << s;
-  // At most 60 s: Chromium starts in a few seconds; the flags keep it off the (closed) network.
-  const std::string flags = " --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking"
-                            " --disable-component-update --disable-sync --hide-scrollbars --user-data-dir=" + (d / "profile").string();
+  const std::string profile = (d / "profile").string();
   const fs::path shot = d / "report.png";
-  const Out s = Sh("timeout 60 " + chromium + flags + " --enable-logging=stderr --v=0 --virtual-time-budget=5000 --screenshot=" + shot.string() +
-                       " --window-size=1280,2400 file://" + html.string(), d);
+  const Out s = Sh(HeadlessChromium(chromium, profile, "--enable-logging=stderr --v=0 --virtual-time-budget=5000 --screenshot=" + shot.string() +
+                                                           " --window-size=1280,2400 file://" + html.string()), d);
   ASSERT_EQ(s.status, 0) << s.err;
   // A script error or a failed load is logged as CONSOLE or as an uncaught error.
   EXPECT_EQ(s.err.find("CONSOLE"), std::string::npos) << s.err;
   EXPECT_EQ(s.err.find("Uncaught"), std::string::npos) << s.err;
   // The page's own count of decoded pictures, after load.
-  const Out dom = Sh("timeout 60 " + chromium + flags + " --virtual-time-budget=5000 --dump-dom file://" + html.string(), d);
+  const Out dom = Sh(HeadlessChromium(chromium, profile, "--virtual-time-budget=5000 --dump-dom file://" + html.string()), d);
   ASSERT_EQ(dom.status, 0) << dom.err;
   std::smatch m;
   ASSERT_TRUE(std::regex_search(dom.out, m, std::regex(R"(pictures: (\d+) of (\d+) shown)"))) << dom.out.substr(0, 2000);

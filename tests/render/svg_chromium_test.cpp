@@ -4,14 +4,13 @@
 // fraction. One render of one drawing (Chromium takes a few seconds to start).
 #include <gtest/gtest.h>
 
-#include <OpenImageIO/imageio.h>
-
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
+#include "../chromium.h"
 #include "../peers.h"
 #include "gbuf/image_io.h"
 #include "npr_parts.h"
@@ -46,20 +45,6 @@ int64_t Unmatched(const std::vector<uint8_t>& a, const std::vector<uint8_t>& b, 
   return n;
 }
 
-bool ReadRgb(const std::string& path, std::vector<uint8_t>& rgb, int& w, int& h) {
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) return false;
-  const OIIO::ImageSpec& spec = in->spec();
-  w = spec.width;
-  h = spec.height;
-  std::vector<uint8_t> all(static_cast<size_t>(w) * h * spec.nchannels);
-  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, all.data())) return false;
-  rgb.resize(static_cast<size_t>(w) * h * 3);
-  for (size_t k = 0; k < static_cast<size_t>(w) * h; ++k)
-    for (int c = 0; c < 3; ++c) rgb[3 * k + c] = all[k * spec.nchannels + std::min(c, spec.nchannels - 1)];
-  return true;
-}
-
 TEST(SvgInChromium, RenderingMatchesThePngLines) {
   const std::string chromium = GBCAM_CHROMIUM;
   nprtest::SamplePart part;
@@ -86,12 +71,10 @@ TEST(SvgInChromium, RenderingMatchesThePngLines) {
   }
   ASSERT_TRUE(gbuf::WriteRgbPng(d.image, png).ok());
   std::filesystem::remove(shot);
-  // At most 60 s: Chromium starts in a few seconds; the flags keep it off the (closed) network.
-  const std::string cmd = "timeout 60 " + chromium +
-                          " --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking"
-                          " --disable-component-update --disable-sync --hide-scrollbars --user-data-dir=" + dir + "/profile"
-                          " --screenshot=" + shot + " --window-size=" + std::to_string(d.width()) + "," +
-                          std::to_string(d.height()) + " file://" + svg + " >/dev/null 2>&1";
+  const std::string cmd = HeadlessChromium(chromium, dir + "/profile",
+                                           "--screenshot=" + shot + " --window-size=" + std::to_string(d.width()) + "," +
+                                               std::to_string(d.height()) + " file://" + svg) +
+                          " >/dev/null 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   std::vector<uint8_t> a, b;
   int wa = 0, ha = 0, wb = 0, hb = 0;
