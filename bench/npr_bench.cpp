@@ -98,6 +98,13 @@ Times RunOperators(const render::ViewBuffer& vb, size_t& svgBytes) {
 
 int main() {
   const std::string tmp = "/tmp/gbcam_npr_bench";
+  std::printf("## NPR operators (issue 20) beside the view's G-buffer\n\n"
+              "`npr_bench`: the gearwheel (npm stl-models, a mesh) and the flange (samples/csg/flange.scad as "
+              "OpenSCAD's CSG tree, ray-cast exactly), isometric views, orthographic at three widths and one "
+              "perspective (35°), every line kind on (profile, crease and boundary pixels, their chaining, contour "
+              "lines, tone, hatching, toon fill). Checked before any time is printed: the line pixels against the "
+              "object-space ground truth (tests/render/npr_oracle.h), precision and recall within one pixel at "
+              "least 0.9. Strokes and SVG text are the drawing's cost, not operators.\n\n");
   std::printf("NPR operators, one thread (oneTBB max_allowed_parallelism = 1; thread CPU time), median of 5 rounds; G-buffer (wall time) on 1 thread and on %d\n\n",
               tbb::info::default_concurrency());
   std::printf("| part | view | pixels | G-buffer 1 thr ms | G-buffer all ms | edges | chain | contours | tone | hatch | toon | **operators ms** | **ms / MP** | strokes ms | SVG ms (KB) | precision | recall |\n");

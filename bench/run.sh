@@ -1,17 +1,22 @@
 #!/usr/bin/env bash
 # Builds the benchmarks, runs each once and regenerates bench/RESULTS.md from that one run at
-# one commit: a header (date, machine, cores, commit, command) written here, then each
-# benchmark's own markdown section, as it printed it. Nothing else: no figure is written by
-# hand. A benchmark that disagrees with its reference exits non-zero, and then RESULTS.md is
-# left as it was. Needs the npm test meshes (scripts/setup.sh --test fetches them).
+# one commit: a header (date, machine, cores, load, commit, command, each entry's wall time)
+# written here, then each benchmark's own markdown section, as it printed it. Nothing else: no
+# figure is written by hand. A benchmark that disagrees with its reference exits non-zero, and
+# then RESULTS.md is left as it was. Needs the npm test meshes (scripts/setup.sh --test fetches
+# them).
 #   bench/run.sh                 all benchmarks
 #   bench/run.sh csg_bench ...   only these (RESULTS.md is then not rewritten)
+#   bench/run.sh --list          the entries, one a line
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${GBCAM_BUILD_DIR:-$(pwd)/build}
+export GBCAM_BUILD_DIR=$build
 
-# One line per benchmark: the target, then its arguments. Adding a benchmark is one line here
-# (and its add_executable in bench/CMakeLists.txt).
+# One line per benchmark: its name, then its arguments. Adding a benchmark is one line here.
+# A name is a target in bench/CMakeLists.txt (run as $build/bench/NAME), or a script bench/NAME
+# ending in .py or .sh (run with GBCAM_BUILD_DIR set; it drives the gbcam binary, checks its
+# agreement itself and prints its section like the others).
 benches=(
   "inverse_offset_bench --benchmark_repetitions=1"
   "exact_offset_bench"
@@ -23,32 +28,90 @@ benches=(
   "streaming_bench"
   "npr_bench"
   "xscan_bench"
+  "cl_tiles.py"
+  "verify_strips.py"
+  "cl_kinds.py"
 )
 
+is_script() { [[ $1 == *.py || $1 == *.sh ]]; }
+
+if [ "${1:-}" = "--list" ]; then
+  for b in "${benches[@]}"; do
+    name=${b%% *}
+    if is_script "$name"; then echo "$name (script bench/$name)"; else echo "$name (target)"; fi
+  done
+  exit 0
+fi
+
 selected=("$@")
+# A selected name must be an entry (a script may be named with or without its .py/.sh).
+wanted() {
+  local name=$1 s
+  [ ${#selected[@]} -eq 0 ] && return 0
+  for s in "${selected[@]}"; do
+    [ "$s" = "$name" ] && return 0
+    is_script "$name" && [ "$s" = "${name%.*}" ] && return 0
+  done
+  return 1
+}
+for s in "${selected[@]}"; do
+  found=
+  for b in "${benches[@]}"; do
+    name=${b%% *}
+    if [ "$s" = "$name" ] || { is_script "$name" && [ "$s" = "${name%.*}" ]; }; then found=1; fi
+  done
+  if [ -z "$found" ]; then
+    echo "[bench] no entry '$s' (bench/run.sh --list shows them)" >&2
+    exit 2
+  fi
+done
+
 targets=()
-for b in "${benches[@]}"; do targets+=("${b%% *}"); done
+for b in "${benches[@]}"; do
+  name=${b%% *}
+  wanted "$name" || continue
+  if is_script "$name"; then targets+=(gbcam); else targets+=("$name"); fi
+done
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
-cmake --build "$build" -j "$(nproc)" --target "${targets[@]}"
+# shellcheck disable=SC2046
+cmake --build "$build" -j "$(nproc)" --target $(printf '%s\n' "${targets[@]}" | sort -u)
 
 commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
 dirty=$(git status --porcelain --untracked-files=no 2>/dev/null | head -1)
+load0=$(cut -d' ' -f1-3 /proc/loadavg)
 body=$(mktemp)
 trap 'rm -f "$body"' EXIT
 ran=()
+times=()
+t00=$(date +%s.%N)
 for b in "${benches[@]}"; do
   name=${b%% *}
-  if [ ${#selected[@]} -gt 0 ] && [[ ! " ${selected[*]} " == *" $name "* ]]; then continue; fi
+  wanted "$name" || continue
   echo "[bench] $b" >&2
+  t0=$(date +%s.%N)
   # Each benchmark prints its markdown section on stdout; progress and checks go to stderr.
-  # shellcheck disable=SC2086
-  if ! "$build/bench/"$b >>"$body"; then
+  if is_script "$name"; then
+    # shellcheck disable=SC2086
+    cmd=("bench/"$b)
+  else
+    # shellcheck disable=SC2086
+    cmd=("$build/bench/"$b)
+  fi
+  if ! "${cmd[@]}" >>"$body"; then
     echo "[bench] $name failed (a disagreement with its reference, or a crash): RESULTS.md unchanged" >&2
     exit 1
   fi
+  t1=$(date +%s.%N)
+  secs=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.0f", b - a }')
+  echo "[bench] $name took $secs s wall (load average now $(cut -d' ' -f1-3 /proc/loadavg))" >&2
+  echo >>"$body"
   ran+=("$b")
+  times+=("$secs")
 done
+total=$(awk -v a="$t00" -v b="$(date +%s.%N)" 'BEGIN { printf "%.0f", b - a }')
+load1=$(cut -d' ' -f1-3 /proc/loadavg)
 cat "$body"
+echo "[bench] all entries: $total s wall" >&2
 if [ ${#selected[@]} -gt 0 ]; then
   echo "[bench] a selection ran: bench/RESULTS.md not rewritten" >&2
   exit 0
@@ -61,8 +124,14 @@ fi
   echo
   echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
   echo "- machine: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(nproc) cores, $(free -g | awk '/Mem:/{print $2}') GiB"
+  echo "- load average (1, 5, 15 min): $load0 at the start, $load1 at the end"
   echo "- commit: $commit${dirty:+ (with uncommitted changes)}"
   echo "- command: \`bench/run.sh\`, running$(printf ' `%s`;' "${ran[@]}" | sed 's/;$//')"
+  echo "- wall time: $total s in all"
+  echo
+  echo "| entry | wall s |"
+  echo "| --- | ---: |"
+  for k in "${!ran[@]}"; do echo "| \`${ran[$k]}\` | ${times[$k]} |"; done
   echo
   cat "$body"
 } >bench/RESULTS.md

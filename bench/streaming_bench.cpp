@@ -79,6 +79,12 @@ int main() {
   cfg.maxRateMmPerMin = 6000;
   const double feed = 3000, v = feed / 60;
   const int n = 5000;
+  std::printf("## Streaming to grbl (issue 23): character counting against send-response\n\n"
+              "`streaming_bench`: straight segments into the simulated grbl 1.1 (machines/sim: RX buffer, planner "
+              "with grbl's junction speeds) with a host that answers the instant a reply arrives, so the figures "
+              "are the protocol's, in the simulator's machine time. Checked before a row is printed: both modes "
+              "executed every line, and neither finished sooner than length / feed (the analytic bound at cruise).\n\n"
+              "```\n");
   std::printf("streaming: %d straight segments at %.0f mm/min, 115200 baud 8N1 (86.8 us a byte), grbl RX 127 bytes, "
               "15-block planner, %.0f mm/s^2\n\n", n, feed, cfg.accelMmPerS2);
   std::printf("%8s %9s %9s | %10s %8s %8s %7s | %10s %8s %8s %7s | %8s\n", "seg_mm", "block_ms", "line_ms", "cc_mach_s",
@@ -96,6 +102,12 @@ int main() {
       return 1;
     }
     const double ideal = n * seg / v;  // at cruise, no acceleration
+    // No planner runs the program faster than at cruise all along (1e-9: the clock's rounding).
+    if (cc.machineS < ideal * (1 - 1e-9) || sr.machineS < ideal * (1 - 1e-9)) {
+      std::fprintf(stderr, "streaming_bench: segment %.2f mm ran in %.9g / %.9g s, below length/feed %.9g s\n", seg,
+                   cc.machineS, sr.machineS, ideal);
+      return 1;
+    }
     const double lineMs = (std::string(b).size() + 1) * 10.0 / 115.2;
     std::printf("%8.2f %9.3f %9.3f | %10.3f %8.3f %8lld %7d | %10.3f %8.3f %8lld %7d | %8.0f\n", seg, seg / v * 1000,
                 lineMs, cc.machineS, cc.machineS / ideal, static_cast<long long>(cc.stats.starvations),
@@ -104,6 +116,6 @@ int main() {
   }
   std::printf("\ncc = character counting, sr = send-response; *_mach_s: first block start to last block end, machine "
               "time; *_vs_id: that over length/feed; *_stv: times the planner ran empty with lines left; *_plan: most "
-              "blocks the planner held; lines/s: simulator speed on this machine (one core)\n");
+              "blocks the planner held; lines/s: simulator speed on this machine (one core)\n```\n");
   return 0;
 }

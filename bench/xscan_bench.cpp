@@ -290,6 +290,15 @@ int main(int argc, char** argv) {
   std::vector<Named> scenes{{"fan", Fan()}, {"stars", Stars()}, {"near-axis + T-junctions", NearAxis()},
                             {"slivers", Slivers()}, {"crossing", Crossing()}, {"torus 10^5", TorusScene()}};
   if (profile == 0) {
+    std::printf("## Cross scan buffer (issue 22): exact anti-aliasing against 16/64/256-sample supersampling\n\n"
+                "`xscan_bench`: the acceptance tests' scenes (a fan, two stars, near-axis quads with T-junctions, "
+                "slivers, interpenetrating triangles, a closed torus), constant materials, no light, so a pixel is "
+                "exactly the sum of colour times visible area. Error: per pixel (max over channels) against exact "
+                "polygon booleans (Clipper 1 on scaled integers, tests/render/coverage_reference.h); checked before "
+                "any time is reported: the exact image within 1e-6 of it at every pixel. Times: the whole render, "
+                "wall seconds on all cores, %d rounds of all variants alternated, then exact and ss:16 alternated up "
+                "to %d more pairs (%.0f s at most), the fastest of each kept.\n\n",
+                kReps, kPairReps, kPairSeconds);
     std::printf("| scene | triangles | pixels | variant | wall s | max error | RMS error | time / exact |\n");
     std::printf("|---|---|---|---|---|---|---|---|\n");
   }
