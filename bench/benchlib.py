@@ -65,7 +65,7 @@ def Rel(path):
             return os.path.join("build", os.path.relpath(path, BUILD))
         if path.startswith(ROOT + os.sep):
             return os.path.relpath(path, ROOT)
-        return os.path.basename(path)
+        return os.path.join(os.path.basename(os.path.dirname(path)), os.path.basename(path))
     return path
 
 

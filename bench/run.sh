@@ -74,21 +74,30 @@ for b in "${benches[@]}"; do
 done
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGBCAM_BUILD_BENCH=ON >/dev/null
 # shellcheck disable=SC2046
-cmake --build "$build" -j "$(nproc)" --target $(printf '%s\n' "${targets[@]}" | sort -u)
+cmake --build "$build" -j "$(nproc)" --target $(printf '%s\n' "${targets[@]}" | sort -u) >&2
 
 commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
 dirty=$(git status --porcelain --untracked-files=no 2>/dev/null | head -1)
 load0=$(cut -d' ' -f1-3 /proc/loadavg)
 body=$(mktemp)
-trap 'rm -f "$body"' EXIT
+tms=$(mktemp)
+trap 'rm -f "$body" "$tms"' EXIT
+# CPU seconds (user + system) of every finished child so far: the shell's own `times`, written
+# by this shell (a $(...) subshell would see only its own children), then read.
+children_cpu() {
+  awk 'NR == 2 { split($1, u, /[ms]/); split($2, s, /[ms]/); printf "%.1f", u[1] * 60 + u[2] + s[1] * 60 + s[2] }' "$tms"
+}
 ran=()
-times=()
+walls=()
+cpus=()
 t00=$(date +%s.%N)
 for b in "${benches[@]}"; do
   name=${b%% *}
   wanted "$name" || continue
   echo "[bench] $b" >&2
   t0=$(date +%s.%N)
+  times >"$tms"
+  c0=$(children_cpu)
   # Each benchmark prints its markdown section on stdout; progress and checks go to stderr.
   if is_script "$name"; then
     # shellcheck disable=SC2086
@@ -103,10 +112,13 @@ for b in "${benches[@]}"; do
   fi
   t1=$(date +%s.%N)
   secs=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.0f", b - a }')
-  echo "[bench] $name took $secs s wall (load average now $(cut -d' ' -f1-3 /proc/loadavg))" >&2
+  times >"$tms"
+  cpu=$(awk -v a="$c0" -v b="$(children_cpu)" 'BEGIN { printf "%.0f", b - a }')
+  echo "[bench] $name took $secs s wall, $cpu CPU s (load average now $(cut -d' ' -f1-3 /proc/loadavg))" >&2
   echo >>"$body"
   ran+=("$b")
-  times+=("$secs")
+  walls+=("$secs")
+  cpus+=("$cpu")
 done
 total=$(awk -v a="$t00" -v b="$(date +%s.%N)" 'BEGIN { printf "%.0f", b - a }')
 load1=$(cut -d' ' -f1-3 /proc/loadavg)
@@ -129,9 +141,9 @@ fi
   echo "- command: \`bench/run.sh\`, running$(printf ' `%s`;' "${ran[@]}" | sed 's/;$//')"
   echo "- wall time: $total s in all"
   echo
-  echo "| entry | wall s |"
-  echo "| --- | ---: |"
-  for k in "${!ran[@]}"; do echo "| \`${ran[$k]}\` | ${times[$k]} |"; done
+  echo "| entry | wall s | CPU s (user + system, all threads) |"
+  echo "| --- | ---: | ---: |"
+  for k in "${!ran[@]}"; do echo "| \`${ran[$k]}\` | ${walls[$k]} | ${cpus[$k]} |"; done
   echo
   cat "$body"
 } >bench/RESULTS.md

@@ -91,6 +91,7 @@ with tempfile.TemporaryDirectory(prefix="gbcam-verify-strips-") as tmp:
     if diffs:
         bl.Fail("report.json differs between one piece and strips:\n  " + "\n  ".join(diffs[:20]))
     compared = Count({k: v for k, v in j1.items() if k not in kHowItRan})
+    sections = [k for k, v in j1.items() if k not in kHowItRan and Count(v) > 0]
     same_files = ["loads.csv", "load.svg", "machined.png", "deviation.png"]
     for n in same_files:
         if not filecmp.cmp(os.path.join(o1, n), os.path.join(o2, n), shallow=False):
@@ -125,8 +126,8 @@ for label, r, j in (("one piece (default budget, a quarter of memory)", r1, j1),
           f"{d['p95_leftover_mm']:.4f} mm | {j['removed_volume_mm3']:.1f} mm³ |")
 print()
 print(f"Checked before this table was printed: every figure of report.json but the command, the timings, the")
-print(f"outputs and the memory block is the same value ({compared} numbers, a JSON walk over both reports: 0")
-print(f"differences; per-move loads, collisions, deviation, scallop, per-operation deviation, cycle time);")
+print(f"outputs and the memory block is the same value (a JSON walk over both reports: {compared} numbers, 0")
+print(f"differences, in {', '.join(f'`{k}`' for k in sections)});")
 print(f"{', '.join(same_files)} are byte-identical; `idiff -fail 0 -failpercent 0 -warn 0` passes on")
 print(f"{' and '.join(exrs)}. In strips the peak RSS is {r2.peak_rss_kb / r1.peak_rss_kb:.2f}x the one-piece run's at "
       f"{r2.wall_s / r1.wall_s:.2f}x its wall time: the strips cost the halo rows' simulation "
