@@ -118,6 +118,6 @@ for key, name, args, rows in sections:
     print()
     print(f"The job per kind against exact: certified takes {ex['certified'][0] / ex['exact'][0]:.2f}x the wall time and leaves "
           f"p95 {ex['certified'][1]['p95_leftover_mm']:.4f} mm against {ex['exact'][1]['p95_leftover_mm']:.4f}; sampled takes "
-          f"{ex['sampled'][0] / ex['exact'][0]:.2f}x, its deepest gouge {-min(0.0, ex['sampled'][1]['max_gouge_mm']):.4f} mm "
-          f"(exact: {-min(0.0, ex['exact'][1]['max_gouge_mm']):.4f}, within the gouge tolerance "
-          f"{ex['exact'][1].get('gouge_tolerance_mm', 0):g} mm when it passes).")
+          f"{ex['sampled'][0] / ex['exact'][0]:.2f}x, its deepest gouge {max(0.0, -ex['sampled'][1]['max_gouge_mm']):.4f} mm "
+          f"(exact: {max(0.0, -ex['exact'][1]['max_gouge_mm']):.4f} mm; the gouge tolerance "
+          f"{ex['exact'][1].get('gouge_tolerance_mm', 0):g} mm).")
