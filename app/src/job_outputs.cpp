@@ -121,8 +121,19 @@ void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const O
       std::printf("  hole    (%s, %s) diameter %s mm, top z %s mm\n", gbuf::FormatFixed(h.x, 3).c_str(), gbuf::FormatFixed(h.y, 3).c_str(),
                   gbuf::FormatFixed(h.diameterMm, 3).c_str(), gbuf::FormatFixed(h.topZ, 3).c_str());
   }
-  std::printf("holes     %zu through holes in the part; job verdict (holes cut through, flats within %s mm) %s\n", r.holes.size(),
-              gbuf::FormatFixed(job.leaveToleranceMm, 3).c_str(), r.verdict.passed ? "passed" : "FAILED");
+  // The part's through holes (every one, round or not) and how many the job cut through; each one
+  // left uncut on a line of its own, with why.
+  size_t cut = 0;
+  for (const auto& th : r.throughHoles) cut += th.cut;
+  std::printf("holes     %zu through holes found in the part (%zu round): %zu cut through, %zu not; job verdict (holes cut through, flats within %s mm) %s\n",
+              r.throughHoles.size(), r.holes.size(), cut, r.throughHoles.size() - cut, gbuf::FormatFixed(job.leaveToleranceMm, 3).c_str(),
+              job.leaveToleranceMm < 0 ? "not checked" : r.verdict.passed ? "passed" : "FAILED");
+  for (const auto& th : r.throughHoles)
+    if (!th.cut)
+      std::printf("  not cut (%s, %s) diameter %s mm: %s\n", gbuf::FormatFixed(th.region.ix, 3).c_str(), gbuf::FormatFixed(th.region.iy, 3).c_str(),
+                  gbuf::FormatFixed(th.region.inscribedDiameterMm, 2).c_str(),
+                  th.toolFits ? (gbuf::FormatFixed(th.leftMm, 3) + " mm left above the floor: a tool of this job fits it, no operation cut it through").c_str()
+                              : "no tool of this job fits it");
   std::printf("total     %lld moves, %s mm cutting, %s s planned (%s s at programmed feed)\n", static_cast<long long>(r.stats.moves),
               gbuf::FormatFixed(r.stats.feedLengthMm, 1).c_str(), gbuf::FormatFixed(r.cycle.totalS, 1).c_str(),
               gbuf::FormatFixed(r.stats.naiveTimeS, 1).c_str());

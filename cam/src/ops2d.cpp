@@ -99,6 +99,36 @@ Mask BoundaryTips(const Mask& region, double offsetMm, Containment c, double too
   return grown;
 }
 
+std::vector<HoleRegion> ThroughHoleRegions(const gbuf::Raster<double>& depth) {
+  const Grid& g = depth.grid();
+  const Mask holes = Enclosed(Silhouette(depth));
+  const gbuf::Regions reg = gbuf::LabelRegions(holes);
+  // Distance to the part (the enclosed regions never touch the grid's border, so it does not count).
+  const gbuf::Raster<double> dist = gbuf::DistanceToOutside(holes, false);
+  std::vector<HoleRegion> out(static_cast<size_t>(reg.count));
+  std::vector<double> sx(out.size(), 0), sy(out.size(), 0), deep(out.size(), -1);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const int l = reg.label.at(i, j);
+      if (l < 0) continue;
+      const size_t L = static_cast<size_t>(l);
+      sx[L] += g.cx(i), sy[L] += g.cy(j), ++out[L].pixels;
+      if (dist.at(i, j) > deep[L]) deep[L] = dist.at(i, j), out[L].ix = g.cx(i), out[L].iy = g.cy(j);
+    }
+  for (size_t L = 0; L < out.size(); ++L) {
+    HoleRegion& h = out[L];
+    const double n = static_cast<double>(h.pixels);
+    h.x = sx[L] / n, h.y = sy[L] / n;
+    h.areaMm2 = n * g.h * g.h;
+    h.inscribedDiameterMm = std::max(0.0, 2 * (deep[L] - 0.5 * g.h));
+  }
+  return out;
+}
+
+bool ToolFitsHole(const HoleRegion& hole, double toolDiameterMm, double pitchMm) {
+  return hole.inscribedDiameterMm >= toolDiameterMm + 4 * pitchMm;
+}
+
 std::vector<Hole> FindHoles(const gbuf::Raster<double>& depth, const HoleSearch& s) {
   const Grid& g = depth.grid();
   const Mask holes = Enclosed(Silhouette(depth));

@@ -70,6 +70,24 @@ struct HoleSearch {
 // pixel. Regions that are not round (a slot, the space between two parts) are left out.
 std::vector<Hole> FindHoles(const gbuf::Raster<double>& depth, const HoleSearch& s = {});
 
+// Every through hole, round or not: a region of no-part pixels the part encloses (the regions of
+// LabelRegions(Enclosed(Silhouette(depth))), in its label order, so index = label).
+struct HoleRegion {
+  double x = 0, y = 0;            // centroid of its pixel centres
+  // The largest circle inside it: 2 × (the deepest pixel centre's distance to the nearest part
+  // pixel centre − h/2, the rim lying half a pixel short of that centre). Within ± h.
+  double inscribedDiameterMm = 0;
+  double ix = 0, iy = 0;          // that circle's centre (the deepest pixel's)
+  double areaMm2 = 0;
+  int64_t pixels = 0;
+};
+std::vector<HoleRegion> ThroughHoleRegions(const gbuf::Raster<double>& depth);
+// Whether an end mill of `toolDiameterMm` can clear a through hole by z-level rings on a CL grid
+// of `pitchMm`: the hole's largest inside circle at least the tool's diameter plus 4 pitches —
+// the tip's free region (the hole shrunk by the tool radius) must hold the first ring, a pitch
+// inside it, with a pixel to spare on each side.
+bool ToolFitsHole(const HoleRegion& hole, double toolDiameterMm, double pitchMm);
+
 // --- drilling -----------------------------------------------------------------------------------
 enum class DrillKind { kDrill /*G81*/, kSpot /*G82*/, kPeck /*G83*/ };
 const char* DrillKindName(DrillKind k);  // "drill", "spot", "peck"

@@ -123,7 +123,7 @@ const std::vector<JobKey>& JobKeys() {
       {"operation", "cycle", "", "drill", "drill peck spot", "drill: G81, G83 (peck), G82 (spot, dwell)"},
       {"operation", "peck", "mm", "1", "[0.01, 100]", "drill, cycle = peck: G83 Q"},
       {"operation", "dwell", "s", "0.2", "[0, 60]", "drill, cycle = spot: G82 P"},
-      {"operation", "breakthrough", "mm", "a vee drill's point length, else 0", "[0, 100]", "drill: how far below the stock's floor the tip goes (into the spoilboard; the verification allows it)"},
+      {"operation", "breakthrough", "mm", "a vee drill's point length, else 0", "[0, 100]", "drill, pocket without z: how far below the stock's floor the tip goes (into the spoilboard; the verification allows it)"},
       {"operation", "spot_depth", "mm", "0.5", "[0.01, 100]", "drill, cycle = spot: below each hole's top"},
       {"operation", "hole_min", "mm", "drill, peck: tool diameter - 0.25; spot: 0", "[0, 1000]", "drill: smallest hole diameter it drills"},
       {"operation", "hole_max", "mm", "drill, peck: tool diameter + 0.25; spot: any", "[0, 1000]", "drill: largest hole diameter it drills"},
@@ -527,9 +527,16 @@ gbuf::Expected<JobSpec> ParseJob(const std::string& text, const std::string& pat
     if (op.strategy == Strategy::kEngrave && std::isnan(op.zMm)) op.zMm = 0.2;
     if (op.strategy == Strategy::kEngrave && !(op.zMm > 0))
       return Status(ErrorCode::kInvalidArgument, "engrave: 'z' is the depth below the part's top and must be > 0", here);
+    // A pocket of the through holes has no floor for a ball to leave scallops on (its
+    // break-through takes the ball's full diameter below the stock's floor): a ball may cut it.
+    const bool throughPocket = op.strategy == Strategy::kPocket && op.boundaryKind == "holes" && op.tool.kind == cam::CutterKind::kBall;
     if ((op.strategy == Strategy::kFacing || op.strategy == Strategy::kPocket || op.strategy == Strategy::kContour) &&
-        op.tool.kind != cam::CutterKind::kFlat && op.tool.kind != cam::CutterKind::kBull)
-      return Status(ErrorCode::kInvalidArgument, std::string(StrategyName(op.strategy)) + " needs a flat or bull tool", here);
+        op.tool.kind != cam::CutterKind::kFlat && op.tool.kind != cam::CutterKind::kBull && !throughPocket)
+      return Status(ErrorCode::kInvalidArgument, std::string(StrategyName(op.strategy)) +
+                                                     " needs a flat or bull tool (a pocket with boundary = \"holes\" also a ball)", here);
+    if (op.strategy == Strategy::kPocket && op.breakthroughMm < 0) op.breakthroughMm = 0;
+    if (op.strategy == Strategy::kPocket && op.breakthroughMm > 0 && !std::isnan(op.zMm))
+      return Status(ErrorCode::kInvalidArgument, "pocket: give 'z' (the deepest level) or 'breakthrough' (below the stock's floor), not both", here);
     if (op.strategy == Strategy::kChamfer && op.tool.kind != cam::CutterKind::kVee)
       return Status(ErrorCode::kInvalidArgument, "chamfer needs a V tool (vee:D:ANGLE)", here);
     if (op.strategy == Strategy::kDrill && op.tool.kind != cam::CutterKind::kFlat && op.tool.kind != cam::CutterKind::kVee)
@@ -699,6 +706,7 @@ std::string JobToml(const JobSpec& job, const std::string& relativeTo) {
         break;
       case Strategy::kPocket:
         if (!std::isnan(op.zMm)) s += "z = " + Num(op.zMm) + "\n";
+        else s += "breakthrough = " + Num(std::max(0.0, op.breakthroughMm)) + "\n";
         break;
       case Strategy::kDrill:
         s += std::string("cycle = ") + Quote(cam::DrillKindName(op.drillCycle)) + "\npeck = " + Num(op.peckMm) + "\ndwell = " + Num(op.dwellS) +
@@ -776,10 +784,36 @@ gbuf::Expected<std::string> MillJobToml(const MillOptions& o, const std::string&
   // the part's walls would rub its shank on what the roughing leaves on them; with flute= the
   // verification checks exactly that.
   std::string finishText = o.tool;
-  if (!lib && o.tool.find("flute=") == std::string::npos && o.part.path.rfind("builtin:", 0) != 0) {
-    auto part = LoadPart(o.part.path, o.part.Placement(), !o.part.keepHoles, o.part.iso);
-    if (!part) return part.status();
-    const double height = part->stats.bounds.size().z() + o.stockAbove;
+  // The part's through holes (issue 24's verdict: a rough and a raster never cut them): found in
+  // its depth at the job's pitch, as the runner finds them. Built-in parts have none.
+  std::optional<Part> part;
+  std::vector<cam::HoleRegion> holes;
+  if (o.part.path.rfind("builtin:", 0) != 0) {
+    auto p = LoadPart(o.part.path, o.part.Placement(), !o.part.keepHoles, o.part.iso);
+    if (!p) return p.status();
+    part = std::move(*p);
+    const auto& b = part->stats.bounds;
+    const gbuf::Grid g = gbuf::Grid::Covering(b.min.x() - o.stockMargin, b.min.y() - o.stockMargin, b.max.x() + o.stockMargin,
+                                              b.max.y() + o.stockMargin, o.pitchMm, 2 * o.pitchMm);
+    GBUF_RETURN_IF_ERROR(g.Validate(int64_t{64} << 20));
+    holes = cam::ThroughHoleRegions(RenderPart(*part, g).depth);
+  }
+  // How far a hole pocket cuts below the stock's floor: 0.5 mm into the spoilboard, so no skin is
+  // left at the floor, plus a ball's or bull's corner radius, so its full diameter reaches below
+  // the floor and the wall stands straight down to it.
+  auto breakthrough = [](const cam::Cutter& t) {
+    const double corner = t.kind == cam::CutterKind::kBall ? t.radius() : t.kind == cam::CutterKind::kBull ? t.cornerRadiusMm : 0;
+    return corner + 0.5;
+  };
+  auto fits = [&](const cam::Cutter& t) {
+    int64_t k = 0;
+    const bool pockets = t.kind == cam::CutterKind::kFlat || t.kind == cam::CutterKind::kBull || t.kind == cam::CutterKind::kBall;
+    for (const cam::HoleRegion& hr : holes) k += pockets && cam::ToolFitsHole(hr, t.diameterMm, o.pitchMm);
+    return k;
+  };
+  if (!lib && o.tool.find("flute=") == std::string::npos && part) {
+    // Flutes down to the hole pocket's break-through where it will cut with this tool.
+    const double height = part->stats.bounds.size().z() + o.stockAbove + (fits(*finishTool) > 0 ? breakthrough(*finishTool) : 0);
     if (height > finishTool->fluteLengthMm) {
       finishText += ",flute=" + Num(std::ceil(height));
       auto t = ResolveTool(finishText, nullptr);
@@ -807,6 +841,50 @@ gbuf::Expected<std::string> MillJobToml(const MillOptions& o, const std::string&
     r.cl = cl;
     job.ops.push_back(r);
   }
+  // A tool's number: that of an earlier operation with the same tool, else the next free one.
+  auto numberFor = [&](const std::string& text) {
+    int next = 1;
+    for (const OperationSpec& op : job.ops) {
+      if (op.toolText == text) return op.toolNumber;
+      next = std::max(next, op.toolNumber + 1);
+    }
+    return next;
+  };
+  // The through holes: a pocket inside them after the roughing, down through the stock's floor by
+  // the break-through, entering by helix (or a ramp where the hole is too narrow for one). A CAM
+  // engineer bores such holes as an operation of their own, on the holes only, rather than let a
+  // 3-D roughing dive to the floor everywhere; the job file shows it and can drop or change it.
+  // The tool: of the roughing's and the finish's, the one that fits the most holes (the
+  // roughing's on a tie). Holes neither fits stay uncut, and the job's verdict names them.
+  {
+    std::vector<std::pair<std::string, cam::Cutter>> cands;
+    if (o.rough) cands.emplace_back(job.ops[0].toolText, job.ops[0].tool);
+    cands.emplace_back(finishText, *finishTool);
+    size_t best = 0;
+    for (size_t k = 1; k < cands.size(); ++k)
+      if (fits(cands[k].second) > fits(cands[best].second)) best = k;
+    if (fits(cands[best].second) > 0) {
+      const cam::Cutter& t = cands[best].second;
+      OperationSpec hp;
+      hp.name = "holes";
+      hp.strategy = Strategy::kPocket;
+      hp.toolText = cands[best].first;
+      hp.tool = t;
+      hp.toolNumber = numberFor(hp.toolText);
+      hp.boundaryKind = "holes";
+      hp.containment = cam::Containment::kCenter;  // the CL map keeps the tool off the hole's wall
+      hp.breakthroughMm = breakthrough(t);
+      hp.stepdownMm = o.roughStepdownMm > 0 ? o.roughStepdownMm : 0.5 * t.diameterMm;
+      hp.stepoverMm = o.roughStepoverMm > 0 ? std::min(o.roughStepoverMm, t.diameterMm) : 0.4 * t.diameterMm;
+      hp.stockToLeaveMm = hp.stockToLeaveAxialMm = o.stockToLeaveMm;
+      hp.entry = cam::Entry::kHelix;
+      hp.feed = feed;
+      hp.plunge = plunge;
+      hp.rpm = rpm;
+      hp.cl = cl;
+      job.ops.push_back(hp);
+    }
+  }
   OperationSpec f;
   f.name = "finish";
   if (o.finish == "raster") f.strategy = Strategy::kRaster;
@@ -815,7 +893,7 @@ gbuf::Expected<std::string> MillJobToml(const MillOptions& o, const std::string&
   else return Status(ErrorCode::kInvalidArgument, "--finish must be steep_shallow, raster or waterline, got '" + o.finish + "'");
   f.toolText = finishText;
   f.tool = *finishTool;
-  f.toolNumber = o.rough && job.ops[0].toolText == finishText ? 1 : static_cast<int>(job.ops.size()) + 1;
+  f.toolNumber = numberFor(finishText);
   f.stepoverMm = o.stepoverMm;
   f.stepdownMm = 0.05 * finishTool->diameterMm;
   f.stockToLeaveMm = f.stockToLeaveAxialMm = o.stockToLeaveMm;

@@ -430,8 +430,13 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       masks.push_back(std::move(c));
       return masks.back().get();
     };
+    // The deepest the tip goes: the stock's floor, or a pocket's z or break-through below it (a
+    // pocket of through holes cut into the spoilboard, so no skin is left at the floor and a
+    // ball's or bull's full diameter reaches below it). The CL model's floor follows it: where
+    // the tool touches nothing, its tip may go that deep.
+    const double opFloorZ = op.strategy != Strategy::kPocket ? sz0 : !std::isnan(op.zMm) ? op.zMm : sz0 - std::max(0.0, op.breakthroughMm);
     cam::ClSource src;
-    src.floorZ = sz0;
+    src.floorZ = std::min(sz0, opFloorZ);
     src.topZ = bb.max.z();
     if (kind == cam::ClKind::kExact) {
       src.mesh = exactMesh.mesh;
@@ -592,7 +597,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         const double grow = tool.radius() - 0.5 * hp;
         rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
         rp.topZ = stockTopNow;
-        rp.bottomZ = op.strategy == Strategy::kPocket && !std::isnan(op.zMm) ? op.zMm : sz0;
+        rp.bottomZ = opFloorZ;
         if (op.strategy == Strategy::kPocket && !(rp.topZ > rp.bottomZ))
           return fail(Status(ErrorCode::kEmptyRegion, "pocket: the stock's top is not above its depth z"));
         rp.stepdownMm = op.stepdownMm;
@@ -1101,7 +1106,8 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     table.tools[op.toolNumber] = tool;
     cam::SimOptions so;
     // A through drill goes its breakthrough below the floor, into the spoilboard (the job says so).
-    so.floorZ = op.strategy == Strategy::kDrill ? sz0 - op.breakthroughMm - 1e-6 : sz0;
+    // So does a pocket below the floor (its break-through).
+    so.floorZ = op.strategy == Strategy::kDrill ? sz0 - op.breakthroughMm - 1e-6 : opFloorZ < sz0 ? opFloorZ - 1e-6 : sz0;
     so.part = &out.partDepth;
     so.region = vregion;
     so.gougeTolMm = out.gougeTolMm;
@@ -1125,26 +1131,62 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   }
   // The job's verdict: every through hole cut through, every flat some tool could stand on left
   // within what its operations allow plus leave_tolerance.
-  if (job.leaveToleranceMm >= 0) {
+  {
     const gbuf::Grid& vg = out.verifyGrid;
-    const gbuf::Regions holeRegions = gbuf::LabelRegions(gbuf::ErodeDisc(holeMaskV, 1.5 * vg.h));
-    std::vector<double> holeLeft(static_cast<size_t>(holeRegions.count), 0);
-    std::vector<Eigen::Vector2d> holeAt(holeLeft.size());
-    std::vector<int64_t> holeN(holeLeft.size(), 0);
+    const std::vector<cam::HoleRegion> regions = cam::ThroughHoleRegions(out.partDepth);
+    const gbuf::Regions parents = gbuf::LabelRegions(holeMaskV);  // the same labels (index = label)
+    // Measured a pixel and a half in from the rim: the rim pixels straddle the wall.
+    const gbuf::Mask inner = gbuf::ErodeDisc(holeMaskV, 1.5 * vg.h);
+    std::vector<double> left(regions.size(), 0);
+    std::vector<Eigen::Vector2d> at(regions.size(), Eigen::Vector2d(0, 0));
+    std::vector<int64_t> n(regions.size(), 0);
     for (int j = 0; j < vg.ny; ++j)
       for (int i = 0; i < vg.nx; ++i) {
-        const int l = holeRegions.label.at(i, j);
-        if (l < 0 || stock.at(i, j) == gbuf::kNoHit) continue;
+        const int l = parents.label.at(i, j);
+        if (l < 0 || !inner.at(i, j) || stock.at(i, j) == gbuf::kNoHit) continue;
         const size_t L = static_cast<size_t>(l);
-        const double left = stock.at(i, j) - sz0;
-        if (left > holeLeft[L]) holeLeft[L] = left, holeAt[L] = {vg.cx(i), vg.cy(j)};
-        ++holeN[L];
+        if (n[L]++ == 0) at[L] = {vg.cx(i), vg.cy(j)};
+        const double d = stock.at(i, j) - sz0;
+        if (d > left[L]) left[L] = d, at[L] = {vg.cx(i), vg.cy(j)};
       }
-    for (size_t l = 0; l < holeLeft.size(); ++l)
-      if (holeLeft[l] > job.leaveToleranceMm)
-        out.verdict.why.push_back("a through hole is not cut through: " + gbuf::FormatFixed(holeLeft[l], 4) + " mm of material above the floor at (" +
-                                  gbuf::FormatFixed(holeAt[l].x(), 3) + ", " + gbuf::FormatFixed(holeAt[l].y(), 3) + ") (" +
-                                  gbuf::FormatFixed(static_cast<double>(holeN[l]) * vg.h * vg.h, 2) + " mm² of hole)");
+    // The job's tools that can cut down through a hole (a chamfer or an engraving cannot), the
+    // smallest named when none fits.
+    std::string smallest;
+    double smallestD = std::numeric_limits<double>::infinity();
+    for (const OperationSpec& op : job.ops) {
+      if (op.strategy == Strategy::kChamfer || op.strategy == Strategy::kEngrave) continue;
+      if (op.tool.diameterMm < smallestD) smallestD = op.tool.diameterMm, smallest = op.tool.Spec();
+    }
+    const double tolCut = job.leaveToleranceMm >= 0 ? job.leaveToleranceMm : 0.05;
+    for (size_t L = 0; L < regions.size(); ++L) {
+      if (n[L] == 0) continue;  // under 3 pixels across: not measured
+      JobResult::ThroughHole th;
+      th.region = regions[L];
+      th.leftMm = left[L], th.leftX = at[L].x(), th.leftY = at[L].y();
+      th.cut = left[L] <= tolCut;
+      for (const OperationSpec& op : job.ops) {
+        if (op.strategy == Strategy::kChamfer || op.strategy == Strategy::kEngrave) continue;
+        th.toolFits |= op.strategy == Strategy::kDrill ? th.region.inscribedDiameterMm >= op.tool.diameterMm - 0.25 - vg.h
+                                                       : cam::ToolFitsHole(th.region, op.tool.diameterMm, op.pitchMm > 0 ? op.pitchMm : job.pitchMm);
+      }
+      const std::string where = "(" + gbuf::FormatFixed(th.region.ix, 3) + ", " + gbuf::FormatFixed(th.region.iy, 3) + ")";
+      const std::string size = "diameter " + gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) + " mm (its largest inside circle; " +
+                               gbuf::FormatFixed(th.region.areaMm2, 2) + " mm² of hole)";
+      if (!th.cut && !th.toolFits)
+        th.why = "a through hole of " + size + " at " + where + " is not cut through (" + gbuf::FormatFixed(left[L], 4) +
+                 " mm of material above the floor): no tool of this job fits a hole of diameter " + gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) +
+                 " mm (the smallest, " + smallest + ", needs " + gbuf::FormatFixed(smallestD, 2) + " mm and 4 pitches)";
+      else if (!th.cut)
+        th.why = "a through hole is not cut through: " + gbuf::FormatFixed(left[L], 4) + " mm of material above the floor at (" +
+                 gbuf::FormatFixed(at[L].x(), 3) + ", " + gbuf::FormatFixed(at[L].y(), 3) + ") (a hole of " + size +
+                 "; a tool of this job fits it, but no operation cuts it through)";
+      out.throughHoles.push_back(th);
+    }
+  }
+  if (job.leaveToleranceMm >= 0) {
+    const gbuf::Grid& vg = out.verifyGrid;
+    for (const JobResult::ThroughHole& th : out.throughHoles)
+      if (!th.cut) out.verdict.why.push_back(th.why);
     double worst = 0;
     Eigen::Vector2d worstAt(0, 0);
     double worstAllowed = 0;

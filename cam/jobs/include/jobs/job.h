@@ -82,7 +82,9 @@ struct OperationSpec {
   double leadRadiusMm = 0;           // contour: lead-in / lead-out arc radius (0: none)
   cam::DrillKind drillCycle = cam::DrillKind::kDrill;
   double peckMm = 1, dwellS = 0.2;
-  double breakthroughMm = -1;        // drill: below the stock's floor (−1: the tool's point, vee)
+  // drill: below the stock's floor (−1: the tool's point, vee); pocket without z: its deepest
+  // level this far below the stock's floor (through holes cut into the spoilboard; −1: 0).
+  double breakthroughMm = -1;
   double spotDepthMm = 0.5;          // spot: below the hole's top
   double holeMinMm = -1, holeMaxMm = -1;  // drill: hole diameters it drills (−1: the tool's ± 0.25)
   double chamferWidthMm = 0.5, edgeZMm = std::nan(""), extraDepthMm = 1;  // chamfer

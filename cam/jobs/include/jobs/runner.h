@@ -156,6 +156,20 @@ struct JobResult {
   // the verification grid) all cut through, and every flat face that some operation's tool
   // could stand on left within what that operation allows plus the tolerance.
   std::vector<cam::Hole> holes;
+  // Every through hole of the part, round or not (found on the verification grid: regions of
+  // no-part pixels the part encloses, at least 3 pixels across), and whether the job cut it
+  // through: at most leave_tolerance (0.05 mm when not checked) of material above the stock's
+  // floor, a pixel and a half in from its rim. A hole not cut says why: no tool of the job fits
+  // it (cam::ToolFitsHole at the job's pitch against every cutting tool; a drill fits a hole
+  // down to its diameter − 0.25), or the job has a tool that fits but no operation cut it.
+  struct ThroughHole {
+    cam::HoleRegion region;
+    double leftMm = 0, leftX = 0, leftY = 0;  // the most material left above the floor, and where
+    bool cut = false;
+    bool toolFits = false;
+    std::string why;  // empty when cut
+  };
+  std::vector<ThroughHole> throughHoles;
   Verdict verdict;
   int64_t flatPixels = 0;
   double flatMaxExcessMm = 0;  // the most any flat pixel stands above what it is allowed
