@@ -101,6 +101,7 @@ target_compile_definitions(postproc_reference_tests PRIVATE GBCAM_RS274="${GBCAM
 gbcam_test(NAME app_tests SOURCES app/cli_test.cpp app/demo_test.cpp app/verify_test.cpp app/job_test.cpp app/machines_cli_test.cpp
   app/setup_test.cpp
   app/ops2d_job_test.cpp
+  app/default_holes_test.cpp
   LIBS gbcam::app nlohmann_json::nlohmann_json)
 add_dependencies(app_tests gbcam)
 target_compile_definitions(app_tests PRIVATE GBCAM_BIN="$<TARGET_FILE:gbcam>" GBCAM_RS274="${GBCAM_RS274}"

@@ -132,8 +132,10 @@ void PrintJobSummary(const jobs::JobSpec& job, const jobs::JobResult& r, const O
     if (!th.cut)
       std::printf("  not cut (%s, %s) diameter %s mm: %s\n", gbuf::FormatFixed(th.region.ix, 3).c_str(), gbuf::FormatFixed(th.region.iy, 3).c_str(),
                   gbuf::FormatFixed(th.region.inscribedDiameterMm, 2).c_str(),
-                  th.toolFits ? (gbuf::FormatFixed(th.leftMm, 3) + " mm left above the floor: a tool of this job fits it, no operation cut it through").c_str()
-                              : "no tool of this job fits it");
+                  !th.toolFits  ? "no tool of this job fits it"
+                  : th.narrowOnly ? (gbuf::FormatFixed(th.leftAreaMm2, 2) + " mm² of it narrower than every tool of this job left, " +
+                                     gbuf::FormatFixed(th.leftMm, 3) + " mm above the floor").c_str()
+                                  : (gbuf::FormatFixed(th.leftMm, 3) + " mm left above the floor: a tool of this job fits it, no operation cut it through").c_str());
   std::printf("total     %lld moves, %s mm cutting, %s s planned (%s s at programmed feed)\n", static_cast<long long>(r.stats.moves),
               gbuf::FormatFixed(r.stats.feedLengthMm, 1).c_str(), gbuf::FormatFixed(r.cycle.totalS, 1).c_str(),
               gbuf::FormatFixed(r.stats.naiveTimeS, 1).c_str());

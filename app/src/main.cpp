@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
   c->add_option("--csv", cl.csv, "Output FILE.csv: header x,y,z then one row per sample, y outer, x inner, 9 decimals");
 
   app::MillArgs mill;
-  auto* m = cli.add_subcommand("mill", "Machine a part from a block (G-buffer, CL, z-level roughing to a stock to leave, then a raster finish; verified G-code, pictures, report.json), or run a job file (JOB.toml: roughing, raster, waterline, steep_shallow, rest and pencil operations, each verified on the stock the previous left; see samples/README.md). --print-job writes the job the flags make");
+  auto* m = cli.add_subcommand("mill", "Machine a part from a block (G-buffer, CL, z-level roughing to a stock to leave, a pocket of the part's through holes down through the stock's floor with the roughing's or the finishing tool, whichever fits more of them, then a raster finish; verified G-code, pictures, report.json; a through hole no tool fits is named and fails the job, exit 3), or run a job file (JOB.toml: roughing, raster, waterline, steep_shallow, rest and pencil operations, each verified on the stock the previous left; see samples/README.md). --print-job writes the job the flags make");
   AddPart(m, mill.part);
   m->add_option("--tool", mill.tool, std::string("Finishing tool: flat:D ball:D bull:D:R vee:D:ANGLE[:TIP] taperball:D:HALF_ANGLE:BALL_D, then ,flutes=N ,flute=L ,shank=D ,reach=L ,holder=D, or a library tool's name or T<N> (default ball:6). ") + kToolDefaultsHelp);
   m->add_option("--tool-library", mill.toolLibrary, "TOML tool library (samples/tools/library.toml)");

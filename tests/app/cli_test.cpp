@@ -554,10 +554,12 @@ TEST(Cli, OpenScadCsgIsMilledExactAndRs274AcceptsIt) {
   const std::string csg = (dir / "bracket.csg").string();
   ASSERT_EQ(std::system((std::string(GBCAM_OPENSCAD) + " -o " + csg + " " + PROJECT_SOURCE + "/samples/csg/bracket.scad 2>/dev/null").c_str()), 0);
   const Result r = RunCmd("mill " + csg + " --tool ball:6 --stepover 1.5 --pitch 0.25 --out " + (dir / "out").string());
-  // The bracket's through holes: a rough and a raster leave them, and the job's verdict says so
-  // (exit 3, programs written); every operation's own verification passes.
+  // The bracket's through holes (Ø6.4) are too small for the 6 mm ball (a pocket needs the tool's
+  // diameter and 4 pitches): the default job cannot cut them, and its verdict says so, naming the
+  // reason (exit 3, programs written); every operation's own verification passes.
   ASSERT_EQ(r.rc, 3) << r.err;
   EXPECT_NE(r.err.find("through hole is not cut through"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("no tool of this job fits a hole of diameter"), std::string::npos) << r.err;
   const auto report = nlohmann::json::parse(Slurp((dir / "out" / "report.json").string()));
   EXPECT_EQ(report["part"]["kind"], "csg");
   EXPECT_EQ(report["part"]["format"], "openscad-csg");

@@ -380,17 +380,22 @@ TEST(Jobs, PrintJobRunsToTheSamePrograms) {
   const std::string bin = GBCAM_BIN;
   auto run = [&](const std::string& args) { return std::system((bin + " " + args + " > /dev/null 2>&1").c_str()); };
   const std::string flags = " --tool ball:3 --stepover 0.8 --pitch 0.25 --rough-stepdown 2 --dialect grbl";
-  // The pocket's through hole is left uncut by a rough and a raster (nothing drills it): the job's
-  // verdict fails (exit 3) and says so, the same way for the flags and for the job file, and the
-  // programs are written all the same.
-  ASSERT_EQ(WEXITSTATUS(run("mill " + part + flags + " --out " + (d / "a").string())), 3);
+  // The pocket's through hole (Ø6) takes the 3 mm ball: the default job cuts it with a pocket of
+  // the holes after the roughing, through the floor by the ball's radius and 0.5 mm, and passes
+  // its verdict (exit 0) — the same for the flags and for the job file --print-job wrote, which
+  // names that operation.
+  ASSERT_EQ(WEXITSTATUS(run("mill " + part + flags + " --out " + (d / "a").string())), 0);
   ASSERT_EQ(run("mill " + part + flags + " --print-job " + (d / "job.toml").string()), 0);
-  ASSERT_EQ(WEXITSTATUS(run("mill " + (d / "job.toml").string() + " --out " + (d / "b").string())), 3);
+  ASSERT_EQ(WEXITSTATUS(run("mill " + (d / "job.toml").string() + " --out " + (d / "b").string())), 0);
   auto slurp = [](const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), {});
   };
-  for (const char* f : {"program.nc", "01-rough.nc", "02-finish.nc"}) {
+  const std::string jobText = slurp(d / "job.toml");
+  EXPECT_NE(jobText.find("name = \"holes\"\nstrategy = \"pocket\""), std::string::npos) << jobText;
+  EXPECT_NE(jobText.find("boundary = \"holes\""), std::string::npos) << jobText;
+  EXPECT_NE(jobText.find("breakthrough = 2\n"), std::string::npos) << jobText;
+  for (const char* f : {"program.nc", "01-rough.nc", "02-holes.nc", "03-finish.nc"}) {
     const std::string a = slurp(d / "a" / f), b = slurp(d / "b" / f);
     EXPECT_GT(a.size(), 1000u) << f;
     EXPECT_TRUE(a == b) << f << " differs";

@@ -75,7 +75,8 @@ std::vector<Hole> FindHoles(const gbuf::Raster<double>& depth, const HoleSearch&
 struct HoleRegion {
   double x = 0, y = 0;            // centroid of its pixel centres
   // The largest circle inside it: 2 × (the deepest pixel centre's distance to the nearest part
-  // pixel centre − h/2, the rim lying half a pixel short of that centre). Within ± h.
+  // pixel centre − h/2, the rim lying half a pixel short of that centre). Within about 1.5 h:
+  // the deepest centre lies up to half a pixel diagonal off the true circle's centre.
   double inscribedDiameterMm = 0;
   double ix = 0, iy = 0;          // that circle's centre (the deepest pixel's)
   double areaMm2 = 0;

@@ -854,15 +854,18 @@ gbuf::Expected<std::string> MillJobToml(const MillOptions& o, const std::string&
   // the break-through, entering by helix (or a ramp where the hole is too narrow for one). A CAM
   // engineer bores such holes as an operation of their own, on the holes only, rather than let a
   // 3-D roughing dive to the floor everywhere; the job file shows it and can drop or change it.
-  // The tool: of the roughing's and the finish's, the one that fits the most holes (the
-  // roughing's on a tie). Holes neither fits stay uncut, and the job's verdict names them.
+  // The tool: of the roughing's and the finish's, the one that fits the most holes, then the
+  // smaller (it reaches further into a hole's corners and keyways), then the roughing's. Holes
+  // neither fits stay uncut, and the job's verdict names them.
   {
     std::vector<std::pair<std::string, cam::Cutter>> cands;
     if (o.rough) cands.emplace_back(job.ops[0].toolText, job.ops[0].tool);
     cands.emplace_back(finishText, *finishTool);
     size_t best = 0;
     for (size_t k = 1; k < cands.size(); ++k)
-      if (fits(cands[k].second) > fits(cands[best].second)) best = k;
+      if (fits(cands[k].second) > fits(cands[best].second) ||
+          (fits(cands[k].second) == fits(cands[best].second) && cands[k].second.diameterMm < cands[best].second.diameterMm))
+        best = k;
     if (fits(cands[best].second) > 0) {
       const cam::Cutter& t = cands[best].second;
       OperationSpec hp;

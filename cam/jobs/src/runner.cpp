@@ -1137,18 +1137,6 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     const gbuf::Regions parents = gbuf::LabelRegions(holeMaskV);  // the same labels (index = label)
     // Measured a pixel and a half in from the rim: the rim pixels straddle the wall.
     const gbuf::Mask inner = gbuf::ErodeDisc(holeMaskV, 1.5 * vg.h);
-    std::vector<double> left(regions.size(), 0);
-    std::vector<Eigen::Vector2d> at(regions.size(), Eigen::Vector2d(0, 0));
-    std::vector<int64_t> n(regions.size(), 0);
-    for (int j = 0; j < vg.ny; ++j)
-      for (int i = 0; i < vg.nx; ++i) {
-        const int l = parents.label.at(i, j);
-        if (l < 0 || !inner.at(i, j) || stock.at(i, j) == gbuf::kNoHit) continue;
-        const size_t L = static_cast<size_t>(l);
-        if (n[L]++ == 0) at[L] = {vg.cx(i), vg.cy(j)};
-        const double d = stock.at(i, j) - sz0;
-        if (d > left[L]) left[L] = d, at[L] = {vg.cx(i), vg.cy(j)};
-      }
     // The job's tools that can cut down through a hole (a chamfer or an engraving cannot), the
     // smallest named when none fits.
     std::string smallest;
@@ -1158,28 +1146,57 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       if (op.tool.diameterMm < smallestD) smallestD = op.tool.diameterMm, smallest = op.tool.Spec();
     }
     const double tolCut = job.leaveToleranceMm >= 0 ? job.leaveToleranceMm : 0.05;
+    // Where the smallest tool surely reaches inside the holes: the discs of its radius that fit
+    // in them (their centres a radius from the rim), less the band a clearing leaves at the edge
+    // of its reach (its outermost ring runs a CL pitch inside the tip's free region) and a pixel
+    // and a half of the verification grid. Material left only outside it lies where the hole is
+    // narrower than every tool (a keyway, a corner), or within that band of such a place.
+    const double bandMm = 2 * job.pitchMm + 1.5 * vg.h;
+    const gbuf::Mask reachable = std::isfinite(smallestD)
+                                     ? gbuf::DilateDisc(gbuf::ErodeDisc(holeMaskV, 0.5 * smallestD), std::max(0.0, 0.5 * smallestD - bandMm))
+                                     : gbuf::Mask(vg, 0);
+    std::vector<double> left(regions.size(), 0);
+    std::vector<Eigen::Vector2d> at(regions.size(), Eigen::Vector2d(0, 0));
+    std::vector<int64_t> n(regions.size(), 0), leftN(regions.size(), 0), leftReachN(regions.size(), 0);
+    for (int j = 0; j < vg.ny; ++j)
+      for (int i = 0; i < vg.nx; ++i) {
+        const int l = parents.label.at(i, j);
+        if (l < 0 || !inner.at(i, j) || stock.at(i, j) == gbuf::kNoHit) continue;
+        const size_t L = static_cast<size_t>(l);
+        if (n[L]++ == 0) at[L] = {vg.cx(i), vg.cy(j)};
+        const double d = stock.at(i, j) - sz0;
+        if (d > left[L]) left[L] = d, at[L] = {vg.cx(i), vg.cy(j)};
+        if (d > tolCut) ++leftN[L], leftReachN[L] += reachable.at(i, j);
+      }
     for (size_t L = 0; L < regions.size(); ++L) {
       if (n[L] == 0) continue;  // under 3 pixels across: not measured
       JobResult::ThroughHole th;
       th.region = regions[L];
       th.leftMm = left[L], th.leftX = at[L].x(), th.leftY = at[L].y();
       th.cut = left[L] <= tolCut;
+      th.leftAreaMm2 = static_cast<double>(leftN[L]) * vg.h * vg.h;
       for (const OperationSpec& op : job.ops) {
         if (op.strategy == Strategy::kChamfer || op.strategy == Strategy::kEngrave) continue;
         th.toolFits |= op.strategy == Strategy::kDrill ? th.region.inscribedDiameterMm >= op.tool.diameterMm - 0.25 - vg.h
                                                        : cam::ToolFitsHole(th.region, op.tool.diameterMm, op.pitchMm > 0 ? op.pitchMm : job.pitchMm);
       }
-      const std::string where = "(" + gbuf::FormatFixed(th.region.ix, 3) + ", " + gbuf::FormatFixed(th.region.iy, 3) + ")";
-      const std::string size = "diameter " + gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) + " mm (its largest inside circle; " +
+      // Every reason starts the same way (where the most is left), then says why.
+      const std::string head = "a through hole is not cut through: " + gbuf::FormatFixed(left[L], 4) + " mm of material above the floor at (" +
+                               gbuf::FormatFixed(at[L].x(), 3) + ", " + gbuf::FormatFixed(at[L].y(), 3) + ") (a hole of diameter " +
+                               gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) + " mm, its largest inside circle, about (" +
+                               gbuf::FormatFixed(th.region.ix, 3) + ", " + gbuf::FormatFixed(th.region.iy, 3) + "); " +
                                gbuf::FormatFixed(th.region.areaMm2, 2) + " mm² of hole)";
-      if (!th.cut && !th.toolFits)
-        th.why = "a through hole of " + size + " at " + where + " is not cut through (" + gbuf::FormatFixed(left[L], 4) +
-                 " mm of material above the floor): no tool of this job fits a hole of diameter " + gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) +
-                 " mm (the smallest, " + smallest + ", needs " + gbuf::FormatFixed(smallestD, 2) + " mm and 4 pitches)";
-      else if (!th.cut)
-        th.why = "a through hole is not cut through: " + gbuf::FormatFixed(left[L], 4) + " mm of material above the floor at (" +
-                 gbuf::FormatFixed(at[L].x(), 3) + ", " + gbuf::FormatFixed(at[L].y(), 3) + ") (a hole of " + size +
-                 "; a tool of this job fits it, but no operation cuts it through)";
+      if (th.cut) {
+      } else if (!th.toolFits) {
+        th.why = head + ": no tool of this job fits a hole of diameter " + gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) + " mm (the smallest, " +
+                 smallest + ", needs its " + gbuf::FormatFixed(smallestD, 2) + " mm and 4 pitches of " + gbuf::FormatFixed(job.pitchMm, 3) + " mm)";
+      } else if (leftReachN[L] == 0) {
+        th.narrowOnly = true;
+        th.why = head + ": left only where it is narrower than every tool of this job (the smallest, " + smallest + "): " +
+                 gbuf::FormatFixed(th.leftAreaMm2, 2) + " mm² of it";
+      } else {
+        th.why = head + ": a tool of this job fits it, but no operation cuts it through";
+      }
       out.throughHoles.push_back(th);
     }
   }

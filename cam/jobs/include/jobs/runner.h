@@ -161,13 +161,17 @@ struct JobResult {
   // through: at most leave_tolerance (0.05 mm when not checked) of material above the stock's
   // floor, a pixel and a half in from its rim. A hole not cut says why: no tool of the job fits
   // it (cam::ToolFitsHole at the job's pitch against every cutting tool; a drill fits a hole
-  // down to its diameter − 0.25), or the job has a tool that fits but no operation cut it.
+  // down to its diameter − 0.25); or what is left lies only where the hole is narrower than the
+  // smallest tool (a keyway, a sharp corner: no disc of its radius inside the hole reaches it);
+  // or the job has a tool that fits but no operation cut it.
   struct ThroughHole {
     cam::HoleRegion region;
     double leftMm = 0, leftX = 0, leftY = 0;  // the most material left above the floor, and where
+    double leftAreaMm2 = 0;                   // of the hole, where more than the tolerance is left
     bool cut = false;
     bool toolFits = false;
-    std::string why;  // empty when cut
+    bool narrowOnly = false;  // not cut, and only where no tool of the job reaches
+    std::string why;          // empty when cut
   };
   std::vector<ThroughHole> throughHoles;
   Verdict verdict;
