@@ -442,8 +442,13 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
       masks.push_back(std::move(c));
       return masks.back().get();
     };
+    // The deepest the tip goes: the stock's floor, or a pocket's z or break-through below it (a
+    // pocket of through holes cut into the spoilboard, so no skin is left at the floor and a
+    // ball's or bull's full diameter reaches below it). The CL model's floor follows it: where
+    // the tool touches nothing, its tip may go that deep.
+    const double opFloorZ = op.strategy != Strategy::kPocket ? sz0 : !std::isnan(op.zMm) ? op.zMm : sz0 - std::max(0.0, op.breakthroughMm);
     cam::ClSource src;
-    src.floorZ = sz0;
+    src.floorZ = std::min(sz0, opFloorZ);
     src.topZ = bb.max.z();
     if (kind == cam::ClKind::kExact) {
       src.mesh = exactMesh.mesh;
@@ -604,7 +609,7 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
         const double grow = tool.radius() - 0.5 * hp;
         rp.region = {sx0 - grow, sy0 - grow, sx1 + grow, sy1 + grow};
         rp.topZ = stockTopNow;
-        rp.bottomZ = op.strategy == Strategy::kPocket && !std::isnan(op.zMm) ? op.zMm : sz0;
+        rp.bottomZ = opFloorZ;
         if (op.strategy == Strategy::kPocket && !(rp.topZ > rp.bottomZ))
           return fail(Status(ErrorCode::kEmptyRegion, "pocket: the stock's top is not above its depth z"));
         rp.stepdownMm = op.stepdownMm;
@@ -1113,7 +1118,8 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
     table.tools[op.toolNumber] = tool;
     cam::SimOptions so;
     // A through drill goes its breakthrough below the floor, into the spoilboard (the job says so).
-    so.floorZ = op.strategy == Strategy::kDrill ? sz0 - op.breakthroughMm - 1e-6 : sz0;
+    // So does a pocket below the floor (its break-through).
+    so.floorZ = op.strategy == Strategy::kDrill ? sz0 - op.breakthroughMm - 1e-6 : opFloorZ < sz0 ? opFloorZ - 1e-6 : sz0;
     so.part = &out.partDepth;
     so.region = vregion;
     so.gougeTolMm = out.gougeTolMm;
@@ -1137,26 +1143,79 @@ gbuf::Expected<JobResult> RunJob(const JobSpec& job, const RunOptions& opt) {
   }
   // The job's verdict: every through hole cut through, every flat some tool could stand on left
   // within what its operations allow plus leave_tolerance.
-  if (job.leaveToleranceMm >= 0) {
+  {
     const gbuf::Grid& vg = out.verifyGrid;
-    const gbuf::Regions holeRegions = gbuf::LabelRegions(gbuf::ErodeDisc(holeMaskV, 1.5 * vg.h));
-    std::vector<double> holeLeft(static_cast<size_t>(holeRegions.count), 0);
-    std::vector<Eigen::Vector2d> holeAt(holeLeft.size());
-    std::vector<int64_t> holeN(holeLeft.size(), 0);
+    const std::vector<cam::HoleRegion> regions = cam::ThroughHoleRegions(out.partDepth);
+    const gbuf::Regions parents = gbuf::LabelRegions(holeMaskV);  // the same labels (index = label)
+    // Measured a pixel and a half in from the rim: the rim pixels straddle the wall.
+    const gbuf::Mask inner = gbuf::ErodeDisc(holeMaskV, 1.5 * vg.h);
+    // The job's tools that can cut down through a hole (a chamfer or an engraving cannot), the
+    // smallest named when none fits.
+    std::string smallest;
+    double smallestD = std::numeric_limits<double>::infinity();
+    for (const OperationSpec& op : job.ops) {
+      if (op.strategy == Strategy::kChamfer || op.strategy == Strategy::kEngrave) continue;
+      if (op.tool.diameterMm < smallestD) smallestD = op.tool.diameterMm, smallest = op.tool.Spec();
+    }
+    const double tolCut = job.leaveToleranceMm >= 0 ? job.leaveToleranceMm : 0.05;
+    // Where the smallest tool surely reaches inside the holes: the discs of its radius that fit
+    // in them (their centres a radius from the rim), less the band a clearing leaves at the edge
+    // of its reach (its outermost ring runs a CL pitch inside the tip's free region) and a pixel
+    // and a half of the verification grid. Material left only outside it lies where the hole is
+    // narrower than every tool (a keyway, a corner), or within that band of such a place.
+    const double bandMm = 2 * job.pitchMm + 1.5 * vg.h;
+    const gbuf::Mask reachable = std::isfinite(smallestD)
+                                     ? gbuf::DilateDisc(gbuf::ErodeDisc(holeMaskV, 0.5 * smallestD), std::max(0.0, 0.5 * smallestD - bandMm))
+                                     : gbuf::Mask(vg, 0);
+    std::vector<double> left(regions.size(), 0);
+    std::vector<Eigen::Vector2d> at(regions.size(), Eigen::Vector2d(0, 0));
+    std::vector<int64_t> n(regions.size(), 0), leftN(regions.size(), 0), leftReachN(regions.size(), 0);
     for (int j = 0; j < vg.ny; ++j)
       for (int i = 0; i < vg.nx; ++i) {
-        const int l = holeRegions.label.at(i, j);
-        if (l < 0 || stock.at(i, j) == gbuf::kNoHit) continue;
+        const int l = parents.label.at(i, j);
+        if (l < 0 || !inner.at(i, j) || stock.at(i, j) == gbuf::kNoHit) continue;
         const size_t L = static_cast<size_t>(l);
-        const double left = stock.at(i, j) - sz0;
-        if (left > holeLeft[L]) holeLeft[L] = left, holeAt[L] = {vg.cx(i), vg.cy(j)};
-        ++holeN[L];
+        if (n[L]++ == 0) at[L] = {vg.cx(i), vg.cy(j)};
+        const double d = stock.at(i, j) - sz0;
+        if (d > left[L]) left[L] = d, at[L] = {vg.cx(i), vg.cy(j)};
+        if (d > tolCut) ++leftN[L], leftReachN[L] += reachable.at(i, j);
       }
-    for (size_t l = 0; l < holeLeft.size(); ++l)
-      if (holeLeft[l] > job.leaveToleranceMm)
-        out.verdict.why.push_back("a through hole is not cut through: " + gbuf::FormatFixed(holeLeft[l], 4) + " mm of material above the floor at (" +
-                                  gbuf::FormatFixed(holeAt[l].x(), 3) + ", " + gbuf::FormatFixed(holeAt[l].y(), 3) + ") (" +
-                                  gbuf::FormatFixed(static_cast<double>(holeN[l]) * vg.h * vg.h, 2) + " mm² of hole)");
+    for (size_t L = 0; L < regions.size(); ++L) {
+      if (n[L] == 0) continue;  // under 3 pixels across: not measured
+      JobResult::ThroughHole th;
+      th.region = regions[L];
+      th.leftMm = left[L], th.leftX = at[L].x(), th.leftY = at[L].y();
+      th.cut = left[L] <= tolCut;
+      th.leftAreaMm2 = static_cast<double>(leftN[L]) * vg.h * vg.h;
+      for (const OperationSpec& op : job.ops) {
+        if (op.strategy == Strategy::kChamfer || op.strategy == Strategy::kEngrave) continue;
+        th.toolFits |= op.strategy == Strategy::kDrill ? th.region.inscribedDiameterMm >= op.tool.diameterMm - 0.25 - vg.h
+                                                       : cam::ToolFitsHole(th.region, op.tool.diameterMm, op.pitchMm > 0 ? op.pitchMm : job.pitchMm);
+      }
+      // Every reason starts the same way (where the most is left), then says why.
+      const std::string head = "a through hole is not cut through: " + gbuf::FormatFixed(left[L], 4) + " mm of material above the floor at (" +
+                               gbuf::FormatFixed(at[L].x(), 3) + ", " + gbuf::FormatFixed(at[L].y(), 3) + ") (a hole of diameter " +
+                               gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) + " mm, its largest inside circle, about (" +
+                               gbuf::FormatFixed(th.region.ix, 3) + ", " + gbuf::FormatFixed(th.region.iy, 3) + "); " +
+                               gbuf::FormatFixed(th.region.areaMm2, 2) + " mm² of hole)";
+      if (th.cut) {
+      } else if (!th.toolFits) {
+        th.why = head + ": no tool of this job fits a hole of diameter " + gbuf::FormatFixed(th.region.inscribedDiameterMm, 2) + " mm (the smallest, " +
+                 smallest + ", needs its " + gbuf::FormatFixed(smallestD, 2) + " mm and 4 pitches of " + gbuf::FormatFixed(job.pitchMm, 3) + " mm)";
+      } else if (leftReachN[L] == 0) {
+        th.narrowOnly = true;
+        th.why = head + ": left only where it is narrower than every tool of this job (the smallest, " + smallest + "): " +
+                 gbuf::FormatFixed(th.leftAreaMm2, 2) + " mm² of it";
+      } else {
+        th.why = head + ": a tool of this job fits it, but no operation cuts it through";
+      }
+      out.throughHoles.push_back(th);
+    }
+  }
+  if (job.leaveToleranceMm >= 0) {
+    const gbuf::Grid& vg = out.verifyGrid;
+    for (const JobResult::ThroughHole& th : out.throughHoles)
+      if (!th.cut) out.verdict.why.push_back(th.why);
     double worst = 0;
     Eigen::Vector2d worstAt(0, 0);
     double worstAllowed = 0;
