@@ -162,6 +162,11 @@ gbuf::Expected<Toolpath> LinkRuns(std::vector<Run> runs, const ClSampler& cl, co
   both.Add(ToolChange{p.toolNumber, p.toolDescription});
   both.Add(Rapid{{first.x(), first.y(), p.safeZ}, kAxisZ});
   both.Add(Spindle{SpindleDir::kCw, p.spindleRpm});
+  // Over the first run's start at the safe height before going down, as its own move: the
+  // machine comes from wherever the last program or operation left it (at the safe height, after
+  // the Z-only retract above), and a descent written with X and Y would cut diagonally across the
+  // part from there (it did, from one operation of a job to the next).
+  both.Add(Rapid{{first.x(), first.y(), p.safeZ}});
   const double R = p.profile.radius();
   // Down to a run's start from height zr over it: rapid to just above the stock there, then feed.
   auto descend = [&](const Eigen::Vector3d& s, double zr) {
